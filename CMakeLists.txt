@@ -1,0 +1,133 @@
+cmake_minimum_required(VERSION 3.20)
+project(fes VERSION 0.1.0 LANGUAGES C)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)
+endif()
+
+option(FES_BUILD_TESTS "build the unit and CLI tests" ON)
+option(FES_BUILD_CLI "build the fes command" ON)
+option(FES_WERROR "treat warnings as errors" OFF)
+option(FES_OPENMP "evaluate PSO swarms in parallel with OpenMP" ON)
+set(FES_SANITIZE "" CACHE STRING "sanitizers, e.g. address,undefined")
+
+include(GNUInstallDirs)
+
+set(FES_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+    -Wstrict-prototypes -Wmissing-prototypes -Wvla -Wdouble-promotion)
+if(FES_WERROR)
+  list(APPEND FES_WARNINGS -Werror)
+endif()
+# Same bits on every machine: no fused multiply-add contraction.
+add_compile_options(-ffp-contract=off)
+if(FES_SANITIZE)
+  add_compile_options(-fsanitize=${FES_SANITIZE} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${FES_SANITIZE})
+endif()
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(GSL REQUIRED IMPORTED_TARGET gsl)
+pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
+if(FES_OPENMP)
+  find_package(OpenMP COMPONENTS C)
+endif()
+
+# ---- the library ----
+file(GLOB FES_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.c)
+add_library(fes STATIC ${FES_SOURCES})
+target_include_directories(fes
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_options(fes PRIVATE ${FES_WARNINGS} -fvisibility=hidden)
+target_link_libraries(fes PUBLIC PkgConfig::GSL PkgConfig::JANSSON m)
+if(OpenMP_C_FOUND)
+  target_link_libraries(fes PUBLIC OpenMP::OpenMP_C)
+  target_compile_definitions(fes PRIVATE FES_HAVE_OPENMP=1)
+endif()
+set_target_properties(fes PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# ---- the command ----
+if(FES_BUILD_CLI)
+  file(GLOB FES_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cli/*.c)
+  add_executable(fes_cli ${FES_CLI_SOURCES})
+  set_target_properties(fes_cli PROPERTIES OUTPUT_NAME fes
+                        RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+  target_include_directories(fes_cli PRIVATE ${PROJECT_SOURCE_DIR}/cli
+                                             ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(fes_cli PRIVATE ${FES_WARNINGS})
+  target_compile_definitions(fes_cli PRIVATE
+    FES_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    FES_INSTALLED_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/fes/data")
+  target_link_libraries(fes_cli PRIVATE fes)
+  install(TARGETS fes_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+
+# ---- benchmarks: one executable per bench/bench_*.c, run by `make bench` ----
+file(GLOB FES_BENCHES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/bench_*.c)
+foreach(src ${FES_BENCHES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                             ${PROJECT_SOURCE_DIR}/bench)
+  target_compile_options(${name} PRIVATE ${FES_WARNINGS})
+  target_link_libraries(${name} PRIVATE fes)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                        ${PROJECT_BINARY_DIR}/bench)
+endforeach()
+
+# ---- tests ----
+if(FES_BUILD_TESTS)
+  enable_testing()
+  find_package(cmocka CONFIG REQUIRED)
+  add_library(fes_testutil STATIC ${PROJECT_SOURCE_DIR}/tests/test_util.c)
+  target_include_directories(fes_testutil PUBLIC ${PROJECT_SOURCE_DIR}/tests
+    ${PROJECT_SOURCE_DIR}/src ${CMOCKA_INCLUDE_DIR})
+  target_compile_definitions(fes_testutil PUBLIC
+    FES_FIXTURES="${PROJECT_SOURCE_DIR}/tests/fixtures")
+  target_link_libraries(fes_testutil PUBLIC fes ${CMOCKA_LIBRARIES})
+
+  file(GLOB FES_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/test_*.c)
+  list(REMOVE_ITEM FES_TESTS ${PROJECT_SOURCE_DIR}/tests/test_util.c)
+  foreach(src ${FES_TESTS})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_compile_options(${name} PRIVATE ${FES_WARNINGS})
+    target_link_libraries(${name} PRIVATE fes_testutil)
+    set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                          ${PROJECT_BINARY_DIR}/tests)
+    add_test(NAME ${name} COMMAND ${name})
+    set_tests_properties(${name} PROPERTIES LABELS unit)
+  endforeach()
+
+  # CLI tests: every tests/cli/*.sh is one ctest test, run by bash with
+  # FES (the binary), FIXTURES and a private scratch directory.
+  if(FES_BUILD_CLI)
+    file(GLOB FES_CLI_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cli/*.sh)
+    foreach(script ${FES_CLI_TESTS})
+      get_filename_component(stem ${script} NAME_WE)
+      if(stem MATCHES "^realtime_")
+        set(tname ${stem})
+      else()
+        set(tname cli_${stem})
+      endif()
+      add_test(NAME ${tname} COMMAND bash ${script})
+      set_tests_properties(${tname} PROPERTIES LABELS cli
+        ENVIRONMENT "FES=$<TARGET_FILE:fes_cli>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
+    endforeach()
+  endif()
+endif()
+
+# ---- install: library, headers, man page, pkg-config, default data ----
+install(TARGETS fes ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/fes DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(EXISTS ${PROJECT_SOURCE_DIR}/docs/fes.1)
+  install(FILES docs/fes.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+endif()
+install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/fes/data)
+configure_file(${PROJECT_SOURCE_DIR}/fes.pc.in ${PROJECT_BINARY_DIR}/fes.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/fes.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

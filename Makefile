@@ -1,0 +1,46 @@
+# Thin wrapper over CMake. `make test` and `make run` work on a fresh
+# Debian machine: they install what is missing first (scripts/deps.sh).
+BUILD   ?= build
+JOBS    ?= $(shell nproc 2>/dev/null || echo 2)
+CMAKE_FLAGS ?=
+PREFIX  ?= /usr/local
+
+.PHONY: all build deps configure test run bench install clean asan valgrind fuzz
+
+all: build
+
+deps:
+	@bash scripts/deps.sh
+
+$(BUILD)/CMakeCache.txt: | deps
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX=$(PREFIX) $(CMAKE_FLAGS)
+
+configure: $(BUILD)/CMakeCache.txt
+
+build: deps configure
+	cmake --build $(BUILD) -j $(JOBS)
+
+test: build
+	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+
+run: build
+	@bash scripts/run.sh $(BUILD)
+
+bench: build
+	@bash scripts/bench.sh $(BUILD)
+
+install: build
+	cmake --install $(BUILD)
+
+# Unit and CLI tests under AddressSanitizer + UndefinedBehaviorSanitizer.
+asan: deps
+	cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Debug -DFES_SANITIZE=address,undefined -DFES_OPENMP=OFF $(CMAKE_FLAGS)
+	cmake --build build-asan -j $(JOBS)
+	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build-asan --output-on-failure -j $(JOBS)
+
+# Unit tests under valgrind memcheck (no leak, no invalid access).
+valgrind: build
+	bash scripts/valgrind.sh $(BUILD)
+
+clean:
+	rm -rf $(BUILD) build-asan build-fuzz

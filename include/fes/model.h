@@ -1,0 +1,167 @@
+/*
+ * fes/model.h - Ding et al.'s muscle force model: parameters with units,
+ * presets, validation, the right-hand side of the force equation, and the
+ * two extensions (Ding 2003 fatigue, Ben Hmed 2018 amplitude recruitment).
+ *
+ * References:
+ *   Ding J, Wexler AS, Binder-Macleod SA (2000). J Appl Physiol 88:917-925.
+ *   Ding J, Wexler AS, Binder-Macleod SA (2003). J Electromyogr Kinesiol
+ *     13:575-588 (fatigue model, R0 = Km + 1.04).
+ *   Ben Hmed A et al. (2018). Comput Biol Med 101:218-228 (recruitment).
+ *   Ben Hmed A et al. (the paper this project implements), Eqs. 1-3, 11.
+ *
+ * Units throughout: time ms, force N, A in N/ms, current mA.
+ * This module neither allocates nor prints.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_MODEL_H
+#define FES_MODEL_H
+
+#include <math.h>
+
+#include "fes/base.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** The R0 - Km offset of Ding et al. 2003: R0 = Km + 1.04. */
+#define FES_R0_KM_OFFSET 1.04
+
+/**
+ * fes_fatigue - Ding 2003 fatigue: A, tau1 and Km become states,
+ *   dA/dt    = -(A    - A_rest)   / tau_fat + alpha_A    F
+ *   dtau1/dt = -(tau1 - tau1_rest)/ tau_fat + alpha_tau1 F
+ *   dKm/dt   = -(Km   - Km_rest)  / tau_fat + alpha_Km   F
+ * with the rest values taken from fes_params (A, tau1_ms, Km).
+ */
+typedef struct fes_fatigue {
+    double alpha_A;    /* [ms^-2] rate of A's change per newton */
+    double alpha_tau1; /* [N^-1] rate of tau1's change per newton */
+    double alpha_Km;   /* [ms^-1 N^-1] rate of Km's change per newton */
+    double tau_fat_ms; /* [ms] recovery time constant, > 0 */
+    int r0_follows_km; /* 1: R0(t) = R0 + (Km(t) - Km_rest); 0: R0 fixed */
+} fes_fatigue;
+
+/**
+ * fes_recruitment - Ben Hmed 2018 force-amplitude relation: a pulse of
+ * current I [mA] scales its calcium input by
+ *   lambda(I) = ar (tanh(bs (I - Is)) + cr),   lambda < 0 counts as 0.
+ */
+typedef struct fes_recruitment {
+    double ar;        /* [-] amplitude of the tanh */
+    double bs_per_ma; /* [mA^-1] steepness, > 0 */
+    double Is_ma;     /* [mA] inflection current */
+    double cr;        /* [-] offset */
+} fes_recruitment;
+
+/** fes_params - one muscle: Ding's six parameters and the extensions. */
+typedef struct fes_params {
+    double A;        /* [N/ms] force scaling factor (A_rest with fatigue), > 0 */
+    double R0;       /* [-] pulse-pair enhancement at zero interval, >= 1 */
+    double tau_c_ms; /* [ms] calcium time constant, > 0 */
+    double tau1_ms;  /* [ms] force decay without cross-bridges, > 0 */
+    double tau2_ms;  /* [ms] force decay with cross-bridges, >= 0 */
+    double Km;       /* [-] calcium sensitivity, > 0 */
+    int has_fatigue;
+    fes_fatigue fatigue;
+    int has_recruitment;
+    fes_recruitment recruitment;
+} fes_params;
+
+/** Indices of the six base parameters, in the order of fes_param_names. */
+enum {
+    FES_P_A = 0,
+    FES_P_TAU1,
+    FES_P_TAU2,
+    FES_P_KM,
+    FES_P_R0,
+    FES_P_TAU_C,
+    FES_P_COUNT
+};
+
+/** Names of the six base parameters as used in JSON and on the CLI:
+ *  "A", "tau1", "tau2", "Km", "R0", "tau_c". */
+FES_API extern const char *const fes_param_names[FES_P_COUNT];
+
+/** Units of the six base parameters ("N/ms", "ms", "ms", "", "", "ms"). */
+FES_API extern const char *const fes_param_units[FES_P_COUNT];
+
+/**
+ * fes_param_index - index (FES_P_...) of a base parameter by name, or -1.
+ * Case-sensitive; also accepts "tauc" and "tau_c_ms"-style aliases
+ * ("tau1_ms", "tau2_ms", "tau_c_ms").
+ */
+FES_API int fes_param_index(const char *name);
+
+/** fes_params_get - value of base parameter i (FES_P_...). */
+FES_API double fes_params_get(const fes_params *p, int i);
+
+/** fes_params_set - set base parameter i (FES_P_...) to v. */
+FES_API void fes_params_set(fes_params *p, int i, double v);
+
+/**
+ * fes_params_preset - fill *p with a named preset:
+ *   "paper"            Table 2 of the paper (A 1.755 N/ms, tau1 68.32 ms,
+ *                      tau2 102.2 ms, Km 0.5631, R0 = Km + 1.04, tau_c 20 ms)
+ *   "ding2003"         Ding et al. 2003 typical values (A 3.009 N/ms,
+ *                      tau1 50.957 ms, tau2 124.4 ms, Km 0.103, R0 1.143,
+ *                      tau_c 20 ms)
+ *   "ding2003-fatigue" ding2003 plus the typical fatigue rates
+ *   "hmed2018"         ding2003 plus the typical recruitment curve
+ * Returns FES_OK, or FES_EINVAL for an unknown name (*p untouched).
+ */
+FES_API int fes_params_preset(const char *name, fes_params *p);
+
+/** Names of the presets, NULL-terminated (for help texts). */
+FES_API extern const char *const fes_preset_names[];
+
+/** fes_fatigue_default - Ding 2003's typical fatigue rates. */
+FES_API void fes_fatigue_default(fes_fatigue *f);
+
+/** fes_recruitment_default - Ben Hmed 2018's typical recruitment curve. */
+FES_API void fes_recruitment_default(fes_recruitment *r);
+
+/**
+ * fes_params_validate - check that every value is finite and in range:
+ * A, tau_c, tau1, Km > 0; tau2 >= 0; R0 >= 1; with fatigue tau_fat > 0;
+ * with recruitment bs > 0, ar > 0. On failure returns FES_EINVAL and says in
+ * err which parameter and value are wrong (e.g. "tau1 = -5 ms: must be > 0").
+ */
+FES_API int fes_params_validate(const fes_params *p, fes_error *err);
+
+/**
+ * fes_recruit_lambda - the calcium scale of a pulse of current_ma [mA]:
+ * ar (tanh(bs (I - Is)) + cr), clamped below at 0. Pure arithmetic.
+ */
+static inline double fes_recruit_lambda(const fes_recruitment *r, double current_ma)
+{
+    double l = r->ar * (tanh(r->bs_per_ma * (current_ma - r->Is_ma)) + r->cr);
+    return l > 0.0 ? l : 0.0;
+}
+
+/**
+ * fes_recruit_current - the inverse of fes_recruit_lambda: the current [mA]
+ * whose scale is lambda. lambda <= 0 maps to the threshold current (where
+ * lambda(I) = 0; or I = 0 if the curve is positive everywhere); a lambda at
+ * or above the curve's supremum ar (1 + cr) has no inverse and returns +inf.
+ */
+FES_API double fes_recruit_current(const fes_recruitment *r, double lambda);
+
+/**
+ * fes_model_dfdt - Eq. 2: dF/dt [N/ms] for calcium cn [-] and force F [N]
+ * with the (possibly fatigued) A [N/ms], tau1 [ms], Km and tau2 [ms].
+ */
+static inline double fes_model_dfdt(double A, double tau1, double tau2, double Km,
+                                    double cn, double F)
+{
+    double x = cn / (Km + cn);
+    return A * x - F / (tau1 + tau2 * x);
+}
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FES_MODEL_H */

@@ -1,0 +1,119 @@
+/*
+ * fes/train.h - a stimulation pulse train: pulse times [ms], a per-pulse
+ * amplitude scale alpha_i (Eq. 11) and optionally a per-pulse current [mA]
+ * for models with a recruitment curve; builders for constant-frequency
+ * (CFT), variable-frequency (VFT) and doublet-frequency (DFT) trains and
+ * rests; the SPEC grammar of DESIGN.md (text only: `file:` segments are
+ * loaded by a callback the caller supplies, normally fes_io's).
+ *
+ * Segments run one after another: each builder appends pulses at offsets
+ * from the current end of the train, then moves the end by the segment's
+ * duration. Offsets of a segment are computed as k*N (not accumulated), and
+ * a pulse is kept only if its offset is < D.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_TRAIN_H
+#define FES_TRAIN_H
+
+#include <stddef.h>
+
+#include "fes/base.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Longest train accepted [ms] (about 28 hours). */
+#define FES_TRAIN_MAX_MS 1e8
+/** Most pulses a train may hold (28 hours at 100 Hz). */
+#define FES_TRAIN_MAX_PULSES 10000000u
+/** Interval of Ding's doublets [ms]. */
+#define FES_DOUBLET_MS 5.0
+
+/**
+ * fes_train - pulses in strictly increasing time order.
+ * Fields are read-only outside fes_train_* (use the builders).
+ */
+typedef struct fes_train {
+    size_t n;           /* number of pulses */
+    size_t cap;         /* allocated capacity */
+    double *t_ms;       /* [ms] pulse times, strictly increasing */
+    double *alpha;      /* [-] amplitude scale of each pulse (>= 0) */
+    double *current_ma; /* [mA] current of each pulse, NaN when not given;
+                           NULL until some pulse has one */
+    double end_ms;      /* [ms] end of the last segment (>= last pulse) */
+} fes_train;
+
+/* ---- Life cycle ---- */
+
+/** fes_train_alloc - an empty train ending at 0 ms; NULL if out of memory. */
+FES_API fes_train *fes_train_alloc(void);
+
+/** fes_train_free - release a train. NULL is a no-op. */
+FES_API void fes_train_free(fes_train *tr);
+
+/** fes_train_clear - remove every pulse and set the end to 0 ms. */
+FES_API void fes_train_clear(fes_train *tr);
+
+/* ---- Builders (each returns FES_OK, FES_EINVAL with err set, or FES_ENOMEM) ---- */
+
+/** fes_train_add_pulse - append one pulse at absolute t_ms with scale alpha
+ *  and current_ma (NaN for none). t_ms must exceed the last pulse's time;
+ *  the end moves to t_ms if it was earlier. */
+FES_API int fes_train_add_pulse(fes_train *tr, double t_ms, double alpha, double current_ma,
+                                fes_error *err);
+
+/** fes_train_add_cft - CFT: pulses at end + k*period_ms for k*period < dur. */
+FES_API int fes_train_add_cft(fes_train *tr, double period_ms, double dur_ms, fes_error *err);
+
+/** fes_train_add_vft - VFT: a doublet (0 and 5 ms) then every period_ms
+ *  from 5 ms on, offsets < dur_ms. */
+FES_API int fes_train_add_vft(fes_train *tr, double period_ms, double dur_ms, fes_error *err);
+
+/** fes_train_add_dft - DFT: a doublet (two pulses 5 ms apart) every
+ *  period_ms (> 5 ms), offsets < dur_ms. */
+FES_API int fes_train_add_dft(fes_train *tr, double period_ms, double dur_ms, fes_error *err);
+
+/** fes_train_add_rest - no pulse for dur_ms (> 0). */
+FES_API int fes_train_add_rest(fes_train *tr, double dur_ms, fes_error *err);
+
+/** fes_train_append - append the pulses of src, at their own absolute
+ *  times (never shifted), to tr; the end becomes max(end, src's end). Every
+ *  pulse of src must come after tr's last pulse and not before tr's end. */
+FES_API int fes_train_append(fes_train *tr, const fes_train *src, fes_error *err);
+
+/* ---- SPEC ---- */
+
+/**
+ * fes_train_loader_fn - loads the pulses of a `file:PATH` segment into dst
+ * (an empty train), at their absolute times. Returns FES_OK or a negative
+ * code with err set (naming the file, line and value).
+ */
+typedef int (*fes_train_loader_fn)(const char *path, fes_train *dst, void *ctx, fes_error *err);
+
+/**
+ * fes_train_parse - append the segments of a SPEC to tr:
+ *   cftN:D   a pulse every N ms, offsets k*N < D
+ *   vftN:D   Ding's VFT: doublet then every N ms
+ *   dftN:D   Ding's DFT: a doublet every N ms
+ *   rest:D   no pulse for D ms
+ *   file:P   pulses from P via load (absolute times)
+ * joined by commas (no empty segment). N and D are finite and > 0; the
+ * train may not exceed FES_TRAIN_MAX_MS nor FES_TRAIN_MAX_PULSES. On error
+ * returns FES_EPARSE or FES_EINVAL with err naming the segment and its
+ * position (err->source is left to the caller); tr is then cleared.
+ * load may be NULL, in which case `file:` is an error.
+ */
+FES_API int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load,
+                            void *ctx, fes_error *err);
+
+/** fes_train_set_end - move the end of the train to end_ms (>= the last
+ *  pulse time and <= FES_TRAIN_MAX_MS). */
+FES_API int fes_train_set_end(fes_train *tr, double end_ms, fes_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FES_TRAIN_H */

@@ -1,0 +1,46 @@
+/*
+ * fes_internal.h - what the library's sources share but users do not see:
+ * the one allocation choke point (so tests can count allocations and fail
+ * the Nth) and the one error choke point (a place for a breakpoint).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_INTERNAL_H
+#define FES_INTERNAL_H
+
+#include <math.h>
+#include <stddef.h>
+
+#include "fes/base.h"
+
+/* Every allocation of libfes goes through these. */
+FES_API void *fes_malloc(size_t n);
+FES_API void *fes_calloc(size_t count, size_t size);
+FES_API void *fes_realloc(void *p, size_t n);
+FES_API void fes_free(void *p);
+FES_API char *fes_strdup(const char *s);
+
+/*
+ * Test hooks (not for applications). fes_alloc_count() is the number of
+ * successful fes_malloc/calloc/realloc calls since the last reset;
+ * fes_alloc_fail_at(k) makes the k-th call from now on fail (k = 0 turns
+ * failure injection off). Not thread-safe: tests call them from one thread.
+ */
+FES_API void fes_alloc_reset(void);
+FES_API size_t fes_alloc_count(void);
+FES_API size_t fes_alloc_live(void);
+FES_API void fes_alloc_fail_at(size_t k);
+
+/* The one place every library error passes through. Returns code. */
+FES_API int fes_fail(int code, const char *file, int line);
+#define FES_FAIL(code) fes_fail((code), __FILE__, __LINE__)
+
+/* NAN and INFINITY are floats; these avoid -Wdouble-promotion noise. */
+#define FES_NAN ((double)NAN)
+#define FES_INF ((double)INFINITY)
+
+/* Turn off GSL's aborting error handler once (idempotent, thread-safe
+ * enough: it only ever stores the same pointer). */
+FES_API void fes_gsl_quiet(void);
+
+#endif /* FES_INTERNAL_H */

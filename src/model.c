@@ -1,0 +1,190 @@
+/*
+ * model.c - Ding model parameters: names, presets, validation, recruitment
+ * inverse. Sources of each preset are in docs/model.md.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include "fes/model.h"
+#include "fes_internal.h"
+
+const char *const fes_param_names[FES_P_COUNT] = {"A", "tau1", "tau2", "Km", "R0", "tau_c"};
+const char *const fes_param_units[FES_P_COUNT] = {"N/ms", "ms", "ms", "", "", "ms"};
+const char *const fes_preset_names[] = {"paper", "ding2003", "ding2003-fatigue", "hmed2018", NULL};
+
+int fes_param_index(const char *name)
+{
+    static const struct {
+        const char *alias;
+        int index;
+    } aliases[] = {{"tau1_ms", FES_P_TAU1}, {"tau2_ms", FES_P_TAU2},
+                   {"tau_c_ms", FES_P_TAU_C}, {"tauc", FES_P_TAU_C}};
+    if (!name)
+        return -1;
+    for (int i = 0; i < FES_P_COUNT; i++)
+        if (strcmp(name, fes_param_names[i]) == 0)
+            return i;
+    for (size_t i = 0; i < sizeof aliases / sizeof aliases[0]; i++)
+        if (strcmp(name, aliases[i].alias) == 0)
+            return aliases[i].index;
+    return -1;
+}
+
+double fes_params_get(const fes_params *p, int i)
+{
+    switch (i) {
+    case FES_P_A: return p->A;
+    case FES_P_TAU1: return p->tau1_ms;
+    case FES_P_TAU2: return p->tau2_ms;
+    case FES_P_KM: return p->Km;
+    case FES_P_R0: return p->R0;
+    case FES_P_TAU_C: return p->tau_c_ms;
+    default: return FES_NAN;
+    }
+}
+
+void fes_params_set(fes_params *p, int i, double v)
+{
+    switch (i) {
+    case FES_P_A: p->A = v; break;
+    case FES_P_TAU1: p->tau1_ms = v; break;
+    case FES_P_TAU2: p->tau2_ms = v; break;
+    case FES_P_KM: p->Km = v; break;
+    case FES_P_R0: p->R0 = v; break;
+    case FES_P_TAU_C: p->tau_c_ms = v; break;
+    default: break;
+    }
+}
+
+void fes_fatigue_default(fes_fatigue *f)
+{
+    /* Ding et al. 2003, Table 2 (typical values, in ms and N). */
+    f->alpha_A = -4.0e-7;
+    f->alpha_tau1 = 2.1e-5;
+    f->alpha_Km = 1.9e-8;
+    f->tau_fat_ms = 127000.0;
+    f->r0_follows_km = 1;
+}
+
+void fes_recruitment_default(fes_recruitment *r)
+{
+    /* Ben Hmed et al. 2018, as in cocofest's hmed2018 model. */
+    r->ar = 0.586;
+    r->bs_per_ma = 0.026;
+    r->Is_ma = 63.1;
+    r->cr = 0.833;
+}
+
+static void ding2003(fes_params *p)
+{
+    memset(p, 0, sizeof *p);
+    p->A = 3.009;
+    p->tau1_ms = 50.957;
+    p->tau2_ms = 124.4;
+    p->Km = 0.103;
+    p->R0 = 1.143;
+    p->tau_c_ms = 20.0;
+}
+
+int fes_params_preset(const char *name, fes_params *p)
+{
+    if (!name)
+        return FES_FAIL(FES_EINVAL);
+    if (strcmp(name, "paper") == 0) {
+        memset(p, 0, sizeof *p);
+        p->A = 1.755;
+        p->tau1_ms = 68.32;
+        p->tau2_ms = 102.2;
+        p->Km = 0.5631;
+        p->R0 = 0.5631 + FES_R0_KM_OFFSET;
+        p->tau_c_ms = 20.0;
+        return FES_OK;
+    }
+    if (strcmp(name, "ding2003") == 0) {
+        ding2003(p);
+        return FES_OK;
+    }
+    if (strcmp(name, "ding2003-fatigue") == 0) {
+        ding2003(p);
+        p->has_fatigue = 1;
+        fes_fatigue_default(&p->fatigue);
+        return FES_OK;
+    }
+    if (strcmp(name, "hmed2018") == 0) {
+        ding2003(p);
+        p->has_recruitment = 1;
+        fes_recruitment_default(&p->recruitment);
+        return FES_OK;
+    }
+    return FES_FAIL(FES_EINVAL);
+}
+
+static int bad(fes_error *err, const char *name, double v, const char *unit, const char *rule)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "%s = %.9g%s%s: %s", name, v,
+                         unit[0] ? " " : "", unit, rule);
+}
+
+int fes_params_validate(const fes_params *p, fes_error *err)
+{
+    static const int positive[] = {FES_P_A, FES_P_TAU_C, FES_P_TAU1, FES_P_KM};
+    for (int i = 0; i < FES_P_COUNT; i++) {
+        double v = fes_params_get(p, i);
+        if (!isfinite(v))
+            return bad(err, fes_param_names[i], v, fes_param_units[i], "must be finite");
+    }
+    for (size_t k = 0; k < sizeof positive / sizeof positive[0]; k++) {
+        int i = positive[k];
+        double v = fes_params_get(p, i);
+        if (!(v > 0))
+            return bad(err, fes_param_names[i], v, fes_param_units[i], "must be > 0");
+    }
+    if (!(p->tau2_ms >= 0))
+        return bad(err, "tau2", p->tau2_ms, "ms", "must be >= 0");
+    if (!(p->R0 >= 1))
+        return bad(err, "R0", p->R0, "", "must be >= 1");
+    if (p->has_fatigue) {
+        const fes_fatigue *f = &p->fatigue;
+        if (!isfinite(f->alpha_A))
+            return bad(err, "alpha_A", f->alpha_A, "ms^-2", "must be finite");
+        if (!isfinite(f->alpha_tau1))
+            return bad(err, "alpha_tau1", f->alpha_tau1, "N^-1", "must be finite");
+        if (!isfinite(f->alpha_Km))
+            return bad(err, "alpha_Km", f->alpha_Km, "ms^-1 N^-1", "must be finite");
+        if (!(isfinite(f->tau_fat_ms) && f->tau_fat_ms > 0))
+            return bad(err, "tau_fat", f->tau_fat_ms, "ms", "must be finite and > 0");
+    }
+    if (p->has_recruitment) {
+        const fes_recruitment *r = &p->recruitment;
+        if (!(isfinite(r->ar) && r->ar > 0))
+            return bad(err, "ar", r->ar, "", "must be finite and > 0");
+        if (!(isfinite(r->bs_per_ma) && r->bs_per_ma > 0))
+            return bad(err, "bs", r->bs_per_ma, "mA^-1", "must be finite and > 0");
+        if (!isfinite(r->Is_ma))
+            return bad(err, "Is", r->Is_ma, "mA", "must be finite");
+        if (!isfinite(r->cr))
+            return bad(err, "cr", r->cr, "", "must be finite");
+    }
+    return FES_OK;
+}
+
+double fes_recruit_current(const fes_recruitment *r, double lambda)
+{
+    /* lambda = ar (tanh(z) + cr)  =>  z = atanh(lambda/ar - cr). */
+    double lo = r->ar * (r->cr - 1.0); /* infimum of the curve */
+    double hi = r->ar * (r->cr + 1.0); /* supremum */
+    if (!(lambda > 0.0) || lambda <= lo) {
+        if (lo >= 0.0)
+            return 0.0; /* positive everywhere: any current, even 0, gives > 0 */
+        double z0 = atanh(-r->cr);
+        double i0 = r->Is_ma + z0 / r->bs_per_ma;
+        return i0 > 0.0 ? i0 : 0.0;
+    }
+    if (lambda >= hi)
+        return FES_INF;
+    double z = atanh(lambda / r->ar - r->cr);
+    double i = r->Is_ma + z / r->bs_per_ma;
+    return i > 0.0 ? i : 0.0;
+}

@@ -1,0 +1,504 @@
+/*
+ * sim.c - Ding model integration: exact calcium, RK4 force (see fes/sim.h).
+ *
+ * Ding J, Wexler AS, Binder-Macleod SA (2000), J Appl Physiol 88:917, Eqs. 1-3;
+ * fatigue after Ding et al. (2003), J Electromyogr Kinesiol 13:575.
+ * RK4: Abramowitz & Stegun 25.5.10.
+ *
+ * The hot loops copy the state into a small local struct (`kern`) and the
+ * constants into another (`kconst`), run always-inlined step functions on
+ * them and store the state back once: stores through a fes_sim pointer
+ * could alias its parameters, which would force a reload of every constant
+ * at every step. One step per 1 ms sample then costs a few tens of
+ * instructions.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include "fes/sim.h"
+#include "fes_internal.h"
+
+#if defined(__GNUC__) || defined(__clang__)
+#define HOT static inline __attribute__((always_inline))
+#else
+#define HOT static inline
+#endif
+
+/* Fraction of the time scale of x = C_N/(Km + C_N) that one step may span.
+ * Right after a pulse, when C_N is small beside Km, x rises on the scale
+ * (Km + C_N) tau_c / |E - C_N| (about 2 ms for ding2003's Km = 0.103), far
+ * below 1 ms steps; the limit refines only those few steps. 0.1 keeps the
+ * error of ding2003 trains below 3e-5 N (docs/model.md). */
+#define X_SCALE_FRACTION 0.1
+
+/* Constants of a run. */
+typedef struct kconst {
+    double A, tau1, tau2, Km, R0, itc; /* rest values; itc = 1/tau_c */
+    double kscale;                      /* X_SCALE_FRACTION tau_c */
+    double dt_max;
+    double a_fat, t_fat, k_fat, ifat; /* fatigue rates; ifat = 1/tau_fat */
+    int r0_follows_km;
+} kconst;
+
+/* The evolving state of a run (mirrors the fields of fes_sim). */
+typedef struct kern {
+    double t, E, c, F;
+    double a0, k0;       /* force coefficients at t (fatigue off) */
+    double A, tau1, Km;  /* fatigue states */
+    double t_prev;
+    size_t npulses;
+    double hc, dec, dech; /* step whose decay factors are cached */
+    double dtpc, efac;    /* pulse interval whose exp(-dt/tau_c) is cached */
+} kern;
+
+static void kconst_load(kconst *kc, const fes_sim *s)
+{
+    const fes_params *p = &s->p;
+    kc->A = p->A;
+    kc->tau1 = p->tau1_ms;
+    kc->tau2 = p->tau2_ms;
+    kc->Km = p->Km;
+    kc->R0 = p->R0;
+    kc->itc = s->inv_tau_c;
+    kc->kscale = X_SCALE_FRACTION * p->tau_c_ms;
+    kc->dt_max = s->dt_max_ms;
+    kc->a_fat = p->fatigue.alpha_A;
+    kc->t_fat = p->fatigue.alpha_tau1;
+    kc->k_fat = p->fatigue.alpha_Km;
+    kc->ifat = p->has_fatigue ? 1.0 / p->fatigue.tau_fat_ms : 0.0;
+    kc->r0_follows_km = p->has_fatigue && p->fatigue.r0_follows_km;
+}
+
+static void kern_load(kern *k, const fes_sim *s)
+{
+    k->t = s->t_ms;
+    k->E = s->E;
+    k->c = s->cn;
+    k->F = s->F;
+    k->a0 = s->a_now;
+    k->k0 = s->k_now;
+    k->A = s->A;
+    k->tau1 = s->tau1_ms;
+    k->Km = s->Km;
+    k->t_prev = s->t_prev_ms;
+    k->npulses = s->n_pulses;
+    k->hc = s->h_cached;
+    k->dec = s->dec;
+    k->dech = s->dec_half;
+    k->dtpc = s->dtp_cached;
+    k->efac = s->pulse_decay;
+}
+
+static void kern_store(const kern *k, fes_sim *s)
+{
+    s->t_ms = k->t;
+    s->E = k->E;
+    s->cn = k->c;
+    s->F = k->F;
+    s->a_now = k->a0;
+    s->k_now = k->k0;
+    s->A = k->A;
+    s->tau1_ms = k->tau1;
+    s->Km = k->Km;
+    s->t_prev_ms = k->t_prev;
+    s->n_pulses = k->npulses;
+    s->h_cached = k->hc;
+    s->dec = k->dec;
+    s->dec_half = k->dech;
+    s->dtp_cached = k->dtpc;
+    s->pulse_decay = k->efac;
+}
+
+/* The force equation at calcium c, fatigue off: dF/dt = a - k F with
+ * a = A x and k = 1/(tau1 + tau2 x), x = c/(Km + c). One division:
+ * a = A c d2/(d1 d2), k = d1^2/(d1 d2) with d1 = Km + c, d2 = tau1 d1 + tau2 c. */
+HOT void force_coeffs(const kconst *kc, double c, double *a, double *k)
+{
+    const double d1 = kc->Km + c;
+    const double d2 = kc->tau1 * d1 + kc->tau2 * c;
+    const double inv = 1.0 / (d1 * d2);
+    *a = kc->A * c * d2 * inv;
+    *k = d1 * d1 * inv;
+}
+
+/* Length of the next step towards t: the whole span if allowed, else the
+ * span split evenly into steps of at most dt_max and of at most
+ * X_SCALE_FRACTION of x's time scale. Sets *last when it reaches t. */
+HOT double next_step(const kconst *kc, double span, double km, double E, double c, int *last)
+{
+    double hmax = kc->dt_max;
+    double rate = fabs(E - c); /* tau_c |dC_N/dt| */
+    if (rate * hmax > kc->kscale * (km + c))
+        hmax = kc->kscale * (km + c) / rate;
+    if (span <= hmax * (1.0 + 1e-12)) {
+        *last = 1;
+        return span;
+    }
+    *last = 0;
+    return span / ceil(span / hmax);
+}
+
+/* Decay factors of a step of h: on a uniform grid every step has the same
+ * h and exp() runs once per run. A step within 1e-12 relative of the
+ * cached one differs by rounding only. */
+HOT void step_factors(kern *k, const kconst *kc, double h)
+{
+    if (fabs(h - k->hc) > 1e-12 * h) {
+        k->hc = h;
+        k->dech = exp(-0.5 * h * kc->itc);
+        k->dec = k->dech * k->dech;
+    }
+}
+
+/* One RK4 step of h, no pulse inside, fatigue off, on the exact C_N at t,
+ * t + h/2 and t + h. The equation is linear in F, so each RK4 stage is
+ * alpha_i + beta_i F and the step is F <- P F + Q with P and Q independent
+ * of F: textbook RK4's arithmetic, but only one multiply-add of it on the
+ * chain from one step's F to the next. The coefficients at t + h start the
+ * next step (C_N is continuous across a pulse, so they stay valid). */
+HOT void step_plain(kern *k, const kconst *kc, double h)
+{
+    step_factors(k, kc, h);
+    const double E = k->E, c0 = k->c, ht = h * kc->itc;
+    const double ch = (c0 + 0.5 * E * ht) * k->dech;
+    const double c1 = (c0 + E * ht) * k->dec;
+    double ah, kh, a1, k1;
+    force_coeffs(kc, ch, &ah, &kh);
+    force_coeffs(kc, c1, &a1, &k1);
+    const double a0 = k->a0, k0 = k->k0, hh = 0.5 * h;
+    const double al2 = ah - kh * hh * a0, be2 = -kh * (1.0 - hh * k0);
+    const double al3 = ah - kh * hh * al2, be3 = -kh * (1.0 + hh * be2);
+    const double al4 = a1 - k1 * h * al3, be4 = -k1 * (1.0 + h * be3);
+    const double h6 = h * (1.0 / 6.0);
+    const double Q = h6 * (a0 + 2.0 * al2 + 2.0 * al3 + al4);
+    const double P = 1.0 + h6 * (-k0 + 2.0 * be2 + 2.0 * be3 + be4);
+    k->F = P * k->F + Q;
+    k->c = c1;
+    k->E = E * k->dec;
+    k->a0 = a1;
+    k->k0 = k1;
+}
+
+/* Right-hand side of (F, A, tau1, Km) with fatigue, at calcium c. */
+HOT void rhs_fatigue(const kconst *kc, double c, const double y[4], double dy[4])
+{
+    const double x = c / (y[3] + c);
+    dy[0] = y[1] * x - y[0] / (y[2] + kc->tau2 * x);
+    dy[1] = -(y[1] - kc->A) * kc->ifat + kc->a_fat * y[0];
+    dy[2] = -(y[2] - kc->tau1) * kc->ifat + kc->t_fat * y[0];
+    dy[3] = -(y[3] - kc->Km) * kc->ifat + kc->k_fat * y[0];
+}
+
+/* One classical RK4 step of h for the fatigue model. */
+HOT void step_fatigue(kern *k, const kconst *kc, double h)
+{
+    step_factors(k, kc, h);
+    const double E = k->E, c0 = k->c, ht = h * kc->itc;
+    const double ch = (c0 + 0.5 * E * ht) * k->dech;
+    const double c1 = (c0 + E * ht) * k->dec;
+    double y[4] = {k->F, k->A, k->tau1, k->Km};
+    double d1[4], d2[4], d3[4], d4[4], yt[4];
+    rhs_fatigue(kc, c0, y, d1);
+    for (int i = 0; i < 4; i++)
+        yt[i] = y[i] + 0.5 * h * d1[i];
+    rhs_fatigue(kc, ch, yt, d2);
+    for (int i = 0; i < 4; i++)
+        yt[i] = y[i] + 0.5 * h * d2[i];
+    rhs_fatigue(kc, ch, yt, d3);
+    for (int i = 0; i < 4; i++)
+        yt[i] = y[i] + h * d3[i];
+    rhs_fatigue(kc, c1, yt, d4);
+    const double h6 = h * (1.0 / 6.0);
+    k->F = y[0] + h6 * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0]);
+    k->A = y[1] + h6 * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1]);
+    k->tau1 = y[2] + h6 * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2]);
+    k->Km = y[3] + h6 * (d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3]);
+    k->c = c1;
+    k->E = E * k->dec;
+}
+
+/* Integrate to t (>= k->t). `fat` is a compile-time constant at each call
+ * site, so each loop is specialised. */
+HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
+{
+    double now = k->t;
+    while (t > now) {
+        int last;
+        double h = next_step(kc, t - now, fat ? k->Km : kc->Km, k->E, k->c, &last);
+        if (fat)
+            step_fatigue(k, kc, h);
+        else
+            step_plain(k, kc, h);
+        if (last)
+            break;
+        now += h;
+    }
+    if (t > k->t)
+        k->t = t;
+}
+
+/* Deliver a pulse of calcium scale `scale` (>= 0, finite) at k->t: Eq. 3's
+ * R_i, scaled (Eq. 11), joins the calcium drive E. Returns 0, or -1 for a
+ * second pulse at the same instant. */
+HOT int kpulse(kern *k, const kconst *kc, double scale)
+{
+    double R = 1.0;
+    if (k->npulses > 0) {
+        double dtp = k->t - k->t_prev;
+        if (!(dtp > 0))
+            return -1;
+        if (dtp != k->dtpc) {
+            k->dtpc = dtp;
+            k->efac = exp(-dtp * kc->itc);
+        }
+        double R0 = kc->R0;
+        if (kc->r0_follows_km)
+            R0 += k->Km - kc->Km;
+        R = 1.0 + (R0 - 1.0) * k->efac;
+    }
+    k->E += scale * R;
+    k->t_prev = k->t;
+    k->npulses++;
+    return 0;
+}
+
+HOT int kern_finite(const kern *k)
+{
+    return isfinite(k->F) && isfinite(k->c) && isfinite(k->A) && isfinite(k->tau1) &&
+           isfinite(k->Km);
+}
+
+/* ---- public API ---- */
+
+double fes_sim_default_dt(const fes_params *p)
+{
+    double tmin = p->tau_c_ms < p->tau1_ms ? p->tau_c_ms : p->tau1_ms;
+    double h = tmin / 20.0;
+    if (!(h < FES_SIM_DT_DEFAULT_MS))
+        h = FES_SIM_DT_DEFAULT_MS;
+    if (h < FES_SIM_DT_MIN_MS)
+        h = FES_SIM_DT_MIN_MS;
+    return h;
+}
+
+void fes_sim_reset(fes_sim *s)
+{
+    s->t_ms = 0.0;
+    s->E = 0.0;
+    s->cn = 0.0;
+    s->F = 0.0;
+    s->A = s->p.A;
+    s->tau1_ms = s->p.tau1_ms;
+    s->Km = s->p.Km;
+    s->t_prev_ms = 0.0;
+    s->n_pulses = 0;
+    s->a_now = 0.0;                 /* A x at C_N = 0 */
+    s->k_now = 1.0 / s->p.tau1_ms; /* 1/(tau1 + tau2 x) at C_N = 0 */
+}
+
+int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *err)
+{
+    int rc = fes_params_validate(p, err);
+    if (rc < 0)
+        return rc;
+    if (!(dt_max_ms > 0)) {
+        dt_max_ms = fes_sim_default_dt(p);
+    } else if (!isfinite(dt_max_ms) || dt_max_ms < FES_SIM_DT_MIN_MS) {
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "step %.9g ms: must be finite and >= %g ms", dt_max_ms,
+                             FES_SIM_DT_MIN_MS);
+    }
+    memset(s, 0, sizeof *s);
+    s->p = *p;
+    s->dt_max_ms = dt_max_ms;
+    s->inv_tau_c = 1.0 / p->tau_c_ms;
+    s->h_cached = -1.0;
+    s->dtp_cached = -1.0;
+    fes_sim_reset(s);
+    return FES_OK;
+}
+
+int fes_sim_advance(fes_sim *s, double t_ms)
+{
+    if (!(t_ms >= s->t_ms) || !isfinite(t_ms))
+        return FES_FAIL(FES_EINVAL);
+    if (t_ms > s->t_ms) {
+        kconst kc;
+        kern k;
+        kconst_load(&kc, s);
+        kern_load(&k, s);
+        if (s->p.has_fatigue)
+            kadvance(&k, &kc, t_ms, 1);
+        else
+            kadvance(&k, &kc, t_ms, 0);
+        kern_store(&k, s);
+    }
+    if (!isfinite(s->F) || !isfinite(s->cn) || !isfinite(s->A) || !isfinite(s->tau1_ms) ||
+        !isfinite(s->Km))
+        return FES_FAIL(FES_ERANGE);
+    return FES_OK;
+}
+
+int fes_sim_pulse(fes_sim *s, double scale)
+{
+    if (!(scale >= 0) || !isfinite(scale))
+        return FES_FAIL(FES_EINVAL);
+    kconst kc;
+    kern k;
+    kconst_load(&kc, s);
+    kern_load(&k, s);
+    if (kpulse(&k, &kc, scale) < 0)
+        return FES_FAIL(FES_EINVAL);
+    kern_store(&k, s);
+    return FES_OK;
+}
+
+int fes_sim_pulse_current(fes_sim *s, double current_ma)
+{
+    if (!s->p.has_recruitment || !(current_ma >= 0) || !isfinite(current_ma))
+        return FES_FAIL(FES_EINVAL);
+    return fes_sim_pulse(s, fes_recruit_lambda(&s->p.recruitment, current_ma));
+}
+
+double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_params *p)
+{
+    if (tr->current_ma && !isnan(tr->current_ma[i]) && p->has_recruitment)
+        return fes_recruit_lambda(&p->recruitment, tr->current_ma[i]);
+    return tr->alpha[i];
+}
+
+int fes_sim_check_train(const fes_params *p, const fes_train *tr, fes_error *err)
+{
+    if (!tr->current_ma || p->has_recruitment)
+        return FES_OK;
+    for (size_t i = 0; i < tr->n; i++)
+        if (!isnan(tr->current_ma[i]))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "pulse %zu at %.9g ms gives a current (%.9g mA) but the "
+                                 "model has no recruitment curve",
+                                 i + 1, tr->t_ms[i], tr->current_ma[i]);
+    return FES_OK;
+}
+
+/* Play pulses of tr up to and including time t, then integrate to t. */
+HOT void play_to(kern *k, const kconst *kc, const fes_train *tr, const fes_params *p,
+                 size_t *next, double t, int fat)
+{
+    while (*next < tr->n && tr->t_ms[*next] <= t) {
+        kadvance(k, kc, tr->t_ms[*next], fat);
+        kpulse(k, kc, fes_train_pulse_scale(tr, *next, p));
+        (*next)++;
+    }
+    kadvance(k, kc, t, fat);
+}
+
+HOT void eval_loop(kern *k, const kconst *kc, const fes_train *tr, const fes_params *p,
+                   const double *t_ms, size_t n, double *force_n, double *cn, int fat)
+{
+    size_t next = 0;
+    for (size_t i = 0; i < n; i++) {
+        double t = t_ms[i];
+        if (t < 0) {
+            force_n[i] = 0.0;
+            if (cn)
+                cn[i] = 0.0;
+            continue;
+        }
+        play_to(k, kc, tr, p, &next, t, fat);
+        force_n[i] = k->F;
+        if (cn)
+            cn[i] = k->c;
+    }
+}
+
+int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, const double *t_ms,
+                 size_t n, double *force_n, double *cn, fes_error *err)
+{
+    fes_sim s;
+    int rc = fes_sim_init(&s, p, dt_max_ms, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = fes_sim_check_train(p, tr, err)) < 0)
+        return rc;
+    double prev = -FES_INF;
+    for (size_t i = 0; i < n; i++) {
+        if (!(t_ms[i] >= prev && t_ms[i] <= 10.0 * FES_TRAIN_MAX_MS))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "sample time %.9g ms: times must be finite and non-decreasing",
+                                 t_ms[i]);
+        prev = t_ms[i];
+    }
+    kconst kc;
+    kern k;
+    kconst_load(&kc, &s);
+    kern_load(&k, &s);
+    if (p->has_fatigue)
+        eval_loop(&k, &kc, tr, p, t_ms, n, force_n, cn, 1);
+    else
+        eval_loop(&k, &kc, tr, p, t_ms, n, force_n, cn, 0);
+    if (!kern_finite(&k))
+        return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
+                             "the force became non-finite: parameters too extreme");
+    return FES_OK;
+}
+
+int fes_run_init(fes_run *r, const fes_params *p, const fes_train *tr, double dt_max_ms,
+                 double sample_ms, double until_ms, fes_error *err)
+{
+    memset(r, 0, sizeof *r);
+    int rc = fes_sim_init(&r->sim, p, dt_max_ms, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = fes_sim_check_train(p, tr, err)) < 0)
+        return rc;
+    if (!(isfinite(sample_ms) && sample_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "sample interval %.9g ms: must be finite and > 0", sample_ms);
+    double end = tr->end_ms;
+    if (!isnan(until_ms)) {
+        if (!(isfinite(until_ms) && until_ms >= 0 && until_ms <= FES_TRAIN_MAX_MS))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "end time %.9g ms: must be finite, >= 0 and <= %.0f", until_ms,
+                                 FES_TRAIN_MAX_MS);
+        end = until_ms;
+    }
+    double q = floor(end / sample_ms * (1.0 + 1e-9) + 1e-9);
+    if (q + 1.0 > (double)FES_RUN_MAX_SAMPLES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%.0f samples of %.9g ms up to %.9g ms: the limit is %u rows",
+                             q + 1.0, sample_ms, end, FES_RUN_MAX_SAMPLES);
+    r->train = tr;
+    r->sample_ms = sample_ms;
+    r->n = (size_t)q + 1;
+    return FES_OK;
+}
+
+int fes_run_next(fes_run *r, fes_sample *out)
+{
+    if (r->k >= r->n)
+        return FES_OK;
+    fes_sim *s = &r->sim;
+    double t = (double)r->k * r->sample_ms;
+    kconst kc;
+    kern k;
+    kconst_load(&kc, s);
+    kern_load(&k, s);
+    if (s->p.has_fatigue)
+        play_to(&k, &kc, r->train, &s->p, &r->next, t, 1);
+    else
+        play_to(&k, &kc, r->train, &s->p, &r->next, t, 0);
+    kern_store(&k, s);
+    if (!kern_finite(&k))
+        return FES_FAIL(FES_ERANGE);
+    out->t_ms = t;
+    out->cn = s->cn;
+    out->force_n = s->F;
+    out->stim = fes_sim_stim(s);
+    out->A = s->A;
+    out->tau1_ms = s->tau1_ms;
+    out->Km = s->Km;
+    r->k++;
+    return FES_CONTINUE;
+}

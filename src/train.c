@@ -1,0 +1,359 @@
+/*
+ * train.c - pulse trains and the SPEC grammar (DESIGN.md section 4).
+ *
+ * CFT/VFT/DFT after Ding et al. 2000 (J Appl Physiol 88:917).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fes/train.h"
+#include "fes_internal.h"
+
+/* A pulse whose offset is within this relative distance of D counts as at
+ * D, so it is not kept: k*N < D must not flip on the last bit of rounding. */
+#define OFFSET_RTOL 1e-12
+
+fes_train *fes_train_alloc(void)
+{
+    fes_train *tr = fes_calloc(1, sizeof *tr);
+    return tr;
+}
+
+void fes_train_free(fes_train *tr)
+{
+    if (!tr)
+        return;
+    fes_free(tr->t_ms);
+    fes_free(tr->alpha);
+    fes_free(tr->current_ma);
+    fes_free(tr);
+}
+
+void fes_train_clear(fes_train *tr)
+{
+    tr->n = 0;
+    tr->end_ms = 0.0;
+}
+
+static int grow(fes_train *tr, size_t need)
+{
+    if (need <= tr->cap)
+        return FES_OK;
+    size_t cap = tr->cap ? tr->cap : 64;
+    while (cap < need)
+        cap *= 2;
+    double *t = fes_realloc(tr->t_ms, cap * sizeof *t);
+    if (!t)
+        return FES_FAIL(FES_ENOMEM);
+    tr->t_ms = t;
+    double *a = fes_realloc(tr->alpha, cap * sizeof *a);
+    if (!a)
+        return FES_FAIL(FES_ENOMEM);
+    tr->alpha = a;
+    if (tr->current_ma) {
+        double *c = fes_realloc(tr->current_ma, cap * sizeof *c);
+        if (!c)
+            return FES_FAIL(FES_ENOMEM);
+        tr->current_ma = c;
+    }
+    tr->cap = cap;
+    return FES_OK;
+}
+
+int fes_train_add_pulse(fes_train *tr, double t_ms, double alpha, double current_ma,
+                        fes_error *err)
+{
+    if (!isfinite(t_ms) || t_ms < 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse time %.9g ms: must be finite and >= 0", t_ms);
+    if (t_ms > FES_TRAIN_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse time %.9g ms: trains are limited to %.0f ms", t_ms,
+                             FES_TRAIN_MAX_MS);
+    if (tr->n > 0 && !(t_ms > tr->t_ms[tr->n - 1]))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse time %.9g ms: not after the previous pulse (%.9g ms)", t_ms,
+                             tr->t_ms[tr->n - 1]);
+    if (!isfinite(alpha) || alpha < 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse amplitude scale %.9g at %.9g ms: must be finite and >= 0",
+                             alpha, t_ms);
+    if (!isnan(current_ma) && !(isfinite(current_ma) && current_ma >= 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse current %.9g mA at %.9g ms: must be finite and >= 0",
+                             current_ma, t_ms);
+    if (tr->n >= FES_TRAIN_MAX_PULSES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "train has more than %u pulses", FES_TRAIN_MAX_PULSES);
+    int rc = grow(tr, tr->n + 1);
+    if (rc < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    if (!isnan(current_ma) && !tr->current_ma) {
+        tr->current_ma = fes_malloc(tr->cap * sizeof *tr->current_ma);
+        if (!tr->current_ma)
+            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        for (size_t i = 0; i < tr->n; i++)
+            tr->current_ma[i] = FES_NAN;
+    }
+    tr->t_ms[tr->n] = t_ms;
+    tr->alpha[tr->n] = alpha;
+    if (tr->current_ma)
+        tr->current_ma[tr->n] = current_ma;
+    tr->n++;
+    if (tr->end_ms < t_ms)
+        tr->end_ms = t_ms;
+    return FES_OK;
+}
+
+static int check_nd(const char *what, double period_ms, double dur_ms, fes_error *err)
+{
+    if (!(isfinite(period_ms) && period_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%s period %.9g ms: must be finite and > 0", what, period_ms);
+    if (!(isfinite(dur_ms) && dur_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%s duration %.9g ms: must be finite and > 0", what, dur_ms);
+    return FES_OK;
+}
+
+static int check_end(const fes_train *tr, double dur_ms, fes_error *err)
+{
+    if (tr->end_ms + dur_ms > FES_TRAIN_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "train would last %.9g ms: the limit is %.0f ms",
+                             tr->end_ms + dur_ms, FES_TRAIN_MAX_MS);
+    return FES_OK;
+}
+
+/* Pulses of one periodic segment: offsets first + k*period (k = 0, 1, ...)
+ * below dur; with doublet != 0, each also gets a partner `doublet` ms later
+ * (if its offset is also below dur). `lead` adds a single pulse at offset 0
+ * before the series (VFT's initial doublet partner). */
+static int add_periodic(fes_train *tr, double first, double period_ms, double dur_ms,
+                        double doublet, int lead, fes_error *err)
+{
+    double t0 = tr->end_ms;
+    double lim = dur_ms * (1.0 - OFFSET_RTOL);
+    double count = floor((dur_ms - first) / period_ms) + 2.0;
+    if (count * (doublet > 0 ? 2.0 : 1.0) > (double)FES_TRAIN_MAX_PULSES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "segment would have more than %u pulses", FES_TRAIN_MAX_PULSES);
+    int rc;
+    if (lead && 0.0 < lim && (rc = fes_train_add_pulse(tr, t0, 1.0, FES_NAN, err)) < 0)
+        return rc;
+    for (size_t k = 0;; k++) {
+        double off = first + (double)k * period_ms;
+        if (!(off < lim))
+            break;
+        if ((rc = fes_train_add_pulse(tr, t0 + off, 1.0, FES_NAN, err)) < 0)
+            return rc;
+        if (doublet > 0 && off + doublet < lim &&
+            (rc = fes_train_add_pulse(tr, t0 + off + doublet, 1.0, FES_NAN, err)) < 0)
+            return rc;
+    }
+    tr->end_ms = t0 + dur_ms;
+    return FES_OK;
+}
+
+int fes_train_add_cft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
+{
+    int rc = check_nd("cft", period_ms, dur_ms, err);
+    if (rc < 0 || (rc = check_end(tr, dur_ms, err)) < 0)
+        return rc;
+    return add_periodic(tr, 0.0, period_ms, dur_ms, 0.0, 0, err);
+}
+
+int fes_train_add_vft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
+{
+    int rc = check_nd("vft", period_ms, dur_ms, err);
+    if (rc < 0 || (rc = check_end(tr, dur_ms, err)) < 0)
+        return rc;
+    return add_periodic(tr, FES_DOUBLET_MS, period_ms, dur_ms, 0.0, 1, err);
+}
+
+int fes_train_add_dft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
+{
+    int rc = check_nd("dft", period_ms, dur_ms, err);
+    if (rc < 0 || (rc = check_end(tr, dur_ms, err)) < 0)
+        return rc;
+    if (!(period_ms > FES_DOUBLET_MS))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "dft period %.9g ms: must exceed the doublet interval (5 ms)",
+                             period_ms);
+    return add_periodic(tr, 0.0, period_ms, dur_ms, FES_DOUBLET_MS, 0, err);
+}
+
+int fes_train_add_rest(fes_train *tr, double dur_ms, fes_error *err)
+{
+    if (!(isfinite(dur_ms) && dur_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "rest duration %.9g ms: must be finite and > 0", dur_ms);
+    int rc = check_end(tr, dur_ms, err);
+    if (rc < 0)
+        return rc;
+    tr->end_ms += dur_ms;
+    return FES_OK;
+}
+
+int fes_train_append(fes_train *tr, const fes_train *src, fes_error *err)
+{
+    if (src->n > 0 && src->t_ms[0] < tr->end_ms)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse at %.9g ms comes before the end of the previous "
+                             "segment (%.9g ms); file pulse times are absolute",
+                             src->t_ms[0], tr->end_ms);
+    for (size_t i = 0; i < src->n; i++) {
+        double c = src->current_ma ? src->current_ma[i] : FES_NAN;
+        int rc = fes_train_add_pulse(tr, src->t_ms[i], src->alpha[i], c, err);
+        if (rc < 0)
+            return rc;
+    }
+    if (src->end_ms > tr->end_ms)
+        tr->end_ms = src->end_ms;
+    return FES_OK;
+}
+
+int fes_train_set_end(fes_train *tr, double end_ms, fes_error *err)
+{
+    if (!isfinite(end_ms) || end_ms < 0 || end_ms > FES_TRAIN_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "end %.9g ms: must be finite, >= 0 and <= %.0f", end_ms,
+                             FES_TRAIN_MAX_MS);
+    if (tr->n > 0 && end_ms < tr->t_ms[tr->n - 1])
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "end %.9g ms is before the last pulse (%.9g ms)", end_ms,
+                             tr->t_ms[tr->n - 1]);
+    tr->end_ms = end_ms;
+    return FES_OK;
+}
+
+/* ---- SPEC parser ---- */
+
+/* Parse a whole field [s, e) as a finite double. Returns 0 on success. */
+static int parse_number(const char *s, const char *e, double *out)
+{
+    char buf[64];
+    size_t n = (size_t)(e - s);
+    if (n == 0 || n >= sizeof buf)
+        return -1;
+    memcpy(buf, s, n);
+    buf[n] = '\0';
+    /* strtod accepts leading spaces, hex floats, "inf" and "nan": refuse the
+     * forms a user would not mean. */
+    for (size_t i = 0; i < n; i++) {
+        char c = buf[i];
+        if (!((c >= '0' && c <= '9') || c == '.' || c == 'e' || c == 'E' || c == '+' ||
+              c == '-'))
+            return -1;
+    }
+    errno = 0;
+    char *end;
+    double v = strtod(buf, &end);
+    if (*end != '\0' || errno == ERANGE || !isfinite(v))
+        return -1;
+    *out = v;
+    return 0;
+}
+
+static int spec_error(fes_error *err, int code, size_t pos, const char *seg, size_t seglen,
+                      const char *why)
+{
+    return fes_error_set(err, FES_FAIL(code), NULL, 0, "train segment %zu '%.*s': %s", pos,
+                         (int)(seglen > 200 ? 200 : seglen), seg, why);
+}
+
+static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
+                         fes_train_loader_fn load, void *ctx, fes_error *err)
+{
+    const char *e = s + len;
+    if (len == 0)
+        return spec_error(err, FES_EPARSE, pos, s, len, "empty segment");
+    if (len > 5 && strncmp(s, "file:", 5) == 0) {
+        char path[4096];
+        if (len - 5 >= sizeof path)
+            return spec_error(err, FES_EPARSE, pos, s, len, "path too long");
+        memcpy(path, s + 5, len - 5);
+        path[len - 5] = '\0';
+        if (!load)
+            return spec_error(err, FES_EINVAL, pos, s, len, "file segments are not allowed here");
+        fes_train *f = fes_train_alloc();
+        if (!f)
+            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        int rc = load(path, f, ctx, err);
+        if (rc >= 0) {
+            fes_error sub;
+            fes_error_clear(&sub);
+            rc = fes_train_append(tr, f, &sub);
+            if (rc < 0)
+                fes_error_set(err, rc, path, 0, "%s", sub.msg);
+        }
+        fes_train_free(f);
+        return rc;
+    }
+    const char *colon = memchr(s, ':', len);
+    if (!colon)
+        return spec_error(err, FES_EPARSE, pos, s, len,
+                          "expected cftN:D, vftN:D, dftN:D, rest:D or file:PATH");
+    double d;
+    if (parse_number(colon + 1, e, &d) < 0)
+        return spec_error(err, FES_EPARSE, pos, s, len,
+                          "duration is not a finite number (ms)");
+    if (!(d > 0))
+        return spec_error(err, FES_EINVAL, pos, s, len, "duration must be > 0 ms");
+    size_t kl = (size_t)(colon - s);
+    fes_error sub;
+    fes_error_clear(&sub);
+    int rc;
+    if (kl == 4 && strncmp(s, "rest", 4) == 0) {
+        rc = fes_train_add_rest(tr, d, &sub);
+    } else if (kl > 3 && (strncmp(s, "cft", 3) == 0 || strncmp(s, "vft", 3) == 0 ||
+                          strncmp(s, "dft", 3) == 0)) {
+        double n;
+        if (parse_number(s + 3, colon, &n) < 0)
+            return spec_error(err, FES_EPARSE, pos, s, len,
+                              "period is not a finite number (ms)");
+        if (!(n > 0))
+            return spec_error(err, FES_EINVAL, pos, s, len, "period must be > 0 ms");
+        if (s[0] == 'c')
+            rc = fes_train_add_cft(tr, n, d, &sub);
+        else if (s[0] == 'v')
+            rc = fes_train_add_vft(tr, n, d, &sub);
+        else
+            rc = fes_train_add_dft(tr, n, d, &sub);
+    } else {
+        return spec_error(err, FES_EPARSE, pos, s, len,
+                          "expected cftN:D, vftN:D, dftN:D, rest:D or file:PATH");
+    }
+    if (rc < 0)
+        return spec_error(err, rc, pos, s, len, sub.msg);
+    return FES_OK;
+}
+
+int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load, void *ctx,
+                    fes_error *err)
+{
+    if (!spec || !*spec) {
+        fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "empty train spec");
+        return FES_EPARSE;
+    }
+    const char *s = spec;
+    size_t pos = 1;
+    for (;;) {
+        const char *comma = strchr(s, ',');
+        size_t len = comma ? (size_t)(comma - s) : strlen(s);
+        int rc = parse_segment(tr, s, len, pos, load, ctx, err);
+        if (rc < 0) {
+            fes_train_clear(tr);
+            return rc;
+        }
+        if (!comma)
+            break;
+        s = comma + 1;
+        pos++;
+    }
+    return FES_OK;
+}

@@ -1,0 +1,85 @@
+/*
+ * test_util.c - see test_util.h.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _POSIX_C_SOURCE 200809L
+#include "test_util.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+void fes_assert_rel_impl(double actual, double expected, double rtol, const char *expr,
+                         const char *file, int line)
+{
+    double diff = fabs(actual - expected);
+    if (!(diff <= rtol * fabs(expected)) && !(actual == expected)) {
+        fail_msg("%s:%d: %s = %.17g, expected %.17g (rel err %.3g > %.3g)", file, line, expr,
+                 actual, expected, expected != 0 ? diff / fabs(expected) : diff, rtol);
+    }
+}
+
+void fes_assert_abs_impl(double actual, double expected, double atol, const char *expr,
+                         const char *file, int line)
+{
+    double diff = fabs(actual - expected);
+    if (!(diff <= atol)) {
+        fail_msg("%s:%d: %s = %.17g, expected %.17g (abs err %.3g > %.3g)", file, line, expr,
+                 actual, expected, diff, atol);
+    }
+}
+
+const char *fes_fixture(const char *name)
+{
+    static char buf[4096];
+    snprintf(buf, sizeof buf, "%s/%s", FES_FIXTURES, name);
+    return buf;
+}
+
+static char scratch_dir[256];
+
+static void remove_scratch(void)
+{
+    if (scratch_dir[0]) {
+        char cmd[512];
+        snprintf(cmd, sizeof cmd, "rm -rf '%s'", scratch_dir);
+        if (system(cmd) != 0) {
+            /* nothing more to do at exit */
+        }
+    }
+}
+
+const char *fes_scratch_file(const char *name, const char *text)
+{
+    static char bufs[8][4096];
+    static int slot;
+    if (!scratch_dir[0]) {
+        const char *tmp = getenv("TMPDIR");
+        snprintf(scratch_dir, sizeof scratch_dir, "%s/fes-test-XXXXXX", tmp ? tmp : "/tmp");
+        if (!mkdtemp(scratch_dir)) {
+            fail_msg("mkdtemp failed");
+        }
+        atexit(remove_scratch);
+    }
+    char *buf = bufs[slot];
+    slot = (slot + 1) % 8;
+    snprintf(buf, 4096, "%s/%s", scratch_dir, name);
+    if (text) {
+        FILE *f = fopen(buf, "wb");
+        if (!f)
+            fail_msg("cannot write %s", buf);
+        fputs(text, f);
+        fclose(f);
+    }
+    return buf;
+}
+
+double fes_test_scale(void)
+{
+    const char *s = getenv("FES_TEST_SCALE");
+    double v = s ? atof(s) : 1.0;
+    return v > 0 ? v : 1.0;
+}
