@@ -71,9 +71,10 @@ endif()
 file(GLOB FES_BENCHES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bench/bench_*.c)
 foreach(src ${FES_BENCHES})
   get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src})
+  add_executable(${name} ${src} ${PROJECT_SOURCE_DIR}/tests/ref_ding.c)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src
-                                             ${PROJECT_SOURCE_DIR}/bench)
+                                             ${PROJECT_SOURCE_DIR}/bench
+                                             ${PROJECT_SOURCE_DIR}/tests)
   target_compile_options(${name} PRIVATE ${FES_WARNINGS})
   target_link_libraries(${name} PRIVATE fes)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
@@ -84,7 +85,8 @@ endforeach()
 if(FES_BUILD_TESTS)
   enable_testing()
   find_package(cmocka CONFIG REQUIRED)
-  add_library(fes_testutil STATIC ${PROJECT_SOURCE_DIR}/tests/test_util.c)
+  add_library(fes_testutil STATIC ${PROJECT_SOURCE_DIR}/tests/test_util.c
+              ${PROJECT_SOURCE_DIR}/tests/ref_ding.c)
   target_include_directories(fes_testutil PUBLIC ${PROJECT_SOURCE_DIR}/tests
     ${PROJECT_SOURCE_DIR}/src ${CMOCKA_INCLUDE_DIR})
   target_compile_definitions(fes_testutil PUBLIC
@@ -104,8 +106,14 @@ if(FES_BUILD_TESTS)
     set_tests_properties(${name} PROPERTIES LABELS unit)
   endforeach()
 
+  # An independent reference solver for the CLI tests (rk8pd).
+  add_executable(fes_refsim ${PROJECT_SOURCE_DIR}/tests/tools/refsim.c)
+  target_link_libraries(fes_refsim PRIVATE fes_testutil)
+  set_target_properties(fes_refsim PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                        ${PROJECT_BINARY_DIR}/tests)
+
   # CLI tests: every tests/cli/*.sh is one ctest test, run by bash with
-  # FES (the binary), FIXTURES and a private scratch directory.
+  # FES (the binary), REFSIM, FIXTURES and a private scratch directory.
   if(FES_BUILD_CLI)
     file(GLOB FES_CLI_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cli/*.sh)
     foreach(script ${FES_CLI_TESTS})
@@ -117,7 +125,7 @@ if(FES_BUILD_TESTS)
       endif()
       add_test(NAME ${tname} COMMAND bash ${script})
       set_tests_properties(${tname} PROPERTIES LABELS cli
-        ENVIRONMENT "FES=$<TARGET_FILE:fes_cli>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
+        ENVIRONMENT "FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
     endforeach()
   endif()
 endif()

@@ -1,12 +1,14 @@
 /*
  * cli.h - what the subcommands of fes share: exit codes, the command table
- * entry, option-value parsing with messages that name the option.
+ * entry, option parsing with messages that name the option and the value.
  *
  * SPDX-License-Identifier: MIT
  */
 #ifndef FES_CLI_H
 #define FES_CLI_H
 
+#include <getopt.h>
+#include <stddef.h>
 #include <stdio.h>
 
 #include "fes/base.h"
@@ -19,5 +21,51 @@ struct fes_cmd {
     int (*run)(int argc, char **argv); /* returns the process exit code */
     const char *summary;               /* one line for `fes help` */
 };
+
+/* The subcommands (one file each). */
+int cmd_simulate(int argc, char **argv);
+
+/* Print "fes <cmd>: <message>" to stderr. */
+void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+/* Print a library error as "fes <cmd>: <source>:<line>: <msg>". */
+void cli_error(const char *cmd, const fes_error *err);
+
+/* Exit code for a library status: 2 for bad input (EINVAL, EPARSE, EIO on
+ * input, ERANGE), 1 for internal failures (ENOMEM, EBADFUNC, ...). */
+int cli_exit_code(int status);
+
+/*
+ * Parse helpers: on failure they print a message naming the option and the
+ * value and return -1; 0 on success.
+ */
+int cli_double(const char *cmd, const char *opt, const char *s, double *out);
+/* A finite number > lo (strict) or >= lo (inclusive), with unit for the message. */
+int cli_double_min(const char *cmd, const char *opt, const char *s, double lo, int inclusive,
+                   const char *unit, double *out);
+int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t hi,
+             size_t *out);
+int cli_u64(const char *cmd, const char *opt, const char *s, unsigned long long *out);
+
+/*
+ * Option loop support. cli_getopt wraps getopt_long with opterr = 0 and
+ * turns unknown options, missing values and stray positional arguments into
+ * one clear message: it returns the option's val, -1 at the end, or '?'
+ * after printing the error (the caller then exits 2). `seen` (one byte per
+ * option index, zeroed by the caller) rejects an option given twice unless
+ * its index is in `repeatable` (a string of option val characters).
+ */
+typedef struct cli_opts {
+    const char *cmd;
+    const char *shortopts;
+    const struct option *longopts;
+    const char *repeatable;
+    unsigned char seen[256];
+} cli_opts;
+
+int cli_getopt(cli_opts *o, int argc, char **argv);
+
+/* Write a double with 10 significant digits (CSV traces). */
+void cli_put_num(FILE *f, double v);
 
 #endif

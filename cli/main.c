@@ -7,10 +7,12 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/io.h"
 
 static int cmd_help(int argc, char **argv);
 
 static const struct fes_cmd commands[] = {
+    {"simulate", cmd_simulate, "integrate the muscle model for a stimulation train"},
     {"help", cmd_help, "show help for a command"},
 };
 
@@ -49,6 +51,7 @@ static int cmd_help(int argc, char **argv)
 
 int main(int argc, char **argv)
 {
+    fes_io_init();
     if (argc < 2) {
         usage(stderr);
         return FES_EXIT_USAGE;

@@ -48,7 +48,7 @@ typedef struct kern {
     double a0, k0;       /* force coefficients at t (fatigue off) */
     double A, tau1, Km;  /* fatigue states */
     double t_prev;
-    size_t npulses;
+    size_t npulses, nsteps;
     double hc, dec, dech; /* step whose decay factors are cached */
     double dtpc, efac;    /* pulse interval whose exp(-dt/tau_c) is cached */
 } kern;
@@ -84,6 +84,7 @@ static void kern_load(kern *k, const fes_sim *s)
     k->Km = s->Km;
     k->t_prev = s->t_prev_ms;
     k->npulses = s->n_pulses;
+    k->nsteps = s->n_steps;
     k->hc = s->h_cached;
     k->dec = s->dec;
     k->dech = s->dec_half;
@@ -104,6 +105,7 @@ static void kern_store(const kern *k, fes_sim *s)
     s->Km = k->Km;
     s->t_prev_ms = k->t_prev;
     s->n_pulses = k->npulses;
+    s->n_steps = k->nsteps;
     s->h_cached = k->hc;
     s->dec = k->dec;
     s->dec_half = k->dech;
@@ -231,6 +233,7 @@ HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
             step_fatigue(k, kc, h);
         else
             step_plain(k, kc, h);
+        k->nsteps++;
         if (last)
             break;
         now += h;
@@ -294,6 +297,7 @@ void fes_sim_reset(fes_sim *s)
     s->Km = s->p.Km;
     s->t_prev_ms = 0.0;
     s->n_pulses = 0;
+    s->n_steps = 0;
     s->a_now = 0.0;                 /* A x at C_N = 0 */
     s->k_now = 1.0 / s->p.tau1_ms; /* 1/(tau1 + tau2 x) at C_N = 0 */
 }

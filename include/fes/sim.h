@@ -58,6 +58,7 @@ typedef struct fes_sim {
     double Km;           /* [-] current Km (fatigue state) */
     double t_prev_ms;    /* [ms] time of the previous pulse */
     size_t n_pulses;     /* pulses delivered so far */
+    size_t n_steps;      /* RK4 steps taken so far (diagnostics) */
     double inv_tau_c;    /* [1/ms] 1/tau_c */
     double h_cached;     /* [ms] step whose decay factors are cached */
     double dec;          /* exp(-h_cached/tau_c) */

@@ -1,0 +1,100 @@
+/*
+ * bench_sim.c - speed of the simulator on the paper's 3 s identification
+ * protocol (cft80:1000,rest:500,cft30:1000,rest:500) for both presets, beside
+ * the accuracy reached against GSL's rk8pd at 1e-12 on the 1 ms grid; and a
+ * five-minute fatigue session (1 s on / 1 s off CFT30).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "bench_util.h"
+
+#include <math.h>
+#include <stdio.h>
+
+#include "fes/sim.h"
+#include "ref_ding.h"
+
+#define N 3001
+
+static double t[N], f[N], fr[N];
+
+static void bench_protocol(const char *preset)
+{
+    fes_params p;
+    fes_params_preset(preset, &p);
+    fes_train *tr = fes_train_alloc();
+    fes_train_parse(tr, "cft80:1000,rest:500,cft30:1000,rest:500", NULL, NULL, NULL);
+    for (size_t k = 0; k < N; k++)
+        t[k] = (double)k;
+    /* accuracy */
+    fes_sim_eval(&p, tr, 0, t, N, f, NULL, NULL);
+    ref_ding_eval(&p, tr, t, N, fr, NULL, 1e-12);
+    double err = 0;
+    for (size_t k = 0; k < N; k++)
+        if (fabs(f[k] - fr[k]) > err)
+            err = fabs(f[k] - fr[k]);
+    /* steps per simulation, through the stepper */
+    fes_sim s;
+    fes_sim_init(&s, &p, 0, NULL);
+    size_t next = 0;
+    for (size_t k = 0; k < N; k++) {
+        while (next < tr->n && tr->t_ms[next] <= t[k]) {
+            fes_sim_advance(&s, tr->t_ms[next]);
+            fes_sim_pulse(&s, 1.0);
+            next++;
+        }
+        fes_sim_advance(&s, t[k]);
+    }
+    size_t steps = s.n_steps;
+    /* speed: median of 15 batches of 400 simulations */
+    double batch[15], sink = 0;
+    for (int b = 0; b < 15; b++) {
+        double t0 = bench_now_s();
+        for (int r = 0; r < 400; r++) {
+            fes_sim_eval(&p, tr, 0, t, N, f, NULL, NULL);
+            sink += f[N / 2];
+        }
+        batch[b] = (bench_now_s() - t0) / 400;
+    }
+    double sec = bench_median(batch, 15);
+    printf("sim %-8s protocol 3000 ms: %.1f us/sim, %.0f sims/s, %.1f ns/step (%zu steps), "
+           "max |F - rk8pd| %.2e N%s\n",
+           preset, sec * 1e6, 1.0 / sec, sec * 1e9 / (double)steps, steps, err,
+           sink > 0 ? "" : " ");
+    fes_train_free(tr);
+}
+
+static void bench_fatigue_session(void)
+{
+    fes_params p;
+    fes_params_preset("ding2003-fatigue", &p);
+    fes_train *tr = fes_train_alloc();
+    for (int i = 0; i < 150; i++) {
+        fes_train_add_cft(tr, 30.0, 1000.0, NULL);
+        fes_train_add_rest(tr, 1000.0, NULL);
+    }
+    fes_run r;
+    fes_sample row;
+    double times[5];
+    double a_end = 0;
+    for (int b = 0; b < 5; b++) {
+        double t0 = bench_now_s();
+        fes_run_init(&r, &p, tr, 0, 1.0, (double)NAN, NULL);
+        while (fes_run_next(&r, &row) == FES_CONTINUE) {
+        }
+        times[b] = bench_now_s() - t0;
+        a_end = row.A;
+    }
+    printf("sim fatigue 5 min (1 s on/1 s off CFT30, 300001 samples): %.1f ms, A %.4f -> %.4f "
+           "N/ms\n",
+           bench_median(times, 5) * 1e3, p.A, a_end);
+    fes_train_free(tr);
+}
+
+int main(void)
+{
+    bench_protocol("paper");
+    bench_protocol("ding2003");
+    bench_fatigue_session();
+    return 0;
+}

@@ -1,0 +1,164 @@
+/*
+ * cli.c - option parsing and messages shared by the subcommands.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+
+void cli_msg(const char *cmd, const char *fmt, ...)
+{
+    va_list ap;
+    fprintf(stderr, "fes %s: ", cmd);
+    va_start(ap, fmt);
+    vfprintf(stderr, fmt, ap);
+    va_end(ap);
+    fputc('\n', stderr);
+}
+
+void cli_error(const char *cmd, const fes_error *err)
+{
+    char buf[1024];
+    fes_error_format(err, buf, sizeof buf);
+    fprintf(stderr, "fes %s: %s\n", cmd, buf);
+}
+
+int cli_exit_code(int status)
+{
+    switch (status) {
+    case FES_EINVAL:
+    case FES_EPARSE:
+    case FES_EIO:
+    case FES_ERANGE:
+        return FES_EXIT_USAGE;
+    default:
+        return status < 0 ? FES_EXIT_FAIL : FES_EXIT_OK;
+    }
+}
+
+static int is_number_text(const char *s)
+{
+    for (const char *p = s; *p; p++)
+        if (!((*p >= '0' && *p <= '9') || *p == '.' || *p == 'e' || *p == 'E' || *p == '+' ||
+              *p == '-'))
+            return 0;
+    return *s != '\0';
+}
+
+int cli_double(const char *cmd, const char *opt, const char *s, double *out)
+{
+    errno = 0;
+    char *end;
+    double v = is_number_text(s) ? strtod(s, &end) : 0.0;
+    if (!is_number_text(s) || *end != '\0') {
+        cli_msg(cmd, "%s: '%s' is not a number", opt, s);
+        return -1;
+    }
+    if (!isfinite(v) || (errno == ERANGE && fabs(v) > 1.0)) {
+        cli_msg(cmd, "%s: '%s' is out of range", opt, s);
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+int cli_double_min(const char *cmd, const char *opt, const char *s, double lo, int inclusive,
+                   const char *unit, double *out)
+{
+    double v;
+    if (cli_double(cmd, opt, s, &v) < 0)
+        return -1;
+    if (inclusive ? !(v >= lo) : !(v > lo)) {
+        cli_msg(cmd, "%s: %s must be %s %g%s%s", opt, s, inclusive ? ">=" : ">", lo,
+                unit[0] ? " " : "", unit);
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+int cli_u64(const char *cmd, const char *opt, const char *s, unsigned long long *out)
+{
+    const char *p = s;
+    if (!*p) {
+        cli_msg(cmd, "%s: empty value", opt);
+        return -1;
+    }
+    for (; *p; p++)
+        if (*p < '0' || *p > '9') {
+            cli_msg(cmd, "%s: '%s' is not a non-negative integer", opt, s);
+            return -1;
+        }
+    errno = 0;
+    unsigned long long v = strtoull(s, NULL, 10);
+    if (errno == ERANGE) {
+        cli_msg(cmd, "%s: '%s' is out of range", opt, s);
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t hi, size_t *out)
+{
+    unsigned long long v;
+    if (cli_u64(cmd, opt, s, &v) < 0)
+        return -1;
+    if (v < lo || v > hi) {
+        cli_msg(cmd, "%s: %s is out of range [%zu, %zu]", opt, s, lo, hi);
+        return -1;
+    }
+    *out = (size_t)v;
+    return 0;
+}
+
+int cli_getopt(cli_opts *o, int argc, char **argv)
+{
+    opterr = 0;
+    int idx = -1;
+    int c = getopt_long(argc, argv, o->shortopts, o->longopts, &idx);
+    if (c == -1) {
+        if (optind < argc) {
+            cli_msg(o->cmd, "unexpected argument '%s'; see 'fes %s --help'", argv[optind],
+                    o->cmd);
+            return '?';
+        }
+        return -1;
+    }
+    if (c == '?') {
+        const char *bad = argv[optind - 1];
+        if (optopt && optopt != '?')
+            cli_msg(o->cmd, "unknown option '-%c'; see 'fes %s --help'", optopt, o->cmd);
+        else
+            cli_msg(o->cmd, "unknown option '%s'; see 'fes %s --help'", bad, o->cmd);
+        return '?';
+    }
+    if (c == ':') {
+        cli_msg(o->cmd, "option '%s' needs a value", argv[optind - 1]);
+        return '?';
+    }
+    unsigned char uc = (unsigned char)c;
+    if (o->seen[uc] && !(o->repeatable && strchr(o->repeatable, c))) {
+        const char *name = NULL;
+        for (const struct option *lo = o->longopts; lo && lo->name; lo++)
+            if (lo->val == c)
+                name = lo->name;
+        if (name)
+            cli_msg(o->cmd, "option '--%s' given twice", name);
+        else
+            cli_msg(o->cmd, "option '-%c' given twice", c);
+        return '?';
+    }
+    o->seen[uc] = 1;
+    return c;
+}
+
+void cli_put_num(FILE *f, double v)
+{
+    fprintf(f, "%.10g", v);
+}

@@ -1,0 +1,132 @@
+/*
+ * cmd_simulate.c - `fes simulate`: the force of a muscle model driven by a
+ * pulse train, sampled on a uniform grid, as CSV.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "fes/io.h"
+#include "fes/sim.h"
+
+static const char usage[] =
+    "usage: fes simulate --model MODEL --train SPEC [--dt MS] [--sample MS]\n"
+    "                    [--until MS] [-o OUT.csv]\n"
+    "\n"
+    "Integrate Ding's muscle model for a stimulation train and write the\n"
+    "force as CSV: t_ms,cn,force_n (plus a_n_per_ms,tau1_ms,km with fatigue),\n"
+    "one row every --sample ms from 0 to the end of the train.\n"
+    "\n"
+    "  --model MODEL  preset (paper, ding2003, ding2003-fatigue, hmed2018) or\n"
+    "                 a JSON file {\"params\": {A, tau1, tau2, Km, R0, tau_c}}\n"
+    "  --train SPEC   segments joined by commas: cftN:D (a pulse every N ms\n"
+    "                 for D ms), vftN:D, dftN:D, rest:D, file:PATH (CSV\n"
+    "                 t_ms[,alpha|current_ma], absolute times)\n"
+    "  --dt MS        largest internal step (default: 1 ms, smaller for fast\n"
+    "                 muscles; error below 1e-4 N); output times never depend on it\n"
+    "  --sample MS    output interval (default 1)\n"
+    "  --until MS     end time instead of the end of the train\n"
+    "  -o FILE        output file (default: standard output); written only\n"
+    "                 when the simulation succeeded\n"
+    "\n"
+    "example: fes simulate --model paper --train cft80:1000,rest:500,cft30:1000,rest:500 -o f.csv\n";
+
+int cmd_simulate(int argc, char **argv)
+{
+    const char *cmd = "simulate";
+    static const struct option longopts[] = {
+        {"model", required_argument, NULL, 'm'}, {"train", required_argument, NULL, 't'},
+        {"dt", required_argument, NULL, 'd'},    {"sample", required_argument, NULL, 's'},
+        {"until", required_argument, NULL, 'u'}, {"output", required_argument, NULL, 'o'},
+        {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
+    cli_opts o = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
+    const char *model = NULL, *spec = NULL, *out = "-";
+    double dt = 0.0, sample = 1.0, until = (double)NAN;
+    int c, rc = FES_EXIT_USAGE;
+    fes_train *tr = NULL;
+    fes_ofile of = {0};
+    fes_error err;
+    fes_error_clear(&err);
+    optind = 1;
+    while ((c = cli_getopt(&o, argc, argv)) != -1) {
+        switch (c) {
+        case 'm': model = optarg; break;
+        case 't': spec = optarg; break;
+        case 'd':
+            if (cli_double_min(cmd, "--dt", optarg, 0, 0, "ms", &dt) < 0)
+                goto cleanup;
+            break;
+        case 's':
+            if (cli_double_min(cmd, "--sample", optarg, 0, 0, "ms", &sample) < 0)
+                goto cleanup;
+            break;
+        case 'u':
+            if (cli_double_min(cmd, "--until", optarg, 0, 1, "ms", &until) < 0)
+                goto cleanup;
+            break;
+        case 'o': out = optarg; break;
+        case 'h': fputs(usage, stdout); return FES_EXIT_OK;
+        default: goto cleanup;
+        }
+    }
+    if (!model || !spec) {
+        cli_msg(cmd, "%s is required; see 'fes simulate --help'", !model ? "--model" : "--train");
+        goto cleanup;
+    }
+    fes_params p;
+    if ((rc = fes_model_load(model, &p, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    if (!(tr = fes_train_alloc())) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    if ((rc = fes_train_from_spec(tr, spec, "--train", &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    fes_run run;
+    if ((rc = fes_run_init(&run, &p, tr, dt, sample, until, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    if ((rc = fes_ofile_open(&of, out, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    fputs(p.has_fatigue ? "t_ms,cn,force_n,a_n_per_ms,tau1_ms,km\n" : "t_ms,cn,force_n\n", of.fp);
+    fes_sample row;
+    while ((rc = fes_run_next(&run, &row)) == FES_CONTINUE) {
+        fprintf(of.fp, "%.10g,%.10g,%.10g", row.t_ms, row.cn, row.force_n);
+        if (p.has_fatigue)
+            fprintf(of.fp, ",%.10g,%.10g,%.10g", row.A, row.tau1_ms, row.Km);
+        fputc('\n', of.fp);
+    }
+    if (rc < 0) {
+        cli_msg(cmd, "the simulation became non-finite at %.9g ms: the parameters are too "
+                     "extreme for the integrator (try a smaller --dt)",
+                row.t_ms + sample);
+        fes_ofile_abort(&of);
+        rc = FES_EXIT_USAGE;
+        goto cleanup;
+    }
+    if ((rc = fes_ofile_commit(&of, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    rc = FES_EXIT_OK;
+cleanup:
+    fes_ofile_abort(&of);
+    fes_train_free(tr);
+    return rc;
+}

@@ -1,0 +1,37 @@
+# Helpers for the CLI tests (sourced, not a test itself).
+# Environment from ctest: FES, REFSIM, FIXTURES, SRCDIR, SCRATCH.
+set -u
+: "${FES:?}" "${SCRATCH:?}"
+rm -rf "$SCRATCH" && mkdir -p "$SCRATCH"
+cd "$SCRATCH" || exit 1
+failures=0
+
+fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
+
+# expect_fail CODE REGEX -- cmd...: exit status CODE, stderr one line matching REGEX.
+expect_fail() {
+  local code=$1 re=$2; shift 3
+  "$@" >"$SCRATCH/out.txt" 2>"$SCRATCH/err.txt"
+  local rc=$?
+  if [[ $rc -ne $code ]]; then fail "$* -> exit $rc, expected $code; stderr: $(cat "$SCRATCH/err.txt")"; return; fi
+  if ! grep -Eq -- "$re" "$SCRATCH/err.txt"; then fail "$* -> stderr '$(cat "$SCRATCH/err.txt")' lacks /$re/"; fi
+  local lines; lines=$(wc -l <"$SCRATCH/err.txt")
+  if [[ $lines -ne 1 ]]; then fail "$* -> $lines lines on stderr, expected 1"; fi
+}
+
+expect_ok() {
+  "$@" >"$SCRATCH/out.txt" 2>"$SCRATCH/err.txt" || fail "$* -> exit $?; stderr: $(cat "$SCRATCH/err.txt")"
+}
+
+no_file() { [[ ! -e $1 ]] || fail "$1 exists but should not"; ls "$(dirname "$1")" | grep -q '\.tmp\.' && fail "temporary file left in $(dirname "$1")"; return 0; }
+
+# max_abs_diff A.csv B.csv COLA COLB: largest |A[colA] - B[colB]| over rows matched by line.
+max_abs_diff() {
+  paste -d, <(tail -n +2 "$1" | cut -d, -f"$3") <(tail -n +2 "$2" | cut -d, -f"$4") |
+    awk -F, 'BEGIN{m=0} {d=$1-$2; if(d<0)d=-d; if(d>m)m=d} END{printf "%.3e\n", m}'
+}
+
+finish() {
+  if [[ $failures -ne 0 ]]; then echo "$failures failure(s)" >&2; exit 1; fi
+  echo ok
+}

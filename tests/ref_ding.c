@@ -1,0 +1,97 @@
+/*
+ * ref_ding.c - see ref_ding.h.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "ref_ding.h"
+
+#include <math.h>
+#include <stdlib.h>
+
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_odeiv2.h>
+
+typedef struct ref_ctx {
+    const fes_params *p;
+    const double *tp; /* pulse times */
+    const double *w;  /* scale_i * R_i of each pulse */
+    size_t np;        /* pulses delivered so far */
+} ref_ctx;
+
+/* y = (C_N, F, A, tau1, Km). */
+static int rhs(double t, const double y[], double dy[], void *vctx)
+{
+    ref_ctx *c = vctx;
+    const fes_params *p = c->p;
+    double sum = 0.0;
+    for (size_t i = 0; i < c->np; i++)
+        sum += c->w[i] * exp(-(t - c->tp[i]) / p->tau_c_ms);
+    dy[0] = sum / p->tau_c_ms - y[0] / p->tau_c_ms;
+    double A = y[2], tau1 = y[3], Km = y[4];
+    double x = y[0] / (Km + y[0]);
+    dy[1] = A * x - y[1] / (tau1 + p->tau2_ms * x);
+    if (p->has_fatigue) {
+        const fes_fatigue *f = &p->fatigue;
+        dy[2] = -(A - p->A) / f->tau_fat_ms + f->alpha_A * y[1];
+        dy[3] = -(tau1 - p->tau1_ms) / f->tau_fat_ms + f->alpha_tau1 * y[1];
+        dy[4] = -(Km - p->Km) / f->tau_fat_ms + f->alpha_Km * y[1];
+    } else {
+        dy[2] = dy[3] = dy[4] = 0.0;
+    }
+    return GSL_SUCCESS;
+}
+
+static int integrate(gsl_odeiv2_system *sys, double *t, double t1, double y[], double tol)
+{
+    if (!(t1 > *t))
+        return 0;
+    gsl_odeiv2_driver *d =
+        gsl_odeiv2_driver_alloc_y_new(sys, gsl_odeiv2_step_rk8pd, 1e-3, tol, tol);
+    int s = gsl_odeiv2_driver_apply(d, t, t1, y);
+    gsl_odeiv2_driver_free(d);
+    return s == GSL_SUCCESS ? 0 : -1;
+}
+
+int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, size_t n,
+                  double *force, double *cn, double tol)
+{
+    gsl_set_error_handler_off();
+    double *w = malloc((tr->n ? tr->n : 1) * sizeof *w);
+    if (!w)
+        return -1;
+    ref_ctx c = {p, tr->t_ms, w, 0};
+    gsl_odeiv2_system sys = {rhs, NULL, 5, &c};
+    double y[5] = {0.0, 0.0, p->A, p->tau1_ms, p->Km};
+    double now = 0.0;
+    int bad = 0;
+    for (size_t k = 0; k < n && !bad; k++) {
+        while (c.np < tr->n && tr->t_ms[c.np] <= t[k]) {
+            size_t i = c.np;
+            if (integrate(&sys, &now, tr->t_ms[i], y, tol) < 0)
+                bad = 1;
+            double scale = tr->alpha[i];
+            if (p->has_recruitment && tr->current_ma && !isnan(tr->current_ma[i])) {
+                const fes_recruitment *r = &p->recruitment;
+                scale = r->ar * (tanh(r->bs_per_ma * (tr->current_ma[i] - r->Is_ma)) + r->cr);
+                if (scale < 0)
+                    scale = 0;
+            }
+            double R = 1.0;
+            if (i > 0) {
+                double R0 = p->R0;
+                if (p->has_fatigue && p->fatigue.r0_follows_km)
+                    R0 = p->R0 + (y[4] - p->Km);
+                R = 1.0 + (R0 - 1.0) * exp(-(tr->t_ms[i] - tr->t_ms[i - 1]) / p->tau_c_ms);
+            }
+            w[i] = scale * R;
+            c.np++;
+        }
+        if (integrate(&sys, &now, t[k], y, tol) < 0)
+            bad = 1;
+        force[k] = y[1];
+        if (cn)
+            cn[k] = y[0];
+    }
+    free(w);
+    return bad ? -1 : 0;
+}
