@@ -10,11 +10,12 @@
 
 #include "cli.h"
 #include "fes/io.h"
+#include "fes/noise.h"
 #include "fes/sim.h"
 
 static const char usage[] =
     "usage: fes simulate --model MODEL --train SPEC [--dt MS] [--sample MS]\n"
-    "                    [--until MS] [-o OUT.csv]\n"
+    "                    [--until MS] [--noise N --seed S] [-o OUT.csv]\n"
     "\n"
     "Integrate Ding's muscle model for a stimulation train and write the\n"
     "force as CSV: t_ms,cn,force_n (plus a_n_per_ms,tau1_ms,km with fatigue),\n"
@@ -29,6 +30,9 @@ static const char usage[] =
     "                 muscles; error below 1e-4 N); output times never depend on it\n"
     "  --sample MS    output interval (default 1)\n"
     "  --until MS     end time instead of the end of the train\n"
+    "  --noise N      add white Gaussian noise of N newtons (sd) to force_n, to\n"
+    "                 make a synthetic recording (cn stays exact)\n"
+    "  --seed S       seed of the noise (default 1): same seed, same bytes\n"
     "  -o FILE        output file (default: standard output); written only\n"
     "                 when the simulation succeeded\n"
     "\n"
@@ -41,10 +45,13 @@ int cmd_simulate(int argc, char **argv)
         {"model", required_argument, NULL, 'm'}, {"train", required_argument, NULL, 't'},
         {"dt", required_argument, NULL, 'd'},    {"sample", required_argument, NULL, 's'},
         {"until", required_argument, NULL, 'u'}, {"output", required_argument, NULL, 'o'},
+        {"noise", required_argument, NULL, 'n'}, {"seed", required_argument, NULL, 'S'},
         {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
     cli_opts o = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     const char *model = NULL, *spec = NULL, *out = "-";
-    double dt = 0.0, sample = 1.0, until = (double)NAN;
+    double dt = 0.0, sample = 1.0, until = (double)NAN, sigma = 0.0;
+    unsigned long long seed = 1;
+    fes_noise *noise = NULL;
     int c, rc = FES_EXIT_USAGE;
     fes_train *tr = NULL;
     fes_ofile of = {0};
@@ -65,6 +72,14 @@ int cmd_simulate(int argc, char **argv)
             break;
         case 'u':
             if (cli_double_min(cmd, "--until", optarg, 0, 1, "ms", &until) < 0)
+                goto cleanup;
+            break;
+        case 'n':
+            if (cli_double_min(cmd, "--noise", optarg, 0, 1, "N", &sigma) < 0)
+                goto cleanup;
+            break;
+        case 'S':
+            if (cli_u64(cmd, "--seed", optarg, &seed) < 0)
                 goto cleanup;
             break;
         case 'o': out = optarg; break;
@@ -98,6 +113,11 @@ int cmd_simulate(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    if (sigma > 0 && !(noise = fes_noise_alloc(seed, sigma))) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
     if ((rc = fes_ofile_open(&of, out, &err)) < 0) {
         cli_error(cmd, &err);
         rc = cli_exit_code(rc);
@@ -106,7 +126,8 @@ int cmd_simulate(int argc, char **argv)
     fputs(p.has_fatigue ? "t_ms,cn,force_n,a_n_per_ms,tau1_ms,km\n" : "t_ms,cn,force_n\n", of.fp);
     fes_sample row;
     while ((rc = fes_run_next(&run, &row)) == FES_CONTINUE) {
-        fprintf(of.fp, "%.10g,%.10g,%.10g", row.t_ms, row.cn, row.force_n);
+        double force = row.force_n + (noise ? fes_noise_draw(noise) : 0.0);
+        fprintf(of.fp, "%.10g,%.10g,%.10g", row.t_ms, row.cn, force);
         if (p.has_fatigue)
             fprintf(of.fp, ",%.10g,%.10g,%.10g", row.A, row.tau1_ms, row.Km);
         fputc('\n', of.fp);
@@ -127,6 +148,7 @@ int cmd_simulate(int argc, char **argv)
     rc = FES_EXIT_OK;
 cleanup:
     fes_ofile_abort(&of);
+    fes_noise_free(noise);
     fes_train_free(tr);
     return rc;
 }

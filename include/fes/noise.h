@@ -1,0 +1,42 @@
+/*
+ * fes/noise.h - seeded white Gaussian measurement noise, reproducible bit
+ * for bit on every machine (GSL's MT19937 generator and its ziggurat
+ * Gaussian sampler).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_NOISE_H
+#define FES_NOISE_H
+
+#include <stdint.h>
+
+#include "fes/base.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** fes_noise - a noise source (opaque; one per stream, not shared). */
+typedef struct fes_noise fes_noise;
+
+/**
+ * fes_noise_alloc - a source of N(0, sigma^2) samples seeded with seed.
+ * sigma [N] must be finite and >= 0 (0 gives exact zeros). Returns NULL if
+ * out of memory or sigma is invalid.
+ */
+FES_API fes_noise *fes_noise_alloc(uint64_t seed, double sigma);
+
+/** fes_noise_free - release a source. NULL is a no-op. */
+FES_API void fes_noise_free(fes_noise *n);
+
+/** fes_noise_draw - the next sample [N]. Does not allocate. */
+FES_API double fes_noise_draw(fes_noise *n);
+
+/** fes_noise_uniform - the next uniform sample in [0, 1). Does not allocate. */
+FES_API double fes_noise_uniform(fes_noise *n);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FES_NOISE_H */
