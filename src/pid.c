@@ -3,7 +3,7 @@
  * in positional form, with output limits, a rate limit, a soft start, and
  * anti-windup by conditional integration or back-calculation and the
  * derivative on the measurement after Astrom & Hagglund, "Advanced PID
- * Control" (ISA 2006), sections 3.4-3.5.
+ * Control" (ISA 2006), ch. 3 (set-point weighting, integrator windup).
  *
  * Standalone on purpose: this file uses libc and libm only (no fes_fail, no
  * fes_malloc), so a stimulator can build it alone; tests/cli/pid_standalone.sh
