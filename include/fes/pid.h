@@ -228,8 +228,9 @@ static inline double fes_pid_get_unsaturated(const fes_pid *pid) { return pid->u
 /** fes_pid_get_output - the last alpha returned [-] (0 after a fault;
  *  alpha_min before the first pulse). */
 static inline double fes_pid_get_output(const fes_pid *pid) { return pid->alpha_prev; }
-/** fes_pid_get_upper - the upper limit upper(k) [-] of the last good pulse
- *  (before the rate limit). */
+/** fes_pid_get_upper - the upper limit upper(k) [-] of the last good pulse,
+ *  before the rate limit (before the first pulse: upper(0), the one the first
+ *  pulse will get). */
 static inline double fes_pid_get_upper(const fes_pid *pid) { return pid->upper; }
 /** fes_pid_get_pulses - pulses computed while running since init or reset
  *  (a faulted update does not count). */
