@@ -3,13 +3,19 @@
  *
  * SPDX-License-Identifier: MIT
  */
+#define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
+
+#include <jansson.h>
 
 #include "cli.h"
+#include "fes/io.h"
+#include "fes/model.h"
 
 void cli_msg(const char *cmd, const char *fmt, ...)
 {
@@ -161,4 +167,45 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
 void cli_put_num(FILE *f, double v)
 {
     fprintf(f, "%.10g", v);
+}
+
+int cli_load_model(const char *cmd, const char *model, fes_params *p)
+{
+    fes_error err;
+    int rc = fes_model_load(model, p, &err);
+    if (rc < 0) {
+        cli_error(cmd, &err);
+        return cli_exit_code(rc);
+    }
+    return 0;
+}
+
+static char command_line[4096];
+
+void cli_set_argv(int argc, char **argv)
+{
+    size_t used = 0;
+    command_line[0] = '\0';
+    for (int i = 0; i < argc && used + 2 < sizeof command_line; i++) {
+        int n = snprintf(command_line + used, sizeof command_line - used, "%s%s", i ? " " : "",
+                         argv[i]);
+        if (n < 0)
+            break;
+        used += (size_t)n;
+    }
+    if (used >= sizeof command_line)
+        command_line[sizeof command_line - 1] = '\0';
+}
+
+const char *cli_command_line(void) { return command_line; }
+
+void *cli_provenance(void)
+{
+    char when[32] = "";
+    time_t now = time(NULL);
+    struct tm tm;
+    if (gmtime_r(&now, &tm))
+        strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    return json_pack("{s:s,s:s,s:s}", "fes_version", FES_VERSION, "command", command_line,
+                     "utc", when);
 }

@@ -68,4 +68,17 @@ int cli_getopt(cli_opts *o, int argc, char **argv);
 /* Write a double with 10 significant digits (CSV traces). */
 void cli_put_num(FILE *f, double v);
 
+struct fes_params;
+/* Load --model (preset or JSON file) into *p; on failure print the error
+ * and return the exit code (2), else 0. */
+int cli_load_model(const char *cmd, const char *model, struct fes_params *p);
+
+/* The command line as given, for provenance (static buffer). */
+void cli_set_argv(int argc, char **argv);
+const char *cli_command_line(void);
+
+/* A new JSON object (json_t *, as void *) with the provenance every JSON
+ * output carries: fes version, the command line, the time (UTC). */
+void *cli_provenance(void);
+
 #endif

@@ -92,11 +92,8 @@ int cmd_simulate(int argc, char **argv)
         goto cleanup;
     }
     fes_params p;
-    if ((rc = fes_model_load(model, &p, &err)) < 0) {
-        cli_error(cmd, &err);
-        rc = cli_exit_code(rc);
+    if ((rc = cli_load_model(cmd, model, &p)) != 0)
         goto cleanup;
-    }
     if (!(tr = fes_train_alloc())) {
         cli_msg(cmd, "out of memory");
         rc = FES_EXIT_FAIL;

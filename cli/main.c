@@ -52,6 +52,7 @@ static int cmd_help(int argc, char **argv)
 int main(int argc, char **argv)
 {
     fes_io_init();
+    cli_set_argv(argc, argv);
     if (argc < 2) {
         usage(stderr);
         return FES_EXIT_USAGE;
