@@ -1,0 +1,887 @@
+/*
+ * test_pso.c - the PSO minimizer: a problem x seed matrix on sphere,
+ * Rosenbrock, Rastrigin and Ackley with known minima; bounds; bit-exact
+ * reproducibility across seeds and thread counts; exact budgets; every
+ * error path; allocation failures and an allocation-free iterate.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <limits.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+#include "fes/pso.h"
+#include "fes_internal.h"
+#include "test_util.h"
+
+#define MAX_DIM 8
+#define PI 3.14159265358979323846
+
+/* ---- problems ---- */
+
+typedef struct problem {
+    size_t dim;
+    size_t calls;         /* cost calls seen (serial runs only) */
+    size_t out_of_bounds; /* calls with some x_d outside [lb_d, ub_d] */
+    const double *lb, *ub;
+    size_t abort_at;      /* return -1 on this call (1-based); 0 never */
+    double first_x[MAX_DIM]; /* the first point evaluated */
+} problem;
+
+static void observe(problem *pb, const double *x)
+{
+    if (pb->calls == 0)
+        memcpy(pb->first_x, x, pb->dim * sizeof *x);
+    pb->calls++;
+    if (pb->lb) {
+        for (size_t d = 0; d < pb->dim; d++) {
+            if (!(x[d] >= pb->lb[d] && x[d] <= pb->ub[d]))
+                pb->out_of_bounds++;
+        }
+    }
+}
+
+static int sphere(const double *x, void *ctx, double *f)
+{
+    problem *pb = ctx;
+    observe(pb, x);
+    double s = 0;
+    for (size_t d = 0; d < pb->dim; d++)
+        s += x[d] * x[d];
+    *f = s;
+    return pb->abort_at != 0 && pb->calls == pb->abort_at ? -1 : 0;
+}
+
+static int rosenbrock(const double *x, void *ctx, double *f)
+{
+    problem *pb = ctx;
+    observe(pb, x);
+    double s = 0;
+    for (size_t d = 0; d + 1 < pb->dim; d++) {
+        double a = x[d + 1] - x[d] * x[d], b = 1.0 - x[d];
+        s += 100.0 * a * a + b * b;
+    }
+    *f = s;
+    return 0;
+}
+
+static int rastrigin(const double *x, void *ctx, double *f)
+{
+    problem *pb = ctx;
+    observe(pb, x);
+    double s = 10.0 * (double)pb->dim;
+    for (size_t d = 0; d < pb->dim; d++)
+        s += x[d] * x[d] - 10.0 * cos(2.0 * PI * x[d]);
+    *f = s;
+    return 0;
+}
+
+static int ackley(const double *x, void *ctx, double *f)
+{
+    problem *pb = ctx;
+    observe(pb, x);
+    double s1 = 0, s2 = 0, n = (double)pb->dim;
+    for (size_t d = 0; d < pb->dim; d++) {
+        s1 += x[d] * x[d];
+        s2 += cos(2.0 * PI * x[d]);
+    }
+    *f = -20.0 * exp(-0.2 * sqrt(s1 / n)) - exp(s2 / n) + 20.0 + exp(1.0);
+    return 0;
+}
+
+/* NaN where x_0 < 0.5, -Inf where x_0 > 2.5: neither may win. */
+static int holey_sphere(const double *x, void *ctx, double *f)
+{
+    sphere(x, ctx, f);
+    if (x[0] < 0.5)
+        *f = FES_NAN;
+    else if (x[0] > 2.5)
+        *f = -FES_INF;
+    return 0;
+}
+
+static int always_nan(const double *x, void *ctx, double *f)
+{
+    observe(ctx, x);
+    *f = FES_NAN;
+    return 0;
+}
+
+static int constant(const double *x, void *ctx, double *f)
+{
+    observe(ctx, x);
+    *f = 2.385;
+    return 0;
+}
+
+/* ---- helpers ---- */
+
+static size_t n_seeds(void)
+{
+    size_t n = (size_t)(10.0 * fes_test_scale() + 0.5);
+    return n < 3 ? 3 : (n > 10 ? 10 : n);
+}
+
+/* Teams of more than one thread only where the environment allows them:
+ * the valgrind pass sets OMP_NUM_THREADS=1, and libgomp's pooled threads,
+ * alive at exit, would show up there as "possibly lost" TLS blocks. */
+static size_t threads_allowed(void)
+{
+#ifdef _OPENMP
+    return (size_t)omp_get_max_threads();
+#else
+    return 1;
+#endif
+}
+
+static void fill_box(double *lb, double *ub, size_t dim, double lo, double hi)
+{
+    for (size_t d = 0; d < dim; d++) {
+        lb[d] = lo;
+        ub[d] = hi;
+    }
+}
+
+/* One run of the default variant; returns the max |x_d - xstar| and the
+ * best value in *f. */
+typedef struct battery {
+    fes_cost_fn cost;
+    size_t dim, n_particles, max_iter;
+    double lo, hi, xstar;
+} battery;
+
+static double run_once(const battery *b, fes_pso_variant v, unsigned long seed, double *f)
+{
+    double lb[MAX_DIM], ub[MAX_DIM], x[MAX_DIM];
+    fill_box(lb, ub, b->dim, b->lo, b->hi);
+    problem pb = {.dim = b->dim, .lb = lb, .ub = ub};
+    fes_pso_options o;
+    assert_int_equal(fes_pso_options_init_variant(&o, v), FES_OK);
+    o.max_iter = b->max_iter;
+    o.seed = seed;
+    fes_pso *p = fes_pso_alloc(b->n_particles, b->dim);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_set(p, b->cost, &pb, lb, ub, &o), FES_OK);
+    assert_int_equal(fes_pso_run(p), FES_MAXITER);
+    assert_int_equal(fes_pso_get_best(p, x, f), FES_OK);
+    assert_int_equal(pb.out_of_bounds, 0);
+    assert_int_equal(pb.calls, b->n_particles * b->max_iter);
+    fes_pso_free(p);
+    double err = 0;
+    for (size_t d = 0; d < b->dim; d++)
+        err = fmax(err, fabs(x[d] - b->xstar));
+    return err;
+}
+
+/* alloc, set with the default options, run, copy out the best, free;
+ * returns what fes_pso_run returned. */
+static int solve(fes_cost_fn cost, problem *pb, size_t n, const double *lb, const double *ub,
+                 double *x, double *f)
+{
+    fes_pso *p = fes_pso_alloc(n, pb->dim);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_set(p, cost, pb, lb, ub, NULL), FES_OK);
+    int rc = fes_pso_run(p);
+    assert_int_equal(fes_pso_get_best(p, x, f), FES_OK);
+    fes_pso_free(p);
+    return rc;
+}
+
+/* Every seed must reach f <= ftol and max |x - x*| <= xtol. */
+static void solves_every_seed(const battery *b, double ftol, double xtol)
+{
+    for (unsigned long s = 1; s <= n_seeds(); s++) {
+        double f;
+        double err = run_once(b, FES_PSO_CONSTRICTION, s, &f);
+        fes_assert_abs(f, 0.0, ftol);
+        fes_assert_abs(err, 0.0, xtol);
+    }
+}
+
+/* The number of seeds whose best value is <= ftol. */
+static size_t successes(const battery *b, double ftol)
+{
+    size_t ok = 0;
+    for (unsigned long s = 1; s <= n_seeds(); s++) {
+        double f;
+        run_once(b, FES_PSO_CONSTRICTION, s, &f);
+        ok += f <= ftol;
+    }
+    return ok;
+}
+
+/* ---- options ---- */
+
+typedef struct coefficients {
+    double w, w_end, c1, c2, v_init_frac, v_max_frac;
+    fes_pso_boundary boundary;
+} coefficients;
+
+static void assert_coefficients(const fes_pso_options *o, coefficients want)
+{
+    fes_assert_rel(o->w, want.w, 0);
+    fes_assert_rel(o->w_end, want.w_end, 0);
+    fes_assert_rel(o->c1, want.c1, 0);
+    fes_assert_rel(o->c2, want.c2, 0);
+    fes_assert_rel(o->v_init_frac, want.v_init_frac, 0);
+    fes_assert_rel(o->v_max_frac, want.v_max_frac, 0);
+    assert_int_equal(o->boundary, want.boundary);
+}
+
+/* The rest of the defaults, shared by every variant. */
+static void assert_run_defaults(const fes_pso_options *o)
+{
+    assert_int_equal(o->max_iter, 100);
+    assert_int_equal(o->seed, 1);
+    assert_int_equal(o->stall_iters, 0);
+    fes_assert_rel(o->ftol_rel, 1e-6, 0);
+    fes_assert_rel(o->ftol_abs, 0, 0);
+    assert_true(isinf(o->f_stop) && o->f_stop < 0);
+    assert_int_equal(o->n_threads, 1);
+}
+
+static void options_init_sets_documented_defaults(void **state)
+{
+    (void)state;
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    assert_coefficients(&o, (coefficients){0.7298, 0.7298, 1.49618, 1.49618, 0, 1.0,
+                                           FES_PSO_BOUNDARY_CLIP});
+    assert_run_defaults(&o);
+}
+
+static void variants_carry_their_coefficients(void **state)
+{
+    (void)state;
+    fes_pso_options o;
+    assert_int_equal(fes_pso_options_init_variant(&o, FES_PSO_CONSTRICTION), FES_OK);
+    assert_coefficients(&o, (coefficients){0.7298, 0.7298, 1.49618, 1.49618, 0, 1.0,
+                                           FES_PSO_BOUNDARY_CLIP});
+    assert_run_defaults(&o);
+    assert_int_equal(fes_pso_options_init_variant(&o, FES_PSO_PAPER), FES_OK);
+    assert_coefficients(&o, (coefficients){0.9, 0.9, 1.2, 1.2, 0, 0, FES_PSO_BOUNDARY_CLIP});
+    assert_run_defaults(&o);
+    assert_int_equal(fes_pso_options_init_variant(&o, FES_PSO_LDIW), FES_OK);
+    assert_coefficients(&o, (coefficients){0.9, 0.4, 2.0, 2.0, 0, 0.5, FES_PSO_BOUNDARY_CLIP});
+    assert_run_defaults(&o);
+
+    o.max_iter = 77;
+    assert_int_equal(fes_pso_options_init_variant(&o, (fes_pso_variant)FES_PSO_VARIANT_COUNT),
+                     FES_EINVAL);
+    assert_int_equal(o.max_iter, 77);
+
+    for (int i = 0; i < FES_PSO_VARIANT_COUNT; i++) {
+        fes_pso_variant v = (fes_pso_variant)i, back;
+        const char *name = fes_pso_variant_name(v);
+        assert_non_null(name);
+        assert_int_equal(fes_pso_variant_parse(name, &back), FES_OK);
+        assert_int_equal(back, v);
+    }
+    fes_pso_variant v = FES_PSO_PAPER;
+    assert_int_equal(fes_pso_variant_parse("default", &v), FES_OK);
+    assert_int_equal(v, FES_PSO_CONSTRICTION);
+    assert_int_equal(fes_pso_variant_parse("Paper", &v), FES_EINVAL);
+    assert_int_equal(fes_pso_variant_parse(NULL, &v), FES_EINVAL);
+    assert_null(fes_pso_variant_name((fes_pso_variant)-1));
+}
+
+/* ---- the known-answer battery (default variant) ---- */
+
+static void default_solves_sphere_5d(void **state)
+{
+    (void)state;
+    battery b = {sphere, 5, 20, 200, -5.12, 5.12, 0.0};
+    solves_every_seed(&b, 1e-8, 1e-4);
+}
+
+static void default_solves_rosenbrock_2d_and_3d(void **state)
+{
+    (void)state;
+    battery b2 = {rosenbrock, 2, 20, 300, -5.0, 10.0, 1.0};
+    solves_every_seed(&b2, 1e-3, 0.1);
+    battery b3 = {rosenbrock, 3, 30, 1000, -2.048, 2.048, 1.0};
+    solves_every_seed(&b3, 1e-3, 0.05);
+}
+
+/* gbest PSO sometimes settles in 4-D Rosenbrock's local minimum (f = 3.70
+ * near x = (-0.78, 0.61, 0.38, 0.15)): 98 of 100 seeds reach f < 0.01. */
+static void default_mostly_solves_rosenbrock_4d(void **state)
+{
+    (void)state;
+    battery b = {rosenbrock, 4, 40, 1000, -2.048, 2.048, 1.0};
+    size_t n = n_seeds();
+    assert_true(successes(&b, 1e-2) >= n * 8 / 10);
+}
+
+/* Rastrigin 2-D: 96 of 100 seeds end in the global basin (f < 1e-6);
+ * the others in a neighbouring one (f = 0.995). */
+static void default_mostly_finds_rastrigin_2d_global_basin(void **state)
+{
+    (void)state;
+    battery b = {rastrigin, 2, 20, 200, -5.12, 5.12, 0.0};
+    size_t n = n_seeds();
+    assert_true(successes(&b, 1e-6) >= n * 8 / 10);
+}
+
+static void default_solves_ackley_3d_and_5d(void **state)
+{
+    (void)state;
+    battery b3 = {ackley, 3, 20, 300, -32.768, 32.768, 0.0};
+    solves_every_seed(&b3, 1e-6, 1e-6);
+    battery b5 = {ackley, 5, 20, 300, -32.768, 32.768, 0.0};
+    solves_every_seed(&b5, 1e-6, 1e-6);
+}
+
+static void ldiw_solves_sphere_and_rastrigin_2d(void **state)
+{
+    (void)state;
+    battery b = {sphere, 5, 20, 200, -5.12, 5.12, 0.0};
+    battery r = {rastrigin, 2, 20, 200, -5.12, 5.12, 0.0};
+    for (unsigned long s = 1; s <= n_seeds(); s++) {
+        double f;
+        fes_assert_abs(run_once(&b, FES_PSO_LDIW, s, &f), 0.0, 1e-3);
+        fes_assert_abs(f, 0.0, 1e-6);
+        run_once(&r, FES_PSO_LDIW, s, &f);
+        fes_assert_abs(f, 0.0, 1e-6);
+    }
+}
+
+/* The paper's coefficients are outside the stability region, so only ask
+ * that it runs its budget, stays in bounds and gets near the minimum. */
+static void paper_variant_runs_in_bounds(void **state)
+{
+    (void)state;
+    battery b = {sphere, 4, 10, 100, -5.12, 5.12, 0.0};
+    for (unsigned long s = 1; s <= n_seeds(); s++) {
+        double f;
+        run_once(&b, FES_PSO_PAPER, s, &f);
+        assert_true(f < 0.5);
+    }
+}
+
+/* The optimum (3.25, ...) lies beyond ub = 2 on every axis but the last:
+ * the swarm pushes against the walls in every boundary mode. */
+static void every_boundary_mode_keeps_points_in_bounds(void **state)
+{
+    (void)state;
+    const size_t dim = 3;
+    const double lb[3] = {-1.5, -0.75, -4.0}, ub[3] = {2.0, 1.0, 4.0};
+    for (int v = 0; v < FES_PSO_VARIANT_COUNT; v++) {
+        for (int m = FES_PSO_BOUNDARY_CLIP; m <= FES_PSO_BOUNDARY_RANDOM; m++) {
+            problem pb = {.dim = dim, .lb = lb, .ub = ub};
+            fes_pso_options o;
+            fes_pso_options_init_variant(&o, (fes_pso_variant)v);
+            o.boundary = (fes_pso_boundary)m;
+            o.v_init_frac = 0.8; /* fast starts overshoot the walls */
+            fes_pso *p = fes_pso_alloc(12, dim);
+            assert_non_null(p);
+            assert_int_equal(fes_pso_set(p, rosenbrock, &pb, lb, ub, &o), FES_OK);
+            assert_int_equal(fes_pso_run(p), FES_MAXITER);
+            double x[3], f;
+            fes_pso_get_best(p, x, &f);
+            for (size_t d = 0; d < dim; d++)
+                assert_true(x[d] >= lb[d] && x[d] <= ub[d]);
+            assert_int_equal(pb.out_of_bounds, 0);
+            assert_int_equal(pb.calls, 1200);
+            fes_pso_free(p);
+        }
+    }
+}
+
+/* The minimum of a sphere centred outside the box is on its corner; clip
+ * can hit it exactly. */
+static void clip_reaches_an_optimum_on_the_bound(void **state)
+{
+    (void)state;
+    const double lb[2] = {0.5, 0.25}, ub[2] = {1.5, 2.0};
+    problem pb = {.dim = 2, .lb = lb, .ub = ub};
+    double x[2], f;
+    assert_int_equal(solve(sphere, &pb, 10, lb, ub, x, &f), FES_MAXITER);
+    assert_true(x[0] == 0.5 && x[1] == 0.25);
+    fes_assert_rel(f, 0.3125, 1e-15);
+    assert_int_equal(pb.out_of_bounds, 0);
+}
+
+/* ---- reproducibility ---- */
+
+typedef struct outcome {
+    double x[MAX_DIM];
+    double f;
+    size_t evals, iter;
+} outcome;
+
+static outcome run_with(fes_pso *p, const fes_pso_options *o, problem *pb, fes_cost_fn cost)
+{
+    double lb[MAX_DIM], ub[MAX_DIM];
+    outcome r;
+    memset(&r, 0, sizeof r);
+    fill_box(lb, ub, pb->dim, -5.12, 5.12);
+    assert_int_equal(fes_pso_set(p, cost, pb, lb, ub, o), FES_OK);
+    int rc = fes_pso_run(p);
+    assert_true(rc == FES_MAXITER || rc == FES_OK);
+    assert_int_equal(fes_pso_get_best(p, r.x, &r.f), FES_OK);
+    r.evals = fes_pso_get_evals(p);
+    r.iter = fes_pso_get_iter(p);
+    return r;
+}
+
+static void same_seed_reproduces_a_run_bit_for_bit(void **state)
+{
+    (void)state;
+    problem pa = {.dim = 4}, pc = {.dim = 4};
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    o.seed = 2385;
+    o.v_init_frac = 0.3;
+    o.boundary = FES_PSO_BOUNDARY_RANDOM; /* draws inside the move too */
+    fes_pso *a = fes_pso_alloc(10, 4), *c = fes_pso_alloc(10, 4);
+    assert_non_null(a);
+    assert_non_null(c);
+    outcome ra = run_with(a, &o, &pa, rastrigin);
+    outcome rc = run_with(c, &o, &pc, rastrigin);
+    assert_memory_equal(ra.x, rc.x, 4 * sizeof(double));
+    assert_memory_equal(&ra.f, &rc.f, sizeof(double));
+
+    /* reset to the same seed replays the run in the same object */
+    assert_int_equal(fes_pso_reset(a, 2385), FES_OK);
+    assert_int_equal(fes_pso_get_iter(a), 0);
+    assert_int_equal(fes_pso_run(a), FES_MAXITER);
+    outcome again;
+    fes_pso_get_best(a, again.x, &again.f);
+    assert_memory_equal(ra.x, again.x, 4 * sizeof(double));
+    assert_memory_equal(&ra.f, &again.f, sizeof(double));
+
+    /* another seed is another run */
+    o.seed = 2386;
+    outcome rb = run_with(c, &o, &pc, rastrigin);
+    assert_memory_not_equal(ra.x, rb.x, 4 * sizeof(double));
+    fes_pso_free(a);
+    fes_pso_free(c);
+}
+
+static void thread_counts_give_bit_identical_results(void **state)
+{
+    (void)state;
+    const size_t dim = 3, n = 13; /* n odd: uneven static chunks */
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    o.seed = 77;
+    o.max_iter = 60;
+    fes_pso *p = fes_pso_alloc(n, dim);
+    assert_non_null(p);
+
+    problem serial = {.dim = dim};
+    o.n_threads = 1;
+    outcome r1 = run_with(p, &o, &serial, rastrigin);
+
+    problem ctxs[4] = {{.dim = dim}, {.dim = dim}, {.dim = dim}, {.dim = dim}};
+    void *ptrs[4] = {&ctxs[0], &ctxs[1], &ctxs[2], &ctxs[3]};
+    assert_int_equal(fes_pso_set_thread_contexts(p, ptrs, 4), FES_OK);
+    const size_t threads[3] = {2, 0, 4};
+    for (size_t t = 0; t < 3; t++) {
+        if (threads[t] > threads_allowed())
+            continue;
+        memset(ctxs, 0, sizeof ctxs);
+        for (size_t k = 0; k < 4; k++)
+            ctxs[k].dim = dim;
+        o.n_threads = threads[t];
+        outcome r2 = run_with(p, &o, &ctxs[0], rastrigin);
+        assert_memory_equal(r1.x, r2.x, dim * sizeof(double));
+        assert_memory_equal(&r1.f, &r2.f, sizeof(double));
+        assert_int_equal(r2.evals, r1.evals);
+        size_t calls = 0;
+        for (size_t k = 0; k < 4; k++)
+            calls += ctxs[k].calls;
+        assert_int_equal(calls, n * o.max_iter);
+#ifdef _OPENMP
+        /* a real team ran, unless the environment forbids one */
+        if (threads[t] >= 2 && omp_get_thread_limit() > 1 && !omp_get_dynamic())
+            assert_true(ctxs[1].calls > 0);
+#endif
+    }
+    /* back to the single context */
+    assert_int_equal(fes_pso_set_thread_contexts(p, NULL, 0), FES_OK);
+    problem back = {.dim = dim};
+    o.n_threads = 1;
+    outcome r3 = run_with(p, &o, &back, rastrigin);
+    assert_memory_equal(&r1.f, &r3.f, sizeof(double));
+    assert_int_equal(back.calls, n * o.max_iter);
+    fes_pso_free(p);
+}
+
+/* ---- budget and state ---- */
+
+static void evaluations_are_particles_times_iterations(void **state)
+{
+    (void)state;
+    problem pb = {.dim = 4};
+    fes_pso_options o;
+    fes_pso_options_init_variant(&o, FES_PSO_PAPER);
+    fes_pso *p = fes_pso_alloc(10, 4);
+    assert_non_null(p);
+    outcome r = run_with(p, &o, &pb, sphere);
+    assert_int_equal(r.iter, 100);
+    assert_int_equal(r.evals, 1000);
+    assert_int_equal(pb.calls, 1000);
+    /* finished: further calls do nothing */
+    assert_int_equal(fes_pso_iterate(p), FES_MAXITER);
+    assert_int_equal(fes_pso_get_evals(p), 1000);
+    assert_int_equal(pb.calls, 1000);
+
+    /* max_iter = 1: the initial evaluation only */
+    o.max_iter = 1;
+    pb.calls = 0;
+    r = run_with(p, &o, &pb, sphere);
+    assert_int_equal(r.evals, 10);
+    assert_int_equal(pb.calls, 10);
+    assert_int_equal(fes_pso_get_n_particles(p), 10);
+    assert_int_equal(fes_pso_get_dim(p), 4);
+    fes_pso_free(p);
+}
+
+static void calls_out_of_order_return_estate(void **state)
+{
+    (void)state;
+    double x[2], f, lb[2] = {-1, -1}, ub[2] = {1, 1};
+    problem pb = {.dim = 2};
+    fes_pso *p = fes_pso_alloc(5, 2);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_iterate(p), FES_ESTATE);
+    assert_int_equal(fes_pso_run(p), FES_ESTATE);
+    assert_int_equal(fes_pso_reset(p, 3), FES_ESTATE);
+    assert_int_equal(fes_pso_get_best(p, x, &f), FES_ESTATE);
+    assert_int_equal(fes_pso_multi(p, 2, 1, x, &f, NULL, NULL), FES_ESTATE);
+    assert_int_equal(fes_pso_set(p, sphere, &pb, lb, ub, NULL), FES_OK);
+    assert_int_equal(fes_pso_get_best(p, x, &f), FES_ESTATE); /* nothing evaluated */
+    assert_int_equal(fes_pso_iterate(p), FES_CONTINUE);
+    assert_int_equal(fes_pso_get_best(p, NULL, NULL), FES_OK);
+    fes_pso_free(p);
+    fes_pso_free(NULL);
+}
+
+static void stop_tests_end_the_run_early(void **state)
+{
+    (void)state;
+    problem pb = {.dim = 3};
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    o.max_iter = 5000;
+    o.stall_iters = 20;
+    o.ftol_rel = 1e-3;
+    fes_pso *p = fes_pso_alloc(10, 3);
+    assert_non_null(p);
+    outcome r = run_with(p, &o, &pb, constant); /* flat: stalls at once */
+    assert_int_equal(r.iter, 21);
+    assert_int_equal(fes_pso_iterate(p), FES_OK);
+
+    pb.calls = 0;
+    r = run_with(p, &o, &pb, sphere); /* converges, then stalls */
+    assert_true(r.iter > 21 && r.iter < 5000);
+    assert_true(r.f < 1e-6);
+
+    o.stall_iters = 0;
+    o.f_stop = 1e-4;
+    r = run_with(p, &o, &pb, sphere);
+    assert_true(r.iter < 5000);
+    assert_true(r.f <= 1e-4);
+    fes_pso_free(p);
+}
+
+/* ---- independent runs ---- */
+
+static void multi_matches_single_runs_and_their_statistics(void **state)
+{
+    (void)state;
+    enum { DIM = 3, RUNS = 4 };
+    problem pb = {.dim = DIM};
+    double lb[DIM], ub[DIM], xr[RUNS * DIM], fr[RUNS], mean[DIM], sd[DIM];
+    fill_box(lb, ub, DIM, -2.048, 2.048);
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    o.max_iter = 40;
+    fes_pso *p = fes_pso_alloc(10, DIM);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_set(p, rosenbrock, &pb, lb, ub, &o), FES_OK);
+    assert_int_equal(fes_pso_multi(p, RUNS, 50, xr, fr, mean, sd), FES_OK);
+    for (size_t k = 0; k < RUNS; k++) {
+        double x[DIM], f;
+        fes_pso_reset(p, 50 + (unsigned long)k);
+        fes_pso_run(p);
+        fes_pso_get_best(p, x, &f);
+        assert_memory_equal(x, xr + k * DIM, sizeof x);
+        assert_memory_equal(&f, fr + k, sizeof f);
+    }
+    for (size_t d = 0; d < DIM; d++) {
+        double m = 0, ss = 0;
+        for (size_t k = 0; k < RUNS; k++)
+            m += xr[k * DIM + d] / RUNS;
+        for (size_t k = 0; k < RUNS; k++)
+            ss += (xr[k * DIM + d] - m) * (xr[k * DIM + d] - m);
+        fes_assert_rel(mean[d], m, 1e-12);
+        fes_assert_rel(sd[d], sqrt(ss / (RUNS - 1)), 1e-10);
+    }
+    assert_int_equal(fes_pso_multi(p, 1, 9, xr, fr, mean, sd), FES_OK);
+    assert_true(isnan(sd[0]));
+    fes_assert_rel(mean[0], xr[0], 0);
+    assert_int_equal(fes_pso_multi(p, 0, 9, xr, fr, NULL, NULL), FES_EINVAL);
+    assert_int_equal(fes_pso_multi(p, 2, 9, xr, fr, NULL, NULL), FES_OK);
+    fes_pso_free(p);
+}
+
+/* ---- bad values ---- */
+
+static void bad_bounds_are_rejected(void **state)
+{
+    (void)state;
+    problem pb = {.dim = 2};
+    fes_pso *p = fes_pso_alloc(6, 2);
+    assert_non_null(p);
+    const double ok_lb[2] = {-1.25, 0.5}, ok_ub[2] = {2.5, 0.75};
+    const double bad[][4] = {
+        {1.0, 0.5, 1.0, 0.75},         /* lb == ub */
+        {-1.25, 0.8, 2.5, 0.75},       /* lb > ub */
+        {FES_NAN, 0.5, 2.5, 0.75},     /* NaN */
+        {-1.25, 0.5, FES_INF, 0.75},   /* Inf */
+        {-1.25, -FES_INF, 2.5, 0.75},  /* -Inf */
+        {-1.7e308, 0.5, 1.7e308, 0.75} /* ub - lb overflows */
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        const double lb[2] = {bad[k][0], bad[k][1]}, ub[2] = {bad[k][2], bad[k][3]};
+        assert_int_equal(fes_pso_set(p, sphere, &pb, lb, ub, NULL), FES_EINVAL);
+        assert_int_equal(fes_pso_iterate(p), FES_ESTATE); /* still unset */
+    }
+    /* a failed set leaves a configured object as it was */
+    assert_int_equal(fes_pso_set(p, sphere, &pb, ok_lb, ok_ub, NULL), FES_OK);
+    assert_int_equal(fes_pso_iterate(p), FES_CONTINUE);
+    assert_int_equal(fes_pso_set(p, sphere, &pb, ok_ub, ok_lb, NULL), FES_EINVAL);
+    assert_int_equal(fes_pso_get_iter(p), 1);
+    assert_int_equal(fes_pso_iterate(p), FES_CONTINUE);
+    fes_pso_free(p);
+}
+
+static void zero_sizes_are_rejected_by_set(void **state)
+{
+    (void)state;
+    problem pb = {.dim = 1};
+    const double lb[1] = {0}, ub[1] = {1};
+    fes_pso *p0 = fes_pso_alloc(0, 1), *d0 = fes_pso_alloc(4, 0);
+    assert_non_null(p0);
+    assert_non_null(d0);
+    assert_int_equal(fes_pso_set(p0, sphere, &pb, lb, ub, NULL), FES_EINVAL);
+    assert_int_equal(fes_pso_set(d0, sphere, &pb, lb, ub, NULL), FES_EINVAL);
+    fes_pso_free(p0);
+    fes_pso_free(d0);
+    assert_null(fes_pso_alloc(SIZE_MAX / 2, 3)); /* size overflow */
+}
+
+static void bad_options_are_rejected(void **state)
+{
+    (void)state;
+    problem pb = {.dim = 2};
+    const double lb[2] = {-1, -1}, ub[2] = {1, 1};
+    fes_pso *p = fes_pso_alloc(4, 2);
+    assert_non_null(p);
+    for (int k = 0; k < 19; k++) {
+        fes_pso_options o;
+        fes_pso_options_init(&o);
+        switch (k) {
+        case 0: o.max_iter = 0; break;
+        case 1: o.w = FES_NAN; break;
+        case 2: o.w = 1.25; break;
+        case 3: o.w_end = -1.5; break;
+        case 4: o.c1 = -0.5; break;
+        case 5: o.c2 = FES_INF; break;
+        case 6: o.c1 = 0; o.c2 = 0; break;
+        case 7: o.v_max_frac = -0.1; break;
+        case 8: o.v_max_frac = FES_NAN; break;
+        case 9: o.v_init_frac = FES_INF; break;
+        case 10: o.v_init_frac = -1; break;
+        case 11: o.boundary = (fes_pso_boundary)7; break;
+        case 12: o.ftol_rel = -1e-3; break;
+        case 13: o.ftol_abs = FES_NAN; break;
+        case 14: o.f_stop = FES_NAN; break;
+        case 15: o.n_threads = (size_t)INT_MAX + 1; break;
+        case 16: o.c1 = FES_NAN; break;
+        case 17: o.w_end = FES_INF; break;
+        case 18: o.boundary = (fes_pso_boundary)-1; break;
+        }
+        assert_int_equal(fes_pso_set(p, sphere, &pb, lb, ub, &o), FES_EINVAL);
+    }
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    o.w = -1.0; /* the edges of the accepted ranges */
+    o.w_end = 1.0;
+    o.c1 = 0.0;
+    o.f_stop = FES_INF;
+    assert_int_equal(fes_pso_set(p, sphere, &pb, lb, ub, &o), FES_OK);
+    assert_int_equal(fes_pso_iterate(p), FES_OK); /* f <= +Inf holds at once */
+    fes_pso_free(p);
+}
+
+/* ---- bad cost functions ---- */
+
+static void cost_abort_surfaces_as_ebadfunc(void **state)
+{
+    (void)state;
+    const double lb[2] = {-3, -3}, ub[2] = {3, 3};
+    problem pb = {.dim = 2, .abort_at = 25}; /* 3rd iteration of 10 */
+    fes_pso *p = fes_pso_alloc(10, 2);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_set(p, sphere, &pb, lb, ub, NULL), FES_OK);
+    assert_int_equal(fes_pso_iterate(p), FES_CONTINUE);
+    assert_int_equal(fes_pso_iterate(p), FES_CONTINUE);
+    double x2[2], f2;
+    fes_pso_get_best(p, x2, &f2);
+    assert_int_equal(fes_pso_iterate(p), FES_EBADFUNC);
+    assert_int_equal(fes_pso_get_iter(p), 2);
+    assert_int_equal(fes_pso_get_evals(p), 30);
+    double x3[2], f3;
+    assert_int_equal(fes_pso_get_best(p, x3, &f3), FES_OK);
+    assert_memory_equal(x2, x3, sizeof x2); /* aborted values discarded */
+    assert_memory_equal(&f2, &f3, sizeof f2);
+    assert_int_equal(fes_pso_iterate(p), FES_EBADFUNC); /* sticky */
+    assert_int_equal(pb.calls, 30);
+
+    /* reset clears it; multi reports it */
+    pb.calls = 0;
+    assert_int_equal(fes_pso_reset(p, 4), FES_OK);
+    assert_int_equal(fes_pso_run(p), FES_EBADFUNC);
+    double xr[4], fr[2];
+    pb.calls = 0;
+    assert_int_equal(fes_pso_multi(p, 2, 1, xr, fr, NULL, NULL), FES_EBADFUNC);
+    fes_pso_free(p);
+}
+
+static void nonfinite_values_count_as_worst(void **state)
+{
+    (void)state;
+    const double lb[2] = {-3, -3}, ub[2] = {3, 3};
+    problem pb = {.dim = 2};
+    double x[2], f;
+    assert_int_equal(solve(holey_sphere, &pb, 10, lb, ub, x, &f), FES_MAXITER);
+    assert_true(isfinite(f));
+    assert_true(x[0] >= 0.5); /* at the edge of the NaN region */
+    fes_assert_abs(x[0], 0.5, 1e-3);
+    fes_assert_abs(x[1], 0.0, 1e-3);
+
+    /* nothing finite at all: the run still completes, f = +Inf */
+    pb.calls = 0;
+    assert_int_equal(solve(always_nan, &pb, 10, lb, ub, x, &f), FES_MAXITER);
+    assert_true(isinf(f) && f > 0);
+    assert_memory_equal(x, pb.first_x, sizeof x); /* particle 0's start */
+    assert_int_equal(pb.calls, 1000);
+}
+
+/* All values equal: particle 0 is the global best and keeps its start. */
+static void ties_go_to_the_lowest_index(void **state)
+{
+    (void)state;
+    const double lb[3] = {-3, -2, -1}, ub[3] = {3, 2, 1};
+    problem pb = {.dim = 3};
+    double x[3], f;
+    assert_int_equal(solve(constant, &pb, 7, lb, ub, x, &f), FES_MAXITER);
+    assert_memory_equal(x, pb.first_x, sizeof x);
+    fes_assert_rel(f, 2.385, 0);
+}
+
+/* ---- memory ---- */
+
+static void allocation_failures_unwind_cleanly(void **state)
+{
+    (void)state;
+    size_t live = fes_alloc_live();
+    size_t k = 1;
+    fes_pso *p = NULL;
+    for (; k < 20; k++) {
+        fes_alloc_fail_at(k);
+        p = fes_pso_alloc(9, 4);
+        fes_alloc_fail_at(0);
+        if (p)
+            break;
+        assert_int_equal(fes_alloc_live(), live);
+    }
+    assert_non_null(p);
+    assert_true(k > 1); /* at least one failure was provoked */
+
+    problem a = {.dim = 4}, b = {.dim = 4};
+    void *one[1] = {&a}, *two[2] = {&a, &b};
+    assert_int_equal(fes_pso_set_thread_contexts(p, one, 1), FES_OK);
+    fes_alloc_fail_at(1);
+    assert_int_equal(fes_pso_set_thread_contexts(p, two, 2), FES_ENOMEM);
+    fes_alloc_fail_at(0);
+
+    /* the old context array is still in use */
+    const double lb[4] = {-1, -1, -1, -1}, ub[4] = {1, 1, 1, 1};
+    assert_int_equal(fes_pso_set(p, sphere, &b, lb, ub, NULL), FES_OK);
+    fes_pso_iterate(p);
+    assert_int_equal(a.calls, 9);
+    assert_int_equal(b.calls, 0);
+    fes_pso_free(p);
+    assert_int_equal(fes_alloc_live(), live);
+}
+
+static void iterate_allocates_nothing(void **state)
+{
+    (void)state;
+    const double lb[3] = {-1, -1, -1}, ub[3] = {1, 2, 3};
+    problem ctxs[2] = {{.dim = 3}, {.dim = 3}};
+    void *ptrs[2] = {&ctxs[0], &ctxs[1]};
+    fes_pso *p = fes_pso_alloc(8, 3);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_set_thread_contexts(p, ptrs, 2), FES_OK);
+    for (size_t t = 1; t <= 2 && t <= threads_allowed(); t++) {
+        fes_pso_options o;
+        fes_pso_options_init(&o);
+        o.n_threads = t;
+        o.boundary = FES_PSO_BOUNDARY_RANDOM;
+        o.max_iter = 50;
+        assert_int_equal(fes_pso_set(p, rastrigin, &ctxs[0], lb, ub, &o), FES_OK);
+        size_t before = fes_alloc_count();
+        while (fes_pso_iterate(p) == FES_CONTINUE)
+            continue;
+        double xr[6], fr[2];
+        fes_pso_reset(p, 5);
+        fes_pso_multi(p, 2, 8, xr, fr, NULL, NULL);
+        assert_int_equal(fes_alloc_count(), before);
+    }
+    fes_pso_free(p);
+}
+
+int main(void)
+{
+    fes_gsl_quiet();
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(options_init_sets_documented_defaults),
+        cmocka_unit_test(variants_carry_their_coefficients),
+        cmocka_unit_test(default_solves_sphere_5d),
+        cmocka_unit_test(default_solves_rosenbrock_2d_and_3d),
+        cmocka_unit_test(default_mostly_solves_rosenbrock_4d),
+        cmocka_unit_test(default_mostly_finds_rastrigin_2d_global_basin),
+        cmocka_unit_test(default_solves_ackley_3d_and_5d),
+        cmocka_unit_test(ldiw_solves_sphere_and_rastrigin_2d),
+        cmocka_unit_test(paper_variant_runs_in_bounds),
+        cmocka_unit_test(every_boundary_mode_keeps_points_in_bounds),
+        cmocka_unit_test(clip_reaches_an_optimum_on_the_bound),
+        cmocka_unit_test(same_seed_reproduces_a_run_bit_for_bit),
+        cmocka_unit_test(thread_counts_give_bit_identical_results),
+        cmocka_unit_test(evaluations_are_particles_times_iterations),
+        cmocka_unit_test(calls_out_of_order_return_estate),
+        cmocka_unit_test(stop_tests_end_the_run_early),
+        cmocka_unit_test(multi_matches_single_runs_and_their_statistics),
+        cmocka_unit_test(bad_bounds_are_rejected),
+        cmocka_unit_test(zero_sizes_are_rejected_by_set),
+        cmocka_unit_test(bad_options_are_rejected),
+        cmocka_unit_test(cost_abort_surfaces_as_ebadfunc),
+        cmocka_unit_test(nonfinite_values_count_as_worst),
+        cmocka_unit_test(ties_go_to_the_lowest_index),
+        cmocka_unit_test(allocation_failures_unwind_cleanly),
+        cmocka_unit_test(iterate_allocates_nothing),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
