@@ -22,6 +22,7 @@
 
 #define MAX_DIM 8
 #define PI 3.14159265358979323846
+#define TRACE 64
 
 /* ---- problems ---- */
 
@@ -32,12 +33,15 @@ typedef struct problem {
     const double *lb, *ub;
     size_t abort_at;      /* return -1 on this call (1-based); 0 never */
     double first_x[MAX_DIM]; /* the first point evaluated */
+    double trace[TRACE];     /* x_0 of the first TRACE calls */
 } problem;
 
 static void observe(problem *pb, const double *x)
 {
     if (pb->calls == 0)
         memcpy(pb->first_x, x, pb->dim * sizeof *x);
+    if (pb->calls < TRACE)
+        pb->trace[pb->calls] = x[0];
     pb->calls++;
     if (pb->lb) {
         for (size_t d = 0; d < pb->dim; d++) {
@@ -117,6 +121,17 @@ static int constant(const double *x, void *ctx, double *f)
 {
     observe(ctx, x);
     *f = 2.385;
+    return 0;
+}
+
+/* Every point is better than the last, so a lone particle's personal and
+ * global bests are always where it is: the attraction terms vanish and
+ * v_{k+1} = w_k v_k exactly, which lays the inertia and the walls bare. */
+static int escalator(const double *x, void *ctx, double *f)
+{
+    problem *pb = ctx;
+    observe(pb, x);
+    *f = -(double)pb->calls;
     return 0;
 }
 
@@ -406,6 +421,84 @@ static void clip_reaches_an_optimum_on_the_bound(void **state)
     assert_true(x[0] == 0.5 && x[1] == 0.25);
     fes_assert_rel(f, 0.3125, 1e-15);
     assert_int_equal(pb.out_of_bounds, 0);
+}
+
+/* x folded into [lo, hi] as by a mirror at each wall. */
+static double mirror(double x, double lo, double hi)
+{
+    double r = hi - lo, t = fmod(x - lo, 2.0 * r);
+    if (t < 0)
+        t += 2.0 * r;
+    return t <= r ? lo + t : hi - (t - r);
+}
+
+static void lone_particle(problem *pb, fes_pso_boundary mode, double w, double w_end,
+                          size_t max_iter)
+{
+    const double lb[1] = {-1.0}, ub[1] = {2.0};
+    fes_pso_options o;
+    fes_pso_options_init(&o);
+    o.w = w;
+    o.w_end = w_end;
+    o.v_max_frac = 0;
+    o.v_init_frac = 0.05; /* x_0 = -0.459, v_0 = -0.1295: no wall at step 1 */
+    o.boundary = mode;
+    o.max_iter = max_iter;
+    o.seed = 11;
+    fes_pso *p = fes_pso_alloc(1, 1);
+    assert_non_null(p);
+    assert_int_equal(fes_pso_set(p, escalator, pb, lb, ub, &o), FES_OK);
+    assert_int_equal(fes_pso_run(p), FES_MAXITER);
+    fes_pso_free(p);
+    for (size_t k = 0; k < max_iter; k++)
+        assert_true(pb->trace[k] >= lb[0] && pb->trace[k] <= ub[0]);
+}
+
+/* With w = 1 the particle keeps its speed: reflect makes a triangle wave
+ * through the box, clip stops it at the first wall, random leaves it at
+ * rest at a fresh point. */
+static void boundary_modes_act_as_documented(void **state)
+{
+    (void)state;
+    problem pr = {.dim = 1};
+    lone_particle(&pr, FES_PSO_BOUNDARY_REFLECT, 1.0, 1.0, TRACE);
+    double v0 = pr.trace[1] - pr.trace[0];
+    assert_true(fabs(v0) > 0.1); /* 63 steps of it cross the box twice */
+    size_t bounces = 0;
+    for (size_t k = 1; k < TRACE; k++) {
+        fes_assert_abs(pr.trace[k], mirror(pr.trace[0] + (double)k * v0, -1.0, 2.0), 1e-12);
+        bounces += fabs(pr.trace[k] - pr.trace[k - 1] - v0) > 1e-9;
+    }
+    assert_true(bounces >= 2);
+
+    problem pc = {.dim = 1};
+    lone_particle(&pc, FES_PSO_BOUNDARY_CLIP, 1.0, 1.0, TRACE);
+    double wall = v0 > 0 ? 2.0 : -1.0; /* same seed: same start and speed */
+    assert_memory_equal(pc.trace, pr.trace, 2 * sizeof(double));
+    assert_true(pc.trace[TRACE - 1] == wall && pc.trace[TRACE - 2] == wall);
+
+    problem pn = {.dim = 1};
+    lone_particle(&pn, FES_PSO_BOUNDARY_RANDOM, 1.0, 1.0, TRACE);
+    double last = pn.trace[TRACE - 1];
+    assert_true(last != wall && pn.trace[TRACE - 2] == last);
+}
+
+/* The k-th move (k = 1 .. max_iter - 1) uses w + (w_end - w)(k-1)/(max_iter-2). */
+static void inertia_decreases_linearly(void **state)
+{
+    (void)state;
+    enum { ITERS = 12 };
+    problem pb = {.dim = 1};
+    lone_particle(&pb, FES_PSO_BOUNDARY_CLIP, 0.9, 0.4, ITERS);
+    /* The particle slows down geometrically and never reaches a wall: step
+     * k (from call k to call k + 1) is the previous one times w_k. */
+    for (size_t k = 2; k < ITERS; k++) {
+        double step = pb.trace[k] - pb.trace[k - 1], prev = pb.trace[k - 1] - pb.trace[k - 2];
+        double w = 0.9 + (0.4 - 0.9) * (double)(k - 1) / (double)(ITERS - 2);
+        fes_assert_rel(step / prev, w, 1e-9);
+    }
+    fes_assert_rel((pb.trace[ITERS - 1] - pb.trace[ITERS - 2]) /
+                       (pb.trace[ITERS - 2] - pb.trace[ITERS - 3]), 0.4, 1e-9);
 }
 
 /* ---- reproducibility ---- */
@@ -868,6 +961,8 @@ int main(void)
         cmocka_unit_test(paper_variant_runs_in_bounds),
         cmocka_unit_test(every_boundary_mode_keeps_points_in_bounds),
         cmocka_unit_test(clip_reaches_an_optimum_on_the_bound),
+        cmocka_unit_test(boundary_modes_act_as_documented),
+        cmocka_unit_test(inertia_decreases_linearly),
         cmocka_unit_test(same_seed_reproduces_a_run_bit_for_bit),
         cmocka_unit_test(thread_counts_give_bit_identical_results),
         cmocka_unit_test(evaluations_are_particles_times_iterations),
