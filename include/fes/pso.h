@@ -121,8 +121,10 @@ typedef struct fes_pso_options {
     size_t max_iter;     /* [iterations] budget, >= 1; one iteration is
                             one evaluation of the whole swarm, the initial
                             one included. Default 100. */
-    unsigned long seed;  /* seed of the object's mt19937; only its low 32
-                            bits count, and GSL maps 0 to 4357. Default 1. */
+    unsigned long seed;  /* seed of the object's mt19937. GSL maps 0 to
+                            4357, then keeps the low 32 bits: seeds 0 and
+                            4357 (or 1 and 2^32 + 1) give the same run.
+                            Default 1. */
     double w;            /* [-] inertia weight of the first move, in
                             [-1, 1]. Default 0.7298. */
     double w_end;        /* [-] inertia weight of the last move, in [-1, 1];
@@ -160,7 +162,8 @@ typedef struct fes_pso_options {
 /**
  * fes_pso_options_init - fill *o with the defaults documented in
  * fes_pso_options (the FES_PSO_CONSTRICTION variant, 100 iterations, seed
- * 1, serial, no convergence test). Does not allocate.
+ * 1, serial, no convergence test). Does not allocate; thread-safe (touches
+ * only *o).
  */
 FES_API void fes_pso_options_init(fes_pso_options *o);
 
@@ -168,13 +171,13 @@ FES_API void fes_pso_options_init(fes_pso_options *o);
  * fes_pso_options_init_variant - fill *o with the defaults, then with the
  * coefficients and open choices of variant v (see fes_pso_variant).
  * Returns FES_OK, or FES_EINVAL (and leaves *o unchanged) for an unknown
- * variant. Does not allocate.
+ * variant. Does not allocate; thread-safe.
  */
 FES_API int fes_pso_options_init_variant(fes_pso_options *o, fes_pso_variant v);
 
 /**
  * fes_pso_variant_name - a static lowercase name of v ("constriction",
- * "paper", "ldiw"), or NULL for an unknown value.
+ * "paper", "ldiw"), or NULL for an unknown value. Thread-safe.
  */
 FES_API const char *fes_pso_variant_name(fes_pso_variant v);
 
@@ -182,7 +185,7 @@ FES_API const char *fes_pso_variant_name(fes_pso_variant v);
  * fes_pso_variant_parse - the variant called name (as given by
  * fes_pso_variant_name; "default" is accepted for FES_PSO_CONSTRICTION).
  * Returns FES_OK and sets *v, or FES_EINVAL (NULL or unknown name, *v
- * untouched).
+ * untouched). Thread-safe.
  */
 FES_API int fes_pso_variant_parse(const char *name, fes_pso_variant *v);
 
@@ -199,10 +202,17 @@ typedef struct fes_pso fes_pso;
  * rejected by fes_pso_set, so NULL always means out of memory. The object
  * must be configured with fes_pso_set before it can iterate. The caller
  * owns it: release it with fes_pso_free.
+ *
+ * Also turns off GSL's aborting error handler (fes_gsl_quiet: process-wide
+ * and idempotent, as in every fes module that calls GSL). Thread-safe
+ * otherwise: distinct objects share nothing.
  */
 FES_API fes_pso *fes_pso_alloc(size_t n_particles, size_t dim);
 
-/** fes_pso_free - release a swarm. NULL is a no-op. */
+/**
+ * fes_pso_free - release a swarm and the copies it owns (not the borrowed
+ * ctx and per-thread contexts). NULL is a no-op.
+ */
 FES_API void fes_pso_free(fes_pso *p);
 
 /**
@@ -218,7 +228,8 @@ FES_API void fes_pso_free(fes_pso *p);
  * Returns FES_OK, or FES_EINVAL, leaving the object as it was, when
  * n_particles or dim is 0, a bound is not finite, lb_d >= ub_d, ub_d - lb_d
  * overflows, or an option is out of its documented range. Does not
- * allocate.
+ * allocate. Like every call on one object, not to be made while another
+ * thread uses it.
  */
 FES_API int fes_pso_set(fes_pso *p, fes_cost_fn cost, void *ctx, const double *lb,
                         const double *ub, const fes_pso_options *opt);
