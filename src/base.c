@@ -24,7 +24,7 @@ const char *fes_strerror(int status)
     case FES_ENOMEM: return "out of memory";
     case FES_EIO: return "input/output error";
     case FES_EPARSE: return "malformed input";
-    case FES_EBADFUNC: return "function returned a non-finite value";
+    case FES_EBADFUNC: return "a callback failed";
     case FES_ESTEP: return "integration step failed";
     case FES_ERANGE: return "value out of range";
     case FES_ESTATE: return "operation not allowed in this state";
