@@ -103,7 +103,9 @@ if(FES_BUILD_TESTS)
     set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
                           ${PROJECT_BINARY_DIR}/tests)
     add_test(NAME ${name} COMMAND ${name})
-    set_tests_properties(${name} PROPERTIES LABELS unit)
+    # ctest runs tests side by side: OpenMP threads that spin at barriers
+    # while another process holds the core slow a test down a hundredfold.
+    set_tests_properties(${name} PROPERTIES LABELS unit ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)
   endforeach()
 
   # An independent reference solver for the CLI tests (rk8pd).
@@ -125,7 +127,7 @@ if(FES_BUILD_TESTS)
       endif()
       add_test(NAME ${tname} COMMAND bash ${script})
       set_tests_properties(${tname} PROPERTIES LABELS cli
-        ENVIRONMENT "FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
+        ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
     endforeach()
   endif()
 endif()

@@ -209,3 +209,15 @@ void *cli_provenance(void)
     return json_pack("{s:s,s:s,s:s}", "fes_version", FES_VERSION, "command", command_line,
                      "utc", when);
 }
+
+int cli_probe_output(const char *cmd, const char *path)
+{
+    fes_ofile probe;
+    fes_error err;
+    if (fes_ofile_open(&probe, path, &err) < 0) {
+        cli_error(cmd, &err);
+        return FES_EXIT_USAGE;
+    }
+    fes_ofile_abort(&probe);
+    return 0;
+}

@@ -24,6 +24,8 @@ struct fes_cmd {
 
 /* The subcommands (one file each). */
 int cmd_simulate(int argc, char **argv);
+int cmd_identify(int argc, char **argv);
+int cmd_validate(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" to stderr. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -67,6 +69,10 @@ int cli_getopt(cli_opts *o, int argc, char **argv);
 
 /* Write a double with 10 significant digits (CSV traces). */
 void cli_put_num(FILE *f, double v);
+
+/* Check before the work that `path` can be created (a temporary file is
+ * made and removed); prints the error and returns 2, or 0. "-" is fine. */
+int cli_probe_output(const char *cmd, const char *path);
 
 struct fes_params;
 /* Load --model (preset or JSON file) into *p; on failure print the error

@@ -13,6 +13,8 @@ static int cmd_help(int argc, char **argv);
 
 static const struct fes_cmd commands[] = {
     {"simulate", cmd_simulate, "integrate the muscle model for a stimulation train"},
+    {"identify", cmd_identify, "fit model parameters to measured force with PSO"},
+    {"validate", cmd_validate, "score a fitted model on other recordings"},
     {"help", cmd_help, "show help for a command"},
 };
 

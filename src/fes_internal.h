@@ -39,6 +39,15 @@ FES_API int fes_fail(int code, const char *file, int line);
 #define FES_NAN ((double)NAN)
 #define FES_INF ((double)INFINITY)
 
+struct fes_params;
+struct fes_train;
+/* fes_sim_eval without the check of the sample times (the caller has
+ * checked them once: identification evaluates the same times thousands of
+ * times). */
+FES_API int fes_sim_eval_sorted(const struct fes_params *p, const struct fes_train *tr,
+                                double dt_max_ms, const double *t_ms, size_t n, double *force_n,
+                                double *cn, fes_error *err);
+
 /* Turn off GSL's aborting error handler once (idempotent, thread-safe
  * enough: it only ever stores the same pointer). */
 FES_API void fes_gsl_quiet(void);

@@ -372,7 +372,10 @@ static size_t eval_swarm(fes_pso *p)
 #pragma omp parallel num_threads((int)team)
         {
             void *ctx = p->n_tctx ? p->tctx[omp_get_thread_num()] : p->ctx;
-#pragma omp for schedule(static)
+            /* dynamic: particles cost unequal times (a muscle with short
+             * time constants takes smaller steps), and the results do not
+             * depend on which thread evaluates which particle */
+#pragma omp for schedule(dynamic, 1)
             for (size_t i = 0; i < n; i++)
                 eval_one(p, i, ctx);
         }

@@ -221,6 +221,24 @@ HOT void step_fatigue(kern *k, const kconst *kc, double h)
     k->E = E * k->dec;
 }
 
+/* Values that decay for long enough become subnormal (a 1 ms tau1 takes
+ * the force to 1e-308 N within a 700 ms rest), and subnormal arithmetic is
+ * about a hundred times slower on common CPUs. The states are >= 0, and
+ * anything below 1e-200 (newtons, or calcium) is physically 0. */
+#define FLUSH_BELOW 1e-200
+
+HOT void flush_tiny(kern *k)
+{
+    if (k->F < FLUSH_BELOW)
+        k->F = 0.0;
+    if (k->E < FLUSH_BELOW)
+        k->E = 0.0;
+    if (k->c < FLUSH_BELOW) {
+        k->c = 0.0;
+        k->a0 = 0.0;
+    }
+}
+
 /* Integrate to t (>= k->t). `fat` is a compile-time constant at each call
  * site, so each loop is specialised. */
 HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
@@ -233,6 +251,7 @@ HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
             step_fatigue(k, kc, h);
         else
             step_plain(k, kc, h);
+        flush_tiny(k);
         k->nsteps++;
         if (last)
             break;
@@ -277,8 +296,15 @@ HOT int kern_finite(const kern *k)
 
 double fes_sim_default_dt(const fes_params *p)
 {
-    double tmin = p->tau_c_ms < p->tau1_ms ? p->tau_c_ms : p->tau1_ms;
-    double h = tmin / 20.0;
+    /* C_N is exact, but x = C_N/(Km + C_N) varies on the scale of tau_c:
+     * tau_c/20 keeps RK4 accurate on it. tau1 bounds the force's decay
+     * rate (dF/dt = ... - F/(tau1 + tau2 x)): h <= tau1/4 keeps h k <= 0.25,
+     * well inside RK4's stability interval (2.78); accuracy needs no more
+     * (below 4e-5 N in tests down to tau1 = 0.3 ms), because the force follows its smooth quasi-static value when it
+     * decays faster than x changes. */
+    double h = p->tau_c_ms / 20.0;
+    if (p->tau1_ms / 4.0 < h)
+        h = p->tau1_ms / 4.0;
     if (!(h < FES_SIM_DT_DEFAULT_MS))
         h = FES_SIM_DT_DEFAULT_MS;
     if (h < FES_SIM_DT_MIN_MS)
@@ -417,8 +443,8 @@ HOT void eval_loop(kern *k, const kconst *kc, const fes_train *tr, const fes_par
     }
 }
 
-int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, const double *t_ms,
-                 size_t n, double *force_n, double *cn, fes_error *err)
+int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_ms,
+                        const double *t_ms, size_t n, double *force_n, double *cn, fes_error *err)
 {
     fes_sim s;
     int rc = fes_sim_init(&s, p, dt_max_ms, err);
@@ -426,14 +452,6 @@ int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, con
         return rc;
     if ((rc = fes_sim_check_train(p, tr, err)) < 0)
         return rc;
-    double prev = -FES_INF;
-    for (size_t i = 0; i < n; i++) {
-        if (!(t_ms[i] >= prev && t_ms[i] <= 10.0 * FES_TRAIN_MAX_MS))
-            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                                 "sample time %.9g ms: times must be finite and non-decreasing",
-                                 t_ms[i]);
-        prev = t_ms[i];
-    }
     kconst kc;
     kern k;
     kconst_load(&kc, &s);
@@ -446,6 +464,20 @@ int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, con
         return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
                              "the force became non-finite: parameters too extreme");
     return FES_OK;
+}
+
+int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, const double *t_ms,
+                 size_t n, double *force_n, double *cn, fes_error *err)
+{
+    double prev = -FES_INF;
+    for (size_t i = 0; i < n; i++) {
+        if (!(t_ms[i] >= prev && t_ms[i] <= 10.0 * FES_TRAIN_MAX_MS))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "sample time %.9g ms: times must be finite and non-decreasing",
+                                 t_ms[i]);
+        prev = t_ms[i];
+    }
+    return fes_sim_eval_sorted(p, tr, dt_max_ms, t_ms, n, force_n, cn, err);
 }
 
 int fes_run_init(fes_run *r, const fes_params *p, const fes_train *tr, double dt_max_ms,

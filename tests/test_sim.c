@@ -96,6 +96,30 @@ static void matches_rk8pd_on_other_parameters_and_alpha_ramp(void **state)
     fes_train_free(tr);
 }
 
+static void short_time_constants_stay_accurate(void **state)
+{
+    (void)state;
+    /* tau1 far below the 1 ms step: the default step shrinks to tau1/4. */
+    static const double tau1s[] = {0.3, 1.0, 2.0, 5.0};
+    static const double tau2s[] = {0.0, 124.0};
+    fes_train *tr = spec_train("cft80:1000,rest:500,cft30:1000,rest:500");
+    for (size_t i = 0; i < 4; i++)
+        for (size_t j = 0; j < 2; j++) {
+            fes_params p = {.A = 3.0, .R0 = 1.14, .tau_c_ms = 20.0, .tau1_ms = tau1s[i],
+                            .tau2_ms = tau2s[j], .Km = 0.1};
+            double fmax, e = max_error(&p, tr, 0.0, &fmax);
+            if (!(e < 1e-4))
+                fail_msg("tau1 %g tau2 %g: max error %.3g N", tau1s[i], tau2s[j], e);
+        }
+    /* a short calcium time constant too */
+    fes_params q = {.A = 2.0, .R0 = 1.5, .tau_c_ms = 4.0, .tau1_ms = 40.0, .tau2_ms = 80.0,
+                    .Km = 0.3};
+    double e = max_error(&q, tr, 0.0, NULL);
+    if (!(e < 1e-4))
+        fail_msg("tau_c 4 ms: max error %.3g N", e);
+    fes_train_free(tr);
+}
+
 static void fourth_order_convergence(void **state)
 {
     (void)state;
@@ -361,6 +385,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(matches_rk8pd_on_both_presets),
         cmocka_unit_test(matches_rk8pd_on_other_parameters_and_alpha_ramp),
+        cmocka_unit_test(short_time_constants_stay_accurate),
         cmocka_unit_test(fourth_order_convergence),
         cmocka_unit_test(single_twitch_calcium_closed_form),
         cmocka_unit_test(calcium_is_linear_in_alpha),

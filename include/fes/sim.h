@@ -71,9 +71,9 @@ typedef struct fes_sim {
 
 /**
  * fes_sim_default_dt - the default largest step [ms] for a parameter set:
- * 1 ms, or min(tau_c, tau1)/20 if that is smaller, which keeps the error of
- * the force below about 1e-4 N for usual muscles (see docs/model.md for the
- * measured figures).
+ * 1 ms, or min(tau_c/20, tau1/4) if that is smaller, which keeps the error
+ * of the force below about 1e-4 N (see docs/model.md for the measured
+ * figures).
  */
 FES_API double fes_sim_default_dt(const fes_params *p);
 

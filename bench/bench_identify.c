@@ -1,0 +1,73 @@
+/*
+ * bench_identify.c - identification on the paper's 3 s protocol: a virtual
+ * subject made from Table 2 with 2 N of seeded noise. Wall time of the
+ * paper's budget (10 runs x 10 particles x 100 iterations = 10,000
+ * simulations, the paper's PSO, no LM) and of the default method (the same
+ * budget with the constriction PSO, then LM on each run), the G reached,
+ * and the parameters' errors against the truth.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "bench_util.h"
+
+#include <math.h>
+#include <stdio.h>
+
+#include "fes/identify.h"
+#include "fes/noise.h"
+#include "fes/sim.h"
+
+#define N 3001
+
+static double t[N], f[N];
+
+static void run(const char *label, fes_ident *id, const fes_fit_options *o, const fes_params *truth)
+{
+    double times[5];
+    fes_fit_result r;
+    for (int b = 0; b < 5; b++) {
+        double t0 = bench_now_s();
+        fes_fit(id, o, &r, NULL);
+        times[b] = bench_now_s() - t0;
+        if (b < 4)
+            fes_fit_result_release(&r);
+    }
+    double worst = 0;
+    double truev[4] = {truth->A, truth->tau1_ms, truth->tau2_ms, truth->Km};
+    for (int i = 0; i < 4; i++) {
+        double e = fabs(r.x[i] / truev[i] - 1.0);
+        if (e > worst)
+            worst = e;
+    }
+    printf("identify %-8s: %.3f s (median of 5), %zu evaluations, best G %.6g N^2, runs' G "
+           "mean %.4g sd %.3g, worst parameter error vs truth %.2f%%\n",
+           label, bench_median(times, 5), r.evals, r.G, r.G_mean, r.G_sd, 100 * worst);
+    fes_fit_result_release(&r);
+}
+
+int main(void)
+{
+    fes_params truth;
+    fes_params_preset("paper", &truth);
+    fes_train *tr = fes_train_alloc();
+    fes_train_parse(tr, "cft80:1000,rest:500,cft30:1000,rest:500", NULL, NULL, NULL);
+    for (size_t k = 0; k < N; k++)
+        t[k] = (double)k;
+    fes_sim_eval(&truth, tr, 0, t, N, f, NULL, NULL);
+    fes_noise *nz = fes_noise_alloc(1, 2.0);
+    for (size_t k = 0; k < N; k++)
+        f[k] += fes_noise_draw(nz);
+    fes_noise_free(nz);
+    fes_ident *id = fes_ident_alloc();
+    fes_ident_add_record(id, "virtual subject", tr, t, f, N, NULL);
+    fes_fit_options o;
+    fes_fit_options_paper(&o);
+    run("paper", id, &o, &truth);
+    fes_fit_options_init(&o);
+    run("default", id, &o, &truth);
+    o.n_threads = 1;
+    run("default1", id, &o, &truth);
+    fes_ident_free(id);
+    fes_train_free(tr);
+    return 0;
+}

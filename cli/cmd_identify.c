@@ -1,0 +1,491 @@
+/*
+ * cmd_identify.c - `fes identify`: fit Ding model parameters to recorded
+ * force (Eq. 6) with PSO, then Levenberg-Marquardt.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <jansson.h>
+
+#include "cli.h"
+#include "fes/identify.h"
+#include "fes/io.h"
+#include "records.h"
+
+static const char usage[] =
+    "usage: fes identify --data IN.csv --train SPEC [--data IN2.csv --train SPEC2 ...]\n"
+    "                    [--free 4|5|6|NAMES] [--fix NAME=V,...] [--bounds NAME=LO:HI,...]\n"
+    "                    [--pso constriction|paper|ldiw] [--runs N] [--swarm N] [--iters N]\n"
+    "                    [--seed N] [--refine none|lm] [--json OUT.json]\n"
+    "\n"
+    "Identify the muscle model of a subject from recorded force: minimise the mean\n"
+    "squared error G (Eq. 6) over every sample of every recording (fitted jointly).\n"
+    "Default method: 10 independent PSO runs (constriction coefficients, 10 particles\n"
+    "x 100 iterations, log-scaled search), each polished by Levenberg-Marquardt; the\n"
+    "best is reported with standard errors. The paper's method: --pso paper --refine none.\n"
+    "\n"
+    CLI_RECORDS_HELP
+    "  --model MODEL   structure and held values (default paper: tau_c 20 ms); a\n"
+    "                  model with a fatigue or recruitment block lets their\n"
+    "                  parameters be free\n"
+    "  --free SET      4: A,tau1,tau2,Km with R0 = Km + 1.04 (default); 5: and R0;\n"
+    "                  6: and tau_c; or names, e.g. A,tau1,tau2,Km,alpha_A,tau_fat\n"
+    "  --fix NAME=V    hold parameters at values (e.g. tau_c=25,R0=1.5)\n"
+    "  --bounds NAME=LO:HI   search bounds of free parameters (defaults: A 0.05:20 N/ms,\n"
+    "                  tau1 1:500 ms, tau2 0:1000 ms, Km 0.005:5, R0 1:5, tau_c 1:200 ms,\n"
+    "                  offset -100:100 N; see docs/identify.md)\n"
+    "  --pso NAME      constriction (default), paper (w 0.9, c1 = c2 = 1.2) or ldiw\n"
+    "  --runs N        independent runs, seeds S, S+1, ... (default 10)\n"
+    "  --swarm N       particles (default 10)    --iters N  iterations (default 100)\n"
+    "  --seed S        seed of the first run (default 1)\n"
+    "  --refine lm|none   polish each run with Levenberg-Marquardt (default lm)\n"
+    "  --space log|linear  PSO search space (default log; linear with --pso paper)\n"
+    "  --threads N     threads evaluating the swarm (default: all cores)\n"
+    "  --dt MS         largest simulation step (default: as fes simulate)\n"
+    "  --json FILE     write every result (reads back as --model)\n"
+    "  -q, --quiet     no summary on standard output\n"
+    "\n"
+    "Flags: at_bound (the data pushed the value to a bound: widen it or fix the\n"
+    "parameter), large_se (standard error above half the value), correlated (|r| >\n"
+    "0.99 with another parameter), undetermined (the data do not constrain it).\n";
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
+/* Parse "NAME=V,NAME=V". */
+static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed, double *offset)
+{
+    char buf[1024];
+    snprintf(buf, sizeof buf, "%s", arg);
+    char *save = NULL;
+    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+        char *eq = strchr(tok, '=');
+        if (!eq) {
+            cli_msg(cmd, "--fix: '%s' is not NAME=VALUE", tok);
+            return -1;
+        }
+        *eq = '\0';
+        int i = fes_iparam_index(tok);
+        if (i < 0) {
+            cli_msg(cmd, "--fix: unknown parameter '%s'", tok);
+            return -1;
+        }
+        double v;
+        if (cli_double(cmd, "--fix", eq + 1, &v) < 0)
+            return -1;
+        fixed[i] = 1;
+        fes_iparam_set(p, i, v, offset);
+    }
+    return 0;
+}
+
+/* Parse --free into which[]/n; names listed explicitly may not be fixed. */
+static int parse_free(const char *cmd, const char *arg, const int *fixed, int *which, size_t *n)
+{
+    static const int order[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM, FES_IP_R0,
+                                FES_IP_TAU_C};
+    *n = 0;
+    if (strcmp(arg, "4") == 0 || strcmp(arg, "5") == 0 || strcmp(arg, "6") == 0) {
+        size_t k = (size_t)(arg[0] - '0');
+        for (size_t j = 0; j < k; j++)
+            if (!fixed[order[j]])
+                which[(*n)++] = order[j];
+        return 0;
+    }
+    char buf[1024];
+    snprintf(buf, sizeof buf, "%s", arg);
+    char *save = NULL;
+    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+        int i = fes_iparam_index(tok);
+        if (i < 0) {
+            cli_msg(cmd, "--free: unknown parameter '%s' (4, 5, 6 or names such as A,tau1)", tok);
+            return -1;
+        }
+        if (fixed[i]) {
+            cli_msg(cmd, "--free: '%s' is also held by --fix", tok);
+            return -1;
+        }
+        if (*n == FES_IP_COUNT) {
+            cli_msg(cmd, "--free: too many parameters");
+            return -1;
+        }
+        which[(*n)++] = i;
+    }
+    return 0;
+}
+
+static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
+{
+    char buf[1024];
+    snprintf(buf, sizeof buf, "%s", arg);
+    char *save = NULL;
+    fes_error err;
+    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+        char *eq = strchr(tok, '='), *colon = eq ? strchr(eq, ':') : NULL;
+        if (!eq || !colon) {
+            cli_msg(cmd, "--bounds: '%s' is not NAME=LO:HI", tok);
+            return -1;
+        }
+        *eq = '\0';
+        *colon = '\0';
+        int i = fes_iparam_index(tok);
+        if (i < 0) {
+            cli_msg(cmd, "--bounds: unknown parameter '%s'", tok);
+            return -1;
+        }
+        double lo, hi;
+        if (cli_double(cmd, "--bounds", eq + 1, &lo) < 0 ||
+            cli_double(cmd, "--bounds", colon + 1, &hi) < 0)
+            return -1;
+        if (fes_ident_set_bounds(id, i, lo, hi, &err) < 0) {
+            cli_msg(cmd, "--bounds: %s", err.msg);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static json_t *params_json(const fes_params *p)
+{
+    return (json_t *)fes_params_to_json(p);
+}
+
+static const char *flag_names[] = {"at_bound", "large_se", "correlated", "undetermined"};
+
+int cmd_identify(int argc, char **argv)
+{
+    const char *cmd = "identify";
+    static const struct option longopts[] = {
+        CLI_RECORDS_LONGOPTS,
+        {"model", required_argument, NULL, 'm'},
+        {"free", required_argument, NULL, 'F'},
+        {"fix", required_argument, NULL, 'X'},
+        {"bounds", required_argument, NULL, 'b'},
+        {"pso", required_argument, NULL, 'p'},
+        {"runs", required_argument, NULL, 'r'},
+        {"swarm", required_argument, NULL, 'w'},
+        {"iters", required_argument, NULL, 'i'},
+        {"seed", required_argument, NULL, 'S'},
+        {"refine", required_argument, NULL, 'R'},
+        {"space", required_argument, NULL, 'x'},
+        {"threads", required_argument, NULL, 'j'},
+        {"dt", required_argument, NULL, 'd'},
+        {"json", required_argument, NULL, 'J'},
+        {"quiet", no_argument, NULL, 'q'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
+    cli_opts o = {.cmd = cmd, .shortopts = ":qh", .longopts = longopts, .repeatable = "DT"};
+    cli_records rec;
+    cli_records_init(&rec);
+    const char *model = NULL, *free_arg = "4", *fix_arg = NULL, *bounds_arg = NULL;
+    const char *json_path = NULL, *pso_name = NULL, *space_name = NULL;
+    fes_fit_options fo;
+    fes_fit_options_init(&fo);
+    int refine = -1, quiet = 0, c, rc = FES_EXIT_USAGE;
+    double dt = 0.0;
+    fes_ident *id = NULL;
+    fes_fit_result res;
+    memset(&res, 0, sizeof res);
+    json_t *root = NULL;
+    fes_error err;
+    fes_error_clear(&err);
+    size_t sz;
+    unsigned long long u;
+    optind = 1;
+    while ((c = cli_getopt(&o, argc, argv)) != -1) {
+        int h = cli_records_option(&rec, cmd, c, optarg, 1);
+        if (h < 0)
+            goto cleanup;
+        if (h > 0)
+            continue;
+        switch (c) {
+        case 'm': model = optarg; break;
+        case 'F': free_arg = optarg; break;
+        case 'X': fix_arg = optarg; break;
+        case 'b': bounds_arg = optarg; break;
+        case 'p': pso_name = optarg; break;
+        case 'x': space_name = optarg; break;
+        case 'r':
+            if (cli_size(cmd, "--runs", optarg, 1, 100000, &sz) < 0)
+                goto cleanup;
+            fo.runs = sz;
+            break;
+        case 'w':
+            if (cli_size(cmd, "--swarm", optarg, 1, 100000, &sz) < 0)
+                goto cleanup;
+            fo.swarm = sz;
+            break;
+        case 'i':
+            if (cli_size(cmd, "--iters", optarg, 1, 10000000, &sz) < 0)
+                goto cleanup;
+            fo.iters = sz;
+            break;
+        case 'S':
+            if (cli_u64(cmd, "--seed", optarg, &u) < 0)
+                goto cleanup;
+            fo.seed = (unsigned long)u;
+            break;
+        case 'R':
+            if (strcmp(optarg, "lm") == 0)
+                refine = 1;
+            else if (strcmp(optarg, "none") == 0)
+                refine = 0;
+            else {
+                cli_msg(cmd, "--refine: '%s' is not lm or none", optarg);
+                goto cleanup;
+            }
+            break;
+        case 'j':
+            if (cli_size(cmd, "--threads", optarg, 0, 1024, &sz) < 0)
+                goto cleanup;
+            fo.n_threads = sz;
+            break;
+        case 'd':
+            if (cli_double_min(cmd, "--dt", optarg, 0, 0, "ms", &dt) < 0)
+                goto cleanup;
+            break;
+        case 'J': json_path = optarg; break;
+        case 'q': quiet = 1; break;
+        case 'h': fputs(usage, stdout); rc = FES_EXIT_OK; goto cleanup;
+        default: goto cleanup;
+        }
+    }
+    if (pso_name) {
+        fes_pso_variant v;
+        if (fes_pso_variant_parse(pso_name, &v) < 0) {
+            cli_msg(cmd, "--pso: unknown variant '%s' (constriction, paper, ldiw)", pso_name);
+            goto cleanup;
+        }
+        fo.variant = v;
+        if (v == FES_PSO_PAPER)
+            fo.space = FES_FIT_SPACE_LINEAR;
+    }
+    if (space_name) {
+        if (strcmp(space_name, "log") == 0)
+            fo.space = FES_FIT_SPACE_LOG;
+        else if (strcmp(space_name, "linear") == 0)
+            fo.space = FES_FIT_SPACE_LINEAR;
+        else {
+            cli_msg(cmd, "--space: '%s' is not log or linear", space_name);
+            goto cleanup;
+        }
+    }
+    if (refine >= 0)
+        fo.refine_lm = refine;
+
+    /* the model: structure, held values */
+    fes_params base;
+    if (model) {
+        if ((rc = cli_load_model(cmd, model, &base)) != 0)
+            goto cleanup;
+    } else {
+        fes_params_preset("paper", &base);
+    }
+    rc = FES_EXIT_USAGE;
+    int fixed[FES_IP_COUNT] = {0};
+    double fixed_offset = 0.0;
+    if (fix_arg && parse_fix(cmd, fix_arg, &base, fixed, &fixed_offset) < 0)
+        goto cleanup;
+    for (int i = FES_IP_ALPHA_A; i <= FES_IP_CR; i++)
+        if (fixed[i] && !(i <= FES_IP_TAU_FAT ? base.has_fatigue : base.has_recruitment)) {
+            cli_msg(cmd, "--fix %s: the model has no %s block (give --model with one)",
+                    fes_iparam_names[i], i <= FES_IP_TAU_FAT ? "fatigue" : "recruitment");
+            goto cleanup;
+        }
+    if (fixed[FES_IP_OFFSET]) {
+        cli_msg(cmd, "--fix offset: use --baseline N to subtract a known offset");
+        goto cleanup;
+    }
+    int which[FES_IP_COUNT];
+    size_t nfree;
+    if (parse_free(cmd, free_arg, fixed, which, &nfree) < 0)
+        goto cleanup;
+    if (rec.baseline == CLI_BASELINE_FIT) {
+        for (size_t k = 0; k < nfree; k++)
+            if (which[k] == FES_IP_OFFSET)
+                goto have_offset;
+        which[nfree++] = FES_IP_OFFSET;
+    have_offset:;
+    }
+    if (nfree == 0) {
+        cli_msg(cmd, "no free parameter left (every one is held by --fix)");
+        goto cleanup;
+    }
+    if ((rc = cli_records_load(&rec, cmd)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
+    if (!(id = fes_ident_alloc())) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    fes_ident_set_r0_tie(id, !fixed[FES_IP_R0]);
+    if (fes_ident_set_model(id, &base, &err) < 0 || fes_ident_set_free(id, which, nfree, &err) < 0 ||
+        fes_ident_set_dt(id, dt, &err) < 0) {
+        cli_msg(cmd, "%s", err.msg);
+        goto cleanup;
+    }
+    if (bounds_arg && parse_bounds(cmd, bounds_arg, id) < 0)
+        goto cleanup;
+    for (size_t i = 0; i < rec.n; i++) {
+        const fes_series *s = rec.data[i];
+        if (fes_ident_add_record(id, rec.data_path[i], rec.train[i], s->t_ms, s->force_n, s->n,
+                                 &err) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(err.code);
+            goto cleanup;
+        }
+    }
+    /* Validate the outputs' path before the work. */
+    if (json_path && cli_probe_output(cmd, json_path) != 0)
+        goto cleanup;
+
+    double t0 = now_s();
+    int frc = fes_fit(id, &fo, &res, &err);
+    double seconds = now_s() - t0;
+    if (frc < 0) {
+        cli_msg(cmd, "%s", err.msg);
+        rc = frc == FES_EBADFUNC ? FES_EXIT_USAGE : cli_exit_code(frc);
+        goto cleanup;
+    }
+    fes_params mean_p;
+    fes_ident_params(id, res.mean, &mean_p, NULL);
+    double lb[FES_IP_COUNT], ub[FES_IP_COUNT];
+    fes_ident_bounds(id, lb, ub);
+
+    if (!quiet) {
+        printf("fes identify: %zu recording%s, %zu samples, %zu free parameters; %s PSO, %zu "
+               "run%s x %zu particles x %zu iterations%s\n",
+               rec.n, rec.n > 1 ? "s" : "", res.n_samples, res.nfree,
+               fes_pso_variant_name(fo.variant), fo.runs, fo.runs > 1 ? "s" : "", fo.swarm,
+               fo.iters, fo.refine_lm ? ", then Levenberg-Marquardt" : "");
+        printf("%-10s %14s %12s %14s %12s  %-6s %s\n", "parameter", "value", "std error",
+               "mean of runs", "sd of runs", "unit", "flags");
+        for (size_t k = 0; k < res.nfree; k++) {
+            int i = res.which[k];
+            char flags[96] = "";
+            for (int f = 0; f < 4; f++)
+                if (res.flags[k] & (1 << f)) {
+                    size_t used = strlen(flags);
+                    snprintf(flags + used, sizeof flags - used, "%s%s", used ? "," : "",
+                             flag_names[f]);
+                }
+            printf("%-10s %14.7g %12.3g %14.7g %12.3g  %-6s %s\n", fes_iparam_names[i], res.x[k],
+                   res.se[k], res.mean[k], res.sd[k], fes_iparam_units[i], flags);
+        }
+        for (int i = 0; i < FES_P_COUNT; i++) {
+            int free_i = 0;
+            for (size_t k = 0; k < res.nfree; k++)
+                free_i |= res.which[k] == i;
+            if (free_i)
+                continue;
+            const char *why = i == FES_IP_R0 && !fixed[FES_IP_R0] ? "(= Km + 1.04)" : "(held)";
+            printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_param_names[i],
+                   fes_params_get(&res.params, i), "", "", "", fes_param_units[i], why);
+        }
+        printf("G = %.7g N^2 (RMSE %.4g N); runs: G mean %.4g, sd %.3g; %zu evaluations in "
+               "%.3f s\n",
+               res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);
+        if (isfinite(res.cond))
+            printf("condition number of the Jacobian: %.3g\n", res.cond);
+    }
+
+    if (json_path) {
+        root = json_object();
+        json_t *prov = cli_provenance();
+        json_object_set_new(root, "provenance", prov ? prov : json_null());
+        json_t *data = json_array();
+        for (size_t i = 0; i < rec.n; i++)
+            json_array_append_new(data, json_pack("{s:s,s:s,s:I,s:o}", "file", rec.data_path[i],
+                                                  "train", rec.spec[i], "n",
+                                                  (json_int_t)rec.data[i]->n, "baseline_n",
+                                                  num(rec.baseline_n[i])));
+        json_object_set_new(root, "data", data);
+        json_object_set_new(
+            root, "method",
+            json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:s,s:I,s:f}", "pso",
+                      fes_pso_variant_name(fo.variant), "swarm", (json_int_t)fo.swarm, "iters",
+                      (json_int_t)fo.iters, "runs", (json_int_t)fo.runs, "seed",
+                      (json_int_t)fo.seed, "refine", fo.refine_lm ? "lm" : "none", "space",
+                      fo.space == FES_FIT_SPACE_LOG ? "log" : "linear", "evaluations",
+                      (json_int_t)res.evals, "seconds", seconds));
+        json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
+               *jflags = json_object(), *jcorr = json_object(), *jsd = json_object();
+        for (size_t k = 0; k < res.nfree; k++) {
+            const char *nm = fes_iparam_names[res.which[k]];
+            json_array_append_new(jfree, json_string(nm));
+            json_object_set_new(jb, nm, json_pack("[o,o]", num(lb[k]), num(ub[k])));
+            json_object_set_new(jse, nm, num(res.se[k]));
+            json_object_set_new(jsd, nm, num(res.sd[k]));
+            json_t *fl = json_array();
+            for (int f = 0; f < 4; f++)
+                if (res.flags[k] & (1 << f))
+                    json_array_append_new(fl, json_string(flag_names[f]));
+            json_object_set_new(jflags, nm, fl);
+            json_t *row = json_object();
+            for (size_t j = 0; j < res.nfree; j++)
+                json_object_set_new(row, fes_iparam_names[res.which[j]], num(res.corr[k][j]));
+            json_object_set_new(jcorr, nm, row);
+        }
+        json_object_set_new(root, "free", jfree);
+        json_object_set_new(root, "bounds", jb);
+        json_object_set_new(root, "params", params_json(&res.params));
+        fes_params_extensions_to_json(&res.params, root);
+        if (rec.baseline == CLI_BASELINE_FIT)
+            json_object_set_new(root, "offset_n", num(res.offset_n));
+        json_object_set_new(root, "G", num(res.G));
+        json_object_set_new(root, "rmse", num(sqrt(res.G)));
+        json_object_set_new(root, "n_samples", json_integer((json_int_t)res.n_samples));
+        if (fo.refine_lm) {
+            json_object_set_new(root, "se", jse);
+            json_object_set_new(root, "correlation", jcorr);
+            json_object_set_new(root, "condition_number", num(res.cond));
+        } else {
+            json_decref(jse);
+            json_decref(jcorr);
+        }
+        json_object_set_new(root, "flags", jflags);
+        json_t *runs = json_array();
+        for (size_t r = 0; r < res.nruns; r++) {
+            fes_params rp;
+            double roff;
+            fes_ident_params(id, res.runs[r].x, &rp, &roff);
+            json_t *jr = json_pack("{s:o,s:o,s:o,s:I,s:I,s:I}", "params", params_json(&rp), "G",
+                                   num(res.runs[r].G), "G_pso", num(res.runs[r].G_pso), "seed",
+                                   (json_int_t)(fo.seed + r), "evals",
+                                   (json_int_t)res.runs[r].evals, "lm_iters",
+                                   (json_int_t)res.runs[r].lm_iters);
+            if (rec.baseline == CLI_BASELINE_FIT)
+                json_object_set_new(jr, "offset_n", num(roff));
+            json_array_append_new(runs, jr);
+        }
+        json_object_set_new(root, "runs", runs);
+        json_object_set_new(root, "mean", params_json(&mean_p));
+        json_object_set_new(root, "sd", jsd);
+        json_object_set_new(root, "G_mean", num(res.G_mean));
+        json_object_set_new(root, "G_sd", num(res.G_sd));
+        if (fes_json_write_file(root, json_path, &err) < 0) {
+            cli_error(cmd, &err);
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
+        }
+    }
+    rc = FES_EXIT_OK;
+cleanup:
+    json_decref(root);
+    fes_fit_result_release(&res);
+    fes_ident_free(id);
+    cli_records_release(&rec);
+    return rc;
+}

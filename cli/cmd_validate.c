@@ -1,0 +1,148 @@
+/*
+ * cmd_validate.c - `fes validate`: score a model on recordings it was not
+ * fitted to (Fig. 4 of the paper): MSE, RMSE, R^2 and the peak-force error.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <jansson.h>
+
+#include "cli.h"
+#include "fes/identify.h"
+#include "fes/io.h"
+#include "fes/sim.h"
+#include "records.h"
+
+static const char usage[] =
+    "usage: fes validate --model MODEL --data IN.csv --train SPEC [--data ... --train ...]\n"
+    "                    [--json OUT.json]\n"
+    "\n"
+    "Predict each recording with the model and print, one line per recording:\n"
+    "samples, MSE (N^2), RMSE (N), R^2 (1 - SSE/SST about the data's mean), the\n"
+    "largest recorded and predicted forces and their difference (N and %).\n"
+    "\n"
+    "  --model MODEL   preset or JSON (e.g. the --json of fes identify; its\n"
+    "                  offset_n, if fitted, is added to the prediction)\n"
+    CLI_RECORDS_HELP
+    "  --json FILE     the scores as JSON\n";
+
+static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
+/* The offset_n a fes identify result carries (0 if none). */
+static double model_offset(const char *model)
+{
+    void *root;
+    double off = 0.0;
+    if (fes_json_read_file(model, &root, NULL) < 0)
+        return 0.0;
+    json_t *o = json_object_get(root, "offset_n");
+    if (json_is_number(o))
+        off = json_number_value(o);
+    json_decref(root);
+    return off;
+}
+
+int cmd_validate(int argc, char **argv)
+{
+    const char *cmd = "validate";
+    static const struct option longopts[] = {CLI_RECORDS_LONGOPTS,
+                                             {"model", required_argument, NULL, 'm'},
+                                             {"json", required_argument, NULL, 'J'},
+                                             {"help", no_argument, NULL, 'h'},
+                                             {NULL, 0, NULL, 0}};
+    cli_opts o = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "DT"};
+    cli_records rec;
+    cli_records_init(&rec);
+    const char *model = NULL, *json_path = NULL;
+    int c, rc = FES_EXIT_USAGE;
+    double *pred = NULL;
+    json_t *root = NULL;
+    fes_error err;
+    optind = 1;
+    while ((c = cli_getopt(&o, argc, argv)) != -1) {
+        int h = cli_records_option(&rec, cmd, c, optarg, 0);
+        if (h < 0)
+            goto cleanup;
+        if (h > 0)
+            continue;
+        switch (c) {
+        case 'm': model = optarg; break;
+        case 'J': json_path = optarg; break;
+        case 'h': fputs(usage, stdout); rc = FES_EXIT_OK; goto cleanup;
+        default: goto cleanup;
+        }
+    }
+    if (!model) {
+        cli_msg(cmd, "--model is required; see 'fes validate --help'");
+        goto cleanup;
+    }
+    fes_params p;
+    if ((rc = cli_load_model(cmd, model, &p)) != 0)
+        goto cleanup;
+    fes_params scratch;
+    double offset = fes_params_preset(model, &scratch) == FES_OK ? 0.0 : model_offset(model);
+    if ((rc = cli_records_load(&rec, cmd)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
+    if (json_path && cli_probe_output(cmd, json_path) != 0)
+        goto cleanup;
+    root = json_object();
+    json_t *prov = cli_provenance();
+    json_object_set_new(root, "provenance", prov ? prov : json_null());
+    json_object_set_new(root, "model", json_string(model));
+    json_object_set_new(root, "params", (json_t *)fes_params_to_json(&p));
+    json_t *arr = json_array();
+    printf("%-28s %7s %12s %10s %8s %11s %11s %10s %8s\n", "recording", "n", "MSE (N^2)",
+           "RMSE (N)", "R^2", "peak (N)", "model (N)", "diff (N)", "diff %");
+    double sse_all = 0;
+    size_t n_all = 0;
+    for (size_t i = 0; i < rec.n; i++) {
+        const fes_series *s = rec.data[i];
+        double *np = realloc(pred, s->n * sizeof *pred);
+        if (!np) {
+            cli_msg(cmd, "out of memory");
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
+        }
+        pred = np;
+        int src = fes_sim_eval(&p, rec.train[i], 0, s->t_ms, s->n, pred, NULL, &err);
+        if (src < 0) {
+            fes_error_set(&err, src, rec.data_path[i], 0, "%s", err.msg);
+            cli_error(cmd, &err);
+            rc = cli_exit_code(src);
+            goto cleanup;
+        }
+        for (size_t k = 0; k < s->n; k++)
+            pred[k] += offset;
+        fes_fit_score sc;
+        fes_fit_score_compute(s->force_n, pred, s->n, &sc);
+        sse_all += sc.mse * (double)sc.n;
+        n_all += sc.n;
+        printf("%-28s %7zu %12.5g %10.5g %8.5f %11.5g %11.5g %10.4g %8.3g\n", rec.data_path[i],
+               sc.n, sc.mse, sc.rmse, sc.r2, sc.peak_data, sc.peak_model, sc.peak_err,
+               sc.peak_err_pct);
+        json_array_append_new(
+            arr, json_pack("{s:s,s:s,s:I,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "data",
+                           rec.data_path[i], "train", rec.spec[i], "n", (json_int_t)sc.n, "mse",
+                           num(sc.mse), "rmse", num(sc.rmse), "r2", num(sc.r2), "peak_data_n",
+                           num(sc.peak_data), "peak_model_n", num(sc.peak_model), "peak_err_n",
+                           num(sc.peak_err), "peak_err_pct", num(sc.peak_err_pct), "baseline_n",
+                           num(rec.baseline_n[i])));
+    }
+    json_object_set_new(root, "recordings", arr);
+    json_object_set_new(root, "mse_all", num(sse_all / (double)n_all));
+    if (json_path && fes_json_write_file(root, json_path, &err) < 0) {
+        cli_error(cmd, &err);
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    rc = FES_EXIT_OK;
+cleanup:
+    json_decref(root);
+    free(pred);
+    cli_records_release(&rec);
+    return rc;
+}

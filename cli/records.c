@@ -1,0 +1,144 @@
+/*
+ * records.c - see records.h.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "records.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "cli.h"
+
+void cli_records_init(cli_records *r)
+{
+    memset(r, 0, sizeof *r);
+    fes_series_options_init(&r->opt);
+    r->baseline = CLI_BASELINE_NONE;
+}
+
+int cli_records_option(cli_records *r, const char *cmd, int c, const char *arg, int allow_fit)
+{
+    switch (c) {
+    case 'D':
+        if (r->ndata == CLI_MAX_RECORDS) {
+            cli_msg(cmd, "--data: at most %d recordings", CLI_MAX_RECORDS);
+            return -1;
+        }
+        r->data_path[r->ndata++] = arg;
+        return 1;
+    case 'T':
+        if (r->nspec == CLI_MAX_RECORDS) {
+            cli_msg(cmd, "--train: at most %d trains", CLI_MAX_RECORDS);
+            return -1;
+        }
+        r->spec[r->nspec++] = arg;
+        return 1;
+    case 'c': r->opt.time_col = arg; return 1;
+    case 'f': r->opt.force_col = arg; return 1;
+    case 'U':
+        if (strcmp(arg, "ms") == 0)
+            r->opt.time_scale = 1.0;
+        else if (strcmp(arg, "s") == 0)
+            r->opt.time_scale = 1000.0;
+        else {
+            cli_msg(cmd, "--time-unit: '%s' is not s or ms", arg);
+            return -1;
+        }
+        return 1;
+    case 'B':
+        if (strcmp(arg, "none") == 0)
+            r->baseline = CLI_BASELINE_NONE;
+        else if (strcmp(arg, "pre") == 0)
+            r->baseline = CLI_BASELINE_PRE;
+        else if (strcmp(arg, "fit") == 0) {
+            if (!allow_fit) {
+                cli_msg(cmd, "--baseline fit is for identify; give none, pre or a value in N");
+                return -1;
+            }
+            r->baseline = CLI_BASELINE_FIT;
+        } else {
+            if (cli_double(cmd, "--baseline", arg, &r->baseline_value) < 0)
+                return -1;
+            r->baseline = CLI_BASELINE_VALUE;
+        }
+        return 1;
+    default: return 0;
+    }
+}
+
+int cli_records_load(cli_records *r, const char *cmd)
+{
+    fes_error err;
+    if (r->ndata == 0) {
+        cli_msg(cmd, "--data is required; see 'fes %s --help'", cmd);
+        return FES_EXIT_USAGE;
+    }
+    if (r->ndata != r->nspec) {
+        cli_msg(cmd, "%zu --data but %zu --train: give one --train per --data", r->ndata,
+                r->nspec);
+        return FES_EXIT_USAGE;
+    }
+    r->n = r->ndata;
+    for (size_t i = 0; i < r->n; i++) {
+        int rc = fes_series_read(r->data_path[i], &r->opt, &r->data[i], &err);
+        if (rc < 0) {
+            cli_error(cmd, &err);
+            return cli_exit_code(rc);
+        }
+        if (!(r->train[i] = fes_train_alloc())) {
+            cli_msg(cmd, "out of memory");
+            return FES_EXIT_FAIL;
+        }
+        if ((rc = fes_train_from_spec(r->train[i], r->spec[i], "--train", &err)) < 0) {
+            cli_error(cmd, &err);
+            return cli_exit_code(rc);
+        }
+        fes_series *s = r->data[i];
+        const fes_train *tr = r->train[i];
+        if (tr->n == 0) {
+            cli_msg(cmd, "--train '%s' (for %s) has no pulse", r->spec[i], r->data_path[i]);
+            return FES_EXIT_USAGE;
+        }
+        if (tr->t_ms[0] > s->t_ms[s->n - 1] || tr->t_ms[tr->n - 1] < s->t_ms[0] - 1e4) {
+            cli_msg(cmd,
+                    "%s: the recording (%.9g..%.9g ms) and its train (pulses %.9g..%.9g ms) "
+                    "do not overlap: they must share one clock",
+                    r->data_path[i], s->t_ms[0], s->t_ms[s->n - 1], tr->t_ms[0],
+                    tr->t_ms[tr->n - 1]);
+            return FES_EXIT_USAGE;
+        }
+        double b = 0.0;
+        if (r->baseline == CLI_BASELINE_VALUE) {
+            b = r->baseline_value;
+        } else if (r->baseline == CLI_BASELINE_PRE) {
+            size_t m = 0;
+            double sum = 0;
+            for (size_t k = 0; k < s->n && s->t_ms[k] < tr->t_ms[0]; k++, m++)
+                sum += s->force_n[k];
+            if (m == 0) {
+                cli_msg(cmd,
+                        "%s: --baseline pre needs samples before the first pulse (%.9g ms); "
+                        "the recording starts at %.9g ms",
+                        r->data_path[i], tr->t_ms[0], s->t_ms[0]);
+                return FES_EXIT_USAGE;
+            }
+            b = sum / (double)m;
+        }
+        r->baseline_n[i] = b;
+        if (b != 0.0)
+            for (size_t k = 0; k < s->n; k++)
+                s->force_n[k] -= b;
+    }
+    return 0;
+}
+
+void cli_records_release(cli_records *r)
+{
+    for (size_t i = 0; i < CLI_MAX_RECORDS; i++) {
+        fes_series_free(r->data[i]);
+        fes_train_free(r->train[i]);
+        r->data[i] = NULL;
+        r->train[i] = NULL;
+    }
+}

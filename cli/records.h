@@ -1,0 +1,70 @@
+/*
+ * records.h - the --data/--train pairs of identify and validate: loading,
+ * checks, and the baseline options.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CLI_RECORDS_H
+#define FES_CLI_RECORDS_H
+
+#include <stddef.h>
+
+#include "fes/io.h"
+#include "fes/train.h"
+
+#define CLI_MAX_RECORDS 64
+
+typedef enum cli_baseline {
+    CLI_BASELINE_NONE = 0, /* data as recorded */
+    CLI_BASELINE_PRE,      /* subtract the mean force before the first pulse */
+    CLI_BASELINE_VALUE,    /* subtract a constant */
+    CLI_BASELINE_FIT       /* identify only: fit a constant offset */
+} cli_baseline;
+
+typedef struct cli_records {
+    size_t n;
+    const char *data_path[CLI_MAX_RECORDS];
+    const char *spec[CLI_MAX_RECORDS];
+    size_t ndata, nspec;
+    fes_series *data[CLI_MAX_RECORDS];
+    fes_train *train[CLI_MAX_RECORDS];
+    double baseline_n[CLI_MAX_RECORDS]; /* [N] subtracted from each recording */
+    fes_series_options opt;
+    cli_baseline baseline;
+    double baseline_value;
+    const char *time_unit;
+} cli_records;
+
+void cli_records_init(cli_records *r);
+
+/* Handle one of the shared options (val 'D' --data, 'T' --train, 'c'
+ * --time-col, 'f' --force-col, 'U' --time-unit, 'B' --baseline); returns 1
+ * if handled, 0 if not ours, -1 on a bad value (message printed). */
+int cli_records_option(cli_records *r, const char *cmd, int c, const char *arg, int allow_fit);
+
+/* Load every pair; prints the error and returns the exit code, or 0. */
+int cli_records_load(cli_records *r, const char *cmd);
+
+void cli_records_release(cli_records *r);
+
+/* The long options shared by identify and validate (to append). */
+#define CLI_RECORDS_LONGOPTS                                                           \
+    {"data", required_argument, NULL, 'D'}, {"train", required_argument, NULL, 'T'},    \
+        {"time-col", required_argument, NULL, 'c'},                                     \
+        {"force-col", required_argument, NULL, 'f'},                                    \
+        {"time-unit", required_argument, NULL, 'U'},                                    \
+        {"baseline", required_argument, NULL, 'B'}
+
+#define CLI_RECORDS_HELP                                                                  \
+    "  --data FILE     a force recording: CSV with a header, columns t_ms,force_n\n"      \
+    "                  (comma, semicolon or tab; '#' comments; any time origin)\n"        \
+    "  --train SPEC    the pulse train of the preceding --data (same clock); give\n"      \
+    "                  one --train per --data, e.g. file:pulses.csv for real pulses\n"    \
+    "  --time-col NAME, --force-col NAME   other column names\n"                          \
+    "  --time-unit s|ms   unit of the time column (default ms)\n"                         \
+    "  --baseline none|pre|fit|N   the model starts at rest (0 N): none uses the\n"       \
+    "                  data as recorded (default); pre subtracts the mean force\n"        \
+    "                  before the first pulse; N subtracts N newtons; fit (identify\n"    \
+    "                  only) fits a constant offset with the model\n"
+
+#endif

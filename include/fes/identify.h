@@ -1,0 +1,295 @@
+/*
+ * fes/identify.h - fitting Ding model parameters to recorded force.
+ *
+ * The problem (fes_ident) holds one or more recordings, each with the pulse
+ * train that produced it, the model structure and the values of the fixed
+ * parameters, and the set of free parameters with their bounds. Its
+ * objective is Eq. 6 of the paper,
+ *
+ *     G = (1/N) sum_k (F_p(t_k) - F_m(k))^2,
+ *
+ * over every sample of every recording (N in all), F_p evaluated at the
+ * data's own time stamps. fes_ident_cost is a fes_cost_fn for fes_pso.
+ *
+ * The fit driver (fes_fit) runs independent PSO runs (seeds seed, seed+1,
+ * ...) and, by default, polishes each run's best point with GSL's
+ * Levenberg-Marquardt (gsl_multifit_nlinear; bounds through a logistic
+ * transform), then returns the best point with the standard error of each
+ * free parameter from the Jacobian, their correlations, the runs, their mean
+ * and sd, and flags for parameters that end on a bound or that the data do
+ * not determine. The paper's method is FES_PSO_PAPER with refine none.
+ *
+ * References: the paper, section 3.2 and Table 2; Ding et al. 2003
+ * (R0 = Km + 1.04); More (1978) for the scaled LM used by GSL.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_IDENTIFY_H
+#define FES_IDENTIFY_H
+
+#include <stddef.h>
+
+#include "fes/base.h"
+#include "fes/model.h"
+#include "fes/pso.h"
+#include "fes/train.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/**
+ * Identifiable quantities. The first six are the base parameters, in the
+ * order of FES_P_*; then Ding 2003's fatigue rates, Ben Hmed 2018's
+ * recruitment curve, and a constant force offset [N] added to the model's
+ * force (for recordings whose baseline is not 0 N).
+ */
+enum {
+    FES_IP_A = 0,
+    FES_IP_TAU1,
+    FES_IP_TAU2,
+    FES_IP_KM,
+    FES_IP_R0,
+    FES_IP_TAU_C,
+    FES_IP_ALPHA_A,
+    FES_IP_ALPHA_TAU1,
+    FES_IP_ALPHA_KM,
+    FES_IP_TAU_FAT,
+    FES_IP_AR,
+    FES_IP_BS,
+    FES_IP_IS,
+    FES_IP_CR,
+    FES_IP_OFFSET,
+    FES_IP_COUNT
+};
+
+/** Names ("A", "tau1", ..., "alpha_A", ..., "offset") and units. */
+FES_API extern const char *const fes_iparam_names[FES_IP_COUNT];
+FES_API extern const char *const fes_iparam_units[FES_IP_COUNT];
+
+/** fes_iparam_index - index of a quantity by name (aliases as in
+ *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma"), or -1. */
+FES_API int fes_iparam_index(const char *name);
+
+/**
+ * fes_iparam_default_bounds - the documented default search bounds of
+ * quantity i (docs/identify.md): A [0.05, 20] N/ms, tau1 [1, 500] ms,
+ * tau2 [0, 1000] ms, Km [0.005, 5], R0 [1, 5], tau_c [1, 200] ms, alpha_A
+ * [-1e-5, 1e-6] ms^-2, alpha_tau1 [-1e-4, 1e-3] N^-1, alpha_Km [-1e-6, 1e-6]
+ * ms^-1 N^-1, tau_fat [1e3, 1e7] ms, ar [0.01, 5], bs [1e-4, 1] mA^-1,
+ * Is [0, 200] mA, cr [-1, 3], offset [-100, 100] N.
+ */
+FES_API void fes_iparam_default_bounds(int i, double *lb, double *ub);
+
+/**
+ * fes_iparam_set - set quantity i (FES_IP_*) of p to v; the offset goes to
+ * *offset (which may be NULL if i is not FES_IP_OFFSET). Does not validate.
+ */
+FES_API void fes_iparam_set(fes_params *p, int i, double v, double *offset);
+
+/* ---- The problem ---- */
+
+/** fes_ident - recordings, model, free parameters and bounds (opaque). */
+typedef struct fes_ident fes_ident;
+
+/**
+ * fes_ident_alloc - an empty problem: no recording, the `paper` preset as
+ * the model (only its tau_c = 20 ms matters unless other parameters are
+ * held), A, tau1, tau2 and Km free with the default bounds, R0 tied to Km
+ * (R0 = Km + 1.04). NULL if out of memory. Free with fes_ident_free.
+ */
+FES_API fes_ident *fes_ident_alloc(void);
+
+/** fes_ident_free - release a problem (and the copies it owns). NULL-safe. */
+FES_API void fes_ident_free(fes_ident *id);
+
+/**
+ * fes_ident_add_record - add a recording: n samples at times t_ms[]
+ * (strictly increasing, finite) of force_n[] (finite), produced by train tr
+ * (pulse times on the same clock). The arrays and the train are copied;
+ * `name` (may be NULL) is used in messages. n >= 2. Returns FES_OK,
+ * FES_EINVAL (err names the sample), or FES_ENOMEM.
+ */
+FES_API int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
+                                 const double *t_ms, const double *force_n, size_t n,
+                                 fes_error *err);
+
+/** fes_ident_record_count - number of recordings added. */
+FES_API size_t fes_ident_record_count(const fes_ident *id);
+
+/** fes_ident_sample_count - N, the number of samples over all recordings. */
+FES_API size_t fes_ident_sample_count(const fes_ident *id);
+
+/**
+ * fes_ident_set_model - the model structure (fatigue and recruitment
+ * blocks present or not) and the values of every held parameter. Validated.
+ */
+FES_API int fes_ident_set_model(fes_ident *id, const fes_params *p, fes_error *err);
+
+/**
+ * fes_ident_set_free - the free quantities (indices FES_IP_*, no
+ * duplicates, 1..FES_IP_COUNT of them). Fatigue quantities need a model
+ * with fatigue, recruitment quantities one with recruitment. Bounds are
+ * reset to the defaults. Returns FES_OK or FES_EINVAL with err set.
+ */
+FES_API int fes_ident_set_free(fes_ident *id, const int *which, size_t n, fes_error *err);
+
+/**
+ * fes_ident_set_r0_tie - when R0 is not free, hold it at Km + 1.04 (tie =
+ * 1, the default, after Ding et al. 2003) or at the model's R0 (tie = 0).
+ */
+FES_API void fes_ident_set_r0_tie(fes_ident *id, int tie);
+
+/**
+ * fes_ident_set_bounds - search bounds of free quantity i (finite, lb < ub;
+ * time constants, A, Km, tau_fat and bs must stay > 0, R0 >= 1, tau2 >= 0).
+ * Returns FES_EINVAL (err set) if i is not free or the bounds are impossible.
+ */
+FES_API int fes_ident_set_bounds(fes_ident *id, int i, double lb, double ub, fes_error *err);
+
+/** fes_ident_set_dt - largest simulation step [ms] (0: the default). */
+FES_API int fes_ident_set_dt(fes_ident *id, double dt_ms, fes_error *err);
+
+/** fes_ident_nfree - number of free quantities; fes_ident_free_index(k)
+ *  the index of the k-th; fes_ident_bounds copies the bounds of each. */
+FES_API size_t fes_ident_nfree(const fes_ident *id);
+FES_API int fes_ident_free_index(const fes_ident *id, size_t k);
+FES_API void fes_ident_bounds(const fes_ident *id, double *lb, double *ub);
+
+/**
+ * fes_ident_params - the model for free values x[] (nfree entries, in
+ * parameter units): the held values, x, and the R0 tie. *offset_n receives
+ * the force offset [N] (0 unless "offset" is free). Does not allocate.
+ */
+FES_API void fes_ident_params(const fes_ident *id, const double *x, fes_params *p,
+                              double *offset_n);
+
+/* ---- Evaluation ---- */
+
+/** fes_ident_ws - buffers for evaluating G (one per thread). */
+typedef struct fes_ident_ws fes_ident_ws;
+
+/** fes_ident_ws_alloc - buffers sized for id's recordings (add them all
+ *  first). NULL if out of memory. The workspace borrows id. */
+FES_API fes_ident_ws *fes_ident_ws_alloc(const fes_ident *id);
+FES_API void fes_ident_ws_free(fes_ident_ws *ws);
+
+/**
+ * fes_ident_cost - a fes_cost_fn: G (Eq. 6) [N^2] at free values x (in
+ * parameter units), ctx a fes_ident_ws. A simulation that fails (an
+ * invalid or non-finite model) gives G = NaN, which PSO takes as +inf.
+ * Returns 0. Does not allocate.
+ */
+FES_API int fes_ident_cost(const double *x, void *ctx, double *f_out);
+
+/**
+ * fes_ident_predict - the model's force [N] (offset included) at the
+ * samples of recording r for free values x, into out (that recording's n
+ * entries). Does not allocate. Returns FES_OK or a simulation error.
+ */
+FES_API int fes_ident_predict(fes_ident_ws *ws, const double *x, size_t r, double *out);
+
+/* ---- Fitting ---- */
+
+/** Where PSO searches: each coordinate as given, or log-scaled where its
+ *  bounds are positive and span at least a factor 20. */
+typedef enum fes_fit_space { FES_FIT_SPACE_LINEAR = 0, FES_FIT_SPACE_LOG = 1 } fes_fit_space;
+
+/** Options of fes_fit (fes_fit_options_init gives the defaults). */
+typedef struct fes_fit_options {
+    fes_pso_variant variant; /* default FES_PSO_CONSTRICTION */
+    size_t swarm;            /* particles, default 10 (the paper's) */
+    size_t iters;            /* PSO iterations (swarm evaluations), default 100 */
+    size_t runs;             /* independent runs, default 10 (the paper's) */
+    unsigned long seed;      /* seed of run 0; run k uses seed + k. Default 1 */
+    int refine_lm;           /* 1: polish every run with LM (default); 0: PSO only */
+    fes_fit_space space;     /* default FES_FIT_SPACE_LOG (linear for the paper's method) */
+    size_t lm_max_iter;      /* default 200 */
+    size_t n_threads;        /* threads running independent runs in parallel;
+                                0 = all cores (default); results do not depend on it */
+} fes_fit_options;
+
+/** fes_fit_options_init - the default method: PSO (constriction) then LM. */
+FES_API void fes_fit_options_init(fes_fit_options *o);
+
+/** fes_fit_options_paper - the paper's method: its PSO, linear space, no LM. */
+FES_API void fes_fit_options_paper(fes_fit_options *o);
+
+/** One run of a fit. Free values in parameter units. */
+typedef struct fes_fit_run {
+    double x[FES_IP_COUNT];  /* final free values (after LM if refined) */
+    double G;                /* [N^2] at x */
+    double G_pso;            /* [N^2] at the PSO best, before LM */
+    size_t evals;            /* objective evaluations (PSO + LM) */
+    size_t lm_iters;         /* LM iterations (0 without LM) */
+} fes_fit_run;
+
+/** Flags of a free parameter in a result. */
+enum {
+    FES_FIT_AT_BOUND = 1,      /* ended within 1e-6 of the range from a bound */
+    FES_FIT_LARGE_SE = 2,      /* standard error above half its value */
+    FES_FIT_CORRELATED = 4,    /* |correlation| > 0.99 with another */
+    FES_FIT_UNDETERMINED = 8   /* the Jacobian has no rank for it */
+};
+
+/** fes_fit_result - what fes_fit found. Release with fes_fit_result_release. */
+typedef struct fes_fit_result {
+    size_t nfree;
+    int which[FES_IP_COUNT];     /* FES_IP_* of each free value */
+    double x[FES_IP_COUNT];      /* the best free values */
+    fes_params params;           /* the best model */
+    double offset_n;             /* [N] the force offset (0 unless free) */
+    double G;                    /* [N^2] objective at the best */
+    size_t n_samples;            /* N */
+    double se[FES_IP_COUNT];     /* standard errors (NaN without LM or if singular) */
+    double corr[FES_IP_COUNT][FES_IP_COUNT]; /* correlations of the estimates */
+    int flags[FES_IP_COUNT];     /* FES_FIT_* of each free value */
+    double cond;                 /* condition number of the Jacobian */
+    size_t nruns;
+    fes_fit_run *runs;           /* nruns runs, owned */
+    double mean[FES_IP_COUNT];   /* mean of the runs' x */
+    double sd[FES_IP_COUNT];     /* sample sd of the runs' x (NaN for one run) */
+    double G_mean;               /* [N^2] mean of the runs' G */
+    double G_sd;                 /* [N^2] sample sd of the runs' G */
+    size_t evals;                /* objective evaluations in all */
+} fes_fit_result;
+
+/**
+ * fes_fit - identify the free parameters of id (see the file comment).
+ * Allocates its workspaces; GSL's LM workspace allocates outside fes's
+ * allocator. res is filled (release it with fes_fit_result_release, also
+ * after a failure). Returns FES_OK, FES_EINVAL (no recording, bad options;
+ * err set), FES_ENOMEM, or FES_EBADFUNC if no evaluation was finite.
+ */
+FES_API int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
+                    fes_error *err);
+
+/** fes_fit_result_release - free what a result owns. NULL-safe; idempotent. */
+FES_API void fes_fit_result_release(fes_fit_result *res);
+
+/* ---- Validation (Fig. 4) ---- */
+
+/** Scores of a model on one recording. */
+typedef struct fes_fit_score {
+    size_t n;            /* samples */
+    double mse;          /* [N^2] mean squared error */
+    double rmse;         /* [N] */
+    double r2;           /* 1 - SSE/SST (SST about the data's mean) */
+    double peak_data;    /* [N] largest recorded force */
+    double peak_model;   /* [N] largest predicted force */
+    double peak_err;     /* [N] peak_model - peak_data */
+    double peak_err_pct; /* [%] of peak_data */
+} fes_fit_score;
+
+/**
+ * fes_fit_score_compute - score predictions model[] against data[] (n
+ * samples each). Does not allocate.
+ */
+FES_API void fes_fit_score_compute(const double *data, const double *model, size_t n,
+                                   fes_fit_score *s);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FES_IDENTIFY_H */
