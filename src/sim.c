@@ -38,6 +38,7 @@ typedef struct kconst {
     double A, tau1, tau2, Km, R0, itc; /* rest values; itc = 1/tau_c */
     double kscale;                      /* X_SCALE_FRACTION tau_c */
     double dt_max;
+    double h_floor;                     /* smallest refined step */
     double a_fat, t_fat, k_fat, ifat; /* fatigue rates; ifat = 1/tau_fat */
     int r0_follows_km;
 } kconst;
@@ -64,6 +65,7 @@ static void kconst_load(kconst *kc, const fes_sim *s)
     kc->itc = s->inv_tau_c;
     kc->kscale = X_SCALE_FRACTION * p->tau_c_ms;
     kc->dt_max = s->dt_max_ms;
+    kc->h_floor = s->dt_max_ms < 1e-3 ? s->dt_max_ms : 1e-3;
     kc->a_fat = p->fatigue.alpha_A;
     kc->t_fat = p->fatigue.alpha_tau1;
     kc->k_fat = p->fatigue.alpha_Km;
@@ -120,9 +122,16 @@ HOT void force_coeffs(const kconst *kc, double c, double *a, double *k)
 {
     const double d1 = kc->Km + c;
     const double d2 = kc->tau1 * d1 + kc->tau2 * c;
-    const double inv = 1.0 / (d1 * d2);
-    *a = kc->A * c * d2 * inv;
-    *k = d1 * d1 * inv;
+    const double dd = d1 * d2;
+    if (dd < 1e300) {
+        const double inv = 1.0 / dd;
+        *a = kc->A * c * d2 * inv;
+        *k = d1 * d1 * inv;
+    } else {
+        /* a huge Km or C_N: the product would overflow */
+        *a = kc->A * (c / d1);
+        *k = d1 / d2;
+    }
 }
 
 /* Length of the next step towards t: the whole span if allowed, else the
@@ -132,8 +141,14 @@ HOT double next_step(const kconst *kc, double span, double km, double E, double 
 {
     double hmax = kc->dt_max;
     double rate = fabs(E - c); /* tau_c |dC_N/dt| */
-    if (rate * hmax > kc->kscale * (km + c))
+    if (rate * hmax > kc->kscale * (km + c)) {
         hmax = kc->kscale * (km + c) / rate;
+        /* A vanishing Km would ask for vanishing steps: the floor bounds
+         * the work (at most 1000 steps per ms) at some accuracy for Km far
+         * below any muscle's. */
+        if (!(hmax >= kc->h_floor))
+            hmax = kc->h_floor;
+    }
     if (span <= hmax * (1.0 + 1e-12)) {
         *last = 1;
         return span;
