@@ -39,6 +39,11 @@ FES_API int fes_fail(int code, const char *file, int line);
 #define FES_NAN ((double)NAN)
 #define FES_INF ((double)INFINITY)
 
+/* Parse the whole field [s, e) as a finite decimal number (digits, '.',
+ * exponent, sign; no spaces, hex, inf or nan): the numbers of the SPEC and
+ * REF grammars. Returns 0 and sets *out, or -1. */
+FES_API int fes_parse_number(const char *s, const char *e, double *out);
+
 /* Turn off GSL's aborting error handler once (idempotent, thread-safe
  * enough: it only ever stores the same pointer). */
 FES_API void fes_gsl_quiet(void);

@@ -233,8 +233,8 @@ int fes_train_set_end(fes_train *tr, double end_ms, fes_error *err)
 
 /* ---- SPEC parser ---- */
 
-/* Parse a whole field [s, e) as a finite double. Returns 0 on success. */
-static int parse_number(const char *s, const char *e, double *out)
+/* Parse a whole field [s, e) as a finite double (see fes_internal.h). */
+int fes_parse_number(const char *s, const char *e, double *out)
 {
     char buf[64];
     size_t n = (size_t)(e - s);
@@ -299,7 +299,7 @@ static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
         return spec_error(err, FES_EPARSE, pos, s, len,
                           "expected cftN:D, vftN:D, dftN:D, rest:D or file:PATH");
     double d;
-    if (parse_number(colon + 1, e, &d) < 0)
+    if (fes_parse_number(colon + 1, e, &d) < 0)
         return spec_error(err, FES_EPARSE, pos, s, len,
                           "duration is not a finite number (ms)");
     if (!(d > 0))
@@ -313,7 +313,7 @@ static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
     } else if (kl > 3 && (strncmp(s, "cft", 3) == 0 || strncmp(s, "vft", 3) == 0 ||
                           strncmp(s, "dft", 3) == 0)) {
         double n;
-        if (parse_number(s + 3, colon, &n) < 0)
+        if (fes_parse_number(s + 3, colon, &n) < 0)
             return spec_error(err, FES_EPARSE, pos, s, len,
                               "period is not a finite number (ms)");
         if (!(n > 0))

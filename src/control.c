@@ -1,0 +1,797 @@
+/*
+ * control.c - reference profiles, the per-pulse closed loop and its metrics
+ * (see fes/control.h).
+ *
+ * Ben Hmed et al., section 3.4 (Eqs. 8-12, Fig. 2) for the loop; Eq. 10
+ * for the MSE. The muscle is fes_sim and the controller fes_pid: this file
+ * only sequences them, so the closed loop has the simulator's accuracy and
+ * the controller's guarantees (limits, anti-windup, fault latch).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include "fes/control.h"
+#include "fes/noise.h"
+#include "fes/sim.h"
+#include "fes/train.h"
+#include "fes_internal.h"
+
+/* A pulse whose time is within this relative distance of D counts as at D
+ * and is not delivered (the train builders' rule for k T < D). */
+#define PULSE_RTOL 1e-12
+/* A grid sample within this relative distance of D counts as at D (fes_run). */
+#define GRID_RTOL 1e-9
+
+/* Make *buf hold at least n elements of size sz (keeps a larger buffer). */
+static int reserve(void **buf, size_t *cap, size_t n, size_t sz)
+{
+    if (n <= *cap)
+        return FES_OK;
+    void *b = fes_realloc(*buf, n * sz);
+    if (!b)
+        return FES_FAIL(FES_ENOMEM);
+    *buf = b;
+    *cap = n;
+    return FES_OK;
+}
+
+/* ====================================================================== */
+/* Reference profiles                                                     */
+/* ====================================================================== */
+
+fes_ref *fes_ref_alloc(void) { return fes_calloc(1, sizeof(fes_ref)); }
+
+void fes_ref_free(fes_ref *ref)
+{
+    if (!ref)
+        return;
+    fes_free(ref->t_ms);
+    fes_free(ref->v_n);
+    fes_free(ref);
+}
+
+void fes_ref_clear(fes_ref *ref)
+{
+    ref->n = 0;
+    ref->end_ms = 0.0;
+}
+
+static int ref_reserve(fes_ref *ref, size_t need)
+{
+    if (need <= ref->cap)
+        return FES_OK;
+    size_t cap = need < 16 ? 16 : 2 * need, ct = ref->cap, cv = ref->cap;
+    if (reserve((void **)&ref->t_ms, &ct, cap, sizeof(double)) < 0 ||
+        reserve((void **)&ref->v_n, &cv, cap, sizeof(double)) < 0)
+        return FES_FAIL(FES_ENOMEM);
+    ref->cap = cap;
+    return FES_OK;
+}
+
+/* Append a knot that is known to be valid. */
+static int ref_push(fes_ref *ref, double t, double v, fes_error *err)
+{
+    if (ref_reserve(ref, ref->n + 1) < 0)
+        return fes_error_set(err, FES_ENOMEM, NULL, 0, "out of memory");
+    ref->t_ms[ref->n] = t;
+    ref->v_n[ref->n] = v;
+    ref->n++;
+    ref->end_ms = t;
+    return FES_OK;
+}
+
+static int check_force(double v_n, fes_error *err)
+{
+    if (!(isfinite(v_n) && v_n >= 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "reference %.9g N: must be finite and >= 0 (a muscle only pulls)",
+                             v_n);
+    return FES_OK;
+}
+
+int fes_ref_add_hold(fes_ref *ref, double v_n, double dur_ms, fes_error *err)
+{
+    int rc = check_force(v_n, err);
+    if (rc < 0)
+        return rc;
+    if (!(isfinite(dur_ms) && dur_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "duration %.9g ms: must be finite and > 0", dur_ms);
+    if (ref->end_ms + dur_ms > FES_TRAIN_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "reference would last %.9g ms: the limit is %.0f ms",
+                             ref->end_ms + dur_ms, FES_TRAIN_MAX_MS);
+    double t0 = ref->end_ms;
+    if ((rc = ref_reserve(ref, ref->n + 2)) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    /* The step knot at t0: the previous piece's last knot already sits there,
+     * so the pair makes the right-continuous step. */
+    ref_push(ref, t0, v_n, err);
+    return ref_push(ref, t0 + dur_ms, v_n, err);
+}
+
+int fes_ref_add_knot(fes_ref *ref, double t_ms, double v_n, fes_error *err)
+{
+    int rc = check_force(v_n, err);
+    if (rc < 0)
+        return rc;
+    if (!(isfinite(t_ms) && t_ms >= 0 && t_ms <= FES_TRAIN_MAX_MS))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "time %.9g ms: must be finite, >= 0 and <= %.0f", t_ms,
+                             FES_TRAIN_MAX_MS);
+    size_t n = ref->n;
+    if (n > 0 && t_ms < ref->t_ms[n - 1])
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "time %.9g ms is before the previous one (%.9g ms): times must "
+                             "not decrease",
+                             t_ms, ref->t_ms[n - 1]);
+    if (n > 1 && t_ms == ref->t_ms[n - 1] && t_ms == ref->t_ms[n - 2])
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "time %.9g ms appears three times: a step is two rows with the "
+                             "same time",
+                             t_ms);
+    if (n == 0 && t_ms > 0 && (rc = ref_push(ref, 0.0, v_n, err)) < 0)
+        return rc;
+    return ref_push(ref, t_ms, v_n, err);
+}
+
+static int piece_error(fes_error *err, int code, size_t pos, const char *s, size_t len,
+                       const char *why)
+{
+    return fes_error_set(err, FES_FAIL(code), NULL, 0, "reference piece %zu '%.*s': %s", pos,
+                         (int)(len > 200 ? 200 : len), s, why);
+}
+
+static int parse_piece(fes_ref *ref, const char *s, size_t len, size_t pos, fes_error *err)
+{
+    if (len == 0)
+        return piece_error(err, FES_EPARSE, pos, s, len, "empty piece");
+    const char *at = memchr(s, '@', len);
+    if (!at)
+        return piece_error(err, FES_EPARSE, pos, s, len,
+                           "expected V@D (V newtons for D ms) or file:PATH");
+    double v, d;
+    if (fes_parse_number(s, at, &v) < 0)
+        return piece_error(err, FES_EPARSE, pos, s, len, "force is not a finite number (N)");
+    if (fes_parse_number(at + 1, s + len, &d) < 0)
+        return piece_error(err, FES_EPARSE, pos, s, len,
+                           "duration is not a finite number (ms)");
+    fes_error sub;
+    fes_error_clear(&sub);
+    int rc = fes_ref_add_hold(ref, v, d, &sub);
+    if (rc < 0)
+        return piece_error(err, rc, pos, s, len, sub.msg);
+    return FES_OK;
+}
+
+static int parse_file(fes_ref *ref, const char *spec, fes_ref_loader_fn load, void *ctx,
+                      fes_error *err)
+{
+    size_t len = strlen(spec);
+    if (!load)
+        return piece_error(err, FES_EINVAL, 1, spec, len, "file references are not allowed here");
+    if (len == 5)
+        return piece_error(err, FES_EPARSE, 1, spec, len, "empty path");
+    int rc = load(spec + 5, ref, ctx, err);
+    if (rc < 0)
+        return rc;
+    if (!(ref->n >= 2 && ref->end_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), spec + 5, 0,
+                             "the reference must last more than 0 ms (a row after t = 0)");
+    return FES_OK;
+}
+
+int fes_ref_parse(fes_ref *ref, const char *spec, fes_ref_loader_fn load, void *ctx,
+                  fes_error *err)
+{
+    int rc;
+    if (!spec || !*spec) {
+        rc = fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "empty reference");
+    } else if (strncmp(spec, "file:", 5) == 0) {
+        /* A path may contain commas, so a file REF is the whole text. */
+        rc = ref->n > 0 ? piece_error(err, FES_EINVAL, 1, spec, strlen(spec),
+                                      "a file reference must be the whole reference")
+                        : parse_file(ref, spec, load, ctx, err);
+    } else {
+        const char *s = spec;
+        size_t pos = 1;
+        rc = FES_OK;
+        for (;;) {
+            const char *comma = strchr(s, ',');
+            size_t len = comma ? (size_t)(comma - s) : strlen(s);
+            if (len >= 5 && strncmp(s, "file:", 5) == 0) {
+                rc = piece_error(err, FES_EINVAL, pos, s, len,
+                                 "a file reference must be the whole reference");
+                break;
+            }
+            if ((rc = parse_piece(ref, s, len, pos, err)) < 0 || !comma)
+                break;
+            s = comma + 1;
+            pos++;
+        }
+    }
+    if (rc < 0)
+        fes_ref_clear(ref);
+    return rc;
+}
+
+/* F_ref at t from the segment starting at knot i (the last knot at or
+ * before t). A constant segment gives v_i exactly. */
+static double ref_interp(const fes_ref *ref, size_t i, double t)
+{
+    if (i + 1 >= ref->n)
+        return ref->v_n[ref->n - 1];
+    double t0 = ref->t_ms[i], t1 = ref->t_ms[i + 1];
+    double v0 = ref->v_n[i], v1 = ref->v_n[i + 1];
+    if (v0 == v1)
+        return v0;
+    return v0 + (v1 - v0) * ((t - t0) / (t1 - t0));
+}
+
+double fes_ref_eval(const fes_ref *ref, double t_ms)
+{
+    if (ref->n == 0)
+        return 0.0;
+    if (!(t_ms >= ref->t_ms[0]))
+        return ref->v_n[0];
+    /* The largest i with t_i <= t: of two knots at a step, the later. */
+    size_t lo = 0, hi = ref->n; /* t_lo <= t < t_hi (t_n = +inf) */
+    while (hi - lo > 1) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (ref->t_ms[mid] <= t_ms)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return ref_interp(ref, lo, t_ms);
+}
+
+/* ====================================================================== */
+/* The closed loop                                                        */
+/* ====================================================================== */
+
+/* One constant piece and its running figures. */
+typedef struct piece {
+    double a, b, v, step; /* [a, b), value, step size */
+    int last;             /* the final piece: also owns the sample at D */
+    double band;          /* settling band half-width [N] */
+    double dir;           /* sign of the step (0 for none) */
+    /* running */
+    size_t n;
+    double sum_e2;
+    double exc;    /* largest dir (F - v) */
+    double settle; /* candidate settling time, NaN while out of the band */
+} piece;
+
+struct fes_control {
+    int ready; /* a set succeeded */
+    fes_params p;
+    fes_control_options o;
+    fes_ref ref;           /* owned copy (arrays allocated here) */
+    size_t n_pulses, n_samples;
+    double *noise;         /* n_pulses pre-drawn samples, or NULL */
+    double *queue;         /* delay line of d commands, or NULL */
+    piece *pieces;
+    size_t n_pieces;
+    size_t cap_ref_t, cap_ref_v, cap_noise, cap_queue, cap_pieces;
+    int recruit;
+
+    /* state of the run */
+    fes_sim sim;
+    fes_pid pid;
+    size_t k, j;           /* next pulse, next sample */
+    size_t qhead;
+    size_t cursor;         /* knot cursor: times only increase */
+    size_t pcur;           /* piece cursor */
+    double alpha_now, current_now, alpha_last;
+    double e_prev_abs;
+    int status;            /* FES_CONTINUE while running, else the final code */
+    /* accumulators */
+    double sum_e2, iae;
+    double a_sum, a2_sum, da2_sum, a_min, a_max;
+    double i_sum, i_min, i_max, v_max, q_sum, q_max;
+    fes_pid_fault fault;
+    size_t fault_pulse;
+    double fault_t;
+};
+
+void fes_control_options_init(fes_control_options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->period_ms = 20.0;
+    fes_pid_gains_table1(&o->gains);
+    fes_pid_options_init(&o->pid);
+    o->i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
+    o->i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
+    o->noise_sd_n = 0.0;
+    o->noise_seed = 1;
+    o->delay_pulses = 0;
+    o->volts_per_ma = FES_NAN;
+    o->pulse_width_us = FES_NAN;
+    o->dt_max_ms = 0.0;
+    o->sensor = NULL;
+    o->sensor_ctx = NULL;
+}
+
+double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma, double i_max_ma)
+{
+    if (p->has_recruitment)
+        return fes_recruit_lambda(&p->recruitment, i_max_ma);
+    return i_max_ma / i_ident_ma;
+}
+
+fes_control *fes_control_alloc(void) { return fes_calloc(1, sizeof(fes_control)); }
+
+void fes_control_free(fes_control *c)
+{
+    if (!c)
+        return;
+    fes_free(c->ref.t_ms);
+    fes_free(c->ref.v_n);
+    fes_free(c->noise);
+    fes_free(c->queue);
+    fes_free(c->pieces);
+    fes_free(c);
+}
+
+static int bad_value(fes_error *err, const char *what, double v, const char *unit,
+                     const char *rule)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "%s %.9g%s%s: %s", what, v,
+                         unit[0] ? " " : "", unit, rule);
+}
+
+static int check_options(const fes_control_options *o, fes_error *err)
+{
+    if (!(isfinite(o->period_ms) && o->period_ms > 0))
+        return bad_value(err, "period", o->period_ms, "ms", "must be finite and > 0");
+    if (!(isfinite(o->i_ident_ma) && o->i_ident_ma > 0))
+        return bad_value(err, "i_ident", o->i_ident_ma, "mA", "must be finite and > 0");
+    if (!(isfinite(o->i_max_ma) && o->i_max_ma > 0))
+        return bad_value(err, "i_max", o->i_max_ma, "mA", "must be finite and > 0");
+    if (!(isfinite(o->noise_sd_n) && o->noise_sd_n >= 0))
+        return bad_value(err, "noise sd", o->noise_sd_n, "N", "must be finite and >= 0");
+    if (!isnan(o->volts_per_ma) && !(isfinite(o->volts_per_ma) && o->volts_per_ma > 0))
+        return bad_value(err, "volts per mA", o->volts_per_ma, "V/mA",
+                         "must be finite and > 0 (NaN for none)");
+    if (!isnan(o->pulse_width_us) && !(isfinite(o->pulse_width_us) && o->pulse_width_us > 0))
+        return bad_value(err, "pulse width", o->pulse_width_us, "us",
+                         "must be finite and > 0 (NaN for none)");
+    const char *why = NULL;
+    fes_pid probe;
+    if (fes_pid_init(&probe, &o->gains, &o->pid, &why) < 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "controller: %s", why);
+    return FES_OK;
+}
+
+/* The constant pieces of r (see fes_control_step): their count, and their
+ * bounds, values and step sizes into out unless it is NULL. */
+static size_t scan_pieces(const fes_ref *r, piece *out)
+{
+    size_t np = 0;
+    double prev_b = FES_NAN, prev_v = FES_NAN;
+    for (size_t i = 0; i + 1 < r->n; i++) {
+        double a = r->t_ms[i], b = r->t_ms[i + 1], v = r->v_n[i];
+        if (!(b > a) || r->v_n[i + 1] != v)
+            continue; /* a step instant or a ramp */
+        if (np > 0 && prev_b == a && prev_v == v) {
+            /* Contiguous with an equal value: the same piece (this also
+             * joins `80@500,80@500` into one 80 N piece). */
+            prev_b = b;
+            if (out)
+                out[np - 1].b = b;
+            continue;
+        }
+        if (out) {
+            piece *pc = &out[np];
+            memset(pc, 0, sizeof *pc);
+            pc->a = a;
+            pc->b = b;
+            pc->v = v;
+            /* F_ref(a-): the value before a step at a, the same value after
+             * a ramp, and 0 at the start (the muscle is at rest). */
+            double left = i == 0 ? 0.0 : r->t_ms[i - 1] == a ? r->v_n[i - 1] : v;
+            pc->step = v - left;
+            pc->last = b >= r->end_ms;
+            pc->dir = pc->step > 0 ? 1.0 : pc->step < 0 ? -1.0 : 0.0;
+            pc->band = 0.02 * (pc->step != 0 ? fabs(pc->step) : v);
+        }
+        np++;
+        prev_b = b;
+        prev_v = v;
+    }
+    return np;
+}
+
+static int build_pieces(fes_control *c)
+{
+    size_t np = scan_pieces(&c->ref, NULL);
+    int rc = reserve((void **)&c->pieces, &c->cap_pieces, np ? np : 1, sizeof(piece));
+    if (rc < 0)
+        return rc;
+    c->n_pieces = scan_pieces(&c->ref, c->pieces);
+    /* The last piece owns the sample at D even when merged. */
+    if (c->n_pieces > 0)
+        c->pieces[c->n_pieces - 1].last = c->pieces[c->n_pieces - 1].b >= c->ref.end_ms;
+    return FES_OK;
+}
+
+int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
+                    const fes_control_options *o, fes_error *err)
+{
+    fes_control_options defaults;
+    if (!o) {
+        fes_control_options_init(&defaults);
+        o = &defaults;
+    }
+    c->ready = 0;
+    int rc = fes_sim_init(&c->sim, p, o->dt_max_ms, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = check_options(o, err)) < 0)
+        return rc;
+    if (!(ref->n >= 2 && ref->end_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the reference must last more than 0 ms");
+    double D = ref->end_ms;
+    double q = floor(D / FES_CONTROL_GRID_MS * (1.0 + GRID_RTOL) + GRID_RTOL);
+    if (q + 1.0 > (double)FES_RUN_MAX_SAMPLES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "a %.9g ms session has more than %u grid samples", D,
+                             FES_RUN_MAX_SAMPLES);
+    size_t n_samples = (size_t)q + 1;
+    double t_last = q * FES_CONTROL_GRID_MS;
+    /* Pulses k T < D (and not after the last sample, where they could not
+     * change any output). */
+    double lim = D * (1.0 - PULSE_RTOL);
+    double count = ceil(lim / o->period_ms);
+    if (count > (double)FES_TRAIN_MAX_PULSES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%.0f pulses of %.9g ms: the limit is %u", count, o->period_ms,
+                             FES_TRAIN_MAX_PULSES);
+    size_t n_pulses = (size_t)count;
+    while ((double)n_pulses * o->period_ms < lim)
+        n_pulses++;
+    while (n_pulses > 0 && !((double)(n_pulses - 1) * o->period_ms < lim &&
+                             (double)(n_pulses - 1) * o->period_ms <= t_last))
+        n_pulses--;
+    if (o->delay_pulses > n_pulses)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "delay of %zu pulses: the session has only %zu", o->delay_pulses,
+                             n_pulses);
+
+    /* Allocate (or keep) the workspace. */
+    if ((rc = reserve((void **)&c->ref.t_ms, &c->cap_ref_t, ref->n, sizeof(double))) < 0 ||
+        (rc = reserve((void **)&c->ref.v_n, &c->cap_ref_v, ref->n, sizeof(double))) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    if (o->noise_sd_n > 0 &&
+        (rc = reserve((void **)&c->noise, &c->cap_noise, n_pulses, sizeof(double))) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    if (o->delay_pulses > 0 &&
+        (rc = reserve((void **)&c->queue, &c->cap_queue, o->delay_pulses, sizeof(double))) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    if (o->noise_sd_n > 0) {
+        /* Pre-drawn once: every start replays the same noise (common random
+         * numbers, so tuning compares gains on the same measurements). */
+        fes_noise *nz = fes_noise_alloc(o->noise_seed, o->noise_sd_n);
+        if (!nz)
+            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        for (size_t k = 0; k < n_pulses; k++)
+            c->noise[k] = fes_noise_draw(nz);
+        fes_noise_free(nz);
+    }
+    memcpy(c->ref.t_ms, ref->t_ms, ref->n * sizeof(double));
+    memcpy(c->ref.v_n, ref->v_n, ref->n * sizeof(double));
+    c->ref.n = ref->n;
+    c->ref.end_ms = ref->end_ms;
+    if ((rc = build_pieces(c)) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+
+    c->p = *p;
+    c->o = *o;
+    c->recruit = p->has_recruitment;
+    c->n_pulses = n_pulses;
+    c->n_samples = n_samples;
+    fes_pid_init(&c->pid, &o->gains, &o->pid, NULL); /* checked above */
+    c->ready = 1;
+    return fes_control_start(c);
+}
+
+int fes_control_set_gains(fes_control *c, const fes_pid_gains *g, fes_error *err)
+{
+    if (!c->ready)
+        return FES_FAIL(FES_ESTATE);
+    const char *why = NULL;
+    fes_pid trial;
+    if (fes_pid_init(&trial, g, &c->o.pid, &why) < 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "controller: %s", why);
+    c->o.gains = *g;
+    c->pid = trial;
+    return fes_control_start(c);
+}
+
+int fes_control_start(fes_control *c)
+{
+    if (!c->ready)
+        return FES_FAIL(FES_ESTATE);
+    fes_sim_reset(&c->sim);
+    fes_pid_reset(&c->pid);
+    c->k = c->j = 0;
+    c->qhead = 0;
+    c->cursor = 0;
+    c->pcur = 0;
+    if (c->o.delay_pulses > 0)
+        memset(c->queue, 0, c->o.delay_pulses * sizeof(double));
+    c->alpha_now = c->current_now = c->alpha_last = 0.0;
+    c->e_prev_abs = 0.0;
+    c->status = FES_CONTINUE;
+    c->sum_e2 = c->iae = 0.0;
+    c->a_sum = c->a2_sum = c->da2_sum = 0.0;
+    c->a_min = FES_INF;
+    c->a_max = -FES_INF;
+    c->i_sum = 0.0;
+    c->i_min = FES_INF;
+    c->i_max = -FES_INF;
+    c->v_max = c->q_sum = c->q_max = 0.0;
+    c->fault = FES_PID_FAULT_NONE;
+    c->fault_pulse = 0;
+    c->fault_t = FES_NAN;
+    for (size_t s = 0; s < c->n_pieces; s++) {
+        piece *pc = &c->pieces[s];
+        pc->n = 0;
+        pc->sum_e2 = 0.0;
+        pc->exc = -FES_INF;
+        pc->settle = 0.0;
+    }
+    return FES_OK;
+}
+
+/* F_ref at t; times only increase during a run, so a cursor replaces the
+ * binary search. */
+static double ref_now(fes_control *c, double t)
+{
+    const fes_ref *r = &c->ref;
+    while (c->cursor + 1 < r->n && r->t_ms[c->cursor + 1] <= t)
+        c->cursor++;
+    return ref_interp(r, c->cursor, t);
+}
+
+/* The current [mA] and calcium scale for a delivered alpha. */
+static void actuate(const fes_control *c, double alpha, double *current_ma, double *scale)
+{
+    if (!c->recruit) {
+        *current_ma = alpha * c->o.i_ident_ma;
+        *scale = alpha;
+        return;
+    }
+    if (!(alpha > 0)) {
+        /* 0 mA is no pulse at all, whatever lambda(0) says. */
+        *current_ma = 0.0;
+        *scale = 0.0;
+        return;
+    }
+    double i = fes_recruit_current(&c->p.recruitment, alpha);
+    if (!(i <= c->o.i_max_ma))
+        i = c->o.i_max_ma; /* also +inf: alpha above the curve's supremum */
+    *current_ma = i;
+    *scale = i > 0 ? fes_recruit_lambda(&c->p.recruitment, i) : 0.0;
+}
+
+static int do_pulse(fes_control *c, fes_control_pulse *out)
+{
+    const fes_control_options *o = &c->o;
+    size_t k = c->k;
+    double t = (double)k * o->period_ms;
+    int rc = fes_sim_advance(&c->sim, t);
+    if (rc < 0)
+        return rc;
+    double force = fes_sim_force(&c->sim);
+    double y = force;
+    if (o->sensor && o->sensor(k, t, force, o->sensor_ctx, &y) < 0)
+        return FES_FAIL(FES_EBADFUNC);
+    if (c->noise)
+        y += c->noise[k];
+    double r = ref_now(c, t);
+    int was_faulted = fes_pid_faulted(&c->pid);
+    double cmd = fes_pid_update(&c->pid, r, y);
+    int faulted = fes_pid_faulted(&c->pid);
+    if (faulted && !was_faulted) {
+        c->fault = fes_pid_get_fault(&c->pid);
+        c->fault_pulse = k;
+        c->fault_t = t;
+        /* Stop at once: what was queued before the fault is not delivered. */
+        if (o->delay_pulses > 0)
+            memset(c->queue, 0, o->delay_pulses * sizeof(double));
+    }
+    double alpha = cmd;
+    if (o->delay_pulses > 0) {
+        alpha = c->queue[c->qhead];
+        c->queue[c->qhead] = cmd;
+        c->qhead = (c->qhead + 1) % o->delay_pulses;
+    }
+    if (faulted)
+        alpha = 0.0;
+    double current, scale;
+    actuate(c, alpha, &current, &scale);
+    if ((rc = fes_sim_pulse(&c->sim, scale)) < 0)
+        return rc;
+
+    double da = alpha - c->alpha_last;
+    c->a_sum += alpha;
+    c->a2_sum += alpha * alpha;
+    c->da2_sum += da * da;
+    c->a_min = fmin(c->a_min, alpha);
+    c->a_max = fmax(c->a_max, alpha);
+    c->i_sum += current;
+    c->i_min = fmin(c->i_min, current);
+    c->i_max = fmax(c->i_max, current);
+    double volts = current * o->volts_per_ma; /* NaN without the factor */
+    double charge = current * o->pulse_width_us * 1e-3; /* mA us = nC */
+    c->v_max = fmax(c->v_max, volts);
+    c->q_sum += charge;
+    c->q_max = fmax(c->q_max, charge);
+    c->alpha_last = c->alpha_now = alpha;
+    c->current_now = current;
+    c->k++;
+    if (out) {
+        out->k = k;
+        out->t_ms = t;
+        out->ref_n = r;
+        out->force_n = force;
+        out->measured_n = y;
+        out->error_n = r - y;
+        out->alpha_cmd = cmd;
+        out->alpha = alpha;
+        out->current_ma = current;
+        out->scale = scale;
+        out->voltage_v = volts;
+        out->charge_uc = charge;
+        out->faulted = faulted;
+    }
+    return FES_OK;
+}
+
+/* Account sample (t, e) to the constant piece it belongs to, if any. */
+static void piece_sample(fes_control *c, double t, double force, double e)
+{
+    while (c->pcur < c->n_pieces && !c->pieces[c->pcur].last && t >= c->pieces[c->pcur].b)
+        c->pcur++;
+    if (c->pcur >= c->n_pieces)
+        return;
+    piece *pc = &c->pieces[c->pcur];
+    if (t < pc->a)
+        return; /* on a ramp before the piece */
+    pc->n++;
+    pc->sum_e2 += e * e;
+    double x = pc->dir * (force - pc->v);
+    if (x > pc->exc)
+        pc->exc = x;
+    if (fabs(force - pc->v) > pc->band)
+        pc->settle = FES_NAN;
+    else if (isnan(pc->settle))
+        pc->settle = t - pc->a;
+}
+
+static void do_sample(fes_control *c, double t, fes_control_sample *out)
+{
+    double force = fes_sim_force(&c->sim);
+    double r = ref_now(c, t);
+    double e = r - force;
+    c->sum_e2 += e * e;
+    if (c->j > 0)
+        c->iae += 0.5 * (fabs(e) + c->e_prev_abs) * FES_CONTROL_GRID_MS;
+    c->e_prev_abs = fabs(e);
+    piece_sample(c, t, force, e);
+    c->j++;
+    if (out) {
+        out->t_ms = t;
+        out->ref_n = r;
+        out->force_n = force;
+        out->alpha = c->alpha_now;
+        out->current_ma = c->current_now;
+        out->stim = fes_sim_stim(&c->sim);
+    }
+}
+
+int fes_control_next(fes_control *c, fes_control_event *ev)
+{
+    if (!c->ready)
+        return FES_FAIL(FES_ESTATE);
+    if (c->status != FES_CONTINUE)
+        return c->status;
+    int rc;
+    if (c->j >= c->n_samples) {
+        c->status = FES_OK;
+        return FES_OK;
+    }
+    double ts = (double)c->j * FES_CONTROL_GRID_MS;
+    if (c->k < c->n_pulses && (double)c->k * c->o.period_ms <= ts) {
+        rc = do_pulse(c, ev ? &ev->pulse : NULL);
+        if (ev)
+            ev->kind = FES_CONTROL_EVENT_PULSE;
+    } else {
+        rc = fes_sim_advance(&c->sim, ts);
+        if (rc >= 0)
+            do_sample(c, ts, ev ? &ev->sample : NULL);
+        if (ev)
+            ev->kind = FES_CONTROL_EVENT_SAMPLE;
+    }
+    if (rc < 0) {
+        c->status = rc;
+        return rc;
+    }
+    return FES_CONTINUE;
+}
+
+int fes_control_run(fes_control *c)
+{
+    int rc = fes_control_start(c);
+    if (rc < 0)
+        return rc;
+    while ((rc = fes_control_next(c, NULL)) == FES_CONTINUE) {
+    }
+    return rc;
+}
+
+int fes_control_get_metrics(const fes_control *c, fes_control_metrics *m)
+{
+    if (!c->ready)
+        return FES_FAIL(FES_ESTATE);
+    memset(m, 0, sizeof *m);
+    size_t ns = c->j, np = c->k;
+    m->n_samples = ns;
+    m->n_pulses = np;
+    m->duration_ms = c->ref.end_ms;
+    m->mse = ns ? c->sum_e2 / (double)ns : FES_NAN;
+    m->rmse = sqrt(m->mse);
+    m->iae = c->iae;
+    double inv = np ? 1.0 / (double)np : FES_NAN;
+    m->alpha_min = np ? c->a_min : FES_NAN;
+    m->alpha_max = np ? c->a_max : FES_NAN;
+    m->alpha_mean = c->a_sum * inv;
+    m->alpha2_mean = c->a2_sum * inv;
+    m->dalpha2_mean = c->da2_sum * inv;
+    m->current_min_ma = np ? c->i_min : FES_NAN;
+    m->current_max_ma = np ? c->i_max : FES_NAN;
+    m->current_mean_ma = c->i_sum * inv;
+    int volts = !isnan(c->o.volts_per_ma), width = !isnan(c->o.pulse_width_us);
+    m->voltage_max_v = volts && np ? c->v_max : FES_NAN;
+    m->charge_mean_uc = width ? c->q_sum * inv : FES_NAN;
+    m->charge_max_uc = width && np ? c->q_max : FES_NAN;
+    m->charge_total_uc = width ? c->q_sum : FES_NAN;
+    m->fault = c->fault;
+    m->fault_pulse = c->fault_pulse;
+    m->fault_t_ms = c->fault_t;
+    return FES_OK;
+}
+
+size_t fes_control_n_steps(const fes_control *c) { return c->ready ? c->n_pieces : 0; }
+
+int fes_control_get_step(const fes_control *c, size_t i, fes_control_step *s)
+{
+    if (!c->ready)
+        return FES_FAIL(FES_ESTATE);
+    if (i >= c->n_pieces)
+        return FES_FAIL(FES_EINVAL);
+    const piece *pc = &c->pieces[i];
+    s->t_ms = pc->a;
+    s->end_ms = pc->b;
+    s->ref_n = pc->v;
+    s->step_n = pc->step;
+    s->n_samples = pc->n;
+    s->mse = pc->n ? pc->sum_e2 / (double)pc->n : FES_NAN;
+    if (pc->step == 0 || pc->n == 0)
+        s->overshoot_pct = FES_NAN;
+    else
+        s->overshoot_pct = 100.0 * fmax(pc->exc, 0.0) / fabs(pc->step);
+    s->settle_ms = pc->n ? pc->settle : FES_NAN;
+    return FES_OK;
+}
+
+size_t fes_control_n_pulses(const fes_control *c) { return c->ready ? c->n_pulses : 0; }
+
+size_t fes_control_n_samples(const fes_control *c) { return c->ready ? c->n_samples : 0; }
+
+const fes_pid *fes_control_get_pid(const fes_control *c) { return c->ready ? &c->pid : NULL; }
