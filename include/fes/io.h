@@ -137,6 +137,27 @@ FES_API int fes_pulses_read(const char *path, fes_train *tr, void *ctx, fes_erro
 FES_API int fes_train_from_spec(fes_train *tr, const char *spec, const char *what,
                                 fes_error *err);
 
+/* ---- reference force files ---- */
+
+struct fes_ref;
+
+/**
+ * fes_ref_read - load a reference file into ref (empty): CSV `t_ms,ref_n`
+ * (header optional; without one the two columns are t_ms and ref_n), times
+ * non-decreasing (two equal times make a step, the second row holding from
+ * that instant), values finite and >= 0; the first value holds from 0.
+ * Errors name the file and line. Matches fes_ref_loader_fn (ctx unused).
+ */
+FES_API int fes_ref_read(const char *path, struct fes_ref *ref, void *ctx, fes_error *err);
+
+/**
+ * fes_ref_from_spec - parse a REF into ref, loading `file:` with
+ * fes_ref_read; err->source becomes `what` (e.g. "--ref") for REF errors and
+ * the file name for file errors.
+ */
+FES_API int fes_ref_from_spec(struct fes_ref *ref, const char *spec, const char *what,
+                              fes_error *err);
+
 /* ---- JSON parameter files ---- */
 
 /**
