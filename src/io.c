@@ -991,6 +991,17 @@ int fes_ofile_open(fes_ofile *o, const char *path, fes_error *err)
     if (stat(path, &st) == 0 && S_ISDIR(st.st_mode))
         return fes_error_set(err, FES_FAIL(FES_EIO), path, 0, "cannot write: is a directory");
     snprintf(o->path, sizeof o->path, "%s", path);
+    if (stat(path, &st) == 0 && !S_ISREG(st.st_mode)) {
+        /* A device or a FIFO (/dev/null, /dev/stdout, a pipe): write to it
+         * directly; renaming a temporary file over it would replace the
+         * device with a regular file. tmp stays empty: nothing to rename. */
+        o->tmp[0] = '\0';
+        o->fp = fopen(path, "w");
+        if (!o->fp)
+            return fes_error_set(err, FES_FAIL(FES_EIO), path, 0, "cannot open: %s",
+                                 strerror(errno));
+        return FES_OK;
+    }
     snprintf(o->tmp, sizeof o->tmp, "%s.tmp.XXXXXX", path);
     int fd = mkstemp(o->tmp);
     if (fd < 0) {
@@ -1033,10 +1044,13 @@ int fes_ofile_commit(fes_ofile *o, fes_error *err)
     }
     o->fp = NULL;
     if (bad) {
-        unlink(o->tmp);
+        if (o->tmp[0])
+            unlink(o->tmp);
         o->tmp[0] = '\0';
         return fes_error_set(err, FES_FAIL(FES_EIO), o->path, 0, "write error: %s", strerror(e));
     }
+    if (!o->tmp[0])
+        return FES_OK; /* written in place (a device or FIFO) */
     if (rename(o->tmp, o->path) != 0) {
         e = errno;
         unlink(o->tmp);

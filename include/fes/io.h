@@ -198,7 +198,9 @@ FES_API int fes_params_extensions_to_json(const fes_params *p, void *root);
  * fes_ofile - an output being written. For a path other than "-" the data
  * go to a temporary file in the same directory, renamed over the path by
  * fes_ofile_commit; fes_ofile_abort (or a failed commit) removes it, so a
- * rejected or failed run never leaves a partial or truncated file.
+ * rejected or failed run never leaves a partial or truncated file. A path
+ * that exists and is not a regular file (/dev/null, a FIFO) is written in
+ * place: renaming over it would replace the device.
  */
 typedef struct fes_ofile {
     FILE *fp;
