@@ -95,3 +95,68 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
     free(w);
     return bad ? -1 : 0;
 }
+
+/* The staircase level at t, right-continuous at the steps. */
+static double stair(const double *levels, const double *dur_ms, size_t n_levels, double t)
+{
+    double end = 0.0;
+    for (size_t i = 0; i < n_levels; i++) {
+        end += dur_ms[i];
+        if (t < end)
+            return levels[i];
+    }
+    return levels[n_levels - 1];
+}
+
+int ref_ding_closed_loop(const fes_params *p, const double gains[3], double alpha_max,
+                         double period_ms, const double *levels, const double *dur_ms,
+                         size_t n_levels, double *force, size_t n, double *alpha,
+                         size_t max_pulses, size_t *n_pulses, double tol)
+{
+    gsl_set_error_handler_off();
+    double D = 0.0;
+    for (size_t i = 0; i < n_levels; i++)
+        D += dur_ms[i];
+    size_t np = 0;
+    while ((double)np * period_ms < D)
+        np++;
+    if (np > max_pulses)
+        return -1;
+    double *w = malloc(np * sizeof *w), *tp = malloc(np * sizeof *tp);
+    if (!w || !tp) {
+        free(w);
+        free(tp);
+        return -1;
+    }
+    ref_ctx c = {p, tp, w, 0};
+    gsl_odeiv2_system sys = {rhs, NULL, 5, &c};
+    double y[5] = {0.0, 0.0, p->A, p->tau1_ms, p->Km};
+    double now = 0.0, sum_e = 0.0, e_prev = 0.0;
+    int bad = 0;
+    for (size_t k = 0; k < n && !bad; k++) {
+        double t = (double)k;
+        while (c.np < np && (double)c.np * period_ms <= t) {
+            size_t i = c.np;
+            tp[i] = (double)i * period_ms;
+            if (integrate(&sys, &now, tp[i], y, tol) < 0)
+                bad = 1;
+            /* Eq. 8 as printed, e(-1) = 0, then the output limits. */
+            double e = stair(levels, dur_ms, n_levels, tp[i]) - y[1];
+            sum_e += e;
+            double u = gains[0] * e + gains[1] * sum_e + gains[2] * (e - e_prev);
+            e_prev = e;
+            double a = u < 0 ? 0 : u > alpha_max ? alpha_max : u;
+            alpha[i] = a;
+            double R = i == 0 ? 1.0 : 1.0 + (p->R0 - 1.0) * exp(-period_ms / p->tau_c_ms);
+            w[i] = a * R;
+            c.np++;
+        }
+        if (integrate(&sys, &now, t, y, tol) < 0)
+            bad = 1;
+        force[k] = y[1];
+    }
+    *n_pulses = c.np;
+    free(w);
+    free(tp);
+    return bad ? -1 : 0;
+}

@@ -21,4 +21,19 @@
 int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, size_t n,
                   double *force, double *cn, double tol);
 
+/* The paper's closed loop, independently of fes_sim and fes_pid: pulses at
+ * k*T < D (D the sum of dur_ms), at each the literal PID of Eq. 8 on the
+ * staircase reference levels[i] held dur_ms[i] each (right-continuous),
+ *   u = Kp e + Ki sum(e) + Kd (e - e_prev), e(-1) = 0,
+ *   alpha = min(max(u, 0), alpha_max)
+ * (gains = {Kp, Ki, Kd}; no anti-windup), the pulse's calcium scaled by
+ * alpha (Eq. 11), the model by rk8pd at tolerance tol between pulses. The
+ * force at t = 0, 1, ..., n-1 ms goes to force[], the alphas to alpha[]
+ * (max_pulses room) and their count to *n_pulses. Fatigue-free models only
+ * (R_i uses the rest R0). Returns 0 on success. */
+int ref_ding_closed_loop(const fes_params *p, const double gains[3], double alpha_max,
+                         double period_ms, const double *levels, const double *dur_ms,
+                         size_t n_levels, double *force, size_t n, double *alpha,
+                         size_t max_pulses, size_t *n_pulses, double tol);
+
 #endif

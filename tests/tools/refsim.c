@@ -4,27 +4,82 @@
  * 1e-12 (tests/ref_ding.c), as CSV t_ms,force_n.
  *
  * usage: fes_refsim MODEL SPEC [END_MS]
+ *        fes_refsim control MODEL KP,KI,KD PERIOD_MS ALPHA_MAX V@D[,V@D...]
+ * The second form is the paper's closed loop (literal Eq. 8 PID on a
+ * staircase, tests/ref_ding.c), independent of fes_sim, fes_pid and the
+ * REF parser.
  *
  * SPDX-License-Identifier: MIT
  */
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "fes/io.h"
 #include "ref_ding.h"
 
+static int load_model(const char *name, fes_params *p)
+{
+    fes_error err;
+    if (fes_model_load(name, p, &err) < 0) {
+        fprintf(stderr, "refsim: %s\n", err.msg);
+        return -1;
+    }
+    return 0;
+}
+
+static int closed_loop(int argc, char **argv)
+{
+    if (argc != 7) {
+        fprintf(stderr, "usage: fes_refsim control MODEL KP,KI,KD PERIOD_MS ALPHA_MAX V@D,...\n");
+        return 2;
+    }
+    fes_params p;
+    if (load_model(argv[2], &p) < 0)
+        return 2;
+    double g[3], levels[64], dur[64], D = 0;
+    if (sscanf(argv[3], "%lf,%lf,%lf", &g[0], &g[1], &g[2]) != 3) {
+        fprintf(stderr, "refsim: bad gains\n");
+        return 2;
+    }
+    size_t nl = 0;
+    for (const char *s = argv[6]; s && *s && nl < 64; nl++) {
+        if (sscanf(s, "%lf@%lf", &levels[nl], &dur[nl]) != 2) {
+            fprintf(stderr, "refsim: bad staircase\n");
+            return 2;
+        }
+        D += dur[nl];
+        s = strchr(s, ',');
+        s = s ? s + 1 : NULL;
+    }
+    size_t n = (size_t)D + 1, np, maxp = (size_t)(D / atof(argv[4])) + 2;
+    double *f = malloc(n * sizeof *f), *a = malloc(maxp * sizeof *a);
+    if (!f || !a ||
+        ref_ding_closed_loop(&p, g, atof(argv[5]), atof(argv[4]), levels, dur, nl, f, n, a, maxp,
+                             &np, 1e-12) != 0) {
+        fprintf(stderr, "refsim: integration failed\n");
+        return 1;
+    }
+    printf("t_ms,force_n\n");
+    for (size_t k = 0; k < n; k++)
+        printf("%zu,%.17g\n", k, f[k]);
+    free(f);
+    free(a);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc > 1 && strcmp(argv[1], "control") == 0)
+        return closed_loop(argc, argv);
     if (argc < 3) {
         fprintf(stderr, "usage: fes_refsim MODEL SPEC [END_MS]\n");
         return 2;
     }
     fes_params p;
     fes_error err;
-    if (fes_model_load(argv[1], &p, &err) < 0) {
-        fprintf(stderr, "refsim: %s\n", err.msg);
+    if (load_model(argv[1], &p) < 0)
         return 2;
-    }
     fes_train *tr = fes_train_alloc();
     if (fes_train_from_spec(tr, argv[2], "spec", &err) < 0) {
         fprintf(stderr, "refsim: %s\n", err.msg);

@@ -1,0 +1,367 @@
+/*
+ * cmd_control.c - `fes control`: a closed-loop PID session on a muscle
+ * model; the 1 ms trace, the per-pulse program a stimulator would play, and
+ * the tracking metrics.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include <jansson.h>
+
+#include "fes/control.h"
+#include "fes/io.h"
+#include "fes_internal.h"
+#include "loop.h"
+
+static const char usage[] =
+    "usage: fes control --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
+    "                   [--alpha-max X] [--anti-windup none|clamp|backcalc]\n"
+    "                   [--derivative error|measurement] [-o OUT.csv] [--pulses OUT.csv]\n"
+    "                   [--json OUT.json] [more options below]\n"
+    "\n"
+    "Simulate the closed loop: at every pulse (k*T < the reference's end) the PID\n"
+    "(Eq. 8) sets that pulse's amplitude alpha from e = F_ref - F at the pulse time.\n"
+    "Writes t_ms,ref_n,force_n,alpha,current_ma,stim on the 1 ms grid (alpha and\n"
+    "current held from the last pulse, stim = u*(t) of Eq. 11) to -o (default:\n"
+    "standard output).\n"
+    "\n"
+    "  --gains G         KP,KI,KD (per pulse, alpha per N; >= 0) or a JSON file with\n"
+    "                    top-level Kp, Ki, Kd (what 'fes tune --json' writes)\n"
+    "  --ref REF         reference force: V@D pieces joined by commas, a staircase\n"
+    "                    (80@1000,130@1000,180@1000: V newtons for D ms each), or\n"
+    "                    file:PATH, a CSV t_ms,ref_n linearly interpolated\n"
+    "%s"
+    "  --seed S          seed of the measurement noise (default 1)\n"
+    "  --volts-per-ma V  analogue control voltage = current x V (DS8R-style input);\n"
+    "                    no default: without it the voltage_v column is empty\n"
+    "  --pulse-width US  pulse width for the charge per pulse and in total (uC)\n"
+    "  -o FILE           the 1 ms trace (default: standard output)\n"
+    "  --pulses FILE     one row per pulse, k,t_ms,force_n,error_n,alpha,current_ma,\n"
+    "                    voltage_v: the measured force the PID saw, its error, the\n"
+    "                    delivered amplitude; full precision\n"
+    "  --json FILE       metrics: mse, rmse, iae (N ms), alpha_min/max/mean, current,\n"
+    "                    charge, steps (overshoot_pct of the step size, settle_ms in a\n"
+    "                    band of 2%% of the step size, null if it never settles),\n"
+    "                    the fault if any, the gains, settings and provenance\n"
+    "\n"
+    "The defaults are the safe controller (alpha in [0, i_max/i_ident], clamping\n"
+    "anti-windup, derivative on the measurement). The paper's literal controller is\n"
+    "--anti-windup none --derivative error --alpha-max 1e9.\n"
+    "\n"
+    "example: fes control --model paper --gains 0.0935,0.0012,0.1511 --period 20 \\\n"
+    "             --ref 120@1000 -o trace.csv --pulses pulses.csv --json m.json\n";
+
+/* Three comma-separated numbers, or -1 with nothing printed. */
+static int parse_triple(const char *s, double g[3])
+{
+    const char *p = s;
+    for (int i = 0; i < 3; i++) {
+        const char *e = i < 2 ? strchr(p, ',') : p + strlen(p);
+        if (!e || fes_parse_number(p, e, &g[i]) < 0)
+            return -1;
+        p = e + 1;
+    }
+    return 0;
+}
+
+static int check_gains(const char *cmd, const char *where, const double g[3])
+{
+    static const char *const names[3] = {"Kp", "Ki", "Kd"};
+    for (int i = 0; i < 3; i++)
+        if (!(isfinite(g[i]) && g[i] >= 0)) {
+            cli_msg(cmd, "%s: %s = %g must be finite and >= 0", where, names[i], g[i]);
+            return -1;
+        }
+    return 0;
+}
+
+/* Read Kp, Ki, Kd (top-level numbers) from a JSON file. */
+static int gains_from_file(const char *cmd, const char *path, double g[3])
+{
+    static const char *const names[3] = {"Kp", "Ki", "Kd"};
+    void *rootv;
+    fes_error err;
+    if (fes_json_read_file(path, &rootv, &err) < 0) {
+        cli_error(cmd, &err);
+        return -1;
+    }
+    json_t *root = rootv;
+    int rc = 0;
+    for (int i = 0; i < 3 && rc == 0; i++) {
+        json_t *v = json_is_object(root) ? json_object_get(root, names[i]) : NULL;
+        if (!json_is_number(v)) {
+            cli_msg(cmd, "%s: '%s' %s: a gain file needs numbers Kp, Ki and Kd", path, names[i],
+                    v ? "is not a number" : "is missing");
+            rc = -1;
+        } else {
+            g[i] = json_number_value(v);
+        }
+    }
+    json_decref(root);
+    return rc == 0 ? check_gains(cmd, path, g) : -1;
+}
+
+static int parse_gains(const char *cmd, const char *arg, fes_pid_gains *out)
+{
+    double g[3];
+    struct stat st;
+    /* A text with commas that is not an existing file is a triple. */
+    if (strchr(arg, ',') && stat(arg, &st) != 0) {
+        if (parse_triple(arg, g) < 0) {
+            cli_msg(cmd, "--gains: '%s' is not KP,KI,KD (three numbers) nor a gain file", arg);
+            return -1;
+        }
+        if (check_gains(cmd, "--gains", g) < 0)
+            return -1;
+    } else if (gains_from_file(cmd, arg, g) < 0) {
+        return -1;
+    }
+    out->Kp = g[0];
+    out->Ki = g[1];
+    out->Kd = g[2];
+    return 0;
+}
+
+static void put_g(FILE *f, double v, const char *sep)
+{
+    fprintf(f, "%.17g%s", v, sep);
+}
+
+static void *steps_json(const fes_control *c)
+{
+    json_t *a = json_array();
+    for (size_t i = 0; i < fes_control_n_steps(c); i++) {
+        fes_control_step s;
+        fes_control_get_step(c, i, &s);
+        json_array_append_new(
+            a, json_pack("{s:f,s:f,s:f,s:f,s:o,s:o,s:o}", "t_ms", s.t_ms, "end_ms", s.end_ms,
+                         "ref_n", s.ref_n, "step_n", s.step_n, "overshoot_pct",
+                         cli_json_num(s.overshoot_pct), "settle_ms", cli_json_num(s.settle_ms),
+                         "mse", cli_json_num(s.mse)));
+    }
+    return a;
+}
+
+static void *result_json(const cli_loop *l, const fes_control *c, const fes_control_metrics *m,
+                         const char *ref, unsigned long long seed, double volts,
+                         double width)
+{
+    const fes_pid_gains *g = &l->ctl.gains;
+    json_t *fault = m->fault == FES_PID_FAULT_NONE
+                        ? json_null()
+                        : json_pack("{s:s,s:I,s:f}", "kind", cli_fault_name((int)m->fault),
+                                    "pulse", (json_int_t)m->fault_pulse, "t_ms", m->fault_t_ms);
+    json_t *r = json_pack(
+        "{s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:I,s:I,s:f,s:o,s:o,"
+        "s:f,s:f,s:f}",
+        "mse", cli_json_num(m->mse), "rmse", cli_json_num(m->rmse), "iae", cli_json_num(m->iae),
+        "alpha_min", cli_json_num(m->alpha_min), "alpha_max", cli_json_num(m->alpha_max),
+        "alpha_mean", cli_json_num(m->alpha_mean), "alpha2_mean", cli_json_num(m->alpha2_mean),
+        "dalpha2_mean", cli_json_num(m->dalpha2_mean), "current_min_ma",
+        cli_json_num(m->current_min_ma), "current_max_ma", cli_json_num(m->current_max_ma),
+        "current_mean_ma", cli_json_num(m->current_mean_ma), "voltage_max_v",
+        cli_json_num(m->voltage_max_v), "pulse_width_us", cli_json_num(width),
+        "charge_per_pulse_uc", cli_json_num(m->charge_mean_uc), "charge_per_pulse_max_uc",
+        cli_json_num(m->charge_max_uc), "charge_total_uc", cli_json_num(m->charge_total_uc),
+        "n_pulses", (json_int_t)m->n_pulses, "n_samples", (json_int_t)m->n_samples,
+        "duration_ms", m->duration_ms, "steps", steps_json(c), "fault", fault, "Kp", g->Kp, "Ki",
+        g->Ki, "Kd", g->Kd);
+    if (!r)
+        return NULL;
+    json_t *s = cli_loop_json(l);
+    json_object_set_new(s, "ref", json_string(ref));
+    json_object_set_new(s, "volts_per_ma", cli_json_num(volts));
+    json_object_set_new(r, "settings", s);
+    json_t *model = json_object();
+    json_object_set_new(model, "params", fes_params_to_json(&l->p));
+    fes_params_extensions_to_json(&l->p, model);
+    json_object_set_new(r, "model", model);
+    json_object_set_new(r, "provenance", cli_loop_provenance(l, seed));
+    return r;
+}
+
+/* Two outputs must not be the same file, nor both standard output. */
+static int distinct(const char *cmd, const char *const *paths, const char *const *names, int n)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++)
+            if (paths[i] && paths[j] && strcmp(paths[i], paths[j]) == 0) {
+                cli_msg(cmd, "%s and %s both write to '%s'", names[i], names[j], paths[i]);
+                return -1;
+            }
+    return 0;
+}
+
+int cmd_control(int argc, char **argv)
+{
+    const char *cmd = "control";
+    static const struct option longopts[] = {
+        CLI_LOOP_LONGOPTS,
+        {"gains", required_argument, NULL, 'g'},
+        {"ref", required_argument, NULL, 'r'},
+        {"seed", required_argument, NULL, 's'},
+        {"volts-per-ma", required_argument, NULL, 'v'},
+        {"pulse-width", required_argument, NULL, 'w'},
+        {"output", required_argument, NULL, 'o'},
+        {"pulses", required_argument, NULL, 'p'},
+        {"json", required_argument, NULL, 'j'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
+    cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
+    cli_loop l;
+    cli_loop_init(&l);
+    const char *gains_arg = NULL, *ref_arg = NULL;
+    const char *out = NULL, *pulses = NULL, *json = NULL;
+    double volts = (double)NAN, width = (double)NAN;
+    int c, rc = FES_EXIT_USAGE, taken;
+    fes_ref *ref = NULL;
+    fes_control *ctl = NULL;
+    json_t *result = NULL;
+    fes_ofile of_out = {0}, of_pulses = {0}, of_json = {0};
+    fes_error err;
+    fes_error_clear(&err);
+    optind = 1;
+    while ((c = cli_getopt(&opts, argc, argv)) != -1) {
+        if ((taken = cli_loop_option(&l, cmd, c, optarg)) != 0) {
+            if (taken < 0)
+                goto cleanup;
+            continue;
+        }
+        switch (c) {
+        case 'g': gains_arg = optarg; break;
+        case 'r': ref_arg = optarg; break;
+        case 's':
+            if (cli_u64(cmd, "--seed", optarg, &l.noise_seed) < 0)
+                goto cleanup;
+            break;
+        case 'v':
+            if (cli_double_min(cmd, "--volts-per-ma", optarg, 0, 0, "V/mA", &volts) < 0)
+                goto cleanup;
+            break;
+        case 'w':
+            if (cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &width) < 0)
+                goto cleanup;
+            break;
+        case 'o': out = optarg; break;
+        case 'p': pulses = optarg; break;
+        case 'j': json = optarg; break;
+        case 'h':
+            printf(usage, cli_loop_help);
+            return FES_EXIT_OK;
+        default: goto cleanup;
+        }
+    }
+    if (!gains_arg || !ref_arg) {
+        cli_msg(cmd, "%s is required; see 'fes control --help'", !gains_arg ? "--gains" : "--ref");
+        goto cleanup;
+    }
+    if (!out)
+        out = "-";
+    {
+        const char *paths[3] = {out, pulses, json};
+        const char *names[3] = {"-o", "--pulses", "--json"};
+        if (distinct(cmd, paths, names, 3) < 0)
+            goto cleanup;
+    }
+    if ((rc = cli_loop_finish(&l, cmd)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
+    if (parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
+        goto cleanup;
+    l.ctl.volts_per_ma = volts;
+    l.ctl.pulse_width_us = width;
+    if (!(ref = fes_ref_alloc()) || !(ctl = fes_control_alloc())) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    if ((rc = fes_ref_from_spec(ref, ref_arg, "--ref", &err)) < 0 ||
+        (rc = fes_control_set(ctl, &l.p, ref, &l.ctl, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    /* Everything is valid: only now create the outputs. */
+    if ((rc = fes_ofile_open(&of_out, out, &err)) < 0 ||
+        (pulses && (rc = fes_ofile_open(&of_pulses, pulses, &err)) < 0) ||
+        (json && (rc = fes_ofile_open(&of_json, json, &err)) < 0)) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
+    fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
+    if (fp)
+        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v\n", fp);
+    fes_control_event ev;
+    double t_bad = 0;
+    while ((rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
+        if (ev.kind == FES_CONTROL_EVENT_SAMPLE) {
+            const fes_control_sample *s = &ev.sample;
+            t_bad = s->t_ms;
+            put_g(fo, s->t_ms, ",");
+            put_g(fo, s->ref_n, ",");
+            put_g(fo, s->force_n, ",");
+            put_g(fo, s->alpha, ",");
+            put_g(fo, s->current_ma, ",");
+            put_g(fo, s->stim, "\n");
+        } else if (fp) {
+            const fes_control_pulse *q = &ev.pulse;
+            fprintf(fp, "%zu,", q->k);
+            put_g(fp, q->t_ms, ",");
+            put_g(fp, q->measured_n, ",");
+            put_g(fp, q->error_n, ",");
+            put_g(fp, q->alpha, ",");
+            put_g(fp, q->current_ma, ",");
+            if (isnan(q->voltage_v))
+                fputc('\n', fp);
+            else
+                put_g(fp, q->voltage_v, "\n");
+        }
+    }
+    if (rc < 0) {
+        cli_msg(cmd, "the simulation became non-finite after %.9g ms: the parameters are too "
+                     "extreme for the integrator (try a smaller --dt)",
+                t_bad);
+        rc = FES_EXIT_USAGE;
+        goto cleanup;
+    }
+    fes_control_metrics m;
+    fes_control_get_metrics(ctl, &m);
+    if (json) {
+        result = result_json(&l, ctl, &m, ref_arg, l.noise_seed, volts, width);
+        if (!result || cli_json_put(&of_json, result) < 0) {
+            cli_msg(cmd, "out of memory");
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
+        }
+    }
+    if ((rc = fes_ofile_commit(&of_out, &err)) < 0 ||
+        (pulses && (rc = fes_ofile_commit(&of_pulses, &err)) < 0) ||
+        (json && (rc = fes_ofile_commit(&of_json, &err)) < 0)) {
+        cli_error(cmd, &err);
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    if (m.fault != FES_PID_FAULT_NONE)
+        cli_msg(cmd, "warning: controller fault (%s) at pulse %zu (%.9g ms): stimulation "
+                     "stopped there",
+                cli_fault_name((int)m.fault), m.fault_pulse, m.fault_t_ms);
+    fprintf(stderr,
+            "fes control: mse %.6g N^2, rmse %.6g N, iae %.6g N ms, alpha %.6g..%.6g, "
+            "current up to %.6g mA, %zu pulses\n",
+            m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
+    rc = FES_EXIT_OK;
+cleanup:
+    fes_ofile_abort(&of_out);
+    fes_ofile_abort(&of_pulses);
+    fes_ofile_abort(&of_json);
+    json_decref(result);
+    fes_control_free(ctl);
+    fes_ref_free(ref);
+    return rc;
+}

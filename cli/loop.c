@@ -1,0 +1,206 @@
+/*
+ * loop.c - the closed-loop options shared by `fes control` and `fes tune`
+ * (see loop.h).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include <jansson.h>
+
+#include "fes/train.h"
+#include "fes_internal.h"
+#include "loop.h"
+
+const char cli_loop_help[] =
+    "  --model MODEL     preset (paper, ding2003, ding2003-fatigue, hmed2018) or a\n"
+    "                    JSON file {\"params\": {A, tau1, tau2, Km, R0, tau_c}}\n"
+    "  --period MS       pulse period T: a pulse at every k*T < the reference's end\n"
+    "  --i-ident MA      the current alpha = 1 stands for (default 50 mA)\n"
+    "  --i-max MA        largest current (default 130 mA); alpha_max defaults to\n"
+    "                    i_max / i_ident = 2.6 (with a recruitment curve, to\n"
+    "                    lambda(i_max), and the current is limited to [0, i_max])\n"
+    "  --alpha-max X     upper limit of alpha instead (1e9: the paper's unbounded PID)\n"
+    "  --alpha-min X     lower limit of alpha while controlling (default 0)\n"
+    "  --anti-windup M   none (the paper), clamp (default: no integration while the\n"
+    "                    output is limited in the error's direction) or backcalc\n"
+    "  --kb X            back-calculation gain in (0, 1] (default 1)\n"
+    "  --derivative M    measurement (default: no set-point kick) or error (the paper,\n"
+    "                    e(-1) = 0)\n"
+    "  --rate-max X      largest change of alpha from one pulse to the next (default\n"
+    "                    0: off)\n"
+    "  --soft-start N    ramp the upper limit from alpha_min over the first N pulses\n"
+    "  --delay N         deliver the alpha computed at pulse k at pulse k + N (the\n"
+    "                    first N pulses get 0): a sensing/actuation delay\n"
+    "  --noise SIGMA     white Gaussian noise of SIGMA N (sd) on each measurement\n"
+    "                    (the metrics use the true force)\n"
+    "  --dt MS           largest internal step of the muscle model (default: 1 ms,\n"
+    "                    smaller for fast muscles)\n";
+
+void cli_loop_init(cli_loop *l)
+{
+    memset(l, 0, sizeof *l);
+    l->period_ms = (double)NAN;
+    l->alpha_max = (double)NAN;
+    l->alpha_min = 0.0;
+    l->kb = FES_PID_KB_DEFAULT;
+    l->i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
+    l->i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
+    l->anti_windup = -1;
+    l->derivative = -1;
+    l->noise_seed = 1;
+}
+
+static const char *const aw_names[] = {"none", "clamp", "backcalc"};
+static const char *const der_names[] = {"measurement", "error"};
+
+const char *cli_anti_windup_name(int aw)
+{
+    return aw >= 0 && aw < 3 ? aw_names[aw] : "?";
+}
+
+const char *cli_derivative_name(int der)
+{
+    return der >= 0 && der < 2 ? der_names[der] : "?";
+}
+
+const char *cli_fault_name(int fault)
+{
+    switch (fault) {
+    case FES_PID_FAULT_INPUT: return "input";
+    case FES_PID_FAULT_OVERFLOW: return "overflow";
+    case FES_PID_FAULT_CONFIG: return "config";
+    default: return "none";
+    }
+}
+
+static int pick(const char *cmd, const char *opt, const char *arg, const char *const *names,
+                int n, int *out)
+{
+    for (int i = 0; i < n; i++)
+        if (strcmp(arg, names[i]) == 0) {
+            *out = i;
+            return 1;
+        }
+    if (n == 3)
+        cli_msg(cmd, "%s: '%s' is not one of %s, %s, %s", opt, arg, names[0], names[1],
+                names[2]);
+    else
+        cli_msg(cmd, "%s: '%s' is not one of %s, %s", opt, arg, names[0], names[1]);
+    return -1;
+}
+
+int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
+{
+    int ok;
+    switch (c) {
+    case 'm': l->model = arg; return 1;
+    case 'P': ok = cli_double_min(cmd, "--period", arg, 0, 0, "ms", &l->period_ms); break;
+    case 'A': ok = cli_double_min(cmd, "--alpha-max", arg, 0, 0, "", &l->alpha_max); break;
+    case 'a': ok = cli_double_min(cmd, "--alpha-min", arg, 0, 1, "", &l->alpha_min); break;
+    case 'k':
+        ok = cli_double_min(cmd, "--kb", arg, 0, 0, "", &l->kb);
+        if (ok == 0 && l->kb > 1) {
+            cli_msg(cmd, "--kb: %s must be <= 1", arg);
+            ok = -1;
+        }
+        break;
+    case 'I': ok = cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &l->i_ident_ma); break;
+    case 'X': ok = cli_double_min(cmd, "--i-max", arg, 0, 0, "mA", &l->i_max_ma); break;
+    case 'W': ok = pick(cmd, "--anti-windup", arg, aw_names, 3, &l->anti_windup); break;
+    case 'D': ok = pick(cmd, "--derivative", arg, der_names, 2, &l->derivative); break;
+    case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
+    case 'S':
+        ok = cli_size(cmd, "--soft-start", arg, 0, FES_TRAIN_MAX_PULSES, &l->soft_start);
+        break;
+    case 'd': ok = cli_size(cmd, "--delay", arg, 0, FES_TRAIN_MAX_PULSES, &l->delay); break;
+    case 'n': ok = cli_double_min(cmd, "--noise", arg, 0, 1, "N", &l->noise_sd); break;
+    case 't': ok = cli_double_min(cmd, "--dt", arg, 0, 0, "ms", &l->dt_ms); break;
+    default: return 0;
+    }
+    return ok < 0 ? -1 : 1;
+}
+
+int cli_loop_finish(cli_loop *l, const char *cmd)
+{
+    if (!l->model || isnan(l->period_ms)) {
+        cli_msg(cmd, "%s is required; see 'fes %s --help'", !l->model ? "--model" : "--period",
+                cmd);
+        return FES_EXIT_USAGE;
+    }
+    int rc = cli_load_model(cmd, l->model, &l->p);
+    if (rc != 0)
+        return rc;
+    fes_control_options *o = &l->ctl;
+    fes_control_options_init(o);
+    o->period_ms = l->period_ms;
+    o->i_ident_ma = l->i_ident_ma;
+    o->i_max_ma = l->i_max_ma;
+    o->noise_sd_n = l->noise_sd;
+    o->noise_seed = l->noise_seed;
+    o->delay_pulses = l->delay;
+    o->dt_max_ms = l->dt_ms;
+    fes_pid_options *po = &o->pid;
+    po->alpha_min = l->alpha_min;
+    po->alpha_max = isnan(l->alpha_max)
+                        ? fes_control_alpha_max_for(&l->p, l->i_ident_ma, l->i_max_ma)
+                        : l->alpha_max;
+    if (l->anti_windup >= 0)
+        po->anti_windup = (fes_pid_anti_windup)l->anti_windup;
+    if (l->derivative >= 0)
+        po->derivative = (fes_pid_derivative)l->derivative;
+    po->kb = l->kb;
+    po->rate_max = l->rate_max;
+    po->soft_start_pulses = l->soft_start;
+    if (!(po->alpha_max > po->alpha_min)) {
+        if (isnan(l->alpha_max))
+            cli_msg(cmd, "alpha_max = %.9g (from --i-max %.9g mA) must be above --alpha-min %.9g",
+                    po->alpha_max, l->i_max_ma, po->alpha_min);
+        else
+            cli_msg(cmd, "--alpha-max %.9g must be above --alpha-min %.9g", po->alpha_max,
+                    po->alpha_min);
+        return FES_EXIT_USAGE;
+    }
+    return 0;
+}
+
+void *cli_json_num(double x)
+{
+    return isfinite(x) ? json_real(x) : json_null();
+}
+
+void *cli_loop_json(const cli_loop *l)
+{
+    const fes_control_options *o = &l->ctl;
+    const fes_pid_options *po = &o->pid;
+    return json_pack("{s:f,s:f,s:f,s:s,s:f,s:s,s:f,s:I,s:f,s:f,s:b,s:I,s:f,s:I}", "period_ms",
+                     o->period_ms, "alpha_min", po->alpha_min, "alpha_max", po->alpha_max,
+                     "anti_windup", cli_anti_windup_name((int)po->anti_windup), "kb", po->kb,
+                     "derivative", cli_derivative_name((int)po->derivative), "rate_max",
+                     po->rate_max, "soft_start_pulses", (json_int_t)po->soft_start_pulses,
+                     "i_ident_ma", o->i_ident_ma, "i_max_ma", o->i_max_ma, "recruitment",
+                     l->p.has_recruitment, "delay_pulses", (json_int_t)o->delay_pulses,
+                     "noise_sd_n", o->noise_sd_n, "noise_seed", (json_int_t)o->noise_seed);
+}
+
+void *cli_loop_provenance(const cli_loop *l, unsigned long long seed)
+{
+    json_t *p = cli_provenance();
+    if (p) {
+        json_object_set_new(p, "model", json_string(l->model));
+        json_object_set_new(p, "seed", json_integer((json_int_t)seed));
+    }
+    return p;
+}
+
+int cli_json_put(fes_ofile *of, const void *json)
+{
+    char *s = json_dumps(json, JSON_INDENT(2) | JSON_REAL_PRECISION(17) | JSON_PRESERVE_ORDER);
+    if (!s)
+        return -1;
+    fputs(s, of->fp);
+    fputc('\n', of->fp);
+    fes_free(s); /* jansson allocates through fes_malloc (fes_io_init) */
+    return 0;
+}

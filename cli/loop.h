@@ -1,0 +1,85 @@
+/*
+ * loop.h - the options `fes control` and `fes tune` share: the muscle, the
+ * pulse period, the amplitude limits and the controller variant, i.e.
+ * everything that defines the closed loop but the gains and the reference.
+ * Tuning must run the loop the controller will run in, so both commands
+ * parse these with the same code and the same defaults.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CLI_LOOP_H
+#define FES_CLI_LOOP_H
+
+#include <stddef.h>
+
+#include "cli.h"
+#include "fes/control.h"
+#include "fes/io.h"
+
+/* The long options of the loop, to splice into a command's table. The
+ * command's own options must use other val characters. */
+#define CLI_LOOP_LONGOPTS                                                                   \
+    {"model", required_argument, NULL, 'm'}, {"period", required_argument, NULL, 'P'},     \
+        {"alpha-max", required_argument, NULL, 'A'},                                       \
+        {"alpha-min", required_argument, NULL, 'a'},                                       \
+        {"anti-windup", required_argument, NULL, 'W'}, {"kb", required_argument, NULL, 'k'}, \
+        {"derivative", required_argument, NULL, 'D'},                                      \
+        {"i-ident", required_argument, NULL, 'I'}, {"i-max", required_argument, NULL, 'X'}, \
+        {"rate-max", required_argument, NULL, 'R'},                                        \
+        {"soft-start", required_argument, NULL, 'S'},                                      \
+        {"delay", required_argument, NULL, 'd'}, {"noise", required_argument, NULL, 'n'},  \
+        {"dt", required_argument, NULL, 't'}
+
+/* Help lines of the loop options (for a command's usage text). */
+extern const char cli_loop_help[];
+
+typedef struct cli_loop {
+    const char *model;
+    double period_ms;    /* NaN until given */
+    double alpha_max;    /* NaN: from the current limits */
+    double alpha_min;
+    double kb;
+    double i_ident_ma, i_max_ma;
+    int anti_windup;     /* fes_pid_anti_windup, or -1 for the default */
+    int derivative;      /* fes_pid_derivative, or -1 for the default */
+    double rate_max;
+    size_t soft_start, delay;
+    double noise_sd;
+    unsigned long long noise_seed;
+    double dt_ms;
+    /* filled by cli_loop_finish */
+    fes_params p;
+    fes_control_options ctl;
+} cli_loop;
+
+/* The defaults (nothing given yet). */
+void cli_loop_init(cli_loop *l);
+
+/* Consume option c with argument arg if it is a loop option: returns 1 when
+ * taken, -1 when taken but bad (message printed), 0 when not a loop option. */
+int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg);
+
+/* After the option loop: check --model and --period, load the model and
+ * build l->ctl (gains left at Table 1). Returns 0, or the exit code after
+ * printing one line. */
+int cli_loop_finish(cli_loop *l, const char *cmd);
+
+/* A new JSON object (json_t *) describing the loop settings. */
+void *cli_loop_json(const cli_loop *l);
+
+/* Provenance (cli_provenance) with the model and a seed added. */
+void *cli_loop_provenance(const cli_loop *l, unsigned long long seed);
+
+/* A JSON real, or null for NaN/inf (json_t *). */
+void *cli_json_num(double x);
+
+/* Serialise json (json_t *) into an open output, as fes_json_write_file
+ * does. Returns 0, or -1 when out of memory. */
+int cli_json_put(fes_ofile *of, const void *json);
+
+/* Name of an anti-windup mode / derivative mode / fault, for messages. */
+const char *cli_anti_windup_name(int aw);
+const char *cli_derivative_name(int der);
+const char *cli_fault_name(int fault);
+
+#endif
