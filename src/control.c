@@ -248,6 +248,16 @@ double fes_ref_eval(const fes_ref *ref, double t_ms)
     return ref_interp(ref, lo, t_ms);
 }
 
+double fes_ref_mean(const fes_ref *ref)
+{
+    if (ref->n < 2 || !(ref->end_ms > 0))
+        return ref->n ? ref->v_n[0] : 0.0;
+    double area = 0.0;
+    for (size_t i = 0; i + 1 < ref->n; i++)
+        area += 0.5 * (ref->v_n[i] + ref->v_n[i + 1]) * (ref->t_ms[i + 1] - ref->t_ms[i]);
+    return area / ref->end_ms;
+}
+
 /* ====================================================================== */
 /* The closed loop                                                        */
 /* ====================================================================== */

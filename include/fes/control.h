@@ -134,6 +134,13 @@ FES_API int fes_ref_parse(fes_ref *ref, const char *spec, fes_ref_loader_fn load
  */
 FES_API double fes_ref_eval(const fes_ref *ref, double t_ms);
 
+/**
+ * fes_ref_mean - the time average of F_ref over [0, end_ms] [N] (exact for
+ * the piecewise-linear profile); 0 for an empty reference. Does not
+ * allocate.
+ */
+FES_API double fes_ref_mean(const fes_ref *ref);
+
 /* ====================================================================== */
 /* The closed loop                                                        */
 /* ====================================================================== */
