@@ -25,6 +25,7 @@ struct fes_cmd {
 /* The subcommands (one file each). */
 int cmd_simulate(int argc, char **argv);
 int cmd_control(int argc, char **argv);
+int cmd_tune(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" to stderr. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));

@@ -176,10 +176,7 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     json_object_set_new(s, "ref", json_string(ref));
     json_object_set_new(s, "volts_per_ma", cli_json_num(volts));
     json_object_set_new(r, "settings", s);
-    json_t *model = json_object();
-    json_object_set_new(model, "params", fes_params_to_json(&l->p));
-    fes_params_extensions_to_json(&l->p, model);
-    json_object_set_new(r, "model", model);
+    json_object_set_new(r, "model", cli_loop_model_json(l));
     json_object_set_new(r, "provenance", cli_loop_provenance(l, seed));
     return r;
 }

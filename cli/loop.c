@@ -184,6 +184,14 @@ void *cli_loop_json(const cli_loop *l)
                      "noise_sd_n", o->noise_sd_n, "noise_seed", (json_int_t)o->noise_seed);
 }
 
+void *cli_loop_model_json(const cli_loop *l)
+{
+    json_t *model = json_object();
+    json_object_set_new(model, "params", fes_params_to_json(&l->p));
+    fes_params_extensions_to_json(&l->p, model);
+    return model;
+}
+
 void *cli_loop_provenance(const cli_loop *l, unsigned long long seed)
 {
     json_t *p = cli_provenance();

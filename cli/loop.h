@@ -67,6 +67,9 @@ int cli_loop_finish(cli_loop *l, const char *cmd);
 /* A new JSON object (json_t *) describing the loop settings. */
 void *cli_loop_json(const cli_loop *l);
 
+/* The model as {"params": {...}, [fatigue], [recruitment]} (json_t *). */
+void *cli_loop_model_json(const cli_loop *l);
+
 /* Provenance (cli_provenance) with the model and a seed added. */
 void *cli_loop_provenance(const cli_loop *l, unsigned long long seed);
 

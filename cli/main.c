@@ -13,6 +13,7 @@ static int cmd_help(int argc, char **argv);
 
 static const struct fes_cmd commands[] = {
     {"simulate", cmd_simulate, "integrate the muscle model for a stimulation train"},
+    {"tune", cmd_tune, "tune PID gains with PSO"},
     {"control", cmd_control, "run a closed-loop PID simulation"},
     {"help", cmd_help, "show help for a command"},
 };

@@ -1,0 +1,353 @@
+/*
+ * cmd_tune.c - `fes tune`: PSO tuning of the PID gains on closed-loop
+ * scenarios, beside Table 1's gains and a classical baseline under the same
+ * settings; JSON that `fes control --gains` reads back.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <string.h>
+#include <time.h>
+
+#include <jansson.h>
+
+#include "fes/tune.h"
+#include "fes_internal.h"
+#include "loop.h"
+
+#define MAX_REFS 64
+
+static const char usage[] =
+    "usage: fes tune --model MODEL --period MS --ref REF [--ref REF ...] [--alpha-max X]\n"
+    "                [--anti-windup ...] [--derivative ...] [--runs N] [--swarm N]\n"
+    "                [--iters N] [--seed N] [--json OUT.json] [more options below]\n"
+    "\n"
+    "Tune the PID gains (Kp, Ki, Kd) with PSO: minimize the mean over the references\n"
+    "of the tracking MSE (Eq. 10, 1 ms grid) of the closed loop, run exactly as\n"
+    "'fes control' runs it with the same options. Reports the tuned gains beside\n"
+    "Table 1's (0.0935, 0.0012, 0.1511) and a classical baseline (FOPDT fit of an\n"
+    "open-loop step at the mean reference level; SIMC PI and Ziegler-Nichols PID)\n"
+    "under the same settings. The JSON (default: standard output) has top-level Kp,\n"
+    "Ki, Kd, mse: 'fes control --gains OUT.json' reads it.\n"
+    "\n"
+    "  --ref REF         a reference (V@D,... or file:PATH); repeat for several\n"
+    "%s"
+    "  --noise-seed S    seed of the measurement noise (default 1; the same noise\n"
+    "                    for every candidate)\n"
+    "  --bounds B        search bounds, e.g. Kp=0:0.5,Ki=0:0.05,Kd=0:0.5 (those are\n"
+    "                    the defaults; name any subset)\n"
+    "  --effort W        add W x mean(alpha^2) to each reference's MSE (W in N^2;\n"
+    "                    default 0): prices the delivered amplitude\n"
+    "  --pso NAME        ldiw (default: the most reliable at this budget), paper\n"
+    "                    (w 0.9, c1 = c2 = 1.2: the paper's method) or constriction\n"
+    "  --swarm N         particles (default 10)\n"
+    "  --iters N         iterations, the initial evaluation included (default 100)\n"
+    "  --runs N          independent runs, seeds S, S+1, ... (default 1); the best is\n"
+    "                    reported, with the mean and sd over the runs\n"
+    "  --seed S          PSO seed (default 1)\n"
+    "  --threads N       evaluate the swarm on N threads (default 1; 0: all cores);\n"
+    "                    the result does not depend on it\n"
+    "  --json FILE       the result (default: standard output)\n"
+    "\n"
+    "example: fes tune --model paper --period 20 --ref 80@1000 --ref 120@1000 \\\n"
+    "             --ref 150@1000 --json gains.json\n"
+    "         fes control --model paper --gains gains.json --period 20 --ref 120@1000\n";
+
+static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
+
+/* --bounds NAME=LO:HI[,...] into lb/ub. */
+static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub)
+{
+    const char *s = arg;
+    while (*s) {
+        const char *comma = strchr(s, ',');
+        const char *e = comma ? comma : s + strlen(s);
+        const char *eq = memchr(s, '=', (size_t)(e - s));
+        const char *colon = eq ? memchr(eq, ':', (size_t)(e - eq)) : NULL;
+        int d = -1;
+        for (int i = 0; eq && i < FES_TUNE_DIM; i++)
+            if ((size_t)(eq - s) == 2 && strncmp(s, gain_names[i], 2) == 0)
+                d = i;
+        double lo, hi;
+        if (d < 0 || !colon || fes_parse_number(eq + 1, colon, &lo) < 0 ||
+            fes_parse_number(colon + 1, e, &hi) < 0) {
+            cli_msg(cmd, "--bounds: '%.*s' is not Kp=LO:HI, Ki=LO:HI or Kd=LO:HI", (int)(e - s),
+                    s);
+            return -1;
+        }
+        if (!(lo >= 0 && hi > lo)) {
+            cli_msg(cmd, "--bounds: %s=%g:%g needs 0 <= LO < HI", gain_names[d], lo, hi);
+            return -1;
+        }
+        lb[d] = lo;
+        ub[d] = hi;
+        if (!comma)
+            break;
+        s = comma + 1;
+        if (!*s) {
+            cli_msg(cmd, "--bounds: '%s' ends with a comma", arg);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static json_t *num_array(const double *x, size_t n)
+{
+    json_t *a = json_array();
+    for (size_t i = 0; i < n; i++)
+        json_array_append_new(a, cli_json_num(x[i]));
+    return a;
+}
+
+/* {Kp, Ki, Kd, mse, cost, mse_per_ref} of gains g on the problem. */
+static json_t *scored(fes_tune *t, const fes_pid_gains *g, size_t n_refs, double *mse_out)
+{
+    fes_tune_score s;
+    double mse[MAX_REFS];
+    if (fes_tune_eval(t, g, &s, mse) < 0)
+        s.mse = s.cost = s.effort = (double)NAN;
+    if (mse_out)
+        *mse_out = s.mse;
+    return json_pack("{s:f,s:f,s:f,s:o,s:o,s:o,s:o}", "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd,
+                     "mse", cli_json_num(s.mse), "cost", cli_json_num(s.cost), "effort",
+                     cli_json_num(s.effort), "mse_per_ref", num_array(mse, n_refs));
+}
+
+int cmd_tune(int argc, char **argv)
+{
+    const char *cmd = "tune";
+    static const struct option longopts[] = {
+        CLI_LOOP_LONGOPTS,
+        {"ref", required_argument, NULL, 'r'},
+        {"runs", required_argument, NULL, 'u'},
+        {"swarm", required_argument, NULL, 'w'},
+        {"iters", required_argument, NULL, 'i'},
+        {"seed", required_argument, NULL, 's'},
+        {"pso", required_argument, NULL, 'p'},
+        {"bounds", required_argument, NULL, 'b'},
+        {"effort", required_argument, NULL, 'e'},
+        {"threads", required_argument, NULL, 'T'},
+        {"noise-seed", required_argument, NULL, 'N'},
+        {"json", required_argument, NULL, 'j'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
+    cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "r"};
+    cli_loop l;
+    cli_loop_init(&l);
+    fes_tune_options to;
+    fes_tune_options_init(&to);
+    const char *ref_args[MAX_REFS];
+    size_t n_refs = 0, threads = 1;
+    const char *json = "-", *variant = fes_pso_variant_name(FES_PSO_LDIW);
+    unsigned long long seed = 1;
+    int c, rc = FES_EXIT_USAGE, taken;
+    fes_ref *refs[MAX_REFS] = {0};
+    fes_tune *tune = NULL;
+    json_t *result = NULL;
+    fes_ofile of = {0};
+    fes_error err;
+    fes_error_clear(&err);
+    optind = 1;
+    while ((c = cli_getopt(&opts, argc, argv)) != -1) {
+        if ((taken = cli_loop_option(&l, cmd, c, optarg)) != 0) {
+            if (taken < 0)
+                goto cleanup;
+            continue;
+        }
+        switch (c) {
+        case 'r':
+            if (n_refs == MAX_REFS) {
+                cli_msg(cmd, "--ref: at most %d references", MAX_REFS);
+                goto cleanup;
+            }
+            ref_args[n_refs++] = optarg;
+            break;
+        case 'u':
+            if (cli_size(cmd, "--runs", optarg, 1, 100000, &to.runs) < 0)
+                goto cleanup;
+            break;
+        case 'w':
+            if (cli_size(cmd, "--swarm", optarg, 1, 100000, &to.swarm) < 0)
+                goto cleanup;
+            break;
+        case 'i':
+            if (cli_size(cmd, "--iters", optarg, 1, 10000000, &to.pso.max_iter) < 0)
+                goto cleanup;
+            break;
+        case 's':
+            if (cli_u64(cmd, "--seed", optarg, &seed) < 0)
+                goto cleanup;
+            break;
+        case 'p': variant = optarg; break;
+        case 'b':
+            if (parse_bounds(cmd, optarg, to.lb, to.ub) < 0)
+                goto cleanup;
+            break;
+        case 'e':
+            if (cli_double_min(cmd, "--effort", optarg, 0, 1, "N^2", &to.effort_weight) < 0)
+                goto cleanup;
+            break;
+        case 'T':
+            if (cli_size(cmd, "--threads", optarg, 0, 1024, &threads) < 0)
+                goto cleanup;
+            break;
+        case 'N':
+            if (cli_u64(cmd, "--noise-seed", optarg, &l.noise_seed) < 0)
+                goto cleanup;
+            break;
+        case 'j': json = optarg; break;
+        case 'h':
+            printf(usage, cli_loop_help);
+            return FES_EXIT_OK;
+        default: goto cleanup;
+        }
+    }
+    if (n_refs == 0) {
+        cli_msg(cmd, "--ref is required; see 'fes tune --help'");
+        goto cleanup;
+    }
+    fes_pso_variant v;
+    if (fes_pso_variant_parse(variant, &v) < 0) {
+        cli_msg(cmd, "--pso: '%s' is not one of ldiw, paper, constriction", variant);
+        goto cleanup;
+    }
+    if ((rc = cli_loop_finish(&l, cmd)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
+    {
+        /* The variant's coefficients, with the budget and seed given. */
+        size_t iters = to.pso.max_iter;
+        fes_pso_options_init_variant(&to.pso, v);
+        to.pso.max_iter = iters;
+        to.pso.seed = (unsigned long)seed;
+        to.pso.n_threads = threads;
+    }
+    double f_op = 0.0;
+    for (size_t r = 0; r < n_refs; r++) {
+        if (!(refs[r] = fes_ref_alloc())) {
+            cli_msg(cmd, "out of memory");
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
+        }
+        if ((rc = fes_ref_from_spec(refs[r], ref_args[r], "--ref", &err)) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(rc);
+            goto cleanup;
+        }
+        f_op += fes_ref_mean(refs[r]) / (double)n_refs;
+    }
+    if (!(tune = fes_tune_alloc())) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    if ((rc = fes_tune_set(tune, &l.p, (const fes_ref *const *)refs, n_refs, &l.ctl, &to,
+                           &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    if ((rc = fes_ofile_open(&of, json, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+
+    double t0 = now_s();
+    fes_tune_result res;
+    fes_tune_run(tune, &res);
+    double elapsed = now_s() - t0;
+
+    fes_pid_gains table1, simc, zn;
+    fes_pid_gains_table1(&table1);
+    double mse_t1, mse_simc = (double)NAN, mse_zn = (double)NAN;
+    json_t *jt1 = scored(tune, &table1, n_refs, &mse_t1);
+    json_t *base = json_null();
+    fes_tune_fopdt fit;
+    fes_error berr;
+    fes_error_clear(&berr);
+    if (f_op > 0 && fes_tune_baseline(&l.p, &l.ctl, f_op, &fit, &simc, &zn, &berr) >= 0) {
+        json_decref(base);
+        base = json_pack("{s:{s:f,s:f,s:f,s:f,s:f,s:f},s:o,s:o}", "fopdt", "f_op_n", f_op,
+                         "alpha_step", fit.alpha_step, "gain_n", fit.gain, "tau_ms", fit.tau_ms,
+                         "theta_ms", fit.theta_ms, "f_ss_n", fit.f_ss_n, "simc",
+                         scored(tune, &simc, n_refs, &mse_simc), "zn",
+                         scored(tune, &zn, n_refs, &mse_zn));
+    } else {
+        cli_msg(cmd, "warning: no classical baseline: %s",
+                f_op > 0 ? berr.msg : "the references are all 0 N");
+    }
+
+    json_t *runs = json_array();
+    for (size_t i = 0; i < res.n_runs; i++) {
+        fes_pid_gains g;
+        fes_tune_score s;
+        fes_tune_get_run(tune, i, &g, &s);
+        json_array_append_new(
+            runs, json_pack("{s:I,s:f,s:f,s:f,s:o,s:o}", "seed", (json_int_t)(seed + i), "Kp",
+                            g.Kp, "Ki", g.Ki, "Kd", g.Kd, "mse", cli_json_num(s.mse), "cost",
+                            cli_json_num(s.cost)));
+    }
+    double mse_best[MAX_REFS];
+    fes_tune_eval(tune, &res.best, NULL, mse_best);
+    json_t *bounds = json_object(), *on_bound = json_object(), *refs_j = json_array();
+    for (int d = 0; d < FES_TUNE_DIM; d++) {
+        json_object_set_new(bounds, gain_names[d], json_pack("[f,f]", to.lb[d], to.ub[d]));
+        json_object_set_new(on_bound, gain_names[d], json_boolean(res.on_bound[d]));
+    }
+    for (size_t r = 0; r < n_refs; r++)
+        json_array_append_new(refs_j, json_string(ref_args[r]));
+    result = json_pack(
+        "{s:f,s:f,s:f,s:o,s:o,s:o,s:o,s:o,s:o,s:{s:o,s:o,s:o,s:o,s:o},s:{s:o,s:o,s:o,s:o,s:o},"
+        "s:o,s:o,s:o,s:o,s:f,s:{s:s,s:I,s:I,s:I,s:I,s:I,s:f},s:o,s:o,s:o}",
+        "Kp", res.best.Kp, "Ki", res.best.Ki, "Kd", res.best.Kd, "mse",
+        cli_json_num(res.score.mse), "cost", cli_json_num(res.score.cost), "effort",
+        cli_json_num(res.score.effort), "mse_per_ref", num_array(mse_best, n_refs), "on_bound",
+        on_bound, "runs", runs, "mean", "Kp", cli_json_num(res.mean.Kp), "Ki",
+        cli_json_num(res.mean.Ki), "Kd", cli_json_num(res.mean.Kd), "mse",
+        cli_json_num(res.mse_mean), "cost", cli_json_num(res.cost_mean), "sd", "Kp",
+        cli_json_num(res.sd.Kp), "Ki", cli_json_num(res.sd.Ki), "Kd", cli_json_num(res.sd.Kd),
+        "mse", cli_json_num(res.mse_sd), "cost", cli_json_num(res.cost_sd), "table1", jt1,
+        "baseline", base, "refs", refs_j, "bounds", bounds, "effort_weight", to.effort_weight,
+        "pso", "variant", fes_pso_variant_name(v), "swarm", (json_int_t)to.swarm, "iters",
+        (json_int_t)to.pso.max_iter, "runs", (json_int_t)to.runs, "seed", (json_int_t)seed,
+        "evals", (json_int_t)res.evals, "time_s", elapsed, "settings", cli_loop_json(&l),
+        "model", cli_loop_model_json(&l), "provenance", cli_loop_provenance(&l, seed));
+    if (!result || cli_json_put(&of, result) < 0) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    if ((rc = fes_ofile_commit(&of, &err)) < 0) {
+        cli_error(cmd, &err);
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    fprintf(stderr,
+            "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g N^2 (Table 1 %.6g, SIMC %.6g, "
+            "Ziegler-Nichols %.6g) in %.3f s, %zu evaluations\n",
+            res.best.Kp, res.best.Ki, res.best.Kd, res.score.mse, mse_t1, mse_simc, mse_zn,
+            elapsed, res.evals);
+    for (int d = 0; d < FES_TUNE_DIM; d++)
+        if (res.on_bound[d])
+            cli_msg(cmd, "warning: %s = %.6g sits on a bound of its search range: widen it "
+                         "with --bounds",
+                    gain_names[d], d == 0 ? res.best.Kp : d == 1 ? res.best.Ki : res.best.Kd);
+    rc = FES_EXIT_OK;
+cleanup:
+    fes_ofile_abort(&of);
+    json_decref(result);
+    fes_tune_free(tune);
+    for (size_t r = 0; r < n_refs; r++)
+        fes_ref_free(refs[r]);
+    return rc;
+}
