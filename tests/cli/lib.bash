@@ -31,6 +31,14 @@ max_abs_diff() {
     awk -F, 'BEGIN{m=0} {d=$1-$2; if(d<0)d=-d; if(d>m)m=d} END{printf "%.3e\n", m}'
 }
 
+# json_top FILE KEY: a top-level value of fes's JSON (indented by two
+# spaces per level, one key per line); json_in FILE OBJ KEY: a value inside
+# the top-level object OBJ.
+json_top() { awk -v k="\"$2\":" '$1 == k && /^  "/ {v = $2; sub(/,$/, "", v); print v; exit}' "$1"; }
+json_in() {
+  awk -v o="\"$2\":" -v k="\"$3\":" '/^  "/ {inside = ($1 == o)} inside && $1 == k && /^    "/ {v = $2; sub(/,$/, "", v); print v; exit}' "$1"
+}
+
 finish() {
   if [[ $failures -ne 0 ]]; then echo "$failures failure(s)" >&2; exit 1; fi
   echo ok
