@@ -169,7 +169,7 @@ static void swarm_reaches_an_independently_found_optimum(void **state)
     problem_free(&pb);
 }
 
-static void paper_scenarios_beat_table1_at_the_papers_budget(void **state)
+static void paper_scenarios_beat_table1_and_the_baseline(void **state)
 {
     (void)state;
     const char *specs[] = {"80@1000", "120@1000", "150@1000"};
@@ -191,6 +191,17 @@ static void paper_scenarios_beat_table1_at_the_papers_budget(void **state)
         fes_tune_run(t, &r);
         if (fes_test_scale() >= 1 && !(r.score.mse <= s1.mse))
             fail_msg("tuned %.6g N^2 > Table 1 %.6g N^2", r.score.mse, s1.mse);
+        /* ... and the classical baseline, at the mean reference level. */
+        fes_tune_fopdt fit;
+        fes_pid_gains simc, zn;
+        assert_int_equal(fes_tune_baseline(&pb.p, &pb.ctl, 350.0 / 3, &fit, &simc, &zn, NULL),
+                         FES_OK);
+        fes_assert_rel(fit.f_ss_n, 350.0 / 3, 1e-6);
+        assert_true(fit.tau_ms > 50 && fit.tau_ms < 300 && fit.theta_ms > 0);
+        fes_tune_score ss, sz;
+        fes_tune_eval(t, &simc, &ss, NULL);
+        fes_tune_eval(t, &zn, &sz, NULL);
+        assert_true(r.score.mse < ss.mse && r.score.mse < sz.mse);
         fes_tune_free(t);
         problem_free(&pb);
     }
@@ -418,45 +429,18 @@ static void fopdt_fit_recovers_a_first_order_muscle(void **state)
     assert_int_equal(fes_tune_baseline(&p, &ctl, 50, &fit, NULL, NULL, &err), FES_EINVAL);
 }
 
-static void swarm_beats_the_classical_baseline(void **state)
-{
-    (void)state;
-    const char *specs[] = {"80@1000", "120@1000", "150@1000"};
-    problem pb;
-    problem_init(&pb, "paper", specs, 3, 0);
-    fes_tune_options o;
-    fes_tune_options_init(&o);
-    o.pso.max_iter = scaled(100, 20);
-    fes_tune *t = tuner(&pb, &o);
-    fes_tune_fopdt fit;
-    fes_pid_gains simc, zn;
-    assert_int_equal(fes_tune_baseline(&pb.p, &pb.ctl, 350.0 / 3, &fit, &simc, &zn, NULL),
-                     FES_OK);
-    fes_assert_rel(fit.f_ss_n, 350.0 / 3, 1e-6);
-    assert_true(fit.tau_ms > 50 && fit.tau_ms < 300 && fit.theta_ms > 0);
-    fes_tune_score ss, sz;
-    fes_tune_eval(t, &simc, &ss, NULL);
-    fes_tune_eval(t, &zn, &sz, NULL);
-    fes_tune_result r;
-    fes_tune_run(t, &r);
-    assert_true(r.score.mse < ss.mse && r.score.mse < sz.mse);
-    fes_tune_free(t);
-    problem_free(&pb);
-}
-
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(same_seed_same_gains_whatever_the_threads),
         cmocka_unit_test(swarm_reaches_an_independently_found_optimum),
-        cmocka_unit_test(paper_scenarios_beat_table1_at_the_papers_budget),
+        cmocka_unit_test(paper_scenarios_beat_table1_and_the_baseline),
         cmocka_unit_test(effort_penalty_trades_error_for_amplitude),
         cmocka_unit_test(runs_carry_statistics_and_bound_flags),
         cmocka_unit_test(tuning_allocates_nothing_after_set),
         cmocka_unit_test(set_rejects_bad_problems),
         cmocka_unit_test(set_survives_allocation_failures),
         cmocka_unit_test(fopdt_fit_recovers_a_first_order_muscle),
-        cmocka_unit_test(swarm_beats_the_classical_baseline),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
