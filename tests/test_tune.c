@@ -408,7 +408,7 @@ static void fopdt_fit_recovers_a_first_order_muscle(void **state)
     assert_int_equal(fes_tune_baseline(&p, &ctl, 50, &fit, &simc, &zn, &err), FES_OK);
     fes_assert_rel(fit.f_ss_n, 50, 1e-6);
     fes_assert_rel(fit.gain * fit.alpha_step, fit.f_ss_n, 1e-12);
-    fes_assert_rel(fit.tau_ms, 80, 0.02);
+    fes_assert_rel(fit.tau_ms, 80, 0.005); /* measured 80.04 ms */
     assert_true(fit.theta_ms < 2);
     /* The rules, with theta + T/2 for the hold. */
     double th = fit.theta_ms + 0.5, K = fit.gain, tau = fit.tau_ms;
