@@ -86,7 +86,8 @@ static int gains_from_file(const char *cmd, const char *path, double g[3])
     void *rootv;
     fes_error err;
     if (fes_json_read_file(path, &rootv, &err) < 0) {
-        cli_error(cmd, &err);
+        char buf[1024];
+        cli_msg(cmd, "--gains: %s", fes_error_format(&err, buf, sizeof buf));
         return -1;
     }
     json_t *root = rootv;
@@ -181,12 +182,16 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     return r;
 }
 
-/* Two outputs must not be the same file, nor both standard output. */
+/* Two outputs must not be the same file, nor both standard output (a
+ * device such as /dev/null may take both). */
 static int distinct(const char *cmd, const char *const *paths, const char *const *names, int n)
 {
+    struct stat st;
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++)
-            if (paths[i] && paths[j] && strcmp(paths[i], paths[j]) == 0) {
+            if (paths[i] && paths[j] && strcmp(paths[i], paths[j]) == 0 &&
+                !(strcmp(paths[i], "-") != 0 && stat(paths[i], &st) == 0 &&
+                  !S_ISREG(st.st_mode))) {
                 cli_msg(cmd, "%s and %s both write to '%s'", names[i], names[j], paths[i]);
                 return -1;
             }
