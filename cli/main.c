@@ -15,6 +15,8 @@ static const struct fes_cmd commands[] = {
     {"simulate", cmd_simulate, "integrate the muscle model for a stimulation train"},
     {"identify", cmd_identify, "fit model parameters to measured force with PSO"},
     {"validate", cmd_validate, "score a fitted model on other recordings"},
+    {"tune", cmd_tune, "tune PID gains with PSO"},
+    {"control", cmd_control, "run a closed-loop PID simulation"},
     {"help", cmd_help, "show help for a command"},
 };
 
