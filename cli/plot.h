@@ -1,0 +1,28 @@
+/*
+ * plot.h - figures with gnuplot: a figure is a gnuplot script body (the
+ * plot commands, reading CSV files by name); plot_figure saves it as
+ * NAME.gp in the output directory, with the terminal settings for SVG and
+ * PNG, and runs gnuplot on it to make NAME.svg and NAME.png. Users restyle
+ * a figure by editing NAME.gp and running `gnuplot NAME.gp`.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CLI_PLOT_H
+#define FES_CLI_PLOT_H
+
+#include <stddef.h>
+
+/* 1 if a gnuplot with the svg and pngcairo (or png) terminals is on PATH. */
+int plot_available(void);
+
+/*
+ * Write DIR/NAME.gp (working directory DIR: CSV names in `body` are
+ * relative to it) and run it to produce DIR/NAME.svg and DIR/NAME.png, each
+ * width x height pixels. `body` holds everything after the terminal and
+ * output settings (set title/xlabel/ylabel/key..., plot ...). Returns 0, or
+ * -1 with a message in why (size n) when gnuplot failed or is missing.
+ */
+int plot_figure(const char *dir, const char *name, int width, int height, const char *body,
+                char *why, size_t n);
+
+#endif
