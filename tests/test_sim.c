@@ -315,6 +315,31 @@ static void run_grid_includes_the_end(void **state)
     fes_train_free(tr);
 }
 
+static void eval_and_run_agree_bit_for_bit(void **state)
+{
+    (void)state;
+    /* fes_sim_eval and fes_run play a train through the same kernel:
+     * pulses between samples (CFT33.3), refined steps (small Km), fatigue. */
+    static const char *presets[] = {"paper", "ding2003", "ding2003-fatigue"};
+    for (size_t i = 0; i < 3; i++) {
+        fes_params p;
+        fes_params_preset(presets[i], &p);
+        fes_train *tr = spec_train("cft33.3:700,rest:200,dft40:300,rest:100");
+        fes_run r;
+        fes_sample row;
+        assert_int_equal(fes_run_init(&r, &p, tr, 0, 1.0, FES_NAN, NULL), FES_OK);
+        size_t n = fes_run_count(&r);
+        for (size_t k = 0; k < n; k++)
+            tgrid[k] = (double)k;
+        assert_int_equal(fes_sim_eval(&p, tr, 0, tgrid, n, fs, cs, NULL), FES_OK);
+        for (size_t k = 0; fes_run_next(&r, &row) == FES_CONTINUE; k++) {
+            assert_memory_equal(&row.force_n, &fs[k], sizeof fs[k]);
+            assert_memory_equal(&row.cn, &cs[k], sizeof cs[k]);
+        }
+        fes_train_free(tr);
+    }
+}
+
 static void bad_calls_are_rejected(void **state)
 {
     (void)state;
@@ -394,6 +419,7 @@ int main(void)
         cmocka_unit_test(fatigue_matches_rk8pd),
         cmocka_unit_test(recruitment_current_scales_calcium),
         cmocka_unit_test(run_grid_includes_the_end),
+        cmocka_unit_test(eval_and_run_agree_bit_for_bit),
         cmocka_unit_test(bad_calls_are_rejected),
         cmocka_unit_test(stepper_allocates_nothing),
     };
