@@ -28,6 +28,7 @@ void fes_pid_options_init(fes_pid_options *o)
     o->derivative = FES_PID_D_MEASUREMENT;
     o->rate_max = 0.0;
     o->soft_start_pulses = 0;
+    o->integral = FES_PID_I_SUM;
 }
 
 void fes_pid_options_paper(fes_pid_options *o)
@@ -81,6 +82,13 @@ static const char *check(const fes_pid_gains *g, const fes_pid_options *o)
         break;
     default:
         return "derivative must be on the measurement or on the error";
+    }
+    switch (o->integral) {
+    case FES_PID_I_SUM:
+    case FES_PID_I_TRAPEZOID:
+        break;
+    default:
+        return "integral must be the sum or the trapezoid";
     }
     return NULL;
 }
@@ -176,7 +184,11 @@ double fes_pid_update(fes_pid *pid, double ref_n, double measured_n)
     const fes_pid_options *o = &pid->opt;
     double e = ref_n - measured_n;
     double p = g->Kp * e;
-    double di = g->Ki * e;
+    /* The paper calls Eq. 8 a trapezoidal approximation but prints a plain
+     * sum; both readings are offered. With e(-1) = 0 the trapezoid's sum is
+     * the plain sum less e(k)/2. */
+    double di = o->integral == FES_PID_I_TRAPEZOID ? g->Ki * (0.5 * e + 0.5 * pid->e_prev)
+                                                   : g->Ki * e;
     double d;
     if (o->derivative == FES_PID_D_ERROR)
         d = g->Kd * (e - pid->e_prev);

@@ -70,6 +70,7 @@ static void options_init_sets_the_safe_defaults(void **state)
     fes_assert_abs(o.rate_max, 0.0, 0);
     assert_int_equal(o.soft_start_pulses, 0);
     fes_assert_abs(o.kb, 1.0, 0);
+    assert_int_equal(o.integral, FES_PID_I_SUM);
 }
 
 static void options_paper_is_the_literal_controller(void **state)
@@ -83,6 +84,7 @@ static void options_paper_is_the_literal_controller(void **state)
     assert_int_equal(o.derivative, FES_PID_D_ERROR);
     fes_assert_abs(o.rate_max, 0.0, 0);
     assert_int_equal(o.soft_start_pulses, 0);
+    assert_int_equal(o.integral, FES_PID_I_SUM); /* Eq. 8 as printed */
     fes_pid_gains g;
     fes_pid_gains_table1(&g);
     fes_assert_abs(g.Kp, 0.0935, 0);
@@ -114,6 +116,54 @@ static void paper_mode_follows_eq8_term_by_term(void **state)
         {15, 11.0, 4.0, 1.092, 5.2045, 5.2045},
     };
     play(&pid, s, sizeof s / sizeof s[0]);
+}
+
+/* The trapezoidal reading of Eq. 8: the integral adds Ki (e(k) + e(k-1))/2,
+ * with e(-1) = 0; the same inputs as the paper-mode sequence above. */
+static void trapezoid_integrates_the_mean_of_consecutive_errors(void **state)
+{
+    (void)state;
+    fes_pid_options o;
+    fes_pid_options_paper(&o);
+    o.integral = FES_PID_I_TRAPEZOID;
+    fes_pid pid;
+    init_ok(&pid, 0.37, 0.052, 0.81, &o);
+    const step s[] = {
+        /* I = 0.052*(12.5 + 0)/2; u = 4.625 + 0.325 + 10.125 */
+        {20, 7.5, 12.5, 0.325, 15.075, 15.075},
+        /* I = 0.325 + 0.052*9.875; u = 2.6825 + 0.8385 - 4.2525 */
+        {20, 12.75, 7.25, 0.8385, -0.7315, 0.0},
+        /* I = 0.8385 + 0.052*1.875; u = -1.295 + 0.936 - 8.7075 */
+        {20, 23.5, -3.5, 0.936, -9.0665, 0.0},
+        /* I = 0.936 - 0.052*1.375; u = 0.2775 + 0.8645 + 3.4425 */
+        {15, 14.25, 0.75, 0.8645, 4.5845, 4.5845},
+        /* I = 0.8645 + 0.052*2.375; u = 1.48 + 0.988 + 2.6325 */
+        {15, 11.0, 4.0, 0.988, 5.1005, 5.1005},
+    };
+    play(&pid, s, sizeof s / sizeof s[0]);
+}
+
+/* Without anti-windup the trapezoid's sum is the plain sum less e(k)/2, so
+ * the trapezoidal controller is the summing one with Kp - Ki/2: the two
+ * readings of Eq. 8 differ by Ki/2 in the proportional gain. */
+static void trapezoid_is_the_sum_with_kp_less_half_ki(void **state)
+{
+    (void)state;
+    fes_pid_options ot, os;
+    fes_pid_options_paper(&ot);
+    ot.integral = FES_PID_I_TRAPEZOID;
+    fes_pid_options_paper(&os);
+    fes_pid trap, sum;
+    init_ok(&trap, 0.0935, 0.0012, 0.1511, &ot);
+    init_ok(&sum, 0.0935 - 0.0006, 0.0012, 0.1511, &os);
+    double y = 0.0;
+    for (int k = 0; k < 200; k++) {
+        double ref = k < 100 ? 80.0 : 130.0;
+        double a = fes_pid_update(&trap, ref, y);
+        double b = fes_pid_update(&sum, ref, y);
+        fes_assert_abs(a, b, 1e-12 * (1.0 + fabs(b)));
+        y += 0.31 * (60.0 * a - y) + 2.385 * sin(0.7 * k); /* a plant with a wobble */
+    }
 }
 
 /* On the error, a reference step enters the derivative; on the measurement
@@ -586,6 +636,9 @@ static void init_rejects_every_bad_field(void **state)
     fes_pid_options_init(&o);
     o.derivative = (fes_pid_derivative)-1;
     expect_einval(&g, &o, "derivative");
+    fes_pid_options_init(&o);
+    o.integral = (fes_pid_integral)2;
+    expect_einval(&g, &o, "integral");
 }
 
 /* Edge values that are valid: zero gains, huge finite limits, rate +inf. */
@@ -683,6 +736,7 @@ static void random_case(uint64_t *s, tally *t)
     o.alpha_max = o.alpha_min + log_uniform(s, -6.0, below(s, 4) ? 9.0 : 300.0);
     o.anti_windup = (fes_pid_anti_windup)below(s, 3);
     o.derivative = (fes_pid_derivative)below(s, 2);
+    o.integral = (fes_pid_integral)below(s, 2);
     o.kb = 1.0 - uniform(s); /* (0, 1] */
     size_t rate_kind = below(s, 4);
     o.rate_max = rate_kind == 0   ? 0.0
@@ -794,6 +848,8 @@ int main(void)
         cmocka_unit_test(options_init_sets_the_safe_defaults),
         cmocka_unit_test(options_paper_is_the_literal_controller),
         cmocka_unit_test(paper_mode_follows_eq8_term_by_term),
+        cmocka_unit_test(trapezoid_integrates_the_mean_of_consecutive_errors),
+        cmocka_unit_test(trapezoid_is_the_sum_with_kp_less_half_ki),
         cmocka_unit_test(derivative_on_measurement_ignores_reference_steps),
         cmocka_unit_test(table1_first_pulse_kick_only_in_paper_mode),
         cmocka_unit_test(clamp_drops_errors_that_push_into_the_limit),

@@ -72,6 +72,13 @@ typedef enum fes_pid_derivative {
     FES_PID_D_ERROR = 1        /* Kd (e(k) - e(k-1)), e(-1) = 0 (the paper) */
 } fes_pid_derivative;
 
+/** fes_pid_integral - how the integral term accumulates the errors. */
+typedef enum fes_pid_integral {
+    FES_PID_I_SUM = 0,      /* Ki sum_{i<=k} e(i): Eq. 8 as printed (default) */
+    FES_PID_I_TRAPEZOID = 1 /* Ki sum_{i<=k} (e(i) + e(i-1)) / 2, e(-1) = 0: the
+                               "trapezoidal approximation" the paper's text names */
+} fes_pid_integral;
+
 /**
  * fes_pid_options - output limits and controller variants. Fill with
  * fes_pid_options_init (safe defaults) or fes_pid_options_paper, then change
@@ -88,6 +95,7 @@ typedef struct fes_pid_options {
                                         0 or +inf = off (default 0) */
     size_t soft_start_pulses;        /* upper limit ramps from alpha_min to alpha_max
                                         over this many pulses; 0 = off (default) */
+    fes_pid_integral integral;       /* default FES_PID_I_SUM (Eq. 8 as printed) */
 } fes_pid_options;
 
 /** fes_pid_fault - why a controller stopped stimulating (see fes_pid_update). */
@@ -121,8 +129,8 @@ typedef struct fes_pid {
 /**
  * fes_pid_options_init - the safe defaults (DESIGN.md section 3): alpha_min
  * 0, alpha_max 2.6 (= 130 mA / 50 mA), anti-windup by clamping, kb 1,
- * derivative on the measurement, no rate limit, no soft start.
- * Does not allocate.
+ * derivative on the measurement, no rate limit, no soft start, the integral
+ * as the plain sum of Eq. 8. Does not allocate.
  */
 FES_API void fes_pid_options_init(fes_pid_options *o);
 
@@ -131,7 +139,8 @@ FES_API void fes_pid_options_init(fes_pid_options *o);
  * with e(-1) = 0 (derivative on the error, so the first pulse carries the
  * kick Kd e(0)), the integral summing every error (anti-windup none), and
  * alpha limited below at 0 only (alpha_max 1e9, effectively unbounded).
- * No rate limit, no soft start, kb 1 (unused). Does not allocate.
+ * No rate limit, no soft start, kb 1 (unused), the integral as printed (a
+ * plain sum; FES_PID_I_TRAPEZOID is the other reading). Does not allocate.
  */
 FES_API void fes_pid_options_paper(fes_pid_options *o);
 
@@ -149,7 +158,8 @@ FES_API void fes_pid_gains_table1(fes_pid_gains *g);
  * >= 0; alpha_max finite and > alpha_min (equal limits would make alpha a
  * constant: that is open-loop stimulation, not control, and more likely a
  * units mistake); rate_max >= 0 (+inf allowed, NaN not); kb finite with
- * 0 < kb <= 1; anti_windup and derivative among their enumerators.
+ * 0 < kb <= 1; anti_windup, derivative and integral among their
+ * enumerators.
  *
  * Returns FES_OK, or FES_EINVAL with *why (unless why is NULL) set to a
  * static message naming the first bad field, e.g. "Kd must be finite and
@@ -176,7 +186,9 @@ FES_API void fes_pid_reset(fes_pid *pid);
  * reference ref_n [N] and the measured force measured_n [N] at the pulse
  * time (Eq. 12), and advance to pulse k + 1.
  *
- * With e = ref_n - measured_n, P = Kp e, dI = Ki e, and I the integral term:
+ * With e = ref_n - measured_n, P = Kp e, dI = Ki e (FES_PID_I_SUM) or
+ * dI = Ki (e + e(k-1)) / 2 with e(-1) = 0 (FES_PID_I_TRAPEZOID), and I the
+ * integral term:
  *  - D = Kd (e - e(k-1)) on the error, with e(-1) = 0, so the first pulse
  *    has D = Kd e(0) (the "derivative kick"); on the measurement
  *    D = -Kd (y - y(k-1)), and D = 0 on the first pulse.
