@@ -17,6 +17,7 @@ static const struct fes_cmd commands[] = {
     {"validate", cmd_validate, "score a fitted model on other recordings"},
     {"tune", cmd_tune, "tune PID gains with PSO"},
     {"control", cmd_control, "run a closed-loop PID simulation"},
+    {"paper", cmd_paper, "reproduce the paper end to end (report, figures)"},
     {"help", cmd_help, "show help for a command"},
 };
 

@@ -1,0 +1,578 @@
+/*
+ * cmd_paper.c - `fes paper`: reproduce Ben Hmed et al. end to end on the
+ * embedded virtual subject (or a user's recordings, --data DIR) and lay
+ * our results beside the paper's: report.md, summary.json, the CSV traces
+ * and the figures. This file holds the options, the data directory and its
+ * manifest, and the staging directory that makes the outputs appear only
+ * when the whole run succeeded; paper_run.c runs the steps and
+ * paper_report.c writes the report.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _XOPEN_SOURCE 700 /* realpath, mkdtemp */
+#include <dirent.h>
+#include <errno.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <jansson.h>
+
+#include "cli.h"
+#include "fes/io.h"
+#include "paper.h"
+
+#ifndef FES_DATA_DIR
+#define FES_DATA_DIR "data"
+#endif
+#ifndef FES_INSTALLED_DATA_DIR
+#define FES_INSTALLED_DATA_DIR "/usr/local/share/fes/data"
+#endif
+
+/* The embedded data set, inside a data directory. */
+#define DEFAULT_SUBJECT "virtual-subject"
+
+static const char usage[] =
+    "usage: fes paper [--out DIR] [--seed N] [--data DIR]\n"
+    "\n"
+    "Reproduce the paper end to end: identification of the muscle model (Table 2:\n"
+    "the paper's method, 10 PSO runs, mean and sd, beside the default PSO + LM, for\n"
+    "both readings of the paper: 4 free parameters (section 3.2, our default) and 5\n"
+    "(section 4.2)); validation on the other trains (Fig. 4; MSE, RMSE, R^2); PSO\n"
+    "tuning of the PID gains on the identified model over 80, 120 and 150 N (Table 1),\n"
+    "in the paper's literal loop and under the default safety limits; the closed\n"
+    "loop (Fig. 5 A/B/C, Fig. 6's staircase) in both; and the paper's other\n"
+    "readings (pulse period 20 vs 30 ms, Eq. 8's sum vs a trapezoid). Progress goes\n"
+    "to stderr; the outputs appear in DIR only when the whole run succeeded.\n"
+    "\n"
+    "  --out DIR    where to write (default out/paper): report.md, summary.json,\n"
+    "               the CSV traces, and each figure as .svg, .png and its gnuplot\n"
+    "               script .gp\n"
+    "  --seed N     seed of the PSO runs (identification runs N, N+1, ...; tuning N;\n"
+    "               default 1)\n"
+    "  --data DIR   recordings to use instead of the embedded virtual subject:\n"
+    "               DIR/manifest.json lists them (see docs/paper.md), paths relative\n"
+    "               to DIR\n"
+    "  --runs N     identification runs per method (default 10, the paper's)\n"
+    "  --iters N    PSO iterations per run, identification and tuning (default\n"
+    "               100, the paper's); fewer make a quicker, rougher pass\n"
+    "  -q, --quiet  no progress on stderr\n"
+    "\n"
+    "example: fes paper --out out/paper && less out/paper/report.md\n";
+
+double paper_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+void paper_progress(const paper *P, const char *fmt, ...)
+{
+    if (!P->verbose)
+        return;
+    va_list ap;
+    fprintf(stderr, "fes paper: [%5.2f s] ", paper_now() - P->t_start);
+    va_start(ap, fmt);
+    vfprintf(stderr, fmt, ap);
+    va_end(ap);
+    fputc('\n', stderr);
+}
+
+int paper_open(const paper *P, const char *name, fes_ofile *of)
+{
+    char path[4400];
+    fes_error err;
+    snprintf(path, sizeof path, "%s/%s", P->stage, name);
+    if (fes_ofile_open(of, path, &err) < 0) {
+        cli_error(P->cmd, &err);
+        return -1;
+    }
+    return 0;
+}
+
+int paper_commit(const paper *P, fes_ofile *of)
+{
+    fes_error err;
+    if (fes_ofile_commit(of, &err) < 0) {
+        cli_error(P->cmd, &err);
+        return -1;
+    }
+    return 0;
+}
+
+/* ---- the data directory ---- */
+
+static int is_dir(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+/* dir/name into out (n bytes); -1 if it does not fit. */
+static int path_join(char *out, size_t n, const char *dir, const char *name)
+{
+    int k = snprintf(out, n, "%s/%s", dir, name);
+    return k < 0 || (size_t)k >= n ? -1 : 0;
+}
+
+static int has_manifest(const char *dir)
+{
+    char m[PATH_MAX];
+    return path_join(m, sizeof m, dir, "manifest.json") == 0 && access(m, R_OK) == 0;
+}
+
+/* The embedded data: beside the executable (a build tree, build/fes next to
+ * data/; or an installed prefix, bin/fes next to share/fes/data), then the
+ * installed and the source-tree locations compiled in. */
+static int find_default_data(char *out, size_t n)
+{
+    char exe[PATH_MAX];
+    char cand[4][PATH_MAX];
+    int ok[4] = {0};
+    ssize_t k = readlink("/proc/self/exe", exe, sizeof exe - 1);
+    if (k > 0) {
+        exe[k] = '\0';
+        char *slash = strrchr(exe, '/');
+        if (slash) {
+            *slash = '\0';
+            ok[0] = path_join(cand[0], sizeof cand[0], exe, "../data/" DEFAULT_SUBJECT) == 0;
+            ok[1] = path_join(cand[1], sizeof cand[1], exe,
+                              "../share/fes/data/" DEFAULT_SUBJECT) == 0;
+        }
+    }
+    ok[2] = path_join(cand[2], sizeof cand[2], FES_INSTALLED_DATA_DIR, DEFAULT_SUBJECT) == 0;
+    ok[3] = path_join(cand[3], sizeof cand[3], FES_DATA_DIR, DEFAULT_SUBJECT) == 0;
+    for (size_t i = 0; i < 4; i++)
+        if (ok[i] && has_manifest(cand[i])) {
+            char real[PATH_MAX];
+            const char *use = realpath(cand[i], real) ? real : cand[i];
+            int w = snprintf(out, n, "%s", use);
+            return w < 0 || (size_t)w >= n ? -1 : 0;
+        }
+    return -1;
+}
+
+/* ---- the manifest ---- */
+
+/* A `file:` segment of a train in the manifest names a pulse file relative
+ * to the data directory. */
+static int load_rel_pulses(const char *path, fes_train *dst, void *ctx, fes_error *err)
+{
+    char full[4400];
+    if (path[0] == '/')
+        snprintf(full, sizeof full, "%s", path);
+    else
+        snprintf(full, sizeof full, "%s/%s", (const char *)ctx, path);
+    return fes_pulses_read(full, dst, NULL, err);
+}
+
+static char *dup_str(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *d = malloc(n);
+    if (d)
+        memcpy(d, s, n);
+    return d;
+}
+
+static void stem_of(char *out, size_t n, const char *prefix, size_t i, const char *path)
+{
+    const char *base = strrchr(path, '/');
+    base = base ? base + 1 : path;
+    size_t used = (size_t)snprintf(out, n, "%s%zu_", prefix, i + 1);
+    for (const char *c = base; *c && *c != '.' && used + 1 < n && used < 40; c++)
+        out[used++] = (char)((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
+                                     (*c >= '0' && *c <= '9') || *c == '-'
+                                 ? *c
+                                 : '_');
+    out[used] = '\0';
+}
+
+/* The first key of object o that is not among keys[n], or NULL. */
+static const char *unknown_key(json_t *o, const char *const *keys, size_t n)
+{
+    const char *key;
+    json_t *v;
+    json_object_foreach(o, key, v)
+    {
+        int known = 0;
+        for (size_t k = 0; k < n; k++)
+            known |= strcmp(key, keys[k]) == 0;
+        if (!known)
+            return key;
+    }
+    return NULL;
+}
+
+/* Report a manifest problem: one line naming the manifest and the entry. */
+static int bad(const paper *P, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static int bad(const paper *P, const char *fmt, ...)
+{
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    cli_msg(P->cmd, "%s: %s", P->manifest_path, msg);
+    return FES_EXIT_USAGE;
+}
+
+/* One entry {"data", "train", ["label"], ["time_col"], ["force_col"],
+ * ["time_unit"]}: read the recording and parse its train. */
+static int load_entry(paper *P, json_t *e, const char *list, size_t i, paper_rec *r)
+{
+    static const char *const keys[] = {"data", "train", "label", "time_col", "force_col",
+                                       "time_unit"};
+    if (!json_is_object(e))
+        return bad(P, "%s[%zu] is not an object {\"data\": ..., \"train\": ...}", list, i);
+    const char *key = unknown_key(e, keys, sizeof keys / sizeof keys[0]);
+    json_t *v;
+    if (key)
+        return bad(P, "%s[%zu]: unknown key '%s' (data, train, label, time_col, force_col, "
+                      "time_unit)",
+                   list, i, key);
+    json_object_foreach(e, key, v)
+    {
+        if (!json_is_string(v))
+            return bad(P, "%s[%zu].%s must be a string", list, i, key);
+    }
+    const char *data = json_string_value(json_object_get(e, "data"));
+    const char *spec = json_string_value(json_object_get(e, "train"));
+    const char *label = json_string_value(json_object_get(e, "label"));
+    if (!data || !spec)
+        return bad(P, "%s[%zu] needs \"%s\"", list, i, !data ? "data" : "train");
+    fes_series_options so;
+    fes_series_options_init(&so);
+    const char *tc = json_string_value(json_object_get(e, "time_col"));
+    const char *fc = json_string_value(json_object_get(e, "force_col"));
+    const char *tu = json_string_value(json_object_get(e, "time_unit"));
+    if (tc)
+        so.time_col = tc;
+    if (fc)
+        so.force_col = fc;
+    if (tu) {
+        if (strcmp(tu, "s") == 0)
+            so.time_scale = 1000.0;
+        else if (strcmp(tu, "ms") != 0)
+            return bad(P, "%s[%zu].time_unit '%s' is not s or ms", list, i, tu);
+    }
+    char path[4400];
+    if (data[0] == '/')
+        snprintf(path, sizeof path, "%s", data);
+    else
+        snprintf(path, sizeof path, "%s/%s", P->data_dir, data);
+    r->data = dup_str(data);
+    r->path = dup_str(path);
+    r->train_spec = dup_str(spec);
+    r->label = dup_str(label ? label : data);
+    r->train = fes_train_alloc();
+    if (!r->data || !r->path || !r->train_spec || !r->label || !r->train) {
+        cli_msg(P->cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    stem_of(r->stem, sizeof r->stem, list[0] == 'i' ? "ident" : "val", i, data);
+    fes_error err;
+    int rc = fes_series_read(path, &so, &r->series, &err);
+    if (rc < 0) {
+        cli_error(P->cmd, &err);
+        return cli_exit_code(rc);
+    }
+    rc = fes_train_parse(r->train, spec, load_rel_pulses, P->data_dir, &err);
+    if (rc < 0) {
+        if (!err.source[0] || strcmp(err.source, "--train") == 0)
+            return bad(P, "%s[%zu].train '%s': %s", list, i, spec, err.msg);
+        cli_error(P->cmd, &err); /* names the pulse file and line */
+        return cli_exit_code(rc);
+    }
+    const fes_series *s = r->series;
+    const fes_train *tr = r->train;
+    if (tr->n == 0)
+        return bad(P, "%s[%zu].train '%s' has no pulse", list, i, spec);
+    if (tr->t_ms[0] > s->t_ms[s->n - 1])
+        return bad(P, "%s[%zu]: the recording %s ends at %.9g ms, before the train's first "
+                      "pulse (%.9g ms): they must share one clock",
+                   list, i, data, s->t_ms[s->n - 1], tr->t_ms[0]);
+    return 0;
+}
+
+static int load_list(paper *P, json_t *root, const char *list, int required, paper_rec *recs,
+                     size_t *n)
+{
+    json_t *a = json_object_get(root, list);
+    *n = 0;
+    if (!a) {
+        if (required)
+            return bad(P, "no \"%s\" list of recordings", list);
+        return 0;
+    }
+    if (!json_is_array(a))
+        return bad(P, "\"%s\" must be a list of {\"data\": ..., \"train\": ...}", list);
+    if (required && json_array_size(a) == 0)
+        return bad(P, "\"%s\" is empty: give at least one recording", list);
+    if (json_array_size(a) > PAPER_MAX_RECORDS)
+        return bad(P, "\"%s\" has %zu recordings; at most %d", list, json_array_size(a),
+                   PAPER_MAX_RECORDS);
+    for (size_t i = 0; i < json_array_size(a); i++) {
+        int rc = load_entry(P, json_array_get(a, i), list, i, &recs[i]);
+        *n = i + 1;
+        if (rc != 0)
+            return rc;
+    }
+    return 0;
+}
+
+static int load_manifest(paper *P)
+{
+    snprintf(P->manifest_path, sizeof P->manifest_path, "%s/manifest.json", P->data_dir);
+    if (!is_dir(P->data_dir)) {
+        struct stat st;
+        cli_msg(P->cmd, "--data '%s': %s", P->data_dir,
+                stat(P->data_dir, &st) == 0 ? "not a directory" : strerror(errno));
+        return FES_EXIT_USAGE;
+    }
+    void *rootv = NULL;
+    fes_error err;
+    int rc = fes_json_read_file(P->manifest_path, &rootv, &err);
+    if (rc < 0) {
+        cli_error(P->cmd, &err);
+        return FES_EXIT_USAGE;
+    }
+    json_t *root = rootv;
+    P->manifest = root;
+    if (!json_is_object(root))
+        return bad(P, "not a JSON object");
+    static const char *const keys[] = {"description", "identification", "validation", "truth",
+                                       "noise_sd_n"};
+    const char *key = unknown_key(root, keys, sizeof keys / sizeof keys[0]);
+    json_t *v;
+    if (key)
+        return bad(P, "unknown key '%s' (description, identification, validation, truth, "
+                      "noise_sd_n)",
+                   key);
+    json_t *d = json_object_get(root, "description");
+    if (d && !json_is_string(d))
+        return bad(P, "\"description\" must be a string");
+    json_t *noise = json_object_get(root, "noise_sd_n");
+    if (noise && !(json_is_number(noise) && json_number_value(noise) >= 0))
+        return bad(P, "\"noise_sd_n\" must be a number >= 0 (N)");
+    json_t *truth = json_object_get(root, "truth");
+    if (truth) {
+        if (!json_is_object(truth))
+            return bad(P, "\"truth\" must be an object {\"A\": ..., \"tau1\": ...}");
+        json_object_foreach(truth, key, v)
+        {
+            if (fes_param_index(key) < 0)
+                return bad(P, "truth: unknown parameter '%s' (A, tau1, tau2, Km, R0, tau_c)",
+                           key);
+            if (!json_is_number(v) || !isfinite(json_number_value(v)))
+                return bad(P, "truth.%s must be a finite number", key);
+        }
+    }
+    if ((rc = load_list(P, root, "identification", 1, P->ident, &P->n_ident)) != 0)
+        return rc;
+    return load_list(P, root, "validation", 0, P->val, &P->n_val);
+}
+
+static void release_recs(paper_rec *r, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        free(r[i].label);
+        free(r[i].data);
+        free(r[i].path);
+        free(r[i].train_spec);
+        fes_series_free(r[i].series);
+        fes_train_free(r[i].train);
+    }
+}
+
+/* ---- staging: outputs appear only when everything succeeded ---- */
+
+/* mkdir -p for the parents of path (not path itself). */
+static int make_parents(const char *cmd, const char *path)
+{
+    char buf[4096];
+    snprintf(buf, sizeof buf, "%s", path);
+    for (char *p = buf + 1; *p; p++) {
+        if (*p != '/')
+            continue;
+        *p = '\0';
+        if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
+            cli_msg(cmd, "cannot create '%s': %s", buf, strerror(errno));
+            return -1;
+        }
+        *p = '/';
+    }
+    return 0;
+}
+
+/* Remove the stage and what we wrote into it (it holds only our files). */
+static void remove_stage(const char *stage)
+{
+    DIR *d = opendir(stage);
+    if (d) {
+        struct dirent *e;
+        char p[4500];
+        while ((e = readdir(d)))
+            if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0) {
+                snprintf(p, sizeof p, "%s/%s", stage, e->d_name);
+                unlink(p);
+            }
+        closedir(d);
+    }
+    rmdir(stage);
+}
+
+/* Move the finished outputs into out: the stage itself when out does not
+ * exist yet, else file by file (each rename atomic; other files in out are
+ * left alone). */
+static int publish(const char *cmd, const char *stage, const char *out)
+{
+    if (!is_dir(out)) {
+        if (rename(stage, out) == 0)
+            return 0;
+        cli_msg(cmd, "cannot create '%s': %s", out, strerror(errno));
+        return -1;
+    }
+    DIR *d = opendir(stage);
+    if (!d) {
+        cli_msg(cmd, "cannot read '%s': %s", stage, strerror(errno));
+        return -1;
+    }
+    struct dirent *e;
+    int rc = 0;
+    char from[4500], to[4500];
+    while (rc == 0 && (e = readdir(d)))
+        if (strcmp(e->d_name, ".") != 0 && strcmp(e->d_name, "..") != 0) {
+            snprintf(from, sizeof from, "%s/%s", stage, e->d_name);
+            snprintf(to, sizeof to, "%s/%s", out, e->d_name);
+            if (rename(from, to) != 0) {
+                cli_msg(cmd, "cannot write '%s': %s", to, strerror(errno));
+                rc = -1;
+            }
+        }
+    closedir(d);
+    return rc;
+}
+
+int cmd_paper(int argc, char **argv)
+{
+    const char *cmd = "paper";
+    static const struct option longopts[] = {{"out", required_argument, NULL, 'o'},
+                                             {"seed", required_argument, NULL, 's'},
+                                             {"data", required_argument, NULL, 'd'},
+                                             {"runs", required_argument, NULL, 'r'},
+                                             {"iters", required_argument, NULL, 'i'},
+                                             {"quiet", no_argument, NULL, 'q'},
+                                             {"help", no_argument, NULL, 'h'},
+                                             {NULL, 0, NULL, 0}};
+    cli_opts o = {.cmd = cmd, .shortopts = ":qh", .longopts = longopts};
+    paper *P = calloc(1, sizeof *P);
+    if (!P) {
+        cli_msg(cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    P->cmd = cmd;
+    P->seed = 1;
+    P->runs = 10;
+    P->iters = 100;
+    P->verbose = 1;
+    P->t_start = paper_now();
+    fes_params_preset("paper", &P->table2);
+    char out[4096] = "out/paper";
+    const char *data = NULL;
+    int c, rc = FES_EXIT_USAGE, staged = 0;
+    optind = 1;
+    while ((c = cli_getopt(&o, argc, argv)) != -1) {
+        switch (c) {
+        case 'o':
+            if (!optarg[0]) {
+                cli_msg(cmd, "--out: empty directory name");
+                goto cleanup;
+            }
+            snprintf(out, sizeof out, "%s", optarg);
+            break;
+        case 's':
+            if (cli_u64(cmd, "--seed", optarg, &P->seed) < 0)
+                goto cleanup;
+            break;
+        case 'd': data = optarg; break;
+        case 'r':
+            if (cli_size(cmd, "--runs", optarg, 1, 1000, &P->runs) < 0)
+                goto cleanup;
+            break;
+        case 'i':
+            if (cli_size(cmd, "--iters", optarg, 1, 100000, &P->iters) < 0)
+                goto cleanup;
+            break;
+        case 'q': P->verbose = 0; break;
+        case 'h':
+            fputs(usage, stdout);
+            rc = FES_EXIT_OK;
+            goto cleanup;
+        default: goto cleanup;
+        }
+    }
+    /* "out/paper/" and "out/paper" are one directory */
+    for (size_t n = strlen(out); n > 1 && out[n - 1] == '/'; n--)
+        out[n - 1] = '\0';
+    struct stat st;
+    if (stat(out, &st) == 0 && !S_ISDIR(st.st_mode)) {
+        cli_msg(cmd, "--out '%s' exists and is not a directory", out);
+        goto cleanup;
+    }
+    if (data) {
+        snprintf(P->data_dir, sizeof P->data_dir, "%s", data);
+    } else if (find_default_data(P->data_dir, sizeof P->data_dir) < 0) {
+        cli_msg(cmd, "the embedded data (%s) is not beside the executable nor in %s or %s: "
+                     "give --data DIR",
+                DEFAULT_SUBJECT, FES_INSTALLED_DATA_DIR, FES_DATA_DIR);
+        goto cleanup;
+    }
+    /* Every input is read and checked before anything is written. */
+    if ((rc = load_manifest(P)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
+    paper_progress(P, "data: %s (%zu identification, %zu validation recordings)", P->data_dir,
+                   P->n_ident, P->n_val);
+
+    if (make_parents(cmd, out) < 0)
+        goto cleanup;
+    snprintf(P->stage, sizeof P->stage, "%s.tmp.XXXXXX", out);
+    if (!mkdtemp(P->stage)) {
+        cli_msg(cmd, "cannot write in the directory of '%s': %s", out, strerror(errno));
+        goto cleanup;
+    }
+    staged = 1;
+    if (!(P->summary = json_object())) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
+    if ((rc = paper_identify(P)) != 0 || (rc = paper_validate(P)) != 0 ||
+        (rc = paper_tune(P)) != 0 || (rc = paper_control(P)) != 0 ||
+        (rc = paper_figures(P)) != 0 || (rc = paper_report(P)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_FAIL;
+    if (publish(cmd, P->stage, out) < 0)
+        goto cleanup;
+    if (is_dir(P->stage))
+        rmdir(P->stage);
+    staged = 0;
+    paper_progress(P, "done: %s/report.md", out);
+    rc = FES_EXIT_OK;
+cleanup:
+    if (staged)
+        remove_stage(P->stage);
+    release_recs(P->ident, P->n_ident);
+    release_recs(P->val, P->n_val);
+    json_decref(P->manifest);
+    json_decref(P->summary);
+    free(P);
+    return rc;
+}

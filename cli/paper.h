@@ -1,0 +1,82 @@
+/*
+ * paper.h - what the parts of `fes paper` share: the recordings of the
+ * manifest, the staging directory the outputs are written into, and the
+ * summary (a jansson object) that every step fills and the report is
+ * written from, so that each number of report.md is one of summary.json.
+ *
+ * cmd_paper.c     options, the data directory and its manifest, staging
+ * paper_run.c     the steps: identification, validation, tuning, control
+ * paper_report.c  the figures and report.md, from the summary alone
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CLI_PAPER_H
+#define FES_CLI_PAPER_H
+
+#include <stddef.h>
+
+#include "fes/io.h"
+#include "fes/model.h"
+#include "fes/train.h"
+
+#define PAPER_MAX_RECORDS 16
+
+/* One recording of the manifest. */
+typedef struct paper_rec {
+    char *label;       /* "10 Hz (CFT100)"; the file name if the manifest has none */
+    char *data;        /* the path as the manifest gives it */
+    char *path;        /* resolved against the data directory */
+    char *train_spec;  /* its SPEC */
+    char stem[64];     /* a file-name-safe short name ("val1_val_cft100") */
+    fes_series *series;
+    fes_train *train;
+} paper_rec;
+
+typedef struct paper {
+    const char *cmd;
+    char data_dir[4096];
+    char manifest_path[4200];
+    char stage[4200];           /* the private directory the outputs go to */
+    unsigned long long seed;    /* identification runs seed, seed+1, ...; tuning seed */
+    size_t runs;                /* identification runs (default 10, the paper's) */
+    size_t iters;               /* PSO iterations, identification and tuning (100) */
+    int verbose;                /* progress on stderr */
+    paper_rec ident[PAPER_MAX_RECORDS], val[PAPER_MAX_RECORDS];
+    size_t n_ident, n_val;
+    void *manifest;             /* json_t *: the manifest as read */
+    void *summary;              /* json_t *: every number of the report */
+    fes_params table2;          /* the paper's Table 2 (the `paper` preset) */
+    fes_params model;           /* identified: default method, 4 free */
+    fes_params model_paper;     /* identified: the paper's method, mean of runs, 4 free */
+    double t_start;             /* [s] monotonic clock at the start */
+} paper;
+
+/* Monotonic clock [s]. */
+double paper_now(void);
+
+/* Progress line on stderr ("fes paper: ..."), unless quiet. */
+void paper_progress(const paper *P, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+/* Open STAGE/name for writing (fes_ofile); 0, or prints and returns -1. */
+int paper_open(const paper *P, const char *name, fes_ofile *of);
+/* Commit it; 0, or prints and returns -1. */
+int paper_commit(const paper *P, fes_ofile *of);
+
+/* The steps (paper_run.c). Each fills its part of the summary and writes
+ * its CSV traces into the stage; returns 0, or an exit code after printing
+ * one line. */
+int paper_identify(paper *P);
+int paper_validate(paper *P);
+int paper_tune(paper *P);
+int paper_control(paper *P);
+
+/* The figures and report.md (paper_report.c), from P->summary. */
+int paper_figures(paper *P);
+int paper_report(paper *P);
+
+/* A number of the summary by dotted path ("identify.default.params.A",
+ * array elements by index: "validation.records.0.mse"); NaN if absent or
+ * null. */
+double paper_get(const paper *P, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+#endif
