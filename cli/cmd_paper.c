@@ -278,11 +278,13 @@ static int load_entry(paper *P, json_t *e, const char *list, size_t i, paper_rec
     }
     stem_of(r->stem, sizeof r->stem, list[0] == 'i' ? "ident" : "val", i, data);
     fes_error err;
+    fes_error_clear(&err); /* fes_train_parse leaves the source to us */
     int rc = fes_series_read(path, &so, &r->series, &err);
     if (rc < 0) {
         cli_error(P->cmd, &err);
         return cli_exit_code(rc);
     }
+    fes_error_clear(&err);
     rc = fes_train_parse(r->train, spec, load_rel_pulses, P->data_dir, &err);
     if (rc < 0) {
         if (!err.source[0] || strcmp(err.source, "--train") == 0)

@@ -535,8 +535,10 @@ static int write_report(paper *P, FILE *f)
                    "MSE, paper's method (mean of runs) (N²) |\n"
                    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
                 N(P, "identify.default.n_free"));
-        for (size_t i = 0; i < P->n_val; i++)
-            fprintf(f, "| %s | %s | %s | %s | %s | %s | %s | %s %% | %s |\n", P->val[i].label,
+        for (size_t i = 0; i < P->n_val; i++) {
+            fputs("| ", f);
+            code(f, P->val[i].label); /* text of the manifest, not a number of ours */
+            fprintf(f, " | %s | %s | %s | %s | %s | %s | %s %% | %s |\n",
                     N(P, "validation.records.%zu.n", i),
                     N(P, "validation.records.%zu.table2.mse", i),
                     N(P, "validation.records.%zu.default.mse", i),
@@ -545,6 +547,7 @@ static int write_report(paper *P, FILE *f)
                     N(P, "validation.records.%zu.default.r2", i),
                     D(P, "validation.records.%zu.default.peak_err_pct", i),
                     N(P, "validation.records.%zu.paper_mean.mse", i));
+        }
         figure(f, P, "fig4", "Fig. 4: recorded against predicted force");
     }
 
