@@ -484,6 +484,7 @@ int cmd_paper(int argc, char **argv)
     P->runs = 10;
     P->iters = 100;
     P->verbose = 1;
+    P->plots = -1;
     P->t_start = paper_now();
     fes_params_preset("paper", &P->table2);
     char out[4096] = "out/paper";
@@ -556,9 +557,12 @@ int cmd_paper(int argc, char **argv)
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
+    /* gnuplot draws each figure as soon as its data are written, beside the
+     * steps that follow */
     if ((rc = paper_identify(P)) != 0 || (rc = paper_validate(P)) != 0 ||
-        (rc = paper_tune(P)) != 0 || (rc = paper_control(P)) != 0 ||
-        (rc = paper_figures(P)) != 0 || (rc = paper_report(P)) != 0)
+        (rc = paper_figures_fits(P)) != 0 || (rc = paper_tune(P)) != 0 ||
+        (rc = paper_control(P)) != 0 || (rc = paper_figures_control(P)) != 0 ||
+        (rc = paper_figures_wait(P)) != 0 || (rc = paper_report(P)) != 0)
         goto cleanup;
     rc = FES_EXIT_FAIL;
     if (publish(cmd, P->stage, out) < 0)
@@ -569,6 +573,7 @@ int cmd_paper(int argc, char **argv)
     paper_progress(P, "done: %s/report.md", out);
     rc = FES_EXIT_OK;
 cleanup:
+    paper_figures_reap(P); /* no child may still write into the stage */
     if (staged)
         remove_stage(P->stage);
     release_recs(P->ident, P->n_ident);

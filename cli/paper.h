@@ -18,8 +18,10 @@
 #include "fes/io.h"
 #include "fes/model.h"
 #include "fes/train.h"
+#include "plot.h"
 
 #define PAPER_MAX_RECORDS 16
+#define PAPER_MAX_FIGURES 16
 
 /* One recording of the manifest. */
 typedef struct paper_rec {
@@ -49,6 +51,12 @@ typedef struct paper {
     fes_params model;           /* identified: default method, 4 free */
     fes_params model_paper;     /* identified: the paper's method, mean of runs, 4 free */
     double t_start;             /* [s] monotonic clock at the start */
+    /* figures being drawn by gnuplot children while the steps go on */
+    int plots;                  /* 1 gnuplot is there, 0 not, -1 not asked yet */
+    plot_job jobs[PAPER_MAX_FIGURES];
+    char job_names[PAPER_MAX_FIGURES][32];
+    size_t n_jobs;
+    double t_figures;           /* [s] when the first figure started */
 } paper;
 
 /* Monotonic clock [s]. */
@@ -70,8 +78,16 @@ int paper_validate(paper *P);
 int paper_tune(paper *P);
 int paper_control(paper *P);
 
-/* The figures and report.md (paper_report.c), from P->summary. */
-int paper_figures(paper *P);
+/* The figures (paper_report.c), from P->summary and the CSVs: started in
+ * the background as soon as their data are written (the fits after the
+ * validation, Fig. 5 and 6 after the closed loop), then waited for.
+ * paper_figures_reap waits for any left (after a failure). */
+int paper_figures_fits(paper *P);
+int paper_figures_control(paper *P);
+int paper_figures_wait(paper *P);
+void paper_figures_reap(paper *P);
+
+/* report.md and summary.json (paper_report.c), from P->summary. */
 int paper_report(paper *P);
 
 /* A number of the summary by dotted path ("identify.default.params.A",

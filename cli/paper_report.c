@@ -130,17 +130,26 @@ static const char gp_common[] = "set termoption noenhanced\n"
                                 "set grid lc rgb '#e0e0e0'\n"
                                 "set border lc rgb '#404040'\n";
 
-/* Draw one figure from a body built in memory; 0 or -1 (message printed). */
-static int draw(paper *P, const char *name, int w, int h, char *body, json_t *figs)
+/* Start drawing one figure from a body built in memory (freed here); 0 or
+ * -1 (message printed). */
+static int draw(paper *P, const char *name, int w, int h, char *body)
 {
     char why[512];
-    if (plot_figure(P->stage, name, w, h, body, why, sizeof why) < 0) {
-        cli_msg(P->cmd, "figure %s: %s", name, why);
+    if (P->n_jobs == PAPER_MAX_FIGURES) {
+        cli_msg(P->cmd, "figure %s: too many figures", name);
         free(body);
         return -1;
     }
+    if (P->n_jobs == 0)
+        P->t_figures = paper_now();
+    plot_job *job = &P->jobs[P->n_jobs];
+    int rc = plot_start(P->stage, name, w, h, body, job, why, sizeof why);
     free(body);
-    json_array_append_new(figs, json_string(name));
+    if (rc < 0) {
+        cli_msg(P->cmd, "figure %s: %s", name, why);
+        return -1;
+    }
+    snprintf(P->job_names[P->n_jobs++], sizeof P->job_names[0], "%s", name);
     return 0;
 }
 
@@ -153,7 +162,7 @@ static void layout(size_t n, size_t *rows, size_t *cols)
 /* Data against the models, one panel per recording (the identification fit
  * and Fig. 4). */
 static int fig_fit(paper *P, const char *name, const char *title, const paper_rec *recs,
-                   size_t n, int with_free5, json_t *figs)
+                   size_t n, int with_free5)
 {
     char *body = NULL;
     size_t len = 0, rows, cols;
@@ -184,13 +193,12 @@ static int fig_fit(paper *P, const char *name, const char *title, const paper_re
     }
     fputs("unset multiplot\n", f);
     fclose(f);
-    return draw(P, name, cols == 1 ? 1000 : (int)(cols * 560), (int)(rows * 400 + 40), body,
-                figs);
+    return draw(P, name, cols == 1 ? 1000 : (int)(cols * 560), (int)(rows * 400 + 40), body);
 }
 
 /* Fig. 5: for each scenario (columns A, B, C) the force against the
  * reference, the amplitude alpha and the stimulus output u* (rows 1-3). */
-static int fig5(paper *P, const char *key, const char *what, json_t *figs)
+static int fig5(paper *P, const char *key, const char *what)
 {
     int log_alpha = strcmp(S(P, "control.cases.%s.settings.loop", key), "paper") == 0;
     char *body = NULL, name[64];
@@ -252,12 +260,12 @@ static int fig5(paper *P, const char *key, const char *what, json_t *figs)
         }
     fputs("unset multiplot\n", f);
     fclose(f);
-    return draw(P, name, 1500, 1050, body, figs);
+    return draw(P, name, 1500, 1050, body);
 }
 
 /* Fig. 6: the staircase, (a) force against the reference, (b) the pulses
  * with their controlled amplitude. */
-static int fig6(paper *P, const char *key, const char *what, json_t *figs)
+static int fig6(paper *P, const char *key, const char *what)
 {
     char *body = NULL, name[64], title[256];
     size_t len = 0;
@@ -286,42 +294,84 @@ static int fig6(paper *P, const char *key, const char *what, json_t *figs)
             "unset multiplot\n",
             trace, colour_ref, colour_ours, colour_paper, pulses, colour_ours, colour_paper);
     fclose(f);
-    return draw(P, name, 1100, 800, body, figs);
+    return draw(P, name, 1100, 800, body);
 }
 
-int paper_figures(paper *P)
+/* Whether figures can be drawn at all (asked once). */
+static int plots_on(paper *P)
 {
-    double t0 = paper_now();
-    json_t *figs = json_array();
-    json_object_set_new(P->summary, "figures", figs);
-    if (!plot_available()) {
-        cli_msg(P->cmd, "warning: no gnuplot with the svg and png terminals: no figures "
-                        "(scripts/deps.sh installs gnuplot-nox)");
-        return 0;
+    if (P->plots < 0) {
+        P->plots = plot_available();
+        if (!P->plots)
+            cli_msg(P->cmd, "warning: no gnuplot with the svg and png terminals: no figures "
+                            "(scripts/deps.sh installs gnuplot-nox)");
     }
+    return P->plots;
+}
+
+int paper_figures_fits(paper *P)
+{
+    if (!plots_on(P))
+        return 0;
     char title[256];
     snprintf(title, sizeof title, "The identification recording%s and the identified models",
              P->n_ident > 1 ? "s" : "");
-    if (fig_fit(P, "fig_ident", title, P->ident, P->n_ident, 1, figs) < 0)
+    if (fig_fit(P, "fig_ident", title, P->ident, P->n_ident, 1) < 0)
         return FES_EXIT_FAIL;
-    if (P->n_val > 0 &&
-        fig_fit(P, "fig4", "Fig. 4: validation, recorded against predicted force", P->val,
-                P->n_val, 0, figs) < 0)
+    if (P->n_val > 0 && fig_fit(P, "fig4", "Fig. 4: validation, recorded against predicted force",
+                                P->val, P->n_val, 0) < 0)
         return FES_EXIT_FAIL;
+    return 0;
+}
+
+int paper_figures_control(paper *P)
+{
+    if (!plots_on(P))
+        return 0;
     static const char *const keys[4] = {"paper", "default", "paper_T30", "default_T30"};
     static const char *const what[4] = {
         "the paper's loop (unbounded, no anti-windup, D on the error)",
         "default safety limits (alpha <= 2.6, clamping, D on the measurement)",
         "the paper's loop at MCFT30", "default safety limits at MCFT30"};
     for (int k = 0; k < 4; k++)
-        if (fig5(P, keys[k], what[k], figs) < 0)
+        if (fig5(P, keys[k], what[k]) < 0)
             return FES_EXIT_FAIL;
     for (int k = 0; k < 2; k++)
-        if (fig6(P, keys[k], what[k], figs) < 0)
+        if (fig6(P, keys[k], what[k]) < 0)
             return FES_EXIT_FAIL;
-    json_object_set_new(P->summary, "figures_seconds", cli_json_num(paper_now() - t0));
-    paper_progress(P, "figures: %zu, in %.2f s", json_array_size(figs), paper_now() - t0);
     return 0;
+}
+
+int paper_figures_wait(paper *P)
+{
+    json_t *figs = json_array();
+    json_object_set_new(P->summary, "figures", figs);
+    int rc = 0;
+    char why[512];
+    for (size_t i = 0; i < P->n_jobs; i++) {
+        if (plot_finish(P->stage, &P->jobs[i], why, sizeof why) < 0) {
+            if (rc == 0)
+                cli_msg(P->cmd, "figure %s: %s", P->job_names[i], why);
+            rc = FES_EXIT_FAIL;
+        } else {
+            json_array_append_new(figs, json_string(P->job_names[i]));
+        }
+    }
+    double s = P->n_jobs ? paper_now() - P->t_figures : 0.0;
+    P->n_jobs = 0;
+    json_object_set_new(P->summary, "figures_seconds", cli_json_num(s));
+    if (rc == 0)
+        paper_progress(P, "figures: %zu, drawn alongside in %.2f s", json_array_size(figs), s);
+    return rc;
+}
+
+void paper_figures_reap(paper *P)
+{
+    char why[512];
+    for (size_t i = 0; i < P->n_jobs; i++)
+        if (P->jobs[i].pid >= 0)
+            plot_finish(P->stage, &P->jobs[i], why, sizeof why);
+    P->n_jobs = 0;
 }
 
 /* ---- report.md ---- */

@@ -25,4 +25,20 @@ int plot_available(void);
 int plot_figure(const char *dir, const char *name, int width, int height, const char *body,
                 char *why, size_t n);
 
+/*
+ * The same in two halves, so that several gnuplots run side by side (and
+ * beside the caller's own work): plot_start writes DIR/NAME.gp and starts
+ * gnuplot on it without waiting, storing the child in *job; plot_finish
+ * waits for that child. Each returns 0, or -1 with a message in why. Every
+ * started job must be finished.
+ */
+typedef struct plot_job {
+    long pid;        /* the gnuplot child, or -1 */
+    char script[512];
+} plot_job;
+
+int plot_start(const char *dir, const char *name, int width, int height, const char *body,
+               plot_job *job, char *why, size_t n);
+int plot_finish(const char *dir, plot_job *job, char *why, size_t n);
+
 #endif
