@@ -28,6 +28,8 @@ const char cli_loop_help[] =
     "  --kb X            back-calculation gain in (0, 1] (default 1)\n"
     "  --derivative M    measurement (default: no set-point kick) or error (the paper,\n"
     "                    e(-1) = 0)\n"
+    "  --integral M      sum (default: Eq. 8 as printed) or trapezoid (the text's\n"
+    "                    \"trapezoidal approximation\": Ki (e(k) + e(k-1))/2 a pulse)\n"
     "  --rate-max X      largest change of alpha from one pulse to the next (default\n"
     "                    0: off)\n"
     "  --soft-start N    ramp the upper limit from alpha_min over the first N pulses\n"
@@ -49,11 +51,13 @@ void cli_loop_init(cli_loop *l)
     l->i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
     l->anti_windup = -1;
     l->derivative = -1;
+    l->integral = -1;
     l->noise_seed = 1;
 }
 
 static const char *const aw_names[] = {"none", "clamp", "backcalc"};
 static const char *const der_names[] = {"measurement", "error"};
+static const char *const int_names[] = {"sum", "trapezoid"};
 
 const char *cli_anti_windup_name(int aw)
 {
@@ -63,6 +67,11 @@ const char *cli_anti_windup_name(int aw)
 const char *cli_derivative_name(int der)
 {
     return der >= 0 && der < 2 ? der_names[der] : "?";
+}
+
+const char *cli_integral_name(int in)
+{
+    return in >= 0 && in < 2 ? int_names[in] : "?";
 }
 
 const char *cli_fault_name(int fault)
@@ -110,6 +119,7 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
     case 'X': ok = cli_double_min(cmd, "--i-max", arg, 0, 0, "mA", &l->i_max_ma); break;
     case 'W': ok = pick(cmd, "--anti-windup", arg, aw_names, 3, &l->anti_windup); break;
     case 'D': ok = pick(cmd, "--derivative", arg, der_names, 2, &l->derivative); break;
+    case 'G': ok = pick(cmd, "--integral", arg, int_names, 2, &l->integral); break;
     case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
     case 'S':
         ok = cli_size(cmd, "--soft-start", arg, 0, FES_TRAIN_MAX_PULSES, &l->soft_start);
@@ -150,6 +160,8 @@ int cli_loop_finish(cli_loop *l, const char *cmd)
         po->anti_windup = (fes_pid_anti_windup)l->anti_windup;
     if (l->derivative >= 0)
         po->derivative = (fes_pid_derivative)l->derivative;
+    if (l->integral >= 0)
+        po->integral = (fes_pid_integral)l->integral;
     po->kb = l->kb;
     po->rate_max = l->rate_max;
     po->soft_start_pulses = l->soft_start;
@@ -174,10 +186,11 @@ void *cli_loop_json(const cli_loop *l)
 {
     const fes_control_options *o = &l->ctl;
     const fes_pid_options *po = &o->pid;
-    return json_pack("{s:f,s:f,s:f,s:s,s:f,s:s,s:f,s:I,s:f,s:f,s:b,s:I,s:f,s:I}", "period_ms",
-                     o->period_ms, "alpha_min", po->alpha_min, "alpha_max", po->alpha_max,
-                     "anti_windup", cli_anti_windup_name((int)po->anti_windup), "kb", po->kb,
-                     "derivative", cli_derivative_name((int)po->derivative), "rate_max",
+    return json_pack("{s:f,s:f,s:f,s:s,s:f,s:s,s:s,s:f,s:I,s:f,s:f,s:b,s:I,s:f,s:I}",
+                     "period_ms", o->period_ms, "alpha_min", po->alpha_min, "alpha_max",
+                     po->alpha_max, "anti_windup", cli_anti_windup_name((int)po->anti_windup),
+                     "kb", po->kb, "derivative", cli_derivative_name((int)po->derivative),
+                     "integral", cli_integral_name((int)po->integral), "rate_max",
                      po->rate_max, "soft_start_pulses", (json_int_t)po->soft_start_pulses,
                      "i_ident_ma", o->i_ident_ma, "i_max_ma", o->i_max_ma, "recruitment",
                      l->p.has_recruitment, "delay_pulses", (json_int_t)o->delay_pulses,

@@ -24,6 +24,7 @@
         {"alpha-min", required_argument, NULL, 'a'},                                       \
         {"anti-windup", required_argument, NULL, 'W'}, {"kb", required_argument, NULL, 'k'}, \
         {"derivative", required_argument, NULL, 'D'},                                      \
+        {"integral", required_argument, NULL, 'G'},                                        \
         {"i-ident", required_argument, NULL, 'I'}, {"i-max", required_argument, NULL, 'X'}, \
         {"rate-max", required_argument, NULL, 'R'},                                        \
         {"soft-start", required_argument, NULL, 'S'},                                      \
@@ -42,6 +43,7 @@ typedef struct cli_loop {
     double i_ident_ma, i_max_ma;
     int anti_windup;     /* fes_pid_anti_windup, or -1 for the default */
     int derivative;      /* fes_pid_derivative, or -1 for the default */
+    int integral;        /* fes_pid_integral, or -1 for the default */
     double rate_max;
     size_t soft_start, delay;
     double noise_sd;
@@ -80,9 +82,11 @@ void *cli_json_num(double x);
  * does. Returns 0, or -1 when out of memory. */
 int cli_json_put(fes_ofile *of, const void *json);
 
-/* Name of an anti-windup mode / derivative mode / fault, for messages. */
+/* Name of an anti-windup mode / derivative mode / integral / fault, for
+ * messages and JSON. */
 const char *cli_anti_windup_name(int aw);
 const char *cli_derivative_name(int der);
+const char *cli_integral_name(int in);
 const char *cli_fault_name(int fault);
 
 #endif

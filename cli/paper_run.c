@@ -344,7 +344,7 @@ static json_t *settings_json(const loop_case *lc, const fes_control_options *ctl
                      "alpha_min", ctl->pid.alpha_min, "alpha_max", ctl->pid.alpha_max,
                      "anti_windup", cli_anti_windup_name((int)ctl->pid.anti_windup),
                      "derivative", cli_derivative_name((int)ctl->pid.derivative), "integral",
-                     lc->integral == FES_PID_I_TRAPEZOID ? "trapezoid" : "sum", "i_ident_ma",
+                     cli_integral_name((int)lc->integral), "i_ident_ma",
                      ctl->i_ident_ma, "i_max_ma", ctl->i_max_ma);
 }
 

@@ -122,6 +122,24 @@ if [[ $full == 1 ]]; then
     fail "the default limits let alpha above 2.6"
 fi
 
+# --- the pipeline agrees with the commands run by hand on its model ---
+perl -MJSON::PP -e 'local $/; open my $fh, "<", $ARGV[0] or die; my $j = decode_json(<$fh>);
+  print JSON::PP->new->canonical->encode({params => $j->{identify}{default}{params}})' run1/summary.json >model.json
+iters=${quick[3]:-100}
+expect_ok "$FES" tune --model model.json --period 20 --ref 80@1000 --ref 120@1000 --ref 150@1000 \
+  --alpha-max 1e9 --anti-windup none --derivative error --integral trapezoid --iters "$iters" --json trap.json
+same() { awk -v a="$1" -v b="$2" 'BEGIN{d = a - b; if (d < 0) d = -d; exit !(d <= 1e-9 * (b < 0 ? -b : b))}'; }
+same "$(num trap.json mse)" "$(num run1/summary.json tune.cases.paper_trapezoid.mse_tuned)" ||
+  fail "fes tune --integral trapezoid: $(num trap.json mse) vs the pipeline's $(num run1/summary.json tune.cases.paper_trapezoid.mse_tuned)"
+same "$(num trap.json table1.mse)" "$(num run1/summary.json tune.cases.paper_trapezoid.mse_paper_gains)" ||
+  fail "Table 1 under the trapezoid: fes tune and the pipeline differ"
+g=$(num run1/summary.json tune.cases.default.gains.Kp),$(num run1/summary.json tune.cases.default.gains.Ki),$(num run1/summary.json tune.cases.default.gains.Kd)
+expect_ok "$FES" control --model model.json --gains "$g" --period 20 --ref 120@1000 -o c.csv --json c.json
+same "$(num c.json mse)" "$(num run1/summary.json control.cases.default.runs.1.tuned.mse)" ||
+  fail "fes control with the tuned gains: $(num c.json mse) vs the pipeline's"
+max_abs_diff c.csv run1/ctl_default_120.csv 3 3 | awk '{exit !($1 < 1e-6)}' ||
+  fail "fes control's force differs from the pipeline's trace"
+
 # --- a user's recordings: --data DIR with its own manifest ---
 mkdir -p user
 "$FES" simulate --model ding2003 --train cft40:800,rest:400 --noise 1 --seed 7 -o user/sim1.csv 2>/dev/null
