@@ -533,10 +533,21 @@ static int write_report(paper *P, FILE *f)
     fprintf(f, ".\n\n**How to read it.** Every table puts the paper's value beside ours and "
                "the difference (ours − paper, and in %% of the paper's value where it "
                "helps). Numbers are printed with `%%.4g`; each one is in "
-               "`summary.json` (the table captions give the paper's name for the quantity). "
+               "`summary.json`, at the path named above each table. "
                "Where the paper gives no number (its figures only), the column compares with "
                "the paper's own choice run on our model (Table 2's parameters, Table 1's "
                "gains). `docs/paper.md` explains the readings and the defaults.\n\n");
+
+    /* ---- in short ---- */
+    fprintf(f, "**In short.** The default method (%s free, PSO + LM) lands within %s %% of "
+               "Table 2 on every parameter; the paper's method (mean of %s runs) is %s %% off "
+               "on A. The gains tuned on the identified model give a mean MSE of %s N² against "
+               "%s N² for Table 1's gains in the paper's loop, and %s N² against %s N² under "
+               "the default safety limits.\n\n",
+            N(P, "identify.default.n_free"), N(P, "identify.default.max_abs_diff_pct"),
+            N(P, "identify.paper.method.runs"), D(P, "identify.paper.mean_diff_pct.A"),
+            N(P, "tune.mse_tuned"), N(P, "tune.mse_paper_gains"),
+            N(P, "tune.cases.default.mse_tuned"), N(P, "tune.cases.default.mse_paper_gains"));
 
     /* ---- identification ---- */
     fprintf(f, "## Identification (Table 2)\n\n"
@@ -746,7 +757,8 @@ static int write_report(paper *P, FILE *f)
     fputs(", ", f);
     code(f, S(P, "provenance.utc"));
     fprintf(f, "), seed %s. It took %s s: identification %s s, validation %s s, tuning %s s, "
-               "closed loop %s s, figures %s s.\n",
+               "closed loop %s s; the figures took %s s, drawn by gnuplot alongside the tuning "
+               "and the closed loop.\n",
             N(P, "provenance.seed"), N(P, "timing.total_s"), N(P, "timing.identify_s"),
             N(P, "timing.validate_s"), N(P, "timing.tune_s"), N(P, "timing.control_s"),
             N(P, "timing.figures_s"));
