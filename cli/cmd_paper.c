@@ -76,12 +76,15 @@ void paper_progress(const paper *P, const char *fmt, ...)
 {
     if (!P->verbose)
         return;
+    /* one write per line: the tuning cases report from their threads */
+    char line[1024];
+    int k = snprintf(line, sizeof line, "fes paper: [%5.2f s] ", paper_now() - P->t_start);
     va_list ap;
-    fprintf(stderr, "fes paper: [%5.2f s] ", paper_now() - P->t_start);
     va_start(ap, fmt);
-    vfprintf(stderr, fmt, ap);
+    if (k > 0 && (size_t)k < sizeof line)
+        vsnprintf(line + k, sizeof line - (size_t)k, fmt, ap);
     va_end(ap);
-    fputc('\n', stderr);
+    fprintf(stderr, "%s\n", line);
 }
 
 int paper_open(const paper *P, const char *name, fes_ofile *of)

@@ -461,10 +461,23 @@ int paper_tune(paper *P)
     fes_pid_gains_table1(&t1);
     set(tune, "table1", gains_json(&t1));
     set(tune, "cases", jc);
-    for (size_t c = 0; c < N_CASES && rc == 0; c++) {
-        json_t *o = NULL;
-        if ((rc = tune_case(P, &cases[c], refs, &o)) == 0)
-            set(jc, cases[c].key, o);
+    /* The cases are independent problems: tune them side by side, one
+     * serial swarm each (no per-iteration barrier for a busy core to hold
+     * up), then file the results in order. */
+    json_t *res[N_CASES] = {0};
+    int crc[N_CASES] = {0};
+    if (rc == 0) {
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+        for (int c = 0; c < (int)N_CASES; c++)
+            crc[c] = tune_case(P, &cases[c], refs, &res[c]);
+    }
+    for (size_t c = 0; c < N_CASES; c++) {
+        if (rc == 0 && crc[c] != 0)
+            rc = crc[c];
+        if (res[c])
+            set(jc, cases[c].key, res[c]);
     }
     if (rc == 0) {
         /* The reproduction of Table 1: the paper's loop at the text's period. */
