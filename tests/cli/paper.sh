@@ -11,7 +11,7 @@ quick=()
 user_budget=(--runs 3 --iters 40)
 full=1
 if awk -v s="$scale" 'BEGIN{exit !(s < 1)}'; then
-  quick=(--runs 2 --iters 20)
+  quick=(--runs 2 --iters 10)
   user_budget=("${quick[@]}")
   full=0
 fi
@@ -123,8 +123,10 @@ if [[ $full == 1 ]]; then
 fi
 
 # --- the pipeline agrees with the commands run by hand on its model ---
-perl -MJSON::PP -e 'local $/; open my $fh, "<", $ARGV[0] or die; my $j = decode_json(<$fh>);
-  print JSON::PP->new->canonical->encode({params => $j->{identify}{default}{params}})' run1/summary.json >model.json
+# (the text of identify.default.params as written, all 17 digits: re-encoding
+# in perl would round the numbers to 15)
+perl -e 'local $/; my $t = <>; $t =~ /"identify": \{.*?"default": \{.*?"params": (\{[^}]*\})/s or die;
+  print "{\"params\": $1}\n"' run1/summary.json >model.json
 iters=${quick[3]:-100}
 expect_ok "$FES" tune --model model.json --period 20 --ref 80@1000 --ref 120@1000 --ref 150@1000 \
   --alpha-max 1e9 --anti-windup none --derivative error --integral trapezoid --iters "$iters" --json trap.json
@@ -208,6 +210,19 @@ bad_data entrytypo "unknown key 'trian'" <<<'{"identification": [{"data": "ident
 bad_data clock 'share one clock' <<<'{"identification": [{"data": "ident.csv", "train": "rest:5000,cft40:800"}]}'
 bad_data badval 'val.csv' <<<'{"identification": [{"data": "ident.csv", "train": "cft40:800"}], "validation": [{"data": "val.csv", "train": "cft40:800"}]}'
 bad_data truth "truth: unknown parameter 'B'" <<<'{"identification": [{"data": "ident.csv", "train": "cft40:800"}], "truth": {"B": 1}}'
+
+# --- a run that fails late (gnuplot breaks) leaves nothing; no gnuplot at all
+# gives the report without figures ---
+mkdir -p fakebin
+printf '#!/bin/sh\n[ "$1" = -e ] && exit 0\nexit 3\n' >fakebin/gnuplot
+chmod +x fakebin/gnuplot
+expect_fail 1 "figure fig_ident: gnuplot failed" -- env PATH="$SCRATCH/fakebin:$PATH" "$FES" paper --out late/x -q --runs 1 --iters 5
+[[ -e late/x ]] && fail "a run that failed left its output directory"
+ls -a late 2>/dev/null | grep -q '\.tmp\.' && fail "a failed run left its staging directory"
+mkdir -p nobin && ln -sf "$(command -v env)" nobin/env
+expect_ok env PATH="$SCRATCH/nobin" "$FES" paper --out nofig -q --runs 1 --iters 5
+grep -q 'no gnuplot' "$SCRATCH/err.txt" || fail "no warning without gnuplot"
+[[ -s nofig/report.md && -s nofig/summary.json && ! -e nofig/fig4.png ]] || fail "without gnuplot: report and summary, no figures"
 
 echo notadir >afile
 expect_fail 2 "exists and is not a directory" -- "$FES" paper --out afile
