@@ -207,7 +207,15 @@ typedef struct fes_fit_options {
     size_t lm_max_iter;      /* default 200 */
     size_t n_threads;        /* threads running independent runs in parallel;
                                 0 = all cores (default); results do not depend on it */
+    double fresh_ms;         /* [ms] the fresh window of a staged fatigue fit (see
+                                fes_fit); finite, >= 0; 0 = one stage. Default
+                                FES_FIT_FRESH_MS_DEFAULT */
 } fes_fit_options;
+
+/** Default fresh window of a staged fatigue fit [ms]: the first second of
+ *  stimulation and the second after it, in which Ding 2003's typical rates
+ *  change A by about 2 % at 100 N. */
+#define FES_FIT_FRESH_MS_DEFAULT 2000.0
 
 /** fes_fit_options_init - the default method: PSO (constriction) then LM. */
 FES_API void fes_fit_options_init(fes_fit_options *o);
@@ -256,6 +264,23 @@ typedef struct fes_fit_result {
 
 /**
  * fes_fit - identify the free parameters of id (see the file comment).
+ *
+ * A staged fatigue fit: when fatigue quantities (alpha_A, alpha_tau1,
+ * alpha_Km, tau_fat) are free beside others, LM is on and o->fresh_ms > 0,
+ * the fit runs in two stages, as Ding et al. (2003) identified their model
+ * (force parameters on the fresh muscle first, then the fatigue rates):
+ *  1. every run's PSO and LM fit the other free quantities on the fresh
+ *     window, the samples of each recording before its first pulse +
+ *     fresh_ms, with the fatigue quantities held at the model's values;
+ *  2. from each run's result and the model's fatigue values (brought into
+ *     their bounds), LM fits every free quantity on every sample. Runs that
+ *     end stage 1 at the same point share one stage 2.
+ * A run's G is then the whole recording's, its G_pso the fresh window's.
+ * One PSO evaluation of a minutes-long recording costs as much as a
+ * thousand of its fresh window, and the fatigue rates barely act in it, so
+ * the search runs where it is cheap and LM, which needs a good start, does
+ * the rest. fresh_ms = 0 searches every quantity at once on everything.
+ *
  * Allocates its workspaces; GSL's LM workspace allocates outside fes's
  * allocator. res is filled (release it with fes_fit_result_release, also
  * after a failure). Returns FES_OK, FES_EINVAL (no recording, bad options;
