@@ -540,6 +540,11 @@ out:
 
 /* ---- statistics of the estimate ---- */
 
+/* Singular values of the equilibrated Jacobian below this fraction of the
+ * largest are taken as 0: central differences of step 1e-6 leave errors of
+ * about 1e-10 relative in its entries, so smaller values are noise. */
+#define SINGULAR 1e-9
+
 static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
 {
     const fes_ident *id = ws->id;
@@ -602,6 +607,17 @@ static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
         for (size_t k = 0; k < n; k++)
             gsl_matrix_set(J, k, j, col[k] / (xp - xm));
     }
+    /* Equilibrate the columns before the SVD: the fatigue rates (1e-8 ms^-1
+     * N^-1) and tau_fat (1e5 ms) differ by 13 orders of magnitude in their
+     * units, which alone would make J look singular. With d_j the norm of
+     * column j, J = Js D and cov = s^2 D^-1 (Js^T Js)^-1 D^-1. */
+    double d[FES_IP_COUNT];
+    for (size_t j = 0; j < p; j++) {
+        gsl_vector_view cj = gsl_matrix_column(J, j);
+        d[j] = gsl_blas_dnrm2(&cj.vector);
+        if (d[j] > 0)
+            gsl_vector_scale(&cj.vector, 1.0 / d[j]);
+    }
     if (gsl_linalg_SV_decomp(J, V, S, work) != GSL_SUCCESS)
         goto out;
     double smax = gsl_vector_get(S, 0), smin = gsl_vector_get(S, p - 1);
@@ -613,19 +629,21 @@ static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
             double c = 0;
             for (size_t k = 0; k < p; k++) {
                 double sk = gsl_vector_get(S, k);
-                if (sk > smax * 1e-13)
+                if (sk > smax * SINGULAR)
                     c += gsl_matrix_get(V, i, k) * gsl_matrix_get(V, j, k) / (sk * sk);
             }
-            cov[i][j] = sigma2 * c;
+            cov[i][j] = d[i] > 0 && d[j] > 0 ? sigma2 * c / (d[i] * d[j]) : FES_INF;
         }
     for (size_t k = 0; k < p; k++) {
         double sk = gsl_vector_get(S, k);
-        if (!(sk > smax * 1e-13))
+        if (!(sk > smax * SINGULAR))
             for (size_t i = 0; i < p; i++)
                 if (fabs(gsl_matrix_get(V, i, k)) > 0.1)
                     res->flags[i] |= FES_FIT_UNDETERMINED;
     }
     for (size_t i = 0; i < p; i++) {
+        if (!(d[i] > 0))
+            res->flags[i] |= FES_FIT_UNDETERMINED; /* the force does not depend on it */
         res->se[i] = (res->flags[i] & FES_FIT_UNDETERMINED) ? FES_INF : sqrt(cov[i][i]);
         for (size_t j = 0; j < p; j++)
             if (i != j)

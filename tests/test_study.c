@@ -198,12 +198,57 @@ static void staged_fit_needs_samples_in_the_fresh_window(void **state)
     session_close(&s);
 }
 
+/* What a 30 s session determines: every quantity, the truth within 4
+ * standard errors. The Jacobian is equilibrated before its SVD: in their
+ * units the fatigue rates (1e-8) and tau_fat (1e5 ms) made it look
+ * singular (a condition number of 1e13), which flagged tau_fat
+ * "undetermined" with an infinite standard error. */
+static void a_30_s_session_determines_every_fatigue_rate(void **state)
+{
+    (void)state;
+    session s;
+    session_open(&s, 15, 2.0, 3);
+    fes_fit_result r;
+    assert_int_equal(fes_fit(s.id, &s.o, &r, NULL), FES_OK);
+    double want[8];
+    truth_vector(&s.truth, want);
+    for (size_t k = 0; k < 8; k++) {
+        if (!(isfinite(r.se[k]) && fabs(r.x[k] - want[k]) < 4 * r.se[k]))
+            fail_msg("%s = %.9g, se %.3g, truth %.9g", fes_iparam_names[fatigue_free[k]], r.x[k],
+                     r.se[k], want[k]);
+        assert_false(r.flags[k] & (FES_FIT_UNDETERMINED | FES_FIT_AT_BOUND));
+    }
+    assert_true(r.cond < 1e3);
+    fes_fit_result_release(&r);
+    session_close(&s);
+}
+
+/* What a 4 s session does not determine: the recovery time constant (A
+ * has hardly left its rest value, so the recovery term is a small part of
+ * its rate), flagged, with the truth inside its wide error bar. */
+static void a_4_s_session_leaves_tau_fat_undetermined(void **state)
+{
+    (void)state;
+    session s;
+    session_open(&s, 2, 2.0, 3);
+    s.o.runs = 1;
+    fes_fit_result r;
+    assert_int_equal(fes_fit(s.id, &s.o, &r, NULL), FES_OK);
+    assert_true(r.flags[7] & FES_FIT_LARGE_SE);
+    assert_true(r.se[7] > 0.5 * r.x[7]);
+    assert_true(fabs(r.x[7] - s.truth.fatigue.tau_fat_ms) < 2 * r.se[7]);
+    fes_fit_result_release(&r);
+    session_close(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(staged_fit_recovers_a_noise_free_fatiguing_subject),
         cmocka_unit_test(staged_fit_is_the_default_and_needs_lm),
         cmocka_unit_test(staged_fit_needs_samples_in_the_fresh_window),
+        cmocka_unit_test(a_30_s_session_determines_every_fatigue_rate),
+        cmocka_unit_test(a_4_s_session_leaves_tau_fat_undetermined),
     };
     /* FES_TEST_FILTER=pattern runs the matching tests only (when timing) */
     if (getenv("FES_TEST_FILTER"))
