@@ -16,7 +16,13 @@ typedef struct ref_ctx {
     const double *tp; /* pulse times */
     const double *w;  /* scale_i * R_i of each pulse */
     size_t np;        /* pulses delivered so far */
+    size_t first;     /* pulses before this one are negligible (see rhs) */
 } ref_ctx;
+
+/* A pulse older than this many tau_c adds w exp(-60) < 1e-26 w to the sum:
+ * far below the 1e-12 tolerance, so the sum starts after such pulses and a
+ * minutes-long session costs O(n), not O(n^2). */
+#define NEGLIGIBLE_TAU_C 60.0
 
 /* y = (C_N, F, A, tau1, Km). */
 static int rhs(double t, const double y[], double dy[], void *vctx)
@@ -24,7 +30,9 @@ static int rhs(double t, const double y[], double dy[], void *vctx)
     ref_ctx *c = vctx;
     const fes_params *p = c->p;
     double sum = 0.0;
-    for (size_t i = 0; i < c->np; i++)
+    while (c->first < c->np && t - c->tp[c->first] > NEGLIGIBLE_TAU_C * p->tau_c_ms)
+        c->first++;
+    for (size_t i = c->first; i < c->np; i++)
         sum += c->w[i] * exp(-(t - c->tp[i]) / p->tau_c_ms);
     dy[0] = sum / p->tau_c_ms - y[0] / p->tau_c_ms;
     double A = y[2], tau1 = y[3], Km = y[4];
@@ -59,7 +67,7 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
     double *w = malloc((tr->n ? tr->n : 1) * sizeof *w);
     if (!w)
         return -1;
-    ref_ctx c = {p, tr->t_ms, w, 0};
+    ref_ctx c = {p, tr->t_ms, w, 0, 0};
     gsl_odeiv2_system sys = {rhs, NULL, 5, &c};
     double y[5] = {0.0, 0.0, p->A, p->tau1_ms, p->Km};
     double now = 0.0;
@@ -128,7 +136,7 @@ int ref_ding_closed_loop(const fes_params *p, const double gains[3], double alph
         free(tp);
         return -1;
     }
-    ref_ctx c = {p, tp, w, 0};
+    ref_ctx c = {p, tp, w, 0, 0};
     gsl_odeiv2_system sys = {rhs, NULL, 5, &c};
     double y[5] = {0.0, 0.0, p->A, p->tau1_ms, p->Km};
     double now = 0.0, sum_e = 0.0, e_prev = 0.0;

@@ -1,8 +1,9 @@
 /*
- * test_study.c - beyond the paper: fatigue identification on synthetic
- * fatiguing sessions (the staged fit recovers a subject unlike the start
- * values; the standard errors say which fatigue rates a recording
- * determines).
+ * test_study.c - beyond the paper: the fatigue and recruitment models over
+ * long sessions against GSL's rk8pd at 1e-12 (tests/ref_ding.c); fatigue
+ * identification on synthetic fatiguing sessions (the staged fit recovers a
+ * subject unlike the start values; the standard errors say which fatigue
+ * rates a recording determines).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -14,7 +15,101 @@
 #include "fes/noise.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
+#include "ref_ding.h"
 #include "test_util.h"
+
+/* ====================================================================== */
+/* Long sessions against rk8pd                                            */
+/* ====================================================================== */
+
+#define LONG_MAX_N 40001
+
+static double LT[LONG_MAX_N], LF[LONG_MAX_N], LR[LONG_MAX_N];
+
+/* Max |fes - rk8pd at 1e-12| [N] over the 1 ms grid of tr (at most 40 s). */
+static double long_error(const fes_params *p, const fes_train *tr)
+{
+    size_t n = (size_t)tr->end_ms + 1;
+    assert_true(n <= LONG_MAX_N);
+    for (size_t k = 0; k < n; k++)
+        LT[k] = (double)k;
+    assert_int_equal(fes_sim_eval(p, tr, 0, LT, n, LF, NULL, NULL), FES_OK);
+    assert_int_equal(ref_ding_eval(p, tr, LT, n, LR, NULL, 1e-12), 0);
+    double e = 0;
+    for (size_t k = 0; k < n; k++)
+        if (fabs(LF[k] - LR[k]) > e)
+            e = fabs(LF[k] - LR[k]);
+    return e;
+}
+
+/* `times`, scaled down by FES_TEST_SCALE (valgrind), at least 2. */
+static size_t scaled(size_t times)
+{
+    double t = floor((double)times * fes_test_scale() + 0.5);
+    return t < 2 ? 2 : (size_t)t;
+}
+
+static fes_train *spec_repeat(const char *segment, size_t times)
+{
+    times = scaled(times);
+    fes_train *tr = fes_train_alloc();
+    assert_non_null(tr);
+    for (size_t i = 0; i < times; i++)
+        assert_int_equal(fes_train_parse(tr, segment, NULL, NULL, NULL), FES_OK);
+    return tr;
+}
+
+static void fatigue_sessions_match_rk8pd_both_r0_rules(void **state)
+{
+    (void)state;
+    static const char *const presets[] = {"ding2003", "paper"};
+    fes_train *tr = spec_repeat("cft30:1000,rest:1000", 15); /* 30 s */
+    for (size_t i = 0; i < 2; i++)
+        for (int follows = 0; follows <= 1; follows++) {
+            fes_params p;
+            fes_params_preset(presets[i], &p);
+            p.has_fatigue = 1;
+            fes_fatigue_default(&p.fatigue);
+            p.fatigue.r0_follows_km = follows;
+            double e = long_error(&p, tr);
+            if (!(e < 1e-4))
+                fail_msg("%s, r0_follows_km %d: max error %.3g N", presets[i], follows, e);
+        }
+    fes_train_free(tr);
+}
+
+static void fatigue_dft_vft_and_current_ramps_match_rk8pd(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2003-fatigue", &p);
+    fes_train *dft = spec_repeat("dft50:800,rest:700", 8);
+    fes_train *vft = spec_repeat("vft40:1000,rest:1000", 6);
+    double e1 = long_error(&p, dft), e2 = long_error(&p, vft);
+    if (!(e1 < 1e-4 && e2 < 1e-4))
+        fail_msg("DFT %.3g N, VFT %.3g N", e1, e2);
+    /* fatigue and recruitment together: sawtooth current ramps from 10 mA
+     * (below the threshold, lambda = 0) to 157.5 mA, R0 fixed and following */
+    p.has_recruitment = 1;
+    fes_recruitment_default(&p.recruitment);
+    fes_train *ramp = fes_train_alloc();
+    fes_train *cft = spec_repeat("cft25:1500,rest:1000", 6);
+    for (size_t i = 0; i < cft->n; i++)
+        assert_int_equal(fes_train_add_pulse(ramp, cft->t_ms[i], 1.0,
+                                             10.0 + 2.5 * (double)(i % 60), NULL),
+                         FES_OK);
+    assert_int_equal(fes_train_set_end(ramp, cft->end_ms, NULL), FES_OK);
+    for (int follows = 0; follows <= 1; follows++) {
+        p.fatigue.r0_follows_km = follows;
+        double e = long_error(&p, ramp);
+        if (!(e < 1e-4))
+            fail_msg("current ramps, r0_follows_km %d: max error %.3g N", follows, e);
+    }
+    fes_train_free(dft);
+    fes_train_free(vft);
+    fes_train_free(cft);
+    fes_train_free(ramp);
+}
 
 /* ====================================================================== */
 /* Fatigue identification                                                 */
@@ -244,6 +339,8 @@ static void a_4_s_session_leaves_tau_fat_undetermined(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(fatigue_sessions_match_rk8pd_both_r0_rules),
+        cmocka_unit_test(fatigue_dft_vft_and_current_ramps_match_rk8pd),
         cmocka_unit_test(staged_fit_recovers_a_noise_free_fatiguing_subject),
         cmocka_unit_test(staged_fit_is_the_default_and_needs_lm),
         cmocka_unit_test(staged_fit_needs_samples_in_the_fresh_window),
