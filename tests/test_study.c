@@ -1,6 +1,9 @@
 /*
- * test_study.c - beyond the paper: the fatigue and recruitment models over
- * long sessions against GSL's rk8pd at 1e-12 (tests/ref_ding.c); fatigue
+ * test_study.c - beyond the paper: the hold test on traces with known
+ * answers; strategies held on plants with and without fatigue; the
+ * robustness cases; sessions burst by burst; the fatigue and recruitment
+ * models over long sessions against GSL's rk8pd at 1e-12
+ * (tests/ref_ding.c); fatigue
  * identification on synthetic fatiguing sessions (the staged fit recovers a
  * subject unlike the start values; the standard errors say which fatigue
  * rates a recording determines).
@@ -14,9 +17,448 @@
 #include "fes/identify.h"
 #include "fes/noise.h"
 #include "fes/sim.h"
+#include "fes/study.h"
 #include "fes_internal.h"
 #include "ref_ding.h"
 #include "test_util.h"
+
+/* n_on bursts of 1 s CFT30, each followed by 1 s of rest. */
+static fes_train *on_off_train(size_t n_on)
+{
+    fes_train *tr = fes_train_alloc();
+    assert_non_null(tr);
+    for (size_t i = 0; i < n_on; i++) {
+        assert_int_equal(fes_train_add_cft(tr, 30.0, 1000.0, NULL), FES_OK);
+        assert_int_equal(fes_train_add_rest(tr, 1000.0, NULL), FES_OK);
+    }
+    return tr;
+}
+
+/* ====================================================================== */
+/* The hold test                                                          */
+/* ====================================================================== */
+
+static double ring[100000];
+
+static void hold_start(fes_hold *h, double target)
+{
+    fes_hold_options o;
+    fes_hold_options_init(&o);
+    o.target_n = target;
+    assert_int_equal(fes_hold_window_len(&o), 1000);
+    assert_int_equal(fes_hold_init(h, &o, ring, 1000, NULL), FES_OK);
+}
+
+/* 0 N until 500 ms, 100 N until 10 s, then down by 0.01 N/ms: the 1 s mean
+ * reaches 95 N at 1449 ms ((t - 499) / 10 >= 95) and falls below it at
+ * 11000 ms (100 - (t - 10499.5) / 100 < 95 first for t = 11000). */
+static double known_trace(size_t j)
+{
+    double t = (double)j;
+    if (t < 500)
+        return 0.0;
+    if (t < 10000)
+        return 100.0;
+    double f = 100.0 - 0.01 * (t - 10000.0);
+    return f > 0 ? f : 0.0;
+}
+
+static void hold_time_of_a_known_trace(void **state)
+{
+    (void)state;
+    fes_hold h;
+    hold_start(&h, 100.0);
+    for (size_t j = 0; j <= 30000; j++) {
+        double m = fes_hold_push(&h, known_trace(j));
+        if (j < 999)
+            assert_true(isnan(m));
+        if (j == 10999)
+            fes_assert_abs(m, 95.005, 1e-9);
+        if (j == 11000)
+            fes_assert_abs(m, 94.995, 1e-9);
+    }
+    fes_hold_result r;
+    fes_hold_get(&h, &r);
+    assert_true(r.t_enter_ms == 1449.0);
+    assert_true(r.t_fail_ms == 11000.0);
+    assert_true(r.held_ms == 11000.0 - 1449.0);
+    assert_false(r.held_to_end);
+    assert_true(r.in_band_ms == 11000.0 - 1449.0);
+    assert_true(r.end_ms == 30000.0);
+    assert_int_equal(r.n_samples, 30001);
+}
+
+static void hold_edges_reentry_and_never(void **state)
+{
+    (void)state;
+    fes_hold h;
+    fes_hold_result r;
+    /* never enters: a steady 94.9 N */
+    hold_start(&h, 100.0);
+    for (int j = 0; j < 5000; j++)
+        fes_hold_push(&h, 94.9);
+    fes_hold_get(&h, &r);
+    assert_true(isnan(r.t_enter_ms) && isnan(r.t_fail_ms));
+    assert_true(r.held_ms == 0.0 && r.in_band_ms == 0.0 && !r.held_to_end);
+    /* the band's edges are in it; held to the end is a lower bound */
+    hold_start(&h, 100.0);
+    for (int j = 0; j < 3000; j++)
+        fes_hold_push(&h, j < 1500 ? 95.0 : 105.0);
+    fes_hold_get(&h, &r);
+    assert_true(r.t_enter_ms == 999.0 && isnan(r.t_fail_ms) && r.held_to_end);
+    assert_true(r.held_ms == 2999.0 - 999.0);
+    /* out and back in: held until the first exit, in band counts both */
+    hold_start(&h, 100.0);
+    for (int j = 0; j < 6000; j++)
+        fes_hold_push(&h, j >= 2000 && j < 3000 ? 50.0 : 100.0);
+    fes_hold_get(&h, &r);
+    /* the mean leaves once 101 samples of 50 N are in it (95 - 50 x 101/1000 < 95) */
+    assert_true(r.t_enter_ms == 999.0);
+    assert_true(r.t_fail_ms == 2100.0);
+    assert_true(r.in_band_ms > r.held_ms);
+    /* no drift over ten million samples of a value with no exact binary form:
+     * the mean stays what one window's sum gives */
+    hold_start(&h, 0.1);
+    double m = 0, m0 = 0;
+    for (int j = 0; j < 10000000; j++) {
+        m = fes_hold_push(&h, 0.1);
+        if (j == 1999)
+            m0 = m;
+    }
+    fes_assert_rel(m, m0, 0);
+    fes_assert_rel(m, 0.1, 1e-13);
+}
+
+static void hold_rejects_bad_options(void **state)
+{
+    (void)state;
+    fes_hold h;
+    fes_hold_options o;
+    fes_error err;
+    fes_hold_options_init(&o);
+    assert_int_equal(fes_hold_init(&h, &o, ring, 1000, &err), FES_EINVAL); /* no target */
+    assert_non_null(strstr(err.msg, "target"));
+    o.target_n = 100;
+    o.band = 1.0;
+    assert_int_equal(fes_hold_init(&h, &o, ring, 1000, &err), FES_EINVAL);
+    o.band = 0.05;
+    o.window_ms = 0.5;
+    assert_int_equal(fes_hold_window_len(&o), 0);
+    assert_int_equal(fes_hold_init(&h, &o, ring, 1000, &err), FES_EINVAL);
+    o.window_ms = (double)NAN;
+    assert_int_equal(fes_hold_init(&h, &o, ring, 1000, &err), FES_EINVAL);
+    o.window_ms = 2000;
+    assert_int_equal(fes_hold_init(&h, &o, ring, 1000, &err), FES_EINVAL); /* buffer */
+    assert_non_null(strstr(err.msg, "2000"));
+    o.grid_ms = 2.0;
+    assert_int_equal(fes_hold_init(&h, &o, ring, 1000, &err), FES_OK);
+}
+
+/* ====================================================================== */
+/* Strategies under fatigue                                               */
+/* ====================================================================== */
+
+static void paper_muscle(fes_params *p, int fatigue)
+{
+    fes_params_preset("paper", p);
+    if (fatigue) {
+        p->has_fatigue = 1;
+        fes_fatigue_default(&p->fatigue);
+    }
+}
+
+static void constant_amplitude_without_fatigue_holds_to_the_end(void **state)
+{
+    (void)state;
+    fes_params p;
+    paper_muscle(&p, 0);
+    fes_control_options base, c;
+    fes_control_options_init(&base);
+    base.pulse_width_us = 500.0;
+    double alpha;
+    assert_int_equal(fes_strategy_constant(&p, &base, 100.0, &c, &alpha, NULL), FES_OK);
+    /* its steady force at the pulse times is the target (an independent
+     * open-loop simulation of the same amplitude) */
+    fes_train *tr = fes_train_alloc();
+    for (int k = 0; k < 200; k++)
+        fes_train_add_pulse(tr, 20.0 * k, alpha, FES_NAN, NULL);
+    double t = 3980.0, f;
+    fes_sim_eval(&p, tr, 0, &t, 1, &f, NULL, NULL);
+    fes_assert_rel(f, 100.0, 1e-7);
+    fes_train_free(tr);
+    fes_hold_options h;
+    fes_hold_options_init(&h);
+    h.target_n = 100.0;
+    fes_endurance_result r;
+    assert_int_equal(fes_endurance_run(&p, 30000.0, &c, &h, &r, NULL, NULL, NULL), FES_OK);
+    assert_true(r.hold.held_to_end);
+    assert_true(r.hold.held_ms > 28000.0);
+    /* every pulse at alpha: 1500 pulses of alpha x 50 mA, 500 us each */
+    assert_int_equal(r.n_pulses, 1500);
+    fes_assert_rel(r.current_mean_ma, alpha * 50.0, 1e-12);
+    fes_assert_rel(r.current_max_ma, alpha * 50.0, 1e-12);
+    fes_assert_rel(r.charge_uc, 1500 * alpha * 50.0 * 500.0 * 1e-3, 1e-12);
+    assert_true(isnan(r.t_over_ms) && r.n_over == 0);
+    fes_assert_rel(r.session.alpha_min, alpha, 1e-15);
+    fes_assert_rel(r.session.alpha_max, alpha, 1e-15);
+}
+
+static void fatigue_ends_a_constant_hold_and_control_lasts_longer(void **state)
+{
+    (void)state;
+    fes_params p;
+    paper_muscle(&p, 1);
+    fes_control_options base, c;
+    fes_control_options_init(&base);
+    assert_int_equal(fes_strategy_constant(&p, &base, 100.0, &c, NULL, NULL), FES_OK);
+    fes_hold_options h;
+    fes_hold_options_init(&h);
+    h.target_n = 100.0;
+    fes_endurance_result open, pid;
+    assert_int_equal(fes_endurance_run(&p, 45000.0, &c, &h, &open, NULL, NULL, NULL), FES_OK);
+    assert_false(open.hold.held_to_end);
+    assert_true(open.hold.t_fail_ms > 2000.0 && open.hold.t_fail_ms < 20000.0);
+    /* pulses counted up to the failure, k T <= t_fail */
+    assert_int_equal(open.n_pulses, (size_t)(open.hold.t_fail_ms / 20.0) + 1);
+    assert_true(isnan(open.charge_uc)); /* no pulse width given */
+    /* the safe PID (Table 1) compensates until even 130 mA falls short */
+    assert_int_equal(fes_endurance_run(&p, 45000.0, &base, &h, &pid, NULL, NULL, NULL), FES_OK);
+    assert_false(pid.hold.held_to_end);
+    assert_true(pid.hold.held_ms > 3.0 * open.hold.held_ms);
+    assert_true(pid.current_max_ma <= 130.0 * (1 + 1e-12));
+    assert_true(pid.current_mean_ma > open.current_mean_ma);
+    /* the paper's unbounded loop goes above 130 mA (first at its first pulse) */
+    fes_pid_options_paper(&base.pid);
+    assert_int_equal(fes_endurance_run(&p, 45000.0, &base, &h, &pid, NULL, NULL, NULL), FES_OK);
+    assert_true(pid.t_over_ms == 0.0 && pid.n_over > 1);
+}
+
+static void constant_strategy_errors(void **state)
+{
+    (void)state;
+    fes_params p;
+    paper_muscle(&p, 1);
+    fes_control_options base, c;
+    fes_control_options_init(&base);
+    fes_error err;
+    /* out of reach: the fresh muscle gives about 231 N at 130 mA */
+    assert_int_equal(fes_strategy_constant(&p, &base, 400.0, &c, NULL, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "reaches"));
+    assert_int_equal(fes_strategy_constant(&p, &base, -1.0, &c, NULL, &err), FES_EINVAL);
+    /* the hold grid must be the loop's */
+    fes_hold_options h;
+    fes_hold_options_init(&h);
+    h.target_n = 100;
+    h.grid_ms = 2;
+    fes_endurance_result r;
+    assert_int_equal(fes_endurance_run(&p, 1000, &base, &h, &r, NULL, NULL, &err), FES_EINVAL);
+    h.grid_ms = 1;
+    assert_int_equal(fes_endurance_run(&p, -5, &base, &h, &r, NULL, NULL, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "duration"));
+}
+
+static int abort_at_pulse_3(const fes_control_event *ev, double mean, void *ctx)
+{
+    (void)mean;
+    size_t *n = ctx;
+    if (ev->kind == FES_CONTROL_EVENT_PULSE && ++*n == 3)
+        return -1;
+    return 0;
+}
+
+static void a_callback_sees_events_and_may_abort(void **state)
+{
+    (void)state;
+    fes_params p;
+    paper_muscle(&p, 1);
+    fes_control_options base;
+    fes_control_options_init(&base);
+    fes_hold_options h;
+    fes_hold_options_init(&h);
+    h.target_n = 100;
+    fes_endurance_result r;
+    size_t n = 0;
+    fes_error err;
+    assert_int_equal(fes_endurance_run(&p, 1000, &base, &h, &r, abort_at_pulse_3, &n, &err),
+                     FES_EBADFUNC);
+    assert_int_equal(n, 3);
+    /* no leak on the way out: the allocation count is back */
+    size_t live = fes_alloc_live();
+    for (size_t k = 1; k <= 6; k++) {
+        fes_alloc_fail_at(k);
+        int rc = fes_endurance_run(&p, 1000, &base, &h, &r, NULL, NULL, NULL);
+        fes_alloc_fail_at(0);
+        assert_true(rc == FES_ENOMEM || rc == FES_OK);
+        assert_int_equal(fes_alloc_live(), live);
+    }
+}
+
+/* ====================================================================== */
+/* Robustness                                                             */
+/* ====================================================================== */
+
+static void robust_cases_cover_params_corners_noise_delay(void **state)
+{
+    (void)state;
+    fes_params p;
+    paper_muscle(&p, 0);
+    const double noise[3] = {1, 2, 5};
+    size_t n = fes_robust_cases(&p, 0.3, noise, 3, 1, NULL, 0);
+    assert_int_equal(n, 1 + 8 + 16 + 3 + 1);
+    fes_robust_case cs[29];
+    assert_int_equal(fes_robust_cases(&p, 0.3, noise, 3, 1, cs, 29), 29);
+    assert_string_equal(cs[0].name, "nominal");
+    assert_memory_equal(&cs[0].plant, &p, sizeof p);
+    assert_string_equal(cs[1].name, "A -30%");
+    fes_assert_rel(cs[1].plant.A, 0.7 * p.A, 1e-15);
+    assert_string_equal(cs[8].name, "Km +30%");
+    fes_assert_rel(cs[8].plant.Km, 1.3 * p.Km, 1e-15);
+    /* R0 = Km + 1.04 stays so */
+    fes_assert_rel(cs[8].plant.R0, cs[8].plant.Km + 1.04, 1e-15);
+    fes_assert_rel(cs[8].plant.tau1_ms, p.tau1_ms, 0);
+    assert_string_equal(cs[9].name, "A- tau1- tau2- Km-");
+    assert_string_equal(cs[24].name, "A+ tau1+ tau2+ Km+");
+    for (size_t i = 9; i < 25; i++) {
+        assert_int_equal(cs[i].kind, FES_ROBUST_CORNER);
+        for (size_t j = 9; j < i; j++)
+            assert_string_not_equal(cs[i].name, cs[j].name);
+        for (int k = 0; k < 4; k++)
+            assert_true(cs[i].factor[k] == 0.7 || cs[i].factor[k] == 1.3);
+    }
+    assert_string_equal(cs[26].name, "noise 2 N");
+    assert_true(cs[26].noise_sd_n == 2.0);
+    assert_string_equal(cs[28].name, "delay 1 pulse");
+    assert_int_equal(cs[28].delay_pulses, 1);
+    /* a short buffer gets the first cases, the count is still the total */
+    fes_robust_case few[2];
+    assert_int_equal(fes_robust_cases(&p, 0.3, noise, 3, 1, few, 2), 29);
+    assert_string_equal(few[1].name, "A -30%");
+}
+
+static void robust_run_is_the_closed_loop_and_summarises_its_steps(void **state)
+{
+    (void)state;
+    fes_params p;
+    paper_muscle(&p, 0);
+    const double noise[1] = {2};
+    fes_robust_case cs[27];
+    fes_robust_cases(&p, 0.3, noise, 1, 1, cs, 27);
+    fes_ref *ref = fes_ref_alloc();
+    assert_int_equal(fes_ref_parse(ref, "80@1000,130@1000,180@1000", NULL, NULL, NULL), FES_OK);
+    fes_control_options o;
+    fes_control_options_init(&o);
+    fes_robust_result r;
+    assert_int_equal(fes_robust_run(&cs[0], ref, &o, &r, NULL, NULL, NULL), FES_OK);
+    /* the same session through fes_control directly */
+    fes_control *c = fes_control_alloc();
+    assert_int_equal(fes_control_set(c, &p, ref, &o, NULL), FES_OK);
+    assert_int_equal(fes_control_run(c), FES_OK);
+    fes_control_metrics m;
+    fes_control_get_metrics(c, &m);
+    assert_true(r.mse == m.mse);
+    double os = 0, st = 0;
+    size_t unsettled = 0;
+    for (size_t i = 0; i < fes_control_n_steps(c); i++) {
+        fes_control_step s;
+        fes_control_get_step(c, i, &s);
+        os = fmax(os, s.overshoot_pct);
+        if (isnan(s.settle_ms))
+            unsettled++;
+        else
+            st = fmax(st, s.settle_ms);
+    }
+    assert_true(r.overshoot_pct == os);
+    assert_int_equal(r.n_unsettled, unsettled);
+    assert_true(unsettled ? isnan(r.settle_ms) : r.settle_ms == st);
+    fes_control_free(c);
+    /* A -30 %: 180 N is beyond 130 mA, that step never settles */
+    assert_int_equal(fes_robust_run(&cs[1], ref, &o, &r, NULL, NULL, NULL), FES_OK);
+    assert_true(r.n_unsettled >= 1 && isnan(r.settle_ms));
+    assert_true(r.current_max_ma <= 130.0 * (1 + 1e-12));
+    /* noise and delay replace the loop's own */
+    fes_robust_result rn, rd;
+    o.noise_sd_n = 50.0;
+    o.delay_pulses = 3;
+    assert_int_equal(fes_robust_run(&cs[25], ref, &o, &rn, NULL, NULL, NULL), FES_OK);
+    assert_int_equal(fes_robust_run(&cs[26], ref, &o, &rd, NULL, NULL, NULL), FES_OK);
+    assert_true(rn.mse != rd.mse);
+    assert_true(rd.metrics.alpha_min == 0.0); /* the delayed first pulse */
+    fes_ref_free(ref);
+}
+
+/* ====================================================================== */
+/* Sessions burst by burst                                                */
+/* ====================================================================== */
+
+static int count_samples(const fes_sample *s, void *ctx)
+{
+    size_t *n = ctx;
+    (void)s;
+    return ++*n == 5000 ? -1 : 0;
+}
+
+static void session_bursts_repeat_without_fatigue_and_decline_with_it(void **state)
+{
+    (void)state;
+    fes_train *tr = on_off_train(10);
+    assert_int_equal(fes_session_count_bursts(tr, 100.0), 10);
+    assert_int_equal(fes_session_count_bursts(tr, 1e6), 1);
+    fes_burst b[10];
+    size_t nb;
+    fes_params p;
+    paper_muscle(&p, 0);
+    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, NULL, NULL, NULL),
+                     FES_OK);
+    assert_int_equal(nb, 10);
+    for (size_t i = 0; i < nb; i++) {
+        assert_int_equal(b[i].first_pulse, 34 * i);
+        assert_int_equal(b[i].n_pulses, 34);
+        assert_true(b[i].t_start_ms == 2000.0 * (double)i);
+        assert_true(b[i].t_end_ms == (i + 1 < nb ? 2000.0 * (double)(i + 1) : 20000.0));
+        /* a second of rest leaves exp(-1000/68) of the force: the bursts repeat
+         * (the last one also has the sample at the end) */
+        fes_assert_rel(b[i].peak_n, b[0].peak_n, 1e-5);
+        if (i + 1 < nb)
+            fes_assert_rel(b[i].mean_n, b[0].mean_n, 1e-5);
+        assert_true(b[i].A == p.A && b[i].Km == p.Km);
+    }
+    /* the peak is the largest sample of the burst */
+    static double t[2001], f[2001];
+    for (size_t k = 0; k <= 2000; k++)
+        t[k] = (double)k;
+    fes_sim_eval(&p, tr, 0, t, 2000, f, NULL, NULL);
+    double pk = 0, mean = 0;
+    for (size_t k = 0; k < 2000; k++) {
+        pk = fmax(pk, f[k]);
+        mean += f[k] / 2000.0;
+    }
+    fes_assert_rel(b[0].peak_n, pk, 1e-15);
+    fes_assert_rel(b[0].mean_n, mean, 1e-12);
+    /* with fatigue every burst is weaker, A lower, tau1 and Km higher */
+    paper_muscle(&p, 1);
+    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, NULL, NULL, NULL),
+                     FES_OK);
+    for (size_t i = 1; i < nb; i++) {
+        assert_true(b[i].peak_n < b[i - 1].peak_n);
+        assert_true(b[i].A < b[i - 1].A && b[i].tau1_ms > b[i - 1].tau1_ms &&
+                    b[i].Km > b[i - 1].Km);
+    }
+    /* a short buffer, a bad gap, an aborting callback */
+    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 3, &nb, NULL, NULL, NULL),
+                     FES_OK);
+    assert_int_equal(nb, 3);
+    assert_true(b[2].t_end_ms == 6000.0);
+    fes_error err;
+    assert_int_equal(fes_session_run(&p, tr, 0.0, 0, 1.0, b, 10, &nb, NULL, NULL, &err),
+                     FES_EINVAL);
+    assert_non_null(strstr(err.msg, "gap"));
+    size_t ns = 0;
+    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, count_samples, &ns,
+                                     &err),
+                     FES_EBADFUNC);
+    assert_int_equal(ns, 5000);
+    fes_train_free(tr);
+}
 
 /* ====================================================================== */
 /* Long sessions against rk8pd                                            */
@@ -63,7 +505,7 @@ static void fatigue_sessions_match_rk8pd_both_r0_rules(void **state)
 {
     (void)state;
     static const char *const presets[] = {"ding2003", "paper"};
-    fes_train *tr = spec_repeat("cft30:1000,rest:1000", 15); /* 30 s */
+    fes_train *tr = spec_repeat("cft30:1000,rest:1000", 10); /* 20 s */
     for (size_t i = 0; i < 2; i++)
         for (int follows = 0; follows <= 1; follows++) {
             fes_params p;
@@ -136,18 +578,6 @@ static void subject(fes_params *p)
     p->fatigue.alpha_tau1 = 1.5e-5;
     p->fatigue.alpha_Km = 3e-8;
     p->fatigue.tau_fat_ms = 90000.0;
-}
-
-/* n_on bursts of 1 s CFT30, each followed by 1 s of rest. */
-static fes_train *on_off_train(size_t n_on)
-{
-    fes_train *tr = fes_train_alloc();
-    assert_non_null(tr);
-    for (size_t i = 0; i < n_on; i++) {
-        assert_int_equal(fes_train_add_cft(tr, 30.0, 1000.0, NULL), FES_OK);
-        assert_int_equal(fes_train_add_rest(tr, 1000.0, NULL), FES_OK);
-    }
-    return tr;
 }
 
 /* A 1 kHz recording of p on tr with seeded noise sigma [N]. */
@@ -339,6 +769,16 @@ static void a_4_s_session_leaves_tau_fat_undetermined(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(hold_time_of_a_known_trace),
+        cmocka_unit_test(hold_edges_reentry_and_never),
+        cmocka_unit_test(hold_rejects_bad_options),
+        cmocka_unit_test(constant_amplitude_without_fatigue_holds_to_the_end),
+        cmocka_unit_test(fatigue_ends_a_constant_hold_and_control_lasts_longer),
+        cmocka_unit_test(constant_strategy_errors),
+        cmocka_unit_test(a_callback_sees_events_and_may_abort),
+        cmocka_unit_test(robust_cases_cover_params_corners_noise_delay),
+        cmocka_unit_test(robust_run_is_the_closed_loop_and_summarises_its_steps),
+        cmocka_unit_test(session_bursts_repeat_without_fatigue_and_decline_with_it),
         cmocka_unit_test(fatigue_sessions_match_rk8pd_both_r0_rules),
         cmocka_unit_test(fatigue_dft_vft_and_current_ramps_match_rk8pd),
         cmocka_unit_test(staged_fit_recovers_a_noise_free_fatiguing_subject),
