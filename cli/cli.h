@@ -28,6 +28,7 @@ int cmd_identify(int argc, char **argv);
 int cmd_validate(int argc, char **argv);
 int cmd_control(int argc, char **argv);
 int cmd_tune(int argc, char **argv);
+int cmd_study(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" to stderr. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));

@@ -17,6 +17,7 @@ static const struct fes_cmd commands[] = {
     {"validate", cmd_validate, "score a fitted model on other recordings"},
     {"tune", cmd_tune, "tune PID gains with PSO"},
     {"control", cmd_control, "run a closed-loop PID simulation"},
+    {"study", cmd_study, "fatigue, robustness and fatigue identification, in one seeded run"},
     {"help", cmd_help, "show help for a command"},
 };
 
