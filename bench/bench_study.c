@@ -1,0 +1,193 @@
+/*
+ * bench_study.c - the figures behind docs/study.md: five-minute fatiguing
+ * sessions (speed, and accuracy against GSL's rk8pd at 1e-12 for both R0
+ * rules), five minutes of closed-loop control under fatigue, and the staged
+ * fatigue fit on a three-minute recording (speed, accuracy, and how well its
+ * standard errors describe the spread of the estimates over noise seeds).
+ * One thread throughout (OMP_WAIT_POLICY=PASSIVE when others share the
+ * machine).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "bench_util.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fes/identify.h"
+#include "fes/noise.h"
+#include "fes/sim.h"
+#include "fes/study.h"
+#include "ref_ding.h"
+
+#define FIVE_MIN 300001
+
+static double T[FIVE_MIN], F[FIVE_MIN], R[FIVE_MIN];
+
+/* n bursts of 1 s CFT30 and 1 s of rest */
+static fes_train *on_off(size_t n)
+{
+    fes_train *tr = fes_train_alloc();
+    for (size_t i = 0; i < n; i++) {
+        fes_train_add_cft(tr, 30.0, 1000.0, NULL);
+        fes_train_add_rest(tr, 1000.0, NULL);
+    }
+    return tr;
+}
+
+static void bench_session(const char *preset, int follows)
+{
+    fes_params p;
+    fes_params_preset(preset, &p);
+    p.has_fatigue = 1;
+    fes_fatigue_default(&p.fatigue);
+    p.fatigue.r0_follows_km = follows;
+    fes_train *tr = on_off(150);
+    for (size_t k = 0; k < FIVE_MIN; k++)
+        T[k] = (double)k;
+    double times[7];
+    for (int b = 0; b < 7; b++) {
+        double t0 = bench_now_s();
+        fes_sim_eval(&p, tr, 0, T, FIVE_MIN, F, NULL, NULL);
+        times[b] = bench_now_s() - t0;
+    }
+    double t0 = bench_now_s();
+    ref_ding_eval(&p, tr, T, FIVE_MIN, R, NULL, 1e-12);
+    double ref_s = bench_now_s() - t0, err = 0;
+    for (size_t k = 0; k < FIVE_MIN; k++)
+        err = fmax(err, fabs(F[k] - R[k]));
+    printf("session %-8s 5 min 1 s on/1 s off CFT30, r0_follows_km %d: %.1f ms (median of 7), "
+           "max |F - rk8pd| %.2e N over 300001 samples (rk8pd %.1f s)\n",
+           preset, follows, bench_median(times, 7) * 1e3, err, ref_s);
+    fes_train_free(tr);
+}
+
+static void bench_control(void)
+{
+    fes_params p;
+    fes_params_preset("paper", &p);
+    p.has_fatigue = 1;
+    fes_fatigue_default(&p.fatigue);
+    fes_control_options o;
+    fes_control_options_init(&o);
+    o.pulse_width_us = 500;
+    fes_hold_options h;
+    fes_hold_options_init(&h);
+    h.target_n = 100;
+    fes_endurance_result r;
+    double times[5];
+    for (int b = 0; b < 5; b++) {
+        double t0 = bench_now_s();
+        fes_endurance_run(&p, 300000.0, &o, &h, &r, NULL, NULL, NULL);
+        times[b] = bench_now_s() - t0;
+    }
+    printf("control 5 min under fatigue (100 N, T 20 ms, 15000 pulses, 300001 samples, hold "
+           "test): %.1f ms (median of 5); held %.1f s\n",
+           bench_median(times, 5) * 1e3, 1e-3 * r.hold.held_ms);
+}
+
+static const int eight[8] = {FES_IP_A,        FES_IP_TAU1,       FES_IP_TAU2,
+                             FES_IP_KM,       FES_IP_ALPHA_A,    FES_IP_ALPHA_TAU1,
+                             FES_IP_ALPHA_KM, FES_IP_TAU_FAT};
+
+/* The subject of tests/test_study.c and tests/cli/fatigue.sh. */
+static void subject(fes_params *p, double x[8])
+{
+    memset(p, 0, sizeof *p);
+    *p = (fes_params){.A = 2.5, .tau1_ms = 60, .tau2_ms = 100, .Km = 0.15, .tau_c_ms = 20};
+    p->R0 = p->Km + FES_R0_KM_OFFSET;
+    p->has_fatigue = 1;
+    fes_fatigue_default(&p->fatigue);
+    p->fatigue.alpha_A = -6e-7;
+    p->fatigue.alpha_tau1 = 1.5e-5;
+    p->fatigue.alpha_Km = 3e-8;
+    p->fatigue.tau_fat_ms = 90000;
+    double v[8] = {2.5, 60, 100, 0.15, -6e-7, 1.5e-5, 3e-8, 90000};
+    memcpy(x, v, sizeof v);
+}
+
+/* Fit the subject from a recording of n_on bursts with noise seed; the
+ * estimate and standard errors into x[], se[]. Returns the seconds. */
+static double fit_once(size_t n_on, unsigned long seed, size_t runs, double x[8], double se[8],
+                       int *flags)
+{
+    fes_params truth, start;
+    double want[8];
+    subject(&truth, want);
+    fes_params_preset("ding2003-fatigue", &start);
+    fes_train *tr = on_off(n_on);
+    size_t n = (size_t)tr->end_ms + 1;
+    for (size_t k = 0; k < n; k++)
+        T[k] = (double)k;
+    fes_sim_eval(&truth, tr, 0, T, n, F, NULL, NULL);
+    fes_noise *nz = fes_noise_alloc(seed, 2.0);
+    for (size_t k = 0; k < n; k++)
+        F[k] += fes_noise_draw(nz);
+    fes_noise_free(nz);
+    fes_ident *id = fes_ident_alloc();
+    fes_ident_set_model(id, &start, NULL);
+    fes_ident_set_free(id, eight, 8, NULL);
+    fes_ident_add_record(id, "bench", tr, T, F, n, NULL);
+    fes_fit_options o;
+    fes_fit_options_init(&o);
+    o.n_threads = 1;
+    o.runs = runs;
+    fes_fit_result r;
+    double t0 = bench_now_s();
+    fes_fit(id, &o, &r, NULL);
+    double sec = bench_now_s() - t0;
+    for (int k = 0; k < 8; k++) {
+        x[k] = r.x[k];
+        se[k] = r.se[k];
+        flags[k] = r.flags[k];
+    }
+    fes_fit_result_release(&r);
+    fes_ident_free(id);
+    fes_train_free(tr);
+    return sec;
+}
+
+static void bench_identify(void)
+{
+    double want[8], x[8], se[8];
+    int flags[8];
+    fes_params truth;
+    subject(&truth, want);
+    double sec = fit_once(90, 3, 10, x, se, flags);
+    double worst = 0;
+    for (int k = 0; k < 8; k++)
+        worst = fmax(worst, fabs(x[k] - want[k]) / fabs(want[k]));
+    printf("identify 8 parameters, 3 min recording (180001 samples, 2 N noise), staged fit, "
+           "10 runs: %.2f s; worst error %.3f %%\n",
+           sec, 100 * worst);
+    /* the spread of the estimates over 12 seeds against the reported errors
+     * (20 s recordings, 3 runs each) */
+    enum { SEEDS = 12 };
+    double est[SEEDS][8], ses[SEEDS][8];
+    for (int s = 0; s < SEEDS; s++)
+        fit_once(10, (unsigned long)s + 1, 3, est[s], ses[s], flags);
+    printf("identify 20 s recordings, 12 noise seeds: sd of the estimates / mean standard "
+           "error:");
+    for (int k = 0; k < 8; k++) {
+        double m = 0, v = 0, e = 0;
+        for (int s = 0; s < SEEDS; s++) {
+            m += est[s][k] / SEEDS;
+            e += ses[s][k] / SEEDS;
+        }
+        for (int s = 0; s < SEEDS; s++)
+            v += (est[s][k] - m) * (est[s][k] - m) / (SEEDS - 1);
+        printf(" %s %.2f", fes_iparam_names[eight[k]], sqrt(v) / e);
+    }
+    printf("\n");
+}
+
+int main(void)
+{
+    bench_session("ding2003", 1);
+    bench_session("ding2003", 0);
+    bench_session("paper", 1);
+    bench_control();
+    bench_identify();
+    return 0;
+}
