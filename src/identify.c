@@ -932,11 +932,12 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
         return rc;
     }
     if (f->n_samples <= f->nfree) {
+        rc = fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                           "%zu samples in the fresh window (%.9g ms) cannot determine %zu "
+                           "parameters",
+                           f->n_samples, o->fresh_ms, f->nfree);
         fes_ident_free(f);
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "%zu samples in the fresh window (%.9g ms) cannot determine %zu "
-                             "parameters",
-                             f->n_samples, o->fresh_ms, f->nfree);
+        return rc;
     }
     rc = fit_plain(f, &o1, &r1, err);
     size_t nth = team_size(o->n_threads);
