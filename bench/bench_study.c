@@ -63,6 +63,70 @@ static void bench_session(const char *preset, int follows)
     fes_train_free(tr);
 }
 
+/* Max |fes - rk8pd| over the 1 ms grid of tr. */
+static double max_err(const fes_params *p, const fes_train *tr)
+{
+    size_t n = (size_t)tr->end_ms + 1;
+    for (size_t k = 0; k < n; k++)
+        T[k] = (double)k;
+    fes_sim_eval(p, tr, 0, T, n, F, NULL, NULL);
+    ref_ding_eval(p, tr, T, n, R, NULL, 1e-12);
+    double e = 0;
+    for (size_t k = 0; k < n; k++)
+        e = fmax(e, fabs(F[k] - R[k]));
+    return e;
+}
+
+static fes_train *repeat(const char *segment, size_t times)
+{
+    fes_train *tr = fes_train_alloc();
+    for (size_t i = 0; i < times; i++)
+        fes_train_parse(tr, segment, NULL, NULL, NULL);
+    return tr;
+}
+
+/* Other trains and the extensions together, against rk8pd. */
+static void bench_accuracy(void)
+{
+    fes_params p;
+    fes_params_preset("ding2003-fatigue", &p);
+    static const struct {
+        const char *segment;
+        size_t times;
+    } trains[] = {{"dft50:800,rest:700", 20}, {"vft40:1000,rest:1000", 20},
+                  {"cft10:20000,rest:1000", 1}, {"cft20:60000,rest:2000", 1}};
+    for (size_t i = 0; i < sizeof trains / sizeof trains[0]; i++) {
+        fes_train *tr = repeat(trains[i].segment, trains[i].times);
+        for (int follows = 1; follows >= 0; follows--) {
+            p.fatigue.r0_follows_km = follows;
+            printf("accuracy ding2003-fatigue, %zu x %s (%.0f s), r0_follows_km %d: max |F - "
+                   "rk8pd| %.2e N\n",
+                   trains[i].times, trains[i].segment, 1e-3 * tr->end_ms, follows,
+                   max_err(&p, tr));
+        }
+        fes_train_free(tr);
+    }
+    /* currents: sawtooth ramps 10 .. 157.5 mA (lambda 0 below 17 mA), with
+     * the recruitment curve alone and with fatigue too */
+    fes_train *cft = repeat("cft25:1500,rest:1000", 24), *ramp = fes_train_alloc();
+    for (size_t i = 0; i < cft->n; i++)
+        fes_train_add_pulse(ramp, cft->t_ms[i], 1.0, 10.0 + 2.5 * (double)(i % 60), NULL);
+    fes_train_set_end(ramp, cft->end_ms, NULL);
+    fes_params_preset("hmed2018", &p);
+    printf("accuracy hmed2018, current ramps 10-157.5 mA (60 s): max |F - rk8pd| %.2e N\n",
+           max_err(&p, ramp));
+    p.has_fatigue = 1;
+    fes_fatigue_default(&p.fatigue);
+    for (int follows = 1; follows >= 0; follows--) {
+        p.fatigue.r0_follows_km = follows;
+        printf("accuracy hmed2018 + fatigue, current ramps (60 s), r0_follows_km %d: max |F - "
+               "rk8pd| %.2e N\n",
+               follows, max_err(&p, ramp));
+    }
+    fes_train_free(cft);
+    fes_train_free(ramp);
+}
+
 static void bench_control(void)
 {
     fes_params p;
@@ -187,6 +251,7 @@ int main(void)
     bench_session("ding2003", 1);
     bench_session("ding2003", 0);
     bench_session("paper", 1);
+    bench_accuracy();
     bench_control();
     bench_identify();
     return 0;
