@@ -171,14 +171,40 @@ static void subject(fes_params *p, double x[8])
     memcpy(x, v, sizeof v);
 }
 
-/* Fit the subject from a recording of n_on bursts with noise seed; the
- * estimate and standard errors into x[], se[]. Returns the seconds. */
-static double fit_once(size_t n_on, unsigned long seed, size_t runs, double x[8], double se[8],
-                       int *flags)
+/* The subject of fes study: the paper's muscle, fatigue rates 1.5, 1.43,
+ * 1.58 and 0.71 times Ding's typical ones. */
+static void subject_paper(fes_params *p, double x[8])
+{
+    fes_params_preset("paper", p);
+    p->has_fatigue = 1;
+    fes_fatigue_default(&p->fatigue);
+    p->fatigue.alpha_A = -6e-7;
+    p->fatigue.alpha_tau1 = 3e-5;
+    p->fatigue.alpha_Km = 3e-8;
+    p->fatigue.tau_fat_ms = 90000;
+    double v[8] = {p->A, p->tau1_ms, p->tau2_ms, p->Km, -6e-7, 3e-5, 3e-8, 90000};
+    memcpy(x, v, sizeof v);
+}
+
+typedef struct fit_out {
+    double x[8], se[8];
+    int flags[8];
+    double G, sec;
+    size_t evals;
+} fit_out;
+
+/* Fit a subject from a recording of n_on bursts with noise seed, starting
+ * from ding2003-fatigue; fresh_ms 0 is the one-stage search (iters
+ * iterations). */
+static void fit_once(int paper, size_t n_on, unsigned long seed, size_t runs, double fresh_ms,
+                     size_t iters, fit_out *out)
 {
     fes_params truth, start;
     double want[8];
-    subject(&truth, want);
+    if (paper)
+        subject_paper(&truth, want);
+    else
+        subject(&truth, want);
     fes_params_preset("ding2003-fatigue", &start);
     fes_train *tr = on_off(n_on);
     size_t n = (size_t)tr->end_ms + 1;
@@ -197,50 +223,87 @@ static double fit_once(size_t n_on, unsigned long seed, size_t runs, double x[8]
     fes_fit_options_init(&o);
     o.n_threads = 1;
     o.runs = runs;
+    o.fresh_ms = fresh_ms;
+    o.iters = iters;
     fes_fit_result r;
     double t0 = bench_now_s();
     fes_fit(id, &o, &r, NULL);
-    double sec = bench_now_s() - t0;
+    out->sec = bench_now_s() - t0;
     for (int k = 0; k < 8; k++) {
-        x[k] = r.x[k];
-        se[k] = r.se[k];
-        flags[k] = r.flags[k];
+        out->x[k] = r.x[k];
+        out->se[k] = r.se[k];
+        out->flags[k] = r.flags[k];
     }
+    out->G = r.G;
+    out->evals = r.evals;
     fes_fit_result_release(&r);
     fes_ident_free(id);
     fes_train_free(tr);
-    return sec;
+}
+
+static double worst_error(const fit_out *f, const double want[8])
+{
+    double w = 0;
+    for (int k = 0; k < 8; k++)
+        w = fmax(w, fabs(f->x[k] - want[k]) / fabs(want[k]));
+    return 100 * w;
 }
 
 static void bench_identify(void)
 {
-    double want[8], x[8], se[8];
-    int flags[8];
+    double want[8], want_p[8];
     fes_params truth;
     subject(&truth, want);
-    double sec = fit_once(90, 3, 10, x, se, flags);
-    double worst = 0;
-    for (int k = 0; k < 8; k++)
-        worst = fmax(worst, fabs(x[k] - want[k]) / fabs(want[k]));
+    subject_paper(&truth, want_p);
+    fit_out f;
+    fit_once(0, 90, 3, 10, FES_FIT_FRESH_MS_DEFAULT, 100, &f);
     printf("identify 8 parameters, 3 min recording (180001 samples, 2 N noise), staged fit, "
-           "10 runs: %.2f s; worst error %.3f %%\n",
-           sec, 100 * worst);
+           "10 runs: %.2f s, %zu evaluations, G %.4f N^2; worst error %.3f %%\n",
+           f.sec, f.evals, f.G, worst_error(&f, want));
+    /* the one-stage search at a tenth of the budget, for scale */
+    fit_once(0, 10, 3, 2, 0.0, 30, &f);
+    printf("identify 20 s recording, one stage (fresh_ms 0), 2 runs x 30 iterations: %.2f s, "
+           "%zu evaluations, G %.4f N^2; worst error %.1f %%\n",
+           f.sec, f.evals, f.G, worst_error(&f, want));
+    fit_once(0, 10, 3, 2, FES_FIT_FRESH_MS_DEFAULT, 100, &f);
+    printf("identify 20 s recording, staged, 2 runs x 100 iterations: %.2f s, %zu evaluations, "
+           "G %.4f N^2; worst error %.2f %%\n",
+           f.sec, f.evals, f.G, worst_error(&f, want));
+    /* what recordings of the study's subject determine: the standard error
+     * in % of each value, and the flags (b bound, s large se, c correlated,
+     * u undetermined) */
+    static const size_t lengths[] = {2, 5, 15, 45, 90};
+    for (size_t i = 0; i < sizeof lengths / sizeof lengths[0]; i++) {
+        fit_once(1, lengths[i], 1, 3, FES_FIT_FRESH_MS_DEFAULT, 100, &f);
+        printf("identify the study's subject, %3zu s recording: se %% of value", 2 * lengths[i]);
+        for (int k = 0; k < 8; k++) {
+            char fl[8] = "";
+            size_t u = 0;
+            for (int b = 0; b < 4; b++)
+                if (f.flags[k] & (1 << b))
+                    fl[u++] = "bscu"[b];
+            fl[u] = '\0';
+            printf(" %s %.3g%s%s", fes_iparam_names[eight[k]], 100 * f.se[k] / fabs(f.x[k]),
+                   u ? "/" : "", fl);
+        }
+        printf("; worst error %.2f %%\n", worst_error(&f, want_p));
+    }
     /* the spread of the estimates over 12 seeds against the reported errors
      * (20 s recordings, 3 runs each) */
     enum { SEEDS = 12 };
-    double est[SEEDS][8], ses[SEEDS][8];
+    fit_out est[SEEDS];
     for (int s = 0; s < SEEDS; s++)
-        fit_once(10, (unsigned long)s + 1, 3, est[s], ses[s], flags);
+        fit_once(0, 10, (unsigned long)s + 1, 3, FES_FIT_FRESH_MS_DEFAULT, 100, &est[s]);
     printf("identify 20 s recordings, 12 noise seeds: sd of the estimates / mean standard "
            "error:");
     for (int k = 0; k < 8; k++) {
         double m = 0, v = 0, e = 0;
         for (int s = 0; s < SEEDS; s++) {
-            m += est[s][k] / SEEDS;
-            e += ses[s][k] / SEEDS;
+            m += est[s].x[k] / SEEDS;
+            e += est[s].se[k] / SEEDS;
         }
         for (int s = 0; s < SEEDS; s++)
-            v += (est[s][k] - m) * (est[s][k] - m) / (SEEDS - 1);
+            v += (est[s].x[k] - m) * (est[s].x[k] - m) / (SEEDS - 1);
         printf(" %s %.2f", fes_iparam_names[eight[k]], sqrt(v) / e);
     }
     printf("\n");
