@@ -129,7 +129,7 @@ void fes_hold_get(const fes_hold *h, fes_hold_result *r)
  * samples if h is not NULL. *acc (if not NULL) accumulates the pulses
  * until the hold test fails. */
 typedef struct pulse_acc {
-    size_t n, n_over;
+    size_t n, n_over, n_over_held;
     double i_sum, i_max, q_sum, t_over, i_limit;
 } pulse_acc;
 
@@ -145,13 +145,15 @@ static int play(fes_control *c, fes_hold *h, pulse_acc *acc, fes_study_event_fn 
         } else if (acc) {
             const fes_control_pulse *q = &ev.pulse;
             /* alpha_max = i_max / i_ident can round a last bit above i_max */
-            if (q->current_ma > acc->i_limit * (1.0 + 1e-12)) {
+            int over = q->current_ma > acc->i_limit * (1.0 + 1e-12);
+            if (over) {
                 if (isnan(acc->t_over))
                     acc->t_over = q->t_ms;
                 acc->n_over++;
             }
             if (!h || isnan(h->t_fail_ms)) {
                 acc->n++;
+                acc->n_over_held += (size_t)over;
                 acc->i_sum += q->current_ma;
                 acc->i_max = fmax(acc->i_max, q->current_ma);
                 acc->q_sum += q->charge_uc;
@@ -187,7 +189,7 @@ int fes_endurance_run(const fes_params *plant, double duration_ms,
         (rc = fes_ref_add_hold(ref, hold->target_n, duration_ms, err)) < 0 ||
         (rc = fes_control_set(c, plant, ref, ctl, err)) < 0)
         goto out;
-    pulse_acc acc = {0, 0, 0.0, 0.0, 0.0, FES_NAN, ctl->i_max_ma};
+    pulse_acc acc = {0, 0, 0, 0.0, 0.0, 0.0, FES_NAN, ctl->i_max_ma};
     rc = play(c, &h, &acc, fn, ctx);
     if (rc < 0) {
         if (rc == FES_ERANGE)
@@ -203,6 +205,7 @@ int fes_endurance_run(const fes_params *plant, double duration_ms,
     res->charge_uc = isnan(ctl->pulse_width_us) ? FES_NAN : acc.q_sum;
     res->t_over_ms = acc.t_over;
     res->n_over = acc.n_over;
+    res->n_over_held = acc.n_over_held;
     fes_control_get_metrics(c, &res->session);
     rc = FES_OK;
 out:

@@ -159,6 +159,7 @@ typedef struct fes_endurance_result {
     double t_over_ms;        /* [ms] first pulse with a current above the options'
                                 i_max_ma (the paper's unbounded loop goes there);
                                 NaN if none */
+    size_t n_over_held;      /* of the n_pulses, those above i_max_ma */
     size_t n_over;           /* pulses of the whole session above i_max_ma */
     fes_control_metrics session; /* the metrics of the whole session */
 } fes_endurance_result;
