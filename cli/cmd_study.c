@@ -99,6 +99,7 @@ typedef struct study {
     json_t *root;     /* study.json */
     char *md;         /* study.md, grown with md() */
     size_t md_len, md_cap;
+    int md_oom;       /* the report could not grow */
     int plots;        /* gnuplot found */
     int plot_failed;
     char readme[4][1024]; /* one sentence per table */
@@ -125,8 +126,10 @@ static void md(study *s, const char *fmt, ...)
     if (need > s->md_cap) {
         size_t cap = need * 2;
         char *b = realloc(s->md, cap);
-        if (!b)
+        if (!b) {
+            s->md_oom = 1;
             return;
+        }
         s->md = b;
         s->md_cap = cap;
     }
@@ -306,10 +309,11 @@ static int part_session(study *s)
     for (size_t i = 0; i < n; i++) {
         fprintf(g, "%zu,%.10g,%.10g,%.10g,%.10g,%.10g,%.10g\n", i + 1, 1e-3 * b[i].t_start_ms,
                 b[i].peak_n, b[i].mean_n, b[i].A, b[i].tau1_ms, b[i].Km);
-        json_array_append_new(jb, json_pack("{s:I,s:f,s:f,s:f,s:f,s:f,s:f}", "train",
+        json_array_append_new(jb, json_pack("{s:I,s:f,s:o,s:o,s:o,s:o,s:o}", "train",
                                             (json_int_t)(i + 1), "t_ms", b[i].t_start_ms,
-                                            "peak_n", b[i].peak_n, "mean_n", b[i].mean_n, "A",
-                                            b[i].A, "tau1_ms", b[i].tau1_ms, "Km", b[i].Km));
+                                            "peak_n", num(b[i].peak_n), "mean_n",
+                                            num(b[i].mean_n), "A", num(b[i].A), "tau1_ms",
+                                            num(b[i].tau1_ms), "Km", num(b[i].Km)));
     }
     if (close_out(s, &of) < 0 || close_out(s, &ob) < 0)
         goto out;
@@ -763,14 +767,14 @@ static int part_robust(study *s, const tuned *ts)
             fprintf(f, "%.10g,", r->settle_ms);
         fprintf(f, "%zu,%.10g\n", r->n_unsettled, r->current_max_ma);
         json_array_append_new(
-            ja, json_pack("{s:s,s:s,s:[f,f,f,f],s:f,s:I,s:f,s:f,s:o,s:I,s:f,s:f,s:f}", "case",
+            ja, json_pack("{s:s,s:s,s:[f,f,f,f],s:f,s:I,s:o,s:o,s:o,s:I,s:o,s:o,s:o}", "case",
                           c->name, "kind", kinds[c->kind], "factors_A_tau1_tau2_Km",
                           c->factor[0], c->factor[1], c->factor[2], c->factor[3], "noise_sd_n",
                           c->noise_sd_n, "delay_pulses", (json_int_t)c->delay_pulses, "mse",
-                          r->mse, "overshoot_pct", r->overshoot_pct, "settle_ms",
+                          num(r->mse), "overshoot_pct", num(r->overshoot_pct), "settle_ms",
                           num(r->settle_ms), "n_unsettled", (json_int_t)r->n_unsettled,
-                          "current_max_ma", r->current_max_ma, "rmse", r->metrics.rmse, "iae",
-                          r->metrics.iae));
+                          "current_max_ma", num(r->current_max_ma), "rmse",
+                          num(r->metrics.rmse), "iae", num(r->metrics.iae)));
         if (r->mse < mse_lo)
             mse_lo = r->mse;
         if (r->mse > mse_hi) {
@@ -1061,11 +1065,11 @@ static int part_identify(study *s)
        undetermined[0] ? undetermined : "none", POORLY_DETERMINED_PCT);
     json_object_set_new(
         s->root, "identification",
-        json_pack("{s:o,s:o,s:s,s:f,s:f,s:I,s:I,s:f,s:f,s:f,s:I,s:f,s:o}", "truth",
+        json_pack("{s:o,s:o,s:s,s:f,s:f,s:I,s:I,s:o,s:o,s:f,s:I,s:f,s:o}", "truth",
                   model_json(&truth), "start", model_json(&start), "protocol",
                   "1 s on / 1 s off CFT30, alpha 1", "duration_ms", tr->end_ms, "noise_sd_n",
-                  sigma, "seed", (json_int_t)s->o.seed, "n_samples", (json_int_t)n, "G", res.G,
-                  "condition_number", res.cond, "fit_s", fit_s, "evaluations",
+                  sigma, "seed", (json_int_t)s->o.seed, "n_samples", (json_int_t)n, "G",
+                  num(res.G), "condition_number", num(res.cond), "fit_s", fit_s, "evaluations",
                   (json_int_t)res.evals, "fresh_ms", fo.fresh_ms, "parameters", jp));
     json_object_set_new(json_object_get(s->root, "identification"), "fit",
                         model_json(&res.params));
@@ -1356,12 +1360,12 @@ int cmd_study(int argc, char **argv)
     }
     json_object_set_new(
         s.root, "tuning",
-        json_pack("{s:s,s:I,s:{s:o,s:f,s:f,s:I},s:{s:o,s:f,s:f,s:I}}", "refs",
+        json_pack("{s:s,s:I,s:{s:o,s:o,s:o,s:I},s:{s:o,s:o,s:o,s:I}}", "refs",
                   "80@1000, 120@1000, 150@1000 on the fresh plant", "seed",
-                  (json_int_t)o->seed, "paper_loop", "gains", gains_json(&tp.g), "mse", tp.mse,
-                  "mse_table1", tp.mse_table1, "evals", (json_int_t)tp.evals, "safe_loop",
-                  "gains", gains_json(&ts.g), "mse", ts.mse, "mse_table1", ts.mse_table1,
-                  "evals", (json_int_t)ts.evals));
+                  (json_int_t)o->seed, "paper_loop", "gains", gains_json(&tp.g), "mse",
+                  num(tp.mse), "mse_table1", num(tp.mse_table1), "evals", (json_int_t)tp.evals,
+                  "safe_loop", "gains", gains_json(&ts.g), "mse", num(ts.mse), "mse_table1",
+                  num(ts.mse_table1), "evals", (json_int_t)ts.evals));
     fprintf(stderr, "fes study: endurance...\n");
     if ((rc = part_endurance(&s, &tp, &ts)) != 0)
         goto cleanup;
@@ -1388,6 +1392,10 @@ int cmd_study(int argc, char **argv)
         json_array_append_new(jr, json_string(s.readme[i]));
     json_object_set_new(s.root, "readme", jr);
 
+    if (s.md_oom) {
+        cli_msg(cmd, "out of memory");
+        goto cleanup;
+    }
     fes_ofile om = {0};
     FILE *fm = open_out(&s, &om, "study.md");
     if (!fm)
