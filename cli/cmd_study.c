@@ -643,7 +643,7 @@ static int part_endurance(study *s, const tuned *tp, const tuned *ts)
         body, sizeof body,
         "  set multiplot layout 2,1 title 'Holding %.0f N under fatigue (%.0f ms moving mean, "
         "band %.0f %%)'\n"
-        "  set grid\n  set key bottom left\n  set xrange [0:%.0f]\n"
+        "  set grid\n  set key top right opaque box\n  set xrange [0:%.0f]\n"
         "  set xlabel 'time (s)'\n"
         "  set ylabel '%.0f ms mean force (N)'\n  set yrange [0:%.0f]\n"
         "  set object 1 rect from graph 0, first %.10g to graph 1, first %.10g fc rgb "
@@ -652,7 +652,7 @@ static int part_endurance(study *s, const tuned *tp, const tuned *ts)
         "       'endurance.csv' every ::1 using 4:(%.10g) with points pt 9 ps 1.6 lc rgb "
         "'black' title 'the hold fails', \\\n",
         ho.target_n, ho.window_ms, 100.0 * ho.band, 1e-3 * dur, ho.window_ms,
-        1.4 * ho.target_n, ho.target_n * (1 - ho.band), ho.target_n * (1 + ho.band),
+        1.9 * ho.target_n, ho.target_n * (1 - ho.band), ho.target_n * (1 + ho.band),
         ho.target_n, ho.target_n * (1 - ho.band));
     static const char *colors[N_STRATEGIES] = {"#7f7f7f", "#1f77b4", "#ff7f0e", "#9467bd",
                                                "#2ca02c"};
