@@ -18,6 +18,7 @@ static const struct fes_cmd commands[] = {
     {"tune", cmd_tune, "tune PID gains with PSO"},
     {"control", cmd_control, "run a closed-loop PID simulation"},
     {"paper", cmd_paper, "reproduce the paper end to end (report, figures)"},
+    {"study", cmd_study, "fatigue, robustness and fatigue identification, in one seeded run"},
     {"help", cmd_help, "show help for a command"},
 };
 
