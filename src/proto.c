@@ -1,0 +1,675 @@
+/*
+ * proto.c - the line protocol of fes run and fes plant (see fes/proto.h and
+ * docs/protocol.md): a strict parser, the matching encoder, the framer, the
+ * ordering rule and the token.
+ *
+ * Strict on purpose: a controller that stimulates a person must not guess
+ * what a damaged line meant, so everything the specification does not allow
+ * is an error with a reason, and the caller fails safe on it.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _POSIX_C_SOURCE 200809L /* strnlen */
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fes/proto.h"
+#include "fes_internal.h"
+
+/* Most fields of any message (pulse: the type and five). */
+#define MAX_FIELDS 6
+
+static const char *const kind_names[] = {NULL,    "hello", "config", "ready", "start",
+                                         "force", "pulse", "stop",   "error"};
+
+const char *fes_proto_kind_name(int kind)
+{
+    return kind >= FES_PROTO_HELLO && kind <= FES_PROTO_ERROR ? kind_names[kind] : "?";
+}
+
+const char *fes_proto_role_name(int role)
+{
+    return role == FES_PROTO_CONTROLLER ? "controller" : role == FES_PROTO_PLANT ? "plant" : "?";
+}
+
+static void vnote(fes_proto_error *err, fes_proto_why why, unsigned idx, const char *fmt,
+                  va_list ap)
+{
+    if (err) {
+        err->why = why;
+        err->field = idx;
+        vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+    }
+}
+
+/* A line refused by the parser. */
+static int fail(fes_proto_error *err, fes_proto_why why, unsigned idx, const char *fmt, ...)
+    FES_PRINTF(4, 5);
+
+static int fail(fes_proto_error *err, fes_proto_why why, unsigned idx, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vnote(err, why, idx, fmt, ap);
+    va_end(ap);
+    return FES_FAIL(FES_EPARSE);
+}
+
+/* One field of a line: a view, not a copy. */
+typedef struct field {
+    const char *s;
+    size_t n;
+} field;
+
+/* Quote at most 40 bytes of a field in messages (the bytes are printable:
+ * the line was checked before it was split). */
+#define Q(f) (int)((f).n > 40 ? 40 : (f).n), (f).s
+
+/* ---- numbers ---- */
+
+static int is_digit(char c) { return c >= '0' && c <= '9'; }
+
+/* Case-insensitive equality of a field with a lowercase word. */
+static int field_is(field f, const char *w)
+{
+    size_t n = strlen(w);
+    if (f.n != n)
+        return 0;
+    for (size_t i = 0; i < n; i++) {
+        char c = f.s[i];
+        if (c >= 'A' && c <= 'Z')
+            c = (char)(c - 'A' + 'a');
+        if (c != w[i])
+            return 0;
+    }
+    return 1;
+}
+
+/* The non-finite spellings strtod and printf use, with an optional sign:
+ * named separately so the message says "non-finite", not "not a number". */
+static int is_nonfinite_text(field f)
+{
+    if (f.n > 0 && (f.s[0] == '-' || f.s[0] == '+')) {
+        f.s++;
+        f.n--;
+    }
+    return field_is(f, "nan") || field_is(f, "inf") || field_is(f, "infinity");
+}
+
+/* The grammar -?D+(.D+)?([eE][+-]?D+)? : what %.17g (and Python's repr)
+ * writes for a finite double, and nothing strtod would read differently. */
+static int number_grammar(field f)
+{
+    size_t i = 0, n = f.n;
+    const char *s = f.s;
+    if (i < n && s[i] == '-')
+        i++;
+    size_t d0 = i;
+    while (i < n && is_digit(s[i]))
+        i++;
+    if (i == d0)
+        return 0;
+    if (i < n && s[i] == '.') {
+        i++;
+        size_t d1 = i;
+        while (i < n && is_digit(s[i]))
+            i++;
+        if (i == d1)
+            return 0;
+    }
+    if (i < n && (s[i] == 'e' || s[i] == 'E')) {
+        i++;
+        if (i < n && (s[i] == '+' || s[i] == '-'))
+            i++;
+        size_t d2 = i;
+        while (i < n && is_digit(s[i]))
+            i++;
+        if (i == d2)
+            return 0;
+    }
+    return i == n;
+}
+
+/* A finite number in [lo, hi] (lo_open: lo excluded). */
+static int get_real(field f, unsigned idx, const char *name, double lo, int lo_open, double hi,
+                    double *out, fes_proto_error *err)
+{
+    if (is_nonfinite_text(f))
+        return fail(err, FES_PROTO_NONFINITE, idx, "%s '%.*s' is not finite", name, Q(f));
+    if (f.n > FES_PROTO_NUMBER_MAX)
+        return fail(err, FES_PROTO_TOO_LONG, idx, "%s '%.*s...' is longer than %u characters", name,
+                    Q(f), FES_PROTO_NUMBER_MAX);
+    if (!number_grammar(f))
+        return fail(err, FES_PROTO_NUMBER, idx, "%s '%.*s' is not a number", name, Q(f));
+    char buf[FES_PROTO_NUMBER_MAX + 1];
+    memcpy(buf, f.s, f.n);
+    buf[f.n] = '\0';
+    errno = 0;
+    double v = strtod(buf, NULL);
+    /* Underflow (1e-400) reads as a tiny or zero value, which is what it
+     * means; overflow reads as inf and is refused below. */
+    if (!isfinite(v))
+        return fail(err, FES_PROTO_RANGE, idx, "%s '%.*s' overflows a double", name, Q(f));
+    if ((lo_open ? !(v > lo) : !(v >= lo)) || !(v <= hi))
+        return fail(err, FES_PROTO_RANGE, idx, "%s %.*s is outside %s%g, %g]", name, Q(f),
+                    lo_open ? "(" : "[", lo, hi);
+    *out = v;
+    return FES_OK;
+}
+
+/* A real, or `-` for none (NaN). */
+static int get_optional_real(field f, unsigned idx, const char *name, double lo, int lo_open,
+                             double hi, double *out, fes_proto_error *err)
+{
+    if (f.n == 1 && f.s[0] == '-') {
+        *out = FES_NAN;
+        return FES_OK;
+    }
+    return get_real(f, idx, name, lo, lo_open, hi, out, err);
+}
+
+/* An unsigned integer in [0, hi]: decimal digits only. */
+static int get_uint(field f, unsigned idx, const char *name, uint64_t hi, uint64_t *out,
+                    fes_proto_error *err)
+{
+    if (f.n > 20)
+        return fail(err, FES_PROTO_TOO_LONG, idx, "%s '%.*s...' is longer than 20 digits", name,
+                    Q(f));
+    uint64_t v = 0;
+    for (size_t i = 0; i < f.n; i++) {
+        if (!is_digit(f.s[i]))
+            return fail(err, FES_PROTO_NUMBER, idx, "%s '%.*s' is not a non-negative integer", name,
+                        Q(f));
+        unsigned d = (unsigned)(f.s[i] - '0');
+        if (v > (UINT64_MAX - d) / 10)
+            return fail(err, FES_PROTO_RANGE, idx, "%s %.*s overflows", name, Q(f));
+        v = v * 10 + d;
+    }
+    if (v > hi)
+        return fail(err, FES_PROTO_RANGE, idx, "%s %.*s is above %llu", name, Q(f),
+                    (unsigned long long)hi);
+    *out = v;
+    return FES_OK;
+}
+
+/* ---- words ---- */
+
+static int token_char(char c)
+{
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || is_digit(c) || c == '.' ||
+           c == '_' || c == '~' || c == '+' || c == '/' || c == '=' || c == ':' || c == '-';
+}
+
+static int word_char(char c)
+{
+    return (c >= 'a' && c <= 'z') || is_digit(c) || c == '_' || c == '-';
+}
+
+/* A stop reason or an error code: 1..FES_PROTO_WORD_MAX of [a-z0-9_-]. */
+static int get_word(field f, unsigned idx, const char *name, char *dst, fes_proto_error *err)
+{
+    if (f.n > FES_PROTO_WORD_MAX)
+        return fail(err, FES_PROTO_TOO_LONG, idx, "%s '%.*s...' is longer than %u characters", name,
+                    Q(f), FES_PROTO_WORD_MAX);
+    for (size_t i = 0; i < f.n; i++)
+        if (!word_char(f.s[i]))
+            return fail(err, FES_PROTO_VALUE, idx, "%s '%.*s' has a character outside a-z 0-9 _ -",
+                        name, Q(f));
+    memset(dst, 0, FES_PROTO_WORD_MAX + 1);
+    memcpy(dst, f.s, f.n);
+    return FES_OK;
+}
+
+static int token_valid(const char *s, size_t n)
+{
+    if (n < FES_PROTO_TOKEN_MIN || n > FES_PROTO_TOKEN_MAX)
+        return 0;
+    for (size_t i = 0; i < n; i++)
+        if (!token_char(s[i]))
+            return 0;
+    return 1;
+}
+
+int fes_proto_token_set(char dst[FES_PROTO_TOKEN_MAX + 1], const char *src)
+{
+    memset(dst, 0, FES_PROTO_TOKEN_MAX + 1);
+    size_t n = strnlen(src, FES_PROTO_TOKEN_MAX + 1);
+    if (!token_valid(src, n))
+        return FES_FAIL(FES_EINVAL);
+    memcpy(dst, src, n);
+    return FES_OK;
+}
+
+int fes_proto_token_equal(const char a[FES_PROTO_TOKEN_MAX + 1],
+                          const char b[FES_PROTO_TOKEN_MAX + 1])
+{
+    /* Every byte of both buffers, no early exit: the time does not depend
+     * on the first difference (the buffers are zero-padded, so the padding
+     * compares equal and a shorter token differs at its end). */
+    unsigned char diff = 0;
+    for (size_t i = 0; i < FES_PROTO_TOKEN_MAX + 1; i++)
+        diff |= (unsigned char)(a[i] ^ b[i]);
+    return diff == 0;
+}
+
+/* ---- the line ---- */
+
+/* Split into fields at single spaces; check the bytes on the way. */
+static int split(const char *line, size_t len, field *f, size_t *nf, fes_proto_error *err)
+{
+    if (len == 0)
+        return fail(err, FES_PROTO_EMPTY, 0, "empty line");
+    if (len >= FES_PROTO_LINE_MAX)
+        return fail(err, FES_PROTO_TOO_LONG, 0,
+                    "line of %zu bytes: the limit is %u with its "
+                    "newline",
+                    len, FES_PROTO_LINE_MAX);
+    size_t n = 0, start = 0;
+    for (size_t i = 0; i <= len; i++) {
+        unsigned char c = i < len ? (unsigned char)line[i] : ' ';
+        if (c == ' ') {
+            if (i == start)
+                return fail(err, FES_PROTO_SPACING, (unsigned)n + 1,
+                            i == 0     ? "line starts with a space"
+                            : i == len ? "line ends with a space"
+                                       : "two spaces in a row (an empty field)");
+            /* Past MAX_FIELDS only the count matters: keep counting. */
+            if (n < MAX_FIELDS + 1) {
+                f[n].s = line + start;
+                f[n].n = i - start;
+            }
+            n++;
+            start = i + 1;
+        } else if (c < 0x21 || c > 0x7e) {
+            return fail(err, FES_PROTO_BAD_BYTE, (unsigned)n + 1,
+                        "byte 0x%02x at column %zu is not printable ASCII", c, i + 1);
+        }
+    }
+    *nf = n;
+    return FES_OK;
+}
+
+/* The field count of each kind, the type included (error: at least 2). */
+static const size_t n_fields[] = {0, 4, 5, 3, 1, 4, 6, 2, 2};
+
+int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_error *err)
+{
+    field f[MAX_FIELDS + 1];
+    size_t nf = 0;
+    int rc = split(line, len, f, &nf, err);
+    if (rc < 0)
+        return rc;
+    int kind = 0;
+    for (int k = FES_PROTO_HELLO; k <= FES_PROTO_ERROR; k++)
+        if (f[0].n == strlen(kind_names[k]) && memcmp(f[0].s, kind_names[k], f[0].n) == 0)
+            kind = k;
+    if (!kind)
+        return fail(err, FES_PROTO_UNKNOWN, 1, "unknown message '%.*s'", Q(f[0]));
+    size_t want = n_fields[kind];
+    if (nf < want)
+        return fail(err, FES_PROTO_MISSING, (unsigned)nf + 1, "%s needs %zu fields, got %zu",
+                    kind_names[kind], want - 1, nf - 1);
+    if (nf > want && kind != FES_PROTO_ERROR)
+        return fail(err, FES_PROTO_EXTRA, (unsigned)want + 1, "%s has %zu fields, expected %zu",
+                    kind_names[kind], nf - 1, want - 1);
+    memset(m, 0, sizeof *m);
+    m->kind = (fes_proto_kind)kind;
+    switch (kind) {
+    case FES_PROTO_HELLO: {
+        uint64_t v;
+        if ((rc = get_uint(f[1], 2, "version", 999999, &v, err)) < 0)
+            return rc;
+        m->u.hello.version = (unsigned long)v;
+        if (f[2].n == 10 && memcmp(f[2].s, "controller", 10) == 0)
+            m->u.hello.role = FES_PROTO_CONTROLLER;
+        else if (f[2].n == 5 && memcmp(f[2].s, "plant", 5) == 0)
+            m->u.hello.role = FES_PROTO_PLANT;
+        else
+            return fail(err, FES_PROTO_VALUE, 3, "role '%.*s' is not controller or plant", Q(f[2]));
+        if (f[3].n == 1 && f[3].s[0] == '-')
+            break; /* no token: the buffer stays zero */
+        if (!token_valid(f[3].s, f[3].n))
+            return fail(err, FES_PROTO_TOKEN, 4,
+                        "token of %zu characters: it must have %u to %u of A-Z a-z 0-9 . _ ~ "
+                        "+ / = : - (or be '-')",
+                        f[3].n, FES_PROTO_TOKEN_MIN, FES_PROTO_TOKEN_MAX);
+        memcpy(m->u.hello.token, f[3].s, f[3].n);
+        break;
+    }
+    case FES_PROTO_CONFIG:
+        if ((rc = get_real(f[1], 2, "period", 0, 1, FES_PROTO_PERIOD_MAX_MS, &m->u.config.period_ms,
+                           err)) < 0 ||
+            (rc = get_real(f[2], 3, "current limit", 0, 1, FES_PROTO_CURRENT_MAX_MA,
+                           &m->u.config.i_max_ma, err)) < 0 ||
+            (rc = get_optional_real(f[3], 4, "volts per mA", 0, 1, FES_PROTO_VPM_MAX,
+                                    &m->u.config.volts_per_ma, err)) < 0 ||
+            (rc = get_real(f[4], 5, "speed", 0, 1, FES_PROTO_SPEED_MAX, &m->u.config.speed, err)) <
+                0)
+            return rc;
+        break;
+    case FES_PROTO_READY:
+        if ((rc = get_real(f[1], 2, "sample rate", 0, 1, FES_PROTO_RATE_MAX_HZ, &m->u.ready.rate_hz,
+                           err)) < 0 ||
+            (rc = get_real(f[2], 3, "current limit", 0, 1, FES_PROTO_CURRENT_MAX_MA,
+                           &m->u.ready.i_max_ma, err)) < 0)
+            return rc;
+        break;
+    case FES_PROTO_START: break;
+    case FES_PROTO_FORCE:
+        if ((rc = get_real(f[1], 2, "time", 0, 0, FES_PROTO_T_MAX_MS, &m->u.force.t_ms, err)) < 0 ||
+            (rc = get_real(f[2], 3, "force", -FES_PROTO_FORCE_MAX_N, 0, FES_PROTO_FORCE_MAX_N,
+                           &m->u.force.force_n, err)) < 0 ||
+            (rc = get_uint(f[3], 4, "sequence number", FES_PROTO_SEQ_MAX, &m->u.force.seq, err)) <
+                0)
+            return rc;
+        break;
+    case FES_PROTO_PULSE: {
+        if ((rc = get_uint(f[1], 2, "pulse number", FES_PROTO_SEQ_MAX, &m->u.pulse.k, err)) < 0 ||
+            (rc = get_real(f[2], 3, "time", 0, 0, FES_PROTO_T_MAX_MS, &m->u.pulse.t_ms, err)) < 0 ||
+            (rc = get_real(f[3], 4, "current", 0, 0, FES_PROTO_CURRENT_MAX_MA,
+                           &m->u.pulse.current_ma, err)) < 0 ||
+            (rc = get_optional_real(f[4], 5, "voltage", 0, 0, FES_PROTO_VOLTAGE_MAX_V,
+                                    &m->u.pulse.voltage_v, err)) < 0)
+            return rc;
+        if (f[5].n != 1 || (f[5].s[0] != '0' && f[5].s[0] != '1'))
+            return fail(err, FES_PROTO_VALUE, 6, "trigger '%.*s' is not 0 or 1", Q(f[5]));
+        m->u.pulse.trigger = f[5].s[0] == '1';
+        /* A command that does not fire exists to set zero current: one that
+         * names a current would mean something the device cannot do. */
+        if (!m->u.pulse.trigger && (m->u.pulse.current_ma != 0 ||
+                                    !(isnan(m->u.pulse.voltage_v) || m->u.pulse.voltage_v == 0)))
+            return fail(err, FES_PROTO_VALUE, 4,
+                        "a command with trigger 0 must have zero current and voltage");
+        break;
+    }
+    case FES_PROTO_STOP:
+        if ((rc = get_word(f[1], 2, "reason", m->u.stop.reason, err)) < 0)
+            return rc;
+        break;
+    case FES_PROTO_ERROR: {
+        if ((rc = get_word(f[1], 2, "error code", m->u.error.code, err)) < 0)
+            return rc;
+        /* The text is the rest of the line: free words, already checked to
+         * be printable and singly spaced. */
+        size_t off = (size_t)(f[1].s + f[1].n - line);
+        if (off < len)
+            memcpy(m->u.error.text, line + off + 1, len - off - 1);
+        break;
+    }
+    default: break;
+    }
+    return FES_OK;
+}
+
+/* ---- encoding ---- */
+
+/* A message the encoder will not write. */
+static int bad(fes_proto_error *err, unsigned idx, const char *fmt, ...) FES_PRINTF(3, 4);
+
+static int bad(fes_proto_error *err, unsigned idx, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vnote(err, FES_PROTO_VALUE, idx, fmt, ap);
+    va_end(ap);
+    return FES_FAIL(FES_EINVAL);
+}
+
+static int ok_real(double v, double lo, int lo_open, double hi)
+{
+    return isfinite(v) && (lo_open ? v > lo : v >= lo) && v <= hi;
+}
+
+/* Append "%.17g" or "-" (NaN) to the line. */
+static void put_real(char *tmp, size_t cap, size_t *n, double v)
+{
+    int w =
+        isnan(v) ? snprintf(tmp + *n, cap - *n, " -") : snprintf(tmp + *n, cap - *n, " %.17g", v);
+    if (w > 0)
+        *n += (size_t)w;
+}
+
+int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_error *err)
+{
+    /* Built in a local buffer, so buf is untouched on error; every field is
+     * bounded, so a line of any valid message fits. */
+    char tmp[2 * FES_PROTO_LINE_MAX];
+    size_t n = 0;
+    const size_t tc = sizeof tmp;
+    if (!(m->kind >= FES_PROTO_HELLO && m->kind <= FES_PROTO_ERROR))
+        return bad(err, 1, "unknown message kind %d", (int)m->kind);
+    n = (size_t)snprintf(tmp, tc, "%s", kind_names[m->kind]);
+    switch (m->kind) {
+    case FES_PROTO_HELLO: {
+        const char *tok = m->u.hello.token;
+        size_t tl = strnlen(tok, FES_PROTO_TOKEN_MAX + 1);
+        if (m->u.hello.role != FES_PROTO_CONTROLLER && m->u.hello.role != FES_PROTO_PLANT)
+            return bad(err, 3, "role %d is not controller or plant", (int)m->u.hello.role);
+        if (m->u.hello.version > 999999)
+            return bad(err, 2, "version %lu is above 999999", m->u.hello.version);
+        if (tl != 0 && !token_valid(tok, tl))
+            return bad(err, 4, "the token is not 8 to 128 allowed characters");
+        n += (size_t)snprintf(tmp + n, tc - n, " %lu %s %s", m->u.hello.version,
+                              fes_proto_role_name((int)m->u.hello.role), tl ? tok : "-");
+        break;
+    }
+    case FES_PROTO_CONFIG: {
+        const double v = m->u.config.volts_per_ma;
+        if (!ok_real(m->u.config.period_ms, 0, 1, FES_PROTO_PERIOD_MAX_MS))
+            return bad(err, 2, "period %g ms is outside (0, %g]", m->u.config.period_ms,
+                       FES_PROTO_PERIOD_MAX_MS);
+        if (!ok_real(m->u.config.i_max_ma, 0, 1, FES_PROTO_CURRENT_MAX_MA))
+            return bad(err, 3, "current limit %g mA is outside (0, %g]", m->u.config.i_max_ma,
+                       FES_PROTO_CURRENT_MAX_MA);
+        if (!isnan(v) && !ok_real(v, 0, 1, FES_PROTO_VPM_MAX))
+            return bad(err, 4, "volts per mA %g is outside (0, %g]", v, FES_PROTO_VPM_MAX);
+        if (!ok_real(m->u.config.speed, 0, 1, FES_PROTO_SPEED_MAX))
+            return bad(err, 5, "speed %g is outside (0, %g]", m->u.config.speed,
+                       FES_PROTO_SPEED_MAX);
+        put_real(tmp, tc, &n, m->u.config.period_ms);
+        put_real(tmp, tc, &n, m->u.config.i_max_ma);
+        put_real(tmp, tc, &n, v);
+        put_real(tmp, tc, &n, m->u.config.speed);
+        break;
+    }
+    case FES_PROTO_READY:
+        if (!ok_real(m->u.ready.rate_hz, 0, 1, FES_PROTO_RATE_MAX_HZ))
+            return bad(err, 2, "sample rate %g Hz is outside (0, %g]", m->u.ready.rate_hz,
+                       FES_PROTO_RATE_MAX_HZ);
+        if (!ok_real(m->u.ready.i_max_ma, 0, 1, FES_PROTO_CURRENT_MAX_MA))
+            return bad(err, 3, "current limit %g mA is outside (0, %g]", m->u.ready.i_max_ma,
+                       FES_PROTO_CURRENT_MAX_MA);
+        put_real(tmp, tc, &n, m->u.ready.rate_hz);
+        put_real(tmp, tc, &n, m->u.ready.i_max_ma);
+        break;
+    case FES_PROTO_START: break;
+    case FES_PROTO_FORCE:
+        if (!ok_real(m->u.force.t_ms, 0, 0, FES_PROTO_T_MAX_MS))
+            return bad(err, 2, "time %g ms is outside [0, %g]", m->u.force.t_ms,
+                       FES_PROTO_T_MAX_MS);
+        if (!ok_real(m->u.force.force_n, -FES_PROTO_FORCE_MAX_N, 0, FES_PROTO_FORCE_MAX_N))
+            return bad(err, 3, "force %g N is not finite or beyond %g", m->u.force.force_n,
+                       FES_PROTO_FORCE_MAX_N);
+        if (m->u.force.seq > FES_PROTO_SEQ_MAX)
+            return bad(err, 4, "sequence number above 2^53");
+        put_real(tmp, tc, &n, m->u.force.t_ms);
+        put_real(tmp, tc, &n, m->u.force.force_n);
+        n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.force.seq);
+        break;
+    case FES_PROTO_PULSE: {
+        const double v = m->u.pulse.voltage_v;
+        if (m->u.pulse.k > FES_PROTO_SEQ_MAX)
+            return bad(err, 2, "pulse number above 2^53");
+        if (!ok_real(m->u.pulse.t_ms, 0, 0, FES_PROTO_T_MAX_MS))
+            return bad(err, 3, "time %g ms is outside [0, %g]", m->u.pulse.t_ms,
+                       FES_PROTO_T_MAX_MS);
+        if (!ok_real(m->u.pulse.current_ma, 0, 0, FES_PROTO_CURRENT_MAX_MA))
+            return bad(err, 4, "current %g mA is outside [0, %g]", m->u.pulse.current_ma,
+                       FES_PROTO_CURRENT_MAX_MA);
+        if (!isnan(v) && !ok_real(v, 0, 0, FES_PROTO_VOLTAGE_MAX_V))
+            return bad(err, 5, "voltage %g V is outside [0, %g]", v, FES_PROTO_VOLTAGE_MAX_V);
+        if (m->u.pulse.trigger != 0 && m->u.pulse.trigger != 1)
+            return bad(err, 6, "trigger %d is not 0 or 1", m->u.pulse.trigger);
+        if (!m->u.pulse.trigger && (m->u.pulse.current_ma != 0 || !(isnan(v) || v == 0)))
+            return bad(err, 4, "a command with trigger 0 must have zero current and voltage");
+        n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.pulse.k);
+        put_real(tmp, tc, &n, m->u.pulse.t_ms);
+        put_real(tmp, tc, &n, m->u.pulse.current_ma);
+        put_real(tmp, tc, &n, v);
+        n += (size_t)snprintf(tmp + n, tc - n, " %d", m->u.pulse.trigger);
+        break;
+    }
+    case FES_PROTO_STOP:
+    case FES_PROTO_ERROR: {
+        const char *w = m->kind == FES_PROTO_STOP ? m->u.stop.reason : m->u.error.code;
+        size_t wl = strnlen(w, FES_PROTO_WORD_MAX + 1);
+        if (wl == 0 || wl > FES_PROTO_WORD_MAX)
+            return bad(err, 2, "the word must have 1 to %u characters", FES_PROTO_WORD_MAX);
+        for (size_t i = 0; i < wl; i++)
+            if (!word_char(w[i]))
+                return bad(err, 2, "'%s' has a character outside a-z 0-9 _ -", w);
+        n += (size_t)snprintf(tmp + n, tc - n, " %s", w);
+        if (m->kind == FES_PROTO_ERROR) {
+            /* Free text: made printable and singly spaced here, so that an
+             * error message built from anything is still one valid line. */
+            const char *t = m->u.error.text;
+            size_t tl = strnlen(t, sizeof m->u.error.text);
+            int space = 1; /* a space is due before the next word */
+            for (size_t i = 0; i < tl && n + 2 < FES_PROTO_LINE_MAX - 1; i++) {
+                unsigned char c = (unsigned char)t[i];
+                if (c == ' ' || c < 0x21 || c > 0x7e) {
+                    space = 1;
+                    continue;
+                }
+                if (space)
+                    tmp[n++] = ' ';
+                tmp[n++] = (char)c;
+                space = 0;
+            }
+            tmp[n] = '\0';
+        }
+        break;
+    }
+    default: break;
+    }
+    if (n + 1 >= FES_PROTO_LINE_MAX)
+        return bad(err, 0, "the line would be %zu bytes: the limit is %u", n + 1,
+                   FES_PROTO_LINE_MAX);
+    if (n + 2 > cap)
+        return FES_FAIL(FES_ERANGE);
+    memcpy(buf, tmp, n);
+    buf[n] = '\n';
+    buf[n + 1] = '\0';
+    return (int)(n + 1);
+}
+
+/* ---- framing ---- */
+
+void fes_proto_framer_init(fes_proto_framer *f)
+{
+    f->len = 0;
+    f->skipping = 0;
+}
+
+int fes_proto_framer_feed(fes_proto_framer *f, const char *data, size_t n, size_t *used,
+                          const char **line, size_t *len, fes_proto_error *err)
+{
+    size_t i = 0;
+    while (i < n) {
+        char c = data[i++];
+        if (f->skipping) {
+            if (c == '\n')
+                f->skipping = 0;
+            continue;
+        }
+        if (c == '\n') {
+            size_t l = f->len;
+            if (l > 0 && f->buf[l - 1] == '\r')
+                l--;
+            f->len = 0;
+            *used = i;
+            *line = f->buf;
+            *len = l;
+            return 1;
+        }
+        /* LINE_MAX counts the newline, so a line may hold LINE_MAX - 1
+         * bytes before it. */
+        if (f->len + 1 >= FES_PROTO_LINE_MAX) {
+            f->len = 0;
+            f->skipping = 1;
+            *used = i;
+            return fail(err, FES_PROTO_TOO_LONG, 0, "line longer than %u bytes (with its newline)",
+                        FES_PROTO_LINE_MAX);
+        }
+        f->buf[f->len++] = c;
+    }
+    *used = i;
+    return 0;
+}
+
+/* ---- order ---- */
+
+void fes_proto_order_init(fes_proto_order *o)
+{
+    o->any = 0;
+    o->last = 0;
+    o->last_t_ms = 0.0;
+}
+
+int fes_proto_order_check(fes_proto_order *o, uint64_t seq, double t_ms, int strict_time,
+                          fes_proto_error *err)
+{
+    if (o->any && seq == o->last)
+        return FES_PROTO_DUPLICATE;
+    if (o->any && seq < o->last)
+        return FES_PROTO_OLD;
+    if (o->any && (strict_time ? !(t_ms > o->last_t_ms) : !(t_ms >= o->last_t_ms)))
+        return fail(err, FES_PROTO_RANGE, 2,
+                    "number %llu at %.17g ms is newer than %llu but its time is %s %.17g ms",
+                    (unsigned long long)seq, t_ms, (unsigned long long)o->last,
+                    strict_time ? "not after" : "before", o->last_t_ms);
+    o->any = 1;
+    o->last = seq;
+    o->last_t_ms = t_ms;
+    return FES_PROTO_FRESH;
+}
+
+/* ---- hello ---- */
+
+int fes_proto_check_hello(const fes_proto_msg *m, fes_proto_role peer,
+                          const char token[FES_PROTO_TOKEN_MAX + 1], fes_proto_error *err)
+{
+    const char *why = NULL;
+    fes_proto_why code = FES_PROTO_VALUE;
+    if (m->kind != FES_PROTO_HELLO)
+        why = "the first line must be hello";
+    else if (m->u.hello.version != FES_PROTO_VERSION)
+        why = "unsupported protocol version";
+    else if (m->u.hello.role != peer)
+        why = peer == FES_PROTO_CONTROLLER ? "expected a controller" : "expected a plant";
+    /* Last, so a refusal for the version or role does not depend on the
+     * token; the comparison itself takes the same time whatever it finds. */
+    else if (!fes_proto_token_equal(m->u.hello.token, token)) {
+        why = "wrong token";
+        code = FES_PROTO_TOKEN;
+    }
+    if (!why)
+        return FES_OK;
+    if (err) {
+        err->why = code;
+        err->field = code == FES_PROTO_TOKEN                   ? 4
+                     : m->kind != FES_PROTO_HELLO              ? 1
+                     : m->u.hello.version != FES_PROTO_VERSION ? 2
+                                                               : 3;
+        if (m->kind == FES_PROTO_HELLO && m->u.hello.version != FES_PROTO_VERSION)
+            snprintf(err->msg, sizeof err->msg, "%s %lu (this side speaks %u)", why,
+                     m->u.hello.version, FES_PROTO_VERSION);
+        else
+            snprintf(err->msg, sizeof err->msg, "%s", why);
+    }
+    return FES_FAIL(FES_EINVAL);
+}
