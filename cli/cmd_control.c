@@ -106,7 +106,7 @@ static int gains_from_file(const char *cmd, const char *path, double g[3])
     return rc == 0 ? check_gains(cmd, path, g) : -1;
 }
 
-static int parse_gains(const char *cmd, const char *arg, fes_pid_gains *out)
+int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out)
 {
     double g[3];
     struct stat st;
@@ -184,7 +184,8 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
 
 /* Two outputs must not be the same file, nor both standard output (a
  * device such as /dev/null may take both). */
-static int distinct(const char *cmd, const char *const *paths, const char *const *names, int n)
+int cli_distinct_outputs(const char *cmd, const char *const *paths, const char *const *names,
+                         int n)
 {
     struct stat st;
     for (int i = 0; i < n; i++)
@@ -266,13 +267,13 @@ int cmd_control(int argc, char **argv)
     {
         const char *paths[3] = {out, pulses, json};
         const char *names[3] = {"-o", "--pulses", "--json"};
-        if (distinct(cmd, paths, names, 3) < 0)
+        if (cli_distinct_outputs(cmd, paths, names, 3) < 0)
             goto cleanup;
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
-    if (parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
+    if (cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
         goto cleanup;
     l.ctl.volts_per_ma = volts;
     l.ctl.pulse_width_us = width;

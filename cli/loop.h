@@ -80,6 +80,15 @@ void *cli_json_num(double x);
  * does. Returns 0, or -1 when out of memory. */
 int cli_json_put(fes_ofile *of, const void *json);
 
+/* --gains: KP,KI,KD or a JSON file with Kp, Ki, Kd (in cmd_control.c).
+ * Prints the error and returns -1, or 0. */
+int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out);
+
+/* Two of the n output paths must not be the same file, nor both standard
+ * output (a device may take several). Prints the error and returns -1, or 0. */
+int cli_distinct_outputs(const char *cmd, const char *const *paths, const char *const *names,
+                         int n);
+
 /* Name of an anti-windup mode / derivative mode / fault, for messages. */
 const char *cli_anti_windup_name(int aw);
 const char *cli_derivative_name(int der);

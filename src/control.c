@@ -568,25 +568,31 @@ static double ref_now(fes_control *c, double t)
     return ref_interp(r, c->cursor, t);
 }
 
+double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
+                               double alpha, double *scale)
+{
+    double i, sc;
+    if (!p->has_recruitment) {
+        i = alpha * i_ident_ma;
+        sc = alpha;
+    } else if (!(alpha > 0)) {
+        /* 0 mA is no pulse at all, whatever lambda(0) says. */
+        i = sc = 0.0;
+    } else {
+        i = fes_recruit_current(&p->recruitment, alpha);
+        if (!(i <= i_max_ma))
+            i = i_max_ma; /* also +inf: alpha above the curve's supremum */
+        sc = i > 0 ? fes_recruit_lambda(&p->recruitment, i) : 0.0;
+    }
+    if (scale)
+        *scale = sc;
+    return i;
+}
+
 /* The current [mA] and calcium scale for a delivered alpha. */
 static void actuate(const fes_control *c, double alpha, double *current_ma, double *scale)
 {
-    if (!c->recruit) {
-        *current_ma = alpha * c->o.i_ident_ma;
-        *scale = alpha;
-        return;
-    }
-    if (!(alpha > 0)) {
-        /* 0 mA is no pulse at all, whatever lambda(0) says. */
-        *current_ma = 0.0;
-        *scale = 0.0;
-        return;
-    }
-    double i = fes_recruit_current(&c->p.recruitment, alpha);
-    if (!(i <= c->o.i_max_ma))
-        i = c->o.i_max_ma; /* also +inf: alpha above the curve's supremum */
-    *current_ma = i;
-    *scale = i > 0 ? fes_recruit_lambda(&c->p.recruitment, i) : 0.0;
+    *current_ma = fes_control_current_for(&c->p, c->o.i_ident_ma, c->o.i_max_ma, alpha, scale);
 }
 
 static int do_pulse(fes_control *c, fes_control_pulse *out)

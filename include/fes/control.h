@@ -215,6 +215,18 @@ FES_API void fes_control_options_init(fes_control_options *o);
 FES_API double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma,
                                          double i_max_ma);
 
+/**
+ * fes_control_current_for - the current [mA] that delivers amplitude alpha
+ * on muscle p, as the closed loop computes it: alpha * i_ident_ma without a
+ * recruitment curve; with one, lambda^-1(alpha) limited to [0, i_max_ma]
+ * (0 for alpha <= 0). The calcium scale the muscle then receives (alpha, or
+ * lambda(current)) goes to *scale unless scale is NULL. A real-time
+ * controller calls this so that it commands the current the offline loop
+ * would. Pure arithmetic.
+ */
+FES_API double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
+                                       double alpha, double *scale);
+
 /** fes_control - one closed-loop session (opaque). */
 typedef struct fes_control fes_control;
 
