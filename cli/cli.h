@@ -15,6 +15,9 @@
 
 /* Exit codes (DESIGN.md section 4). */
 enum { FES_EXIT_OK = 0, FES_EXIT_FAIL = 1, FES_EXIT_USAGE = 2 };
+/* fes run / fes plant: a session that started was stopped safely by a fault
+ * (watchdog, lost peer, malformed line); 128 + N after signal N. */
+enum { FES_EXIT_STOPPED = 3 };
 
 struct fes_cmd {
     const char *name;
@@ -28,6 +31,8 @@ int cmd_identify(int argc, char **argv);
 int cmd_validate(int argc, char **argv);
 int cmd_control(int argc, char **argv);
 int cmd_tune(int argc, char **argv);
+int cmd_run(int argc, char **argv);
+int cmd_plant(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" to stderr. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));

@@ -17,6 +17,8 @@ static const struct fes_cmd commands[] = {
     {"validate", cmd_validate, "score a fitted model on other recordings"},
     {"tune", cmd_tune, "tune PID gains with PSO"},
     {"control", cmd_control, "run a closed-loop PID simulation"},
+    {"run", cmd_run, "run the closed loop in real time against a plant process"},
+    {"plant", cmd_plant, "serve the muscle model as a real-time device"},
     {"help", cmd_help, "show help for a command"},
 };
 
