@@ -175,8 +175,46 @@ static int proto_fault(plant *pl, rt_conn *c, const char *what)
     return end_with(pl, FES_EXIT_STOPPED, "fault", "protocol error from the controller: %s", what);
 }
 
-/* One command from the controller during the session. */
-static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m)
+/* Fire the pending pulses whose time has come (<= t_ms). */
+static int fire_due(plant *pl, double t_ms)
+{
+    size_t i = 0;
+    for (; i < pl->np && pl->pending[i].u.pulse.t_ms <= t_ms; i++) {
+        const fes_proto_msg *m = &pl->pending[i];
+        double t = m->u.pulse.t_ms, now = fes_sim_time(&pl->sim);
+        double late = t >= now ? 0.0 : now - t;
+        if (late == 0 && advance_to(pl, t) < 0)
+            return -1;
+        /* A late one (the plant already sent a sample after t) fires now or
+         * not at all; and two pulses cannot share an instant. */
+        if (late > pl->late_max_ms ||
+            (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim))) {
+            log_pulse(pl, m, FES_NAN, FES_NAN, late, "dropped");
+            pl->dropped++;
+            continue;
+        }
+        double i_ma = m->u.pulse.current_ma;
+        double scale = pl->p.has_recruitment
+                           ? (i_ma > 0 ? fes_recruit_lambda(&pl->p.recruitment, i_ma) : 0.0)
+                           : i_ma / pl->i_ident_ma;
+        if (!(scale >= 0))
+            scale = 0.0; /* lambda < 0, below the threshold: no calcium */
+        if (fes_sim_pulse(&pl->sim, scale) < 0)
+            return -1;
+        log_pulse(pl, m, fes_sim_time(&pl->sim), scale, late, late > 0 ? "late" : "on_time");
+        pl->applied++;
+        pl->late += late > 0;
+    }
+    memmove(pl->pending, pl->pending + i, (pl->np - i) * sizeof pl->pending[0]);
+    pl->np -= i;
+    return 0;
+}
+
+/* One command from the controller during the session; now_ms is the
+ * plant's present (the tick being served). Commands take effect in the
+ * order they came: a pulse already due fires before the next line is read,
+ * so a later zero command or stop cancels only pulses still to come. */
+static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
 {
     char why[FES_PROTO_LINE_MAX + 64];
     switch (m->kind) {
@@ -231,7 +269,10 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m)
         pl->any_fire = 1;
         pl->last_fire_t = m->u.pulse.t_ms;
         pl->pending[pl->np++] = *m;
-        return 0;
+        return fire_due(pl, now_ms) < 0 ? end_with(pl, FES_EXIT_STOPPED, "fault",
+                                                   "the model became non-finite at %.9g ms",
+                                                   now_ms)
+                                        : 0;
     }
     case FES_PROTO_STOP:
         cancel_pending(pl);
@@ -249,7 +290,7 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m)
 }
 
 /* Read and handle everything the controller sent so far. */
-static int drain(plant *pl, rt_conn *c)
+static int drain(plant *pl, rt_conn *c, double now_ms)
 {
     for (;;) {
         fes_proto_msg m;
@@ -261,7 +302,7 @@ static int drain(plant *pl, rt_conn *c)
                 snprintf(why, sizeof why, "%s: '%.60s'", e.msg, c->last);
                 return proto_fault(pl, c, why);
             }
-            if (handle(pl, c, &m) < 0)
+            if (handle(pl, c, &m, now_ms) < 0)
                 return -1;
         }
         rc = rt_conn_pump(c);
@@ -274,41 +315,6 @@ static int drain(plant *pl, rt_conn *c)
                             rt_conn_lost(c, lost, sizeof lost));
         }
     }
-}
-
-/* Fire the pending pulses whose time has come (<= t_ms). */
-static int fire_due(plant *pl, double t_ms)
-{
-    size_t i = 0;
-    for (; i < pl->np && pl->pending[i].u.pulse.t_ms <= t_ms; i++) {
-        const fes_proto_msg *m = &pl->pending[i];
-        double t = m->u.pulse.t_ms, now = fes_sim_time(&pl->sim);
-        double late = t >= now ? 0.0 : now - t;
-        if (late == 0 && advance_to(pl, t) < 0)
-            return -1;
-        /* A late one (the plant already sent a sample after t) fires now or
-         * not at all; and two pulses cannot share an instant. */
-        if (late > pl->late_max_ms ||
-            (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim))) {
-            log_pulse(pl, m, FES_NAN, FES_NAN, late, "dropped");
-            pl->dropped++;
-            continue;
-        }
-        double i_ma = m->u.pulse.current_ma;
-        double scale = pl->p.has_recruitment
-                           ? (i_ma > 0 ? fes_recruit_lambda(&pl->p.recruitment, i_ma) : 0.0)
-                           : i_ma / pl->i_ident_ma;
-        if (!(scale >= 0))
-            scale = 0.0; /* lambda < 0, below the threshold: no calcium */
-        if (fes_sim_pulse(&pl->sim, scale) < 0)
-            return -1;
-        log_pulse(pl, m, fes_sim_time(&pl->sim), scale, late, late > 0 ? "late" : "on_time");
-        pl->applied++;
-        pl->late += late > 0;
-    }
-    memmove(pl->pending, pl->pending + i, (pl->np - i) * sizeof pl->pending[0]);
-    pl->np -= i;
-    return 0;
 }
 
 /* Acquire the sample at t_ms (index j), queue it behind the sensor delay,
@@ -439,7 +445,7 @@ static int run_session(plant *pl, rt_link *l, rt_conn *c, int64_t t0)
             return end_with(pl, 128 + rt_signal_caught(), "signal", "stopped by signal %d",
                             rt_signal_caught());
         }
-        if (drain(pl, c) < 0)
+        if (drain(pl, c, t) < 0)
             return -1;
         rt_link_refuse(l, pl->cmd);
         if (fire_due(pl, t) < 0 || advance_to(pl, t) < 0)

@@ -116,6 +116,8 @@ typedef struct ctl {
     double speed, watchdog_ms, guard_ms, hold_ms, ts_ms, volts_per_ma;
     int64_t start_ns;    /* when start was sent */
     int64_t t0;          /* plant time 0 on our clock (INT64_MAX before a sample) */
+    int64_t t0_first;    /* as the first sample set it */
+    int64_t last_sent_ns; /* the previous pulse left then */
     int64_t wd_ns;
     sample s;
     int64_t fresh_ns; /* receipt of the newest fresh sample (start before any) */
@@ -206,6 +208,36 @@ static int lost(ctl *x)
                      rt_conn_lost(x->c, why, sizeof why));
 }
 
+/* Plant time 0 on our clock, from a fresh sample stamped t_ms that was
+ * just read. The first sample is stamped 0 and sets it; a sample can come
+ * late, never early, so one that comes sooner than the estimate says moves
+ * it earlier (the first may have been delayed). But never by more than
+ * CLOCK_SLACK_NS: a plant whose stamps run ahead of real time would
+ * otherwise drag the schedule, and the pulses, faster. */
+#define CLOCK_SLACK_NS 50000000LL
+
+static int clock_from(ctl *x, double t_ms)
+{
+    int64_t t0 = x->c->t_read_ns - (int64_t)llround(t_ms * 1e6 / x->speed);
+    if (x->t0 == INT64_MAX) {
+        if (t_ms != 0)
+            return safe_stop(x, FES_EXIT_STOPPED, "protocol",
+                             "the first force sample is stamped %.9g ms: a plant's clock starts "
+                             "at 0 with start",
+                             t_ms);
+        x->t0 = x->t0_first = t0;
+        return 0;
+    }
+    if (t0 < x->t0_first - CLOCK_SLACK_NS)
+        return safe_stop(x, FES_EXIT_STOPPED, "protocol",
+                         "the plant's clock runs ahead of real time (sample %.9g ms came %.1f ms "
+                         "early)",
+                         t_ms, (double)(x->t0_first - t0) * 1e-6);
+    if (t0 < x->t0)
+        x->t0 = t0;
+    return 0;
+}
+
 /* Handle every message already read. */
 static int take(ctl *x)
 {
@@ -233,11 +265,8 @@ static int take(ctl *x)
                 x->s.recv_ns = x->c->t_read_ns;
                 x->fresh_ns = x->c->t_read_ns;
                 x->received++;
-                /* A sample can arrive late, never early: the earliest
-                 * arrival is the best estimate of the plant's time 0. */
-                int64_t t0 = x->c->t_read_ns - (int64_t)llround(m.u.force.t_ms * 1e6 / x->speed);
-                if (t0 < x->t0)
-                    x->t0 = t0 < x->start_ns ? x->start_ns : t0;
+                if (clock_from(x, m.u.force.t_ms) < 0)
+                    return -1;
             }
             break;
         }
@@ -309,6 +338,11 @@ static int pulse(ctl *x, size_t k)
     double due = floor(t / x->ts_ms + 1e-9) * x->ts_ms - 1e-9 * (1.0 + t);
     if (watch(x, deadline, FES_INF) < 0 || watch(x, hold, due) < 0)
         return -1;
+    /* Never two pulses closer than half a period on our own clock, whatever
+     * the plant's clock says. */
+    int64_t spacing = x->last_sent_ns + (int64_t)llround(0.5 * l->ctl.period_ms * 1e6 / x->speed);
+    if (k > 0 && rt_now_ns() < spacing && watch(x, spacing, FES_INF) < 0)
+        return -1;
     double age = t - x->s.t_ms;
     if (age > x->watchdog_ms)
         return safe_stop(x, FES_EXIT_STOPPED, "stale",
@@ -341,6 +375,7 @@ static int pulse(ctl *x, size_t k)
                          e == ETIMEDOUT ? "it does not read" : strerror(e));
     }
     int64_t sent = rt_now_ns();
+    x->last_sent_ns = sent;
     x->k_next = k + 1;
     x->last_t_ms = t;
     row *r = new_row(x);

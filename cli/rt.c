@@ -474,7 +474,9 @@ int rt_conn_next(rt_conn *c, fes_proto_msg *m, fes_proto_error *e)
             return rc;
         }
         if (rc == 1) {
-            memcpy(c->last, line, len);
+            /* Kept for messages (stderr, JSON): printable ASCII only. */
+            for (size_t i = 0; i < len; i++)
+                c->last[i] = line[i] >= 0x20 && line[i] < 0x7f ? line[i] : '?';
             c->last[len] = '\0';
             return fes_proto_parse(line, len, m, e) < 0 ? FES_EPARSE : 1;
         }

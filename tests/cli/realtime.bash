@@ -14,6 +14,8 @@ cleanup_procs() {
   wait 2>/dev/null
 }
 trap cleanup_procs EXIT
+# A peer in bash writes to sockets the other side may close: an error, not a death.
+trap "" PIPE
 
 # A token file only the user can read.
 make_token() { printf '%s\n' "${2:-s3cret-token-0042}" >"$1" && chmod 600 "$1"; }
@@ -72,10 +74,22 @@ start_run_listening() {
 }
 
 # A peer written in bash, as a device bridge could be: open fd 3 on ADDR.
-peer_open() { exec 3<>"/dev/tcp/${1%:*}/${1##*:}"; }
+peer_open() { PEER_BUF=; exec 3<>"/dev/tcp/${1%:*}/${1##*:}"; }
 peer_close() { exec 3<&- 3>&-; }
 # peer_read VAR [SECONDS]: the next line from fd 3 (fails at EOF/timeout).
-peer_read() { IFS= read -r -t "${2:-5}" -u 3 "$1"; }
+# A read that times out in the middle of a line (bash reads a socket byte
+# by byte, and a loaded machine can stop it there) keeps what it got for the
+# next call, so no line is ever lost or split.
+peer_read() {
+  local part=
+  if IFS= read -r -t "${2:-5}" -u 3 part; then
+    printf -v "$1" '%s' "$PEER_BUF$part"
+    PEER_BUF=
+    return 0
+  fi
+  PEER_BUF+=$part
+  return 1
+}
 
 # Columns of a CSV by header name: col FILE NAME -> the 1-based index.
 col() { head -1 "$1" | tr ',' '\n' | grep -nx -- "$2" | cut -d: -f1; }
@@ -139,4 +153,46 @@ check_samples() {
            FNR > 1 && $16 == "pulse" { if (!($8 in m)) { print "pulse " $1 ": sample " $8 " was never taken"; bad = 1; exit }
                                        if (m[$8] != $3) { print "pulse " $1 ": force " $3 ", the plant sent " m[$8]; bad = 1; exit } }
            END { exit bad }' "$2" "$1" || fail "the run's forces are not the samples the plant sent"
+}
+
+# ---- a plant in bash (TOKEN must be set) ----
+
+# Milliseconds since the bash plant's start.
+since_start_ms() { local us=${EPOCHREALTIME/./}; echo $(((us - T0US) / 1000)); }
+
+# fp_open: connect to the controller at $ADDR and open the session.
+fp_open() {
+  peer_open "$ADDR" || { fail "cannot connect to $ADDR"; return 1; }
+  printf 'hello 1 plant %s\n' "$TOKEN" >&3
+  local l
+  peer_read l && [[ $l == "hello 1 controller $TOKEN" ]] || { fail "controller's hello: '$l'"; return 1; }
+  peer_read l && [[ $l == "config 20 130 - 1" ]] || { fail "config: '$l'"; return 1; }
+  printf 'ready 100 130\n' >&3
+  peer_read l && [[ $l == start ]] || { fail "start: '$l'"; return 1; }
+  T0US=${EPOCHREALTIME/./}
+  SEQ=0
+  : >"$SCRATCH/fp_in.txt"
+}
+
+# fp_samples N: N samples 10 ms apart, stamped with the time since start
+# (half of it with CLOCK_SLOW=1); what the controller sends meanwhile goes
+# to fp_in.txt.
+fp_samples() {
+  local i l t
+  for ((i = 0; i < $1; i++)); do
+    t=$(since_start_ms)
+    ((${CLOCK_SLOW:-0})) && t=$((t / 2))
+    ((SEQ == 0)) && t=0
+    printf 'force %d 12.5 %d\n' "$t" "$SEQ" >&3 || return 1
+    LAST="force $t 12.5 $SEQ"
+    SEQ=$((SEQ + 1))
+    while peer_read l 0.01; do echo "$l" >>"$SCRATCH/fp_in.txt"; done
+  done
+}
+
+# fp_rest: read what is left until the controller closes (5 s at most).
+fp_rest() {
+  local l
+  while peer_read l 5; do echo "$l" >>"$SCRATCH/fp_in.txt"; done
+  peer_close
 }
