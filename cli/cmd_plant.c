@@ -270,8 +270,7 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
         pl->last_fire_t = m->u.pulse.t_ms;
         pl->pending[pl->np++] = *m;
         return fire_due(pl, now_ms) < 0 ? end_with(pl, FES_EXIT_STOPPED, "fault",
-                                                   "the model became non-finite at %.9g ms",
-                                                   now_ms)
+                                                   "the model became non-finite at %.9g ms", now_ms)
                                         : 0;
     }
     case FES_PROTO_STOP:

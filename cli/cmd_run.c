@@ -114,9 +114,9 @@ typedef struct ctl {
     rt_link *link;
     rt_conn *c;
     double speed, watchdog_ms, guard_ms, hold_ms, ts_ms, volts_per_ma;
-    int64_t start_ns;    /* when start was sent */
-    int64_t t0;          /* plant time 0 on our clock (INT64_MAX before a sample) */
-    int64_t t0_first;    /* as the first sample set it */
+    int64_t start_ns;     /* when start was sent */
+    int64_t t0;           /* plant time 0 on our clock (INT64_MAX before a sample) */
+    int64_t t0_first;     /* as the first sample set it */
     int64_t last_sent_ns; /* the previous pulse left then */
     int64_t wd_ns;
     sample s;

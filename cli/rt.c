@@ -201,7 +201,9 @@ const char rt_link_help[] =
     "                    (a socket file only you can open). A non-loopback address\n"
     "                    is accepted with a warning: the token crosses the network\n"
     "                    in clear text\n"
-    "  --connect ADDR:PORT|unix:PATH  connect to a peer that listens (retries 10 s)\n"
+    "  --connect ADDR:PORT|unix:PATH  connect to a peer that listens\n"
+    "  --wait S          give up if no session opened within S seconds (default:\n"
+    "                    10 s to connect; forever to listen)\n"
     "  --stdio           speak on standard input and output instead\n"
     "  --token T         the session token (8-128 of A-Z a-z 0-9 . _ ~ + / = : -);\n"
     "                    a socket needs one. T is visible to other users in ps:\n"
@@ -218,6 +220,7 @@ void rt_link_init(rt_link *l)
 {
     memset(l, 0, sizeof *l);
     l->speed = 1.0;
+    l->wait_s = (double)NAN;
     l->lfd = -1;
 }
 
@@ -231,6 +234,14 @@ int rt_link_option(rt_link *l, const char *cmd, int c, const char *arg)
     case 'F': l->token_file = arg; return 1;
     case 'Y': l->ready_file = arg; return 1;
     case 'Z': l->realtime = 1; return 1;
+    case 'B':
+        if (cli_double_min(cmd, "--wait", arg, 0, 0, "s", &l->wait_s) < 0)
+            return -1;
+        if (l->wait_s > 1e6) {
+            cli_msg(cmd, "--wait: %s is above 1e6 s", arg);
+            return -1;
+        }
+        return 1;
     case 'x':
         if (cli_double_min(cmd, "--speed", arg, 0, 0, "", &l->speed) < 0)
             return -1;
@@ -724,13 +735,16 @@ static int expect_hello(rt_conn *c, const rt_link *l, fes_proto_role peer, char 
     return 0;
 }
 
-/* Accept the next connection on l->lfd into *c; -1 on a signal. */
-static int accept_one(rt_link *l, rt_conn *c, char *peer, size_t n)
+/* Accept the next connection on l->lfd into *c: 0, -1 on a signal, -2
+ * when the instant until_ns came first. */
+static int accept_one(rt_link *l, rt_conn *c, char *peer, size_t n, int64_t until_ns)
 {
     for (;;) {
-        int f = rt_wait(-1, l->lfd, INT64_MAX);
+        int f = rt_wait(-1, l->lfd, until_ns);
         if (f & RT_SIGNAL)
             return -1;
+        if (!f)
+            return -2;
         struct sockaddr_storage a;
         socklen_t al = sizeof a;
         int fd = accept(l->lfd, (struct sockaddr *)&a, &al);
@@ -747,9 +761,36 @@ static int accept_one(rt_link *l, rt_conn *c, char *peer, size_t n)
     }
 }
 
+/* connect(), bounded by the instant until_ns: an unreachable host would
+ * otherwise hold a blocking connect for the kernel's two minutes of SYN
+ * retries. 0, or -1 with errno. The socket is left blocking. */
+static int try_connect(int fd, const rt_link *l, int64_t until_ns)
+{
+    int flags = fcntl(fd, F_GETFL);
+    fcntl(fd, F_SETFL, flags | O_NONBLOCK);
+    int rc = connect(fd, (const struct sockaddr *)&l->addr, l->addr_len);
+    if (rc != 0 && errno == EINPROGRESS) {
+        struct pollfd p = {.fd = fd, .events = POLLOUT};
+        int64_t left = until_ns - rt_now_ns();
+        int r = poll(&p, 1, left > 0 ? (int)(left / 1000000) + 1 : 0);
+        int err = 0;
+        socklen_t len = sizeof err;
+        if (r == 0) {
+            errno = ETIMEDOUT;
+        } else if (r > 0 && getsockopt(fd, SOL_SOCKET, SO_ERROR, &err, &len) == 0) {
+            rc = err ? -1 : 0;
+            errno = err;
+        }
+    }
+    int saved = errno;
+    fcntl(fd, F_SETFL, flags);
+    errno = saved;
+    return rc;
+}
+
 static int connect_peer(rt_link *l, const char *cmd, rt_conn *c)
 {
-    int64_t until = rt_now_ns() + CONNECT_WAIT_NS;
+    int64_t until = rt_now_ns() + (isnan(l->wait_s) ? CONNECT_WAIT_NS : (int64_t)(l->wait_s * 1e9));
     for (;;) {
         int fd = socket(l->addr.ss_family, SOCK_STREAM, 0);
         if (fd < 0) {
@@ -757,7 +798,7 @@ static int connect_peer(rt_link *l, const char *cmd, rt_conn *c)
             return FES_EXIT_FAIL;
         }
         fcntl(fd, F_SETFD, FD_CLOEXEC);
-        if (connect(fd, (const struct sockaddr *)&l->addr, l->addr_len) == 0) {
+        if (try_connect(fd, l, until) == 0) {
             nodelay(fd);
             rt_conn_init(c, fd, fd, 1);
             return 0;
@@ -783,9 +824,15 @@ int rt_link_open(rt_link *l, const char *cmd, fes_proto_role me, rt_conn *c)
     if (l->listening) {
         if (open_listener(l, cmd) < 0)
             return FES_EXIT_USAGE;
+        int64_t until = isnan(l->wait_s) ? INT64_MAX : rt_now_ns() + (int64_t)(l->wait_s * 1e9);
         for (;;) {
             char from[160];
-            if (accept_one(l, c, from, sizeof from) < 0)
+            int a = accept_one(l, c, from, sizeof from, until);
+            if (a == -2) {
+                cli_msg(cmd, "no %s opened a session within %g s (--wait)", peer_name, l->wait_s);
+                return FES_EXIT_USAGE;
+            }
+            if (a < 0)
                 return 128 + rt_signal_caught();
             if (expect_hello(c, l, peer, why, sizeof why) == 0) {
                 send_hello(c, l, me);

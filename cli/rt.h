@@ -64,7 +64,8 @@ int rt_wait(int fd, int lfd, int64_t until_ns);
     {"listen", required_argument, NULL, 'L'}, {"connect", required_argument, NULL, 'C'},     \
     {"stdio", no_argument, NULL, 'O'}, {"token", required_argument, NULL, 'T'},              \
     {"token-file", required_argument, NULL, 'F'}, {"speed", required_argument, NULL, 'x'},   \
-    {"ready-file", required_argument, NULL, 'Y'}, {"realtime", no_argument, NULL, 'Z'}
+    {"ready-file", required_argument, NULL, 'Y'}, {"realtime", no_argument, NULL, 'Z'},     \
+    {"wait", required_argument, NULL, 'B'}
 /* clang-format on */
 
 /* Help lines of the link options. */
@@ -76,7 +77,8 @@ typedef struct rt_link {
     const char *listen, *connect; /* ADDR:PORT or unix:PATH, as given */
     int stdio;
     const char *token_arg, *token_file;
-    double speed; /* plant ms per wall ms (default 1) */
+    double speed;  /* plant ms per wall ms (default 1) */
+    double wait_s; /* [s] give up opening a session after this; NaN: the default */
     const char *ready_file;
     int realtime;
     /* filled by rt_link_finish and rt_link_open */
@@ -151,8 +153,8 @@ void rt_conn_error(rt_conn *c, const char *code, const char *text);
 /* Open the link for role `me` and exchange hellos: listen and accept the
  * first peer with a valid hello (refusing, and counting in l->refused,
  * every connection with a wrong token, role or version: the session does
- * not start, nothing is changed), connect (retrying for 10 s while nobody
- * listens), or use stdin/stdout. The connecting side, and on stdio the
+ * not start, nothing is changed), connect (retrying while nobody listens,
+ * for 10 s or --wait), or use stdin/stdout. The connecting side, and on stdio the
  * controller, speaks first; the answering side checks before it answers,
  * so a stray connection learns nothing. Returns 0 with *c open, or the exit
  * code after one message. */
