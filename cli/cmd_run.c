@@ -116,7 +116,6 @@ typedef struct ctl {
     double speed, watchdog_ms, guard_ms, hold_ms, ts_ms, volts_per_ma;
     int64_t start_ns;     /* when start was sent */
     int64_t t0;           /* plant time 0 on our clock (INT64_MAX before a sample) */
-    int64_t t0_first;     /* as the first sample set it */
     int64_t last_sent_ns; /* the previous pulse left then */
     int64_t wd_ns;
     sample s;
@@ -211,30 +210,28 @@ static int lost(ctl *x)
 /* Plant time 0 on our clock, from a fresh sample stamped t_ms that was
  * just read. The first sample is stamped 0 and sets it; a sample can come
  * late, never early, so one that comes sooner than the estimate says moves
- * it earlier (the first may have been delayed). But never by more than
- * CLOCK_SLACK_NS: a plant whose stamps run ahead of real time would
- * otherwise drag the schedule, and the pulses, faster. */
-#define CLOCK_SLACK_NS 50000000LL
+ * it earlier (the first may have been delayed). But never before `start`
+ * was sent: the plant's clock cannot have started sooner, so a sample that
+ * says otherwise (by more than CLOCK_SLACK_NS of rounding) comes from a
+ * clock running ahead of real time, which would drag the schedule, and the
+ * pulses, faster. */
+#define CLOCK_SLACK_NS 1000000LL
 
 static int clock_from(ctl *x, double t_ms)
 {
     int64_t t0 = x->c->t_read_ns - (int64_t)llround(t_ms * 1e6 / x->speed);
-    if (x->t0 == INT64_MAX) {
-        if (t_ms != 0)
-            return safe_stop(x, FES_EXIT_STOPPED, "protocol",
-                             "the first force sample is stamped %.9g ms: a plant's clock starts "
-                             "at 0 with start",
-                             t_ms);
-        x->t0 = x->t0_first = t0;
-        return 0;
-    }
-    if (t0 < x->t0_first - CLOCK_SLACK_NS)
+    if (x->t0 == INT64_MAX && t_ms != 0)
+        return safe_stop(x, FES_EXIT_STOPPED, "protocol",
+                         "the first force sample is stamped %.9g ms: a plant's clock starts at "
+                         "0 with start",
+                         t_ms);
+    if (t0 < x->start_ns - CLOCK_SLACK_NS)
         return safe_stop(x, FES_EXIT_STOPPED, "protocol",
                          "the plant's clock runs ahead of real time (sample %.9g ms came %.1f ms "
-                         "early)",
-                         t_ms, (double)(x->t0_first - t0) * 1e-6);
+                         "before it could)",
+                         t_ms, (double)(x->start_ns - t0) * 1e-6);
     if (t0 < x->t0)
-        x->t0 = t0;
+        x->t0 = t0 < x->start_ns ? x->start_ns : t0;
     return 0;
 }
 

@@ -84,7 +84,7 @@ bad_plant stop "the plant stopped the session \(overload\)" 'stop overload\n'
 # the stream ends in the middle of a line (here on stdin/stdout, so the end
 # is a clean end of file, and no token: stdio is the parent's own pipe)
 rm -f p2c c2p && mkfifo p2c c2p
-"$FES" run --model paper --gains $G --period 20 --ref 80@3000 --stdio -o run.csv <p2c >c2p 2>run.err &
+"$FES" run --model paper --gains $G --period 20 --ref 80@3000 --stdio --watchdog 2000 -o run.csv <p2c >c2p 2>run.err &
 run_pid=$!
 pids+=("$run_pid")
 exec 4>p2c 5<c2p
@@ -93,8 +93,9 @@ printf 'hello 1 plant -\n' >&4
 IFS= read -r -t 5 -u 5 l && [[ $l == "config 20 130 - 1" ]] || fail "stdio config: '$l'"
 printf 'ready 100 130\n' >&4
 IFS= read -r -t 5 -u 5 l && [[ $l == start ]] || fail "stdio start: '$l'"
-printf 'force 0 12.5 0\nforce 10 12.5 1\n' >&4
+printf 'force 0 12.5 0\n' >&4
 IFS= read -r -t 5 -u 5 l && [[ $l == "pulse 0 0 130 - 1" ]] || fail "stdio first pulse: '$l'"
+sleep 0.05 # (a sample stamped 20 ms may not come before 20 ms have passed)
 printf 'force 20 12' >&4
 exec 4>&-
 while IFS= read -r -t 5 -u 5 l; do echo "$l"; done >stdio_in.txt

@@ -32,12 +32,16 @@ first_anomaly() {
            END { if (!found) print 150 }' "$2" "$1"
 }
 
+# 100 samples per second: a sample at every pulse time, and 10 ms for the
+# loop's latency before a command is late (docs/realtime.md); --realtime
+# (SCHED_FIFO where allowed; a warning where not) keeps other work off the
+# loop's path.
 best=-1
 for attempt in 1 2 3; do
-  start_plant plant --model paper --token-file tok --rate 200 -o trace.csv --pulses pp.csv --json plant.json
+  start_plant plant --model paper --token-file tok --rate 100 --realtime -o trace.csv --pulses pp.csv --json plant.json
   start=$EPOCHREALTIME
   "$FES" run --model paper --gains $G --period 20 --ref $STAIR --connect "$ADDR" --token-file tok \
-    -o run.csv --json run.json 2>run.err
+    --realtime -o run.csv --json run.json 2>run.err
   rrc=$?
   took=$(awk -v a="$start" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.3f", b - a}')
   wait_pid "$plant_pid" 10
