@@ -24,6 +24,10 @@ make_token() { printf '%s\n' "${2:-s3cret-token-0042}" >"$1" && chmod 600 "$1"; 
 # the pid goes to the variable NAME_pid and into pids.
 start_bg() {
   local name=$1; shift
+  # emptied here, not by the child's redirection: a wait_grep right after
+  # must not read what an earlier process of the same name wrote
+  : >"$SCRATCH/$name.out"
+  : >"$SCRATCH/$name.err"
   "$@" >"$SCRATCH/$name.out" 2>"$SCRATCH/$name.err" &
   local p=$!
   pids+=("$p")

@@ -11,6 +11,7 @@ source "$(dirname "$0")/realtime.bash"
 make_token tok
 fast=(--speed 4)
 run_args=(--gains $G --period 20 --token-file tok "${fast[@]}")
+RUN_EXTRA=()
 
 # session NAME MODEL REF [plant options]: plant + run over TCP, both exit 0.
 session() {
@@ -18,7 +19,7 @@ session() {
   start_plant plant --model "$model" --token-file tok "${fast[@]}" -o "$name.trace.csv" \
     --pulses "$name.pp.csv" --json "$name.plant.json" "$@"
   "$FES" run --model "$model" "${run_args[@]}" --ref "$ref" --connect "$ADDR" --watchdog 200 \
-    -o "$name.run.csv" --json "$name.run.json" 2>"$name.run.err"
+    -o "$name.run.csv" --json "$name.run.json" "${RUN_EXTRA[@]}" 2>"$name.run.err"
   local r=$?
   wait_pid "$plant_pid" 10
   [[ $r -eq 0 && $rc -eq 0 ]] || fail "$name: run exit $r, plant exit $rc: $(cat "$name.run.err" plant.err)"
@@ -29,7 +30,7 @@ session() {
 # offline_until_anomaly NAME MODEL REF: the run equals fes control up to the
 # first pulse on an older sample or with a late command (exact).
 offline_until_anomaly() {
-  "$FES" control --model "$2" --gains $G --period 20 --ref "$3" -o /dev/null --pulses "$1.off.csv" ||
+  "$FES" control --model "$2" --gains $G --period 20 --ref "$3" -o /dev/null --pulses "$1.off.csv" 2>/dev/null ||
     { fail "$1: fes control"; return; }
   local fa
   fa=$(awk -F, 'NR == FNR { if (FNR > 1 && $9 != "on_time") late[$1] = 1; next }
@@ -44,6 +45,17 @@ offline_until_anomaly() {
 # --- a plain session at 4x: the offline loop again ---
 session plain paper 80@1000,130@1000 --rate 250
 offline_until_anomaly plain paper 80@1000,130@1000
+
+# --- the controller's limits: a rate limit, an analogue output the plant checks ---
+RUN_EXTRA=(--rate-max 0.1 --volts-per-ma 0.01 --i-max 100 --alpha-max 2)
+session limits paper 80@1000,130@1000 --rate 250
+RUN_EXTRA=()
+awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; if (d < 0) d = -d
+           if (d > 0.1 || $5 > 2 || $6 > 100 || $7 + 0 != $6 * 0.01) { print; exit 1 }; a = $5 }' limits.run.csv ||
+  fail "limits: a pulse beyond the rate limit, alpha 2, 100 mA, or with a voltage other than 0.01 V/mA"
+awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; a = $5; if (d > 0.1 - 1e-12) f = 1 } END {exit !f}' limits.run.csv ||
+  fail "limits: the rate limit never bound (the test would not test it)"
+[[ $(json_top limits.plant.json pulses_applied) == 100 ]] || fail "limits: the plant applied $(json_top limits.plant.json pulses_applied) of 100"
 
 # --- sensor delay: the samples the controller uses are 30 ms old ---
 # No sample can be used before it is sent, 30 ms after it was taken: when a
