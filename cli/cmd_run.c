@@ -52,13 +52,13 @@ static const char usage[] =
     "plant (fes plant, or a device bridge speaking docs/protocol.md); at every\n"
     "pulse (k*T < the reference's end) the PID sets the pulse's current from the\n"
     "newest sample, and the command goes out at an absolute deadline on the\n"
-    "monotonic clock. The controller options are those of 'fes control' (--delay,\n"
-    "--noise and --dt belong to 'fes plant'); a current above --i-max is never\n"
-    "commanded. Stimulation goes to zero at once (a zero-current command, then\n"
-    "stop) on any doubt: no fresh sample within --watchdog ms, a malformed or\n"
-    "non-finite line, a lost peer, SIGINT or SIGTERM. Exit 0 after the whole\n"
-    "reference, 3 after a fault, 128+N on signal N, 2 on bad usage or a refused\n"
-    "session.\n"
+    "monotonic clock. The controller options are those of 'fes control' but\n"
+    "--delay, --noise and --dt (they are fes plant's); a current above --i-max\n"
+    "is never commanded. Stimulation goes to zero at once (a zero-current\n"
+    "command, then stop) on any doubt: no fresh sample within --watchdog ms, a\n"
+    "malformed or non-finite line, a lost peer, SIGINT or SIGTERM. Exit 0 after\n"
+    "the whole reference, 3 after a fault, 128+N on signal N, 2 on bad usage or a\n"
+    "refused session.\n"
     "\n"
     "  --gains G         KP,KI,KD or a JSON file with Kp, Ki, Kd\n"
     "  --ref REF         reference force (V@D,... or file:PATH), as fes control\n"
@@ -86,6 +86,36 @@ static const char usage[] =
     "             --token-file tok -o run.csv --json run.json\n";
 
 #define DEFAULT_WATCHDOG_MS 50.0
+
+/* The usage, with the loop options but the three that are the plant's (an
+ * option's help is its line and the deeper-indented lines after it). */
+static void print_usage(void)
+{
+    static const char *const plants[] = {"  --delay ", "  --noise ", "  --dt "};
+    char loop[4096];
+    size_t n = 0;
+    int skip = 0;
+    if (strlen(cli_loop_help) >= sizeof loop) {
+        printf(usage, cli_loop_help, rt_link_help);
+        return;
+    }
+    for (const char *p = cli_loop_help; *p;) {
+        const char *e = strchr(p, '\n');
+        size_t len = e ? (size_t)(e - p) + 1 : strlen(p);
+        if (strncmp(p, "  --", 4) == 0) {
+            skip = 0;
+            for (size_t i = 0; i < sizeof plants / sizeof plants[0]; i++)
+                skip |= strncmp(p, plants[i], strlen(plants[i])) == 0;
+        }
+        if (!skip) {
+            memcpy(loop + n, p, len);
+            n += len;
+        }
+        p += len;
+    }
+    loop[n] = '\0';
+    printf(usage, loop, rt_link_help);
+}
 
 /* The newest force sample. */
 typedef struct sample {
@@ -637,7 +667,7 @@ int cmd_run(int argc, char **argv)
             break;
         case 'o': out = optarg; break;
         case 'j': json = optarg; break;
-        case 'h': printf(usage, cli_loop_help, rt_link_help); return FES_EXIT_OK;
+        case 'h': print_usage(); return FES_EXIT_OK;
         default: goto cleanup;
         }
     }

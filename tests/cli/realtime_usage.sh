@@ -58,6 +58,9 @@ expect_ok "$FES" run --help
 for o in --watchdog --hold --guard --listen --connect --stdio --token-file --speed --gains --ref --anti-windup; do
   grep -q -- "$o" out.txt || fail "fes run --help lacks $o"
 done
+for o in --noise --delay --dt; do
+  grep -q -- "^  $o " out.txt && fail "fes run --help lists $o, which is the plant's"
+done
 expect_ok "$FES" plant --help
 for o in --rate --noise --delay --loss --late-max --listen --token-file --speed --pulses; do
   grep -q -- "$o" out.txt || fail "fes plant --help lacks $o"
