@@ -102,6 +102,7 @@ col() { head -1 "$1" | tr ',' '\n' | grep -nx -- "$2" | cut -d: -f1; }
 # process whose command line names this test's scratch directory.
 check_no_strays() {
   local kids strays
+  command -v pgrep >/dev/null || { fail "pgrep is missing (procps): cannot check for strays"; return; }
   # (the command substitution is itself a child: leave it out)
   kids=$(me=$BASHPID; pgrep -P $$ | grep -vx "$me" | tr '\n' ' ')
   strays=$(pgrep -f -- "$SCRATCH" | tr '\n' ' ')
