@@ -463,11 +463,13 @@ static int open_session(ctl *x, double *rate_hz, double *plant_i_max)
         x->hold_ms = fmax(x->guard_ms, fmin(0.75 * x->ts_ms, 0.5 * l->ctl.period_ms));
     memset(&m, 0, sizeof m);
     m.kind = FES_PROTO_START;
+    /* Taken before the write: the plant cannot start its clock sooner, even
+     * if this process is preempted right after the write. */
+    x->start_ns = rt_now_ns();
     if (rt_conn_send(x->c, &m, 1000) < 0) {
         cli_msg(x->cmd, "cannot start the session: %s", strerror(errno));
         return FES_EXIT_STOPPED;
     }
-    x->start_ns = rt_now_ns();
     x->t0 = INT64_MAX;
     x->fresh_ns = x->start_ns;
     return 0;
