@@ -10,7 +10,6 @@
  * SPDX-License-Identifier: MIT
  */
 #define _POSIX_C_SOURCE 200809L /* strnlen */
-#include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -134,42 +133,59 @@ static int number_grammar(field f)
     return i == n;
 }
 
-/* A finite number in [lo, hi] (lo_open: lo excluded). */
-static int get_real(field f, unsigned idx, const char *name, double lo, int lo_open, double hi,
-                    double *out, fes_proto_error *err)
+/* A numeric field: its name in messages and its range, written once for
+ * the parser and the encoder. */
+typedef struct num_field {
+    const char *name;
+    double lo, hi; /* the range: [lo, hi], or (lo, hi] when lo_open */
+    int lo_open;
+    int optional; /* `-` (NaN) allowed */
+} num_field;
+
+static const num_field F_PERIOD = {"period", 0, FES_PROTO_PERIOD_MAX_MS, 1, 0};
+static const num_field F_LIMIT = {"current limit", 0, FES_PROTO_CURRENT_MAX_MA, 1, 0};
+static const num_field F_VPM = {"volts per mA", 0, FES_PROTO_VPM_MAX, 1, 1};
+static const num_field F_SPEED = {"speed", 0, FES_PROTO_SPEED_MAX, 1, 0};
+static const num_field F_RATE = {"sample rate", 0, FES_PROTO_RATE_MAX_HZ, 1, 0};
+static const num_field F_TIME = {"time", 0, FES_PROTO_T_MAX_MS, 0, 0};
+static const num_field F_FORCE = {"force", -FES_PROTO_FORCE_MAX_N, FES_PROTO_FORCE_MAX_N, 0, 0};
+static const num_field F_CURRENT = {"current", 0, FES_PROTO_CURRENT_MAX_MA, 0, 0};
+static const num_field F_VOLTAGE = {"voltage", 0, FES_PROTO_VOLTAGE_MAX_V, 0, 1};
+
+static int in_range(const num_field *d, double v)
 {
-    if (is_nonfinite_text(f))
-        return fail(err, FES_PROTO_NONFINITE, idx, "%s '%.*s' is not finite", name, Q(f));
-    if (f.n > FES_PROTO_NUMBER_MAX)
-        return fail(err, FES_PROTO_TOO_LONG, idx, "%s '%.*s...' is longer than %u characters", name,
-                    Q(f), FES_PROTO_NUMBER_MAX);
-    if (!number_grammar(f))
-        return fail(err, FES_PROTO_NUMBER, idx, "%s '%.*s' is not a number", name, Q(f));
-    char buf[FES_PROTO_NUMBER_MAX + 1];
-    memcpy(buf, f.s, f.n);
-    buf[f.n] = '\0';
-    errno = 0;
-    double v = strtod(buf, NULL);
-    /* Underflow (1e-400) reads as a tiny or zero value, which is what it
-     * means; overflow reads as inf and is refused below. */
-    if (!isfinite(v))
-        return fail(err, FES_PROTO_RANGE, idx, "%s '%.*s' overflows a double", name, Q(f));
-    if ((lo_open ? !(v > lo) : !(v >= lo)) || !(v <= hi))
-        return fail(err, FES_PROTO_RANGE, idx, "%s %.*s is outside %s%g, %g]", name, Q(f),
-                    lo_open ? "(" : "[", lo, hi);
-    *out = v;
-    return FES_OK;
+    if (isnan(v))
+        return d->optional;
+    return isfinite(v) && (d->lo_open ? v > d->lo : v >= d->lo) && v <= d->hi;
 }
 
-/* A real, or `-` for none (NaN). */
-static int get_optional_real(field f, unsigned idx, const char *name, double lo, int lo_open,
-                             double hi, double *out, fes_proto_error *err)
+/* Field idx as the number d describes (NaN for an optional `-`). */
+static int get_num(field f, unsigned idx, const num_field *d, double *out, fes_proto_error *err)
 {
-    if (f.n == 1 && f.s[0] == '-') {
+    if (d->optional && f.n == 1 && f.s[0] == '-') {
         *out = FES_NAN;
         return FES_OK;
     }
-    return get_real(f, idx, name, lo, lo_open, hi, out, err);
+    if (is_nonfinite_text(f))
+        return fail(err, FES_PROTO_NONFINITE, idx, "%s '%.*s' is not finite", d->name, Q(f));
+    if (f.n > FES_PROTO_NUMBER_MAX)
+        return fail(err, FES_PROTO_TOO_LONG, idx, "%s '%.*s...' is longer than %u characters",
+                    d->name, Q(f), FES_PROTO_NUMBER_MAX);
+    if (!number_grammar(f))
+        return fail(err, FES_PROTO_NUMBER, idx, "%s '%.*s' is not a number", d->name, Q(f));
+    char buf[FES_PROTO_NUMBER_MAX + 1];
+    memcpy(buf, f.s, f.n);
+    buf[f.n] = '\0';
+    double v = strtod(buf, NULL);
+    /* Underflow (1e-400) reads as a tiny or zero value, which is what it
+     * means; overflow reads as inf and is refused. */
+    if (!isfinite(v))
+        return fail(err, FES_PROTO_RANGE, idx, "%s '%.*s' overflows a double", d->name, Q(f));
+    if (!in_range(d, v))
+        return fail(err, FES_PROTO_RANGE, idx, "%s %.*s is outside %s%g, %g]", d->name, Q(f),
+                    d->lo_open ? "(" : "[", d->lo, d->hi);
+    *out = v;
+    return FES_OK;
 }
 
 /* An unsigned integer in [0, hi]: decimal digits only. */
@@ -341,39 +357,30 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
         break;
     }
     case FES_PROTO_CONFIG:
-        if ((rc = get_real(f[1], 2, "period", 0, 1, FES_PROTO_PERIOD_MAX_MS, &m->u.config.period_ms,
-                           err)) < 0 ||
-            (rc = get_real(f[2], 3, "current limit", 0, 1, FES_PROTO_CURRENT_MAX_MA,
-                           &m->u.config.i_max_ma, err)) < 0 ||
-            (rc = get_optional_real(f[3], 4, "volts per mA", 0, 1, FES_PROTO_VPM_MAX,
-                                    &m->u.config.volts_per_ma, err)) < 0 ||
-            (rc = get_real(f[4], 5, "speed", 0, 1, FES_PROTO_SPEED_MAX, &m->u.config.speed, err)) <
-                0)
+        if ((rc = get_num(f[1], 2, &F_PERIOD, &m->u.config.period_ms, err)) < 0 ||
+            (rc = get_num(f[2], 3, &F_LIMIT, &m->u.config.i_max_ma, err)) < 0 ||
+            (rc = get_num(f[3], 4, &F_VPM, &m->u.config.volts_per_ma, err)) < 0 ||
+            (rc = get_num(f[4], 5, &F_SPEED, &m->u.config.speed, err)) < 0)
             return rc;
         break;
     case FES_PROTO_READY:
-        if ((rc = get_real(f[1], 2, "sample rate", 0, 1, FES_PROTO_RATE_MAX_HZ, &m->u.ready.rate_hz,
-                           err)) < 0 ||
-            (rc = get_real(f[2], 3, "current limit", 0, 1, FES_PROTO_CURRENT_MAX_MA,
-                           &m->u.ready.i_max_ma, err)) < 0)
+        if ((rc = get_num(f[1], 2, &F_RATE, &m->u.ready.rate_hz, err)) < 0 ||
+            (rc = get_num(f[2], 3, &F_LIMIT, &m->u.ready.i_max_ma, err)) < 0)
             return rc;
         break;
     case FES_PROTO_START: break;
     case FES_PROTO_FORCE:
-        if ((rc = get_real(f[1], 2, "time", 0, 0, FES_PROTO_T_MAX_MS, &m->u.force.t_ms, err)) < 0 ||
-            (rc = get_real(f[2], 3, "force", -FES_PROTO_FORCE_MAX_N, 0, FES_PROTO_FORCE_MAX_N,
-                           &m->u.force.force_n, err)) < 0 ||
+        if ((rc = get_num(f[1], 2, &F_TIME, &m->u.force.t_ms, err)) < 0 ||
+            (rc = get_num(f[2], 3, &F_FORCE, &m->u.force.force_n, err)) < 0 ||
             (rc = get_uint(f[3], 4, "sequence number", FES_PROTO_SEQ_MAX, &m->u.force.seq, err)) <
                 0)
             return rc;
         break;
     case FES_PROTO_PULSE: {
         if ((rc = get_uint(f[1], 2, "pulse number", FES_PROTO_SEQ_MAX, &m->u.pulse.k, err)) < 0 ||
-            (rc = get_real(f[2], 3, "time", 0, 0, FES_PROTO_T_MAX_MS, &m->u.pulse.t_ms, err)) < 0 ||
-            (rc = get_real(f[3], 4, "current", 0, 0, FES_PROTO_CURRENT_MAX_MA,
-                           &m->u.pulse.current_ma, err)) < 0 ||
-            (rc = get_optional_real(f[4], 5, "voltage", 0, 0, FES_PROTO_VOLTAGE_MAX_V,
-                                    &m->u.pulse.voltage_v, err)) < 0)
+            (rc = get_num(f[2], 3, &F_TIME, &m->u.pulse.t_ms, err)) < 0 ||
+            (rc = get_num(f[3], 4, &F_CURRENT, &m->u.pulse.current_ma, err)) < 0 ||
+            (rc = get_num(f[4], 5, &F_VOLTAGE, &m->u.pulse.voltage_v, err)) < 0)
             return rc;
         if (f[5].n != 1 || (f[5].s[0] != '0' && f[5].s[0] != '1'))
             return fail(err, FES_PROTO_VALUE, 6, "trigger '%.*s' is not 0 or 1", Q(f[5]));
@@ -419,18 +426,20 @@ static int bad(fes_proto_error *err, unsigned idx, const char *fmt, ...)
     return FES_FAIL(FES_EINVAL);
 }
 
-static int ok_real(double v, double lo, int lo_open, double hi)
+/* Append field idx, the number v that d describes, as "%.17g" (or "-" for
+ * an optional NaN) to the line being built in tmp[0..*n); refuse a value
+ * the parser would refuse. */
+static int put_num(char *tmp, size_t cap, size_t *n, unsigned idx, const num_field *d, double v,
+                   fes_proto_error *err)
 {
-    return isfinite(v) && (lo_open ? v > lo : v >= lo) && v <= hi;
-}
-
-/* Append "%.17g" or "-" (NaN) to the line. */
-static void put_real(char *tmp, size_t cap, size_t *n, double v)
-{
+    if (!in_range(d, v))
+        return bad(err, idx, "%s %g is outside %s%g, %g]%s", d->name, v, d->lo_open ? "(" : "[",
+                   d->lo, d->hi, d->optional ? " (NaN for none)" : "");
     int w =
         isnan(v) ? snprintf(tmp + *n, cap - *n, " -") : snprintf(tmp + *n, cap - *n, " %.17g", v);
     if (w > 0)
         *n += (size_t)w;
+    return FES_OK;
 }
 
 int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_error *err)
@@ -440,6 +449,7 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
     char tmp[2 * FES_PROTO_LINE_MAX];
     size_t n = 0;
     const size_t tc = sizeof tmp;
+    int rc;
     if (!(m->kind >= FES_PROTO_HELLO && m->kind <= FES_PROTO_ERROR))
         return bad(err, 1, "unknown message kind %d", (int)m->kind);
     n = (size_t)snprintf(tmp, tc, "%s", kind_names[m->kind]);
@@ -457,69 +467,40 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
                               fes_proto_role_name((int)m->u.hello.role), tl ? tok : "-");
         break;
     }
-    case FES_PROTO_CONFIG: {
-        const double v = m->u.config.volts_per_ma;
-        if (!ok_real(m->u.config.period_ms, 0, 1, FES_PROTO_PERIOD_MAX_MS))
-            return bad(err, 2, "period %g ms is outside (0, %g]", m->u.config.period_ms,
-                       FES_PROTO_PERIOD_MAX_MS);
-        if (!ok_real(m->u.config.i_max_ma, 0, 1, FES_PROTO_CURRENT_MAX_MA))
-            return bad(err, 3, "current limit %g mA is outside (0, %g]", m->u.config.i_max_ma,
-                       FES_PROTO_CURRENT_MAX_MA);
-        if (!isnan(v) && !ok_real(v, 0, 1, FES_PROTO_VPM_MAX))
-            return bad(err, 4, "volts per mA %g is outside (0, %g]", v, FES_PROTO_VPM_MAX);
-        if (!ok_real(m->u.config.speed, 0, 1, FES_PROTO_SPEED_MAX))
-            return bad(err, 5, "speed %g is outside (0, %g]", m->u.config.speed,
-                       FES_PROTO_SPEED_MAX);
-        put_real(tmp, tc, &n, m->u.config.period_ms);
-        put_real(tmp, tc, &n, m->u.config.i_max_ma);
-        put_real(tmp, tc, &n, v);
-        put_real(tmp, tc, &n, m->u.config.speed);
+    case FES_PROTO_CONFIG:
+        if ((rc = put_num(tmp, tc, &n, 2, &F_PERIOD, m->u.config.period_ms, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 3, &F_LIMIT, m->u.config.i_max_ma, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 4, &F_VPM, m->u.config.volts_per_ma, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 5, &F_SPEED, m->u.config.speed, err)) < 0)
+            return rc;
         break;
-    }
     case FES_PROTO_READY:
-        if (!ok_real(m->u.ready.rate_hz, 0, 1, FES_PROTO_RATE_MAX_HZ))
-            return bad(err, 2, "sample rate %g Hz is outside (0, %g]", m->u.ready.rate_hz,
-                       FES_PROTO_RATE_MAX_HZ);
-        if (!ok_real(m->u.ready.i_max_ma, 0, 1, FES_PROTO_CURRENT_MAX_MA))
-            return bad(err, 3, "current limit %g mA is outside (0, %g]", m->u.ready.i_max_ma,
-                       FES_PROTO_CURRENT_MAX_MA);
-        put_real(tmp, tc, &n, m->u.ready.rate_hz);
-        put_real(tmp, tc, &n, m->u.ready.i_max_ma);
+        if ((rc = put_num(tmp, tc, &n, 2, &F_RATE, m->u.ready.rate_hz, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 3, &F_LIMIT, m->u.ready.i_max_ma, err)) < 0)
+            return rc;
         break;
     case FES_PROTO_START: break;
     case FES_PROTO_FORCE:
-        if (!ok_real(m->u.force.t_ms, 0, 0, FES_PROTO_T_MAX_MS))
-            return bad(err, 2, "time %g ms is outside [0, %g]", m->u.force.t_ms,
-                       FES_PROTO_T_MAX_MS);
-        if (!ok_real(m->u.force.force_n, -FES_PROTO_FORCE_MAX_N, 0, FES_PROTO_FORCE_MAX_N))
-            return bad(err, 3, "force %g N is not finite or beyond %g", m->u.force.force_n,
-                       FES_PROTO_FORCE_MAX_N);
         if (m->u.force.seq > FES_PROTO_SEQ_MAX)
             return bad(err, 4, "sequence number above 2^53");
-        put_real(tmp, tc, &n, m->u.force.t_ms);
-        put_real(tmp, tc, &n, m->u.force.force_n);
+        if ((rc = put_num(tmp, tc, &n, 2, &F_TIME, m->u.force.t_ms, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 3, &F_FORCE, m->u.force.force_n, err)) < 0)
+            return rc;
         n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.force.seq);
         break;
     case FES_PROTO_PULSE: {
-        const double v = m->u.pulse.voltage_v;
+        const double i = m->u.pulse.current_ma, v = m->u.pulse.voltage_v;
         if (m->u.pulse.k > FES_PROTO_SEQ_MAX)
             return bad(err, 2, "pulse number above 2^53");
-        if (!ok_real(m->u.pulse.t_ms, 0, 0, FES_PROTO_T_MAX_MS))
-            return bad(err, 3, "time %g ms is outside [0, %g]", m->u.pulse.t_ms,
-                       FES_PROTO_T_MAX_MS);
-        if (!ok_real(m->u.pulse.current_ma, 0, 0, FES_PROTO_CURRENT_MAX_MA))
-            return bad(err, 4, "current %g mA is outside [0, %g]", m->u.pulse.current_ma,
-                       FES_PROTO_CURRENT_MAX_MA);
-        if (!isnan(v) && !ok_real(v, 0, 0, FES_PROTO_VOLTAGE_MAX_V))
-            return bad(err, 5, "voltage %g V is outside [0, %g]", v, FES_PROTO_VOLTAGE_MAX_V);
         if (m->u.pulse.trigger != 0 && m->u.pulse.trigger != 1)
             return bad(err, 6, "trigger %d is not 0 or 1", m->u.pulse.trigger);
-        if (!m->u.pulse.trigger && (m->u.pulse.current_ma != 0 || !(isnan(v) || v == 0)))
+        if (!m->u.pulse.trigger && (i != 0 || !(isnan(v) || v == 0)))
             return bad(err, 4, "a command with trigger 0 must have zero current and voltage");
         n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.pulse.k);
-        put_real(tmp, tc, &n, m->u.pulse.t_ms);
-        put_real(tmp, tc, &n, m->u.pulse.current_ma);
-        put_real(tmp, tc, &n, v);
+        if ((rc = put_num(tmp, tc, &n, 3, &F_TIME, m->u.pulse.t_ms, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 4, &F_CURRENT, i, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 5, &F_VOLTAGE, v, err)) < 0)
+            return rc;
         n += (size_t)snprintf(tmp + n, tc - n, " %d", m->u.pulse.trigger);
         break;
     }
