@@ -123,8 +123,27 @@ int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t 
     return 0;
 }
 
+/* Two long options with one value would silently act as each other (shared
+ * option tables make that easy): refuse to run such a command at all. */
+static int duplicate_values(const cli_opts *o)
+{
+    for (const struct option *a = o->longopts; a && a->name; a++)
+        for (const struct option *b = a + 1; b->name; b++)
+            if (a->val == b->val && a->flag == NULL && b->flag == NULL) {
+                cli_msg(o->cmd, "internal error: options --%s and --%s share a value", a->name,
+                        b->name);
+                return 1;
+            }
+    return 0;
+}
+
 int cli_getopt(cli_opts *o, int argc, char **argv)
 {
+    if (!o->checked) {
+        o->checked = 1;
+        if (duplicate_values(o))
+            return '?';
+    }
     opterr = 0;
     int idx = -1;
     int c = getopt_long(argc, argv, o->shortopts, o->longopts, &idx);

@@ -15,6 +15,9 @@
 
 /* Exit codes (DESIGN.md section 4). */
 enum { FES_EXIT_OK = 0, FES_EXIT_FAIL = 1, FES_EXIT_USAGE = 2 };
+/* fes run / fes plant: a session that started was stopped safely by a fault
+ * (watchdog, lost peer, malformed line); 128 + N after signal N. */
+enum { FES_EXIT_STOPPED = 3 };
 
 struct fes_cmd {
     const char *name;
@@ -30,6 +33,8 @@ int cmd_control(int argc, char **argv);
 int cmd_tune(int argc, char **argv);
 int cmd_paper(int argc, char **argv);
 int cmd_study(int argc, char **argv);
+int cmd_run(int argc, char **argv);
+int cmd_plant(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" to stderr. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -67,6 +72,7 @@ typedef struct cli_opts {
     const struct option *longopts;
     const char *repeatable;
     unsigned char seen[256];
+    int checked; /* the table was checked for duplicate values */
 } cli_opts;
 
 int cli_getopt(cli_opts *o, int argc, char **argv);

@@ -119,7 +119,7 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
     case 'X': ok = cli_double_min(cmd, "--i-max", arg, 0, 0, "mA", &l->i_max_ma); break;
     case 'W': ok = pick(cmd, "--anti-windup", arg, aw_names, 3, &l->anti_windup); break;
     case 'D': ok = pick(cmd, "--derivative", arg, der_names, 2, &l->derivative); break;
-    case 'G': ok = pick(cmd, "--integral", arg, int_names, 2, &l->integral); break;
+    case CLI_OPT_INTEGRAL: ok = pick(cmd, "--integral", arg, int_names, 2, &l->integral); break;
     case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
     case 'S':
         ok = cli_size(cmd, "--soft-start", arg, 0, FES_TRAIN_MAX_PULSES, &l->soft_start);

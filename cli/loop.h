@@ -18,13 +18,17 @@
 
 /* The long options of the loop, to splice into a command's table. The
  * command's own options must use other val characters. */
+/* Option values of the shared loop options that are not letters, so that
+ * a command's own letters cannot collide with them. */
+#define CLI_OPT_INTEGRAL 200
+
 #define CLI_LOOP_LONGOPTS                                                                   \
     {"model", required_argument, NULL, 'm'}, {"period", required_argument, NULL, 'P'},     \
         {"alpha-max", required_argument, NULL, 'A'},                                       \
         {"alpha-min", required_argument, NULL, 'a'},                                       \
         {"anti-windup", required_argument, NULL, 'W'}, {"kb", required_argument, NULL, 'k'}, \
         {"derivative", required_argument, NULL, 'D'},                                      \
-        {"integral", required_argument, NULL, 'G'},                                        \
+        {"integral", required_argument, NULL, CLI_OPT_INTEGRAL},                           \
         {"i-ident", required_argument, NULL, 'I'}, {"i-max", required_argument, NULL, 'X'}, \
         {"rate-max", required_argument, NULL, 'R'},                                        \
         {"soft-start", required_argument, NULL, 'S'},                                      \
@@ -81,6 +85,15 @@ void *cli_json_num(double x);
 /* Serialise json (json_t *) into an open output, as fes_json_write_file
  * does. Returns 0, or -1 when out of memory. */
 int cli_json_put(fes_ofile *of, const void *json);
+
+/* --gains: KP,KI,KD or a JSON file with Kp, Ki, Kd (in cmd_control.c).
+ * Prints the error and returns -1, or 0. */
+int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out);
+
+/* Two of the n output paths must not be the same file, nor both standard
+ * output (a device may take several). Prints the error and returns -1, or 0. */
+int cli_distinct_outputs(const char *cmd, const char *const *paths, const char *const *names,
+                         int n);
 
 /* Name of an anti-windup mode / derivative mode / integral / fault, for
  * messages and JSON. */

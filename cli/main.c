@@ -19,6 +19,8 @@ static const struct fes_cmd commands[] = {
     {"control", cmd_control, "run a closed-loop PID simulation"},
     {"paper", cmd_paper, "reproduce the paper end to end (report, figures)"},
     {"study", cmd_study, "fatigue, robustness and fatigue identification, in one seeded run"},
+    {"run", cmd_run, "run the closed loop in real time against a plant process"},
+    {"plant", cmd_plant, "serve the muscle model as a real-time device"},
     {"help", cmd_help, "show help for a command"},
 };
 
