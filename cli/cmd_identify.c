@@ -47,6 +47,9 @@ static const char usage[] =
     "  --space log|linear  PSO search space (default log; linear with --pso paper)\n"
     "  --threads N     threads evaluating the swarm (default: all cores)\n"
     "  --dt MS         largest simulation step (default: as fes simulate)\n"
+    "  --fresh-ms MS   with fatigue rates free beside other parameters: fit the\n"
+    "                  others on the first MS ms first (default 2000; 0 searches\n"
+    "                  every parameter at once on every sample)\n"
     "  --json FILE     write every result (reads back as --model)\n"
     "  -q, --quiet     no summary on standard output\n"
     "\n"
@@ -156,9 +159,14 @@ static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
     return 0;
 }
 
+/* A params object that reads back as a model: the base parameters, and the
+ * fatigue and recruitment blocks nested when the model has them. */
 static json_t *params_json(const fes_params *p)
 {
-    return (json_t *)fes_params_to_json(p);
+    json_t *o = (json_t *)fes_params_to_json(p);
+    if (o)
+        fes_params_extensions_to_json(p, o);
+    return o;
 }
 
 static const char *flag_names[] = {"at_bound", "large_se", "correlated", "undetermined"};
@@ -180,6 +188,7 @@ int cmd_identify(int argc, char **argv)
         {"refine", required_argument, NULL, 'R'},
         {"space", required_argument, NULL, 'x'},
         {"threads", required_argument, NULL, 'j'},
+        {"fresh-ms", required_argument, NULL, 'E'},
         {"dt", required_argument, NULL, 'd'},
         {"json", required_argument, NULL, 'J'},
         {"quiet", no_argument, NULL, 'q'},
@@ -245,6 +254,10 @@ int cmd_identify(int argc, char **argv)
                 cli_msg(cmd, "--refine: '%s' is not lm or none", optarg);
                 goto cleanup;
             }
+            break;
+        case 'E':
+            if (cli_double_min(cmd, "--fresh-ms", optarg, 0, 1, "ms", &fo.fresh_ms) < 0)
+                goto cleanup;
             break;
         case 'j':
             if (cli_size(cmd, "--threads", optarg, 0, 1024, &sz) < 0)
@@ -394,6 +407,10 @@ int cmd_identify(int argc, char **argv)
             printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_param_names[i],
                    fes_params_get(&res.params, i), "", "", "", fes_param_units[i], why);
         }
+        if (res.staged)
+            printf("staged fatigue fit: the force parameters first on the first %.9g ms of "
+                   "each recording, then every parameter on every sample\n",
+                   fo.fresh_ms);
         printf("G = %.7g N^2 (RMSE %.4g N); runs: G mean %.4g, sd %.3g; %zu evaluations in "
                "%.3f s\n",
                res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);
@@ -414,12 +431,13 @@ int cmd_identify(int argc, char **argv)
         json_object_set_new(root, "data", data);
         json_object_set_new(
             root, "method",
-            json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:s,s:I,s:f}", "pso",
+            json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:s,s:I,s:f,s:b,s:o}", "pso",
                       fes_pso_variant_name(fo.variant), "swarm", (json_int_t)fo.swarm, "iters",
                       (json_int_t)fo.iters, "runs", (json_int_t)fo.runs, "seed",
                       (json_int_t)fo.seed, "refine", fo.refine_lm ? "lm" : "none", "space",
                       fo.space == FES_FIT_SPACE_LOG ? "log" : "linear", "evaluations",
-                      (json_int_t)res.evals, "seconds", seconds));
+                      (json_int_t)res.evals, "seconds", seconds, "staged", res.staged,
+                      "fresh_ms", res.staged ? json_real(fo.fresh_ms) : json_null()));
         json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
                *jflags = json_object(), *jcorr = json_object(), *jsd = json_object();
         for (size_t k = 0; k < res.nfree; k++) {
@@ -440,7 +458,7 @@ int cmd_identify(int argc, char **argv)
         }
         json_object_set_new(root, "free", jfree);
         json_object_set_new(root, "bounds", jb);
-        json_object_set_new(root, "params", params_json(&res.params));
+        json_object_set_new(root, "params", (json_t *)fes_params_to_json(&res.params));
         fes_params_extensions_to_json(&res.params, root);
         if (rec.baseline == CLI_BASELINE_FIT)
             json_object_set_new(root, "offset_n", num(res.offset_n));

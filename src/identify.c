@@ -1055,8 +1055,11 @@ int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_er
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "%zu samples cannot determine %zu parameters", id->n_samples,
                              id->nfree);
-    if (is_staged(id, o))
-        return fit_staged(id, o, res, err);
+    if (is_staged(id, o)) {
+        int rc = fit_staged(id, o, res, err);
+        res->staged = 1;
+        return rc;
+    }
     return fit_plain(id, o, res, err);
 }
 

@@ -260,6 +260,7 @@ typedef struct fes_fit_result {
     double G_mean;               /* [N^2] mean of the runs' G */
     double G_sd;                 /* [N^2] sample sd of the runs' G */
     size_t evals;                /* objective evaluations in all */
+    int staged;                  /* 1 if this was a staged fatigue fit */
 } fes_fit_result;
 
 /**
