@@ -337,6 +337,9 @@ int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load, v
                     fes_error *err)
 {
     if (!spec || !*spec) {
+        /* Like every other failure: the caller gets an empty train, not
+         * the pulses of an earlier call. */
+        fes_train_clear(tr);
         fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "empty train spec");
         return FES_EPARSE;
     }
