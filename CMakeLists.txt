@@ -13,6 +13,7 @@ option(FES_BUILD_CLI "build the fes command" ON)
 option(FES_WERROR "treat warnings as errors" OFF)
 option(FES_OPENMP "evaluate PSO swarms in parallel with OpenMP" ON)
 set(FES_SANITIZE "" CACHE STRING "sanitizers, e.g. address,undefined")
+option(FES_FUZZ "build the libFuzzer harnesses in fuzz/ (clang; see make fuzz)" OFF)
 
 include(GNUInstallDirs)
 
@@ -27,6 +28,10 @@ if(FES_SANITIZE)
   add_compile_options(-fsanitize=${FES_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${FES_SANITIZE})
+endif()
+if(FES_FUZZ)
+  # Coverage feedback for the fuzzers from the library's code too.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(PkgConfig REQUIRED)
@@ -81,6 +86,21 @@ foreach(src ${FES_BENCHES})
                         ${PROJECT_BINARY_DIR}/bench)
 endforeach()
 
+# ---- fuzz harnesses: fuzz_<target>, run by scripts/fuzz.sh ----
+if(FES_FUZZ)
+  foreach(target spec csv json)
+    add_executable(fuzz_${target} ${PROJECT_SOURCE_DIR}/fuzz/fuzz_${target}.c
+                   ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_abort.c)
+    target_include_directories(fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/src
+                                                      ${PROJECT_SOURCE_DIR}/fuzz)
+    target_compile_options(fuzz_${target} PRIVATE ${FES_WARNINGS} -fsanitize=fuzzer)
+    target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+    target_link_libraries(fuzz_${target} PRIVATE fes)
+    set_target_properties(fuzz_${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                          ${PROJECT_BINARY_DIR}/fuzz)
+  endforeach()
+endif()
+
 # ---- tests ----
 if(FES_BUILD_TESTS)
   enable_testing()
@@ -105,6 +125,13 @@ if(FES_BUILD_TESTS)
     add_test(NAME ${name} COMMAND ${name})
     set_tests_properties(${name} PROPERTIES LABELS unit)
   endforeach()
+  # The fuzz harnesses' entry points, replaying fuzz/corpus and fuzz/regress.
+  target_sources(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz/fuzz_spec.c
+    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_csv.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_json.c
+    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c)
+  target_include_directories(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
+  target_compile_definitions(test_fuzz_regress PRIVATE FES_FUZZ_REPLAY=1
+                             FES_FUZZ_DIR="${PROJECT_SOURCE_DIR}/fuzz")
 
   # An independent reference solver for the CLI tests (rk8pd).
   add_executable(fes_refsim ${PROJECT_SOURCE_DIR}/tests/tools/refsim.c)

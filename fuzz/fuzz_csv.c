@@ -1,0 +1,183 @@
+/*
+ * fuzz_csv.c - libFuzzer target for the CSV reader: fes_csv_parse in both
+ * header modes, then the readers built on it, fes_series_read (a force
+ * recording) and fes_pulses_read (a pulse file, the SPEC `file:` loader),
+ * on the same bytes served from an in-memory file.
+ *
+ * Invariants: a table has 1..FES_CSV_MAX_COLS columns, >= 1 row, finite
+ * values, strictly increasing source lines within the text, and names that
+ * fes_table_column finds; the two header modes agree (where line 1 is a
+ * header under both, the tables are identical; where AUTO reads it as data,
+ * REQUIRED holds the same rows but the first); a series is >= 2 samples
+ * with strictly increasing finite times, taken from the REQUIRED table; a
+ * pulse file gives a valid train (fes_fuzz_check_train) with one pulse per
+ * row of the AUTO table, ending at its last pulse. Every failure sets a
+ * message naming the input. Nothing leaks.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fes/io.h"
+#include "fes_internal.h"
+#include "fuzz.h"
+
+#define NAME "fuzz.csv"
+
+/* Upper bound on the number of lines: every CR or LF may end one. */
+static size_t count_lines(const uint8_t *data, size_t size)
+{
+    size_t n = 1;
+    for (size_t i = 0; i < size; i++)
+        n += data[i] == '\n' || data[i] == '\r';
+    return n;
+}
+
+static void check_failure(int rc, const fes_error *err, const char *source)
+{
+    FUZZ_CHECK(rc < 0 && err->code == rc);
+    FUZZ_CHECK(err->msg[0] != '\0');
+    FUZZ_CHECK(strcmp(err->source, source) == 0);
+}
+
+static void check_table(const fes_table *t, fes_csv_header mode, size_t max_line)
+{
+    FUZZ_CHECK(t->ncols >= 1 && t->ncols <= FES_CSV_MAX_COLS);
+    FUZZ_CHECK(t->nrows >= 1);
+    FUZZ_CHECK(t->delim == ',' || t->delim == ';' || t->delim == '\t');
+    FUZZ_CHECK(t->has_header == 0 || t->has_header == 1);
+    FUZZ_CHECK(mode == FES_CSV_HEADER_AUTO || t->has_header);
+    for (size_t j = 0; j < t->ncols; j++) {
+        FUZZ_CHECK(t->names[j] != NULL);
+        if (!t->has_header) {
+            char nm[32];
+            snprintf(nm, sizeof nm, "%zu", j + 1);
+            FUZZ_CHECK(strcmp(t->names[j], nm) == 0);
+        }
+        int k = fes_table_column(t, t->names[j]);
+        FUZZ_CHECK(k >= 0 && (size_t)k <= j && strcmp(t->names[k], t->names[j]) == 0);
+        for (size_t i = 0; i < t->nrows; i++)
+            FUZZ_CHECK(isfinite(t->cols[j][i]));
+    }
+    for (size_t i = 0; i < t->nrows; i++) {
+        FUZZ_CHECK(t->lines[i] >= (t->has_header ? 2u : 1u) && t->lines[i] <= max_line);
+        FUZZ_CHECK(i == 0 || t->lines[i] > t->lines[i - 1]);
+    }
+}
+
+/* Rows [skip, nrows) of a equal rows [0, ...) of b, bit for bit. */
+static void check_same_rows(const fes_table *a, size_t skip, const fes_table *b)
+{
+    FUZZ_CHECK(a->ncols == b->ncols && a->nrows == b->nrows + skip && a->delim == b->delim);
+    for (size_t i = 0; i < b->nrows; i++) {
+        FUZZ_CHECK(a->lines[i + skip] == b->lines[i]);
+        for (size_t j = 0; j < a->ncols; j++)
+            FUZZ_CHECK(memcmp(&a->cols[j][i + skip], &b->cols[j][i], sizeof(double)) == 0);
+    }
+}
+
+static void check_series(const char *path, const fes_series_options *o, const fes_table *req)
+{
+    size_t live = fes_alloc_live();
+    static fes_series sentinel;
+    fes_series *s = &sentinel; /* not NULL: the reader must set it */
+    fes_error err;
+    fes_error_clear(&err);
+    int rc = fes_series_read(path, o, &s, &err);
+    if (rc < 0) {
+        check_failure(rc, &err, path);
+        FUZZ_CHECK(s == NULL);
+    } else {
+        /* A recording is a REQUIRED-header table with the two columns. */
+        FUZZ_CHECK(rc == FES_OK && s != NULL && req != NULL);
+        FUZZ_CHECK(s->n >= 2 && s->n == req->nrows);
+        FUZZ_CHECK(strcmp(s->name, path) == 0);
+        for (size_t i = 0; i < s->n; i++) {
+            FUZZ_CHECK(isfinite(s->t_ms[i]) && fabs(s->t_ms[i]) <= 10.0 * FES_TRAIN_MAX_MS);
+            FUZZ_CHECK(i == 0 || s->t_ms[i] > s->t_ms[i - 1]);
+            FUZZ_CHECK(isfinite(s->force_n[i]));
+        }
+        fes_series_free(s);
+    }
+    FUZZ_CHECK(fes_alloc_live() == live);
+}
+
+static void check_pulses(const char *path, const fes_table *autot)
+{
+    size_t live = fes_alloc_live();
+    fes_train *tr = fes_train_alloc();
+    FUZZ_CHECK(tr != NULL);
+    fes_error err;
+    fes_error_clear(&err);
+    int rc = fes_pulses_read(path, tr, NULL, &err);
+    if (rc < 0) {
+        check_failure(rc, &err, path);
+        FUZZ_CHECK(rc == FES_EPARSE || rc == FES_EINVAL);
+    } else {
+        FUZZ_CHECK(rc == FES_OK && autot != NULL);
+        fes_fuzz_check_train(tr);
+        FUZZ_CHECK(tr->n == autot->nrows);
+        FUZZ_CHECK(tr->end_ms == tr->t_ms[tr->n - 1]);
+    }
+    fes_train_free(tr);
+    FUZZ_CHECK(fes_alloc_live() == live);
+}
+
+static fes_table *parse_checked(const uint8_t *data, size_t size, fes_csv_header mode)
+{
+    static fes_table sentinel;
+    fes_table *t = &sentinel; /* not NULL: the parser must set it */
+    fes_error err;
+    fes_error_clear(&err);
+    int rc = fes_csv_parse((const char *)data, size, NAME, mode, &t, &err);
+    if (rc < 0) {
+        check_failure(rc, &err, NAME);
+        FUZZ_CHECK(rc == FES_EPARSE && t == NULL);
+        FUZZ_CHECK(err.line <= count_lines(data, size));
+        return NULL;
+    }
+    FUZZ_CHECK(rc == FES_OK && t != NULL);
+    check_table(t, mode, count_lines(data, size));
+    return t;
+}
+
+int fes_fuzz_csv(const uint8_t *data, size_t size)
+{
+    size_t live = fes_alloc_live();
+    fes_table *req = parse_checked(data, size, FES_CSV_HEADER_REQUIRED);
+    fes_table *autot = parse_checked(data, size, FES_CSV_HEADER_AUTO);
+    if (autot && autot->has_header) {
+        FUZZ_CHECK(req != NULL);
+        check_same_rows(autot, 0, req);
+        for (size_t j = 0; j < req->ncols; j++)
+            FUZZ_CHECK(strcmp(autot->names[j], req->names[j]) == 0);
+    } else if (autot) {
+        /* Line 1 was data: REQUIRED takes it for the header. */
+        FUZZ_CHECK((req != NULL) == (autot->nrows >= 2));
+        if (req)
+            check_same_rows(autot, 1, req);
+    }
+
+    const char *path = fes_fuzz_memfile(data, size);
+    check_series(path, NULL, req);
+    if (req && req->ncols >= 2) {
+        /* The first and last columns, in seconds for odd sizes: a choice
+         * that depends only on the input keeps the run reproducible. */
+        fes_series_options o;
+        fes_series_options_init(&o);
+        o.time_col = req->names[0];
+        o.force_col = req->names[req->ncols - 1];
+        o.time_scale = (size & 1) ? 1000.0 : 1.0;
+        check_series(path, &o, req);
+    }
+    check_pulses(path, autot);
+
+    fes_table_free(req);
+    fes_table_free(autot);
+    FUZZ_CHECK(fes_alloc_live() == live);
+    return 0;
+}
+
+FES_FUZZ_MAIN(fes_fuzz_csv)
