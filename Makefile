@@ -4,6 +4,7 @@ BUILD   ?= build
 JOBS    ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 PREFIX  ?= /usr/local
+FUZZ_SECONDS ?= 600
 
 .PHONY: all build deps configure test run bench install clean asan valgrind fuzz
 
@@ -41,6 +42,11 @@ asan: deps
 # Unit tests under valgrind memcheck (no leak, no invalid access).
 valgrind: build
 	bash scripts/valgrind.sh $(BUILD)
+
+# libFuzzer (clang, ASan + UBSan) on the SPEC, CSV and JSON readers, each
+# target for FUZZ_SECONDS; see docs/fuzzing.md.
+fuzz: deps
+	FUZZ_SECONDS=$(FUZZ_SECONDS) JOBS=$(JOBS) CMAKE_FLAGS="$(CMAKE_FLAGS)" bash scripts/fuzz.sh
 
 clean:
 	rm -rf $(BUILD) build-asan build-fuzz
