@@ -5,8 +5,10 @@
  * on the same bytes served from an in-memory file.
  *
  * Invariants: a table has 1..FES_CSV_MAX_COLS columns, >= 1 row, finite
- * values, strictly increasing source lines within the text, and names that
- * fes_table_column finds; the two header modes agree (where line 1 is a
+ * values, names that fes_table_column finds, and strictly increasing source
+ * line numbers that name lines with content (the first such line being the
+ * header or the first row); a failure's line number names the line at
+ * fault (the NUL byte's, the over-long one, or a line with content); the two header modes agree (where line 1 is a
  * header under both, the tables are identical; where AUTO reads it as data,
  * REQUIRED holds the same rows but the first); a series is >= 2 samples
  * with strictly increasing finite times, taken from the REQUIRED table; a
@@ -18,6 +20,7 @@
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "fes/io.h"
@@ -26,23 +29,96 @@
 
 #define NAME "fuzz.csv"
 
-/* Upper bound on the number of lines: every CR or LF may end one. */
-static size_t count_lines(const uint8_t *data, size_t size)
+/* The input and its lines as the reader numbers them (LF, CRLF or a lone
+ * CR ends a line; the last needs no end; a UTF-8 BOM is not part of line
+ * 1), so that the line numbers in a table or a message can be checked
+ * against the text they name. Line k (1-based) is [start[k-1], end[k-1]). */
+typedef struct input {
+    const uint8_t *data;
+    size_t size;
+    size_t n; /* lines */
+    size_t *start, *end;
+} input;
+
+static size_t scan_lines(const uint8_t *data, size_t size, input *in)
 {
-    size_t n = 1;
-    for (size_t i = 0; i < size; i++)
-        n += data[i] == '\n' || data[i] == '\r';
+    size_t p = 0, n = 0;
+    if (size >= 3 && data[0] == 0xEF && data[1] == 0xBB && data[2] == 0xBF)
+        p = 3;
+    while (p < size) {
+        size_t s = p;
+        while (p < size && data[p] != '\n' && data[p] != '\r')
+            p++;
+        if (in) {
+            in->start[n] = s;
+            in->end[n] = p;
+        }
+        n++;
+        if (p < size && data[p] == '\r')
+            p++;
+        if (p < size && data[p] == '\n')
+            p++;
+    }
     return n;
 }
 
-static void check_failure(int rc, const fes_error *err, const char *source)
+static void input_init(input *in, const uint8_t *data, size_t size)
+{
+    in->data = data;
+    in->size = size;
+    in->n = scan_lines(data, size, NULL);
+    in->start = malloc((in->n + 1) * sizeof *in->start);
+    in->end = malloc((in->n + 1) * sizeof *in->end);
+    FUZZ_CHECK(in->start && in->end);
+    scan_lines(data, size, in);
+}
+
+static void input_release(input *in)
+{
+    free(in->start);
+    free(in->end);
+}
+
+/* Line k holds a header or data: neither blank nor a '#' comment. */
+static int has_content(const input *in, size_t k)
+{
+    size_t p = in->start[k - 1], e = in->end[k - 1];
+    while (p < e && (in->data[p] == ' ' || in->data[p] == '\t'))
+        p++;
+    return p < e && in->data[p] != '#';
+}
+
+/* The first line with content (the header or first row), 0 if none. */
+static size_t first_content(const input *in)
+{
+    for (size_t k = 1; k <= in->n; k++)
+        if (has_content(in, k))
+            return k;
+    return 0;
+}
+
+/* A failure names the input and, where it gives a line, the line at fault:
+ * the one holding the first NUL, the over-long one, or one with content (a
+ * bad header or row). */
+static void check_failure(int rc, const fes_error *err, const char *source, const input *in)
 {
     FUZZ_CHECK(rc < 0 && err->code == rc);
     FUZZ_CHECK(err->msg[0] != '\0');
     FUZZ_CHECK(strcmp(err->source, source) == 0);
+    FUZZ_CHECK(err->line <= in->n);
+    const uint8_t *nul = memchr(in->data, '\0', in->size);
+    if (nul) {
+        size_t off = (size_t)(nul - in->data);
+        FUZZ_CHECK(err->line >= 1 && in->start[err->line - 1] <= off &&
+                   off < in->end[err->line - 1]);
+    } else if (err->line > 0 && strstr(err->msg, "longer than")) {
+        FUZZ_CHECK(in->end[err->line - 1] - in->start[err->line - 1] > FES_CSV_MAX_LINE);
+    } else if (err->line > 0) {
+        FUZZ_CHECK(has_content(in, err->line));
+    }
 }
 
-static void check_table(const fes_table *t, fes_csv_header mode, size_t max_line)
+static void check_table(const fes_table *t, fes_csv_header mode, const input *in)
 {
     FUZZ_CHECK(t->ncols >= 1 && t->ncols <= FES_CSV_MAX_COLS);
     FUZZ_CHECK(t->nrows >= 1);
@@ -61,8 +137,13 @@ static void check_table(const fes_table *t, fes_csv_header mode, size_t max_line
         for (size_t i = 0; i < t->nrows; i++)
             FUZZ_CHECK(isfinite(t->cols[j][i]));
     }
+    /* Rows name their own lines; the first content line is the header or
+     * the first row. */
+    size_t first = first_content(in);
+    FUZZ_CHECK(t->has_header ? t->lines[0] > first : t->lines[0] == first);
     for (size_t i = 0; i < t->nrows; i++) {
-        FUZZ_CHECK(t->lines[i] >= (t->has_header ? 2u : 1u) && t->lines[i] <= max_line);
+        FUZZ_CHECK(t->lines[i] >= 1 && t->lines[i] <= in->n);
+        FUZZ_CHECK(has_content(in, t->lines[i]));
         FUZZ_CHECK(i == 0 || t->lines[i] > t->lines[i - 1]);
     }
 }
@@ -78,7 +159,8 @@ static void check_same_rows(const fes_table *a, size_t skip, const fes_table *b)
     }
 }
 
-static void check_series(const char *path, const fes_series_options *o, const fes_table *req)
+static void check_series(const char *path, const fes_series_options *o, const fes_table *req,
+                         const input *in)
 {
     size_t live = fes_alloc_live();
     static fes_series sentinel;
@@ -87,7 +169,7 @@ static void check_series(const char *path, const fes_series_options *o, const fe
     fes_error_clear(&err);
     int rc = fes_series_read(path, o, &s, &err);
     if (rc < 0) {
-        check_failure(rc, &err, path);
+        check_failure(rc, &err, path, in);
         FUZZ_CHECK(s == NULL);
     } else {
         /* A recording is a REQUIRED-header table with the two columns. */
@@ -104,7 +186,7 @@ static void check_series(const char *path, const fes_series_options *o, const fe
     FUZZ_CHECK(fes_alloc_live() == live);
 }
 
-static void check_pulses(const char *path, const fes_table *autot)
+static void check_pulses(const char *path, const fes_table *autot, const input *in)
 {
     size_t live = fes_alloc_live();
     fes_train *tr = fes_train_alloc();
@@ -113,7 +195,7 @@ static void check_pulses(const char *path, const fes_table *autot)
     fes_error_clear(&err);
     int rc = fes_pulses_read(path, tr, NULL, &err);
     if (rc < 0) {
-        check_failure(rc, &err, path);
+        check_failure(rc, &err, path, in);
         FUZZ_CHECK(rc == FES_EPARSE || rc == FES_EINVAL);
     } else {
         FUZZ_CHECK(rc == FES_OK && autot != NULL);
@@ -125,29 +207,30 @@ static void check_pulses(const char *path, const fes_table *autot)
     FUZZ_CHECK(fes_alloc_live() == live);
 }
 
-static fes_table *parse_checked(const uint8_t *data, size_t size, fes_csv_header mode)
+static fes_table *parse_checked(const input *in, fes_csv_header mode)
 {
     static fes_table sentinel;
     fes_table *t = &sentinel; /* not NULL: the parser must set it */
     fes_error err;
     fes_error_clear(&err);
-    int rc = fes_csv_parse((const char *)data, size, NAME, mode, &t, &err);
+    int rc = fes_csv_parse((const char *)in->data, in->size, NAME, mode, &t, &err);
     if (rc < 0) {
-        check_failure(rc, &err, NAME);
+        check_failure(rc, &err, NAME, in);
         FUZZ_CHECK(rc == FES_EPARSE && t == NULL);
-        FUZZ_CHECK(err.line <= count_lines(data, size));
         return NULL;
     }
     FUZZ_CHECK(rc == FES_OK && t != NULL);
-    check_table(t, mode, count_lines(data, size));
+    check_table(t, mode, in);
     return t;
 }
 
 int fes_fuzz_csv(const uint8_t *data, size_t size)
 {
     size_t live = fes_alloc_live();
-    fes_table *req = parse_checked(data, size, FES_CSV_HEADER_REQUIRED);
-    fes_table *autot = parse_checked(data, size, FES_CSV_HEADER_AUTO);
+    input in;
+    input_init(&in, data, size);
+    fes_table *req = parse_checked(&in, FES_CSV_HEADER_REQUIRED);
+    fes_table *autot = parse_checked(&in, FES_CSV_HEADER_AUTO);
     if (autot && autot->has_header) {
         FUZZ_CHECK(req != NULL);
         check_same_rows(autot, 0, req);
@@ -161,7 +244,7 @@ int fes_fuzz_csv(const uint8_t *data, size_t size)
     }
 
     const char *path = fes_fuzz_memfile(data, size);
-    check_series(path, NULL, req);
+    check_series(path, NULL, req, &in);
     if (req && req->ncols >= 2) {
         /* The first and last columns, in seconds for odd sizes: a choice
          * that depends only on the input keeps the run reproducible. */
@@ -170,12 +253,13 @@ int fes_fuzz_csv(const uint8_t *data, size_t size)
         o.time_col = req->names[0];
         o.force_col = req->names[req->ncols - 1];
         o.time_scale = (size & 1) ? 1000.0 : 1.0;
-        check_series(path, &o, req);
+        check_series(path, &o, req, &in);
     }
-    check_pulses(path, autot);
+    check_pulses(path, autot, &in);
 
     fes_table_free(req);
     fes_table_free(autot);
+    input_release(&in);
     FUZZ_CHECK(fes_alloc_live() == live);
     return 0;
 }
