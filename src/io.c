@@ -388,6 +388,7 @@ int fes_csv_parse(const char *text, size_t len, const char *name, fes_csv_header
                 }
             }
             t->has_header = is_header;
+            t->header_line = is_header ? lineno : 0;
             if (is_header)
                 continue;
         }
@@ -484,10 +485,11 @@ static int missing_column(const fes_table *t, const char *path, const char *col,
 {
     char cols[256];
     list_columns(t, cols, sizeof cols);
+    /* The header need not be line 1: comments and blank lines may precede it. */
     if (!t->has_header)
-        return fes_error_set(err, FES_FAIL(FES_EPARSE), path, 1,
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), path, t->lines[0],
                              "no header line: expected column names such as '%s'", col);
-    return fes_error_set(err, FES_FAIL(FES_EPARSE), path, 1,
+    return fes_error_set(err, FES_FAIL(FES_EPARSE), path, t->header_line,
                          "no column '%s' (columns: %s); choose one with %s", col, cols, option);
 }
 
@@ -579,7 +581,7 @@ int fes_pulses_read(const char *path, fes_train *tr, void *ctx, fes_error *err)
             goto out;
         }
         if (ja >= 0 && jc >= 0) {
-            rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, 1,
+            rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, t->header_line,
                                "both 'alpha' and 'current_ma' columns: give one per pulse file");
             goto out;
         }

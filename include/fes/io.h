@@ -46,6 +46,7 @@ typedef struct fes_table {
     double **cols;   /* ncols arrays of nrows values */
     size_t *lines;   /* nrows source line numbers (1-based), for messages */
     int has_header;  /* 1 if the first non-comment line was a header */
+    size_t header_line; /* its source line (1-based), for messages; 0 if none */
     char delim;      /* the separator detected: ',', ';' or '\t' */
 } fes_table;
 
