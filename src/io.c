@@ -309,8 +309,10 @@ int fes_csv_parse(const char *text, size_t len, const char *name, fes_csv_header
     if (memchr(text, '\0', len)) {
         size_t line = 1;
         const char *nul = memchr(text, '\0', len);
+        /* Lines end as in the loop below: LF, CRLF or a lone CR. p[1]
+         * exists, since p < nul. */
         for (const char *p = text; p < nul; p++)
-            line += *p == '\n';
+            line += *p == '\n' || (*p == '\r' && p[1] != '\n');
         return fes_error_set(err, FES_FAIL(FES_EPARSE), name, line,
                              "binary data (a NUL byte): not a CSV text file");
     }
