@@ -46,6 +46,11 @@ const char *fes_fuzz_memfile(const uint8_t *data, size_t size);
  * and <= FES_TRAIN_MAX_MS. */
 void fes_fuzz_check_train(const fes_train *tr);
 
+/* The invariants of a failure's report: rc < 0 is the code in err, the
+ * message is set, and message and source are one printable line (no byte
+ * below 0x20 nor 0x7f), as the CLI prints them on one line of stderr. */
+void fes_fuzz_check_error(int rc, const fes_error *err);
+
 /* A NUL-terminated copy of the input (a NUL inside ends the text early,
  * as it would on a command line), from libc's malloc: the harness's own
  * memory is not the library's and must not count in the leak check. */

@@ -14,7 +14,7 @@
  * with strictly increasing finite times, taken from the REQUIRED table; a
  * pulse file gives a valid train (fes_fuzz_check_train) with one pulse per
  * row of the AUTO table, ending at its last pulse. Every failure sets a
- * message naming the input. Nothing leaks.
+ * message naming the input, on one printable line. Nothing leaks.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -102,8 +102,7 @@ static size_t first_content(const input *in)
  * bad header or row). */
 static void check_failure(int rc, const fes_error *err, const char *source, const input *in)
 {
-    FUZZ_CHECK(rc < 0 && err->code == rc);
-    FUZZ_CHECK(err->msg[0] != '\0');
+    fes_fuzz_check_error(rc, err);
     FUZZ_CHECK(strcmp(err->source, source) == 0);
     FUZZ_CHECK(err->line <= in->n);
     const uint8_t *nul = memchr(in->data, '\0', in->size);
@@ -111,7 +110,8 @@ static void check_failure(int rc, const fes_error *err, const char *source, cons
         size_t off = (size_t)(nul - in->data);
         FUZZ_CHECK(err->line >= 1 && in->start[err->line - 1] <= off &&
                    off < in->end[err->line - 1]);
-    } else if (err->line > 0 && strstr(err->msg, "longer than")) {
+    } else if (err->line > 0 && strncmp(err->msg, "line longer than", 16) == 0) {
+        /* (A prefix test: a column name in a message may hold any text.) */
         FUZZ_CHECK(in->end[err->line - 1] - in->start[err->line - 1] > FES_CSV_MAX_LINE);
     } else if (err->line > 0) {
         FUZZ_CHECK(has_content(in, err->line));

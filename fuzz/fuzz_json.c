@@ -7,7 +7,7 @@
  * round trip identify's output takes (fes_params_to_json and
  * fes_params_extensions_to_json, dumped at 17 digits, read back bit for
  * bit); a failure is a parse or argument error with a message naming the
- * input; the text and file readers agree on text without a NUL byte (the
+ * input, on one printable line; the text and file readers agree on text without a NUL byte (the
  * text reader stops at one, the file reader does not). Nothing leaks,
  * including jansson's allocations, which fes_io_init routes through the
  * library's counter.
@@ -52,8 +52,7 @@ static void check_same_params(const fes_params *p, const fes_params *q)
 static void check_failure(int rc, const fes_error *err, const char *source)
 {
     FUZZ_CHECK(rc == FES_EPARSE || rc == FES_EINVAL);
-    FUZZ_CHECK(err->code == rc);
-    FUZZ_CHECK(err->msg[0] != '\0');
+    fes_fuzz_check_error(rc, err);
     FUZZ_CHECK(strcmp(err->source, source) == 0);
 }
 

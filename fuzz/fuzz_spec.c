@@ -13,8 +13,8 @@
  * e.g. `cft30:1000,file:1000;1020.5@0.5;1041@1@40;~1200,rest:100`.
  *
  * Invariants: on success the train is valid (fes_fuzz_check_train); on
- * failure the code is a parse/argument/loader error, the message is set
- * and the train is empty. Either way nothing leaks, and parsing "A,B" in
+ * failure the code is a parse/argument/loader error, the message is one
+ * printable line (fes_fuzz_check_error) and the train is empty. Either way nothing leaks, and parsing "A,B" in
  * one call gives the same outcome and train as parsing A and then B into
  * the same train (segments only see the train's state, not the text).
  *
@@ -115,8 +115,7 @@ static int parse_checked(const char *spec, const char *more, uint64_t *digest)
         fes_fuzz_check_train(tr);
     } else {
         FUZZ_CHECK(rc == FES_EPARSE || rc == FES_EINVAL || rc == FES_EIO);
-        FUZZ_CHECK(err.code == rc);
-        FUZZ_CHECK(err.msg[0] != '\0');
+        fes_fuzz_check_error(rc, &err);
         FUZZ_CHECK(tr->n == 0 && tr->end_ms == 0);
     }
     *digest = rc >= 0 ? train_digest(tr) : 0;

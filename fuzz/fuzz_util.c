@@ -44,6 +44,21 @@ char *fes_fuzz_cstring(const uint8_t *data, size_t size)
     return s;
 }
 
+static int printable(const char *s)
+{
+    for (; *s; s++)
+        if ((unsigned char)*s < 0x20 || *s == 0x7f)
+            return 0;
+    return 1;
+}
+
+void fes_fuzz_check_error(int rc, const fes_error *err)
+{
+    FUZZ_CHECK(rc < 0 && err->code == rc);
+    FUZZ_CHECK(err->msg[0] != '\0');
+    FUZZ_CHECK(printable(err->msg) && printable(err->source));
+}
+
 void fes_fuzz_check_train(const fes_train *tr)
 {
     FUZZ_CHECK(tr->n <= FES_TRAIN_MAX_PULSES);
