@@ -42,6 +42,16 @@ void fes_error_clear(fes_error *err)
     err->msg[0] = '\0';
 }
 
+/* Messages quote the user's text (a SPEC segment, a CSV column name, a
+ * JSON key), which may hold control bytes; a newline or an escape sequence
+ * would break the one-line message the CLI prints. UTF-8 passes. */
+static void printable(char *s)
+{
+    for (; *s; s++)
+        if ((unsigned char)*s < 0x20 || *s == 0x7f)
+            *s = '?';
+}
+
 int fes_error_set(fes_error *err, int code, const char *source, size_t line,
                   const char *fmt, ...)
 {
@@ -49,6 +59,7 @@ int fes_error_set(fes_error *err, int code, const char *source, size_t line,
         err->code = code;
         if (source) {
             snprintf(err->source, sizeof err->source, "%s", source);
+            printable(err->source);
             err->line = line;
         } else if (line) {
             err->line = line;
@@ -57,6 +68,7 @@ int fes_error_set(fes_error *err, int code, const char *source, size_t line,
         va_start(ap, fmt);
         vsnprintf(err->msg, sizeof err->msg, fmt, ap);
         va_end(ap);
+        printable(err->msg);
     }
     return code;
 }
