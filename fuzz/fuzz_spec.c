@@ -71,8 +71,13 @@ static int load_from_path(const char *path, fes_train *dst, void *ctx, fes_error
                                  (int)(e - s), s);
         s = *e ? e + 1 : e;
     }
-    if (rc < 0 && err) /* the train's message, naming the file as io's loader does */
-        snprintf(err->source, sizeof err->source, "%s", path);
+    if (rc < 0 && err) {
+        /* The train's message, naming the file, through fes_error_set as
+         * io's loader does (a copy: the message is also an argument). */
+        char msg[sizeof err->msg];
+        snprintf(msg, sizeof msg, "%s", err->msg);
+        fes_error_set(err, rc, path, 0, "%s", msg);
+    }
     return rc;
 }
 
