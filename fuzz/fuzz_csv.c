@@ -13,7 +13,8 @@
  * REQUIRED holds the same rows but the first); a series is >= 2 samples
  * with strictly increasing finite times, taken from the REQUIRED table; a
  * pulse file gives a valid train (fes_fuzz_check_train) with one pulse per
- * row of the AUTO table, ending at its last pulse. Every failure sets a
+ * row of the AUTO table, ending at its last pulse, and the same train (or
+ * error) when read through a SPEC `file:` segment (fes_train_from_spec). Every failure sets a
  * message naming the input, on one printable line. Nothing leaks.
  *
  * SPDX-License-Identifier: MIT
@@ -186,6 +187,11 @@ static void check_series(const char *path, const fes_series_options *o, const fe
     FUZZ_CHECK(fes_alloc_live() == live);
 }
 
+static int same_doubles(const double *a, const double *b, size_t n)
+{
+    return n == 0 || memcmp(a, b, n * sizeof *a) == 0;
+}
+
 static void check_pulses(const char *path, const fes_table *autot, const input *in)
 {
     size_t live = fes_alloc_live();
@@ -203,6 +209,28 @@ static void check_pulses(const char *path, const fes_table *autot, const input *
         FUZZ_CHECK(tr->n == autot->nrows);
         FUZZ_CHECK(tr->end_ms == tr->t_ms[tr->n - 1]);
     }
+
+    /* The same file as a SPEC's only segment, as `--train file:PATH` reads
+     * it: the same train, or the same error naming the file. */
+    char spec[128];
+    snprintf(spec, sizeof spec, "file:%s", path);
+    fes_train *viaspec = fes_train_alloc();
+    FUZZ_CHECK(viaspec != NULL);
+    fes_error serr;
+    int src = fes_train_from_spec(viaspec, spec, "--train", &serr);
+    FUZZ_CHECK((src < 0) == (rc < 0));
+    if (src < 0) {
+        FUZZ_CHECK(src == rc && serr.line == err.line && strcmp(serr.msg, err.msg) == 0 &&
+                   strcmp(serr.source, path) == 0);
+        FUZZ_CHECK(viaspec->n == 0);
+    } else {
+        FUZZ_CHECK(viaspec->n == tr->n && viaspec->end_ms == tr->end_ms);
+        FUZZ_CHECK(same_doubles(viaspec->t_ms, tr->t_ms, tr->n) &&
+                   same_doubles(viaspec->alpha, tr->alpha, tr->n));
+        FUZZ_CHECK((viaspec->current_ma == NULL) == (tr->current_ma == NULL));
+        FUZZ_CHECK(!tr->current_ma || same_doubles(viaspec->current_ma, tr->current_ma, tr->n));
+    }
+    fes_train_free(viaspec);
     fes_train_free(tr);
     FUZZ_CHECK(fes_alloc_live() == live);
 }

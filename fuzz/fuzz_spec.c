@@ -14,9 +14,11 @@
  *
  * Invariants: on success the train is valid (fes_fuzz_check_train); on
  * failure the code is a parse/argument/loader error, the message is one
- * printable line (fes_fuzz_check_error) and the train is empty. Either way nothing leaks, and parsing "A,B" in
- * one call gives the same outcome and train as parsing A and then B into
- * the same train (segments only see the train's state, not the text).
+ * printable line (fes_fuzz_check_error) and the train is empty. Nothing
+ * leaks. Parsing "A,B" in one call gives the same outcome and train as
+ * parsing A and then B into the same train (segments only see the train's
+ * state, not the text); without a loader, the outcome is the same except
+ * that a file segment is refused with FES_EINVAL.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -103,17 +105,19 @@ static uint64_t train_digest(const fes_train *tr)
 }
 
 /* Parse spec into a fresh train (then `more`, if not NULL, into the same
- * train); check the outcome; return the status and the digest. */
-static int parse_checked(const char *spec, const char *more, uint64_t *digest)
+ * train) with loader `load`; check the outcome; return the status and the
+ * digest. */
+static int parse_checked(const char *spec, const char *more, fes_train_loader_fn load,
+                         uint64_t *digest)
 {
     fes_train *tr = fes_train_alloc();
     FUZZ_CHECK(tr != NULL);
     fes_error err;
     fes_error_clear(&err);
-    int rc = fes_train_parse(tr, spec, load_from_path, NULL, &err);
+    int rc = fes_train_parse(tr, spec, load, NULL, &err);
     if (rc >= 0 && more) {
         fes_error_clear(&err);
-        rc = fes_train_parse(tr, more, load_from_path, NULL, &err);
+        rc = fes_train_parse(tr, more, load, NULL, &err);
     }
     if (rc >= 0) {
         FUZZ_CHECK(rc == FES_OK);
@@ -133,14 +137,23 @@ int fes_fuzz_spec(const uint8_t *data, size_t size)
     size_t live = fes_alloc_live();
     char *spec = fes_fuzz_cstring(data, size);
 
-    uint64_t whole, split;
-    int rc = parse_checked(spec, NULL, &whole);
+    uint64_t whole, split, bare;
+    int rc = parse_checked(spec, NULL, load_from_path, &whole);
     FUZZ_CHECK(fes_alloc_live() == live);
+
+    /* Without a loader a file: segment is refused (FES_EINVAL) and nothing
+     * else changes. Only worth a parse when one may be there. */
+    if (strstr(spec, "file:")) {
+        int rc3 = parse_checked(spec, NULL, NULL, &bare);
+        FUZZ_CHECK(rc3 < 0 || (rc >= 0 && bare == whole));
+        FUZZ_CHECK(rc < 0 || rc3 >= 0 || rc3 == FES_EINVAL);
+        FUZZ_CHECK(fes_alloc_live() == live);
+    }
 
     char *comma = strchr(spec, ',');
     if (comma) {
         *comma = '\0';
-        int rc2 = parse_checked(spec, comma + 1, &split);
+        int rc2 = parse_checked(spec, comma + 1, load_from_path, &split);
         FUZZ_CHECK((rc >= 0) == (rc2 >= 0));
         FUZZ_CHECK(rc < 0 || whole == split);
         FUZZ_CHECK(fes_alloc_live() == live);

@@ -82,6 +82,9 @@ for t in "${targets[@]}"; do
     run csv $((secs * 2 / 3)) csv
     run csv $((secs - secs * 2 / 3)) csv-big -max_len=$csv_big_len -len_control=0 \
       "$build/corpus/csv"
+  elif [[ $t == spec ]]; then
+    # Past 4096 bytes (libFuzzer's default) to reach the 4 KiB path limit.
+    run spec "$secs" spec -max_len=8192
   else
     run "$t" "$secs" "$t"
   fi
