@@ -17,21 +17,45 @@
 #include "fes/io.h"
 #include "fes/model.h"
 
+/* Print "fes CMD: TEXT" as one line: a message quotes what the user gave
+ * (a SPEC, a file name, an option), which may hold a newline or other
+ * control bytes, so those are shown as \n, \r, \t or \xHH. */
+static void put_line(const char *cmd, const char *text)
+{
+    if (cmd)
+        fprintf(stderr, "fes %s: ", cmd);
+    else
+        fputs("fes: ", stderr);
+    for (const unsigned char *p = (const unsigned char *)text; *p; p++) {
+        if (*p == '\n')
+            fputs("\\n", stderr);
+        else if (*p == '\r')
+            fputs("\\r", stderr);
+        else if (*p == '\t')
+            fputs("\\t", stderr);
+        else if (*p < 32 || *p == 127)
+            fprintf(stderr, "\\x%02x", *p);
+        else
+            fputc(*p, stderr);
+    }
+    fputc('\n', stderr);
+}
+
 void cli_msg(const char *cmd, const char *fmt, ...)
 {
+    char buf[2048];
     va_list ap;
-    fprintf(stderr, "fes %s: ", cmd);
     va_start(ap, fmt);
-    vfprintf(stderr, fmt, ap);
+    vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    fputc('\n', stderr);
+    put_line(cmd, buf);
 }
 
 void cli_error(const char *cmd, const fes_error *err)
 {
     char buf[1024];
     fes_error_format(err, buf, sizeof buf);
-    fprintf(stderr, "fes %s: %s\n", cmd, buf);
+    put_line(cmd, buf);
 }
 
 int cli_exit_code(int status)

@@ -29,7 +29,8 @@ int cmd_validate(int argc, char **argv);
 int cmd_control(int argc, char **argv);
 int cmd_tune(int argc, char **argv);
 
-/* Print "fes <cmd>: <message>" to stderr. */
+/* Print "fes <cmd>: <message>" ("fes: <message>" for a NULL cmd) to
+ * stderr as one line: control bytes in the message are escaped. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
 /* Print a library error as "fes <cmd>: <source>:<line>: <msg>". */

@@ -46,7 +46,7 @@ static int cmd_help(int argc, char **argv)
     }
     const struct fes_cmd *c = find(argv[1]);
     if (!c || c->run == cmd_help) {
-        fprintf(stderr, "fes help: unknown command '%s'\n", argv[1]);
+        cli_msg("help", "unknown command '%s'", argv[1]);
         return FES_EXIT_USAGE;
     }
     char *args[] = {argv[1], "--help", NULL};
@@ -71,7 +71,7 @@ int main(int argc, char **argv)
     }
     const struct fes_cmd *c = find(argv[1]);
     if (!c) {
-        fprintf(stderr, "fes: '%s' is not a fes command; see 'fes --help'\n", argv[1]);
+        cli_msg(NULL, "'%s' is not a fes command; see 'fes --help'", argv[1]);
         return FES_EXIT_USAGE;
     }
     return c->run(argc - 1, argv + 1);
