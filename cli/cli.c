@@ -172,6 +172,23 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
         cli_msg(o->cmd, "option '%s' needs a value", argv[optind - 1]);
         return '?';
     }
+    if (idx >= 0) {
+        /* getopt_long takes any unambiguous prefix (--mod for --model). A
+         * command that sets currents must not guess: a typo, or an option
+         * added later that shares the prefix, would silently change what a
+         * script means. The token is argv[optind - 1], or the one before
+         * when the value came as a separate argument. */
+        const char *tok = argv[optind - 1];
+        if (optarg && optarg == argv[optind - 1] && optind >= 2)
+            tok = argv[optind - 2];
+        size_t len = strlen(o->longopts[idx].name);
+        if (!(strncmp(tok, "--", 2) == 0 && strncmp(tok + 2, o->longopts[idx].name, len) == 0 &&
+              (tok[2 + len] == '\0' || tok[2 + len] == '='))) {
+            cli_msg(o->cmd, "unknown option '%.*s' (did you mean '--%s'?)",
+                    (int)strcspn(tok, "="), tok, o->longopts[idx].name);
+            return '?';
+        }
+    }
     unsigned char uc = (unsigned char)c;
     if (o->seen[uc] && !(o->repeatable && strchr(o->repeatable, c))) {
         const char *name = NULL;
