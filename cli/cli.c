@@ -3,12 +3,13 @@
  *
  * SPDX-License-Identifier: MIT
  */
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700 /* realpath */
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #include <jansson.h>
@@ -260,5 +261,131 @@ int cli_probe_output(const char *cmd, const char *path)
         return FES_EXIT_USAGE;
     }
     fes_ofile_abort(&probe);
+    return 0;
+}
+
+/* ---- the files a command reads and writes ---- */
+
+void cli_files_init(cli_files *f) { f->n = 0; }
+
+static void files_push(cli_files *f, const char *opt, const char *path, size_t len)
+{
+    if (f->n < CLI_MAX_FILES && len > 0) {
+        f->opt[f->n] = opt;
+        f->path[f->n] = path;
+        f->len[f->n] = len;
+        f->n++;
+    }
+}
+
+void cli_files_add(cli_files *f, const char *opt, const char *path)
+{
+    if (path)
+        files_push(f, opt, path, strlen(path));
+}
+
+void cli_files_add_spec(cli_files *f, const char *opt, const char *spec)
+{
+    /* The SPEC grammar: segments split at commas, `file:PATH` among them. */
+    for (const char *s = spec; s && *s;) {
+        const char *comma = strchr(s, ',');
+        size_t len = comma ? (size_t)(comma - s) : strlen(s);
+        if (len > 5 && strncmp(s, "file:", 5) == 0)
+            files_push(f, opt, s + 5, len - 5);
+        if (!comma)
+            break;
+        s = comma + 1;
+    }
+}
+
+void cli_files_add_ref(cli_files *f, const char *opt, const char *ref)
+{
+    /* A file REF is the whole text (its path may hold commas). */
+    if (ref && strncmp(ref, "file:", 5) == 0)
+        cli_files_add(f, opt, ref + 5);
+}
+
+void cli_files_add_model(cli_files *f, const char *opt, const char *model)
+{
+    fes_params p;
+    if (model && fes_params_preset(model, &p) != FES_OK)
+        cli_files_add(f, opt, model);
+}
+
+/* Entry i of f as a C string in buf (PATH_MAX bytes); NULL if too long. */
+static const char *files_path(const cli_files *f, size_t i, char *buf, size_t n)
+{
+    if (f->len[i] >= n)
+        return NULL;
+    memcpy(buf, f->path[i], f->len[i]);
+    buf[f->len[i]] = '\0';
+    return buf;
+}
+
+/* The directory of path made absolute, then its last component: two
+ * spellings of one file that does not exist yet compare equal. */
+static int canonical(const char *path, char *out, size_t n)
+{
+    char dir[4096];
+    const char *slash = strrchr(path, '/');
+    const char *base = slash ? slash + 1 : path;
+    size_t dl = slash ? (size_t)(slash - path) : 1;
+    if (dl >= sizeof dir)
+        return -1;
+    if (slash)
+        memcpy(dir, path, dl ? dl : 1); /* "/x": the root */
+    else
+        dir[0] = '.';
+    dir[dl ? dl : 1] = '\0';
+    char real[4096];
+    if (!realpath(dir, real))
+        return -1;
+    int w = snprintf(out, n, "%s/%s", real, base);
+    return w < 0 || (size_t)w >= n ? -1 : 0;
+}
+
+int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in)
+{
+    char a[4096], b[4096];
+    struct stat sa, sb;
+    for (size_t i = 0; i < out->n; i++) {
+        const char *pa = files_path(out, i, a, sizeof a);
+        if (!pa)
+            continue; /* fes_ofile_open reports a path that long */
+        int a_reg = strcmp(pa, "-") != 0 && stat(pa, &sa) == 0 && S_ISREG(sa.st_mode);
+        /* Replacing an input with the result would destroy the data it came
+         * from (the output is renamed into place after the input was read). */
+        for (size_t j = 0; a_reg && j < in->n; j++) {
+            const char *pb = files_path(in, j, b, sizeof b);
+            if (pb && strcmp(pb, "-") != 0 && stat(pb, &sb) == 0 && sa.st_dev == sb.st_dev &&
+                sa.st_ino == sb.st_ino) {
+                cli_msg(cmd, "%s '%s' is also an input (%s '%s'): refusing to overwrite it",
+                        out->opt[i], pa, in->opt[j], pb);
+                return FES_EXIT_USAGE;
+            }
+        }
+        /* Two outputs in one file: one would be lost. A device (/dev/null)
+         * may take both. */
+        for (size_t j = i + 1; j < out->n; j++) {
+            const char *pb = files_path(out, j, b, sizeof b);
+            if (!pb)
+                continue;
+            int same;
+            if (strcmp(pa, "-") == 0 || strcmp(pb, "-") == 0) {
+                same = strcmp(pa, pb) == 0;
+            } else if (stat(pa, &sa) == 0 && stat(pb, &sb) == 0) {
+                same = S_ISREG(sa.st_mode) && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+            } else {
+                char ca[4200], cb[4200];
+                same = strcmp(pa, pb) == 0 || (canonical(pa, ca, sizeof ca) == 0 &&
+                                               canonical(pb, cb, sizeof cb) == 0 &&
+                                               strcmp(ca, cb) == 0);
+            }
+            if (same) {
+                cli_msg(cmd, "%s and %s both write to '%s'", out->opt[i], out->opt[j], pa);
+                return FES_EXIT_USAGE;
+            }
+        }
+    }
     return 0;
 }

@@ -77,6 +77,35 @@ void cli_put_num(FILE *f, double v);
  * made and removed); prints the error and returns 2, or 0. "-" is fine. */
 int cli_probe_output(const char *cmd, const char *path);
 
+/*
+ * The files a command reads and writes, named by the option that gave them
+ * (paths are borrowed from argv: a SPEC's `file:` part is not
+ * NUL-terminated, hence the lengths). "-" (standard input or output) counts.
+ */
+#define CLI_MAX_FILES 512
+typedef struct cli_files {
+    size_t n;
+    const char *opt[CLI_MAX_FILES];
+    const char *path[CLI_MAX_FILES];
+    size_t len[CLI_MAX_FILES];
+} cli_files;
+
+void cli_files_init(cli_files *f);
+/* A path (NULL is skipped). */
+void cli_files_add(cli_files *f, const char *opt, const char *path);
+/* The `file:` segments of a train SPEC. */
+void cli_files_add_spec(cli_files *f, const char *opt, const char *spec);
+/* A REF that is `file:PATH`. */
+void cli_files_add_ref(cli_files *f, const char *opt, const char *ref);
+/* A --model that is not a preset name. */
+void cli_files_add_model(cli_files *f, const char *opt, const char *model);
+
+/* Before any work: no output may be an existing input (it would replace the
+ * data it came from), and no two outputs may be one file or both standard
+ * output (a device such as /dev/null may take several). Prints one line and
+ * returns 2, or 0. */
+int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in);
+
 struct fes_params;
 /* Load --model (preset or JSON file) into *p; on failure print the error
  * and return the exit code (2), else 0. */

@@ -182,22 +182,6 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     return r;
 }
 
-/* Two outputs must not be the same file, nor both standard output (a
- * device such as /dev/null may take both). */
-static int distinct(const char *cmd, const char *const *paths, const char *const *names, int n)
-{
-    struct stat st;
-    for (int i = 0; i < n; i++)
-        for (int j = i + 1; j < n; j++)
-            if (paths[i] && paths[j] && strcmp(paths[i], paths[j]) == 0 &&
-                !(strcmp(paths[i], "-") != 0 && stat(paths[i], &st) == 0 &&
-                  !S_ISREG(st.st_mode))) {
-                cli_msg(cmd, "%s and %s both write to '%s'", names[i], names[j], paths[i]);
-                return -1;
-            }
-    return 0;
-}
-
 int cmd_control(int argc, char **argv)
 {
     const char *cmd = "control";
@@ -264,9 +248,16 @@ int cmd_control(int argc, char **argv)
     if (!out)
         out = "-";
     {
-        const char *paths[3] = {out, pulses, json};
-        const char *names[3] = {"-o", "--pulses", "--json"};
-        if (distinct(cmd, paths, names, 3) < 0)
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add_model(&in, "--model", l.model);
+        cli_files_add(&in, "--gains", gains_arg);
+        cli_files_add_ref(&in, "--ref", ref_arg);
+        cli_files_add(&outs, "-o", out);
+        cli_files_add(&outs, "--pulses", pulses);
+        cli_files_add(&outs, "--json", json);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
             goto cleanup;
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)

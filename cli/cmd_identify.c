@@ -261,6 +261,8 @@ int cmd_identify(int argc, char **argv)
         default: goto cleanup;
         }
     }
+    if (cli_records_check_json(&rec, cmd, model, json_path) != 0)
+        goto cleanup;
     if (pso_name) {
         fes_pso_variant v;
         if (fes_pso_variant_parse(pso_name, &v) < 0) {

@@ -91,6 +91,16 @@ int cmd_simulate(int argc, char **argv)
         cli_msg(cmd, "%s is required; see 'fes simulate --help'", !model ? "--model" : "--train");
         goto cleanup;
     }
+    {
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add_model(&in, "--model", model);
+        cli_files_add_spec(&in, "--train", spec);
+        cli_files_add(&outs, "-o", out);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
+    }
     fes_params p;
     if ((rc = cli_load_model(cmd, model, &p)) != 0)
         goto cleanup;

@@ -220,6 +220,17 @@ int cmd_tune(int argc, char **argv)
         cli_msg(cmd, "--pso: '%s' is not one of ldiw, paper, constriction", variant);
         goto cleanup;
     }
+    {
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add_model(&in, "--model", l.model);
+        for (size_t r = 0; r < n_refs; r++)
+            cli_files_add_ref(&in, "--ref", ref_args[r]);
+        cli_files_add(&outs, "--json", json);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
+    }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;

@@ -79,6 +79,8 @@ int cmd_validate(int argc, char **argv)
         cli_msg(cmd, "--model is required; see 'fes validate --help'");
         goto cleanup;
     }
+    if (cli_records_check_json(&rec, cmd, model, json_path) != 0)
+        goto cleanup;
     fes_params p;
     if ((rc = cli_load_model(cmd, model, &p)) != 0)
         goto cleanup;

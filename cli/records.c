@@ -133,6 +133,21 @@ int cli_records_load(cli_records *r, const char *cmd)
     return 0;
 }
 
+int cli_records_check_json(const cli_records *r, const char *cmd, const char *model,
+                           const char *json_path)
+{
+    cli_files in, outs;
+    cli_files_init(&in);
+    cli_files_init(&outs);
+    cli_files_add_model(&in, "--model", model);
+    for (size_t i = 0; i < r->ndata; i++)
+        cli_files_add(&in, "--data", r->data_path[i]);
+    for (size_t i = 0; i < r->nspec; i++)
+        cli_files_add_spec(&in, "--train", r->spec[i]);
+    cli_files_add(&outs, "--json", json_path);
+    return cli_check_outputs(cmd, &outs, &in);
+}
+
 void cli_records_release(cli_records *r)
 {
     for (size_t i = 0; i < CLI_MAX_RECORDS; i++) {

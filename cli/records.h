@@ -47,6 +47,11 @@ int cli_records_load(cli_records *r, const char *cmd);
 
 void cli_records_release(cli_records *r);
 
+/* Before any work: the --json output (may be NULL) must not be an input
+ * (--model, a --data, a --train file). Prints one line and returns 2, or 0. */
+int cli_records_check_json(const cli_records *r, const char *cmd, const char *model,
+                           const char *json_path);
+
 /* The long options shared by identify and validate (to append). */
 #define CLI_RECORDS_LONGOPTS                                                           \
     {"data", required_argument, NULL, 'D'}, {"train", required_argument, NULL, 'T'},    \
