@@ -163,7 +163,18 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
     }
     if (c == '?') {
         const char *bad = argv[optind - 1];
-        if (optopt && optopt != '?')
+        const char *eq = strncmp(bad, "--", 2) == 0 ? strchr(bad, '=') : NULL;
+        /* "--quiet=yes": getopt reports the option's own val in optopt, which
+         * would read as an unknown short option. */
+        for (const struct option *lo = o->longopts; eq && lo && lo->name; lo++)
+            if (lo->has_arg == no_argument && strlen(lo->name) == (size_t)(eq - bad - 2) &&
+                strncmp(lo->name, bad + 2, (size_t)(eq - bad - 2)) == 0) {
+                cli_msg(o->cmd, "option '--%s' takes no value", lo->name);
+                return '?';
+            }
+        if (strncmp(bad, "--", 2) == 0)
+            cli_msg(o->cmd, "unknown option '%s'; see 'fes %s --help'", bad, o->cmd);
+        else if (optopt && optopt != '?')
             cli_msg(o->cmd, "unknown option '-%c'; see 'fes %s --help'", optopt, o->cmd);
         else
             cli_msg(o->cmd, "unknown option '%s'; see 'fes %s --help'", bad, o->cmd);
