@@ -148,6 +148,36 @@ int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t 
     return 0;
 }
 
+int cli_split(const char *cmd, const char *opt, const char *arg, char *buf, size_t n,
+              char **items, size_t max)
+{
+    size_t len = strlen(arg);
+    if (len >= n) {
+        cli_msg(cmd, "%s: the value is longer than %zu bytes", opt, n - 1);
+        return -1;
+    }
+    memcpy(buf, arg, len + 1);
+    size_t k = 0;
+    for (char *s = buf;; k++) {
+        char *comma = strchr(s, ',');
+        if (comma)
+            *comma = '\0';
+        if (!*s) {
+            cli_msg(cmd, "%s: empty item in '%s'", opt, arg);
+            return -1;
+        }
+        if (k == max) {
+            cli_msg(cmd, "%s: more than %zu items in '%s'", opt, max, arg);
+            return -1;
+        }
+        items[k] = s;
+        if (!comma)
+            break;
+        s = comma + 1;
+    }
+    return (int)k + 1;
+}
+
 int cli_getopt(cli_opts *o, int argc, char **argv)
 {
     opterr = 0;

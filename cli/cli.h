@@ -53,6 +53,15 @@ int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t 
 int cli_u64(const char *cmd, const char *opt, const char *s, unsigned long long *out);
 
 /*
+ * Split a comma-separated option value (NAME=V,NAME=V) into at most max
+ * items, copied into buf (n bytes). An empty value or item (",,", a
+ * trailing comma), more than max items, or a value too long for buf is an
+ * error: returns the count, or -1 after a message naming the option.
+ */
+int cli_split(const char *cmd, const char *opt, const char *arg, char *buf, size_t n,
+              char **items, size_t max);
+
+/*
  * Option loop support. cli_getopt wraps getopt_long with opterr = 0 and
  * turns unknown options, missing values and stray positional arguments into
  * one clear message: it returns the option's val, -1 at the end, or '?'

@@ -66,11 +66,10 @@ static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); 
 /* Parse "NAME=V,NAME=V". */
 static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed, double *offset)
 {
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", arg);
-    char *save = NULL;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-        char *eq = strchr(tok, '=');
+    char buf[1024], *items[64];
+    int n = cli_split(cmd, "--fix", arg, buf, sizeof buf, items, 64);
+    for (int k = 0; k < n; k++) {
+        char *tok = items[k], *eq = strchr(tok, '=');
         if (!eq) {
             cli_msg(cmd, "--fix: '%s' is not NAME=VALUE", tok);
             return -1;
@@ -81,13 +80,17 @@ static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed
             cli_msg(cmd, "--fix: unknown parameter '%s'", tok);
             return -1;
         }
+        if (fixed[i]) {
+            cli_msg(cmd, "--fix: '%s' given twice", tok);
+            return -1;
+        }
         double v;
         if (cli_double(cmd, "--fix", eq + 1, &v) < 0)
             return -1;
         fixed[i] = 1;
         fes_iparam_set(p, i, v, offset);
     }
-    return 0;
+    return n < 0 ? -1 : 0;
 }
 
 /* Parse --free into which[]/n; names listed explicitly may not be fixed. */
@@ -103,10 +106,12 @@ static int parse_free(const char *cmd, const char *arg, const int *fixed, int *w
                 which[(*n)++] = order[j];
         return 0;
     }
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", arg);
-    char *save = NULL;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+    char buf[1024], *items[64];
+    int nt = cli_split(cmd, "--free", arg, buf, sizeof buf, items, 64);
+    if (nt < 0)
+        return -1;
+    for (int k = 0; k < nt; k++) {
+        const char *tok = items[k];
         int i = fes_iparam_index(tok);
         if (i < 0) {
             cli_msg(cmd, "--free: unknown parameter '%s' (4, 5, 6 or names such as A,tau1)", tok);
@@ -127,12 +132,11 @@ static int parse_free(const char *cmd, const char *arg, const int *fixed, int *w
 
 static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
 {
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", arg);
-    char *save = NULL;
+    char buf[1024], *items[64];
+    int n = cli_split(cmd, "--bounds", arg, buf, sizeof buf, items, 64);
     fes_error err;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-        char *eq = strchr(tok, '='), *colon = eq ? strchr(eq, ':') : NULL;
+    for (int k = 0; k < n; k++) {
+        char *tok = items[k], *eq = strchr(tok, '='), *colon = eq ? strchr(eq, ':') : NULL;
         if (!eq || !colon) {
             cli_msg(cmd, "--bounds: '%s' is not NAME=LO:HI", tok);
             return -1;
@@ -153,7 +157,7 @@ static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
             return -1;
         }
     }
-    return 0;
+    return n < 0 ? -1 : 0;
 }
 
 static json_t *params_json(const fes_params *p)
