@@ -337,6 +337,7 @@ int cmd_identify(int argc, char **argv)
         goto cleanup;
     }
     fes_ident_set_r0_tie(id, !fixed[FES_IP_R0]);
+    fes_error_clear(&err);
     if (fes_ident_set_model(id, &base, &err) < 0 || fes_ident_set_free(id, which, nfree, &err) < 0 ||
         fes_ident_set_dt(id, dt, &err) < 0) {
         cli_msg(cmd, "%s", err.msg);
@@ -358,10 +359,11 @@ int cmd_identify(int argc, char **argv)
         goto cleanup;
 
     double t0 = now_s();
+    fes_error_clear(&err);
     int frc = fes_fit(id, &fo, &res, &err);
     double seconds = now_s() - t0;
     if (frc < 0) {
-        cli_msg(cmd, "%s", err.msg);
+        cli_error(cmd, &err);
         rc = frc == FES_EBADFUNC ? FES_EXIT_USAGE : cli_exit_code(frc);
         goto cleanup;
     }

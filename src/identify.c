@@ -262,8 +262,9 @@ int fes_ident_set_bounds(fes_ident *id, int i, double lb, double ub, fes_error *
 int fes_ident_set_dt(fes_ident *id, double dt_ms, fes_error *err)
 {
     if (!(dt_ms >= 0) || !isfinite(dt_ms) || (dt_ms > 0 && dt_ms < FES_SIM_DT_MIN_MS))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "step %.9g ms is not valid",
-                             dt_ms);
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "step %.9g ms: must be finite and >= %g ms (0 for the default)",
+                             dt_ms, FES_SIM_DT_MIN_MS);
     id->dt_ms = dt_ms;
     return FES_OK;
 }
@@ -738,6 +739,16 @@ int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_er
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "%zu samples cannot determine %zu parameters", id->n_samples,
                              id->nfree);
+    /* A pulse given as a current needs the model's recruitment curve: without
+     * one every evaluation fails, and the fit would spend its whole budget
+     * to end on "no finite simulation". */
+    for (size_t r = 0; r < id->nrec; r++) {
+        fes_error sub;
+        fes_error_clear(&sub);
+        int crc = fes_sim_check_train(&id->model, id->rec[r].tr, &sub);
+        if (crc < 0)
+            return fes_error_set(err, crc, id->rec[r].name, 0, "%s", sub.msg);
+    }
     const size_t p = id->nfree;
     /* Independent runs are the unit of parallel work: no barrier inside a
      * run, so a busy core slows a fit down gracefully (a barrier per PSO
