@@ -96,9 +96,10 @@ int cmd_validate(int argc, char **argv)
     json_object_set_new(root, "provenance", prov ? prov : json_null());
     json_object_set_new(root, "model", json_string(model));
     json_object_set_new(root, "params", (json_t *)fes_params_to_json(&p));
-    json_t *arr = json_array();
-    printf("%-28s %7s %12s %10s %8s %11s %11s %10s %8s\n", "recording", "n", "MSE (N^2)",
-           "RMSE (N)", "R^2", "peak (N)", "model (N)", "diff (N)", "diff %");
+    /* Score every recording before printing anything: a rejected one (a
+     * train the model cannot play) must not leave the lines of the others
+     * on standard output. */
+    fes_fit_score sc[CLI_MAX_RECORDS];
     double sse_all = 0;
     size_t n_all = 0;
     for (size_t i = 0; i < rec.n; i++) {
@@ -110,28 +111,35 @@ int cmd_validate(int argc, char **argv)
             goto cleanup;
         }
         pred = np;
+        fes_error_clear(&err);
         int src = fes_sim_eval(&p, rec.train[i], 0, s->t_ms, s->n, pred, NULL, &err);
         if (src < 0) {
-            fes_error_set(&err, src, rec.data_path[i], 0, "%s", err.msg);
+            /* The details name the recording (the train is its --train). */
+            snprintf(err.source, sizeof err.source, "%s", rec.data_path[i]);
             cli_error(cmd, &err);
             rc = cli_exit_code(src);
             goto cleanup;
         }
         for (size_t k = 0; k < s->n; k++)
             pred[k] += offset;
-        fes_fit_score sc;
-        fes_fit_score_compute(s->force_n, pred, s->n, &sc);
-        sse_all += sc.mse * (double)sc.n;
-        n_all += sc.n;
+        fes_fit_score_compute(s->force_n, pred, s->n, &sc[i]);
+        sse_all += sc[i].mse * (double)sc[i].n;
+        n_all += sc[i].n;
+    }
+    json_t *arr = json_array();
+    printf("%-28s %7s %12s %10s %8s %11s %11s %10s %8s\n", "recording", "n", "MSE (N^2)",
+           "RMSE (N)", "R^2", "peak (N)", "model (N)", "diff (N)", "diff %");
+    for (size_t i = 0; i < rec.n; i++) {
+        const fes_fit_score *q = &sc[i];
         printf("%-28s %7zu %12.5g %10.5g %8.5f %11.5g %11.5g %10.4g %8.3g\n", rec.data_path[i],
-               sc.n, sc.mse, sc.rmse, sc.r2, sc.peak_data, sc.peak_model, sc.peak_err,
-               sc.peak_err_pct);
+               q->n, q->mse, q->rmse, q->r2, q->peak_data, q->peak_model, q->peak_err,
+               q->peak_err_pct);
         json_array_append_new(
             arr, json_pack("{s:s,s:s,s:I,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "data",
-                           rec.data_path[i], "train", rec.spec[i], "n", (json_int_t)sc.n, "mse",
-                           num(sc.mse), "rmse", num(sc.rmse), "r2", num(sc.r2), "peak_data_n",
-                           num(sc.peak_data), "peak_model_n", num(sc.peak_model), "peak_err_n",
-                           num(sc.peak_err), "peak_err_pct", num(sc.peak_err_pct), "baseline_n",
+                           rec.data_path[i], "train", rec.spec[i], "n", (json_int_t)q->n, "mse",
+                           num(q->mse), "rmse", num(q->rmse), "r2", num(q->r2), "peak_data_n",
+                           num(q->peak_data), "peak_model_n", num(q->peak_model), "peak_err_n",
+                           num(q->peak_err), "peak_err_pct", num(q->peak_err_pct), "baseline_n",
                            num(rec.baseline_n[i])));
     }
     json_object_set_new(root, "recordings", arr);
