@@ -95,6 +95,19 @@ out:
     return FES_OK;
 }
 
+/* The 1-based line of the first NUL byte of text, or 0 if there is none:
+ * neither a CSV nor a JSON text holds one, so it marks a binary file. */
+static size_t nul_line(const char *text, size_t len)
+{
+    const char *nul = memchr(text, '\0', len);
+    if (!nul)
+        return 0;
+    size_t line = 1;
+    for (const char *p = text; p < nul; p++)
+        line += *p == '\n';
+    return line;
+}
+
 /* ---- CSV ---- */
 
 void fes_table_free(fes_table *t)
@@ -307,14 +320,10 @@ int fes_csv_parse(const char *text, size_t len, const char *name, fes_csv_header
                   fes_table **out, fes_error *err)
 {
     *out = NULL;
-    if (memchr(text, '\0', len)) {
-        size_t line = 1;
-        const char *nul = memchr(text, '\0', len);
-        for (const char *p = text; p < nul; p++)
-            line += *p == '\n';
-        return fes_error_set(err, FES_FAIL(FES_EPARSE), name, line,
+    size_t nul = nul_line(text, len);
+    if (nul)
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), name, nul,
                              "binary data (a NUL byte): not a CSV text file");
-    }
     fes_table *t = fes_calloc(1, sizeof *t);
     if (!t)
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), name, 0, "out of memory");
@@ -897,6 +906,14 @@ int fes_json_read_file(const char *path, void **out, fes_error *err)
     int rc = read_all(path, &buf, &len, err);
     if (rc < 0)
         return rc;
+    /* jansson reads a raw NUL byte after a number as the end of the token
+     * and goes on ({"Kp": 0.1<NUL>, ...} loaded): no JSON text holds one. */
+    size_t nul = nul_line(buf, len);
+    if (nul) {
+        fes_free(buf);
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), path, nul,
+                             "binary data (a NUL byte): not a JSON text file");
+    }
     json_error_t je;
     memset(&je, 0, sizeof je); /* jansson leaves the error code unset on some failures */
     json_t *root = json_loadb(buf, len, JSON_REJECT_DUPLICATES, &je);
