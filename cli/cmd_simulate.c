@@ -77,6 +77,11 @@ int cmd_simulate(int argc, char **argv)
         case 'n':
             if (cli_double_min(cmd, "--noise", optarg, 0, 1, "N", &sigma) < 0)
                 goto cleanup;
+            if (sigma > FES_NOISE_SIGMA_MAX) {
+                /* force + noise would overflow to inf in the CSV */
+                cli_msg(cmd, "--noise: %s must be <= %g N", optarg, FES_NOISE_SIGMA_MAX);
+                goto cleanup;
+            }
             break;
         case 'S':
             if (cli_u64(cmd, "--seed", optarg, &seed) < 0)

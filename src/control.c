@@ -353,7 +353,7 @@ static int bad_value(fes_error *err, const char *what, double v, const char *uni
                          unit[0] ? " " : "", unit, rule);
 }
 
-static int check_options(const fes_control_options *o, fes_error *err)
+static int check_options(const fes_params *p, const fes_control_options *o, fes_error *err)
 {
     if (!(isfinite(o->period_ms) && o->period_ms > 0))
         return bad_value(err, "period", o->period_ms, "ms", "must be finite and > 0");
@@ -361,8 +361,9 @@ static int check_options(const fes_control_options *o, fes_error *err)
         return bad_value(err, "i_ident", o->i_ident_ma, "mA", "must be finite and > 0");
     if (!(isfinite(o->i_max_ma) && o->i_max_ma > 0))
         return bad_value(err, "i_max", o->i_max_ma, "mA", "must be finite and > 0");
-    if (!(isfinite(o->noise_sd_n) && o->noise_sd_n >= 0))
-        return bad_value(err, "noise sd", o->noise_sd_n, "N", "must be finite and >= 0");
+    if (!(o->noise_sd_n >= 0 && o->noise_sd_n <= FES_NOISE_SIGMA_MAX))
+        return bad_value(err, "noise sd", o->noise_sd_n, "N",
+                         "must be finite, >= 0 and <= 1e+300 (a larger one overflows)");
     if (!isnan(o->volts_per_ma) && !(isfinite(o->volts_per_ma) && o->volts_per_ma > 0))
         return bad_value(err, "volts per mA", o->volts_per_ma, "V/mA",
                          "must be finite and > 0 (NaN for none)");
@@ -373,6 +374,22 @@ static int check_options(const fes_control_options *o, fes_error *err)
     fes_pid probe;
     if (fes_pid_init(&probe, &o->gains, &o->pid, &why) < 0)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "controller: %s", why);
+    /* The largest current (actuate: alpha_max I_ident, or I_max through a
+     * recruitment curve), and the voltage and charge it takes, must be
+     * finite: an overflow would print "inf" into the pulse program. */
+    double i_top = p->has_recruitment ? o->i_max_ma : o->pid.alpha_max * o->i_ident_ma;
+    if (!isfinite(i_top))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the largest current alpha_max x i_ident = %.9g x %.9g mA is not "
+                             "finite",
+                             o->pid.alpha_max, o->i_ident_ma);
+    if (!isnan(o->volts_per_ma) && !isfinite(i_top * o->volts_per_ma))
+        return bad_value(err, "volts per mA", o->volts_per_ma, "V/mA",
+                         "the voltage of the largest current is not finite");
+    if (!isnan(o->pulse_width_us) && !isfinite(i_top * o->pulse_width_us * 1e-3 *
+                                               (double)FES_TRAIN_MAX_PULSES))
+        return bad_value(err, "pulse width", o->pulse_width_us, "us",
+                         "the charge of the largest current is not finite");
     return FES_OK;
 }
 
@@ -440,7 +457,7 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     int rc = fes_sim_init(&c->sim, p, o->dt_max_ms, err);
     if (rc < 0)
         return rc;
-    if ((rc = check_options(o, err)) < 0)
+    if ((rc = check_options(p, o, err)) < 0)
         return rc;
     if (!(ref->n >= 2 && ref->end_ms > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
@@ -459,7 +476,7 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     double count = ceil(lim / o->period_ms);
     if (count > (double)FES_TRAIN_MAX_PULSES)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "%.0f pulses of %.9g ms: the limit is %u", count, o->period_ms,
+                             "%.9g pulses of %.9g ms: the limit is %u", count, o->period_ms,
                              FES_TRAIN_MAX_PULSES);
     size_t n_pulses = (size_t)count;
     while ((double)n_pulses * o->period_ms < lim)

@@ -18,7 +18,7 @@ struct fes_noise {
 
 fes_noise *fes_noise_alloc(uint64_t seed, double sigma)
 {
-    if (!(isfinite(sigma) && sigma >= 0))
+    if (!(sigma >= 0 && sigma <= FES_NOISE_SIGMA_MAX))
         return NULL;
     fes_gsl_quiet();
     fes_noise *n = fes_malloc(sizeof *n);

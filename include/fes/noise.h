@@ -16,13 +16,20 @@
 extern "C" {
 #endif
 
+/**
+ * Largest accepted sigma [N]. A Gaussian draw from 32-bit uniforms stays
+ * within a few tens of sd, so below this every sample, and a force plus a
+ * sample, stays finite: no "inf" can reach an output file.
+ */
+#define FES_NOISE_SIGMA_MAX 1e300
+
 /** fes_noise - a noise source (opaque; one per stream, not shared). */
 typedef struct fes_noise fes_noise;
 
 /**
  * fes_noise_alloc - a source of N(0, sigma^2) samples seeded with seed.
- * sigma [N] must be finite and >= 0 (0 gives exact zeros). Returns NULL if
- * out of memory or sigma is invalid.
+ * sigma [N] must be finite, >= 0 and <= FES_NOISE_SIGMA_MAX (0 gives exact
+ * zeros). Returns NULL if out of memory or sigma is invalid.
  */
 FES_API fes_noise *fes_noise_alloc(uint64_t seed, double sigma);
 
