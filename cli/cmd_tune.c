@@ -60,6 +60,11 @@ static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
 static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub)
 {
     const char *s = arg;
+    int seen[FES_TUNE_DIM] = {0};
+    if (!*s) {
+        cli_msg(cmd, "--bounds: empty value");
+        return -1;
+    }
     while (*s) {
         const char *comma = strchr(s, ',');
         const char *e = comma ? comma : s + strlen(s);
@@ -74,6 +79,10 @@ static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub
             fes_parse_number(colon + 1, e, &hi) < 0) {
             cli_msg(cmd, "--bounds: '%.*s' is not Kp=LO:HI, Ki=LO:HI or Kd=LO:HI", (int)(e - s),
                     s);
+            return -1;
+        }
+        if (seen[d]++) {
+            cli_msg(cmd, "--bounds: %s given twice in '%s'", gain_names[d], arg);
             return -1;
         }
         if (!(lo >= 0 && hi > lo)) {
