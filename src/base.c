@@ -84,13 +84,18 @@ char *fes_error_format(const fes_error *err, char *buf, size_t n)
 static atomic_size_t alloc_calls;
 static atomic_size_t alloc_live;
 static atomic_size_t fail_at;
+static atomic_size_t failures;
 
 static int should_fail(void)
 {
     size_t k = atomic_load(&fail_at);
     while (k != 0) {
-        if (atomic_compare_exchange_weak(&fail_at, &k, k - 1))
-            return k == 1;
+        if (atomic_compare_exchange_weak(&fail_at, &k, k - 1)) {
+            if (k != 1)
+                return 0;
+            failures++;
+            return 1;
+        }
     }
     return 0;
 }
@@ -153,11 +158,13 @@ void fes_alloc_reset(void)
 {
     atomic_store(&alloc_calls, 0);
     atomic_store(&fail_at, 0);
+    atomic_store(&failures, 0);
 }
 
 size_t fes_alloc_count(void) { return atomic_load(&alloc_calls); }
 size_t fes_alloc_live(void) { return atomic_load(&alloc_live); }
 void fes_alloc_fail_at(size_t k) { atomic_store(&fail_at, k); }
+size_t fes_alloc_failures(void) { return atomic_load(&failures); }
 
 int fes_fail(int code, const char *file, int line)
 {

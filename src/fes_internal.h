@@ -24,12 +24,16 @@ FES_API char *fes_strdup(const char *s);
  * Test hooks (not for applications). fes_alloc_count() is the number of
  * successful fes_malloc/calloc/realloc calls since the last reset;
  * fes_alloc_fail_at(k) makes the k-th call from now on fail (k = 0 turns
- * failure injection off). Not thread-safe: tests call them from one thread.
+ * failure injection off); fes_alloc_failures() is the number of calls made
+ * to fail since the last reset (so a test knows its k-th call was reached
+ * even when the caller survived it). Not thread-safe: tests call them from
+ * one thread.
  */
 FES_API void fes_alloc_reset(void);
 FES_API size_t fes_alloc_count(void);
 FES_API size_t fes_alloc_live(void);
 FES_API void fes_alloc_fail_at(size_t k);
+FES_API size_t fes_alloc_failures(void);
 
 /* The one place every library error passes through. Returns code. */
 FES_API int fes_fail(int code, const char *file, int line);
