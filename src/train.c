@@ -137,26 +137,34 @@ static int add_periodic(fes_train *tr, double first, double period_ms, double du
                         double doublet, int lead, fes_error *err)
 {
     double t0 = tr->end_ms;
+    size_t n0 = tr->n;
     double lim = dur_ms * (1.0 - OFFSET_RTOL);
     double count = floor((dur_ms - first) / period_ms) + 2.0;
     if (count * (doublet > 0 ? 2.0 : 1.0) > (double)FES_TRAIN_MAX_PULSES)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "segment would have more than %u pulses", FES_TRAIN_MAX_PULSES);
-    int rc;
+    int rc = FES_OK;
     if (lead && 0.0 < lim && (rc = fes_train_add_pulse(tr, t0, 1.0, FES_NAN, err)) < 0)
-        return rc;
+        goto undo;
     for (size_t k = 0;; k++) {
         double off = first + (double)k * period_ms;
         if (!(off < lim))
             break;
         if ((rc = fes_train_add_pulse(tr, t0 + off, 1.0, FES_NAN, err)) < 0)
-            return rc;
+            goto undo;
         if (doublet > 0 && off + doublet < lim &&
             (rc = fes_train_add_pulse(tr, t0 + off + doublet, 1.0, FES_NAN, err)) < 0)
-            return rc;
+            goto undo;
     }
     tr->end_ms = t0 + dur_ms;
     return FES_OK;
+undo:
+    /* A failed segment (out of memory, too many pulses in all) leaves the
+     * train as it was, not with part of the segment and its end moved to
+     * the last pulse added (the next segment would then start there). */
+    tr->n = n0;
+    tr->end_ms = t0;
+    return rc;
 }
 
 int fes_train_add_cft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
@@ -206,11 +214,16 @@ int fes_train_append(fes_train *tr, const fes_train *src, fes_error *err)
                              "pulse at %.9g ms comes before the end of the previous "
                              "segment (%.9g ms); file pulse times are absolute",
                              src->t_ms[0], tr->end_ms);
+    size_t n0 = tr->n;
+    double end0 = tr->end_ms;
     for (size_t i = 0; i < src->n; i++) {
         double c = src->current_ma ? src->current_ma[i] : FES_NAN;
         int rc = fes_train_add_pulse(tr, src->t_ms[i], src->alpha[i], c, err);
-        if (rc < 0)
+        if (rc < 0) {
+            tr->n = n0; /* all or nothing, as add_periodic */
+            tr->end_ms = end0;
             return rc;
+        }
     }
     if (src->end_ms > tr->end_ms)
         tr->end_ms = src->end_ms;
