@@ -204,11 +204,5 @@ void *cli_loop_provenance(const cli_loop *l, unsigned long long seed)
 
 int cli_json_put(fes_ofile *of, const void *json)
 {
-    char *s = json_dumps(json, JSON_INDENT(2) | JSON_REAL_PRECISION(17) | JSON_PRESERVE_ORDER);
-    if (!s)
-        return -1;
-    fputs(s, of->fp);
-    fputc('\n', of->fp);
-    fes_free(s); /* jansson allocates through fes_malloc (fes_io_init) */
-    return 0;
+    return fes_json_write(json, of->fp, NULL) < 0 ? -1 : 0;
 }

@@ -28,7 +28,19 @@
 
 /* ---- jansson allocation through the library's choke point ---- */
 
-static void *json_alloc(size_t n) { return fes_malloc(n); }
+/* jansson reports some of its allocation failures as syntax errors (a key
+ * that cannot be copied gives "string or '}' expected"), so the allocator
+ * notes a failure, per thread, and a load that fails after one reports
+ * FES_ENOMEM. Reset before each load; nothing else reads it. */
+static _Thread_local int json_alloc_failed;
+
+static void *json_alloc(size_t n)
+{
+    void *p = fes_malloc(n);
+    if (!p)
+        json_alloc_failed = 1;
+    return p;
+}
 static void json_release(void *p) { fes_free(p); }
 
 void fes_io_init(void)
@@ -852,10 +864,14 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
     return fes_params_validate(p, err);
 }
 
-/* A jansson load error: out of memory, or malformed text at a line. */
+/* A jansson load error: out of memory, or malformed text at a line.
+ * jansson describes every parse error, but when the allocation of its lexer
+ * fails it returns NULL and leaves the (zeroed) error untouched: an empty
+ * text means out of memory too, not "malformed input". */
 static int json_failure(const json_error_t *je, const char *name, fes_error *err)
 {
-    if (json_error_code(je) == json_error_out_of_memory)
+    if (json_alloc_failed || json_error_code(je) == json_error_out_of_memory ||
+        je->text[0] == '\0')
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), name, 0, "out of memory");
     return fes_error_set(err, FES_FAIL(FES_EPARSE), name, (size_t)(je->line > 0 ? je->line : 0),
                          "%s", je->text);
@@ -889,6 +905,7 @@ int fes_params_from_json_text(const char *text, const char *name, fes_params *p,
     fes_error_clear(err);
     json_error_t je;
     memset(&je, 0, sizeof je); /* jansson leaves the error code unset on some failures */
+    json_alloc_failed = 0;
     json_t *root = json_loads(text, JSON_REJECT_DUPLICATES, &je);
     if (!root)
         return json_failure(&je, name, err);
@@ -916,6 +933,7 @@ int fes_json_read_file(const char *path, void **out, fes_error *err)
     }
     json_error_t je;
     memset(&je, 0, sizeof je); /* jansson leaves the error code unset on some failures */
+    json_alloc_failed = 0;
     json_t *root = json_loadb(buf, len, JSON_REJECT_DUPLICATES, &je);
     fes_free(buf);
     if (!root)
@@ -1089,9 +1107,37 @@ void fes_ofile_abort(fes_ofile *o)
     o->tmp[0] = '\0';
 }
 
+/* The document as text, or NULL. jansson skips some allocation failures
+ * while dumping (a key it cannot copy is left out: '": -4e-07,'), which
+ * would write invalid JSON; a dump during which an allocation failed is
+ * discarded. */
+static char *json_text(const void *json)
+{
+    json_alloc_failed = 0;
+    char *s = json_dumps(json, JSON_INDENT(2) | JSON_REAL_PRECISION(17) | JSON_PRESERVE_ORDER);
+    if (s && json_alloc_failed) {
+        fes_free(s);
+        s = NULL;
+    }
+    return s;
+}
+
+int fes_json_write(const void *json, FILE *f, fes_error *err)
+{
+    fes_io_init();
+    char *s = json_text(json);
+    if (!s)
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "cannot serialise JSON");
+    fputs(s, f);
+    fputc('\n', f);
+    fes_free(s);
+    return FES_OK;
+}
+
 int fes_json_write_file(const void *json, const char *path, fes_error *err)
 {
-    char *s = json_dumps(json, JSON_INDENT(2) | JSON_REAL_PRECISION(17) | JSON_PRESERVE_ORDER);
+    fes_io_init();
+    char *s = json_text(json);
     if (!s)
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), path, 0, "cannot serialise JSON");
     fes_ofile o;

@@ -227,6 +227,13 @@ FES_API void fes_ofile_abort(fes_ofile *o);
  */
 FES_API int fes_json_write_file(const void *json, const char *path, fes_error *err);
 
+/**
+ * fes_json_write - write a jansson value (json_t *) to the open stream f as
+ * fes_json_write_file formats it, with a final newline. FES_ENOMEM (err
+ * set, nothing written) if the text could not be built.
+ */
+FES_API int fes_json_write(const void *json, FILE *f, fes_error *err);
+
 /** fes_json_read_file - load a JSON file as a new jansson value (json_t *);
  *  parse errors name the file, line and column. */
 FES_API int fes_json_read_file(const char *path, void **out, fes_error *err);
