@@ -474,9 +474,10 @@ static int lm_resid(const gsl_vector *z, void *vctx, gsl_vector *f)
 }
 
 /* Polish x (in place) by LM; returns the iterations done. *G is updated
- * only if LM found a lower objective. */
+ * only if LM found a lower objective. *oom is set when GSL could not
+ * allocate its workspace (a fit must say so, not skip the polish). */
 static size_t lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
-                        double *G, size_t *evals)
+                        double *G, size_t *evals, int *oom)
 {
     const fes_ident *id = ws->id;
     const size_t n = id->n_samples, p = id->nfree;
@@ -501,8 +502,10 @@ static size_t lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, doub
         gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     gsl_vector *z = gsl_vector_alloc(p);
     size_t iters = 0;
-    if (!w || !z)
+    if (!w || !z) {
+        *oom = 1;
         goto out;
+    }
     double s[FES_IP_COUNT];
     x_to_s(sp, x, s);
     for (size_t k = 0; k < p; k++) {
@@ -541,7 +544,9 @@ out:
 
 /* ---- statistics of the estimate ---- */
 
-static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
+/* Returns FES_OK, or FES_ENOMEM when a buffer could not be allocated (a
+ * singular or non-finite Jacobian is not an error: the errors stay NaN). */
+static int estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
 {
     const fes_ident *id = ws->id;
     const size_t n = id->n_samples, p = id->nfree;
@@ -552,13 +557,16 @@ static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
     }
     res->cond = FES_NAN;
     if (n <= p)
-        return;
+        return FES_OK;
+    int rc = FES_OK;
     gsl_matrix *J = gsl_matrix_alloc(n, p);
     gsl_matrix *V = gsl_matrix_alloc(p, p);
     gsl_vector *S = gsl_vector_alloc(p), *work = gsl_vector_alloc(p);
     double *base = fes_malloc(n * sizeof *base), *col = fes_malloc(n * sizeof *col);
-    if (!J || !V || !S || !work || !base || !col)
+    if (!J || !V || !S || !work || !base || !col) {
+        rc = FES_FAIL(FES_ENOMEM);
         goto out;
+    }
     double x[FES_IP_COUNT];
     memcpy(x, res->x, p * sizeof *x);
     /* base prediction */
@@ -639,6 +647,7 @@ out:
     gsl_matrix_free(V);
     gsl_vector_free(S);
     gsl_vector_free(work);
+    return rc;
 }
 
 static void set_flags(const fes_ident *id, fes_fit_result *res)
@@ -707,7 +716,7 @@ typedef struct worker {
 } worker;
 
 /* One independent run r: PSO with seed + r, then LM. Returns < 0 if the
- * objective aborted. */
+ * objective aborted, FES_ENOMEM if LM could not allocate. */
 static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fit_options *o,
                    size_t r, fes_fit_run *run)
 {
@@ -721,9 +730,11 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
     run->G_pso = g;
     run->G = g;
     run->evals = fes_pso_get_evals(w->pso);
+    int oom = 0;
     if (o->refine_lm && isfinite(g))
-        run->lm_iters = lm_polish(w->ws, sp, o->lm_max_iter, run->x, &run->G, &run->evals);
-    return FES_OK;
+        run->lm_iters =
+            lm_polish(w->ws, sp, o->lm_max_iter, run->x, &run->G, &run->evals, &oom);
+    return oom ? FES_FAIL(FES_ENOMEM) : FES_OK;
 }
 
 int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_error *err)
@@ -797,8 +808,13 @@ int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_er
 #else
         worker *w = &wk[0];
 #endif
-        if (one_run(w, id, &sp, o, r, &res->runs[r]) < 0)
-            failed = 1;
+        int orc = one_run(w, id, &sp, o, r, &res->runs[r]);
+        if (orc < 0)
+            failed |= orc == FES_ENOMEM ? 2 : 1;
+    }
+    if (failed & 2) {
+        rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        goto out;
     }
     if (failed) {
         rc = fes_error_set(err, FES_FAIL(FES_EBADFUNC), NULL, 0, "the objective failed");
@@ -840,7 +856,10 @@ int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_er
     }
     fes_free(col);
     if (o->refine_lm) {
-        estimate_errors(wk[0].ws, res);
+        if ((rc = estimate_errors(wk[0].ws, res)) < 0) {
+            fes_error_set(err, rc, NULL, 0, "out of memory");
+            goto out;
+        }
     } else {
         for (size_t i = 0; i < p; i++) {
             res->se[i] = FES_NAN;
