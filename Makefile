@@ -38,7 +38,8 @@ asan: deps
 	cmake --build build-asan -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build-asan --output-on-failure -j $(JOBS)
 
-# Unit tests under valgrind memcheck (no leak, no invalid access).
+# Unit and CLI tests under valgrind memcheck (no leak, no invalid access);
+# scripts/valgrind.sh says how.
 valgrind: build
 	bash scripts/valgrind.sh $(BUILD)
 

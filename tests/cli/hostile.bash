@@ -33,6 +33,9 @@ H_TIMEOUT=${H_TIMEOUT:-60}
 # Under valgrind every run is some 30 times slower.
 [[ -n ${FES_WRAP:-} ]] && H_TIMEOUT=600
 H_ROWS=0
+H_RUN=0
+H_STRIDE=1
+[[ -n ${FES_WRAP:-} ]] && H_STRIDE=$(awk -v s="${FES_TEST_SCALE:-1}" 'BEGIN{k = int(1 / s + 0.5); print (k < 1 ? 1 : k)}')
 declare -A H_CLASS=()
 H_PROTECT=()
 
@@ -100,9 +103,15 @@ h_judge() {
   return 0
 }
 
+# h_count CLASS: count a row; false when an instrumented pass skips it.
+# Under valgrind a run costs a second, and most rows of a class take the
+# same code path: there every H_STRIDE-th row runs, and the first of each
+# class (ASan runs every row).
 h_count() {
   H_ROWS=$((H_ROWS + 1))
   H_CLASS[$1]=$((${H_CLASS[$1]:-0} + 1))
+  [[ $H_STRIDE -eq 1 || ${H_CLASS[$1]} -eq 1 || $((H_ROWS % H_STRIDE)) -eq 0 ]] || return 1
+  H_RUN=$((H_RUN + 1))
 }
 
 # h_left DIR: the names in DIR (hidden ones included) into H_LEFT.
@@ -114,14 +123,11 @@ h_left() {
   done
 }
 
-# reject CLASS PATTERN ARG...: outputs absent, then present. The outputs
-# come first, so that a row ending with an option lacks its value.
-reject() {
-  local class=$1 re=$2
+# h_absent LABEL PATTERN ARG...: the row with its outputs absent: none may
+# appear, nor a temporary file beside them.
+h_absent() {
+  local label=$1 re=$2 fresh=$SCRATCH/rows/fresh
   shift 2
-  h_count "$class"
-  local label="row $H_ROWS [$class] fes $H_CMD $*"
-  local fresh=$SCRATCH/rows/fresh kept=$SCRATCH/rows/kept spec f i line
   h_out_args "$fresh"
   h_run "$fresh" "${H_ARGS[@]}" "$@"
   if h_judge "$label (outputs absent)" "$re" "$fresh"; then
@@ -130,7 +136,13 @@ reject() {
   fi
   h_left "$fresh"
   [[ ${#H_LEFT[@]} -eq 0 ]] || rm -rf "${fresh:?}"/* "$fresh"/.[!.]*
-  i=0
+}
+
+# h_present CLASS LABEL PATTERN ARG...: the row with its outputs present:
+# they keep their bytes, and nothing else appears beside them.
+h_present() {
+  local class=$1 label=$2 re=$3 kept=$SCRATCH/rows/kept spec f i=0 line
+  shift 3
   for spec in "${H_OUTS[@]}"; do
     printf 'keep %s %d\n' "$class" "$i" >"$kept/${spec#*=}"
     i=$((i + 1))
@@ -152,6 +164,19 @@ reject() {
   rm -rf "${kept:?}"/* "$kept"/.[!.]*
 }
 
+# reject CLASS PATTERN ARG...: outputs absent, then present (under valgrind
+# one of the two, in turn: the code path is the same). The outputs come
+# first, so that a row ending with an option lacks its value.
+reject() {
+  local class=$1 re=$2
+  shift 2
+  h_count "$class" || return 0
+  local label="row $H_ROWS [$class] fes $H_CMD $*"
+  [[ $H_STRIDE -eq 1 || $((H_RUN % 2)) -eq 1 ]] && h_absent "$label" "$re" "$@"
+  [[ $H_STRIDE -eq 1 || $((H_RUN % 2)) -eq 0 ]] && h_present "$class" "$label" "$re" "$@"
+  return 0
+}
+
 # protect FILE...: files whose bytes the next reject_out rows must keep.
 protect() {
   local f
@@ -165,7 +190,7 @@ protect() {
 reject_out() {
   local class=$1 re=$2 f
   shift 2
-  h_count "$class"
+  h_count "$class" || return 0
   local label="row $H_ROWS [$class] fes $H_CMD $*"
   h_run "$SCRATCH/rows/$H_ROWS" "$@"
   h_judge "$label" "$re" "$SCRATCH/rows/$H_ROWS"
@@ -527,6 +552,6 @@ hostile_finish() {
   for c in $(printf '%s\n' "${!H_CLASS[@]}" | sort); do
     summary+=" $c ${H_CLASS[$c]},"
   done
-  echo "hostile $H_CMD: $H_ROWS rows:${summary%,}"
+  echo "hostile $H_CMD: $H_ROWS rows:${summary%,} ($H_RUN run)"
   finish
 }

@@ -3,13 +3,17 @@
 # truth), JSON chaining, joint fits, real-recording layouts, and bad inputs.
 source "$(dirname "$0")/lib.bash"
 proto=cft80:1000,rest:500,cft30:1000,rest:500
+# The PSO budget scales down in the instrumented passes (LM still polishes
+# every run); at full scale these are the defaults.
+iters=$(scaled 100 20)
+runs() { scaled "$1" 2; }
 
 # a synthetic subject with other parameters, noise 2 N
 cat >truth.json <<'JSON'
 {"params": {"A": 2.1, "tau1": 55, "tau2": 130, "Km": 0.3}}
 JSON
 expect_ok "$FES" simulate --model truth.json --train $proto --noise 2 --seed 4 -o rec.csv
-expect_ok "$FES" identify --data rec.csv --train $proto --json fit.json --threads 1
+expect_ok "$FES" identify --data rec.csv --train $proto --json fit.json --threads 1 --runs "$(runs 10)" --iters "$iters"
 grep -q "^A " out.txt || fail "no summary table"
 grep -q '"params"' fit.json || fail "no params in fit.json"
 grep -q '"se"' fit.json || fail "no standard errors in fit.json"
@@ -31,12 +35,12 @@ grep -q '"rmse"' val.json || fail "validate json lacks rmse"
 
 # joint fit of two recordings, the paper's method, 5 free parameters
 expect_ok "$FES" identify --data v100.csv --train cft100:1000,rest:500 --data v50.csv \
-  --train cft50:1000,rest:500 --pso paper --refine none --runs 3 -q --json p.json --threads 1
+  --train cft50:1000,rest:500 --pso paper --refine none --runs 3 -q --json p.json --threads 1 --iters "$iters"
 grep -q '"refine": "none"' p.json || fail "paper method not recorded"
-expect_ok "$FES" identify --data rec.csv --train $proto --free 5 --runs 2 --threads 1 --json f5.json
+expect_ok "$FES" identify --data rec.csv --train $proto --free 5 --runs 2 --threads 1 --json f5.json --iters "$iters"
 grep -q '"R0"' f5.json || fail "R0 missing"
 grep -q '^R0 .* [0-9]' out.txt || fail "R0 not free in the summary"
-expect_ok "$FES" identify --data rec.csv --train $proto --fix tau_c=25,R0=1.4 --runs 2 --threads 1
+expect_ok "$FES" identify --data rec.csv --train $proto --fix tau_c=25,R0=1.4 --runs 2 --threads 1 --iters "$iters"
 grep -q 'tau_c .*25 .*(held)' out.txt || fail "tau_c not held: $(grep tau_c out.txt)"
 
 # a real-recording layout: seconds, semicolons, decimal commas, offset, jittered pulses
@@ -44,7 +48,7 @@ awk -F, 'NR==1{print "# exported";print "time_s;F (N)"} NR>1{t=$1/1000; f=$3+1.5
 printf 't_ms\n' >pulses.csv
 awk 'BEGIN{for(i=0;i<13;i++) printf "%.3f\n", i*80+0.3*sin(i); for(i=0;i<34;i++) printf "%.3f\n", 1500+i*30-0.2*cos(i)}' >>pulses.csv
 expect_ok "$FES" identify --data real.csv --time-col time_s --force-col "F (N)" --time-unit s \
-  --train file:pulses.csv --baseline fit --runs 2 --threads 1 --json real.json
+  --train file:pulses.csv --baseline fit --runs 2 --threads 1 --json real.json --iters "$iters"
 grep -q '"offset_n": 1\.[45]' real.json || fail "offset not found near 1.5 N: $(grep offset_n real.json)"
 expect_ok "$FES" validate --model real.json --data real.csv --time-col time_s --force-col "F (N)" \
   --time-unit s --train file:pulses.csv

@@ -6,6 +6,22 @@ rm -rf "$SCRATCH" && mkdir -p "$SCRATCH"
 cd "$SCRATCH" || exit 1
 failures=0
 
+# Under an instrumented pass (scripts/valgrind.sh) every fes run goes
+# through FES_WRAP ("valgrind -q --error-exitcode=99 ..."). A wrapper in
+# place of the binary wraps the direct calls of "$FES" too.
+if [[ -n ${FES_WRAP:-} ]]; then
+  printf '#!/bin/sh\nexec %s "%s" "$@"\n' "$FES_WRAP" "$FES" >"$SCRATCH/fes-wrapped"
+  chmod +x "$SCRATCH/fes-wrapped"
+  FES=$SCRATCH/fes-wrapped
+fi
+
+# FES_TEST_SCALE (default 1) scales heavy work down in the instrumented
+# passes. scaled N [MIN]: N times the scale, rounded, at least MIN (1).
+# full_scale: true at scale 1, where the tests check accuracy too.
+FES_TEST_SCALE=${FES_TEST_SCALE:-1}
+scaled() { awk -v n="$1" -v s="$FES_TEST_SCALE" -v m="${2:-1}" 'BEGIN{v = int(n * s + 0.5); print (v < m ? m : v)}'; }
+full_scale() { awk -v s="$FES_TEST_SCALE" 'BEGIN{exit !(s >= 1)}'; }
+
 fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
 
 # expect_fail CODE REGEX -- cmd...: exit status CODE, stderr one line matching REGEX.
