@@ -33,6 +33,10 @@
  * error of ding2003 trains below 3e-5 N (docs/model.md). */
 #define X_SCALE_FRACTION 0.1
 
+/* Largest step in units of tau1 for which RK4 stays stable on the force's
+ * decay (the stability interval of RK4 on the real axis is 2.785). */
+#define STABLE_STEPS_PER_TAU1 2.5
+
 /* Constants of a run. */
 typedef struct kconst {
     double A, tau1, tau2, Km, R0, itc; /* rest values; itc = 1/tau_c */
@@ -301,10 +305,14 @@ HOT int kpulse(kern *k, const kconst *kc, double scale)
     return 0;
 }
 
-HOT int kern_finite(const kern *k)
+/* Every state a caller can read is finite: the force, C_N, the fatigue
+ * states, and the calcium drive E with the stimulus E / tau_c (right after
+ * a pulse E can overflow while C_N is still finite: R0 = 1.7e308 gave
+ * stim = inf at a sample). */
+HOT int kern_finite(const kern *k, double itc)
 {
     return isfinite(k->F) && isfinite(k->c) && isfinite(k->A) && isfinite(k->tau1) &&
-           isfinite(k->Km);
+           isfinite(k->Km) && isfinite(k->E * itc);
 }
 
 /* ---- public API ---- */
@@ -348,12 +356,30 @@ int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *e
     int rc = fes_params_validate(p, err);
     if (rc < 0)
         return rc;
-    if (!(dt_max_ms > 0)) {
+    int given = dt_max_ms > 0;
+    if (!given) {
         dt_max_ms = fes_sim_default_dt(p);
     } else if (!isfinite(dt_max_ms) || dt_max_ms < FES_SIM_DT_MIN_MS) {
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "step %.9g ms: must be finite and >= %g ms", dt_max_ms,
                              FES_SIM_DT_MIN_MS);
+    }
+    /* Between pulses the force decays at rate up to 1/tau1, and RK4 is
+     * stable only for steps below 2.785 tau1: beyond, the force grows by a
+     * factor (h/tau1)^4/24 per step and overflows mid-run (a 1e-6 ms tau1 on
+     * the smallest step went to inf after 2.4 s). Refuse it up front. */
+    if (dt_max_ms > STABLE_STEPS_PER_TAU1 * p->tau1_ms) {
+        if (!given)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "tau1 = %.9g ms: too short to integrate (the smallest "
+                                 "step, %g ms, needs tau1 >= %g ms)",
+                                 p->tau1_ms, FES_SIM_DT_MIN_MS,
+                                 FES_SIM_DT_MIN_MS / STABLE_STEPS_PER_TAU1);
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "step %.9g ms: unstable for tau1 = %.9g ms (at most %.9g ms, "
+                             "%g tau1)",
+                             dt_max_ms, p->tau1_ms, STABLE_STEPS_PER_TAU1 * p->tau1_ms,
+                             STABLE_STEPS_PER_TAU1);
     }
     memset(s, 0, sizeof *s);
     s->p = *p;
@@ -380,8 +406,9 @@ int fes_sim_advance(fes_sim *s, double t_ms)
             kadvance(&k, &kc, t_ms, 0);
         kern_store(&k, s);
     }
-    if (!isfinite(s->F) || !isfinite(s->cn) || !isfinite(s->A) || !isfinite(s->tau1_ms) ||
-        !isfinite(s->Km))
+    kern k;
+    kern_load(&k, s);
+    if (!kern_finite(&k, s->inv_tau_c))
         return FES_FAIL(FES_ERANGE);
     return FES_OK;
 }
@@ -475,7 +502,7 @@ int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_
         eval_loop(&k, &kc, tr, p, t_ms, n, force_n, cn, 1);
     else
         eval_loop(&k, &kc, tr, p, t_ms, n, force_n, cn, 0);
-    if (!kern_finite(&k))
+    if (!kern_finite(&k, kc.itc))
         return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
                              "the force became non-finite: parameters too extreme");
     return FES_OK;
@@ -541,7 +568,7 @@ int fes_run_next(fes_run *r, fes_sample *out)
     else
         play_to(&k, &kc, r->train, &s->p, &r->next, t, 0);
     kern_store(&k, s);
-    if (!kern_finite(&k))
+    if (!kern_finite(&k, kc.itc))
         return FES_FAIL(FES_ERANGE);
     out->t_ms = t;
     out->cn = s->cn;

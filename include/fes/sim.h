@@ -80,8 +80,9 @@ FES_API double fes_sim_default_dt(const fes_params *p);
 /**
  * fes_sim_init - validate p and set the muscle at rest at t = 0.
  * dt_max_ms <= 0 (or NaN) selects fes_sim_default_dt(p); otherwise it must
- * be >= FES_SIM_DT_MIN_MS. Returns FES_OK or FES_EINVAL with err set.
- * Does not allocate.
+ * be >= FES_SIM_DT_MIN_MS. The step must also be at most 2.5 tau1, where
+ * RK4 is stable on the force's decay (so tau1 >= 4e-5 ms with the default
+ * step). Returns FES_OK or FES_EINVAL with err set. Does not allocate.
  */
 FES_API int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *err);
 
