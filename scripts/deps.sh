@@ -9,6 +9,7 @@ pkgs=(
   libgsl-dev libjansson-dev libcmocka-dev
   gnuplot-nox
   valgrind clang libclang-rt-dev
+  time
 )
 
 missing=()
