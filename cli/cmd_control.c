@@ -318,7 +318,7 @@ int cmd_control(int argc, char **argv)
     }
     if (rc < 0) {
         cli_msg(cmd, "the simulation became non-finite after %.9g ms: the parameters are too "
-                     "extreme for the integrator (try a smaller --dt)",
+                     "extreme (the force or the calcium overflows)",
                 t_bad);
         rc = FES_EXIT_USAGE;
         goto cleanup;

@@ -145,9 +145,12 @@ int cmd_simulate(int argc, char **argv)
         fputc('\n', of.fp);
     }
     if (rc < 0) {
+        /* The failed sample is run.k (row is unset if the first one failed).
+         * A step too long for the muscle is refused by fes_run_init, so the
+         * cause is an overflow of the model itself. */
         cli_msg(cmd, "the simulation became non-finite at %.9g ms: the parameters are too "
-                     "extreme for the integrator (try a smaller --dt)",
-                row.t_ms + sample);
+                     "extreme (the force or the calcium overflows)",
+                (double)run.k * sample);
         fes_ofile_abort(&of);
         rc = FES_EXIT_USAGE;
         goto cleanup;
