@@ -305,15 +305,21 @@ static void paper_method_reports_runs_honestly(void **state)
     fes_fit_options_paper(&o);
     assert_int_equal(o.variant, FES_PSO_PAPER);
     assert_false(o.refine_lm);
+    assert_true(o.runs == 10 && o.swarm == 10 && o.iters == 100);
+    if (fes_test_scale() < 1.0) {
+        /* the paper's 10,000 evaluations are minutes under valgrind */
+        o.runs = 3;
+        o.iters = 20;
+    }
     fes_fit_result r;
     assert_int_equal(fes_fit(id, &o, &r, NULL), FES_OK);
-    assert_int_equal(r.nruns, 10);
-    assert_int_equal(r.evals, 10 * 10 * 100);
+    assert_int_equal(r.nruns, o.runs);
+    assert_int_equal(r.evals, o.runs * o.swarm * o.iters);
     double mean_A = 0, best = INFINITY;
     for (size_t k = 0; k < r.nruns; k++) {
         fes_assert_abs(r.runs[k].G, r.runs[k].G_pso, 0);
-        assert_int_equal(r.runs[k].evals, 1000);
-        mean_A += r.runs[k].x[0] / 10.0;
+        assert_int_equal(r.runs[k].evals, o.swarm * o.iters);
+        mean_A += r.runs[k].x[0] / (double)o.runs;
         if (r.runs[k].G < best)
             best = r.runs[k].G;
     }

@@ -64,10 +64,12 @@ static void matches_rk8pd_on_both_presets(void **state)
         "cft12.5:400,rest:250,cft30:400",
     };
     static const char *presets[] = {"paper", "ding2003"};
+    /* rk8pd at 1e-12 is slow under valgrind: there, the first three trains */
+    size_t nspec = fes_test_scale() < 1.0 ? 3 : sizeof specs / sizeof specs[0];
     for (size_t i = 0; i < 2; i++) {
         fes_params p;
         fes_params_preset(presets[i], &p);
-        for (size_t j = 0; j < sizeof specs / sizeof specs[0]; j++) {
+        for (size_t j = 0; j < nspec; j++) {
             fes_train *tr = spec_train(specs[j]);
             double fmax, e = max_error(&p, tr, 0.0, &fmax);
             if (!(e < 1e-4))
@@ -103,7 +105,9 @@ static void short_time_constants_stay_accurate(void **state)
     static const double tau1s[] = {0.3, 1.0, 2.0, 5.0};
     static const double tau2s[] = {0.0, 124.0};
     fes_train *tr = spec_train("cft80:1000,rest:500,cft30:1000,rest:500");
-    for (size_t i = 0; i < 4; i++)
+    /* under valgrind the shortest and the longest tau1 */
+    size_t stride = fes_test_scale() < 1.0 ? 3 : 1;
+    for (size_t i = 0; i < 4; i += stride)
         for (size_t j = 0; j < 2; j++) {
             fes_params p = {.A = 3.0, .R0 = 1.14, .tau_c_ms = 20.0, .tau1_ms = tau1s[i],
                             .tau2_ms = tau2s[j], .Km = 0.1};
