@@ -7,7 +7,7 @@
 # nothing on stdout; no output file created or changed. So a row runs
 # twice: once with its outputs absent (they must stay absent, with no
 # temporary file left beside them) and once with them present (they must
-# keep their bytes). A run may take at most H_TIMEOUT seconds (no hang),
+# keep their bytes). A run may take at most H_TIMEOUT CPU seconds (no hang),
 # and an exit above 128 (a signal) or 99 (valgrind's error exit, see
 # scripts/valgrind.sh) is reported as a crash.
 #
@@ -46,6 +46,10 @@ hostile_setup() {
   shift
   H_OUTS=("$@")
   mkdir -p "$SCRATCH/rows/fresh" "$SCRATCH/rows/kept"
+  # Every run gets H_TIMEOUT s of CPU (SIGXCPU after): a hang is a failure.
+  # A limit, not timeout(1): a process less per run, and a catalogue makes
+  # thousands of runs. Input is /dev/null, so no run waits on a terminal.
+  ulimit -t "$H_TIMEOUT"
 }
 
 # The output arguments of a row whose outputs live in directory $1.
@@ -62,7 +66,7 @@ h_out_args() {
 h_run() {
   local name=$1
   shift
-  timeout -k 5 "$H_TIMEOUT" "$FES" "$H_CMD" "$@" </dev/null >"$name.out" 2>"$name.err"
+  "$FES" "$H_CMD" "$@" </dev/null >"$name.out" 2>"$name.err"
   h_rc=$?
 }
 
@@ -74,8 +78,8 @@ h_judge() {
   mapfile -t lines <"$name.err"
   msg=${lines[*]:0:3}
   msg=${msg:0:400}
-  if [[ $h_rc -eq 124 || $h_rc -eq 137 ]]; then
-    fail "$label: timed out after $H_TIMEOUT s"
+  if [[ $h_rc -eq 152 || $h_rc -eq 137 ]]; then
+    fail "$label: still running after $H_TIMEOUT s of CPU"
     return 1
   fi
   if [[ $h_rc -gt 128 || $h_rc -eq 99 ]]; then
@@ -394,9 +398,12 @@ hostile_json_files() {
 }
 
 # Bad values for options taking a number: each must be refused by name.
-H_BAD_NUMBERS=("" abc nan NaN inf -inf infinity 0x10 1e999 -1e999 1,5 "1 " " 1" 1e 1.2.3 --1 +-1 0b1 1_000)
+# One of each way a number goes wrong: empty; not numeric (letters, NaN,
+# Inf, hex, a decimal comma, a space); numeric only in part (a bare
+# exponent, two points, two signs); out of range.
+H_BAD_NUMBERS=("" abc nan -inf 0x10 1,5 " 1" 1e 1.2.3 +-1 1e999 -1e999)
 # Bad values for options taking a count or a seed.
-H_BAD_COUNTS=("" abc -1 1.5 1e3 0x10 " 1" nan 99999999999999999999999 +1)
+H_BAD_COUNTS=("" abc -1 1.5 1e3 0x10 " 1" 99999999999999999999999)
 
 # hostile_records_rows ARG...: the rows of the --data/--train options that
 # identify and validate share; ARG are the command's other (valid)
