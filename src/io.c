@@ -50,6 +50,19 @@ void fes_io_init(void)
 
 /* ---- whole-file reading ---- */
 
+/* The 1-based line of the first NUL byte of text, or 0 if there is none:
+ * neither a CSV nor a JSON text holds one, so it marks a binary file. */
+static size_t nul_line(const char *text, size_t len)
+{
+    const char *nul = memchr(text, '\0', len);
+    if (!nul)
+        return 0;
+    size_t line = 1;
+    for (const char *p = text; p < nul; p++)
+        line += *p == '\n';
+    return line;
+}
+
 static int read_all(const char *path, char **buf_out, size_t *len_out, fes_error *err)
 {
     FILE *f = strcmp(path, "-") == 0 ? stdin : fopen(path, "rb");
@@ -86,6 +99,14 @@ static int read_all(const char *path, char **buf_out, size_t *len_out, fes_error
             cap = ncap;
         }
         size_t got = fread(buf + len, 1, cap - len, f);
+        /* No text file holds a NUL byte: stop at the first one instead of
+         * reading on (--data /dev/zero took 1 GB before being refused). */
+        if (got && memchr(buf + len, '\0', got)) {
+            len += got;
+            rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, nul_line(buf, len),
+                               "binary data (a NUL byte): not a text file");
+            goto out;
+        }
         len += got;
         if (got == 0) {
             if (ferror(f))
@@ -105,19 +126,6 @@ out:
     *buf_out = buf;
     *len_out = len;
     return FES_OK;
-}
-
-/* The 1-based line of the first NUL byte of text, or 0 if there is none:
- * neither a CSV nor a JSON text holds one, so it marks a binary file. */
-static size_t nul_line(const char *text, size_t len)
-{
-    const char *nul = memchr(text, '\0', len);
-    if (!nul)
-        return 0;
-    size_t line = 1;
-    for (const char *p = text; p < nul; p++)
-        line += *p == '\n';
-    return line;
 }
 
 /* ---- CSV ---- */
@@ -968,7 +976,8 @@ int fes_model_load(const char *model, fes_params *p, fes_error *err)
             snprintf(names + u, sizeof names - u, "%s%s", i ? ", " : "", fes_preset_names[i]);
         }
         return fes_error_set(err, FES_FAIL(FES_EINVAL), "--model", 0,
-                             "'%s' is neither a preset (%s) nor a file", model, names);
+                             "'%.200s%s' is neither a preset (%s) nor a file", model,
+                             strlen(model) > 200 ? "..." : "", names);
     }
     return fes_params_from_json_file(model, p, err);
 }

@@ -289,6 +289,8 @@ hostile_csv_files() {
   mkdir -p "${p}dir.csv"
   H_CSV+=("${p}dir.csv|${p}dir.csv: is a directory")
   H_CSV+=("${p}absent.csv|${p}absent.csv: cannot open: No such file")
+  # endless devices: refused at the first NUL, not after a gigabyte
+  H_CSV+=("/dev/zero|/dev/zero:1: binary data" "/dev/urandom|/dev/urandom:[0-9]+: binary data")
 }
 
 # hostile_pulse_files: H_CSV for pulse files (t_ms,alpha), then what only
@@ -394,6 +396,7 @@ hostile_json_files() {
   mkdir -p "${p}dir.json"
   H_JSON+=("${p}dir.json|${p}dir.json: is a directory")
   H_JSON+=("${p}absent.json|${p}absent.json: cannot open: No such file")
+  H_JSON+=("/dev/zero|/dev/zero:1: binary data")
   unset -f h_json
 }
 

@@ -43,6 +43,7 @@ H_GAINS+=("g_deep.json|--gains: g_deep.json:1: maximum parsing depth")
 mkdir -p g_dir.json
 H_GAINS+=("g_dir.json|--gains: g_dir.json: is a directory")
 H_GAINS+=("g_absent.json|--gains: g_absent.json: cannot open: No such file")
+H_GAINS+=("/dev/zero|--gains: /dev/zero:1: binary data")
 reject_files gains H_GAINS --model paper --period 20 --ref 80@100 --gains @F
 
 # --- the stimulator's outputs ---
