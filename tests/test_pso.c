@@ -34,6 +34,7 @@ typedef struct problem {
     size_t abort_at;      /* return -1 on this call (1-based); 0 never */
     double first_x[MAX_DIM]; /* the first point evaluated */
     double trace[TRACE];     /* x_0 of the first TRACE calls */
+    int team;                /* the largest OpenMP team a call ran in */
 } problem;
 
 static void observe(problem *pb, const double *x)
@@ -43,6 +44,10 @@ static void observe(problem *pb, const double *x)
     if (pb->calls < TRACE)
         pb->trace[pb->calls] = x[0];
     pb->calls++;
+#ifdef _OPENMP
+    if (omp_get_num_threads() > pb->team)
+        pb->team = omp_get_num_threads();
+#endif
     if (pb->lb) {
         for (size_t d = 0; d < pb->dim; d++) {
             if (!(x[d] >= pb->lb[d] && x[d] <= pb->ub[d]))
@@ -593,9 +598,16 @@ static void thread_counts_give_bit_identical_results(void **state)
             calls += ctxs[k].calls;
         assert_int_equal(calls, n * o.max_iter);
 #ifdef _OPENMP
-        /* a real team ran, unless the environment forbids one */
-        if (threads[t] >= 2 && omp_get_thread_limit() > 1 && !omp_get_dynamic())
-            assert_true(ctxs[1].calls > 0);
+        /* a real team ran, unless the environment forbids one. Asked of
+         * the team, not of thread 1's share: with schedule(dynamic) on a
+         * loaded machine thread 0 may take every particle (this failed
+         * on a machine shared with other builds). */
+        if (threads[t] >= 2 && omp_get_thread_limit() > 1 && !omp_get_dynamic()) {
+            int team = 0;
+            for (size_t k = 0; k < 4; k++)
+                team = ctxs[k].team > team ? ctxs[k].team : team;
+            assert_true(team >= 2);
+        }
 #endif
     }
     /* back to the single context */
