@@ -618,7 +618,9 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     double y = force;
     if (o->sensor && o->sensor(k, t, force, o->sensor_ctx, &y) < 0)
         return FES_FAIL(FES_EBADFUNC);
-    if (c->noise)
+    /* The buffer outlives a session (set keeps the larger one), so whether
+     * this session has noise is the option's, not the pointer's, to say. */
+    if (o->noise_sd_n > 0)
         y += c->noise[k];
     double r = ref_now(c, t);
     int was_faulted = fes_pid_faulted(&c->pid);
