@@ -27,7 +27,9 @@
  *    delivered there or after;
  * and at every grid sample the force is finite and the alpha and current
  * shown are those of the last pulse. The metrics agree (alpha_max,
- * current_max, the fault and its pulse).
+ * current_max, the fault and its pulse). One fes_control serves every
+ * case, so a session must not inherit anything from the one before (a
+ * noise-free session used to add the previous session's noise).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -277,6 +279,12 @@ static void run_case(size_t ci, scenario *sc, fes_control *c, tally *t)
                   isfinite(q->scale),
               "pulse %zu: alpha_cmd %g alpha %g current %g scale %g", k, q->alpha_cmd,
               q->alpha, q->current_ma, q->scale);
+        /* without noise or a sensor the controller sees the true force (the
+         * object is reused across cases: nothing of an earlier session may
+         * leak into this one) */
+        if (o->noise_sd_n == 0 && !o->sensor)
+            CHECK(q->measured_n == q->force_n, "pulse %zu: measured %.17g, the force is %.17g",
+                  k, q->measured_n, q->force_n);
         int bad_input = !isfinite(q->measured_n);
         if (fault_k == SIZE_MAX && q->faulted) {
             fault_k = k;

@@ -38,8 +38,9 @@ n=0
 while read -r what A tau1 tau2 Km R0 tau_c; do
   [[ -z $what || $what == \#* ]] && continue
   n=$((n + 1))
-  # the instrumented passes take every third set
-  full_scale || [[ $((n % 3)) -eq 1 ]] || continue
+  # the instrumented passes take paper and every third set (both kinds of
+  # outcome among them)
+  full_scale || [[ $n -eq 1 || $((n % 3)) -eq 0 ]] || continue
   printf '{"params": {"A": %s, "tau1": %s, "tau2": %s, "Km": %s, "R0": %s, "tau_c": %s}}\n' \
     "$A" "$tau1" "$tau2" "$Km" "$R0" "$tau_c" >x.json
   finite_or_refused "simulate $what" f.csv -- \
