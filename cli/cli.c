@@ -3,12 +3,13 @@
  *
  * SPDX-License-Identifier: MIT
  */
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700 /* realpath */
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #include <jansson.h>
@@ -17,21 +18,45 @@
 #include "fes/io.h"
 #include "fes/model.h"
 
+/* Print "fes CMD: TEXT" as one line: a message quotes what the user gave
+ * (a SPEC, a file name, an option), which may hold a newline or other
+ * control bytes, so those are shown as \n, \r, \t or \xHH. */
+static void put_line(const char *cmd, const char *text)
+{
+    if (cmd)
+        fprintf(stderr, "fes %s: ", cmd);
+    else
+        fputs("fes: ", stderr);
+    for (const unsigned char *p = (const unsigned char *)text; *p; p++) {
+        if (*p == '\n')
+            fputs("\\n", stderr);
+        else if (*p == '\r')
+            fputs("\\r", stderr);
+        else if (*p == '\t')
+            fputs("\\t", stderr);
+        else if (*p < 32 || *p == 127)
+            fprintf(stderr, "\\x%02x", *p);
+        else
+            fputc(*p, stderr);
+    }
+    fputc('\n', stderr);
+}
+
 void cli_msg(const char *cmd, const char *fmt, ...)
 {
+    char buf[2048];
     va_list ap;
-    fprintf(stderr, "fes %s: ", cmd);
     va_start(ap, fmt);
-    vfprintf(stderr, fmt, ap);
+    vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    fputc('\n', stderr);
+    put_line(cmd, buf);
 }
 
 void cli_error(const char *cmd, const fes_error *err)
 {
     char buf[1024];
     fes_error_format(err, buf, sizeof buf);
-    fprintf(stderr, "fes %s: %s\n", cmd, buf);
+    put_line(cmd, buf);
 }
 
 int cli_exit_code(int status)
@@ -137,6 +162,36 @@ static int duplicate_values(const cli_opts *o)
     return 0;
 }
 
+int cli_split(const char *cmd, const char *opt, const char *arg, char *buf, size_t n,
+              char **items, size_t max)
+{
+    size_t len = strlen(arg);
+    if (len >= n) {
+        cli_msg(cmd, "%s: the value is longer than %zu bytes", opt, n - 1);
+        return -1;
+    }
+    memcpy(buf, arg, len + 1);
+    size_t k = 0;
+    for (char *s = buf;; k++) {
+        char *comma = strchr(s, ',');
+        if (comma)
+            *comma = '\0';
+        if (!*s) {
+            cli_msg(cmd, "%s: empty item in '%s'", opt, arg);
+            return -1;
+        }
+        if (k == max) {
+            cli_msg(cmd, "%s: more than %zu items in '%s'", opt, max, arg);
+            return -1;
+        }
+        items[k] = s;
+        if (!comma)
+            break;
+        s = comma + 1;
+    }
+    return (int)k + 1;
+}
+
 int cli_getopt(cli_opts *o, int argc, char **argv)
 {
     if (!o->checked) {
@@ -157,7 +212,18 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
     }
     if (c == '?') {
         const char *bad = argv[optind - 1];
-        if (optopt && optopt != '?')
+        const char *eq = strncmp(bad, "--", 2) == 0 ? strchr(bad, '=') : NULL;
+        /* "--quiet=yes": getopt reports the option's own val in optopt, which
+         * would read as an unknown short option. */
+        for (const struct option *lo = o->longopts; eq && lo && lo->name; lo++)
+            if (lo->has_arg == no_argument && strlen(lo->name) == (size_t)(eq - bad - 2) &&
+                strncmp(lo->name, bad + 2, (size_t)(eq - bad - 2)) == 0) {
+                cli_msg(o->cmd, "option '--%s' takes no value", lo->name);
+                return '?';
+            }
+        if (strncmp(bad, "--", 2) == 0)
+            cli_msg(o->cmd, "unknown option '%s'; see 'fes %s --help'", bad, o->cmd);
+        else if (optopt && optopt != '?')
             cli_msg(o->cmd, "unknown option '-%c'; see 'fes %s --help'", optopt, o->cmd);
         else
             cli_msg(o->cmd, "unknown option '%s'; see 'fes %s --help'", bad, o->cmd);
@@ -166,6 +232,23 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
     if (c == ':') {
         cli_msg(o->cmd, "option '%s' needs a value", argv[optind - 1]);
         return '?';
+    }
+    if (idx >= 0) {
+        /* getopt_long takes any unambiguous prefix (--mod for --model). A
+         * command that sets currents must not guess: a typo, or an option
+         * added later that shares the prefix, would silently change what a
+         * script means. The token is argv[optind - 1], or the one before
+         * when the value came as a separate argument. */
+        const char *tok = argv[optind - 1];
+        if (optarg && optarg == argv[optind - 1] && optind >= 2)
+            tok = argv[optind - 2];
+        size_t len = strlen(o->longopts[idx].name);
+        if (!(strncmp(tok, "--", 2) == 0 && strncmp(tok + 2, o->longopts[idx].name, len) == 0 &&
+              (tok[2 + len] == '\0' || tok[2 + len] == '='))) {
+            cli_msg(o->cmd, "unknown option '%.*s' (did you mean '--%s'?)",
+                    (int)strcspn(tok, "="), tok, o->longopts[idx].name);
+            return '?';
+        }
     }
     unsigned char uc = (unsigned char)c;
     if (o->seen[uc] && !(o->repeatable && strchr(o->repeatable, c))) {
@@ -238,5 +321,131 @@ int cli_probe_output(const char *cmd, const char *path)
         return FES_EXIT_USAGE;
     }
     fes_ofile_abort(&probe);
+    return 0;
+}
+
+/* ---- the files a command reads and writes ---- */
+
+void cli_files_init(cli_files *f) { f->n = 0; }
+
+static void files_push(cli_files *f, const char *opt, const char *path, size_t len)
+{
+    if (f->n < CLI_MAX_FILES && len > 0) {
+        f->opt[f->n] = opt;
+        f->path[f->n] = path;
+        f->len[f->n] = len;
+        f->n++;
+    }
+}
+
+void cli_files_add(cli_files *f, const char *opt, const char *path)
+{
+    if (path)
+        files_push(f, opt, path, strlen(path));
+}
+
+void cli_files_add_spec(cli_files *f, const char *opt, const char *spec)
+{
+    /* The SPEC grammar: segments split at commas, `file:PATH` among them. */
+    for (const char *s = spec; s && *s;) {
+        const char *comma = strchr(s, ',');
+        size_t len = comma ? (size_t)(comma - s) : strlen(s);
+        if (len > 5 && strncmp(s, "file:", 5) == 0)
+            files_push(f, opt, s + 5, len - 5);
+        if (!comma)
+            break;
+        s = comma + 1;
+    }
+}
+
+void cli_files_add_ref(cli_files *f, const char *opt, const char *ref)
+{
+    /* A file REF is the whole text (its path may hold commas). */
+    if (ref && strncmp(ref, "file:", 5) == 0)
+        cli_files_add(f, opt, ref + 5);
+}
+
+void cli_files_add_model(cli_files *f, const char *opt, const char *model)
+{
+    fes_params p;
+    if (model && fes_params_preset(model, &p) != FES_OK)
+        cli_files_add(f, opt, model);
+}
+
+/* Entry i of f as a C string in buf (PATH_MAX bytes); NULL if too long. */
+static const char *files_path(const cli_files *f, size_t i, char *buf, size_t n)
+{
+    if (f->len[i] >= n)
+        return NULL;
+    memcpy(buf, f->path[i], f->len[i]);
+    buf[f->len[i]] = '\0';
+    return buf;
+}
+
+/* The directory of path made absolute, then its last component: two
+ * spellings of one file that does not exist yet compare equal. */
+static int canonical(const char *path, char *out, size_t n)
+{
+    char dir[4096];
+    const char *slash = strrchr(path, '/');
+    const char *base = slash ? slash + 1 : path;
+    size_t dl = slash ? (size_t)(slash - path) : 1;
+    if (dl >= sizeof dir)
+        return -1;
+    if (slash)
+        memcpy(dir, path, dl ? dl : 1); /* "/x": the root */
+    else
+        dir[0] = '.';
+    dir[dl ? dl : 1] = '\0';
+    char real[4096];
+    if (!realpath(dir, real))
+        return -1;
+    int w = snprintf(out, n, "%s/%s", real, base);
+    return w < 0 || (size_t)w >= n ? -1 : 0;
+}
+
+int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in)
+{
+    char a[4096], b[4096];
+    struct stat sa, sb;
+    for (size_t i = 0; i < out->n; i++) {
+        const char *pa = files_path(out, i, a, sizeof a);
+        if (!pa)
+            continue; /* fes_ofile_open reports a path that long */
+        int a_reg = strcmp(pa, "-") != 0 && stat(pa, &sa) == 0 && S_ISREG(sa.st_mode);
+        /* Replacing an input with the result would destroy the data it came
+         * from (the output is renamed into place after the input was read). */
+        for (size_t j = 0; a_reg && j < in->n; j++) {
+            const char *pb = files_path(in, j, b, sizeof b);
+            if (pb && strcmp(pb, "-") != 0 && stat(pb, &sb) == 0 && sa.st_dev == sb.st_dev &&
+                sa.st_ino == sb.st_ino) {
+                cli_msg(cmd, "%s '%s' is also an input (%s '%s'): refusing to overwrite it",
+                        out->opt[i], pa, in->opt[j], pb);
+                return FES_EXIT_USAGE;
+            }
+        }
+        /* Two outputs in one file: one would be lost. A device (/dev/null)
+         * may take both. */
+        for (size_t j = i + 1; j < out->n; j++) {
+            const char *pb = files_path(out, j, b, sizeof b);
+            if (!pb)
+                continue;
+            int same;
+            if (strcmp(pa, "-") == 0 || strcmp(pb, "-") == 0) {
+                same = strcmp(pa, pb) == 0;
+            } else if (stat(pa, &sa) == 0 && stat(pb, &sb) == 0) {
+                same = S_ISREG(sa.st_mode) && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+            } else {
+                char ca[4200], cb[4200];
+                same = strcmp(pa, pb) == 0 || (canonical(pa, ca, sizeof ca) == 0 &&
+                                               canonical(pb, cb, sizeof cb) == 0 &&
+                                               strcmp(ca, cb) == 0);
+            }
+            if (same) {
+                cli_msg(cmd, "%s and %s both write to '%s'", out->opt[i], out->opt[j], pa);
+                return FES_EXIT_USAGE;
+            }
+        }
+    }
     return 0;
 }

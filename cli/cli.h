@@ -36,7 +36,8 @@ int cmd_study(int argc, char **argv);
 int cmd_run(int argc, char **argv);
 int cmd_plant(int argc, char **argv);
 
-/* Print "fes <cmd>: <message>" to stderr. */
+/* Print "fes <cmd>: <message>" ("fes: <message>" for a NULL cmd) to
+ * stderr as one line: control bytes in the message are escaped. */
 void cli_msg(const char *cmd, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
 /* Print a library error as "fes <cmd>: <source>:<line>: <msg>". */
@@ -57,6 +58,15 @@ int cli_double_min(const char *cmd, const char *opt, const char *s, double lo, i
 int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t hi,
              size_t *out);
 int cli_u64(const char *cmd, const char *opt, const char *s, unsigned long long *out);
+
+/*
+ * Split a comma-separated option value (NAME=V,NAME=V) into at most max
+ * items, copied into buf (n bytes). An empty value or item (",,", a
+ * trailing comma), more than max items, or a value too long for buf is an
+ * error: returns the count, or -1 after a message naming the option.
+ */
+int cli_split(const char *cmd, const char *opt, const char *arg, char *buf, size_t n,
+              char **items, size_t max);
 
 /*
  * Option loop support. cli_getopt wraps getopt_long with opterr = 0 and
@@ -83,6 +93,35 @@ void cli_put_num(FILE *f, double v);
 /* Check before the work that `path` can be created (a temporary file is
  * made and removed); prints the error and returns 2, or 0. "-" is fine. */
 int cli_probe_output(const char *cmd, const char *path);
+
+/*
+ * The files a command reads and writes, named by the option that gave them
+ * (paths are borrowed from argv: a SPEC's `file:` part is not
+ * NUL-terminated, hence the lengths). "-" (standard input or output) counts.
+ */
+#define CLI_MAX_FILES 512
+typedef struct cli_files {
+    size_t n;
+    const char *opt[CLI_MAX_FILES];
+    const char *path[CLI_MAX_FILES];
+    size_t len[CLI_MAX_FILES];
+} cli_files;
+
+void cli_files_init(cli_files *f);
+/* A path (NULL is skipped). */
+void cli_files_add(cli_files *f, const char *opt, const char *path);
+/* The `file:` segments of a train SPEC. */
+void cli_files_add_spec(cli_files *f, const char *opt, const char *spec);
+/* A REF that is `file:PATH`. */
+void cli_files_add_ref(cli_files *f, const char *opt, const char *ref);
+/* A --model that is not a preset name. */
+void cli_files_add_model(cli_files *f, const char *opt, const char *model);
+
+/* Before any work: no output may be an existing input (it would replace the
+ * data it came from), and no two outputs may be one file or both standard
+ * output (a device such as /dev/null may take several). Prints one line and
+ * returns 2, or 0. */
+int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in);
 
 struct fes_params;
 /* Load --model (preset or JSON file) into *p; on failure print the error

@@ -69,11 +69,10 @@ static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); 
 /* Parse "NAME=V,NAME=V". */
 static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed, double *offset)
 {
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", arg);
-    char *save = NULL;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-        char *eq = strchr(tok, '=');
+    char buf[1024], *items[64];
+    int n = cli_split(cmd, "--fix", arg, buf, sizeof buf, items, 64);
+    for (int k = 0; k < n; k++) {
+        char *tok = items[k], *eq = strchr(tok, '=');
         if (!eq) {
             cli_msg(cmd, "--fix: '%s' is not NAME=VALUE", tok);
             return -1;
@@ -84,13 +83,17 @@ static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed
             cli_msg(cmd, "--fix: unknown parameter '%s'", tok);
             return -1;
         }
+        if (fixed[i]) {
+            cli_msg(cmd, "--fix: '%s' given twice", tok);
+            return -1;
+        }
         double v;
         if (cli_double(cmd, "--fix", eq + 1, &v) < 0)
             return -1;
         fixed[i] = 1;
         fes_iparam_set(p, i, v, offset);
     }
-    return 0;
+    return n < 0 ? -1 : 0;
 }
 
 /* Parse --free into which[]/n; names listed explicitly may not be fixed. */
@@ -106,10 +109,12 @@ static int parse_free(const char *cmd, const char *arg, const int *fixed, int *w
                 which[(*n)++] = order[j];
         return 0;
     }
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", arg);
-    char *save = NULL;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+    char buf[1024], *items[64];
+    int nt = cli_split(cmd, "--free", arg, buf, sizeof buf, items, 64);
+    if (nt < 0)
+        return -1;
+    for (int k = 0; k < nt; k++) {
+        const char *tok = items[k];
         int i = fes_iparam_index(tok);
         if (i < 0) {
             cli_msg(cmd, "--free: unknown parameter '%s' (4, 5, 6 or names such as A,tau1)", tok);
@@ -130,12 +135,11 @@ static int parse_free(const char *cmd, const char *arg, const int *fixed, int *w
 
 static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
 {
-    char buf[1024];
-    snprintf(buf, sizeof buf, "%s", arg);
-    char *save = NULL;
+    char buf[1024], *items[64];
+    int n = cli_split(cmd, "--bounds", arg, buf, sizeof buf, items, 64);
     fes_error err;
-    for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-        char *eq = strchr(tok, '='), *colon = eq ? strchr(eq, ':') : NULL;
+    for (int k = 0; k < n; k++) {
+        char *tok = items[k], *eq = strchr(tok, '='), *colon = eq ? strchr(eq, ':') : NULL;
         if (!eq || !colon) {
             cli_msg(cmd, "--bounds: '%s' is not NAME=LO:HI", tok);
             return -1;
@@ -156,7 +160,7 @@ static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
             return -1;
         }
     }
-    return 0;
+    return n < 0 ? -1 : 0;
 }
 
 /* A params object that reads back as a model: the base parameters, and the
@@ -274,6 +278,8 @@ int cmd_identify(int argc, char **argv)
         default: goto cleanup;
         }
     }
+    if (cli_records_check_json(&rec, cmd, model, json_path) != 0)
+        goto cleanup;
     if (pso_name) {
         fes_pso_variant v;
         if (fes_pso_variant_parse(pso_name, &v) < 0) {
@@ -344,6 +350,7 @@ int cmd_identify(int argc, char **argv)
         goto cleanup;
     }
     fes_ident_set_r0_tie(id, !fixed[FES_IP_R0]);
+    fes_error_clear(&err);
     if (fes_ident_set_model(id, &base, &err) < 0 || fes_ident_set_free(id, which, nfree, &err) < 0 ||
         fes_ident_set_dt(id, dt, &err) < 0) {
         cli_msg(cmd, "%s", err.msg);
@@ -365,10 +372,11 @@ int cmd_identify(int argc, char **argv)
         goto cleanup;
 
     double t0 = now_s();
+    fes_error_clear(&err);
     int frc = fes_fit(id, &fo, &res, &err);
     double seconds = now_s() - t0;
     if (frc < 0) {
-        cli_msg(cmd, "%s", err.msg);
+        cli_error(cmd, &err);
         rc = frc == FES_EBADFUNC ? FES_EXIT_USAGE : cli_exit_code(frc);
         goto cleanup;
     }

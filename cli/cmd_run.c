@@ -680,9 +680,16 @@ int cmd_run(int argc, char **argv)
     if (!out)
         out = "-";
     {
-        const char *paths[2] = {out, json};
-        const char *names[2] = {"-o", "--json"};
-        if (cli_distinct_outputs(cmd, paths, names, 2) < 0)
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add_model(&in, "--model", l.model);
+        cli_files_add(&in, "--gains", gains_arg);
+        cli_files_add_ref(&in, "--ref", ref_arg);
+        cli_files_add(&in, "--token-file", link.token_file);
+        cli_files_add(&outs, "-o", out);
+        cli_files_add(&outs, "--json", json);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
             goto cleanup;
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)

@@ -77,6 +77,11 @@ int cmd_simulate(int argc, char **argv)
         case 'n':
             if (cli_double_min(cmd, "--noise", optarg, 0, 1, "N", &sigma) < 0)
                 goto cleanup;
+            if (sigma > FES_NOISE_SIGMA_MAX) {
+                /* force + noise would overflow to inf in the CSV */
+                cli_msg(cmd, "--noise: %s must be <= %g N", optarg, FES_NOISE_SIGMA_MAX);
+                goto cleanup;
+            }
             break;
         case 'S':
             if (cli_u64(cmd, "--seed", optarg, &seed) < 0)
@@ -90,6 +95,16 @@ int cmd_simulate(int argc, char **argv)
     if (!model || !spec) {
         cli_msg(cmd, "%s is required; see 'fes simulate --help'", !model ? "--model" : "--train");
         goto cleanup;
+    }
+    {
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add_model(&in, "--model", model);
+        cli_files_add_spec(&in, "--train", spec);
+        cli_files_add(&outs, "-o", out);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
     }
     fes_params p;
     if ((rc = cli_load_model(cmd, model, &p)) != 0)
@@ -130,9 +145,12 @@ int cmd_simulate(int argc, char **argv)
         fputc('\n', of.fp);
     }
     if (rc < 0) {
+        /* The failed sample is run.k (row is unset if the first one failed).
+         * A step too long for the muscle is refused by fes_run_init, so the
+         * cause is an overflow of the model itself. */
         cli_msg(cmd, "the simulation became non-finite at %.9g ms: the parameters are too "
-                     "extreme for the integrator (try a smaller --dt)",
-                row.t_ms + sample);
+                     "extreme (the force or the calcium overflows)",
+                (double)run.k * sample);
         fes_ofile_abort(&of);
         rc = FES_EXIT_USAGE;
         goto cleanup;

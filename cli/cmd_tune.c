@@ -60,6 +60,11 @@ static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
 static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub)
 {
     const char *s = arg;
+    int seen[FES_TUNE_DIM] = {0};
+    if (!*s) {
+        cli_msg(cmd, "--bounds: empty value");
+        return -1;
+    }
     while (*s) {
         const char *comma = strchr(s, ',');
         const char *e = comma ? comma : s + strlen(s);
@@ -74,6 +79,10 @@ static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub
             fes_parse_number(colon + 1, e, &hi) < 0) {
             cli_msg(cmd, "--bounds: '%.*s' is not Kp=LO:HI, Ki=LO:HI or Kd=LO:HI", (int)(e - s),
                     s);
+            return -1;
+        }
+        if (seen[d]++) {
+            cli_msg(cmd, "--bounds: %s given twice in '%s'", gain_names[d], arg);
             return -1;
         }
         if (!(lo >= 0 && hi > lo)) {
@@ -219,6 +228,17 @@ int cmd_tune(int argc, char **argv)
     if (fes_pso_variant_parse(variant, &v) < 0) {
         cli_msg(cmd, "--pso: '%s' is not one of ldiw, paper, constriction", variant);
         goto cleanup;
+    }
+    {
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add_model(&in, "--model", l.model);
+        for (size_t r = 0; r < n_refs; r++)
+            cli_files_add_ref(&in, "--ref", ref_args[r]);
+        cli_files_add(&outs, "--json", json);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;

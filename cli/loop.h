@@ -90,11 +90,6 @@ int cli_json_put(fes_ofile *of, const void *json);
  * Prints the error and returns -1, or 0. */
 int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out);
 
-/* Two of the n output paths must not be the same file, nor both standard
- * output (a device may take several). Prints the error and returns -1, or 0. */
-int cli_distinct_outputs(const char *cmd, const char *const *paths, const char *const *names,
-                         int n);
-
 /* Name of an anti-windup mode / derivative mode / integral / fault, for
  * messages and JSON. */
 const char *cli_anti_windup_name(int aw);

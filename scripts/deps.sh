@@ -10,6 +10,7 @@ pkgs=(
   gnuplot-nox
   valgrind clang libclang-rt-dev
   procps
+  time
 )
 
 missing=()

@@ -44,31 +44,54 @@ void fes_error_clear(fes_error *err)
 
 /* Messages quote the user's text (a SPEC segment, a CSV column name, a
  * JSON key), which may hold control bytes; a newline or an escape sequence
- * would break the one-line message the CLI prints. UTF-8 passes. */
-static void printable(char *s)
+ * would break the one-line message the CLI prints. They are written as
+ * \n, \r, \t or \xHH (as the CLI shows its own quotes), cut to fit dst.
+ * UTF-8 passes. */
+static void escape_into(char *dst, size_t n, const char *src)
 {
-    for (; *s; s++)
-        if ((unsigned char)*s < 0x20 || *s == 0x7f)
-            *s = '?';
+    size_t k = 0;
+    for (const unsigned char *p = (const unsigned char *)src; *p; p++) {
+        char esc[5];
+        const char *put = esc;
+        size_t len = 1;
+        if (*p == '\n')
+            put = "\\n", len = 2;
+        else if (*p == '\r')
+            put = "\\r", len = 2;
+        else if (*p == '\t')
+            put = "\\t", len = 2;
+        else if (*p < 0x20 || *p == 0x7f) {
+            snprintf(esc, sizeof esc, "\\x%02x", *p);
+            len = 4;
+        } else
+            esc[0] = (char)*p;
+        if (k + len >= n)
+            break;
+        memcpy(dst + k, put, len);
+        k += len;
+    }
+    dst[k] = '\0';
 }
 
 int fes_error_set(fes_error *err, int code, const char *source, size_t line,
                   const char *fmt, ...)
 {
     if (err) {
+        char raw[sizeof err->msg];
         err->code = code;
         if (source) {
-            snprintf(err->source, sizeof err->source, "%s", source);
-            printable(err->source);
+            char src[sizeof err->source];
+            snprintf(src, sizeof src, "%s", source); /* source may be err->source */
+            escape_into(err->source, sizeof err->source, src);
             err->line = line;
         } else if (line) {
             err->line = line;
         }
         va_list ap;
         va_start(ap, fmt);
-        vsnprintf(err->msg, sizeof err->msg, fmt, ap);
+        vsnprintf(raw, sizeof raw, fmt, ap);
         va_end(ap);
-        printable(err->msg);
+        escape_into(err->msg, sizeof err->msg, raw);
     }
     return code;
 }
@@ -96,13 +119,18 @@ char *fes_error_format(const fes_error *err, char *buf, size_t n)
 static atomic_size_t alloc_calls;
 static atomic_size_t alloc_live;
 static atomic_size_t fail_at;
+static atomic_size_t failures;
 
 static int should_fail(void)
 {
     size_t k = atomic_load(&fail_at);
     while (k != 0) {
-        if (atomic_compare_exchange_weak(&fail_at, &k, k - 1))
-            return k == 1;
+        if (atomic_compare_exchange_weak(&fail_at, &k, k - 1)) {
+            if (k != 1)
+                return 0;
+            failures++;
+            return 1;
+        }
     }
     return 0;
 }
@@ -165,11 +193,13 @@ void fes_alloc_reset(void)
 {
     atomic_store(&alloc_calls, 0);
     atomic_store(&fail_at, 0);
+    atomic_store(&failures, 0);
 }
 
 size_t fes_alloc_count(void) { return atomic_load(&alloc_calls); }
 size_t fes_alloc_live(void) { return atomic_load(&alloc_live); }
 void fes_alloc_fail_at(size_t k) { atomic_store(&fail_at, k); }
+size_t fes_alloc_failures(void) { return atomic_load(&failures); }
 
 int fes_fail(int code, const char *file, int line)
 {

@@ -262,8 +262,9 @@ int fes_ident_set_bounds(fes_ident *id, int i, double lb, double ub, fes_error *
 int fes_ident_set_dt(fes_ident *id, double dt_ms, fes_error *err)
 {
     if (!(dt_ms >= 0) || !isfinite(dt_ms) || (dt_ms > 0 && dt_ms < FES_SIM_DT_MIN_MS))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "step %.9g ms is not valid",
-                             dt_ms);
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "step %.9g ms: must be finite and >= %g ms (0 for the default)",
+                             dt_ms, FES_SIM_DT_MIN_MS);
     id->dt_ms = dt_ms;
     return FES_OK;
 }
@@ -473,9 +474,10 @@ static int lm_resid(const gsl_vector *z, void *vctx, gsl_vector *f)
 }
 
 /* Polish x (in place) by LM; returns the iterations done. *G is updated
- * only if LM found a lower objective. */
+ * only if LM found a lower objective. *oom is set when GSL could not
+ * allocate its workspace (a fit must say so, not skip the polish). */
 static size_t lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
-                        double *G, size_t *evals)
+                        double *G, size_t *evals, int *oom)
 {
     const fes_ident *id = ws->id;
     const size_t n = id->n_samples, p = id->nfree;
@@ -500,8 +502,10 @@ static size_t lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, doub
         gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     gsl_vector *z = gsl_vector_alloc(p);
     size_t iters = 0;
-    if (!w || !z)
+    if (!w || !z) {
+        *oom = 1;
         goto out;
+    }
     double s[FES_IP_COUNT];
     x_to_s(sp, x, s);
     for (size_t k = 0; k < p; k++) {
@@ -545,7 +549,9 @@ out:
  * about 1e-10 relative in its entries, so smaller values are noise. */
 #define SINGULAR 1e-9
 
-static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
+/* Returns FES_OK, or FES_ENOMEM when a buffer could not be allocated (a
+ * singular or non-finite Jacobian is not an error: the errors stay NaN). */
+static int estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
 {
     const fes_ident *id = ws->id;
     const size_t n = id->n_samples, p = id->nfree;
@@ -556,13 +562,16 @@ static void estimate_errors(fes_ident_ws *ws, fes_fit_result *res)
     }
     res->cond = FES_NAN;
     if (n <= p)
-        return;
+        return FES_OK;
+    int rc = FES_OK;
     gsl_matrix *J = gsl_matrix_alloc(n, p);
     gsl_matrix *V = gsl_matrix_alloc(p, p);
     gsl_vector *S = gsl_vector_alloc(p), *work = gsl_vector_alloc(p);
     double *base = fes_malloc(n * sizeof *base), *col = fes_malloc(n * sizeof *col);
-    if (!J || !V || !S || !work || !base || !col)
+    if (!J || !V || !S || !work || !base || !col) {
+        rc = FES_FAIL(FES_ENOMEM);
         goto out;
+    }
     double x[FES_IP_COUNT];
     memcpy(x, res->x, p * sizeof *x);
     /* base prediction */
@@ -656,6 +665,7 @@ out:
     gsl_matrix_free(V);
     gsl_vector_free(S);
     gsl_vector_free(work);
+    return rc;
 }
 
 static void set_flags(const fes_ident *id, fes_fit_result *res)
@@ -725,7 +735,7 @@ typedef struct worker {
 } worker;
 
 /* One independent run r: PSO with seed + r, then LM. Returns < 0 if the
- * objective aborted. */
+ * objective aborted, FES_ENOMEM if LM could not allocate. */
 static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fit_options *o,
                    size_t r, fes_fit_run *run)
 {
@@ -739,9 +749,11 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
     run->G_pso = g;
     run->G = g;
     run->evals = fes_pso_get_evals(w->pso);
+    int oom = 0;
     if (o->refine_lm && isfinite(g))
-        run->lm_iters = lm_polish(w->ws, sp, o->lm_max_iter, run->x, &run->G, &run->evals);
-    return FES_OK;
+        run->lm_iters =
+            lm_polish(w->ws, sp, o->lm_max_iter, run->x, &run->G, &run->evals, &oom);
+    return oom ? FES_FAIL(FES_ENOMEM) : FES_OK;
 }
 
 /* The best run, the statistics over the runs, the standard errors and the
@@ -783,7 +795,9 @@ static int finish(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
     }
     fes_free(col);
     if (o->refine_lm) {
-        estimate_errors(ws, res);
+        int erc = estimate_errors(ws, res);
+        if (erc < 0)
+            return fes_error_set(err, erc, NULL, 0, "out of memory");
     } else {
         for (size_t i = 0; i < p; i++) {
             res->se[i] = FES_NAN;
@@ -848,8 +862,13 @@ static int fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result *re
 #else
         worker *w = &wk[0];
 #endif
-        if (one_run(w, id, &sp, o, r, &res->runs[r]) < 0)
-            failed = 1;
+        int orc = one_run(w, id, &sp, o, r, &res->runs[r]);
+        if (orc < 0)
+            failed |= orc == FES_ENOMEM ? 2 : 1;
+    }
+    if (failed & 2) {
+        rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        goto out;
     }
     if (failed) {
         rc = fes_error_set(err, FES_FAIL(FES_EBADFUNC), NULL, 0, "the objective failed");
@@ -1004,8 +1023,9 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
         }
     space sp;
     space_init(&sp, id, o->space);
+    int oom = 0;
 #ifdef FES_HAVE_OPENMP
-#pragma omp parallel for num_threads((int)nth) schedule(dynamic, 1)
+#pragma omp parallel for num_threads((int)nth) schedule(dynamic, 1) reduction(| : oom)
 #endif
     for (size_t i = 0; i < ntodo; i++) {
 #ifdef FES_HAVE_OPENMP
@@ -1018,7 +1038,13 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
         fes_ident_cost(run->x, w, &g);
         run->evals++;
         run->G = isfinite(g) ? g : FES_INF;
-        run->lm_iters += lm_polish(w, &sp, o->lm_max_iter, run->x, &run->G, &run->evals);
+        int o_oom = 0;
+        run->lm_iters += lm_polish(w, &sp, o->lm_max_iter, run->x, &run->G, &run->evals, &o_oom);
+        oom |= o_oom;
+    }
+    if (oom) {
+        rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        goto out;
     }
     for (size_t r = 0; r < o->runs; r++)
         if (lead[r] != r) {
@@ -1055,6 +1081,16 @@ int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_er
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "%zu samples cannot determine %zu parameters", id->n_samples,
                              id->nfree);
+    /* A pulse given as a current needs the model's recruitment curve: without
+     * one every evaluation fails, and the fit would spend its whole budget
+     * to end on "no finite simulation". */
+    for (size_t r = 0; r < id->nrec; r++) {
+        fes_error sub;
+        fes_error_clear(&sub);
+        int crc = fes_sim_check_train(&id->model, id->rec[r].tr, &sub);
+        if (crc < 0)
+            return fes_error_set(err, crc, id->rec[r].name, 0, "%s", sub.msg);
+    }
     if (is_staged(id, o)) {
         int rc = fit_staged(id, o, res, err);
         res->staged = 1;

@@ -28,7 +28,19 @@
 
 /* ---- jansson allocation through the library's choke point ---- */
 
-static void *json_alloc(size_t n) { return fes_malloc(n); }
+/* jansson reports some of its allocation failures as syntax errors (a key
+ * that cannot be copied gives "string or '}' expected"), so the allocator
+ * notes a failure, per thread, and a load that fails after one reports
+ * FES_ENOMEM. Reset before each load; nothing else reads it. */
+static _Thread_local int json_alloc_failed;
+
+static void *json_alloc(size_t n)
+{
+    void *p = fes_malloc(n);
+    if (!p)
+        json_alloc_failed = 1;
+    return p;
+}
 static void json_release(void *p) { fes_free(p); }
 
 void fes_io_init(void)
@@ -37,6 +49,21 @@ void fes_io_init(void)
 }
 
 /* ---- whole-file reading ---- */
+
+/* The 1-based line of the first NUL byte of text, or 0 if there is none:
+ * neither a CSV nor a JSON text holds one, so it marks a binary file. */
+static size_t nul_line(const char *text, size_t len)
+{
+    const char *nul = memchr(text, '\0', len);
+    if (!nul)
+        return 0;
+    /* Lines end as in fes_csv_parse's loop: LF, CRLF or a lone CR. p[1]
+     * exists, since p < nul. */
+    size_t line = 1;
+    for (const char *p = text; p < nul; p++)
+        line += *p == '\n' || (*p == '\r' && p[1] != '\n');
+    return line;
+}
 
 static int read_all(const char *path, char **buf_out, size_t *len_out, fes_error *err)
 {
@@ -74,6 +101,14 @@ static int read_all(const char *path, char **buf_out, size_t *len_out, fes_error
             cap = ncap;
         }
         size_t got = fread(buf + len, 1, cap - len, f);
+        /* No text file holds a NUL byte: stop at the first one instead of
+         * reading on (--data /dev/zero took 1 GB before being refused). */
+        if (got && memchr(buf + len, '\0', got)) {
+            len += got;
+            rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, nul_line(buf, len),
+                               "binary data (a NUL byte): not a text file");
+            goto out;
+        }
         len += got;
         if (got == 0) {
             if (ferror(f))
@@ -307,16 +342,10 @@ int fes_csv_parse(const char *text, size_t len, const char *name, fes_csv_header
                   fes_table **out, fes_error *err)
 {
     *out = NULL;
-    if (memchr(text, '\0', len)) {
-        size_t line = 1;
-        const char *nul = memchr(text, '\0', len);
-        /* Lines end as in the loop below: LF, CRLF or a lone CR. p[1]
-         * exists, since p < nul. */
-        for (const char *p = text; p < nul; p++)
-            line += *p == '\n' || (*p == '\r' && p[1] != '\n');
-        return fes_error_set(err, FES_FAIL(FES_EPARSE), name, line,
+    size_t nul = nul_line(text, len);
+    if (nul)
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), name, nul,
                              "binary data (a NUL byte): not a CSV text file");
-    }
     fes_table *t = fes_calloc(1, sizeof *t);
     if (!t)
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), name, 0, "out of memory");
@@ -847,10 +876,14 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
     return fes_params_validate(p, err);
 }
 
-/* A jansson load error: out of memory, or malformed text at a line. */
+/* A jansson load error: out of memory, or malformed text at a line.
+ * jansson describes every parse error, but when the allocation of its lexer
+ * fails it returns NULL and leaves the (zeroed) error untouched: an empty
+ * text means out of memory too, not "malformed input". */
 static int json_failure(const json_error_t *je, const char *name, fes_error *err)
 {
-    if (json_error_code(je) == json_error_out_of_memory)
+    if (json_alloc_failed || json_error_code(je) == json_error_out_of_memory ||
+        je->text[0] == '\0')
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), name, 0, "out of memory");
     return fes_error_set(err, FES_FAIL(FES_EPARSE), name, (size_t)(je->line > 0 ? je->line : 0),
                          "%s", je->text);
@@ -884,6 +917,7 @@ int fes_params_from_json_text(const char *text, const char *name, fes_params *p,
     fes_error_clear(err);
     json_error_t je;
     memset(&je, 0, sizeof je); /* jansson leaves the error code unset on some failures */
+    json_alloc_failed = 0;
     json_t *root = json_loads(text, JSON_REJECT_DUPLICATES, &je);
     if (!root)
         return json_failure(&je, name, err);
@@ -901,8 +935,17 @@ int fes_json_read_file(const char *path, void **out, fes_error *err)
     int rc = read_all(path, &buf, &len, err);
     if (rc < 0)
         return rc;
+    /* jansson reads a raw NUL byte after a number as the end of the token
+     * and goes on ({"Kp": 0.1<NUL>, ...} loaded): no JSON text holds one. */
+    size_t nul = nul_line(buf, len);
+    if (nul) {
+        fes_free(buf);
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), path, nul,
+                             "binary data (a NUL byte): not a JSON text file");
+    }
     json_error_t je;
     memset(&je, 0, sizeof je); /* jansson leaves the error code unset on some failures */
+    json_alloc_failed = 0;
     json_t *root = json_loadb(buf, len, JSON_REJECT_DUPLICATES, &je);
     fes_free(buf);
     if (!root)
@@ -937,7 +980,8 @@ int fes_model_load(const char *model, fes_params *p, fes_error *err)
             snprintf(names + u, sizeof names - u, "%s%s", i ? ", " : "", fes_preset_names[i]);
         }
         return fes_error_set(err, FES_FAIL(FES_EINVAL), "--model", 0,
-                             "'%s' is neither a preset (%s) nor a file", model, names);
+                             "'%.200s%s' is neither a preset (%s) nor a file", model,
+                             strlen(model) > 200 ? "..." : "", names);
     }
     return fes_params_from_json_file(model, p, err);
 }
@@ -1076,9 +1120,37 @@ void fes_ofile_abort(fes_ofile *o)
     o->tmp[0] = '\0';
 }
 
+/* The document as text, or NULL. jansson skips some allocation failures
+ * while dumping (a key it cannot copy is left out: '": -4e-07,'), which
+ * would write invalid JSON; a dump during which an allocation failed is
+ * discarded. */
+static char *json_text(const void *json)
+{
+    json_alloc_failed = 0;
+    char *s = json_dumps(json, JSON_INDENT(2) | JSON_REAL_PRECISION(17) | JSON_PRESERVE_ORDER);
+    if (s && json_alloc_failed) {
+        fes_free(s);
+        s = NULL;
+    }
+    return s;
+}
+
+int fes_json_write(const void *json, FILE *f, fes_error *err)
+{
+    fes_io_init();
+    char *s = json_text(json);
+    if (!s)
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "cannot serialise JSON");
+    fputs(s, f);
+    fputc('\n', f);
+    fes_free(s);
+    return FES_OK;
+}
+
 int fes_json_write_file(const void *json, const char *path, fes_error *err)
 {
-    char *s = json_dumps(json, JSON_INDENT(2) | JSON_REAL_PRECISION(17) | JSON_PRESERVE_ORDER);
+    fes_io_init();
+    char *s = json_text(json);
     if (!s)
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), path, 0, "cannot serialise JSON");
     fes_ofile o;
