@@ -88,7 +88,7 @@ endforeach()
 
 # ---- fuzz harnesses: fuzz_<target>, run by scripts/fuzz.sh ----
 if(FES_FUZZ)
-  foreach(target spec csv json)
+  foreach(target spec csv json ref proto)
     add_executable(fuzz_${target} ${PROJECT_SOURCE_DIR}/fuzz/fuzz_${target}.c
                    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_abort.c)
     target_include_directories(fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/src
@@ -130,6 +130,7 @@ if(FES_BUILD_TESTS)
   # The fuzz harnesses' entry points, replaying fuzz/corpus and fuzz/regress.
   target_sources(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz/fuzz_spec.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_csv.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_json.c
+    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_ref.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_proto.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c)
   target_include_directories(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
   target_compile_definitions(test_fuzz_regress PRIVATE FES_FUZZ_REPLAY=1
@@ -153,6 +154,10 @@ if(FES_BUILD_TESTS)
         set(tname cli_${stem})
       endif()
       add_test(NAME ${tname} COMMAND bash ${script})
+      if(tname MATCHES "^realtime_")
+        # real-time loops measure time: not beside the heavy tests
+        set_tests_properties(${tname} PROPERTIES RUN_SERIAL TRUE)
+      endif()
       set_tests_properties(${tname} PROPERTIES LABELS cli
         ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
     endforeach()

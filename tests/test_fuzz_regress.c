@@ -109,12 +109,26 @@ static void json_inputs_replay_clean(void **state)
     replay("json", fes_fuzz_json);
 }
 
+static void ref_inputs_replay_clean(void **state)
+{
+    (void)state;
+    replay("ref", fes_fuzz_ref);
+}
+
+static void proto_inputs_replay_clean(void **state)
+{
+    (void)state;
+    replay("proto", fes_fuzz_proto);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(spec_inputs_replay_clean),
         cmocka_unit_test(csv_inputs_replay_clean),
         cmocka_unit_test(json_inputs_replay_clean),
+        cmocka_unit_test(ref_inputs_replay_clean),
+        cmocka_unit_test(proto_inputs_replay_clean),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -58,11 +58,17 @@ for attempt in 1 2 3; do
   check_law run.csv '(t < 1000 ? 80 : t < 2000 ? 130 : 180)' || fail "the PID law does not hold on the run's own log"
   check_samples run.csv trace.csv
   check_physics trace.csv pp.csv paper
-  # the plant fired exactly the commands the run sent, once each
+  # the plant took exactly the commands the run sent, once each: fired on
+  # time or late, or, when it came later than --late-max on a loaded
+  # machine, dropped as documented (a timing anomaly, handled below)
   paste -d, <(tail -n +2 run.csv | cut -d, -f1,2,6) <(tail -n +2 pp.csv | cut -d, -f1,2,4,9) |
-    awk -F, '$1 != $4 || $2 != $5 || $3 != $6 || ($7 != "on_time" && $7 != "late") {print; bad = 1} END {exit bad || NR != 150}' ||
+    awk -F, '$1 != $4 || $2 != $5 || ($7 != "dropped" && $3 != $6) ||
+             ($7 != "on_time" && $7 != "late" && $7 != "dropped") {print; bad = 1} END {exit bad || NR != 150}' ||
     fail "the plant's pulses are not the run's commands"
-  [[ $(json_top plant.json pulses_applied) == 150 ]] || fail "plant applied $(json_top plant.json pulses_applied)"
+  applied=$(json_top plant.json pulses_applied) dropped=$(json_top plant.json pulses_dropped)
+  (( applied + dropped == 150 )) || fail "plant applied $applied and dropped $dropped of 150"
+  (( applied == $(awk -F, 'NR > 1 && ($9 == "on_time" || $9 == "late")' pp.csv | wc -l) )) ||
+    fail "plant.json says $applied applied, pp.csv disagrees"
 
   # --- the offline match up to the first timing anomaly ---
   fa=$(first_anomaly run.csv pp.csv)
