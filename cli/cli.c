@@ -449,3 +449,34 @@ int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in
     }
     return 0;
 }
+
+int cli_make_dirs(const char *cmd, const char *path, int whole)
+{
+    char buf[4096];
+    if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf) {
+        cli_msg(cmd, "path too long: '%.64s...'", path);
+        return -1;
+    }
+    for (char *p = buf + 1; *p; p++) {
+        if (*p != '/')
+            continue;
+        *p = '\0';
+        if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
+            cli_msg(cmd, "cannot create '%s': %s", buf, strerror(errno));
+            return -1;
+        }
+        *p = '/';
+    }
+    if (!whole)
+        return 0;
+    if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
+        cli_msg(cmd, "cannot create '%s': %s", buf, strerror(errno));
+        return -1;
+    }
+    struct stat st;
+    if (stat(buf, &st) != 0 || !S_ISDIR(st.st_mode)) {
+        cli_msg(cmd, "'%s' is not a directory", buf);
+        return -1;
+    }
+    return 0;
+}

@@ -123,6 +123,10 @@ void cli_files_add_model(cli_files *f, const char *opt, const char *model);
  * returns 2, or 0. */
 int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in);
 
+/* mkdir -p: the directories above path, and path itself if whole. Prints
+ * the error and returns -1, or 0. */
+int cli_make_dirs(const char *cmd, const char *path, int whole);
+
 struct fes_params;
 /* Load --model (preset or JSON file) into *p; on failure print the error
  * and return the exit code (2), else 0. */

@@ -249,11 +249,8 @@ int cmd_control(int argc, char **argv)
         out = "-";
     {
         cli_files in, outs;
-        cli_files_init(&in);
+        cli_loop_inputs(&in, &l, gains_arg, ref_arg);
         cli_files_init(&outs);
-        cli_files_add_model(&in, "--model", l.model);
-        cli_files_add(&in, "--gains", gains_arg);
-        cli_files_add_ref(&in, "--ref", ref_arg);
         cli_files_add(&outs, "-o", out);
         cli_files_add(&outs, "--pulses", pulses);
         cli_files_add(&outs, "--json", json);

@@ -398,24 +398,6 @@ static void release_recs(paper_rec *r, size_t n)
 
 /* ---- staging: outputs appear only when everything succeeded ---- */
 
-/* mkdir -p for the parents of path (not path itself). */
-static int make_parents(const char *cmd, const char *path)
-{
-    char buf[4096];
-    snprintf(buf, sizeof buf, "%s", path);
-    for (char *p = buf + 1; *p; p++) {
-        if (*p != '/')
-            continue;
-        *p = '\0';
-        if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
-            cli_msg(cmd, "cannot create '%s': %s", buf, strerror(errno));
-            return -1;
-        }
-        *p = '/';
-    }
-    return 0;
-}
-
 /* Remove the stage and what we wrote into it (it holds only our files). */
 static void remove_stage(const char *stage)
 {
@@ -547,7 +529,7 @@ int cmd_paper(int argc, char **argv)
     paper_progress(P, "data: %s (%zu identification, %zu validation recordings)", P->data_dir,
                    P->n_ident, P->n_val);
 
-    if (make_parents(cmd, out) < 0)
+    if (cli_make_dirs(cmd, out, 0) < 0)
         goto cleanup;
     snprintf(P->stage, sizeof P->stage, "%s.tmp.XXXXXX", out);
     if (!mkdtemp(P->stage)) {

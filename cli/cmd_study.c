@@ -1157,33 +1157,6 @@ static int parse_noise(const char *cmd, const char *arg, study_opts *o)
     return 0;
 }
 
-/* mkdir -p */
-static int make_dir(const char *cmd, const char *dir)
-{
-    char buf[4096];
-    snprintf(buf, sizeof buf, "%s", dir);
-    for (char *p = buf + 1; *p; p++) {
-        if (*p != '/')
-            continue;
-        *p = '\0';
-        if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
-            cli_msg(cmd, "cannot create '%s': %s", buf, strerror(errno));
-            return -1;
-        }
-        *p = '/';
-    }
-    if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
-        cli_msg(cmd, "cannot create '%s': %s", buf, strerror(errno));
-        return -1;
-    }
-    struct stat st;
-    if (stat(buf, &st) != 0 || !S_ISDIR(st.st_mode)) {
-        cli_msg(cmd, "'%s' is not a directory", buf);
-        return -1;
-    }
-    return 0;
-}
-
 int cmd_study(int argc, char **argv)
 {
     const char *cmd = "study";
@@ -1297,7 +1270,7 @@ int cmd_study(int argc, char **argv)
             return FES_EXIT_USAGE;
         }
     }
-    if (make_dir(cmd, o->out) < 0)
+    if (cli_make_dirs(cmd, o->out, 1) < 0)
         return FES_EXIT_USAGE;
     if (cli_probe_output(cmd, path_of(&s, "study.json")) != 0)
         return FES_EXIT_USAGE;

@@ -219,3 +219,11 @@ int cli_json_put(fes_ofile *of, const void *json)
 {
     return fes_json_write(json, of->fp, NULL) < 0 ? -1 : 0;
 }
+
+void cli_loop_inputs(cli_files *in, const cli_loop *l, const char *gains, const char *ref)
+{
+    cli_files_init(in);
+    cli_files_add_model(in, "--model", l->model);
+    cli_files_add(in, "--gains", gains);
+    cli_files_add_ref(in, "--ref", ref);
+}

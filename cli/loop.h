@@ -86,6 +86,10 @@ void *cli_json_num(double x);
  * does. Returns 0, or -1 when out of memory. */
 int cli_json_put(fes_ofile *of, const void *json);
 
+/* The files a closed-loop command reads: --model (unless a preset), --gains
+ * (if a file), --ref's file:, for cli_check_outputs. */
+void cli_loop_inputs(cli_files *in, const cli_loop *l, const char *gains, const char *ref);
+
 /* --gains: KP,KI,KD or a JSON file with Kp, Ki, Kd (in cmd_control.c).
  * Prints the error and returns -1, or 0. */
 int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out);
