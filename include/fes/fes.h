@@ -1,0 +1,27 @@
+/*
+ * fes/fes.h - the whole fes library in one include: the Ding muscle model,
+ * pulse trains, the simulator, PSO, identification, the PID, the closed
+ * loop and its tuning, noise, files, the fatigue/robustness study and the
+ * real-time line protocol. Each header documents its module; an embedded
+ * stimulator needs only model.h, train.h, sim.h and pid.h.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_FES_H
+#define FES_FES_H
+
+#include "fes/base.h"
+#include "fes/control.h"
+#include "fes/identify.h"
+#include "fes/io.h"
+#include "fes/model.h"
+#include "fes/noise.h"
+#include "fes/pid.h"
+#include "fes/proto.h"
+#include "fes/pso.h"
+#include "fes/sim.h"
+#include "fes/study.h"
+#include "fes/train.h"
+#include "fes/tune.h"
+
+#endif /* FES_FES_H */
