@@ -104,6 +104,11 @@ int fes_ref_add_hold(fes_ref *ref, double v_n, double dur_ms, fes_error *err)
                              "reference would last %.9g ms: the limit is %.0f ms",
                              ref->end_ms + dur_ms, FES_TRAIN_MAX_MS);
     double t0 = ref->end_ms;
+    /* A duration below the resolution of the time axis at t0 (18@1e-203
+     * after 37 s) would put a third knot at t0, where two make a step. */
+    if (!(t0 + dur_ms > t0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "duration %.9g ms: too short to follow %.9g ms", dur_ms, t0);
     if ((rc = ref_reserve(ref, ref->n + 2)) < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
     /* The step knot at t0: the previous piece's last knot already sits there,

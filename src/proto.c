@@ -520,12 +520,16 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
             const char *t = m->u.error.text;
             size_t tl = strnlen(t, sizeof m->u.error.text);
             int space = 1; /* a space is due before the next word */
-            for (size_t i = 0; i < tl && n + 2 < FES_PROTO_LINE_MAX - 1; i++) {
+            /* A line holds FES_PROTO_LINE_MAX bytes with its newline, as
+             * the parser reads it: at most FES_PROTO_LINE_MAX - 1 before it. */
+            for (size_t i = 0; i < tl; i++) {
                 unsigned char c = (unsigned char)t[i];
                 if (c == ' ' || c < 0x21 || c > 0x7e) {
                     space = 1;
                     continue;
                 }
+                if (n + (space ? 2u : 1u) > FES_PROTO_LINE_MAX - 1)
+                    break;
                 if (space)
                     tmp[n++] = ' ';
                 tmp[n++] = (char)c;
@@ -537,7 +541,7 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
     }
     default: break;
     }
-    if (n + 1 >= FES_PROTO_LINE_MAX)
+    if (n + 1 > FES_PROTO_LINE_MAX)
         return bad(err, 0, "the line would be %zu bytes: the limit is %u", n + 1,
                    FES_PROTO_LINE_MAX);
     if (n + 2 > cap)
