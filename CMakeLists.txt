@@ -159,7 +159,7 @@ if(FES_BUILD_TESTS)
         set_tests_properties(${tname} PROPERTIES RUN_SERIAL TRUE)
       endif()
       set_tests_properties(${tname} PROPERTIES LABELS cli
-        ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
+        ENVIRONMENT "FES_SANITIZE=${FES_SANITIZE};OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
     endforeach()
   endif()
 endif()

@@ -25,7 +25,9 @@ int main(void)
 C
 flags=$(PKG_CONFIG_PATH=$SCRATCH/inst/lib/pkgconfig pkg-config --cflags --libs --static fes) ||
   fail "pkg-config does not find fes"
-expect_ok cc -std=c11 -Wall -Wextra -Wpedantic -Werror use.c $flags -o use
+# a sanitizer build installs an instrumented library: link the runtime too
+san=${FES_SANITIZE:+-fsanitize=$FES_SANITIZE}
+expect_ok cc -std=c11 -Wall -Wextra -Wpedantic -Werror use.c $flags $san -o use
 expect_ok ./use
 grep -Eq '^12[0-9]\.[0-9]{3}$' out.txt || fail "the installed library computed $(cat out.txt)"
 grep -q '^\.TH FES 1' "$SCRATCH/inst/share/man/man1/fes.1" || fail "fes.1 is not a man page"
