@@ -1,7 +1,7 @@
 # make install's layout works for a user: the library, the umbrella header,
 # a relocatable pkg-config file, the man page, fes itself and its data.
 source "$(dirname "$0")/lib.bash"
-build=$(dirname "$FES")
+build=$(dirname "$FES_BIN")
 expect_ok cmake --install "$build" --prefix "$SCRATCH/inst"
 for f in lib/libfes.a include/fes/fes.h include/fes/sim.h lib/pkgconfig/fes.pc \
          share/man/man1/fes.1 bin/fes share/fes/data/virtual-subject/manifest.json; do

@@ -9,8 +9,14 @@ failures=0
 # Under an instrumented pass (scripts/valgrind.sh) every fes run goes
 # through FES_WRAP ("valgrind -q --error-exitcode=99 ..."). A wrapper in
 # place of the binary wraps the direct calls of "$FES" too.
+# FES_BIN stays the real binary (its directory is the build's). The
+# wrapper names its tool by absolute path: a test may run fes with a PATH
+# that has neither gnuplot nor valgrind on it.
+FES_BIN=$FES
 if [[ -n ${FES_WRAP:-} ]]; then
-  printf '#!/bin/sh\nexec %s "%s" "$@"\n' "$FES_WRAP" "$FES" >"$SCRATCH/fes-wrapped"
+  wrap_tool=$(command -v "${FES_WRAP%% *}") || { echo "FES_WRAP: ${FES_WRAP%% *} not found" >&2; exit 1; }
+  [[ $FES_WRAP == *" "* ]] && wrap_tool+=" ${FES_WRAP#* }"
+  printf '#!/bin/sh\nexec %s "%s" "$@"\n' "$wrap_tool" "$FES" >"$SCRATCH/fes-wrapped"
   chmod +x "$SCRATCH/fes-wrapped"
   FES=$SCRATCH/fes-wrapped
 fi

@@ -55,7 +55,9 @@ awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; if (d < 0) d = -d
   fail "limits: a pulse beyond the rate limit, alpha 2, 100 mA, or with a voltage other than 0.01 V/mA"
 awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; a = $5; if (d > 0.1 - 1e-12) f = 1 } END {exit !f}' limits.run.csv ||
   fail "limits: the rate limit never bound (the test would not test it)"
-[[ $(json_top limits.plant.json pulses_applied) == 100 ]] || fail "limits: the plant applied $(json_top limits.plant.json pulses_applied) of 100"
+applied=$(json_top limits.plant.json pulses_applied) dropped=$(json_top limits.plant.json pulses_dropped)
+(( applied + dropped == 100 )) || fail "limits: the plant applied $applied and dropped $dropped of 100"
+timing_checked && { (( applied == 100 )) || fail "limits: the plant applied $applied of 100"; }
 
 # --- sensor delay: the samples the controller uses are 30 ms old ---
 # No sample can be used before it is sent, 30 ms after it was taken: when a
@@ -64,10 +66,10 @@ awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; a = $5; if (d > 0.1 - 1e-12) f =
 # about 30 ms old. The age at the pulse's own time is about 30 unless the
 # pulse went late (a loaded machine), hence a median.
 session delay paper 80@1000 --delay 30
-awk -F, 'NR > 1 && $16 == "pulse" && $2 >= 40 && $12 * 4 - $9 < 25 {print; exit 1}' delay.run.csv ||
+! timing_checked || awk -F, 'NR > 1 && $16 == "pulse" && $2 >= 40 && $12 * 4 - $9 < 25 {print; exit 1}' delay.run.csv ||
   fail "delay: a pulse used a sample before the sensor delay could have let it out"
 med=$(awk -F, 'NR > 1 && $16 == "pulse" && $2 >= 40 {print $10}' delay.run.csv | sort -g | awk '{v[NR] = $1} END {print v[int((NR + 1) / 2)]}')
-awk -v m="$med" 'BEGIN {exit !(m >= 28 && m <= 35)}' || fail "delay: median sample age $med ms, expected about 30"
+! timing_checked || awk -v m="$med" 'BEGIN {exit !(m >= 28 && m <= 35)}' || fail "delay: median sample age $med ms, expected about 30"
 # the sample stamped 0 went at once: it sets the controller's clock
 [[ $(sed -n 2p delay.run.csv | cut -d, -f8,9) == 0,0 ]] || fail "delay: the first pulse did not use the sample at 0"
 

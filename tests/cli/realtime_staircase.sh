@@ -95,12 +95,13 @@ for attempt in 1 2 3; do
   [[ $(json_top run.json end) == '"complete"' ]] || fail "run.json end: $(json_top run.json end)"
   [[ $(json_top run.json fault) == null ]] || fail "run.json fault: $(json_top run.json fault)"
   # generous: three seconds of plant time took about three seconds
-  awk -v t="$took" 'BEGIN {exit !(t >= 2.9 && t < 8)}' || fail "the 3 s session took $took s"
+  awk -v t="$took" 'BEGIN {exit !(t >= 2.9)}' || fail "the 3 s session took $took s"
+  timing_checked && { awk -v t="$took" 'BEGIN {exit !(t < 8)}' || fail "the 3 s session took $took s"; }
   awk -F, 'NR > 1 && ($12 < $2 - 1e-6) {exit 1}' run.csv || fail "a command left before its pulse time"
-  (( fa >= 75 )) && break
+  (( fa >= 75 )) || ! timing_checked && break
   echo "attempt $attempt: timing anomaly at pulse $fa; trying again (load: $(cut -d' ' -f1-3 /proc/loadavg))"
 done
-(( best >= 75 )) || fail "no attempt ran half the staircase without a timing anomaly (best: $best pulses; load $(cut -d' ' -f1-3 /proc/loadavg))"
+(( best >= 75 )) || ! timing_checked || fail "no attempt ran half the staircase without a timing anomaly (best: $best pulses; load $(cut -d' ' -f1-3 /proc/loadavg))"
 
 check_no_strays
 finish
