@@ -55,9 +55,13 @@ awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; if (d < 0) d = -d
   fail "limits: a pulse beyond the rate limit, alpha 2, 100 mA, or with a voltage other than 0.01 V/mA"
 awk -F, 'NR > 1 && $16 == "pulse" { d = $5 - a; a = $5; if (d > 0.1 - 1e-12) f = 1 } END {exit !f}' limits.run.csv ||
   fail "limits: the rate limit never bound (the test would not test it)"
+# the plant took every command within its limits: each fired (on time or
+# late) or, later than --late-max on a stalled machine, was dropped
+# (timing, not the limits: a command beyond them ends the session)
 applied=$(json_top limits.plant.json pulses_applied) dropped=$(json_top limits.plant.json pulses_dropped)
 (( applied + dropped == 100 )) || fail "limits: the plant applied $applied and dropped $dropped of 100"
-timing_checked && { (( applied == 100 )) || fail "limits: the plant applied $applied of 100"; }
+awk -F, 'NR > 1 && $9 != "on_time" && $9 != "late" && $9 != "dropped" {print; exit 1}' limits.pp.csv ||
+  fail "limits: a command neither applied nor dropped for lateness"
 
 # --- sensor delay: the samples the controller uses are 30 ms old ---
 # No sample can be used before it is sent, 30 ms after it was taken: when a
