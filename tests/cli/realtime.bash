@@ -3,17 +3,17 @@
 # ends by checking that none is left (check_no_strays).
 
 G=0.0935,0.0012,0.1511
+STAIR=80@1000,130@1000,180@1000
+pids=()
 
 # Under valgrind (scripts/valgrind.sh sets FES_WRAP) every process runs
 # 20-50 times slower and takes about a second to start: a real-time loop
 # cannot keep its deadlines there. That pass keeps every exact self-check
 # (the law on the run's log, the samples, the plant's physics, the
 # accounting of commands) and leaves what only timing decides (how far the
-# run gets before its first anomaly, how many commands were late, sample
-# ages, the session's duration) to the plain and sanitizer passes.
+# run gets before its first anomaly, sample ages and the clocks' offset,
+# the session's duration) to the plain and sanitizer passes.
 timing_checked() { [[ -z ${FES_WRAP:-} ]]; }
-STAIR=80@1000,130@1000,180@1000
-pids=()
 
 cleanup_procs() {
   local p
