@@ -6,6 +6,7 @@
  */
 #include <stdarg.h>
 #include <stdatomic.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -170,6 +171,13 @@ void *fes_realloc(void *p, size_t n)
             alloc_live++;
     }
     return q;
+}
+
+void *fes_realloc_array(void *p, size_t n, size_t sz)
+{
+    if (sz != 0 && n > SIZE_MAX / sz)
+        return NULL;
+    return fes_realloc(p, n * sz);
 }
 
 void fes_free(void *p)

@@ -24,17 +24,23 @@
 /* A grid sample within this relative distance of D counts as at D (fes_run). */
 #define GRID_RTOL 1e-9
 
-/* Make *buf hold at least n elements of size sz (keeps a larger buffer). */
-static int reserve(void **buf, size_t *cap, size_t n, size_t sz)
+/* BUF grown to hold at least N elements of SZ bytes; *CAP is its capacity in
+ * elements, updated. A large enough buffer is kept. *RC is FES_OK, or an
+ * FES_ENOMEM failure with BUF returned unchanged (still the caller's). The
+ * buffer is returned, not written through a void **: a double * stored
+ * through a void * lvalue breaks C's aliasing rules. */
+static void *reserve(void *buf, size_t *cap, size_t n, size_t sz, int *rc)
 {
+    *rc = FES_OK;
     if (n <= *cap)
-        return FES_OK;
-    void *b = fes_realloc(*buf, n * sz);
-    if (!b)
-        return FES_FAIL(FES_ENOMEM);
-    *buf = b;
+        return buf;
+    void *b = fes_realloc_array(buf, n, sz);
+    if (!b) {
+        *rc = FES_FAIL(FES_ENOMEM);
+        return buf;
+    }
     *cap = n;
-    return FES_OK;
+    return b;
 }
 
 /* ====================================================================== */
@@ -63,9 +69,12 @@ static int ref_reserve(fes_ref *ref, size_t need)
     if (need <= ref->cap)
         return FES_OK;
     size_t cap = need < 16 ? 16 : 2 * need, ct = ref->cap, cv = ref->cap;
-    if (reserve((void **)&ref->t_ms, &ct, cap, sizeof(double)) < 0 ||
-        reserve((void **)&ref->v_n, &cv, cap, sizeof(double)) < 0)
-        return FES_FAIL(FES_ENOMEM);
+    int rc;
+    ref->t_ms = reserve(ref->t_ms, &ct, cap, sizeof *ref->t_ms, &rc);
+    if (rc == FES_OK)
+        ref->v_n = reserve(ref->v_n, &cv, cap, sizeof *ref->v_n, &rc);
+    if (rc < 0)
+        return rc;
     ref->cap = cap;
     return FES_OK;
 }
@@ -440,7 +449,8 @@ static size_t scan_pieces(const fes_ref *r, piece *out)
 static int build_pieces(fes_control *c)
 {
     size_t np = scan_pieces(&c->ref, NULL);
-    int rc = reserve((void **)&c->pieces, &c->cap_pieces, np ? np : 1, sizeof(piece));
+    int rc;
+    c->pieces = reserve(c->pieces, &c->cap_pieces, np ? np : 1, sizeof *c->pieces, &rc);
     if (rc < 0)
         return rc;
     c->n_pieces = scan_pieces(&c->ref, c->pieces);
@@ -495,14 +505,14 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
                              n_pulses);
 
     /* Allocate (or keep) the workspace. */
-    if ((rc = reserve((void **)&c->ref.t_ms, &c->cap_ref_t, ref->n, sizeof(double))) < 0 ||
-        (rc = reserve((void **)&c->ref.v_n, &c->cap_ref_v, ref->n, sizeof(double))) < 0)
-        return fes_error_set(err, rc, NULL, 0, "out of memory");
-    if (o->noise_sd_n > 0 &&
-        (rc = reserve((void **)&c->noise, &c->cap_noise, n_pulses, sizeof(double))) < 0)
-        return fes_error_set(err, rc, NULL, 0, "out of memory");
-    if (o->delay_pulses > 0 &&
-        (rc = reserve((void **)&c->queue, &c->cap_queue, o->delay_pulses, sizeof(double))) < 0)
+    c->ref.t_ms = reserve(c->ref.t_ms, &c->cap_ref_t, ref->n, sizeof *c->ref.t_ms, &rc);
+    if (rc == FES_OK)
+        c->ref.v_n = reserve(c->ref.v_n, &c->cap_ref_v, ref->n, sizeof *c->ref.v_n, &rc);
+    if (rc == FES_OK && o->noise_sd_n > 0)
+        c->noise = reserve(c->noise, &c->cap_noise, n_pulses, sizeof *c->noise, &rc);
+    if (rc == FES_OK && o->delay_pulses > 0)
+        c->queue = reserve(c->queue, &c->cap_queue, o->delay_pulses, sizeof *c->queue, &rc);
+    if (rc < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
     if (o->noise_sd_n > 0) {
         /* Pre-drawn once: every start replays the same noise (common random

@@ -17,6 +17,9 @@
 FES_API void *fes_malloc(size_t n);
 FES_API void *fes_calloc(size_t count, size_t size);
 FES_API void *fes_realloc(void *p, size_t n);
+/* fes_realloc to N elements of SZ bytes: NULL (P untouched, still the
+ * caller's) when N * SZ overflows size_t or memory runs out. */
+FES_API void *fes_realloc_array(void *p, size_t n, size_t sz);
 FES_API void fes_free(void *p);
 FES_API char *fes_strdup(const char *s);
 

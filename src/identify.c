@@ -142,7 +142,7 @@ int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
     }
     if (id->nrec == id->cap) {
         size_t cap = id->cap ? 2 * id->cap : 4;
-        record *nr = fes_realloc(id->rec, cap * sizeof *nr);
+        record *nr = fes_realloc_array(id->rec, cap, sizeof *nr);
         if (!nr)
             return fes_error_set(err, FES_FAIL(FES_ENOMEM), nm, 0, "out of memory");
         id->rec = nr;

@@ -297,12 +297,12 @@ static int table_grow(fes_table *t, size_t *cap)
         return FES_OK;
     size_t ncap = *cap ? *cap * 2 : 1024;
     for (size_t j = 0; j < t->ncols; j++) {
-        double *c = fes_realloc(t->cols[j], ncap * sizeof *c);
+        double *c = fes_realloc_array(t->cols[j], ncap, sizeof *c);
         if (!c)
             return FES_FAIL(FES_ENOMEM);
         t->cols[j] = c;
     }
-    size_t *l = fes_realloc(t->lines, ncap * sizeof *l);
+    size_t *l = fes_realloc_array(t->lines, ncap, sizeof *l);
     if (!l)
         return FES_FAIL(FES_ENOMEM);
     t->lines = l;

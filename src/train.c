@@ -46,16 +46,16 @@ static int grow(fes_train *tr, size_t need)
     size_t cap = tr->cap ? tr->cap : 64;
     while (cap < need)
         cap *= 2;
-    double *t = fes_realloc(tr->t_ms, cap * sizeof *t);
+    double *t = fes_realloc_array(tr->t_ms, cap, sizeof *t);
     if (!t)
         return FES_FAIL(FES_ENOMEM);
     tr->t_ms = t;
-    double *a = fes_realloc(tr->alpha, cap * sizeof *a);
+    double *a = fes_realloc_array(tr->alpha, cap, sizeof *a);
     if (!a)
         return FES_FAIL(FES_ENOMEM);
     tr->alpha = a;
     if (tr->current_ma) {
-        double *c = fes_realloc(tr->current_ma, cap * sizeof *c);
+        double *c = fes_realloc_array(tr->current_ma, cap, sizeof *c);
         if (!c)
             return FES_FAIL(FES_ENOMEM);
         tr->current_ma = c;

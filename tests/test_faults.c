@@ -26,6 +26,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -957,6 +958,24 @@ static void frees_accept_null(void **state)
     assert_int_equal(fes_alloc_live(), live);
 }
 
+/* An array whose size in bytes overflows size_t is refused, never wrapped
+ * to a small buffer; the block passed in stays the caller's. */
+static void realloc_array_refuses_overflow(void **state)
+{
+    (void)state;
+    size_t live = fes_alloc_live();
+    double *p = fes_realloc_array(NULL, 4, sizeof *p);
+    assert_non_null(p);
+    assert_null(fes_realloc_array(p, SIZE_MAX / sizeof *p + 1, sizeof *p));
+    assert_null(fes_realloc_array(p, SIZE_MAX, 2));
+    p[3] = 1.0; /* still valid */
+    double *q = fes_realloc_array(p, 8, sizeof *q);
+    assert_non_null(q);
+    assert_true(q[3] == 1.0);
+    fes_free(q);
+    assert_int_equal(fes_alloc_live(), live);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -969,6 +988,7 @@ int main(void)
         cmocka_unit_test(identify_entry_points),
         cmocka_unit_test(control_and_tune),
         cmocka_unit_test(frees_accept_null),
+        cmocka_unit_test(realloc_array_refuses_overflow),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
