@@ -14,6 +14,12 @@ pids=()
 # run gets before its first anomaly, sample ages and the clocks' offset,
 # the session's duration) to the plain and sanitizer passes.
 timing_checked() { [[ -z ${FES_WRAP:-} ]]; }
+# For the same reason a session there can miss the 50 ms watchdog (plant
+# ms; 12.5 ms of wall time at --speed 4) only because valgrind stalled a
+# process: sessions that are not about the watchdog give it 2 s there
+# ("${wd[@]}"); realtime_watchdog.sh tests the watchdog with its own values.
+wd=()
+timing_checked || wd=(--watchdog 2000)
 
 cleanup_procs() {
   local p

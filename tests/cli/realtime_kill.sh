@@ -10,7 +10,7 @@ source "$(dirname "$0")/lib.bash"
 source "$(dirname "$0")/realtime.bash"
 make_token tok
 now_ms() { local us=${EPOCHREALTIME/./}; echo $((us / 1000)); }
-run_cmd=("$FES" run --model paper --gains $G --period 20 --ref $STAIR --token-file tok)
+run_cmd=("$FES" run --model paper --gains $G --period 20 --ref $STAIR --token-file tok "${wd[@]}")
 
 # --- SIGKILL the plant ---
 start_plant plant --model paper --token-file tok --pulses pp.csv

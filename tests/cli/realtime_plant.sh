@@ -12,13 +12,17 @@ make_token tok
 fast=(--speed 4)
 run_args=(--gains $G --period 20 --token-file tok "${fast[@]}")
 RUN_EXTRA=()
+# 200 ms (plant) lets --delay 30 and --loss 0.3 through; valgrind's 2 s
+# (realtime.bash) keeps its stalls from ending a session
+session_wd=200
+timing_checked || session_wd=2000
 
 # session NAME MODEL REF [plant options]: plant + run over TCP, both exit 0.
 session() {
   local name=$1 model=$2 ref=$3; shift 3
   start_plant plant --model "$model" --token-file tok "${fast[@]}" -o "$name.trace.csv" \
     --pulses "$name.pp.csv" --json "$name.plant.json" "$@"
-  "$FES" run --model "$model" "${run_args[@]}" --ref "$ref" --connect "$ADDR" --watchdog 200 \
+  "$FES" run --model "$model" "${run_args[@]}" --ref "$ref" --connect "$ADDR" --watchdog "$session_wd" \
     -o "$name.run.csv" --json "$name.run.json" "${RUN_EXTRA[@]}" 2>"$name.run.err"
   local r=$?
   wait_pid "$plant_pid" 10
@@ -120,7 +124,7 @@ start_bg plant "$FES" plant --model paper --listen "unix:$SCRATCH/p.sock" --read
 wait_file "$SCRATCH/plant.ready"
 [[ $(cat plant.ready) == "unix:$SCRATCH/p.sock" ]] || fail "unix: ready file says $(cat plant.ready)"
 [[ -S p.sock && $(stat -c %a p.sock) == 700 ]] || fail "unix: socket mode $(stat -c %a p.sock 2>&1)"
-"$FES" run --model paper "${run_args[@]}" --ref 80@500 --connect "unix:$SCRATCH/p.sock" -o unix.run.csv 2>unix.err ||
+"$FES" run --model paper "${run_args[@]}" "${wd[@]}" --ref 80@500 --connect "unix:$SCRATCH/p.sock" -o unix.run.csv 2>unix.err ||
   fail "unix: run failed: $(cat unix.err)"
 wait_pid "$plant_pid" 10
 [[ $rc -eq 0 ]] || fail "unix: plant exit $rc"
@@ -142,7 +146,7 @@ kill -TERM "$plant_pid"; wait_pid "$plant_pid" 5
 rm -f c2p p2c && mkfifo c2p p2c
 "$FES" plant --model paper --stdio "${fast[@]}" --rate 250 -o stdio.trace.csv --pulses stdio.pp.csv <c2p >p2c 2>stdio.plant.err &
 pids+=($!); spid=$!
-"$FES" run --model paper --gains $G --period 20 --ref 80@1000 --stdio "${fast[@]}" --realtime -o stdio.run.csv \
+"$FES" run --model paper --gains $G --period 20 --ref 80@1000 --stdio "${fast[@]}" "${wd[@]}" --realtime -o stdio.run.csv \
   >c2p <p2c 2>stdio.run.err
 r=$?
 wait_pid "$spid" 10

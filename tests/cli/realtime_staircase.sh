@@ -41,7 +41,7 @@ for attempt in 1 2 3; do
   start_plant plant --model paper --token-file tok --rate 100 --realtime -o trace.csv --pulses pp.csv --json plant.json
   start=$EPOCHREALTIME
   "$FES" run --model paper --gains $G --period 20 --ref $STAIR --connect "$ADDR" --token-file tok \
-    --realtime -o run.csv --json run.json 2>run.err
+    "${wd[@]}" --realtime -o run.csv --json run.json 2>run.err
   rrc=$?
   took=$(awk -v a="$start" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.3f", b - a}')
   wait_pid "$plant_pid" 10

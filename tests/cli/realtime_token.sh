@@ -9,7 +9,7 @@ source "$(dirname "$0")/realtime.bash"
 make_token tok
 TOKEN=$(cat tok)
 fast=(--speed 4)
-run_cmd=("$FES" run --model paper --gains $G --period 20 --ref 80@1000 --token-file tok "${fast[@]}")
+run_cmd=("$FES" run --model paper --gains $G --period 20 --ref 80@1000 --token-file tok "${fast[@]}" "${wd[@]}")
 
 # intrude ADDR FIRST_LINES EXPECTED_REPLY: connect, send lines, expect one
 # reply line and then the end of the connection.
