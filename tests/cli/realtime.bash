@@ -14,11 +14,16 @@ pids=()
 # run gets before its first anomaly, sample ages and the clocks' offset,
 # the session's duration) to the plain and sanitizer passes.
 timing_checked() { [[ -z ${FES_WRAP:-} ]]; }
-# For the same reason a session there can miss the 50 ms watchdog (plant
-# ms; 12.5 ms of wall time at --speed 4) only because valgrind stalled a
-# process: sessions that are not about the watchdog give it 2 s there
-# ("${wd[@]}"); realtime_watchdog.sh tests the watchdog with its own values.
-wd=()
+# The watchdog's 50 ms default (plant ms; 12.5 ms of wall time at --speed 4)
+# is for a real loop on a quiet machine. On a shared CI machine, under a
+# sanitizer and beside other tests, a stall that long happens (seen: a
+# sample 59 ms old at pulse 26 of realtime_kill's SIGINT session, under
+# ASan), and valgrind stalls for longer: sessions that are not about the
+# watchdog give it 500 ms, 2 s under valgrind ("${wd[@]}"), so that what
+# they test (tokens, signals, the protocol) is not pre-empted by a safe but
+# unrelated stop. realtime_watchdog.sh tests the watchdog with its own values,
+# and every session still reports its samples' ages and late commands.
+wd=(--watchdog 500)
 timing_checked || wd=(--watchdog 2000)
 
 cleanup_procs() {

@@ -12,17 +12,13 @@ make_token tok
 fast=(--speed 4)
 run_args=(--gains $G --period 20 --token-file tok "${fast[@]}")
 RUN_EXTRA=()
-# 200 ms (plant) lets --delay 30 and --loss 0.3 through; valgrind's 2 s
-# (realtime.bash) keeps its stalls from ending a session
-session_wd=200
-timing_checked || session_wd=2000
 
 # session NAME MODEL REF [plant options]: plant + run over TCP, both exit 0.
 session() {
   local name=$1 model=$2 ref=$3; shift 3
   start_plant plant --model "$model" --token-file tok "${fast[@]}" -o "$name.trace.csv" \
     --pulses "$name.pp.csv" --json "$name.plant.json" "$@"
-  "$FES" run --model "$model" "${run_args[@]}" --ref "$ref" --connect "$ADDR" --watchdog "$session_wd" \
+  "$FES" run --model "$model" "${run_args[@]}" --ref "$ref" --connect "$ADDR" "${wd[@]}" \
     -o "$name.run.csv" --json "$name.run.json" "${RUN_EXTRA[@]}" 2>"$name.run.err"
   local r=$?
   wait_pid "$plant_pid" 10
