@@ -1,0 +1,100 @@
+/*
+ * identify_internal.h - what the identification sources share: the
+ * problem's layout, the workspace, the search-space transform and the
+ * steps one file hands another (see fes/identify.h for the public side).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_IDENTIFY_INTERNAL_H
+#define FES_IDENTIFY_INTERNAL_H
+
+#include <math.h>
+#include <stddef.h>
+
+#include "fes/identify.h"
+#include "fes_internal.h"
+
+typedef struct record {
+    char *name;
+    fes_train *tr;
+    double *t_ms;
+    double *force_n;
+    size_t n;
+} record;
+
+struct fes_ident {
+    record *rec;
+    size_t nrec, cap;
+    size_t n_samples, max_n;
+    fes_params model;
+    int r0_tie;
+    double dt_ms;
+    size_t nfree;
+    int which[FES_IP_COUNT];
+    double lb[FES_IP_COUNT], ub[FES_IP_COUNT];
+};
+
+struct fes_ident_ws {
+    const fes_ident *id;
+    double *pred; /* max_n */
+    size_t evals;
+};
+
+static inline int is_fatigue(int i) { return i >= FES_IP_ALPHA_A && i <= FES_IP_TAU_FAT; }
+
+/* ---- search-space transform ---- */
+
+/* PSO and LM work on s: log(x) for coordinates whose positive bounds span
+ * a factor of 20 or more (in log mode), x itself otherwise. */
+typedef struct space {
+    size_t n;
+    int is_log[FES_IP_COUNT];
+    double lo[FES_IP_COUNT], hi[FES_IP_COUNT]; /* bounds of s */
+} space;
+
+static inline void space_init(space *sp, const fes_ident *id, fes_fit_space mode)
+{
+    sp->n = id->nfree;
+    for (size_t k = 0; k < sp->n; k++) {
+        double lb = id->lb[k], ub = id->ub[k];
+        sp->is_log[k] = mode == FES_FIT_SPACE_LOG && lb > 0 && ub / lb >= 20.0;
+        sp->lo[k] = sp->is_log[k] ? log(lb) : lb;
+        sp->hi[k] = sp->is_log[k] ? log(ub) : ub;
+    }
+}
+
+static inline void s_to_x(const space *sp, const fes_ident *id, const double *s, double *x)
+{
+    for (size_t k = 0; k < sp->n; k++) {
+        double v = sp->is_log[k] ? exp(s[k]) : s[k];
+        /* exp(log(ub)) may round just past ub */
+        x[k] = v < id->lb[k] ? id->lb[k] : (v > id->ub[k] ? id->ub[k] : v);
+    }
+}
+
+static inline void x_to_s(const space *sp, const double *x, double *s)
+{
+    for (size_t k = 0; k < sp->n; k++)
+        s[k] = sp->is_log[k] ? log(x[k]) : x[k];
+}
+
+/* Polish x (in place) by LM; returns the iterations done. *G is updated
+ * only if LM found a lower objective. *oom is set when GSL could not
+ * allocate its workspace (a fit must say so, not skip the polish). */
+size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
+                           double *G, size_t *evals, int *oom);
+
+/* The best run, the statistics over the runs, the standard errors and the
+ * flags, once res->runs holds every run of id. ws is a workspace of id. */
+int fes_ident_finish(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
+                     fes_ident_ws *ws, fes_error *err);
+
+/* The number of threads a fit uses for REQUESTED (0: OpenMP's default; 1
+ * without OpenMP). */
+size_t fes_ident_team_size(size_t requested);
+
+/* Every quantity searched at once on every sample (the paper's way). */
+int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
+                        fes_error *err);
+
+#endif /* FES_IDENTIFY_INTERNAL_H */

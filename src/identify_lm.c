@@ -1,0 +1,125 @@
+/*
+ * identify_lm.c - Levenberg-Marquardt refinement of a fit's estimate: GSL's
+ * gsl_multifit_nlinear trust-region solver with the LM step and More's
+ * scaling, central finite differences; each bounded coordinate is
+ * s = lo + (hi - lo) / (1 + exp(-z)) of an unbounded z.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include <gsl/gsl_blas.h>
+#include <gsl/gsl_multifit_nlinear.h>
+#include <gsl/gsl_vector.h>
+
+#include "fes/identify.h"
+#include "fes_internal.h"
+#include "identify_internal.h"
+
+typedef struct lm_ctx {
+    fes_ident_ws *ws;
+    const space *sp;
+    double scale; /* 1/sqrt(N): the residual norm squared is G */
+    size_t evals;
+} lm_ctx;
+
+static void z_to_x(const lm_ctx *c, const gsl_vector *z, double *x)
+{
+    double s[FES_IP_COUNT];
+    for (size_t k = 0; k < c->sp->n; k++) {
+        double zk = gsl_vector_get(z, k);
+        double sig = zk >= 0 ? 1.0 / (1.0 + exp(-zk)) : exp(zk) / (1.0 + exp(zk));
+        s[k] = c->sp->lo[k] + (c->sp->hi[k] - c->sp->lo[k]) * sig;
+    }
+    s_to_x(c->sp, c->ws->id, s, x);
+}
+
+static int lm_resid(const gsl_vector *z, void *vctx, gsl_vector *f)
+{
+    lm_ctx *c = vctx;
+    const fes_ident *id = c->ws->id;
+    double x[FES_IP_COUNT];
+    z_to_x(c, z, x);
+    c->evals++;
+    size_t off = 0;
+    for (size_t r = 0; r < id->nrec; r++) {
+        if (fes_ident_predict(c->ws, x, r, c->ws->pred) < 0)
+            return GSL_EDOM;
+        const double *F = id->rec[r].force_n;
+        for (size_t k = 0; k < id->rec[r].n; k++) {
+            double d = (c->ws->pred[k] - F[k]) * c->scale;
+            if (!isfinite(d))
+                return GSL_EDOM;
+            gsl_vector_set(f, off + k, d);
+        }
+        off += id->rec[r].n;
+    }
+    return GSL_SUCCESS;
+}
+
+size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
+                           double *G, size_t *evals, int *oom)
+{
+    const fes_ident *id = ws->id;
+    const size_t n = id->n_samples, p = id->nfree;
+    if (n <= p)
+        return 0;
+    lm_ctx c = {ws, sp, 1.0 / sqrt((double)n), 0};
+    gsl_multifit_nlinear_fdf fdf;
+    memset(&fdf, 0, sizeof fdf);
+    fdf.f = lm_resid;
+    fdf.df = NULL; /* finite differences */
+    fdf.fvv = NULL;
+    fdf.n = n;
+    fdf.p = p;
+    fdf.params = &c;
+    gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+    fp.trs = gsl_multifit_nlinear_trs_lm;
+    fp.scale = gsl_multifit_nlinear_scale_more;
+    fp.solver = gsl_multifit_nlinear_solver_qr;
+    fp.fdtype = GSL_MULTIFIT_NLINEAR_CTRDIFF;
+    fp.h_df = 1e-6;
+    gsl_multifit_nlinear_workspace *w =
+        gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
+    gsl_vector *z = gsl_vector_alloc(p);
+    size_t iters = 0;
+    if (!w || !z) {
+        *oom = 1;
+        goto out;
+    }
+    double s[FES_IP_COUNT];
+    x_to_s(sp, x, s);
+    for (size_t k = 0; k < p; k++) {
+        double u = (s[k] - sp->lo[k]) / (sp->hi[k] - sp->lo[k]);
+        /* a point on a bound maps to an infinite z: start just inside */
+        if (u < 1e-9)
+            u = 1e-9;
+        if (u > 1 - 1e-9)
+            u = 1 - 1e-9;
+        gsl_vector_set(z, k, log(u / (1 - u)));
+    }
+    if (gsl_multifit_nlinear_init(z, &fdf, w) != GSL_SUCCESS)
+        goto out;
+    int info;
+    gsl_multifit_nlinear_driver(max_iter, 1e-12, 1e-12, 1e-14, NULL, NULL, &info, w);
+    iters = gsl_multifit_nlinear_niter(w);
+    const gsl_vector *zf = gsl_multifit_nlinear_position(w);
+    const gsl_vector *rf = gsl_multifit_nlinear_residual(w);
+    double g;
+    gsl_blas_ddot(rf, rf, &g);
+    if (isfinite(g) && g < *G) {
+        z_to_x(&c, zf, x);
+        /* re-evaluate at the returned x (the clamps of s_to_x) for an exact G */
+        double g2;
+        fes_ident_cost(x, ws, &g2);
+        c.evals++;
+        if (isfinite(g2))
+            *G = g2;
+    }
+out:
+    *evals += c.evals;
+    gsl_vector_free(z);
+    gsl_multifit_nlinear_free(w);
+    return iters;
+}
