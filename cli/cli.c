@@ -16,6 +16,8 @@
 
 #include "cli.h"
 #include "fes/io.h"
+#include "fes/model_json.h"
+#include "fes/names.h"
 #include "fes/model.h"
 
 /* Print "fes CMD: TEXT" as one line: a message quotes what the user gave
@@ -271,15 +273,59 @@ void cli_put_num(FILE *f, double v)
     fprintf(f, "%.10g", v);
 }
 
-int cli_load_model(const char *cmd, const char *model, fes_params *p)
+void cli_put_exact(FILE *f, double v, const char *sep)
+{
+    if (isnan(v))
+        fputs(sep, f);
+    else
+        fprintf(f, "%.17g%s", v, sep);
+}
+
+double cli_now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+json_t *cli_num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
+int cli_pick(const char *cmd, const char *opt, const char *arg, const char *(*name_of)(int),
+             int *out)
+{
+    const char *nm;
+    for (int v = 0; (nm = name_of(v)) != NULL; v++)
+        if (strcmp(arg, nm) == 0) {
+            *out = v;
+            return 0;
+        }
+    char names[256];
+    cli_msg(cmd, "%s: '%s' is not one of %s", opt, arg,
+            fes_names_join(name_of, ", ", names, sizeof names));
+    return -1;
+}
+
+int cli_resolve_model(const char *cmd, const char *model, fes_model_file *m)
 {
     fes_error err;
-    int rc = fes_model_load(model, p, &err);
+    int rc = fes_model_resolve(model, m, &err);
     if (rc < 0) {
+        /* The library names the file; a bad name came from --model. */
+        if (err.source[0] == '\0')
+            snprintf(err.source, sizeof err.source, "--model");
         cli_error(cmd, &err);
         return cli_exit_code(rc);
     }
     return 0;
+}
+
+int cli_load_model(const char *cmd, const char *model, fes_params *p)
+{
+    fes_model_file m;
+    int rc = cli_resolve_model(cmd, model, &m);
+    if (rc == 0)
+        *p = m.params;
+    return rc;
 }
 
 static char command_line[4096];

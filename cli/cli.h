@@ -89,6 +89,21 @@ int cli_getopt(cli_opts *o, int argc, char **argv);
 
 /* Write a double with 10 significant digits (CSV traces). */
 void cli_put_num(FILE *f, double v);
+/* Write v exactly (17 significant digits; an empty field for NaN), then
+ * sep (CSV traces that read back bit for bit). */
+void cli_put_exact(FILE *f, double v, const char *sep);
+
+/* Seconds of a monotonic clock, for the timings a command reports. */
+double cli_now_s(void);
+
+/* A JSON number for v, or null when v is not finite (json_t *). */
+struct json_t *cli_num(double v);
+
+/* Parse an option's value by a library name table (fes/names.h: name_of(0),
+ * name_of(1), ... until NULL): sets *out and returns 0, or prints
+ * "OPT: 'ARG' is not one of A, B, C" and returns -1. */
+int cli_pick(const char *cmd, const char *opt, const char *arg, const char *(*name_of)(int),
+             int *out);
 
 /* Check before the work that `path` can be created (a temporary file is
  * made and removed); prints the error and returns 2, or 0. "-" is fine. */
@@ -128,8 +143,12 @@ int cli_check_outputs(const char *cmd, const cli_files *out, const cli_files *in
 int cli_make_dirs(const char *cmd, const char *path, int whole);
 
 struct fes_params;
-/* Load --model (preset or JSON file) into *p; on failure print the error
- * and return the exit code (2), else 0. */
+struct fes_model_file;
+/* Resolve --model (preset or model file, fes_model_resolve) into *m; on
+ * failure print the error (a bad name as "--model: ...") and return the
+ * exit code (2), else 0. */
+int cli_resolve_model(const char *cmd, const char *model, struct fes_model_file *m);
+/* cli_resolve_model keeping only the parameters. */
 int cli_load_model(const char *cmd, const char *model, struct fes_params *p);
 
 /* The command line as given, for provenance (static buffer). */

@@ -15,6 +15,7 @@
 #include "cli.h"
 #include "fes/identify.h"
 #include "fes/io.h"
+#include "fes/names.h"
 #include "records.h"
 
 static const char usage[] =
@@ -56,15 +57,6 @@ static const char usage[] =
     "Flags: at_bound (the data pushed the value to a bound: widen it or fix the\n"
     "parameter), large_se (standard error above half the value), correlated (|r| >\n"
     "0.99 with another parameter), undetermined (the data do not constrain it).\n";
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
 
 /* Parse "NAME=V,NAME=V". */
 static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed, double *offset)
@@ -163,18 +155,6 @@ static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
     return n < 0 ? -1 : 0;
 }
 
-/* A params object that reads back as a model: the base parameters, and the
- * fatigue and recruitment blocks nested when the model has them. */
-static json_t *params_json(const fes_params *p)
-{
-    json_t *o = (json_t *)fes_params_to_json(p);
-    if (o)
-        fes_params_extensions_to_json(p, o);
-    return o;
-}
-
-static const char *flag_names[] = {"at_bound", "large_se", "correlated", "undetermined"};
-
 int cmd_identify(int argc, char **argv)
 {
     const char *cmd = "identify";
@@ -250,11 +230,7 @@ int cmd_identify(int argc, char **argv)
             fo.seed = (unsigned long)u;
             break;
         case 'R':
-            if (strcmp(optarg, "lm") == 0)
-                refine = 1;
-            else if (strcmp(optarg, "none") == 0)
-                refine = 0;
-            else {
+            if (fes_fit_refine_parse(optarg, &refine) < 0) {
                 cli_msg(cmd, "--refine: '%s' is not lm or none", optarg);
                 goto cleanup;
             }
@@ -283,7 +259,9 @@ int cmd_identify(int argc, char **argv)
     if (pso_name) {
         fes_pso_variant v;
         if (fes_pso_variant_parse(pso_name, &v) < 0) {
-            cli_msg(cmd, "--pso: unknown variant '%s' (constriction, paper, ldiw)", pso_name);
+            char names[128];
+            cli_msg(cmd, "--pso: unknown variant '%s' (%s)", pso_name,
+                    fes_names_join(fes_pso_variant_name_of, ", ", names, sizeof names));
             goto cleanup;
         }
         fo.variant = v;
@@ -291,11 +269,7 @@ int cmd_identify(int argc, char **argv)
             fo.space = FES_FIT_SPACE_LINEAR;
     }
     if (space_name) {
-        if (strcmp(space_name, "log") == 0)
-            fo.space = FES_FIT_SPACE_LOG;
-        else if (strcmp(space_name, "linear") == 0)
-            fo.space = FES_FIT_SPACE_LINEAR;
-        else {
+        if (fes_fit_space_parse(space_name, &fo.space) < 0) {
             cli_msg(cmd, "--space: '%s' is not log or linear", space_name);
             goto cleanup;
         }
@@ -330,7 +304,7 @@ int cmd_identify(int argc, char **argv)
     size_t nfree;
     if (parse_free(cmd, free_arg, fixed, which, &nfree) < 0)
         goto cleanup;
-    if (rec.baseline == CLI_BASELINE_FIT) {
+    if (rec.baseline == FES_BASELINE_FIT) {
         for (size_t k = 0; k < nfree; k++)
             if (which[k] == FES_IP_OFFSET)
                 goto have_offset;
@@ -351,8 +325,8 @@ int cmd_identify(int argc, char **argv)
     }
     fes_ident_set_r0_tie(id, !fixed[FES_IP_R0]);
     fes_error_clear(&err);
-    if (fes_ident_set_model(id, &base, &err) < 0 || fes_ident_set_free(id, which, nfree, &err) < 0 ||
-        fes_ident_set_dt(id, dt, &err) < 0) {
+    if (fes_ident_set_model(id, &base, &err) < 0 ||
+        fes_ident_set_free(id, which, nfree, &err) < 0 || fes_ident_set_dt(id, dt, &err) < 0) {
         cli_msg(cmd, "%s", err.msg);
         goto cleanup;
     }
@@ -371,10 +345,10 @@ int cmd_identify(int argc, char **argv)
     if (json_path && cli_probe_output(cmd, json_path) != 0)
         goto cleanup;
 
-    double t0 = now_s();
+    double t0 = cli_now_s();
     fes_error_clear(&err);
     int frc = fes_fit(id, &fo, &res, &err);
-    double seconds = now_s() - t0;
+    double seconds = cli_now_s() - t0;
     if (frc < 0) {
         cli_error(cmd, &err);
         rc = frc == FES_EBADFUNC ? FES_EXIT_USAGE : cli_exit_code(frc);
@@ -395,13 +369,8 @@ int cmd_identify(int argc, char **argv)
                "mean of runs", "sd of runs", "unit", "flags");
         for (size_t k = 0; k < res.nfree; k++) {
             int i = res.which[k];
-            char flags[96] = "";
-            for (int f = 0; f < 4; f++)
-                if (res.flags[k] & (1 << f)) {
-                    size_t used = strlen(flags);
-                    snprintf(flags + used, sizeof flags - used, "%s%s", used ? "," : "",
-                             flag_names[f]);
-                }
+            char flags[96];
+            fes_fit_flags_format(res.flags[k], ",", flags, sizeof flags);
             printf("%-10s %14.7g %12.3g %14.7g %12.3g  %-6s %s\n", fes_iparam_names[i], res.x[k],
                    res.se[k], res.mean[k], res.sd[k], fes_iparam_units[i], flags);
         }
@@ -435,15 +404,15 @@ int cmd_identify(int argc, char **argv)
             json_array_append_new(data, json_pack("{s:s,s:s,s:I,s:o}", "file", rec.data_path[i],
                                                   "train", rec.spec[i], "n",
                                                   (json_int_t)rec.data[i]->n, "baseline_n",
-                                                  num(rec.baseline_n[i])));
+                                                  cli_num(rec.baseline_n[i])));
         json_object_set_new(root, "data", data);
         json_object_set_new(
             root, "method",
             json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:s,s:I,s:f,s:b,s:o}", "pso",
                       fes_pso_variant_name(fo.variant), "swarm", (json_int_t)fo.swarm, "iters",
                       (json_int_t)fo.iters, "runs", (json_int_t)fo.runs, "seed",
-                      (json_int_t)fo.seed, "refine", fo.refine_lm ? "lm" : "none", "space",
-                      fo.space == FES_FIT_SPACE_LOG ? "log" : "linear", "evaluations",
+                      (json_int_t)fo.seed, "refine", fes_fit_refine_name(fo.refine_lm), "space",
+                      fes_fit_space_name(fo.space), "evaluations",
                       (json_int_t)res.evals, "seconds", seconds, "staged", res.staged,
                       "fresh_ms", res.staged ? json_real(fo.fresh_ms) : json_null()));
         json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
@@ -451,32 +420,31 @@ int cmd_identify(int argc, char **argv)
         for (size_t k = 0; k < res.nfree; k++) {
             const char *nm = fes_iparam_names[res.which[k]];
             json_array_append_new(jfree, json_string(nm));
-            json_object_set_new(jb, nm, json_pack("[o,o]", num(lb[k]), num(ub[k])));
-            json_object_set_new(jse, nm, num(res.se[k]));
-            json_object_set_new(jsd, nm, num(res.sd[k]));
+            json_object_set_new(jb, nm, json_pack("[o,o]", cli_num(lb[k]), cli_num(ub[k])));
+            json_object_set_new(jse, nm, cli_num(res.se[k]));
+            json_object_set_new(jsd, nm, cli_num(res.sd[k]));
             json_t *fl = json_array();
-            for (int f = 0; f < 4; f++)
+            for (int f = 0; fes_fit_flag_name(f); f++)
                 if (res.flags[k] & (1 << f))
-                    json_array_append_new(fl, json_string(flag_names[f]));
+                    json_array_append_new(fl, json_string(fes_fit_flag_name(f)));
             json_object_set_new(jflags, nm, fl);
             json_t *row = json_object();
             for (size_t j = 0; j < res.nfree; j++)
-                json_object_set_new(row, fes_iparam_names[res.which[j]], num(res.corr[k][j]));
+                json_object_set_new(row, fes_iparam_names[res.which[j]], cli_num(res.corr[k][j]));
             json_object_set_new(jcorr, nm, row);
         }
         json_object_set_new(root, "free", jfree);
         json_object_set_new(root, "bounds", jb);
-        json_object_set_new(root, "params", (json_t *)fes_params_to_json(&res.params));
-        fes_params_extensions_to_json(&res.params, root);
-        if (rec.baseline == CLI_BASELINE_FIT)
-            json_object_set_new(root, "offset_n", num(res.offset_n));
-        json_object_set_new(root, "G", num(res.G));
-        json_object_set_new(root, "rmse", num(sqrt(res.G)));
+        fes_model_to_json(&res.params, root);
+        if (rec.baseline == FES_BASELINE_FIT)
+            json_object_set_new(root, "offset_n", cli_num(res.offset_n));
+        json_object_set_new(root, "G", cli_num(res.G));
+        json_object_set_new(root, "rmse", cli_num(sqrt(res.G)));
         json_object_set_new(root, "n_samples", json_integer((json_int_t)res.n_samples));
         if (fo.refine_lm) {
             json_object_set_new(root, "se", jse);
             json_object_set_new(root, "correlation", jcorr);
-            json_object_set_new(root, "condition_number", num(res.cond));
+            json_object_set_new(root, "condition_number", cli_num(res.cond));
         } else {
             json_decref(jse);
             json_decref(jcorr);
@@ -487,20 +455,21 @@ int cmd_identify(int argc, char **argv)
             fes_params rp;
             double roff;
             fes_ident_params(id, res.runs[r].x, &rp, &roff);
-            json_t *jr = json_pack("{s:o,s:o,s:o,s:I,s:I,s:I}", "params", params_json(&rp), "G",
-                                   num(res.runs[r].G), "G_pso", num(res.runs[r].G_pso), "seed",
+            json_t *jr = json_pack("{s:o,s:o,s:o,s:I,s:I,s:I}", "params",
+                                   fes_model_params_json(&rp), "G", cli_num(res.runs[r].G),
+                                   "G_pso", cli_num(res.runs[r].G_pso), "seed",
                                    (json_int_t)(fo.seed + r), "evals",
                                    (json_int_t)res.runs[r].evals, "lm_iters",
                                    (json_int_t)res.runs[r].lm_iters);
-            if (rec.baseline == CLI_BASELINE_FIT)
-                json_object_set_new(jr, "offset_n", num(roff));
+            if (rec.baseline == FES_BASELINE_FIT)
+                json_object_set_new(jr, "offset_n", cli_num(roff));
             json_array_append_new(runs, jr);
         }
         json_object_set_new(root, "runs", runs);
-        json_object_set_new(root, "mean", params_json(&mean_p));
+        json_object_set_new(root, "mean", fes_model_params_json(&mean_p));
         json_object_set_new(root, "sd", jsd);
-        json_object_set_new(root, "G_mean", num(res.G_mean));
-        json_object_set_new(root, "G_sd", num(res.G_sd));
+        json_object_set_new(root, "G_mean", cli_num(res.G_mean));
+        json_object_set_new(root, "G_sd", cli_num(res.G_sd));
         if (fes_json_write_file(root, json_path, &err) < 0) {
             cli_error(cmd, &err);
             rc = FES_EXIT_FAIL;

@@ -29,22 +29,6 @@ static const char usage[] =
     CLI_RECORDS_HELP
     "  --json FILE     the scores as JSON\n";
 
-static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
-
-/* The offset_n a fes identify result carries (0 if none). */
-static double model_offset(const char *model)
-{
-    void *root;
-    double off = 0.0;
-    if (fes_json_read_file(model, &root, NULL) < 0)
-        return 0.0;
-    json_t *o = json_object_get(root, "offset_n");
-    if (json_is_number(o))
-        off = json_number_value(o);
-    json_decref(root);
-    return off;
-}
-
 int cmd_validate(int argc, char **argv)
 {
     const char *cmd = "validate";
@@ -81,11 +65,11 @@ int cmd_validate(int argc, char **argv)
     }
     if (cli_records_check_json(&rec, cmd, model, json_path) != 0)
         goto cleanup;
-    fes_params p;
-    if ((rc = cli_load_model(cmd, model, &p)) != 0)
+    fes_model_file mf;
+    if ((rc = cli_resolve_model(cmd, model, &mf)) != 0)
         goto cleanup;
-    fes_params scratch;
-    double offset = fes_params_preset(model, &scratch) == FES_OK ? 0.0 : model_offset(model);
+    const fes_params p = mf.params;
+    const double offset = mf.offset_n;
     if ((rc = cli_records_load(&rec, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
@@ -95,7 +79,7 @@ int cmd_validate(int argc, char **argv)
     json_t *prov = cli_provenance();
     json_object_set_new(root, "provenance", prov ? prov : json_null());
     json_object_set_new(root, "model", json_string(model));
-    json_object_set_new(root, "params", (json_t *)fes_params_to_json(&p));
+    json_object_set_new(root, "params", fes_params_to_json(&p));
     /* Score every recording before printing anything: a rejected one (a
      * train the model cannot play) must not leave the lines of the others
      * on standard output. */
@@ -137,13 +121,14 @@ int cmd_validate(int argc, char **argv)
         json_array_append_new(
             arr, json_pack("{s:s,s:s,s:I,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "data",
                            rec.data_path[i], "train", rec.spec[i], "n", (json_int_t)q->n, "mse",
-                           num(q->mse), "rmse", num(q->rmse), "r2", num(q->r2), "peak_data_n",
-                           num(q->peak_data), "peak_model_n", num(q->peak_model), "peak_err_n",
-                           num(q->peak_err), "peak_err_pct", num(q->peak_err_pct), "baseline_n",
-                           num(rec.baseline_n[i])));
+                           cli_num(q->mse), "rmse", cli_num(q->rmse), "r2", cli_num(q->r2),
+                           "peak_data_n", cli_num(q->peak_data), "peak_model_n",
+                           cli_num(q->peak_model), "peak_err_n", cli_num(q->peak_err),
+                           "peak_err_pct", cli_num(q->peak_err_pct), "baseline_n",
+                           cli_num(rec.baseline_n[i])));
     }
     json_object_set_new(root, "recordings", arr);
-    json_object_set_new(root, "mse_all", num(sse_all / (double)n_all));
+    json_object_set_new(root, "mse_all", cli_num(sse_all / (double)n_all));
     if (json_path && fes_json_write_file(root, json_path, &err) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_FAIL;

@@ -9,12 +9,15 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/names.h"
 
 void cli_records_init(cli_records *r)
 {
     memset(r, 0, sizeof *r);
     fes_series_options_init(&r->opt);
-    r->baseline = CLI_BASELINE_NONE;
+    r->opt.time_col_hint = "--time-col";
+    r->opt.force_col_hint = "--force-col";
+    r->baseline = FES_BASELINE_NONE;
 }
 
 int cli_records_option(cli_records *r, const char *cmd, int c, const char *arg, int allow_fit)
@@ -37,32 +40,24 @@ int cli_records_option(cli_records *r, const char *cmd, int c, const char *arg, 
     case 'c': r->opt.time_col = arg; return 1;
     case 'f': r->opt.force_col = arg; return 1;
     case 'U':
-        if (strcmp(arg, "ms") == 0)
-            r->opt.time_scale = 1.0;
-        else if (strcmp(arg, "s") == 0)
-            r->opt.time_scale = 1000.0;
-        else {
+        if (fes_time_unit_parse(arg, &r->opt.time_scale) < 0) {
             cli_msg(cmd, "--time-unit: '%s' is not s or ms", arg);
             return -1;
         }
         return 1;
-    case 'B':
-        if (strcmp(arg, "none") == 0)
-            r->baseline = CLI_BASELINE_NONE;
-        else if (strcmp(arg, "pre") == 0)
-            r->baseline = CLI_BASELINE_PRE;
-        else if (strcmp(arg, "fit") == 0) {
-            if (!allow_fit) {
-                cli_msg(cmd, "--baseline fit is for identify; give none, pre or a value in N");
-                return -1;
-            }
-            r->baseline = CLI_BASELINE_FIT;
-        } else {
+    case 'B': {
+        fes_baseline b;
+        if (fes_baseline_parse(arg, &b) < 0 || b == FES_BASELINE_VALUE) {
             if (cli_double(cmd, "--baseline", arg, &r->baseline_value) < 0)
                 return -1;
-            r->baseline = CLI_BASELINE_VALUE;
+            b = FES_BASELINE_VALUE;
+        } else if (b == FES_BASELINE_FIT && !allow_fit) {
+            cli_msg(cmd, "--baseline fit is for identify; give none, pre or a value in N");
+            return -1;
         }
+        r->baseline = b;
         return 1;
+    }
     default: return 0;
     }
 }
@@ -109,21 +104,15 @@ int cli_records_load(cli_records *r, const char *cmd)
             return FES_EXIT_USAGE;
         }
         double b = 0.0;
-        if (r->baseline == CLI_BASELINE_VALUE) {
+        if (r->baseline == FES_BASELINE_VALUE) {
             b = r->baseline_value;
-        } else if (r->baseline == CLI_BASELINE_PRE) {
-            size_t m = 0;
-            double sum = 0;
-            for (size_t k = 0; k < s->n && s->t_ms[k] < tr->t_ms[0]; k++, m++)
-                sum += s->force_n[k];
-            if (m == 0) {
-                cli_msg(cmd,
-                        "%s: --baseline pre needs samples before the first pulse (%.9g ms); "
-                        "the recording starts at %.9g ms",
-                        r->data_path[i], tr->t_ms[0], s->t_ms[0]);
-                return FES_EXIT_USAGE;
-            }
-            b = sum / (double)m;
+        } else if (r->baseline == FES_BASELINE_PRE &&
+                   fes_series_mean_before(s, tr->t_ms[0], &b, NULL) < 0) {
+            cli_msg(cmd,
+                    "%s: --baseline pre needs samples before the first pulse (%.9g ms); "
+                    "the recording starts at %.9g ms",
+                    r->data_path[i], tr->t_ms[0], s->t_ms[0]);
+            return FES_EXIT_USAGE;
         }
         r->baseline_n[i] = b;
         if (b != 0.0)

@@ -14,13 +14,6 @@
 
 #define CLI_MAX_RECORDS 64
 
-typedef enum cli_baseline {
-    CLI_BASELINE_NONE = 0, /* data as recorded */
-    CLI_BASELINE_PRE,      /* subtract the mean force before the first pulse */
-    CLI_BASELINE_VALUE,    /* subtract a constant */
-    CLI_BASELINE_FIT       /* identify only: fit a constant offset */
-} cli_baseline;
-
 typedef struct cli_records {
     size_t n;
     const char *data_path[CLI_MAX_RECORDS];
@@ -30,7 +23,7 @@ typedef struct cli_records {
     fes_train *train[CLI_MAX_RECORDS];
     double baseline_n[CLI_MAX_RECORDS]; /* [N] subtracted from each recording */
     fes_series_options opt;
-    cli_baseline baseline;
+    fes_baseline baseline;
     double baseline_value;
     const char *time_unit;
 } cli_records;

@@ -1,7 +1,8 @@
 /*
  * fes/io.h - files in and out: CSV tables (force recordings, pulse files,
- * references), JSON parameter and gain files, and output files that appear
- * only when complete (written to a temporary name, renamed on success).
+ * references) and output files that appear only when complete (written to
+ * a temporary name, renamed on success). JSON documents are fes/json.h's,
+ * the model and gain files fes/model_json.h's (both included here).
  *
  * Every reader reports errors in an fes_error naming the file, the line
  * (1-based) and the offending value. The numeric modules never call io.
@@ -15,7 +16,9 @@
 #include <stdio.h>
 
 #include "fes/base.h"
+#include "fes/json.h"
 #include "fes/model.h"
+#include "fes/model_json.h"
 #include "fes/train.h"
 
 #ifdef __cplusplus
@@ -26,13 +29,6 @@ extern "C" {
 #define FES_CSV_MAX_LINE (1u << 20)
 /** Most columns a CSV may have. */
 #define FES_CSV_MAX_COLS 256u
-
-/**
- * fes_io_init - route jansson's allocations through the library's
- * allocator. Call once at start-up, before creating any JSON value; the io
- * functions call it too. Idempotent.
- */
-FES_API void fes_io_init(void);
 
 /* ---- CSV tables ---- */
 
@@ -101,9 +97,31 @@ typedef struct fes_series_options {
     const char *time_col;  /* default "t_ms" */
     const char *force_col; /* default "force_n" */
     double time_scale;     /* ms per time unit: 1 (ms, default) or 1000 (s) */
+    /* How the caller lets a user choose another time (force) column, added
+     * to the message for a missing column ("; choose one with HINT");
+     * default NULL: no hint. */
+    const char *time_col_hint, *force_col_hint;
 } fes_series_options;
 
-/** fes_series_options_init - defaults: columns t_ms and force_n, time in ms. */
+/** fes_baseline - what is subtracted from a recording's force before a fit
+ *  or a validation, so that the model (at rest: 0 N) can follow it. */
+typedef enum fes_baseline {
+    FES_BASELINE_NONE = 0, /* the data as recorded */
+    FES_BASELINE_PRE = 1,  /* the mean force before the first pulse */
+    FES_BASELINE_VALUE = 2, /* a given constant [N] */
+    FES_BASELINE_FIT = 3   /* identification only: a constant offset fitted with the model */
+} fes_baseline;
+
+/**
+ * fes_series_mean_before - the mean force [N] of the samples of s before
+ * t_ms [ms] (the pre-stimulus baseline). FES_EINVAL (err names the series,
+ * the time and the first sample's) if no sample is that early.
+ */
+FES_API int fes_series_mean_before(const fes_series *s, double t_ms, double *mean_n,
+                                   fes_error *err);
+
+/** fes_series_options_init - defaults: columns t_ms and force_n, time in ms,
+ *  no hints. */
 FES_API void fes_series_options_init(fes_series_options *o);
 
 /**
@@ -132,8 +150,8 @@ FES_API int fes_pulses_read(const char *path, fes_train *tr, void *ctx, fes_erro
 
 /**
  * fes_train_from_spec - parse a SPEC into tr, loading `file:` segments with
- * fes_pulses_read; err->source becomes `what` (e.g. "--train") for spec
- * errors and the file name for file errors.
+ * fes_pulses_read; err->source becomes `what` (where the caller got the
+ * SPEC) for spec errors and the file name for file errors.
  */
 FES_API int fes_train_from_spec(fes_train *tr, const char *spec, const char *what,
                                 fes_error *err);
@@ -153,45 +171,11 @@ FES_API int fes_ref_read(const char *path, struct fes_ref *ref, void *ctx, fes_e
 
 /**
  * fes_ref_from_spec - parse a REF into ref, loading `file:` with
- * fes_ref_read; err->source becomes `what` (e.g. "--ref") for REF errors and
- * the file name for file errors.
+ * fes_ref_read; err->source becomes `what` (where the caller got the REF)
+ * for REF errors and the file name for file errors.
  */
 FES_API int fes_ref_from_spec(struct fes_ref *ref, const char *spec, const char *what,
                               fes_error *err);
-
-/* ---- JSON parameter files ---- */
-
-/**
- * fes_params_from_json_file - read a model: {"params": {A, tau1, tau2, Km,
- * [R0], [tau_c]}, ["fatigue": {...}], ["recruitment": {...}]} (the fatigue
- * and recruitment blocks may also sit inside "params"). A missing R0 is
- * Km + 1.04, a missing tau_c 20 ms; missing fatigue or recruitment keys take
- * the typical values (fes_fatigue_default, fes_recruitment_default). Inside
- * these blocks an unknown key, a non-number or a non-finite value is an
- * error; other top-level keys are ignored (so an identify result reads back
- * as a model). The result is validated (fes_params_validate).
- */
-FES_API int fes_params_from_json_file(const char *path, fes_params *p, fes_error *err);
-
-/** fes_params_from_json_text - as above, from a text (name for messages). */
-FES_API int fes_params_from_json_text(const char *text, const char *name, fes_params *p,
-                                      fes_error *err);
-
-/**
- * fes_model_load - a model by preset name or JSON file: a name in
- * fes_preset_names is a preset, anything else is read as a file.
- */
-FES_API int fes_model_load(const char *model, fes_params *p, fes_error *err);
-
-/**
- * fes_params_to_json - a new jansson object {"A":..., ...} holding p's base
- * parameters (the caller wraps it in "params"), or NULL on OOM. Returned as
- * void * so that this header does not need jansson's; cast to json_t *.
- * fes_params_extensions_to_json adds "fatigue" and "recruitment" blocks to
- * a top-level object `root` (json_t *) when p has them.
- */
-FES_API void *fes_params_to_json(const fes_params *p);
-FES_API int fes_params_extensions_to_json(const fes_params *p, void *root);
 
 /* ---- output files that appear only when complete ---- */
 
@@ -221,23 +205,6 @@ FES_API int fes_ofile_commit(fes_ofile *o, fes_error *err);
 /** fes_ofile_abort - discard what was written. Safe on an unopened or
  *  committed fes_ofile. */
 FES_API void fes_ofile_abort(fes_ofile *o);
-
-/**
- * fes_json_write_file - dump a jansson value (json_t *, passed as void *) to
- * path atomically, indented, with reals at 17 significant digits.
- */
-FES_API int fes_json_write_file(const void *json, const char *path, fes_error *err);
-
-/**
- * fes_json_write - write a jansson value (json_t *) to the open stream f as
- * fes_json_write_file formats it, with a final newline. FES_ENOMEM (err
- * set, nothing written) if the text could not be built.
- */
-FES_API int fes_json_write(const void *json, FILE *f, fes_error *err);
-
-/** fes_json_read_file - load a JSON file as a new jansson value (json_t *);
- *  parse errors name the file, line and column. */
-FES_API int fes_json_read_file(const char *path, void **out, fes_error *err);
 
 #ifdef __cplusplus
 }
