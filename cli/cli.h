@@ -13,7 +13,7 @@
 
 #include "fes/base.h"
 
-/* Exit codes (DESIGN.md section 4). */
+/* Exit codes (docs/fes.1, EXIT STATUS). */
 enum { FES_EXIT_OK = 0, FES_EXIT_FAIL = 1, FES_EXIT_USAGE = 2 };
 /* fes run / fes plant: a session that started was stopped safely by a fault
  * (watchdog, lost peer, malformed line); 128 + N after signal N. */

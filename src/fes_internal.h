@@ -54,10 +54,6 @@ struct fes_train;
 FES_API int fes_sim_eval_sorted(const struct fes_params *p, const struct fes_train *tr,
                                 double dt_max_ms, const double *t_ms, size_t n, double *force_n,
                                 double *cn, fes_error *err);
-/* Parse the whole field [s, e) as a finite decimal number (digits, '.',
- * exponent, sign; no spaces, hex, inf or nan): the numbers of the SPEC and
- * REF grammars. Returns 0 and sets *out, or -1. */
-FES_API int fes_parse_number(const char *s, const char *e, double *out);
 
 /* Turn off GSL's aborting error handler once (idempotent, thread-safe
  * enough: it only ever stores the same pointer). */

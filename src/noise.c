@@ -25,7 +25,7 @@ fes_noise *fes_noise_alloc(uint64_t seed, double sigma)
     if (!n)
         return NULL;
     /* GSL allocates the generator with its own malloc: it cannot join the
-     * library's allocation hook (DESIGN.md section 2). */
+     * library's allocation hook (fes_internal.h). */
     n->rng = gsl_rng_alloc(gsl_rng_mt19937);
     if (!n->rng) {
         fes_free(n);

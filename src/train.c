@@ -1,5 +1,6 @@
 /*
- * train.c - pulse trains and the SPEC grammar (DESIGN.md section 4).
+ * train.c - pulse trains and the SPEC grammar (fes/train.h; the user's
+ * side in docs/fes.1, COMMON ARGUMENTS).
  *
  * CFT/VFT/DFT after Ding et al. 2000 (J Appl Physiol 88:917).
  *

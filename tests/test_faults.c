@@ -1,6 +1,6 @@
 /*
  * test_faults.c - fault injection along every public entry point that
- * allocates (SQLite's faultsim, STYLE.md section 10).
+ * allocates (after SQLite's faultsim; see docs/hardening.md).
  *
  * For each entry point: fail its k-th allocation through fes_malloc, for
  * k = 1, 2, ... until a call reaches no injected failure, and require
@@ -242,7 +242,9 @@ typedef struct io_ctx {
     fes_train *tr;
     fes_ref *ref;
     fes_params p;
-    void *json;
+    fes_model_file m;
+    fes_pid_gains g;
+    json_t *json;
     fes_error err;
 } io_ctx;
 
@@ -392,10 +394,36 @@ static int call_model_load(void *v)
 static int call_json_read(void *v)
 {
     io_ctx *c = v;
-    int rc = fes_json_read_file(c->path, &c->json, &c->err);
+    int rc = fes_json_load_file(c->path, &c->json, &c->err);
     if (rc < 0)
         assert_null(c->json);
     return nomem(rc, &c->err);
+}
+
+static int call_model_resolve(void *v)
+{
+    io_ctx *c = v;
+    return nomem(fes_model_resolve(c->path, &c->m, &c->err), &c->err);
+}
+
+static int call_model_json(void *v)
+{
+    io_ctx *c = v;
+    c->json = fes_model_json(&c->p);
+    return c->json ? FES_OK : FES_ENOMEM;
+}
+
+static int call_model_params_json(void *v)
+{
+    io_ctx *c = v;
+    c->json = fes_model_params_json(&c->p);
+    return c->json ? FES_OK : FES_ENOMEM;
+}
+
+static int call_gains_read(void *v)
+{
+    io_ctx *c = v;
+    return nomem(fes_gains_read_file(c->path, &c->g, &c->err), &c->err);
 }
 
 static int call_params_to_json(void *v)
@@ -421,7 +449,7 @@ static int call_extensions_to_json(void *v)
 static void setup_document(void *v)
 {
     io_ctx *c = v;
-    assert_int_equal(fes_json_read_file(c->path, &c->json, NULL), FES_OK);
+    assert_int_equal(fes_json_load_file(c->path, &c->json, NULL), FES_OK);
 }
 
 static int call_json_write(void *v)
@@ -471,7 +499,9 @@ static void json_readers_and_writers(void **state)
     inject(&file, &c);
     const fault_case load = {"fes_model_load", nothing, call_model_load, io_free_all};
     inject(&load, &c);
-    const fault_case read = {"fes_json_read_file", nothing, call_json_read, io_free_all};
+    const fault_case resolve = {"fes_model_resolve", nothing, call_model_resolve, io_free_all};
+    inject(&resolve, &c);
+    const fault_case read = {"fes_json_load_file", nothing, call_json_read, io_free_all};
     inject(&read, &c);
     assert_int_equal(fes_params_from_json_text(model_json, "m", &c.p, NULL), FES_OK);
     assert_true(c.p.has_fatigue && c.p.has_recruitment);
@@ -486,6 +516,14 @@ static void json_readers_and_writers(void **state)
     const fault_case stream = {"fes_json_write", setup_document, call_json_write_stream,
                                io_free_all};
     inject(&stream, &c);
+    const fault_case mj = {"fes_model_json", nothing, call_model_json, io_free_all};
+    inject(&mj, &c);
+    const fault_case mpj = {"fes_model_params_json", nothing, call_model_params_json,
+                            io_free_all};
+    inject(&mpj, &c);
+    c.path = file_with("gains.json", "{\"Kp\": 0.1, \"Ki\": 0.01, \"Kd\": 0.2, \"mse\": 3}");
+    const fault_case gains = {"fes_gains_read_file", nothing, call_gains_read, io_free_all};
+    inject(&gains, &c);
 }
 
 /* ---- references ---- */

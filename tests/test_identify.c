@@ -346,14 +346,23 @@ static void same_seed_same_bits_any_thread_count(void **state)
     fes_fit_result a, b;
     o.n_threads = 1;
     assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
+    /* Another seed, another search: the comparison below can fail. */
+    o.seed = 2;
+    assert_int_equal(fes_fit(id, &o, &b, NULL), FES_OK);
+    assert_true(memcmp(&a.runs[0].G_pso, &b.runs[0].G_pso, sizeof a.G) != 0);
+    fes_fit_result_release(&b);
+    o.seed = 1;
+    /* Free before a skip: a skipped test must not leak. */
+    if (fes_test_threads() < 2) {
+        fes_fit_result_release(&a);
+        fes_ident_free(id);
+        fes_train_free(tr);
+    }
+    fes_skip_unless_threads(2);
     o.n_threads = 2;
     assert_int_equal(fes_fit(id, &o, &b, NULL), FES_OK);
     assert_memory_equal(a.x, b.x, sizeof a.x);
     assert_memory_equal(&a.G, &b.G, sizeof a.G);
-    fes_fit_result_release(&a);
-    o.seed = 2;
-    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
-    assert_true(memcmp(&a.runs[0].G_pso, &b.runs[0].G_pso, sizeof a.G) != 0);
     fes_fit_result_release(&a);
     fes_fit_result_release(&b);
     fes_ident_free(id);

@@ -16,6 +16,7 @@
 #include <jansson.h>
 
 #include "fes/io.h"
+#include "fes/names.h"
 #include "fes_internal.h"
 #include "test_util.h"
 
@@ -294,6 +295,160 @@ static void params_json_round_trip(void **state)
     assert_int_equal(fes_model_load("/nonexistent.json", &q, &err), FES_EIO);
 }
 
+/* The one model-file reader: the offset a fit carries, a preset's none,
+ * the nested form identify writes for its runs, and names that are not
+ * models (whose messages name no option: the command adds its flag). */
+static void model_file_schema(void **state)
+{
+    (void)state;
+    fes_model_file m;
+    fes_error err;
+    const char *path = fes_scratch_file(
+        "fit.json", "{\"G\": 1, \"params\": {\"A\": 3, \"tau1\": 40, \"tau2\": 60, \"Km\": 0.3},"
+                    " \"offset_n\": -1.25}");
+    assert_int_equal(fes_model_read_file(path, &m, &err), FES_OK);
+    assert_int_equal(m.has_offset, 1);
+    fes_assert_abs(m.offset_n, -1.25, 0);
+    fes_assert_abs(m.params.A, 3.0, 0);
+    assert_int_equal(fes_model_resolve(path, &m, &err), FES_OK);
+    fes_assert_abs(m.offset_n, -1.25, 0);
+    assert_int_equal(fes_model_resolve("paper", &m, &err), FES_OK);
+    assert_int_equal(m.has_offset, 0);
+    fes_assert_abs(m.offset_n, 0.0, 0);
+    /* null (a fit whose offset was not finite) is no offset */
+    assert_int_equal(fes_model_read_text("{\"params\": {\"A\": 3, \"tau1\": 40, \"tau2\": 60, "
+                                         "\"Km\": 0.3}, \"offset_n\": null}",
+                                         "n.json", &m, &err),
+                     FES_OK);
+    assert_int_equal(m.has_offset, 0);
+    assert_int_equal(fes_model_resolve("papr", &m, &err), FES_EINVAL);
+    assert_string_equal(err.source, "");
+    assert_null(strstr(err.msg, "--"));
+    assert_int_equal(fes_model_resolve("", &m, &err), FES_EINVAL);
+    assert_string_equal(err.source, "");
+
+    fes_params p;
+    fes_params_preset("ding2003-fatigue", &p);
+    p.has_recruitment = 1;
+    fes_recruitment_default(&p.recruitment);
+    json_t *nested = fes_model_params_json(&p);
+    assert_non_null(json_object_get(nested, "fatigue"));
+    json_t *wrap = json_object();
+    json_object_set_new(wrap, "params", nested);
+    assert_int_equal(fes_model_from_json(wrap, "w", &m, &err), FES_OK);
+    assert_int_equal(m.params.has_fatigue, 1);
+    assert_int_equal(m.params.has_recruitment, 1);
+    assert_true(memcmp(&m.params.fatigue, &p.fatigue, sizeof p.fatigue) == 0);
+    json_decref(wrap);
+    json_t *top = fes_model_json(&p);
+    assert_non_null(json_object_get(top, "params"));
+    assert_non_null(json_object_get(top, "recruitment"));
+    assert_int_equal(fes_model_from_json(top, "t", &m, &err), FES_OK);
+    assert_true(memcmp(&m.params.recruitment, &p.recruitment, sizeof p.recruitment) == 0);
+    json_decref(top);
+}
+
+static void gain_files(void **state)
+{
+    (void)state;
+    fes_pid_gains g = {0, 0, 0}, in = {0.25, 0.5, 0.125};
+    fes_error err;
+    json_t *j = fes_gains_json(&in);
+    const char *path = fes_scratch_file("gains.json", NULL);
+    assert_int_equal(fes_json_write_file(j, path, &err), FES_OK);
+    json_decref(j);
+    assert_int_equal(fes_gains_read_file(path, &g, &err), FES_OK);
+    assert_true(memcmp(&g, &in, sizeof g) == 0);
+    static const struct {
+        const char *text, *msg;
+    } bad[] = {{"{\"Kp\": 1, \"Ki\": 2}", "'Kd' is missing"},
+               {"{\"Kp\": 1, \"Ki\": \"x\", \"Kd\": 3}", "'Ki' is not a number"},
+               {"{\"Kp\": -1, \"Ki\": 2, \"Kd\": 3}", "Kp = -1 must be finite and >= 0"},
+               {"[1, 2, 3]", "'Kp' is missing"}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        const char *p = fes_scratch_file("bad_gains.json", bad[i].text);
+        assert_int_equal(fes_gains_read_file(p, &g, &err), FES_EINVAL);
+        if (!strstr(err.msg, bad[i].msg))
+            fail_msg("%s: got '%s', expected '%s'", bad[i].text, err.msg, bad[i].msg);
+        assert_string_equal(err.source, p);
+    }
+    assert_int_equal(fes_gains_read_file(fes_scratch_file("g.json", "{"), &g, &err), FES_EPARSE);
+}
+
+/* A missing column's message offers the caller's hint, and none by default. */
+static void series_column_hints(void **state)
+{
+    (void)state;
+    const char *path = fes_scratch_file("rec.csv", "t_ms,F\n0,1\n1,2\n");
+    fes_series_options o;
+    fes_series_options_init(&o);
+    fes_series *s = NULL;
+    fes_error err;
+    assert_int_equal(fes_series_read(path, &o, &s, &err), FES_EPARSE);
+    assert_non_null(strstr(err.msg, "no column 'force_n' (columns: 't_ms', 'F')"));
+    assert_null(strstr(err.msg, "choose"));
+    o.force_col_hint = "the force option";
+    assert_int_equal(fes_series_read(path, &o, &s, &err), FES_EPARSE);
+    assert_non_null(strstr(err.msg, "; choose one with the force option"));
+    o.force_col = "F";
+    assert_int_equal(fes_series_read(path, &o, &s, &err), FES_OK);
+    double mean;
+    assert_int_equal(fes_series_mean_before(s, 1.0, &mean, &err), FES_OK);
+    fes_assert_abs(mean, 1.0, 0);
+    assert_int_equal(fes_series_mean_before(s, 0.0, &mean, &err), FES_EINVAL);
+    fes_series_free(s);
+}
+
+/* Every name table reads back what it writes, and refuses other names. */
+static void name_tables(void **state)
+{
+    (void)state;
+    const char *nm;
+    for (int v = 0; (nm = fes_fit_space_name(v)) != NULL; v++) {
+        fes_fit_space x = (fes_fit_space)-1;
+        assert_int_equal(fes_fit_space_parse(nm, &x), FES_OK);
+        assert_int_equal((int)x, v);
+    }
+    int r = -1;
+    assert_int_equal(fes_fit_refine_parse("lm", &r), FES_OK);
+    assert_int_equal(r, 1);
+    assert_string_equal(fes_fit_refine_name(0), "none");
+    for (int v = 0; (nm = fes_baseline_name(v)) != NULL; v++) {
+        fes_baseline b = (fes_baseline)-1;
+        assert_int_equal(fes_baseline_parse(nm, &b), FES_OK);
+        assert_int_equal((int)b, v);
+    }
+    for (int v = 0; (nm = fes_pid_anti_windup_name(v)) != NULL; v++) {
+        fes_pid_anti_windup a = (fes_pid_anti_windup)-1;
+        assert_int_equal(fes_pid_anti_windup_parse(nm, &a), FES_OK);
+        assert_int_equal((int)a, v);
+    }
+    fes_pid_derivative d;
+    fes_pid_integral in;
+    assert_int_equal(fes_pid_derivative_parse("error", &d), FES_OK);
+    assert_int_equal(d, FES_PID_D_ERROR);
+    assert_int_equal(fes_pid_integral_parse("trapezoid", &in), FES_OK);
+    assert_int_equal(in, FES_PID_I_TRAPEZOID);
+    assert_string_equal(fes_pid_fault_name(FES_PID_FAULT_OVERFLOW), "overflow");
+    assert_null(fes_pid_fault_name(4));
+    double scale = 0;
+    assert_int_equal(fes_time_unit_parse("s", &scale), FES_OK);
+    fes_assert_abs(scale, 1000.0, 0);
+    fes_fit_space sp = FES_FIT_SPACE_LOG;
+    assert_int_equal(fes_fit_space_parse("Log", &sp), FES_EINVAL);
+    assert_int_equal(fes_fit_space_parse(NULL, &sp), FES_EINVAL);
+    assert_int_equal(sp, FES_FIT_SPACE_LOG);
+    assert_int_equal(fes_time_unit_parse("min", &scale), FES_EINVAL);
+    assert_null(fes_fit_flag_name(4));
+    char buf[64];
+    assert_string_equal(fes_fit_flags_format(FES_FIT_AT_BOUND | FES_FIT_UNDETERMINED, ",", buf,
+                                             sizeof buf),
+                        "at_bound,undetermined");
+    assert_string_equal(fes_names_join(fes_pso_variant_name_of, ", ", buf, sizeof buf),
+                        "constriction, paper, ldiw");
+    assert_string_equal(fes_names_join(fes_pid_anti_windup_name, "|", buf, 8), "none|cl");
+}
+
 static int file_exists(const char *p)
 {
     struct stat st;
@@ -378,6 +533,10 @@ int main(void)
         cmocka_unit_test(pulse_files),
         cmocka_unit_test(params_json),
         cmocka_unit_test(params_json_round_trip),
+        cmocka_unit_test(model_file_schema),
+        cmocka_unit_test(gain_files),
+        cmocka_unit_test(series_column_hints),
+        cmocka_unit_test(name_tables),
         cmocka_unit_test(output_files_appear_only_when_complete),
         cmocka_unit_test(out_of_memory_is_clean),
     };

@@ -151,14 +151,7 @@ static size_t n_seeds(void)
 /* Teams of more than one thread only where the environment allows them:
  * the valgrind pass sets OMP_NUM_THREADS=1, and libgomp's pooled threads,
  * alive at exit, would show up there as "possibly lost" TLS blocks. */
-static size_t threads_allowed(void)
-{
-#ifdef _OPENMP
-    return (size_t)omp_get_max_threads();
-#else
-    return 1;
-#endif
-}
+static size_t threads_allowed(void) { return (size_t)fes_test_threads(); }
 
 static void fill_box(double *lb, double *ub, size_t dim, double lo, double hi)
 {
@@ -566,6 +559,7 @@ static void same_seed_reproduces_a_run_bit_for_bit(void **state)
 static void thread_counts_give_bit_identical_results(void **state)
 {
     (void)state;
+    fes_skip_unless_threads(2);
     const size_t dim = 3, n = 13; /* n odd: uneven static chunks */
     fes_pso_options o;
     fes_pso_options_init(&o);

@@ -12,6 +12,10 @@
 #include <string.h>
 #include <unistd.h>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 void fes_assert_rel_impl(double actual, double expected, double rtol, const char *expr,
                          const char *file, int line)
 {
@@ -82,4 +86,13 @@ double fes_test_scale(void)
     const char *s = getenv("FES_TEST_SCALE");
     double v = s ? atof(s) : 1.0;
     return v > 0 ? v : 1.0;
+}
+
+int fes_test_threads(void)
+{
+#ifdef _OPENMP
+    return omp_get_max_threads();
+#else
+    return 1;
+#endif
 }

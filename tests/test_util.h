@@ -12,6 +12,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #include <cmocka.h>
 
@@ -38,5 +39,23 @@ const char *fes_scratch_file(const char *name, const char *text);
 /* Scale factor for heavy tests: FES_TEST_SCALE in the environment (default
  * 1.0; sanitizer and valgrind passes set it lower). */
 double fes_test_scale(void);
+
+/* The most threads a test may ask of OpenMP: 1 in a build without OpenMP
+ * or where the environment allows no team (the valgrind pass sets
+ * OMP_NUM_THREADS=1). */
+int fes_test_threads(void);
+
+/* Skip the calling test, visibly (a line on stderr, cmocka's SKIPPED),
+ * unless fes_test_threads() >= n: a test of thread independence that ran
+ * on one thread would pass without testing anything. */
+#define fes_skip_unless_threads(n)                                                       \
+    do {                                                                                 \
+        if (fes_test_threads() < (n)) {                                                  \
+            fprintf(stderr, "%s: skipped: needs %d OpenMP threads, this build or "      \
+                            "environment allows %d\n",                                  \
+                    __func__, (n), fes_test_threads());                                  \
+            skip();                                                                      \
+        }                                                                                \
+    } while (0)
 
 #endif

@@ -83,6 +83,14 @@ FES_API int fes_error_set(fes_error *err, int code, const char *source,
  */
 FES_API char *fes_error_format(const fes_error *err, char *buf, size_t n);
 
+/**
+ * fes_parse_number - parse the whole field [s, e) as a finite decimal
+ * number (digits, '.', exponent, sign; no spaces, hex, inf or nan): the
+ * numbers of the SPEC and REF grammars, for callers that read the same
+ * grammar. Returns 0 and sets *out, or -1. Does not allocate.
+ */
+FES_API int fes_parse_number(const char *s, const char *e, double *out);
+
 #ifdef __cplusplus
 }
 #endif

@@ -3,7 +3,7 @@
  * amplitude scale alpha_i (Eq. 11) and optionally a per-pulse current [mA]
  * for models with a recruitment curve; builders for constant-frequency
  * (CFT), variable-frequency (VFT) and doublet-frequency (DFT) trains and
- * rests; the SPEC grammar of DESIGN.md (text only: `file:` segments are
+ * rests; the SPEC grammar of docs/fes.1 (text only: `file:` segments are
  * loaded by a callback the caller supplies, normally fes_io's).
  *
  * Segments run one after another: each builder appends pulses at offsets

@@ -1,7 +1,7 @@
 # hostile.bash - a table of bad inputs for one fes command, sourced (after
 # lib.bash) by tests/cli/hostile_<command>.sh. Not a test itself.
 #
-# Every row is an input the command must reject the way DESIGN.md section 4
+# Every row is an input the command must reject the way docs/hardening.md
 # says: exit 2; exactly one line on stderr, "fes CMD: ...", matching the
 # row's pattern (which names the file, line and value where there is one);
 # nothing on stdout; no output file created or changed. So a row runs
