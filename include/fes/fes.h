@@ -1,8 +1,9 @@
 /*
  * fes/fes.h - the whole fes library in one include: the Ding muscle model,
  * pulse trains, the simulator, PSO, identification, the PID, the closed
- * loop and its tuning, noise, files, the fatigue/robustness study and the
- * real-time line protocol. Each header documents its module; an embedded
+ * loop and its tuning, noise, files (CSV, JSON, the model file), the name
+ * tables of the choices, the fatigue/robustness study and the real-time
+ * line protocol. Each header documents its module; an embedded
  * stimulator needs only model.h, train.h, sim.h and pid.h.
  *
  * SPDX-License-Identifier: MIT
@@ -14,7 +15,10 @@
 #include "fes/control.h"
 #include "fes/identify.h"
 #include "fes/io.h"
+#include "fes/json.h"
 #include "fes/model.h"
+#include "fes/model_json.h"
+#include "fes/names.h"
 #include "fes/noise.h"
 #include "fes/pid.h"
 #include "fes/proto.h"

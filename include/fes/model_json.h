@@ -45,8 +45,8 @@ typedef struct fes_model_file {
  * fes_model_from_json - read the schema above from the value root; name
  * (a file name) is the source of the messages.
  */
-FES_API int fes_model_from_json(const json_t *root, const char *name, fes_model_file *m,
-                                fes_error *err);
+FES_API int fes_model_from_json(const struct json_t *root, const char *name,
+                                fes_model_file *m, fes_error *err);
 
 /** fes_model_read_file - fes_model_from_json on the file at path. */
 FES_API int fes_model_read_file(const char *path, fes_model_file *m, fes_error *err);
@@ -69,31 +69,31 @@ FES_API int fes_model_resolve(const char *model, fes_model_file *m, fes_error *e
  * them) in the object root, replacing what was there. FES_ENOMEM if a value
  * could not be built.
  */
-FES_API int fes_model_to_json(const fes_params *p, json_t *root);
+FES_API int fes_model_to_json(const fes_params *p, struct json_t *root);
 
 /** fes_model_json - a new object holding only p's model (fes_model_to_json
  *  on an empty object), or NULL on OOM. */
-FES_API json_t *fes_model_json(const fes_params *p);
+FES_API struct json_t *fes_model_json(const fes_params *p);
 
 /** fes_model_params_json - a new "params" object of p with the fatigue and
  *  recruitment blocks nested in it (the schema's second form: one value
  *  that reads back as a model), or NULL on OOM. */
-FES_API json_t *fes_model_params_json(const fes_params *p);
+FES_API struct json_t *fes_model_params_json(const fes_params *p);
 
 /**
  * fes_gains_from_json - read a gain file's value: Kp, Ki and Kd top-level
  * numbers, finite and >= 0. A missing, non-numeric or out-of-range gain is
  * FES_EINVAL naming it, with name as the source.
  */
-FES_API int fes_gains_from_json(const json_t *root, const char *name, fes_pid_gains *g,
-                                fes_error *err);
+FES_API int fes_gains_from_json(const struct json_t *root, const char *name,
+                                fes_pid_gains *g, fes_error *err);
 
 /** fes_gains_read_file - fes_gains_from_json on the file at path; errors of
  *  the file itself (cannot open, malformed JSON) keep their own codes. */
 FES_API int fes_gains_read_file(const char *path, fes_pid_gains *g, fes_error *err);
 
 /** fes_gains_json - a new object {"Kp", "Ki", "Kd"}, or NULL on OOM. */
-FES_API json_t *fes_gains_json(const fes_pid_gains *g);
+FES_API struct json_t *fes_gains_json(const fes_pid_gains *g);
 
 /* ---- the names used before the model file had a module of its own ---- */
 
@@ -113,8 +113,8 @@ FES_API int fes_model_load(const char *model, fes_params *p, fes_error *err);
  * adds the "fatigue" and "recruitment" blocks to the top-level object root
  * when p has them. fes_model_to_json does both.
  */
-FES_API json_t *fes_params_to_json(const fes_params *p);
-FES_API int fes_params_extensions_to_json(const fes_params *p, json_t *root);
+FES_API struct json_t *fes_params_to_json(const fes_params *p);
+FES_API int fes_params_extensions_to_json(const fes_params *p, struct json_t *root);
 
 #ifdef __cplusplus
 }

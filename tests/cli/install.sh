@@ -10,10 +10,16 @@ done
 cat >use.c <<'C'
 #include <stdio.h>
 #include <fes/fes.h>
+#include <jansson.h>
 int main(void)
 {
     fes_params p;
     fes_params_preset("paper", &p);
+    /* the model file's writer hands back jansson's own json_t */
+    json_t *m = fes_model_json(&p);
+    if (!m || !json_is_object(json_object_get(m, "params")))
+        return 1;
+    json_decref(m);
     fes_train *t = fes_train_alloc();
     fes_train_add_cft(t, 30, 1000, NULL);
     double T = 500, F;
