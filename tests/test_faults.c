@@ -44,75 +44,6 @@
 #include "fes_internal.h"
 #include "test_util.h"
 
-/* ---- the injection loop ---- */
-
-/*
- * A case: `setup` builds what the call needs (not under injection),
- * `call` is the entry point (under injection; returns a status, FES_ENOMEM
- * for a NULL allocator result), `teardown` frees what setup and call made.
- */
-typedef struct fault_case {
-    const char *name;
-    void (*setup)(void *ctx);
-    int (*call)(void *ctx);
-    void (*teardown)(void *ctx);
-} fault_case;
-
-static void nothing(void *ctx) { (void)ctx; }
-
-/* Run c for k = 1, 2, ...; returns the number of failures injected. */
-static size_t inject(const fault_case *c, void *ctx)
-{
-    size_t k;
-    for (k = 1; k < 100000; k++) {
-        size_t live0 = fes_alloc_live();
-        c->setup(ctx);
-        fes_alloc_reset();
-        fes_alloc_fail_at(k);
-        int rc = c->call(ctx);
-        size_t failed = fes_alloc_failures();
-        fes_alloc_fail_at(0);
-        if (failed == 0) {
-            /* the k-th allocation was never made: the call ran to the end */
-            if (rc < 0)
-                fail_msg("%s: failed with %d (%s) without an injected failure", c->name, rc,
-                         fes_strerror(rc));
-            c->teardown(ctx);
-            assert_int_equal(fes_alloc_live(), live0);
-            break;
-        }
-        if (rc != FES_ENOMEM)
-            fail_msg("%s: allocation %zu failed, the call returned %d (%s), not FES_ENOMEM",
-                     c->name, k, rc, fes_strerror(rc));
-        c->teardown(ctx);
-        if (fes_alloc_live() != live0)
-            fail_msg("%s: allocation %zu failed: %zu blocks left, %zu before", c->name, k,
-                     fes_alloc_live(), live0);
-    }
-    print_message("fault: %-34s %3zu allocations failed in turn\n", c->name, k - 1);
-    assert_true(k > 1); /* every case allocates */
-    return k - 1;
-}
-
-/* Under injection, an error struct must carry FES_ENOMEM too. */
-static int nomem(int rc, const fes_error *err)
-{
-    if (rc == FES_ENOMEM && err->code != FES_ENOMEM)
-        fail_msg("status FES_ENOMEM but err->code %d ('%s')", err->code, err->msg);
-    return rc;
-}
-
-/* Write text to a scratch file (outside any injection); the path stays
- * valid for the whole test (fes_scratch_file reuses its 8 buffers). */
-static const char *file_with(const char *name, const char *text)
-{
-    static char paths[32][4096];
-    static size_t used;
-    assert_true(used < 32);
-    snprintf(paths[used], sizeof paths[used], "%s", fes_scratch_file(name, text));
-    return paths[used++];
-}
-
 /* ---- train ---- */
 
 typedef struct train_ctx {
@@ -153,7 +84,7 @@ static int call_train_builders(void *v)
         rc = fes_train_add_vft(c->tr, 2.5, 400, &c->err);
     if (rc >= 0)
         rc = fes_train_add_dft(c->tr, 7.5, 600, &c->err);
-    rc = nomem(rc, &c->err);
+    rc = fes_nomem(rc, &c->err);
     if (rc == FES_ENOMEM) {
         /* a failed builder leaves a valid train: it can still grow */
         fes_alloc_fail_at(0);
@@ -171,7 +102,7 @@ static int call_train_add_pulse(void *v)
         double cur = i >= 70 ? 20.0 + 0.125 * (double)i : FES_NAN;
         int rc = fes_train_add_pulse(c->tr, 2.5 * (double)i, 0.875, cur, &c->err);
         if (rc < 0)
-            return nomem(rc, &c->err);
+            return fes_nomem(rc, &c->err);
     }
     return FES_OK;
 }
@@ -191,13 +122,13 @@ static void setup_src_train(void *v)
 static int call_train_append(void *v)
 {
     train_ctx *c = v;
-    return nomem(fes_train_append(c->tr, c->src, &c->err), &c->err);
+    return fes_nomem(fes_train_append(c->tr, c->src, &c->err), &c->err);
 }
 
 static int call_train_from_spec(void *v)
 {
     train_ctx *c = v;
-    int rc = nomem(fes_train_from_spec(c->tr, c->spec, "--train", &c->err), &c->err);
+    int rc = fes_nomem(fes_train_from_spec(c->tr, c->spec, "--train", &c->err), &c->err);
     if (rc < 0)
         assert_int_equal(c->tr->n, 0); /* a failed parse clears the train */
     return rc;
@@ -208,17 +139,17 @@ static void train_entry_points(void **state)
     (void)state;
     train_ctx c;
     memset(&c, 0, sizeof c);
-    const fault_case alloc = {"fes_train_alloc", nothing, call_train_alloc, train_free_all};
-    inject(&alloc, &c);
-    const fault_case build = {"fes_train_add_cft/rest/vft/dft", setup_empty_train,
+    const fes_fault_case alloc = {"fes_train_alloc", fes_fault_nothing, call_train_alloc, train_free_all};
+    fes_inject(&alloc, &c);
+    const fes_fault_case build = {"fes_train_add_cft/rest/vft/dft", setup_empty_train,
                               call_train_builders, train_free_all};
-    inject(&build, &c);
-    const fault_case pulse = {"fes_train_add_pulse", setup_empty_train, call_train_add_pulse,
+    fes_inject(&build, &c);
+    const fes_fault_case pulse = {"fes_train_add_pulse", setup_empty_train, call_train_add_pulse,
                               train_free_all};
-    inject(&pulse, &c);
-    const fault_case append = {"fes_train_append", setup_src_train, call_train_append,
+    fes_inject(&pulse, &c);
+    const fes_fault_case append = {"fes_train_append", setup_src_train, call_train_append,
                                train_free_all};
-    inject(&append, &c);
+    fes_inject(&append, &c);
     char pulses[8192] = "t_ms,alpha\n";
     for (int i = 0; i < 300; i++) {
         size_t u = strlen(pulses);
@@ -226,304 +157,11 @@ static void train_entry_points(void **state)
     }
     static char spec[4200];
     snprintf(spec, sizeof spec, "cft30:1000,rest:500,file:%s,rest:50,cft2:400",
-             file_with("pulses.csv", pulses));
+             fes_scratch_keep("pulses.csv", pulses));
     c.spec = spec;
-    const fault_case parse = {"fes_train_parse / fes_train_from_spec", setup_empty_train,
+    const fes_fault_case parse = {"fes_train_parse / fes_train_from_spec", setup_empty_train,
                               call_train_from_spec, train_free_all};
-    inject(&parse, &c);
-}
-
-/* ---- io: CSV ---- */
-
-typedef struct io_ctx {
-    const char *path, *text;
-    fes_table *table;
-    fes_series *series;
-    fes_train *tr;
-    fes_ref *ref;
-    fes_params p;
-    fes_model_file m;
-    fes_pid_gains g;
-    json_t *json;
-    fes_error err;
-} io_ctx;
-
-static void io_free_all(void *v)
-{
-    io_ctx *c = v;
-    fes_table_free(c->table);
-    fes_series_free(c->series);
-    fes_train_free(c->tr);
-    fes_ref_free(c->ref);
-    json_decref(c->json);
-    c->table = NULL;
-    c->series = NULL;
-    c->tr = NULL;
-    c->ref = NULL;
-    c->json = NULL;
-}
-
-static int call_csv_parse(void *v)
-{
-    io_ctx *c = v;
-    int rc = fes_csv_parse(c->text, strlen(c->text), "mem.csv", FES_CSV_HEADER_AUTO, &c->table,
-                           &c->err);
-    if (rc < 0)
-        assert_null(c->table);
-    return nomem(rc, &c->err);
-}
-
-static int call_csv_read(void *v)
-{
-    io_ctx *c = v;
-    int rc = fes_csv_read(c->path, FES_CSV_HEADER_REQUIRED, &c->table, &c->err);
-    if (rc < 0)
-        assert_null(c->table);
-    return nomem(rc, &c->err);
-}
-
-static int call_series_read(void *v)
-{
-    io_ctx *c = v;
-    int rc = fes_series_read(c->path, NULL, &c->series, &c->err);
-    if (rc < 0)
-        assert_null(c->series);
-    return nomem(rc, &c->err);
-}
-
-static void setup_io_train(void *v)
-{
-    io_ctx *c = v;
-    c->tr = fes_train_alloc();
-    assert_non_null(c->tr);
-}
-
-static int call_pulses_read(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_pulses_read(c->path, c->tr, NULL, &c->err), &c->err);
-}
-
-static void setup_io_ref(void *v)
-{
-    io_ctx *c = v;
-    c->ref = fes_ref_alloc();
-    assert_non_null(c->ref);
-}
-
-static int call_ref_read(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_ref_read(c->path, c->ref, NULL, &c->err), &c->err);
-}
-
-static char *big_table(size_t rows, const char *header, int with_third)
-{
-    size_t cap = rows * 48 + 64;
-    char *s = malloc(cap);
-    assert_non_null(s);
-    size_t u = (size_t)snprintf(s, cap, "%s\n", header);
-    for (size_t i = 0; i < rows; i++)
-        u += (size_t)snprintf(s + u, cap - u, with_third ? "%zu.5,%.6f,%zu\n" : "%zu.5,%.6f\n",
-                              i, 1.0 + 0.001 * (double)i, i % 7);
-    return s;
-}
-
-static void csv_readers(void **state)
-{
-    (void)state;
-    io_ctx c;
-    memset(&c, 0, sizeof c);
-    char *text = big_table(3000, "t_ms,force_n,x", 1);
-    c.text = text;
-    const fault_case parse = {"fes_csv_parse", nothing, call_csv_parse, io_free_all};
-    inject(&parse, &c);
-    c.path = file_with("table.csv", text);
-    const fault_case read = {"fes_csv_read", nothing, call_csv_read, io_free_all};
-    inject(&read, &c);
-    free(text);
-    text = big_table(2000, "t_ms,force_n", 0);
-    c.path = file_with("series.csv", text);
-    free(text);
-    const fault_case series = {"fes_series_read", nothing, call_series_read, io_free_all};
-    inject(&series, &c);
-    char pulses[16384] = "t_ms,current_ma\n";
-    for (int i = 0; i < 500; i++) {
-        size_t u = strlen(pulses);
-        snprintf(pulses + u, sizeof pulses - u, "%d,%d\n", 20 * i, 20 + i % 40);
-    }
-    c.path = file_with("currents.csv", pulses);
-    const fault_case pr = {"fes_pulses_read", setup_io_train, call_pulses_read, io_free_all};
-    inject(&pr, &c);
-    char ref[16384] = "t_ms,ref_n\n";
-    for (int i = 0; i < 400; i++) {
-        size_t u = strlen(ref);
-        snprintf(ref + u, sizeof ref - u, "%d,%d\n", 10 * (i / 2) + (i % 2), 40 + i % 9);
-    }
-    c.path = file_with("ref.csv", ref);
-    const fault_case rr = {"fes_ref_read", setup_io_ref, call_ref_read, io_free_all};
-    inject(&rr, &c);
-}
-
-/* ---- io: JSON ---- */
-
-static const char model_json[] =
-    "{\"params\": {\"A\": 2.5, \"tau1\": 40.25, \"tau2\": 90.5, \"Km\": 0.25, \"tau_c\": 21},"
-    " \"fatigue\": {\"alpha_A\": -4e-7, \"tau_fat\": 120000, \"r0_follows_km\": false},"
-    " \"recruitment\": {\"ar\": 0.6, \"bs\": 0.03, \"Is\": 60, \"cr\": 0.8},"
-    " \"runs\": [{\"G\": 1.5, \"params\": {\"A\": 2}}, {\"G\": 2.5}], \"note\": \"a string\"}";
-
-static int call_params_text(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_params_from_json_text(model_json, "mem.json", &c->p, &c->err), &c->err);
-}
-
-static int call_params_file(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_params_from_json_file(c->path, &c->p, &c->err), &c->err);
-}
-
-static int call_model_load(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_model_load(c->path, &c->p, &c->err), &c->err);
-}
-
-static int call_json_read(void *v)
-{
-    io_ctx *c = v;
-    int rc = fes_json_load_file(c->path, &c->json, &c->err);
-    if (rc < 0)
-        assert_null(c->json);
-    return nomem(rc, &c->err);
-}
-
-static int call_model_resolve(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_model_resolve(c->path, &c->m, &c->err), &c->err);
-}
-
-static int call_model_json(void *v)
-{
-    io_ctx *c = v;
-    c->json = fes_model_json(&c->p);
-    return c->json ? FES_OK : FES_ENOMEM;
-}
-
-static int call_model_params_json(void *v)
-{
-    io_ctx *c = v;
-    c->json = fes_model_params_json(&c->p);
-    return c->json ? FES_OK : FES_ENOMEM;
-}
-
-static int call_gains_read(void *v)
-{
-    io_ctx *c = v;
-    return nomem(fes_gains_read_file(c->path, &c->g, &c->err), &c->err);
-}
-
-static int call_params_to_json(void *v)
-{
-    io_ctx *c = v;
-    c->json = fes_params_to_json(&c->p);
-    return c->json ? FES_OK : FES_ENOMEM;
-}
-
-static void setup_root(void *v)
-{
-    io_ctx *c = v;
-    c->json = json_object();
-    assert_non_null(c->json);
-}
-
-static int call_extensions_to_json(void *v)
-{
-    io_ctx *c = v;
-    return fes_params_extensions_to_json(&c->p, c->json);
-}
-
-static void setup_document(void *v)
-{
-    io_ctx *c = v;
-    assert_int_equal(fes_json_load_file(c->path, &c->json, NULL), FES_OK);
-}
-
-static int call_json_write(void *v)
-{
-    io_ctx *c = v;
-    static const char *out;
-    if (!out)
-        out = file_with("out.json", NULL);
-    int rc = nomem(fes_json_write_file(c->json, out, &c->err), &c->err);
-    if (rc < 0) {
-        /* nothing is left behind: no output, no temporary file */
-        FILE *f = fopen(out, "r");
-        if (f) {
-            fclose(f);
-            fail_msg("fes_json_write_file left %s after a failure", out);
-        }
-    } else {
-        remove(out);
-    }
-    return rc;
-}
-
-static int call_json_write_stream(void *v)
-{
-    io_ctx *c = v;
-    FILE *f = tmpfile();
-    assert_non_null(f);
-    int rc = nomem(fes_json_write(c->json, f, &c->err), &c->err);
-    if (rc < 0)
-        assert_int_equal(ftell(f), 0); /* nothing half written */
-    fclose(f);
-    return rc;
-}
-
-static void json_readers_and_writers(void **state)
-{
-    (void)state;
-    fes_io_init();
-    io_ctx c;
-    memset(&c, 0, sizeof c);
-    const fault_case text = {"fes_params_from_json_text", nothing, call_params_text,
-                             io_free_all};
-    inject(&text, &c);
-    c.path = file_with("model.json", model_json);
-    const fault_case file = {"fes_params_from_json_file", nothing, call_params_file,
-                             io_free_all};
-    inject(&file, &c);
-    const fault_case load = {"fes_model_load", nothing, call_model_load, io_free_all};
-    inject(&load, &c);
-    const fault_case resolve = {"fes_model_resolve", nothing, call_model_resolve, io_free_all};
-    inject(&resolve, &c);
-    const fault_case read = {"fes_json_load_file", nothing, call_json_read, io_free_all};
-    inject(&read, &c);
-    assert_int_equal(fes_params_from_json_text(model_json, "m", &c.p, NULL), FES_OK);
-    assert_true(c.p.has_fatigue && c.p.has_recruitment);
-    const fault_case to = {"fes_params_to_json", nothing, call_params_to_json, io_free_all};
-    inject(&to, &c);
-    const fault_case ext = {"fes_params_extensions_to_json", setup_root,
-                            call_extensions_to_json, io_free_all};
-    inject(&ext, &c);
-    const fault_case write = {"fes_json_write_file", setup_document, call_json_write,
-                              io_free_all};
-    inject(&write, &c);
-    const fault_case stream = {"fes_json_write", setup_document, call_json_write_stream,
-                               io_free_all};
-    inject(&stream, &c);
-    const fault_case mj = {"fes_model_json", nothing, call_model_json, io_free_all};
-    inject(&mj, &c);
-    const fault_case mpj = {"fes_model_params_json", nothing, call_model_params_json,
-                            io_free_all};
-    inject(&mpj, &c);
-    c.path = file_with("gains.json", "{\"Kp\": 0.1, \"Ki\": 0.01, \"Kd\": 0.2, \"mse\": 3}");
-    const fault_case gains = {"fes_gains_read_file", nothing, call_gains_read, io_free_all};
-    inject(&gains, &c);
+    fes_inject(&parse, &c);
 }
 
 /* ---- references ---- */
@@ -561,12 +199,12 @@ static int call_ref_builders(void *v)
     for (int i = 0; i < 60; i++) {
         int rc = fes_ref_add_hold(c->ref, 10.0 + (double)(i % 5), 12.5, &c->err);
         if (rc < 0)
-            return nomem(rc, &c->err);
+            return fes_nomem(rc, &c->err);
     }
     for (int i = 0; i < 60; i++) {
         int rc = fes_ref_add_knot(c->ref, 750.0 + 3.0 * (double)i, 20.0 + (double)i, &c->err);
         if (rc < 0)
-            return nomem(rc, &c->err);
+            return fes_nomem(rc, &c->err);
     }
     return FES_OK;
 }
@@ -574,7 +212,7 @@ static int call_ref_builders(void *v)
 static int call_ref_from_spec(void *v)
 {
     ref_ctx *c = v;
-    int rc = nomem(fes_ref_from_spec(c->ref, c->spec, "--ref", &c->err), &c->err);
+    int rc = fes_nomem(fes_ref_from_spec(c->ref, c->spec, "--ref", &c->err), &c->err);
     if (rc < 0)
         assert_int_equal(c->ref->n, 0); /* a failed parse clears the reference */
     return rc;
@@ -585,11 +223,11 @@ static void reference_entry_points(void **state)
     (void)state;
     ref_ctx c;
     memset(&c, 0, sizeof c);
-    const fault_case alloc = {"fes_ref_alloc", nothing, call_ref_alloc, ref_free_all};
-    inject(&alloc, &c);
-    const fault_case build = {"fes_ref_add_hold/add_knot", setup_ref, call_ref_builders,
+    const fes_fault_case alloc = {"fes_ref_alloc", fes_fault_nothing, call_ref_alloc, ref_free_all};
+    fes_inject(&alloc, &c);
+    const fes_fault_case build = {"fes_ref_add_hold/add_knot", setup_ref, call_ref_builders,
                               ref_free_all};
-    inject(&build, &c);
+    fes_inject(&build, &c);
     static char stairs[2048];
     stairs[0] = '\0';
     for (int i = 0; i < 40; i++) {
@@ -597,16 +235,16 @@ static void reference_entry_points(void **state)
         snprintf(stairs + u, sizeof stairs - u, "%s%d@%d", i ? "," : "", 50 + 3 * i, 25 + i);
     }
     c.spec = stairs;
-    const fault_case parse = {"fes_ref_parse (staircase)", setup_ref, call_ref_from_spec,
+    const fes_fault_case parse = {"fes_ref_parse (staircase)", setup_ref, call_ref_from_spec,
                               ref_free_all};
-    inject(&parse, &c);
+    fes_inject(&parse, &c);
     static char file_spec[4200];
     snprintf(file_spec, sizeof file_spec, "file:%s",
-             file_with("r.csv", "t_ms,ref_n\n0,10\n100,40\n100,60\n300,60\n500,20\n"));
+             fes_scratch_keep("r.csv", "t_ms,ref_n\n0,10\n100,40\n100,60\n300,60\n500,20\n"));
     c.spec = file_spec;
-    const fault_case parse_file = {"fes_ref_parse / fes_ref_from_spec (file)", setup_ref,
+    const fes_fault_case parse_file = {"fes_ref_parse / fes_ref_from_spec (file)", setup_ref,
                                    call_ref_from_spec, ref_free_all};
-    inject(&parse_file, &c);
+    fes_inject(&parse_file, &c);
 }
 
 /* ---- sim and noise ---- */
@@ -650,9 +288,9 @@ static void sim_and_noise(void **state)
     assert_int_equal(fes_alloc_count(), 0);
     fes_train_free(tr);
     noise_ctx c = {NULL};
-    const fault_case alloc = {"fes_noise_alloc (gsl_rng: not hooked)", nothing,
+    const fes_fault_case alloc = {"fes_noise_alloc (gsl_rng: not hooked)", fes_fault_nothing,
                               call_noise_alloc, noise_free_all};
-    inject(&alloc, &c);
+    fes_inject(&alloc, &c);
 }
 
 /* ---- pso ---- */
@@ -711,12 +349,12 @@ static void pso_entry_points(void **state)
     (void)state;
     pso_ctx c;
     memset(&c, 0, sizeof c);
-    const fault_case alloc = {"fes_pso_alloc (gsl_rng: not hooked)", nothing, call_pso_alloc,
+    const fes_fault_case alloc = {"fes_pso_alloc (gsl_rng: not hooked)", fes_fault_nothing, call_pso_alloc,
                               pso_free_all};
-    inject(&alloc, &c);
-    const fault_case th = {"fes_pso_set_thread_contexts", setup_pso, call_thread_contexts,
+    fes_inject(&alloc, &c);
+    const fes_fault_case th = {"fes_pso_set_thread_contexts", setup_pso, call_thread_contexts,
                            pso_free_all};
-    inject(&th, &c);
+    fes_inject(&th, &c);
     /* fes_pso_set, reset, iterate and run take no memory */
     setup_pso(&c);
     static const double lb[3] = {-1, -2, -3}, ub[3] = {1, 2, 3};
@@ -770,7 +408,7 @@ static int call_add_record(void *v)
     for (int r = 0; r < 9; r++) {
         int rc = fes_ident_add_record(c->id, "rec.csv", c->tr, c->t, c->f, c->n, &c->err);
         if (rc < 0) {
-            nomem(rc, &c->err);
+            fes_nomem(rc, &c->err);
             /* the recordings before are kept */
             assert_int_equal(fes_ident_record_count(c->id), (size_t)r);
             return rc;
@@ -807,7 +445,7 @@ static int call_fit(void *v)
     o.lm_max_iter = 3;
     o.n_threads = 1;
     int rc = fes_fit(c->id, &o, &c->res, &c->err);
-    return nomem(rc, &c->err);
+    return fes_nomem(rc, &c->err);
 }
 
 static void identify_entry_points(void **state)
@@ -823,17 +461,17 @@ static void identify_entry_points(void **state)
     fes_params p;
     fes_params_preset("paper", &p);
     assert_int_equal(fes_sim_eval(&p, c.tr, 0, c.t, c.n, c.f, NULL, NULL), FES_OK);
-    const fault_case alloc = {"fes_ident_alloc", nothing, call_ident_alloc, ident_free_all};
-    inject(&alloc, &c);
-    const fault_case add = {"fes_ident_add_record", setup_ident, call_add_record,
+    const fes_fault_case alloc = {"fes_ident_alloc", fes_fault_nothing, call_ident_alloc, ident_free_all};
+    fes_inject(&alloc, &c);
+    const fes_fault_case add = {"fes_ident_add_record", setup_ident, call_add_record,
                             ident_free_all};
-    inject(&add, &c);
-    const fault_case ws = {"fes_ident_ws_alloc", setup_ident_records, call_ws_alloc,
+    fes_inject(&add, &c);
+    const fes_fault_case ws = {"fes_ident_ws_alloc", setup_ident_records, call_ws_alloc,
                            ident_free_all};
-    inject(&ws, &c);
-    const fault_case fit = {"fes_fit (GSL's LM: not hooked)", setup_ident_records, call_fit,
+    fes_inject(&ws, &c);
+    const fes_fault_case fit = {"fes_fit (GSL's LM: not hooked)", setup_ident_records, call_fit,
                             ident_free_all};
-    inject(&fit, &c);
+    fes_inject(&fit, &c);
     fes_train_free(c.tr);
 }
 
@@ -881,7 +519,7 @@ static int call_control_set(void *v)
     if (rc >= 0)
         rc = fes_control_set(c->ctl, &c->p, c->refs[2], &c->o, &c->err);
     if (rc == FES_ENOMEM) {
-        nomem(rc, &c->err);
+        fes_nomem(rc, &c->err);
         /* an empty session refuses to run, then a set without injection works */
         assert_int_equal(fes_control_start(c->ctl), FES_ESTATE);
         fes_alloc_fail_at(0);
@@ -914,7 +552,7 @@ static int call_tune_set(void *v)
     int rc = fes_tune_set(c->tune, &c->p, (const fes_ref *const *)c->refs, 3, &c->o, &c->to,
                           &c->err);
     if (rc == FES_ENOMEM) {
-        nomem(rc, &c->err);
+        fes_nomem(rc, &c->err);
         fes_tune_result r;
         assert_int_equal(fes_tune_run(c->tune, &r), FES_ESTATE);
         return rc;
@@ -947,22 +585,22 @@ static void control_and_tune(void **state)
     c.o.noise_sd_n = 1.5;
     c.o.delay_pulses = 2;
     c.o.pid.rate_max = 0.4;
-    const fault_case alloc = {"fes_control_alloc", nothing, call_control_alloc, loop_free_all};
-    inject(&alloc, &c);
-    const fault_case set = {"fes_control_set (noise: gsl_rng)", setup_control,
+    const fes_fault_case alloc = {"fes_control_alloc", fes_fault_nothing, call_control_alloc, loop_free_all};
+    fes_inject(&alloc, &c);
+    const fes_fault_case set = {"fes_control_set (noise: gsl_rng)", setup_control,
                             call_control_set, loop_free_all};
-    inject(&set, &c);
+    fes_inject(&set, &c);
     fes_tune_options_init(&c.to);
     c.to.swarm = 4;
     c.to.pso.max_iter = 2;
     c.to.runs = 2;
     c.to.pso.n_threads = 1;
     c.o.noise_sd_n = 0;
-    const fault_case talloc = {"fes_tune_alloc", nothing, call_tune_alloc, loop_free_all};
-    inject(&talloc, &c);
-    const fault_case tset = {"fes_tune_set / fes_tune_run", setup_tune, call_tune_set,
+    const fes_fault_case talloc = {"fes_tune_alloc", fes_fault_nothing, call_tune_alloc, loop_free_all};
+    fes_inject(&talloc, &c);
+    const fes_fault_case tset = {"fes_tune_set / fes_tune_run", setup_tune, call_tune_set,
                              loop_free_all};
-    inject(&tset, &c);
+    fes_inject(&tset, &c);
     for (int i = 0; i < 3; i++)
         fes_ref_free(c.refs[i]);
 }
@@ -1018,8 +656,6 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(train_entry_points),
-        cmocka_unit_test(csv_readers),
-        cmocka_unit_test(json_readers_and_writers),
         cmocka_unit_test(reference_entry_points),
         cmocka_unit_test(sim_and_noise),
         cmocka_unit_test(pso_entry_points),

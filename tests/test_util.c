@@ -6,6 +6,9 @@
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
 
+#include "fes/base.h"
+#include "fes_internal.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -95,4 +98,57 @@ int fes_test_threads(void)
 #else
     return 1;
 #endif
+}
+
+/* ---- fault injection ---- */
+
+void fes_fault_nothing(void *ctx) { (void)ctx; }
+
+size_t fes_inject(const fes_fault_case *c, void *ctx)
+{
+    size_t k;
+    for (k = 1; k < 100000; k++) {
+        size_t live0 = fes_alloc_live();
+        c->setup(ctx);
+        fes_alloc_reset();
+        fes_alloc_fail_at(k);
+        int rc = c->call(ctx);
+        size_t failed = fes_alloc_failures();
+        fes_alloc_fail_at(0);
+        if (failed == 0) {
+            /* the k-th allocation was never made: the call ran to the end */
+            if (rc < 0)
+                fail_msg("%s: failed with %d (%s) without an injected failure", c->name, rc,
+                         fes_strerror(rc));
+            c->teardown(ctx);
+            assert_int_equal(fes_alloc_live(), live0);
+            break;
+        }
+        if (rc != FES_ENOMEM)
+            fail_msg("%s: allocation %zu failed, the call returned %d (%s), not FES_ENOMEM",
+                     c->name, k, rc, fes_strerror(rc));
+        c->teardown(ctx);
+        if (fes_alloc_live() != live0)
+            fail_msg("%s: allocation %zu failed: %zu blocks left, %zu before", c->name, k,
+                     fes_alloc_live(), live0);
+    }
+    print_message("fault: %-34s %3zu allocations failed in turn\n", c->name, k - 1);
+    assert_true(k > 1); /* every case allocates */
+    return k - 1;
+}
+
+int fes_nomem(int rc, const fes_error *err)
+{
+    if (rc == FES_ENOMEM && err->code != FES_ENOMEM)
+        fail_msg("status FES_ENOMEM but err->code %d ('%s')", err->code, err->msg);
+    return rc;
+}
+
+const char *fes_scratch_keep(const char *name, const char *text)
+{
+    static char paths[32][4096];
+    static size_t used;
+    assert_true(used < 32);
+    snprintf(paths[used], sizeof paths[used], "%s", fes_scratch_file(name, text));
+    return paths[used++];
 }

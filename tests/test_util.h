@@ -40,6 +40,37 @@ const char *fes_scratch_file(const char *name, const char *text);
  * 1.0; sanitizer and valgrind passes set it lower). */
 double fes_test_scale(void);
 
+/* ---- fault injection (tests/test_faults*.c) ---- */
+
+/*
+ * A case: `setup` builds what the call needs (not under injection),
+ * `call` is the entry point (under injection; returns a status, FES_ENOMEM
+ * for a NULL allocator result), `teardown` frees what setup and call made.
+ */
+typedef struct fes_fault_case {
+    const char *name;
+    void (*setup)(void *ctx);
+    int (*call)(void *ctx);
+    void (*teardown)(void *ctx);
+} fes_fault_case;
+
+/* A setup or teardown with nothing to do. */
+void fes_fault_nothing(void *ctx);
+
+/* Run c with its k-th allocation failing, for k = 1, 2, ... until the call
+ * makes no k-th allocation; require FES_ENOMEM, every block given back and
+ * a clean run at the end. Returns the number of failures injected. */
+size_t fes_inject(const fes_fault_case *c, void *ctx);
+
+/* Under injection, an error struct must carry FES_ENOMEM too: fails the
+ * test otherwise; returns rc. */
+struct fes_error;
+int fes_nomem(int rc, const struct fes_error *err);
+
+/* Write text to a scratch file (outside any injection); the path stays
+ * valid for the whole test (fes_scratch_file reuses its 8 buffers). */
+const char *fes_scratch_keep(const char *name, const char *text);
+
 /* The most threads a test may ask of OpenMP: 1 in a build without OpenMP
  * or where the environment allows no team (the valgrind pass sets
  * OMP_NUM_THREADS=1). */
