@@ -1,11 +1,12 @@
 /*
- * control.c - reference profiles, the per-pulse closed loop and its metrics
- * (see fes/control.h).
+ * control.c - the offline closed loop and its metrics (see fes/control.h).
  *
  * Ben Hmed et al., section 3.4 (Eqs. 8-12, Fig. 2) for the loop; Eq. 10
- * for the MSE. The muscle is fes_sim and the controller fes_pid: this file
- * only sequences them, so the closed loop has the simulator's accuracy and
- * the controller's guarantees (limits, anti-windup, fault latch).
+ * for the MSE. The muscle is fes_sim and the controller step fes_ctl (the
+ * PID, its delay line, fault latch and actuation): this file only
+ * sequences them, so the closed loop has the simulator's accuracy and the
+ * controller's guarantees, and `fes run` (fes/session.h) takes the very
+ * same step.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -44,235 +45,6 @@ static void *reserve(void *buf, size_t *cap, size_t n, size_t sz, int *rc)
 }
 
 /* ====================================================================== */
-/* Reference profiles                                                     */
-/* ====================================================================== */
-
-fes_ref *fes_ref_alloc(void) { return fes_calloc(1, sizeof(fes_ref)); }
-
-void fes_ref_free(fes_ref *ref)
-{
-    if (!ref)
-        return;
-    fes_free(ref->t_ms);
-    fes_free(ref->v_n);
-    fes_free(ref);
-}
-
-void fes_ref_clear(fes_ref *ref)
-{
-    ref->n = 0;
-    ref->end_ms = 0.0;
-}
-
-static int ref_reserve(fes_ref *ref, size_t need)
-{
-    if (need <= ref->cap)
-        return FES_OK;
-    size_t cap = need < 16 ? 16 : 2 * need, ct = ref->cap, cv = ref->cap;
-    int rc;
-    ref->t_ms = reserve(ref->t_ms, &ct, cap, sizeof *ref->t_ms, &rc);
-    if (rc == FES_OK)
-        ref->v_n = reserve(ref->v_n, &cv, cap, sizeof *ref->v_n, &rc);
-    if (rc < 0)
-        return rc;
-    ref->cap = cap;
-    return FES_OK;
-}
-
-/* Append a knot that is known to be valid. */
-static int ref_push(fes_ref *ref, double t, double v, fes_error *err)
-{
-    if (ref_reserve(ref, ref->n + 1) < 0)
-        return fes_error_set(err, FES_ENOMEM, NULL, 0, "out of memory");
-    ref->t_ms[ref->n] = t;
-    ref->v_n[ref->n] = v;
-    ref->n++;
-    ref->end_ms = t;
-    return FES_OK;
-}
-
-static int check_force(double v_n, fes_error *err)
-{
-    if (!(isfinite(v_n) && v_n >= 0))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "reference %.9g N: must be finite and >= 0 (a muscle only pulls)",
-                             v_n);
-    return FES_OK;
-}
-
-int fes_ref_add_hold(fes_ref *ref, double v_n, double dur_ms, fes_error *err)
-{
-    int rc = check_force(v_n, err);
-    if (rc < 0)
-        return rc;
-    if (!(isfinite(dur_ms) && dur_ms > 0))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "duration %.9g ms: must be finite and > 0", dur_ms);
-    if (ref->end_ms + dur_ms > FES_TRAIN_MAX_MS)
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "reference would last %.9g ms: the limit is %.0f ms",
-                             ref->end_ms + dur_ms, FES_TRAIN_MAX_MS);
-    double t0 = ref->end_ms;
-    /* A duration below the resolution of the time axis at t0 (18@1e-203
-     * after 37 s) would put a third knot at t0, where two make a step. */
-    if (!(t0 + dur_ms > t0))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "duration %.9g ms: too short to follow %.9g ms", dur_ms, t0);
-    if ((rc = ref_reserve(ref, ref->n + 2)) < 0)
-        return fes_error_set(err, rc, NULL, 0, "out of memory");
-    /* The step knot at t0: the previous piece's last knot already sits there,
-     * so the pair makes the right-continuous step. */
-    ref_push(ref, t0, v_n, err);
-    return ref_push(ref, t0 + dur_ms, v_n, err);
-}
-
-int fes_ref_add_knot(fes_ref *ref, double t_ms, double v_n, fes_error *err)
-{
-    int rc = check_force(v_n, err);
-    if (rc < 0)
-        return rc;
-    if (!(isfinite(t_ms) && t_ms >= 0 && t_ms <= FES_TRAIN_MAX_MS))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "time %.9g ms: must be finite, >= 0 and <= %.0f", t_ms,
-                             FES_TRAIN_MAX_MS);
-    size_t n = ref->n;
-    if (n > 0 && t_ms < ref->t_ms[n - 1])
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "time %.9g ms is before the previous one (%.9g ms): times must "
-                             "not decrease",
-                             t_ms, ref->t_ms[n - 1]);
-    if (n > 1 && t_ms == ref->t_ms[n - 1] && t_ms == ref->t_ms[n - 2])
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "time %.9g ms appears three times: a step is two rows with the "
-                             "same time",
-                             t_ms);
-    if (n == 0 && t_ms > 0 && (rc = ref_push(ref, 0.0, v_n, err)) < 0)
-        return rc;
-    return ref_push(ref, t_ms, v_n, err);
-}
-
-static int piece_error(fes_error *err, int code, size_t pos, const char *s, size_t len,
-                       const char *why)
-{
-    return fes_error_set(err, FES_FAIL(code), NULL, 0, "reference piece %zu '%.*s': %s", pos,
-                         (int)(len > 200 ? 200 : len), s, why);
-}
-
-static int parse_piece(fes_ref *ref, const char *s, size_t len, size_t pos, fes_error *err)
-{
-    if (len == 0)
-        return piece_error(err, FES_EPARSE, pos, s, len, "empty piece");
-    const char *at = memchr(s, '@', len);
-    if (!at)
-        return piece_error(err, FES_EPARSE, pos, s, len,
-                           "expected V@D (V newtons for D ms) or file:PATH");
-    double v, d;
-    if (fes_parse_number(s, at, &v) < 0)
-        return piece_error(err, FES_EPARSE, pos, s, len, "force is not a finite number (N)");
-    if (fes_parse_number(at + 1, s + len, &d) < 0)
-        return piece_error(err, FES_EPARSE, pos, s, len,
-                           "duration is not a finite number (ms)");
-    fes_error sub;
-    fes_error_clear(&sub);
-    int rc = fes_ref_add_hold(ref, v, d, &sub);
-    if (rc < 0)
-        return piece_error(err, rc, pos, s, len, sub.msg);
-    return FES_OK;
-}
-
-static int parse_file(fes_ref *ref, const char *spec, fes_ref_loader_fn load, void *ctx,
-                      fes_error *err)
-{
-    size_t len = strlen(spec);
-    if (!load)
-        return piece_error(err, FES_EINVAL, 1, spec, len, "file references are not allowed here");
-    if (len == 5)
-        return piece_error(err, FES_EPARSE, 1, spec, len, "empty path");
-    int rc = load(spec + 5, ref, ctx, err);
-    if (rc < 0)
-        return rc;
-    if (!(ref->n >= 2 && ref->end_ms > 0))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), spec + 5, 0,
-                             "the reference must last more than 0 ms (a row after t = 0)");
-    return FES_OK;
-}
-
-int fes_ref_parse(fes_ref *ref, const char *spec, fes_ref_loader_fn load, void *ctx,
-                  fes_error *err)
-{
-    int rc;
-    if (!spec || !*spec) {
-        rc = fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "empty reference");
-    } else if (strncmp(spec, "file:", 5) == 0) {
-        /* A path may contain commas, so a file REF is the whole text. */
-        rc = ref->n > 0 ? piece_error(err, FES_EINVAL, 1, spec, strlen(spec),
-                                      "a file reference must be the whole reference")
-                        : parse_file(ref, spec, load, ctx, err);
-    } else {
-        const char *s = spec;
-        size_t pos = 1;
-        rc = FES_OK;
-        for (;;) {
-            const char *comma = strchr(s, ',');
-            size_t len = comma ? (size_t)(comma - s) : strlen(s);
-            if (len >= 5 && strncmp(s, "file:", 5) == 0) {
-                rc = piece_error(err, FES_EINVAL, pos, s, len,
-                                 "a file reference must be the whole reference");
-                break;
-            }
-            if ((rc = parse_piece(ref, s, len, pos, err)) < 0 || !comma)
-                break;
-            s = comma + 1;
-            pos++;
-        }
-    }
-    if (rc < 0)
-        fes_ref_clear(ref);
-    return rc;
-}
-
-/* F_ref at t from the segment starting at knot i (the last knot at or
- * before t). A constant segment gives v_i exactly. */
-static double ref_interp(const fes_ref *ref, size_t i, double t)
-{
-    if (i + 1 >= ref->n)
-        return ref->v_n[ref->n - 1];
-    double t0 = ref->t_ms[i], t1 = ref->t_ms[i + 1];
-    double v0 = ref->v_n[i], v1 = ref->v_n[i + 1];
-    if (v0 == v1)
-        return v0;
-    return v0 + (v1 - v0) * ((t - t0) / (t1 - t0));
-}
-
-double fes_ref_eval(const fes_ref *ref, double t_ms)
-{
-    if (ref->n == 0)
-        return 0.0;
-    if (!(t_ms >= ref->t_ms[0]))
-        return ref->v_n[0];
-    /* The largest i with t_i <= t: of two knots at a step, the later. */
-    size_t lo = 0, hi = ref->n; /* t_lo <= t < t_hi (t_n = +inf) */
-    while (hi - lo > 1) {
-        size_t mid = lo + (hi - lo) / 2;
-        if (ref->t_ms[mid] <= t_ms)
-            lo = mid;
-        else
-            hi = mid;
-    }
-    return ref_interp(ref, lo, t_ms);
-}
-
-double fes_ref_mean(const fes_ref *ref)
-{
-    if (ref->n < 2 || !(ref->end_ms > 0))
-        return ref->n ? ref->v_n[0] : 0.0;
-    double area = 0.0;
-    for (size_t i = 0; i + 1 < ref->n; i++)
-        area += 0.5 * (ref->v_n[i] + ref->v_n[i + 1]) * (ref->t_ms[i + 1] - ref->t_ms[i]);
-    return area / ref->end_ms;
-}
-
-/* ====================================================================== */
 /* The closed loop                                                        */
 /* ====================================================================== */
 
@@ -296,7 +68,7 @@ struct fes_control {
     fes_ref ref;           /* owned copy (arrays allocated here) */
     size_t n_pulses, n_samples;
     double *noise;         /* n_pulses pre-drawn samples, or NULL */
-    double *queue;         /* delay line of d commands, or NULL */
+    double *queue;         /* delay line of d commands (the step's), or NULL */
     piece *pieces;
     size_t n_pieces;
     size_t cap_ref_t, cap_ref_v, cap_noise, cap_queue, cap_pieces;
@@ -304,9 +76,8 @@ struct fes_control {
 
     /* state of the run */
     fes_sim sim;
-    fes_pid pid;
+    fes_ctl ctl;           /* the controller step (its PID in ctl.pid) */
     size_t k, j;           /* next pulse, next sample */
-    size_t qhead;
     size_t cursor;         /* knot cursor: times only increase */
     size_t pcur;           /* piece cursor */
     double alpha_now, current_now, alpha_last;
@@ -316,9 +87,6 @@ struct fes_control {
     double sum_e2, iae;
     double a_sum, a2_sum, da2_sum, a_min, a_max;
     double i_sum, i_min, i_max, v_max, q_sum, q_max;
-    fes_pid_fault fault;
-    size_t fault_pulse;
-    double fault_t;
 };
 
 void fes_control_options_init(fes_control_options *o)
@@ -337,13 +105,6 @@ void fes_control_options_init(fes_control_options *o)
     o->dt_max_ms = 0.0;
     o->sensor = NULL;
     o->sensor_ctx = NULL;
-}
-
-double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma, double i_max_ma)
-{
-    if (p->has_recruitment)
-        return fes_recruit_lambda(&p->recruitment, i_max_ma);
-    return i_max_ma / i_ident_ma;
 }
 
 fes_control *fes_control_alloc(void) { return fes_calloc(1, sizeof(fes_control)); }
@@ -536,7 +297,9 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     c->recruit = p->has_recruitment;
     c->n_pulses = n_pulses;
     c->n_samples = n_samples;
-    fes_pid_init(&c->pid, &o->gains, &o->pid, NULL); /* checked above */
+    if ((rc = fes_ctl_init_pid(&c->ctl, &o->gains, &o->pid, p, o->i_ident_ma, o->i_max_ma,
+                               o->delay_pulses, c->queue, err)) < 0)
+        return rc; /* checked above: not reached */
     c->ready = 1;
     return fes_control_start(c);
 }
@@ -550,7 +313,7 @@ int fes_control_set_gains(fes_control *c, const fes_pid_gains *g, fes_error *err
     if (fes_pid_init(&trial, g, &c->o.pid, &why) < 0)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "controller: %s", why);
     c->o.gains = *g;
-    c->pid = trial;
+    c->ctl.pid = trial;
     return fes_control_start(c);
 }
 
@@ -559,13 +322,10 @@ int fes_control_start(fes_control *c)
     if (!c->ready)
         return FES_FAIL(FES_ESTATE);
     fes_sim_reset(&c->sim);
-    fes_pid_reset(&c->pid);
+    fes_ctl_reset(&c->ctl);
     c->k = c->j = 0;
-    c->qhead = 0;
     c->cursor = 0;
     c->pcur = 0;
-    if (c->o.delay_pulses > 0)
-        memset(c->queue, 0, c->o.delay_pulses * sizeof(double));
     c->alpha_now = c->current_now = c->alpha_last = 0.0;
     c->e_prev_abs = 0.0;
     c->status = FES_CONTINUE;
@@ -577,9 +337,6 @@ int fes_control_start(fes_control *c)
     c->i_min = FES_INF;
     c->i_max = -FES_INF;
     c->v_max = c->q_sum = c->q_max = 0.0;
-    c->fault = FES_PID_FAULT_NONE;
-    c->fault_pulse = 0;
-    c->fault_t = FES_NAN;
     for (size_t s = 0; s < c->n_pieces; s++) {
         piece *pc = &c->pieces[s];
         pc->n = 0;
@@ -592,40 +349,7 @@ int fes_control_start(fes_control *c)
 
 /* F_ref at t; times only increase during a run, so a cursor replaces the
  * binary search. */
-static double ref_now(fes_control *c, double t)
-{
-    const fes_ref *r = &c->ref;
-    while (c->cursor + 1 < r->n && r->t_ms[c->cursor + 1] <= t)
-        c->cursor++;
-    return ref_interp(r, c->cursor, t);
-}
-
-double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
-                               double alpha, double *scale)
-{
-    double i, sc;
-    if (!p->has_recruitment) {
-        i = alpha * i_ident_ma;
-        sc = alpha;
-    } else if (!(alpha > 0)) {
-        /* 0 mA is no pulse at all, whatever lambda(0) says. */
-        i = sc = 0.0;
-    } else {
-        i = fes_recruit_current(&p->recruitment, alpha);
-        if (!(i <= i_max_ma))
-            i = i_max_ma; /* also +inf: alpha above the curve's supremum */
-        sc = i > 0 ? fes_recruit_lambda(&p->recruitment, i) : 0.0;
-    }
-    if (scale)
-        *scale = sc;
-    return i;
-}
-
-/* The current [mA] and calcium scale for a delivered alpha. */
-static void actuate(const fes_control *c, double alpha, double *current_ma, double *scale)
-{
-    *current_ma = fes_control_current_for(&c->p, c->o.i_ident_ma, c->o.i_max_ma, alpha, scale);
-}
+static double ref_now(fes_control *c, double t) { return fes_ref_eval_at(&c->ref, &c->cursor, t); }
 
 static int do_pulse(fes_control *c, fes_control_pulse *out)
 {
@@ -644,28 +368,10 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     if (o->noise_sd_n > 0)
         y += c->noise[k];
     double r = ref_now(c, t);
-    int was_faulted = fes_pid_faulted(&c->pid);
-    double cmd = fes_pid_update(&c->pid, r, y);
-    int faulted = fes_pid_faulted(&c->pid);
-    if (faulted && !was_faulted) {
-        c->fault = fes_pid_get_fault(&c->pid);
-        c->fault_pulse = k;
-        c->fault_t = t;
-        /* Stop at once: what was queued before the fault is not delivered. */
-        if (o->delay_pulses > 0)
-            memset(c->queue, 0, o->delay_pulses * sizeof(double));
-    }
-    double alpha = cmd;
-    if (o->delay_pulses > 0) {
-        alpha = c->queue[c->qhead];
-        c->queue[c->qhead] = cmd;
-        c->qhead = (c->qhead + 1) % o->delay_pulses;
-    }
-    if (faulted)
-        alpha = 0.0;
-    double current, scale;
-    actuate(c, alpha, &current, &scale);
-    if ((rc = fes_sim_pulse(&c->sim, scale)) < 0)
+    fes_ctl_out u;
+    fes_ctl_step(&c->ctl, t, y, r, &u); /* a fault is in u: zero current */
+    double alpha = u.alpha, current = u.current_ma;
+    if ((rc = fes_sim_pulse(&c->sim, u.scale)) < 0)
         return rc;
 
     double da = alpha - c->alpha_last;
@@ -692,13 +398,13 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         out->force_n = force;
         out->measured_n = y;
         out->error_n = r - y;
-        out->alpha_cmd = cmd;
+        out->alpha_cmd = u.alpha_cmd;
         out->alpha = alpha;
         out->current_ma = current;
-        out->scale = scale;
+        out->scale = u.scale;
         out->voltage_v = volts;
         out->charge_uc = charge;
-        out->faulted = faulted;
+        out->faulted = u.faulted;
     }
     return FES_OK;
 }
@@ -811,9 +517,9 @@ int fes_control_get_metrics(const fes_control *c, fes_control_metrics *m)
     m->charge_mean_uc = width ? c->q_sum * inv : FES_NAN;
     m->charge_max_uc = width && np ? c->q_max : FES_NAN;
     m->charge_total_uc = width ? c->q_sum : FES_NAN;
-    m->fault = c->fault;
-    m->fault_pulse = c->fault_pulse;
-    m->fault_t_ms = c->fault_t;
+    m->fault = fes_ctl_get_fault(&c->ctl);
+    m->fault_pulse = fes_ctl_get_fault_pulse(&c->ctl);
+    m->fault_t_ms = fes_ctl_get_fault_t_ms(&c->ctl);
     return FES_OK;
 }
 
@@ -844,4 +550,6 @@ size_t fes_control_n_pulses(const fes_control *c) { return c->ready ? c->n_pulse
 
 size_t fes_control_n_samples(const fes_control *c) { return c->ready ? c->n_samples : 0; }
 
-const fes_pid *fes_control_get_pid(const fes_control *c) { return c->ready ? &c->pid : NULL; }
+const fes_pid *fes_control_get_pid(const fes_control *c) { return c->ready ? &c->ctl.pid : NULL; }
+
+const fes_ctl *fes_control_get_ctl(const fes_control *c) { return c->ready ? &c->ctl : NULL; }

@@ -9,17 +9,18 @@
  *
  *     advance the muscle to t_k            (fes_sim, allocation-free)
  *     y_k     = F(t_k) [+ sensor] [+ noise] the measurement
- *     a_k     = PID(F_ref(t_k), y_k)       (fes_pid, Eq. 8, once per pulse)
- *     alpha_k = a_{k-d} (0 for k < d)      an optional delay of d whole pulses
- *     deliver the pulse: current alpha_k * I_ident and calcium scale alpha_k
- *                        (Eq. 11); with a recruitment curve, the current
- *                        lambda^-1(alpha_k) limited to [0, I_max] and the
- *                        scale lambda(current)
+ *     the controller step (fes_ctl_step, fes/ctl.h):
+ *       a_k     = PID(F_ref(t_k), y_k)     (fes_pid, Eq. 8, once per pulse)
+ *       alpha_k = a_{k-d} (0 for k < d)    an optional delay of d whole pulses
+ *       current alpha_k * I_ident and calcium scale alpha_k (Eq. 11); with a
+ *               recruitment curve, the current lambda^-1(alpha_k) limited
+ *               to [0, I_max] and the scale lambda(current)
+ *     deliver the pulse                    (fes_sim_pulse)
  *
  * while the metrics are taken on the true force on the 1 ms grid
  * t_j = j ms, j = 0 .. floor(D), both ends included (Eq. 10).
  *
- * Everything piecewise is right-continuous (DESIGN.md section 3): at a step
+ * Everything piecewise is right-continuous (docs/control.md): at a step
  * instant the new reference holds, and a grid sample at a pulse instant
  * shows that pulse's alpha, current and stimulus.
  *
@@ -48,98 +49,17 @@
 #include <stdint.h>
 
 #include "fes/base.h"
+#include "fes/ctl.h"
 #include "fes/model.h"
 #include "fes/pid.h"
+#include "fes/ref.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/* ====================================================================== */
-/* Reference force profiles                                               */
-/* ====================================================================== */
-
 /** Spacing of the grid the metrics and the sample events use [ms]. */
 #define FES_CONTROL_GRID_MS 1.0
-
-/**
- * fes_ref - a reference force F_ref(t) [N] for 0 <= t <= end_ms: knots
- * (t_i, v_i) with t_0 = 0 and non-decreasing times, linearly interpolated
- * between knots of different times. Two knots may share a time (never
- * three): that is a step, and at the step instant the second one holds
- * (right-continuous). After end_ms the last value holds.
- * Fields are read-only outside fes_ref_* (use the builders).
- */
-typedef struct fes_ref {
-    size_t n;      /* number of knots */
-    size_t cap;    /* allocated capacity */
-    double *t_ms;  /* [ms] knot times, t_ms[0] = 0, non-decreasing */
-    double *v_n;   /* [N] knot values, finite and >= 0 */
-    double end_ms; /* [ms] duration D: the last knot's time (0 while empty) */
-} fes_ref;
-
-/** fes_ref_alloc - an empty reference; NULL if out of memory. */
-FES_API fes_ref *fes_ref_alloc(void);
-
-/** fes_ref_free - release a reference. NULL is a no-op. */
-FES_API void fes_ref_free(fes_ref *ref);
-
-/** fes_ref_clear - remove every knot (end 0). Does not allocate. */
-FES_API void fes_ref_clear(fes_ref *ref);
-
-/**
- * fes_ref_add_hold - append a constant piece: v_n newtons for dur_ms from
- * the current end (a step to v_n there, if the value changes). v_n finite
- * and >= 0, dur_ms finite and > 0, the end at most FES_TRAIN_MAX_MS.
- * Returns FES_OK, FES_EINVAL (err says which value) or FES_ENOMEM.
- */
-FES_API int fes_ref_add_hold(fes_ref *ref, double v_n, double dur_ms, fes_error *err);
-
-/**
- * fes_ref_add_knot - append the knot (t_ms, v_n) for a linearly
- * interpolated profile (what a file loader calls). The first knot of an
- * empty reference at t > 0 is preceded by (0, v_n): the first value holds
- * from 0. t_ms must not be before the last knot, and at most two knots may
- * share a time. v_n finite and >= 0; t_ms finite, <= FES_TRAIN_MAX_MS.
- * Returns FES_OK, FES_EINVAL (err says which value) or FES_ENOMEM.
- */
-FES_API int fes_ref_add_knot(fes_ref *ref, double t_ms, double v_n, fes_error *err);
-
-/**
- * fes_ref_loader_fn - loads the knots of a `file:PATH` reference into dst
- * (an empty reference) with fes_ref_add_knot. Returns FES_OK or a negative
- * code with err set (naming the file, line and value).
- */
-typedef int (*fes_ref_loader_fn)(const char *path, fes_ref *dst, void *ctx, fes_error *err);
-
-/**
- * fes_ref_parse - append a REF (DESIGN.md section 4) to ref:
- *   V@D[,V@D...]  a staircase: V newtons for D ms, each piece starting
- *                 where the last ended (`80@1000,130@1000,180@1000`)
- *   file:PATH     knots t_ms,ref_n read by load, linearly interpolated;
- *                 it must be the whole REF
- * V finite and >= 0 (a muscle only pulls), D finite and > 0, no empty
- * piece, the whole at most FES_TRAIN_MAX_MS and with at least one knot after
- * 0. Does not open files: load does (NULL makes `file:` an error). On error
- * returns FES_EPARSE or FES_EINVAL with err naming the piece and its
- * position (err->source is left to the caller); ref is then cleared.
- */
-FES_API int fes_ref_parse(fes_ref *ref, const char *spec, fes_ref_loader_fn load, void *ctx,
-                          fes_error *err);
-
-/**
- * fes_ref_eval - F_ref(t_ms) [N]: right-continuous at steps, linear between
- * knots, the first value before 0 and the last after the end. An empty
- * reference gives 0. O(log n); does not allocate.
- */
-FES_API double fes_ref_eval(const fes_ref *ref, double t_ms);
-
-/**
- * fes_ref_mean - the time average of F_ref over [0, end_ms] [N] (exact for
- * the piecewise-linear profile); 0 for an empty reference. Does not
- * allocate.
- */
-FES_API double fes_ref_mean(const fes_ref *ref);
 
 /* ====================================================================== */
 /* The closed loop                                                        */
@@ -147,7 +67,7 @@ FES_API double fes_ref_mean(const fes_ref *ref);
 
 /** Default identification amplitude I_ident [mA] (alpha = 1; the paper's 50 mA). */
 #define FES_CONTROL_I_IDENT_DEFAULT_MA 50.0
-/** Default largest current I_max [mA] (DESIGN.md section 4). */
+/** Default largest current I_max [mA] (docs/control.md). */
 #define FES_CONTROL_I_MAX_DEFAULT_MA 130.0
 
 /**
@@ -204,28 +124,6 @@ typedef struct fes_control_options {
  * fes_control_options. Does not allocate.
  */
 FES_API void fes_control_options_init(fes_control_options *o);
-
-/**
- * fes_control_alpha_max_for - the upper limit of alpha that stands for
- * i_max_ma on muscle p: i_max / i_ident without a recruitment curve
- * (130 / 50 = 2.6 by default); with one, lambda(i_max), the calcium scale
- * of the largest current, so that the controller's own limit (and its
- * anti-windup) coincides with the current limit. Pure arithmetic.
- */
-FES_API double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma,
-                                         double i_max_ma);
-
-/**
- * fes_control_current_for - the current [mA] that delivers amplitude alpha
- * on muscle p, as the closed loop computes it: alpha * i_ident_ma without a
- * recruitment curve; with one, lambda^-1(alpha) limited to [0, i_max_ma]
- * (0 for alpha <= 0). The calcium scale the muscle then receives (alpha, or
- * lambda(current)) goes to *scale unless scale is NULL. A real-time
- * controller calls this so that it commands the current the offline loop
- * would. Pure arithmetic.
- */
-FES_API double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
-                                       double alpha, double *scale);
 
 /** fes_control - one closed-loop session (opaque). */
 typedef struct fes_control fes_control;
@@ -418,6 +316,10 @@ FES_API size_t fes_control_n_samples(const fes_control *c);
 /** fes_control_get_pid - the session's controller, read-only (for
  *  logging: integral, fault). NULL before a successful set. */
 FES_API const fes_pid *fes_control_get_pid(const fes_control *c);
+
+/** fes_control_get_ctl - the session's controller step (fes/ctl.h),
+ *  read-only: its fault latch. NULL before a successful set. */
+FES_API const fes_ctl *fes_control_get_ctl(const fes_control *c);
 
 #ifdef __cplusplus
 }

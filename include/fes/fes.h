@@ -19,6 +19,7 @@
 #include "fes/pid.h"
 #include "fes/proto.h"
 #include "fes/pso.h"
+#include "fes/session.h"
 #include "fes/sim.h"
 #include "fes/study.h"
 #include "fes/train.h"

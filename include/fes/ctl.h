@@ -1,0 +1,215 @@
+/*
+ * fes/ctl.h - the per-pulse controller step: what happens between "the
+ * force measured at pulse k" and "the current of pulse k", written once and
+ * used by the offline closed loop (fes/control.h), the real-time session
+ * (fes/session.h, `fes run`) and the tests.
+ *
+ * At pulse k, at time t_k [ms], with the measurement y_k [N] and the
+ * reference r_k [N]:
+ *
+ *     a_k     = law(t_k, y_k, r_k)          the control law (the PID, or any
+ *                                           fes_ctl_law: an NMPC, ...)
+ *     alpha_k = a_{k-d} (0 for k < d)       an optional delay of d pulses
+ *     alpha_k = 0 from a fault on           the fault latch
+ *     current = alpha_k I_ident, or lambda^-1(alpha_k) limited to [0, I_max]
+ *               with a recruitment curve; scale alpha_k, or lambda(current)
+ *
+ * The law is a small "type object" (fes_ctl_law: reset, step, fault) with
+ * its state in the caller's storage, so a second controller plugs in beside
+ * the PID without touching the loops that call fes_ctl_step. The PID's
+ * limits, rate limit, soft start and anti-windup are the PID's own
+ * (fes/pid.h); the delay line, the fault latch and the actuation (the
+ * recruitment inverse) are this module's, the same for every law.
+ *
+ * The fault latch: a law that reports a fault (fes_ctl_law.fault), returns
+ * an error from its step, or gives a non-finite alpha, and any non-finite
+ * reference or measurement, turn stimulation off at once and for good
+ * (until fes_ctl_reset): alpha 0, current 0, and what the delay line held
+ * is dropped.
+ *
+ * Units: time ms, force N, current mA; alpha and scale dimensionless.
+ * Nothing here allocates, prints or blocks (the delay line is the
+ * caller's buffer).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CTL_H
+#define FES_CTL_H
+
+#include <stddef.h>
+
+#include "fes/base.h"
+#include "fes/model.h"
+#include "fes/pid.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ====================================================================== */
+/* Actuation: amplitude <-> current <-> calcium scale                     */
+/* ====================================================================== */
+
+/**
+ * fes_control_alpha_max_for - the upper limit of alpha that stands for
+ * i_max_ma on muscle p: i_max / i_ident without a recruitment curve
+ * (130 / 50 = 2.6 by default); with one, lambda(i_max), the calcium scale
+ * of the largest current, so that the controller's own limit (and its
+ * anti-windup) coincides with the current limit. Pure arithmetic.
+ */
+FES_API double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma,
+                                         double i_max_ma);
+
+/**
+ * fes_control_current_for - the current [mA] that delivers amplitude alpha
+ * on muscle p, as the closed loop computes it: alpha * i_ident_ma without a
+ * recruitment curve; with one, lambda^-1(alpha) limited to [0, i_max_ma]
+ * (0 for alpha <= 0). The calcium scale the muscle then receives (alpha, or
+ * lambda(current)) goes to *scale unless scale is NULL. Pure arithmetic.
+ */
+FES_API double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
+                                       double alpha, double *scale);
+
+/**
+ * fes_control_scale_for - the calcium scale [-] a pulse of current_ma [mA]
+ * gives muscle p: lambda(current) with a recruitment curve (0 for a current
+ * <= 0: no pulse), current / i_ident_ma without one; never negative (a
+ * lambda below the threshold is no calcium) and 0 for a NaN current. What a
+ * device model (fes plant) applies for a commanded current. Pure arithmetic.
+ */
+FES_API double fes_control_scale_for(const fes_params *p, double i_ident_ma, double current_ma);
+
+/* ====================================================================== */
+/* The control law: a type object                                         */
+/* ====================================================================== */
+
+/**
+ * fes_ctl_law - the operations of one kind of controller; `self` is the
+ * law's state (a fes_pid for fes_ctl_pid_law), owned by the caller.
+ *
+ *  - reset: back to the state before the first pulse (fes_ctl_reset calls
+ *    it). May be NULL for a stateless law.
+ *  - step: the amplitude *alpha [-] of the pulse at t_ms from the
+ *    measurement measured_n [N] and the reference ref_n [N]; called once per
+ *    pulse, in time order, also after a fault (so a law keeps its own count
+ *    of pulses). Returns FES_OK, or a negative fes_status: the fault latch
+ *    then trips. Must not allocate, print or block.
+ *  - fault: the law's latched fault (a fes_pid_fault kind: input, overflow,
+ *    config), FES_PID_FAULT_NONE while running. May be NULL.
+ *  - name: "pid", "nmpc", ... for messages and logs.
+ */
+typedef struct fes_ctl_law {
+    const char *name;
+    void (*reset)(void *self);
+    int (*step)(void *self, double t_ms, double measured_n, double ref_n, double *alpha);
+    fes_pid_fault (*fault)(const void *self);
+} fes_ctl_law;
+
+/** fes_ctl_pid_law - the PID of fes/pid.h as a law (self is a fes_pid *):
+ *  step is fes_pid_update, reset fes_pid_reset, fault fes_pid_get_fault. */
+FES_API extern const fes_ctl_law fes_ctl_pid_law;
+
+/* ====================================================================== */
+/* The step                                                               */
+/* ====================================================================== */
+
+/**
+ * fes_ctl - one controller step with its delay line, fault latch and
+ * actuation. A value in caller storage; fields are read-only outside
+ * fes_ctl_* (use the accessors). Do not copy an initialised fes_ctl:
+ * fes_ctl_init_pid points it at its own `pid` member.
+ */
+typedef struct fes_ctl {
+    const fes_ctl_law *law; /* borrowed */
+    void *self;             /* the law's state (borrowed, or &pid) */
+    fes_pid pid;            /* storage of the built-in PID (fes_ctl_init_pid) */
+    fes_params p;           /* copy of the muscle (its recruitment curve) */
+    double i_ident_ma, i_max_ma;
+    double *queue;          /* delay line of `delay` commands (caller's buffer) */
+    size_t delay, qhead;
+    size_t k;               /* pulses stepped since reset */
+    fes_pid_fault fault;    /* latched: FES_PID_FAULT_NONE while running */
+    size_t fault_pulse;     /* index of the pulse that tripped it */
+    double fault_t_ms;      /* [ms] its time (NaN without a fault) */
+} fes_ctl;
+
+/** fes_ctl_out - what one step decided for its pulse. */
+typedef struct fes_ctl_out {
+    double alpha_cmd;  /* [-] the law's output at this pulse (0 from a fault on) */
+    double alpha;      /* [-] the amplitude delivered: alpha_cmd of pulse k - d
+                          (0 for k < d); 0 from a fault on */
+    double current_ma; /* [mA] fes_control_current_for(alpha) */
+    double scale;      /* [-] the calcium scale the muscle receives */
+    int faulted;       /* nonzero from the pulse that tripped the latch on */
+    int tripped;       /* nonzero on that pulse only */
+} fes_ctl_out;
+
+/**
+ * fes_ctl_init - a step around law `law` with state `self` (both borrowed,
+ * kept until the next init), for muscle p (copied: its recruitment curve,
+ * if any), the current i_ident_ma [mA] alpha = 1 stands for and the
+ * limit i_max_ma [mA] of a recruitment curve's inverse (both finite,
+ * > 0), and a delay of `delay` pulses held in queue[0 .. delay) (NULL when
+ * delay is 0; the caller's, kept until the next init). Resets the law.
+ * Returns FES_OK or FES_EINVAL (err says which value). Does not allocate.
+ */
+FES_API int fes_ctl_init(fes_ctl *c, const fes_ctl_law *law, void *self, const fes_params *p,
+                         double i_ident_ma, double i_max_ma, size_t delay, double *queue,
+                         fes_error *err);
+
+/**
+ * fes_ctl_init_pid - fes_ctl_init with the PID of gains g and options o
+ * (NULL for the defaults) held in c->pid. Returns FES_OK or FES_EINVAL with
+ * err saying "controller: " and fes_pid_init's reason. Does not allocate.
+ */
+FES_API int fes_ctl_init_pid(fes_ctl *c, const fes_pid_gains *g, const fes_pid_options *o,
+                             const fes_params *p, double i_ident_ma, double i_max_ma,
+                             size_t delay, double *queue, fes_error *err);
+
+/** fes_ctl_reset - before the first pulse again: the law reset, the delay
+ *  line emptied (zeros), the fault latch cleared. Does not allocate. */
+FES_API void fes_ctl_reset(fes_ctl *c);
+
+/**
+ * fes_ctl_step - pulse k (the k-th call since reset) at t_ms [ms]: the
+ * law's command from measured_n and ref_n [N], the delay, the fault latch
+ * and the actuation, into *out (see fes_ctl_out). Returns FES_OK while
+ * running, FES_ESTATE once the latch has tripped (*out is still filled:
+ * zero current). O(1); does not allocate, print or block.
+ */
+FES_API int fes_ctl_step(fes_ctl *c, double t_ms, double measured_n, double ref_n,
+                         fes_ctl_out *out);
+
+/** fes_ctl_faulted - nonzero once the latch has tripped. */
+static inline int fes_ctl_faulted(const fes_ctl *c) { return c->fault != FES_PID_FAULT_NONE; }
+/** fes_ctl_get_fault - the latched fault (FES_PID_FAULT_NONE while running). */
+static inline fes_pid_fault fes_ctl_get_fault(const fes_ctl *c) { return c->fault; }
+/** fes_ctl_get_fault_pulse - index of the pulse that tripped the latch. */
+static inline size_t fes_ctl_get_fault_pulse(const fes_ctl *c) { return c->fault_pulse; }
+/** fes_ctl_get_fault_t_ms - its time [ms]; NaN without a fault. */
+static inline double fes_ctl_get_fault_t_ms(const fes_ctl *c) { return c->fault_t_ms; }
+/** fes_ctl_get_pid - the built-in PID (valid after fes_ctl_init_pid). */
+static inline const fes_pid *fes_ctl_get_pid(const fes_ctl *c) { return &c->pid; }
+
+/* ====================================================================== */
+/* Names                                                                  */
+/* ====================================================================== */
+
+/** fes_pid_fault_name - "none", "input", "overflow" or "config" ("none"
+ *  for an unknown value): the names of the logs and JSON. */
+FES_API const char *fes_pid_fault_name(int fault);
+
+/** fes_pid_anti_windup_name - "none", "clamp", "backcalc"; "?" otherwise. */
+FES_API const char *fes_pid_anti_windup_name(int aw);
+
+/** fes_pid_derivative_name - "measurement", "error"; "?" otherwise. */
+FES_API const char *fes_pid_derivative_name(int der);
+
+/** fes_pid_integral_name - "sum", "trapezoid"; "?" otherwise. */
+FES_API const char *fes_pid_integral_name(int in);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FES_CTL_H */
