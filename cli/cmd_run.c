@@ -3,26 +3,15 @@
  * against a muscle or device in another process (fes plant, a DAQ bridge)
  * that speaks docs/protocol.md.
  *
- * Pulse k is due at plant time t_k = k T (k T < D, as offline). The plant's
- * clock starts when it reads `start` and it sends the sample stamped 0 at
- * once; the controller places plant time t at t0 + t / speed on its
- * monotonic clock, with t0 the earliest (arrival - stamp / speed) of the
- * samples so far: the first sample's arrival, moved earlier if a later one
- * comes sooner than that. Every instant below is absolute on that clock, so
- * a late wake-up never shifts the schedule. The command of pulse k leaves
- * as soon as the sample acquired at t_k is in (the PID sees F(t_k), as
- * Eq. 12 says), but not before t_k + guard (default 0) and not after
- * t_k + hold (default three quarters of a sample period: the plant must
- * have the command before it takes its next sample), with the newest
- * sample then. The sample goes through the same fes_pid as fes control,
- * the current through the same
- * fes_control_current_for.
+ * The session itself (the schedule of the pulses on the monotonic clock,
+ * the watchdog, the controller step of fes control, the safe stop) is the
+ * library's, fes/session.h; this file parses the options, opens the link,
+ * feeds the session the plant's lines and the signals, sends the commands
+ * it returns, and writes the log and the summary. docs/realtime.md has the
+ * state machine, the timing design and the measured figures.
  *
- * Fail safe: a watchdog (no fresh sample for --watchdog ms, or a pulse's
- * newest sample older than that), a malformed or non-finite line, a lost
- * peer, an error or stop from it, a PID fault, SIGINT or SIGTERM: at once a
- * zero-current command and a stop, then exit non-zero. docs/realtime.md
- * has the timing design and the measured figures.
+ * Exit 0 after the whole reference, 3 after a fault or a lost plant,
+ * 128+N on signal N, 2 on bad usage or a refused session.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -38,7 +27,7 @@
 
 #include "fes/control.h"
 #include "fes/io.h"
-#include "fes_internal.h"
+#include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
 
@@ -85,8 +74,6 @@ static const char usage[] =
     "             --ref 80@1000,130@1000,180@1000 --connect 127.0.0.1:5000 \\\n"
     "             --token-file tok -o run.csv --json run.json\n";
 
-#define DEFAULT_WATCHDOG_MS 50.0
-
 /* The usage, with the loop options but the three that are the plant's (an
  * option's help is its line and the deeper-indented lines after it). */
 static void print_usage(void)
@@ -117,58 +104,27 @@ static void print_usage(void)
     printf(usage, loop, rt_link_help);
 }
 
-/* The newest force sample. */
-typedef struct sample {
-    int have;
-    double t_ms, force_n;
-    uint64_t seq;
-    int64_t recv_ns; /* when it was read */
-} sample;
-
 /* One command, as logged. */
 typedef struct row {
-    size_t k;
-    double t_ms, force_n, error_n, alpha, current_ma, voltage_v;
-    sample s;            /* the sample it used (s.have 0: none) */
-    int64_t deadline_ns; /* 0 for a zero command */
+    fes_session_cmd c;   /* what the session decided (c.sample: the sample used) */
     int64_t sent_ns;
     double unix_ms;
     int zero;
 } row;
 
-typedef struct ctl {
+typedef struct run {
     const char *cmd;
     const cli_loop *l;
     const fes_ref *ref;
-    fes_pid pid;
     rt_link *link;
     rt_conn *c;
-    double speed, watchdog_ms, guard_ms, hold_ms, ts_ms, volts_per_ma;
-    int64_t start_ns;     /* when start was sent */
-    int64_t t0;           /* plant time 0 on our clock (INT64_MAX before a sample) */
-    int64_t last_sent_ns; /* the previous pulse left then */
-    int64_t wd_ns;
-    sample s;
-    int64_t fresh_ns; /* receipt of the newest fresh sample (start before any) */
-    fes_proto_order order;
-    size_t received, dups, olds, stale_pulses;
-    double max_age_ms;
+    fes_session s;
+    double speed, watchdog_ms, guard_ms, hold_ms, volts_per_ma;
     row *rows;
     size_t nrows, cap;
-    size_t k_next;    /* the next command's number */
-    double last_t_ms; /* stated time of the last command */
-    /* how it ended */
-    int stopped, code;
-    char kind[32], msg[400];
-    double fault_t_ms;
-} ctl;
+} run;
 
-static double plant_now_ms(const ctl *x)
-{
-    return x->t0 == INT64_MAX ? 0.0 : (double)(rt_now_ns() - x->t0) * 1e-6 * x->speed;
-}
-
-static row *new_row(ctl *x)
+static row *new_row(run *x)
 {
     /* Sized for every pulse and one zero command: never reached, but a
      * log that cannot grow must not write past its end. */
@@ -179,254 +135,171 @@ static row *new_row(ctl *x)
     return r;
 }
 
-/* Zero current now, then stop: the one way every fault ends. */
-static int safe_stop(ctl *x, int code, const char *kind, const char *fmt, ...) FES_PRINTF(4, 5);
-
-static int safe_stop(ctl *x, int code, const char *kind, const char *fmt, ...)
+static fes_proto_msg pulse_msg(const fes_session_cmd *c)
 {
-    if (x->stopped)
-        return -1;
-    x->stopped = 1;
-    x->code = code;
-    snprintf(x->kind, sizeof x->kind, "%s", kind);
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(x->msg, sizeof x->msg, fmt, ap);
-    va_end(ap);
     fes_proto_msg m;
     memset(&m, 0, sizeof m);
     m.kind = FES_PROTO_PULSE;
-    m.u.pulse.k = x->k_next;
-    m.u.pulse.t_ms = fmin(FES_PROTO_T_MAX_MS, fmax(x->last_t_ms, plant_now_ms(x)));
-    m.u.pulse.current_ma = 0.0;
-    m.u.pulse.voltage_v = isnan(x->volts_per_ma) ? FES_NAN : 0.0;
-    m.u.pulse.trigger = 0;
+    m.u.pulse.k = c->k;
+    m.u.pulse.t_ms = c->t_ms;
+    m.u.pulse.current_ma = c->current_ma;
+    m.u.pulse.voltage_v = c->voltage_v;
+    m.u.pulse.trigger = c->trigger;
+    return m;
+}
+
+/* The safe stop the session asked for: zero current now, then stop. */
+static void zero_stop(run *x, const fes_session_cmd *z)
+{
+    fes_proto_msg m = pulse_msg(z);
     int sent = rt_conn_send(x->c, &m, 50) == 0;
     int why = errno;
     int64_t at = rt_now_ns();
     fes_proto_msg st;
     memset(&st, 0, sizeof st);
     st.kind = FES_PROTO_STOP;
-    snprintf(st.u.stop.reason, sizeof st.u.stop.reason, "%s", kind);
+    snprintf(st.u.stop.reason, sizeof st.u.stop.reason, "%s", fes_session_end_name(z->end));
     rt_conn_send(x->c, &st, 50);
-    x->fault_t_ms = m.u.pulse.t_ms;
     row *r = new_row(x);
     if (r) {
-        r->k = x->k_next;
-        r->t_ms = m.u.pulse.t_ms;
-        r->force_n = r->error_n = FES_NAN;
-        r->alpha = r->current_ma = 0.0;
-        r->voltage_v = m.u.pulse.voltage_v;
-        r->s = x->s;
+        r->c = *z;
         r->sent_ns = at;
         r->unix_ms = rt_unix_ms();
         r->zero = 1;
     }
-    cli_msg(x->cmd, "stopped after %zu pulses (plant time %.1f ms): %s; zero current %s", x->k_next,
-            m.u.pulse.t_ms, x->msg,
+    cli_msg(x->cmd, "stopped after %zu pulses (plant time %.1f ms): %s; zero current %s", z->k,
+            z->t_ms, fes_session_message(&x->s),
             sent                                ? "commanded"
             : why == EPIPE || why == ECONNRESET ? "commanded, not delivered: the plant is gone"
                                                 : "commanded, not delivered");
-    return -1;
 }
 
-static int lost(ctl *x)
+static void lost(run *x)
 {
     char why[128];
-    return safe_stop(x, FES_EXIT_STOPPED, "plant_lost", "plant lost: %s",
-                     rt_conn_lost(x->c, why, sizeof why));
+    fes_session_abort(&x->s, FES_SESSION_END_PEER_LOST, "plant lost: %s",
+                      rt_conn_lost(x->c, why, sizeof why));
 }
 
-/* Plant time 0 on our clock, from a fresh sample stamped t_ms that was
- * just read. The first sample is stamped 0 and sets it; a sample can come
- * late, never early, so one that comes sooner than the estimate says moves
- * it earlier (the first may have been delayed). But never before `start`
- * was sent: the plant's clock cannot have started sooner, so a sample that
- * says otherwise (by more than CLOCK_SLACK_NS of rounding) comes from a
- * clock running ahead of real time, which would drag the schedule, and the
- * pulses, faster. */
-#define CLOCK_SLACK_NS 1000000LL
-
-static int clock_from(ctl *x, double t_ms)
+/* Hand every message already read to the session, until it ends. */
+static void take(run *x)
 {
-    int64_t t0 = x->c->t_read_ns - (int64_t)llround(t_ms * 1e6 / x->speed);
-    if (x->t0 == INT64_MAX && t_ms != 0)
-        return safe_stop(x, FES_EXIT_STOPPED, "protocol",
-                         "the first force sample is stamped %.9g ms: a plant's clock starts at "
-                         "0 with start",
-                         t_ms);
-    if (t0 < x->start_ns - CLOCK_SLACK_NS)
-        return safe_stop(x, FES_EXIT_STOPPED, "protocol",
-                         "the plant's clock runs ahead of real time (sample %.9g ms came %.1f ms "
-                         "before it could)",
-                         t_ms, (double)(x->start_ns - t0) * 1e-6);
-    if (t0 < x->t0)
-        x->t0 = t0 < x->start_ns ? x->start_ns : t0;
-    return 0;
-}
-
-/* Handle every message already read. */
-static int take(ctl *x)
-{
+    fes_session *s = &x->s;
     fes_proto_msg m;
     fes_proto_error e;
     int rc;
-    while ((rc = rt_conn_next(x->c, &m, &e)) != 0) {
-        if (rc < 0)
-            return safe_stop(x, FES_EXIT_STOPPED, "protocol",
-                             "malformed line from the plant: %s: '%.60s'", e.msg, x->c->last);
+    while (!fes_session_ended(s) && (rc = rt_conn_next(x->c, &m, &e)) != 0) {
+        if (rc < 0) {
+            fes_session_abort(s, FES_SESSION_END_PROTOCOL,
+                              "malformed line from the plant: %s: '%.60s'", e.msg, x->c->last);
+            return;
+        }
         switch (m.kind) {
-        case FES_PROTO_FORCE: {
-            int o = fes_proto_order_check(&x->order, m.u.force.seq, m.u.force.t_ms, 1, &e);
-            if (o < 0)
-                return safe_stop(x, FES_EXIT_STOPPED, "protocol", "force sample %s", e.msg);
-            if (o == FES_PROTO_DUPLICATE) {
-                x->dups++;
-            } else if (o == FES_PROTO_OLD) {
-                x->olds++;
-            } else {
-                x->s.have = 1;
-                x->s.t_ms = m.u.force.t_ms;
-                x->s.force_n = m.u.force.force_n;
-                x->s.seq = m.u.force.seq;
-                x->s.recv_ns = x->c->t_read_ns;
-                x->fresh_ns = x->c->t_read_ns;
-                x->received++;
-                if (clock_from(x, m.u.force.t_ms) < 0)
-                    return -1;
-            }
+        case FES_PROTO_FORCE:
+            fes_session_on_sample(s, x->c->t_read_ns, m.u.force.seq, m.u.force.t_ms,
+                                  m.u.force.force_n);
+            break;
+        case FES_PROTO_STOP:
+            fes_session_abort(s, FES_SESSION_END_PEER_STOP, "the plant stopped the session (%s)",
+                              m.u.stop.reason);
+            break;
+        case FES_PROTO_ERROR:
+            fes_session_abort(s, FES_SESSION_END_PEER_ERROR, "the plant reported an error: %s %s",
+                              m.u.error.code, m.u.error.text);
+            break;
+        default:
+            fes_session_abort(s, FES_SESSION_END_PROTOCOL, "unexpected '%s' from the plant",
+                              fes_proto_kind_name((int)m.kind));
             break;
         }
-        case FES_PROTO_STOP:
-            return safe_stop(x, FES_EXIT_STOPPED, "plant_stop",
-                             "the plant stopped the session (%s)", m.u.stop.reason);
-        case FES_PROTO_ERROR:
-            return safe_stop(x, FES_EXIT_STOPPED, "plant_error",
-                             "the plant reported an error: %s %s", m.u.error.code, m.u.error.text);
-        default:
-            return safe_stop(x, FES_EXIT_STOPPED, "protocol", "unexpected '%s' from the plant",
-                             fes_proto_kind_name((int)m.kind));
-        }
-    }
-    return 0;
-}
-
-/* Until the absolute instant `until`, or until a sample acquired at or
- * after due_ms is in: read and check what comes, watch the watchdog, refuse
- * intruders. 0 then, -1 after a safe stop. */
-static int watch(ctl *x, int64_t until, double due_ms)
-{
-    for (;;) {
-        if (take(x) < 0)
-            return -1;
-        if (x->s.have && x->s.t_ms >= due_ms)
-            return 0;
-        int64_t now = rt_now_ns();
-        if (now - x->fresh_ns > x->wd_ns) {
-            /* Samples may wait unread (this process was not running):
-             * read them before blaming the plant. */
-            int p = rt_conn_pump(x->c);
-            if (p > 0)
-                continue;
-            if (p < 0)
-                return lost(x);
-            return safe_stop(x, FES_EXIT_STOPPED, "watchdog",
-                             "watchdog: no fresh force sample for %.1f ms (limit %.9g ms)",
-                             (double)(now - x->fresh_ns) * 1e-6 * x->speed, x->watchdog_ms);
-        }
-        if (now >= until)
-            return 0;
-        int64_t next = x->fresh_ns + x->wd_ns + 1;
-        int f = rt_wait(x->c->rfd, x->link->lfd, next < until ? next : until);
-        if (f & RT_SIGNAL)
-            return safe_stop(x, 128 + rt_signal_caught(), "signal", "signal %d",
-                             rt_signal_caught());
-        if (f & RT_INTRUDER)
-            rt_link_refuse(x->link, x->cmd);
-        if ((f & RT_INPUT) && rt_conn_pump(x->c) < 0)
-            return lost(x);
     }
 }
 
-/* Pulse k: wait for its sample within its window, compute, send, log. */
-static int pulse(ctl *x, size_t k)
+/* Pulse k: send it and log it. */
+static void send_pulse(run *x, const fes_session_cmd *p)
 {
-    const cli_loop *l = x->l;
-    double t = (double)k * l->ctl.period_ms;
-    /* The first pulse waits for the first sample, which sets the clock
-     * (the watchdog bounds the wait). */
-    while (!x->s.have)
-        if (watch(x, INT64_MAX, -FES_INF) < 0)
-            return -1;
-    int64_t deadline = x->t0 + (int64_t)llround((t + x->guard_ms) * 1e6 / x->speed);
-    int64_t hold = x->t0 + (int64_t)llround((t + x->hold_ms) * 1e6 / x->speed);
-    /* The sample taken at t_k: the last one at or before t_k on the plant's
-     * grid (a hair of slack for the rounding of t_k / Ts). */
-    double due = floor(t / x->ts_ms + 1e-9) * x->ts_ms - 1e-9 * (1.0 + t);
-    if (watch(x, deadline, FES_INF) < 0 || watch(x, hold, due) < 0)
-        return -1;
-    /* Never two pulses closer than half a period on our own clock, whatever
-     * the plant's clock says. */
-    int64_t spacing = x->last_sent_ns + (int64_t)llround(0.5 * l->ctl.period_ms * 1e6 / x->speed);
-    if (k > 0 && rt_now_ns() < spacing && watch(x, spacing, FES_INF) < 0)
-        return -1;
-    double age = t - x->s.t_ms;
-    if (age > x->watchdog_ms)
-        return safe_stop(x, FES_EXIT_STOPPED, "stale",
-                         "the newest force sample (%.9g ms) is %.9g ms older than pulse %zu "
-                         "(limit %.9g ms)",
-                         x->s.t_ms, age, k, x->watchdog_ms);
-    double ref = fes_ref_eval(x->ref, t);
-    double alpha = fes_pid_update(&x->pid, ref, x->s.force_n);
-    if (fes_pid_faulted(&x->pid))
-        return safe_stop(x, FES_EXIT_STOPPED, "controller", "the PID faulted (%s) at pulse %zu",
-                         cli_fault_name((int)fes_pid_get_fault(&x->pid)), k);
-    double i = fes_control_current_for(&l->p, l->i_ident_ma, l->i_max_ma, alpha, NULL);
-    /* Belt and braces: the PID's limit already keeps it there. */
-    if (!(i <= l->i_max_ma))
-        i = l->i_max_ma;
-    if (!(i >= 0))
-        i = 0.0;
-    fes_proto_msg m;
-    memset(&m, 0, sizeof m);
-    m.kind = FES_PROTO_PULSE;
-    m.u.pulse.k = k;
-    m.u.pulse.t_ms = t;
-    m.u.pulse.current_ma = i;
-    m.u.pulse.voltage_v = i * x->volts_per_ma; /* NaN without the factor */
-    m.u.pulse.trigger = 1;
+    fes_proto_msg m = pulse_msg(p);
     if (rt_conn_send(x->c, &m, 50) < 0) {
         int e = errno;
-        return safe_stop(x, FES_EXIT_STOPPED, "plant_lost",
-                         "plant lost: cannot send pulse %zu (%s)", k,
-                         e == ETIMEDOUT ? "it does not read" : strerror(e));
+        fes_session_abort(&x->s, FES_SESSION_END_PEER_LOST,
+                          "plant lost: cannot send pulse %zu (%s)", p->k,
+                          e == ETIMEDOUT ? "it does not read" : strerror(e));
+        return;
     }
-    int64_t sent = rt_now_ns();
-    x->last_sent_ns = sent;
-    x->k_next = k + 1;
-    x->last_t_ms = t;
+    int64_t sent = fes_session_sent(&x->s);
     row *r = new_row(x);
     if (r) {
-        r->k = k;
-        r->t_ms = t;
-        r->force_n = x->s.force_n;
-        r->error_n = ref - x->s.force_n;
-        r->alpha = alpha;
-        r->current_ma = i;
-        r->voltage_v = m.u.pulse.voltage_v;
-        r->s = x->s;
-        r->deadline_ns = deadline;
+        r->c = *p;
         r->sent_ns = sent;
         r->unix_ms = rt_unix_ms();
     }
-    if (age > 0)
-        x->stale_pulses++;
-    x->max_age_ms = fmax(x->max_age_ms, age);
-    return 0;
+}
+
+/* The reference's end: stop, and let the plant close (its last lines are
+ * read and dropped). */
+static void finish(run *x)
+{
+    fes_proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.kind = FES_PROTO_STOP;
+    snprintf(m.u.stop.reason, sizeof m.u.stop.reason, "end");
+    if (rt_conn_send(x->c, &m, 100) < 0)
+        return; /* every pulse went out: the end message is a courtesy */
+    int64_t until = rt_now_ns() + 1000000000LL;
+    while (!x->c->eof && rt_now_ns() < until) {
+        int f = rt_wait(x->c->rfd, -1, until);
+        if (!(f & RT_INPUT) || rt_conn_pump(x->c) < 0)
+            break;
+        x->c->pos = x->c->len; /* dropped */
+    }
+}
+
+/* The session, driven over the link (fes/session.h: feed, ask, do). */
+static void drive(run *x)
+{
+    fes_session *s = &x->s;
+    fes_session_cmd cmd;
+    for (;;) {
+        take(x);
+        switch (fes_session_poll(s, &cmd)) {
+        case FES_SESSION_WAIT: {
+            int f = rt_wait(x->c->rfd, x->link->lfd, cmd.until_ns);
+            if (f & RT_SIGNAL) {
+                fes_session_on_signal(s, rt_signal_caught());
+                break;
+            }
+            if (f & RT_INTRUDER)
+                rt_link_refuse(x->link, x->cmd);
+            if ((f & RT_INPUT) && rt_conn_pump(x->c) < 0)
+                lost(x);
+            break;
+        }
+        case FES_SESSION_CHECK_INPUT: {
+            int p = rt_conn_pump(x->c);
+            if (p < 0)
+                lost(x);
+            else if (p == 0)
+                fes_session_no_input(s);
+            break;
+        }
+        case FES_SESSION_SEND_PULSE: send_pulse(x, &cmd); break;
+        case FES_SESSION_SEND_ZERO: zero_stop(x, &cmd); break;
+        case FES_SESSION_SEND_END: finish(x); return;
+        case FES_SESSION_DONE: return;
+        }
+    }
+}
+
+static int exit_code(const fes_session *s)
+{
+    fes_session_end end = fes_session_get_end(s);
+    return end == FES_SESSION_END_COMPLETE ? FES_EXIT_OK
+           : end == FES_SESSION_END_SIGNAL ? 128 + fes_session_signal(s)
+                                           : FES_EXIT_STOPPED;
 }
 
 /* The opening after hello: config, ready, start. */
-static int open_session(ctl *x, double *rate_hz, double *plant_i_max)
+static int open_session(run *x, double *rate_hz, double *plant_i_max)
 {
     const cli_loop *l = x->l;
     fes_proto_msg m;
@@ -458,45 +331,18 @@ static int open_session(ctl *x, double *rate_hz, double *plant_i_max)
     }
     *rate_hz = m.u.ready.rate_hz;
     *plant_i_max = m.u.ready.i_max_ma;
-    x->ts_ms = 1000.0 / m.u.ready.rate_hz;
-    if (isnan(x->hold_ms))
-        x->hold_ms = fmax(x->guard_ms, fmin(0.75 * x->ts_ms, 0.5 * l->ctl.period_ms));
     memset(&m, 0, sizeof m);
     m.kind = FES_PROTO_START;
-    /* Taken before the write: the plant cannot start its clock sooner, even
-     * if this process is preempted right after the write. */
-    x->start_ns = rt_now_ns();
+    /* The start is taken before the write: the plant cannot start its clock
+     * sooner, even if this process is preempted right after the write. */
+    if (fes_session_start(&x->s, 1000.0 / *rate_hz) < 0) {
+        cli_msg(x->cmd, "the plant's rate %.9g Hz gives no usable sample period", *rate_hz);
+        return FES_EXIT_STOPPED;
+    }
+    x->hold_ms = fes_session_hold_ms(&x->s);
     if (rt_conn_send(x->c, &m, 1000) < 0) {
         cli_msg(x->cmd, "cannot start the session: %s", strerror(errno));
         return FES_EXIT_STOPPED;
-    }
-    x->t0 = INT64_MAX;
-    x->fresh_ns = x->start_ns;
-    return 0;
-}
-
-/* After the last pulse, at the reference's end: stop, and let the plant
- * close (its last lines are read and dropped). */
-static int finish(ctl *x)
-{
-    int64_t end = x->t0 + (int64_t)llround(x->ref->end_ms * 1e6 / x->speed);
-    if (watch(x, end, FES_INF) < 0)
-        return -1;
-    fes_proto_msg m;
-    memset(&m, 0, sizeof m);
-    m.kind = FES_PROTO_STOP;
-    snprintf(m.u.stop.reason, sizeof m.u.stop.reason, "end");
-    x->stopped = 1;
-    x->code = FES_EXIT_OK;
-    snprintf(x->kind, sizeof x->kind, "complete");
-    if (rt_conn_send(x->c, &m, 100) < 0)
-        return 0; /* every pulse went out: the end message is a courtesy */
-    int64_t until = rt_now_ns() + 1000000000LL;
-    while (!x->c->eof && rt_now_ns() < until) {
-        int f = rt_wait(x->c->rfd, -1, until);
-        if (!(f & RT_INPUT) || rt_conn_pump(x->c) < 0)
-            break;
-        x->c->pos = x->c->len; /* dropped */
     }
     return 0;
 }
@@ -509,74 +355,84 @@ static void put_g(FILE *f, double v, const char *sep)
         fprintf(f, "%.17g%s", v, sep);
 }
 
-static void write_rows(const ctl *x, FILE *f)
+static void write_rows(const run *x, FILE *f)
 {
+    int64_t t0 = fes_session_t0_ns(&x->s);
     fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,"
           "deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event\n",
           f);
     for (size_t i = 0; i < x->nrows; i++) {
         const row *r = &x->rows[i];
-        fprintf(f, "%zu,", r->k);
-        put_g(f, r->t_ms, ",");
-        put_g(f, r->force_n, ",");
-        put_g(f, r->error_n, ",");
-        put_g(f, r->alpha, ",");
-        put_g(f, r->current_ma, ",");
-        put_g(f, r->voltage_v, ",");
-        if (r->s.have) {
-            fprintf(f, "%llu,", (unsigned long long)r->s.seq);
-            put_g(f, r->s.t_ms, ",");
+        const fes_session_cmd *c = &r->c;
+        const fes_session_sample *s = &c->sample;
+        fprintf(f, "%zu,", c->k);
+        put_g(f, c->t_ms, ",");
+        put_g(f, c->force_n, ",");
+        put_g(f, c->error_n, ",");
+        put_g(f, c->alpha, ",");
+        put_g(f, c->current_ma, ",");
+        put_g(f, c->voltage_v, ",");
+        if (s->have) {
+            fprintf(f, "%llu,", (unsigned long long)s->seq);
+            put_g(f, s->t_ms, ",");
         } else {
             fputs(",,", f);
         }
-        put_g(f, r->zero || !r->s.have ? FES_NAN : r->t_ms - r->s.t_ms, ",");
-        put_g(f, r->zero ? FES_NAN : (double)(r->deadline_ns - x->t0) * 1e-6, ",");
-        put_g(f, (double)(r->sent_ns - x->t0) * 1e-6, ",");
-        put_g(f, r->zero ? FES_NAN : (double)(r->sent_ns - r->deadline_ns) * 1e-3, ",");
-        put_g(f, r->zero ? FES_NAN : (double)(r->sent_ns - r->s.recv_ns) * 1e-3, ",");
+        put_g(f, r->zero || !s->have ? CLI_NAN : c->t_ms - s->t_ms, ",");
+        put_g(f, r->zero ? CLI_NAN : (double)(c->deadline_ns - t0) * 1e-6, ",");
+        put_g(f, (double)(r->sent_ns - t0) * 1e-6, ",");
+        put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
+        put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
         fprintf(f, "%.3f,%s\n", r->unix_ms, r->zero ? "zero" : "pulse");
     }
 }
 
 /* Latency and jitter of the pulses [us], as percentiles. */
-static void timing(const ctl *x, rt_pct *lat, rt_pct *jit)
+static void timing(const run *x, rt_pct *lat, rt_pct *jit)
 {
     size_t n = 0;
-    double *a = fes_malloc((x->nrows + 1) * sizeof(double));
-    double *b = fes_malloc((x->nrows + 1) * sizeof(double));
+    double *a = malloc((x->nrows + 1) * sizeof(double));
+    double *b = malloc((x->nrows + 1) * sizeof(double));
     if (a && b)
         for (size_t i = 0; i < x->nrows; i++)
             if (!x->rows[i].zero) {
-                a[n] = (double)(x->rows[i].sent_ns - x->rows[i].s.recv_ns) * 1e-3;
-                b[n] = (double)(x->rows[i].sent_ns - x->rows[i].deadline_ns) * 1e-3;
+                a[n] = (double)(x->rows[i].sent_ns - x->rows[i].c.sample.recv_ns) * 1e-3;
+                b[n] = (double)(x->rows[i].sent_ns - x->rows[i].c.deadline_ns) * 1e-3;
                 n++;
             }
     *lat = rt_percentiles(a, n);
     *jit = rt_percentiles(b, n);
-    fes_free(a);
-    fes_free(b);
+    free(a);
+    free(b);
 }
 
-static void *summary_json(const ctl *x, const rt_pct *lat, const rt_pct *jit, double rate,
+static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, double rate,
                           double plant_i_max, const char *ref_arg, size_t planned)
 {
     const cli_loop *l = x->l;
-    json_t *fault = x->code == FES_EXIT_OK
-                        ? json_null()
-                        : json_pack("{s:s,s:s,s:I,s:f}", "kind", x->kind, "message", x->msg,
-                                    "pulses_sent", (json_int_t)x->k_next, "t_ms", x->fault_t_ms);
+    fes_session_stats st;
+    fes_session_get_stats(&x->s, &st);
+    fes_session_end end = fes_session_get_end(&x->s);
+    const char *kind = fes_session_end_name(end);
+    int ok = end == FES_SESSION_END_COMPLETE;
+    json_t *fault = ok ? json_null()
+                       : json_pack("{s:s,s:s,s:I,s:f}", "kind", kind, "message",
+                                   fes_session_message(&x->s), "pulses_sent",
+                                   (json_int_t)st.pulses_sent, "t_ms",
+                                   fes_session_stop_t_ms(&x->s));
     json_t *t =
         json_pack("{s:o,s:o,s:f,s:o,s:f,s:f}", "latency_us", rt_pct_json(lat), "jitter_us",
                   rt_pct_json(jit), "guard_ms", x->guard_ms, "hold_ms", cli_json_num(x->hold_ms),
                   "watchdog_ms", x->watchdog_ms, "speed", x->speed);
-    json_t *s = json_pack("{s:I,s:I,s:I,s:I,s:o}", "received", (json_int_t)x->received,
-                          "duplicates", (json_int_t)x->dups, "out_of_order", (json_int_t)x->olds,
-                          "stale_pulses", (json_int_t)x->stale_pulses, "max_age_ms",
-                          cli_json_num(x->k_next ? x->max_age_ms : FES_NAN));
+    json_t *s = json_pack("{s:I,s:I,s:I,s:I,s:o}", "received", (json_int_t)st.received,
+                          "duplicates", (json_int_t)st.duplicates, "out_of_order",
+                          (json_int_t)st.out_of_order, "stale_pulses",
+                          (json_int_t)st.stale_pulses, "max_age_ms",
+                          cli_json_num(st.pulses_sent ? st.max_age_ms : CLI_NAN));
     json_t *r =
         json_pack("{s:s,s:o,s:I,s:I,s:o,s:o,s:{s:o,s:o,s:s},s:I,s:f,s:f,s:f}", "end",
-                  x->code == FES_EXIT_OK ? "complete" : x->kind, "fault", fault, "pulses_planned",
-                  (json_int_t)planned, "pulses_sent", (json_int_t)x->k_next, "timing", t, "samples",
+                  ok ? "complete" : kind, "fault", fault, "pulses_planned",
+                  (json_int_t)planned, "pulses_sent", (json_int_t)st.pulses_sent, "timing", t, "samples",
                   s, "plant", "rate_hz", cli_json_num(rate), "i_max_ma", cli_json_num(plant_i_max),
                   "link", x->link->where, "refused", (json_int_t)x->link->refused, "Kp",
                   l->ctl.gains.Kp, "Ki", l->ctl.gains.Ki, "Kd", l->ctl.gains.Kd);
@@ -613,13 +469,14 @@ int cmd_run(int argc, char **argv)
     rt_link_init(&link);
     rt_conn c;
     rt_conn_init(&c, -1, -1, 0);
-    ctl x;
+    run x;
     memset(&x, 0, sizeof x);
     x.cmd = cmd;
-    x.volts_per_ma = FES_NAN;
-    x.watchdog_ms = DEFAULT_WATCHDOG_MS;
+    x.volts_per_ma = CLI_NAN;
+    x.watchdog_ms = FES_SESSION_WATCHDOG_DEFAULT_MS;
     x.guard_ms = 0.0;
-    x.hold_ms = FES_NAN;
+    x.hold_ms = CLI_NAN;
+    fes_ctl step;
     const char *gains_arg = NULL, *ref_arg = NULL, *out = NULL, *json = NULL;
     fes_ref *ref = NULL;
     fes_control *check = NULL;
@@ -628,7 +485,7 @@ int cmd_run(int argc, char **argv)
     fes_error err;
     fes_error_clear(&err);
     int ch, rc = FES_EXIT_USAGE, taken;
-    double rate = FES_NAN, plant_i_max = FES_NAN;
+    double rate = CLI_NAN, plant_i_max = CLI_NAN;
     size_t planned = 0;
     optind = 1;
     while ((ch = cli_getopt(&opts, argc, argv)) != -1) {
@@ -750,20 +607,40 @@ int cmd_run(int argc, char **argv)
     if (cli_probe_output(cmd, out) || (json && cli_probe_output(cmd, json)))
         goto cleanup;
     x.speed = link.speed;
-    x.wd_ns = (int64_t)llround(x.watchdog_ms * 1e6 / x.speed);
     x.l = &l;
     x.ref = ref;
     x.link = &link;
     x.c = &c;
     x.cap = planned + 1;
-    x.rows = fes_malloc(x.cap * sizeof(row));
+    x.rows = malloc(x.cap * sizeof(row));
     if (!x.rows) {
         cli_msg(cmd, "out of memory");
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
-    fes_pid_init(&x.pid, &l.ctl.gains, &l.ctl.pid, NULL); /* checked by fes_control_set */
-    fes_proto_order_init(&x.order);
+    {
+        /* The step of fes control (checked by fes_control_set), timed by
+         * the monotonic clock. */
+        fes_session_options so;
+        fes_session_options_init(&so);
+        so.period_ms = l.ctl.period_ms;
+        so.n_pulses = planned;
+        so.end_ms = ref->end_ms;
+        so.speed = x.speed;
+        so.watchdog_ms = x.watchdog_ms;
+        so.guard_ms = x.guard_ms;
+        so.hold_ms = x.hold_ms;
+        so.volts_per_ma = x.volts_per_ma;
+        so.i_max_ma = l.i_max_ma;
+        fes_clock clock = {rt_clock_ns, NULL};
+        if ((rc = fes_ctl_init_pid(&step, &l.ctl.gains, &l.ctl.pid, &l.p, l.i_ident_ma,
+                                   l.i_max_ma, 0, NULL, &err)) < 0 ||
+            (rc = fes_session_init(&x.s, &so, ref, &step, &clock, &err)) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(rc);
+            goto cleanup;
+        }
+    }
     if (rt_signals_install() < 0) {
         cli_msg(cmd, "cannot install the signal handlers");
         rc = FES_EXIT_FAIL;
@@ -774,12 +651,10 @@ int cmd_run(int argc, char **argv)
     if ((rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0 ||
         (rc = open_session(&x, &rate, &plant_i_max)) != 0)
         goto cleanup;
-    for (size_t k = 0; k < planned; k++)
-        if (pulse(&x, k) < 0)
-            break;
-    if (!x.stopped)
-        finish(&x);
-    rc = x.code;
+    drive(&x);
+    rc = exit_code(&x.s);
+    fes_session_stats st;
+    fes_session_get_stats(&x.s, &st);
 
     rt_pct lat, jit;
     timing(&x, &lat, &jit);
@@ -791,8 +666,8 @@ int cmd_run(int argc, char **argv)
     cli_msg(cmd,
             "%zu samples, %zu duplicate, %zu out of order; %zu pulses on an older sample "
             "(largest age %.3g ms); %zu connections refused",
-            x.received, x.dups, x.olds, x.stale_pulses, x.k_next ? x.max_age_ms : 0.0,
-            link.refused);
+            st.received, st.duplicates, st.out_of_order, st.stale_pulses,
+            st.pulses_sent ? st.max_age_ms : 0.0, link.refused);
     /* The log is written whatever the end, a fault's above all. */
     if (fes_ofile_open(&of_out, out, &err) < 0 ||
         (json && fes_ofile_open(&of_json, json, &err) < 0)) {
@@ -819,7 +694,7 @@ cleanup:
     fes_ofile_abort(&of_out);
     fes_ofile_abort(&of_json);
     json_decref(summary);
-    fes_free(x.rows);
+    free(x.rows);
     fes_control_free(check);
     fes_ref_free(ref);
     return rc;

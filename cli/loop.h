@@ -10,11 +10,17 @@
 #ifndef FES_CLI_LOOP_H
 #define FES_CLI_LOOP_H
 
+#include <math.h>
 #include <stddef.h>
 
 #include "cli.h"
 #include "fes/control.h"
 #include "fes/io.h"
+
+/* NAN is a float: this avoids -Wdouble-promotion noise. */
+#ifndef CLI_NAN
+#define CLI_NAN ((double)NAN)
+#endif
 
 /* The long options of the loop, to splice into a command's table. The
  * command's own options must use other val characters. */

@@ -51,6 +51,12 @@ int64_t rt_now_ns(void)
     return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
 }
 
+int64_t rt_clock_ns(void *ctx)
+{
+    (void)ctx;
+    return rt_now_ns();
+}
+
 double rt_unix_ms(void)
 {
     struct timespec ts;

@@ -25,6 +25,9 @@
 /* CLOCK_MONOTONIC now [ns]: every deadline of both commands is on it. */
 int64_t rt_now_ns(void);
 
+/* rt_now_ns as a fes_clock's now_ns (fes/session.h); ctx unused. */
+int64_t rt_clock_ns(void *ctx);
+
 /* CLOCK_REALTIME now [ms since 1970], for logs read beside other logs. */
 double rt_unix_ms(void);
 
