@@ -14,7 +14,6 @@
 
 #include "fes/control.h"
 #include "fes/io.h"
-#include "fes_internal.h"
 #include "loop.h"
 
 static const char usage[] =
@@ -54,19 +53,6 @@ static const char usage[] =
     "\n"
     "example: fes control --model paper --gains 0.0935,0.0012,0.1511 --period 20 \\\n"
     "             --ref 120@1000 -o trace.csv --pulses pulses.csv --json m.json\n";
-
-/* Three comma-separated numbers, or -1 with nothing printed. */
-static int parse_triple(const char *s, double g[3])
-{
-    const char *p = s;
-    for (int i = 0; i < 3; i++) {
-        const char *e = i < 2 ? strchr(p, ',') : p + strlen(p);
-        if (!e || fes_parse_number(p, e, &g[i]) < 0)
-            return -1;
-        p = e + 1;
-    }
-    return 0;
-}
 
 static int check_gains(const char *cmd, const char *where, const double g[3])
 {
@@ -112,10 +98,14 @@ int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out)
     struct stat st;
     /* A text with commas that is not an existing file is a triple. */
     if (strchr(arg, ',') && stat(arg, &st) != 0) {
-        if (parse_triple(arg, g) < 0) {
+        fes_pid_gains t;
+        if (fes_pid_gains_parse(arg, &t) < 0) {
             cli_msg(cmd, "--gains: '%s' is not KP,KI,KD (three numbers) nor a gain file", arg);
             return -1;
         }
+        g[0] = t.Kp;
+        g[1] = t.Ki;
+        g[2] = t.Kd;
         if (check_gains(cmd, "--gains", g) < 0)
             return -1;
     } else if (gains_from_file(cmd, arg, g) < 0) {
@@ -154,7 +144,7 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     const fes_pid_gains *g = &l->ctl.gains;
     json_t *fault = m->fault == FES_PID_FAULT_NONE
                         ? json_null()
-                        : json_pack("{s:s,s:I,s:f}", "kind", cli_fault_name((int)m->fault),
+                        : json_pack("{s:s,s:I,s:f}", "kind", fes_pid_fault_name((int)m->fault),
                                     "pulse", (json_int_t)m->fault_pulse, "t_ms", m->fault_t_ms);
     json_t *r = json_pack(
         "{s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:I,s:I,s:f,s:o,s:o,"
@@ -340,7 +330,7 @@ int cmd_control(int argc, char **argv)
     if (m.fault != FES_PID_FAULT_NONE)
         cli_msg(cmd, "warning: controller fault (%s) at pulse %zu (%.9g ms): stimulation "
                      "stopped there",
-                cli_fault_name((int)m.fault), m.fault_pulse, m.fault_t_ms);
+                fes_pid_fault_name((int)m.fault), m.fault_pulse, m.fault_t_ms);
     fprintf(stderr,
             "fes control: mse %.6g N^2, rmse %.6g N, iae %.6g N ms, alpha %.6g..%.6g, "
             "current up to %.6g mA, %zu pulses\n",

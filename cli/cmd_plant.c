@@ -27,7 +27,6 @@
 #include "fes/io.h"
 #include "fes/noise.h"
 #include "fes/sim.h"
-#include "fes_internal.h"
 #include "loop.h"
 #include "rt.h"
 
@@ -162,7 +161,7 @@ static int advance_to(plant *pl, double t)
 static void cancel_pending(plant *pl)
 {
     for (size_t i = 0; i < pl->np; i++)
-        log_pulse(pl, &pl->pending[i], FES_NAN, FES_NAN, FES_NAN, "cancelled");
+        log_pulse(pl, &pl->pending[i], CLI_NAN, CLI_NAN, CLI_NAN, "cancelled");
     pl->cancelled += pl->np;
     pl->np = 0;
 }
@@ -188,17 +187,14 @@ static int fire_due(plant *pl, double t_ms)
         /* A late one (the plant already sent a sample after t) fires now or
          * not at all; and two pulses cannot share an instant. */
         if (late > pl->late_max_ms ||
-            (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim))) {
-            log_pulse(pl, m, FES_NAN, FES_NAN, late, "dropped");
+            (fes_sim_pulses(&pl->sim) > 0 &&
+             fes_sim_last_pulse_ms(&pl->sim) == fes_sim_time(&pl->sim))) {
+            log_pulse(pl, m, CLI_NAN, CLI_NAN, late, "dropped");
             pl->dropped++;
             continue;
         }
         double i_ma = m->u.pulse.current_ma;
-        double scale = pl->p.has_recruitment
-                           ? (i_ma > 0 ? fes_recruit_lambda(&pl->p.recruitment, i_ma) : 0.0)
-                           : i_ma / pl->i_ident_ma;
-        if (!(scale >= 0))
-            scale = 0.0; /* lambda < 0, below the threshold: no calcium */
+        double scale = fes_control_scale_for(&pl->p, pl->i_ident_ma, i_ma);
         if (fes_sim_pulse(&pl->sim, scale) < 0)
             return -1;
         log_pulse(pl, m, fes_sim_time(&pl->sim), scale, late, late > 0 ? "late" : "on_time");
@@ -227,7 +223,7 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
         }
         if (o != FES_PROTO_FRESH) {
             /* Never fire twice, never go back: ignored, counted. */
-            log_pulse(pl, m, FES_NAN, FES_NAN, FES_NAN,
+            log_pulse(pl, m, CLI_NAN, CLI_NAN, CLI_NAN,
                       o == FES_PROTO_DUPLICATE ? "duplicate" : "old");
             pl->dups += o == FES_PROTO_DUPLICATE;
             pl->olds += o == FES_PROTO_OLD;
@@ -253,7 +249,7 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
         if (!m->u.pulse.trigger) {
             /* Zero current: whatever was queued would now fire at 0 mA. */
             cancel_pending(pl);
-            log_pulse(pl, m, FES_NAN, 0.0, FES_NAN, "zero");
+            log_pulse(pl, m, CLI_NAN, 0.0, CLI_NAN, "zero");
             pl->zeros++;
             return 0;
         }
@@ -501,7 +497,7 @@ int cmd_plant(int argc, char **argv)
     pl.i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
     pl.i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
     pl.seed = 1;
-    pl.late_max_ms = FES_NAN;
+    pl.late_max_ms = CLI_NAN;
     pl.code = FES_EXIT_USAGE;
     rt_link l;
     rt_link_init(&l);
@@ -586,9 +582,9 @@ int cmd_plant(int argc, char **argv)
         goto cleanup;
     /* Everything the session needs is allocated before it starts. */
     pl.q_cap = (size_t)ceil(pl.delay_ms / pl.ts_ms) + 2;
-    pl.q_t = fes_malloc(pl.q_cap * sizeof(double));
-    pl.q_v = fes_malloc(pl.q_cap * sizeof(double));
-    pl.q_seq = fes_malloc(pl.q_cap * sizeof(uint64_t));
+    pl.q_t = malloc(pl.q_cap * sizeof(double));
+    pl.q_v = malloc(pl.q_cap * sizeof(double));
+    pl.q_seq = malloc(pl.q_cap * sizeof(uint64_t));
     if (pl.noise_sd > 0)
         pl.noise = fes_noise_alloc(pl.seed, pl.noise_sd);
     if (pl.loss > 0)
@@ -660,8 +656,8 @@ cleanup:
     json_decref(summary);
     fes_noise_free(pl.noise);
     fes_noise_free(pl.drops);
-    fes_free(pl.q_t);
-    fes_free(pl.q_v);
-    fes_free(pl.q_seq);
+    free(pl.q_t);
+    free(pl.q_v);
+    free(pl.q_seq);
     return rc;
 }

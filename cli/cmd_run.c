@@ -431,8 +431,8 @@ static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, do
                           cli_json_num(st.pulses_sent ? st.max_age_ms : CLI_NAN));
     json_t *r =
         json_pack("{s:s,s:o,s:I,s:I,s:o,s:o,s:{s:o,s:o,s:s},s:I,s:f,s:f,s:f}", "end",
-                  ok ? "complete" : kind, "fault", fault, "pulses_planned",
-                  (json_int_t)planned, "pulses_sent", (json_int_t)st.pulses_sent, "timing", t, "samples",
+                  ok ? "complete" : kind, "fault", fault, "pulses_planned", (json_int_t)planned,
+                  "pulses_sent", (json_int_t)st.pulses_sent, "timing", t, "samples",
                   s, "plant", "rate_hz", cli_json_num(rate), "i_max_ma", cli_json_num(plant_i_max),
                   "link", x->link->where, "refused", (json_int_t)x->link->refused, "Kp",
                   l->ctl.gains.Kp, "Ki", l->ctl.gains.Ki, "Kd", l->ctl.gains.Kd);

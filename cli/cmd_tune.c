@@ -13,7 +13,6 @@
 #include <jansson.h>
 
 #include "fes/tune.h"
-#include "fes_internal.h"
 #include "loop.h"
 
 #define MAX_REFS 64
@@ -54,50 +53,14 @@ static const char usage[] =
     "             --ref 150@1000 --json gains.json\n"
     "         fes control --model paper --gains gains.json --period 20 --ref 120@1000\n";
 
-static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
-
-/* --bounds NAME=LO:HI[,...] into lb/ub. */
+/* --bounds NAME=LO:HI[,...] into lb/ub (the library's grammar, the flag's
+ * name added to its message). */
 static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub)
 {
-    const char *s = arg;
-    int seen[FES_TUNE_DIM] = {0};
-    if (!*s) {
-        cli_msg(cmd, "--bounds: empty value");
+    fes_error err;
+    if (fes_tune_bounds_parse(arg, lb, ub, &err) < 0) {
+        cli_msg(cmd, "--bounds: %s", err.msg);
         return -1;
-    }
-    while (*s) {
-        const char *comma = strchr(s, ',');
-        const char *e = comma ? comma : s + strlen(s);
-        const char *eq = memchr(s, '=', (size_t)(e - s));
-        const char *colon = eq ? memchr(eq, ':', (size_t)(e - eq)) : NULL;
-        int d = -1;
-        for (int i = 0; eq && i < FES_TUNE_DIM; i++)
-            if ((size_t)(eq - s) == 2 && strncmp(s, gain_names[i], 2) == 0)
-                d = i;
-        double lo, hi;
-        if (d < 0 || !colon || fes_parse_number(eq + 1, colon, &lo) < 0 ||
-            fes_parse_number(colon + 1, e, &hi) < 0) {
-            cli_msg(cmd, "--bounds: '%.*s' is not Kp=LO:HI, Ki=LO:HI or Kd=LO:HI", (int)(e - s),
-                    s);
-            return -1;
-        }
-        if (seen[d]++) {
-            cli_msg(cmd, "--bounds: %s given twice in '%s'", gain_names[d], arg);
-            return -1;
-        }
-        if (!(lo >= 0 && hi > lo)) {
-            cli_msg(cmd, "--bounds: %s=%g:%g needs 0 <= LO < HI", gain_names[d], lo, hi);
-            return -1;
-        }
-        lb[d] = lo;
-        ub[d] = hi;
-        if (!comma)
-            break;
-        s = comma + 1;
-        if (!*s) {
-            cli_msg(cmd, "--bounds: '%s' ends with a comma", arg);
-            return -1;
-        }
     }
     return 0;
 }
@@ -321,8 +284,8 @@ int cmd_tune(int argc, char **argv)
     fes_tune_eval(tune, &res.best, NULL, mse_best);
     json_t *bounds = json_object(), *on_bound = json_object(), *refs_j = json_array();
     for (int d = 0; d < FES_TUNE_DIM; d++) {
-        json_object_set_new(bounds, gain_names[d], json_pack("[f,f]", to.lb[d], to.ub[d]));
-        json_object_set_new(on_bound, gain_names[d], json_boolean(res.on_bound[d]));
+        json_object_set_new(bounds, fes_tune_gain_name(d), json_pack("[f,f]", to.lb[d], to.ub[d]));
+        json_object_set_new(on_bound, fes_tune_gain_name(d), json_boolean(res.on_bound[d]));
     }
     for (size_t r = 0; r < n_refs; r++)
         json_array_append_new(refs_j, json_string(ref_args[r]));
@@ -361,7 +324,10 @@ int cmd_tune(int argc, char **argv)
         if (res.on_bound[d])
             cli_msg(cmd, "warning: %s = %.6g sits on a bound of its search range: widen it "
                          "with --bounds",
-                    gain_names[d], d == 0 ? res.best.Kp : d == 1 ? res.best.Ki : res.best.Kd);
+                    fes_tune_gain_name(d),
+                    d == 0   ? res.best.Kp
+                    : d == 1 ? res.best.Ki
+                             : res.best.Kd);
     rc = FES_EXIT_OK;
 cleanup:
     fes_ofile_abort(&of);

@@ -10,7 +10,6 @@
 #include <jansson.h>
 
 #include "fes/train.h"
-#include "fes_internal.h"
 #include "loop.h"
 
 const char cli_loop_help[] =
@@ -55,48 +54,27 @@ void cli_loop_init(cli_loop *l)
     l->noise_seed = 1;
 }
 
-static const char *const aw_names[] = {"none", "clamp", "backcalc"};
-static const char *const der_names[] = {"measurement", "error"};
-static const char *const int_names[] = {"sum", "trapezoid"};
+const char *cli_anti_windup_name(int aw) { return fes_pid_anti_windup_name(aw); }
 
-const char *cli_anti_windup_name(int aw)
-{
-    return aw >= 0 && aw < 3 ? aw_names[aw] : "?";
-}
+const char *cli_derivative_name(int der) { return fes_pid_derivative_name(der); }
 
-const char *cli_derivative_name(int der)
-{
-    return der >= 0 && der < 2 ? der_names[der] : "?";
-}
+const char *cli_integral_name(int in) { return fes_pid_integral_name(in); }
 
-const char *cli_integral_name(int in)
-{
-    return in >= 0 && in < 2 ? int_names[in] : "?";
-}
+const char *cli_fault_name(int fault) { return fes_pid_fault_name(fault); }
 
-const char *cli_fault_name(int fault)
-{
-    switch (fault) {
-    case FES_PID_FAULT_INPUT: return "input";
-    case FES_PID_FAULT_OVERFLOW: return "overflow";
-    case FES_PID_FAULT_CONFIG: return "config";
-    default: return "none";
-    }
-}
-
-static int pick(const char *cmd, const char *opt, const char *arg, const char *const *names,
+/* arg among the n names name(0 .. n-1) of a library table. */
+static int pick(const char *cmd, const char *opt, const char *arg, const char *(*name)(int),
                 int n, int *out)
 {
     for (int i = 0; i < n; i++)
-        if (strcmp(arg, names[i]) == 0) {
+        if (strcmp(arg, name(i)) == 0) {
             *out = i;
             return 1;
         }
     if (n == 3)
-        cli_msg(cmd, "%s: '%s' is not one of %s, %s, %s", opt, arg, names[0], names[1],
-                names[2]);
+        cli_msg(cmd, "%s: '%s' is not one of %s, %s, %s", opt, arg, name(0), name(1), name(2));
     else
-        cli_msg(cmd, "%s: '%s' is not one of %s, %s", opt, arg, names[0], names[1]);
+        cli_msg(cmd, "%s: '%s' is not one of %s, %s", opt, arg, name(0), name(1));
     return -1;
 }
 
@@ -117,9 +95,15 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
         break;
     case 'I': ok = cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &l->i_ident_ma); break;
     case 'X': ok = cli_double_min(cmd, "--i-max", arg, 0, 0, "mA", &l->i_max_ma); break;
-    case 'W': ok = pick(cmd, "--anti-windup", arg, aw_names, 3, &l->anti_windup); break;
-    case 'D': ok = pick(cmd, "--derivative", arg, der_names, 2, &l->derivative); break;
-    case CLI_OPT_INTEGRAL: ok = pick(cmd, "--integral", arg, int_names, 2, &l->integral); break;
+    case 'W':
+        ok = pick(cmd, "--anti-windup", arg, fes_pid_anti_windup_name, 3, &l->anti_windup);
+        break;
+    case 'D':
+        ok = pick(cmd, "--derivative", arg, fes_pid_derivative_name, 2, &l->derivative);
+        break;
+    case CLI_OPT_INTEGRAL:
+        ok = pick(cmd, "--integral", arg, fes_pid_integral_name, 2, &l->integral);
+        break;
     case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
     case 'S':
         ok = cli_size(cmd, "--soft-start", arg, 0, FES_TRAIN_MAX_PULSES, &l->soft_start);

@@ -162,7 +162,24 @@ int fes_ctl_step(fes_ctl *c, double t_ms, double measured_n, double ref_n, fes_c
     return faulted ? FES_ESTATE : FES_OK;
 }
 
-/* ---- names ---- */
+/* ---- text ---- */
+
+int fes_pid_gains_parse(const char *text, fes_pid_gains *g)
+{
+    double v[3];
+    const char *p = text;
+    for (int i = 0; i < 3; i++) {
+        const char *e = i < 2 ? strchr(p, ',') : p + strlen(p);
+        if (!e || fes_parse_number(p, e, &v[i]) < 0)
+            return FES_EPARSE;
+        p = e + 1;
+    }
+    g->Kp = v[0];
+    g->Ki = v[1];
+    g->Kd = v[2];
+    return FES_OK;
+}
+
 
 static const char *const aw_names[] = {"none", "clamp", "backcalc"};
 static const char *const der_names[] = {"measurement", "error"};

@@ -139,7 +139,7 @@ void fes_pid_reset(fes_pid *pid)
 {
     assert(pid);
     pid->integral = 0.0;
-    pid->e_prev = 0.0; /* e(-1) = 0 (DESIGN.md section 3) */
+    pid->e_prev = 0.0; /* e(-1) = 0 (fes/pid.h) */
     pid->y_prev = 0.0; /* unused until k > 0 */
     pid->u_unsat = 0.0;
     pid->alpha_prev = pid->opt.alpha_min; /* alpha_{-1}: where the rate limit starts */

@@ -580,3 +580,7 @@ int fes_run_next(fes_run *r, fes_sample *out)
     r->k++;
     return FES_CONTINUE;
 }
+
+size_t fes_sim_pulses(const fes_sim *s) { return s->n_pulses; }
+
+double fes_sim_last_pulse_ms(const fes_sim *s) { return s->t_prev_ms; }

@@ -412,3 +412,52 @@ int fes_tune_baseline(const fes_params *p, const fes_control_options *ctl, doubl
     }
     return FES_OK;
 }
+
+/* ---- text ---- */
+
+static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
+
+const char *fes_tune_gain_name(int d) { return d >= 0 && d < FES_TUNE_DIM ? gain_names[d] : "?"; }
+
+int fes_tune_bounds_parse(const char *text, double *lb, double *ub, fes_error *err)
+{
+    const char *s = text;
+    int seen[FES_TUNE_DIM] = {0};
+    double l[FES_TUNE_DIM], u[FES_TUNE_DIM];
+    memcpy(l, lb, sizeof l);
+    memcpy(u, ub, sizeof u);
+    if (!*s)
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "empty value");
+    while (*s) {
+        const char *comma = strchr(s, ',');
+        const char *e = comma ? comma : s + strlen(s);
+        const char *eq = memchr(s, '=', (size_t)(e - s));
+        const char *colon = eq ? memchr(eq, ':', (size_t)(e - eq)) : NULL;
+        int d = -1;
+        for (int i = 0; eq && i < FES_TUNE_DIM; i++)
+            if ((size_t)(eq - s) == 2 && strncmp(s, gain_names[i], 2) == 0)
+                d = i;
+        double lo, hi;
+        if (d < 0 || !colon || fes_parse_number(eq + 1, colon, &lo) < 0 ||
+            fes_parse_number(colon + 1, e, &hi) < 0)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                 "'%.*s' is not Kp=LO:HI, Ki=LO:HI or Kd=LO:HI", (int)(e - s), s);
+        if (seen[d]++)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "%s given twice in '%s'",
+                                 gain_names[d], text);
+        if (!(lo >= 0 && hi > lo))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "%s=%g:%g needs 0 <= LO < HI",
+                                 gain_names[d], lo, hi);
+        l[d] = lo;
+        u[d] = hi;
+        if (!comma)
+            break;
+        s = comma + 1;
+        if (!*s)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'%s' ends with a comma",
+                                 text);
+    }
+    memcpy(lb, l, sizeof l);
+    memcpy(ub, u, sizeof u);
+    return FES_OK;
+}

@@ -70,7 +70,15 @@ static size_t scaled(size_t n, size_t lo)
     return v < (double)lo ? lo : (size_t)v;
 }
 
-static void same_seed_same_gains_whatever_the_threads(void **state)
+/* One search of options o on pb into *r (a fresh tuner each time). */
+static void tune_once(problem *pb, const fes_tune_options *o, fes_tune_result *r)
+{
+    fes_tune *t = tuner(pb, o);
+    assert_int_equal(fes_tune_run(t, r), FES_OK);
+    fes_tune_free(t);
+}
+
+static void same_seed_same_gains_other_seed_other_gains(void **state)
 {
     (void)state;
     const char *specs[] = {"80@300", "120@300"};
@@ -78,28 +86,44 @@ static void same_seed_same_gains_whatever_the_threads(void **state)
     problem_init(&pb, "paper", specs, 2, 0);
     fes_tune_options o = small_search(6, scaled(20, 5));
     o.pso.seed = 11;
-    fes_tune_result r1, r2, r3, r4;
+    o.pso.n_threads = 1;
+    fes_tune_result r1, r2, r4;
     fes_tune *t = tuner(&pb, &o);
     assert_int_equal(fes_tune_run(t, &r1), FES_OK);
     assert_int_equal(fes_tune_run(t, &r2), FES_OK); /* a second run on the same object */
     fes_tune_free(t);
-    o.pso.n_threads = 2;
-    t = tuner(&pb, &o);
-    assert_int_equal(fes_tune_run(t, &r3), FES_OK);
-    fes_tune_free(t);
-    o.pso.n_threads = 1;
     o.pso.seed = 12;
-    t = tuner(&pb, &o);
-    assert_int_equal(fes_tune_run(t, &r4), FES_OK);
-    fes_tune_free(t);
+    tune_once(&pb, &o, &r4);
     assert_memory_equal(&r1.best, &r2.best, sizeof r1.best);
-    assert_memory_equal(&r1.best, &r3.best, sizeof r1.best);
     assert_true(memcmp(&r1.best, &r4.best, sizeof r1.best) != 0);
-    fes_assert_abs(r1.score.cost, r3.score.cost, 0);
     problem_free(&pb);
 }
 
-/* The cost of gains x[3] on the problem (for GSL's simplex). */
+/* Only a build with OpenMP runs two threads: without it the comparison
+ * would hold vacuously, so the test is skipped, visibly. */
+static void same_gains_whatever_the_threads(void **state)
+{
+    (void)state;
+#ifdef _OPENMP
+    const char *specs[] = {"80@300", "120@300"};
+    problem pb;
+    problem_init(&pb, "paper", specs, 2, 0);
+    fes_tune_options o = small_search(6, scaled(20, 5));
+    o.pso.seed = 11;
+    fes_tune_result r1, r3;
+    o.pso.n_threads = 1;
+    tune_once(&pb, &o, &r1);
+    o.pso.n_threads = 2;
+    tune_once(&pb, &o, &r3);
+    assert_memory_equal(&r1.best, &r3.best, sizeof r1.best);
+    fes_assert_abs(r1.score.cost, r3.score.cost, 0);
+    problem_free(&pb);
+#else
+    print_message("built without OpenMP: one thread only, nothing to compare\n");
+    skip();
+#endif
+}
+
 static double nm_cost(const gsl_vector *v, void *ctx)
 {
     fes_pid_gains g = {gsl_vector_get(v, 0), gsl_vector_get(v, 1), gsl_vector_get(v, 2)};
@@ -432,7 +456,8 @@ static void fopdt_fit_recovers_a_first_order_muscle(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(same_seed_same_gains_whatever_the_threads),
+        cmocka_unit_test(same_seed_same_gains_other_seed_other_gains),
+        cmocka_unit_test(same_gains_whatever_the_threads),
         cmocka_unit_test(swarm_reaches_an_independently_found_optimum),
         cmocka_unit_test(paper_scenarios_beat_table1_and_the_baseline),
         cmocka_unit_test(effort_penalty_trades_error_for_amplitude),

@@ -195,6 +195,13 @@ static inline const fes_pid *fes_ctl_get_pid(const fes_ctl *c) { return &c->pid;
 /* Names                                                                  */
 /* ====================================================================== */
 
+/**
+ * fes_pid_gains_parse - read "KP,KI,KD" (three finite decimal numbers,
+ * comma-separated, nothing else) into *g. Range is not checked (fes_pid_init
+ * does). Returns FES_OK, or FES_EPARSE with *g untouched. Does not allocate.
+ */
+FES_API int fes_pid_gains_parse(const char *text, fes_pid_gains *g);
+
 /** fes_pid_fault_name - "none", "input", "overflow" or "config" ("none"
  *  for an unknown value): the names of the logs and JSON. */
 FES_API const char *fes_pid_fault_name(int fault);

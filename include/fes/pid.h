@@ -39,9 +39,9 @@
 extern "C" {
 #endif
 
-/** Default upper limit: 130 mA / 50 mA (i_max / i_ident of DESIGN.md). */
+/** Default upper limit: 130 mA / 50 mA (the default i_max / i_ident of fes/control.h). */
 #define FES_PID_ALPHA_MAX_DEFAULT 2.6
-/** The paper's "unbounded" upper limit (DESIGN.md: --alpha-max 1e9). */
+/** The paper's "unbounded" upper limit (`--alpha-max 1e9`, docs/pid.md). */
 #define FES_PID_ALPHA_MAX_PAPER 1e9
 /** Default back-calculation tracking gain [-/pulse]; see fes_pid_options. */
 #define FES_PID_KB_DEFAULT 1.0
@@ -127,7 +127,7 @@ typedef struct fes_pid {
 /* ---- Configuration ---- */
 
 /**
- * fes_pid_options_init - the safe defaults (DESIGN.md section 3): alpha_min
+ * fes_pid_options_init - the safe defaults (docs/pid.md): alpha_min
  * 0, alpha_max 2.6 (= 130 mA / 50 mA), anti-windup by clamping, kb 1,
  * derivative on the measurement, no rate limit, no soft start, the integral
  * as the plain sum of Eq. 8. Does not allocate.

@@ -199,8 +199,8 @@ typedef struct fes_session {
 /**
  * fes_session_init - a session of options o (copied) on reference ref and
  * controller step ctl (both borrowed until the session is over; ctl is reset
- * at the start and stepped once per pulse), timed by clock (copied). Returns FES_OK or FES_EINVAL with err naming the
- * bad value. Does not allocate.
+ * at the start and stepped once per pulse), timed by clock (copied).
+ * Returns FES_OK or FES_EINVAL with err naming the bad value. Does not allocate.
  */
 FES_API int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref *ref,
                              fes_ctl *ctl, const fes_clock *clock, fes_error *err);

@@ -192,6 +192,14 @@ static inline size_t fes_run_count(const fes_run *r) { return r->n; }
  */
 FES_API int fes_run_next(fes_run *r, fes_sample *out);
 
+/** fes_sim_pulses - the pulses delivered since init or reset. */
+FES_API size_t fes_sim_pulses(const fes_sim *s);
+
+/** fes_sim_last_pulse_ms - [ms] the time of the last pulse delivered
+ *  (meaningful once fes_sim_pulses is > 0): a second pulse at that time
+ *  is refused. */
+FES_API double fes_sim_last_pulse_ms(const fes_sim *s);
+
 #ifdef __cplusplus
 }
 #endif

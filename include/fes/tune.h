@@ -92,6 +92,19 @@ typedef struct fes_tune_options {
  */
 FES_API void fes_tune_options_init(fes_tune_options *o);
 
+/** fes_tune_gain_name - "Kp", "Ki", "Kd" for d = 0, 1, 2 (the order of
+ *  lb, ub); "?" otherwise. */
+FES_API const char *fes_tune_gain_name(int d);
+
+/**
+ * fes_tune_bounds_parse - read NAME=LO:HI[,NAME=LO:HI...] (NAME Kp, Ki or
+ * Kd, each at most once; LO, HI finite decimal numbers with 0 <= LO < HI)
+ * into lb[d], ub[d] of the gains named; the others are kept. Returns FES_OK,
+ * or FES_EPARSE / FES_EINVAL with err naming the piece (lb, ub untouched).
+ * Does not allocate.
+ */
+FES_API int fes_tune_bounds_parse(const char *text, double *lb, double *ub, fes_error *err);
+
 /** fes_tune_score - how a set of gains does on the tuning problem. */
 typedef struct fes_tune_score {
     double cost;   /* [N^2] the PSO objective: mean over references of MSE + W effort */
