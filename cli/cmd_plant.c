@@ -106,14 +106,6 @@ typedef struct plant {
     char reason[200];
 } plant;
 
-static void put_num(FILE *f, double v, const char *sep)
-{
-    if (isnan(v))
-        fputs(sep, f);
-    else
-        fprintf(f, "%.17g%s", v, sep);
-}
-
 static void log_pulse(plant *pl, const fes_proto_msg *m, double applied, double scale, double late,
                       const char *status)
 {
@@ -121,13 +113,13 @@ static void log_pulse(plant *pl, const fes_proto_msg *m, double applied, double 
         return;
     FILE *f = pl->plog;
     fprintf(f, "%llu,", (unsigned long long)m->u.pulse.k);
-    put_num(f, m->u.pulse.t_ms, ",");
-    put_num(f, applied, ",");
-    put_num(f, m->u.pulse.current_ma, ",");
-    put_num(f, m->u.pulse.voltage_v, ",");
+    rt_put_num(f, m->u.pulse.t_ms, ",");
+    rt_put_num(f, applied, ",");
+    rt_put_num(f, m->u.pulse.current_ma, ",");
+    rt_put_num(f, m->u.pulse.voltage_v, ",");
     fprintf(f, "%d,", m->u.pulse.trigger);
-    put_num(f, scale, ",");
-    put_num(f, late, ",");
+    rt_put_num(f, scale, ",");
+    rt_put_num(f, late, ",");
     fprintf(f, "%s\n", status);
 }
 
@@ -326,9 +318,9 @@ static int sample(plant *pl, rt_conn *c, uint64_t j, double t_ms)
     double delay = j == 0 ? 0.0 : pl->delay_ms;
     lost = lost && j > 0;
     if (pl->trace) {
-        put_num(pl->trace, t_ms, ",");
-        put_num(pl->trace, f, ",");
-        put_num(pl->trace, y, ",");
+        rt_put_num(pl->trace, t_ms, ",");
+        rt_put_num(pl->trace, f, ",");
+        rt_put_num(pl->trace, y, ",");
         fprintf(pl->trace, "%llu,%d\n", (unsigned long long)j, !lost);
     }
     if (lost) {

@@ -115,7 +115,6 @@ typedef struct row {
 typedef struct run {
     const char *cmd;
     const cli_loop *l;
-    const fes_ref *ref;
     rt_link *link;
     rt_conn *c;
     fes_session s;
@@ -347,14 +346,6 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     return 0;
 }
 
-static void put_g(FILE *f, double v, const char *sep)
-{
-    if (isnan(v))
-        fputs(sep, f);
-    else
-        fprintf(f, "%.17g%s", v, sep);
-}
-
 static void write_rows(const run *x, FILE *f)
 {
     int64_t t0 = fes_session_t0_ns(&x->s);
@@ -366,23 +357,23 @@ static void write_rows(const run *x, FILE *f)
         const fes_session_cmd *c = &r->c;
         const fes_session_sample *s = &c->sample;
         fprintf(f, "%zu,", c->k);
-        put_g(f, c->t_ms, ",");
-        put_g(f, c->force_n, ",");
-        put_g(f, c->error_n, ",");
-        put_g(f, c->alpha, ",");
-        put_g(f, c->current_ma, ",");
-        put_g(f, c->voltage_v, ",");
+        rt_put_num(f, c->t_ms, ",");
+        rt_put_num(f, c->force_n, ",");
+        rt_put_num(f, c->error_n, ",");
+        rt_put_num(f, c->alpha, ",");
+        rt_put_num(f, c->current_ma, ",");
+        rt_put_num(f, c->voltage_v, ",");
         if (s->have) {
             fprintf(f, "%llu,", (unsigned long long)s->seq);
-            put_g(f, s->t_ms, ",");
+            rt_put_num(f, s->t_ms, ",");
         } else {
             fputs(",,", f);
         }
-        put_g(f, r->zero || !s->have ? CLI_NAN : c->t_ms - s->t_ms, ",");
-        put_g(f, r->zero ? CLI_NAN : (double)(c->deadline_ns - t0) * 1e-6, ",");
-        put_g(f, (double)(r->sent_ns - t0) * 1e-6, ",");
-        put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
-        put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
+        rt_put_num(f, r->zero || !s->have ? CLI_NAN : c->t_ms - s->t_ms, ",");
+        rt_put_num(f, r->zero ? CLI_NAN : (double)(c->deadline_ns - t0) * 1e-6, ",");
+        rt_put_num(f, (double)(r->sent_ns - t0) * 1e-6, ",");
+        rt_put_num(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
+        rt_put_num(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
         fprintf(f, "%.3f,%s\n", r->unix_ms, r->zero ? "zero" : "pulse");
     }
 }
@@ -608,7 +599,6 @@ int cmd_run(int argc, char **argv)
         goto cleanup;
     x.speed = link.speed;
     x.l = &l;
-    x.ref = ref;
     x.link = &link;
     x.c = &c;
     x.cap = planned + 1;

@@ -17,6 +17,7 @@
 #include <poll.h>
 #include <sched.h>
 #include <signal.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
@@ -45,6 +46,14 @@ int64_t rt_now_ns(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+void rt_put_num(FILE *f, double v, const char *sep)
+{
+    if (isnan(v))
+        fputs(sep, f);
+    else
+        fprintf(f, "%.17g%s", v, sep);
 }
 
 int64_t rt_clock_ns(void *ctx)

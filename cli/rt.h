@@ -170,6 +170,12 @@ void rt_link_refuse(rt_link *l, const char *cmd);
 /* Close the listening socket and remove a Unix socket file. */
 void rt_link_close(rt_link *l);
 
+/* ---- logs ---- */
+
+/* v with 17 significant digits (the doubles of the protocol, exactly), or
+ * nothing for NaN, then sep: a field of the run's and the plant's logs. */
+void rt_put_num(FILE *f, double v, const char *sep);
+
 /* ---- timing report ---- */
 
 typedef struct rt_pct {

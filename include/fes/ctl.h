@@ -92,8 +92,11 @@ FES_API double fes_control_scale_for(const fes_params *p, double i_ident_ma, dou
  *  - step: the amplitude *alpha [-] of the pulse at t_ms from the
  *    measurement measured_n [N] and the reference ref_n [N]; called once per
  *    pulse, in time order, also after a fault (so a law keeps its own count
- *    of pulses). Returns FES_OK, or a negative fes_status: the fault latch
- *    then trips. Must not allocate, print or block.
+ *    of pulses). alpha is the calcium scale the law asks for (Eq. 11's
+ *    alpha_i; with a recruitment curve, lambda of the current, which
+ *    fes_ctl_step inverts); a law that computes a scale returns it as alpha.
+ *    Returns FES_OK, or a negative fes_status: the fault latch then trips.
+ *    Must not allocate, print or block.
  *  - fault: the law's latched fault (a fes_pid_fault kind: input, overflow,
  *    config), FES_PID_FAULT_NONE while running. May be NULL.
  *  - name: "pid", "nmpc", ... for messages and logs.
