@@ -25,6 +25,9 @@
 /* CLOCK_MONOTONIC now [ns]: every deadline of both commands is on it. */
 int64_t rt_now_ns(void);
 
+/* rt_now_ns as a fes_clock's now_ns (fes/session.h); ctx unused. */
+int64_t rt_clock_ns(void *ctx);
+
 /* CLOCK_REALTIME now [ms since 1970], for logs read beside other logs. */
 double rt_unix_ms(void);
 
@@ -166,6 +169,12 @@ void rt_link_refuse(rt_link *l, const char *cmd);
 
 /* Close the listening socket and remove a Unix socket file. */
 void rt_link_close(rt_link *l);
+
+/* ---- logs ---- */
+
+/* v with 17 significant digits (the doubles of the protocol, exactly), or
+ * nothing for NaN, then sep: a field of the run's and the plant's logs. */
+void rt_put_num(FILE *f, double v, const char *sep);
 
 /* ---- timing report ---- */
 
