@@ -4,8 +4,10 @@
  * our results beside the paper's: report.md, summary.json, the CSV traces
  * and the figures. This file holds the options, the data directory and its
  * manifest, and the staging directory that makes the outputs appear only
- * when the whole run succeeded; paper_run.c runs the steps and
- * paper_report.c writes the report.
+ * when the whole run succeeded. It runs the steps (paper_run.c), which fill
+ * the typed results (paper_results.h), then the writers of the figures
+ * (paper_figures.c), report.md (paper_report.c) and summary.json
+ * (paper_summary.c) from them.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -64,50 +66,6 @@ static const char usage[] =
     "  -q, --quiet  no progress on stderr\n"
     "\n"
     "example: fes paper --out out/paper && less out/paper/report.md\n";
-
-double paper_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-void paper_progress(const paper *P, const char *fmt, ...)
-{
-    if (!P->verbose)
-        return;
-    /* one write per line: the tuning cases report from their threads */
-    char line[1024];
-    int k = snprintf(line, sizeof line, "fes paper: [%5.2f s] ", paper_now() - P->t_start);
-    va_list ap;
-    va_start(ap, fmt);
-    if (k > 0 && (size_t)k < sizeof line)
-        vsnprintf(line + k, sizeof line - (size_t)k, fmt, ap);
-    va_end(ap);
-    fprintf(stderr, "%s\n", line);
-}
-
-int paper_open(const paper *P, const char *name, fes_ofile *of)
-{
-    char path[4400];
-    fes_error err;
-    snprintf(path, sizeof path, "%s/%s", P->stage, name);
-    if (fes_ofile_open(of, path, &err) < 0) {
-        cli_error(P->cmd, &err);
-        return -1;
-    }
-    return 0;
-}
-
-int paper_commit(const paper *P, fes_ofile *of)
-{
-    fes_error err;
-    if (fes_ofile_commit(of, &err) < 0) {
-        cli_error(P->cmd, &err);
-        return -1;
-    }
-    return 0;
-}
 
 /* ---- the data directory ---- */
 
@@ -537,17 +495,15 @@ int cmd_paper(int argc, char **argv)
         goto cleanup;
     }
     staged = 1;
-    if (!(P->summary = json_object())) {
-        cli_msg(cmd, "out of memory");
-        rc = FES_EXIT_FAIL;
-        goto cleanup;
-    }
     /* gnuplot draws each figure as soon as its data are written, beside the
      * steps that follow */
     if ((rc = paper_identify(P)) != 0 || (rc = paper_validate(P)) != 0 ||
         (rc = paper_figures_fits(P)) != 0 || (rc = paper_tune(P)) != 0 ||
         (rc = paper_control(P)) != 0 || (rc = paper_figures_control(P)) != 0 ||
-        (rc = paper_figures_wait(P)) != 0 || (rc = paper_report(P)) != 0)
+        (rc = paper_figures_wait(P)) != 0)
+        goto cleanup;
+    paper_finish_results(P);
+    if ((rc = paper_report(P)) != 0 || (rc = paper_summary(P)) != 0)
         goto cleanup;
     rc = FES_EXIT_FAIL;
     if (publish(cmd, P->stage, out) < 0)
@@ -564,7 +520,6 @@ cleanup:
     release_recs(P->ident, P->n_ident);
     release_recs(P->val, P->n_val);
     json_decref(P->manifest);
-    json_decref(P->summary);
     free(P);
     return rc;
 }

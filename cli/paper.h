@@ -1,12 +1,16 @@
 /*
  * paper.h - what the parts of `fes paper` share: the recordings of the
  * manifest, the staging directory the outputs are written into, and the
- * summary (a jansson object) that every step fills and the report is
- * written from, so that each number of report.md is one of summary.json.
+ * typed results (paper_results.h) that every step fills and the report,
+ * the figures and summary.json are written from, so that each number of
+ * report.md is one of summary.json.
  *
- * cmd_paper.c     options, the data directory and its manifest, staging
- * paper_run.c     the steps: identification, validation, tuning, control
- * paper_report.c  the figures and report.md, from the summary alone
+ * cmd_paper.c       options, the data directory and its manifest, staging;
+ *                   runs the steps, then the writers, in order
+ * paper_run.c       the steps: identification, validation, tuning, control
+ * paper_figures.c   the figures, from the results and the CSVs
+ * paper_report.c    report.md, from the results (its tables: paper_tables.c)
+ * paper_summary.c   summary.json, from the results
  *
  * SPDX-License-Identifier: MIT
  */
@@ -18,10 +22,8 @@
 #include "fes/io.h"
 #include "fes/model.h"
 #include "fes/train.h"
+#include "paper_results.h"
 #include "plot.h"
-
-#define PAPER_MAX_RECORDS 16
-#define PAPER_MAX_FIGURES 16
 
 /* One recording of the manifest. */
 typedef struct paper_rec {
@@ -46,7 +48,7 @@ typedef struct paper {
     paper_rec ident[PAPER_MAX_RECORDS], val[PAPER_MAX_RECORDS];
     size_t n_ident, n_val;
     void *manifest;             /* json_t *: the manifest as read */
-    void *summary;              /* json_t *: every number of the report */
+    paper_results R;            /* every number of the report */
     fes_params table2;          /* the paper's Table 2 (the `paper` preset) */
     fes_params model;           /* identified: default method, 4 free */
     fes_params model_paper;     /* identified: the paper's method, mean of runs, 4 free */
@@ -70,15 +72,15 @@ int paper_open(const paper *P, const char *name, fes_ofile *of);
 /* Commit it; 0, or prints and returns -1. */
 int paper_commit(const paper *P, fes_ofile *of);
 
-/* The steps (paper_run.c). Each fills its part of the summary and writes
- * its CSV traces into the stage; returns 0, or an exit code after printing
- * one line. */
+/* The steps (paper_run.c). Each fills its part of P->R and writes its CSV
+ * traces into the stage; returns 0, or an exit code after printing one
+ * line. */
 int paper_identify(paper *P);
 int paper_validate(paper *P);
 int paper_tune(paper *P);
 int paper_control(paper *P);
 
-/* The figures (paper_report.c), from P->summary and the CSVs: started in
+/* The figures (paper_figures.c), from P->R and the CSVs: started in
  * the background as soon as their data are written (the fits after the
  * validation, Fig. 5 and 6 after the closed loop), then waited for.
  * paper_figures_reap waits for any left (after a failure). */
@@ -87,12 +89,13 @@ int paper_figures_control(paper *P);
 int paper_figures_wait(paper *P);
 void paper_figures_reap(paper *P);
 
-/* report.md and summary.json (paper_report.c), from P->summary. */
+/* report.md (paper_report.c) and summary.json (paper_summary.c), from
+ * P->R; paper_finish_results fills what no step stores (the data, the
+ * provenance, the timing) first. Each returns 0, or an exit code after
+ * printing one line (a number the report needs that is not finite is such
+ * an error: nothing is printed in its place). */
+void paper_finish_results(paper *P);
 int paper_report(paper *P);
-
-/* A number of the summary by dotted path ("identify.default.params.A",
- * array elements by index: "validation.records.0.mse"); NaN if absent or
- * null. */
-double paper_get(const paper *P, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+int paper_summary(paper *P);
 
 #endif

@@ -1,0 +1,290 @@
+/*
+ * paper_figures.c - the figures of `fes paper` (gnuplot, through plot.c),
+ * from the typed results and the CSVs the steps wrote: the fits of the
+ * identification and Fig. 4, then Fig. 5 and Fig. 6 of each loop. Each is
+ * started as soon as its data are written and drawn beside the steps that
+ * follow.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "paper.h"
+#include "paper_text.h"
+#include "plot.h"
+
+static const char colour_data[] = "#8c8c8c", colour_ours[] = "#1f77b4",
+                  colour_paper[] = "#d62728", colour_ref[] = "#000000";
+
+/* A gnuplot double-quoted string of s (labels come from the manifest). */
+static const char gp_common[] = "set termoption noenhanced\n"
+                                "set grid lc rgb '#e0e0e0'\n"
+                                "set border lc rgb '#404040'\n";
+
+/* Start drawing one figure from a body built in memory (freed here); 0 or
+ * -1 (message printed). */
+static int draw(paper *P, const char *name, int w, int h, char *body)
+{
+    char why[512];
+    if (P->n_jobs == PAPER_MAX_FIGURES) {
+        cli_msg(P->cmd, "figure %s: too many figures", name);
+        free(body);
+        return -1;
+    }
+    if (P->n_jobs == 0)
+        P->t_figures = paper_now();
+    plot_job *job = &P->jobs[P->n_jobs];
+    int rc = plot_start(P->stage, name, w, h, body, job, why, sizeof why);
+    free(body);
+    if (rc < 0) {
+        cli_msg(P->cmd, "figure %s: %s", name, why);
+        return -1;
+    }
+    snprintf(P->job_names[P->n_jobs++], sizeof P->job_names[0], "%s", name);
+    return 0;
+}
+
+/* A figure whose script lacks a number: an error, nothing drawn. */
+static int missing(paper *P, const char *name, const char *what, char *body)
+{
+    cli_msg(P->cmd, "figure %s: %s is not a number", name, what);
+    free(body);
+    return -1;
+}
+
+static void layout(size_t n, size_t *rows, size_t *cols)
+{
+    *cols = n <= 1 ? 1 : n <= 4 ? 2 : 3;
+    *rows = (n + *cols - 1) / *cols;
+}
+
+/* Data against the models, one panel per recording (the identification fit
+ * and Fig. 4). */
+static int fig_fit(paper *P, const char *name, const char *title, const paper_rec *recs,
+                   size_t n, int with_free5)
+{
+    char *body = NULL;
+    size_t len = 0, rows, cols;
+    FILE *f = open_memstream(&body, &len);
+    if (!f)
+        return -1;
+    layout(n, &rows, &cols);
+    fputs(gp_common, f);
+    fprintf(f, "set multiplot layout %zu,%zu title ", rows, cols);
+    paper_text_gp_str(f, title);
+    /* head room above the data for the key */
+    fputs("\nset xlabel 'time (ms)'\nset ylabel 'force (N)'\nset key top right\n"
+          "set autoscale xfix\nset offsets 0, 0, graph 0.45, 0\n",
+          f);
+    for (size_t i = 0; i < n; i++) {
+        fputs("set title ", f);
+        paper_text_gp_str(f, recs[i].label);
+        fprintf(f,
+                "\nplot '%s.csv' using 1:2 with lines lc rgb '%s' lw 1 title 'data', \\\n"
+                "     '' using 1:3 with lines lc rgb '%s' lw 2.5 title 'model: default method "
+                "(PSO + LM), 4 free', \\\n"
+                "     '' using 1:4 with lines lc rgb '%s' lw 2 dt 2 title \"model: paper's "
+                "method (mean of %zu runs)\"%s\n",
+                recs[i].stem, colour_data, colour_ours, colour_paper, P->runs,
+                with_free5 ? ", \\\n     '' using 1:5 with lines lc rgb '#2ca02c' lw 1.5 dt 3 "
+                             "title 'model: default method, 5 free'"
+                           : "");
+    }
+    fputs("unset multiplot\n", f);
+    fclose(f);
+    return draw(P, name, cols == 1 ? 1000 : (int)(cols * 560), (int)(rows * 400 + 40), body);
+}
+
+/* Fig. 5: for each scenario (columns A, B, C) the force against the
+ * reference, the amplitude alpha and the stimulus output u* (rows 1-3). */
+static int fig5(paper *P, int ci, const char *what)
+{
+    const paper_control_case *cc = &P->R.control.cases[ci];
+    const char *key = paper_cases[ci].key;
+    int log_alpha = cc->settings.paper_loop;
+    paper_text T = {0};
+    char *body = NULL, name[64];
+    size_t len = 0;
+    FILE *f = open_memstream(&body, &len);
+    if (!f)
+        return -1;
+    snprintf(name, sizeof name, "fig5_%s", key);
+    fputs(gp_common, f);
+    fputs("set multiplot layout 3,3 rowsfirst title ", f);
+    char title[256];
+    snprintf(title, sizeof title, "Fig. 5: %s (pulse every %s ms)", what,
+             TNUM(&T, cc->settings.period_ms));
+    paper_text_gp_str(f, title);
+    fputs("\nset xlabel 'time (ms)'\nset xrange [0:1000]\n", f);
+    static const char letter[3] = {'A', 'B', 'C'};
+    for (int row = 0; row < 3; row++)
+        for (int r = 0; r < 3; r++) {
+            const char *csv = cc->runs[r].trace;
+            const char *ref = TNUM(&T, paper_scenario_n[r]);
+            fprintf(f, "set key %s\n", row == 0 ? "bottom right" : "top right");
+            if (row == 0) {
+                fprintf(f,
+                        "set title '%c-1: force, F_ref = %s N'\nset ylabel 'force (N)'\n"
+                        "set yrange [0:*]\n"
+                        "plot '%s' using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title "
+                        "'reference', \\\n"
+                        "     '' using 1:3 with lines lc rgb '%s' lw 2.5 title 'tuned gains', "
+                        "\\\n     '' using 1:7 with lines lc rgb '%s' lw 1.5 title "
+                        "'Table 1 gains'\n",
+                        letter[r], ref, csv, colour_ref, colour_ours, colour_paper);
+            } else if (row == 1 && log_alpha) {
+                /* The paper's first pulse carries the derivative kick, tens of
+                 * times the amplitude that follows: a log axis shows both
+                 * (alpha = 0, a pulse at zero amplitude, is drawn at 0.01). */
+                fprintf(f,
+                        "set title '%c-2: pulse amplitude alpha (1 = 50 mA)'\n"
+                        "set ylabel 'alpha (-), log scale'\nset logscale y\n"
+                        "set yrange [0.01:100]\n"
+                        "plot '%s' using 1:($4 > 0.01 ? $4 : 0.01) with steps lc rgb '%s' lw 2 "
+                        "title 'tuned gains', \\\n     '' using 1:($8 > 0.01 ? $8 : 0.01) with "
+                        "steps lc rgb '%s' lw 1.5 dt 2 title 'Table 1 gains'\nunset logscale y\n",
+                        letter[r], csv, colour_ours, colour_paper);
+            } else if (row == 1) {
+                fprintf(f,
+                        "set title '%c-2: pulse amplitude alpha (1 = 50 mA)'\n"
+                        "set ylabel 'alpha (-)'\nset yrange [0:*]\n"
+                        "plot '%s' using 1:4 with steps lc rgb '%s' lw 2 title 'tuned gains', "
+                        "\\\n     '' using 1:8 with steps lc rgb '%s' lw 1.5 dt 2 title "
+                        "'Table 1 gains'\n",
+                        letter[r], csv, colour_ours, colour_paper);
+            } else {
+                fprintf(f,
+                        "set title '%c-3: stimulus output u*(t), Eq. 11'\n"
+                        "set ylabel 'u* (1/ms)'\nset yrange [0:*]\n"
+                        "plot '%s' using 1:6 with lines lc rgb '%s' lw 1.5 title 'tuned gains'\n",
+                        letter[r], csv, colour_ours);
+            }
+        }
+    fputs("unset multiplot\n", f);
+    fclose(f);
+    if (T.missing)
+        return missing(P, name, T.missing, body);
+    return draw(P, name, 1500, 1050, body);
+}
+
+/* Fig. 6: the staircase, (a) force against the reference, (b) the pulses
+ * with their controlled amplitude. */
+static int fig6(paper *P, int ci, const char *what)
+{
+    const paper_control_case *cc = &P->R.control.cases[ci];
+    const char *key = paper_cases[ci].key;
+    paper_text T = {0};
+    char *body = NULL, name[64], title[256];
+    size_t len = 0;
+    FILE *f = open_memstream(&body, &len);
+    if (!f)
+        return -1;
+    snprintf(name, sizeof name, "fig6_%s", key);
+    const char *trace = cc->runs[3].trace;
+    const char *pulses = cc->runs[3].pulses;
+    fputs(gp_common, f);
+    snprintf(title, sizeof title, "Fig. 6: the staircase, %s (pulse every %s ms)", what,
+             TNUM(&T, cc->settings.period_ms));
+    fputs("set multiplot layout 2,1 title ", f);
+    paper_text_gp_str(f, title);
+    fprintf(f,
+            "\nset xlabel 'time (ms)'\nset xrange [0:3000]\n"
+            "set title '(a) force against the reference'\nset ylabel 'force (N)'\n"
+            "set yrange [0:*]\nset key bottom right\n"
+            "plot '%s' using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title 'reference', \\\n"
+            "     '' using 1:3 with lines lc rgb '%s' lw 2.5 title 'tuned gains', \\\n"
+            "     '' using 1:7 with lines lc rgb '%s' lw 1.5 title 'Table 1 gains'\n"
+            "set title '(b) stimulation pulses with the controlled amplitude'\n"
+            "set ylabel 'pulse amplitude (mA)'\nset key top right\n"
+            "plot '%s' using 2:6 with impulses lc rgb '%s' lw 2 title 'tuned gains', \\\n"
+            "     '' using 2:9 with points pt 7 ps 0.5 lc rgb '%s' title 'Table 1 gains'\n"
+            "unset multiplot\n",
+            trace, colour_ref, colour_ours, colour_paper, pulses, colour_ours, colour_paper);
+    fclose(f);
+    if (T.missing)
+        return missing(P, name, T.missing, body);
+    return draw(P, name, 1100, 800, body);
+}
+
+/* Whether figures can be drawn at all (asked once). */
+static int plots_on(paper *P)
+{
+    if (P->plots < 0) {
+        P->plots = plot_available();
+        if (!P->plots)
+            cli_msg(P->cmd, "warning: no gnuplot with the svg and png terminals: no figures "
+                            "(scripts/deps.sh installs gnuplot-nox)");
+    }
+    return P->plots;
+}
+
+int paper_figures_fits(paper *P)
+{
+    if (!plots_on(P))
+        return 0;
+    char title[256];
+    snprintf(title, sizeof title, "The identification recording%s and the identified models",
+             P->n_ident > 1 ? "s" : "");
+    if (fig_fit(P, "fig_ident", title, P->ident, P->n_ident, 1) < 0)
+        return FES_EXIT_FAIL;
+    if (P->n_val > 0 && fig_fit(P, "fig4", "Fig. 4: validation, recorded against predicted force",
+                                P->val, P->n_val, 0) < 0)
+        return FES_EXIT_FAIL;
+    return 0;
+}
+
+int paper_figures_control(paper *P)
+{
+    if (!plots_on(P))
+        return 0;
+    static const int keys[4] = {PAPER_CASE_PAPER, PAPER_CASE_DEFAULT, PAPER_CASE_PAPER_T30,
+                                PAPER_CASE_DEFAULT_T30};
+    static const char *const what[4] = {
+        "the paper's loop (unbounded, no anti-windup, D on the error)",
+        "default safety limits (alpha <= 2.6, clamping, D on the measurement)",
+        "the paper's loop at MCFT30", "default safety limits at MCFT30"};
+    for (int k = 0; k < 4; k++)
+        if (fig5(P, keys[k], what[k]) < 0)
+            return FES_EXIT_FAIL;
+    for (int k = 0; k < 2; k++)
+        if (fig6(P, keys[k], what[k]) < 0)
+            return FES_EXIT_FAIL;
+    return 0;
+}
+
+int paper_figures_wait(paper *P)
+{
+    paper_results *R = &P->R;
+    R->n_figures = 0;
+    int rc = 0;
+    char why[512];
+    for (size_t i = 0; i < P->n_jobs; i++) {
+        if (plot_finish(P->stage, &P->jobs[i], why, sizeof why) < 0) {
+            if (rc == 0)
+                cli_msg(P->cmd, "figure %s: %s", P->job_names[i], why);
+            rc = FES_EXIT_FAIL;
+        } else {
+            snprintf(R->figures[R->n_figures++], sizeof R->figures[0], "%s", P->job_names[i]);
+        }
+    }
+    double s = P->n_jobs ? paper_now() - P->t_figures : 0.0;
+    P->n_jobs = 0;
+    R->figures_seconds = s;
+    if (rc == 0)
+        paper_progress(P, "figures: %zu, drawn alongside in %.2f s", R->n_figures, s);
+    return rc;
+}
+
+void paper_figures_reap(paper *P)
+{
+    char why[512];
+    for (size_t i = 0; i < P->n_jobs; i++)
+        if (P->jobs[i].pid >= 0)
+            plot_finish(P->stage, &P->jobs[i], why, sizeof why);
+    P->n_jobs = 0;
+}
+
