@@ -263,6 +263,12 @@ static void make_case(fes_robust_case *c, const fes_params *p, fes_robust_kind k
     c->plant.R0 = p->R0 + (c->plant.Km - p->Km);
 }
 
+const char *fes_robust_kind_name(fes_robust_kind kind)
+{
+    static const char *const names[] = {"nominal", "param", "corner", "noise", "delay"};
+    return (unsigned)kind < sizeof names / sizeof names[0] ? names[kind] : "?";
+}
+
 size_t fes_robust_cases(const fes_params *p, double rel, const double *noise_n, size_t n_noise,
                         size_t max_delay, fes_robust_case *out, size_t cap)
 {

@@ -25,6 +25,10 @@
  *    parameter at a time and every corner), measurement noise and a delay
  *    (fes_robust_cases, fes_robust_run).
  *
+ * The experiments built from these (the trains, loops, tunings and
+ * strategies of `fes study`) are fes/study_protocol.h's; the subject whose
+ * fatigue a fit recovers fes/subject.h's; the summaries fes/stats.h's.
+ *
  * Units: time ms, force N, current mA, charge uC.
  *
  * SPDX-License-Identifier: MIT
@@ -211,6 +215,10 @@ typedef enum fes_robust_kind {
     FES_ROBUST_NOISE = 3,   /* measurement noise */
     FES_ROBUST_DELAY = 4    /* a delay of whole pulses */
 } fes_robust_kind;
+
+/** fes_robust_kind_name - "nominal", "param", "corner", "noise", "delay";
+ *  "?" for a value out of the enum. */
+FES_API const char *fes_robust_kind_name(fes_robust_kind kind);
 
 /** fes_robust_case - one plant and sensor the controller meets. */
 typedef struct fes_robust_case {

@@ -1,0 +1,136 @@
+/*
+ * study_protocol.c - the experiments of `fes study` (fes/study_protocol.h).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include "fes/study.h"
+#include "fes/study_protocol.h"
+#include "fes/tune.h"
+#include "fes_internal.h"
+
+const double fes_study_tune_levels_n[FES_STUDY_TUNE_NREF] = {80.0, 120.0, 150.0};
+
+int fes_protocol_on_off(fes_train *tr, size_t n, double alpha, fes_error *err)
+{
+    fes_train_clear(tr);
+    for (size_t i = 0; i < n; i++) {
+        for (int k = 0; k < FES_ON_OFF_PULSES; k++) {
+            int rc = fes_train_add_pulse(tr, FES_ON_OFF_CYCLE_MS * (double)i +
+                                                 FES_ON_OFF_INTERVAL_MS * k,
+                                         alpha, (double)NAN, err);
+            if (rc < 0)
+                return rc;
+        }
+    }
+    return fes_train_set_end(tr, FES_ON_OFF_CYCLE_MS * (double)n, err);
+}
+
+size_t fes_study_scaled(size_t n, double scale, size_t least)
+{
+    double v = floor((double)n * scale + 0.5);
+    return v < (double)least ? least : (size_t)v;
+}
+
+void fes_study_loop_safe(const fes_params *plant, double period_ms, double pulse_width_us,
+                         fes_control_options *o)
+{
+    fes_control_options_init(o);
+    o->period_ms = period_ms;
+    o->pulse_width_us = pulse_width_us;
+    o->pid.alpha_max = fes_control_alpha_max_for(plant, o->i_ident_ma, o->i_max_ma);
+}
+
+void fes_study_loop_paper(const fes_params *plant, double period_ms, double pulse_width_us,
+                          fes_control_options *o)
+{
+    fes_study_loop_safe(plant, period_ms, pulse_width_us, o);
+    fes_pid_options_paper(&o->pid);
+}
+
+int fes_study_tune(const fes_params *fresh, const fes_control_options *loop,
+                   unsigned long seed, double scale, size_t n_threads, fes_study_tuned *out,
+                   fes_error *err)
+{
+    fes_ref *refs[FES_STUDY_TUNE_NREF] = {NULL};
+    fes_tune *t = fes_tune_alloc();
+    int rc = FES_ENOMEM;
+    if (!t)
+        goto out;
+    for (int i = 0; i < FES_STUDY_TUNE_NREF; i++) {
+        rc = FES_ENOMEM;
+        if (!(refs[i] = fes_ref_alloc()))
+            goto out;
+        if ((rc = fes_ref_add_hold(refs[i], fes_study_tune_levels_n[i], FES_STUDY_TUNE_HOLD_MS,
+                                   err)) < 0)
+            goto out;
+    }
+    fes_tune_options o;
+    fes_tune_options_init(&o);
+    o.pso.seed = seed;
+    o.pso.max_iter = fes_study_scaled(o.pso.max_iter, scale, 5);
+    o.pso.n_threads = n_threads;
+    const fes_ref *const cr[FES_STUDY_TUNE_NREF] = {refs[0], refs[1], refs[2]};
+    if ((rc = fes_tune_set(t, fresh, cr, FES_STUDY_TUNE_NREF, loop, &o, err)) < 0)
+        goto out;
+    fes_tune_result r;
+    if ((rc = fes_tune_run(t, &r)) < 0) {
+        fes_error_set(err, rc, NULL, 0, "tuning failed");
+        goto out;
+    }
+    out->gains = r.best;
+    out->mse = r.score.mse;
+    out->evals = r.evals;
+    fes_pid_gains t1;
+    fes_pid_gains_table1(&t1);
+    fes_tune_score sc;
+    if ((rc = fes_tune_eval(t, &t1, &sc, NULL)) < 0)
+        goto out;
+    out->mse_table1 = sc.mse;
+    rc = FES_OK;
+out:
+    if (rc == FES_ENOMEM)
+        fes_error_set(err, rc, NULL, 0, "out of memory");
+    for (int i = 0; i < FES_STUDY_TUNE_NREF; i++)
+        fes_ref_free(refs[i]);
+    fes_tune_free(t);
+    return rc;
+}
+
+static void set_strategy(fes_study_strategy *st, const char *key, const char *label,
+                         const fes_control_options *ctl)
+{
+    memset(st, 0, sizeof *st);
+    st->key = key;
+    st->label = label;
+    st->ctl = *ctl;
+    st->alpha = (double)NAN;
+}
+
+int fes_study_strategies(const fes_params *plant, const fes_control_options *safe,
+                         const fes_control_options *paper, double target_n,
+                         const fes_pid_gains *paper_gains, const fes_pid_gains *safe_gains,
+                         fes_study_strategy out[FES_STUDY_N_STRATEGIES], fes_error *err)
+{
+    fes_study_strategy *st = out;
+    set_strategy(&st[0], "constant", "constant amplitude (open loop)", safe);
+    int rc = fes_strategy_constant(plant, safe, target_n, &st[0].ctl, &st[0].alpha, err);
+    if (rc < 0)
+        return rc;
+    set_strategy(&st[1], "paper_table1", "paper's PID (Table 1, literal loop)", paper);
+    fes_pid_gains_table1(&st[1].ctl.gains);
+    set_strategy(&st[2], "pso_paper", "PSO-tuned PID (paper loop)", paper);
+    st[2].ctl.gains = *paper_gains;
+    set_strategy(&st[3], "table1_safe", "Table 1 gains, safe loop (130 mA, clamp)", safe);
+    fes_pid_gains_table1(&st[3].ctl.gains);
+    set_strategy(&st[4], "pso_safe", "PSO-tuned PID, safe loop (knows the limits)", safe);
+    st[4].ctl.gains = *safe_gains;
+    return FES_OK;
+}
+
+double fes_study_endurance_ms(double duration_ms, double window_ms)
+{
+    return duration_ms < 2.0 * window_ms ? 2.0 * window_ms : duration_ms;
+}
