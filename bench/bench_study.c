@@ -16,23 +16,22 @@
 #include <string.h>
 
 #include "fes/identify.h"
-#include "fes/noise.h"
 #include "fes/sim.h"
+#include "fes/stats.h"
 #include "fes/study.h"
+#include "fes/study_protocol.h"
+#include "fes/subject.h"
 #include "ref_ding.h"
 
 #define FIVE_MIN 300001
 
 static double T[FIVE_MIN], F[FIVE_MIN], R[FIVE_MIN];
 
-/* n bursts of 1 s CFT30 and 1 s of rest */
+/* n bursts of 1 s CFT30 and 1 s of rest, the study's protocol */
 static fes_train *on_off(size_t n)
 {
     fes_train *tr = fes_train_alloc();
-    for (size_t i = 0; i < n; i++) {
-        fes_train_add_cft(tr, 30.0, 1000.0, NULL);
-        fes_train_add_rest(tr, 1000.0, NULL);
-    }
+    fes_protocol_on_off(tr, n, 1.0, NULL);
     return tr;
 }
 
@@ -54,9 +53,7 @@ static void bench_session(const char *preset, int follows)
     }
     double t0 = bench_now_s();
     ref_ding_eval(&p, tr, T, FIVE_MIN, R, NULL, 1e-12);
-    double ref_s = bench_now_s() - t0, err = 0;
-    for (size_t k = 0; k < FIVE_MIN; k++)
-        err = fmax(err, fabs(F[k] - R[k]));
+    double ref_s = bench_now_s() - t0, err = fes_max_abs_diff(F, R, FIVE_MIN);
     printf("session %-8s 5 min 1 s on/1 s off CFT30, r0_follows_km %d: %.1f ms (median of 7), "
            "max |F - rk8pd| %.2e N over 300001 samples (rk8pd %.1f s)\n",
            preset, follows, bench_median(times, 7) * 1e3, err, ref_s);
@@ -71,10 +68,7 @@ static double max_err(const fes_params *p, const fes_train *tr)
         T[k] = (double)k;
     fes_sim_eval(p, tr, 0, T, n, F, NULL, NULL);
     ref_ding_eval(p, tr, T, n, R, NULL, 1e-12);
-    double e = 0;
-    for (size_t k = 0; k < n; k++)
-        e = fmax(e, fabs(F[k] - R[k]));
-    return e;
+    return fes_max_abs_diff(F, R, n);
 }
 
 static fes_train *repeat(const char *segment, size_t times)
@@ -151,39 +145,28 @@ static void bench_control(void)
            bench_median(times, 5) * 1e3, 1e-3 * r.hold.held_ms);
 }
 
-static const int eight[8] = {FES_IP_A,        FES_IP_TAU1,       FES_IP_TAU2,
-                             FES_IP_KM,       FES_IP_ALPHA_A,    FES_IP_ALPHA_TAU1,
-                             FES_IP_ALPHA_KM, FES_IP_TAU_FAT};
+/* The truth of a subject, in the order of fes_subject_free. */
+static void truth_vector(const fes_params *p, double x[FES_SUBJECT_NFREE])
+{
+    for (int k = 0; k < FES_SUBJECT_NFREE; k++)
+        x[k] = fes_subject_value(p, fes_subject_free[k]);
+}
 
 /* The subject of tests/test_study.c and tests/cli/fatigue.sh. */
 static void subject(fes_params *p, double x[8])
 {
-    memset(p, 0, sizeof *p);
-    *p = (fes_params){.A = 2.5, .tau1_ms = 60, .tau2_ms = 100, .Km = 0.15, .tau_c_ms = 20};
-    p->R0 = p->Km + FES_R0_KM_OFFSET;
-    p->has_fatigue = 1;
-    fes_fatigue_default(&p->fatigue);
-    p->fatigue.alpha_A = -6e-7;
-    p->fatigue.alpha_tau1 = 1.5e-5;
-    p->fatigue.alpha_Km = 3e-8;
-    p->fatigue.tau_fat_ms = 90000;
-    double v[8] = {2.5, 60, 100, 0.15, -6e-7, 1.5e-5, 3e-8, 90000};
-    memcpy(x, v, sizeof v);
+    fes_subject_test(p);
+    truth_vector(p, x);
 }
 
 /* The subject of fes study: the paper's muscle, fatigue rates 1.5, 1.43,
  * 1.58 and 0.71 times Ding's typical ones. */
 static void subject_paper(fes_params *p, double x[8])
 {
-    fes_params_preset("paper", p);
-    p->has_fatigue = 1;
-    fes_fatigue_default(&p->fatigue);
-    p->fatigue.alpha_A = -6e-7;
-    p->fatigue.alpha_tau1 = 3e-5;
-    p->fatigue.alpha_Km = 3e-8;
-    p->fatigue.tau_fat_ms = 90000;
-    double v[8] = {p->A, p->tau1_ms, p->tau2_ms, p->Km, -6e-7, 3e-5, 3e-8, 90000};
-    memcpy(x, v, sizeof v);
+    fes_params paper;
+    fes_params_preset("paper", &paper);
+    fes_subject_study(&paper, p);
+    truth_vector(p, x);
 }
 
 typedef struct fit_out {
@@ -205,19 +188,13 @@ static void fit_once(int paper, size_t n_on, unsigned long seed, size_t runs, do
         subject_paper(&truth, want);
     else
         subject(&truth, want);
-    fes_params_preset("ding2003-fatigue", &start);
+    fes_subject_start(&truth, &start);
     fes_train *tr = on_off(n_on);
-    size_t n = (size_t)tr->end_ms + 1;
-    for (size_t k = 0; k < n; k++)
-        T[k] = (double)k;
-    fes_sim_eval(&truth, tr, 0, T, n, F, NULL, NULL);
-    fes_noise *nz = fes_noise_alloc(seed, 2.0);
-    for (size_t k = 0; k < n; k++)
-        F[k] += fes_noise_draw(nz);
-    fes_noise_free(nz);
+    size_t n = fes_subject_samples(tr);
+    fes_subject_record(&truth, tr, seed, 2.0, T, F, n, NULL);
     fes_ident *id = fes_ident_alloc();
     fes_ident_set_model(id, &start, NULL);
-    fes_ident_set_free(id, eight, 8, NULL);
+    fes_ident_set_free(id, fes_subject_free, FES_SUBJECT_NFREE, NULL);
     fes_ident_add_record(id, "bench", tr, T, F, n, NULL);
     fes_fit_options o;
     fes_fit_options_init(&o);
@@ -283,7 +260,7 @@ static void bench_identify(void)
                 if (f.flags[k] & (1 << b))
                     fl[u++] = "bscu"[b];
             fl[u] = '\0';
-            printf(" %s %.3g%s%s", fes_iparam_names[eight[k]], 100 * f.se[k] / fabs(f.x[k]),
+            printf(" %s %.3g%s%s", fes_iparam_names[fes_subject_free[k]], 100 * f.se[k] / fabs(f.x[k]),
                    u ? "/" : "", fl);
         }
         printf("; worst error %.2f %%\n", worst_error(&f, want_p));
@@ -297,14 +274,14 @@ static void bench_identify(void)
     printf("identify 20 s recordings, 12 noise seeds: sd of the estimates / mean standard "
            "error:");
     for (int k = 0; k < 8; k++) {
-        double m = 0, v = 0, e = 0;
+        double x[SEEDS], se[SEEDS], m, sd, e, unused;
         for (int s = 0; s < SEEDS; s++) {
-            m += est[s].x[k] / SEEDS;
-            e += est[s].se[k] / SEEDS;
+            x[s] = est[s].x[k];
+            se[s] = est[s].se[k];
         }
-        for (int s = 0; s < SEEDS; s++)
-            v += (est[s].x[k] - m) * (est[s].x[k] - m) / (SEEDS - 1);
-        printf(" %s %.2f", fes_iparam_names[eight[k]], sqrt(v) / e);
+        fes_mean_sd(x, SEEDS, 1, &m, &sd);
+        fes_mean_sd(se, SEEDS, 1, &e, &unused);
+        printf(" %s %.2f", fes_iparam_names[fes_subject_free[k]], sd / e);
     }
     printf("\n");
 }

@@ -1,0 +1,88 @@
+/*
+ * study.h - what the parts of `fes study` share: the options, the plant,
+ * study.json and study.md being built, and the helpers that write into the
+ * output directory. The numerics are the library's (fes/study.h,
+ * fes/study_protocol.h, fes/subject.h, fes/stats.h); each part runs them
+ * and shows what they return:
+ *
+ * cmd_study.c        options, the plant, the order of the parts, the files
+ * study_session.c    1. the long session, burst by burst
+ * study_endurance.c  2. the tunings and how each strategy holds a target
+ * study_robust.c     3. the tuned loop on plants that are not its model
+ * study_ident.c      4. the fatigue model identified from a recording
+ * study_out.c        the report, the JSON values, the output files, figures
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CLI_STUDY_H
+#define FES_CLI_STUDY_H
+
+#include <stdio.h>
+
+#include <jansson.h>
+
+#include "fes/control.h"
+#include "fes/io.h"
+#include "fes/model.h"
+#include "fes/study_protocol.h"
+
+#define STUDY_MAX_NOISE 8
+
+typedef struct study_opts {
+    const char *out;
+    unsigned long long seed;
+    const char *model;
+    double target_n, duration_s, band_pct, window_ms, period_ms, width_us, error_pct;
+    double noise[STUDY_MAX_NOISE];
+    size_t n_noise, delay, threads;
+    double scale;
+} study_opts;
+
+typedef struct study {
+    const char *cmd;
+    study_opts o;
+    fes_params plant; /* with fatigue (unless --model has none) */
+    fes_params fresh; /* the plant without its fatigue block */
+    json_t *root;     /* study.json */
+    char *md;         /* study.md, grown with study_md() */
+    size_t md_len, md_cap;
+    int md_oom;       /* the report could not grow */
+    int plots;        /* gnuplot found */
+    int plot_failed;
+    char readme[4][1024]; /* one sentence per table */
+} study;
+
+/* ---- study_out.c ---- */
+
+/* Monotonic clock [s]. */
+double study_now(void);
+/* Append printf-style text to study.md. */
+void study_md(study *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+/* DIR/name (one of four rotating buffers). */
+const char *study_path(const study *s, const char *name);
+/* An output file of DIR that appears only when complete: its stream, or
+ * NULL after printing why. */
+FILE *study_open(study *s, fes_ofile *of, const char *name);
+/* Commit it; 0, or -1 after printing why. */
+int study_close(study *s, fes_ofile *of);
+/* DIR/name.gp, and .svg/.png when gnuplot is there (a warning if it fails). */
+void study_figure(study *s, const char *name, int w, int h, const char *body);
+/* The loops of the study: the safe one and the paper's, T and pulse width
+ * from the options. */
+void study_loop_safe(const study *s, fes_control_options *o);
+void study_loop_paper(const study *s, fes_control_options *o);
+/* JSON values: a number (null unless finite), gains, a loop, a model. */
+json_t *study_num(double x);
+json_t *study_gains_json(const fes_pid_gains *g);
+json_t *study_loop_json(const fes_control_options *o);
+json_t *study_model_json(const fes_params *p);
+
+/* ---- the parts: 0, or an exit code after printing one line ---- */
+
+int study_session(study *s);
+int study_tune(study *s, fes_study_tuned *paper_loop, fes_study_tuned *safe_loop);
+int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *ts);
+int study_robust(study *s, const fes_study_tuned *ts);
+int study_identify(study *s);
+
+#endif
