@@ -15,22 +15,21 @@
 #include <string.h>
 
 #include "fes/identify.h"
-#include "fes/noise.h"
 #include "fes/sim.h"
 #include "fes/study.h"
+#include "fes/study_protocol.h"
+#include "fes/subject.h"
 #include "fes_internal.h"
 #include "ref_ding.h"
 #include "test_util.h"
 
-/* n_on bursts of 1 s CFT30, each followed by 1 s of rest. */
+/* n_on bursts of 1 s CFT30, each followed by 1 s of rest (the study's
+ * protocol). */
 static fes_train *on_off_train(size_t n_on)
 {
     fes_train *tr = fes_train_alloc();
     assert_non_null(tr);
-    for (size_t i = 0; i < n_on; i++) {
-        assert_int_equal(fes_train_add_cft(tr, 30.0, 1000.0, NULL), FES_OK);
-        assert_int_equal(fes_train_add_rest(tr, 1000.0, NULL), FES_OK);
-    }
+    assert_int_equal(fes_protocol_on_off(tr, n_on, 1.0, NULL), FES_OK);
     return tr;
 }
 
@@ -561,46 +560,16 @@ static void fatigue_dft_vft_and_current_ramps_match_rk8pd(void **state)
 
 static double ST[SESSION_MAX], SF[SESSION_MAX];
 
-/* A subject unlike the ding2003-fatigue preset the fits start from: every
- * base value 15-45 % away, every fatigue rate 25-60 % away. */
-static void subject(fes_params *p)
-{
-    memset(p, 0, sizeof *p);
-    p->A = 2.5;
-    p->tau1_ms = 60.0;
-    p->tau2_ms = 100.0;
-    p->Km = 0.15;
-    p->R0 = p->Km + FES_R0_KM_OFFSET;
-    p->tau_c_ms = 20.0;
-    p->has_fatigue = 1;
-    fes_fatigue_default(&p->fatigue);
-    p->fatigue.alpha_A = -6e-7;
-    p->fatigue.alpha_tau1 = 1.5e-5;
-    p->fatigue.alpha_Km = 3e-8;
-    p->fatigue.tau_fat_ms = 90000.0;
-}
-
 /* A 1 kHz recording of p on tr with seeded noise sigma [N]. */
 static size_t record(const fes_params *p, const fes_train *tr, double sigma, unsigned long seed)
 {
-    size_t n = (size_t)tr->end_ms + 1;
+    size_t n = fes_subject_samples(tr);
     assert_true(n <= SESSION_MAX);
-    for (size_t k = 0; k < n; k++)
-        ST[k] = (double)k;
-    assert_int_equal(fes_sim_eval(p, tr, 0, ST, n, SF, NULL, NULL), FES_OK);
-    if (sigma > 0) {
-        fes_noise *nz = fes_noise_alloc(seed, sigma);
-        assert_non_null(nz);
-        for (size_t k = 0; k < n; k++)
-            SF[k] += fes_noise_draw(nz);
-        fes_noise_free(nz);
-    }
+    fes_error err;
+    if (fes_subject_record(p, tr, seed, sigma, ST, SF, n, &err) != FES_OK)
+        fail_msg("%s", err.msg);
     return n;
 }
-
-static const int fatigue_free[8] = {FES_IP_A,       FES_IP_TAU1,       FES_IP_TAU2,
-                                    FES_IP_KM,      FES_IP_ALPHA_A,    FES_IP_ALPHA_TAU1,
-                                    FES_IP_ALPHA_KM, FES_IP_TAU_FAT};
 
 /* The problem: one recording, the ding2003-fatigue preset as the model
  * (the start of the fatigue rates), the eight quantities free. */
@@ -612,7 +581,7 @@ static fes_ident *fatigue_problem(const fes_train *tr, size_t n)
     fes_params_preset("ding2003-fatigue", &start);
     fes_error err;
     if (fes_ident_set_model(id, &start, &err) != FES_OK ||
-        fes_ident_set_free(id, fatigue_free, 8, &err) != FES_OK ||
+        fes_ident_set_free(id, fes_subject_free, FES_SUBJECT_NFREE, &err) != FES_OK ||
         fes_ident_add_record(id, "session", tr, ST, SF, n, &err) != FES_OK)
         fail_msg("%s", err.msg);
     return id;
@@ -628,7 +597,7 @@ typedef struct session {
 
 static void session_open(session *s, size_t n_on, double sigma, unsigned long seed)
 {
-    subject(&s->truth);
+    fes_subject_test(&s->truth); /* unlike the ding2003-fatigue preset the fit starts from */
     s->tr = on_off_train(n_on);
     s->id = fatigue_problem(s->tr, record(&s->truth, s->tr, sigma, seed));
     fes_fit_options_init(&s->o);
@@ -642,18 +611,11 @@ static void session_close(session *s)
     fes_train_free(s->tr);
 }
 
-/* The truth, in the order of fatigue_free. */
-static void truth_vector(const fes_params *p, double x[8])
+/* The truth, in the order of fes_subject_free. */
+static void truth_vector(const fes_params *p, double x[FES_SUBJECT_NFREE])
 {
-    double v[8] = {p->A,
-                   p->tau1_ms,
-                   p->tau2_ms,
-                   p->Km,
-                   p->fatigue.alpha_A,
-                   p->fatigue.alpha_tau1,
-                   p->fatigue.alpha_Km,
-                   p->fatigue.tau_fat_ms};
-    memcpy(x, v, sizeof v);
+    for (int k = 0; k < FES_SUBJECT_NFREE; k++)
+        x[k] = fes_subject_value(p, fes_subject_free[k]);
 }
 
 static void staged_fit_recovers_a_noise_free_fatiguing_subject(void **state)
@@ -739,7 +701,7 @@ static void a_30_s_session_determines_every_fatigue_rate(void **state)
     truth_vector(&s.truth, want);
     for (size_t k = 0; k < 8; k++) {
         if (!(isfinite(r.se[k]) && fabs(r.x[k] - want[k]) < 4 * r.se[k]))
-            fail_msg("%s = %.9g, se %.3g, truth %.9g", fes_iparam_names[fatigue_free[k]], r.x[k],
+            fail_msg("%s = %.9g, se %.3g, truth %.9g", fes_iparam_names[fes_subject_free[k]], r.x[k],
                      r.se[k], want[k]);
         assert_false(r.flags[k] & (FES_FIT_UNDETERMINED | FES_FIT_AT_BOUND));
     }

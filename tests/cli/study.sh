@@ -58,6 +58,11 @@ expect_ok "$FES" study --out d2 "${run[@]}" --threads 2
 for f in d1/*.csv; do
   cmp -s "$f" "d2/${f#d1/}" || fail "$f differs between two runs of the same seed"
 done
+# without OpenMP --threads 2 runs one thread: the comparison then checks the
+# seed alone, and says so
+if ! ldd "$FES" 2>/dev/null | grep -q 'libgomp\|libomp'; then
+  echo "note: fes is built without OpenMP: --threads 2 ran one thread (thread independence not tested)" >&2
+fi
 # another seed, other noise
 expect_ok "$FES" study --out d3 --scale 0.02 --seed 4
 cmp -s d1/ident_data.csv d3/ident_data.csv && fail "seeds 3 and 4 gave the same recording"
