@@ -89,12 +89,14 @@ int paper_figures_control(paper *P);
 int paper_figures_wait(paper *P);
 void paper_figures_reap(paper *P);
 
+/* The last step (paper_run.c): what no step stores (the recordings' names,
+ * the data, the provenance, the timing) into P->R. */
+void paper_finish_results(paper *P);
+
 /* report.md (paper_report.c) and summary.json (paper_summary.c), from
- * P->R; paper_finish_results fills what no step stores (the data, the
- * provenance, the timing) first. Each returns 0, or an exit code after
+ * P->R. Each returns 0, or an exit code after
  * printing one line (a number the report needs that is not finite is such
  * an error: nothing is printed in its place). */
-void paper_finish_results(paper *P);
 int paper_report(paper *P);
 int paper_summary(paper *P);
 

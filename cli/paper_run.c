@@ -14,6 +14,9 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
+
+#include <jansson.h>
 
 #include "cli.h"
 #include "fes/control.h"
@@ -516,4 +519,56 @@ int paper_control(paper *P)
     C->seconds = paper_now() - t0;
     paper_progress(P, "closed loop: Fig. 5 and Fig. 6 in %zu settings", (size_t)4);
     return 0;
+}
+
+/* ====================================================================== */
+/* What no step stores: the recordings, the data, provenance and timing   */
+/* ====================================================================== */
+
+void paper_finish_results(paper *P)
+{
+    paper_results *R = &P->R;
+    /* the recordings, as the results name them */
+    R->n_ident = P->n_ident;
+    R->n_val = P->n_val;
+    for (int l = 0; l < 2; l++) {
+        const paper_rec *src = l == 0 ? P->ident : P->val;
+        paper_rec_info *dst = l == 0 ? R->ident : R->val;
+        size_t n = l == 0 ? P->n_ident : P->n_val;
+        for (size_t i = 0; i < n; i++)
+            dst[i] = (paper_rec_info){src[i].label, src[i].data, src[i].train_spec,
+                                      src[i].stem, src[i].series->n};
+    }
+    /* what the manifest said of the data */
+    paper_data_info *d = &R->data;
+    json_t *m = P->manifest;
+    d->dir = P->data_dir;
+    d->description = json_string_value(json_object_get(m, "description"));
+    json_t *noise = json_object_get(m, "noise_sd_n");
+    d->has_noise = noise != NULL;
+    d->noise_sd_n = json_number_value(noise);
+    const char *key;
+    json_t *v;
+    d->n_truth = 0;
+    json_object_foreach(json_object_get(m, "truth"), key, v)
+    {
+        if (d->n_truth == PAPER_MAX_TRUTH)
+            break; /* the manifest check allows only the base parameters */
+        d->truth_key[d->n_truth] = key;
+        d->truth_value[d->n_truth] = json_number_value(v);
+        d->truth_is_int[d->n_truth++] = json_is_integer(v);
+    }
+    /* provenance and timing */
+    paper_provenance *pv = &R->provenance;
+    pv->fes_version = FES_VERSION;
+    pv->command = cli_command_line();
+    pv->utc[0] = '\0';
+    time_t now = time(NULL);
+    struct tm tm;
+    if (gmtime_r(&now, &tm))
+        strftime(pv->utc, sizeof pv->utc, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    pv->seed = P->seed;
+    R->timing = (paper_timing){R->identify.seconds, R->validation.seconds, R->tune.seconds,
+                               R->control.seconds, R->figures_seconds,
+                               paper_now() - P->t_start};
 }
