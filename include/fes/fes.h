@@ -1,7 +1,8 @@
 /*
  * fes/fes.h - the whole fes library in one include: the Ding muscle model,
  * pulse trains, the simulator, PSO, identification, the PID, the closed
- * loop and its tuning, noise, files, the fatigue/robustness study and the
+ * loop and its tuning, noise, files, the fatigue/robustness study (with its
+ * experiments, synthetic subjects and summary statistics) and the
  * real-time line protocol. Each header documents its module; an embedded
  * stimulator needs only model.h, train.h, sim.h and pid.h.
  *
@@ -20,7 +21,10 @@
 #include "fes/proto.h"
 #include "fes/pso.h"
 #include "fes/sim.h"
+#include "fes/stats.h"
 #include "fes/study.h"
+#include "fes/study_protocol.h"
+#include "fes/subject.h"
 #include "fes/train.h"
 #include "fes/tune.h"
 
