@@ -2,7 +2,8 @@
  * fes/fes.h - the whole fes library in one include: the Ding muscle model,
  * pulse trains, the simulator, PSO, identification, the PID, the closed
  * loop and its tuning, noise, files (CSV, JSON, the model file), the name
- * tables of the choices, the fatigue/robustness study and the real-time
+ * tables of the choices, the fatigue/robustness study (its experiments,
+ * synthetic subjects and summary statistics) and the real-time
  * line protocol. Each header documents its module; an embedded
  * stimulator needs only model.h, train.h, sim.h and pid.h.
  *
@@ -25,7 +26,10 @@
 #include "fes/pso.h"
 #include "fes/session.h"
 #include "fes/sim.h"
+#include "fes/stats.h"
 #include "fes/study.h"
+#include "fes/study_protocol.h"
+#include "fes/subject.h"
 #include "fes/train.h"
 #include "fes/tune.h"
 
