@@ -26,6 +26,33 @@
 #define HOT static inline
 #endif
 
+/* Pairs of doubles. The RK4 step handles two independent quantities side by
+ * side (C_N at t + h/2 and t + h; and each stage's (alpha, beta) of the
+ * linear force equation), so one SSE2 instruction does the work of two.
+ * Each lane rounds exactly as the scalar operation would. */
+#if defined(__GNUC__) || defined(__clang__)
+typedef double v2 __attribute__((vector_size(16)));
+HOT v2 v2_set(double a, double b) { return (v2){a, b}; }
+HOT v2 v2_add(v2 x, v2 y) { return x + y; }
+HOT v2 v2_sub(v2 x, v2 y) { return x - y; }
+HOT v2 v2_mul(v2 x, v2 y) { return x * y; }
+HOT v2 v2_div(v2 x, v2 y) { return x / y; }
+HOT double v2_lo(v2 x) { return x[0]; }
+HOT double v2_hi(v2 x) { return x[1]; }
+#else
+typedef struct v2 {
+    double v[2];
+} v2;
+HOT v2 v2_set(double a, double b) { return (v2){{a, b}}; }
+HOT v2 v2_add(v2 x, v2 y) { return v2_set(x.v[0] + y.v[0], x.v[1] + y.v[1]); }
+HOT v2 v2_sub(v2 x, v2 y) { return v2_set(x.v[0] - y.v[0], x.v[1] - y.v[1]); }
+HOT v2 v2_mul(v2 x, v2 y) { return v2_set(x.v[0] * y.v[0], x.v[1] * y.v[1]); }
+HOT v2 v2_div(v2 x, v2 y) { return v2_set(x.v[0] / y.v[0], x.v[1] / y.v[1]); }
+HOT double v2_lo(v2 x) { return x.v[0]; }
+HOT double v2_hi(v2 x) { return x.v[1]; }
+#endif
+HOT v2 v2_dup(double a) { return v2_set(a, a); }
+
 /* Fraction of the time scale of x = C_N/(Km + C_N) that one step may span.
  * Right after a pulse, when C_N is small beside Km, x rises on the scale
  * (Km + C_N) tau_c / |E - C_N| (about 2 ms for ding2003's Km = 0.103), far
@@ -174,29 +201,50 @@ HOT void step_factors(kern *k, const kconst *kc, double h)
 }
 
 /* One RK4 step of h, no pulse inside, fatigue off, on the exact C_N at t,
- * t + h/2 and t + h. The equation is linear in F, so each RK4 stage is
- * alpha_i + beta_i F and the step is F <- P F + Q with P and Q independent
- * of F: textbook RK4's arithmetic, but only one multiply-add of it on the
- * chain from one step's F to the next. The coefficients at t + h start the
- * next step (C_N is continuous across a pulse, so they stay valid). */
+ * t + h/2 and t + h. The equation is linear in F, dF/dt = a - k F, so each
+ * RK4 stage is alpha_i + beta_i F and the step is F <- P F + Q with P and Q
+ * independent of F: only one multiply-add on the chain from one step's F to
+ * the next. With u = k(t+h/2) h/2 and v = k(t+h) h, the stages are
+ *     (alpha_2, beta_2) = (a_h, -k_h) - u (a_0, -k_0)
+ *     (alpha_3, beta_3) = (a_h, -k_h) - u (alpha_2, beta_2)
+ *     (alpha_4, beta_4) = (a_1, -k_1) - v (alpha_3, beta_3)
+ *     (Q, P - 1) = h/6 ((a_0, -k_0) + 2 (alpha_2, beta_2) + 2 (alpha_3, beta_3)
+ *                       + (alpha_4, beta_4))
+ * (textbook RK4, Abramowitz & Stegun 25.5.10), pairs computed as one.
+ * The coefficients at t + h start the next step (C_N is continuous across a
+ * pulse, so they stay valid). */
 HOT void step_plain(kern *k, const kconst *kc, double h)
 {
     step_factors(k, kc, h);
     const double E = k->E, c0 = k->c, ht = h * kc->itc;
-    const double ch = (c0 + 0.5 * E * ht) * k->dech;
-    const double c1 = (c0 + E * ht) * k->dec;
+    /* C_N at t + h/2 and t + h, and the force coefficients there */
+    const v2 c = v2_mul(v2_add(v2_dup(c0), v2_mul(v2_set(0.5 * E, E), v2_dup(ht))),
+                        v2_set(k->dech, k->dec));
+    const v2 d1 = v2_add(v2_dup(kc->Km), c);
+    const v2 d2 = v2_add(v2_mul(v2_dup(kc->tau1), d1), v2_mul(v2_dup(kc->tau2), c));
+    const v2 dd = v2_mul(d1, d2);
     double ah, kh, a1, k1;
-    force_coeffs(kc, ch, &ah, &kh);
-    force_coeffs(kc, c1, &a1, &k1);
-    const double a0 = k->a0, k0 = k->k0, hh = 0.5 * h;
-    const double al2 = ah - kh * hh * a0, be2 = -kh * (1.0 - hh * k0);
-    const double al3 = ah - kh * hh * al2, be3 = -kh * (1.0 + hh * be2);
-    const double al4 = a1 - k1 * h * al3, be4 = -k1 * (1.0 + h * be3);
-    const double h6 = h * (1.0 / 6.0);
-    const double Q = h6 * (a0 + 2.0 * al2 + 2.0 * al3 + al4);
-    const double P = 1.0 + h6 * (-k0 + 2.0 * be2 + 2.0 * be3 + be4);
-    k->F = P * k->F + Q;
-    k->c = c1;
+    if (v2_lo(dd) < 1e300 && v2_hi(dd) < 1e300) {
+        const v2 inv = v2_div(v2_dup(1.0), dd);
+        const v2 a = v2_mul(v2_mul(v2_mul(v2_dup(kc->A), c), d2), inv);
+        const v2 kk = v2_mul(v2_mul(d1, d1), inv);
+        ah = v2_lo(a);
+        a1 = v2_hi(a);
+        kh = v2_lo(kk);
+        k1 = v2_hi(kk);
+    } else {
+        force_coeffs(kc, v2_lo(c), &ah, &kh);
+        force_coeffs(kc, v2_hi(c), &a1, &k1);
+    }
+    const v2 s0 = v2_set(k->a0, -k->k0), sh = v2_set(ah, -kh), s1 = v2_set(a1, -k1);
+    const v2 u = v2_dup(kh * (0.5 * h)), v = v2_dup(k1 * h);
+    const v2 s2 = v2_sub(sh, v2_mul(u, s0));
+    const v2 s3 = v2_sub(sh, v2_mul(u, s2));
+    const v2 s4 = v2_sub(s1, v2_mul(v, s3));
+    const v2 sum = v2_add(v2_add(v2_add(s0, v2_add(s2, s2)), v2_add(s3, s3)), s4);
+    const v2 qp = v2_mul(v2_dup(h * (1.0 / 6.0)), sum);
+    k->F = (1.0 + v2_hi(qp)) * k->F + v2_lo(qp);
+    k->c = v2_hi(c);
     k->E = E * k->dec;
     k->a0 = a1;
     k->k0 = k1;
@@ -258,23 +306,55 @@ HOT void flush_tiny(kern *k)
     }
 }
 
+/* One step of h and its bookkeeping. */
+HOT void kstep(kern *k, const kconst *kc, double h, int fat)
+{
+    if (fat)
+        step_fatigue(k, kc, h);
+    else
+        step_plain(k, kc, h);
+    flush_tiny(k);
+    k->nsteps++;
+}
+
+/* Steps of a span of uniform steps of at most dt_max (the span itself if
+ * it fits, within rounding). */
+HOT double uniform_steps(const kconst *kc, double span)
+{
+    if (span <= kc->dt_max * (1.0 + 1e-12))
+        return 1.0;
+    return ceil(span / kc->dt_max);
+}
+
 /* Integrate to t (>= k->t). `fat` is a compile-time constant at each call
- * site, so each loop is specialised. */
+ * site, so each loop is specialised. The span is cut into n uniform steps
+ * once (no division per step); a step that x's time scale refuses hands the
+ * rest of the span to next_step, one refined step at a time, and the
+ * uniform steps resume from there. */
 HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
 {
     double now = k->t;
     while (t > now) {
+        const double n = uniform_steps(kc, t - now);
+        const double h = n == 1.0 ? t - now : (t - now) / n;
+        double j = 0.0;
+        for (; j < n; j += 1.0) {
+            const double km = fat ? k->Km : kc->Km;
+            if (fabs(k->E - k->c) * h > kc->kscale * (km + k->c))
+                break;
+            kstep(k, kc, h, fat);
+        }
+        if (j == n)
+            break;
+        if (j > 0.0)
+            now += j * h;
+        /* one refined step where x moves fast */
         int last;
-        double h = next_step(kc, t - now, fat ? k->Km : kc->Km, k->E, k->c, &last);
-        if (fat)
-            step_fatigue(k, kc, h);
-        else
-            step_plain(k, kc, h);
-        flush_tiny(k);
-        k->nsteps++;
+        double hr = next_step(kc, t - now, fat ? k->Km : kc->Km, k->E, k->c, &last);
+        kstep(k, kc, hr, fat);
         if (last)
             break;
-        now += h;
+        now += hr;
     }
     if (t > k->t)
         k->t = t;
