@@ -12,6 +12,7 @@ option(FES_BUILD_TESTS "build the unit and CLI tests" ON)
 option(FES_BUILD_CLI "build the fes command" ON)
 option(FES_WERROR "treat warnings as errors" OFF)
 option(FES_OPENMP "evaluate PSO swarms in parallel with OpenMP" ON)
+option(FES_STATIC_CLI "link the fes command statically (docs/benchmarks.md: start-up)" ON)
 set(FES_SANITIZE "" CACHE STRING "sanitizers, e.g. address,undefined")
 option(FES_FUZZ "build the libFuzzer harnesses in fuzz/ (clang; see make fuzz)" OFF)
 
@@ -68,7 +69,27 @@ if(FES_BUILD_CLI)
   target_compile_definitions(fes_cli PRIVATE
     FES_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     FES_INSTALLED_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/fes/data")
-  target_link_libraries(fes_cli PRIVATE fes)
+  # Loading and relocating libgsl, libgomp, libjansson and libc took more
+  # time than all the work of a short run: a static command starts as fast
+  # as an empty process. Not under sanitizers, and not for valgrind, which
+  # cannot see the heap of a static binary (`make valgrind` builds with
+  # -DFES_STATIC_CLI=OFF).
+  find_library(FES_GSL_A libgsl.a)
+  find_library(FES_JANSSON_A libjansson.a)
+  if(FES_STATIC_CLI AND NOT FES_SANITIZE AND NOT FES_FUZZ AND FES_GSL_A AND FES_JANSSON_A)
+    add_dependencies(fes_cli fes)
+    target_include_directories(fes_cli PRIVATE ${PROJECT_SOURCE_DIR}/include ${GSL_INCLUDE_DIRS}
+                                               ${JANSSON_INCLUDE_DIRS})
+    target_link_options(fes_cli PRIVATE -static)
+    target_link_libraries(fes_cli PRIVATE $<TARGET_FILE:fes> ${JANSSON_STATIC_LDFLAGS}
+                                          ${GSL_STATIC_LDFLAGS})
+    if(OpenMP_C_FOUND)
+      target_compile_options(fes_cli PRIVATE ${OpenMP_C_FLAGS})
+      target_link_options(fes_cli PRIVATE ${OpenMP_C_FLAGS})
+    endif()
+  else()
+    target_link_libraries(fes_cli PRIVATE fes)
+  endif()
   install(TARGETS fes_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 

@@ -40,9 +40,12 @@ asan: deps
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir build-asan --output-on-failure -j $(JOBS)
 
 # Unit and CLI tests under valgrind memcheck (no leak, no invalid access);
-# scripts/valgrind.sh says how.
-valgrind: build
-	bash scripts/valgrind.sh $(BUILD)
+# scripts/valgrind.sh says how. Its own build: memcheck cannot follow the
+# heap of the static fes command that the default build links.
+valgrind: deps
+	cmake -S . -B build-valgrind -DCMAKE_BUILD_TYPE=Release -DFES_STATIC_CLI=OFF $(CMAKE_FLAGS)
+	cmake --build build-valgrind -j $(JOBS)
+	bash scripts/valgrind.sh build-valgrind
 
 # libFuzzer (clang, ASan + UBSan) on the SPEC, CSV and JSON readers, each
 # target for FUZZ_SECONDS; see docs/fuzzing.md.
@@ -50,4 +53,4 @@ fuzz: deps
 	FUZZ_SECONDS=$(FUZZ_SECONDS) JOBS=$(JOBS) CMAKE_FLAGS="$(CMAKE_FLAGS)" bash scripts/fuzz.sh
 
 clean:
-	rm -rf $(BUILD) build-asan build-fuzz
+	rm -rf $(BUILD) build-asan build-fuzz build-valgrind
