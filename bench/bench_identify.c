@@ -4,7 +4,8 @@
  * paper's budget (10 runs x 10 particles x 100 iterations = 10,000
  * simulations, the paper's PSO, no LM) and of the default method (the same
  * budget with the constriction PSO, then LM on each run), the G reached,
- * and the parameters' errors against the truth.
+ * and the parameters' errors against the truth. Times are the best of 5
+ * (bench_util.h says why).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -39,9 +40,16 @@ static void run(const char *label, fes_ident *id, const fes_fit_options *o, cons
         if (e > worst)
             worst = e;
     }
-    printf("identify %-8s: %.3f s (median of 5), %zu evaluations, best G %.6g N^2, runs' G "
-           "mean %.4g sd %.3g, worst parameter error vs truth %.2f%%\n",
-           label, bench_median(times, 5), r.evals, r.G, r.G_mean, r.G_sd, 100 * worst);
+    double best = bench_best(times, 5);
+    printf("identify %-8s: %.3f s (best of 5; median %.3f), %zu runs, %zu evaluations, best G "
+           "%.6g N^2, runs' G mean %.4g sd %.3g, worst parameter error vs truth %.2f%%\n",
+           label, best, bench_median(times, 5), r.nruns, r.evals, r.G, r.G_mean, r.G_sd,
+           100 * worst);
+    char name[64];
+    snprintf(name, sizeof name, "identify_%s_time", label);
+    bench_figure(name, best, "s");
+    snprintf(name, sizeof name, "identify_%s_G", label);
+    bench_figure(name, r.G, "N^2");
     fes_fit_result_release(&r);
 }
 

@@ -12,6 +12,7 @@
 #include <stddef.h>
 
 #include "fes/identify.h"
+#include "fes/sim.h"
 #include "fes_internal.h"
 
 typedef struct record {
@@ -77,6 +78,13 @@ static inline void x_to_s(const space *sp, const double *x, double *s)
     for (size_t k = 0; k < sp->n; k++)
         s[k] = sp->is_log[k] ? log(x[k]) : x[k];
 }
+
+/* fes_ident_cost's G at x, but once G is sure to exceed limit_g [N^2] the
+ * simulation stops and *f_out is some value above limit_g (never below
+ * it). PSO compares a particle's value with its own best only, so a
+ * limit at that best changes nothing in the run and skips the rest of
+ * most simulations. */
+int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, double *f_out);
 
 /* Polish x (in place) by LM; returns the iterations done. *G is updated
  * only if LM found a lower objective. *oom is set when GSL could not

@@ -337,3 +337,27 @@ int fes_ident_cost(const double *x, void *ctx, double *f_out)
     *f_out = sse / (double)id->n_samples;
     return 0;
 }
+
+int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, double *f_out)
+{
+    const fes_ident *id = ws->id;
+    if (!(limit_g < FES_INF))
+        return fes_ident_cost(x, ws, f_out);
+    fes_params p;
+    double off;
+    fes_ident_params(id, x, &p, &off);
+    /* Above this sum, sse / N > limit_g whatever the rounding of the division. */
+    const double limit = limit_g * (double)id->n_samples * (1.0 + 1e-9);
+    double sse = 0.0;
+    ws->evals++;
+    for (size_t r = 0; r < id->nrec && !(sse > limit); r++) {
+        const record *rec = &id->rec[r];
+        if (fes_sim_sse_sorted(&p, rec->tr, id->dt_ms, rec->t_ms, rec->n, rec->force_n, off, limit,
+                               &sse) < 0) {
+            *f_out = FES_NAN;
+            return 0;
+        }
+    }
+    *f_out = sse / (double)id->n_samples;
+    return 0;
+}

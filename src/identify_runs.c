@@ -6,6 +6,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #ifdef FES_HAVE_OPENMP
@@ -17,18 +18,54 @@
 #include "fes_internal.h"
 #include "identify_internal.h"
 
-/* PSO cost: s -> x -> G. */
+/* PSO cost: s -> x -> G. The swarm evaluates its particles one after the
+ * other, in index order, once per iteration (fes_pso with one thread), so
+ * the k-th call of a run is particle k mod n, whose position lies at
+ * base + (k mod n) dim. The context keeps each particle's best value as
+ * fes_pso does (a strictly lower value replaces) and bounds the
+ * evaluation there (fes_ident_cost_bounded): the run is the same, bit for
+ * bit, for a fraction of the simulation. Should a call not be where that
+ * order puts it, the bound is dropped for the rest of the run. */
 typedef struct pso_ctx {
     fes_ident_ws *ws;
     const space *sp;
+    size_t swarm, dim;
+    double *best;      /* [swarm] each particle's best value so far */
+    const double *base; /* position of particle 0 */
+    size_t calls;
+    int bounded;
 } pso_ctx;
+
+static void pso_ctx_reset(pso_ctx *c)
+{
+    for (size_t i = 0; i < c->swarm; i++)
+        c->best[i] = FES_INF;
+    c->base = NULL;
+    c->calls = 0;
+    c->bounded = 1;
+}
 
 static int pso_cost(const double *s, void *vctx, double *f)
 {
     pso_ctx *c = vctx;
     double x[FES_IP_COUNT];
     s_to_x(c->sp, c->ws->id, s, x);
-    return fes_ident_cost(x, c->ws, f);
+    const size_t i = c->calls++ % c->swarm;
+    if (c->bounded) {
+        if (!c->base)
+            c->base = s;
+        /* addresses, not pointer arithmetic: c->base + i dim might not
+         * point into the swarm if the order were other */
+        if ((uintptr_t)s != (uintptr_t)c->base + i * c->dim * sizeof *s)
+            c->bounded = 0;
+    }
+    if (!c->bounded)
+        return fes_ident_cost(x, c->ws, f);
+    int rc = fes_ident_cost_bounded(x, c->ws, c->best[i], f);
+    double v = isfinite(*f) ? *f : FES_INF;
+    if (v < c->best[i])
+        c->best[i] = v;
+    return rc;
 }
 
 size_t fes_ident_team_size(size_t requested)
@@ -55,6 +92,7 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
                    size_t r, fes_fit_run *run)
 {
     fes_pso_reset(w->pso, o->seed + r);
+    pso_ctx_reset(&w->ctx);
     int rc = fes_pso_run(w->pso);
     if (rc < 0)
         return rc;
@@ -104,6 +142,12 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
         }
         wk[t].ctx.ws = wk[t].ws;
         wk[t].ctx.sp = &sp;
+        wk[t].ctx.swarm = o->swarm;
+        wk[t].ctx.dim = p;
+        if (!(wk[t].ctx.best = fes_calloc(o->swarm, sizeof *wk[t].ctx.best))) {
+            rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+            goto out;
+        }
         if ((rc = fes_pso_set(wk[t].pso, pso_cost, &wk[t].ctx, sp.lo, sp.hi, &po)) < 0) {
             fes_error_set(err, rc, NULL, 0, "invalid PSO settings");
             goto out;
@@ -140,6 +184,7 @@ out:
         for (size_t t = 0; t < nth; t++) {
             fes_ident_ws_free(wk[t].ws);
             fes_pso_free(wk[t].pso);
+            fes_free(wk[t].ctx.best);
         }
     fes_free(wk);
     return rc;

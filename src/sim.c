@@ -588,6 +588,53 @@ int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_
     return FES_OK;
 }
 
+/* Squared residuals of the force (plus offset) against data, summed into
+ * *sse in sample order, until the sum exceeds limit. */
+HOT int sse_loop(kern *k, const kconst *kc, const fes_train *tr, const fes_params *p,
+                 const double *t_ms, size_t n, const double *data, double offset, double limit,
+                 double *sse, int fat)
+{
+    size_t next = 0;
+    double acc = *sse;
+    for (size_t i = 0; i < n; i++) {
+        double t = t_ms[i], f = 0.0;
+        if (t >= 0) {
+            play_to(k, kc, tr, p, &next, t, fat);
+            f = k->F;
+        }
+        const double d = (f + offset) - data[i];
+        acc += d * d;
+        if (acc > limit) {
+            *sse = acc;
+            return 1;
+        }
+    }
+    *sse = acc;
+    return 0;
+}
+
+int fes_sim_sse_sorted(const fes_params *p, const fes_train *tr, double dt_max_ms,
+                       const double *t_ms, size_t n, const double *data, double offset,
+                       double limit, double *sse)
+{
+    fes_sim s;
+    int rc = fes_sim_init(&s, p, dt_max_ms, NULL);
+    if (rc < 0)
+        return rc;
+    if ((rc = fes_sim_check_train(p, tr, NULL)) < 0)
+        return rc;
+    kconst kc;
+    kern k;
+    kconst_load(&kc, &s);
+    kern_load(&k, &s);
+    int stopped = p->has_fatigue
+                      ? sse_loop(&k, &kc, tr, p, t_ms, n, data, offset, limit, sse, 1)
+                      : sse_loop(&k, &kc, tr, p, t_ms, n, data, offset, limit, sse, 0);
+    if (!stopped && !kern_finite(&k, kc.itc))
+        return FES_FAIL(FES_ERANGE);
+    return FES_OK;
+}
+
 int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, const double *t_ms,
                  size_t n, double *force_n, double *cn, fes_error *err)
 {

@@ -344,6 +344,45 @@ static void eval_and_run_agree_bit_for_bit(void **state)
     }
 }
 
+/* The bounded sum of squared residuals is the full sum when the limit is
+ * not reached, and stops above the limit, below the full sum, when it is:
+ * identification relies on both (a PSO particle's value is either exact or
+ * a bound above its best). */
+static void sse_matches_eval_and_stops_above_its_limit(void **state)
+{
+    (void)state;
+    fes_params p, q;
+    fes_params_preset("paper", &p);
+    fes_params_preset("ding2003", &q);
+    fes_train *tr = spec_train("cft80:1000,rest:500,cft30:1000,rest:500");
+    const size_t n = 3001;
+    for (size_t k = 0; k < n; k++)
+        tgrid[k] = (double)k - 5.0; /* a few times before 0 */
+    assert_int_equal(fes_sim_eval(&p, tr, 0, tgrid, n, fs, NULL, NULL), FES_OK);
+    assert_int_equal(fes_sim_eval(&q, tr, 0, tgrid, n, fr, NULL, NULL), FES_OK);
+    const double off = 1.5;
+    double full = 0.0;
+    for (size_t k = 0; k < n; k++) {
+        double d = (fs[k] + off) - fr[k];
+        full += d * d;
+    }
+    double sse = 0.0;
+    assert_int_equal(fes_sim_sse_sorted(&p, tr, 0, tgrid, n, fr, off, FES_INF, &sse), FES_OK);
+    assert_true(sse == full);
+    /* it adds to what *sse held */
+    sse = 2.0;
+    assert_int_equal(fes_sim_sse_sorted(&p, tr, 0, tgrid, n, fr, off, FES_INF, &sse), FES_OK);
+    assert_true(sse == 2.0 + full);
+    const double limit = 0.1 * full;
+    sse = 0.0;
+    assert_int_equal(fes_sim_sse_sorted(&p, tr, 0, tgrid, n, fr, off, limit, &sse), FES_OK);
+    assert_true(sse > limit && sse < full);
+    /* bad parameters are refused */
+    p.tau1_ms = -1.0;
+    assert_true(fes_sim_sse_sorted(&p, tr, 0, tgrid, n, fr, off, FES_INF, &sse) < 0);
+    fes_train_free(tr);
+}
+
 static void bad_calls_are_rejected(void **state)
 {
     (void)state;
@@ -424,6 +463,7 @@ int main(void)
         cmocka_unit_test(recruitment_current_scales_calcium),
         cmocka_unit_test(run_grid_includes_the_end),
         cmocka_unit_test(eval_and_run_agree_bit_for_bit),
+        cmocka_unit_test(sse_matches_eval_and_stops_above_its_limit),
         cmocka_unit_test(bad_calls_are_rejected),
         cmocka_unit_test(stepper_allocates_nothing),
     };

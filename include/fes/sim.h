@@ -143,6 +143,22 @@ FES_API int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max
                          const double *t_ms, size_t n, double *force_n, double *cn,
                          fes_error *err);
 
+/**
+ * fes_sim_sse_sorted - play tr on p from rest as fes_sim_eval does, but add
+ * the squared residuals ((F(t_k) + offset_n) - data[k])^2 [N^2] at the n
+ * times t_ms[] to *sse, in sample order, and stop as soon as *sse exceeds
+ * limit (*sse is then a partial sum, above limit and at most the full
+ * one). The objective of identification, with the early stop a minimizer
+ * can use when only values below its limit matter. The times must be
+ * non-decreasing and finite (not checked: the caller validated them once;
+ * out of order they give a meaningless sum, not an error). Does not
+ * allocate. Returns FES_OK, FES_EINVAL (bad p or dt, or a current without
+ * a recruitment curve) or FES_ERANGE (non-finite state), without a message.
+ */
+FES_API int fes_sim_sse_sorted(const fes_params *p, const fes_train *tr, double dt_max_ms,
+                               const double *t_ms, size_t n, const double *data,
+                               double offset_n, double limit, double *sse);
+
 /** fes_sample - one row of a simulation. */
 typedef struct fes_sample {
     double t_ms;    /* [ms] */
