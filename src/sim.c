@@ -565,8 +565,9 @@ HOT void eval_loop(kern *k, const kconst *kc, const fes_train *tr, const fes_par
     }
 }
 
-int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_ms,
-                        const double *t_ms, size_t n, double *force_n, double *cn, fes_error *err)
+/* A validated muscle at rest, as the hot loops' state and constants. */
+static int kstart(const fes_params *p, const fes_train *tr, double dt_max_ms, kconst *kc, kern *k,
+                  fes_error *err)
 {
     fes_sim s;
     int rc = fes_sim_init(&s, p, dt_max_ms, err);
@@ -574,10 +575,19 @@ int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_
         return rc;
     if ((rc = fes_sim_check_train(p, tr, err)) < 0)
         return rc;
+    kconst_load(kc, &s);
+    kern_load(k, &s);
+    return FES_OK;
+}
+
+int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_ms,
+                        const double *t_ms, size_t n, double *force_n, double *cn, fes_error *err)
+{
     kconst kc;
     kern k;
-    kconst_load(&kc, &s);
-    kern_load(&k, &s);
+    int rc = kstart(p, tr, dt_max_ms, &kc, &k, err);
+    if (rc < 0)
+        return rc;
     if (p->has_fatigue)
         eval_loop(&k, &kc, tr, p, t_ms, n, force_n, cn, 1);
     else
@@ -617,16 +627,11 @@ int fes_sim_sse_sorted(const fes_params *p, const fes_train *tr, double dt_max_m
                        const double *t_ms, size_t n, const double *data, double offset,
                        double limit, double *sse)
 {
-    fes_sim s;
-    int rc = fes_sim_init(&s, p, dt_max_ms, NULL);
-    if (rc < 0)
-        return rc;
-    if ((rc = fes_sim_check_train(p, tr, NULL)) < 0)
-        return rc;
     kconst kc;
     kern k;
-    kconst_load(&kc, &s);
-    kern_load(&k, &s);
+    int rc = kstart(p, tr, dt_max_ms, &kc, &k, NULL);
+    if (rc < 0)
+        return rc;
     int stopped = p->has_fatigue
                       ? sse_loop(&k, &kc, tr, p, t_ms, n, data, offset, limit, sse, 1)
                       : sse_loop(&k, &kc, tr, p, t_ms, n, data, offset, limit, sse, 0);
