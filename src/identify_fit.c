@@ -30,6 +30,7 @@ void fes_fit_options_init(fes_fit_options *o)
     o->lm_max_iter = 200;
     o->n_threads = 0;
     o->fresh_ms = FES_FIT_FRESH_MS_DEFAULT;
+    o->agree = FES_FIT_AGREE_DEFAULT;
 }
 
 void fes_fit_options_paper(fes_fit_options *o)
@@ -38,7 +39,10 @@ void fes_fit_options_paper(fes_fit_options *o)
     o->variant = FES_PSO_PAPER;
     o->refine_lm = 0;
     o->space = FES_FIT_SPACE_LINEAR;
+    o->agree = 0;
 }
+
+const char *fes_fit_stop_name(int stop) { return stop == FES_FIT_STOP_AGREE ? "agree" : "all"; }
 
 void fes_fit_result_release(fes_fit_result *res)
 {
@@ -128,18 +132,20 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
     size_t *lead = NULL, *todo = NULL, ntodo = 0;
     if (rc < 0)
         goto out;
-    res->nruns = o->runs;
+    const size_t nruns = r1.nruns; /* stage 1 may have stopped early */
+    res->nruns = nruns;
+    res->stop = r1.stop;
     res->nfree = p;
     res->n_samples = id->n_samples;
-    res->runs = fes_calloc(o->runs, sizeof *res->runs);
-    lead = fes_calloc(o->runs, sizeof *lead);
-    todo = fes_calloc(o->runs, sizeof *todo);
+    res->runs = fes_calloc(nruns, sizeof *res->runs);
+    lead = fes_calloc(nruns, sizeof *lead);
+    todo = fes_calloc(nruns, sizeof *todo);
     if (!res->runs || !lead || !todo) {
         rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
         goto out;
     }
     /* Stage 2 starts: stage 1's values, the model's fatigue values. */
-    for (size_t r = 0; r < o->runs; r++) {
+    for (size_t r = 0; r < nruns; r++) {
         fes_fit_run *run = &res->runs[r];
         size_t j = 0;
         for (size_t k = 0; k < p; k++) {
@@ -211,7 +217,7 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
         rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
         goto out;
     }
-    for (size_t r = 0; r < o->runs; r++)
+    for (size_t r = 0; r < nruns; r++)
         if (lead[r] != r) {
             const fes_fit_run *l = &res->runs[lead[r]];
             memcpy(res->runs[r].x, l->x, sizeof l->x);

@@ -86,14 +86,28 @@ typedef struct worker {
     pso_ctx ctx;
 } worker;
 
+/* Run r lies beyond where the runs stopped (*stop_m is 0 until then). */
+static int dropped(const size_t *stop_m, size_t r)
+{
+    size_t m;
+#ifdef FES_HAVE_OPENMP
+#pragma omp atomic read
+#endif
+    m = *stop_m;
+    return m != 0 && r >= m;
+}
+
 /* One independent run r: PSO with seed + r, then LM. Returns < 0 if the
  * objective aborted, FES_ENOMEM if LM could not allocate. */
 static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fit_options *o,
-                   size_t r, fes_fit_run *run)
+                   size_t r, fes_fit_run *run, const size_t *stop_m)
 {
     fes_pso_reset(w->pso, o->seed + r);
     pso_ctx_reset(&w->ctx);
-    int rc = fes_pso_run(w->pso);
+    int rc;
+    while ((rc = fes_pso_iterate(w->pso)) == FES_CONTINUE)
+        if (dropped(stop_m, r))
+            return FES_OK; /* its result will not be read */
     if (rc < 0)
         return rc;
     double s[FES_IP_COUNT], g;
@@ -109,6 +123,34 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
     return oom ? FES_FAIL(FES_ENOMEM) : FES_OK;
 }
 
+/* Two runs end on the same point: G within 1e-9 relative, every free
+ * value within 1e-6 of its bounds' width. */
+static int same_point(const fes_ident *id, const fes_fit_run *a, const fes_fit_run *b)
+{
+    if (!(fabs(a->G - b->G) <= 1e-9 * fabs(b->G)))
+        return 0;
+    for (size_t k = 0; k < id->nfree; k++)
+        if (!(fabs(a->x[k] - b->x[k]) <= 1e-6 * (id->ub[k] - id->lb[k])))
+            return 0;
+    return 1;
+}
+
+/* Among runs 0 .. m-1, at least `agree` end on the best of them. */
+static int runs_agree(const fes_ident *id, const fes_fit_run *runs, size_t m, size_t agree)
+{
+    size_t best = 0;
+    for (size_t r = 1; r < m; r++)
+        if (runs[r].G < runs[best].G)
+            best = r;
+    if (!isfinite(runs[best].G))
+        return 0;
+    size_t n = 0;
+    for (size_t r = 0; r < m; r++)
+        if (same_point(id, &runs[r], &runs[best]))
+            n++;
+    return n >= agree;
+}
+
 int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
                         fes_error *err)
 {
@@ -122,6 +164,7 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
     space sp;
     space_init(&sp, id, o->space);
     int rc = FES_OK;
+    int *failed = NULL; /* per run: 0 not done, -1 done, 1 objective failed, 2 no memory */
     worker *wk = fes_calloc(nth, sizeof *wk);
     res->runs = fes_calloc(o->runs, sizeof *res->runs);
     if (!wk || !res->runs) {
@@ -153,28 +196,67 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
             goto out;
         }
     }
-    res->nruns = o->runs;
     res->nfree = p;
     res->n_samples = id->n_samples;
-    int failed = 0;
+    /* Runs start in index order and finish in any; the stop test looks at
+     * the completed prefix 0 .. m-1 only, so where it stops and what it
+     * keeps do not depend on the number of threads. */
+    const size_t agree = o->refine_lm ? o->agree : 0;
+    size_t next = 0, prefix = 0, stop_m = 0;
+    if (!(failed = fes_calloc(o->runs, sizeof *failed))) {
+        rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        goto out;
+    }
 #ifdef FES_HAVE_OPENMP
-#pragma omp parallel for num_threads((int)nth) schedule(dynamic, 1) reduction(| : failed)
+#pragma omp parallel num_threads((int)nth)
 #endif
-    for (size_t r = 0; r < o->runs; r++) {
+    {
 #ifdef FES_HAVE_OPENMP
         worker *w = &wk[omp_get_thread_num()];
 #else
         worker *w = &wk[0];
 #endif
-        int orc = one_run(w, id, &sp, o, r, &res->runs[r]);
-        if (orc < 0)
-            failed |= orc == FES_ENOMEM ? 2 : 1;
+        for (;;) {
+            size_t r = 0;
+            int go;
+#ifdef FES_HAVE_OPENMP
+#pragma omp critical(fes_fit_runs)
+#endif
+            {
+                go = next < o->runs && stop_m == 0;
+                if (go)
+                    r = next++;
+            }
+            if (!go)
+                break;
+            int orc = one_run(w, id, &sp, o, r, &res->runs[r], &stop_m);
+#ifdef FES_HAVE_OPENMP
+#pragma omp critical(fes_fit_runs)
+#endif
+            {
+                failed[r] = orc < 0 ? (orc == FES_ENOMEM ? 2 : 1) : -1;
+                while (prefix < o->runs && failed[prefix] != 0) {
+                    prefix++;
+                    if (stop_m == 0 && agree > 0 && runs_agree(id, res->runs, prefix, agree)) {
+#ifdef FES_HAVE_OPENMP
+#pragma omp atomic write
+#endif
+                        stop_m = prefix;
+                    }
+                }
+            }
+        }
     }
-    if (failed & 2) {
+    res->nruns = stop_m ? stop_m : o->runs;
+    res->stop = stop_m ? FES_FIT_STOP_AGREE : FES_FIT_STOP_ALL;
+    int fail = 0;
+    for (size_t r = 0; r < res->nruns; r++)
+        fail |= failed[r] > 0 ? failed[r] : 0;
+    if (fail & 2) {
         rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
         goto out;
     }
-    if (failed) {
+    if (fail) {
         rc = fes_error_set(err, FES_FAIL(FES_EBADFUNC), NULL, 0, "the objective failed");
         goto out;
     }
@@ -187,5 +269,6 @@ out:
             fes_free(wk[t].ctx.best);
         }
     fes_free(wk);
+    fes_free(failed);
     return rc;
 }

@@ -164,7 +164,7 @@ int fes_ident_finish(fes_ident *id, const fes_fit_options *o, fes_fit_result *re
     const size_t p = id->nfree;
     size_t best = 0;
     res->evals = 0;
-    for (size_t r = 0; r < o->runs; r++) {
+    for (size_t r = 0; r < res->nruns; r++) {
         res->evals += res->runs[r].evals;
         if (res->runs[r].G < res->runs[best].G || !isfinite(res->runs[best].G))
             best = r;
@@ -177,14 +177,14 @@ int fes_ident_finish(fes_ident *id, const fes_fit_options *o, fes_fit_result *re
     res->G = res->runs[best].G;
     fes_ident_params(id, res->x, &res->params, &res->offset_n);
     /* statistics over the runs */
-    double *col = fes_malloc(o->runs * sizeof *col);
+    double *col = fes_malloc(res->nruns * sizeof *col);
     if (!col)
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
     for (size_t i = 0; i <= p; i++) {
-        for (size_t r = 0; r < o->runs; r++)
+        for (size_t r = 0; r < res->nruns; r++)
             col[r] = i < p ? res->runs[r].x[i] : res->runs[r].G;
-        double m = gsl_stats_mean(col, 1, o->runs);
-        double sd = o->runs > 1 ? gsl_stats_sd(col, 1, o->runs) : FES_NAN;
+        double m = gsl_stats_mean(col, 1, res->nruns);
+        double sd = res->nruns > 1 ? gsl_stats_sd(col, 1, res->nruns) : FES_NAN;
         if (i < p) {
             res->mean[i] = m;
             res->sd[i] = sd;

@@ -360,6 +360,59 @@ static void same_seed_same_bits_any_thread_count(void **state)
     fes_train_free(tr);
 }
 
+/* With LM, the runs stop at the first prefix in which `agree` runs reach
+ * its best point, whatever the number of threads, and the runs kept are
+ * those a fit without the stop runs first; the paper's method (no LM)
+ * always runs them all. */
+static void runs_stop_once_they_agree(void **state)
+{
+    (void)state;
+    fes_params truth;
+    fes_params_preset("paper", &truth);
+    fes_train *tr = train_of("cft50:600,rest:300");
+    size_t n = synth(&truth, tr, 2.0, 4, 0.0);
+    fes_ident *id = problem(tr, n);
+    fes_fit_options o;
+    fes_fit_options_init(&o);
+    assert_int_equal(o.agree, FES_FIT_AGREE_DEFAULT);
+    o.runs = 5;
+    o.iters = 40;
+    fes_fit_result a, b, all;
+    o.n_threads = 1;
+    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
+    o.n_threads = 2;
+    assert_int_equal(fes_fit(id, &o, &b, NULL), FES_OK);
+    assert_int_equal(a.stop, FES_FIT_STOP_AGREE);
+    assert_string_equal(fes_fit_stop_name(a.stop), "agree");
+    assert_true(a.nruns >= o.agree && a.nruns < o.runs);
+    assert_int_equal(a.nruns, b.nruns);
+    assert_memory_equal(a.x, b.x, sizeof a.x);
+    assert_memory_equal(&a.G, &b.G, sizeof a.G);
+    o.agree = 0;
+    assert_int_equal(fes_fit(id, &o, &all, NULL), FES_OK);
+    assert_int_equal(all.stop, FES_FIT_STOP_ALL);
+    assert_string_equal(fes_fit_stop_name(all.stop), "all");
+    assert_int_equal(all.nruns, o.runs);
+    for (size_t r = 0; r < a.nruns; r++)
+        assert_memory_equal(&a.runs[r].G, &all.runs[r].G, sizeof a.G);
+    fes_fit_result_release(&a);
+    fes_fit_result_release(&b);
+    fes_fit_result_release(&all);
+    /* the paper's method: every run, even when asked to stop */
+    fes_fit_options_paper(&o);
+    assert_int_equal(o.agree, 0);
+    o.agree = 2;
+    o.runs = 3;
+    o.iters = 20;
+    o.n_threads = 1;
+    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
+    assert_int_equal(a.nruns, 3);
+    assert_int_equal(a.stop, FES_FIT_STOP_ALL);
+    fes_fit_result_release(&a);
+    fes_ident_free(id);
+    fes_train_free(tr);
+}
+
 static void bad_problems_are_rejected(void **state)
 {
     (void)state;
@@ -431,6 +484,7 @@ int main(void)
         cmocka_unit_test(a_parameter_on_a_bound_is_flagged),
         cmocka_unit_test(paper_method_reports_runs_honestly),
         cmocka_unit_test(same_seed_same_bits_any_thread_count),
+        cmocka_unit_test(runs_stop_once_they_agree),
         cmocka_unit_test(bad_problems_are_rejected),
         cmocka_unit_test(scores),
     };

@@ -210,7 +210,17 @@ typedef struct fes_fit_options {
     double fresh_ms;         /* [ms] the fresh window of a staged fatigue fit (see
                                 fes_fit); finite, >= 0; 0 = one stage. Default
                                 FES_FIT_FRESH_MS_DEFAULT */
+    size_t agree;            /* with LM: stop once this many runs agree on the best
+                                point (runs is then an upper bound; see fes_fit);
+                                0 = always all runs. Default FES_FIT_AGREE_DEFAULT;
+                                0 for the paper's method */
 } fes_fit_options;
+
+/** Default fes_fit_options.agree: two independent PSO + LM runs that end
+ *  on the same point (G within 1e-9 relative, every free value within
+ *  1e-6 of its bounds' width) have found the optimum the remaining runs
+ *  would confirm. */
+#define FES_FIT_AGREE_DEFAULT 2
 
 /** Default fresh window of a staged fatigue fit [ms]: the first second of
  *  stimulation and the second after it, in which Ding 2003's typical rates
@@ -261,10 +271,28 @@ typedef struct fes_fit_result {
     double G_sd;                 /* [N^2] sample sd of the runs' G */
     size_t evals;                /* objective evaluations in all */
     int staged;                  /* 1 if this was a staged fatigue fit */
+    int stop;                    /* FES_FIT_STOP_*: why no more runs ran */
 } fes_fit_result;
+
+/** Why a fit ran the runs it ran (fes_fit_result.stop). */
+enum {
+    FES_FIT_STOP_ALL = 0,  /* every run asked for ran */
+    FES_FIT_STOP_AGREE = 1 /* the first nruns runs held `agree` runs on the best point */
+};
+
+/** fes_fit_stop_name - "all" or "agree". */
+FES_API const char *fes_fit_stop_name(int stop);
 
 /**
  * fes_fit - identify the free parameters of id (see the file comment).
+ *
+ * Runs and their early stop: runs r = 0, 1, ... start in order (two at a
+ * time on two threads). With LM and o->agree > 0, the fit ends at the
+ * first count m of runs such that, among runs 0 .. m-1, o->agree runs reach
+ * the best of them (G within 1e-9 relative, every free value within 1e-6
+ * of its bounds' width): res->nruns = m, res->stop = FES_FIT_STOP_AGREE,
+ * and runs started beyond m are dropped, so the result does not depend on
+ * the number of threads. Without LM (the paper's method) every run runs.
  *
  * A staged fatigue fit: when fatigue quantities (alpha_A, alpha_tau1,
  * alpha_Km, tau_fat) are free beside others, LM is on and o->fresh_ms > 0,
