@@ -331,14 +331,20 @@ static void paper_method_reports_runs_honestly(void **state)
     fes_train_free(tr);
 }
 
+/* A noisy synthetic CFT50 recording of a preset, as a problem. */
+static fes_ident *preset_problem(const char *preset, double sigma, unsigned seed, fes_train **tr)
+{
+    fes_params truth;
+    fes_params_preset(preset, &truth);
+    *tr = train_of("cft50:600,rest:300");
+    return problem(*tr, synth(&truth, *tr, sigma, seed, 0.0));
+}
+
 static void same_seed_same_bits_any_thread_count(void **state)
 {
     (void)state;
-    fes_params truth;
-    fes_params_preset("ding2003", &truth);
-    fes_train *tr = train_of("cft50:600,rest:300");
-    size_t n = synth(&truth, tr, 3.0, 9, 0.0);
-    fes_ident *id = problem(tr, n);
+    fes_train *tr;
+    fes_ident *id = preset_problem("ding2003", 3.0, 9, &tr);
     fes_fit_options o;
     fes_fit_options_init(&o);
     o.runs = 2;
@@ -367,11 +373,8 @@ static void same_seed_same_bits_any_thread_count(void **state)
 static void runs_stop_once_they_agree(void **state)
 {
     (void)state;
-    fes_params truth;
-    fes_params_preset("paper", &truth);
-    fes_train *tr = train_of("cft50:600,rest:300");
-    size_t n = synth(&truth, tr, 2.0, 4, 0.0);
-    fes_ident *id = problem(tr, n);
+    fes_train *tr;
+    fes_ident *id = preset_problem("paper", 2.0, 4, &tr);
     fes_fit_options o;
     fes_fit_options_init(&o);
     assert_int_equal(o.agree, FES_FIT_AGREE_DEFAULT);
