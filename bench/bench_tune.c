@@ -3,7 +3,7 @@
  * of 10 particles x 100 iterations (1000 evaluations) over the three 1 s
  * scenarios 80, 120 and 150 N at T = 20 ms, for the paper's literal loop
  * (--alpha-max 1e9 --anti-windup none --derivative error) and for the
- * default limits; wall time (median of 5), the MSE reached beside Table 1's
+ * default limits; wall time (best of 5), the MSE reached beside Table 1's
  * and the classical baseline's; and the time of one closed-loop 1 s
  * simulation.
  *
@@ -36,9 +36,11 @@ static void bench_closed_loop(const fes_params *p)
     }
     fes_control_metrics m;
     fes_control_get_metrics(c, &m);
-    printf("control 1 s closed loop (120 N, T 20 ms, 50 pulses, 1001 samples): %.1f us "
-           "(mse %.3f N^2)\n",
-           bench_median(batch, 15) * 1e6, m.mse);
+    double best = bench_best(batch, 15);
+    printf("control 1 s closed loop (120 N, T 20 ms, 50 pulses, 1001 samples): %.1f us (best "
+           "of 15; median %.1f) (mse %.3f N^2)\n",
+           best * 1e6, bench_median(batch, 15) * 1e6, m.mse);
+    bench_figure("control_1s_loop_time", best * 1e6, "us");
     fes_control_free(c);
     fes_ref_free(ref);
 }
@@ -75,12 +77,16 @@ static void bench_budget(const fes_params *p, fes_ref *const *refs, int paper, s
         fes_tune_eval(t, &simc, &ss, NULL);
         fes_tune_eval(t, &zn, &sz, NULL);
     }
-    printf("tune %-7s loop, %zu thread%s: 10 x 100 on 80/120/150 N: %.3f s (median of %d), "
+    double best = bench_best(times, REPEAT);
+    printf("tune %-7s loop, %zu thread%s: 10 x 100 on 80/120/150 N: %.3f s (best of %d), "
            "%zu evaluations; mean MSE %.3f N^2 (Kp %.5f Ki %.6f Kd %.5f) vs Table 1 %.3f, "
            "SIMC %.3f, Ziegler-Nichols %.3f\n",
            paper ? "paper" : "default", threads, threads == 1 ? "" : "s",
-           bench_median(times, REPEAT), REPEAT, r.evals, r.score.mse, r.best.Kp, r.best.Ki,
-           r.best.Kd, s1.mse, ss.mse, sz.mse);
+           best, REPEAT, r.evals, r.score.mse, r.best.Kp, r.best.Ki, r.best.Kd, s1.mse, ss.mse,
+           sz.mse);
+    char name[64];
+    snprintf(name, sizeof name, "tune_%s_threads%zu_time", paper ? "paper" : "default", threads);
+    bench_figure(name, best, "s");
     fes_tune_free(t);
 }
 
