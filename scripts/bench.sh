@@ -43,9 +43,13 @@ for b in "$build"/bench/bench_*; do
   "$b" | compare
 done
 
-if [[ ${FES_BENCH_LAB:-1} != 0 ]] && /usr/bin/env python3 -c 'import scipy' 2>/dev/null; then
+py=
+for p in python3 /usr/bin/python3; do
+  if "$p" -c 'import scipy' 2>/dev/null; then py=$p; break; fi
+done
+if [[ ${FES_BENCH_LAB:-1} != 0 && -n $py ]]; then
   echo "== lab_identify.py (scipy)"
-  /usr/bin/env python3 "$src/bench/lab_identify.py" --simulate | compare
+  "$py" "$src/bench/lab_identify.py" --simulate | compare
   awk -F'\t' '{ v[$1] = $2 }
     END {
       if (("lab_identify_time" in v) && ("cli_identify_default_time" in v))

@@ -334,6 +334,14 @@ HOT double uniform_steps(const kconst *kc, double span)
 HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
 {
     double now = k->t;
+    /* one sample per step (identification's 1 kHz data): a single step */
+    const double span = t - now;
+    if (span > 0 && span <= kc->dt_max &&
+        fabs(k->E - k->c) * span <= kc->kscale * ((fat ? k->Km : kc->Km) + k->c)) {
+        kstep(k, kc, span, fat);
+        k->t = t;
+        return;
+    }
     while (t > now) {
         const double n = uniform_steps(kc, t - now);
         const double h = n == 1.0 ? t - now : (t - now) / n;
