@@ -121,6 +121,18 @@ static void proto_inputs_replay_clean(void **state)
     replay("proto", fes_fuzz_proto);
 }
 
+static void sm2_inputs_replay_clean(void **state)
+{
+    (void)state;
+    replay("sm2", fes_fuzz_sm2);
+}
+
+static void sm4_inputs_replay_clean(void **state)
+{
+    (void)state;
+    replay("sm4", fes_fuzz_sm4);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -129,6 +141,8 @@ int main(void)
         cmocka_unit_test(json_inputs_replay_clean),
         cmocka_unit_test(ref_inputs_replay_clean),
         cmocka_unit_test(proto_inputs_replay_clean),
+        cmocka_unit_test(sm2_inputs_replay_clean),
+        cmocka_unit_test(sm4_inputs_replay_clean),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
