@@ -68,7 +68,9 @@ if(FES_BUILD_CLI)
   target_compile_definitions(fes_cli PRIVATE
     FES_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     FES_INSTALLED_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/fes/data")
-  target_link_libraries(fes_cli PRIVATE fes)
+  # fes plant's simulated stimulator runs on its own thread.
+  find_package(Threads REQUIRED)
+  target_link_libraries(fes_cli PRIVATE fes Threads::Threads)
   install(TARGETS fes_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 

@@ -30,12 +30,16 @@
 #include "fes_internal.h"
 #include "loop.h"
 #include "rt.h"
+#include "stimlink.h"
+
+enum { OPT_STIM_DEVICE = 0x501, OPT_STIM_LINK = 0x502, OPT_STIM_FAULT = 0x503 };
 
 static const char usage[] =
     "usage: fes plant --model MODEL (--listen ADDR:PORT|unix:PATH | --connect ADDR:PORT |\n"
     "                 --stdio) [--token-file F | --token T] [--rate HZ] [--speed N]\n"
     "                 [--noise SD] [--seed S] [--delay MS] [--loss P] [-o TRACE.csv]\n"
     "                 [--pulses PULSES.csv] [--json OUT.json] [more options below]\n"
+    "                 [--stim-device sm2|sm4 --stim-link PATH [--stim-fault KIND@MS]]\n"
     "\n"
     "The muscle model as a device for 'fes run' (or any controller speaking\n"
     "docs/protocol.md): after the controller's hello, config and start, it streams\n"
@@ -65,6 +69,19 @@ static const char usage[] =
     "                    status (on_time, late, dropped, zero, cancelled, duplicate,\n"
     "                    old): every command received\n"
     "  --json FILE       summary: counts, settings, how the session ended\n"
+    "  --stim-device P   be a simulated stimulator too: sm2 (ScienceMode 2, RehaStim 2)\n"
+    "                    or sm4 (ScienceMode 4 low level, RehaMove 3) on a pseudo-\n"
+    "                    terminal linked at --stim-link; the pulses it fires go into\n"
+    "                    the model (pulse commands over the link are then refused).\n"
+    "                    It speaks the device's side byte for byte: Init until\n"
+    "                    acknowledged, result codes, 0-130 mA and 20-500 us, its\n"
+    "                    watchdog of 1200 ms. Real time only (no --speed)\n"
+    "  --stim-link PATH  where the pseudo-terminal is linked (a symbolic link)\n"
+    "  --stim-fault K@MS at plant time MS: electrode, emergency, module (sm2: the\n"
+    "                    StimulationError -2, -1, -3, then no pulse; sm4 electrode:\n"
+    "                    the next Ll_Channel_Config answered 10), garble (a byte of\n"
+    "                    its next frame flipped), silent (no more answers), unplug\n"
+    "                    (the line goes away)\n"
     "%s"
     "\n"
     "example: fes plant --model paper --listen 127.0.0.1:5000 --token-file tok &\n"
@@ -97,6 +114,9 @@ typedef struct plant {
     double *q_t, *q_v;
     uint64_t *q_seq;
     size_t q_cap, q_head, q_n;
+    /* the simulated stimulator (NULL: pulses come over the link) */
+    stim_dev *stim;
+    size_t stim_k;
     /* outputs */
     FILE *trace, *plog;
     /* counts */
@@ -219,6 +239,9 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
     char why[FES_PROTO_LINE_MAX + 64];
     switch (m->kind) {
     case FES_PROTO_PULSE: {
+        if (pl->stim)
+            return proto_fault(pl, c, "pulse commands go to the simulated stimulator, not over "
+                                      "this link");
         fes_proto_error e;
         int o = fes_proto_order_check(&pl->order, m->u.pulse.k, m->u.pulse.t_ms, 0, &e);
         if (o < 0) {
@@ -286,6 +309,47 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
                  fes_proto_kind_name((int)m->kind));
         return proto_fault(pl, c, why);
     }
+}
+
+/* The pulses the simulated stimulator fired up to plant time t_ms, into
+ * the model at their own times (late ones now). */
+static int fire_stim(plant *pl, double t_ms)
+{
+    fes_stim_fired f[32];
+    size_t n;
+    while ((n = stim_dev_take(pl->stim, f, 32)) > 0)
+        for (size_t i = 0; i < n; i++) {
+            fes_proto_msg m;
+            memset(&m, 0, sizeof m);
+            m.kind = FES_PROTO_PULSE;
+            m.u.pulse.k = pl->stim_k++;
+            m.u.pulse.t_ms = f[i].t_ms;
+            m.u.pulse.current_ma = f[i].current_ma;
+            m.u.pulse.voltage_v = FES_NAN;
+            m.u.pulse.trigger = 1;
+            double now = fes_sim_time(&pl->sim);
+            double at = f[i].t_ms > now ? fmin(f[i].t_ms, t_ms) : now;
+            if (advance_to(pl, at) < 0)
+                return -1;
+            if (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim)) {
+                log_pulse(pl, &m, FES_NAN, FES_NAN, at - f[i].t_ms, "dropped");
+                pl->dropped++;
+                continue;
+            }
+            double i_ma = f[i].current_ma;
+            double scale = pl->p.has_recruitment
+                               ? (i_ma > 0 ? fes_recruit_lambda(&pl->p.recruitment, i_ma) : 0.0)
+                               : i_ma / pl->i_ident_ma;
+            if (!(scale >= 0))
+                scale = 0.0;
+            if (fes_sim_pulse(&pl->sim, scale) < 0)
+                return -1;
+            double late = at - f[i].t_ms;
+            log_pulse(pl, &m, at, scale, late, late > 0 ? "late" : "on_time");
+            pl->applied++;
+            pl->late += late > 0;
+        }
+    return 0;
 }
 
 /* Read and handle everything the controller sent so far. */
@@ -447,7 +511,7 @@ static int run_session(plant *pl, rt_link *l, rt_conn *c, int64_t t0)
         if (drain(pl, c, t) < 0)
             return -1;
         rt_link_refuse(l, pl->cmd);
-        if (fire_due(pl, t) < 0 || advance_to(pl, t) < 0)
+        if ((pl->stim && fire_stim(pl, t) < 0) || fire_due(pl, t) < 0 || advance_to(pl, t) < 0)
             return end_with(pl, FES_EXIT_STOPPED, "fault", "the model became non-finite at %.9g ms",
                             t);
         if (sample(pl, c, j, t) < 0)
@@ -491,6 +555,11 @@ int cmd_plant(int argc, char **argv)
                                              {"output", required_argument, NULL, 'o'},
                                              {"pulses", required_argument, NULL, 'p'},
                                              {"json", required_argument, NULL, 'j'},
+                                             {"stim-device", required_argument, NULL,
+                                              OPT_STIM_DEVICE},
+                                             {"stim-link", required_argument, NULL, OPT_STIM_LINK},
+                                             {"stim-fault", required_argument, NULL,
+                                              OPT_STIM_FAULT},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
@@ -513,8 +582,16 @@ int cmd_plant(int argc, char **argv)
     json_t *summary = NULL;
     int ch, rc = FES_EXIT_USAGE, taken;
     int64_t t0 = 0;
+    const char *stim_device = NULL, *stim_link = NULL, *stim_fault = NULL;
+    fes_stim_proto stim_proto = FES_STIM_SM2;
+    fes_stim_fault_kind fault = FES_STIM_FAULT_NONE;
+    double fault_ms = 0;
+    int speed_given = 0;
+    static stim_dev sdev;
+    memset(&sdev, 0, sizeof sdev);
     optind = 1;
     while ((ch = cli_getopt(&opts, argc, argv)) != -1) {
+        speed_given |= ch == 'x';
         if ((taken = rt_link_option(&l, cmd, ch, optarg)) != 0) {
             if (taken < 0)
                 goto cleanup;
@@ -537,6 +614,12 @@ int cmd_plant(int argc, char **argv)
         case 'o': out = optarg; break;
         case 'p': pulses = optarg; break;
         case 'j': json = optarg; break;
+        case OPT_STIM_DEVICE:
+            stim_device = optarg;
+            ok = stim_proto_parse(cmd, "--stim-device", optarg, &stim_proto);
+            break;
+        case OPT_STIM_LINK: stim_link = optarg; break;
+        case OPT_STIM_FAULT: stim_fault = optarg; break;
         case 'h': printf(usage, rt_link_help); return FES_EXIT_OK;
         default: goto cleanup;
         }
@@ -546,6 +629,40 @@ int cmd_plant(int argc, char **argv)
     if (!model) {
         cli_msg(cmd, "--model is required; see 'fes plant --help'");
         goto cleanup;
+    }
+    if ((stim_link || stim_fault) && !stim_device) {
+        cli_msg(cmd, "%s needs --stim-device", stim_link ? "--stim-link" : "--stim-fault");
+        goto cleanup;
+    }
+    if (stim_device && !stim_link) {
+        cli_msg(cmd, "--stim-device needs --stim-link PATH");
+        goto cleanup;
+    }
+    if (stim_device && speed_given) {
+        cli_msg(cmd, "--speed is refused with --stim-device: a stimulator's timings are wall time");
+        goto cleanup;
+    }
+    if (stim_fault) {
+        char word[32];
+        const char *at = strchr(stim_fault, '@');
+        size_t n = at ? (size_t)(at - stim_fault) : 0;
+        if (!at || n >= sizeof word) {
+            cli_msg(cmd, "--stim-fault: '%s' is not KIND@MS", stim_fault);
+            goto cleanup;
+        }
+        memcpy(word, stim_fault, n);
+        word[n] = '\0';
+        if (fes_stim_fault_parse(word, &fault) < 0 ||
+            (stim_proto == FES_STIM_SM4 &&
+             (fault == FES_STIM_FAULT_EMERGENCY || fault == FES_STIM_FAULT_MODULE))) {
+            cli_msg(cmd,
+                    "--stim-fault: '%s' is not a fault of %s (electrode%s, garble, silent, "
+                    "unplug)",
+                    word, stim_device, stim_proto == FES_STIM_SM2 ? ", emergency, module" : "");
+            goto cleanup;
+        }
+        if (cli_double_min(cmd, "--stim-fault", at + 1, 0, 1, "ms", &fault_ms) < 0)
+            goto cleanup;
     }
     if (pl.loss >= 1) {
         cli_msg(cmd, "--loss: %g must be below 1", pl.loss);
@@ -621,11 +738,28 @@ int cmd_plant(int argc, char **argv)
     if (pl.plog)
         fputs("k,t_ms,applied_ms,current_ma,voltage_v,trigger,scale,late_ms,status\n", pl.plog);
 
+    /* The simulated stimulator runs from now on: it repeats Init while
+     * nobody is connected. */
+    if (stim_device) {
+        if ((rc = stim_dev_start(&sdev, cmd, stim_proto, stim_link, fault, fault_ms)) != 0)
+            goto cleanup;
+        pl.stim = &sdev;
+        if (sdev.warn[0])
+            cli_msg(cmd, "warning: %s: %s (a pseudo-terminal has no parity)", stim_link,
+                    sdev.warn);
+    }
     /* Wait for a controller; a refused one changes nothing here. */
     if ((rc = rt_link_open(&l, cmd, FES_PROTO_PLANT, &c)) != 0 ||
         (rc = configure(&pl, &c, &t0)) != 0)
         goto cleanup;
+    if (pl.stim)
+        stim_dev_session_start(pl.stim, t0);
     run_session(&pl, &l, &c, t0);
+    if (pl.stim) {
+        /* The last pulses the device fired before the stop go in too. */
+        fire_stim(&pl, fes_sim_time(&pl.sim));
+        stim_dev_stop(pl.stim);
+    }
     rc = pl.code;
     if (rc == FES_EXIT_OK)
         cli_msg(cmd, "%s", pl.reason);
@@ -636,8 +770,21 @@ int cmd_plant(int argc, char **argv)
             "cancelled, %zu duplicate, %zu out of order; %zu connections refused",
             pl.sent, pl.lost, pl.applied, pl.late, pl.dropped, pl.cancelled, pl.dups, pl.olds,
             l.refused);
+    if (pl.stim)
+        cli_msg(cmd, "simulated stimulator: %llu pulses fired, %llu frames refused, %llu watchdog "
+                     "expiries",
+                (unsigned long long)sdev.fired, (unsigned long long)sdev.dev.refused,
+                (unsigned long long)sdev.dev.watchdog_expiries);
     if (json) {
         summary = summary_json(&pl, &l, model);
+        if (summary && pl.stim)
+            json_object_set_new(
+                summary, "stimulator",
+                json_pack("{s:s,s:s,s:s,s:f,s:I,s:I,s:I}", "protocol", stim_device, "link",
+                          stim_link, "fault", fes_stim_fault_name(fault), "fault_ms", fault_ms,
+                          "fired", (json_int_t)sdev.fired, "refused",
+                          (json_int_t)sdev.dev.refused, "watchdog_expiries",
+                          (json_int_t)sdev.dev.watchdog_expiries));
         if (!summary || fes_ofile_open(&of_json, json, &err) < 0 ||
             cli_json_put(&of_json, summary) < 0) {
             cli_msg(cmd, "cannot write the summary to '%s'", json);
@@ -652,6 +799,7 @@ int cmd_plant(int argc, char **argv)
         rc = FES_EXIT_FAIL;
     }
 cleanup:
+    stim_dev_stop(&sdev);
     rt_conn_close(&c);
     rt_link_close(&l);
     fes_ofile_abort(&of_out);

@@ -30,12 +30,17 @@
 #include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
+#include "stimlink.h"
+
+/* Option codes of the stimulator (beyond the short options and the loop's). */
+enum { OPT_STIM = 0x401, OPT_CHANNEL = 0x402, OPT_PULSE_WIDTH = 0x403 };
 
 static const char usage[] =
     "usage: fes run --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
     "               (--connect ADDR:PORT|unix:PATH | --listen ADDR:PORT | --stdio)\n"
     "               [--token-file F | --token T] [-o RUN.csv] [--json OUT.json]\n"
     "               [--watchdog MS] [--hold MS] [--speed N] [more options below]\n"
+    "               [--stim sm2:PATH|sm4:PATH [--channel N]] [--pulse-width US]\n"
     "\n"
     "The closed loop of 'fes control' in real time: force samples come from a\n"
     "plant (fes plant, or a device bridge speaking docs/protocol.md); at every\n"
@@ -52,6 +57,17 @@ static const char usage[] =
     "  --gains G         KP,KI,KD or a JSON file with Kp, Ki, Kd\n"
     "  --ref REF         reference force (V@D,... or file:PATH), as fes control\n"
     "%s"
+    "  --stim P:PATH     send every pulse to a stimulator on the serial line PATH:\n"
+    "                    sm2 (ScienceMode 2, RehaStim 2) or sm4 (ScienceMode 4 low\n"
+    "                    level, RehaMove 3, RehaStim P24); force still comes from the\n"
+    "                    link below. Handshake first, one command per pulse, every\n"
+    "                    acknowledgement checked, keep-alive, the stop at the end;\n"
+    "                    a device error, a missing acknowledgement, a garbled frame\n"
+    "                    or a lost line stops stimulation (exit 3). Not with --speed.\n"
+    "                    See docs/devices.md before a session with a person\n"
+    "  --channel N       the stimulator's channel, 1-8 (default 1)\n"
+    "  --pulse-width US  width of each phase of every pulse, whole us, 20-500\n"
+    "                    (default 500 us)\n"
     "  --volts-per-ma V  analogue control voltage = current x V in each command\n"
     "                    (DS8R-style); no default: without it the field is '-'\n"
     "  --watchdog MS     longest time without a fresh force sample, and largest age\n"
@@ -64,7 +80,10 @@ static const char usage[] =
     "  -o FILE           one row per command: k,t_ms,force_n,error_n,alpha,current_ma,\n"
     "                    voltage_v (as fes control --pulses), then sample_seq,\n"
     "                    sample_t_ms,age_ms,deadline_ms,sent_ms,jitter_us,latency_us,\n"
-    "                    unix_ms,event (pulse or zero); default standard output\n"
+    "                    unix_ms,event (pulse or zero),width_us, and with --stim\n"
+    "                    device_status (ok, or the device's code and name); with\n"
+    "                    --stim current_ma is the current sent, on the device's step;\n"
+    "                    default standard output\n"
     "  --json FILE       summary: timing percentiles (latency from the sample's\n"
     "                    receipt to the command, jitter of the send time against the\n"
     "                    deadline), counts, how it ended, settings, provenance\n"
@@ -110,6 +129,8 @@ typedef struct row {
     int64_t sent_ns;
     double unix_ms;
     int zero;
+    double width_us;     /* [us] NaN for the zero command */
+    char status[96];     /* with --stim: the device's status */
 } row;
 
 typedef struct run {
@@ -120,6 +141,8 @@ typedef struct run {
     rt_conn *c;
     fes_session s;
     double speed, watchdog_ms, guard_ms, hold_ms, volts_per_ma;
+    double width_us;
+    stim_pc *stim; /* NULL without --stim */
     row *rows;
     size_t nrows, cap;
 } run;
@@ -152,8 +175,16 @@ static fes_proto_msg pulse_msg(const fes_session_cmd *c)
 static void zero_stop(run *x, const fes_session_cmd *z)
 {
     fes_proto_msg m = pulse_msg(z);
-    int sent = rt_conn_send(x->c, &m, 50) == 0;
-    int why = errno;
+    int sent, why = 0;
+    if (x->stim) {
+        /* No current, then the device's stop; the plant gets the stop only
+         * (its pulses come over the stimulator). */
+        stim_pc_end(x->stim, 0, fes_session_end_name(z->end), fes_session_message(&x->s));
+        sent = x->stim->drv.stop_acked;
+    } else {
+        sent = rt_conn_send(x->c, &m, 50) == 0;
+        why = errno;
+    }
     int64_t at = rt_now_ns();
     fes_proto_msg st;
     memset(&st, 0, sizeof st);
@@ -166,12 +197,20 @@ static void zero_stop(run *x, const fes_session_cmd *z)
         r->sent_ns = at;
         r->unix_ms = rt_unix_ms();
         r->zero = 1;
+        r->width_us = CLI_NAN;
+        if (x->stim)
+            snprintf(r->status, sizeof r->status, "%s", x->stim->drv.status);
     }
-    cli_msg(x->cmd, "stopped after %zu pulses (plant time %.1f ms): %s; zero current %s", z->k,
-            z->t_ms, fes_session_message(&x->s),
-            sent                                ? "commanded"
-            : why == EPIPE || why == ECONNRESET ? "commanded, not delivered: the plant is gone"
-                                                : "commanded, not delivered");
+    if (x->stim)
+        cli_msg(x->cmd, "stopped after %zu pulses (plant time %.1f ms): %s; stimulator %s", z->k,
+                z->t_ms, fes_session_message(&x->s),
+                sent ? "stopped (stop acknowledged)" : "stop sent, not acknowledged");
+    else
+        cli_msg(x->cmd, "stopped after %zu pulses (plant time %.1f ms): %s; zero current %s",
+                z->k, z->t_ms, fes_session_message(&x->s),
+                sent                                ? "commanded"
+                : why == EPIPE || why == ECONNRESET ? "commanded, not delivered: the plant is gone"
+                                                    : "commanded, not delivered");
 }
 
 static void lost(run *x)
@@ -216,8 +255,37 @@ static void take(run *x)
 }
 
 /* Pulse k: send it and log it. */
+static void send_pulse_stim(run *x, const fes_session_cmd *p)
+{
+    stim_pc *st = x->stim;
+    fes_stim_pulse sent;
+    fes_error err;
+    if (fes_stim_driver_pulse(&st->drv, stim_pc_now_ms(st), p->t_ms, p->current_ma, x->width_us,
+                              &sent, &err) < 0) {
+        fes_session_abort(&x->s, FES_SESSION_END_DEVICE, "stimulator: %s", st->drv.reason);
+        return;
+    }
+    stim_pc_service(st); /* out now: the frame's bytes leave at the deadline */
+    int64_t at = fes_session_sent(&x->s);
+    row *r = new_row(x);
+    if (r) {
+        r->c = *p;
+        r->c.current_ma = sent.current_ma;
+        if (!isnan(x->volts_per_ma))
+            r->c.voltage_v = sent.current_ma * x->volts_per_ma;
+        r->sent_ns = at;
+        r->unix_ms = rt_unix_ms();
+        r->width_us = sent.width_us;
+        snprintf(r->status, sizeof r->status, "ok");
+    }
+}
+
 static void send_pulse(run *x, const fes_session_cmd *p)
 {
+    if (x->stim) {
+        send_pulse_stim(x, p);
+        return;
+    }
     fes_proto_msg m = pulse_msg(p);
     if (rt_conn_send(x->c, &m, 50) < 0) {
         int e = errno;
@@ -232,6 +300,7 @@ static void send_pulse(run *x, const fes_session_cmd *p)
         r->c = *p;
         r->sent_ns = sent;
         r->unix_ms = rt_unix_ms();
+        r->width_us = x->width_us;
     }
 }
 
@@ -261,9 +330,22 @@ static void drive(run *x)
     fes_session_cmd cmd;
     for (;;) {
         take(x);
+        if (x->stim) {
+            stim_pc_service(x->stim);
+            if (x->stim->drv.state == FES_STIM_FAULT && !fes_session_ended(s))
+                fes_session_abort(s, FES_SESSION_END_DEVICE, "stimulator: %s",
+                                  x->stim->drv.reason);
+        }
         switch (fes_session_poll(s, &cmd)) {
         case FES_SESSION_WAIT: {
-            int f = rt_wait(x->c->rfd, x->link->lfd, cmd.until_ns);
+            int64_t until = cmd.until_ns;
+            int sfd = -1;
+            if (x->stim) {
+                int64_t next = stim_pc_next_ns(x->stim);
+                until = next < until ? next : until;
+                sfd = x->stim->fd;
+            }
+            int f = rt_wait_serial(x->c->rfd, x->link->lfd, sfd, until);
             if (f & RT_SIGNAL) {
                 fes_session_on_signal(s, rt_signal_caught());
                 break;
@@ -284,7 +366,11 @@ static void drive(run *x)
         }
         case FES_SESSION_SEND_PULSE: send_pulse(x, &cmd); break;
         case FES_SESSION_SEND_ZERO: zero_stop(x, &cmd); break;
-        case FES_SESSION_SEND_END: finish(x); return;
+        case FES_SESSION_SEND_END:
+            if (x->stim)
+                stim_pc_end(x->stim, 1, NULL, NULL);
+            finish(x);
+            return;
         case FES_SESSION_DONE: return;
         }
     }
@@ -359,8 +445,9 @@ static void write_rows(const run *x, FILE *f)
 {
     int64_t t0 = fes_session_t0_ns(&x->s);
     fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,"
-          "deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event\n",
+          "deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event,width_us",
           f);
+    fputs(x->stim ? ",device_status\n" : "\n", f);
     for (size_t i = 0; i < x->nrows; i++) {
         const row *r = &x->rows[i];
         const fes_session_cmd *c = &r->c;
@@ -383,7 +470,10 @@ static void write_rows(const run *x, FILE *f)
         put_g(f, (double)(r->sent_ns - t0) * 1e-6, ",");
         put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
         put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
-        fprintf(f, "%.3f,%s\n", r->unix_ms, r->zero ? "zero" : "pulse");
+        fprintf(f, "%.3f,%s,", r->unix_ms, r->zero ? "zero" : "pulse");
+        put_g(f, r->width_us, x->stim ? "," : "\n");
+        if (x->stim)
+            fprintf(f, "%s\n", r->status);
     }
 }
 
@@ -438,9 +528,20 @@ static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, do
                   l->ctl.gains.Kp, "Ki", l->ctl.gains.Ki, "Kd", l->ctl.gains.Kd);
     if (!r)
         return NULL;
+    if (x->stim) {
+        const fes_stim_driver *d = &x->stim->drv;
+        json_object_set_new(
+            r, "stimulator",
+            json_pack("{s:s,s:s,s:I,s:s,s:s,s:I,s:I,s:b}", "protocol",
+                      x->stim->proto == FES_STIM_SM2 ? "sm2" : "sm4", "path", x->stim->path,
+                      "channel", (json_int_t)d->channel, "status", d->status, "reason", d->reason,
+                      "frames_out", (json_int_t)d->frames_out, "pulses_out",
+                      (json_int_t)d->pulses_out, "stop_acknowledged", d->stop_acked));
+    }
     json_t *set = cli_loop_json(l);
     json_object_set_new(set, "ref", json_string(ref_arg));
     json_object_set_new(set, "volts_per_ma", cli_json_num(x->volts_per_ma));
+    json_object_set_new(set, "pulse_width_us", json_real(x->width_us));
     json_object_set_new(r, "settings", set);
     json_object_set_new(r, "model", cli_loop_model_json(l));
     json_object_set_new(r, "provenance", cli_loop_provenance(l, l->noise_seed));
@@ -460,6 +561,10 @@ int cmd_run(int argc, char **argv)
                                              {"hold", required_argument, NULL, 'H'},
                                              {"output", required_argument, NULL, 'o'},
                                              {"json", required_argument, NULL, 'j'},
+                                             {"stim", required_argument, NULL, OPT_STIM},
+                                             {"channel", required_argument, NULL, OPT_CHANNEL},
+                                             {"pulse-width", required_argument, NULL,
+                                              OPT_PULSE_WIDTH},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
@@ -476,6 +581,13 @@ int cmd_run(int argc, char **argv)
     x.watchdog_ms = FES_SESSION_WATCHDOG_DEFAULT_MS;
     x.guard_ms = 0.0;
     x.hold_ms = CLI_NAN;
+    x.width_us = 500;
+    stim_pc stim;
+    memset(&stim, 0, sizeof stim);
+    stim.fd = -1;
+    const char *stim_arg = NULL;
+    double channel = 1;
+    int speed_given = 0;
     fes_ctl step;
     const char *gains_arg = NULL, *ref_arg = NULL, *out = NULL, *json = NULL;
     fes_ref *ref = NULL;
@@ -499,6 +611,7 @@ int cmd_run(int argc, char **argv)
                                 : "dt");
             goto cleanup;
         }
+        speed_given |= ch == 'x';
         if ((taken = cli_loop_option(&l, cmd, ch, optarg)) != 0 ||
             (taken = rt_link_option(&link, cmd, ch, optarg)) != 0) {
             if (taken < 0)
@@ -526,6 +639,23 @@ int cmd_run(int argc, char **argv)
             break;
         case 'o': out = optarg; break;
         case 'j': json = optarg; break;
+        case OPT_STIM: stim_arg = optarg; break;
+        case OPT_CHANNEL:
+            if (cli_double_min(cmd, "--channel", optarg, 1, 1, "", &channel) < 0)
+                goto cleanup;
+            if (channel > 8 || channel != floor(channel)) {
+                cli_msg(cmd, "--channel: %s is not a channel 1-8", optarg);
+                goto cleanup;
+            }
+            break;
+        case OPT_PULSE_WIDTH:
+            if (cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &x.width_us) < 0)
+                goto cleanup;
+            if (x.width_us != floor(x.width_us) || x.width_us < 20 || x.width_us > 500) {
+                cli_msg(cmd, "--pulse-width: %s is not a whole number of us in 20-500", optarg);
+                goto cleanup;
+            }
+            break;
         case 'h': print_usage(); return FES_EXIT_OK;
         default: goto cleanup;
         }
@@ -536,6 +666,12 @@ int cmd_run(int argc, char **argv)
     }
     if (!out)
         out = "-";
+    if (stim_arg && stim_pc_parse(&stim, cmd, stim_arg) < 0)
+        goto cleanup;
+    if (stim_arg && speed_given) {
+        cli_msg(cmd, "--speed is refused with --stim: a stimulator's timings are wall time");
+        goto cleanup;
+    }
     {
         cli_files in, outs;
         cli_loop_inputs(&in, &l, gains_arg, ref_arg);
@@ -648,11 +784,27 @@ int cmd_run(int argc, char **argv)
     }
     rt_tune(cmd, link.realtime);
 
-    if ((rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0 ||
-        (rc = open_session(&x, &rate, &plant_i_max)) != 0)
+    if ((rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0)
         goto cleanup;
+    if (stim_arg) {
+        /* The handshake before the session: no pulse can be due yet. */
+        if ((rc = stim_pc_open(&stim, cmd, (unsigned)channel, l.i_max_ma, 3.0)) != 0) {
+            rt_conn_error(&c, "device", "the stimulator did not connect");
+            goto cleanup;
+        }
+        x.stim = &stim;
+    }
+    if ((rc = open_session(&x, &rate, &plant_i_max)) != 0) {
+        if (x.stim)
+            stim_pc_end(x.stim, 0, "no session", "the session did not open");
+        goto cleanup;
+    }
     drive(&x);
     rc = exit_code(&x.s);
+    if (x.stim && rc == FES_EXIT_OK && x.stim->drv.state == FES_STIM_FAULT) {
+        cli_msg(cmd, "the stimulator failed at the end: %s", x.stim->drv.reason);
+        rc = FES_EXIT_STOPPED;
+    }
     fes_session_stats st;
     fes_session_get_stats(&x.s, &st);
 
@@ -689,6 +841,7 @@ int cmd_run(int argc, char **argv)
         rc = FES_EXIT_FAIL;
     }
 cleanup:
+    stim_pc_close(&stim);
     rt_conn_close(&c);
     rt_link_close(&link);
     fes_ofile_abort(&of_out);

@@ -146,12 +146,22 @@ int rt_signal_caught(void) { return (int)caught; }
 
 int rt_wait(int fd, int lfd, int64_t until_ns)
 {
+    return rt_wait_serial(fd, lfd, -1, until_ns);
+}
+
+int rt_wait_serial(int fd, int lfd, int sfd, int64_t until_ns)
+{
     for (;;) {
         if (caught)
             return RT_SIGNAL;
-        struct pollfd p[3];
+        struct pollfd p[4];
         nfds_t n = 0;
-        int ifd = -1, il = -1;
+        int ifd = -1, il = -1, is = -1;
+        if (sfd >= 0) {
+            is = (int)n;
+            p[n].fd = sfd;
+            p[n++].events = POLLIN;
+        }
         if (fd >= 0) {
             ifd = (int)n;
             p[n].fd = fd;
@@ -185,6 +195,8 @@ int rt_wait(int fd, int lfd, int64_t until_ns)
             flags |= RT_INPUT; /* POLLHUP and POLLERR too: the read says which */
         if (il >= 0 && p[il].revents)
             flags |= RT_INTRUDER;
+        if (is >= 0 && p[is].revents)
+            flags |= RT_SERIAL; /* a hang-up too: the read says so */
         if (p[n - 1].revents) {
             char drain[16];
             while (read(sigpipe_fd[0], drain, sizeof drain) > 0) {

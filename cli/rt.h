@@ -51,13 +51,17 @@ int rt_signal_caught(void);
 
 /* ---- waiting for input ---- */
 
-enum { RT_INPUT = 1, RT_INTRUDER = 2, RT_SIGNAL = 4 };
+enum { RT_INPUT = 1, RT_INTRUDER = 2, RT_SIGNAL = 4, RT_SERIAL = 8 };
 
 /* Wait until the absolute instant until_ns for input on fd, a connection on
  * lfd (-1: none) or a signal. A wait that times out ends exactly at until_ns
  * (ppoll, finished by rt_sleep_until). Returns the RT_* flags of what is
  * ready (0: the time came). */
 int rt_wait(int fd, int lfd, int64_t until_ns);
+
+/* rt_wait, and input (or a hang-up) on the stimulator's serial line sfd
+ * (-1: none) as RT_SERIAL. */
+int rt_wait_serial(int fd, int lfd, int sfd, int64_t until_ns);
 
 /* ---- the link: options ---- */
 

@@ -27,7 +27,7 @@ enum { PH_FIRST, PH_GUARD, PH_HOLD, PH_SPACING, PH_END };
 static const char *const end_names[] = {"running",    "complete",   "watchdog",
                                         "stale",      "controller", "protocol",
                                         "plant_lost", "plant_stop", "plant_error",
-                                        "signal"};
+                                        "signal",     "device"};
 
 const char *fes_session_end_name(int end)
 {

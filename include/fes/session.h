@@ -115,12 +115,13 @@ typedef enum fes_session_end {
     FES_SESSION_END_PEER_LOST = 6,  /* "plant_lost": the peer's stream ended or failed */
     FES_SESSION_END_PEER_STOP = 7,  /* "plant_stop": the peer stopped the session */
     FES_SESSION_END_PEER_ERROR = 8, /* "plant_error": the peer reported an error */
-    FES_SESSION_END_SIGNAL = 9      /* "signal": SIGINT, SIGTERM */
+    FES_SESSION_END_SIGNAL = 9,     /* "signal": SIGINT, SIGTERM */
+    FES_SESSION_END_DEVICE = 10     /* "device": the stimulator failed or reported an error */
 } fes_session_end;
 
 /** fes_session_end_name - "running", "complete", "watchdog", "stale",
  *  "controller", "protocol", "plant_lost", "plant_stop", "plant_error",
- *  "signal"; "?" for another value. */
+ *  "signal", "device"; "?" for another value. */
 FES_API const char *fes_session_end_name(int end);
 
 /** What fes_session_poll asks the caller to do. */

@@ -49,7 +49,7 @@ for attempt in 1 2 3; do
   [[ $rc -eq 0 ]] || { fail "attempt $attempt: fes plant exit $rc: $(cat plant.err)"; break; }
 
   # --- the log: 150 pulses at k T, the columns of fes control --pulses first ---
-  [[ $(head -1 run.csv) == "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event" ]] ||
+  [[ $(head -1 run.csv) == "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event,width_us" ]] ||
     fail "run.csv header: $(head -1 run.csv)"
   awk -F, 'NR > 1 { if ($1 != NR - 2 || $2 != 20 * (NR - 2) || $16 != "pulse") exit 1 } END { exit NR != 151 }' run.csv ||
     fail "run.csv: not pulses 0..149 at 20 k ms"
