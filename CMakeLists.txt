@@ -151,14 +151,14 @@ if(FES_BUILD_TESTS)
     file(GLOB FES_CLI_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cli/*.sh)
     foreach(script ${FES_CLI_TESTS})
       get_filename_component(stem ${script} NAME_WE)
-      if(stem MATCHES "^realtime_")
+      if(stem MATCHES "^(realtime|device)_")
         set(tname ${stem})
       else()
         set(tname cli_${stem})
       endif()
       add_test(NAME ${tname} COMMAND bash ${script})
-      if(tname MATCHES "^realtime_")
-        # real-time loops measure time: not beside the heavy tests
+      if(tname MATCHES "^(realtime|device)_")
+        # real-time loops and stimulators measure time: not beside the heavy tests
         set_tests_properties(${tname} PROPERTIES RUN_SERIAL TRUE)
       endif()
       set_tests_properties(${tname} PROPERTIES LABELS cli

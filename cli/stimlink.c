@@ -293,6 +293,12 @@ int stim_dev_start(stim_dev *d, const char *cmd, fes_stim_proto proto, const cha
     d->fault = fault;
     d->fault_ms = fault_ms;
     d->fault_armed = fault != FES_STIM_FAULT_NONE;
+    if (d->fault_armed && fault_ms == 0) {
+        /* At 0: from the start, before any session (a device that never
+         * answers, never connected). */
+        (void)fes_stim_device_inject(&d->dev, fault, 0.0);
+        d->fault_armed = 0;
+    }
     if (pthread_mutex_init(&d->mu, NULL) != 0 ||
         pthread_create(&d->th, NULL, dev_main, d) != 0) {
         cli_msg(cmd, "cannot start the simulated stimulator");
