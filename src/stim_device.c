@@ -325,6 +325,8 @@ void fes_stim_device_poll(fes_stim_device *v, double now_ms)
         now_ms - v->last_init_ms >= FES_STIM_INIT_MS) {
         v->init_number = v->own_number++;
         v->last_init_ms = now_ms;
+        /* Older Inits nobody read are stale: only the newest can be answered. */
+        v->out.n = 0;
         sm2_send(v, v->init_number, FES_SM2_INIT, 0, 1);
     }
 }

@@ -16,32 +16,17 @@
 
 #include "fes/sciencemode.h"
 #include "fes_internal.h"
+#include "sm_test.h"
 #include "test_util.h"
 
-/* "F0 81 47 ..." -> bytes; returns the count. */
-static size_t hex(const char *s, uint8_t *out)
-{
-    size_t n = 0;
-    while (*s) {
-        if (*s == ' ') {
-            s++;
-            continue;
-        }
-        unsigned v;
-        assert_int_equal(sscanf(s, "%2x", &v), 1);
-        out[n++] = (uint8_t)v;
-        s += 2;
-    }
-    return n;
-}
-
+/* m built and encoded must be the frame want, and decode back to m. */
 static void expect_frame(const fes_sm2_msg *m, const char *want)
 {
     fes_sm2_packet p;
     assert_int_equal(fes_sm2_build(m, &p), FES_OK);
     uint8_t buf[FES_SM2_FRAME_MAX], ref[FES_SM2_FRAME_MAX];
     int n = fes_sm2_encode(&p, buf, sizeof buf);
-    size_t rn = hex(want, ref);
+    size_t rn = sm_hex(want, ref);
     if (n != (int)rn || memcmp(buf, ref, rn) != 0) {
         char got[3 * FES_SM2_FRAME_MAX + 1] = "";
         for (int i = 0; i < n; i++)
@@ -260,7 +245,7 @@ static void garbage_and_resync(void **state)
 {
     (void)state;
     uint8_t b[256];
-    size_t n = hex("13 37 00 55 " /* garbage: reported once */
+    size_t n = sm_hex("13 37 00 55 " /* garbage: reported once */
                    "F0 81 7F 81 56 00 02 00 0F "
                    "F0 81 6D 81 53 01 24 " /* cut short by a second start byte */
                    "F0 81 D1 81 56 01 25 00 0F "
@@ -285,7 +270,7 @@ static void bad_frames_keep_their_header(void **state)
 {
     (void)state;
     uint8_t b[64];
-    size_t n = hex("F0 81 6E 81 53 01 24 00 00 FA 14 0F", b); /* checksum off by one */
+    size_t n = sm_hex("F0 81 6E 81 53 01 24 00 00 FA 14 0F", b); /* checksum off by one */
     fes_sm2_decoder d;
     fes_sm2_decoder_init(&d);
     fes_sm2_packet q;
@@ -309,7 +294,7 @@ static void overlong_frame_is_refused_once(void **state)
     for (int i = 0; i < 300; i++)
         b[n++] = 0x11;
     b[n++] = FES_SM_STOP;
-    n += hex("F0 81 FA 81 57 05 22 0F", b + n);
+    n += sm_hex("F0 81 FA 81 57 05 22 0F", b + n);
     int frames, why[8];
     feed_all(b, n, n, &frames, why);
     assert_int_equal(frames, 1);

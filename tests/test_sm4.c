@@ -15,23 +15,8 @@
 
 #include "fes/sciencemode.h"
 #include "fes_internal.h"
+#include "sm_test.h"
 #include "test_util.h"
-
-static size_t hex(const char *s, uint8_t *out)
-{
-    size_t n = 0;
-    while (*s) {
-        if (*s == ' ') {
-            s++;
-            continue;
-        }
-        unsigned v;
-        assert_int_equal(sscanf(s, "%2x", &v), 1);
-        out[n++] = (uint8_t)v;
-        s += 2;
-    }
-    return n;
-}
 
 static uint8_t buf[FES_SM4_FRAME_MAX];
 
@@ -58,7 +43,7 @@ static void expect_frame(const fes_sm4_msg *m, const char *want)
     assert_int_equal(fes_sm4_build(m, &p), FES_OK);
     int n = fes_sm4_encode(&p, buf, sizeof buf);
     uint8_t ref[128];
-    size_t rn = hex(want, ref);
+    size_t rn = sm_hex(want, ref);
     if (n != (int)rn || memcmp(buf, ref, rn) != 0) {
         char got[400] = "";
         for (int i = 0; i < n && i < 120; i++)
@@ -198,7 +183,7 @@ static void garbage_and_resync(void **state)
 {
     (void)state;
     uint8_t b[256];
-    size_t n = hex("01 02 03 "
+    size_t n = sm_hex("01 02 03 "
                    "F0 81 55 81 58 81 66 81 64 00 01 00 0F "
                    "F0 81 55 81 5A 81 47 " /* second start byte */
                    "F0 81 55 81 5A 81 47 81 8F 04 03 00 00 00 0F "

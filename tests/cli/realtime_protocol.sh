@@ -41,7 +41,7 @@ bad_plant() {
   tail -2 fp_in.txt | head -1 | grep -Eq "^pulse $n [0-9.e+-]+ 0 - 0$" ||
     fail "$name: no zero command for pulse $n: $(tail -3 fp_in.txt)"
   tail -1 fp_in.txt | grep -Eq '^stop [a-z_]+$' || fail "$name: no stop: $(tail -1 fp_in.txt)"
-  tail -1 run.csv | grep -q ',zero$' || fail "$name: the log does not end with the zero command"
+  tail -1 run.csv | grep -q ',zero,' || fail "$name: the log does not end with the zero command"
   [[ $(grep -c '^pulse .* 1$' fp_in.txt) -eq $n ]] || fail "$name: $n pulses logged, $(grep -c '^pulse .* 1$' fp_in.txt) sent"
 }
 
@@ -105,7 +105,7 @@ wait_pid "$run_pid" 10
 grep -q "plant lost: end of stream in the middle of a line" run.err || fail "midline: $(cat run.err)"
 grep -Eq '^pulse [0-9]+ [0-9.e+-]+ 0 - 0$' stdio_in.txt && grep -q '^stop plant_lost$' stdio_in.txt ||
   fail "midline: no zero command and stop: $(cat stdio_in.txt)"
-tail -1 run.csv | grep -q ',zero$' || fail "midline: the log does not end with the zero command"
+tail -1 run.csv | grep -q ',zero,' || fail "midline: the log does not end with the zero command"
 
 # the first sample must be stamped 0
 run_listen 80@3000

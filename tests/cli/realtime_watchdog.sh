@@ -23,7 +23,7 @@ kill -CONT "$plant_pid"
 grep -Eq "watchdog: no fresh force sample for 1[0-9][0-9]\.[0-9] ms \(limit 100 ms\)" run.err || fail "message: $(cat run.err)"
 grep -q '"kind": "watchdog"' run.json || fail "run.json: fault kind"
 zero=$(tail -1 run.csv)
-[[ $zero == *,zero ]] || fail "the log does not end with a zero command: $zero"
+[[ $zero == *,zero, ]] || fail "the log does not end with a zero command: $zero"
 zero_ms=$(cut -d, -f15 <<<"$zero")
 # not before the watchdog's time (the last sample came at most a sample
 # period before the stop), and soon after it (generous: a loaded machine)
@@ -47,7 +47,7 @@ fp_rest
 wait_pid "$run_pid" 10
 [[ $rc -eq 3 ]] || fail "no sample: exit $rc: $(cat run.err)"
 grep -q "watchdog: no fresh force sample" run.err || fail "no sample: $(cat run.err)"
-[[ $(wc -l <run.csv) -eq 2 && $(tail -1 run.csv) == *,zero ]] || fail "no sample: the log is not one zero command: $(cat run.csv)"
+[[ $(wc -l <run.csv) -eq 2 && $(tail -1 run.csv) == *,zero, ]] || fail "no sample: the log is not one zero command: $(cat run.csv)"
 grep -Eq '^pulse 0 [0-9.e+-]+ 0 - 0$' fp_in.txt && grep -q '^stop watchdog$' fp_in.txt || fail "no sample: the plant got $(cat fp_in.txt)"
 [[ $(grep -c ' 1$' fp_in.txt) -eq 0 ]] || fail "no sample, yet a pulse fired"
 
