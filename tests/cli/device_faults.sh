@@ -3,7 +3,7 @@
 # (the next Ll_Channel_Config answered 10). fes run exits 3 with the
 # device's code and name in its message and in the log's device_status; no
 # pulse after the fault; the stop goes out; the run ends within 2 s of the
-# fault (plant time of its last row).
+# fault (plant time of its last row). And SIGINT: the stop, exit 130.
 source "$(dirname "$0")/lib.bash"
 source "$(dirname "$0")/realtime.bash"
 source "$(dirname "$0")/device.bash"
@@ -28,6 +28,25 @@ for c in "${cases[@]}"; do
   ((pulses >= 49 && pulses <= 52)) || fail "$name: $pulses pulses before the fault"
   stop_ms=$(tail -1 $name.run.csv | cut -d, -f12)
   awk -v s="$stop_ms" 'BEGIN { exit !(s < 3000) }' || fail "$name: stopped at $stop_ms ms, more than 2 s after the fault"
+done
+# SIGINT in the middle: the stop goes to the stimulator (acknowledged),
+# fes run exits 130, the log's last row is the zero command, status signal.
+for proto in sm2 sm4; do
+  name=sig_$proto
+  start_plant "${name}_plant" --model paper --token-file tok --rate 100 --stim-device $proto \
+    --stim-link "$SCRATCH/$name.tty" --pulses $name.pp.csv
+  start_bg ${name}_run "$FES" run --model paper --gains $G --period 20 --ref 80@5000 --connect "$ADDR" \
+    --token-file tok "${wd[@]}" --stim "$proto:$SCRATCH/$name.tty" -o $name.run.csv --json $name.run.json
+  pv=${name}_run_pid
+  wait_grep "$SCRATCH/${name}_plant.err" "controller connected" 10
+  sleep 1
+  kill -INT "${!pv}"
+  wait_pid "${!pv}" 10
+  [[ $rc -eq 130 ]] || fail "$name: fes run exit $rc, expected 130: $(cat "$SCRATCH/${name}_run.err")"
+  [[ $(tail -1 $name.run.csv) == *",zero,,signal" ]] || fail "$name: last row $(tail -1 $name.run.csv)"
+  grep -q '"stop_acknowledged": true' $name.run.json || fail "$name: the stop was not acknowledged"
+  pp=${name}_plant_pid
+  wait_pid "${!pp}" 10
 done
 check_no_strays
 finish
