@@ -698,6 +698,11 @@ int cmd_run(int argc, char **argv)
                 l.ctl.pid.alpha_max, amax, l.i_max_ma);
         goto cleanup;
     }
+    if (stim_arg && l.i_max_ma > FES_SM_CURRENT_MAX_MA) {
+        cli_msg(cmd, "--i-max %.9g mA is above the stimulator's %g mA", l.i_max_ma,
+                FES_SM_CURRENT_MAX_MA);
+        goto cleanup;
+    }
     if (l.i_max_ma > FES_PROTO_CURRENT_MAX_MA) {
         cli_msg(cmd, "--i-max %.9g mA is above the protocol's %g mA", l.i_max_ma,
                 FES_PROTO_CURRENT_MAX_MA);

@@ -124,7 +124,7 @@ int stim_pc_open(stim_pc *s, const char *cmd, unsigned channel, double i_max_ma,
         return FES_EXIT_STOPPED;
     }
     if (warn[0])
-        cli_msg(cmd, "warning: %s: %s (a pseudo-terminal has no parity or baud rate)", s->path,
+        cli_msg(cmd, "warning: %s: %s (a pseudo-terminal has no parity)", s->path,
                 warn);
     fes_stim_limits lim;
     fes_stim_limits_default(&lim);
