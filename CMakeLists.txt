@@ -69,6 +69,8 @@ if(FES_BUILD_CLI)
   target_compile_definitions(fes_cli PRIVATE
     FES_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     FES_INSTALLED_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/fes/data")
+  # fes plant's simulated stimulator runs on its own thread.
+  find_package(Threads REQUIRED)
   # Loading and relocating libgsl, libgomp, libjansson and libc took more
   # time than all the work of a short run: a static command starts as fast
   # as an empty process. Not under sanitizers, and not for valgrind, which
@@ -82,13 +84,13 @@ if(FES_BUILD_CLI)
                                                ${JANSSON_INCLUDE_DIRS})
     target_link_options(fes_cli PRIVATE -static)
     target_link_libraries(fes_cli PRIVATE $<TARGET_FILE:fes> ${JANSSON_STATIC_LDFLAGS}
-                                          ${GSL_STATIC_LDFLAGS})
+                                          ${GSL_STATIC_LDFLAGS} Threads::Threads)
     if(OpenMP_C_FOUND)
       target_compile_options(fes_cli PRIVATE ${OpenMP_C_FLAGS})
       target_link_options(fes_cli PRIVATE ${OpenMP_C_FLAGS})
     endif()
   else()
-    target_link_libraries(fes_cli PRIVATE fes)
+    target_link_libraries(fes_cli PRIVATE fes Threads::Threads)
   endif()
   install(TARGETS fes_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
@@ -109,7 +111,7 @@ endforeach()
 
 # ---- fuzz harnesses: fuzz_<target>, run by scripts/fuzz.sh ----
 if(FES_FUZZ)
-  foreach(target spec csv json ref proto)
+  foreach(target spec csv json ref proto sm2 sm4)
     add_executable(fuzz_${target} ${PROJECT_SOURCE_DIR}/fuzz/fuzz_${target}.c
                    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_abort.c)
     target_include_directories(fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/src
@@ -152,6 +154,7 @@ if(FES_BUILD_TESTS)
   target_sources(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz/fuzz_spec.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_csv.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_json.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_ref.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_proto.c
+    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_sm2.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_sm4.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c)
   target_include_directories(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
   target_compile_definitions(test_fuzz_regress PRIVATE FES_FUZZ_REPLAY=1
@@ -169,14 +172,14 @@ if(FES_BUILD_TESTS)
     file(GLOB FES_CLI_TESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cli/*.sh)
     foreach(script ${FES_CLI_TESTS})
       get_filename_component(stem ${script} NAME_WE)
-      if(stem MATCHES "^realtime_")
+      if(stem MATCHES "^(realtime|device)_")
         set(tname ${stem})
       else()
         set(tname cli_${stem})
       endif()
       add_test(NAME ${tname} COMMAND bash ${script})
-      if(tname MATCHES "^realtime_")
-        # real-time loops measure time: not beside the heavy tests
+      if(tname MATCHES "^(realtime|device)_")
+        # real-time loops and stimulators measure time: not beside the heavy tests
         set_tests_properties(${tname} PROPERTIES RUN_SERIAL TRUE)
       endif()
       set_tests_properties(${tname} PROPERTIES LABELS cli
