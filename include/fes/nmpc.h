@@ -1,0 +1,208 @@
+/*
+ * fes/nmpc.h - nonlinear model predictive control of the pulse amplitude,
+ * one decision per pulse, and the open-loop optimum of a whole reference.
+ *
+ * At pulse k (time t_k), from the state estimate of the controller's own
+ * muscle model (fes/estimator.h: the model played on the delivered pulses
+ * and corrected by the measured force), the controller chooses the scales
+ * u_k .. u_{k+N-1} of the next N pulses (N the horizon) that minimise
+ *
+ *   J(u) = sum_j (F_ref(t_j) - F(t_j; u) - d)^2
+ *        + w_effort sum_i u_i^2 + w_rate sum_i (u_i - u_{i-1})^2
+ *
+ * over the 1 ms grid points t_j in (t_k, t_k + N T] (and not after the end
+ * of the reference), with u_{k-1} the scale delivered at the previous pulse
+ * and d the estimated output disturbance, subject to u_min <= u_i <= u_max;
+ * it delivers u_k and keeps the rest to warm-start the next decision.
+ *
+ * The prediction is the model of docs/model.md: C_N in closed form (linear
+ * in the scales), the force by RK4 on the exact C_N on the 1 ms grid, and,
+ * with a fatigue model, A, tau1 and Km integrated with it. The derivatives
+ * dF(t_j)/du_i are exact for that discrete model: each pulse's unit calcium
+ * response is carried beside the state and the RK4 stages are applied to
+ * the variational equation of the force (with fatigue, the small feedback
+ * of u on A, tau1 and Km over the horizon is left out of the derivatives,
+ * not out of the prediction). The solver is a projected Levenberg-Marquardt
+ * (Gauss-Newton) method with an active set for the bounds, its linear
+ * systems solved by GSL's Cholesky factorisation, for at most max_iter
+ * model evaluations per decision. docs/nmpc.md has the details and the
+ * figures.
+ *
+ * The actuation u is the pulse's calcium scale (alpha of Eq. 11, or
+ * lambda(I) with a recruitment curve): a generic per-pulse scale with
+ * bounds.
+ *
+ * Life cycle: fes_nmpc_alloc -> fes_nmpc_set (validates, sizes every
+ * workspace: the only call that allocates) -> per pulse fes_nmpc_decide ->
+ * fes_nmpc_free. fes_nmpc_reset starts again at rest.
+ *
+ * Units: time ms, force N; weights N^2 per unit scale^2.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_NMPC_H
+#define FES_NMPC_H
+
+#include <stddef.h>
+
+#include "fes/base.h"
+#include "fes/control.h"
+#include "fes/estimator.h"
+#include "fes/model.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Default horizon [pulses]. */
+#define FES_NMPC_HORIZON_DEFAULT 10
+/** Largest horizon of fes_nmpc_set [pulses]. */
+#define FES_NMPC_HORIZON_MAX 200
+/** Most pulses fes_nmpc_open_loop optimises at once. */
+#define FES_NMPC_OPEN_LOOP_MAX_PULSES 1000
+/** Default effort weight [N^2 per scale^2 per pulse]. */
+#define FES_NMPC_W_EFFORT_DEFAULT 0.0
+/** Default rate weight [N^2 per scale^2 per pulse]. */
+#define FES_NMPC_W_RATE_DEFAULT 1.0
+/** Default model evaluations per decision. */
+#define FES_NMPC_MAX_ITER_DEFAULT 6
+
+/**
+ * fes_nmpc_options - the controller. Fill with fes_nmpc_options_init,
+ * change fields, pass to fes_nmpc_set (validated and copied).
+ */
+typedef struct fes_nmpc_options {
+    double period_ms;   /* [ms] T: pulses at k T; finite, > 0 (default 20) */
+    size_t horizon;     /* N [pulses], 1 .. FES_NMPC_HORIZON_MAX (default 10) */
+    double u_min;       /* [-] lower bound of the scale, finite, >= 0 (default 0) */
+    double u_max;       /* [-] upper bound, finite, > u_min (default 2.6) */
+    double w_effort;    /* [N^2] weight of u_i^2; finite, >= 0 (default 0) */
+    double w_rate;      /* [N^2] weight of (u_i - u_{i-1})^2; finite, >= 0
+                           (default 1) */
+    size_t max_iter;    /* model evaluations per decision (each with its
+                           derivatives), >= 1 (default 6) */
+    double tol_u;       /* [-] stop when no scale moves more than this;
+                           finite, >= 0 (default 1e-4) */
+    double dt_max_ms;   /* [ms] largest step of the prediction; <= 0 selects
+                           fes_sim_default_dt (default 0) */
+    fes_estimator_options est; /* the state estimator (fes_estimator_options_init) */
+} fes_nmpc_options;
+
+/** fes_nmpc_options_init - the defaults documented above. */
+FES_API void fes_nmpc_options_init(fes_nmpc_options *o);
+
+/** fes_nmpc - one controller (opaque). */
+typedef struct fes_nmpc fes_nmpc;
+
+/** fes_nmpc_alloc - an empty controller; NULL if out of memory. */
+FES_API fes_nmpc *fes_nmpc_alloc(void);
+
+/** fes_nmpc_free - release a controller. NULL is a no-op. */
+FES_API void fes_nmpc_free(fes_nmpc *m);
+
+/**
+ * fes_nmpc_set - the controller's model p, reference ref (borrowed: keep it
+ * alive and unchanged while deciding) and options o (NULL: defaults).
+ * Validates, sizes the workspace for the horizon and resets. Returns
+ * FES_OK, FES_EINVAL (err names the value) or FES_ENOMEM. The only call
+ * that allocates.
+ */
+FES_API int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref,
+                         const fes_nmpc_options *o, fes_error *err);
+
+/** fes_nmpc_reset - back to rest at t = 0: estimator, warm start, counters.
+ *  Does not allocate. FES_ESTATE before a successful set. */
+FES_API int fes_nmpc_reset(fes_nmpc *m);
+
+/**
+ * fes_nmpc_decide - the decision at a pulse: the estimator advances to t_ms
+ * (the pulse time, not before the previous decision's) and takes the force
+ * measured_n [N] measured there just before the pulse (NaN or infinite:
+ * not taken, the model runs open loop), the plan is optimised, and its
+ * first scale goes to *u (within [u_min, u_max]) and to the estimator as
+ * the delivered pulse. Returns FES_OK (converged), FES_MAXITER (stopped on
+ * the iteration cap; *u valid), FES_EINVAL (time before the last decision),
+ * FES_ERANGE (a non-finite model state; *u = u_min) or FES_ESTATE. Does
+ * not allocate.
+ */
+FES_API int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u);
+
+/**
+ * fes_nmpc_delivered - the last pulse went out with scale u after all (a
+ * fallback, a limit or a fault changed it): the estimator plays that one
+ * and the next decision's rate penalty starts from it. Returns FES_OK,
+ * FES_EINVAL or FES_ESTATE.
+ */
+FES_API int fes_nmpc_delivered(fes_nmpc *m, double u);
+
+/** fes_nmpc_get_estimator - the controller's state estimate, read-only;
+ *  NULL before a successful set. */
+FES_API const fes_estimator *fes_nmpc_get_estimator(const fes_nmpc *m);
+
+/** fes_nmpc_get_plan - the current plan u_k .. u_{k+n-1}: copies at most
+ *  cap scales into u and returns their number. */
+FES_API size_t fes_nmpc_get_plan(const fes_nmpc *m, double *u, size_t cap);
+
+/** fes_nmpc_stats - counters since the last reset. */
+typedef struct fes_nmpc_stats {
+    size_t decisions;   /* calls of fes_nmpc_decide */
+    size_t evaluations; /* model evaluations (with derivatives) */
+    size_t capped;      /* decisions stopped by max_iter */
+    double last_cost;   /* [N^2] J at the last decision's plan */
+} fes_nmpc_stats;
+
+/** fes_nmpc_get_stats - copy the counters into *s. */
+FES_API void fes_nmpc_get_stats(const fes_nmpc *m, fes_nmpc_stats *s);
+
+/* ====================================================================== */
+/* Prediction (exposed for tests and tools)                               */
+/* ====================================================================== */
+
+/**
+ * fes_nmpc_predict - from rest at t = 0, play n pulses of scales u[] at
+ * times i T on p and record the force [N] at the m grid times t_j = j g
+ * (j = 1 .. m, g = FES_CONTROL_GRID_MS) into force[] and, unless dfdu is
+ * NULL, the exact derivatives dF(t_j)/du_i into dfdu[j * n + i]. dt_max_ms
+ * as in fes_nmpc_options. Allocates a workspace for the n sensitivities.
+ * Returns FES_OK, FES_EINVAL (err set), FES_ENOMEM or FES_ERANGE.
+ */
+FES_API int fes_nmpc_predict(const fes_params *p, double period_ms, const double *u, size_t n,
+                             size_t m, double dt_max_ms, double *force, double *dfdu,
+                             fes_error *err);
+
+/* ====================================================================== */
+/* The open-loop optimum                                                  */
+/* ====================================================================== */
+
+/** fes_nmpc_open_loop_result - what fes_nmpc_open_loop found. */
+typedef struct fes_nmpc_open_loop_result {
+    size_t n_pulses;     /* pulses k T < D */
+    double mse;          /* [N^2] of the optimum on the grid 0 .. D, both ends
+                            included (Eq. 10), played on fes_sim */
+    double cost;         /* [N^2] J of the optimum on the prediction model */
+    size_t iterations;   /* model evaluations */
+    int converged;       /* the last step moved no scale more than tol_u */
+} fes_nmpc_open_loop_result;
+
+/**
+ * fes_nmpc_open_loop - the best scales of every pulse k T < D (D =
+ * ref->end_ms) for muscle p from rest with perfect knowledge of the model:
+ * the solver of fes_nmpc_decide over the whole reference at once (all
+ * pulses in one horizon, the grid 0 .. D), with o's period, bounds and
+ * weights (o->horizon, o->est unused; o->max_iter is raised to at least
+ * 200). The scales go to u[0 .. n_pulses-1] (cap_u of room; the needed
+ * size is returned in res->n_pulses even when too small, with FES_EINVAL).
+ * res->mse is the MSE of the optimum played on the library's simulator.
+ * At most FES_NMPC_OPEN_LOOP_MAX_PULSES pulses. Allocates its workspace.
+ * Returns FES_OK, FES_MAXITER (stopped on the cap; result valid),
+ * FES_EINVAL, FES_ENOMEM or FES_ERANGE.
+ */
+FES_API int fes_nmpc_open_loop(const fes_params *p, const fes_ref *ref,
+                               const fes_nmpc_options *o, double *u, size_t cap_u,
+                               fes_nmpc_open_loop_result *res, fes_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* FES_NMPC_H */

@@ -1,0 +1,838 @@
+/*
+ * nmpc.c - pulse-by-pulse nonlinear model predictive control and the
+ * open-loop optimum (see fes/nmpc.h, docs/nmpc.md).
+ *
+ * One routine, forward(), plays a window (a start state, pulses at given
+ * times with scales u, grid points with reference values) on the model and
+ * returns the cost J(u), with, on request, the Gauss-Newton normal
+ * equations: H = S^T S + penalties and g = -S^T e + penalties, where
+ * S_ji = dF(t_j)/du_i. S is exact for the discrete model: C_N is linear in
+ * the scales, so pulse i's unit calcium response (E_i, c_i) evolves by the
+ * same exact decay as the state's, and the force's sensitivity to u_i
+ * follows the RK4 stages of the variational equation
+ *     dS/dt = f_F(c, F) S + f_c(c, F) c_i,
+ * evaluated at the state's own stage values: that is the derivative of the
+ * RK4 map itself, not of the ODE (so finite differences of the prediction
+ * agree to rounding).
+ *
+ * solve() is a projected Levenberg-Marquardt method: each iteration solves
+ * the box-constrained quadratic model (H + lambda diag H) by an active set
+ * with GSL's Cholesky factorisation of the free block, then evaluates the
+ * model at the new point, accepting it if the cost fell. The number of
+ * evaluations is capped, so a decision has a bounded time.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_linalg.h>
+
+#include "fes/nmpc.h"
+#include "fes/sim.h"
+#include "fes_internal.h"
+
+/* Two event times closer than this are one instant [ms]. */
+#define T_EPS 1e-9
+/* A pulse whose influence is below these leaves the active set of the
+ * derivatives (its sensitivity is then exactly 0 in the normal equations:
+ * an error far below the solver's tolerance). */
+#define S_NEGLIGIBLE 1e-10
+#define C_NEGLIGIBLE 1e-14
+
+/* The state a window starts from. */
+typedef struct start {
+    double t, E, c, F, A, tau1, Km, t_prev, d;
+    size_t npulses;
+} start;
+
+/* Workspace of one window: sizes fixed at allocation. */
+typedef struct work {
+    size_t cap_n, cap_m;
+    size_t n, m;        /* pulses and grid points of the window */
+    double *tp;         /* [cap_n] pulse times */
+    double *tg, *rg;    /* [cap_m] grid times and reference values */
+    double u_prev;      /* scale before the window's first pulse (rate term) */
+    double *u, *ut, *dl;                /* [cap_n] plan, trial, step */
+    double *H, *Ht, *B;                 /* [cap_n^2] */
+    double *g, *gt, *bf, *xf, *lo, *hi; /* [cap_n] */
+    double *Ei, *ci, *S;                /* [cap_n] per-pulse sensitivities */
+    size_t *fidx;                       /* [cap_n] free variables */
+    int *state;                         /* [cap_n] -1 at lo, 0 free, +1 at hi */
+    double *force;                      /* [cap_m] predicted force, or NULL */
+    double *dfdu;                       /* [cap_m * n], or NULL (fes_nmpc_predict) */
+    double hc, dec, dech;               /* cached decay factors of step hc */
+} work;
+
+struct fes_nmpc {
+    int ready;
+    fes_params p;
+    fes_nmpc_options o;
+    const fes_ref *ref;
+    fes_estimator est;
+    double dt;       /* [ms] prediction step */
+    work w;
+    double *plan;    /* [cap_n] last decision's plan */
+    size_t plan_n;
+    double plan_t;   /* [ms] time of its first pulse */
+    double u_last;   /* scale delivered at the last pulse */
+    double t_last;   /* [ms] time of the last decision (-inf before) */
+    double lambda;   /* LM damping carried between decisions */
+    fes_nmpc_stats stats;
+};
+
+/* ---- options ---- */
+
+void fes_nmpc_options_init(fes_nmpc_options *o)
+{
+    o->period_ms = 20.0;
+    o->horizon = FES_NMPC_HORIZON_DEFAULT;
+    o->u_min = 0.0;
+    o->u_max = FES_PID_ALPHA_MAX_DEFAULT;
+    o->w_effort = FES_NMPC_W_EFFORT_DEFAULT;
+    o->w_rate = FES_NMPC_W_RATE_DEFAULT;
+    o->max_iter = FES_NMPC_MAX_ITER_DEFAULT;
+    o->tol_u = 1e-4;
+    o->dt_max_ms = 0.0;
+    fes_estimator_options_init(&o->est);
+}
+
+static int bad(fes_error *err, const char *name, double v, const char *why)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "nmpc %s = %.9g: %s", name, v, why);
+}
+
+static int check_options(const fes_nmpc_options *o, int need_horizon, fes_error *err)
+{
+    if (!(isfinite(o->period_ms) && o->period_ms > 0))
+        return bad(err, "period", o->period_ms, "must be finite and > 0 ms");
+    if (need_horizon && (o->horizon < 1 || o->horizon > FES_NMPC_HORIZON_MAX))
+        return bad(err, "horizon", (double)o->horizon, "must be 1 to 200 pulses");
+    if (!(isfinite(o->u_min) && o->u_min >= 0))
+        return bad(err, "lower bound", o->u_min, "must be finite and >= 0");
+    if (!(isfinite(o->u_max) && o->u_max > o->u_min))
+        return bad(err, "upper bound", o->u_max, "must be finite and above the lower bound");
+    if (!(isfinite(o->w_effort) && o->w_effort >= 0))
+        return bad(err, "effort weight", o->w_effort, "must be finite and >= 0");
+    if (!(isfinite(o->w_rate) && o->w_rate >= 0))
+        return bad(err, "rate weight", o->w_rate, "must be finite and >= 0");
+    if (o->max_iter < 1)
+        return bad(err, "iterations", (double)o->max_iter, "must be >= 1");
+    if (!(isfinite(o->tol_u) && o->tol_u >= 0))
+        return bad(err, "tolerance", o->tol_u, "must be finite and >= 0");
+    if (isnan(o->dt_max_ms) ||
+        (o->dt_max_ms > 0 && !(isfinite(o->dt_max_ms) && o->dt_max_ms >= FES_SIM_DT_MIN_MS)))
+        return bad(err, "step", o->dt_max_ms, "must be <= 0 (default) or finite and >= 1e-4 ms");
+    return FES_OK;
+}
+
+/* ---- workspace ---- */
+
+static void work_free(work *w)
+{
+    double **d[] = {&w->tp, &w->tg, &w->rg, &w->u,  &w->ut, &w->dl, &w->H,  &w->Ht,
+                    &w->B,  &w->g,  &w->gt, &w->bf, &w->xf, &w->lo, &w->hi, &w->Ei,
+                    &w->ci, &w->S,  &w->force};
+    for (size_t i = 0; i < sizeof d / sizeof d[0]; i++) {
+        fes_free(*d[i]);
+        *d[i] = NULL;
+    }
+    fes_free(w->fidx);
+    fes_free(w->state);
+    w->fidx = NULL;
+    w->state = NULL;
+    w->cap_n = w->cap_m = 0;
+}
+
+static int work_alloc(work *w, size_t cap_n, size_t cap_m, int with_force)
+{
+    memset(w, 0, sizeof *w);
+    double **vn[] = {&w->tp, &w->u,  &w->ut, &w->dl, &w->g,  &w->gt, &w->bf,
+                     &w->xf, &w->lo, &w->hi, &w->Ei, &w->ci, &w->S};
+    for (size_t i = 0; i < sizeof vn / sizeof vn[0]; i++)
+        if (!(*vn[i] = fes_calloc(cap_n, sizeof(double))))
+            goto fail;
+    double **vnn[] = {&w->H, &w->Ht, &w->B};
+    for (size_t i = 0; i < sizeof vnn / sizeof vnn[0]; i++)
+        if (!(*vnn[i] = fes_calloc(cap_n * cap_n, sizeof(double))))
+            goto fail;
+    if (!(w->tg = fes_calloc(cap_m, sizeof(double))) ||
+        !(w->rg = fes_calloc(cap_m, sizeof(double))) ||
+        !(w->fidx = fes_calloc(cap_n, sizeof(size_t))) ||
+        !(w->state = fes_calloc(cap_n, sizeof(int))))
+        goto fail;
+    if (with_force && !(w->force = fes_calloc(cap_m, sizeof(double))))
+        goto fail;
+    w->cap_n = cap_n;
+    w->cap_m = cap_m;
+    w->hc = -1.0;
+    return FES_OK;
+fail:
+    work_free(w);
+    return FES_FAIL(FES_ENOMEM);
+}
+
+/* ---- the model over a window ---- */
+
+/* dF/dt = A x - F / D with x = c/(Km + c), D = tau1 + tau2 x, and its
+ * partial derivatives in F and c. */
+static inline double fstage(double A, double tau1, double tau2, double Km, double c, double F,
+                            double *fF, double *fc)
+{
+    double d1 = Km + c, x = c / d1, D = tau1 + tau2 * x, iD = 1.0 / D;
+    *fF = -iD;
+    *fc = Km / (d1 * d1) * (A + F * tau2 * iD * iD);
+    return A * x - F * iD;
+}
+
+/*
+ * Play the window from st with scales u. Returns the cost J (or NaN if the
+ * state went non-finite). With H and g non-NULL, fills the (half) normal
+ * equations: g = J'/2, H = the Gauss-Newton Hessian / 2, full symmetric.
+ */
+static double forward(work *w, const fes_params *p, const start *st, double dt_max,
+                      double w_effort, double w_rate, const double *u, double *H, double *g)
+{
+    const size_t n = w->n, m = w->m;
+    const double tau2 = p->tau2_ms, itc = 1.0 / p->tau_c_ms;
+    const int fat = p->has_fatigue;
+    const double ifat = fat ? 1.0 / p->fatigue.tau_fat_ms : 0.0;
+    const int r0km = fat && p->fatigue.r0_follows_km;
+    const int sens = H != NULL;
+    double t = st->t, E = st->E, c = st->c, F = st->F, A = st->A, tau1 = st->tau1, Km = st->Km;
+    double t_prev = st->t_prev;
+    size_t npulses = st->npulses;
+    size_t i = 0, j = 0, lo = 0, hi = 0;
+    double cost = 0.0;
+    if (sens) {
+        memset(H, 0, n * n * sizeof *H);
+        memset(g, 0, n * sizeof *g);
+    }
+    while (j < m) {
+        double tn = w->tg[j];
+        if (i < n && w->tp[i] < tn - T_EPS)
+            tn = w->tp[i];
+        /* integrate to tn in even steps of at most dt_max */
+        double span = tn - t;
+        if (span > T_EPS) {
+            double ns = ceil(span / dt_max * (1.0 - 1e-12));
+            double h = span / ns;
+            if (h != w->hc) {
+                w->hc = h;
+                w->dech = exp(-0.5 * h * itc);
+                w->dec = w->dech * w->dech;
+            }
+            const double dec = w->dec, dech = w->dech, ht = h * itc, hh = 0.5 * h,
+                         h6 = h / 6.0;
+            for (double s = 0; s < ns; s++) {
+                const double c0 = c, ch = (c0 + 0.5 * E * ht) * dech, c1 = (c0 + E * ht) * dec;
+                double fF1, fF2, fF3, fF4, fc1, fc2, fc3, fc4;
+                if (!fat) {
+                    double k1 = fstage(A, tau1, tau2, Km, c0, F, &fF1, &fc1);
+                    double F2 = F + hh * k1;
+                    double k2 = fstage(A, tau1, tau2, Km, ch, F2, &fF2, &fc2);
+                    double F3 = F + hh * k2;
+                    double k3 = fstage(A, tau1, tau2, Km, ch, F3, &fF3, &fc3);
+                    double F4 = F + h * k3;
+                    double k4 = fstage(A, tau1, tau2, Km, c1, F4, &fF4, &fc4);
+                    F += h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+                } else {
+                    /* (F, A, tau1, Km) by RK4, as src/sim.c; the force's
+                     * partials at each stage's own values. */
+                    const fes_fatigue *fa = &p->fatigue;
+                    double y0[4] = {F, A, tau1, Km}, ys[4], k[4][4];
+                    const double cs[4] = {c0, ch, ch, c1}, as[4] = {0.0, hh, hh, h};
+                    double *fFs[4] = {&fF1, &fF2, &fF3, &fF4}, *fcs[4] = {&fc1, &fc2, &fc3, &fc4};
+                    for (int q = 0; q < 4; q++) {
+                        for (int r = 0; r < 4; r++)
+                            ys[r] = y0[r] + (q ? as[q] * k[q - 1][r] : 0.0);
+                        k[q][0] = fstage(ys[1], ys[2], tau2, ys[3], cs[q], ys[0], fFs[q], fcs[q]);
+                        k[q][1] = -(ys[1] - p->A) * ifat + fa->alpha_A * ys[0];
+                        k[q][2] = -(ys[2] - p->tau1_ms) * ifat + fa->alpha_tau1 * ys[0];
+                        k[q][3] = -(ys[3] - p->Km) * ifat + fa->alpha_Km * ys[0];
+                    }
+                    double y1[4];
+                    for (int r = 0; r < 4; r++)
+                        y1[r] = y0[r] + h6 * (k[0][r] + 2.0 * k[1][r] + 2.0 * k[2][r] + k[3][r]);
+                    F = y1[0];
+                    A = y1[1];
+                    tau1 = y1[2];
+                    Km = y1[3];
+                }
+                if (sens) {
+                    for (size_t l = lo; l < hi; l++) {
+                        const double Sl = w->S[l], e0 = w->Ei[l], d0 = w->ci[l];
+                        const double dh = (d0 + 0.5 * e0 * ht) * dech, d1 = (d0 + e0 * ht) * dec;
+                        const double s1 = fF1 * Sl + fc1 * d0;
+                        const double s2 = fF2 * (Sl + hh * s1) + fc2 * dh;
+                        const double s3 = fF3 * (Sl + hh * s2) + fc3 * dh;
+                        const double s4 = fF4 * (Sl + h * s3) + fc4 * d1;
+                        w->S[l] = Sl + h6 * (s1 + 2.0 * s2 + 2.0 * s3 + s4);
+                        w->ci[l] = d1;
+                        w->Ei[l] = e0 * dec;
+                    }
+                    while (lo < hi && fabs(w->S[lo]) < S_NEGLIGIBLE &&
+                           w->ci[lo] < C_NEGLIGIBLE && w->Ei[lo] < C_NEGLIGIBLE)
+                        lo++;
+                }
+                c = c1 < 1e-200 ? 0.0 : c1;
+                E = E * dec < 1e-200 ? 0.0 : E * dec;
+            }
+            if (!isfinite(F) || !isfinite(A))
+                return FES_NAN;
+        }
+        t = tn;
+        if (fabs(w->tg[j] - tn) <= T_EPS) {
+            double f = F + st->d;
+            double e = w->rg[j] - f;
+            cost += e * e;
+            if (w->force)
+                w->force[j] = f;
+            if (sens) {
+                for (size_t a = lo; a < hi; a++) {
+                    const double Sa = w->S[a];
+                    g[a] -= e * Sa;
+                    double *Ha = H + a * n;
+                    for (size_t b = a; b < hi; b++)
+                        Ha[b] += Sa * w->S[b];
+                }
+                if (w->dfdu)
+                    for (size_t a = 0; a < n; a++)
+                        w->dfdu[j * n + a] = (a >= lo && a < hi) ? w->S[a] : 0.0;
+            }
+            j++;
+        }
+        if (i < n && fabs(w->tp[i] - tn) <= T_EPS) {
+            double R = 1.0;
+            if (npulses > 0) {
+                double R0 = p->R0 + (r0km ? Km - p->Km : 0.0);
+                R = 1.0 + (R0 - 1.0) * exp(-(t - t_prev) * itc);
+            }
+            E += u[i] * R;
+            if (sens) {
+                w->Ei[i] = R;
+                w->ci[i] = 0.0;
+                w->S[i] = 0.0;
+                hi = i + 1;
+            }
+            t_prev = t;
+            npulses++;
+            i++;
+        }
+    }
+    for (size_t a = 0; a < n; a++) {
+        double du = u[a] - (a ? u[a - 1] : w->u_prev);
+        cost += w_effort * u[a] * u[a] + w_rate * du * du;
+        if (sens) {
+            g[a] += w_effort * u[a] + w_rate * du;
+            H[a * n + a] += w_effort + w_rate;
+            if (a) {
+                g[a - 1] -= w_rate * du;
+                H[(a - 1) * n + a - 1] += w_rate;
+                H[(a - 1) * n + a] -= w_rate;
+            }
+        }
+    }
+    if (sens)
+        for (size_t a = 0; a < n; a++)
+            for (size_t b = 0; b < a; b++)
+                H[a * n + b] = H[b * n + a];
+    return cost;
+}
+
+/* ---- the bounded quadratic subproblem ---- */
+
+/* Solve B_FF x = rhs for the free set by Cholesky; 0 or -1 (not positive
+ * definite). */
+static int chol_solve(work *w, size_t nf)
+{
+    gsl_matrix_view Bv = gsl_matrix_view_array(w->B, nf, nf);
+    gsl_vector_view bv = gsl_vector_view_array(w->bf, nf);
+    gsl_vector_view xv = gsl_vector_view_array(w->xf, nf);
+    if (gsl_linalg_cholesky_decomp1(&Bv.matrix) != GSL_SUCCESS)
+        return -1;
+    if (gsl_linalg_cholesky_solve(&Bv.matrix, &bv.vector, &xv.vector) != GSL_SUCCESS)
+        return -1;
+    return 0;
+}
+
+/*
+ * min 1/2 d' M d + g' d subject to lo <= d <= hi (lo <= 0 <= hi), with
+ * M = H + lambda diag(H) + jitter: active-set iterations (fix the variables
+ * that leave their box, release those whose multiplier has the wrong sign),
+ * a bounded number of them. d is always feasible. Returns 0, or -1 if a
+ * factorisation failed (the caller raises lambda).
+ */
+static int box_qp(work *w, double lambda, double *d)
+{
+    const size_t n = w->n;
+    const double *H = w->H, *g = w->g;
+    double dmax = 0.0;
+    for (size_t a = 0; a < n; a++)
+        dmax = fmax(dmax, H[a * n + a]);
+    const double jitter = 1e-12 * (1.0 + dmax);
+    for (size_t a = 0; a < n; a++) {
+        d[a] = 0.0;
+        w->state[a] = 0;
+        if (w->lo[a] >= 0 && g[a] > 0)
+            w->state[a] = -1;
+        else if (w->hi[a] <= 0 && g[a] < 0)
+            w->state[a] = 1;
+    }
+    for (size_t it = 0; it < 3 * n + 3; it++) {
+        size_t nf = 0;
+        for (size_t a = 0; a < n; a++)
+            if (!w->state[a])
+                w->fidx[nf++] = a;
+        for (size_t r = 0; r < nf; r++) {
+            size_t a = w->fidx[r];
+            double s = -g[a];
+            for (size_t b = 0; b < n; b++)
+                if (w->state[b])
+                    s -= H[a * n + b] * d[b];
+            w->bf[r] = s;
+            for (size_t q = 0; q < nf; q++) {
+                size_t b = w->fidx[q];
+                w->B[r * nf + q] = H[a * n + b] + (a == b ? lambda * H[a * n + a] + jitter : 0.0);
+            }
+        }
+        if (nf && chol_solve(w, nf) < 0)
+            return -1;
+        int clipped = 0;
+        for (size_t r = 0; r < nf; r++) {
+            size_t a = w->fidx[r];
+            double x = w->xf[r];
+            if (x <= w->lo[a]) {
+                d[a] = w->lo[a];
+                w->state[a] = -1;
+                clipped = 1;
+            } else if (x >= w->hi[a]) {
+                d[a] = w->hi[a];
+                w->state[a] = 1;
+                clipped = 1;
+            } else {
+                d[a] = x;
+            }
+        }
+        if (clipped)
+            continue;
+        /* Every free variable inside its box: release the fixed one whose
+         * multiplier says the cost falls by leaving the bound. */
+        size_t rel = n;
+        double worst = 0.0;
+        for (size_t a = 0; a < n; a++) {
+            if (!w->state[a])
+                continue;
+            double gr = g[a] + lambda * H[a * n + a] * d[a];
+            for (size_t b = 0; b < n; b++)
+                gr += H[a * n + b] * d[b];
+            double v = w->state[a] < 0 ? -gr : gr; /* > 0: wants to move inside */
+            if (v > worst) {
+                worst = v;
+                rel = a;
+            }
+        }
+        if (rel == n)
+            break;
+        w->state[rel] = 0;
+    }
+    return 0;
+}
+
+/*
+ * Optimise w->u (warm start, inside the bounds) for at most max_eval
+ * evaluations. Returns FES_OK (converged), FES_MAXITER or FES_ERANGE.
+ */
+static int solve(work *w, const fes_params *p, const start *st, const fes_nmpc_options *o,
+                 double dt, size_t max_eval, double *lambda, size_t *evals, double *cost_out)
+{
+    const size_t n = w->n;
+    double cost = forward(w, p, st, dt, o->w_effort, o->w_rate, w->u, w->H, w->g);
+    size_t ev = 1;
+    int rc = FES_MAXITER;
+    if (!isfinite(cost)) {
+        *evals = ev;
+        return FES_FAIL(FES_ERANGE);
+    }
+    double lam = *lambda;
+    for (;;) {
+        for (size_t a = 0; a < n; a++) {
+            w->lo[a] = o->u_min - w->u[a];
+            w->hi[a] = o->u_max - w->u[a];
+        }
+        if (box_qp(w, lam, w->dl) < 0) {
+            lam = lam * 10.0 + 1e-6;
+            if (lam > 1e12)
+                break;
+            continue;
+        }
+        double step = 0.0;
+        for (size_t a = 0; a < n; a++)
+            step = fmax(step, fabs(w->dl[a]));
+        if (step <= o->tol_u) {
+            rc = FES_OK;
+            break;
+        }
+        if (ev >= max_eval)
+            break;
+        for (size_t a = 0; a < n; a++) {
+            double v = w->u[a] + w->dl[a];
+            w->ut[a] = v < o->u_min ? o->u_min : v > o->u_max ? o->u_max : v;
+        }
+        double ct = forward(w, p, st, dt, o->w_effort, o->w_rate, w->ut, w->Ht, w->gt);
+        ev++;
+        if (isfinite(ct) && ct < cost) {
+            double *s;
+            s = w->u, w->u = w->ut, w->ut = s;
+            s = w->H, w->H = w->Ht, w->Ht = s;
+            s = w->g, w->g = w->gt, w->gt = s;
+            double drop = cost - ct;
+            cost = ct;
+            lam = fmax(lam * 0.25, 1e-9);
+            if (drop <= 1e-12 * (1.0 + cost) && step <= 10.0 * o->tol_u) {
+                rc = FES_OK;
+                break;
+            }
+        } else {
+            lam = lam * 8.0 + 1e-6;
+        }
+    }
+    /* The quantities the failed trial wrote are discarded; H and g match u. */
+    *lambda = fmin(fmax(lam, 1e-9), 1e3);
+    *evals = ev;
+    *cost_out = cost;
+    return rc;
+}
+
+/* ---- the controller ---- */
+
+fes_nmpc *fes_nmpc_alloc(void)
+{
+    return fes_calloc(1, sizeof(fes_nmpc));
+}
+
+void fes_nmpc_free(fes_nmpc *m)
+{
+    if (!m)
+        return;
+    work_free(&m->w);
+    fes_free(m->plan);
+    fes_free(m);
+}
+
+static double dt_for(const fes_params *p, double dt_max_ms)
+{
+    return dt_max_ms > 0 ? dt_max_ms : fes_sim_default_dt(p);
+}
+
+int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes_nmpc_options *o,
+                 fes_error *err)
+{
+    fes_nmpc_options def;
+    if (!o) {
+        fes_nmpc_options_init(&def);
+        o = &def;
+    }
+    m->ready = 0;
+    int rc;
+    if ((rc = check_options(o, 1, err)) < 0)
+        return rc;
+    if (!ref || ref->n == 0 || !(ref->end_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "nmpc reference: must have a positive duration");
+    if ((rc = fes_estimator_init(&m->est, p, &o->est, err)) < 0)
+        return rc;
+    double dt = dt_for(p, o->dt_max_ms);
+    if (dt > 2.5 * p->tau1_ms)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "nmpc step %.9g ms: unstable for tau1 = %.9g ms", dt, p->tau1_ms);
+    fes_gsl_quiet();
+    size_t cap_n = o->horizon;
+    size_t cap_m = (size_t)ceil((double)o->horizon * o->period_ms / FES_CONTROL_GRID_MS) + 2;
+    work_free(&m->w);
+    fes_free(m->plan);
+    m->plan = NULL;
+    if ((rc = work_alloc(&m->w, cap_n, cap_m, 0)) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    if (!(m->plan = fes_calloc(cap_n, sizeof(double)))) {
+        work_free(&m->w);
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+    }
+    m->p = *p;
+    m->o = *o;
+    m->ref = ref;
+    m->dt = dt;
+    m->ready = 1;
+    return fes_nmpc_reset(m);
+}
+
+int fes_nmpc_reset(fes_nmpc *m)
+{
+    if (!m->ready)
+        return FES_FAIL(FES_ESTATE);
+    fes_estimator_reset(&m->est);
+    m->plan_n = 0;
+    m->plan_t = 0.0;
+    m->u_last = 0.0;
+    m->t_last = -FES_INF;
+    m->lambda = 1e-3;
+    memset(&m->stats, 0, sizeof m->stats);
+    return FES_OK;
+}
+
+static double clampu(const fes_nmpc_options *o, double u)
+{
+    return u < o->u_min ? o->u_min : u > o->u_max ? o->u_max : u;
+}
+
+int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
+{
+    if (!m->ready)
+        return FES_FAIL(FES_ESTATE);
+    const fes_nmpc_options *o = &m->o;
+    if (!isfinite(t_ms) || !(t_ms > m->t_last) || t_ms < m->est.t_ms)
+        return FES_FAIL(FES_EINVAL);
+    *u = o->u_min;
+    int rc = fes_estimator_advance(&m->est, t_ms);
+    if (rc < 0)
+        return rc;
+    if (isfinite(measured_n))
+        fes_estimator_update(&m->est, measured_n);
+
+    work *w = &m->w;
+    const double T = o->period_ms, D = m->ref->end_ms;
+    size_t n = 0;
+    while (n < o->horizon && (n == 0 || t_ms + (double)n * T < D - T_EPS)) {
+        w->tp[n] = t_ms + (double)n * T;
+        n++;
+    }
+    double t_end = fmin(t_ms + (double)o->horizon * T, D);
+    size_t mm = 0;
+    double j0 = floor(t_ms / FES_CONTROL_GRID_MS + T_EPS) + 1.0;
+    for (double j = j0; mm < w->cap_m; j++) {
+        double tj = j * FES_CONTROL_GRID_MS;
+        if (tj > t_end + T_EPS)
+            break;
+        w->tg[mm] = tj;
+        w->rg[mm] = fes_ref_eval(m->ref, tj);
+        mm++;
+    }
+    w->n = n;
+    w->m = mm;
+    w->u_prev = m->u_last;
+
+    /* Warm start: the last plan shifted by the pulses elapsed since it was
+     * made, its last scale repeated. */
+    size_t shift = m->plan_n ? (size_t)floor((t_ms - m->plan_t) / T + 0.5) : 0;
+    double first = clampu(o, 1.0);
+    for (size_t a = 0; a < n; a++) {
+        double v = first;
+        if (m->plan_n) {
+            size_t s = a + shift;
+            v = m->plan[s < m->plan_n ? s : m->plan_n - 1];
+        }
+        w->u[a] = clampu(o, v);
+    }
+
+    start st = {.t = t_ms, .E = m->est.E, .c = m->est.cn, .F = m->est.z[FES_EST_F],
+                .A = m->est.z[FES_EST_A], .tau1 = m->est.z[FES_EST_TAU1],
+                .Km = m->est.z[FES_EST_KM], .t_prev = m->est.t_prev_ms,
+                .d = m->est.z[FES_EST_D], .npulses = m->est.n_pulses};
+    size_t ev = 0;
+    double cost = 0.0;
+    if (mm > 0) {
+        rc = solve(w, &m->p, &st, o, m->dt, o->max_iter, &m->lambda, &ev, &cost);
+    } else {
+        rc = FES_OK;
+    }
+    m->stats.decisions++;
+    m->stats.evaluations += ev;
+    if (rc == FES_MAXITER)
+        m->stats.capped++;
+    m->stats.last_cost = cost;
+    if (rc < 0) {
+        fes_estimator_pulse(&m->est, o->u_min);
+        m->u_last = o->u_min;
+        m->t_last = t_ms;
+        return rc;
+    }
+    memcpy(m->plan, w->u, n * sizeof(double));
+    m->plan_n = n;
+    m->plan_t = t_ms;
+    *u = clampu(o, w->u[0]);
+    int prc = fes_estimator_pulse(&m->est, *u);
+    if (prc < 0)
+        return prc;
+    m->u_last = *u;
+    m->t_last = t_ms;
+    return rc;
+}
+
+int fes_nmpc_delivered(fes_nmpc *m, double u)
+{
+    if (!m->ready)
+        return FES_FAIL(FES_ESTATE);
+    int rc = fes_estimator_rescale_last(&m->est, u);
+    if (rc < 0)
+        return rc;
+    m->u_last = u;
+    return FES_OK;
+}
+
+const fes_estimator *fes_nmpc_get_estimator(const fes_nmpc *m)
+{
+    return m->ready ? &m->est : NULL;
+}
+
+size_t fes_nmpc_get_plan(const fes_nmpc *m, double *u, size_t cap)
+{
+    size_t n = m->plan_n < cap ? m->plan_n : cap;
+    if (n)
+        memcpy(u, m->plan, n * sizeof(double));
+    return m->plan_n;
+}
+
+void fes_nmpc_get_stats(const fes_nmpc *m, fes_nmpc_stats *s)
+{
+    *s = m->stats;
+}
+
+/* ---- tools ---- */
+
+static start rest_state(const fes_params *p)
+{
+    start st = {.t = 0.0, .E = 0.0, .c = 0.0, .F = 0.0, .A = p->A, .tau1 = p->tau1_ms,
+                .Km = p->Km, .t_prev = 0.0, .d = 0.0, .npulses = 0};
+    return st;
+}
+
+int fes_nmpc_predict(const fes_params *p, double period_ms, const double *u, size_t n, size_t m,
+                     double dt_max_ms, double *force, double *dfdu, fes_error *err)
+{
+    int rc = fes_params_validate(p, err);
+    if (rc < 0)
+        return rc;
+    if (!(isfinite(period_ms) && period_ms > 0))
+        return bad(err, "period", period_ms, "must be finite and > 0 ms");
+    if (n == 0 || m == 0)
+        return bad(err, "size", 0.0, "need at least one pulse and one grid point");
+    for (size_t i = 0; i < n; i++)
+        if (!(u[i] >= 0) || !isfinite(u[i]))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "pulse %zu: scale %.9g must be finite and >= 0", i + 1, u[i]);
+    work w;
+    if ((rc = work_alloc(&w, n, m, 0)) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    for (size_t i = 0; i < n; i++)
+        w.tp[i] = (double)i * period_ms;
+    for (size_t j = 0; j < m; j++)
+        w.tg[j] = (double)(j + 1) * FES_CONTROL_GRID_MS;
+    w.n = n;
+    w.m = m;
+    w.force = force;
+    w.dfdu = dfdu;
+    start st = rest_state(p);
+    double cost = forward(&w, p, &st, dt_for(p, dt_max_ms), 0.0, 0.0, u,
+                          dfdu ? w.H : NULL, dfdu ? w.g : NULL);
+    w.force = NULL;
+    work_free(&w);
+    if (!isfinite(cost))
+        return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0, "the model's state overflowed");
+    return FES_OK;
+}
+
+/* MSE of scales u at pulses k T on the library's simulator, grid 0 .. D. */
+static int sim_mse(const fes_params *p, const fes_ref *ref, double T, const double *u, size_t n,
+                   double dt, double *mse)
+{
+    fes_sim s;
+    int rc = fes_sim_init(&s, p, dt, NULL);
+    if (rc < 0)
+        return rc;
+    size_t ng = (size_t)floor(ref->end_ms / FES_CONTROL_GRID_MS + T_EPS) + 1;
+    double sum = 0.0;
+    size_t k = 0;
+    for (size_t j = 0; j < ng; j++) {
+        double tj = (double)j * FES_CONTROL_GRID_MS;
+        while (k < n && (double)k * T <= tj + T_EPS) {
+            if ((rc = fes_sim_advance(&s, (double)k * T)) < 0 ||
+                (rc = fes_sim_pulse(&s, u[k])) < 0)
+                return rc;
+            k++;
+        }
+        if ((rc = fes_sim_advance(&s, tj)) < 0)
+            return rc;
+        double e = fes_ref_eval(ref, tj) - fes_sim_force(&s);
+        sum += e * e;
+    }
+    *mse = sum / (double)ng;
+    return FES_OK;
+}
+
+int fes_nmpc_open_loop(const fes_params *p, const fes_ref *ref, const fes_nmpc_options *o,
+                       double *u, size_t cap_u, fes_nmpc_open_loop_result *res, fes_error *err)
+{
+    fes_nmpc_options def;
+    if (!o) {
+        fes_nmpc_options_init(&def);
+        o = &def;
+    }
+    memset(res, 0, sizeof *res);
+    int rc = fes_params_validate(p, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = check_options(o, 0, err)) < 0)
+        return rc;
+    if (!ref || ref->n == 0 || !(ref->end_ms > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "open loop reference: must have a positive duration");
+    const double T = o->period_ms, D = ref->end_ms;
+    size_t n = (size_t)ceil(D / T - T_EPS);
+    while (n > 0 && (double)(n - 1) * T >= D - T_EPS)
+        n--;
+    while ((double)n * T < D - T_EPS)
+        n++;
+    res->n_pulses = n;
+    if (n > FES_NMPC_OPEN_LOOP_MAX_PULSES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "open loop: %zu pulses, at most %d at once", n,
+                             FES_NMPC_OPEN_LOOP_MAX_PULSES);
+    if (cap_u < n)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "open loop: room for %zu scales, %zu needed", cap_u, n);
+    size_t mg = (size_t)floor(D / FES_CONTROL_GRID_MS + T_EPS) + 1;
+    work w;
+    if ((rc = work_alloc(&w, n, mg, 0)) < 0)
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    fes_gsl_quiet();
+    for (size_t i = 0; i < n; i++) {
+        w.tp[i] = (double)i * T;
+        w.u[i] = clampu(o, 1.0);
+    }
+    for (size_t j = 0; j < mg; j++) {
+        w.tg[j] = (double)j * FES_CONTROL_GRID_MS;
+        w.rg[j] = fes_ref_eval(ref, w.tg[j]);
+    }
+    w.n = n;
+    w.m = mg;
+    w.u_prev = 0.0;
+    start st = rest_state(p);
+    double dt = dt_for(p, o->dt_max_ms), lambda = 1e-3, cost = 0.0;
+    size_t ev = 0;
+    size_t cap = o->max_iter < 200 ? 200 : o->max_iter;
+    rc = solve(&w, p, &st, o, dt, cap, &lambda, &ev, &cost);
+    if (rc >= 0) {
+        memcpy(u, w.u, n * sizeof(double));
+        res->cost = cost;
+        res->iterations = ev;
+        res->converged = rc == FES_OK;
+        int r2 = sim_mse(p, ref, T, u, n, o->dt_max_ms, &res->mse);
+        if (r2 < 0)
+            rc = r2;
+    }
+    work_free(&w);
+    if (rc < 0)
+        return fes_error_set(err, rc, NULL, 0, "open loop: the model's state overflowed");
+    return rc;
+}
