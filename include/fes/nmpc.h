@@ -65,7 +65,7 @@ extern "C" {
 /** Default rate weight [N^2 per scale^2 per pulse]. */
 #define FES_NMPC_W_RATE_DEFAULT 1.0
 /** Default model evaluations per decision. */
-#define FES_NMPC_MAX_ITER_DEFAULT 6
+#define FES_NMPC_MAX_ITER_DEFAULT 10
 
 /**
  * fes_nmpc_options - the controller. Fill with fes_nmpc_options_init,
@@ -80,7 +80,7 @@ typedef struct fes_nmpc_options {
     double w_rate;      /* [N^2] weight of (u_i - u_{i-1})^2; finite, >= 0
                            (default 1) */
     size_t max_iter;    /* model evaluations per decision (each with its
-                           derivatives), >= 1 (default 6) */
+                           derivatives), >= 1 (default 10) */
     double tol_u;       /* [-] stop when no scale moves more than this;
                            finite, >= 0 (default 1e-4) */
     double dt_max_ms;   /* [ms] largest step of the prediction; <= 0 selects
