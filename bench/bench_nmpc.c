@@ -179,7 +179,7 @@ int main(void)
             double secs, opt = optimum(&q, r, &secs);
             double nm = nmpc_loop(&p, &q, r, &o, NULL);
             double pid = pid_loop(&q, r);
-            printf("%-22s %-10s %10.2f %10.2f %10.2f %8.4f %9.3f\n", ref_names[kind],
+            printf("%-22s %-10s %10.4g %10.4g %10.4g %8.4f %9.3f\n", ref_names[kind],
                    pe == 0 ? "paper" : pe == 1 ? "A+,t1-,K+" : "A-,t1+,K-", opt, nm, pid,
                    nm / opt, secs);
         }
