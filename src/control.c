@@ -12,8 +12,10 @@
  */
 #include <math.h>
 #include <string.h>
+#include <time.h>
 
 #include "fes/control.h"
+#include "fes/nmpc.h"
 #include "fes/noise.h"
 #include "fes/sim.h"
 #include "fes/train.h"
@@ -77,6 +79,8 @@ struct fes_control {
     /* state of the run */
     fes_sim sim;
     fes_ctl ctl;           /* the controller step (its PID in ctl.pid) */
+    fes_nmpc *nmpc;        /* the NMPC law's state, kept across sets; or NULL */
+    fes_params plant;      /* the simulated muscle: o.plant, or p */
     size_t k, j;           /* next pulse, next sample */
     size_t cursor;         /* knot cursor: times only increase */
     size_t pcur;           /* piece cursor */
@@ -105,6 +109,9 @@ void fes_control_options_init(fes_control_options *o)
     o->dt_max_ms = 0.0;
     o->sensor = NULL;
     o->sensor_ctx = NULL;
+    o->controller = FES_CONTROL_LAW_PID;
+    o->horizon = FES_NMPC_HORIZON_DEFAULT;
+    o->has_plant = 0;
 }
 
 fes_control *fes_control_alloc(void) { return fes_calloc(1, sizeof(fes_control)); }
@@ -118,6 +125,7 @@ void fes_control_free(fes_control *c)
     fes_free(c->noise);
     fes_free(c->queue);
     fes_free(c->pieces);
+    fes_nmpc_free(c->nmpc);
     fes_free(c);
 }
 
@@ -233,6 +241,14 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     int rc = fes_sim_init(&c->sim, p, o->dt_max_ms, err);
     if (rc < 0)
         return rc;
+    if (o->has_plant) {
+        /* the muscle simulated; p stays the controller's model */
+        fes_error pe;
+        if ((rc = fes_sim_init(&c->sim, &o->plant, o->dt_max_ms, &pe)) < 0)
+            return fes_error_set(err, rc, NULL, 0, "plant: %s", pe.msg);
+    }
+    if (o->controller != FES_CONTROL_LAW_PID && o->controller != FES_CONTROL_LAW_NMPC)
+        return bad_value(err, "controller", (double)o->controller, "", "must be pid or nmpc");
     if ((rc = check_options(p, o, err)) < 0)
         return rc;
     if (!(ref->n >= 2 && ref->end_ms > 0))
@@ -297,9 +313,27 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     c->recruit = p->has_recruitment;
     c->n_pulses = n_pulses;
     c->n_samples = n_samples;
-    if ((rc = fes_ctl_init_pid(&c->ctl, &o->gains, &o->pid, p, o->i_ident_ma, o->i_max_ma,
-                               o->delay_pulses, c->queue, err)) < 0)
-        return rc; /* checked above: not reached */
+    c->plant = o->has_plant ? o->plant : *p;
+    if (o->controller == FES_CONTROL_LAW_NMPC) {
+        fes_nmpc_options no;
+        fes_nmpc_options_init(&no);
+        no.period_ms = o->period_ms;
+        no.horizon = o->horizon;
+        no.u_min = o->pid.alpha_min;
+        no.u_max = o->pid.alpha_max;
+        no.dt_max_ms = o->dt_max_ms;
+        if (!c->nmpc && !(c->nmpc = fes_nmpc_alloc()))
+            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        if ((rc = fes_nmpc_set(c->nmpc, p, &c->ref, &no, err)) < 0)
+            return rc;
+        rc = fes_ctl_init(&c->ctl, &fes_ctl_nmpc_law, c->nmpc, p, o->i_ident_ma, o->i_max_ma,
+                          o->delay_pulses, c->queue, err);
+    } else {
+        rc = fes_ctl_init_pid(&c->ctl, &o->gains, &o->pid, p, o->i_ident_ma, o->i_max_ma,
+                              o->delay_pulses, c->queue, err);
+    }
+    if (rc < 0)
+        return rc;
     c->ready = 1;
     return fes_control_start(c);
 }
@@ -369,9 +403,22 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         y += c->noise[k];
     double r = ref_now(c, t);
     fes_ctl_out u;
+    struct timespec t0, t1;
+    timespec_get(&t0, TIME_UTC);
     fes_ctl_step(&c->ctl, t, y, r, &u); /* a fault is in u: zero current */
+    timespec_get(&t1, TIME_UTC);
+    double dec_us =
+        (double)(t1.tv_sec - t0.tv_sec) * 1e6 + (double)(t1.tv_nsec - t0.tv_nsec) * 1e-3;
     double alpha = u.alpha, current = u.current_ma;
-    if ((rc = fes_sim_pulse(&c->sim, u.scale)) < 0)
+    /* The NMPC's model plays what was delivered (a delay or the latch may
+     * differ from its command). */
+    if (c->o.controller == FES_CONTROL_LAW_NMPC && u.scale != u.alpha_cmd)
+        fes_nmpc_delivered(c->nmpc, u.scale);
+    /* Another plant receives the calcium of the current through its own
+     * recruitment curve. */
+    double scale = o->has_plant ? fes_control_scale_for(&c->plant, o->i_ident_ma, current)
+                                : u.scale;
+    if ((rc = fes_sim_pulse(&c->sim, scale)) < 0)
         return rc;
 
     double da = alpha - c->alpha_last;
@@ -404,6 +451,7 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         out->scale = u.scale;
         out->voltage_v = volts;
         out->charge_uc = charge;
+        out->decision_us = dec_us;
         out->faulted = u.faulted;
     }
     return FES_OK;

@@ -698,6 +698,22 @@ void fes_nmpc_get_stats(const fes_nmpc *m, fes_nmpc_stats *s)
     *s = m->stats;
 }
 
+/* ---- the controller as a law of fes/ctl.h ---- */
+
+static void law_reset(void *self)
+{
+    fes_nmpc_reset(self);
+}
+
+static int law_step(void *self, double t_ms, double measured_n, double ref_n, double *alpha)
+{
+    (void)ref_n;
+    int rc = fes_nmpc_decide(self, t_ms, measured_n, alpha);
+    return rc < 0 ? rc : FES_OK;
+}
+
+const fes_ctl_law fes_ctl_nmpc_law = {"nmpc", law_reset, law_step, NULL};
+
 /* ---- tools ---- */
 
 static start rest_state(const fes_params *p)

@@ -463,6 +463,104 @@ static void set_rejects_bad_options(void **state)
     fes_nmpc_free(m);
 }
 
+/* ---- in fes_control ---- */
+
+static double control_mse(const fes_params *model, const fes_control_options *o, const char *spec,
+                          double *dec_us_max, double *a_lo, double *a_hi)
+{
+    fes_ref *r = ref_of(spec);
+    fes_control *c = fes_control_alloc();
+    assert_non_null(c);
+    fes_error err;
+    if (fes_control_set(c, model, r, o, &err) != FES_OK)
+        fail_msg("control: %s", err.msg);
+    fes_control_event ev;
+    int rc;
+    *dec_us_max = 0.0;
+    while ((rc = fes_control_next(c, &ev)) == FES_CONTINUE)
+        if (ev.kind == FES_CONTROL_EVENT_PULSE)
+            *dec_us_max = fmax(*dec_us_max, ev.pulse.decision_us);
+    assert_int_equal(rc, FES_OK);
+    fes_control_metrics mt;
+    assert_int_equal(fes_control_get_metrics(c, &mt), FES_OK);
+    *a_lo = mt.alpha_min;
+    *a_hi = mt.alpha_max;
+    fes_control_free(c);
+    fes_ref_free(r);
+    return mt.mse;
+}
+
+static void fes_control_runs_the_nmpc_and_other_plants(void **state)
+{
+    (void)state;
+    fes_params p = preset("paper");
+    fes_control_options o;
+    fes_control_options_init(&o);
+    assert_int_equal(o.controller, FES_CONTROL_LAW_PID);
+    assert_int_equal(o.horizon, FES_NMPC_HORIZON_DEFAULT);
+    double dmax, lo, hi;
+    double pid = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    assert_true(dmax > 0.0);
+    o.controller = FES_CONTROL_LAW_NMPC;
+    double nmpc = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    fes_ref *r = ref_of("80@1000,130@1000,180@1000");
+    loop_result lr = closed_loop(&p, &p, r, NULL, 0.0);
+    fes_ref_free(r);
+    /* the same loop as the test's own */
+    fes_assert_rel(nmpc, lr.mse, 1e-9);
+    assert_true(nmpc < 0.7 * pid);
+    assert_true(lo >= 0.0 && hi <= 2.6);
+    /* tighter limits hold for the NMPC */
+    o.pid.alpha_max = 1.5;
+    control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    assert_true(hi <= 1.5);
+    o.pid.alpha_max = 2.6;
+    /* a plant other than the model, for both controllers */
+    fes_params q = p;
+    q.A *= 1.3;
+    q.tau1_ms *= 0.7;
+    q.Km *= 1.3;
+    o.has_plant = 1;
+    o.plant = q;
+    double nmpc_q = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    o.controller = FES_CONTROL_LAW_PID;
+    double pid_q = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    /* the PID needs no model: with plant q it is the PID on q */
+    r = ref_of("80@1000,130@1000,180@1000");
+    fes_assert_rel(pid_q, pid_mse(&q, r), 1e-12);
+    fes_ref_free(r);
+    assert_true(nmpc_q < pid_q);
+    assert_true(fabs(nmpc_q - nmpc) > 1e-3); /* the plant did change */
+    /* a delay: the NMPC's model plays what was delivered */
+    o.controller = FES_CONTROL_LAW_NMPC;
+    o.has_plant = 0;
+    o.delay_pulses = 1;
+    double nmpc_d = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    o.controller = FES_CONTROL_LAW_PID;
+    double pid_d = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
+    assert_true(isfinite(nmpc_d) && nmpc_d < pid_d);
+    o.controller = FES_CONTROL_LAW_NMPC;
+    /* bad controller, bad plant */
+    fes_control *c = fes_control_alloc();
+    fes_error err;
+    r = ref_of("100@200");
+    o.delay_pulses = 0;
+    o.controller = (fes_control_law_kind)7;
+    assert_int_equal(fes_control_set(c, &p, r, &o, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "controller"));
+    o.controller = FES_CONTROL_LAW_NMPC;
+    o.horizon = 0;
+    assert_int_equal(fes_control_set(c, &p, r, &o, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "horizon"));
+    o.horizon = 10;
+    o.has_plant = 1;
+    o.plant.Km = -1.0;
+    assert_int_equal(fes_control_set(c, &p, r, &o, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "plant"));
+    fes_control_free(c);
+    fes_ref_free(r);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -476,6 +574,7 @@ int main(void)
         cmocka_unit_test(other_bounds_and_period_hold),
         cmocka_unit_test(delivered_override_and_open_loop_measurements),
         cmocka_unit_test(set_rejects_bad_options),
+        cmocka_unit_test(fes_control_runs_the_nmpc_and_other_plants),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -70,6 +70,12 @@ extern "C" {
 /** Default largest current I_max [mA] (docs/control.md). */
 #define FES_CONTROL_I_MAX_DEFAULT_MA 130.0
 
+/** fes_control_law_kind - which controller decides each pulse. */
+typedef enum fes_control_law_kind {
+    FES_CONTROL_LAW_PID = 0, /* the PID of fes/pid.h (default) */
+    FES_CONTROL_LAW_NMPC = 1 /* the predictive controller of fes/nmpc.h */
+} fes_control_law_kind;
+
 /**
  * fes_control_sensor_fn - an optional force sensor between the muscle and
  * the controller: writes the measurement of the true force force_n [N] at
@@ -117,6 +123,14 @@ typedef struct fes_control_options {
     fes_control_sensor_fn sensor; /* NULL (default): the measurement is the true
                                      force (plus noise) */
     void *sensor_ctx;          /* borrowed: kept until fes_control_free or set */
+    fes_control_law_kind controller; /* FES_CONTROL_LAW_PID (default) or
+                                        FES_CONTROL_LAW_NMPC (fes/nmpc.h: the muscle
+                                        model p, alpha in [pid.alpha_min,
+                                        pid.alpha_max], `gains` unused) */
+    size_t horizon;            /* [pulses] the NMPC's horizon, 1 .. 200. Default 10 */
+    int has_plant;             /* nonzero: the muscle simulated is `plant`, not the
+                                  controller's model p (default 0) */
+    fes_params plant;          /* with has_plant: the simulated muscle (validated) */
 } fes_control_options;
 
 /**
@@ -184,6 +198,8 @@ typedef struct fes_control_pulse {
                           lambda(current_ma) */
     double voltage_v;  /* [V] current x volts_per_ma; NaN without it */
     double charge_uc;  /* [uC] current x pulse width; NaN without it */
+    double decision_us; /* [us] wall time the controller step took at this
+                           pulse (for the decision_us figures) */
     int faulted;       /* nonzero from the pulse whose measurement (or
                           arithmetic) tripped the controller's fault latch */
 } fes_control_pulse;

@@ -47,6 +47,7 @@
 
 #include "fes/base.h"
 #include "fes/control.h"
+#include "fes/ctl.h"
 #include "fes/estimator.h"
 #include "fes/model.h"
 
@@ -153,6 +154,16 @@ typedef struct fes_nmpc_stats {
 
 /** fes_nmpc_get_stats - copy the counters into *s. */
 FES_API void fes_nmpc_get_stats(const fes_nmpc *m, fes_nmpc_stats *s);
+
+/**
+ * fes_ctl_nmpc_law - the NMPC as a controller law of fes/ctl.h (self is a
+ * fes_nmpc * after a successful fes_nmpc_set): step is fes_nmpc_decide (the
+ * law's ref_n is not used: the controller reads its whole horizon from its
+ * own reference; FES_MAXITER counts as success), reset fes_nmpc_reset. The
+ * caller that delivers something else than the law's output (a delay, the
+ * fault latch, a current limit) tells it with fes_nmpc_delivered.
+ */
+FES_API extern const fes_ctl_law fes_ctl_nmpc_law;
 
 /* ====================================================================== */
 /* Prediction (exposed for tests and tools)                               */
