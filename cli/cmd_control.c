@@ -14,11 +14,13 @@
 
 #include "fes/control.h"
 #include "fes/io.h"
+#include "fes/nmpc.h"
 #include "fes_internal.h"
 #include "loop.h"
 
 static const char usage[] =
     "usage: fes control --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
+    "       fes control --controller nmpc [--horizon N] --model MODEL --period MS --ref REF\n"
     "                   [--alpha-max X] [--anti-windup none|clamp|backcalc]\n"
     "                   [--derivative error|measurement] [-o OUT.csv] [--pulses OUT.csv]\n"
     "                   [--json OUT.json] [more options below]\n"
@@ -31,6 +33,12 @@ static const char usage[] =
     "\n"
     "  --gains G         KP,KI,KD (per pulse, alpha per N; >= 0) or a JSON file with\n"
     "                    top-level Kp, Ki, Kd (what 'fes tune --json' writes)\n"
+    "  --controller C    pid (default) or nmpc: model predictive control, at every\n"
+    "                    pulse the next N pulses' amplitudes that minimise the\n"
+    "                    tracking error on the 1 ms grid (docs/nmpc.md); no --gains\n"
+    "  --horizon N       the NMPC's horizon in pulses, 1 to 200 (default 10)\n"
+    "  --plant MODEL     simulate this muscle instead of --model's, for either\n"
+    "                    controller (the NMPC keeps --model as its own model)\n"
     "  --ref REF         reference force: V@D pieces joined by commas, a staircase\n"
     "                    (80@1000,130@1000,180@1000: V newtons for D ms each), or\n"
     "                    file:PATH, a CSV t_ms,ref_n linearly interpolated\n"
@@ -46,7 +54,9 @@ static const char usage[] =
     "  --json FILE       metrics: mse, rmse, iae (N ms), alpha_min/max/mean, current,\n"
     "                    charge, steps (overshoot_pct of the step size, settle_ms in a\n"
     "                    band of 2%% of the step size, null if it never settles),\n"
-    "                    the fault if any, the gains, settings and provenance\n"
+    "                    the fault if any, the gains, settings and provenance,\n"
+    "                    decision_us (median, p99, max: the controller's time per\n"
+    "                    pulse)\n"
     "\n"
     "The defaults are the safe controller (alpha in [0, i_max/i_ident], clamping\n"
     "anti-windup, derivative on the measurement). The paper's literal controller is\n"
@@ -147,6 +157,25 @@ static void *steps_json(const fes_control *c)
     return a;
 }
 
+/* The median, p99 and max of the n decision times in v (sorted here), as
+ * {"median", "p99", "max"} [us]. */
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static json_t *decision_json(double *v, size_t n)
+{
+    if (n == 0)
+        return json_pack("{s:n,s:n,s:n}", "median", "p99", "max");
+    qsort(v, n, sizeof *v, cmp_double);
+    double med = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    size_t i99 = (size_t)ceil(0.99 * (double)n);
+    return json_pack("{s:f,s:f,s:f}", "median", med, "p99", v[i99 ? i99 - 1 : 0], "max",
+                     v[n - 1]);
+}
+
 static void *result_json(const cli_loop *l, const fes_control *c, const fes_control_metrics *m,
                          const char *ref, unsigned long long seed, double volts,
                          double width)
@@ -176,6 +205,10 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     json_t *s = cli_loop_json(l);
     json_object_set_new(s, "ref", json_string(ref));
     json_object_set_new(s, "volts_per_ma", cli_json_num(volts));
+    int nmpc = l->ctl.controller == FES_CONTROL_LAW_NMPC;
+    json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
+    json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)l->ctl.horizon)
+                                           : json_null());
     json_object_set_new(r, "settings", s);
     json_object_set_new(r, "model", cli_loop_model_json(l));
     json_object_set_new(r, "provenance", cli_loop_provenance(l, seed));
@@ -195,13 +228,20 @@ int cmd_control(int argc, char **argv)
         {"output", required_argument, NULL, 'o'},
         {"pulses", required_argument, NULL, 'p'},
         {"json", required_argument, NULL, 'j'},
+        {"controller", required_argument, NULL, 'C'},
+        {"horizon", required_argument, NULL, 'H'},
+        {"plant", required_argument, NULL, 'L'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     cli_loop l;
     cli_loop_init(&l);
     const char *gains_arg = NULL, *ref_arg = NULL;
-    const char *out = NULL, *pulses = NULL, *json = NULL;
+    const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL;
+    int nmpc = 0;
+    size_t horizon = FES_NMPC_HORIZON_DEFAULT;
+    double *dec_us = NULL;
+    size_t n_dec = 0;
     double volts = (double)NAN, width = (double)NAN;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *ref = NULL;
@@ -235,14 +275,27 @@ int cmd_control(int argc, char **argv)
         case 'o': out = optarg; break;
         case 'p': pulses = optarg; break;
         case 'j': json = optarg; break;
+        case 'C':
+            if (strcmp(optarg, "pid") && strcmp(optarg, "nmpc")) {
+                cli_msg(cmd, "--controller: '%s' is not pid or nmpc", optarg);
+                goto cleanup;
+            }
+            nmpc = !strcmp(optarg, "nmpc");
+            break;
+        case 'H':
+            if (cli_size(cmd, "--horizon", optarg, 1, FES_NMPC_HORIZON_MAX, &horizon) < 0)
+                goto cleanup;
+            break;
+        case 'L': plant = optarg; break;
         case 'h':
             printf(usage, cli_loop_help);
             return FES_EXIT_OK;
         default: goto cleanup;
         }
     }
-    if (!gains_arg || !ref_arg) {
-        cli_msg(cmd, "%s is required; see 'fes control --help'", !gains_arg ? "--gains" : "--ref");
+    if ((!gains_arg && !nmpc) || !ref_arg) {
+        cli_msg(cmd, "%s is required; see 'fes control --help'",
+                !ref_arg ? "--ref" : "--gains");
         goto cleanup;
     }
     if (!out)
@@ -250,6 +303,7 @@ int cmd_control(int argc, char **argv)
     {
         cli_files in, outs;
         cli_loop_inputs(&in, &l, gains_arg, ref_arg);
+        cli_files_add_model(&in, "--plant", plant);
         cli_files_init(&outs);
         cli_files_add(&outs, "-o", out);
         cli_files_add(&outs, "--pulses", pulses);
@@ -259,9 +313,19 @@ int cmd_control(int argc, char **argv)
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
-    rc = FES_EXIT_USAGE;
-    if (cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
+    if (plant && (rc = fes_model_load(plant, &l.ctl.plant, &err)) < 0) {
+        if (!strcmp(err.source, "--model"))
+            snprintf(err.source, sizeof err.source, "--plant");
+        cli_error(cmd, &err);
+        rc = cli_exit_code(rc);
         goto cleanup;
+    }
+    rc = FES_EXIT_USAGE;
+    if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
+        goto cleanup;
+    l.ctl.controller = nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
+    l.ctl.horizon = horizon;
+    l.ctl.has_plant = plant != NULL;
     l.ctl.volts_per_ma = volts;
     l.ctl.pulse_width_us = width;
     if (!(ref = fes_ref_alloc()) || !(ctl = fes_control_alloc())) {
@@ -273,6 +337,11 @@ int cmd_control(int argc, char **argv)
         (rc = fes_control_set(ctl, &l.p, ref, &l.ctl, &err)) < 0) {
         cli_error(cmd, &err);
         rc = cli_exit_code(rc);
+        goto cleanup;
+    }
+    if (!(dec_us = malloc((fes_control_n_pulses(ctl) + 1) * sizeof *dec_us))) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
         goto cleanup;
     }
     /* Everything is valid: only now create the outputs. */
@@ -299,7 +368,11 @@ int cmd_control(int argc, char **argv)
             put_g(fo, s->alpha, ",");
             put_g(fo, s->current_ma, ",");
             put_g(fo, s->stim, "\n");
-        } else if (fp) {
+        } else {
+            if (n_dec <= fes_control_n_pulses(ctl))
+                dec_us[n_dec++] = ev.pulse.decision_us;
+            if (!fp)
+                continue;
             const fes_control_pulse *q = &ev.pulse;
             fprintf(fp, "%zu,", q->k);
             put_g(fp, q->t_ms, ",");
@@ -324,6 +397,12 @@ int cmd_control(int argc, char **argv)
     fes_control_get_metrics(ctl, &m);
     if (json) {
         result = result_json(&l, ctl, &m, ref_arg, l.noise_seed, volts, width);
+        if (result) {
+            json_object_set_new(result, "decision_us", decision_json(dec_us, n_dec));
+            if (plant)
+                json_object_set_new(json_object_get(result, "settings"), "plant",
+                                    json_string(plant));
+        }
         if (!result || cli_json_put(&of_json, result) < 0) {
             cli_msg(cmd, "out of memory");
             rc = FES_EXIT_FAIL;
@@ -351,6 +430,7 @@ cleanup:
     fes_ofile_abort(&of_pulses);
     fes_ofile_abort(&of_json);
     json_decref(result);
+    free(dec_us);
     fes_control_free(ctl);
     fes_ref_free(ref);
     return rc;

@@ -415,9 +415,10 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     if (c->o.controller == FES_CONTROL_LAW_NMPC && u.scale != u.alpha_cmd)
         fes_nmpc_delivered(c->nmpc, u.scale);
     /* Another plant receives the calcium of the current through its own
-     * recruitment curve. */
-    double scale = o->has_plant ? fes_control_scale_for(&c->plant, o->i_ident_ma, current)
-                                : u.scale;
+     * recruitment curve (without one on either side, alpha itself). */
+    double scale = o->has_plant && (c->plant.has_recruitment || c->recruit)
+                       ? fes_control_scale_for(&c->plant, o->i_ident_ma, current)
+                       : u.scale;
     if ((rc = fes_sim_pulse(&c->sim, scale)) < 0)
         return rc;
 
