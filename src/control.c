@@ -322,6 +322,7 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         no.u_min = o->pid.alpha_min;
         no.u_max = o->pid.alpha_max;
         no.dt_max_ms = o->dt_max_ms;
+        no.delay_pulses = o->delay_pulses; /* it plans around fes_ctl's delay line */
         if (!c->nmpc && !(c->nmpc = fes_nmpc_alloc()))
             return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
         if ((rc = fes_nmpc_set(c->nmpc, p, &c->ref, &no, err)) < 0)
@@ -409,10 +410,12 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     timespec_get(&t1, TIME_UTC);
     double dec_us =
         (double)(t1.tv_sec - t0.tv_sec) * 1e6 + (double)(t1.tv_nsec - t0.tv_nsec) * 1e-3;
+    if (!(dec_us >= 0))
+        dec_us = 0.0; /* C11's clock is the wall clock: a step back reads as 0 */
     double alpha = u.alpha, current = u.current_ma;
-    /* The NMPC's model plays what was delivered (a delay or the latch may
-     * differ from its command). */
-    if (c->o.controller == FES_CONTROL_LAW_NMPC && u.scale != u.alpha_cmd)
+    /* The NMPC's model plays what was delivered (the fault latch or the
+     * recruitment inverse may differ from what it planned). */
+    if (c->o.controller == FES_CONTROL_LAW_NMPC)
         fes_nmpc_delivered(c->nmpc, u.scale);
     /* Another plant receives the calcium of the current through its own
      * recruitment curve (without one on either side, alpha itself). */

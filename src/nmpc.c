@@ -51,6 +51,7 @@ typedef struct start {
 typedef struct work {
     size_t cap_n, cap_m;
     size_t n, m;        /* pulses and grid points of the window */
+    size_t n_pin;       /* the first n_pin scales are fixed (already committed) */
     double *tp;         /* [cap_n] pulse times */
     double *tg, *rg;    /* [cap_m] grid times and reference values */
     double u_prev;      /* scale before the window's first pulse (rate term) */
@@ -74,6 +75,8 @@ struct fes_nmpc {
     double dt;       /* [ms] prediction step */
     work w;
     double *plan;    /* [cap_n] last decision's plan */
+    double *pending; /* [delay] commands decided, not yet delivered (a ring) */
+    size_t phead;    /* the one delivered at the next pulse */
     size_t plan_n;
     double plan_t;   /* [ms] time of its first pulse */
     double u_last;   /* scale delivered at the last pulse */
@@ -95,6 +98,7 @@ void fes_nmpc_options_init(fes_nmpc_options *o)
     o->max_iter = FES_NMPC_MAX_ITER_DEFAULT;
     o->tol_u = 1e-4;
     o->dt_max_ms = 0.0;
+    o->delay_pulses = 0;
     fes_estimator_options_init(&o->est);
 }
 
@@ -119,6 +123,8 @@ static int check_options(const fes_nmpc_options *o, int need_horizon, fes_error 
         return bad(err, "rate weight", o->w_rate, "must be finite and >= 0");
     if (o->max_iter < 1)
         return bad(err, "iterations", (double)o->max_iter, "must be >= 1");
+    if (need_horizon && o->delay_pulses > FES_NMPC_HORIZON_MAX)
+        return bad(err, "delay", (double)o->delay_pulses, "must be at most 200 pulses");
     if (!(isfinite(o->tol_u) && o->tol_u >= 0))
         return bad(err, "tolerance", o->tol_u, "must be finite and >= 0");
     if (isnan(o->dt_max_ms) ||
@@ -341,6 +347,11 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
     return cost;
 }
 
+static double clampu(const fes_nmpc_options *o, double u)
+{
+    return u < o->u_min ? o->u_min : u > o->u_max ? o->u_max : u;
+}
+
 /* ---- the bounded quadratic subproblem ---- */
 
 /* Solve B_FF x = rhs for the free set by Cholesky; 0 or -1 (not positive
@@ -375,7 +386,9 @@ static int box_qp(work *w, double lambda, double *d)
     for (size_t a = 0; a < n; a++) {
         d[a] = 0.0;
         w->state[a] = 0;
-        if (w->lo[a] >= 0 && g[a] > 0)
+        if (a < w->n_pin)
+            w->state[a] = -1; /* lo = hi = 0: never released */
+        else if (w->lo[a] >= 0 && g[a] > 0)
             w->state[a] = -1;
         else if (w->hi[a] <= 0 && g[a] < 0)
             w->state[a] = 1;
@@ -421,7 +434,7 @@ static int box_qp(work *w, double lambda, double *d)
          * multiplier says the cost falls by leaving the bound. */
         size_t rel = n;
         double worst = 0.0;
-        for (size_t a = 0; a < n; a++) {
+        for (size_t a = w->n_pin; a < n; a++) {
             if (!w->state[a])
                 continue;
             double gr = g[a] + lambda * H[a * n + a] * d[a];
@@ -458,8 +471,8 @@ static int solve(work *w, const fes_params *p, const start *st, const fes_nmpc_o
     double lam = *lambda;
     for (;;) {
         for (size_t a = 0; a < n; a++) {
-            w->lo[a] = o->u_min - w->u[a];
-            w->hi[a] = o->u_max - w->u[a];
+            w->lo[a] = a < w->n_pin ? 0.0 : o->u_min - w->u[a];
+            w->hi[a] = a < w->n_pin ? 0.0 : o->u_max - w->u[a];
         }
         if (box_qp(w, lam, w->dl) < 0) {
             lam = lam * 10.0 + 1e-6;
@@ -478,7 +491,7 @@ static int solve(work *w, const fes_params *p, const start *st, const fes_nmpc_o
             break;
         for (size_t a = 0; a < n; a++) {
             double v = w->u[a] + w->dl[a];
-            w->ut[a] = v < o->u_min ? o->u_min : v > o->u_max ? o->u_max : v;
+            w->ut[a] = a < w->n_pin ? w->u[a] : clampu(o, v);
         }
         double ct = forward(w, p, st, dt, o->w_effort, o->w_rate, w->ut, w->Ht, w->gt);
         ev++;
@@ -518,6 +531,7 @@ void fes_nmpc_free(fes_nmpc *m)
         return;
     work_free(&m->w);
     fes_free(m->plan);
+    fes_free(m->pending);
     fes_free(m);
 }
 
@@ -548,15 +562,19 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "nmpc step %.9g ms: unstable for tau1 = %.9g ms", dt, p->tau1_ms);
     fes_gsl_quiet();
-    size_t cap_n = o->horizon;
-    size_t cap_m = (size_t)ceil((double)o->horizon * o->period_ms / FES_CONTROL_GRID_MS) + 2;
+    size_t cap_n = o->horizon + o->delay_pulses;
+    size_t cap_m = (size_t)ceil((double)cap_n * o->period_ms / FES_CONTROL_GRID_MS) + 2;
     work_free(&m->w);
     fes_free(m->plan);
-    m->plan = NULL;
+    fes_free(m->pending);
+    m->plan = m->pending = NULL;
     if ((rc = work_alloc(&m->w, cap_n, cap_m, 0)) < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
-    if (!(m->plan = fes_calloc(cap_n, sizeof(double)))) {
+    if (!(m->plan = fes_calloc(cap_n, sizeof(double))) ||
+        (o->delay_pulses && !(m->pending = fes_calloc(o->delay_pulses, sizeof(double))))) {
         work_free(&m->w);
+        fes_free(m->plan);
+        m->plan = NULL;
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
     }
     m->p = *p;
@@ -577,14 +595,13 @@ int fes_nmpc_reset(fes_nmpc *m)
     m->u_last = 0.0;
     m->t_last = -FES_INF;
     m->lambda = 1e-3;
+    if (m->pending)
+        memset(m->pending, 0, m->o.delay_pulses * sizeof(double));
+    m->phead = 0;
     memset(&m->stats, 0, sizeof m->stats);
     return FES_OK;
 }
 
-static double clampu(const fes_nmpc_options *o, double u)
-{
-    return u < o->u_min ? o->u_min : u > o->u_max ? o->u_max : u;
-}
 
 int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
 {
@@ -602,12 +619,13 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
 
     work *w = &m->w;
     const double T = o->period_ms, D = m->ref->end_ms;
+    const size_t dl = o->delay_pulses, span = o->horizon + dl;
     size_t n = 0;
-    while (n < o->horizon && (n == 0 || t_ms + (double)n * T < D - T_EPS)) {
+    while (n < span && (n == 0 || t_ms + (double)n * T < D - T_EPS)) {
         w->tp[n] = t_ms + (double)n * T;
         n++;
     }
-    double t_end = fmin(t_ms + (double)o->horizon * T, D);
+    double t_end = fmin(t_ms + (double)span * T, D);
     size_t mm = 0;
     double j0 = floor(t_ms / FES_CONTROL_GRID_MS + T_EPS) + 1.0;
     for (double j = j0; mm < w->cap_m; j++) {
@@ -634,6 +652,11 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
         }
         w->u[a] = clampu(o, v);
     }
+    /* With a delay of d pulses, the next d pulses are what was commanded
+     * d pulses ago: fixed in the plan, the first one delivered now. */
+    w->n_pin = dl < n ? dl : n;
+    for (size_t a = 0; a < w->n_pin; a++)
+        w->u[a] = m->pending[(m->phead + a) % dl];
 
     start st = {.t = t_ms, .E = m->est.E, .c = m->est.cn, .F = m->est.z[FES_EST_F],
                 .A = m->est.z[FES_EST_A], .tau1 = m->est.z[FES_EST_TAU1],
@@ -651,22 +674,26 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
     if (rc == FES_MAXITER)
         m->stats.capped++;
     m->stats.last_cost = cost;
-    if (rc < 0) {
-        fes_estimator_pulse(&m->est, o->u_min);
-        m->u_last = o->u_min;
-        m->t_last = t_ms;
-        return rc;
+    double now = dl ? m->pending[m->phead] : o->u_min; /* delivered at t_ms */
+    double cmd = o->u_min;                                /* for pulse k + d */
+    if (rc >= 0) {
+        memcpy(m->plan, w->u, n * sizeof(double));
+        m->plan_n = n;
+        m->plan_t = t_ms;
+        if (dl < n)
+            cmd = clampu(o, w->u[dl]);
+        if (!dl)
+            now = cmd;
     }
-    memcpy(m->plan, w->u, n * sizeof(double));
-    m->plan_n = n;
-    m->plan_t = t_ms;
-    *u = clampu(o, w->u[0]);
-    int prc = fes_estimator_pulse(&m->est, *u);
-    if (prc < 0)
-        return prc;
-    m->u_last = *u;
+    if (dl) {
+        m->pending[m->phead] = cmd;
+        m->phead = (m->phead + 1) % dl;
+    }
+    int prc = fes_estimator_pulse(&m->est, now);
+    m->u_last = now;
     m->t_last = t_ms;
-    return rc;
+    *u = cmd;
+    return prc < 0 ? prc : rc;
 }
 
 int fes_nmpc_delivered(fes_nmpc *m, double u)

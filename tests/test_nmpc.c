@@ -538,7 +538,9 @@ static void fes_control_runs_the_nmpc_and_other_plants(void **state)
     double nmpc_d = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
     o.controller = FES_CONTROL_LAW_PID;
     double pid_d = control_mse(&p, &o, "80@1000,130@1000,180@1000", &dmax, &lo, &hi);
-    assert_true(isfinite(nmpc_d) && nmpc_d < pid_d);
+    /* it plans around the delay line (114 N^2; 238 when it did not, the
+     * PID 413) */
+    assert_true(isfinite(nmpc_d) && nmpc_d < 0.4 * pid_d);
     o.controller = FES_CONTROL_LAW_NMPC;
     /* bad controller, bad plant */
     fes_control *c = fes_control_alloc();

@@ -86,6 +86,10 @@ typedef struct fes_nmpc_options {
                            finite, >= 0 (default 1e-4) */
     double dt_max_ms;   /* [ms] largest step of the prediction; <= 0 selects
                            fes_sim_default_dt (default 0) */
+    size_t delay_pulses; /* d: the scale decided at pulse k is delivered at pulse
+                            k + d (0 for the first d pulses), as fes_ctl's delay
+                            line does; the plan holds the d committed pulses
+                            fixed. 0 .. 200 (default 0) */
     fes_estimator_options est; /* the state estimator (fes_estimator_options_init) */
 } fes_nmpc_options;
 
@@ -121,7 +125,8 @@ FES_API int fes_nmpc_reset(fes_nmpc *m);
  * measured_n [N] measured there just before the pulse (NaN or infinite:
  * not taken, the model runs open loop), the plan is optimised, and its
  * first scale goes to *u (within [u_min, u_max]) and to the estimator as
- * the delivered pulse. Returns FES_OK (converged), FES_MAXITER (stopped on
+ * the delivered pulse (with a delay of d pulses, *u is the scale of pulse
+ * k + d, and the estimator plays the one decided d pulses ago). Returns FES_OK (converged), FES_MAXITER (stopped on
  * the iteration cap; *u valid), FES_EINVAL (time before the last decision),
  * FES_ERANGE (a non-finite model state; *u = u_min) or FES_ESTATE. Does
  * not allocate.
