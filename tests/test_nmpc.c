@@ -422,6 +422,38 @@ static void delivered_override_and_open_loop_measurements(void **state)
     fes_ref_free(r);
 }
 
+static void a_delay_commits_pulses_ahead(void **state)
+{
+    (void)state;
+    fes_params p = preset("paper");
+    fes_ref *r = ref_of("100@400");
+    fes_nmpc_options o;
+    fes_nmpc_options_init(&o);
+    o.delay_pulses = 2;
+    fes_nmpc *m = fes_nmpc_alloc();
+    assert_non_null(m);
+    assert_int_equal(fes_nmpc_set(m, &p, r, &o, NULL), FES_OK);
+    const fes_estimator *e = fes_nmpc_get_estimator(m);
+    double u[3];
+    for (size_t k = 0; k < 3; k++) {
+        assert_true(fes_nmpc_decide(m, 20.0 * (double)k, e->z[FES_EST_F], &u[k]) >= 0);
+        assert_true(u[k] >= 0.0 && u[k] <= 2.6);
+        /* what the model played at pulse k: 0 for the first two */
+        if (k < 2)
+            assert_true(e->last_scale == 0.0);
+        else
+            assert_true(e->last_scale == u[0]);
+    }
+    assert_true(u[0] > 1.0); /* the step needs full drive as soon as it can */
+    fes_nmpc_options_init(&o);
+    o.delay_pulses = FES_NMPC_HORIZON_MAX + 1;
+    fes_error err;
+    assert_int_equal(fes_nmpc_set(m, &p, r, &o, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "delay"));
+    fes_nmpc_free(m);
+    fes_ref_free(r);
+}
+
 static void set_rejects_bad_options(void **state)
 {
     (void)state;
@@ -575,6 +607,7 @@ int main(void)
         cmocka_unit_test(stable_under_30_percent_model_error),
         cmocka_unit_test(other_bounds_and_period_hold),
         cmocka_unit_test(delivered_override_and_open_loop_measurements),
+        cmocka_unit_test(a_delay_commits_pulses_ahead),
         cmocka_unit_test(set_rejects_bad_options),
         cmocka_unit_test(fes_control_runs_the_nmpc_and_other_plants),
     };
