@@ -173,3 +173,47 @@ endif()
 install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/fes/data)
 configure_file(${PROJECT_SOURCE_DIR}/fes.pc.in ${PROJECT_BINARY_DIR}/fes.pc @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/fes.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+
+# ---- the Python module `fes` (python/, docs/python.md): built for Debian's
+# python3 into build/python/; its tests (tests/python, pytest) run in the
+# plain pass only: a sanitizer build cannot be loaded into an uninstrumented
+# interpreter, and valgrind.sh runs the unit and CLI labels only ----
+set(FES_PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "the python3 the module is built for")
+if(FES_SANITIZE OR FES_FUZZ)
+  set(FES_PYTHON_DEFAULT OFF)
+else()
+  set(FES_PYTHON_DEFAULT ON)
+endif()
+option(FES_PYTHON "build the Python module (needs python3-dev, python3-numpy)" ${FES_PYTHON_DEFAULT})
+if(FES_PYTHON)
+  set(Python3_EXECUTABLE ${FES_PYTHON_EXECUTABLE})
+  find_package(Python3 COMPONENTS Interpreter Development.Module NumPy)
+endif()
+if(FES_PYTHON AND Python3_NumPy_FOUND)
+  Python3_add_library(fes_python MODULE WITH_SOABI ${PROJECT_SOURCE_DIR}/python/fesmodule.c)
+  set_target_properties(fes_python PROPERTIES OUTPUT_NAME fes
+                        LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
+  target_compile_options(fes_python PRIVATE ${FES_WARNINGS} -Wno-pedantic)
+  target_link_libraries(fes_python PRIVATE fes Python3::NumPy)
+  add_custom_command(TARGET fes_python POST_BUILD COMMAND ${CMAKE_COMMAND} -E copy_if_different
+    ${PROJECT_SOURCE_DIR}/python/fes.pyi ${PROJECT_BINARY_DIR}/python/fes.pyi)
+  # Where Debian's python3 looks: /usr/lib/python3/dist-packages for the
+  # system prefix, PREFIX/lib/python3.X/dist-packages for /usr/local.
+  if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
+    set(FES_PYTHON_SITE_DEFAULT lib/python3/dist-packages)
+  else()
+    set(FES_PYTHON_SITE_DEFAULT
+        lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages)
+  endif()
+  set(FES_PYTHON_SITE ${FES_PYTHON_SITE_DEFAULT} CACHE STRING "module directory under the prefix")
+  install(TARGETS fes_python LIBRARY DESTINATION ${FES_PYTHON_SITE} COMPONENT python)
+  install(FILES python/fes.pyi DESTINATION ${FES_PYTHON_SITE} COMPONENT python)
+  if(FES_BUILD_TESTS AND FES_BUILD_CLI)
+    add_test(NAME python COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
+             ${PROJECT_SOURCE_DIR}/tests/python)
+    set_tests_properties(python PROPERTIES LABELS python ENVIRONMENT
+      "PYTHONPATH=${PROJECT_BINARY_DIR}/python;MPLBACKEND=Agg;OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;SRCDIR=${PROJECT_SOURCE_DIR};BUILDDIR=${PROJECT_BINARY_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/python")
+  endif()
+elseif(FES_PYTHON)
+  message(STATUS "fes: no Python module (python3-dev and python3-numpy for ${FES_PYTHON_EXECUTABLE} not found)")
+endif()

@@ -11,6 +11,7 @@ pkgs=(
   valgrind clang libclang-rt-dev
   procps
   time
+  python3-dev python3-numpy python3-pytest python3-matplotlib
 )
 
 missing=()
