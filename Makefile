@@ -6,7 +6,7 @@ CMAKE_FLAGS ?=
 PREFIX  ?= /usr/local
 FUZZ_SECONDS ?= 600
 
-.PHONY: all build deps configure test run bench install clean asan valgrind fuzz
+.PHONY: all build deps configure test run bench install clean asan valgrind fuzz python install-python
 
 all: build
 
@@ -29,9 +29,20 @@ run: build
 
 bench: build
 	@bash scripts/bench.sh $(BUILD)
+	@if ls $(BUILD)/python/fes.*.so >/dev/null 2>&1; then echo "== bench_python.py"; \
+	  PYTHONPATH=$(BUILD)/python OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 bench/bench_python.py $(BUILD); fi
 
 install: build
 	cmake --install $(BUILD)
+
+# The Python module `fes` into $(BUILD)/python (docs/python.md); `make
+# install` installs it too, install-python only it, where Debian's python3
+# looks under PREFIX.
+python: deps configure
+	cmake --build $(BUILD) -j $(JOBS) --target fes_python
+
+install-python: python
+	cmake --install $(BUILD) --component python
 
 # Unit and CLI tests under AddressSanitizer + UndefinedBehaviorSanitizer.
 asan: deps
