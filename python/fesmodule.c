@@ -239,6 +239,8 @@ static int model_from(PyObject *m, fes_params *p, double *offset_n)
         if (!s)
             return -1;
         int rc = fes_model_load(s, p, &err);
+        if (rc < 0 && strncmp(err.source, "--", 2) == 0)
+            snprintf(err.source, sizeof err.source, "model"); /* the library's CLI wording */
         if (rc < 0) {
             raise_fes(rc, &err);
             return -1;
