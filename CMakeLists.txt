@@ -212,7 +212,7 @@ if(FES_PYTHON AND Python3_NumPy_FOUND)
     add_test(NAME python COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
              ${PROJECT_SOURCE_DIR}/tests/python)
     set_tests_properties(python PROPERTIES LABELS python ENVIRONMENT
-      "PYTHONPATH=${PROJECT_BINARY_DIR}/python;MPLBACKEND=Agg;OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;SRCDIR=${PROJECT_SOURCE_DIR};BUILDDIR=${PROJECT_BINARY_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/python")
+      "PYTHONPATH=${PROJECT_BINARY_DIR}/python;MPLBACKEND=Agg;OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;SRCDIR=${PROJECT_SOURCE_DIR};BUILDDIR=${PROJECT_BINARY_DIR}")
   endif()
 elseif(FES_PYTHON)
   message(STATUS "fes: no Python module (python3-dev and python3-numpy for ${FES_PYTHON_EXECUTABLE} not found)")
