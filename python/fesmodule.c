@@ -298,7 +298,87 @@ static int model_from(PyObject *m, fes_params *p, double *offset_n)
     return 0;
 }
 
-/* ---- trains ---- */
+/* ---- trains and references ---- */
+
+/* A SPEC or REF text parsed into obj by fn; 0, or -1 with fes.Error set. */
+typedef int (*text_fn)(void *obj, const char *text, const char *what, fes_error *err);
+
+static int parse_text(PyObject *o, const char *what, void *obj, text_fn fn)
+{
+    const char *s = PyUnicode_AsUTF8(o);
+    if (!s)
+        return -1;
+    fes_error err;
+    fes_error_clear(&err);
+    int rc = fn(obj, s, what, &err);
+    if (rc < 0) {
+        raise_fes(rc, &err);
+        return -1;
+    }
+    return 0;
+}
+
+static int train_text(void *tr, const char *s, const char *what, fes_error *err)
+{
+    return fes_train_from_spec(tr, s, what, err);
+}
+
+static int ref_text(void *ref, const char *s, const char *what, fes_error *err)
+{
+    return fes_ref_from_spec(ref, s, what, err);
+}
+
+/* The entries keys[0..narrays-1] of dict d as 1-D float64 arrays of one
+ * length *len into out[] (NULL where absent or None); keys[0] is required
+ * and d may hold no key outside keys[0..nkeys-1]. Returns 0, or -1 with an
+ * exception set and out[] released. */
+static int dict_vecs(PyObject *d, const char *what, const char *const *keys, int nkeys,
+                     int narrays, PyArrayObject **out, npy_intp *len)
+{
+    PyObject *k, *v;
+    Py_ssize_t pos = 0;
+    for (int i = 0; i < narrays; i++)
+        out[i] = NULL;
+    while (PyDict_Next(d, &pos, &k, &v)) {
+        const char *ks = str_of(k);
+        int ok = 0;
+        for (int i = 0; ks && i < nkeys; i++)
+            ok |= strcmp(ks, keys[i]) == 0;
+        if (!ok) {
+            PyErr_Clear();
+            char known[256] = "";
+            for (int i = 0; i < nkeys; i++)
+                snprintf(known + strlen(known), sizeof known - strlen(known), "%s%s",
+                         i ? ", " : "", keys[i]);
+            PyErr_Format(PyExc_ValueError, "%s: unknown key %R (%s)", what, k, known);
+            return -1;
+        }
+    }
+    for (int i = 0; i < narrays; i++) {
+        PyObject *o = PyDict_GetItemString(d, keys[i]);
+        if (!o || o == Py_None) {
+            if (i == 0) {
+                PyErr_Format(PyExc_ValueError, "%s: the dict needs %s", what, keys[0]);
+                return -1;
+            }
+            continue;
+        }
+        if (!(out[i] = as_vec(o, keys[i])))
+            goto fail;
+        if (i == 0)
+            *len = PyArray_DIM(out[0], 0);
+        else if (PyArray_DIM(out[i], 0) != *len) {
+            raise_msg("%s: %s has %zd entries but %s has %zd", what, keys[0], (Py_ssize_t)*len,
+                      keys[i], (Py_ssize_t)PyArray_DIM(out[i], 0));
+            goto fail;
+        }
+    }
+    return 0;
+fail:
+    for (int i = 0; i < narrays; i++)
+        Py_CLEAR(out[i]);
+    return -1;
+}
 
 /* A train: a SPEC string, or a dict of arrays t_ms and optionally alpha,
  * current_ma, width_us (widths are accepted and ignored: no model of this
@@ -306,71 +386,37 @@ static int model_from(PyObject *m, fes_params *p, double *offset_n)
  * exception set. */
 static fes_train *train_from(PyObject *o, const char *what)
 {
+    static const char *const keys[] = {"t_ms", "alpha", "current_ma", "width_us", "end_ms"};
     fes_error err;
     fes_error_clear(&err);
+    if (!PyUnicode_Check(o) && !PyDict_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a SPEC string or a dict of arrays (t_ms, "
+                                      "alpha, current_ma, width_us), not %.100s",
+                     what, Py_TYPE(o)->tp_name);
+        return NULL;
+    }
     fes_train *tr = fes_train_alloc();
+    PyArrayObject *a[4] = {NULL, NULL, NULL, NULL};
+    npy_intp n = 0;
     if (!tr) {
         PyErr_NoMemory();
         return NULL;
     }
     if (PyUnicode_Check(o)) {
-        const char *s = PyUnicode_AsUTF8(o);
-        int rc = s ? fes_train_from_spec(tr, s, what, &err) : FES_EINVAL;
-        if (rc < 0) {
-            if (s)
-                raise_fes(rc, &err);
-            fes_train_free(tr);
-            return NULL;
-        }
+        if (parse_text(o, what, tr, train_text) < 0)
+            goto fail;
         return tr;
     }
-    if (!PyDict_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a SPEC string or a dict of arrays (t_ms, "
-                                      "alpha, current_ma, width_us), not %.100s",
-                     what, Py_TYPE(o)->tp_name);
-        fes_train_free(tr);
-        return NULL;
-    }
-    static const char *const keys[] = {"t_ms", "alpha", "current_ma", "width_us", "end_ms"};
-    PyObject *k, *v;
-    Py_ssize_t pos = 0;
-    while (PyDict_Next(o, &pos, &k, &v)) {
-        const char *ks = str_of(k);
-        int ok = 0;
-        for (size_t i = 0; ks && i < 5; i++)
-            ok |= strcmp(ks, keys[i]) == 0;
-        if (!ok) {
-            PyErr_Clear();
-            PyErr_Format(PyExc_ValueError, "%s: unknown key %R (t_ms, alpha, current_ma, "
-                                           "width_us, end_ms)", what, k);
-            fes_train_free(tr);
-            return NULL;
-        }
-    }
-    PyObject *ot = PyDict_GetItemString(o, "t_ms"), *oa = PyDict_GetItemString(o, "alpha"),
-             *oc = PyDict_GetItemString(o, "current_ma"), *oe = PyDict_GetItemString(o, "end_ms");
-    PyArrayObject *at = NULL, *aa = NULL, *ac = NULL;
-    if (!ot) {
-        PyErr_Format(PyExc_ValueError, "%s: a train dict needs t_ms", what);
+    if (dict_vecs(o, what, keys, 5, 4, a, &n) < 0)
         goto fail;
-    }
-    if (oa && oc && oa != Py_None && oc != Py_None) {
+    if (a[1] && a[2]) {
         raise_msg("%s: give alpha or current_ma, not both", what);
         goto fail;
     }
-    if (!(at = as_vec(ot, "t_ms")) || (oa && oa != Py_None && !(aa = as_vec(oa, "alpha"))) ||
-        (oc && oc != Py_None && !(ac = as_vec(oc, "current_ma"))))
-        goto fail;
-    npy_intp n = PyArray_DIM(at, 0);
-    if ((aa && PyArray_DIM(aa, 0) != n) || (ac && PyArray_DIM(ac, 0) != n)) {
-        raise_msg("%s: t_ms has %zd pulses but %s has %zd", what, (Py_ssize_t)n,
-                  aa ? "alpha" : "current_ma", (Py_ssize_t)PyArray_DIM(aa ? aa : ac, 0));
-        goto fail;
-    }
-    const double *t = PyArray_DATA(at), *a = aa ? PyArray_DATA(aa) : NULL,
-                 *c = ac ? PyArray_DATA(ac) : NULL;
+    const double *t = PyArray_DATA(a[0]), *al = a[1] ? PyArray_DATA(a[1]) : NULL,
+                 *c = a[2] ? PyArray_DATA(a[2]) : NULL;
     for (npy_intp i = 0; i < n; i++) {
-        int rc = fes_train_add_pulse(tr, t[i], a ? a[i] : 1.0, c ? c[i] : (double)NAN, &err);
+        int rc = fes_train_add_pulse(tr, t[i], al ? al[i] : 1.0, c ? c[i] : (double)NAN, &err);
         if (rc < 0) {
             char msg[sizeof err.msg];
             memcpy(msg, err.msg, sizeof msg);
@@ -380,6 +426,7 @@ static fes_train *train_from(PyObject *o, const char *what)
             goto fail;
         }
     }
+    PyObject *oe = PyDict_GetItemString(o, "end_ms");
     if (oe && oe != Py_None) {
         double e = PyFloat_AsDouble(oe);
         if (PyErr_Occurred())
@@ -391,14 +438,12 @@ static fes_train *train_from(PyObject *o, const char *what)
             goto fail;
         }
     }
-    Py_DECREF(at);
-    Py_XDECREF(aa);
-    Py_XDECREF(ac);
+    for (int i = 0; i < 4; i++)
+        Py_XDECREF(a[i]);
     return tr;
 fail:
-    Py_XDECREF(at);
-    Py_XDECREF(aa);
-    Py_XDECREF(ac);
+    for (int i = 0; i < 4; i++)
+        Py_XDECREF(a[i]);
     fes_train_free(tr);
     return NULL;
 }
@@ -409,46 +454,37 @@ static PyObject *train_label(PyObject *o)
     return PyUnicode_Check(o) ? Py_NewRef(o) : Py_NewRef(Py_None);
 }
 
-/* ---- references ---- */
-
 /* A reference: a REF string or a dict of arrays t_ms, ref_n (knots). */
 static fes_ref *ref_from(PyObject *o, const char *what)
 {
+    static const char *const keys[] = {"t_ms", "ref_n"};
     fes_error err;
     fes_error_clear(&err);
+    if (!PyUnicode_Check(o) && !PyDict_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a REF string (V@D,...) or a dict of arrays "
+                                      "t_ms, ref_n, not %.100s", what, Py_TYPE(o)->tp_name);
+        return NULL;
+    }
     fes_ref *ref = fes_ref_alloc();
+    PyArrayObject *a[2] = {NULL, NULL};
+    npy_intp n = 0;
     if (!ref) {
         PyErr_NoMemory();
         return NULL;
     }
     if (PyUnicode_Check(o)) {
-        const char *s = PyUnicode_AsUTF8(o);
-        int rc = s ? fes_ref_from_spec(ref, s, what, &err) : FES_EINVAL;
-        if (rc < 0) {
-            if (s)
-                raise_fes(rc, &err);
-            fes_ref_free(ref);
-            return NULL;
-        }
+        if (parse_text(o, what, ref, ref_text) < 0)
+            goto fail;
         return ref;
     }
-    PyObject *ot = PyDict_Check(o) ? PyDict_GetItemString(o, "t_ms") : NULL;
-    PyObject *ov = PyDict_Check(o) ? PyDict_GetItemString(o, "ref_n") : NULL;
-    if (!ot || !ov || PyDict_Size(o) != 2) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a REF string (V@D,...) or a dict of arrays "
-                                      "t_ms, ref_n", what);
-        fes_ref_free(ref);
-        return NULL;
-    }
-    PyArrayObject *at = as_vec(ot, "t_ms"), *av = at ? as_vec(ov, "ref_n") : NULL;
-    if (!av)
+    if (dict_vecs(o, what, keys, 2, 2, a, &n) < 0)
         goto fail;
-    if (PyArray_DIM(at, 0) != PyArray_DIM(av, 0)) {
-        raise_msg("%s: t_ms and ref_n differ in length", what);
+    if (!a[1]) {
+        raise_msg("%s: the dict needs ref_n", what);
         goto fail;
     }
-    const double *t = PyArray_DATA(at), *v = PyArray_DATA(av);
-    for (npy_intp i = 0; i < PyArray_DIM(at, 0); i++) {
+    const double *t = PyArray_DATA(a[0]), *v = PyArray_DATA(a[1]);
+    for (npy_intp i = 0; i < n; i++) {
         int rc = fes_ref_add_knot(ref, t[i], v[i], &err);
         if (rc < 0) {
             snprintf(err.source, sizeof err.source, "%s", what);
@@ -460,12 +496,12 @@ static fes_ref *ref_from(PyObject *o, const char *what)
         raise_msg("%s: the reference needs a knot after 0 ms", what);
         goto fail;
     }
-    Py_DECREF(at);
-    Py_DECREF(av);
+    Py_DECREF(a[0]);
+    Py_DECREF(a[1]);
     return ref;
 fail:
-    Py_XDECREF(at);
-    Py_XDECREF(av);
+    Py_XDECREF(a[0]);
+    Py_XDECREF(a[1]);
     fes_ref_free(ref);
     return NULL;
 }
@@ -563,6 +599,15 @@ static PyObject *take(PyObject *kw, const char *key)
     return v;
 }
 
+/* str o split at sep (at most max splits; -1: all), as a new list. */
+static PyObject *split(PyObject *o, const char *sep, Py_ssize_t max)
+{
+    PyObject *d = PyUnicode_FromString(sep);
+    PyObject *l = d ? PyUnicode_Split(o, d, max) : NULL;
+    Py_XDECREF(d);
+    return l;
+}
+
 /* "A=1,B=2" or {A: 1, B: 2} as a list of (name, value-object) pairs. */
 static PyObject *pairs_from(PyObject *o, const char *name, const char *sep)
 {
@@ -573,9 +618,7 @@ static PyObject *pairs_from(PyObject *o, const char *name, const char *sep)
                      sep);
         return NULL;
     }
-    PyObject *comma = PyUnicode_FromString(",");
-    PyObject *items = comma ? PyUnicode_Split(o, comma, -1) : NULL;
-    Py_XDECREF(comma);
+    PyObject *items = split(o, ",", -1);
     if (!items)
         return NULL;
     PyObject *out = PyList_New(0), *eq = PyUnicode_FromString(sep);
@@ -929,9 +972,7 @@ static int free_from(PyObject *o, const int *fixed, int *which, size_t *n)
             if (s && (strcmp(s, "4") == 0 || strcmp(s, "5") == 0 || strcmp(s, "6") == 0)) {
                 k = s[0] - '0';
             } else {
-                PyObject *comma = PyUnicode_FromString(",");
-                names = comma ? PyUnicode_Split(o, comma, -1) : NULL;
-                Py_XDECREF(comma);
+                names = split(o, ",", -1);
                 if (!names)
                     return -1;
             }
@@ -1001,9 +1042,7 @@ static int bounds_from(PyObject *o, fes_ident *id)
             break;
         }
         if (PyUnicode_Check(v)) {
-            PyObject *colon = PyUnicode_FromString(":");
-            lh = colon ? PyUnicode_Split(v, colon, 1) : NULL;
-            Py_XDECREF(colon);
+            lh = split(v, ":", 1);
         } else {
             lh = PySequence_List(v);
         }
@@ -1386,16 +1425,35 @@ static const char *const der_names[] = {"measurement", "error"};
 static const char *const int_names[] = {"sum", "trapezoid"};
 static const char *const fault_names[] = {"none", "input", "overflow", "config"};
 
+/* The keyword arguments of the loop options (the CLI's shared ones). */
+#define N_LOOP_KEYS 13
+static const char *const loop_keys[N_LOOP_KEYS] = {
+    "alpha_max", "alpha_min", "anti_windup", "kb",    "derivative", "integral", "i_ident",
+    "i_max",     "rate_max",  "soft_start",  "delay", "noise",      "dt"};
+
+/* A copy of kwin without the loop options, which go to *loopkw. */
+static PyObject *split_loop_kw(PyObject *kwin, PyObject **loopkw)
+{
+    PyObject *kw = kwin ? PyDict_Copy(kwin) : PyDict_New();
+    *loopkw = kw ? PyDict_New() : NULL;
+    for (int i = 0; *loopkw && i < N_LOOP_KEYS; i++) {
+        PyObject *v = take(kw, loop_keys[i]);
+        if (v && PyDict_SetItemString(*loopkw, loop_keys[i], v) < 0)
+            Py_CLEAR(*loopkw);
+        Py_XDECREF(v);
+    }
+    if (!*loopkw)
+        Py_CLEAR(kw);
+    return kw;
+}
+
 /* The loop options, taken out of kw (a dict the caller owns), on top of
  * muscle p and period; as the CLI's shared loop options. */
 static int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_control_options *o)
 {
-    PyObject *v[13];
-    static const char *const keys[13] = {"alpha_max", "alpha_min", "anti_windup", "kb",
-                                         "derivative", "integral", "i_ident", "i_max",
-                                         "rate_max", "soft_start", "delay", "noise", "dt"};
-    for (int i = 0; i < 13; i++)
-        v[i] = take(kw, keys[i]);
+    PyObject *v[N_LOOP_KEYS];
+    for (int i = 0; i < N_LOOP_KEYS; i++)
+        v[i] = take(kw, loop_keys[i]);
     double alpha_max = (double)NAN, alpha_min = 0, kb = FES_PID_KB_DEFAULT;
     double i_ident = FES_CONTROL_I_IDENT_DEFAULT_MA, i_max = FES_CONTROL_I_MAX_DEFAULT_MA;
     double rate_max = 0, noise = 0, dt = 0;
@@ -1449,7 +1507,7 @@ static int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_co
     }
     rc = 0;
 done:
-    for (int i = 0; i < 13; i++)
+    for (int i = 0; i < N_LOOP_KEYS; i++)
         Py_XDECREF(v[i]);
     return rc;
 }
@@ -1511,9 +1569,7 @@ static int gains_from(PyObject *o, fes_pid_gains *g)
             }
             json_decref(root);
         } else {
-            PyObject *comma = PyUnicode_FromString(",");
-            PyObject *parts = comma ? PyUnicode_Split(o, comma, -1) : NULL;
-            Py_XDECREF(comma);
+            PyObject *parts = split(o, ",", -1);
             if (!parts)
                 return -1;
             int ok = PyList_GET_SIZE(parts) == 3;
@@ -1602,7 +1658,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     (void)self;
     static char *kwlist[] = {"model", "gains", "period_ms", "ref", "seed", "volts_per_ma",
                              "pulse_width", NULL};
-    PyObject *kw = kwin ? PyDict_Copy(kwin) : PyDict_New();
+    PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw);
     if (!kw)
         return NULL;
     PyObject *res = NULL, *om = NULL, *og = NULL, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
@@ -1611,19 +1667,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     fes_control_options o;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
-    PyObject *loopkw = PyDict_New();
-    static const char *const lk[] = {"alpha_max", "alpha_min", "anti_windup", "kb", "derivative",
-                                     "integral", "i_ident", "i_max", "rate_max", "soft_start",
-                                     "delay", "noise", "dt"};
-    for (size_t i = 0; loopkw && i < 13; i++) {
-        PyObject *v = take(kw, lk[i]);
-        if (v) {
-            PyDict_SetItemString(loopkw, lk[i], v);
-            Py_DECREF(v);
-        }
-    }
-    if (!loopkw ||
-        !PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOO", kwlist, &om, &og, &period, &oref, &os,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOO", kwlist, &om, &og, &period, &oref, &os,
                                      &ov, &ow))
         goto done;
     unsigned long long seed = 1;
@@ -1736,7 +1780,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
 done:
     fes_control_free(ctl);
     fes_ref_free(ref);
-    Py_XDECREF(loopkw);
+    Py_DECREF(loopkw);
     Py_DECREF(kw);
     return res;
 }
@@ -1785,20 +1829,9 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     static char *kwlist[] = {"model", "period_ms", "refs", "runs", "swarm", "iters", "seed", "pso",
                              "bounds", "effort", "threads", "noise_seed", NULL};
     static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
-    PyObject *kw = kwin ? PyDict_Copy(kwin) : PyDict_New();
+    PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw), *res = NULL;
     if (!kw)
         return NULL;
-    PyObject *loopkw = PyDict_New(), *res = NULL;
-    static const char *const lk[] = {"alpha_max", "alpha_min", "anti_windup", "kb", "derivative",
-                                     "integral", "i_ident", "i_max", "rate_max", "soft_start",
-                                     "delay", "noise", "dt"};
-    for (size_t i = 0; loopkw && i < 13; i++) {
-        PyObject *v = take(kw, lk[i]);
-        if (v) {
-            PyDict_SetItemString(loopkw, lk[i], v);
-            Py_DECREF(v);
-        }
-    }
     PyObject *om, *orefs, *oruns = NULL, *oswarm = NULL, *oiters = NULL, *oseed = NULL,
                           *opso = NULL, *obounds = NULL, *oeffort = NULL, *othreads = NULL,
                           *onseed = NULL, *reflist = NULL;
@@ -1812,7 +1845,7 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     fes_tune_options_init(&to);
     size_t threads = 1;
     unsigned long long seed = 1, nseed = 1;
-    if (!loopkw || !PyArg_ParseTupleAndKeywords(args, kw, "OdO|$OOOOOOOOO", kwlist, &om, &period,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OdO|$OOOOOOOOO", kwlist, &om, &period,
                                                 &orefs, &oruns, &oswarm, &oiters, &oseed, &opso,
                                                 &obounds, &oeffort, &othreads, &onseed))
         goto done;
@@ -1845,9 +1878,7 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
                     d = i;
             PyObject *lh = NULL;
             if (PyUnicode_Check(val)) {
-                PyObject *colon = PyUnicode_FromString(":");
-                lh = colon ? PyUnicode_Split(val, colon, 1) : NULL;
-                Py_XDECREF(colon);
+                lh = split(val, ":", 1);
             } else {
                 lh = PySequence_List(val);
             }
@@ -1979,7 +2010,7 @@ done:
     fes_tune_free(tune);
     for (size_t r = 0; r < MAX_REFS; r++)
         fes_ref_free(refs[r]);
-    Py_XDECREF(loopkw);
+    Py_DECREF(loopkw);
     Py_DECREF(kw);
     return res;
 }
