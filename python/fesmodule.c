@@ -1806,21 +1806,32 @@ PyDoc_STRVAR(tune_doc,
 "mse_per_ref, on_bound, runs, mean, sd, table1, baseline, refs, bounds, pso,\n"
 "settings, model. It reads back as gains in fes.control. Releases the GIL.\n");
 
-static PyObject *tune_scored(fes_tune *t, const fes_pid_gains *g, size_t n_refs)
-{
+/* Gains with their score on the tuning problem (fes_tune_eval). */
+typedef struct scored {
+    fes_pid_gains g;
     fes_tune_score s;
     double mse[MAX_REFS];
-    if (fes_tune_eval(t, g, &s, mse) < 0) {
-        s.mse = s.cost = s.effort = (double)NAN;
+} scored;
+
+/* Score g (no Python object: runs without the GIL). */
+static void tune_score(fes_tune *t, const fes_pid_gains *g, size_t n_refs, scored *out)
+{
+    out->g = *g;
+    if (fes_tune_eval(t, g, &out->s, out->mse) < 0) {
+        out->s.mse = out->s.cost = out->s.effort = (double)NAN;
         for (size_t i = 0; i < n_refs; i++)
-            mse[i] = (double)NAN;
+            out->mse[i] = (double)NAN;
     }
+}
+
+static PyObject *scored_py(const scored *c, size_t n_refs)
+{
     PyObject *l = PyList_New((Py_ssize_t)n_refs);
     for (size_t i = 0; l && i < n_refs; i++)
-        PyList_SET_ITEM(l, (Py_ssize_t)i, num(mse[i]));
-    return Py_BuildValue("{s:d,s:d,s:d,s:N,s:N,s:N,s:N}", "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd,
-                         "mse", num(s.mse), "cost", num(s.cost), "effort", num(s.effort),
-                         "mse_per_ref", l);
+        PyList_SET_ITEM(l, (Py_ssize_t)i, num(c->mse[i]));
+    return Py_BuildValue("{s:d,s:d,s:d,s:N,s:N,s:N,s:N}", "Kp", c->g.Kp, "Ki", c->g.Ki, "Kd",
+                         c->g.Kd, "mse", num(c->s.mse), "cost", num(c->s.cost), "effort",
+                         num(c->s.effort), "mse_per_ref", l);
 }
 
 static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
@@ -1954,21 +1965,27 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     fes_error berr;
     fes_error_clear(&berr);
     int brc = FES_EINVAL;
+    scored sc_t1, sc_simc, sc_zn;
+    fes_pid_gains_table1(&table1);
     Py_BEGIN_ALLOW_THREADS
     double t0 = now_s();
     fes_tune_run(tune, &tr);
     elapsed = now_s() - t0;
     fes_tune_eval(tune, &tr.best, NULL, mse_best);
+    tune_score(tune, &table1, n_refs, &sc_t1);
     if (f_op > 0)
         brc = fes_tune_baseline(&p, &ctl, f_op, &fit, &simc, &zn, &berr);
+    if (brc >= 0) {
+        tune_score(tune, &simc, n_refs, &sc_simc);
+        tune_score(tune, &zn, n_refs, &sc_zn);
+    }
     Py_END_ALLOW_THREADS
-    fes_pid_gains_table1(&table1);
     PyObject *base;
     if (brc >= 0)
         base = Py_BuildValue("{s:{s:d,s:d,s:d,s:d,s:d,s:d},s:N,s:N}", "fopdt", "f_op_n", f_op,
                              "alpha_step", fit.alpha_step, "gain_n", fit.gain, "tau_ms",
                              fit.tau_ms, "theta_ms", fit.theta_ms, "f_ss_n", fit.f_ss_n, "simc",
-                             tune_scored(tune, &simc, n_refs), "zn", tune_scored(tune, &zn, n_refs));
+                             scored_py(&sc_simc, n_refs), "zn", scored_py(&sc_zn, n_refs));
     else
         base = Py_NewRef(Py_None);
     PyObject *runs = PyList_New(0);
@@ -2000,7 +2017,7 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         on_bound, "runs", runs, "mean", "Kp", num(tr.mean.Kp), "Ki", num(tr.mean.Ki), "Kd",
         num(tr.mean.Kd), "mse", num(tr.mse_mean), "cost", num(tr.cost_mean), "sd", "Kp",
         num(tr.sd.Kp), "Ki", num(tr.sd.Ki), "Kd", num(tr.sd.Kd), "mse", num(tr.mse_sd), "cost",
-        num(tr.cost_sd), "table1", tune_scored(tune, &table1, n_refs), "baseline", base, "refs",
+        num(tr.cost_sd), "table1", scored_py(&sc_t1, n_refs), "baseline", base, "refs",
         reflabels, "bounds", bounds, "effort_weight", to.effort_weight, "pso", "variant",
         fes_pso_variant_name(v), "swarm", (Py_ssize_t)to.swarm, "iters", (Py_ssize_t)to.pso.max_iter,
         "runs", (Py_ssize_t)to.runs, "seed", seed, "evals", (Py_ssize_t)tr.evals, "time_s", elapsed,
