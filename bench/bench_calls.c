@@ -9,6 +9,7 @@
  */
 #include "bench_util.h"
 
+#include <math.h>
 #include <stdio.h>
 
 #include "fes/fes.h"
@@ -67,24 +68,29 @@ static void sim_step(void)
     fes_sim_pulse(&s, 1.0);
 }
 
+static void simulate_tiny(void) { simulate("cft30:1"); }
 static void simulate_short(void) { simulate("cft30:100"); }
 static void simulate_long(void) { simulate("cft30:20000"); }
 
-/* Median over 7 batches of the time per call [us]. */
+/* The best of 9 batches of the time per call [us]: on a shared machine
+ * the fastest batch is the one least disturbed, and bench_python.py takes
+ * the same statistic of the module's calls. */
 static double time_us(void (*fn)(void), size_t n)
 {
-    double v[7];
-    for (int b = 0; b < 7; b++) {
+    double best = HUGE_VAL;
+    for (int b = 0; b < 9; b++) {
         double t0 = bench_now_s();
         for (size_t i = 0; i < n; i++)
             fn();
-        v[b] = (bench_now_s() - t0) / (double)n * 1e6;
+        double us = (bench_now_s() - t0) / (double)n * 1e6;
+        best = us < best ? us : best;
     }
-    return bench_median(v, 7);
+    return best;
 }
 
 int main(void)
 {
+    printf("c simulate_tiny %.4g\n", time_us(simulate_tiny, 20000));
     printf("c simulate_short %.4g\n", time_us(simulate_short, 2000));
     printf("c simulate_long %.4g\n", time_us(simulate_long, 20));
     printf("c control %.4g\n", time_us(control, 20));

@@ -3,7 +3,7 @@
 and how a thread-parallel batch of fits scales (docs/python.md).
 
 Run by `make bench` (PYTHONPATH=build/python /usr/bin/python3
-bench/bench_python.py build). Each figure is the median of several batches;
+bench/bench_python.py build). Each figure is the best of several batches;
 the C library's figures come from build/bench/bench_calls (the same
 workloads, made the way the module makes them).
 """
@@ -25,14 +25,16 @@ FES = build / "fes"
 GAINS = (0.0935, 0.0012, 0.1511)
 
 
-def per_call_us(fn, n, batches=7):
+def per_call_us(fn, n, batches=9):
+    """The best batch's time per call: the least disturbed on a shared
+    machine (bench_calls takes the same statistic)."""
     v = []
     for _ in range(batches):
         t0 = time.perf_counter()
         for _ in range(n):
             fn()
         v.append((time.perf_counter() - t0) / n * 1e6)
-    return statistics.median(v)
+    return min(v)
 
 
 def cli_us(args, n=15):
@@ -66,6 +68,9 @@ def sim_steps():
 
 c = c_figures()
 rows = [
+    ("simulate_tiny", "simulate paper cft30:1 (2 rows)",
+     lambda: fes.simulate("paper", "cft30:1"), 20000,
+     ["simulate", "--model", "paper", "--train", "cft30:1", "-o", "/dev/null"]),
     ("simulate_short", "simulate paper cft30:100 (101 rows)",
      lambda: fes.simulate("paper", "cft30:100"), 2000,
      ["simulate", "--model", "paper", "--train", "cft30:100", "-o", "/dev/null"]),
@@ -78,7 +83,7 @@ rows = [
       "--ref", "80@1000", "-o", "/dev/null"]),
     ("sim_step", "Sim: advance 25 ms + pulse", sim_steps(), 100000, None),
 ]
-print(f"per call [us] (median of 7 batches; {os.cpu_count()} cores, load "
+print(f"per call [us] (best of 9 batches; CLI: median of 15 runs; {os.cpu_count()} cores, load "
       f"{os.getloadavg()[0]:.1f})")
 print(f"{'workload':<42} {'C library':>10} {'Python':>10} {'overhead':>10} {'fes CLI':>10}")
 for key, label, fn, n, args in rows:
@@ -97,7 +102,7 @@ def fit(seed=1):
     return fes.identify(data, runs=1, seed=seed, refine="none", threads=1)
 
 
-py_fit = per_call_us(fit, 3, batches=5)
+py_fit = per_call_us(fit, 3, batches=5)  # best of 5
 cli_fit = cli_us(["identify", "--data", str(src / "data/virtual-subject/ident_cft80_cft30.csv"),
                   "--train", spec, "--runs", "1", "--refine", "none", "--threads", "1", "-q"],
                  n=5)
