@@ -21,9 +21,9 @@ def long_fit():
 
 CALLS = {
     "identify": long_fit,
-    "simulate": lambda: (lambda: fes.simulate("paper", "cft30:6000000", sample_ms=1)),
+    "simulate": lambda: (lambda: fes.simulate("paper", "cft30:6000000", sample_ms=100)),
     "validate": lambda: (lambda: fes.validate(
-        "ding2003-fatigue", [(np.arange(0.0, 4e6, 1.0), np.zeros(4000000), "cft30:4000000")])),
+        "ding2003-fatigue", [(np.arange(0.0, 4e6, 10.0), np.zeros(400000), "cft30:4000000")])),
     "control": lambda: (lambda: fes.control("paper", (0.09, 0.001, 0.15), 20, "100@3000000")),
     "tune": lambda: (lambda: fes.tune("paper", 20, ["80@5000", "120@5000"], iters=100)),
 }
