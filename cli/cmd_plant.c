@@ -313,14 +313,14 @@ static int fire_stim(plant *pl, double t_ms)
             m.u.pulse.k = pl->stim_k++;
             m.u.pulse.t_ms = f[i].t_ms;
             m.u.pulse.current_ma = f[i].current_ma;
-            m.u.pulse.voltage_v = FES_NAN;
+            m.u.pulse.voltage_v = CLI_NAN;
             m.u.pulse.trigger = 1;
             double now = fes_sim_time(&pl->sim);
             double at = f[i].t_ms > now ? fmin(f[i].t_ms, t_ms) : now;
             if (advance_to(pl, at) < 0)
                 return -1;
             if (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim)) {
-                log_pulse(pl, &m, FES_NAN, FES_NAN, at - f[i].t_ms, "dropped");
+                log_pulse(pl, &m, CLI_NAN, CLI_NAN, at - f[i].t_ms, "dropped");
                 pl->dropped++;
                 continue;
             }

@@ -179,24 +179,3 @@ int fes_pid_gains_parse(const char *text, fes_pid_gains *g)
     g->Kd = v[2];
     return FES_OK;
 }
-
-
-static const char *const aw_names[] = {"none", "clamp", "backcalc"};
-static const char *const der_names[] = {"measurement", "error"};
-static const char *const int_names[] = {"sum", "trapezoid"};
-
-const char *fes_pid_fault_name(int fault)
-{
-    switch (fault) {
-    case FES_PID_FAULT_INPUT: return "input";
-    case FES_PID_FAULT_OVERFLOW: return "overflow";
-    case FES_PID_FAULT_CONFIG: return "config";
-    default: return "none";
-    }
-}
-
-const char *fes_pid_anti_windup_name(int aw) { return aw >= 0 && aw < 3 ? aw_names[aw] : "?"; }
-
-const char *fes_pid_derivative_name(int der) { return der >= 0 && der < 2 ? der_names[der] : "?"; }
-
-const char *fes_pid_integral_name(int in) { return in >= 0 && in < 2 ? int_names[in] : "?"; }

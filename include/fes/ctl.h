@@ -41,6 +41,7 @@
 #include "fes/base.h"
 #include "fes/model.h"
 #include "fes/pid.h"
+#include "fes/names.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -205,18 +206,8 @@ static inline const fes_pid *fes_ctl_get_pid(const fes_ctl *c) { return &c->pid;
  */
 FES_API int fes_pid_gains_parse(const char *text, fes_pid_gains *g);
 
-/** fes_pid_fault_name - "none", "input", "overflow" or "config" ("none"
- *  for an unknown value): the names of the logs and JSON. */
-FES_API const char *fes_pid_fault_name(int fault);
-
-/** fes_pid_anti_windup_name - "none", "clamp", "backcalc"; "?" otherwise. */
-FES_API const char *fes_pid_anti_windup_name(int aw);
-
-/** fes_pid_derivative_name - "measurement", "error"; "?" otherwise. */
-FES_API const char *fes_pid_derivative_name(int der);
-
-/** fes_pid_integral_name - "sum", "trapezoid"; "?" otherwise. */
-FES_API const char *fes_pid_integral_name(int in);
+/* The names of the PID choices and faults (for logs and JSON) are in
+ * fes/names.h: fes_pid_fault_name, fes_pid_anti_windup_name, ... */
 
 #ifdef __cplusplus
 }
