@@ -304,7 +304,7 @@ int cmd_control(int argc, char **argv)
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
     if (plant && (rc = fes_model_load(plant, &l.ctl.plant, &err)) < 0) {
-        if (!strcmp(err.source, "--model"))
+        if (err.source[0] == '\0') /* a bad name, not a bad file */
             snprintf(err.source, sizeof err.source, "--plant");
         cli_error(cmd, &err);
         rc = cli_exit_code(rc);

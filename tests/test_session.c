@@ -620,7 +620,7 @@ static void current_and_scale_rules_agree(void **state)
     assert_true(fes_control_current_for(&p, 50.0, 130.0, 0.0, &sc) == 0.0 && sc == 0.0);
     assert_string_equal(fes_pid_fault_name(FES_PID_FAULT_INPUT), "input");
     assert_string_equal(fes_pid_anti_windup_name(FES_PID_AW_BACKCALC), "backcalc");
-    assert_string_equal(fes_pid_derivative_name(7), "?");
+    assert_null(fes_pid_derivative_name(7)); /* unknown: NULL (fes/names.h) */
     assert_string_equal(fes_session_end_name(FES_SESSION_END_STALE), "stale");
 }
 
