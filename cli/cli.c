@@ -347,7 +347,7 @@ void cli_set_argv(int argc, char **argv)
 
 const char *cli_command_line(void) { return command_line; }
 
-void *cli_provenance(void)
+json_t *cli_provenance(void)
 {
     char when[32] = "";
     time_t now = time(NULL);

@@ -155,8 +155,8 @@ int cli_load_model(const char *cmd, const char *model, struct fes_params *p);
 void cli_set_argv(int argc, char **argv);
 const char *cli_command_line(void);
 
-/* A new JSON object (json_t *, as void *) with the provenance every JSON
+/* A new JSON object with the provenance every JSON
  * output carries: fes version, the command line, the time (UTC). */
-void *cli_provenance(void);
+struct json_t *cli_provenance(void);
 
 #endif
