@@ -380,6 +380,23 @@ fail:
     return -1;
 }
 
+/* o as text parsed into obj by fn (returns 1), or as a dict of arrays
+ * (dict_vecs; returns 0); anything else is a TypeError naming `expected`.
+ * -1 with an exception set. */
+static int text_or_vecs(PyObject *o, const char *what, const char *expected, void *obj,
+                        text_fn fn, const char *const *keys, int nkeys, int narrays,
+                        PyArrayObject **out, npy_intp *len)
+{
+    if (PyUnicode_Check(o))
+        return parse_text(o, what, obj, fn) < 0 ? -1 : 1;
+    if (!PyDict_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "%s: expected %s, not %.100s", what, expected,
+                     Py_TYPE(o)->tp_name);
+        return -1;
+    }
+    return dict_vecs(o, what, keys, nkeys, narrays, out, len);
+}
+
 /* A train: a SPEC string, or a dict of arrays t_ms and optionally alpha,
  * current_ma, width_us (widths are accepted and ignored: no model of this
  * library has a width block), and end_ms. A new train, or NULL with an
@@ -389,26 +406,18 @@ static fes_train *train_from(PyObject *o, const char *what)
     static const char *const keys[] = {"t_ms", "alpha", "current_ma", "width_us", "end_ms"};
     fes_error err;
     fes_error_clear(&err);
-    if (!PyUnicode_Check(o) && !PyDict_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a SPEC string or a dict of arrays (t_ms, "
-                                      "alpha, current_ma, width_us), not %.100s",
-                     what, Py_TYPE(o)->tp_name);
-        return NULL;
-    }
     fes_train *tr = fes_train_alloc();
     PyArrayObject *a[4] = {NULL, NULL, NULL, NULL};
     npy_intp n = 0;
-    if (!tr) {
-        PyErr_NoMemory();
-        return NULL;
-    }
-    if (PyUnicode_Check(o)) {
-        if (parse_text(o, what, tr, train_text) < 0)
-            goto fail;
-        return tr;
-    }
-    if (dict_vecs(o, what, keys, 5, 4, a, &n) < 0)
+    if (!tr)
+        return (fes_train *)PyErr_NoMemory();
+    int kind = text_or_vecs(o, what, "a SPEC string or a dict of arrays (t_ms, alpha, "
+                            "current_ma, width_us)", tr, train_text, keys, 5, 4, a, &n);
+    if (kind != 0) {
+        if (kind > 0)
+            return tr;
         goto fail;
+    }
     if (a[1] && a[2]) {
         raise_msg("%s: give alpha or current_ma, not both", what);
         goto fail;
@@ -460,25 +469,18 @@ static fes_ref *ref_from(PyObject *o, const char *what)
     static const char *const keys[] = {"t_ms", "ref_n"};
     fes_error err;
     fes_error_clear(&err);
-    if (!PyUnicode_Check(o) && !PyDict_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a REF string (V@D,...) or a dict of arrays "
-                                      "t_ms, ref_n, not %.100s", what, Py_TYPE(o)->tp_name);
-        return NULL;
-    }
     fes_ref *ref = fes_ref_alloc();
     PyArrayObject *a[2] = {NULL, NULL};
     npy_intp n = 0;
-    if (!ref) {
-        PyErr_NoMemory();
-        return NULL;
-    }
-    if (PyUnicode_Check(o)) {
-        if (parse_text(o, what, ref, ref_text) < 0)
-            goto fail;
-        return ref;
-    }
-    if (dict_vecs(o, what, keys, 2, 2, a, &n) < 0)
+    if (!ref)
+        return (fes_ref *)PyErr_NoMemory();
+    int kind = text_or_vecs(o, what, "a REF string (V@D,...) or a dict of arrays t_ms, ref_n",
+                            ref, ref_text, keys, 2, 2, a, &n);
+    if (kind != 0) {
+        if (kind > 0)
+            return ref;
         goto fail;
+    }
     if (!a[1]) {
         raise_msg("%s: the dict needs ref_n", what);
         goto fail;
