@@ -323,6 +323,8 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         no.u_max = o->pid.alpha_max;
         no.dt_max_ms = o->dt_max_ms;
         no.delay_pulses = o->delay_pulses; /* it plans around fes_ctl's delay line */
+        /* the sensor noise the session adds is what its filter should expect */
+        no.est.meas_sd_n = fmax(no.est.meas_sd_n, o->noise_sd_n);
         if (!c->nmpc && !(c->nmpc = fes_nmpc_alloc()))
             return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
         if ((rc = fes_nmpc_set(c->nmpc, p, &c->ref, &no, err)) < 0)
@@ -404,10 +406,14 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         y += c->noise[k];
     double r = ref_now(c, t);
     fes_ctl_out u;
-    struct timespec t0, t1;
-    timespec_get(&t0, TIME_UTC);
+    /* The step is timed only for a caller that reads the pulse (the tuning
+     * path, fes_control_run, passes none and pays nothing). */
+    struct timespec t0 = {0, 0}, t1 = {0, 0};
+    if (out)
+        timespec_get(&t0, TIME_UTC);
     fes_ctl_step(&c->ctl, t, y, r, &u); /* a fault is in u: zero current */
-    timespec_get(&t1, TIME_UTC);
+    if (out)
+        timespec_get(&t1, TIME_UTC);
     double dec_us =
         (double)(t1.tv_sec - t0.tv_sec) * 1e6 + (double)(t1.tv_nsec - t0.tv_nsec) * 1e-3;
     if (!(dec_us >= 0))

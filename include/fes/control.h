@@ -126,7 +126,8 @@ typedef struct fes_control_options {
     fes_control_law_kind controller; /* FES_CONTROL_LAW_PID (default) or
                                         FES_CONTROL_LAW_NMPC (fes/nmpc.h: the muscle
                                         model p, alpha in [pid.alpha_min,
-                                        pid.alpha_max], `gains` unused) */
+                                        pid.alpha_max], its filter expecting at
+                                        least noise_sd_n, `gains` unused) */
     size_t horizon;            /* [pulses] the NMPC's horizon, 1 .. 200. Default 10 */
     int has_plant;             /* nonzero: the muscle simulated is `plant`, not the
                                   controller's model p (default 0) */
@@ -199,7 +200,8 @@ typedef struct fes_control_pulse {
     double voltage_v;  /* [V] current x volts_per_ma; NaN without it */
     double charge_uc;  /* [uC] current x pulse width; NaN without it */
     double decision_us; /* [us] wall time the controller step took at this
-                           pulse (for the decision_us figures) */
+                           pulse (for the decision_us figures; measured for
+                           fes_control_next with an event only) */
     int faulted;       /* nonzero from the pulse whose measurement (or
                           arithmetic) tripped the controller's fault latch */
 } fes_control_pulse;
