@@ -5,6 +5,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -37,6 +38,115 @@ static const char usage[] =
     "                 when the simulation succeeded\n"
     "\n"
     "example: fes simulate --model paper --train cft80:1000,rest:500,cft30:1000,rest:500 -o f.csv\n";
+
+/* Writes v as printf's "%.10g" would into buf (>= 32 bytes); returns the
+ * length. At one row a millisecond the CSV's text is most of the work, and
+ * printf's exact conversion costs ten times the simulation. Exact too: the
+ * 10 significant digits come from one long double product (error below
+ * 1e-9 of a unit in the last digit, as the powers of ten used are exact in
+ * long double), and printf itself writes any value whose rounding that
+ * error could reach (a tie within 1e-6), -0, non-finite values and
+ * magnitudes outside [1e-17, 1e17). The text is the same, byte for byte
+ * (the CLI tests compare it, and data/virtual-subject is regenerated from
+ * it). */
+static int fmt_g10(char *buf, double v)
+{
+    static const long double p10[28] = {
+        1e0L,  1e1L,  1e2L,  1e3L,  1e4L,  1e5L,  1e6L,  1e7L,  1e8L,  1e9L,
+        1e10L, 1e11L, 1e12L, 1e13L, 1e14L, 1e15L, 1e16L, 1e17L, 1e18L, 1e19L,
+        1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L, 1e26L, 1e27L};
+    if (v == 0 && !signbit(v)) {
+        buf[0] = '0';
+        buf[1] = '\0';
+        return 1;
+    }
+    double a = fabs(v);
+    if (!(a >= 1e-17 && a < 1e17))
+        return snprintf(buf, 32, "%.10g", v);
+    int e = (int)floor(log10(a));
+    /* m = a 10^(9 - e), in [1e9, 1e10) unless log10 rounded across a power */
+    int k = 9 - e;
+    if (k < -27 || k > 27)
+        return snprintf(buf, 32, "%.10g", v);
+    long double x = k >= 0 ? (long double)a * p10[k] : (long double)a / p10[-k];
+    if (x < 1e9L || x >= 1e10L) {
+        /* log10 rounded across a power of ten */
+        int d = x < 1e9L ? 1 : -1;
+        e -= d;
+        k += d;
+        if (k < -27 || k > 27)
+            return snprintf(buf, 32, "%.10g", v);
+        x = k >= 0 ? (long double)a * p10[k] : (long double)a / p10[-k];
+    }
+    long double fl = floorl(x), fr = x - fl;
+    /* the product's error is below 1e-9 here: nearer a tie than 1e-6, ask printf */
+    if (fabsl(fr - 0.5L) < 1e-6L)
+        return snprintf(buf, 32, "%.10g", v);
+    unsigned long long m = (unsigned long long)fl + (fr > 0.5L);
+    if (m >= 10000000000ULL) { /* rounded up to the next power of ten */
+        m /= 10;
+        e++;
+    }
+    char d[10];
+    for (int i = 9; i >= 0; i--) {
+        d[i] = (char)('0' + (int)(m % 10));
+        m /= 10;
+    }
+    int nd = 10; /* significant digits without trailing zeros */
+    while (nd > 1 && d[nd - 1] == '0')
+        nd--;
+    char *p = buf;
+    if (v < 0)
+        *p++ = '-';
+    if (e >= -4 && e < 10) {
+        if (e >= 0) {
+            for (int i = 0; i <= e; i++)
+                *p++ = d[i];
+            if (nd > e + 1) {
+                *p++ = '.';
+                for (int i = e + 1; i < nd; i++)
+                    *p++ = d[i];
+            }
+        } else {
+            *p++ = '0';
+            *p++ = '.';
+            for (int i = 0; i < -e - 1; i++)
+                *p++ = '0';
+            for (int i = 0; i < nd; i++)
+                *p++ = d[i];
+        }
+    } else {
+        *p++ = d[0];
+        if (nd > 1) {
+            *p++ = '.';
+            for (int i = 1; i < nd; i++)
+                *p++ = d[i];
+        }
+        *p++ = 'e';
+        int ae = e < 0 ? -e : e;
+        *p++ = e < 0 ? '-' : '+';
+        if (ae >= 100)
+            *p++ = (char)('0' + ae / 100);
+        *p++ = (char)('0' + ae / 10 % 10);
+        *p++ = (char)('0' + ae % 10);
+    }
+    *p = '\0';
+    return (int)(p - buf);
+}
+
+/* One CSV row of n values: each as %.10g, comma-separated, newline. */
+static void put_row(FILE *fp, const double *v, int n)
+{
+    char line[8 * 32];
+    size_t len = 0;
+    for (int i = 0; i < n; i++) {
+        if (i)
+            line[len++] = ',';
+        len += (size_t)fmt_g10(line + len, v[i]);
+    }
+    line[len++] = '\n';
+    fwrite(line, 1, len, fp);
+}
 
 int cmd_simulate(int argc, char **argv)
 {
@@ -139,10 +249,8 @@ int cmd_simulate(int argc, char **argv)
     fes_sample row;
     while ((rc = fes_run_next(&run, &row)) == FES_CONTINUE) {
         double force = row.force_n + (noise ? fes_noise_draw(noise) : 0.0);
-        fprintf(of.fp, "%.10g,%.10g,%.10g", row.t_ms, row.cn, force);
-        if (p.has_fatigue)
-            fprintf(of.fp, ",%.10g,%.10g,%.10g", row.A, row.tau1_ms, row.Km);
-        fputc('\n', of.fp);
+        const double v[6] = {row.t_ms, row.cn, force, row.A, row.tau1_ms, row.Km};
+        put_row(of.fp, v, p.has_fatigue ? 6 : 3);
     }
     if (rc < 0) {
         /* The failed sample is run.k (row is unset if the first one failed).
