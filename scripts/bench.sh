@@ -62,6 +62,9 @@ elif [[ ${FES_BENCH_LAB:-1} != 0 ]]; then
 fi
 
 if [[ $update == 1 ]]; then
-  sort -u -t$'\t' -k1,1 "$figures" >"$baseline"
+  { printf '# scripts/bench.sh --update, %s, %s (%s cores): name, value, unit\n' \
+      "$(git -C "$src" rev-parse --short HEAD 2>/dev/null || echo unknown)" \
+      "$(lscpu 2>/dev/null | sed -n 's/^Model name: *//p' | head -1)" "$(nproc)"
+    sort -u -t$'\t' -k1,1 "$figures"; } >"$baseline"
   echo "baseline written: $baseline ($(wc -l <"$baseline") figures)"
 fi
