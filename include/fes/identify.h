@@ -342,6 +342,54 @@ typedef struct fes_fit_score {
 FES_API void fes_fit_score_compute(const double *data, const double *model, size_t n,
                                    fes_fit_score *s);
 
+/* ---- Cross-validation ---- */
+
+/** The most folds fes_fit_cv runs. */
+#define FES_CV_MAX_FOLDS 1024
+
+/** One fold of a cross-validation: fitted on every other recording, scored
+ *  on its own (the held-out ones, pooled). */
+typedef struct fes_cv_fold {
+    size_t n_held;             /* held-out recordings */
+    double x[FES_IP_COUNT];    /* free values fitted on the others */
+    fes_params params;         /* the fold's model */
+    double offset_n;           /* [N] its force offset (0 unless free) */
+    double G;                  /* [N^2] training objective */
+    int flags[FES_IP_COUNT];   /* FES_FIT_* of each free value in the fold's fit */
+    fes_fit_score score;       /* on the held-out samples, pooled (mse N^2, r2) */
+} fes_cv_fold;
+
+/** fes_cv_result - what fes_fit_cv found. Release with fes_cv_result_release. */
+typedef struct fes_cv_result {
+    size_t k;                  /* folds */
+    size_t nrec;               /* recordings */
+    size_t *fold_of;           /* nrec entries: the fold that holds recording r out */
+    fes_cv_fold *folds;        /* k folds, owned */
+    size_t nfree;
+    int which[FES_IP_COUNT];   /* FES_IP_* of each free value */
+    double mean[FES_IP_COUNT]; /* mean of the folds' x */
+    double sd[FES_IP_COUNT];   /* sample sd of the folds' x */
+    double mse_mean, mse_sd;   /* [N^2] of the folds' held-out MSE */
+    double r2_mean, r2_sd;     /* of the folds' held-out R^2 */
+    double mse_pooled;         /* [N^2] over every held-out sample of every fold */
+} fes_cv_result;
+
+/**
+ * fes_fit_cv - k-fold cross-validation of the fit of id: recording r (in
+ * the order added) is held out by fold r mod k (k = the number of
+ * recordings is leave-one-out). Fold f fits id's free parameters with o
+ * (fes_fit) on every recording not in f, then predicts the recordings of
+ * f and scores them. 2 <= k <= number of recordings (and
+ * FES_CV_MAX_FOLDS). id is not changed.
+ * Returns FES_OK, FES_EINVAL (k out of range; err set), FES_ENOMEM, or a
+ * fold's fes_fit failure (err names the fold). res is filled; release it
+ * (also after a failure).
+ */
+FES_API int fes_fit_cv(const fes_ident *id, size_t k, const fes_fit_options *o,
+                       fes_cv_result *res, fes_error *err);
+/** fes_cv_result_release - free what a result owns. NULL-safe; idempotent. */
+FES_API void fes_cv_result_release(fes_cv_result *res);
+
 #ifdef __cplusplus
 }
 #endif
