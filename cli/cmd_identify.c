@@ -17,12 +17,14 @@
 #include "fes/io.h"
 #include "fes/names.h"
 #include "records.h"
+#include "trace.h"
 
 static const char usage[] =
     "usage: fes identify --data IN.csv --train SPEC [--data IN2.csv --train SPEC2 ...]\n"
     "                    [--free 4|5|6|NAMES] [--fix NAME=V,...] [--bounds NAME=LO:HI,...]\n"
     "                    [--pso constriction|paper|ldiw] [--runs N] [--swarm N] [--iters N]\n"
-    "                    [--seed N] [--refine none|lm] [--json OUT.json]\n"
+    "                    [--seed N] [--refine none|lm] [--cv loo|K] [--json OUT.json]\n"
+    "                    [--plot FILE.png|FILE.svg] [--trace FILE.csv]\n"
     "\n"
     "Identify the muscle model of a subject from recorded force: minimise the mean\n"
     "squared error G (Eq. 6) over every sample of every recording (fitted jointly).\n"
@@ -51,7 +53,16 @@ static const char usage[] =
     "  --fresh-ms MS   with fatigue rates free beside other parameters: fit the\n"
     "                  others on the first MS ms first (default 2000; 0 searches\n"
     "                  every parameter at once on every sample)\n"
+    "  --cv loo|K      cross-validate: K folds (loo: one per recording), recording\n"
+    "                  i in fold i mod K; each fold is fitted on the others with the\n"
+    "                  same method and scored on its own: per-fold parameters, their\n"
+    "                  spread, held-out MSE and R^2 (needs 2 or more recordings)\n"
     "  --json FILE     write every result (reads back as --model)\n"
+    "  --plot FILE     a figure (.png or .svg, by gnuplot) of each recording against\n"
+    "                  the fitted model, and the residuals; FILE.gp beside it redraws\n"
+    "                  it (without gnuplot only the script is written, with a warning)\n"
+    "  --trace FILE    the data behind the figure: CSV record,t_ms,data_n,model_n\n"
+    "                  (record 1 is the first --data; model_n with the fitted offset)\n"
     "  -q, --quiet     no summary on standard output\n"
     "\n"
     "Flags: at_bound (the data pushed the value to a bound: widen it or fix the\n"
@@ -155,6 +166,84 @@ static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
     return n < 0 ? -1 : 0;
 }
 
+/* The recordings fold f holds out, by their short labels. */
+static void print_held(const fes_cv_result *cv, size_t f, const cli_records *rec, int width)
+{
+    char buf[256];
+    size_t at = 0;
+    buf[0] = '\0';
+    for (size_t r = 0; r < cv->nrec && at < sizeof buf; r++)
+        if (cv->fold_of[r] == f)
+            at += (size_t)snprintf(buf + at, sizeof buf - at, "%s%s", at ? "," : "",
+                                   trace_label(rec->data_path[r]));
+    printf("%-*.*s", width, width, buf);
+}
+
+static void print_cv(const fes_cv_result *cv, const cli_records *rec)
+{
+    printf("\ncross-validation: %zu folds%s, each fitted on the other recordings and scored "
+           "on its own\n",
+           cv->k, cv->k == cv->nrec ? " (leave one out)" : "");
+    printf("%-5s %-20s", "fold", "held out");
+    for (size_t j = 0; j < cv->nfree; j++)
+        printf(" %11s", fes_iparam_names[cv->which[j]]);
+    printf(" %12s %9s\n", "MSE (N^2)", "R^2");
+    for (size_t f = 0; f < cv->k; f++) {
+        const fes_cv_fold *fd = &cv->folds[f];
+        printf("%-5zu ", f + 1);
+        print_held(cv, f, rec, 20);
+        for (size_t j = 0; j < cv->nfree; j++)
+            printf(" %11.5g", fd->x[j]);
+        printf(" %12.5g %9.5f\n", fd->score.mse, fd->score.r2);
+    }
+    printf("%-26s", "mean");
+    for (size_t j = 0; j < cv->nfree; j++)
+        printf(" %11.5g", cv->mean[j]);
+    printf(" %12.5g %9.5f\n", cv->mse_mean, cv->r2_mean);
+    printf("%-26s", "sd");
+    for (size_t j = 0; j < cv->nfree; j++)
+        printf(" %11.3g", cv->sd[j]);
+    printf(" %12.3g %9.3g\n", cv->mse_sd, cv->r2_sd);
+    printf("held-out MSE over every sample: %.5g N^2\n", cv->mse_pooled);
+}
+
+static json_t *cv_json(const fes_cv_result *cv, const cli_records *rec)
+{
+    json_t *folds = json_array(), *mean = json_object(), *sd = json_object();
+    for (size_t f = 0; f < cv->k; f++) {
+        const fes_cv_fold *fd = &cv->folds[f];
+        json_t *held = json_array(), *jflags = json_object();
+        for (size_t r = 0; r < cv->nrec; r++)
+            if (cv->fold_of[r] == f)
+                json_array_append_new(held, json_string(rec->data_path[r]));
+        for (size_t j = 0; j < cv->nfree; j++) {
+            json_t *fl = json_array();
+            for (int b = 0; fes_fit_flag_name(b); b++)
+                if (fd->flags[j] & (1 << b))
+                    json_array_append_new(fl, json_string(fes_fit_flag_name(b)));
+            json_object_set_new(jflags, fes_iparam_names[cv->which[j]], fl);
+        }
+        json_t *jf = json_pack("{s:I,s:o,s:o,s:o,s:o,s:o,s:I,s:o}", "fold", (json_int_t)(f + 1),
+                               "held_out", held, "params", fes_model_params_json(&fd->params),
+                               "mse", cli_num(fd->score.mse), "r2", cli_num(fd->score.r2),
+                               "G_train", cli_num(fd->G), "n_held_samples",
+                               (json_int_t)fd->score.n, "flags", jflags);
+        for (size_t j = 0; j < cv->nfree; j++)
+            if (cv->which[j] == FES_IP_OFFSET)
+                json_object_set_new(jf, "offset_n", cli_num(fd->offset_n));
+        json_array_append_new(folds, jf);
+    }
+    for (size_t j = 0; j < cv->nfree; j++) {
+        json_object_set_new(mean, fes_iparam_names[cv->which[j]], cli_num(cv->mean[j]));
+        json_object_set_new(sd, fes_iparam_names[cv->which[j]], cli_num(cv->sd[j]));
+    }
+    return json_pack("{s:I,s:s,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "k", (json_int_t)cv->k,
+                     "assignment", "round robin: recording i (from 0) in fold i mod k",
+                     "folds", folds, "mean", mean, "sd", sd, "mse_mean", cli_num(cv->mse_mean),
+                     "mse_sd", cli_num(cv->mse_sd), "r2_mean", cli_num(cv->r2_mean), "r2_sd",
+                     cli_num(cv->r2_sd), "mse_pooled", cli_num(cv->mse_pooled));
+}
+
 int cmd_identify(int argc, char **argv)
 {
     const char *cmd = "identify";
@@ -175,6 +264,9 @@ int cmd_identify(int argc, char **argv)
         {"fresh-ms", required_argument, NULL, 'E'},
         {"dt", required_argument, NULL, 'd'},
         {"json", required_argument, NULL, 'J'},
+        {"cv", required_argument, NULL, 'K'},
+        {"plot", required_argument, NULL, 'P'},
+        {"trace", required_argument, NULL, 'W'},
         {"quiet", no_argument, NULL, 'q'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
@@ -182,7 +274,13 @@ int cmd_identify(int argc, char **argv)
     cli_records rec;
     cli_records_init(&rec);
     const char *model = NULL, *free_arg = "4", *fix_arg = NULL, *bounds_arg = NULL;
-    const char *json_path = NULL, *pso_name = NULL, *space_name = NULL;
+    const char *json_path = NULL, *pso_name = NULL, *space_name = NULL, *cv_arg = NULL;
+    const char *plot_path = NULL, *trace_path = NULL;
+    double *pred[CLI_MAX_RECORDS] = {NULL};
+    fes_ident_ws *ws = NULL;
+    fes_cv_result cv;
+    memset(&cv, 0, sizeof cv);
+    size_t cv_k = 0;
     fes_fit_options fo;
     fes_fit_options_init(&fo);
     int refine = -1, quiet = 0, c, rc = FES_EXIT_USAGE;
@@ -249,13 +347,26 @@ int cmd_identify(int argc, char **argv)
                 goto cleanup;
             break;
         case 'J': json_path = optarg; break;
+        case 'K': cv_arg = optarg; break;
+        case 'P': plot_path = optarg; break;
+        case 'W': trace_path = optarg; break;
         case 'q': quiet = 1; break;
         case 'h': fputs(usage, stdout); rc = FES_EXIT_OK; goto cleanup;
         default: goto cleanup;
         }
     }
-    if (cli_records_check_json(&rec, cmd, model, json_path) != 0)
+    if (trace_check(cmd, &rec, model, json_path, plot_path, trace_path) != 0)
         goto cleanup;
+    if (cv_arg) {
+        if (rec.ndata < 2) {
+            cli_msg(cmd, "--cv needs at least 2 recordings (--data), got %zu", rec.ndata);
+            goto cleanup;
+        }
+        if (strcmp(cv_arg, "loo") == 0)
+            cv_k = rec.ndata;
+        else if (cli_size(cmd, "--cv", cv_arg, 2, rec.ndata, &cv_k) < 0)
+            goto cleanup;
+    }
     if (pso_name) {
         fes_pso_variant v;
         if (fes_pso_variant_parse(pso_name, &v) < 0) {
@@ -341,9 +452,6 @@ int cmd_identify(int argc, char **argv)
             goto cleanup;
         }
     }
-    /* Validate the outputs' path before the work. */
-    if (json_path && cli_probe_output(cmd, json_path) != 0)
-        goto cleanup;
 
     double t0 = cli_now_s();
     fes_error_clear(&err);
@@ -353,6 +461,45 @@ int cmd_identify(int argc, char **argv)
         cli_error(cmd, &err);
         rc = frc == FES_EBADFUNC ? FES_EXIT_USAGE : cli_exit_code(frc);
         goto cleanup;
+    }
+    if (cv_k) {
+        double t1 = cli_now_s();
+        fes_error_clear(&err);
+        int crc = fes_fit_cv(id, cv_k, &fo, &cv, &err);
+        seconds += cli_now_s() - t1;
+        if (crc < 0) {
+            cli_error(cmd, &err);
+            rc = crc == FES_EBADFUNC ? FES_EXIT_USAGE : cli_exit_code(crc);
+            goto cleanup;
+        }
+    }
+    if (plot_path || trace_path) {
+        if (!(ws = fes_ident_ws_alloc(id))) {
+            cli_msg(cmd, "out of memory");
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
+        }
+        for (size_t i = 0; i < rec.n; i++) {
+            if (!(pred[i] = malloc(rec.data[i]->n * sizeof *pred[i]))) {
+                cli_msg(cmd, "out of memory");
+                rc = FES_EXIT_FAIL;
+                goto cleanup;
+            }
+            int prc = fes_ident_predict(ws, res.x, i, pred[i]);
+            if (prc < 0) {
+                cli_msg(cmd, "%s: the fitted model cannot play this recording (%s)",
+                        rec.data_path[i], fes_strerror(prc));
+                rc = cli_exit_code(prc);
+                goto cleanup;
+            }
+        }
+        if (plot_path && (rc = trace_plot(cmd, plot_path,
+                                          "fes identify: recordings against the fitted model",
+                                          &rec, pred)) != 0)
+            goto cleanup;
+        if (trace_path && (rc = trace_write(cmd, trace_path, &rec, pred)) != 0)
+            goto cleanup;
+        rc = FES_EXIT_USAGE;
     }
     fes_params mean_p;
     fes_ident_params(id, res.mean, &mean_p, NULL);
@@ -393,6 +540,8 @@ int cmd_identify(int argc, char **argv)
                res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);
         if (isfinite(res.cond))
             printf("condition number of the Jacobian: %.3g\n", res.cond);
+        if (cv_k)
+            print_cv(&cv, &rec);
     }
 
     if (json_path) {
@@ -470,6 +619,8 @@ int cmd_identify(int argc, char **argv)
         json_object_set_new(root, "sd", jsd);
         json_object_set_new(root, "G_mean", cli_num(res.G_mean));
         json_object_set_new(root, "G_sd", cli_num(res.G_sd));
+        if (cv_k)
+            json_object_set_new(root, "cv", cv_json(&cv, &rec));
         if (fes_json_write_file(root, json_path, &err) < 0) {
             cli_error(cmd, &err);
             rc = FES_EXIT_FAIL;
@@ -479,6 +630,10 @@ int cmd_identify(int argc, char **argv)
     rc = FES_EXIT_OK;
 cleanup:
     json_decref(root);
+    fes_cv_result_release(&cv);
+    fes_ident_ws_free(ws);
+    for (size_t i = 0; i < CLI_MAX_RECORDS; i++)
+        free(pred[i]);
     fes_fit_result_release(&res);
     fes_ident_free(id);
     cli_records_release(&rec);

@@ -8,9 +8,12 @@
 #define _POSIX_C_SOURCE 200809L
 #include "plot.h"
 
+#include "fes/io.h"
+
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -100,4 +103,120 @@ int plot_figure(const char *dir, const char *name, int width, int height, const 
     if (plot_start(dir, name, width, height, body, &job, why, n) < 0)
         return -1;
     return plot_finish(dir, &job, why, n);
+}
+
+const char *plot_kind(const char *path)
+{
+    const char *dot = strrchr(path, '.');
+    if (!dot || strchr(dot, '/'))
+        return NULL;
+    if (strcasecmp(dot, ".png") == 0)
+        return "png";
+    if (strcasecmp(dot, ".svg") == 0)
+        return "svg";
+    return NULL;
+}
+
+void plot_script_path(const char *path, char *buf, size_t n)
+{
+    const char *dot = strrchr(path, '.');
+    int stem = dot ? (int)(dot - path) : (int)strlen(path);
+    snprintf(buf, n, "%.*s.gp", stem, path);
+}
+
+/* Write s as a gnuplot single-quoted string ('' stands for '). */
+static void gp_quote(FILE *f, const char *s)
+{
+    fputc('\'', f);
+    for (; *s; s++) {
+        if (*s == '\'')
+            fputc('\'', f);
+        fputc(*s, f);
+    }
+    fputc('\'', f);
+}
+
+int plot_file(const char *path, int width, int height, const char *data, const char *body,
+              char *why, size_t n)
+{
+    const char *kind = plot_kind(path);
+    char script[4200];
+    if (!kind) {
+        snprintf(why, n, "%s: a figure must end in .png or .svg", path);
+        return -1;
+    }
+    plot_script_path(path, script, sizeof script);
+    const char *base = strrchr(path, '/');
+    base = base ? base + 1 : path;
+    fes_ofile gp;
+    fes_error err;
+    if (fes_ofile_open(&gp, script, &err) < 0) {
+        snprintf(why, n, "%s", err.msg);
+        return -1;
+    }
+    const char *sbase = strrchr(script, '/');
+    fprintf(gp.fp, "# made by fes: `gnuplot %s` in this directory remakes %s\n",
+            sbase ? sbase + 1 : script, base);
+    fputs("if (!exists('fes_out')) fes_out = ", gp.fp);
+    gp_quote(gp.fp, base);
+    fputs("\nset encoding utf8\n", gp.fp);
+    if (strcmp(kind, "svg") == 0)
+        fprintf(gp.fp, "set terminal svg size %d,%d dynamic font 'Helvetica,13' background "
+                       "rgb 'white'\n", width, height);
+    else
+        fprintf(gp.fp, "set terminal pngcairo size %d,%d font 'Helvetica,11' background "
+                       "rgb 'white'\n", width, height);
+    fputs("set output fes_out\nset termoption noenhanced\nset grid lc rgb '#e0e0e0'\n"
+          "set border lc rgb '#404040'\n", gp.fp);
+    fputs(data, gp.fp);
+    fputs(body, gp.fp);
+    fputs("\nunset output\n", gp.fp);
+    if (fes_ofile_commit(&gp, &err) < 0) {
+        snprintf(why, n, "%s", err.msg);
+        return -1;
+    }
+    if (!plot_available()) {
+        snprintf(why, n, "no gnuplot with the %s terminal: wrote %s; run gnuplot on it to draw %s",
+                 kind, script, path);
+        return 1;
+    }
+    /* gnuplot draws into the temporary file of an fes_ofile, which the
+     * commit then renames: no half-drawn figure under the user's name */
+    fes_ofile img;
+    if (fes_ofile_open(&img, path, &err) < 0) {
+        snprintf(why, n, "%s", err.msg);
+        return -1;
+    }
+    char *arg = NULL;
+    size_t alen = 0;
+    FILE *m = open_memstream(&arg, &alen);
+    if (!m) {
+        fes_ofile_abort(&img);
+        snprintf(why, n, "out of memory");
+        return -1;
+    }
+    fputs("fes_out = ", m);
+    gp_quote(m, img.is_stdout ? "/dev/stdout" : (img.tmp[0] ? img.tmp : path));
+    fclose(m);
+    fflush(img.fp);
+    pid_t pid = fork();
+    if (pid == 0) {
+        FILE *devnull = freopen("/dev/null", "w", stdout);
+        (void)devnull;
+        execlp("gnuplot", "gnuplot", "-e", arg, script, (char *)NULL);
+        _exit(127);
+    }
+    free(arg);
+    int st = 0;
+    if (pid < 0 || waitpid(pid, &st, 0) < 0 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
+        fes_ofile_abort(&img);
+        snprintf(why, n, "gnuplot failed on %s (exit %d)", script,
+                 pid > 0 && WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+        return -1;
+    }
+    if (fes_ofile_commit(&img, &err) < 0) {
+        snprintf(why, n, "%s", err.msg);
+        return -1;
+    }
+    return 0;
 }

@@ -41,4 +41,25 @@ int plot_start(const char *dir, const char *name, int width, int height, const c
                plot_job *job, char *why, size_t n);
 int plot_finish(const char *dir, plot_job *job, char *why, size_t n);
 
+/*
+ * One figure at a path the user named (--plot FILE.png|FILE.svg): the
+ * format comes from the extension. plot_kind returns "png" or "svg" for a
+ * path with that extension (any case), else NULL. plot_script_path puts
+ * the script's name (FILE.gp beside FILE.png) into buf.
+ */
+const char *plot_kind(const char *path);
+void plot_script_path(const char *path, char *buf, size_t n);
+
+/*
+ * Write FILE.gp (the data inline, so the script alone remakes the figure:
+ * `gnuplot FILE.gp` in its directory) and run gnuplot on it to draw `path`
+ * (width x height pixels). `data` holds gnuplot datablocks ($name << EOD
+ * ... EOD) and `body` the plot commands after the terminal settings. The
+ * figure appears only when complete (drawn under a temporary name, then
+ * renamed). Returns 0 when drawn; 1 when no gnuplot is available (the
+ * script is written: why says so); -1 with a message in why.
+ */
+int plot_file(const char *path, int width, int height, const char *data, const char *body,
+              char *why, size_t n);
+
 #endif
