@@ -5,7 +5,9 @@
  *
  * SPDX-License-Identifier: MIT
  */
+#define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -16,13 +18,14 @@
 #include "fes/io.h"
 #include "fes/nmpc.h"
 #include "loop.h"
+#include "plot.h"
 
 static const char usage[] =
     "usage: fes control --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
     "       fes control --controller nmpc [--horizon N] --model MODEL --period MS --ref REF\n"
     "                   [--alpha-max X] [--anti-windup none|clamp|backcalc]\n"
     "                   [--derivative error|measurement] [-o OUT.csv] [--pulses OUT.csv]\n"
-    "                   [--json OUT.json] [more options below]\n"
+    "                   [--json OUT.json] [--plot FILE.png|FILE.svg] [more options below]\n"
     "\n"
     "Simulate the closed loop: at every pulse (k*T < the reference's end) the PID\n"
     "(Eq. 8) sets that pulse's amplitude alpha from e = F_ref - F at the pulse time.\n"
@@ -50,6 +53,10 @@ static const char usage[] =
     "  --pulses FILE     one row per pulse, k,t_ms,force_n,error_n,alpha,current_ma,\n"
     "                    voltage_v: the measured force the PID saw, its error, the\n"
     "                    delivered amplitude; full precision\n"
+    "  --plot FILE       a figure (.png or .svg, by gnuplot): force and reference,\n"
+    "                    and the current of every pulse; FILE.gp beside it redraws\n"
+    "                    it (without gnuplot only the script is written, with a\n"
+    "                    warning)\n"
     "  --json FILE       metrics: mse, rmse, iae (N ms), alpha_min/max/mean, current,\n"
     "                    charge, steps (overshoot_pct of the step size, settle_ms in a\n"
     "                    band of 2%% of the step size, null if it never settles),\n"
@@ -205,6 +212,110 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     return r;
 }
 
+/* The figure's data, gathered while the loop runs (datablocks in memory):
+ * the 1 ms samples thinned to FIG_POINTS, every pulse. */
+#define FIG_POINTS 20000
+typedef struct fig_data {
+    FILE *loop, *pulses;
+    char *loop_buf, *pulse_buf;
+    size_t loop_len, pulse_len, every, n;
+    double lo, hi, i_max;
+    int open;
+} fig_data;
+
+static int fig_open(fig_data *f, size_t n_pulses)
+{
+    f->loop = open_memstream(&f->loop_buf, &f->loop_len);
+    f->pulses = f->loop ? open_memstream(&f->pulse_buf, &f->pulse_len) : NULL;
+    if (!f->loop || !f->pulses)
+        return -1;
+    f->open = 1;
+    fputs("$loop << EOD\n", f->loop);
+    fputs("$pulses << EOD\n", f->pulses);
+    /* samples on the 1 ms grid: about n_pulses x period of them, unknown
+     * here in ms, so thin by the pulse count (20 samples a pulse or fewer) */
+    f->every = n_pulses * 20 > FIG_POINTS ? (n_pulses * 20 + FIG_POINTS - 1) / FIG_POINTS : 1;
+    f->lo = 0;
+    f->hi = -INFINITY;
+    f->i_max = 0;
+    return 0;
+}
+
+static void fig_sample(fig_data *f, const fes_control_sample *s)
+{
+    if (f->n++ % f->every == 0)
+        fprintf(f->loop, "%.9g,%.9g,%.9g\n", s->t_ms, s->ref_n, s->force_n);
+    f->lo = fmin(f->lo, fmin(s->ref_n, s->force_n));
+    f->hi = fmax(f->hi, fmax(s->ref_n, s->force_n));
+}
+
+static void fig_pulse(fig_data *f, const fes_control_pulse *q)
+{
+    fprintf(f->pulses, "%.9g,%.9g\n", q->t_ms, q->current_ma);
+    f->i_max = fmax(f->i_max, q->current_ma);
+}
+
+static void fig_close(fig_data *f)
+{
+    if (f->loop)
+        fclose(f->loop);
+    if (f->pulses)
+        fclose(f->pulses);
+    f->loop = f->pulses = NULL;
+    free(f->loop_buf);
+    free(f->pulse_buf);
+    f->loop_buf = f->pulse_buf = NULL;
+}
+
+/* Two panels: force and reference; the current of every pulse (a linear
+ * axis a little below 0, and a dot per pulse, so pulses at 0 mA show). 0, or the exit code. */
+static int fig_draw(fig_data *f, const char *cmd, const char *path)
+{
+    fputs("EOD\n", f->loop);
+    fputs("EOD\n", f->pulses);
+    fclose(f->loop);
+    fclose(f->pulses);
+    f->loop = f->pulses = NULL;
+    char *data = malloc(f->loop_len + f->pulse_len + 1);
+    char *body = NULL;
+    size_t blen = 0;
+    FILE *b = data ? open_memstream(&body, &blen) : NULL;
+    if (!b) {
+        free(data);
+        cli_msg(cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    memcpy(data, f->loop_buf, f->loop_len);
+    memcpy(data + f->loop_len, f->pulse_buf, f->pulse_len + 1);
+    double span = f->hi > f->lo ? f->hi - f->lo : 1.0;
+    fprintf(b,
+            "set datafile separator ','\n"
+            "set multiplot layout 2,1 title 'fes control: the closed loop'\n"
+            "set xlabel 'time (ms)'\nset key top right horizontal\n"
+            "set ylabel 'force (N)'\nset yrange [%.9g:%.9g]\n"
+            "plot $loop using 1:2 with lines lw 2 lc rgb '#000000' dt 2 title 'reference', "
+            "$loop using 1:3 with lines lw 2 lc rgb '#1f77b4' title 'force'\n"
+            "set ylabel 'current (mA)'\nset yrange [%.9g:%.9g]\n"
+            "plot $pulses using 1:2 with impulses lc rgb '#d62728' notitle, "
+            "$pulses using 1:2 with points pt 7 ps 0.5 lc rgb '#d62728' "
+            "title 'current per pulse (a dot on 0: no current)'\n"
+            "unset multiplot\n",
+            f->lo - 0.05 * span, f->hi + 0.25 * span, f->i_max > 0 ? -0.04 * f->i_max : -0.04,
+            f->i_max > 0 ? 1.2 * f->i_max : 1.0);
+    fclose(b);
+    char why[4400];
+    int prc = plot_file(path, 1000, 720, data, body, why, sizeof why);
+    free(data);
+    free(body);
+    if (prc < 0) {
+        cli_msg(cmd, "--plot: %s", why);
+        return FES_EXIT_FAIL;
+    }
+    if (prc > 0)
+        cli_msg(cmd, "warning: %s", why);
+    return 0;
+}
+
 int cmd_control(int argc, char **argv)
 {
     const char *cmd = "control";
@@ -221,13 +332,16 @@ int cmd_control(int argc, char **argv)
         {"controller", required_argument, NULL, 'C'},
         {"horizon", required_argument, NULL, 'H'},
         {"plant", required_argument, NULL, 'L'},
+        {"plot", required_argument, NULL, 'G'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     cli_loop l;
     cli_loop_init(&l);
     const char *gains_arg = NULL, *ref_arg = NULL;
-    const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL;
+    const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL, *plot = NULL;
+    char plot_gp[4200];
+    fig_data fig = {0};
     int nmpc = 0;
     size_t horizon = FES_NMPC_HORIZON_DEFAULT;
     double *dec_us = NULL;
@@ -277,6 +391,7 @@ int cmd_control(int argc, char **argv)
                 goto cleanup;
             break;
         case 'L': plant = optarg; break;
+        case 'G': plot = optarg; break;
         case 'h':
             printf(usage, cli_loop_help);
             return FES_EXIT_OK;
@@ -298,7 +413,18 @@ int cmd_control(int argc, char **argv)
         cli_files_add(&outs, "-o", out);
         cli_files_add(&outs, "--pulses", pulses);
         cli_files_add(&outs, "--json", json);
+        if (plot) {
+            if (!plot_kind(plot)) {
+                cli_msg(cmd, "--plot: '%s' must end in .png or .svg", plot);
+                goto cleanup;
+            }
+            plot_script_path(plot, plot_gp, sizeof plot_gp);
+            cli_files_add(&outs, "--plot", plot);
+            cli_files_add(&outs, "--plot's script", plot_gp);
+        }
         if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
+        if (plot && (cli_probe_output(cmd, plot) != 0 || cli_probe_output(cmd, plot_gp) != 0))
             goto cleanup;
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
@@ -342,6 +468,11 @@ int cmd_control(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    if (plot && fig_open(&fig, fes_control_n_pulses(ctl)) < 0) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
     FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
     fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
     if (fp)
@@ -358,7 +489,11 @@ int cmd_control(int argc, char **argv)
             put_g(fo, s->alpha, ",");
             put_g(fo, s->current_ma, ",");
             put_g(fo, s->stim, "\n");
+            if (plot)
+                fig_sample(&fig, s);
         } else {
+            if (plot)
+                fig_pulse(&fig, &ev.pulse);
             if (n_dec <= fes_control_n_pulses(ctl))
                 dec_us[n_dec++] = ev.pulse.decision_us;
             if (!fp)
@@ -406,6 +541,8 @@ int cmd_control(int argc, char **argv)
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
+    if (plot && (rc = fig_draw(&fig, cmd, plot)) != 0)
+        goto cleanup;
     if (m.fault != FES_PID_FAULT_NONE)
         cli_msg(cmd, "warning: controller fault (%s) at pulse %zu (%.9g ms): stimulation "
                      "stopped there",
@@ -419,6 +556,7 @@ cleanup:
     fes_ofile_abort(&of_out);
     fes_ofile_abort(&of_pulses);
     fes_ofile_abort(&of_json);
+    fig_close(&fig);
     json_decref(result);
     free(dec_us);
     fes_control_free(ctl);
