@@ -45,7 +45,10 @@ static const char usage[] =
     "                    (80@1000,130@1000,180@1000: V newtons for D ms each), or\n"
     "                    file:PATH, a CSV t_ms,ref_n linearly interpolated\n"
     "%s"
-    "  --seed S          seed of the measurement noise (default 1)\n"
+    "  --seed S          seed of the measurement noise (default 1; --noise-seed is\n"
+    "                    the same option, as in fes tune)\n"
+    "  --settle-band PCT the band of settle_ms, in %% of the step size (default 2;\n"
+    "                    widen it when the pulse ripple exceeds 2%%)\n"
     "  --volts-per-ma V  analogue control voltage = current x V (DS8R-style input);\n"
     "                    no default: without it the voltage_v column is empty\n"
     "  --pulse-width US  pulse width for the charge per pulse and in total (uC)\n"
@@ -59,7 +62,8 @@ static const char usage[] =
     "                    warning)\n"
     "  --json FILE       metrics: mse, rmse, iae (N ms), alpha_min/max/mean, current,\n"
     "                    charge, steps (overshoot_pct of the step size, settle_ms in a\n"
-    "                    band of 2%% of the step size, null if it never settles),\n"
+    "                    band of --settle-band %% of the step size, null if it\n"
+    "                    never settles),\n"
     "                    the fault if any, the gains, settings and provenance,\n"
     "                    decision_us (median, p99, max: the controller's time per\n"
     "                    pulse)\n"
@@ -202,6 +206,7 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     json_t *s = cli_loop_json(l);
     json_object_set_new(s, "ref", json_string(ref));
     json_object_set_new(s, "volts_per_ma", cli_json_num(volts));
+    json_object_set_new(s, "settle_band_pct", cli_json_num(l->ctl.settle_band_pct));
     int nmpc = l->ctl.controller == FES_CONTROL_LAW_NMPC;
     json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
     json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)l->ctl.horizon)
@@ -324,6 +329,8 @@ int cmd_control(int argc, char **argv)
         {"gains", required_argument, NULL, 'g'},
         {"ref", required_argument, NULL, 'r'},
         {"seed", required_argument, NULL, 's'},
+        {"noise-seed", required_argument, NULL, 'Z'},
+        {"settle-band", required_argument, NULL, 'B'},
         {"volts-per-ma", required_argument, NULL, 'v'},
         {"pulse-width", required_argument, NULL, 'w'},
         {"output", required_argument, NULL, 'o'},
@@ -347,6 +354,7 @@ int cmd_control(int argc, char **argv)
     double *dec_us = NULL;
     size_t n_dec = 0;
     double volts = (double)NAN, width = (double)NAN;
+    double settle_band = FES_CONTROL_SETTLE_BAND_DEFAULT_PCT;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
@@ -365,8 +373,17 @@ int cmd_control(int argc, char **argv)
         case 'g': gains_arg = optarg; break;
         case 'r': ref_arg = optarg; break;
         case 's':
-            if (cli_u64(cmd, "--seed", optarg, &l.noise_seed) < 0)
+        case 'Z':
+            if (cli_u64(cmd, c == 's' ? "--seed" : "--noise-seed", optarg, &l.noise_seed) < 0)
                 goto cleanup;
+            break;
+        case 'B':
+            if (cli_double_min(cmd, "--settle-band", optarg, 0, 0, "%", &settle_band) < 0)
+                goto cleanup;
+            if (settle_band > 100) {
+                cli_msg(cmd, "--settle-band: %s %% is above 100", optarg);
+                goto cleanup;
+            }
             break;
         case 'v':
             if (cli_double_min(cmd, "--volts-per-ma", optarg, 0, 0, "V/mA", &volts) < 0)
@@ -443,6 +460,7 @@ int cmd_control(int argc, char **argv)
     l.ctl.horizon = horizon;
     l.ctl.has_plant = plant != NULL;
     l.ctl.volts_per_ma = volts;
+    l.ctl.settle_band_pct = settle_band;
     l.ctl.pulse_width_us = width;
     if (!(ref = fes_ref_alloc()) || !(ctl = fes_control_alloc())) {
         cli_msg(cmd, "out of memory");

@@ -112,6 +112,7 @@ void fes_control_options_init(fes_control_options *o)
     o->controller = FES_CONTROL_LAW_PID;
     o->horizon = FES_NMPC_HORIZON_DEFAULT;
     o->has_plant = 0;
+    o->settle_band_pct = FES_CONTROL_SETTLE_BAND_DEFAULT_PCT;
 }
 
 fes_control *fes_control_alloc(void) { return fes_calloc(1, sizeof(fes_control)); }
@@ -153,6 +154,9 @@ static int check_options(const fes_params *p, const fes_control_options *o, fes_
     if (!isnan(o->pulse_width_us) && !(isfinite(o->pulse_width_us) && o->pulse_width_us > 0))
         return bad_value(err, "pulse width", o->pulse_width_us, "us",
                          "must be finite and > 0 (NaN for none)");
+    if (!(isfinite(o->settle_band_pct) && o->settle_band_pct > 0 && o->settle_band_pct <= 100))
+        return bad_value(err, "settling band", o->settle_band_pct, "%",
+                         "must be finite, > 0 and <= 100");
     const char *why = NULL;
     fes_pid probe;
     if (fes_pid_init(&probe, &o->gains, &o->pid, &why) < 0)
@@ -178,7 +182,7 @@ static int check_options(const fes_params *p, const fes_control_options *o, fes_
 
 /* The constant pieces of r (see fes_control_step): their count, and their
  * bounds, values and step sizes into out unless it is NULL. */
-static size_t scan_pieces(const fes_ref *r, piece *out)
+static size_t scan_pieces(const fes_ref *r, double band_pct, piece *out)
 {
     size_t np = 0;
     double prev_b = FES_NAN, prev_v = FES_NAN;
@@ -206,7 +210,7 @@ static size_t scan_pieces(const fes_ref *r, piece *out)
             pc->step = v - left;
             pc->last = b >= r->end_ms;
             pc->dir = pc->step > 0 ? 1.0 : pc->step < 0 ? -1.0 : 0.0;
-            pc->band = 0.02 * (pc->step != 0 ? fabs(pc->step) : v);
+            pc->band = band_pct / 100.0 * (pc->step != 0 ? fabs(pc->step) : v);
         }
         np++;
         prev_b = b;
@@ -215,14 +219,14 @@ static size_t scan_pieces(const fes_ref *r, piece *out)
     return np;
 }
 
-static int build_pieces(fes_control *c)
+static int build_pieces(fes_control *c, double band_pct)
 {
-    size_t np = scan_pieces(&c->ref, NULL);
+    size_t np = scan_pieces(&c->ref, band_pct, NULL);
     int rc;
     c->pieces = reserve(c->pieces, &c->cap_pieces, np ? np : 1, sizeof *c->pieces, &rc);
     if (rc < 0)
         return rc;
-    c->n_pieces = scan_pieces(&c->ref, c->pieces);
+    c->n_pieces = scan_pieces(&c->ref, band_pct, c->pieces);
     /* The last piece owns the sample at D even when merged. */
     if (c->n_pieces > 0)
         c->pieces[c->n_pieces - 1].last = c->pieces[c->n_pieces - 1].b >= c->ref.end_ms;
@@ -305,7 +309,7 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     memcpy(c->ref.v_n, ref->v_n, ref->n * sizeof(double));
     c->ref.n = ref->n;
     c->ref.end_ms = ref->end_ms;
-    if ((rc = build_pieces(c)) < 0)
+    if ((rc = build_pieces(c, o->settle_band_pct)) < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
 
     c->p = *p;

@@ -132,7 +132,13 @@ typedef struct fes_control_options {
     int has_plant;             /* nonzero: the muscle simulated is `plant`, not the
                                   controller's model p (default 0) */
     fes_params plant;          /* with has_plant: the simulated muscle (validated) */
+    double settle_band_pct;    /* [%] the settling band of the steps' settle_ms, in %
+                                  of the step size; finite, > 0, <= 100. Default
+                                  FES_CONTROL_SETTLE_BAND_DEFAULT_PCT */
 } fes_control_options;
+
+/** The default settling band [%] of the step size. */
+#define FES_CONTROL_SETTLE_BAND_DEFAULT_PCT 2.0
 
 /**
  * fes_control_options_init - the defaults documented in
@@ -297,8 +303,9 @@ FES_API int fes_control_get_metrics(const fes_control *c, fes_control_metrics *m
  *  - overshoot_pct: the largest excursion of the force beyond ref_n in the
  *    direction of the step, over the piece's samples, in % of |step_n|
  *    (0 if it never passes ref_n); NaN for step_n = 0.
- *  - settle_ms: the 2 % band is 2 % OF THE STEP SIZE, |F - ref_n| <=
- *    0.02 |step_n| (0.02 ref_n when step_n = 0). settle_ms is the time from
+ *  - settle_ms: the band is b % OF THE STEP SIZE (b the options'
+ *    settle_band_pct, default 2), |F - ref_n| <= b/100 |step_n| (b/100
+ *    ref_n when step_n = 0). settle_ms is the time from
  *    t_ms to the first sample from which every later sample of the piece
  *    is in the band; NaN if the last sample of the piece is out of it
  *    ("never settles").
