@@ -42,17 +42,26 @@ static const char usage[] =
     "  --bounds NAME=LO:HI   search bounds of free parameters (defaults: A 0.05:20 N/ms,\n"
     "                  tau1 1:500 ms, tau2 0:1000 ms, Km 0.005:5, R0 1:5, tau_c 1:200 ms,\n"
     "                  offset -100:100 N; see docs/identify.md)\n"
-    "  --pso NAME      constriction (default), paper (w 0.9, c1 = c2 = 1.2) or ldiw\n"
+    "  --pso NAME      constriction (default: the fastest to converge, and LM then\n"
+    "                  polishes each run; fes tune defaults to ldiw, the steadiest\n"
+    "                  when the PSO's answer is the result), paper (w 0.9, c1 = c2 =\n"
+    "                  1.2) or ldiw\n"
     "  --runs N        independent runs, seeds S, S+1, ... (default 10)\n"
     "  --swarm N       particles (default 10)    --iters N  iterations (default 100)\n"
     "  --seed S        seed of the first run (default 1)\n"
     "  --refine lm|none   polish each run with Levenberg-Marquardt (default lm)\n"
     "  --space log|linear  PSO search space (default log; linear with --pso paper)\n"
-    "  --threads N     threads evaluating the swarm (default: all cores)\n"
+    "  --threads N     threads running the independent runs (default 0: all cores;\n"
+    "                  each runs a whole fit, so sharing pays, unlike fes tune's\n"
+    "                  millisecond swarm iterations); results do not depend on it\n"
     "  --dt MS         largest simulation step (default: as fes simulate)\n"
     "  --fresh-ms MS   with fatigue rates free beside other parameters: fit the\n"
     "                  others on the first MS ms first (default 2000; 0 searches\n"
     "                  every parameter at once on every sample)\n"
+    ;
+
+/* The rest of the help (one string would pass C11's 4095-character limit). */
+static const char usage_flags[] =
     "  --cv loo|K      cross-validate: K folds (loo: one per recording), recording\n"
     "                  i in fold i mod K; each fold is fitted on the others with the\n"
     "                  same method and scored on its own: per-fold parameters, their\n"
@@ -351,7 +360,11 @@ int cmd_identify(int argc, char **argv)
         case 'P': plot_path = optarg; break;
         case 'W': trace_path = optarg; break;
         case 'q': quiet = 1; break;
-        case 'h': fputs(usage, stdout); rc = FES_EXIT_OK; goto cleanup;
+        case 'h':
+            fputs(usage, stdout);
+            fputs(usage_flags, stdout);
+            rc = FES_EXIT_OK;
+            goto cleanup;
         default: goto cleanup;
         }
     }

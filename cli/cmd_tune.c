@@ -32,21 +32,28 @@ static const char usage[] =
     "\n"
     "  --ref REF         a reference (V@D,... or file:PATH); repeat for several\n"
     "%s"
-    "  --noise-seed S    seed of the measurement noise (default 1; the same noise\n"
-    "                    for every candidate)\n"
+    "  --seed S          the seed of the PSO (runs use S, S+1, ...) and of the\n"
+    "                    measurement noise, as fes control's --seed (default 1)\n"
+    "  --noise-seed S    another seed for the noise alone (default: --seed's); the\n"
+    "                    same noise for every candidate\n"
     "  --bounds B        search bounds, e.g. Kp=0:0.5,Ki=0:0.05,Kd=0:0.5 (those are\n"
     "                    the defaults; name any subset)\n"
     "  --effort W        add W x mean(alpha^2) to each reference's MSE (W in N^2;\n"
     "                    default 0): prices the delivered amplitude\n"
-    "  --pso NAME        ldiw (default: the most reliable at this budget), paper\n"
-    "                    (w 0.9, c1 = c2 = 1.2: the paper's method) or constriction\n"
+    "  --pso NAME        ldiw (default: the most reliable at this budget, where the\n"
+    "                    PSO's answer is the result; fes identify defaults to\n"
+    "                    constriction, which converges faster, because LM polishes\n"
+    "                    its runs), paper (w 0.9, c1 = c2 = 1.2: the paper's method)\n"
+    "                    or constriction; docs/control.md compares them\n"
     "  --swarm N         particles (default 10)\n"
     "  --iters N         iterations, the initial evaluation included (default 100)\n"
     "  --runs N          independent runs, seeds S, S+1, ... (default 1); the best is\n"
     "                    reported, with the mean and sd over the runs\n"
-    "  --seed S          PSO seed (default 1)\n"
     "  --threads N       evaluate the swarm on N threads (default 1; 0: all cores);\n"
-    "                    the result does not depend on it\n"
+    "                    the result does not depend on it. One swarm iteration here\n"
+    "                    is about a millisecond of work, too little to share out\n"
+    "                    (fes identify, whose threads run whole independent fits,\n"
+    "                    defaults to all cores); docs/control.md has the timings\n"
     "  --json FILE       the result (default: standard output)\n"
     "\n"
     "example: fes tune --model paper --period 20 --ref 80@1000 --ref 120@1000 \\\n"
@@ -121,6 +128,7 @@ int cmd_tune(int argc, char **argv)
     size_t n_refs = 0, threads = 1;
     const char *json = "-", *variant = fes_pso_variant_name(FES_PSO_LDIW);
     unsigned long long seed = 1;
+    int noise_seed_given = 0;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *refs[MAX_REFS] = {0};
     fes_tune *tune = NULL;
@@ -175,6 +183,7 @@ int cmd_tune(int argc, char **argv)
         case 'N':
             if (cli_u64(cmd, "--noise-seed", optarg, &l.noise_seed) < 0)
                 goto cleanup;
+            noise_seed_given = 1;
             break;
         case 'j': json = optarg; break;
         case 'h':
@@ -183,6 +192,8 @@ int cmd_tune(int argc, char **argv)
         default: goto cleanup;
         }
     }
+    if (!noise_seed_given)
+        l.noise_seed = seed;
     if (n_refs == 0) {
         cli_msg(cmd, "--ref is required; see 'fes tune --help'");
         goto cleanup;
