@@ -14,13 +14,28 @@
 #include "fes/noise.h"
 #include "fes/sim.h"
 
+/* [ms] how long `simulate` runs on after the last pulse of a train whose
+ * last segment is a pulse file: a second holds the force's fall to rest. */
+#define SIMULATE_RELAX_MS 1000.0
+
+/* 1 if the last segment of SPEC (segments split at commas) is file:PATH. */
+static int last_is_file(const char *spec)
+{
+    const char *last = strrchr(spec, ',');
+    last = last ? last + 1 : spec;
+    return strncmp(last, "file:", 5) == 0;
+}
+
 static const char usage[] =
     "usage: fes simulate --model MODEL --train SPEC [--dt MS] [--sample MS]\n"
     "                    [--until MS] [--noise N --seed S] [-o OUT.csv]\n"
     "\n"
     "Integrate Ding's muscle model for a stimulation train and write the\n"
     "force as CSV: t_ms,cn,force_n (plus a_n_per_ms,tau1_ms,km with fatigue),\n"
-    "one row every --sample ms from 0 to the end of the train.\n"
+    "one row every --sample ms from 0 to the end of the train. When the train's\n"
+    "last segment is file:PATH (recorded pulses), the rows run on to its last\n"
+    "pulse + 1000 ms, so the relaxation a recording shows is there (--until\n"
+    "still decides when given; the train's own end does not change).\n"
     "\n"
     "  --model MODEL  preset (paper, ding2003, ding2003-fatigue, hmed2018) or\n"
     "                 a JSON file {\"params\": {A, tau1, tau2, Km, R0, tau_c}}\n"
@@ -30,7 +45,8 @@ static const char usage[] =
     "  --dt MS        largest internal step (default: 1 ms, smaller for fast\n"
     "                 muscles; error below 1e-4 N); output times never depend on it\n"
     "  --sample MS    output interval (default 1)\n"
-    "  --until MS     end time instead of the end of the train\n"
+    "  --until MS     end time instead of the end of the train (or of its last\n"
+    "                 file: pulse + 1000 ms)\n"
     "  --noise N      add white Gaussian noise of N newtons (sd) to force_n, to\n"
     "                 make a synthetic recording (cn stays exact)\n"
     "  --seed S       seed of the noise (default 1): same seed, same bytes\n"
@@ -228,6 +244,10 @@ int cmd_simulate(int argc, char **argv)
         cli_error(cmd, &err);
         rc = cli_exit_code(rc);
         goto cleanup;
+    }
+    if (isnan(until) && last_is_file(spec)) {
+        double last = tr->n ? tr->t_ms[tr->n - 1] : 0.0;
+        until = fmax(tr->end_ms, last + SIMULATE_RELAX_MS);
     }
     fes_run run;
     if ((rc = fes_run_init(&run, &p, tr, dt, sample, until, &err)) < 0) {
