@@ -49,8 +49,10 @@ int trace_check(const char *cmd, const cli_records *rec, const char *model, cons
     }
     cli_files_add(&outs, "--trace", trace);
     int rc = cli_check_outputs(cmd, &outs, &in);
-    for (size_t i = 0; i < outs.n && rc == 0; i++)
-        rc = cli_probe_output(cmd, outs.path[i]);
+    const char *probe[] = {json, plot, plot ? gp : NULL, trace};
+    for (size_t i = 0; i < sizeof probe / sizeof *probe && rc == 0; i++)
+        if (probe[i])
+            rc = cli_probe_output(cmd, probe[i]);
     return rc;
 }
 
