@@ -40,7 +40,7 @@
 #define DEFAULT_SUBJECT "virtual-subject"
 
 static const char usage[] =
-    "usage: fes paper [--out DIR] [--seed N] [--data DIR] [--runs N] [--iters N] [-q]\n"
+    "usage: fes paper [--out DIR] [--seed N] [--data DIR] [--runs N] [--iters N] [-q|--quiet]\n"
     "\n"
     "Reproduce the paper end to end: identification of the muscle model (Table 2:\n"
     "the paper's method, 10 PSO runs, mean and sd, beside the default PSO + LM, for\n"
