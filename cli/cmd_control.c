@@ -206,6 +206,9 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     json_object_set_new(s, "ref", json_string(ref));
     json_object_set_new(s, "volts_per_ma", cli_json_num(volts));
     int nmpc = l->ctl.controller == FES_CONTROL_LAW_NMPC;
+    if (nmpc) /* the gains are the PID's: the NMPC has none */
+        for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)
+            json_object_set_new(r, *k, json_null());
     json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
     json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)l->ctl.horizon)
                                            : json_null());

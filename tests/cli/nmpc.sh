@@ -17,6 +17,7 @@ awk -F, 'NR > 1 && ($5 < 0 || $5 > 2.6) {print "pulse " $1 ": alpha " $5; bad = 
   fail "alpha out of [0, 2.6]"
 [[ $(json_in m.json settings controller) == '"nmpc"' ]] || fail "settings.controller: $(json_in m.json settings controller)"
 [[ $(json_in m.json settings horizon) == 10 ]] || fail "settings.horizon: $(json_in m.json settings horizon)"
+[[ $(json_top m.json Kp) == null ]] || fail "the NMPC's JSON has gains: Kp $(json_top m.json Kp)"
 for k in median p99 max; do
   v=$(json_in m.json decision_us $k)
   below 0 "$v" || fail "decision_us.$k = '$v'"
