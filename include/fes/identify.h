@@ -218,8 +218,8 @@ typedef struct fes_fit_options {
 
 /** Default fes_fit_options.agree: two independent PSO + LM runs that end
  *  on the same point (G within 1e-9 relative, every free value within
- *  1e-6 of its bounds' width) have found the optimum the remaining runs
- *  would confirm. */
+ *  1e-6 of its bounds' width) are taken to have found the optimum; in the
+ *  cases measured (docs/benchmarks.md) the runs not run found no better. */
 #define FES_FIT_AGREE_DEFAULT 2
 
 /** Default fresh window of a staged fatigue fit [ms]: the first second of
