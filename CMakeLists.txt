@@ -63,8 +63,8 @@ if(FES_BUILD_CLI)
   add_executable(fes_cli ${FES_CLI_SOURCES})
   set_target_properties(fes_cli PROPERTIES OUTPUT_NAME fes
                         RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
-  target_include_directories(fes_cli PRIVATE ${PROJECT_SOURCE_DIR}/cli
-                                             ${PROJECT_SOURCE_DIR}/src)
+  # Public headers only: the command sees the library as a user does.
+  target_include_directories(fes_cli PRIVATE ${PROJECT_SOURCE_DIR}/cli)
   target_compile_options(fes_cli PRIVATE ${FES_WARNINGS})
   target_compile_definitions(fes_cli PRIVATE
     FES_DATA_DIR="${PROJECT_SOURCE_DIR}/data"

@@ -141,8 +141,8 @@ static void *steps_json(const fes_control *c)
         json_array_append_new(
             a, json_pack("{s:f,s:f,s:f,s:f,s:o,s:o,s:o}", "t_ms", s.t_ms, "end_ms", s.end_ms,
                          "ref_n", s.ref_n, "step_n", s.step_n, "overshoot_pct",
-                         cli_json_num(s.overshoot_pct), "settle_ms", cli_json_num(s.settle_ms),
-                         "mse", cli_json_num(s.mse)));
+                         cli_num(s.overshoot_pct), "settle_ms", cli_num(s.settle_ms),
+                         "mse", cli_num(s.mse)));
     }
     return a;
 }
@@ -178,15 +178,15 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     json_t *r = json_pack(
         "{s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:I,s:I,s:f,s:o,s:o,"
         "s:f,s:f,s:f}",
-        "mse", cli_json_num(m->mse), "rmse", cli_json_num(m->rmse), "iae", cli_json_num(m->iae),
-        "alpha_min", cli_json_num(m->alpha_min), "alpha_max", cli_json_num(m->alpha_max),
-        "alpha_mean", cli_json_num(m->alpha_mean), "alpha2_mean", cli_json_num(m->alpha2_mean),
-        "dalpha2_mean", cli_json_num(m->dalpha2_mean), "current_min_ma",
-        cli_json_num(m->current_min_ma), "current_max_ma", cli_json_num(m->current_max_ma),
-        "current_mean_ma", cli_json_num(m->current_mean_ma), "voltage_max_v",
-        cli_json_num(m->voltage_max_v), "pulse_width_us", cli_json_num(width),
-        "charge_per_pulse_uc", cli_json_num(m->charge_mean_uc), "charge_per_pulse_max_uc",
-        cli_json_num(m->charge_max_uc), "charge_total_uc", cli_json_num(m->charge_total_uc),
+        "mse", cli_num(m->mse), "rmse", cli_num(m->rmse), "iae", cli_num(m->iae),
+        "alpha_min", cli_num(m->alpha_min), "alpha_max", cli_num(m->alpha_max),
+        "alpha_mean", cli_num(m->alpha_mean), "alpha2_mean", cli_num(m->alpha2_mean),
+        "dalpha2_mean", cli_num(m->dalpha2_mean), "current_min_ma",
+        cli_num(m->current_min_ma), "current_max_ma", cli_num(m->current_max_ma),
+        "current_mean_ma", cli_num(m->current_mean_ma), "voltage_max_v",
+        cli_num(m->voltage_max_v), "pulse_width_us", cli_num(width),
+        "charge_per_pulse_uc", cli_num(m->charge_mean_uc), "charge_per_pulse_max_uc",
+        cli_num(m->charge_max_uc), "charge_total_uc", cli_num(m->charge_total_uc),
         "n_pulses", (json_int_t)m->n_pulses, "n_samples", (json_int_t)m->n_samples,
         "duration_ms", m->duration_ms, "steps", steps_json(c), "fault", fault, "Kp", g->Kp, "Ki",
         g->Ki, "Kd", g->Kd);
@@ -194,7 +194,7 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
         return NULL;
     json_t *s = cli_loop_json(l);
     json_object_set_new(s, "ref", json_string(ref));
-    json_object_set_new(s, "volts_per_ma", cli_json_num(volts));
+    json_object_set_new(s, "volts_per_ma", cli_num(volts));
     int nmpc = l->ctl.controller == FES_CONTROL_LAW_NMPC;
     if (nmpc) /* the gains are the PID's: the NMPC has none */
         for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)

@@ -511,10 +511,10 @@ static void *summary_json(const plant *pl, const rt_link *l, const char *model)
 {
     json_t *s = json_pack(
         "{s:s,s:o,s:f,s:f,s:f,s:f,s:o,s:I,s:f,s:f,s:o,s:f,s:s}", "model", model, "dt_ms",
-        cli_json_num(pl->dt_ms), "rate_hz", pl->rate_hz, "speed", pl->speed, "i_ident_ma",
-        pl->i_ident_ma, "i_max_ma", pl->i_max_ma, "noise_sd_n", cli_json_num(pl->noise_sd), "seed",
+        cli_num(pl->dt_ms), "rate_hz", pl->rate_hz, "speed", pl->speed, "i_ident_ma",
+        pl->i_ident_ma, "i_max_ma", pl->i_max_ma, "noise_sd_n", cli_num(pl->noise_sd), "seed",
         (json_int_t)pl->seed, "delay_ms", pl->delay_ms, "loss", pl->loss, "late_max_ms",
-        cli_json_num(pl->late_max_ms), "period_ms", pl->period_ms, "link", l->where);
+        cli_num(pl->late_max_ms), "period_ms", pl->period_ms, "link", l->where);
     json_t *r = json_pack(
         "{s:s,s:s,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:o,s:o}", "end", pl->end, "reason",
         pl->reason, "samples_sent", (json_int_t)pl->sent, "samples_lost", (json_int_t)pl->lost,

@@ -503,18 +503,18 @@ static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, do
                                    fes_session_stop_t_ms(&x->s));
     json_t *t =
         json_pack("{s:o,s:o,s:f,s:o,s:f,s:f}", "latency_us", rt_pct_json(lat), "jitter_us",
-                  rt_pct_json(jit), "guard_ms", x->guard_ms, "hold_ms", cli_json_num(x->hold_ms),
+                  rt_pct_json(jit), "guard_ms", x->guard_ms, "hold_ms", cli_num(x->hold_ms),
                   "watchdog_ms", x->watchdog_ms, "speed", x->speed);
     json_t *s = json_pack("{s:I,s:I,s:I,s:I,s:o}", "received", (json_int_t)st.received,
                           "duplicates", (json_int_t)st.duplicates, "out_of_order",
                           (json_int_t)st.out_of_order, "stale_pulses",
                           (json_int_t)st.stale_pulses, "max_age_ms",
-                          cli_json_num(st.pulses_sent ? st.max_age_ms : CLI_NAN));
+                          cli_num(st.pulses_sent ? st.max_age_ms : CLI_NAN));
     json_t *r =
         json_pack("{s:s,s:o,s:I,s:I,s:o,s:o,s:{s:o,s:o,s:s},s:I,s:f,s:f,s:f}", "end",
                   ok ? "complete" : kind, "fault", fault, "pulses_planned", (json_int_t)planned,
                   "pulses_sent", (json_int_t)st.pulses_sent, "timing", t, "samples",
-                  s, "plant", "rate_hz", cli_json_num(rate), "i_max_ma", cli_json_num(plant_i_max),
+                  s, "plant", "rate_hz", cli_num(rate), "i_max_ma", cli_num(plant_i_max),
                   "link", x->link->where, "refused", (json_int_t)x->link->refused, "Kp",
                   l->ctl.gains.Kp, "Ki", l->ctl.gains.Ki, "Kd", l->ctl.gains.Kd);
     if (!r)
@@ -531,7 +531,7 @@ static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, do
     }
     json_t *set = cli_loop_json(l);
     json_object_set_new(set, "ref", json_string(ref_arg));
-    json_object_set_new(set, "volts_per_ma", cli_json_num(x->volts_per_ma));
+    json_object_set_new(set, "volts_per_ma", cli_num(x->volts_per_ma));
     json_object_set_new(set, "pulse_width_us", json_real(x->width_us));
     json_object_set_new(r, "settings", set);
     json_object_set_new(r, "model", cli_loop_model_json(l));

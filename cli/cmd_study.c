@@ -235,7 +235,7 @@ int cmd_study(int argc, char **argv)
                   o->window_ms, "period_ms", o->period_ms, "pulse_width_us", o->width_us,
                   "error_pct", o->error_pct, "noise_n", jn, "delay_pulses",
                   (json_int_t)o->delay, "scale", o->scale, "threads", (json_int_t)o->threads));
-    json_object_set_new(s.root, "plant", study_model_json(&s.plant));
+    json_object_set_new(s.root, "plant", fes_model_json(&s.plant));
 
     double t_start = study_now();
     study_md(&s, "# fes study: fatigue, robustness and fatigue identification\n\n");

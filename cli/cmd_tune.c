@@ -76,7 +76,7 @@ static json_t *num_array(const double *x, size_t n)
 {
     json_t *a = json_array();
     for (size_t i = 0; i < n; i++)
-        json_array_append_new(a, cli_json_num(x[i]));
+        json_array_append_new(a, cli_num(x[i]));
     return a;
 }
 
@@ -90,8 +90,8 @@ static json_t *scored(fes_tune *t, const fes_pid_gains *g, size_t n_refs, double
     if (mse_out)
         *mse_out = s.mse;
     return json_pack("{s:f,s:f,s:f,s:o,s:o,s:o,s:o}", "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd,
-                     "mse", cli_json_num(s.mse), "cost", cli_json_num(s.cost), "effort",
-                     cli_json_num(s.effort), "mse_per_ref", num_array(mse, n_refs));
+                     "mse", cli_num(s.mse), "cost", cli_num(s.cost), "effort",
+                     cli_num(s.effort), "mse_per_ref", num_array(mse, n_refs));
 }
 
 int cmd_tune(int argc, char **argv)
@@ -277,8 +277,8 @@ int cmd_tune(int argc, char **argv)
         fes_tune_get_run(tune, i, &g, &s);
         json_array_append_new(
             runs, json_pack("{s:I,s:f,s:f,s:f,s:o,s:o}", "seed", (json_int_t)(seed + i), "Kp",
-                            g.Kp, "Ki", g.Ki, "Kd", g.Kd, "mse", cli_json_num(s.mse), "cost",
-                            cli_json_num(s.cost)));
+                            g.Kp, "Ki", g.Ki, "Kd", g.Kd, "mse", cli_num(s.mse), "cost",
+                            cli_num(s.cost)));
     }
     double mse_best[MAX_REFS];
     fes_tune_eval(tune, &res.best, NULL, mse_best);
@@ -293,13 +293,13 @@ int cmd_tune(int argc, char **argv)
         "{s:f,s:f,s:f,s:o,s:o,s:o,s:o,s:o,s:o,s:{s:o,s:o,s:o,s:o,s:o},s:{s:o,s:o,s:o,s:o,s:o},"
         "s:o,s:o,s:o,s:o,s:f,s:{s:s,s:I,s:I,s:I,s:I,s:I,s:f},s:o,s:o,s:o}",
         "Kp", res.best.Kp, "Ki", res.best.Ki, "Kd", res.best.Kd, "mse",
-        cli_json_num(res.score.mse), "cost", cli_json_num(res.score.cost), "effort",
-        cli_json_num(res.score.effort), "mse_per_ref", num_array(mse_best, n_refs), "on_bound",
-        on_bound, "runs", runs, "mean", "Kp", cli_json_num(res.mean.Kp), "Ki",
-        cli_json_num(res.mean.Ki), "Kd", cli_json_num(res.mean.Kd), "mse",
-        cli_json_num(res.mse_mean), "cost", cli_json_num(res.cost_mean), "sd", "Kp",
-        cli_json_num(res.sd.Kp), "Ki", cli_json_num(res.sd.Ki), "Kd", cli_json_num(res.sd.Kd),
-        "mse", cli_json_num(res.mse_sd), "cost", cli_json_num(res.cost_sd), "table1", jt1,
+        cli_num(res.score.mse), "cost", cli_num(res.score.cost), "effort",
+        cli_num(res.score.effort), "mse_per_ref", num_array(mse_best, n_refs), "on_bound",
+        on_bound, "runs", runs, "mean", "Kp", cli_num(res.mean.Kp), "Ki",
+        cli_num(res.mean.Ki), "Kd", cli_num(res.mean.Kd), "mse",
+        cli_num(res.mse_mean), "cost", cli_num(res.cost_mean), "sd", "Kp",
+        cli_num(res.sd.Kp), "Ki", cli_num(res.sd.Ki), "Kd", cli_num(res.sd.Kd),
+        "mse", cli_num(res.mse_sd), "cost", cli_num(res.cost_sd), "table1", jt1,
         "baseline", base, "refs", refs_j, "bounds", bounds, "effort_weight", to.effort_weight,
         "pso", "variant", fes_pso_variant_name(v), "swarm", (json_int_t)to.swarm, "iters",
         (json_int_t)to.pso.max_iter, "runs", (json_int_t)to.runs, "seed", (json_int_t)seed,

@@ -62,22 +62,6 @@ const char *cli_integral_name(int in) { return fes_pid_integral_name(in); }
 
 const char *cli_fault_name(int fault) { return fes_pid_fault_name(fault); }
 
-/* arg among the n names name(0 .. n-1) of a library table. */
-static int pick(const char *cmd, const char *opt, const char *arg, const char *(*name)(int),
-                int n, int *out)
-{
-    for (int i = 0; i < n; i++)
-        if (strcmp(arg, name(i)) == 0) {
-            *out = i;
-            return 1;
-        }
-    if (n == 3)
-        cli_msg(cmd, "%s: '%s' is not one of %s, %s, %s", opt, arg, name(0), name(1), name(2));
-    else
-        cli_msg(cmd, "%s: '%s' is not one of %s, %s", opt, arg, name(0), name(1));
-    return -1;
-}
-
 int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
 {
     int ok;
@@ -96,13 +80,13 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
     case 'I': ok = cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &l->i_ident_ma); break;
     case 'X': ok = cli_double_min(cmd, "--i-max", arg, 0, 0, "mA", &l->i_max_ma); break;
     case 'W':
-        ok = pick(cmd, "--anti-windup", arg, fes_pid_anti_windup_name, 3, &l->anti_windup);
+        ok = cli_pick(cmd, "--anti-windup", arg, fes_pid_anti_windup_name, &l->anti_windup) == 0 ? 1 : -1;
         break;
     case 'D':
-        ok = pick(cmd, "--derivative", arg, fes_pid_derivative_name, 2, &l->derivative);
+        ok = cli_pick(cmd, "--derivative", arg, fes_pid_derivative_name, &l->derivative) == 0 ? 1 : -1;
         break;
     case CLI_OPT_INTEGRAL:
-        ok = pick(cmd, "--integral", arg, fes_pid_integral_name, 2, &l->integral);
+        ok = cli_pick(cmd, "--integral", arg, fes_pid_integral_name, &l->integral) == 0 ? 1 : -1;
         break;
     case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
     case 'S':
@@ -161,10 +145,6 @@ int cli_loop_finish(cli_loop *l, const char *cmd)
     return 0;
 }
 
-void *cli_json_num(double x)
-{
-    return isfinite(x) ? json_real(x) : json_null();
-}
 
 void *cli_loop_json(const cli_loop *l)
 {
@@ -183,10 +163,7 @@ void *cli_loop_json(const cli_loop *l)
 
 void *cli_loop_model_json(const cli_loop *l)
 {
-    json_t *model = json_object();
-    json_object_set_new(model, "params", fes_params_to_json(&l->p));
-    fes_params_extensions_to_json(&l->p, model);
-    return model;
+    return fes_model_json(&l->p);
 }
 
 void *cli_loop_provenance(const cli_loop *l, unsigned long long seed)

@@ -85,8 +85,6 @@ void *cli_loop_model_json(const cli_loop *l);
 /* Provenance (cli_provenance) with the model and a seed added. */
 void *cli_loop_provenance(const cli_loop *l, unsigned long long seed);
 
-/* A JSON real, or null for NaN/inf (json_t *). */
-void *cli_json_num(double x);
 
 /* Serialise json (json_t *) into an open output, as fes_json_write_file
  * does. Returns 0, or -1 when out of memory. */

@@ -18,7 +18,7 @@
 #include "paper.h"
 
 /* A number, null when not finite (an unsettled step, a missing se). */
-static json_t *num(double x) { return cli_json_num(x); }
+static json_t *num(double x) { return cli_num(x); }
 
 static void set(json_t *o, const char *key, json_t *v) { json_object_set_new(o, key, v); }
 

@@ -404,6 +404,6 @@ rt_pct rt_percentiles(double *v, size_t n)
 void *rt_pct_json(const rt_pct *p)
 {
     return json_pack("{s:I,s:o,s:o,s:o,s:o,s:o}", "n", (json_int_t)p->n, "p50",
-                     cli_json_num(p->p50), "p90", cli_json_num(p->p90), "p99", cli_json_num(p->p99),
-                     "max", cli_json_num(p->max), "mean", cli_json_num(p->mean));
+                     cli_num(p->p50), "p90", cli_num(p->p90), "p99", cli_num(p->p99),
+                     "max", cli_num(p->max), "mean", cli_num(p->mean));
 }

@@ -71,11 +71,9 @@ void study_figure(study *s, const char *name, int w, int h, const char *body);
  * from the options. */
 void study_loop_safe(const study *s, fes_control_options *o);
 void study_loop_paper(const study *s, fes_control_options *o);
-/* JSON values: a number (null unless finite), gains, a loop, a model. */
-json_t *study_num(double x);
-json_t *study_gains_json(const fes_pid_gains *g);
+/* JSON values: a loop (numbers: cli_num; gains and models:
+ * fes_gains_json, fes_model_json of fes/model_json.h). */
 json_t *study_loop_json(const fes_control_options *o);
-json_t *study_model_json(const fes_params *p);
 
 /* ---- the parts: 0, or an exit code after printing one line ---- */
 

@@ -65,10 +65,10 @@ int study_tune(study *s, fes_study_tuned *tp, fes_study_tuned *ts)
         s->root, "tuning",
         json_pack("{s:s,s:I,s:{s:o,s:o,s:o,s:I},s:{s:o,s:o,s:o,s:I}}", "refs",
                   "80@1000, 120@1000, 150@1000 on the fresh plant", "seed",
-                  (json_int_t)s->o.seed, "paper_loop", "gains", study_gains_json(&tp->gains),
-                  "mse", study_num(tp->mse), "mse_table1", study_num(tp->mse_table1), "evals",
-                  (json_int_t)tp->evals, "safe_loop", "gains", study_gains_json(&ts->gains),
-                  "mse", study_num(ts->mse), "mse_table1", study_num(ts->mse_table1), "evals",
+                  (json_int_t)s->o.seed, "paper_loop", "gains", fes_gains_json(&tp->gains),
+                  "mse", cli_num(tp->mse), "mse_table1", cli_num(tp->mse_table1), "evals",
+                  (json_int_t)tp->evals, "safe_loop", "gains", fes_gains_json(&ts->gains),
+                  "mse", cli_num(ts->mse), "mse_table1", cli_num(ts->mse_table1), "evals",
                   (json_int_t)ts->evals));
     return 0;
 }
@@ -123,19 +123,19 @@ int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *
         const fes_control_metrics *m = &r->session;
         json_t *j = json_pack(
             "{s:s,s:s,s:o,s:o,s:o,s:o,s:o,s:o,s:b,s:o,s:I,s:o,s:o,s:o,s:o,s:I,s:I,s:o}", "key",
-            st[i].key, "label", st[i].label, "gains", study_gains_json(&st[i].ctl.gains), "loop",
-            study_loop_json(&st[i].ctl), "alpha_constant", study_num(st[i].alpha), "t_enter_ms",
-            study_num(r->hold.t_enter_ms), "t_fail_ms", study_num(r->hold.t_fail_ms), "held_ms",
-            study_num(r->hold.held_ms), "held_to_end", r->hold.held_to_end, "in_band_ms",
-            study_num(r->hold.in_band_ms), "n_pulses_held", (json_int_t)r->n_pulses,
-            "current_mean_ma", study_num(r->current_mean_ma), "current_max_ma",
-            study_num(r->current_max_ma), "charge_uc", study_num(r->charge_uc), "t_over_i_max_ms",
-            study_num(r->t_over_ms), "n_pulses_over_i_max_held", (json_int_t)r->n_over_held,
+            st[i].key, "label", st[i].label, "gains", fes_gains_json(&st[i].ctl.gains), "loop",
+            study_loop_json(&st[i].ctl), "alpha_constant", cli_num(st[i].alpha), "t_enter_ms",
+            cli_num(r->hold.t_enter_ms), "t_fail_ms", cli_num(r->hold.t_fail_ms), "held_ms",
+            cli_num(r->hold.held_ms), "held_to_end", r->hold.held_to_end, "in_band_ms",
+            cli_num(r->hold.in_band_ms), "n_pulses_held", (json_int_t)r->n_pulses,
+            "current_mean_ma", cli_num(r->current_mean_ma), "current_max_ma",
+            cli_num(r->current_max_ma), "charge_uc", cli_num(r->charge_uc), "t_over_i_max_ms",
+            cli_num(r->t_over_ms), "n_pulses_over_i_max_held", (json_int_t)r->n_over_held,
             "n_pulses_over_i_max", (json_int_t)r->n_over, "session",
-            json_pack("{s:o,s:o,s:o,s:o,s:o,s:o,s:I}", "mse", study_num(m->mse), "current_mean_ma",
-                      study_num(m->current_mean_ma), "current_max_ma", study_num(m->current_max_ma),
-                      "charge_total_uc", study_num(m->charge_total_uc), "alpha_max",
-                      study_num(m->alpha_max), "duration_ms", study_num(m->duration_ms), "n_pulses",
+            json_pack("{s:o,s:o,s:o,s:o,s:o,s:o,s:I}", "mse", cli_num(m->mse), "current_mean_ma",
+                      cli_num(m->current_mean_ma), "current_max_ma", cli_num(m->current_max_ma),
+                      "charge_total_uc", cli_num(m->charge_total_uc), "alpha_max",
+                      cli_num(m->alpha_max), "duration_ms", cli_num(m->duration_ms), "n_pulses",
                       (json_int_t)m->n_pulses));
         json_array_append_new(ja, j);
     }

@@ -157,9 +157,9 @@ int study_identify(study *s)
         json_array_append_new(
             jp, json_pack("{s:s,s:s,s:f,s:f,s:f,s:o,s:o,s:o,s:o,s:b,s:o}", "name",
                           fes_iparam_names[i], "unit", fes_iparam_units[i], "truth", e->truth,
-                          "start", e->start, "estimate", e->estimate, "se", study_num(e->se),
-                          "se_pct", study_num(e->se_pct), "error_se", study_num(e->error_se),
-                          "error_pct", study_num(e->error_pct), "well_determined",
+                          "start", e->start, "estimate", e->estimate, "se", cli_num(e->se),
+                          "se_pct", cli_num(e->se_pct), "error_se", cli_num(e->error_se),
+                          "error_pct", cli_num(e->error_pct), "well_determined",
                           e->well_determined, "flags", jf));
     }
     fes_estimates_summary es;
@@ -173,14 +173,14 @@ int study_identify(study *s)
     json_object_set_new(
         s->root, "identification",
         json_pack("{s:o,s:o,s:s,s:f,s:f,s:I,s:I,s:o,s:o,s:f,s:I,s:f,s:o}", "truth",
-                  study_model_json(&truth), "start", study_model_json(&start), "protocol",
+                  fes_model_json(&truth), "start", fes_model_json(&start), "protocol",
                   "1 s on / 1 s off CFT30, alpha 1", "duration_ms", tr->end_ms, "noise_sd_n",
                   sigma, "seed", (json_int_t)s->o.seed, "n_samples", (json_int_t)n, "G",
-                  study_num(res.G), "condition_number", study_num(res.cond), "fit_s", fit_s,
+                  cli_num(res.G), "condition_number", cli_num(res.cond), "fit_s", fit_s,
                   "evaluations", (json_int_t)res.evals, "fresh_ms", fo.fresh_ms, "parameters",
                   jp));
     json_object_set_new(json_object_get(s->root, "identification"), "fit",
-                        study_model_json(&res.params));
+                        fes_model_json(&res.params));
     snprintf(s->readme[3], sizeof s->readme[3],
              "From a %.3g-minute synthetic fatiguing recording with 2 N of noise, the staged "
              "fatigue fit recovers %s within %.2f %% of the truth in %.1f s, every estimate "

@@ -47,8 +47,6 @@ void study_md(study *s, const char *fmt, ...)
     s->md_len += (size_t)n;
 }
 
-json_t *study_num(double x) { return (json_t *)cli_json_num(x); }
-
 const char *study_path(const study *s, const char *name)
 {
     static char buf[4][4096];
@@ -105,11 +103,6 @@ void study_loop_paper(const study *s, fes_control_options *o)
     fes_study_loop_paper(&s->plant, s->o.period_ms, s->o.width_us, o);
 }
 
-json_t *study_gains_json(const fes_pid_gains *g)
-{
-    return json_pack("{s:f,s:f,s:f}", "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd);
-}
-
 json_t *study_loop_json(const fes_control_options *o)
 {
     const fes_pid_options *p = &o->pid;
@@ -118,13 +111,5 @@ json_t *study_loop_json(const fes_control_options *o)
                      cli_anti_windup_name((int)p->anti_windup), "derivative",
                      cli_derivative_name((int)p->derivative), "i_ident_ma", o->i_ident_ma,
                      "i_max_ma", o->i_max_ma, "pulse_width_us", o->pulse_width_us);
-}
-
-json_t *study_model_json(const fes_params *p)
-{
-    json_t *m = json_object();
-    json_object_set_new(m, "params", fes_params_to_json(p));
-    fes_params_extensions_to_json(p, m);
-    return m;
 }
 

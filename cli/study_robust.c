@@ -105,11 +105,11 @@ int study_robust(study *s, const fes_study_tuned *ts)
                           c->name, "kind", fes_robust_kind_name(c->kind),
                           "factors_A_tau1_tau2_Km", c->factor[0], c->factor[1], c->factor[2],
                           c->factor[3], "noise_sd_n", c->noise_sd_n, "delay_pulses",
-                          (json_int_t)c->delay_pulses, "mse", study_num(r->mse),
-                          "overshoot_pct", study_num(r->overshoot_pct), "settle_ms",
-                          study_num(r->settle_ms), "n_unsettled", (json_int_t)r->n_unsettled,
-                          "current_max_ma", study_num(r->current_max_ma), "rmse",
-                          study_num(r->metrics.rmse), "iae", study_num(r->metrics.iae)));
+                          (json_int_t)c->delay_pulses, "mse", cli_num(r->mse),
+                          "overshoot_pct", cli_num(r->overshoot_pct), "settle_ms",
+                          cli_num(r->settle_ms), "n_unsettled", (json_int_t)r->n_unsettled,
+                          "current_max_ma", cli_num(r->current_max_ma), "rmse",
+                          cli_num(r->metrics.rmse), "iae", cli_num(r->metrics.iae)));
     }
     fputs("t_s,ref_n", g);
     for (size_t k = 0; k < nt; k++)
@@ -126,7 +126,7 @@ int study_robust(study *s, const fes_study_tuned *ts)
     json_object_set_new(
         s->root, "robustness",
         json_pack("{s:s,s:o,s:o,s:f,s:I,s:f,s:o}", "ref", FES_STUDY_ROBUST_REF, "gains",
-                  study_gains_json(&ts->gains),
+                  fes_gains_json(&ts->gains),
                   "loop", study_loop_json(&o), "error", 1e-2 * s->o.error_pct, "noise_seed",
                   (json_int_t)s->o.seed, "run_s", run_s, "cases", ja));
 

@@ -77,9 +77,9 @@ int study_session(study *s)
                 b[i].peak_n, b[i].mean_n, b[i].A, b[i].tau1_ms, b[i].Km);
         json_array_append_new(
             jb, json_pack("{s:I,s:f,s:o,s:o,s:o,s:o,s:o}", "train", (json_int_t)(i + 1), "t_ms",
-                          b[i].t_start_ms, "peak_n", study_num(b[i].peak_n), "mean_n",
-                          study_num(b[i].mean_n), "A", study_num(b[i].A), "tau1_ms",
-                          study_num(b[i].tau1_ms), "Km", study_num(b[i].Km)));
+                          b[i].t_start_ms, "peak_n", cli_num(b[i].peak_n), "mean_n",
+                          cli_num(b[i].mean_n), "A", cli_num(b[i].A), "tau1_ms",
+                          cli_num(b[i].tau1_ms), "Km", cli_num(b[i].Km)));
     }
     if (study_close(s, &of) < 0 || study_close(s, &ob) < 0)
         goto out;
