@@ -25,6 +25,7 @@
 #include <time.h>
 
 #include "fes/fes.h"
+#include "fes/nmpc.h"
 
 #define MAX_RECORDS 64
 #define MAX_REFS 64
@@ -1514,6 +1515,26 @@ done:
     return rc;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* The controller's time per pulse [us] as `fes control --json`'s
+ * decision_us: median, p99 (the ceil(0.99 n)-th smallest), max; None when
+ * there was no pulse. Sorts v. */
+static PyObject *decision_py(double *v, size_t n)
+{
+    if (n == 0)
+        return Py_BuildValue("{s:O,s:O,s:O}", "median", Py_None, "p99", Py_None, "max", Py_None);
+    qsort(v, n, sizeof *v, cmp_double);
+    double med = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    size_t i99 = (size_t)ceil(0.99 * (double)n);
+    return Py_BuildValue("{s:d,s:d,s:d}", "median", med, "p99", v[i99 ? i99 - 1 : 0], "max",
+                         v[n - 1]);
+}
+
 /* The loop settings as the CLI's JSON "settings". */
 static PyObject *loop_py(const fes_params *p, const fes_control_options *o)
 {
@@ -1619,12 +1640,16 @@ PyDoc_STRVAR(control_doc,
 "control(model, gains, period_ms, ref, *, alpha_max=None, alpha_min=0,\n"
 "        anti_windup='clamp', kb=1, derivative='measurement', integral='sum',\n"
 "        i_ident=50, i_max=130, rate_max=0, soft_start=0, delay=0, noise=0, dt=0,\n"
-"        seed=1, volts_per_ma=None, pulse_width=None) -> dict\n"
+"        seed=1, volts_per_ma=None, pulse_width=None, controller='pid', horizon=10,\n"
+"        plant=None) -> dict\n"
 "\n"
-"A closed-loop PID session on a muscle model, as `fes control`.\n"
+"A closed-loop session on a muscle model, as `fes control`: the PID, or with\n"
+"controller='nmpc' the predictive controller (docs/nmpc.md).\n"
 "\n"
 "gains      (Kp, Ki, Kd) [alpha per N, per pulse], a dict with Kp, Ki, Kd (a tune\n"
-"           result), 'KP,KI,KD' or a gain file\n"
+"           result), 'KP,KI,KD' or a gain file; None with controller='nmpc'\n"
+"horizon    the NMPC's horizon [pulses], 1 to 200\n"
+"plant      a model simulated instead of `model` (the controller keeps `model`)\n"
 "period_ms  pulse period T [ms]: a pulse at every k*T < the reference's end\n"
 "ref        REF string ('80@1000,130@1000') or a dict of arrays t_ms [ms], ref_n [N]\n"
 "alpha_max  upper limit of alpha (default i_max / i_ident; 1e9: the paper's)\n"
@@ -1633,7 +1658,8 @@ PyDoc_STRVAR(control_doc,
 "volts_per_ma [V/mA] control voltage; pulse_width [us] for the charge figures\n"
 "\n"
 "Returns the metrics of `fes control --json` at the top level (mse [N^2], rmse\n"
-"[N], iae [N ms], alpha_min, alpha_max, steps, fault, Kp, Ki, Kd, settings, ...)\n"
+"[N], iae [N ms], alpha_min, alpha_max, steps, fault, Kp, Ki, Kd, settings,\n"
+"decision_us {median, p99, max} [us], ...)\n"
 "beside the 1 ms trace arrays t_ms, ref_n, force_n [N], alpha, current_ma [mA],\n"
 "stim [1/ms] and 'pulses', a dict of per-pulse arrays k, t_ms, force_n (the\n"
 "measured force), error_n, alpha, current_ma, voltage_v. Releases the GIL.\n");
@@ -1659,27 +1685,50 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
 {
     (void)self;
     static char *kwlist[] = {"model", "gains", "period_ms", "ref", "seed", "volts_per_ma",
-                             "pulse_width", NULL};
+                             "pulse_width", "controller", "horizon", "plant", NULL};
     PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw);
     if (!kw)
         return NULL;
-    PyObject *res = NULL, *om = NULL, *og = NULL, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
+    PyObject *res = NULL, *om = NULL, *og = Py_None, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
+    PyObject *oplant = NULL;
+    const char *controller = "pid";
+    Py_ssize_t horizon = FES_NMPC_HORIZON_DEFAULT;
     double period = 0;
     fes_params p;
     fes_control_options o;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOO", kwlist, &om, &og, &period, &oref, &os,
-                                     &ov, &ow))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOOsnO", kwlist, &om, &og, &period, &oref,
+                                     &os, &ov, &ow, &controller, &horizon, &oplant))
         goto done;
+    int nmpc = !strcmp(controller, "nmpc");
+    if (!nmpc && strcmp(controller, "pid")) {
+        raise_msg("controller: '%s' is not pid or nmpc", controller);
+        goto done;
+    }
+    if (horizon < 1 || horizon > FES_NMPC_HORIZON_MAX) {
+        raise_msg("horizon: %zd is not in 1 .. %d", horizon, (int)FES_NMPC_HORIZON_MAX);
+        goto done;
+    }
+    if (og == Py_None && !nmpc) {
+        raise_msg("gains: needed by the PID (only the NMPC runs without gains)");
+        goto done;
+    }
     unsigned long long seed = 1;
     double volts = (double)NAN, width = (double)NAN;
     if (opt_u64(os, "seed", &seed) < 0 || opt_double(ov, "volts_per_ma", 0, 0, &volts) < 0 ||
         opt_double(ow, "pulse_width", 0, 0, &width) < 0)
         goto done;
     if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, period, &o) < 0 ||
-        gains_from(og, &o.gains) < 0)
+        (og != Py_None && gains_from(og, &o.gains) < 0))
         goto done;
+    if (oplant && oplant != Py_None) {
+        if (model_from(oplant, &o.plant, NULL) < 0)
+            goto done;
+        o.has_plant = 1;
+    }
+    o.controller = nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
+    o.horizon = (size_t)horizon;
     o.noise_seed = seed;
     o.volts_per_ma = volts;
     o.pulse_width_us = width;
@@ -1705,6 +1754,11 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     int ok = 1;
     for (int i = 0; i < 13; i++)
         ok &= arr[i] != NULL;
+    double *dec = PyMem_RawMalloc((np ? np : 1) * sizeof *dec); /* [us] per decision */
+    if (!dec && ok) {
+        PyErr_NoMemory();
+        ok = 0;
+    }
     double t_bad = 0;
     if (ok) {
         size_t js = 0, jp = 0;
@@ -1730,6 +1784,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                 pa[jp] = q->alpha;
                 pc[jp] = q->current_ma;
                 pv[jp] = q->voltage_v;
+                dec[jp] = q->decision_us;
                 jp++;
             }
         }
@@ -1763,8 +1818,18 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
             fault, "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd);
         PyObject *settings = res ? loop_py(&p, &o) : NULL;
         if (settings && (put(settings, "ref", train_label(oref)) < 0 ||
-                         put(settings, "volts_per_ma", num(volts)) < 0))
+                         put(settings, "volts_per_ma", num(volts)) < 0 ||
+                         put(settings, "controller", PyUnicode_FromString(controller)) < 0 ||
+                         put(settings, "horizon", nmpc ? PyLong_FromSsize_t(horizon)
+                                                       : Py_NewRef(Py_None)) < 0 ||
+                         (o.has_plant && put(settings, "plant", train_label(oplant)) < 0)))
             Py_CLEAR(settings);
+        if (res && put(res, "decision_us", decision_py(dec, np)) < 0)
+            Py_CLEAR(res);
+        if (res && nmpc) /* the gains are the PID's: the NMPC has none */
+            for (int i = 0; i < 3 && res; i++)
+                if (put(res, (const char *const[]){"Kp", "Ki", "Kd"}[i], Py_NewRef(Py_None)) < 0)
+                    Py_CLEAR(res);
         PyObject *pulses = Py_BuildValue("{s:O,s:O,s:O,s:O,s:O,s:O,s:O}", "k", arr[6], "t_ms",
                                          arr[7], "force_n", arr[8], "error_n", arr[9], "alpha",
                                          arr[10], "current_ma", arr[11], "voltage_v", arr[12]);
@@ -1779,6 +1844,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     }
     for (int i = 0; i < 13; i++)
         Py_XDECREF(arr[i]);
+    PyMem_RawFree(dec);
 done:
     fes_control_free(ctl);
     fes_ref_free(ref);

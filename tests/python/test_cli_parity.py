@@ -9,7 +9,7 @@ import pytest
 import fes
 from conftest import SUBJECT, g17, manifest, read_csv, recording, run_fes
 
-SKIP = {"provenance", "seconds", "time_s"}
+SKIP = {"provenance", "seconds", "time_s", "decision_us"}  # decision_us: wall time
 
 
 def same(py, cli, path="", skip=SKIP, only=None):
@@ -159,3 +159,19 @@ def test_control_ref_arrays_equal_a_ref_file(tmp_path):
     a = fes.control("paper", (0.09, 0.001, 0.15), 20, {"t_ms": t, "ref_n": v})
     b = fes.control("paper", (0.09, 0.001, 0.15), 20, f"file:{tmp_path / 'r.csv'}")
     assert np.array_equal(a["force_n"], b["force_n"]) and a["mse"] == b["mse"]
+
+
+def test_nmpc_control_same_json_as_the_cli(tmp_path):
+    ref = "80@600,130@600"
+    py = fes.control("paper", None, 20, ref, controller="nmpc", horizon=8, plant="ding2003")
+    run_fes("control", "--model", "paper", "--controller", "nmpc", "--horizon", 8, "--plant",
+            "ding2003", "--period", 20, "--ref", ref, "-o", tmp_path / "t.csv", "--json",
+            tmp_path / "m.json")
+    cli = json.loads((tmp_path / "m.json").read_text())
+    same(py, cli)
+    assert py["settings"]["controller"] == "nmpc" and py["Kp"] is None
+    assert set(py["decision_us"]) == {"median", "p99", "max"}
+    with pytest.raises(ValueError, match="controller"):
+        fes.control("paper", None, 20, ref, controller="mpc")
+    with pytest.raises(ValueError, match="gains"):
+        fes.control("paper", None, 20, ref)
