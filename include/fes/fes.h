@@ -12,9 +12,11 @@
 
 #include "fes/base.h"
 #include "fes/control.h"
+#include "fes/estimator.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/model.h"
+#include "fes/nmpc.h"
 #include "fes/noise.h"
 #include "fes/pid.h"
 #include "fes/proto.h"
