@@ -14,12 +14,17 @@
 
 #include "fes/base.h"
 #include "fes/control.h"
+#include "fes/estimator.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/json.h"
 #include "fes/model.h"
+<<<<<<< HEAD
 #include "fes/model_json.h"
 #include "fes/names.h"
+=======
+#include "fes/nmpc.h"
+>>>>>>> w-nmpc
 #include "fes/noise.h"
 #include "fes/pid.h"
 #include "fes/proto.h"
