@@ -136,7 +136,6 @@ typedef struct row {
 typedef struct run {
     const char *cmd;
     const cli_loop *l;
-    const fes_ref *ref;
     rt_link *link;
     rt_conn *c;
     fes_session s;
@@ -433,14 +432,6 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     return 0;
 }
 
-static void put_g(FILE *f, double v, const char *sep)
-{
-    if (isnan(v))
-        fputs(sep, f);
-    else
-        fprintf(f, "%.17g%s", v, sep);
-}
-
 static void write_rows(const run *x, FILE *f)
 {
     int64_t t0 = fes_session_t0_ns(&x->s);
@@ -453,25 +444,25 @@ static void write_rows(const run *x, FILE *f)
         const fes_session_cmd *c = &r->c;
         const fes_session_sample *s = &c->sample;
         fprintf(f, "%zu,", c->k);
-        put_g(f, c->t_ms, ",");
-        put_g(f, c->force_n, ",");
-        put_g(f, c->error_n, ",");
-        put_g(f, c->alpha, ",");
-        put_g(f, c->current_ma, ",");
-        put_g(f, c->voltage_v, ",");
+        rt_put_num(f, c->t_ms, ",");
+        rt_put_num(f, c->force_n, ",");
+        rt_put_num(f, c->error_n, ",");
+        rt_put_num(f, c->alpha, ",");
+        rt_put_num(f, c->current_ma, ",");
+        rt_put_num(f, c->voltage_v, ",");
         if (s->have) {
             fprintf(f, "%llu,", (unsigned long long)s->seq);
-            put_g(f, s->t_ms, ",");
+            rt_put_num(f, s->t_ms, ",");
         } else {
             fputs(",,", f);
         }
-        put_g(f, r->zero || !s->have ? CLI_NAN : c->t_ms - s->t_ms, ",");
-        put_g(f, r->zero ? CLI_NAN : (double)(c->deadline_ns - t0) * 1e-6, ",");
-        put_g(f, (double)(r->sent_ns - t0) * 1e-6, ",");
-        put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
-        put_g(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
+        rt_put_num(f, r->zero || !s->have ? CLI_NAN : c->t_ms - s->t_ms, ",");
+        rt_put_num(f, r->zero ? CLI_NAN : (double)(c->deadline_ns - t0) * 1e-6, ",");
+        rt_put_num(f, (double)(r->sent_ns - t0) * 1e-6, ",");
+        rt_put_num(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
+        rt_put_num(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
         fprintf(f, "%.3f,%s,", r->unix_ms, r->zero ? "zero" : "pulse");
-        put_g(f, r->width_us, x->stim ? "," : "\n");
+        rt_put_num(f, r->width_us, x->stim ? "," : "\n");
         if (x->stim)
             fprintf(f, "%s\n", r->status);
     }
@@ -521,8 +512,8 @@ static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, do
                           cli_json_num(st.pulses_sent ? st.max_age_ms : CLI_NAN));
     json_t *r =
         json_pack("{s:s,s:o,s:I,s:I,s:o,s:o,s:{s:o,s:o,s:s},s:I,s:f,s:f,s:f}", "end",
-                  ok ? "complete" : kind, "fault", fault, "pulses_planned",
-                  (json_int_t)planned, "pulses_sent", (json_int_t)st.pulses_sent, "timing", t, "samples",
+                  ok ? "complete" : kind, "fault", fault, "pulses_planned", (json_int_t)planned,
+                  "pulses_sent", (json_int_t)st.pulses_sent, "timing", t, "samples",
                   s, "plant", "rate_hz", cli_json_num(rate), "i_max_ma", cli_json_num(plant_i_max),
                   "link", x->link->where, "refused", (json_int_t)x->link->refused, "Kp",
                   l->ctl.gains.Kp, "Ki", l->ctl.gains.Ki, "Kd", l->ctl.gains.Kd);
@@ -749,7 +740,6 @@ int cmd_run(int argc, char **argv)
         goto cleanup;
     x.speed = link.speed;
     x.l = &l;
-    x.ref = ref;
     x.link = &link;
     x.c = &c;
     x.cap = planned + 1;
