@@ -26,9 +26,11 @@ static const char usage[] =
     "\n"
     "Identify the muscle model of a subject from recorded force: minimise the mean\n"
     "squared error G (Eq. 6) over every sample of every recording (fitted jointly).\n"
-    "Default method: 10 independent PSO runs (constriction coefficients, 10 particles\n"
-    "x 100 iterations, log-scaled search), each polished by Levenberg-Marquardt; the\n"
-    "best is reported with standard errors. The paper's method: --pso paper --refine none.\n"
+    "Default method: up to 10 independent PSO runs (constriction coefficients, 10\n"
+    "particles x 100 iterations, log-scaled search), each polished by Levenberg-\n"
+    "Marquardt, stopping once two runs agree on the best point; the best is reported\n"
+    "with standard errors. The paper's method, --pso paper --refine none, always\n"
+    "runs all of them.\n"
     "\n"
     CLI_RECORDS_HELP
     "  --model MODEL   structure and held values (default paper: tau_c 20 ms); a\n"
@@ -41,7 +43,7 @@ static const char usage[] =
     "                  tau1 1:500 ms, tau2 0:1000 ms, Km 0.005:5, R0 1:5, tau_c 1:200 ms,\n"
     "                  offset -100:100 N; see docs/identify.md)\n"
     "  --pso NAME      constriction (default), paper (w 0.9, c1 = c2 = 1.2) or ldiw\n"
-    "  --runs N        independent runs, seeds S, S+1, ... (default 10)\n"
+    "  --runs N        at most N independent runs, seeds S, S+1, ... (default 10)\n"
     "  --swarm N       particles (default 10)    --iters N  iterations (default 100)\n"
     "  --seed S        seed of the first run (default 1)\n"
     "  --refine lm|none   polish each run with Levenberg-Marquardt (default lm)\n"
@@ -408,9 +410,10 @@ int cmd_identify(int argc, char **argv)
         json_object_set_new(root, "data", data);
         json_object_set_new(
             root, "method",
-            json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:s,s:I,s:f,s:b,s:o}", "pso",
+            json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:I,s:s,s:s,s:I,s:f,s:b,s:o}", "pso",
                       fes_pso_variant_name(fo.variant), "swarm", (json_int_t)fo.swarm, "iters",
-                      (json_int_t)fo.iters, "runs", (json_int_t)fo.runs, "seed",
+                      (json_int_t)fo.iters, "runs", (json_int_t)fo.runs, "runs_ran",
+                      (json_int_t)res.nruns, "stop", fes_fit_stop_name(res.stop), "seed",
                       (json_int_t)fo.seed, "refine", fes_fit_refine_name(fo.refine_lm), "space",
                       fes_fit_space_name(fo.space), "evaluations",
                       (json_int_t)res.evals, "seconds", seconds, "staged", res.staged,

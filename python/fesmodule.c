@@ -1227,9 +1227,11 @@ static PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     }
     if (put(root, "data", data) < 0 ||
         put(root, "method",
-            Py_BuildValue("{s:s,s:n,s:n,s:n,s:K,s:s,s:s,s:n,s:d,s:O,s:N}", "pso",
+            Py_BuildValue("{s:s,s:n,s:n,s:n,s:n,s:s,s:K,s:s,s:s,s:n,s:d,s:O,s:N}", "pso",
                           fes_pso_variant_name(fo.variant), "swarm", (Py_ssize_t)fo.swarm,
-                          "iters", (Py_ssize_t)fo.iters, "runs", (Py_ssize_t)fo.runs, "seed",
+                          "iters", (Py_ssize_t)fo.iters, "runs", (Py_ssize_t)fo.runs,
+                          "runs_ran", (Py_ssize_t)res.nruns, "stop", fes_fit_stop_name(res.stop),
+                          "seed",
                           (unsigned long long)fo.seed, "refine", fo.refine_lm ? "lm" : "none",
                           "space", fo.space == FES_FIT_SPACE_LOG ? "log" : "linear",
                           "evaluations", (Py_ssize_t)res.evals, "seconds", seconds, "staged",
