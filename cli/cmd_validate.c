@@ -172,10 +172,7 @@ int cmd_validate(int argc, char **argv)
            all.peak_err_pct);
     json_object_set_new(root, "recordings", arr);
     json_object_set_new(root, "mse_all", cli_num(sse_all / (double)n_all));
-    json_object_set_new(root, "all",
-                        json_pack("{s:I,s:o,s:o,s:o}", "n", (json_int_t)all.n, "mse",
-                                  cli_num(all.mse), "rmse", cli_num(all.rmse), "r2",
-                                  cli_num(all.r2)));
+
     if (json_path && fes_json_write_file(root, json_path, &err) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_FAIL;

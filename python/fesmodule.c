@@ -1821,6 +1821,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         PyObject *settings = res ? loop_py(&p, &o) : NULL;
         if (settings && (put(settings, "ref", train_label(oref)) < 0 ||
                          put(settings, "volts_per_ma", num(volts)) < 0 ||
+                         put(settings, "settle_band_pct", num(o.settle_band_pct)) < 0 ||
                          put(settings, "controller", PyUnicode_FromString(controller)) < 0 ||
                          put(settings, "horizon", nmpc ? PyLong_FromSsize_t(horizon)
                                                        : Py_NewRef(Py_None)) < 0 ||
