@@ -27,6 +27,7 @@
 
 #include "cli.h"
 #include "fes/io.h"
+#include "fes/ref.h"
 #include "paper.h"
 
 #ifndef FES_DATA_DIR
@@ -290,6 +291,148 @@ static int load_list(paper *P, json_t *root, const char *list, int required, pap
     return 0;
 }
 
+/* A positive finite number of the manifest into *out (left alone if absent). */
+static int opt_positive(paper *P, json_t *root, const char *key, const char *unit, double *out)
+{
+    json_t *v = json_object_get(root, key);
+    if (!v)
+        return 0;
+    if (!json_is_number(v) || !(json_number_value(v) > 0) || !isfinite(json_number_value(v)))
+        return bad(P, "\"%s\" must be a number > 0 (%s)", key, unit);
+    *out = json_number_value(v);
+    return 0;
+}
+
+/* Check REF string spec of refs[i]; its largest value and duration. */
+static int check_ref(paper *P, size_t i, const char *spec, double *max_n, double *dur_ms)
+{
+    fes_ref *ref = fes_ref_alloc();
+    fes_error err;
+    if (!ref) {
+        cli_msg(P->cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    if (strlen(spec) >= sizeof P->R.setup.staircase) {
+        fes_ref_free(ref);
+        return bad(P, "refs[%zu] is longer than %zu characters", i,
+                   sizeof P->R.setup.staircase - 1);
+    }
+    if (fes_ref_parse(ref, spec, NULL, NULL, &err) < 0) {
+        fes_ref_free(ref);
+        return bad(P, "refs[%zu] '%s': %s (V@D pieces; file: is not taken here)", i, spec,
+                   err.msg);
+    }
+    double m = 0;
+    for (size_t k = 0; k < ref->n; k++)
+        m = fmax(m, ref->v_n[k]);
+    *max_n = m;
+    *dur_ms = ref->end_ms;
+    fes_ref_free(ref);
+    return 0;
+}
+
+/* The paper's scenarios, or the manifest's refs, into the setup (a user's
+ * subject without refs gets references drawn from the fitted muscle after
+ * the identification: paper_default_refs). */
+static void set_run_names(paper_setup *su, int paper_names)
+{
+    su->n_runs = su->n_scen + 1;
+    for (size_t i = 0; i < su->n_scen; i++) {
+        snprintf(su->run_ref[i], sizeof su->run_ref[i], "%s", su->scen_ref[i]);
+        if (paper_names)
+            snprintf(su->run_name[i], sizeof su->run_name[i], "%s", paper_run_names[i]);
+        else
+            snprintf(su->run_name[i], sizeof su->run_name[i], "ref%u", (unsigned)(i + 1));
+    }
+    snprintf(su->run_ref[su->n_scen], sizeof su->run_ref[0], "%s", su->staircase);
+    snprintf(su->run_name[su->n_scen], sizeof su->run_name[0], "staircase");
+}
+
+static int load_setup(paper *P, json_t *root)
+{
+    paper_setup *su = &P->R.setup;
+    int rc;
+    su->user = json_object_get(root, "truth") == NULL;
+    su->period_ms = 20;
+    su->i_ident_ma = 50;
+    su->i_max_ma = 130;
+    if ((rc = opt_positive(P, root, "period_ms", "ms", &su->period_ms)) != 0 ||
+        (rc = opt_positive(P, root, "i_ident_ma", "mA", &su->i_ident_ma)) != 0 ||
+        (rc = opt_positive(P, root, "i_max_ma", "mA", &su->i_max_ma)) != 0)
+        return rc;
+    if (su->i_ident_ma > su->i_max_ma)
+        return bad(P, "\"i_ident_ma\" (%.9g mA) is above \"i_max_ma\" (%.9g mA)",
+                   su->i_ident_ma, su->i_max_ma);
+    json_t *refs = json_object_get(root, "refs");
+    if (refs) {
+        if (!json_is_array(refs) || json_array_size(refs) < 2 ||
+            json_array_size(refs) > PAPER_MAX_SCENARIOS + 1)
+            return bad(P, "\"refs\" must be a list of 2 to %d REF strings (the tuning uses all "
+                          "but the last; the last is the staircase of Fig. 6)",
+                       PAPER_MAX_SCENARIOS + 1);
+        size_t n = json_array_size(refs);
+        for (size_t i = 0; i < n; i++) {
+            const char *spec = json_string_value(json_array_get(refs, i));
+            if (!spec)
+                return bad(P, "refs[%zu] is not a string", i);
+            double mx = 0, dur = 0;
+            if ((rc = check_ref(P, i, spec, &mx, &dur)) != 0)
+                return rc;
+            if (i + 1 < n) {
+                snprintf(su->scen_ref[i], sizeof su->scen_ref[i], "%s", spec);
+                su->scen_max_n[i] = mx;
+                su->scen_ms[i] = dur;
+            } else {
+                snprintf(su->staircase, sizeof su->staircase, "%s", spec);
+                su->staircase_max_n = mx;
+            }
+        }
+        su->n_scen = n - 1;
+        su->refs_from = "manifest";
+        set_run_names(su, 0);
+    } else if (!su->user) {
+        su->n_scen = PAPER_N_SCENARIOS;
+        for (size_t i = 0; i < PAPER_N_SCENARIOS; i++) {
+            snprintf(su->scen_ref[i], sizeof su->scen_ref[i], "%s", paper_scenario_refs[i]);
+            su->scen_max_n[i] = paper_scenario_n[i];
+            su->scen_ms[i] = PAPER_SCENARIO_MS;
+        }
+        snprintf(su->staircase, sizeof su->staircase, "%s", PAPER_STAIRCASE);
+        su->staircase_max_n = 180;
+        su->refs_from = "paper";
+        set_run_names(su, 1);
+    } else {
+        su->refs_from_data = 1; /* after the identification */
+        su->refs_from = "fitted muscle";
+    }
+    return 0;
+}
+
+void paper_default_refs(paper_setup *su)
+{
+    /* a third, a half and two thirds of what the muscle can make at the
+     * limit, each held 1 s; the staircase climbs through them: within
+     * reach, with room for the controller to correct an overshoot */
+    static const double frac[3] = {1.0 / 3, 0.5, 2.0 / 3};
+    double v[3];
+    for (int i = 0; i < 3; i++) {
+        v[i] = su->reach_n * frac[i];
+        /* two significant digits: references a person would write */
+        double e = pow(10, floor(log10(v[i])) - 1);
+        v[i] = round(v[i] / e) * e;
+    }
+    su->n_scen = 3;
+    for (int i = 0; i < 3; i++) {
+        snprintf(su->scen_ref[i], sizeof su->scen_ref[i], "%.4g@1000", v[i]);
+        su->scen_max_n[i] = v[i];
+        su->scen_ms[i] = 1000;
+    }
+    snprintf(su->staircase, sizeof su->staircase, "%.4g@1000,%.4g@1000,%.4g@1000", v[0], v[1],
+             v[2]);
+    su->staircase_max_n = v[2];
+    set_run_names(su, 0);
+}
+
 static int load_manifest(paper *P)
 {
     snprintf(P->manifest_path, sizeof P->manifest_path, "%s/manifest.json", P->data_dir);
@@ -301,7 +444,8 @@ static int load_manifest(paper *P)
     }
     void *rootv = NULL;
     fes_error err;
-    int rc = fes_json_read_file(P->manifest_path, &rootv, &err);
+    int rc;
+    rc = fes_json_read_file(P->manifest_path, &rootv, &err);
     if (rc < 0) {
         cli_error(P->cmd, &err);
         return FES_EXIT_USAGE;
@@ -311,13 +455,16 @@ static int load_manifest(paper *P)
     if (!json_is_object(root))
         return bad(P, "not a JSON object");
     static const char *const keys[] = {"description", "identification", "validation", "truth",
-                                       "noise_sd_n"};
+                                       "noise_sd_n",  "i_ident_ma",     "i_max_ma",   "period_ms",
+                                       "refs"};
     const char *key = unknown_key(root, keys, sizeof keys / sizeof keys[0]);
     json_t *v;
     if (key)
         return bad(P, "unknown key '%s' (description, identification, validation, truth, "
-                      "noise_sd_n)",
+                      "noise_sd_n, i_ident_ma, i_max_ma, period_ms, refs)",
                    key);
+    if ((rc = load_setup(P, root)) != 0)
+        return rc;
     json_t *d = json_object_get(root, "description");
     if (d && !json_is_string(d))
         return bad(P, "\"description\" must be a string");
@@ -497,12 +644,14 @@ int cmd_paper(int argc, char **argv)
     staged = 1;
     /* gnuplot draws each figure as soon as its data are written, beside the
      * steps that follow */
-    if ((rc = paper_identify(P)) != 0 || (rc = paper_validate(P)) != 0 ||
+    if ((rc = paper_identify(P)) != 0 || (rc = paper_reach(P)) != 0 ||
+        (rc = paper_validate(P)) != 0 ||
         (rc = paper_figures_fits(P)) != 0 || (rc = paper_tune(P)) != 0 ||
         (rc = paper_control(P)) != 0 || (rc = paper_figures_control(P)) != 0 ||
         (rc = paper_figures_wait(P)) != 0)
         goto cleanup;
     paper_finish_results(P);
+    paper_warnings(P);
     if ((rc = paper_report(P)) != 0 || (rc = paper_summary(P)) != 0)
         goto cleanup;
     rc = FES_EXIT_FAIL;

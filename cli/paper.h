@@ -89,6 +89,18 @@ int paper_figures_control(paper *P);
 int paper_figures_wait(paper *P);
 void paper_figures_reap(paper *P);
 
+/* The references a user's subject without "refs" is tuned and controlled
+ * on, from su->reach_n (cmd_paper.c). */
+void paper_default_refs(paper_setup *su);
+
+/* After the identification (paper_run.c): the force the fitted muscle makes
+ * at the current limit into P->R.setup.reach_n, and the default references
+ * if the run needs them. 0 or an exit code. */
+int paper_reach(paper *P);
+
+/* The warnings of the run (paper_warnings.c), from P->R, into P->R.warnings. */
+void paper_warnings(paper *P);
+
 /* The last step (paper_run.c): what no step stores (the recordings' names,
  * the data, the provenance, the timing) into P->R. */
 void paper_finish_results(paper *P);

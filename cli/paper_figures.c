@@ -114,21 +114,26 @@ static int fig5(paper *P, int ci, const char *what)
         return -1;
     snprintf(name, sizeof name, "fig5_%s", key);
     fputs(gp_common, f);
-    fputs("set multiplot layout 3,3 rowsfirst title ", f);
+    const paper_setup *su = &P->R.setup;
+    int ncol = (int)su->n_scen;
+    fprintf(f, "set multiplot layout 3,%d rowsfirst title ", ncol);
     char title[256];
     snprintf(title, sizeof title, "Fig. 5: %s (pulse every %s ms)", what,
              TNUM(&T, cc->settings.period_ms));
     paper_text_gp_str(f, title);
-    fputs("\nset xlabel 'time (ms)'\nset xrange [0:1000]\n", f);
-    static const char letter[3] = {'A', 'B', 'C'};
+    fputs("\nset xlabel 'time (ms)'\n", f);
+    static const char letter[PAPER_MAX_SCENARIOS] = {'A', 'B', 'C', 'D', 'E', 'F'};
+    char amp[64];
+    snprintf(amp, sizeof amp, "1 = %s mA", TNUM(&T, cc->settings.i_ident_ma));
     for (int row = 0; row < 3; row++)
-        for (int r = 0; r < 3; r++) {
+        for (int r = 0; r < ncol; r++) {
             const char *csv = cc->runs[r].trace;
-            const char *ref = TNUM(&T, paper_scenario_n[r]);
+            const char *ref = su->scen_ref[r];
+            fprintf(f, "set xrange [0:%s]\n", TNUM(&T, su->scen_ms[r]));
             fprintf(f, "set key %s\n", row == 0 ? "bottom right" : "top right");
             if (row == 0) {
                 fprintf(f,
-                        "set title '%c-1: force, F_ref = %s N'\nset ylabel 'force (N)'\n"
+                        "set title '%c-1: force, F_ref %s'\nset ylabel 'force (N)'\n"
                         "set yrange [0:*]\n"
                         "plot '%s' using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title "
                         "'reference', \\\n"
@@ -141,21 +146,21 @@ static int fig5(paper *P, int ci, const char *what)
                  * times the amplitude that follows: a log axis shows both
                  * (alpha = 0, a pulse at zero amplitude, is drawn at 0.01). */
                 fprintf(f,
-                        "set title '%c-2: pulse amplitude alpha (1 = 50 mA)'\n"
+                        "set title '%c-2: pulse amplitude alpha (%s)'\n"
                         "set ylabel 'alpha (-), log scale'\nset logscale y\n"
                         "set yrange [0.01:100]\n"
                         "plot '%s' using 1:($4 > 0.01 ? $4 : 0.01) with steps lc rgb '%s' lw 2 "
                         "title 'tuned gains', \\\n     '' using 1:($8 > 0.01 ? $8 : 0.01) with "
                         "steps lc rgb '%s' lw 1.5 dt 2 title 'Table 1 gains'\nunset logscale y\n",
-                        letter[r], csv, colour_ours, colour_paper);
+                        letter[r], amp, csv, colour_ours, colour_paper);
             } else if (row == 1) {
                 fprintf(f,
-                        "set title '%c-2: pulse amplitude alpha (1 = 50 mA)'\n"
+                        "set title '%c-2: pulse amplitude alpha (%s)'\n"
                         "set ylabel 'alpha (-)'\nset yrange [0:*]\n"
                         "plot '%s' using 1:4 with steps lc rgb '%s' lw 2 title 'tuned gains', "
                         "\\\n     '' using 1:8 with steps lc rgb '%s' lw 1.5 dt 2 title "
                         "'Table 1 gains'\n",
-                        letter[r], csv, colour_ours, colour_paper);
+                        letter[r], amp, csv, colour_ours, colour_paper);
             } else {
                 fprintf(f,
                         "set title '%c-3: stimulus output u*(t), Eq. 11'\n"
@@ -168,7 +173,7 @@ static int fig5(paper *P, int ci, const char *what)
     fclose(f);
     if (T.missing)
         return missing(P, name, T.missing, body);
-    return draw(P, name, 1500, 1050, body);
+    return draw(P, name, 500 * ncol, 1050, body);
 }
 
 /* Fig. 6: the staircase, (a) force against the reference, (b) the pulses
@@ -184,8 +189,8 @@ static int fig6(paper *P, int ci, const char *what)
     if (!f)
         return -1;
     snprintf(name, sizeof name, "fig6_%s", key);
-    const char *trace = cc->runs[3].trace;
-    const char *pulses = cc->runs[3].pulses;
+    const char *trace = cc->runs[P->R.setup.n_scen].trace;
+    const char *pulses = cc->runs[P->R.setup.n_scen].pulses;
     fputs(gp_common, f);
     snprintf(title, sizeof title, "Fig. 6: the staircase, %s (pulse every %s ms)", what,
              TNUM(&T, cc->settings.period_ms));

@@ -26,7 +26,8 @@ static int has_fig(const paper_results *R, const char *name)
     return 0;
 }
 
-static void figure(FILE *f, const paper_results *R, const char *name, const char *caption)
+void paper_report_figure(FILE *f, const paper_results *R, const char *name,
+                         const char *caption)
 {
     if (has_fig(R, name))
         fprintf(f, "\n![%s](%s.png)\n\n*%s* (`%s.svg`, `%s.gp`)\n", caption, name, caption,
@@ -38,6 +39,10 @@ static double cnt(size_t n) { return (double)n; }
 
 static void write_report(const paper *P, FILE *f, paper_text *T)
 {
+    if (P->R.setup.user) {
+        paper_user_report(P, f, T);
+        return;
+    }
     const paper_results *R = &P->R;
     const paper_ident_results *I = &R->identify;
     const paper_fit *d4 = &I->free4.def, *p4 = &I->free4.paper, *d5 = &I->free5.def,
@@ -64,6 +69,8 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "Where the paper gives no number (its figures only), the column compares with "
                "the paper's own choice run on our model (Table 2's parameters, Table 1's "
                "gains). `docs/paper.md` explains the readings and the defaults.\n\n");
+
+    paper_report_warnings(f, R);
 
     /* ---- in short ---- */
     fprintf(f, "**In short.** The default method (%s free, PSO + LM) lands within %s %% of "
@@ -108,7 +115,7 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
         fprintf(f, "The recordings carry white noise of %s N sd, so G cannot go below about "
                    "%s N² (the noise floor).\n\n",
                 TNUM(T, R->data.noise_sd_n), TNUM(T, R->data.noise_sd_n * R->data.noise_sd_n));
-    figure(f, R, "fig_ident", "The identification recording, data against the models");
+    paper_report_figure(f, R, "fig_ident", "The identification recording, data against the models");
 
     /* ---- validation ---- */
     if (R->n_val > 0) {
@@ -133,7 +140,7 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                     TDIF(T, V->mse_diff[i]), TNUM(T, ours->rmse), TNUM(T, ours->r2),
                     TDIF(T, ours->peak_err_pct), TNUM(T, pm->mse));
         }
-        figure(f, R, "fig4", "Fig. 4: recorded against predicted force");
+        paper_report_figure(f, R, "fig4", "Fig. 4: recorded against predicted force");
     }
 
     /* ---- tuning ---- */
@@ -208,10 +215,10 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
         snprintf(cap, sizeof cap, "Fig. 5 A/B/C, %s", paper_loop_words(l == 0));
         char nm[32];
         snprintf(nm, sizeof nm, "fig5_%s", lkey[l]);
-        figure(f, R, nm, cap);
+        paper_report_figure(f, R, nm, cap);
         snprintf(cap, sizeof cap, "Fig. 6, the staircase, %s", paper_loop_words(l == 0));
         snprintf(nm, sizeof nm, "fig6_%s", lkey[l]);
-        figure(f, R, nm, cap);
+        paper_report_figure(f, R, nm, cap);
         fputc('\n', f);
     }
 
@@ -248,8 +255,8 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
     for (int k = 0; k < 4; k++)
         paper_tune_row(f, T, &Tu->cases[t30[k]]);
     fputc('\n', f);
-    figure(f, R, "fig5_paper_T30", "Fig. 5 at MCFT30, the paper's loop");
-    figure(f, R, "fig5_default_T30", "Fig. 5 at MCFT30, default safety limits");
+    paper_report_figure(f, R, "fig5_paper_T30", "Fig. 5 at MCFT30, the paper's loop");
+    paper_report_figure(f, R, "fig5_default_T30", "Fig. 5 at MCFT30, default safety limits");
     fprintf(f, "\n**A plain sum or a trapezoid.** Eq. 8 as printed sums the errors; with the "
                "trapezoid the text names, the integral adds `Ki (e(k) + e(k-1))/2`. With "
                "`e(-1) = 0` that is the sum less `e(k)/2`, i.e. Kp lowered by `Ki/2`, so the "
@@ -262,6 +269,27 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
     for (int k = 0; k < 4; k++)
         paper_tune_row(f, T, &Tu->cases[trap[k]]);
 
+    paper_report_tail(f, T, R);
+}
+
+void paper_report_warnings(FILE *f, const paper_results *R)
+{
+    fputs("## Warnings\n\n", f);
+    if (R->n_warnings == 0)
+        fputs("None: no parameter ended on a bound, every reference is within reach at the "
+              "current limit, and no check below failed.\n\n",
+              f);
+    for (size_t i = 0; i < R->n_warnings; i++) {
+        fputs("- ", f);
+        paper_text_code(f, R->warnings[i].kind);
+        fprintf(f, ": %s\n", R->warnings[i].message);
+    }
+    if (R->n_warnings > 0)
+        fputc('\n', f);
+}
+
+void paper_report_tail(FILE *f, paper_text *T, const paper_results *R)
+{
     /* ---- files and provenance ---- */
     fprintf(f, "\n## Files\n\n"
                "- `summary.json`: every number of this report, and more;\n"

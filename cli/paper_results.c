@@ -22,11 +22,14 @@ const paper_case_def paper_cases[PAPER_N_CASES] = {
     [PAPER_CASE_DEFAULT_TRAPEZOID] = {"default_trapezoid", 0, 20, FES_PID_I_TRAPEZOID, 0},
 };
 
-void paper_case_options(const paper_case_def *c, const fes_params *model,
-                        fes_control_options *ctl)
+void paper_case_options(const paper_case_def *c, const paper_setup *su,
+                        const fes_params *model, fes_control_options *ctl)
 {
     fes_control_options_init(ctl);
-    ctl->period_ms = c->period_ms;
+    /* the text's CFT20 is the subject's own period; Fig. 5's MCFT30 stays */
+    ctl->period_ms = c->period_ms == 20 ? su->period_ms : c->period_ms;
+    ctl->i_ident_ma = su->i_ident_ma;
+    ctl->i_max_ma = su->i_max_ma;
     if (c->paper_loop)
         fes_pid_options_paper(&ctl->pid); /* alpha in [0, 1e9], no anti-windup, D on e */
     else

@@ -26,6 +26,9 @@
 #define PAPER_MAX_STEPS 8   /* constant pieces of one reference */
 #define PAPER_MAX_FREE 5
 #define PAPER_MAX_TRUTH 16  /* entries of the manifest's "truth" */
+#define PAPER_MAX_SCENARIOS 6 /* tuning references (the manifest's refs but the last) */
+#define PAPER_MAX_RUNS (PAPER_MAX_SCENARIOS + 1)
+#define PAPER_MAX_WARNINGS 48
 
 /* ---- the definitions ---- */
 
@@ -39,6 +42,38 @@ extern const double paper_scenario_n[PAPER_N_SCENARIOS];         /* [N] 80, 120,
 #define PAPER_N_RUNS 4
 extern const char *const paper_run_names[PAPER_N_RUNS]; /* "80", ..., "staircase" */
 extern const char *const paper_run_refs[PAPER_N_RUNS];
+
+/* What the run tunes and controls: the paper's scenarios and current for
+ * the embedded subject, the manifest's (or ones drawn from the fitted
+ * muscle) for a user's. */
+typedef struct paper_setup {
+    int user;                 /* a user's subject: no truth block in the manifest */
+    int refs_from_data;       /* the references were drawn from the fitted muscle */
+    const char *refs_from;    /* "paper", "manifest" or "fitted muscle" */
+    double period_ms;         /* [ms] the pulse period of the main loops */
+    double i_ident_ma;        /* [mA] the current alpha = 1 stands for */
+    double i_max_ma;          /* [mA] the current limit */
+    double reach_n;           /* [N] the largest force the fitted muscle makes at
+                                 i_max (a CFT at period_ms) */
+    size_t n_scen;            /* tuning references */
+    char scen_ref[PAPER_MAX_SCENARIOS][160];
+    double scen_max_n[PAPER_MAX_SCENARIOS]; /* [N] their largest value */
+    double scen_ms[PAPER_MAX_SCENARIOS];    /* [ms] their duration */
+    char staircase[160];      /* the last reference: Fig. 6 */
+    double staircase_max_n;
+    size_t n_runs;            /* n_scen + 1 */
+    char run_ref[PAPER_MAX_RUNS][160];
+    char run_name[PAPER_MAX_RUNS][16];
+} paper_setup;
+
+/* One warning of the run: a kind ("param_at_bound", ...) and a sentence. */
+typedef struct paper_warning {
+    char kind[32];
+    char message[480];
+} paper_warning;
+
+/* The R^2 below which a validation recording is flagged (docs/paper.md). */
+#define PAPER_POOR_R2 0.8
 
 /* The loop settings of each reading: the paper's literal loop or the
  * default safety limits; the pulse period of the text (CFT20) or of Fig.
@@ -64,8 +99,8 @@ enum {
 extern const paper_case_def paper_cases[PAPER_N_CASES];
 
 /* The loop options of case c on the identified model (its alpha limit). */
-void paper_case_options(const paper_case_def *c, const fes_params *model,
-                        fes_control_options *ctl);
+void paper_case_options(const paper_case_def *c, const paper_setup *su,
+                        const fes_params *model, fes_control_options *ctl);
 
 /* Percent difference of ours from the paper's value. */
 double paper_pct(double ours, double theirs);
@@ -98,6 +133,7 @@ typedef struct paper_fit {
     double diff_pct[FES_P_COUNT];         /* [%] from Table 2 */
     double G, rmse;                       /* [N^2], [N] */
     double se[PAPER_MAX_FREE];            /* standard errors (refine_lm only) */
+    int flags[PAPER_MAX_FREE];            /* FES_FIT_* */
     fes_params mean;                      /* mean of the runs */
     double mean_diff_pct[FES_P_COUNT];
     double sd[PAPER_MAX_FREE];
@@ -145,7 +181,7 @@ typedef struct paper_tune_case {
     fes_pid_gains gains;
     double gains_diff_pct[3];       /* [%] Kp, Ki, Kd from Table 1 */
     double mse_tuned, mse_paper_gains, mse_diff, mse_diff_pct;
-    double mse_per_ref_tuned[PAPER_N_SCENARIOS], mse_per_ref_paper_gains[PAPER_N_SCENARIOS];
+    double mse_per_ref_tuned[PAPER_MAX_SCENARIOS], mse_per_ref_paper_gains[PAPER_MAX_SCENARIOS];
     int on_bound[3];
     size_t evals;
     double seconds;
@@ -180,7 +216,8 @@ typedef struct paper_control_case {
     int done;
     paper_settings settings;
     fes_pid_gains gains_tuned, gains_table1;
-    paper_control_run runs[PAPER_N_RUNS];
+    size_t n_runs;                        /* the tuning references, then the staircase */
+    paper_control_run runs[PAPER_MAX_RUNS];
 } paper_control_case;
 
 typedef struct paper_control_results {
@@ -212,6 +249,9 @@ typedef struct paper_timing {
 } paper_timing;
 
 typedef struct paper_results {
+    paper_setup setup;
+    size_t n_warnings;
+    paper_warning warnings[PAPER_MAX_WARNINGS];
     size_t n_ident, n_val;
     paper_rec_info ident[PAPER_MAX_RECORDS], val[PAPER_MAX_RECORDS];
     paper_ident_results identify;

@@ -87,6 +87,7 @@ static int fit_one(paper *P, fes_ident *id, int paper_way, size_t nfree, paper_f
     for (size_t k = 0; k < out->n_free; k++) {
         out->which[k] = res.which[k];
         out->se[k] = res.se[k];
+        out->flags[k] = res.flags[k];
         out->sd[k] = res.sd[k];
     }
     fes_pso_options po;
@@ -221,6 +222,47 @@ done:
     return rc;
 }
 
+/* The plateau force of the fitted muscle under a CFT at the subject's
+ * period and the largest amplitude the default limits allow. */
+int paper_reach(paper *P)
+{
+    paper_setup *su = &P->R.setup;
+    fes_control_options ctl;
+    paper_case_options(&paper_cases[PAPER_CASE_DEFAULT], su, &P->model, &ctl);
+    double alpha = ctl.pid.alpha_max;
+    enum { N_T = 3001 };
+    double *t = malloc(2 * N_T * sizeof *t);
+    fes_train *tr = fes_train_alloc();
+    fes_error err;
+    int rc = FES_EXIT_FAIL;
+    if (!t || !tr) {
+        cli_msg(P->cmd, "out of memory");
+        goto done;
+    }
+    for (double tp = 0; tp < N_T - 1; tp += su->period_ms)
+        if (fes_train_add_pulse(tr, tp, alpha, (double)NAN, &err) < 0) {
+            cli_msg(P->cmd, "reach: %s", err.msg);
+            goto done;
+        }
+    for (size_t k = 0; k < N_T; k++)
+        t[k] = (double)k;
+    if (fes_sim_eval(&P->model, tr, 0, t, N_T, t + N_T, NULL, &err) < 0) {
+        cli_msg(P->cmd, "reach: %s", err.msg);
+        goto done;
+    }
+    double m = 0;
+    for (size_t k = 0; k < N_T; k++)
+        m = fmax(m, t[N_T + k]);
+    su->reach_n = m;
+    if (su->refs_from_data)
+        paper_default_refs(su);
+    rc = 0;
+done:
+    free(t);
+    fes_train_free(tr);
+    return rc;
+}
+
 /* ====================================================================== */
 /* Validation (Fig. 4)                                                    */
 /* ====================================================================== */
@@ -253,7 +295,7 @@ static int tune_case(paper *P, const paper_case_def *lc, fes_ref *const *refs,
                      paper_tune_case *out)
 {
     fes_control_options ctl;
-    paper_case_options(lc, &P->model, &ctl);
+    paper_case_options(lc, &P->R.setup, &P->model, &ctl);
     fes_tune_options to;
     fes_tune_options_init(&to);
     to.pso.seed = (unsigned long)P->seed;
@@ -264,7 +306,7 @@ static int tune_case(paper *P, const paper_case_def *lc, fes_ref *const *refs,
         cli_msg(P->cmd, "out of memory");
         return FES_EXIT_FAIL;
     }
-    int rc = fes_tune_set(t, &P->model, (const fes_ref *const *)refs, PAPER_N_SCENARIOS, &ctl,
+    int rc = fes_tune_set(t, &P->model, (const fes_ref *const *)refs, P->R.setup.n_scen, &ctl,
                           &to, &err);
     if (rc < 0) {
         cli_msg(P->cmd, "tuning (%s): %s", lc->key, err.msg);
@@ -320,10 +362,11 @@ int paper_tune(paper *P)
 {
     paper_tune_results *T = &P->R.tune;
     double t0 = paper_now();
-    fes_ref *refs[PAPER_N_SCENARIOS] = {0};
+    const paper_setup *su = &P->R.setup;
+    fes_ref *refs[PAPER_MAX_SCENARIOS] = {0};
     int rc = 0;
-    for (int i = 0; i < PAPER_N_SCENARIOS && rc == 0; i++)
-        rc = make_ref(P, paper_scenario_refs[i], &refs[i]);
+    for (size_t i = 0; i < su->n_scen && rc == 0; i++)
+        rc = make_ref(P, su->scen_ref[i], &refs[i]);
     fes_tune_options to;
     fes_tune_options_init(&to);
     T->pso = fes_pso_variant_name(FES_PSO_LDIW); /* fes_tune_options_init's */
@@ -352,7 +395,7 @@ int paper_tune(paper *P)
             rc = crc[c];
     if (rc == 0)
         T->seconds = paper_now() - t0;
-    for (int i = 0; i < PAPER_N_SCENARIOS; i++)
+    for (size_t i = 0; i < su->n_scen; i++)
         fes_ref_free(refs[i]);
     return rc;
 }
@@ -380,7 +423,7 @@ static int control_pair(paper *P, const paper_case_def *lc, const fes_pid_gains 
                         const char *spec, const char *refname, paper_control_run *out)
 {
     fes_control_options ctl;
-    paper_case_options(lc, &P->model, &ctl);
+    paper_case_options(lc, &P->R.setup, &P->model, &ctl);
     fes_ref *ref = NULL;
     fes_control *c[2] = {fes_control_alloc(), fes_control_alloc()};
     fes_ofile ot = {0}, op = {0};
@@ -505,12 +548,14 @@ int paper_control(paper *P)
         g[0] = tc->gains;
         fes_pid_gains_table1(&g[1]);
         fes_control_options o;
-        paper_case_options(lc, &P->model, &o);
+        paper_case_options(lc, &P->R.setup, &P->model, &o);
         paper_settings_of(lc, &o, &cc->settings);
         cc->gains_tuned = g[0];
         cc->gains_table1 = g[1];
-        for (int r = 0; r < PAPER_N_RUNS; r++) {
-            int rc = control_pair(P, lc, g, paper_run_refs[r], paper_run_names[r], &cc->runs[r]);
+        const paper_setup *su = &P->R.setup;
+        cc->n_runs = su->n_runs;
+        for (size_t r = 0; r < su->n_runs; r++) {
+            int rc = control_pair(P, lc, g, su->run_ref[r], su->run_name[r], &cc->runs[r]);
             if (rc != 0)
                 return rc;
         }

@@ -45,12 +45,22 @@ static json_t *fit_json(const paper_fit *f, int with_max_diff, double max_diff)
 {
     const paper_fit_method *m = &f->method;
     json_t *o = json_object(), *jfree = json_array(), *se = json_object(), *sd = json_object();
+    json_t *at_bound = json_array(), *se_note = json_object();
     for (size_t k = 0; k < f->n_free; k++) {
         const char *nm = fes_iparam_names[f->which[k]];
         json_array_append_new(jfree, json_string(nm));
-        set(se, nm, num(f->se[k]));
+        /* a value stuck on its bound has no meaningful standard error: the
+         * curvature there says nothing of where the optimum lies */
+        int bound = (f->flags[k] & FES_FIT_AT_BOUND) != 0;
+        set(se, nm, bound ? json_null() : num(f->se[k]));
+        if (bound) {
+            json_array_append_new(at_bound, json_string(nm));
+            set(se_note, nm, json_string("at its search bound: the standard error is not "
+                                         "meaningful"));
+        }
         set(sd, nm, num(f->sd[k]));
     }
+    set(o, "at_bound", at_bound);
     set(o, "free", jfree);
     set(o, "n_free", json_integer((json_int_t)f->n_free));
     set(o, "method",
@@ -63,10 +73,13 @@ static json_t *fit_json(const paper_fit *f, int with_max_diff, double max_diff)
     set(o, "diff_pct", per_param(f->diff_pct));
     set(o, "G", num(f->G));
     set(o, "rmse", num(f->rmse));
-    if (m->refine_lm)
+    if (m->refine_lm) {
         set(o, "se", se);
-    else
+        set(o, "se_note", se_note);
+    } else {
         json_decref(se);
+        json_decref(se_note);
+    }
     set(o, "mean", params_json(&f->mean));
     set(o, "mean_diff_pct", per_param(f->mean_diff_pct));
     set(o, "sd", sd);
@@ -153,7 +166,7 @@ static json_t *array_of(const double *x, size_t n)
     return a;
 }
 
-static json_t *tune_case_json(const paper_tune_case *c)
+static json_t *tune_case_json(const paper_tune_case *c, size_t n_scen)
 {
     json_t *o = json_object();
     set(o, "settings", settings_json(&c->settings));
@@ -165,8 +178,8 @@ static json_t *tune_case_json(const paper_tune_case *c)
     set(o, "mse_paper_gains", num(c->mse_paper_gains));
     set(o, "mse_diff", num(c->mse_diff));
     set(o, "mse_diff_pct", num(c->mse_diff_pct));
-    set(o, "mse_per_ref_tuned", array_of(c->mse_per_ref_tuned, PAPER_N_SCENARIOS));
-    set(o, "mse_per_ref_paper_gains", array_of(c->mse_per_ref_paper_gains, PAPER_N_SCENARIOS));
+    set(o, "mse_per_ref_tuned", array_of(c->mse_per_ref_tuned, n_scen));
+    set(o, "mse_per_ref_paper_gains", array_of(c->mse_per_ref_paper_gains, n_scen));
     set(o, "on_bound",
         json_pack("{s:b,s:b,s:b}", "Kp", c->on_bound[0], "Ki", c->on_bound[1], "Kd",
                   c->on_bound[2]));
@@ -179,14 +192,19 @@ static json_t *tune_json(const paper_results *R)
 {
     const paper_tune_results *T = &R->tune;
     json_t *tune = json_object(), *jc = json_object(), *jrefs = json_array();
-    for (int i = 0; i < PAPER_N_SCENARIOS; i++)
-        json_array_append_new(jrefs, json_string(paper_scenario_refs[i]));
+    const paper_setup *su = &R->setup;
+    for (size_t i = 0; i < su->n_scen; i++)
+        json_array_append_new(jrefs, json_string(su->scen_ref[i]));
     set(tune, "refs", jrefs);
-    json_t *jn = json_array();
-    for (int i = 0; i < PAPER_N_SCENARIOS; i++)
-        json_array_append_new(jn, json_real(paper_scenario_n[i]));
+    json_t *jn = json_array(), *jd = json_array();
+    for (size_t i = 0; i < su->n_scen; i++) {
+        json_array_append_new(jn, json_real(su->scen_max_n[i]));
+        json_array_append_new(jd, json_real(su->scen_ms[i]));
+    }
     set(tune, "ref_n", jn);
-    set(tune, "duration_ms", json_real(PAPER_SCENARIO_MS));
+    set(tune, "durations_ms", jd);
+    if (su->n_scen > 0)
+        set(tune, "duration_ms", json_real(su->scen_ms[0]));
     set(tune, "model", json_string("identify.default.params"));
     set(tune, "pso",
         json_pack("{s:s,s:f,s:f,s:f,s:f,s:I,s:I,s:I,s:I}", "variant", T->pso, "w", T->w,
@@ -195,7 +213,7 @@ static json_t *tune_json(const paper_results *R)
                   (json_int_t)T->seed));
     set(tune, "table1", gains_json(&T->table1));
     for (size_t c = 0; c < PAPER_N_CASES; c++)
-        set(jc, paper_cases[c].key, tune_case_json(&T->cases[c]));
+        set(jc, paper_cases[c].key, tune_case_json(&T->cases[c], su->n_scen));
     set(tune, "cases", jc);
     /* The reproduction of Table 1: the paper's loop at the text's period. */
     const paper_tune_case *lit = &T->cases[PAPER_CASE_PAPER];
@@ -239,7 +257,7 @@ static json_t *control_json(const paper_results *R)
         set(jcase, "settings", settings_json(&cc->settings));
         set(jcase, "gains_tuned", gains_json(&cc->gains_tuned));
         set(jcase, "gains_table1", gains_json(&cc->gains_table1));
-        for (int r = 0; r < PAPER_N_RUNS; r++) {
+        for (size_t r = 0; r < cc->n_runs; r++) {
             const paper_control_run *pr = &cc->runs[r];
             json_t *jr = json_object();
             set(jr, "ref", json_string(pr->ref));
@@ -256,7 +274,7 @@ static json_t *control_json(const paper_results *R)
         set(jc, paper_cases[c].key, jcase);
     }
     set(ctl, "cases", jc);
-    set(ctl, "staircase", json_string(PAPER_STAIRCASE));
+    set(ctl, "staircase", json_string(R->setup.staircase));
     set(ctl, "grid_ms", json_real(C->grid_ms));
     set(ctl, "settle_band_pct", json_real(C->settle_band_pct));
     set(ctl, "seconds", num(C->seconds));
@@ -284,9 +302,37 @@ static json_t *data_json(const paper_data_info *d)
     return data;
 }
 
+static json_t *warnings_json(const paper_results *R)
+{
+    json_t *a = json_array();
+    for (size_t i = 0; i < R->n_warnings; i++)
+        json_array_append_new(a, json_pack("{s:s,s:s}", "kind", R->warnings[i].kind, "message",
+                                           R->warnings[i].message));
+    return a;
+}
+
+static json_t *setup_json(const paper_setup *su)
+{
+    json_t *o = json_object(), *refs = json_array();
+    for (size_t i = 0; i < su->n_scen; i++)
+        json_array_append_new(refs, json_string(su->scen_ref[i]));
+    json_array_append_new(refs, json_string(su->staircase));
+    set(o, "subject", json_string(su->user ? "user" : "embedded"));
+    set(o, "refs", refs);
+    set(o, "refs_from", json_string(su->refs_from));
+    set(o, "period_ms", num(su->period_ms));
+    set(o, "i_ident_ma", num(su->i_ident_ma));
+    set(o, "i_max_ma", num(su->i_max_ma));
+    set(o, "reach_n", num(su->reach_n));
+    set(o, "poor_validation_r2", num(PAPER_POOR_R2));
+    return o;
+}
+
 static json_t *summary_json(const paper_results *R)
 {
     json_t *S = json_object();
+    set(S, "warnings", warnings_json(R));
+    set(S, "setup", setup_json(&R->setup));
     set(S, "identify", identify_json(R));
     set(S, "validation", validation_json(R));
     set(S, "tune", tune_json(R));

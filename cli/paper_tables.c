@@ -5,6 +5,8 @@
  */
 #include "paper_tables.h"
 
+#include <math.h>
+
 #include "loop.h"
 
 const char *paper_loop_words(int paper_loop)
@@ -28,6 +30,23 @@ static double free_value(const paper_fit *f, const double *v, int ip)
         if (f->which[k] == ip)
             return v[k];
     return (double)NAN;
+}
+
+static int free_flags(const paper_fit *f, int ip)
+{
+    for (size_t k = 0; k < f->n_free; k++)
+        if (f->which[k] == ip)
+            return f->flags[k];
+    return 0;
+}
+
+const char *paper_se_text(paper_text *T, double se, int flags)
+{
+    if (flags & FES_FIT_AT_BOUND)
+        return "se not meaningful (at its bound)";
+    if (!isfinite(se))
+        return "se undetermined";
+    return TNUM(T, se);
 }
 
 void paper_ident_table(FILE *f, paper_text *T, const paper_ident_results *I,
@@ -55,7 +74,8 @@ void paper_ident_table(FILE *f, paper_text *T, const paper_ident_results *I,
                     TSD(T, free_value(pm, pm->sd, i), pm->method.runs),
                     TDIF(T, pm->mean_diff_pct[i]), TNUM(T, fes_params_get(&pm->params, i)),
                     TDIF(T, pm->diff_pct[i]), TNUM(T, fes_params_get(&df->params, i)),
-                    TNUM(T, free_value(df, df->se, i)), TDIF(T, df->diff_pct[i]));
+                    paper_se_text(T, free_value(df, df->se, i), free_flags(df, i)),
+                    TDIF(T, df->diff_pct[i]));
         else
             fprintf(f, " %s%s | %s %% | %s%s | %s %% | %s%s | %s %% |\n",
                     TNUM(T, fes_params_get(&pm->mean, i)), held, TDIF(T, pm->mean_diff_pct[i]),
@@ -82,7 +102,8 @@ void paper_control_table(FILE *f, paper_text *T, const paper_control_results *C,
                "settling, %s %% band (ms), Table 1 / tuned |\n"
                "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
             TNUM(T, C->settle_band_pct));
-    for (int r = 0; r < PAPER_N_RUNS; r++) {
+    size_t n_runs = cc->n_runs;
+    for (size_t r = 0; r < n_runs; r++) {
         const paper_control_run *run = &cc->runs[r];
         const paper_metrics *a = &run->table1, *b = &run->tuned;
         fputs("| ", f);
@@ -99,7 +120,7 @@ void paper_control_table(FILE *f, paper_text *T, const paper_control_results *C,
                "| step to (N) | overshoot (%%), Table 1 / tuned | settling (ms), Table 1 / "
                "tuned | MSE over the step (N²), Table 1 / tuned |\n"
                "| --- | --- | --- | --- |\n");
-    const paper_metrics *a = &cc->runs[3].table1, *b = &cc->runs[3].tuned;
+    const paper_metrics *a = &cc->runs[n_runs - 1].table1, *b = &cc->runs[n_runs - 1].tuned;
     for (size_t i = 0; i < b->n_steps; i++) {
         fprintf(f, "| %s |", TNUM(T, b->steps[i].ref_n));
         pair(f, TNUM(T, a->steps[i].overshoot_pct), TNUM(T, b->steps[i].overshoot_pct));

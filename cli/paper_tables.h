@@ -33,4 +33,21 @@ void paper_control_table(FILE *f, paper_text *T, const paper_control_results *C,
 /* One row of a tuning comparison: period, settings, the MSEs, the gains. */
 void paper_tune_row(FILE *f, paper_text *T, const paper_tune_case *c);
 
+/* The report's parts both reports share (paper_report.c): a figure if it
+ * was drawn, the Warnings section, the files and the provenance. */
+struct paper;
+void paper_report_figure(FILE *f, const paper_results *R, const char *name,
+                         const char *caption);
+void paper_report_warnings(FILE *f, const paper_results *R);
+void paper_report_tail(FILE *f, paper_text *T, const paper_results *R);
+
+/* The report on a user's subject (paper_report_user.c): what it used, the
+ * warnings, the fit, the tuning and the closed loop, with no comparison
+ * with the paper's tables. */
+void paper_user_report(const struct paper *P, FILE *f, paper_text *T);
+
+/* A standard error as the tables print it: "not meaningful (at its bound)"
+ * for a value on its search bound, "undetermined" when not finite. */
+const char *paper_se_text(paper_text *T, double se, int flags);
+
 #endif
