@@ -41,7 +41,7 @@
 #define DEFAULT_SUBJECT "virtual-subject"
 
 static const char usage[] =
-    "usage: fes paper [--out DIR] [--seed N] [--data DIR]\n"
+    "usage: fes paper [--out DIR] [--seed N] [--data DIR] [--runs N] [--iters N] [-q]\n"
     "\n"
     "Reproduce the paper end to end: identification of the muscle model (Table 2:\n"
     "the paper's method, 10 PSO runs, mean and sd, beside the default PSO + LM, for\n"
@@ -60,7 +60,11 @@ static const char usage[] =
     "               default 1)\n"
     "  --data DIR   recordings to use instead of the embedded virtual subject:\n"
     "               DIR/manifest.json lists them (see docs/paper.md), paths relative\n"
-    "               to DIR\n"
+    "               to DIR; it may give i_ident_ma, i_max_ma, period_ms and refs\n"
+    "               (REF strings: the tuning uses all but the last, the last is\n"
+    "               Fig. 6's staircase). Without a truth block it is a user's\n"
+    "               subject: no comparison with Table 1 or 2, and without refs\n"
+    "               references within the fitted muscle's reach at i_max_ma\n"
     "  --runs N     identification runs per method (default 10, the paper's)\n"
     "  --iters N    PSO iterations per run, identification and tuning (default\n"
     "               100, the paper's); fewer make a quicker, rougher pass\n"

@@ -151,9 +151,9 @@ static void tuning(FILE *f, paper_text *T, const paper_results *R)
         fprintf(f, "| %s | %s | %s | %s | %s | %s%s%s%s |\n",
                 paper_loop_words(lk[l] == PAPER_CASE_PAPER), TNUM(T, c->gains.Kp),
                 TNUM(T, c->gains.Ki), TNUM(T, c->gains.Kd), TNUM(T, c->mse_tuned),
-                c->on_bound[0] ? "Kp " : "", c->on_bound[1] ? "Ki " : "",
-                c->on_bound[2] ? "Kd" : "",
-                c->on_bound[0] || c->on_bound[1] || c->on_bound[2] ? "" : "none");
+                c->near_bound[0] ? "Kp " : "", c->near_bound[1] ? "Ki " : "",
+                c->near_bound[2] ? "Kd" : "",
+                c->near_bound[0] || c->near_bound[1] || c->near_bound[2] ? "" : "none");
     }
     fputs("\nPer reference (N²):\n\n| loop | reference | MSE, tuned gains |\n"
           "| --- | --- | --- |\n",

@@ -183,6 +183,8 @@ typedef struct paper_tune_case {
     double mse_tuned, mse_paper_gains, mse_diff, mse_diff_pct;
     double mse_per_ref_tuned[PAPER_MAX_SCENARIOS], mse_per_ref_paper_gains[PAPER_MAX_SCENARIOS];
     int on_bound[3];
+    int near_bound[3];              /* within 0.1 % of the bounds' width of one */
+    double lb[3], ub[3];            /* the search bounds */
     size_t evals;
     double seconds;
 } paper_tune_case;

@@ -332,8 +332,17 @@ static int tune_case(paper *P, const paper_case_def *lc, fes_ref *const *refs,
     out->mse_paper_gains = s1.mse;
     out->mse_diff = res.score.mse - s1.mse;
     out->mse_diff_pct = paper_pct(res.score.mse, s1.mse);
-    for (int i = 0; i < 3; i++)
+    /* a swarm that ends pressing on a bound stops a hair short of it: the
+     * report flags 0.1 % of the width, the library's on_bound 1e-9 */
+    const double gb[3] = {res.best.Kp, res.best.Ki, res.best.Kd};
+    for (int i = 0; i < 3; i++) {
+        double w = to.ub[i] - to.lb[i];
         out->on_bound[i] = res.on_bound[i];
+        out->lb[i] = to.lb[i];
+        out->ub[i] = to.ub[i];
+        out->near_bound[i] = res.on_bound[i] || gb[i] - to.lb[i] <= 1e-3 * w ||
+                             to.ub[i] - gb[i] <= 1e-3 * w;
+    }
     out->evals = res.evals;
     out->seconds = seconds;
     out->done = 1;

@@ -183,6 +183,12 @@ static json_t *tune_case_json(const paper_tune_case *c, size_t n_scen)
     set(o, "on_bound",
         json_pack("{s:b,s:b,s:b}", "Kp", c->on_bound[0], "Ki", c->on_bound[1], "Kd",
                   c->on_bound[2]));
+    set(o, "near_bound",
+        json_pack("{s:b,s:b,s:b}", "Kp", c->near_bound[0], "Ki", c->near_bound[1], "Kd",
+                  c->near_bound[2]));
+    set(o, "bounds",
+        json_pack("{s:[o,o],s:[o,o],s:[o,o]}", "Kp", num(c->lb[0]), num(c->ub[0]), "Ki",
+                  num(c->lb[1]), num(c->ub[1]), "Kd", num(c->lb[2]), num(c->ub[2])));
     set(o, "evals", json_integer((json_int_t)c->evals));
     set(o, "seconds", num(c->seconds));
     return o;

@@ -129,11 +129,13 @@ void paper_warnings(paper *P)
         if (!tc->done || (c != PAPER_CASE_PAPER && c != PAPER_CASE_DEFAULT))
             continue;
         for (int g = 0; g < 3; g++)
-            if (tc->on_bound[g])
+            if (tc->near_bound[g]) {
+                const double gv[3] = {tc->gains.Kp, tc->gains.Ki, tc->gains.Kd};
                 warn(R, "gain_at_bound",
-                     "the tuned %s (%s loop) ended on its search bound: the best gains may "
-                     "lie beyond it (fes tune --bounds widens it)",
-                     gname[g], paper_cases[c].key);
+                     "the tuned %s (%s loop) ended at %.4g, on its search bound (%.4g:%.4g): "
+                     "the best gains may lie beyond it (fes tune --bounds %s=LO:HI widens it)",
+                     gname[g], paper_cases[c].key, gv[g], tc->lb[g], tc->ub[g], gname[g]);
+            }
     }
 
     /* currents above the limit in the paper's unbounded loop */
