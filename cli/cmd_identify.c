@@ -371,8 +371,10 @@ int cmd_identify(int argc, char **argv)
             int i = res.which[k];
             char flags[96];
             fes_fit_flags_format(res.flags[k], ",", flags, sizeof flags);
-            printf("%-10s %14.7g %12.3g %14.7g %12.3g  %-6s %s\n", fes_iparam_names[i], res.x[k],
-                   res.se[k], res.mean[k], res.sd[k], fes_iparam_units[i], flags);
+            char se[32];
+            snprintf(se, sizeof se, fes_fit_se_note(&res, k) ? "n/a" : "%.3g", res.se[k]);
+            printf("%-10s %14.7g %12s %14.7g %12.3g  %-6s %s\n", fes_iparam_names[i], res.x[k],
+                   se, res.mean[k], res.sd[k], fes_iparam_units[i], flags);
         }
         for (int i = 0; i < FES_P_COUNT; i++) {
             int free_i = 0;
@@ -384,6 +386,20 @@ int cmd_identify(int argc, char **argv)
             printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_param_names[i],
                    fes_params_get(&res.params, i), "", "", "", fes_param_units[i], why);
         }
+        for (size_t k = 0; k < res.nfree; k++) {
+            double lo, hi, v = res.x[k];
+            if (fes_fit_se_note(&res, k))
+                printf("note: %s is %s\n", fes_iparam_names[res.which[k]],
+                       fes_fit_se_note(&res, k));
+            if (fes_iparam_published_range(res.which[k], &lo, &hi) == FES_OK && (v < lo || v > hi))
+                printf("note: %s = %.4g lies outside the published values (%.4g to %.4g, "
+                       "docs/identify.md)\n",
+                       fes_iparam_names[res.which[k]], v, lo, hi);
+        }
+        double r0_lb, r0_ub;
+        if (!fixed[FES_IP_R0] && fes_fit_r0_out_of_bounds(&res, &r0_lb, &r0_ub))
+            printf("note: R0 = Km + 1.04 = %.4g lies outside R0's own bounds (%.4g:%.4g)\n",
+                   res.params.R0, r0_lb, r0_ub);
         if (res.staged)
             printf("staged fatigue fit: the force parameters first on the first %.9g ms of "
                    "each recording, then every parameter on every sample\n",
@@ -416,12 +432,17 @@ int cmd_identify(int argc, char **argv)
                       (json_int_t)res.evals, "seconds", seconds, "staged", res.staged,
                       "fresh_ms", res.staged ? json_real(fo.fresh_ms) : json_null()));
         json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
-               *jflags = json_object(), *jcorr = json_object(), *jsd = json_object();
+               *jflags = json_object(), *jcorr = json_object(), *jsd = json_object(),
+               *jnote = json_object();
         for (size_t k = 0; k < res.nfree; k++) {
             const char *nm = fes_iparam_names[res.which[k]];
             json_array_append_new(jfree, json_string(nm));
             json_object_set_new(jb, nm, json_pack("[o,o]", cli_num(lb[k]), cli_num(ub[k])));
-            json_object_set_new(jse, nm, cli_num(res.se[k]));
+            /* no number where the se is not meaningful, and the reason beside it */
+            const char *note = fes_fit_se_note(&res, k);
+            json_object_set_new(jse, nm, note ? json_null() : cli_num(res.se[k]));
+            if (note)
+                json_object_set_new(jnote, nm, json_string(note));
             json_object_set_new(jsd, nm, cli_num(res.sd[k]));
             json_t *fl = json_array();
             for (int f = 0; fes_fit_flag_name(f); f++)
@@ -443,10 +464,12 @@ int cmd_identify(int argc, char **argv)
         json_object_set_new(root, "n_samples", json_integer((json_int_t)res.n_samples));
         if (fo.refine_lm) {
             json_object_set_new(root, "se", jse);
+            json_object_set_new(root, "se_note", jnote);
             json_object_set_new(root, "correlation", jcorr);
             json_object_set_new(root, "condition_number", cli_num(res.cond));
         } else {
             json_decref(jse);
+            json_decref(jnote);
             json_decref(jcorr);
         }
         json_object_set_new(root, "flags", jflags);

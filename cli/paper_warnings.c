@@ -32,27 +32,6 @@ static void warn(paper_results *R, const char *kind, const char *fmt, ...)
     va_end(ap);
 }
 
-/*
- * The published values of the model's parameters: Ding et al. (2003)'s
- * typical values (the ding2003 preset) and Ben Hmed et al.'s Table 2 (the
- * paper preset). A fitted value more than a factor 3 below the smaller or
- * above the larger of the two is "outside the published values": not an
- * error (muscles differ), but a sign that the protocol may not determine it
- * or that the data carry something the model lacks (docs/identify.md).
- */
-static void published_range(int ip, double *lo, double *hi)
-{
-    fes_params a, b;
-    fes_params_preset("ding2003", &a);
-    fes_params_preset("paper", &b);
-    int p = ip; /* the base parameters share their index */
-    double x = fes_params_get(&a, p), y = fes_params_get(&b, p);
-    *lo = fmin(x, y) / 3;
-    *hi = fmax(x, y) * 3;
-    if (p == FES_P_R0)
-        *lo = fmax(*lo, 1); /* R0 >= 1 by the model's definition */
-}
-
 static void fit_warnings(paper_results *R, const paper_fit *f)
 {
     for (size_t k = 0; k < f->n_free; k++) {
@@ -70,8 +49,7 @@ static void fit_warnings(paper_results *R, const paper_fit *f)
                  "--fix %s=V) or widen the bound (--bounds %s=LO:HI) and check the fit",
                  nm, v, lb, ub, nm, nm);
         double lo, hi;
-        published_range(ip, &lo, &hi);
-        if (v < lo || v > hi)
+        if (fes_iparam_published_range(ip, &lo, &hi) == FES_OK && (v < lo || v > hi))
             warn(R, "outside_published_range",
                  "%s = %.4g lies outside the published values (%.4g to %.4g: Ding et al. "
                  "2003's typical values and Ben Hmed et al.'s Table 2, a factor 3 either "

@@ -237,3 +237,44 @@ void fes_fit_score_compute(const double *data, const double *model, size_t n, fe
     s->peak_err = s->peak_model - s->peak_data;
     s->peak_err_pct = s->peak_data != 0 ? 100.0 * s->peak_err / fabs(s->peak_data) : FES_NAN;
 }
+
+const char *fes_fit_se_note(const fes_fit_result *res, size_t k)
+{
+    if (!res || k >= res->nfree || !(res->flags[k] & FES_FIT_AT_BOUND))
+        return NULL;
+    return "at its search bound: the standard error is not meaningful (widen the bound or "
+           "hold the parameter)";
+}
+
+int fes_fit_r0_out_of_bounds(const fes_fit_result *res, double *lb, double *ub)
+{
+    if (!res)
+        return 0;
+    for (size_t k = 0; k < res->nfree; k++)
+        if (res->which[k] == FES_IP_R0)
+            return 0; /* fitted within its own bounds */
+    double l, u;
+    fes_iparam_default_bounds(FES_IP_R0, &l, &u);
+    if (lb)
+        *lb = l;
+    if (ub)
+        *ub = u;
+    return res->params.R0 < l || res->params.R0 > u;
+}
+
+int fes_iparam_published_range(int i, double *lo, double *hi)
+{
+    if (i < 0 || i >= FES_P_COUNT)
+        return FES_EINVAL;
+    fes_params a, b;
+    fes_params_preset("ding2003", &a);
+    fes_params_preset("paper", &b);
+    double x = fes_params_get(&a, i), y = fes_params_get(&b, i);
+    /* a factor 3 either way: muscles differ, but beyond that the protocol
+     * or the model is more likely at fault than the muscle */
+    *lo = fmin(x, y) / 3;
+    *hi = fmax(x, y) * 3;
+    if (i == FES_P_R0)
+        *lo = fmax(*lo, 1);
+    return FES_OK;
+}

@@ -321,6 +321,34 @@ FES_API int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res
 /** fes_fit_result_release - free what a result owns. NULL-safe; idempotent. */
 FES_API void fes_fit_result_release(fes_fit_result *res);
 
+/* ---- What a result's flags mean for its numbers ---- */
+
+/**
+ * fes_fit_se_note - why the standard error of free value k of res is not
+ * meaningful, or NULL when it is: a value on its search bound (FES_FIT_AT_BOUND)
+ * has an se that measures the curvature along the bound, not an uncertainty
+ * of the value. Static text; does not allocate.
+ */
+FES_API const char *fes_fit_se_note(const fes_fit_result *res, size_t k);
+
+/**
+ * fes_fit_r0_out_of_bounds - 1 if R0 was not free in res and its value
+ * (Km + 1.04 unless held otherwise) lies outside R0's default search bounds
+ * (fes_iparam_default_bounds), which then go to *lb, *ub (either may be
+ * NULL); else 0.
+ */
+FES_API int fes_fit_r0_out_of_bounds(const fes_fit_result *res, double *lb, double *ub);
+
+/**
+ * fes_iparam_published_range - the envelope of the published values of base
+ * parameter i (FES_P_*): from a third of the smaller to three times the
+ * larger of Ding et al. (2003)'s typical values (the ding2003 preset) and
+ * Ben Hmed et al.'s Table 2 (the paper preset), R0 at least 1
+ * (docs/identify.md). Returns FES_OK, or FES_EINVAL if i is not a base
+ * parameter (lo, hi untouched).
+ */
+FES_API int fes_iparam_published_range(int i, double *lo, double *hi);
+
 /* ---- Validation (Fig. 4) ---- */
 
 /** Scores of a model on one recording. */

@@ -76,6 +76,16 @@ grep -q 'drawn from the fitted muscle' $R && fail "manifest refs reported as dra
 [[ $(jget $S tune.cases.default.settings.alpha_max) == 1.5 ]] || fail "alpha_max is not 30 mA / 20 mA"
 [[ $(wc -l <out2/ctl_default_ref1.csv) -eq 802 ]] || fail "ref1 lasts 800 ms"
 
+# --- fes identify on the same recording: the same honesty ---
+expect_ok "$FES" identify --data subj/train1.csv --train cft32:930,rest:600 --json narrow.json "${budget[@]}"
+grep -q '^Km .* n/a .*at_bound' "$SCRATCH/out.txt" || fail "identify prints an se for Km at its bound"
+grep -q "^note: Km is at its search bound" "$SCRATCH/out.txt" || fail "identify: no note for Km at its bound"
+grep -q "^note: R0 = Km + 1.04 = 6.04 lies outside R0's own bounds" "$SCRATCH/out.txt" || fail "identify: no note for R0"
+grep -q "^note: Km = 5 lies outside the published values" "$SCRATCH/out.txt" || fail "identify: no published-range note"
+[[ $(jget narrow.json se.Km) == null ]] || fail "identify --json: se of Km at its bound is not null"
+jget narrow.json se_note.Km | grep -q 'not meaningful' || fail "identify --json: no se_note for Km"
+[[ $(jget narrow.json se_note.A) == null ]] || fail "identify --json: an se_note for A, which is not at a bound"
+
 # --- the advice of the at-bound flag: a wider bound frees Km ---
 expect_ok "$FES" identify --data subj/train1.csv --train cft32:930,rest:600 --bounds Km=0.005:50 \
   --json wide.json "${budget[@]}"
