@@ -42,6 +42,11 @@ head -1 run1/ctl_paper_80.csv | grep -q '^t_ms,ref_n,force_tuned_n,alpha_tuned,c
 [[ $(wc -l <run1/pulses_paper_80.csv) -eq 51 ]] || fail "CFT20 for 1 s: 50 pulses"
 [[ $(wc -l <run1/pulses_paper_T30_80.csv) -eq 35 ]] || fail "MCFT30 for 1 s: 34 pulses"
 
+# the Warnings section comes first, and summary.json has the list
+[[ $(grep -m1 '^## ' run1/report.md) == '## Warnings' ]] || fail "Warnings is not the report's first section"
+grep -q '^  "warnings": \[' run1/summary.json || fail "summary.json has no top-level warnings list"
+grep -q 'within .* % of Table 2' run1/report.md || fail "the embedded subject's report lost its comparison with Table 2"
+
 # --- summary.json: the required keys, and the report's numbers ---
 perl -MJSON::PP -e '
   local $/; open my $fh, "<", $ARGV[0] or die; my $j = decode_json(<$fh>);

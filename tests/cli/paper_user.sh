@@ -63,10 +63,15 @@ head -3 out1/pulses_default_ref1.csv | tail -1 | cut -d, -f2 | grep -qx 32 || fa
 
 # --- the manifest's refs, period and currents ---
 perl -0pi -e 's/"period_ms": 32,/"period_ms": 32, "i_ident_ma": 20, "i_max_ma": 30,\n  "refs": ["10\@800", "12\@600", "60\@500,8\@500"],/' subj/manifest.json
+# and a validation recording played with the wrong train (a fifth of its pulses): poorly predicted
+perl -0pi -e 's/("label": "train 3, CFT32 0.6 s"\})/$1,\n    {"data": "train3.csv", "train": "cft32:120,rest:1100", "label": "wrong train"}/' subj/manifest.json
 expect_ok "$FES" paper --data subj --out out2 -q "${budget[@]}"
 R=out2/report.md S=out2/summary.json
 k=$(kinds $S)
 grep -qx ref_out_of_reach <<<"$k" || fail "a 60 N reference at 30 mA is not out of reach"
+grep -qx poor_validation <<<"$k" || fail "a poorly predicted recording is not warned about"
+grep -q "recording 'wrong train' poorly" $R || fail "the poorly predicted recording is not named"
+[[ $(grep -c "poorly" $R) -eq 1 ]] || fail "the well predicted recording is warned about too"
 grep -q "reference '60@500,8@500' asks for 60 N" $R || fail "the out-of-reach reference is not named"
 for s in 10@800 12@600 60@500,8@500; do grep -qF "\`$s\`" $R || fail "report lacks the REF $s"; done
 grep -q '`20 mA`' $R && grep -q '`30 mA`' $R || fail "the manifest's currents are not in the report"
