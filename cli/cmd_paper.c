@@ -389,6 +389,7 @@ static int load_setup(paper *P, json_t *root)
             } else {
                 snprintf(su->staircase, sizeof su->staircase, "%s", spec);
                 su->staircase_max_n = mx;
+                su->staircase_ms = dur;
             }
         }
         su->n_scen = n - 1;
@@ -403,6 +404,7 @@ static int load_setup(paper *P, json_t *root)
         }
         snprintf(su->staircase, sizeof su->staircase, "%s", PAPER_STAIRCASE);
         su->staircase_max_n = 180;
+        su->staircase_ms = 3 * PAPER_SCENARIO_MS;
         su->refs_from = "paper";
         set_run_names(su, 1);
     } else {
@@ -434,6 +436,7 @@ void paper_default_refs(paper_setup *su)
     snprintf(su->staircase, sizeof su->staircase, "%.4g@1000,%.4g@1000,%.4g@1000", v[0], v[1],
              v[2]);
     su->staircase_max_n = v[2];
+    su->staircase_ms = 3000;
     set_run_names(su, 0);
 }
 

@@ -118,7 +118,7 @@ static int fig5(paper *P, int ci, const char *what)
     int ncol = (int)su->n_scen;
     fprintf(f, "set multiplot layout 3,%d rowsfirst title ", ncol);
     char title[256];
-    snprintf(title, sizeof title, "Fig. 5: %s (pulse every %s ms)", what,
+    snprintf(title, sizeof title, "Fig. 5: %s; a pulse every %s ms", what,
              TNUM(&T, cc->settings.period_ms));
     paper_text_gp_str(f, title);
     fputs("\nset xlabel 'time (ms)'\n", f);
@@ -192,12 +192,12 @@ static int fig6(paper *P, int ci, const char *what)
     const char *trace = cc->runs[P->R.setup.n_scen].trace;
     const char *pulses = cc->runs[P->R.setup.n_scen].pulses;
     fputs(gp_common, f);
-    snprintf(title, sizeof title, "Fig. 6: the staircase, %s (pulse every %s ms)", what,
+    snprintf(title, sizeof title, "Fig. 6: the staircase, %s; a pulse every %s ms", what,
              TNUM(&T, cc->settings.period_ms));
     fputs("set multiplot layout 2,1 title ", f);
     paper_text_gp_str(f, title);
     fprintf(f,
-            "\nset xlabel 'time (ms)'\nset xrange [0:3000]\n"
+            "\nset xlabel 'time (ms)'\nset xrange [0:%s]\n"
             "set title '(a) force against the reference'\nset ylabel 'force (N)'\n"
             "set yrange [0:*]\nset key bottom right\n"
             "plot '%s' using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title 'reference', \\\n"
@@ -208,7 +208,8 @@ static int fig6(paper *P, int ci, const char *what)
             "plot '%s' using 2:6 with impulses lc rgb '%s' lw 2 title 'tuned gains', \\\n"
             "     '' using 2:9 with points pt 7 ps 0.5 lc rgb '%s' title 'Table 1 gains'\n"
             "unset multiplot\n",
-            trace, colour_ref, colour_ours, colour_paper, pulses, colour_ours, colour_paper);
+            TNUM(&T, P->R.setup.staircase_ms), trace, colour_ref, colour_ours, colour_paper,
+            pulses, colour_ours, colour_paper);
     fclose(f);
     if (T.missing)
         return missing(P, name, T.missing, body);
@@ -248,10 +249,13 @@ int paper_figures_control(paper *P)
         return 0;
     static const int keys[4] = {PAPER_CASE_PAPER, PAPER_CASE_DEFAULT, PAPER_CASE_PAPER_T30,
                                 PAPER_CASE_DEFAULT_T30};
-    static const char *const what[4] = {
-        "the paper's loop (unbounded, no anti-windup, D on the error)",
-        "default safety limits (alpha <= 2.6, clamping, D on the measurement)",
-        "the paper's loop at MCFT30", "default safety limits at MCFT30"};
+    paper_text T = {0};
+    char def[160];
+    snprintf(def, sizeof def, "default safety limits, alpha <= %s, clamping, D on the measurement",
+             TNUM(&T, P->R.control.cases[PAPER_CASE_DEFAULT].settings.alpha_max));
+    const char *const what[4] = {"the paper's loop, unbounded, no anti-windup, D on the error",
+                                 def, "the paper's loop at MCFT30",
+                                 "default safety limits at MCFT30"};
     for (int k = 0; k < 4; k++)
         if (fig5(P, keys[k], what[k]) < 0)
             return FES_EXIT_FAIL;

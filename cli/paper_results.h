@@ -60,7 +60,8 @@ typedef struct paper_setup {
     double scen_max_n[PAPER_MAX_SCENARIOS]; /* [N] their largest value */
     double scen_ms[PAPER_MAX_SCENARIOS];    /* [ms] their duration */
     char staircase[160];      /* the last reference: Fig. 6 */
-    double staircase_max_n;
+    double staircase_max_n;   /* [N] its largest value */
+    double staircase_ms;      /* [ms] its duration */
     size_t n_runs;            /* n_scen + 1 */
     char run_ref[PAPER_MAX_RUNS][160];
     char run_name[PAPER_MAX_RUNS][16];

@@ -281,6 +281,7 @@ static json_t *control_json(const paper_results *R)
     }
     set(ctl, "cases", jc);
     set(ctl, "staircase", json_string(R->setup.staircase));
+    set(ctl, "staircase_ms", num(R->setup.staircase_ms));
     set(ctl, "grid_ms", json_real(C->grid_ms));
     set(ctl, "settle_band_pct", json_real(C->settle_band_pct));
     set(ctl, "seconds", num(C->seconds));
