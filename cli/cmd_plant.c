@@ -319,17 +319,13 @@ static int fire_stim(plant *pl, double t_ms)
             double at = f[i].t_ms > now ? fmin(f[i].t_ms, t_ms) : now;
             if (advance_to(pl, at) < 0)
                 return -1;
-            if (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim)) {
+            if (fes_sim_pulses(&pl->sim) > 0 &&
+                fes_sim_last_pulse_ms(&pl->sim) == fes_sim_time(&pl->sim)) {
                 log_pulse(pl, &m, CLI_NAN, CLI_NAN, at - f[i].t_ms, "dropped");
                 pl->dropped++;
                 continue;
             }
-            double i_ma = f[i].current_ma;
-            double scale = pl->p.has_recruitment
-                               ? (i_ma > 0 ? fes_recruit_lambda(&pl->p.recruitment, i_ma) : 0.0)
-                               : i_ma / pl->i_ident_ma;
-            if (!(scale >= 0))
-                scale = 0.0;
+            double scale = fes_control_scale_for(&pl->p, pl->i_ident_ma, f[i].current_ma);
             if (fes_sim_pulse(&pl->sim, scale) < 0)
                 return -1;
             double late = at - f[i].t_ms;
@@ -511,10 +507,10 @@ static void *summary_json(const plant *pl, const rt_link *l, const char *model)
 {
     json_t *s = json_pack(
         "{s:s,s:o,s:f,s:f,s:f,s:f,s:o,s:I,s:f,s:f,s:o,s:f,s:s}", "model", model, "dt_ms",
-        cli_json_num(pl->dt_ms), "rate_hz", pl->rate_hz, "speed", pl->speed, "i_ident_ma",
-        pl->i_ident_ma, "i_max_ma", pl->i_max_ma, "noise_sd_n", cli_json_num(pl->noise_sd), "seed",
+        cli_num(pl->dt_ms), "rate_hz", pl->rate_hz, "speed", pl->speed, "i_ident_ma",
+        pl->i_ident_ma, "i_max_ma", pl->i_max_ma, "noise_sd_n", cli_num(pl->noise_sd), "seed",
         (json_int_t)pl->seed, "delay_ms", pl->delay_ms, "loss", pl->loss, "late_max_ms",
-        cli_json_num(pl->late_max_ms), "period_ms", pl->period_ms, "link", l->where);
+        cli_num(pl->late_max_ms), "period_ms", pl->period_ms, "link", l->where);
     json_t *r = json_pack(
         "{s:s,s:s,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:o,s:o}", "end", pl->end, "reason",
         pl->reason, "samples_sent", (json_int_t)pl->sent, "samples_lost", (json_int_t)pl->lost,
