@@ -1247,7 +1247,7 @@ static PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         bad |= !s || PyList_Append(jfree, s) < 0;
         Py_XDECREF(s);
         bad |= put(jb, nm, Py_BuildValue("[N,N]", num(lb[k]), num(ub[k]))) < 0;
-        bad |= put(jse, nm, num(res.se[k])) < 0;
+        bad |= put(jse, nm, fes_fit_se_note(&res, k) ? Py_NewRef(Py_None) : num(res.se[k])) < 0;
         bad |= put(jsd, nm, num(res.sd[k])) < 0;
         PyObject *fl = PyList_New(0);
         for (int f = 0; fl && f < 4; f++)
@@ -1283,6 +1283,12 @@ static PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     }
     if (fo.refine_lm) {
         bad |= put(root, "se", jse) < 0;
+        PyObject *jnote = PyDict_New(); /* why an se is None, as fes identify --json */
+        for (size_t k = 0; jnote && k < res.nfree; k++)
+            if (fes_fit_se_note(&res, k))
+                bad |= put(jnote, fes_iparam_names[res.which[k]],
+                           PyUnicode_FromString(fes_fit_se_note(&res, k))) < 0;
+        bad |= put(root, "se_note", jnote) < 0;
         bad |= put(root, "correlation", jcorr) < 0;
         bad |= put(root, "condition_number", num(res.cond)) < 0;
     } else {
