@@ -90,13 +90,13 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "- **the paper's method**: the paper's PSO (w %s, c1 %s, c2 %s, %s particles "
                "× %s iterations), %s independent runs, no refinement; Table 2 is the mean of "
                "the runs' best parameters, so the mean ± sd is what compares with it;\n"
-               "- **the default method** (ours): %s runs of the constriction PSO in log "
-               "space, each polished by Levenberg-Marquardt; the best run, with its standard "
-               "errors.\n\n",
+               "- **the default method** (ours): up to %s runs of the constriction PSO in log "
+               "space, each polished by Levenberg-Marquardt, stopping once two runs agree on "
+               "the best point (%s ran here); the best run, with its standard errors.\n\n",
             R->n_ident > 1 ? "s" : "", TNUM(T, cnt(I->n_samples)), TNUM(T, p4->method.w),
             TNUM(T, p4->method.c1), TNUM(T, p4->method.c2), TNUM(T, cnt(p4->method.swarm)),
             TNUM(T, cnt(p4->method.iters)), TNUM(T, cnt(p4->method.runs)),
-            TNUM(T, cnt(d4->method.runs)));
+            TNUM(T, cnt(d4->method.runs)), TNUM(T, cnt(d4->method.runs_ran)));
     fprintf(f, "Two readings of the paper: **section 3.2** frees %s parameters (A, tau1, "
                "tau2, Km; tau_c = %s ms, R0 = Km + %s), **section 4.2** frees %s (R0 too). "
                "**Our default is %s free with the default method**: that model is the one "

@@ -81,13 +81,15 @@ static void fit(FILE *f, paper_text *T, const paper_results *R)
     static const char *const units[6] = {"N/ms", "ms", "ms", "", "", "ms"};
     const paper_ident_results *I = &R->identify;
     const paper_fit *d4 = &I->free4.def, *d5 = &I->free5.def, *p4 = &I->free4.paper;
-    fprintf(f, "## Identification\n\nThe default method (%s runs of the constriction PSO in "
-               "log space, each polished by Levenberg-Marquardt) fits %s parameters (A, tau1, "
+    fprintf(f, "## Identification\n\nThe default method (up to %s runs of the constriction "
+               "PSO in log space, each polished by Levenberg-Marquardt, stopping once two "
+               "agree: %s ran) fits %s parameters (A, tau1, "
                "tau2, Km; tau_c = %s ms, R0 = Km + %s) over %s samples. "
                "`identify.default`:\n\n"
                "| parameter | unit | value | standard error | flag |\n"
                "| --- | --- | --- | --- | --- |\n",
-            TNUM(T, cnt(d4->method.runs)), TNUM(T, cnt(d4->n_free)),
+            TNUM(T, cnt(d4->method.runs)), TNUM(T, cnt(d4->method.runs_ran)),
+            TNUM(T, cnt(d4->n_free)),
             TNUM(T, d4->params.tau_c_ms), TNUM(T, I->r0_km_offset),
             TNUM(T, cnt(I->n_samples)));
     for (size_t k = 0; k < d4->n_free; k++) {

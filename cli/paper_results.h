@@ -119,7 +119,8 @@ typedef struct paper_fit_method {
     int paper;                /* the paper's method (else the default) */
     const char *pso;          /* variant name */
     double w, c1, c2;
-    size_t swarm, iters, runs;
+    size_t swarm, iters, runs; /* runs: the upper bound (the paper's method runs all) */
+    size_t runs_ran;          /* the runs that ran: the default stops once two agree */
     unsigned long long seed;
     int refine_lm;
     int log_space;

@@ -100,6 +100,7 @@ static int fit_one(paper *P, fes_ident *id, int paper_way, size_t nfree, paper_f
                                  .swarm = fo.swarm,
                                  .iters = fo.iters,
                                  .runs = fo.runs,
+                                 .runs_ran = res.nruns,
                                  .seed = fo.seed,
                                  .refine_lm = fo.refine_lm,
                                  .log_space = fo.space == FES_FIT_SPACE_LOG};

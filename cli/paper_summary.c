@@ -64,10 +64,10 @@ static json_t *fit_json(const paper_fit *f, int with_max_diff, double max_diff)
     set(o, "free", jfree);
     set(o, "n_free", json_integer((json_int_t)f->n_free));
     set(o, "method",
-        json_pack("{s:s,s:s,s:f,s:f,s:f,s:I,s:I,s:I,s:I,s:s,s:s}", "name",
+        json_pack("{s:s,s:s,s:f,s:f,s:f,s:I,s:I,s:I,s:I,s:I,s:s,s:s}", "name",
                   m->paper ? "paper" : "default", "pso", m->pso, "w", m->w, "c1", m->c1, "c2",
                   m->c2, "swarm", (json_int_t)m->swarm, "iters", (json_int_t)m->iters, "runs",
-                  (json_int_t)m->runs, "seed", (json_int_t)m->seed, "refine",
+                  (json_int_t)m->runs, "runs_ran", (json_int_t)m->runs_ran, "seed", (json_int_t)m->seed, "refine",
                   m->refine_lm ? "lm" : "none", "space", m->log_space ? "log" : "linear"));
     set(o, "params", params_json(&f->params));
     set(o, "diff_pct", per_param(f->diff_pct));
