@@ -12,7 +12,8 @@
 
 const char *const fes_param_names[FES_P_COUNT] = {"A", "tau1", "tau2", "Km", "R0", "tau_c"};
 const char *const fes_param_units[FES_P_COUNT] = {"N/ms", "ms", "ms", "", "", "ms"};
-const char *const fes_preset_names[] = {"paper", "ding2003", "ding2003-fatigue", "hmed2018", NULL};
+const char *const fes_preset_names[] = {"paper", "ding2003", "ding2003-fatigue", "hmed2018",
+                                         "ding2007", "ding2007-fatigue", NULL};
 
 int fes_param_index(const char *name)
 {
@@ -88,6 +89,23 @@ static void ding2003(fes_params *p)
     p->tau_c_ms = 20.0;
 }
 
+/* Ding et al. 2007, Muscle Nerve 36:214 (a_scale 4920 N/s, pd0 131.405 us,
+ * pdt 194.138 us, the force parameters of its quadriceps model; the same
+ * values as cocofest's ding2007 model, docs/model.md). */
+static void ding2007(fes_params *p)
+{
+    memset(p, 0, sizeof *p);
+    p->A = 4.920;
+    p->tau1_ms = 60.601;
+    p->tau2_ms = 1.0;
+    p->Km = 0.137;
+    p->R0 = 0.137 + FES_R0_KM_OFFSET;
+    p->tau_c_ms = 11.0;
+    p->has_width = 1;
+    p->width.pd0_us = 131.405;
+    p->width.pdt_us = 194.138;
+}
+
 int fes_params_preset(const char *name, fes_params *p)
 {
     if (!name)
@@ -118,6 +136,16 @@ int fes_params_preset(const char *name, fes_params *p)
         fes_recruitment_default(&p->recruitment);
         return FES_OK;
     }
+    if (strcmp(name, "ding2007") == 0) {
+        ding2007(p);
+        return FES_OK;
+    }
+    if (strcmp(name, "ding2007-fatigue") == 0) {
+        ding2007(p);
+        p->has_fatigue = 1;
+        fes_fatigue_default(&p->fatigue);
+        return FES_OK;
+    }
     return FES_FAIL(FES_EINVAL);
 }
 
@@ -139,7 +167,7 @@ int fes_params_validate(const fes_params *p, fes_error *err)
         int i = positive[k];
         double v = fes_params_get(p, i);
         if (!(v > 0))
-            return bad(err, fes_param_names[i], v, fes_param_units[i], "must be > 0");
+            return bad(err, i == FES_P_A && p->has_width ? "a_scale" : fes_param_names[i], v, fes_param_units[i], "must be > 0");
     }
     if (!(p->tau2_ms >= 0))
         return bad(err, "tau2", p->tau2_ms, "ms", "must be >= 0");
@@ -166,6 +194,12 @@ int fes_params_validate(const fes_params *p, fes_error *err)
             return bad(err, "Is", r->Is_ma, "mA", "must be finite");
         if (!isfinite(r->cr))
             return bad(err, "cr", r->cr, "", "must be finite");
+    }
+    if (p->has_width) {
+        if (!(isfinite(p->width.pd0_us) && p->width.pd0_us >= 0))
+            return bad(err, "pd0", p->width.pd0_us, "us", "must be finite and >= 0");
+        if (!(isfinite(p->width.pdt_us) && p->width.pdt_us > 0))
+            return bad(err, "pdt", p->width.pdt_us, "us", "must be finite and > 0");
     }
     return FES_OK;
 }

@@ -100,12 +100,44 @@ static int read_recruitment(json_t *o, fes_params *p, fes_error *err)
     return FES_OK;
 }
 
+/* The width block of Ding 2007: a_scale [N/ms] (which takes A's place),
+ * pd0_us and pdt_us [us], all required. */
+static int read_width(json_t *o, fes_params *p, fes_error *err)
+{
+    if (!json_is_object(o))
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'width' must be an object");
+    static const char *const keys[3] = {"a_scale", "pd0_us", "pdt_us"};
+    double *dst[3] = {&p->A, &p->width.pd0_us, &p->width.pdt_us};
+    int seen[3] = {0};
+    const char *key;
+    json_t *v;
+    json_object_foreach(o, key, v)
+    {
+        int i = 0;
+        while (i < 3 && strcmp(key, keys[i]) != 0)
+            i++;
+        if (i == 3)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                 "width: unknown key '%s' (known: a_scale, pd0_us, pdt_us)", key);
+        int rc = json_number(v, "width", key, dst[i], err);
+        if (rc < 0)
+            return rc;
+        seen[i] = 1;
+    }
+    for (int i = 0; i < 3; i++)
+        if (!seen[i])
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "width: missing '%s'",
+                                 keys[i]);
+    p->has_width = 1;
+    return FES_OK;
+}
+
 /* Read the params object `po` (and extension blocks found in it or in root). */
 static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error *err)
 {
     memset(p, 0, sizeof *p);
     int seen[FES_P_COUNT] = {0};
-    json_t *fat = NULL, *rec = NULL;
+    json_t *fat = NULL, *rec = NULL, *wid = NULL;
     const char *key;
     json_t *v;
     json_object_foreach(po, key, v)
@@ -116,6 +148,10 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
         }
         if (strcmp(key, "recruitment") == 0) {
             rec = v;
+            continue;
+        }
+        if (strcmp(key, "width") == 0) {
+            wid = v;
             continue;
         }
         int i = fes_param_index(key);
@@ -133,8 +169,23 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
         fes_params_set(p, i, x);
         seen[i] = 1;
     }
+    if (root != po) {
+        json_t *w2 = json_object_get(root, "width");
+        if (w2 && !json_is_null(w2)) {
+            if (wid)
+                return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                     "'width' given both inside and beside 'params'");
+            wid = w2;
+        }
+    }
+    if (wid && json_is_null(wid))
+        wid = NULL;
+    if (wid && seen[FES_P_A])
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                             "params: 'A' and a 'width' block: the width block's a_scale "
+                             "takes A's place, give one of them");
     static const int required[] = {FES_P_A, FES_P_TAU1, FES_P_TAU2, FES_P_KM};
-    for (size_t k = 0; k < sizeof required / sizeof required[0]; k++)
+    for (size_t k = wid ? 1 : 0; k < sizeof required / sizeof required[0]; k++)
         if (!seen[required[k]])
             return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "params: missing '%s'",
                                  fes_param_names[required[k]]);
@@ -158,6 +209,8 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
         }
     }
     int rc;
+    if (wid && (rc = read_width(wid, p, err)) < 0)
+        return rc;
     if (fat && !json_is_null(fat) && (rc = read_fatigue(fat, p, err)) < 0)
         return rc;
     if (rec && !json_is_null(rec) && (rc = read_recruitment(rec, p, err)) < 0)
@@ -261,7 +314,7 @@ json_t *fes_params_to_json(const fes_params *p)
     json_t *o = json_object();
     if (!o)
         return NULL;
-    for (int i = 0; i < FES_P_COUNT; i++) {
+    for (int i = p->has_width ? 1 : 0; i < FES_P_COUNT; i++) {
         if (json_object_set_new(o, fes_param_names[i], json_real(fes_params_get(p, i))) < 0) {
             json_decref(o);
             return NULL;
@@ -284,6 +337,12 @@ int fes_params_extensions_to_json(const fes_params *p, json_t *root)
                               p->recruitment.bs_per_ma, "Is", p->recruitment.Is_ma, "cr",
                               p->recruitment.cr);
         if (!r || json_object_set_new(root, "recruitment", r) < 0)
+            return FES_FAIL(FES_ENOMEM);
+    }
+    if (p->has_width) {
+        json_t *w = json_pack("{s:f,s:f,s:f}", "a_scale", p->A, "pd0_us", p->width.pd0_us,
+                              "pdt_us", p->width.pdt_us);
+        if (!w || json_object_set_new(root, "width", w) < 0)
             return FES_FAIL(FES_ENOMEM);
     }
     return FES_OK;

@@ -1,5 +1,6 @@
 /*
- * pulse_file.c - pulse files (`t_ms[,alpha]` or `t_ms,current_ma`) and
+ * pulse_file.c - pulse files (`t_ms[,alpha]` or `t_ms,current_ma`, each
+ * with an optional `width_us` column) and
  * the SPEC reader that loads them for `file:` segments (see fes/io.h).
  *
  * SPDX-License-Identifier: MIT
@@ -18,11 +19,12 @@ int fes_pulses_read(const char *path, fes_train *tr, void *ctx, fes_error *err)
     int rc = fes_csv_read(path, FES_CSV_HEADER_AUTO, &t, err);
     if (rc < 0)
         return rc;
-    int jt = 0, ja = -1, jc = -1;
+    int jt = 0, ja = -1, jc = -1, jw = -1;
     if (t->has_header) {
         jt = fes_table_column(t, "t_ms");
         ja = fes_table_column(t, "alpha");
         jc = fes_table_column(t, "current_ma");
+        jw = fes_table_column(t, "width_us");
         if (jt < 0 && t->ncols == 1)
             jt = 0;
         if (jt < 0) {
@@ -47,6 +49,7 @@ int fes_pulses_read(const char *path, fes_train *tr, void *ctx, fes_error *err)
         double tm = t->cols[jt][i];
         double a = ja >= 0 ? t->cols[ja][i] : 1.0;
         double c = jc >= 0 ? t->cols[jc][i] : FES_NAN;
+        double w = jw >= 0 ? t->cols[jw][i] : FES_NAN;
         if (!(tm >= 0) || tm > FES_TRAIN_MAX_MS) {
             rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, t->lines[i],
                                "pulse time %.9g ms: must be >= 0 and <= %.0f", tm,
@@ -71,9 +74,14 @@ int fes_pulses_read(const char *path, fes_train *tr, void *ctx, fes_error *err)
                                "current_ma %.9g: must be >= 0", c);
             goto out;
         }
+        if (jw >= 0 && !(isfinite(w) && w >= 0)) {
+            rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, t->lines[i],
+                               "pulse %zu: width_us %.9g: must be finite and >= 0", i + 1, w);
+            goto out;
+        }
         fes_error sub;
         fes_error_clear(&sub);
-        rc = fes_train_add_pulse(tr, tm, a, c, &sub);
+        rc = fes_train_add_pulse_w(tr, tm, a, c, w, &sub);
         if (rc < 0) {
             fes_error_set(err, rc, path, t->lines[i], "%s", sub.msg);
             goto out;

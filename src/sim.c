@@ -72,6 +72,8 @@ typedef struct kconst {
     double h_floor;                     /* smallest refined step */
     double a_fat, t_fat, k_fat, ifat; /* fatigue rates; ifat = 1/tau_fat */
     int r0_follows_km;
+    int has_width;                    /* Ding 2007: A set by each pulse's width */
+    fes_width width;
 } kconst;
 
 /* The evolving state of a run (mirrors the fields of fes_sim). */
@@ -79,6 +81,7 @@ typedef struct kern {
     double t, E, c, F;
     double a0, k0;       /* force coefficients at t (fatigue off) */
     double A, tau1, Km;  /* fatigue states */
+    double wf, Aw;       /* width fraction of the last pulse; A wf (fatigue off) */
     double t_prev;
     size_t npulses, nsteps;
     double hc, dec, dech; /* step whose decay factors are cached */
@@ -102,6 +105,8 @@ static void kconst_load(kconst *kc, const fes_sim *s)
     kc->k_fat = p->fatigue.alpha_Km;
     kc->ifat = p->has_fatigue ? 1.0 / p->fatigue.tau_fat_ms : 0.0;
     kc->r0_follows_km = p->has_fatigue && p->fatigue.r0_follows_km;
+    kc->has_width = p->has_width;
+    kc->width = p->width;
 }
 
 static void kern_load(kern *k, const fes_sim *s)
@@ -115,6 +120,8 @@ static void kern_load(kern *k, const fes_sim *s)
     k->A = s->A;
     k->tau1 = s->tau1_ms;
     k->Km = s->Km;
+    k->wf = s->width_frac;
+    k->Aw = s->p.A * s->width_frac;
     k->t_prev = s->t_prev_ms;
     k->npulses = s->n_pulses;
     k->nsteps = s->n_steps;
@@ -136,6 +143,7 @@ static void kern_store(const kern *k, fes_sim *s)
     s->A = k->A;
     s->tau1_ms = k->tau1;
     s->Km = k->Km;
+    s->width_frac = k->wf;
     s->t_prev_ms = k->t_prev;
     s->n_pulses = k->npulses;
     s->n_steps = k->nsteps;
@@ -149,18 +157,18 @@ static void kern_store(const kern *k, fes_sim *s)
 /* The force equation at calcium c, fatigue off: dF/dt = a - k F with
  * a = A x and k = 1/(tau1 + tau2 x), x = c/(Km + c). One division:
  * a = A c d2/(d1 d2), k = d1^2/(d1 d2) with d1 = Km + c, d2 = tau1 d1 + tau2 c. */
-HOT void force_coeffs(const kconst *kc, double c, double *a, double *k)
+HOT void force_coeffs(const kconst *kc, double A, double c, double *a, double *k)
 {
     const double d1 = kc->Km + c;
     const double d2 = kc->tau1 * d1 + kc->tau2 * c;
     const double dd = d1 * d2;
     if (dd < 1e300) {
         const double inv = 1.0 / dd;
-        *a = kc->A * c * d2 * inv;
+        *a = A * c * d2 * inv;
         *k = d1 * d1 * inv;
     } else {
         /* a huge Km or C_N: the product would overflow */
-        *a = kc->A * (c / d1);
+        *a = A * (c / d1);
         *k = d1 / d2;
     }
 }
@@ -226,15 +234,15 @@ HOT void step_plain(kern *k, const kconst *kc, double h)
     double ah, kh, a1, k1;
     if (v2_lo(dd) < 1e300 && v2_hi(dd) < 1e300) {
         const v2 inv = v2_div(v2_dup(1.0), dd);
-        const v2 a = v2_mul(v2_mul(v2_mul(v2_dup(kc->A), c), d2), inv);
+        const v2 a = v2_mul(v2_mul(v2_mul(v2_dup(k->Aw), c), d2), inv);
         const v2 kk = v2_mul(v2_mul(d1, d1), inv);
         ah = v2_lo(a);
         a1 = v2_hi(a);
         kh = v2_lo(kk);
         k1 = v2_hi(kk);
     } else {
-        force_coeffs(kc, v2_lo(c), &ah, &kh);
-        force_coeffs(kc, v2_hi(c), &a1, &k1);
+        force_coeffs(kc, k->Aw, v2_lo(c), &ah, &kh);
+        force_coeffs(kc, k->Aw, v2_hi(c), &a1, &k1);
     }
     const v2 s0 = v2_set(k->a0, -k->k0), sh = v2_set(ah, -kh), s1 = v2_set(a1, -k1);
     const v2 u = v2_dup(kh * (0.5 * h)), v = v2_dup(k1 * h);
@@ -251,10 +259,10 @@ HOT void step_plain(kern *k, const kconst *kc, double h)
 }
 
 /* Right-hand side of (F, A, tau1, Km) with fatigue, at calcium c. */
-HOT void rhs_fatigue(const kconst *kc, double c, const double y[4], double dy[4])
+HOT void rhs_fatigue(const kconst *kc, double wf, double c, const double y[4], double dy[4])
 {
     const double x = c / (y[3] + c);
-    dy[0] = y[1] * x - y[0] / (y[2] + kc->tau2 * x);
+    dy[0] = y[1] * wf * x - y[0] / (y[2] + kc->tau2 * x);
     dy[1] = -(y[1] - kc->A) * kc->ifat + kc->a_fat * y[0];
     dy[2] = -(y[2] - kc->tau1) * kc->ifat + kc->t_fat * y[0];
     dy[3] = -(y[3] - kc->Km) * kc->ifat + kc->k_fat * y[0];
@@ -269,16 +277,16 @@ HOT void step_fatigue(kern *k, const kconst *kc, double h)
     const double c1 = (c0 + E * ht) * k->dec;
     double y[4] = {k->F, k->A, k->tau1, k->Km};
     double d1[4], d2[4], d3[4], d4[4], yt[4];
-    rhs_fatigue(kc, c0, y, d1);
+    rhs_fatigue(kc, k->wf, c0, y, d1);
     for (int i = 0; i < 4; i++)
         yt[i] = y[i] + 0.5 * h * d1[i];
-    rhs_fatigue(kc, ch, yt, d2);
+    rhs_fatigue(kc, k->wf, ch, yt, d2);
     for (int i = 0; i < 4; i++)
         yt[i] = y[i] + 0.5 * h * d2[i];
-    rhs_fatigue(kc, ch, yt, d3);
+    rhs_fatigue(kc, k->wf, ch, yt, d3);
     for (int i = 0; i < 4; i++)
         yt[i] = y[i] + h * d3[i];
-    rhs_fatigue(kc, c1, yt, d4);
+    rhs_fatigue(kc, k->wf, c1, yt, d4);
     const double h6 = h * (1.0 / 6.0);
     k->F = y[0] + h6 * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0]);
     k->A = y[1] + h6 * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1]);
@@ -369,9 +377,10 @@ HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
 }
 
 /* Deliver a pulse of calcium scale `scale` (>= 0, finite) at k->t: Eq. 3's
- * R_i, scaled (Eq. 11), joins the calcium drive E. Returns 0, or -1 for a
- * second pulse at the same instant. */
-HOT int kpulse(kern *k, const kconst *kc, double scale)
+ * R_i, scaled (Eq. 11), joins the calcium drive E; with a width model the
+ * pulse's width (finite, >= 0 us) sets A until the next pulse (Ding 2007).
+ * Returns 0, or -1 for a second pulse at the same instant. */
+HOT int kpulse(kern *k, const kconst *kc, double scale, double width_us)
 {
     double R = 1.0;
     if (k->npulses > 0) {
@@ -388,6 +397,13 @@ HOT int kpulse(kern *k, const kconst *kc, double scale)
         R = 1.0 + (R0 - 1.0) * k->efac;
     }
     k->E += scale * R;
+    if (kc->has_width) {
+        /* C_N is continuous across the pulse but A x jumps with A */
+        double kk;
+        k->wf = fes_width_fraction(&kc->width, width_us);
+        k->Aw = kc->A * k->wf;
+        force_coeffs(kc, k->Aw, k->c, &k->a0, &kk);
+    }
     k->t_prev = k->t;
     k->npulses++;
     return 0;
@@ -432,6 +448,8 @@ void fes_sim_reset(fes_sim *s)
     s->A = s->p.A;
     s->tau1_ms = s->p.tau1_ms;
     s->Km = s->p.Km;
+    /* without a width block A is A; with one, no pulse has set it yet */
+    s->width_frac = s->p.has_width ? 0.0 : 1.0;
     s->t_prev_ms = 0.0;
     s->n_pulses = 0;
     s->n_steps = 0;
@@ -503,13 +521,22 @@ int fes_sim_advance(fes_sim *s, double t_ms)
 
 int fes_sim_pulse(fes_sim *s, double scale)
 {
+    if (s->p.has_width)
+        return FES_FAIL(FES_EINVAL);
+    return fes_sim_pulse_w(s, scale, FES_NAN);
+}
+
+int fes_sim_pulse_w(fes_sim *s, double scale, double width_us)
+{
     if (!(scale >= 0) || !isfinite(scale))
+        return FES_FAIL(FES_EINVAL);
+    if (s->p.has_width && !(isfinite(width_us) && width_us >= 0))
         return FES_FAIL(FES_EINVAL);
     kconst kc;
     kern k;
     kconst_load(&kc, s);
     kern_load(&k, s);
-    if (kpulse(&k, &kc, scale) < 0)
+    if (kpulse(&k, &kc, scale, width_us) < 0)
         return FES_FAIL(FES_EINVAL);
     kern_store(&k, s);
     return FES_OK;
@@ -531,6 +558,16 @@ double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_params *p)
 
 int fes_sim_check_train(const fes_params *p, const fes_train *tr, fes_error *err)
 {
+    if (p->has_width)
+        for (size_t i = 0; i < tr->n; i++) {
+            double w = fes_train_pulse_width(tr, i);
+            if (!(isfinite(w) && w >= 0))
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                     "pulse %zu at %.9g ms: the model's A depends on the "
+                                     "pulse width, and %s",
+                                     i + 1, tr->t_ms[i],
+                                     isnan(w) ? "this pulse has none" : "its width is invalid");
+        }
     if (!tr->current_ma || p->has_recruitment)
         return FES_OK;
     for (size_t i = 0; i < tr->n; i++)
@@ -548,7 +585,7 @@ HOT void play_to(kern *k, const kconst *kc, const fes_train *tr, const fes_param
 {
     while (*next < tr->n && tr->t_ms[*next] <= t) {
         kadvance(k, kc, tr->t_ms[*next], fat);
-        kpulse(k, kc, fes_train_pulse_scale(tr, *next, p));
+        kpulse(k, kc, fes_train_pulse_scale(tr, *next, p), fes_train_pulse_width(tr, *next));
         (*next)++;
     }
     kadvance(k, kc, t, fat);

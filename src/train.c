@@ -31,6 +31,7 @@ void fes_train_free(fes_train *tr)
     fes_free(tr->t_ms);
     fes_free(tr->alpha);
     fes_free(tr->current_ma);
+    fes_free(tr->width_us);
     fes_free(tr);
 }
 
@@ -61,12 +62,38 @@ static int grow(fes_train *tr, size_t need)
             return FES_FAIL(FES_ENOMEM);
         tr->current_ma = c;
     }
+    if (tr->width_us) {
+        double *w = fes_realloc_array(tr->width_us, cap, sizeof *w);
+        if (!w)
+            return FES_FAIL(FES_ENOMEM);
+        tr->width_us = w;
+    }
     tr->cap = cap;
     return FES_OK;
 }
 
 int fes_train_add_pulse(fes_train *tr, double t_ms, double alpha, double current_ma,
                         fes_error *err)
+{
+    return fes_train_add_pulse_w(tr, t_ms, alpha, current_ma, FES_NAN, err);
+}
+
+/* A per-pulse column that is NULL until some pulse gives a value: make it,
+ * NaN for the pulses before. */
+static int column_start(double **col, const fes_train *tr)
+{
+    if (*col)
+        return FES_OK;
+    *col = fes_malloc(tr->cap * sizeof **col);
+    if (!*col)
+        return FES_FAIL(FES_ENOMEM);
+    for (size_t i = 0; i < tr->n; i++)
+        (*col)[i] = FES_NAN;
+    return FES_OK;
+}
+
+int fes_train_add_pulse_w(fes_train *tr, double t_ms, double alpha, double current_ma,
+                          double width_us, fes_error *err)
 {
     if (!isfinite(t_ms) || t_ms < 0)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
@@ -87,23 +114,25 @@ int fes_train_add_pulse(fes_train *tr, double t_ms, double alpha, double current
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "pulse current %.9g mA at %.9g ms: must be finite and >= 0",
                              current_ma, t_ms);
+    if (!isnan(width_us) && !(isfinite(width_us) && width_us >= 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse width %.9g us at %.9g ms: must be finite and >= 0",
+                             width_us, t_ms);
     if (tr->n >= FES_TRAIN_MAX_PULSES)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "train has more than %u pulses", FES_TRAIN_MAX_PULSES);
     int rc = grow(tr, tr->n + 1);
     if (rc < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
-    if (!isnan(current_ma) && !tr->current_ma) {
-        tr->current_ma = fes_malloc(tr->cap * sizeof *tr->current_ma);
-        if (!tr->current_ma)
-            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
-        for (size_t i = 0; i < tr->n; i++)
-            tr->current_ma[i] = FES_NAN;
-    }
+    if ((!isnan(current_ma) && column_start(&tr->current_ma, tr) < 0) ||
+        (!isnan(width_us) && column_start(&tr->width_us, tr) < 0))
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
     tr->t_ms[tr->n] = t_ms;
     tr->alpha[tr->n] = alpha;
     if (tr->current_ma)
         tr->current_ma[tr->n] = current_ma;
+    if (tr->width_us)
+        tr->width_us[tr->n] = width_us;
     tr->n++;
     if (tr->end_ms < t_ms)
         tr->end_ms = t_ms;
@@ -219,7 +248,8 @@ int fes_train_append(fes_train *tr, const fes_train *src, fes_error *err)
     double end0 = tr->end_ms;
     for (size_t i = 0; i < src->n; i++) {
         double c = src->current_ma ? src->current_ma[i] : FES_NAN;
-        int rc = fes_train_add_pulse(tr, src->t_ms[i], src->alpha[i], c, err);
+        double w = src->width_us ? src->width_us[i] : FES_NAN;
+        int rc = fes_train_add_pulse_w(tr, src->t_ms[i], src->alpha[i], c, w, err);
         if (rc < 0) {
             tr->n = n0; /* all or nothing, as add_periodic */
             tr->end_ms = end0;
@@ -228,6 +258,20 @@ int fes_train_append(fes_train *tr, const fes_train *src, fes_error *err)
     }
     if (src->end_ms > tr->end_ms)
         tr->end_ms = src->end_ms;
+    return FES_OK;
+}
+
+int fes_train_set_width(fes_train *tr, size_t from, double width_us, fes_error *err)
+{
+    if (!(isfinite(width_us) && width_us >= 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse width %.9g us: must be finite and >= 0", width_us);
+    if (from >= tr->n)
+        return FES_OK;
+    if (column_start(&tr->width_us, tr) < 0)
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+    for (size_t i = from; i < tr->n; i++)
+        tr->width_us[i] = width_us;
     return FES_OK;
 }
 
@@ -312,6 +356,21 @@ static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
     if (!colon)
         return spec_error(err, FES_EPARSE, pos, s, len,
                           "expected cftN:D, vftN:D, dftN:D, rest:D or file:PATH");
+    /* an optional width suffix, cftN:D:wUS */
+    double width = FES_NAN;
+    const char *wcolon = memchr(colon + 1, ':', (size_t)(e - colon - 1));
+    if (wcolon) {
+        if (wcolon + 1 >= e || wcolon[1] != 'w' ||
+            fes_parse_number(wcolon + 2, e, &width) < 0)
+            return spec_error(err, FES_EPARSE, pos, s, len,
+                              "expected a width suffix :wUS (a finite number of us)");
+        if (!(width >= 0))
+            return spec_error(err, FES_EINVAL, pos, s, len, "width must be >= 0 us");
+        if (strncmp(s, "rest", 4) == 0)
+            return spec_error(err, FES_EINVAL, pos, s, len, "a rest has no pulse to give a width");
+        e = wcolon;
+    }
+    size_t n_before = tr->n;
     double d;
     if (fes_parse_number(colon + 1, e, &d) < 0)
         return spec_error(err, FES_EPARSE, pos, s, len,
@@ -342,6 +401,8 @@ static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
         return spec_error(err, FES_EPARSE, pos, s, len,
                           "expected cftN:D, vftN:D, dftN:D, rest:D or file:PATH");
     }
+    if (rc >= 0 && !isnan(width))
+        rc = fes_train_set_width(tr, n_before, width, &sub);
     if (rc < 0)
         return spec_error(err, rc, pos, s, len, sub.msg);
     return FES_OK;

@@ -17,6 +17,7 @@ typedef struct ref_ctx {
     const double *w;  /* scale_i * R_i of each pulse */
     size_t np;        /* pulses delivered so far */
     size_t first;     /* pulses before this one are negligible (see rhs) */
+    double wf;        /* Ding 2007: A(pd)/a_scale of the latest pulse (1 without) */
 } ref_ctx;
 
 /* A pulse older than this many tau_c adds w exp(-60) < 1e-26 w to the sum:
@@ -37,7 +38,7 @@ static int rhs(double t, const double y[], double dy[], void *vctx)
     dy[0] = sum / p->tau_c_ms - y[0] / p->tau_c_ms;
     double A = y[2], tau1 = y[3], Km = y[4];
     double x = y[0] / (Km + y[0]);
-    dy[1] = A * x - y[1] / (tau1 + p->tau2_ms * x);
+    dy[1] = A * c->wf * x - y[1] / (tau1 + p->tau2_ms * x);
     if (p->has_fatigue) {
         const fes_fatigue *f = &p->fatigue;
         dy[2] = -(A - p->A) / f->tau_fat_ms + f->alpha_A * y[1];
@@ -67,7 +68,7 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
     double *w = malloc((tr->n ? tr->n : 1) * sizeof *w);
     if (!w)
         return -1;
-    ref_ctx c = {p, tr->t_ms, w, 0, 0};
+    ref_ctx c = {p, tr->t_ms, w, 0, 0, p->has_width ? 0.0 : 1.0};
     gsl_odeiv2_system sys = {rhs, NULL, 5, &c};
     double y[5] = {0.0, 0.0, p->A, p->tau1_ms, p->Km};
     double now = 0.0;
@@ -92,6 +93,15 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
                 R = 1.0 + (R0 - 1.0) * exp(-(tr->t_ms[i] - tr->t_ms[i - 1]) / p->tau_c_ms);
             }
             w[i] = scale * R;
+            if (p->has_width) {
+                /* Ding et al. 2007, Eq. for A(pd), written out here */
+                double pd = tr->width_us ? tr->width_us[i] : (double)NAN;
+                if (isnan(pd))
+                    bad = 1;
+                c.wf = pd > p->width.pd0_us
+                           ? 1.0 - exp(-(pd - p->width.pd0_us) / p->width.pdt_us)
+                           : 0.0;
+            }
             c.np++;
         }
         if (integrate(&sys, &now, t[k], y, tol) < 0)
@@ -136,7 +146,7 @@ int ref_ding_closed_loop(const fes_params *p, const double gains[3], double alph
         free(tp);
         return -1;
     }
-    ref_ctx c = {p, tp, w, 0, 0};
+    ref_ctx c = {p, tp, w, 0, 0, 1.0};
     gsl_odeiv2_system sys = {rhs, NULL, 5, &c};
     double y[5] = {0.0, 0.0, p->A, p->tau1_ms, p->Km};
     double now = 0.0, sum_e = 0.0, e_prev = 0.0;

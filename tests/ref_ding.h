@@ -2,7 +2,8 @@
  * ref_ding.h - an independent reference solution of Ding's model for the
  * tests: GSL's rk8pd at tight tolerance on Eq. 1 written as in the paper
  * (the explicit sum over past pulses, not fes's closed form), Eq. 2 and,
- * with fatigue, Ding 2003's A, tau1 and Km equations. Integration restarts
+ * with fatigue, Ding 2003's A, tau1 and Km equations; with a width block,
+ * Ding 2007's A = a_scale (1 - exp(-(pd - pd0)/pdt)) of the latest pulse. Integration restarts
  * at every pulse (the right-hand side has a kink there).
  *
  * SPDX-License-Identifier: MIT

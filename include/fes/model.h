@@ -8,6 +8,8 @@
  *   Ding J, Wexler AS, Binder-Macleod SA (2003). J Electromyogr Kinesiol
  *     13:575-588 (fatigue model, R0 = Km + 1.04).
  *   Ben Hmed A et al. (2018). Comput Biol Med 101:218-228 (recruitment).
+ *   Ding J, Chou L-W, Kesar TM, et al. (2007). Muscle Nerve 36:214-222
+ *     (pulse-width dependence of A).
  *   Ben Hmed A et al. (the paper this project implements), Eqs. 1-3, 11.
  *
  * Units throughout: time ms, force N, A in N/ms, current mA.
@@ -56,9 +58,21 @@ typedef struct fes_recruitment {
     double cr;        /* [-] offset */
 } fes_recruitment;
 
+/**
+ * fes_width - Ding 2007 pulse-width dependence: a pulse of width pd [us]
+ * sets the force scale, until the next pulse, to
+ *   A(pd) = a_scale (1 - exp(-(pd - pd0)/pdt)),   0 for pd <= pd0,
+ * with a_scale held in fes_params.A (so fatigue acts on a_scale).
+ */
+typedef struct fes_width {
+    double pd0_us; /* [us] width below which a pulse gives no force, >= 0 */
+    double pdt_us; /* [us] time constant of the width curve, > 0 */
+} fes_width;
+
 /** fes_params - one muscle: Ding's six parameters and the extensions. */
 typedef struct fes_params {
-    double A;        /* [N/ms] force scaling factor (A_rest with fatigue), > 0 */
+    double A;        /* [N/ms] force scaling factor (A_rest with fatigue;
+                        a_scale with a width block), > 0 */
     double R0;       /* [-] pulse-pair enhancement at zero interval, >= 1 */
     double tau_c_ms; /* [ms] calcium time constant, > 0 */
     double tau1_ms;  /* [ms] force decay without cross-bridges, > 0 */
@@ -68,6 +82,8 @@ typedef struct fes_params {
     fes_fatigue fatigue;
     int has_recruitment;
     fes_recruitment recruitment;
+    int has_width;
+    fes_width width;
 } fes_params;
 
 /** Indices of the six base parameters, in the order of fes_param_names. */
@@ -110,6 +126,12 @@ FES_API void fes_params_set(fes_params *p, int i, double v);
  *                      tau_c 20 ms)
  *   "ding2003-fatigue" ding2003 plus the typical fatigue rates
  *   "hmed2018"         ding2003 plus the typical recruitment curve
+ *   "ding2007"         Ding et al. 2007 with its width curve (a_scale
+ *                      4.920 N/ms, pd0 131.405 us, pdt 194.138 us, tau1
+ *                      60.601 ms, tau2 1 ms, Km 0.137, R0 = Km + 1.04,
+ *                      tau_c 11 ms)
+ *   "ding2007-fatigue" ding2007 plus Ding 2003's fatigue rates acting on
+ *                      a_scale, tau1 and Km (R0 follows Km)
  * Returns FES_OK, or FES_EINVAL for an unknown name (*p untouched).
  */
 FES_API int fes_params_preset(const char *name, fes_params *p);
@@ -148,6 +170,31 @@ static inline double fes_recruit_lambda(const fes_recruitment *r, double current
  * or above the curve's supremum ar (1 + cr) has no inverse and returns +inf.
  */
 FES_API double fes_recruit_current(const fes_recruitment *r, double lambda);
+
+/**
+ * fes_width_fraction - the fraction A(pd)/a_scale of a pulse of width_us
+ * [us]: 1 - exp(-(pd - pd0)/pdt), 0 at or below pd0. Pure arithmetic.
+ */
+static inline double fes_width_fraction(const fes_width *w, double width_us)
+{
+    if (!(width_us > w->pd0_us))
+        return 0.0;
+    return -expm1(-(width_us - w->pd0_us) / w->pdt_us);
+}
+
+/**
+ * fes_width_inverse - the inverse of fes_width_fraction: the width [us]
+ * whose fraction is q. q <= 0 maps to pd0; q >= 1 has no inverse and
+ * returns +inf.
+ */
+static inline double fes_width_inverse(const fes_width *w, double q)
+{
+    if (!(q > 0.0))
+        return w->pd0_us;
+    if (!(q < 1.0))
+        return (double)INFINITY;
+    return w->pd0_us - w->pdt_us * log1p(-q);
+}
 
 /**
  * fes_model_dfdt - Eq. 2: dF/dt [N/ms] for calcium cn [-] and force F [N]

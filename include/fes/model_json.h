@@ -6,9 +6,13 @@
  *    ["fatigue": {"alpha_A", "alpha_tau1", "alpha_Km", "tau_fat",
  *                 ["r0_follows_km"]}],
  *    ["recruitment": {"ar", "bs", "Is", "cr"}],
+ *    ["width": {"a_scale", "pd0_us", "pdt_us"}],
  *    ["offset_n": N]}
  *
- * The fatigue and recruitment blocks may also sit inside "params"; other
+ * With a width block (Ding 2007: A set by each pulse's width, fes/model.h)
+ * "params" has no "A": a_scale [N/ms] takes its place (both is an error),
+ * and its three keys are required.
+ * The fatigue, recruitment and width blocks may also sit inside "params"; other
  * top-level keys are ignored (so the --json of fes identify reads back as
  * a model). A missing R0 is Km + 1.04, a missing tau_c 20 ms; missing
  * fatigue or recruitment keys take the typical values (fes_fatigue_default,

@@ -56,6 +56,8 @@ typedef struct fes_sim {
     double A;            /* [N/ms] current A (fatigue state) */
     double tau1_ms;      /* [ms] current tau1 (fatigue state) */
     double Km;           /* [-] current Km (fatigue state) */
+    double width_frac;   /* [-] A(pd)/a_scale of the last pulse (1 without
+                            a width block) */
     double t_prev_ms;    /* [ms] time of the previous pulse */
     size_t n_pulses;     /* pulses delivered so far */
     size_t n_steps;      /* RK4 steps taken so far (diagnostics) */
@@ -101,9 +103,20 @@ FES_API int fes_sim_advance(fes_sim *s, double t_ms);
  * `scale` (alpha_i of Eq. 11, or lambda(I) with recruitment; >= 0). The
  * pulse counts as the previous pulse for the next R_i even if scale is 0.
  * Returns FES_OK or FES_EINVAL (scale negative or not finite; or a second
- * pulse at the same time). Does not allocate.
+ * pulse at the same time; or a model with a width block, which needs
+ * fes_sim_pulse_w). Does not allocate.
  */
 FES_API int fes_sim_pulse(fes_sim *s, double scale);
+
+/**
+ * fes_sim_pulse_w - fes_sim_pulse with the pulse's phase width width_us
+ * [us]: with a width block (Ding 2007) it sets A = a_scale (1 - exp(-(pd -
+ * pd0)/pdt)) until the next pulse (0 at or below pd0, the pulse still
+ * counting for the next R_i), and must be finite and >= 0; a model without
+ * one ignores it (NaN allowed). The scale (alpha or lambda(I)) still scales
+ * the calcium. Returns FES_OK or FES_EINVAL. Does not allocate.
+ */
+FES_API int fes_sim_pulse_w(fes_sim *s, double scale, double width_us);
 
 /** fes_sim_pulse_current - deliver a pulse of current_ma [mA] through the
  *  model's recruitment curve. FES_EINVAL if the model has none. */
@@ -128,7 +141,8 @@ FES_API double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_pa
 /**
  * fes_sim_check_train - FES_OK if every pulse of tr can be played on p;
  * FES_EINVAL with err naming the first pulse that gives a current when p
- * has no recruitment curve.
+ * has no recruitment curve, or, when p has a width block, the first pulse
+ * without a width or with a negative or non-finite one.
  */
 FES_API int fes_sim_check_train(const fes_params *p, const fes_train *tr, fes_error *err);
 
@@ -165,7 +179,8 @@ typedef struct fes_sample {
     double cn;      /* [-] C_N */
     double force_n; /* [N] */
     double stim;    /* [1/ms] u*(t) of Eq. 11 */
-    double A;       /* [N/ms] current A (= A_rest without fatigue) */
+    double A;       /* [N/ms] current A (= A_rest without fatigue; with a
+                       width block a_scale(t), before the width's fraction) */
     double tau1_ms; /* [ms] current tau1 */
     double Km;      /* [-] current Km */
 } fes_sample;

@@ -16,6 +16,7 @@
 #ifndef FES_TRAIN_H
 #define FES_TRAIN_H
 
+#include <math.h>
 #include <stddef.h>
 
 #include "fes/base.h"
@@ -42,6 +43,8 @@ typedef struct fes_train {
     double *alpha;      /* [-] amplitude scale of each pulse (>= 0) */
     double *current_ma; /* [mA] current of each pulse, NaN when not given;
                            NULL until some pulse has one */
+    double *width_us;   /* [us] phase width of each pulse, NaN when not
+                           given; NULL until some pulse has one */
     double end_ms;      /* [ms] end of the last segment (>= last pulse) */
 } fes_train;
 
@@ -63,6 +66,21 @@ FES_API void fes_train_clear(fes_train *tr);
  *  the end moves to t_ms if it was earlier. */
 FES_API int fes_train_add_pulse(fes_train *tr, double t_ms, double alpha, double current_ma,
                                 fes_error *err);
+
+/** fes_train_add_pulse_w - fes_train_add_pulse with a phase width
+ *  width_us [us] (NaN for none; else finite and >= 0). */
+FES_API int fes_train_add_pulse_w(fes_train *tr, double t_ms, double alpha, double current_ma,
+                                  double width_us, fes_error *err);
+
+/** fes_train_set_width - give pulses from index `from` to the last the
+ *  width width_us [us] (finite, >= 0). */
+FES_API int fes_train_set_width(fes_train *tr, size_t from, double width_us, fes_error *err);
+
+/** fes_train_pulse_width - [us] the width of pulse i, NaN if none given. */
+static inline double fes_train_pulse_width(const fes_train *tr, size_t i)
+{
+    return tr->width_us ? tr->width_us[i] : (double)NAN;
+}
 
 /** fes_train_add_cft - CFT: pulses at end + k*period_ms for k*period < dur. */
 FES_API int fes_train_add_cft(fes_train *tr, double period_ms, double dur_ms, fes_error *err);
@@ -99,7 +117,9 @@ typedef int (*fes_train_loader_fn)(const char *path, fes_train *dst, void *ctx, 
  *   dftN:D   Ding's DFT: a doublet every N ms
  *   rest:D   no pulse for D ms
  *   file:P   pulses from P via load (absolute times)
- * joined by commas (no empty segment). N and D are finite and > 0; the
+ * joined by commas (no empty segment). A cft, vft or dft segment may end in
+ * a width suffix `:wUS` giving each of its pulses the phase width US [us]
+ * (finite, >= 0), e.g. cft30:1000:w300. N and D are finite and > 0; the
  * train may not exceed FES_TRAIN_MAX_MS nor FES_TRAIN_MAX_PULSES. On error
  * returns FES_EPARSE or FES_EINVAL with err naming the segment and its
  * position (err->source is left to the caller); tr is then cleared.

@@ -1,0 +1,44 @@
+# Pulse width (Ding 2007) on the command line: `fes simulate` of width
+# models against the independent rk8pd reference (tests/tools/refsim.c, the
+# width term written out in tests/ref_ding.c) on constant, ramped and
+# alternating widths and a fatiguing session; the refusals.
+source "$(dirname "$0")/lib.bash"
+
+below() { awk -v a="$1" -v b="$2" 'BEGIN{exit !(a < b)}'; }
+repeat() { local s=$2; for ((i = 1; i < $1; i++)); do s+=",$2"; done; echo "$s"; }
+
+check() { # MODEL SPEC
+  expect_ok "$FES" simulate --model "$1" --train "$2" -o f.csv
+  "$REFSIM" "$1" "$2" >r.csv || fail "refsim $1"
+  [[ $(wc -l <f.csv) -eq $(wc -l <r.csv) ]] || fail "$1: $(wc -l <f.csv) rows vs $(wc -l <r.csv)"
+  local e; e=$(max_abs_diff f.csv r.csv 3 2)
+  below "$e" 1e-4 || fail "$1 ${2:0:40}: max |F - rk8pd| = $e N"
+}
+{ echo "t_ms,width_us"; for i in $(seq 0 79); do echo "$((i * 25)),$((20 + i * 6))"; done; } >ramp.csv
+{ echo "t_ms,alpha,width_us"; for i in $(seq 0 59); do echo "$((i * 30)),1,$((i % 2 ? 450 : 160))"; done; } >alt.csv
+check ding2007 cft30:1000:w500,rest:500,cft50:1000:w250,rest:500,vft25:800:w350,rest:300
+check ding2007 file:ramp.csv,rest:500
+check ding2007 file:alt.csv,rest:500
+check ding2007-fatigue "$(repeat "$(scaled 10 2)" cft30:1000:w300,rest:1000)"
+cat >w.json <<'JSON'
+{"params": {"tau1": 55, "tau2": 20, "Km": 0.2, "tau_c": 15},
+ "width": {"a_scale": 3.5, "pd0_us": 90, "pdt_us": 150}}
+JSON
+check w.json cft40:1000:w200,rest:300,dft60:600:w400
+
+# the force rises with the width; at or below pd0 there is none
+expect_ok "$FES" simulate --model ding2007 --train cft30:500:w131 -o z.csv
+[[ $(awk -F, 'NR > 1 && $3 != 0' z.csv | wc -l) -eq 0 ]] || fail "force below pd0"
+# refusals: a width model needs a width on every pulse; A and width both
+expect_fail 2 "pulse 4 at 90 ms" -- "$FES" simulate --model ding2007 --train cft30:90:w300,cft30:90
+expect_fail 2 "width must be >= 0" -- "$FES" simulate --model ding2007 --train cft30:90:w-3
+{ echo "t_ms,width_us"; echo "0,300"; echo "30,nan"; } >bad.csv
+expect_fail 2 "bad.csv" -- "$FES" simulate --model ding2007 --train file:bad.csv
+sed 's/"tau1"/"A": 3, "tau1"/' w.json >both.json
+expect_fail 2 "a_scale takes A's place" -- "$FES" simulate --model both.json --train cft30:90:w300
+[[ ! -e out.csv ]] || fail "partial output"
+# a model without a width block ignores widths
+"$FES" simulate --model ding2003 --train cft30:500 -o a.csv
+"$FES" simulate --model ding2003 --train cft30:500:w50 -o b.csv
+cmp -s a.csv b.csv || fail "ding2003 depends on widths"
+finish

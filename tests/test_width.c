@@ -1,0 +1,323 @@
+/*
+ * test_width.c - Ding 2007's pulse-width model: the simulator against the
+ * independent rk8pd reference (tests/ref_ding.c, the width term written out
+ * there) on constant, ramped and alternating widths and a fatiguing
+ * session; the stepper with widths; trains with widths (SPEC suffix, pulse
+ * files); the model file's width block; the width curve and its inverse.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <jansson.h>
+
+#include "fes/io.h"
+#include "fes/model_json.h"
+#include "fes/sim.h"
+#include "fes_internal.h"
+#include "ref_ding.h"
+#include "test_util.h"
+
+#define MAXN 40001
+
+static double tg[MAXN], fs[MAXN], fr[MAXN];
+
+static fes_train *spec_train(const char *spec)
+{
+    fes_train *tr = fes_train_alloc();
+    fes_error err;
+    assert_non_null(tr);
+    if (fes_train_parse(tr, spec, NULL, NULL, &err) != FES_OK)
+        fail_msg("spec %s: %s", spec, err.msg);
+    return tr;
+}
+
+/* Max |fes - rk8pd| [N] on the 1 ms grid; *fmax the largest force. */
+static double max_error(const fes_params *p, const fes_train *tr, double *fmax)
+{
+    size_t n = (size_t)tr->end_ms + 1;
+    assert_true(n <= MAXN);
+    for (size_t k = 0; k < n; k++)
+        tg[k] = (double)k;
+    fes_error err;
+    if (fes_sim_eval(p, tr, 0.0, tg, n, fs, NULL, &err) != FES_OK)
+        fail_msg("sim: %s", err.msg);
+    assert_int_equal(ref_ding_eval(p, tr, tg, n, fr, NULL, 1e-12), 0);
+    double e = 0, m = 0;
+    for (size_t k = 0; k < n; k++) {
+        if (fabs(fs[k] - fr[k]) > e)
+            e = fabs(fs[k] - fr[k]);
+        if (fr[k] > m)
+            m = fr[k];
+    }
+    *fmax = m;
+    return e;
+}
+
+static void check_train(const char *what, const fes_params *p, const fes_train *tr, double fmin)
+{
+    double fmax, e = max_error(p, tr, &fmax);
+    if (!(e < 1e-4))
+        fail_msg("%s: max error %.3g N (force up to %.1f N)", what, e, fmax);
+    print_message("%s: max |fes - rk8pd| %.3g N, force up to %.1f N\n", what, e, fmax);
+    if (!(fmax > fmin))
+        fail_msg("%s: force up to %.3g N only: the test would be vacuous", what, fmax);
+}
+
+static void constant_widths_match_rk8pd(void **state)
+{
+    (void)state;
+    static const char *specs[] = {"cft30:1000:w500,rest:500", "cft50:1000:w250,rest:500",
+                                  "cft20:800:w200,rest:300", "vft25:800:w350,rest:300",
+                                  "dft40:800:w300,rest:300", "cft12.5:400:w140,rest:250"};
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    for (size_t j = 0; j < sizeof specs / sizeof specs[0]; j++) {
+        fes_train *tr = spec_train(specs[j]);
+        check_train(specs[j], &p, tr, 1.0);
+        fes_train_free(tr);
+    }
+}
+
+/* Widths that change pulse by pulse: a ramp from 20 to 500 us (through pd0,
+ * where A is 0 and the pulses still count for R_i) and an alternation. */
+static void ramped_and_alternating_widths_match_rk8pd(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    fes_train *ramp = fes_train_alloc(), *alt = fes_train_alloc();
+    for (int k = 0; k < 60; k++) {
+        assert_int_equal(fes_train_add_pulse_w(ramp, 25.0 * k, 1.0, FES_NAN,
+                                               20.0 + 480.0 * k / 59.0, NULL), FES_OK);
+        assert_int_equal(fes_train_add_pulse_w(alt, 30.0 * k, 1.0, FES_NAN,
+                                               k % 2 ? 450.0 : 160.0, NULL), FES_OK);
+    }
+    assert_int_equal(fes_train_set_end(ramp, 1800.0, NULL), FES_OK);
+    assert_int_equal(fes_train_set_end(alt, 2100.0, NULL), FES_OK);
+    check_train("ramp 20-500 us", &p, ramp, 10.0);
+    check_train("alternating 160/450 us", &p, alt, 10.0);
+    /* width and current combine: the current scales the calcium */
+    fes_params q = p;
+    q.has_recruitment = 1;
+    fes_recruitment_default(&q.recruitment);
+    fes_train *both = fes_train_alloc();
+    for (int k = 0; k < 40; k++)
+        assert_int_equal(fes_train_add_pulse_w(both, 30.0 * k, 1.0, 40.0 + 2.0 * k,
+                                               k % 3 ? 300.0 : 450.0, NULL), FES_OK);
+    assert_int_equal(fes_train_set_end(both, 1500.0, NULL), FES_OK);
+    check_train("width and current", &q, both, 10.0);
+    fes_train_free(ramp);
+    fes_train_free(alt);
+    fes_train_free(both);
+}
+
+static void fatiguing_session_matches_rk8pd(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007-fatigue", &p);
+    /* 1 s on / 1 s off at 33 Hz, widths ramping across trains */
+    fes_train *tr = fes_train_alloc();
+    int trains = fes_test_scale() < 1.0 ? 6 : 20;
+    for (int j = 0; j < trains; j++) {
+        for (int k = 0; k < 34; k++)
+            assert_int_equal(fes_train_add_pulse_w(tr, 2000.0 * j + 30.0 * k, 1.0, FES_NAN,
+                                                   200.0 + 15.0 * j, NULL), FES_OK);
+    }
+    assert_int_equal(fes_train_set_end(tr, 2000.0 * trains, NULL), FES_OK);
+    check_train("fatigue", &p, tr, 50.0);
+    /* the muscle did fatigue: a_scale fell */
+    fes_run r;
+    fes_sample s = {0};
+    assert_int_equal(fes_run_init(&r, &p, tr, 0.0, 1.0, FES_NAN, NULL), FES_OK);
+    while (fes_run_next(&r, &s) == FES_CONTINUE)
+        ;
+    assert_true(s.A < p.A);
+    fes_train_free(tr);
+}
+
+/* The stepper (the closed loop's interface) gives what fes_sim_eval gives. */
+static void stepper_takes_the_width(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    fes_train *tr = fes_train_alloc();
+    for (int k = 0; k < 30; k++)
+        assert_int_equal(fes_train_add_pulse_w(tr, 30.0 * k, 1.0, FES_NAN, 150.0 + 10.0 * k, NULL),
+                         FES_OK);
+    assert_int_equal(fes_train_set_end(tr, 1000.0, NULL), FES_OK);
+    for (size_t k = 0; k <= 1000; k++)
+        tg[k] = (double)k;
+    assert_int_equal(fes_sim_eval(&p, tr, 0.0, tg, 1001, fs, NULL, NULL), FES_OK);
+    fes_sim s;
+    assert_int_equal(fes_sim_init(&s, &p, 0.0, NULL), FES_OK);
+    size_t next = 0;
+    for (size_t k = 0; k <= 1000; k++) {
+        while (next < tr->n && tr->t_ms[next] <= (double)k) {
+            assert_int_equal(fes_sim_advance(&s, tr->t_ms[next]), FES_OK);
+            assert_int_equal(fes_sim_pulse_w(&s, 1.0, tr->width_us[next]), FES_OK);
+            next++;
+        }
+        assert_int_equal(fes_sim_advance(&s, (double)k), FES_OK);
+        fes_assert_abs(fes_sim_force(&s), fs[k], 1e-12);
+    }
+    /* a width model refuses a pulse without a width, or a bad one */
+    assert_int_equal(fes_sim_advance(&s, 1100.0), FES_OK);
+    assert_int_equal(fes_sim_pulse(&s, 1.0), FES_EINVAL);
+    assert_int_equal(fes_sim_pulse_w(&s, 1.0, FES_NAN), FES_EINVAL);
+    assert_int_equal(fes_sim_pulse_w(&s, 1.0, -1.0), FES_EINVAL);
+    assert_int_equal(fes_sim_pulse_w(&s, 1.0, FES_INF), FES_EINVAL);
+    fes_train_free(tr);
+}
+
+static void widths_ignored_without_a_width_block(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2003", &p);
+    fes_train *a = spec_train("cft30:500"), *b = spec_train("cft30:500:w90");
+    double fa[501], fb[501];
+    for (size_t k = 0; k <= 500; k++)
+        tg[k] = (double)k;
+    assert_int_equal(fes_sim_eval(&p, a, 0.0, tg, 501, fa, NULL, NULL), FES_OK);
+    assert_int_equal(fes_sim_eval(&p, b, 0.0, tg, 501, fb, NULL, NULL), FES_OK);
+    assert_memory_equal(fa, fb, sizeof fa);
+    fes_train_free(a);
+    fes_train_free(b);
+}
+
+static void a_width_model_names_the_pulse_without_width(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    fes_train *tr = spec_train("cft30:90:w300,cft30:90");
+    fes_error err;
+    double f[200];
+    for (size_t k = 0; k < 200; k++)
+        tg[k] = (double)k;
+    assert_int_equal(fes_sim_eval(&p, tr, 0.0, tg, 200, f, NULL, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "pulse 4 at 90 ms"));
+    fes_train_free(tr);
+}
+
+static void spec_width_suffix(void **state)
+{
+    (void)state;
+    fes_train *tr = spec_train("cft50:100:w300,rest:100,dft100:200:w120.5,vft50:100");
+    assert_int_equal(tr->n, 2 + 4 + 3);
+    assert_non_null(tr->width_us);
+    fes_assert_abs(tr->width_us[0], 300.0, 0);
+    fes_assert_abs(tr->width_us[5], 120.5, 0);
+    assert_true(isnan(tr->width_us[6]));
+    static const char *bad[] = {"cft30:100:w", "cft30:100:x300", "cft30:100:w-5",
+                                "rest:100:w300", "cft30:100:w300:w2", "cft30:100:wnan"};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        fes_error err;
+        if (fes_train_parse(tr, bad[i], NULL, NULL, &err) >= 0)
+            fail_msg("'%s' was accepted", bad[i]);
+    }
+    fes_train_free(tr);
+}
+
+static void pulse_files_have_a_width_column(void **state)
+{
+    (void)state;
+    char path[] = "/tmp/fes_width_pulsesXXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *f = fdopen(fd, "w");
+    fputs("t_ms,width_us\n0,300\n30,250\n", f);
+    fclose(f);
+    fes_train *tr = fes_train_alloc();
+    fes_error err;
+    assert_int_equal(fes_pulses_read(path, tr, NULL, &err), FES_OK);
+    assert_int_equal(tr->n, 2);
+    fes_assert_abs(tr->width_us[1], 250.0, 0);
+    f = fopen(path, "w");
+    fputs("t_ms,width_us\n0,300\n30,-1\n", f);
+    fclose(f);
+    fes_train_clear(tr);
+    assert_true(fes_pulses_read(path, tr, NULL, &err) < 0);
+    assert_non_null(strstr(err.msg, "pulse 2"));
+    assert_int_equal(err.line, 3);
+    remove(path);
+    fes_train_free(tr);
+}
+
+static void model_file_width_block(void **state)
+{
+    (void)state;
+    fes_params p, q;
+    fes_params_preset("ding2007-fatigue", &p);
+    json_t *j = fes_model_json(&p);
+    assert_non_null(j);
+    assert_null(json_object_get(json_object_get(j, "params"), "A"));
+    char *text = json_dumps(j, JSON_REAL_PRECISION(17));
+    json_decref(j);
+    fes_error err;
+    assert_int_equal(fes_params_from_json_text(text, "m.json", &q, &err), FES_OK);
+    free(text);
+    assert_true(q.has_width && q.has_fatigue);
+    fes_assert_abs(q.A, 4.920, 0);
+    fes_assert_abs(q.width.pd0_us, 131.405, 0);
+    fes_assert_abs(q.width.pdt_us, 194.138, 0);
+    fes_assert_abs(q.R0, 0.137 + 1.04, 1e-15);
+    fes_assert_abs(q.tau_c_ms, 11.0, 0);
+    static const char *bad[] = {
+        "{\"params\": {\"A\": 3, \"tau1\": 60, \"tau2\": 1, \"Km\": 0.1},"
+        " \"width\": {\"a_scale\": 4, \"pd0_us\": 100, \"pdt_us\": 200}}",
+        "{\"params\": {\"tau1\": 60, \"tau2\": 1, \"Km\": 0.1},"
+        " \"width\": {\"a_scale\": 4, \"pd0_us\": 100}}",
+        "{\"params\": {\"tau1\": 60, \"tau2\": 1, \"Km\": 0.1},"
+        " \"width\": {\"a_scale\": 4, \"pd0_us\": 100, \"pdt_us\": 0}}",
+        "{\"params\": {\"tau1\": 60, \"tau2\": 1, \"Km\": 0.1},"
+        " \"width\": {\"a_scale\": 4, \"pd0_us\": 100, \"pdt_us\": 20, \"x\": 1}}",
+        "{\"params\": {\"tau1\": 60, \"tau2\": 1, \"Km\": 0.1}}",
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++)
+        if (fes_params_from_json_text(bad[i], "m.json", &q, &err) >= 0)
+            fail_msg("accepted: %s", bad[i]);
+    assert_int_equal(fes_params_from_json_text(
+                         "{\"params\": {\"tau1\": 60, \"tau2\": 1, \"Km\": 0.1, \"width\": "
+                         "{\"a_scale\": 4, \"pd0_us\": 100, \"pdt_us\": 200}}}",
+                         "m.json", &q, &err),
+                     FES_OK);
+    assert_true(q.has_width);
+}
+
+static void width_curve_and_inverse(void **state)
+{
+    (void)state;
+    fes_width w = {131.405, 194.138};
+    assert_true(fes_width_fraction(&w, 131.405) == 0.0);
+    assert_true(fes_width_fraction(&w, 20.0) == 0.0);
+    fes_assert_abs(fes_width_fraction(&w, 131.405 + 194.138), 1.0 - exp(-1.0), 1e-15);
+    for (double q = 0.01; q < 0.999; q += 0.01)
+        fes_assert_abs(fes_width_fraction(&w, fes_width_inverse(&w, q)), q, 1e-12);
+    assert_true(fes_width_inverse(&w, 0.0) == 131.405);
+    assert_true(isinf(fes_width_inverse(&w, 1.0)));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(constant_widths_match_rk8pd),
+        cmocka_unit_test(ramped_and_alternating_widths_match_rk8pd),
+        cmocka_unit_test(fatiguing_session_matches_rk8pd),
+        cmocka_unit_test(stepper_takes_the_width),
+        cmocka_unit_test(widths_ignored_without_a_width_block),
+        cmocka_unit_test(a_width_model_names_the_pulse_without_width),
+        cmocka_unit_test(spec_width_suffix),
+        cmocka_unit_test(pulse_files_have_a_width_column),
+        cmocka_unit_test(model_file_width_block),
+        cmocka_unit_test(width_curve_and_inverse),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
