@@ -35,11 +35,13 @@ static const char usage[] =
     "                  model with a fatigue or recruitment block lets their\n"
     "                  parameters be free\n"
     "  --free SET      4: A,tau1,tau2,Km with R0 = Km + 1.04 (default); 5: and R0;\n"
-    "                  6: and tau_c; or names, e.g. A,tau1,tau2,Km,alpha_A,tau_fat\n"
+    "                  6: and tau_c; or names, e.g. A,tau1,tau2,Km,alpha_A,tau_fat;\n"
+    "                  a width model (ding2007) has a_scale for A, and pd0, pdt (us)\n"
     "  --fix NAME=V    hold parameters at values (e.g. tau_c=25,R0=1.5)\n"
     "  --bounds NAME=LO:HI   search bounds of free parameters (defaults: A 0.05:20 N/ms,\n"
     "                  tau1 1:500 ms, tau2 0:1000 ms, Km 0.005:5, R0 1:5, tau_c 1:200 ms,\n"
-    "                  offset -100:100 N; see docs/identify.md)\n"
+    "                  offset -100:100 N, pd0 0:400 us, pdt 5:2000 us; see\n"
+    "                  docs/identify.md)\n"
     "  --pso NAME      constriction (default), paper (w 0.9, c1 = c2 = 1.2) or ldiw\n"
     "  --runs N        independent runs, seeds S, S+1, ... (default 10)\n"
     "  --swarm N       particles (default 10)    --iters N  iterations (default 100)\n"
@@ -296,6 +298,11 @@ int cmd_identify(int argc, char **argv)
                     fes_iparam_names[i], i <= FES_IP_TAU_FAT ? "fatigue" : "recruitment");
             goto cleanup;
         }
+    if ((fixed[FES_IP_PD0] || fixed[FES_IP_PDT]) && !base.has_width) {
+        cli_msg(cmd, "--fix %s: the model has no width block (give --model with one)",
+                fixed[FES_IP_PD0] ? "pd0" : "pdt");
+        goto cleanup;
+    }
     if (fixed[FES_IP_OFFSET]) {
         cli_msg(cmd, "--fix offset: use --baseline N to subtract a known offset");
         goto cleanup;
@@ -371,7 +378,7 @@ int cmd_identify(int argc, char **argv)
             int i = res.which[k];
             char flags[96];
             fes_fit_flags_format(res.flags[k], ",", flags, sizeof flags);
-            printf("%-10s %14.7g %12.3g %14.7g %12.3g  %-6s %s\n", fes_iparam_names[i], res.x[k],
+            printf("%-10s %14.7g %12.3g %14.7g %12.3g  %-6s %s\n", fes_iparam_name(&base, i), res.x[k],
                    res.se[k], res.mean[k], res.sd[k], fes_iparam_units[i], flags);
         }
         for (int i = 0; i < FES_P_COUNT; i++) {
@@ -381,7 +388,7 @@ int cmd_identify(int argc, char **argv)
             if (free_i)
                 continue;
             const char *why = i == FES_IP_R0 && !fixed[FES_IP_R0] ? "(= Km + 1.04)" : "(held)";
-            printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_param_names[i],
+            printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_iparam_name(&base, i),
                    fes_params_get(&res.params, i), "", "", "", fes_param_units[i], why);
         }
         if (res.staged)
@@ -418,7 +425,7 @@ int cmd_identify(int argc, char **argv)
         json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
                *jflags = json_object(), *jcorr = json_object(), *jsd = json_object();
         for (size_t k = 0; k < res.nfree; k++) {
-            const char *nm = fes_iparam_names[res.which[k]];
+            const char *nm = fes_iparam_name(&base, res.which[k]);
             json_array_append_new(jfree, json_string(nm));
             json_object_set_new(jb, nm, json_pack("[o,o]", cli_num(lb[k]), cli_num(ub[k])));
             json_object_set_new(jse, nm, cli_num(res.se[k]));
@@ -430,7 +437,8 @@ int cmd_identify(int argc, char **argv)
             json_object_set_new(jflags, nm, fl);
             json_t *row = json_object();
             for (size_t j = 0; j < res.nfree; j++)
-                json_object_set_new(row, fes_iparam_names[res.which[j]], cli_num(res.corr[k][j]));
+                json_object_set_new(row, fes_iparam_name(&base, res.which[j]),
+                                    cli_num(res.corr[k][j]));
             json_object_set_new(jcorr, nm, row);
         }
         json_object_set_new(root, "free", jfree);

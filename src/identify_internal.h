@@ -41,6 +41,11 @@ struct fes_ident_ws {
     size_t evals;
 };
 
+/* Flag the width curve's free quantities (a_scale, pd0, pdt) undetermined
+ * when the recordings hold fewer distinct widths than there are of them:
+ * each width gives the force one number, A(pd) (identify_problem.c). */
+void fes_ident_flag_width_curve(const fes_ident *id, fes_fit_result *res);
+
 static inline int is_fatigue(int i) { return i >= FES_IP_ALPHA_A && i <= FES_IP_TAU_FAT; }
 
 /* ---- search-space transform ---- */

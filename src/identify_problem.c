@@ -16,15 +16,17 @@
 
 const char *const fes_iparam_names[FES_IP_COUNT] = {
     "A",       "tau1",      "tau2",    "Km", "R0", "tau_c", "alpha_A", "alpha_tau1",
-    "alpha_Km", "tau_fat", "ar",       "bs", "Is", "cr",    "offset"};
+    "alpha_Km", "tau_fat", "ar",       "bs", "Is", "cr",    "offset", "pd0", "pdt"};
 const char *const fes_iparam_units[FES_IP_COUNT] = {
     "N/ms", "ms", "ms", "", "", "ms", "ms^-2", "N^-1", "ms^-1 N^-1", "ms", "", "mA^-1", "mA", "",
-    "N"};
+    "N", "us", "us"};
 
 static const double default_lb[FES_IP_COUNT] = {0.05, 1.0,   0.0,   0.005, 1.0,   1.0,  -1e-5, -1e-4,
-                                                -1e-6, 1e3, 0.01, 1e-4,  0.0,  -1.0, -100.0};
+                                                -1e-6, 1e3, 0.01, 1e-4,  0.0,  -1.0, -100.0,
+                                                0.0,   5.0};
 static const double default_ub[FES_IP_COUNT] = {20.0, 500.0, 1000.0, 5.0, 5.0,  200.0, 1e-6, 1e-3,
-                                                1e-6, 1e7,   5.0,    1.0, 200.0, 3.0,  100.0};
+                                                1e-6, 1e7,   5.0,    1.0, 200.0, 3.0,  100.0,
+                                                400.0, 2000.0};
 
 int fes_iparam_index(const char *name)
 {
@@ -35,7 +37,8 @@ int fes_iparam_index(const char *name)
         const char *alias;
         int index;
     } aliases[] = {{"tau_fat_ms", FES_IP_TAU_FAT}, {"Is_ma", FES_IP_IS}, {"bs_per_ma", FES_IP_BS},
-                   {"offset_n", FES_IP_OFFSET}};
+                   {"offset_n", FES_IP_OFFSET}, {"a_scale", FES_IP_A},
+                   {"pd0_us", FES_IP_PD0}, {"pdt_us", FES_IP_PDT}};
     if (!name)
         return -1;
     for (int k = FES_P_COUNT; k < FES_IP_COUNT; k++)
@@ -45,6 +48,13 @@ int fes_iparam_index(const char *name)
         if (strcmp(name, aliases[k].alias) == 0)
             return aliases[k].index;
     return -1;
+}
+
+const char *fes_iparam_name(const fes_params *p, int i)
+{
+    if (i < 0 || i >= FES_IP_COUNT)
+        return "?";
+    return i == FES_IP_A && p && p->has_width ? "a_scale" : fes_iparam_names[i];
 }
 
 void fes_iparam_default_bounds(int i, double *lb, double *ub)
@@ -139,6 +149,7 @@ size_t fes_ident_record_count(const fes_ident *id) { return id->nrec; }
 size_t fes_ident_sample_count(const fes_ident *id) { return id->n_samples; }
 
 static int is_recruitment(int i) { return i >= FES_IP_AR && i <= FES_IP_CR; }
+static int is_width(int i) { return i == FES_IP_PD0 || i == FES_IP_PDT; }
 
 static int check_structure(const fes_ident *id, const int *which, size_t n, fes_error *err)
 {
@@ -146,6 +157,10 @@ static int check_structure(const fes_ident *id, const int *which, size_t n, fes_
         if (is_fatigue(which[k]) && !id->model.has_fatigue)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "'%s' is free but the model has no fatigue block",
+                                 fes_iparam_names[which[k]]);
+        if (is_width(which[k]) && !id->model.has_width)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "'%s' is free but the model has no width block",
                                  fes_iparam_names[which[k]]);
         if (is_recruitment(which[k]) && !id->model.has_recruitment)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
@@ -208,13 +223,16 @@ int fes_ident_set_bounds(fes_ident *id, int i, double lb, double ub, fes_error *
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds %s = %.9g:%.9g: need finite lower < upper", nm, lb, ub);
     int positive = i == FES_IP_A || i == FES_IP_TAU1 || i == FES_IP_KM || i == FES_IP_TAU_C ||
-                   i == FES_IP_TAU_FAT || i == FES_IP_BS || i == FES_IP_AR;
+                   i == FES_IP_TAU_FAT || i == FES_IP_BS || i == FES_IP_AR || i == FES_IP_PDT;
     if (positive && !(lb > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds %s = %.9g:%.9g: %s must stay > 0", nm, lb, ub, nm);
     if (i == FES_IP_TAU2 && !(lb >= 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds tau2 = %.9g:%.9g: tau2 must stay >= 0", lb, ub);
+    if (i == FES_IP_PD0 && !(lb >= 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "bounds pd0 = %.9g:%.9g us: pd0 must stay >= 0", lb, ub);
     if (i == FES_IP_R0 && !(lb >= 1))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds R0 = %.9g:%.9g: R0 must stay >= 1", lb, ub);
@@ -258,6 +276,8 @@ void fes_iparam_set(fes_params *p, int i, double v, double *offset)
     case FES_IP_IS: p->recruitment.Is_ma = v; break;
     case FES_IP_CR: p->recruitment.cr = v; break;
     case FES_IP_OFFSET: *offset = v; break;
+    case FES_IP_PD0: p->width.pd0_us = v; break;
+    case FES_IP_PDT: p->width.pdt_us = v; break;
     default: break;
     }
 }
@@ -360,4 +380,34 @@ int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, do
     }
     *f_out = sse / (double)id->n_samples;
     return 0;
+}
+
+/* ---- identifiability of the width curve ---- */
+
+void fes_ident_flag_width_curve(const fes_ident *id, fes_fit_result *res)
+{
+    if (!id->model.has_width)
+        return;
+    size_t nw = 0, ncurve = 0;
+    for (size_t k = 0; k < id->nfree; k++)
+        ncurve += id->which[k] == FES_IP_A || is_width(id->which[k]);
+    double seen[FES_IP_COUNT];
+    for (size_t r = 0; r < id->nrec && nw < ncurve; r++) {
+        const fes_train *tr = id->rec[r].tr;
+        for (size_t i = 0; i < tr->n && nw < ncurve; i++) {
+            double w = fes_train_pulse_width(tr, i);
+            size_t j = 0;
+            while (j < nw && seen[j] != w)
+                j++;
+            if (j == nw && isfinite(w))
+                seen[nw++] = w;
+        }
+    }
+    if (ncurve < 2 || nw >= ncurve)
+        return;
+    for (size_t k = 0; k < id->nfree; k++)
+        if (id->which[k] == FES_IP_A || is_width(id->which[k])) {
+            res->flags[k] |= FES_FIT_UNDETERMINED;
+            res->se[k] = FES_INF;
+        }
 }

@@ -207,6 +207,7 @@ int fes_ident_finish(fes_ident *id, const fes_fit_options *o, fes_fit_result *re
         res->cond = FES_NAN;
     }
     set_flags(id, res);
+    fes_ident_flag_width_curve(id, res);
     return FES_OK;
 }
 

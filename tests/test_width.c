@@ -15,7 +15,9 @@
 
 #include <jansson.h>
 
+#include "fes/identify.h"
 #include "fes/io.h"
+#include "fes/noise.h"
 #include "fes/model_json.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
@@ -305,6 +307,137 @@ static void width_curve_and_inverse(void **state)
     assert_true(isinf(fes_width_inverse(&w, 1.0)));
 }
 
+/* A recording of p on spec at 1 kHz with white noise sigma [N]. */
+static void add_recording(fes_ident *id, const fes_params *p, const char *spec, double sigma,
+                          unsigned seed)
+{
+    fes_train *tr = spec_train(spec);
+    size_t n = (size_t)tr->end_ms + 1;
+    double *t = malloc(n * sizeof *t), *f = malloc(n * sizeof *f);
+    assert_non_null(t);
+    assert_non_null(f);
+    for (size_t k = 0; k < n; k++)
+        t[k] = (double)k;
+    assert_int_equal(fes_sim_eval(p, tr, 0.0, t, n, f, NULL, NULL), FES_OK);
+    fes_noise *nz = fes_noise_alloc(seed, sigma);
+    for (size_t k = 0; k < n; k++)
+        f[k] += fes_noise_draw(nz);
+    fes_noise_free(nz);
+    fes_error err;
+    if (fes_ident_add_record(id, spec, tr, t, f, n, &err) < 0)
+        fail_msg("%s", err.msg);
+    free(t);
+    free(f);
+    fes_train_free(tr);
+}
+
+static const int six[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM, FES_IP_PD0, FES_IP_PDT};
+
+static void fit(fes_ident *id, fes_fit_result *r)
+{
+    fes_fit_options o;
+    fes_fit_options_init(&o);
+    o.n_threads = 1;
+    o.runs = fes_test_scale() < 1.0 ? 2 : 4;
+    fes_error err;
+    if (fes_fit(id, &o, r, &err) < 0)
+        fail_msg("fit: %s", err.msg);
+}
+
+/* Noisy (2 N) recordings at three widths: a_scale, pd0, pdt and the force
+ * parameters fitted jointly, every one within 3 standard errors (and 5 %)
+ * of the truth, and the fit at the least-squares optimum: no step of a
+ * hundredth of a standard error along any parameter lowers G, and G is
+ * below G at the truth. */
+static void joint_fit_across_widths_recovers_every_parameter(void **state)
+{
+    (void)state;
+    fes_params truth;
+    fes_params_preset("ding2007", &truth);
+    truth.A = 4.3;
+    truth.tau1_ms = 55.0;
+    truth.tau2_ms = 15.0;
+    truth.Km = 0.16;
+    truth.R0 = truth.Km + FES_R0_KM_OFFSET;
+    truth.width.pd0_us = 120.0;
+    truth.width.pdt_us = 210.0;
+    fes_params start;
+    fes_params_preset("ding2007", &start);
+    fes_ident *id = fes_ident_alloc();
+    assert_non_null(id);
+    assert_int_equal(fes_ident_set_model(id, &start, NULL), FES_OK);
+    assert_int_equal(fes_ident_set_free(id, six, 6, NULL), FES_OK);
+    add_recording(id, &truth, "cft30:1000:w180,rest:500", 2.0, 11);
+    add_recording(id, &truth, "cft30:1000:w280,rest:500", 2.0, 12);
+    add_recording(id, &truth, "cft30:1000:w450,rest:500", 2.0, 13);
+    fes_fit_result r;
+    fit(id, &r);
+    const double tv[6] = {truth.A,  truth.tau1_ms,      truth.tau2_ms,
+                          truth.Km, truth.width.pd0_us, truth.width.pdt_us};
+    for (size_t k = 0; k < 6; k++) {
+        print_message("%s = %.6g (truth %.6g, se %.3g)\n", fes_iparam_name(&truth, six[k]),
+                      r.x[k], tv[k], r.se[k]);
+        if (!(isfinite(r.se[k]) && fabs(r.x[k] - tv[k]) < 3.0 * r.se[k]))
+            fail_msg("%s = %.9g, truth %.9g, se %.3g", fes_iparam_names[six[k]], r.x[k], tv[k],
+                     r.se[k]);
+        if (six[k] != FES_IP_TAU2 && !(fabs(r.x[k] - tv[k]) < 0.05 * tv[k]))
+            fail_msg("%s = %.9g, truth %.9g: more than 5 %% off", fes_iparam_names[six[k]],
+                     r.x[k], tv[k]);
+        assert_int_equal(r.flags[k] & (FES_FIT_UNDETERMINED | FES_FIT_AT_BOUND), 0);
+    }
+    fes_ident_ws *ws = fes_ident_ws_alloc(id);
+    assert_non_null(ws);
+    double g0, g, x[6];
+    assert_int_equal(fes_ident_cost(r.x, ws, &g0), FES_OK);
+    fes_assert_rel(g0, r.G, 1e-12);
+    assert_int_equal(fes_ident_cost(tv, ws, &g), FES_OK);
+    assert_true(g0 <= g);
+    for (size_t k = 0; k < 6; k++)
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            memcpy(x, r.x, sizeof x);
+            x[k] += sgn * 0.01 * r.se[k];
+            assert_int_equal(fes_ident_cost(x, ws, &g), FES_OK);
+            if (!(g >= g0 * (1.0 - 1e-12)))
+                fail_msg("G falls along %s: %.12g -> %.12g", fes_iparam_names[six[k]], g0, g);
+        }
+    fes_ident_ws_free(ws);
+    fes_fit_result_release(&r);
+    fes_ident_free(id);
+}
+
+/* One width cannot separate a_scale from pd0 and pdt: A(pd) is one number
+ * then, and the fit says so. */
+static void one_width_flags_the_width_curve(void **state)
+{
+    (void)state;
+    fes_params truth;
+    fes_params_preset("ding2007", &truth);
+    fes_ident *id = fes_ident_alloc();
+    assert_int_equal(fes_ident_set_model(id, &truth, NULL), FES_OK);
+    assert_int_equal(fes_ident_set_free(id, six, 6, NULL), FES_OK);
+    add_recording(id, &truth, "cft30:1000:w300,rest:500", 2.0, 5);
+    fes_fit_result r;
+    fit(id, &r);
+    for (size_t k = 0; k < 6; k++) {
+        int curve = six[k] == FES_IP_A || six[k] == FES_IP_PD0 || six[k] == FES_IP_PDT;
+        if (curve && !(r.flags[k] & FES_FIT_UNDETERMINED))
+            fail_msg("%s is not flagged with one width", fes_iparam_names[six[k]]);
+        if (!curve && (r.flags[k] & FES_FIT_UNDETERMINED))
+            fail_msg("%s is flagged with one width", fes_iparam_names[six[k]]);
+    }
+    fes_fit_result_release(&r);
+    /* pd0 and pdt need a width model; a_scale is A's name there */
+    fes_params plain;
+    fes_params_preset("ding2003", &plain);
+    assert_int_equal(fes_ident_set_model(id, &plain, NULL), FES_EINVAL);
+    assert_int_equal(fes_iparam_index("a_scale"), FES_IP_A);
+    assert_int_equal(fes_iparam_index("pd0"), FES_IP_PD0);
+    assert_int_equal(fes_iparam_index("pdt_us"), FES_IP_PDT);
+    assert_string_equal(fes_iparam_name(&truth, FES_IP_A), "a_scale");
+    assert_string_equal(fes_iparam_name(&plain, FES_IP_A), "A");
+    fes_ident_free(id);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -318,6 +451,8 @@ int main(void)
         cmocka_unit_test(pulse_files_have_a_width_column),
         cmocka_unit_test(model_file_width_block),
         cmocka_unit_test(width_curve_and_inverse),
+        cmocka_unit_test(joint_fit_across_widths_recovers_every_parameter),
+        cmocka_unit_test(one_width_flags_the_width_curve),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -60,6 +60,8 @@ enum {
     FES_IP_IS,
     FES_IP_CR,
     FES_IP_OFFSET,
+    FES_IP_PD0, /* Ding 2007's width curve [us] (a_scale is FES_IP_A) */
+    FES_IP_PDT,
     FES_IP_COUNT
 };
 
@@ -68,8 +70,13 @@ FES_API extern const char *const fes_iparam_names[FES_IP_COUNT];
 FES_API extern const char *const fes_iparam_units[FES_IP_COUNT];
 
 /** fes_iparam_index - index of a quantity by name (aliases as in
- *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma"), or -1. */
+ *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma", "pd0_us",
+ *  "pdt_us", and "a_scale" for FES_IP_A), or -1. */
 FES_API int fes_iparam_index(const char *name);
+
+/** fes_iparam_name - the name of quantity i for model p: "a_scale" for
+ *  FES_IP_A when p has a width block, else fes_iparam_names[i]. */
+FES_API const char *fes_iparam_name(const fes_params *p, int i);
 
 /**
  * fes_iparam_default_bounds - the documented default search bounds of
@@ -77,7 +84,8 @@ FES_API int fes_iparam_index(const char *name);
  * tau2 [0, 1000] ms, Km [0.005, 5], R0 [1, 5], tau_c [1, 200] ms, alpha_A
  * [-1e-5, 1e-6] ms^-2, alpha_tau1 [-1e-4, 1e-3] N^-1, alpha_Km [-1e-6, 1e-6]
  * ms^-1 N^-1, tau_fat [1e3, 1e7] ms, ar [0.01, 5], bs [1e-4, 1] mA^-1,
- * Is [0, 200] mA, cr [-1, 3], offset [-100, 100] N.
+ * Is [0, 200] mA, cr [-1, 3], offset [-100, 100] N, pd0 [0, 400] us,
+ * pdt [5, 2000] us (a_scale has A's bounds).
  */
 FES_API void fes_iparam_default_bounds(int i, double *lb, double *ub);
 

@@ -41,4 +41,29 @@ expect_fail 2 "a_scale takes A's place" -- "$FES" simulate --model both.json --t
 "$FES" simulate --model ding2003 --train cft30:500 -o a.csv
 "$FES" simulate --model ding2003 --train cft30:500:w50 -o b.csv
 cmp -s a.csv b.csv || fail "ding2003 depends on widths"
+
+# --- identification across widths: one --data/--train pair per width ---
+args=()
+for w in 180 280 450; do
+  expect_ok "$FES" simulate --model w.json --train cft30:1000:w$w,rest:500 --noise 2 --seed $w -o d$w.csv
+  args+=(--data d$w.csv --train cft30:1000:w$w,rest:500)
+done
+expect_ok "$FES" identify --model ding2007 "${args[@]}" --free a_scale,tau1,tau2,Km,pd0,pdt \
+  --fix tau_c=15 --bounds pd0=20:300 --runs 3 --threads 1 --json id.json -q
+for pair in a_scale:3.5 tau1:55 tau2:20 Km:0.2 pd0_us:90 pdt_us:150; do
+  k=${pair%%:*} v=${pair#*:}
+  case $k in a_scale | pd0_us | pdt_us) got=$(json_in id.json width "$k") ;; *) got=$(json_in id.json params "$k") ;; esac
+  se=$(json_in id.json se "$(echo "$k" | sed 's/_us$//')")
+  awk -v g="$got" -v t="$v" -v s="$se" 'BEGIN{d = g - t; if (d < 0) d = -d; exit !(s > 0 && d < 4 * s)}' ||
+    fail "$k = $got, truth $v, se $se"
+done
+G=$(json_top id.json G)
+awk -v g="$G" 'BEGIN{exit !(g > 3.6 && g < 4.4)}' || fail "G = $G, the noise floor is 4 N^2"
+# one width cannot separate a_scale from pd0 and pdt: flagged
+"$FES" identify --model ding2007 --data d280.csv --train cft30:1000:w280,rest:500 \
+  --free a_scale,tau1,tau2,Km,pd0,pdt --runs 2 --threads 1 >one.txt
+grep -Eq '^a_scale .*undetermined' one.txt || fail "a_scale not flagged: $(cat one.txt)"
+grep -Eq '^pdt .*undetermined' one.txt || fail "pdt not flagged: $(cat one.txt)"
+expect_fail 2 "no width block" -- "$FES" identify --model ding2003 --data d280.csv \
+  --train cft30:1000:w280,rest:500 --free A,pd0
 finish
