@@ -45,11 +45,14 @@ static const char usage[] =
     "  --seed S          seed of the measurement noise (default 1)\n"
     "  --volts-per-ma V  analogue control voltage = current x V (DS8R-style input);\n"
     "                    no default: without it the voltage_v column is empty\n"
-    "  --pulse-width US  pulse width for the charge per pulse and in total (uC)\n"
+    "  --pulse-width US  the width of each phase of every pulse whose current the\n"
+    "                    controller sets (default 500 us): a width model plays\n"
+    "                    it, the charge per pulse and in total (uC) use it\n"
     "  -o FILE           the 1 ms trace (default: standard output)\n"
     "  --pulses FILE     one row per pulse, k,t_ms,force_n,error_n,alpha,current_ma,\n"
-    "                    voltage_v: the measured force the PID saw, its error, the\n"
-    "                    delivered amplitude; full precision\n"
+    "                    voltage_v,width_us: the measured force the PID saw, its\n"
+    "                    error, the delivered amplitude (with --actuate width the\n"
+    "                    fraction A/a_scale), the pulse's width; full precision\n"
     "  --json FILE       metrics: mse, rmse, iae (N ms), alpha_min/max/mean, current,\n"
     "                    charge, steps (overshoot_pct of the step size, settle_ms in a\n"
     "                    band of 2%% of the step size, null if it never settles),\n"
@@ -232,7 +235,7 @@ int cmd_control(int argc, char **argv)
     size_t horizon = FES_NMPC_HORIZON_DEFAULT;
     double *dec_us = NULL;
     size_t n_dec = 0;
-    double volts = (double)NAN, width = (double)NAN;
+    double volts = (double)NAN, width = 500.0;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
@@ -345,7 +348,7 @@ int cmd_control(int argc, char **argv)
     FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
     fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
     if (fp)
-        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v\n", fp);
+        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us\n", fp);
     fes_control_event ev;
     double t_bad = 0;
     while ((rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
@@ -370,10 +373,13 @@ int cmd_control(int argc, char **argv)
             put_g(fp, q->error_n, ",");
             put_g(fp, q->alpha, ",");
             put_g(fp, q->current_ma, ",");
-            if (isnan(q->voltage_v))
+            if (!isnan(q->voltage_v))
+                put_g(fp, q->voltage_v, "");
+            fputc(',', fp);
+            if (isnan(q->width_us))
                 fputc('\n', fp);
             else
-                put_g(fp, q->voltage_v, "\n");
+                put_g(fp, q->width_us, "\n");
         }
     }
     if (rc < 0) {

@@ -47,6 +47,8 @@ static const char usage[] =
     "  --seed S          PSO seed (default 1)\n"
     "  --threads N       evaluate the swarm on N threads (default 1; 0: all cores);\n"
     "                    the result does not depend on it\n"
+    "  --pulse-width US  the width of each phase of every pulse whose current the\n"
+    "                    controller sets (default 500 us): a width model plays it\n"
     "  --json FILE       the result (default: standard output)\n"
     "\n"
     "example: fes tune --model paper --period 20 --ref 80@1000 --ref 120@1000 \\\n"
@@ -110,11 +112,13 @@ int cmd_tune(int argc, char **argv)
         {"threads", required_argument, NULL, 'T'},
         {"noise-seed", required_argument, NULL, 'N'},
         {"json", required_argument, NULL, 'j'},
+        {"pulse-width", required_argument, NULL, 'W' + 256},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "r"};
     cli_loop l;
     cli_loop_init(&l);
+    double pulse_width = CLI_PULSE_WIDTH_DEFAULT_US;
     fes_tune_options to;
     fes_tune_options_init(&to);
     const char *ref_args[MAX_REFS];
@@ -177,6 +181,10 @@ int cmd_tune(int argc, char **argv)
                 goto cleanup;
             break;
         case 'j': json = optarg; break;
+        case 'W' + 256:
+            if (cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &pulse_width) < 0)
+                goto cleanup;
+            break;
         case 'h':
             printf(usage, cli_loop_help);
             return FES_EXIT_OK;
@@ -205,6 +213,7 @@ int cmd_tune(int argc, char **argv)
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
+    l.ctl.pulse_width_us = pulse_width;
     rc = FES_EXIT_USAGE;
     {
         /* The variant's coefficients, with the budget and seed given. */

@@ -13,8 +13,9 @@
 #include "loop.h"
 
 const char cli_loop_help[] =
-    "  --model MODEL     preset (paper, ding2003, ding2003-fatigue, hmed2018) or a\n"
-    "                    JSON file {\"params\": {A, tau1, tau2, Km, R0, tau_c}}\n"
+    "  --model MODEL     preset (paper, ding2003, ding2003-fatigue, hmed2018,\n"
+    "                    ding2007, ding2007-fatigue) or a JSON file\n"
+    "                    {\"params\": {A, tau1, tau2, Km, R0, tau_c}}\n"
     "  --period MS       pulse period T: a pulse at every k*T < the reference's end\n"
     "  --i-ident MA      the current alpha = 1 stands for (default 50 mA)\n"
     "  --i-max MA        largest current (default 130 mA); alpha_max defaults to\n"
@@ -37,7 +38,13 @@ const char cli_loop_help[] =
     "  --noise SIGMA     white Gaussian noise of SIGMA N (sd) on each measurement\n"
     "                    (the metrics use the true force)\n"
     "  --dt MS           largest internal step of the muscle model (default: 1 ms,\n"
-    "                    smaller for fast muscles)\n";
+    "                    smaller for fast muscles)\n"
+    "  --actuate WHAT    current (default) or width: the controller sets each\n"
+    "                    pulse's width at a fixed --current, through the inverse of\n"
+    "                    the model's width curve (a width model, e.g. ding2007)\n"
+    "  --current MA      the fixed current of --actuate width (default: --i-ident's)\n"
+    "  --width-min US    smallest width of --actuate width (default 20 us)\n"
+    "  --width-max US    largest width of --actuate width (default 500 us)\n";
 
 void cli_loop_init(cli_loop *l)
 {
@@ -52,6 +59,9 @@ void cli_loop_init(cli_loop *l)
     l->derivative = -1;
     l->integral = -1;
     l->noise_seed = 1;
+    l->current_ma = (double)NAN;
+    l->width_min_us = FES_CTL_WIDTH_MIN_DEFAULT_US;
+    l->width_max_us = FES_CTL_WIDTH_MAX_DEFAULT_US;
 }
 
 const char *cli_anti_windup_name(int aw) { return fes_pid_anti_windup_name(aw); }
@@ -94,6 +104,23 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
         }
         break;
     case 'I': ok = cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &l->i_ident_ma); break;
+    case CLI_OPT_ACTUATE:
+        ok = 0;
+        if (strcmp(arg, "current") && strcmp(arg, "width")) {
+            cli_msg(cmd, "--actuate: '%s' is not current or width", arg);
+            ok = -1;
+        }
+        l->actuate_width = strcmp(arg, "width") == 0;
+        break;
+    case CLI_OPT_CURRENT:
+        ok = cli_double_min(cmd, "--current", arg, 0, 0, "mA", &l->current_ma);
+        break;
+    case CLI_OPT_WIDTH_MIN:
+        ok = cli_double_min(cmd, "--width-min", arg, 0, 1, "us", &l->width_min_us);
+        break;
+    case CLI_OPT_WIDTH_MAX:
+        ok = cli_double_min(cmd, "--width-max", arg, 0, 0, "us", &l->width_max_us);
+        break;
     case 'X': ok = cli_double_min(cmd, "--i-max", arg, 0, 0, "mA", &l->i_max_ma); break;
     case 'W':
         ok = pick(cmd, "--anti-windup", arg, fes_pid_anti_windup_name, 3, &l->anti_windup);
@@ -135,11 +162,38 @@ int cli_loop_finish(cli_loop *l, const char *cmd)
     o->noise_seed = l->noise_seed;
     o->delay_pulses = l->delay;
     o->dt_max_ms = l->dt_ms;
+    o->pulse_width_us = CLI_PULSE_WIDTH_DEFAULT_US;
     fes_pid_options *po = &o->pid;
     po->alpha_min = l->alpha_min;
     po->alpha_max = isnan(l->alpha_max)
                         ? fes_control_alpha_max_for(&l->p, l->i_ident_ma, l->i_max_ma)
                         : l->alpha_max;
+    if (l->actuate_width) {
+        fes_ctl_actuation *a = &o->actuation;
+        a->actuate = FES_ACTUATE_WIDTH;
+        a->current_ma = isnan(l->current_ma) ? l->i_ident_ma : l->current_ma;
+        a->width_min_us = l->width_min_us;
+        a->width_max_us = l->width_max_us;
+        if (!l->p.has_width) {
+            cli_msg(cmd, "--actuate width: the model %s has no width block (its force does "
+                    "not depend on the width; use e.g. ding2007)", l->model);
+            return FES_EXIT_USAGE;
+        }
+        if (!(l->width_min_us < l->width_max_us)) {
+            cli_msg(cmd, "--width-min %.9g us must be below --width-max %.9g us",
+                    l->width_min_us, l->width_max_us);
+            return FES_EXIT_USAGE;
+        }
+        if (l->current_ma > l->i_max_ma) {
+            cli_msg(cmd, "--current %.9g mA is above --i-max %.9g mA", l->current_ma,
+                    l->i_max_ma);
+            return FES_EXIT_USAGE;
+        }
+        /* the law's output is the fraction A/a_scale: its limit is the
+         * fraction of the largest width (the anti-windup sees the limit) */
+        if (isnan(l->alpha_max))
+            po->alpha_max = fes_width_fraction(&l->p.width, l->width_max_us);
+    }
     if (l->anti_windup >= 0)
         po->anti_windup = (fes_pid_anti_windup)l->anti_windup;
     if (l->derivative >= 0)
@@ -170,7 +224,7 @@ void *cli_loop_json(const cli_loop *l)
 {
     const fes_control_options *o = &l->ctl;
     const fes_pid_options *po = &o->pid;
-    return json_pack("{s:f,s:f,s:f,s:s,s:f,s:s,s:s,s:f,s:I,s:f,s:f,s:b,s:I,s:f,s:I}",
+    json_t *j = json_pack("{s:f,s:f,s:f,s:s,s:f,s:s,s:s,s:f,s:I,s:f,s:f,s:b,s:I,s:f,s:I}",
                      "period_ms", o->period_ms, "alpha_min", po->alpha_min, "alpha_max",
                      po->alpha_max, "anti_windup", cli_anti_windup_name((int)po->anti_windup),
                      "kb", po->kb, "derivative", cli_derivative_name((int)po->derivative),
@@ -179,13 +233,21 @@ void *cli_loop_json(const cli_loop *l)
                      "i_ident_ma", o->i_ident_ma, "i_max_ma", o->i_max_ma, "recruitment",
                      l->p.has_recruitment, "delay_pulses", (json_int_t)o->delay_pulses,
                      "noise_sd_n", o->noise_sd_n, "noise_seed", (json_int_t)o->noise_seed);
+    if (j) {
+        const fes_ctl_actuation *a = &o->actuation;
+        int w = a->actuate == FES_ACTUATE_WIDTH;
+        json_object_set_new(j, "actuate", json_string(w ? "width" : "current"));
+        json_object_set_new(j, "current_ma", w ? json_real(a->current_ma) : json_null());
+        json_object_set_new(j, "width_min_us", w ? json_real(a->width_min_us) : json_null());
+        json_object_set_new(j, "width_max_us", w ? json_real(a->width_max_us) : json_null());
+    }
+    return j;
 }
 
 void *cli_loop_model_json(const cli_loop *l)
 {
     json_t *model = json_object();
-    json_object_set_new(model, "params", fes_params_to_json(&l->p));
-    fes_params_extensions_to_json(&l->p, model);
+    fes_model_to_json(&l->p, model);
     return model;
 }
 

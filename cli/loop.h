@@ -26,7 +26,14 @@
  * command's own options must use other val characters. */
 /* Option values of the shared loop options that are not letters, so that
  * a command's own letters cannot collide with them. */
+/* The default --pulse-width [us]: the paper's 500 us. */
+#define CLI_PULSE_WIDTH_DEFAULT_US 500.0
+
 #define CLI_OPT_INTEGRAL 200
+#define CLI_OPT_ACTUATE 201
+#define CLI_OPT_CURRENT 202
+#define CLI_OPT_WIDTH_MIN 203
+#define CLI_OPT_WIDTH_MAX 204
 
 #define CLI_LOOP_LONGOPTS                                                                   \
     {"model", required_argument, NULL, 'm'}, {"period", required_argument, NULL, 'P'},     \
@@ -39,7 +46,11 @@
         {"rate-max", required_argument, NULL, 'R'},                                        \
         {"soft-start", required_argument, NULL, 'S'},                                      \
         {"delay", required_argument, NULL, 'd'}, {"noise", required_argument, NULL, 'n'},  \
-        {"dt", required_argument, NULL, 't'}
+        {"dt", required_argument, NULL, 't'},                                              \
+        {"actuate", required_argument, NULL, CLI_OPT_ACTUATE},                             \
+        {"current", required_argument, NULL, CLI_OPT_CURRENT},                             \
+        {"width-min", required_argument, NULL, CLI_OPT_WIDTH_MIN},                         \
+        {"width-max", required_argument, NULL, CLI_OPT_WIDTH_MAX}
 
 /* Help lines of the loop options (for a command's usage text). */
 extern const char cli_loop_help[];
@@ -59,6 +70,9 @@ typedef struct cli_loop {
     double noise_sd;
     unsigned long long noise_seed;
     double dt_ms;
+    int actuate_width;   /* --actuate width */
+    double current_ma;   /* --current: NaN for the --i-ident current */
+    double width_min_us, width_max_us;
     /* filled by cli_loop_finish */
     fes_params p;
     fes_control_options ctl;

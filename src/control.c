@@ -106,6 +106,7 @@ void fes_control_options_init(fes_control_options *o)
     o->delay_pulses = 0;
     o->volts_per_ma = FES_NAN;
     o->pulse_width_us = FES_NAN;
+    fes_ctl_actuation_init(&o->actuation);
     o->dt_max_ms = 0.0;
     o->sensor = NULL;
     o->sensor_ctx = NULL;
@@ -251,6 +252,19 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         return bad_value(err, "controller", (double)o->controller, "", "must be pid or nmpc");
     if ((rc = check_options(p, o, err)) < 0)
         return rc;
+    fes_ctl_actuation act = o->actuation;
+    act.pulse_width_us = o->pulse_width_us;
+    if ((rc = fes_ctl_check_actuation(&act, p, err)) < 0)
+        return rc;
+    const fes_params *sim_p = o->has_plant ? &o->plant : p;
+    if ((sim_p->has_width || p->has_width) && act.actuate == FES_ACTUATE_CURRENT &&
+        isnan(act.pulse_width_us))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the muscle's force depends on the pulse width: give one");
+    if (o->controller == FES_CONTROL_LAW_NMPC && (sim_p->has_width || p->has_width))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the predictive controller does not model pulse widths yet: "
+                             "use the PID with a width model");
     if (!(ref->n >= 2 && ref->end_ms > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "the reference must last more than 0 ms");
@@ -335,7 +349,7 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         rc = fes_ctl_init_pid(&c->ctl, &o->gains, &o->pid, p, o->i_ident_ma, o->i_max_ma,
                               o->delay_pulses, c->queue, err);
     }
-    if (rc < 0)
+    if (rc < 0 || (rc = fes_ctl_set_actuation(&c->ctl, &act, err)) < 0)
         return rc;
     c->ready = 1;
     return fes_control_start(c);
@@ -428,7 +442,7 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     double scale = o->has_plant && (c->plant.has_recruitment || c->recruit)
                        ? fes_control_scale_for(&c->plant, o->i_ident_ma, current)
                        : u.scale;
-    if ((rc = fes_sim_pulse(&c->sim, scale)) < 0)
+    if ((rc = fes_sim_pulse_w(&c->sim, scale, u.width_us)) < 0)
         return rc;
 
     double da = alpha - c->alpha_last;
@@ -441,7 +455,7 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     c->i_min = fmin(c->i_min, current);
     c->i_max = fmax(c->i_max, current);
     double volts = current * o->volts_per_ma; /* NaN without the factor */
-    double charge = current * o->pulse_width_us * 1e-3; /* mA us = nC */
+    double charge = current * u.width_us * 1e-3; /* mA us = nC */
     c->v_max = fmax(c->v_max, volts);
     c->q_sum += charge;
     c->q_max = fmax(c->q_max, charge);
@@ -459,6 +473,7 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         out->alpha = alpha;
         out->current_ma = current;
         out->scale = u.scale;
+        out->width_us = u.width_us;
         out->voltage_v = volts;
         out->charge_uc = charge;
         out->decision_us = dec_us;
@@ -570,7 +585,8 @@ int fes_control_get_metrics(const fes_control *c, fes_control_metrics *m)
     m->current_min_ma = np ? c->i_min : FES_NAN;
     m->current_max_ma = np ? c->i_max : FES_NAN;
     m->current_mean_ma = c->i_sum * inv;
-    int volts = !isnan(c->o.volts_per_ma), width = !isnan(c->o.pulse_width_us);
+    int volts = !isnan(c->o.volts_per_ma), width = !isnan(c->o.pulse_width_us) ||
+                                             c->o.actuation.actuate == FES_ACTUATE_WIDTH;
     m->voltage_max_v = volts && np ? c->v_max : FES_NAN;
     m->charge_mean_uc = width ? c->q_sum * inv : FES_NAN;
     m->charge_max_uc = width && np ? c->q_max : FES_NAN;

@@ -48,6 +48,53 @@ double fes_control_scale_for(const fes_params *p, double i_ident_ma, double curr
     return scale >= 0 ? scale : 0.0; /* lambda < 0, below the threshold: no calcium */
 }
 
+/* ---- actuation by width ---- */
+
+void fes_ctl_actuation_init(fes_ctl_actuation *a)
+{
+    a->actuate = FES_ACTUATE_CURRENT;
+    a->current_ma = FES_NAN;
+    a->width_min_us = FES_CTL_WIDTH_MIN_DEFAULT_US;
+    a->width_max_us = FES_CTL_WIDTH_MAX_DEFAULT_US;
+    a->pulse_width_us = FES_NAN;
+}
+
+int fes_ctl_check_actuation(const fes_ctl_actuation *a, const fes_params *p, fes_error *err)
+{
+    if (!isnan(a->pulse_width_us) && !(isfinite(a->pulse_width_us) && a->pulse_width_us > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "pulse width %.9g us: must be finite and > 0", a->pulse_width_us);
+    if (a->actuate == FES_ACTUATE_CURRENT)
+        return FES_OK;
+    if (a->actuate != FES_ACTUATE_WIDTH)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "unknown actuation %d",
+                             (int)a->actuate);
+    if (!p->has_width)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "actuation by width needs a model whose force depends on the "
+                             "width (a width block, e.g. ding2007)");
+    if (!(isfinite(a->current_ma) && a->current_ma > 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "current %.9g mA: must be finite and > 0", a->current_ma);
+    if (!(isfinite(a->width_min_us) && isfinite(a->width_max_us) && a->width_min_us >= 0 &&
+          a->width_min_us < a->width_max_us))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "widths %.9g to %.9g us: need finite 0 <= min < max",
+                             a->width_min_us, a->width_max_us);
+    return FES_OK;
+}
+
+double fes_ctl_width_for(const fes_width *w, const fes_ctl_actuation *a, double q)
+{
+    /* widths go out in whole us (what a stimulator takes) */
+    double pd = round(fes_width_inverse(w, q)); /* pd0 for q <= 0, +inf beyond 1 */
+    if (!(pd >= a->width_min_us)) /* also NaN */
+        pd = a->width_min_us;
+    if (pd > a->width_max_us)
+        pd = a->width_max_us;
+    return pd;
+}
+
 /* ---- the PID as a law ---- */
 
 static void pid_reset(void *self) { fes_pid_reset(self); }
@@ -87,7 +134,17 @@ int fes_ctl_init(fes_ctl *c, const fes_ctl_law *law, void *self, const fes_param
     c->i_max_ma = i_max_ma;
     c->delay = delay;
     c->queue = delay > 0 ? queue : NULL;
+    fes_ctl_actuation_init(&c->act);
     fes_ctl_reset(c);
+    return FES_OK;
+}
+
+int fes_ctl_set_actuation(fes_ctl *c, const fes_ctl_actuation *a, fes_error *err)
+{
+    int rc = fes_ctl_check_actuation(a, &c->p, err);
+    if (rc < 0)
+        return rc;
+    c->act = *a;
     return FES_OK;
 }
 
@@ -149,14 +206,22 @@ int fes_ctl_step(fes_ctl *c, double t_ms, double measured_n, double ref_n, fes_c
     }
     if (faulted)
         alpha = 0.0;
-    double scale;
-    double current = fes_control_current_for(&c->p, c->i_ident_ma, c->i_max_ma, alpha, &scale);
+    double scale, current, width = c->act.pulse_width_us;
+    if (c->act.actuate == FES_ACTUATE_WIDTH) {
+        /* A zero current is no pulse; the width stays within its limits. */
+        width = fes_ctl_width_for(&c->p.width, &c->act, faulted ? 0.0 : alpha);
+        current = faulted ? 0.0 : c->act.current_ma;
+        scale = fes_control_scale_for(&c->p, c->i_ident_ma, current);
+    } else {
+        current = fes_control_current_for(&c->p, c->i_ident_ma, c->i_max_ma, alpha, &scale);
+    }
     if (c->k < SIZE_MAX)
         c->k++;
     out->alpha_cmd = cmd;
     out->alpha = alpha;
     out->current_ma = current;
     out->scale = scale;
+    out->width_us = width;
     out->faulted = faulted;
     out->tripped = tripped;
     return faulted ? FES_ESTATE : FES_OK;

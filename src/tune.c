@@ -305,9 +305,20 @@ int fes_tune_get_run(const fes_tune *t, size_t i, fes_pid_gains *g, fes_tune_sco
 /* The steady force at the pulse times for amplitude alpha, by simulating
  * until the value at the pulses stops changing; NaN on failure. Also the
  * samples (y, up to cap) and their count. */
-static double steady_force(const fes_params *p, double period, double dt, double alpha,
+static double steady_force(const fes_params *p, const fes_control_options *ctl, double alpha,
                            double *y, size_t cap, size_t *n)
 {
+    const double period = ctl->period_ms, dt = ctl->dt_max_ms;
+    /* the pulse the loop would deliver for alpha: by width, the width of
+     * fraction alpha (not rounded: the fit wants a smooth response) at the
+     * fixed current; by current, alpha at the pulse width */
+    const fes_ctl_actuation *act = &ctl->actuation;
+    double scale = alpha, width = ctl->pulse_width_us;
+    if (act->actuate == FES_ACTUATE_WIDTH) {
+        width = fmin(fmax(fes_width_inverse(&p->width, alpha), act->width_min_us),
+                     act->width_max_us);
+        scale = fes_control_scale_for(p, ctl->i_ident_ma, act->current_ma);
+    }
     fes_sim s;
     if (fes_sim_init(&s, p, dt, NULL) < 0)
         return FES_NAN;
@@ -327,7 +338,7 @@ static double steady_force(const fes_params *p, double period, double dt, double
             break;
         if (t >= STEP_MAX_MS)
             break;
-        if (fes_sim_pulse(&s, alpha) < 0)
+        if (fes_sim_pulse_w(&s, scale, width) < 0)
             return FES_NAN;
     }
     if (n)
@@ -354,7 +365,7 @@ int fes_tune_baseline(const fes_params *p, const fes_control_options *ctl, doubl
     int rc = fes_params_validate(p, err);
     if (rc < 0)
         return rc;
-    double T = ctl->period_ms, dt = ctl->dt_max_ms;
+    double T = ctl->period_ms;
     if (!(isfinite(T) && T > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "period %.9g ms: must be finite and > 0", T);
@@ -364,7 +375,7 @@ int fes_tune_baseline(const fes_params *p, const fes_control_options *ctl, doubl
     /* The amplitude whose steady force is f_op_n: the steady force grows
      * with alpha, so bisect. */
     double hi = fmin(ctl->pid.alpha_max, 1e3), lo = 0.0;
-    double f_hi = steady_force(p, T, dt, hi, NULL, 0, NULL);
+    double f_hi = steady_force(p, ctl, hi, NULL, 0, NULL);
     if (!isfinite(f_hi))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "the open-loop step at alpha %.9g did not stay finite", hi);
@@ -372,7 +383,7 @@ int fes_tune_baseline(const fes_params *p, const fes_control_options *ctl, doubl
     if (f_hi > f_op_n) {
         for (int i = 0; i < 60 && hi - lo > 1e-9 * hi; i++) {
             double mid = 0.5 * (lo + hi);
-            double f = steady_force(p, T, dt, mid, NULL, 0, NULL);
+            double f = steady_force(p, ctl, mid, NULL, 0, NULL);
             if (f < f_op_n)
                 lo = mid;
             else
@@ -384,7 +395,7 @@ int fes_tune_baseline(const fes_params *p, const fes_control_options *ctl, doubl
     enum { CAP = 4096 };
     double y[CAP];
     size_t n = 0;
-    double f_ss = steady_force(p, T, dt, a, y, CAP, &n);
+    double f_ss = steady_force(p, ctl, a, y, CAP, &n);
     double t28 = crossing(y, n, T, 0.283 * f_ss), t63 = crossing(y, n, T, 0.632 * f_ss);
     double tau = 1.5 * (t63 - t28);
     if (!(f_ss > 0) || !(tau > 0))

@@ -116,8 +116,17 @@ typedef struct fes_control_options {
                                   for a DS8R-style stimulator; NaN (the default)
                                   for none: there is no safe guess. Else finite,
                                   > 0. */
-    double pulse_width_us;     /* [us] for the charge per pulse (current x width);
-                                  NaN (default) for none. Else finite, > 0. */
+    double pulse_width_us;     /* [us] the width of every pulse whose current the
+                                  controller sets: a width model plays it, the
+                                  charge per pulse (current x width) uses it. NaN
+                                  (default) for none (a width model then needs
+                                  actuation by width). Else finite, > 0. */
+    fes_ctl_actuation actuation; /* what the controller sets: the current (default)
+                                    or, for a width model, the width at a fixed
+                                    current (fes/ctl.h; its pulse_width_us is this
+                                    struct's, set by fes_control_set). With width,
+                                    set pid.alpha_max to fes_width_fraction of the
+                                    largest width. PID only. */
     double dt_max_ms;          /* [ms] largest internal step of the muscle model;
                                   <= 0 selects fes_sim_default_dt. Default 0. */
     fes_control_sensor_fn sensor; /* NULL (default): the measurement is the true
@@ -197,6 +206,8 @@ typedef struct fes_control_pulse {
                           [0, I_max] with a recruitment curve (0 for alpha 0) */
     double scale;      /* [-] the calcium scale the muscle received: alpha, or
                           lambda(current_ma) */
+    double width_us;   /* [us] the pulse's width (by width: within its limits;
+                          by current: pulse_width_us, NaN without) */
     double voltage_v;  /* [V] current x volts_per_ma; NaN without it */
     double charge_uc;  /* [uC] current x pulse width; NaN without it */
     double decision_us; /* [us] wall time the controller step took at this

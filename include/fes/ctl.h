@@ -13,6 +13,10 @@
  *     alpha_k = 0 from a fault on           the fault latch
  *     current = alpha_k I_ident, or lambda^-1(alpha_k) limited to [0, I_max]
  *               with a recruitment curve; scale alpha_k, or lambda(current)
+ *   or, actuating by width (Ding 2007 models, fes_ctl_set_actuation):
+ *     width   = the inverse of the width curve at alpha_k (alpha_k is the
+ *               fraction A/a_scale), limited to [width_min, width_max];
+ *               the current fixed, scale its calcium scale
  *
  * The law is a small "type object" (fes_ctl_law: reset, step, fault) with
  * its state in the caller's storage, so a second controller plugs in beside
@@ -80,6 +84,55 @@ FES_API double fes_control_current_for(const fes_params *p, double i_ident_ma, d
  */
 FES_API double fes_control_scale_for(const fes_params *p, double i_ident_ma, double current_ma);
 
+/** What the controller sets on each pulse. */
+typedef enum fes_actuate {
+    FES_ACTUATE_CURRENT = 0, /* the current (or amplitude alpha), the default */
+    FES_ACTUATE_WIDTH = 1    /* the width, at a fixed current (a width model) */
+} fes_actuate;
+
+/**
+ * fes_ctl_actuation - how a law's output becomes a pulse.
+ *  - current: the current as above; every pulse has the width
+ *    pulse_width_us [us] (NaN: none given, which a width model refuses).
+ *  - width: each pulse has the fixed current current_ma [mA] and the width
+ *    fes_width_inverse(alpha) limited to [width_min_us, width_max_us]; alpha
+ *    is then the fraction A(pd)/a_scale, so the loop gain is the same at
+ *    every width (the width curve is inverted, not the law retuned). Set the
+ *    law's upper limit to fes_width_fraction(width_max_us) for its
+ *    anti-windup to see the width limit.
+ */
+typedef struct fes_ctl_actuation {
+    fes_actuate actuate;
+    double current_ma;     /* [mA] width: the fixed current, finite, > 0 */
+    double width_min_us;   /* [us] width: the limits, 0 <= min < max, finite */
+    double width_max_us;
+    double pulse_width_us; /* [us] current: every pulse's width (NaN none) */
+} fes_ctl_actuation;
+
+/** FES_CTL_WIDTH_MIN_DEFAULT_US, ..._MAX_: the default width limits [us]
+ *  (a RehaStim 2's range, 20-500 us). */
+#define FES_CTL_WIDTH_MIN_DEFAULT_US 20.0
+#define FES_CTL_WIDTH_MAX_DEFAULT_US 500.0
+
+/** fes_ctl_actuation_init - actuation by current, no pulse width given. */
+FES_API void fes_ctl_actuation_init(fes_ctl_actuation *a);
+
+/**
+ * fes_ctl_check_actuation - FES_OK if actuation a can drive muscle p;
+ * FES_EINVAL with err saying why (width needs a width block, a current > 0
+ * and limits 0 <= min < max; a pulse width, when given, finite and > 0).
+ */
+FES_API int fes_ctl_check_actuation(const fes_ctl_actuation *a, const fes_params *p,
+                                    fes_error *err);
+
+/**
+ * fes_ctl_width_for - the width [us] that delivers the fraction q =
+ * A(pd)/a_scale, to the nearest whole us, within [width_min_us,
+ * width_max_us] of a (q <= 0 or NaN: width_min; beyond the curve:
+ * width_max). Pure arithmetic.
+ */
+FES_API double fes_ctl_width_for(const fes_width *w, const fes_ctl_actuation *a, double q);
+
 /* ====================================================================== */
 /* The control law: a type object                                         */
 /* ====================================================================== */
@@ -135,6 +188,7 @@ typedef struct fes_ctl {
     fes_pid_fault fault;    /* latched: FES_PID_FAULT_NONE while running */
     size_t fault_pulse;     /* index of the pulse that tripped it */
     double fault_t_ms;      /* [ms] its time (NaN without a fault) */
+    fes_ctl_actuation act;  /* current (default) or width */
 } fes_ctl;
 
 /** fes_ctl_out - what one step decided for its pulse. */
@@ -144,6 +198,8 @@ typedef struct fes_ctl_out {
                           (0 for k < d); 0 from a fault on */
     double current_ma; /* [mA] fes_control_current_for(alpha) */
     double scale;      /* [-] the calcium scale the muscle receives */
+    double width_us;   /* [us] the pulse's width: by width, in the limits;
+                          by current, the pulse width (NaN none) */
     int faulted;       /* nonzero from the pulse that tripped the latch on */
     int tripped;       /* nonzero on that pulse only */
 } fes_ctl_out;
@@ -169,6 +225,13 @@ FES_API int fes_ctl_init(fes_ctl *c, const fes_ctl_law *law, void *self, const f
 FES_API int fes_ctl_init_pid(fes_ctl *c, const fes_pid_gains *g, const fes_pid_options *o,
                              const fes_params *p, double i_ident_ma, double i_max_ma,
                              size_t delay, double *queue, fes_error *err);
+
+/**
+ * fes_ctl_set_actuation - actuate by a (fes_ctl_check_actuation on the
+ * muscle of init). Call after init; kept across resets. Returns FES_OK or
+ * FES_EINVAL (err set; the actuation is unchanged). Does not allocate.
+ */
+FES_API int fes_ctl_set_actuation(fes_ctl *c, const fes_ctl_actuation *a, fes_error *err);
 
 /** fes_ctl_reset - before the first pulse again: the law reset, the delay
  *  line emptied (zeros), the fault latch cleared. Does not allocate. */

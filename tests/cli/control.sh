@@ -43,7 +43,7 @@ done
 # --- layout ---
 expect_ok "$FES" control --model paper --gains $G --period 20 --ref 80@1000,130@1000 -o t.csv --pulses p.csv --json m.json
 [[ $(head -1 t.csv) == "t_ms,ref_n,force_n,alpha,current_ma,stim" ]] || fail "trace header: $(head -1 t.csv)"
-[[ $(head -1 p.csv) == "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v" ]] || fail "pulses header: $(head -1 p.csv)"
+[[ $(head -1 p.csv) == "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us" ]] || fail "pulses header: $(head -1 p.csv)"
 [[ $(wc -l <t.csv) -eq 2002 ]] || fail "trace rows: $(wc -l <t.csv)"
 [[ $(wc -l <p.csv) -eq 101 ]] || fail "pulse rows: $(wc -l <p.csv)"
 [[ $(tail -1 p.csv | cut -d, -f1,2) == "99,1980" ]] || fail "last pulse: $(tail -1 p.csv)"
