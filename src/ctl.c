@@ -86,8 +86,10 @@ int fes_ctl_check_actuation(const fes_ctl_actuation *a, const fes_params *p, fes
 
 double fes_ctl_width_for(const fes_width *w, const fes_ctl_actuation *a, double q)
 {
+    if (!(q > 0)) /* no force asked for (or NaN): the least charge */
+        return a->width_min_us;
     /* widths go out in whole us (what a stimulator takes) */
-    double pd = round(fes_width_inverse(w, q)); /* pd0 for q <= 0, +inf beyond 1 */
+    double pd = round(fes_width_inverse(w, q)); /* +inf beyond the curve */
     if (!(pd >= a->width_min_us)) /* also NaN */
         pd = a->width_min_us;
     if (pd > a->width_max_us)

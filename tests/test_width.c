@@ -15,9 +15,15 @@
 
 #include <jansson.h>
 
+#include <gsl/gsl_multimin.h>
+
+#include "fes/control.h"
+#include "fes/ctl.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/noise.h"
+#include "fes/ref.h"
+#include "fes/tune.h"
 #include "fes/model_json.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
@@ -438,6 +444,261 @@ static void one_width_flags_the_width_curve(void **state)
     fes_ident_free(id);
 }
 
+/* ---- control by width ---- */
+
+static fes_ref *ref_of(const char *spec)
+{
+    fes_ref *r = fes_ref_alloc();
+    assert_non_null(r);
+    if (fes_ref_parse(r, spec, NULL, NULL, NULL) < 0)
+        fail_msg("ref %s", spec);
+    return r;
+}
+
+static void width_options(fes_control_options *o, const fes_params *p, double wmin, double wmax)
+{
+    fes_control_options_init(o);
+    o->period_ms = 25.0;
+    o->pulse_width_us = 500.0;
+    o->actuation.actuate = FES_ACTUATE_WIDTH;
+    o->actuation.current_ma = o->i_ident_ma;
+    o->actuation.width_min_us = wmin;
+    o->actuation.width_max_us = wmax;
+    o->pid.alpha_max = fes_width_fraction(&p->width, wmax);
+}
+
+/* Property: whatever the gains, limits, references and measurements (huge,
+ * negative, non-finite), every width is within its limits and a whole us;
+ * from a non-finite measurement on, the current is 0 for good. */
+static void widths_never_leave_their_limits(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    fes_noise *nz = fes_noise_alloc(99, 1.0);
+    for (int trial = 0; trial < 400; trial++) {
+        double u1 = fabs(fes_noise_draw(nz)), u2 = fabs(fes_noise_draw(nz));
+        double wmin = floor(10.0 + 100.0 * u1), wmax = wmin + 1.0 + floor(400.0 * u2);
+        fes_pid_gains g = {fabs(fes_noise_draw(nz)) * pow(10.0, trial % 7 - 3),
+                           fabs(fes_noise_draw(nz)) * pow(10.0, trial % 5 - 3),
+                           fabs(fes_noise_draw(nz)) * 0.1};
+        fes_pid_options po;
+        fes_pid_options_init(&po);
+        po.alpha_max = trial % 3 ? fmax(fes_width_fraction(&p.width, wmax), 0.01) : 1e9;
+        po.anti_windup = (fes_pid_anti_windup)(trial % 3);
+        fes_ctl c;
+        assert_int_equal(fes_ctl_init_pid(&c, &g, &po, &p, 50.0, 130.0, 0, NULL, NULL), FES_OK);
+        fes_ctl_actuation a;
+        fes_ctl_actuation_init(&a);
+        a.actuate = FES_ACTUATE_WIDTH;
+        a.current_ma = 40.0;
+        a.width_min_us = wmin;
+        a.width_max_us = wmax;
+        assert_int_equal(fes_ctl_set_actuation(&c, &a, NULL), FES_OK);
+        int broke = 0;
+        for (int k = 0; k < 200; k++) {
+            double y = 1e3 * fes_noise_draw(nz), r = 100.0 + 50.0 * fes_noise_draw(nz);
+            if (k == 150 && trial % 2)
+                y = trial % 4 == 1 ? FES_NAN : FES_INF, broke = 1;
+            if (trial % 11 == 0)
+                y *= 1e300; /* overflow inside the PID */
+            fes_ctl_out u;
+            fes_ctl_step(&c, 25.0 * k, y, r, &u);
+            if (!(u.width_us >= wmin && u.width_us <= wmax && u.width_us == round(u.width_us)))
+                fail_msg("trial %d pulse %d: width %.17g outside [%g, %g]", trial, k, u.width_us,
+                         wmin, wmax);
+            if (broke && !(u.current_ma == 0.0 && u.scale == 0.0 && u.faulted))
+                fail_msg("trial %d pulse %d: current %g after a non-finite measurement", trial,
+                         k, u.current_ma);
+            if (!u.faulted && u.current_ma != 40.0)
+                fail_msg("trial %d pulse %d: current %g, not the fixed 40 mA", trial, k,
+                         u.current_ma);
+        }
+    }
+    fes_noise_free(nz);
+    /* width needs a width model; bad limits are refused */
+    fes_params plain;
+    fes_params_preset("ding2003", &plain);
+    fes_ctl_actuation a;
+    fes_ctl_actuation_init(&a);
+    a.actuate = FES_ACTUATE_WIDTH;
+    a.current_ma = 50.0;
+    assert_int_equal(fes_ctl_check_actuation(&a, &plain, NULL), FES_EINVAL);
+    assert_int_equal(fes_ctl_check_actuation(&a, &p, NULL), FES_OK);
+    a.width_min_us = 600.0;
+    assert_int_equal(fes_ctl_check_actuation(&a, &p, NULL), FES_EINVAL);
+    a.width_min_us = 20.0;
+    a.current_ma = FES_NAN;
+    assert_int_equal(fes_ctl_check_actuation(&a, &p, NULL), FES_EINVAL);
+}
+
+/* The loop gain is the same across the range: the fraction the law asks
+ * for is the fraction delivered (to the whole-us rounding). */
+static void the_width_curve_is_inverted(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    fes_ctl_actuation a;
+    fes_ctl_actuation_init(&a);
+    a.actuate = FES_ACTUATE_WIDTH;
+    a.current_ma = 50.0;
+    double qmax = fes_width_fraction(&p.width, 500.0);
+    for (double q = 0.02; q < qmax; q += 0.01) {
+        double w = fes_ctl_width_for(&p.width, &a, q);
+        /* dq/dpd <= 1/pdt: half a us moves q by at most 0.5/194 */
+        fes_assert_abs(fes_width_fraction(&p.width, w), q, 0.5 / p.width.pdt_us);
+    }
+    assert_true(fes_ctl_width_for(&p.width, &a, 0.0) == 20.0);
+    assert_true(fes_ctl_width_for(&p.width, &a, FES_NAN) == 20.0);
+    assert_true(fes_ctl_width_for(&p.width, &a, 5.0) == 500.0);
+}
+
+/* The MSE of widths w[0 .. n-1] at pulses k T, current i_ident (scale 1),
+ * on the grid 0 .. D against r[] (Eq. 10, as fes_control measures it). */
+typedef struct wopt {
+    const fes_params *p;
+    fes_train *tr;
+    const double *r;
+    size_t n, m;
+    double T, wmin, wmax;
+    double *f;
+} wopt;
+
+static double wopt_mse(wopt *o, const double *w)
+{
+    fes_train_clear(o->tr);
+    for (size_t k = 0; k < o->n; k++)
+        if (fes_train_add_pulse_w(o->tr, o->T * (double)k, 1.0, FES_NAN, w[k], NULL) < 0)
+            return FES_INF;
+    for (size_t j = 0; j < o->m; j++)
+        tg[j] = (double)j;
+    if (fes_sim_eval(o->p, o->tr, 0.0, tg, o->m, o->f, NULL, NULL) < 0)
+        return FES_INF;
+    double s = 0;
+    for (size_t j = 0; j < o->m; j++)
+        s += (o->r[j] - o->f[j]) * (o->r[j] - o->f[j]);
+    return s / (double)o->m;
+}
+
+/* widths from unconstrained z: w = wmin + (wmax - wmin) (1 + tanh z)/2 */
+static void z_to_w(const wopt *o, const gsl_vector *z, double *w)
+{
+    for (size_t k = 0; k < o->n; k++)
+        w[k] = o->wmin + (o->wmax - o->wmin) * 0.5 * (1.0 + tanh(gsl_vector_get(z, k)));
+}
+
+static double wopt_f(const gsl_vector *z, void *ctx)
+{
+    wopt *o = ctx;
+    double w[512];
+    z_to_w(o, z, w);
+    return wopt_mse(o, w);
+}
+
+static void wopt_df(const gsl_vector *z, void *ctx, gsl_vector *g)
+{
+    wopt *o = ctx;
+    double w[512];
+    z_to_w(o, z, w);
+    double f0 = wopt_mse(o, w);
+    for (size_t k = 0; k < o->n; k++) {
+        double zk = gsl_vector_get(z, k), h = 1e-6;
+        double wk = w[k];
+        w[k] = o->wmin + (o->wmax - o->wmin) * 0.5 * (1.0 + tanh(zk + h));
+        gsl_vector_set(g, k, (wopt_mse(o, w) - f0) / h);
+        w[k] = wk;
+    }
+}
+
+static void wopt_fdf(const gsl_vector *z, void *ctx, double *f, gsl_vector *g)
+{
+    *f = wopt_f(z, ctx);
+    wopt_df(z, ctx, g);
+}
+
+/* `fes tune --actuate width`'s loop (the library's tuning, width actuation)
+ * within 2x of the MSE of the best width sequence on the same reference:
+ * widths optimised one by one (BFGS on every pulse's width within the
+ * limits, continuous widths, started from the tuned loop's own widths, so
+ * the optimum is at most the loop's MSE). */
+static void tuned_width_loop_is_within_2x_of_the_best_widths(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2007", &p);
+    const char *spec = "60@600,120@600,40@600";
+    fes_ref *ref = ref_of(spec);
+    const fes_ref *refs[1] = {ref};
+    fes_control_options o;
+    width_options(&o, &p, 20.0, 500.0);
+    fes_tune_options to;
+    fes_tune_options_init(&to);
+    to.runs = fes_test_scale() < 1.0 ? 1 : 2;
+    fes_tune *t = fes_tune_alloc();
+    fes_error err;
+    if (fes_tune_set(t, &p, refs, 1, &o, &to, &err) < 0)
+        fail_msg("tune: %s", err.msg);
+    fes_tune_result tr;
+    assert_int_equal(fes_tune_run(t, &tr), FES_OK);
+    fes_tune_free(t);
+    /* play the tuned loop, keep its widths */
+    o.gains = tr.best;
+    fes_control *c = fes_control_alloc();
+    assert_int_equal(fes_control_set(c, &p, ref, &o, NULL), FES_OK);
+    fes_control_event ev;
+    double w0[512];
+    size_t n = 0;
+    int rc;
+    while ((rc = fes_control_next(c, &ev)) == FES_CONTINUE)
+        if (ev.kind == FES_CONTROL_EVENT_PULSE) {
+            assert_true(n < 512);
+            assert_true(ev.pulse.width_us >= 20.0 && ev.pulse.width_us <= 500.0);
+            w0[n++] = ev.pulse.width_us;
+        }
+    assert_int_equal(rc, FES_OK);
+    fes_control_metrics m;
+    fes_control_get_metrics(c, &m);
+    fes_control_free(c);
+    fes_assert_rel(m.mse, tr.score.mse, 1e-9);
+    /* the same metric, independently: the loop's widths played open loop */
+    wopt wo = {&p, fes_train_alloc(), NULL, n, m.n_samples, 25.0, 20.0, 500.0, NULL};
+    double *r = malloc(wo.m * sizeof *r);
+    wo.f = malloc(wo.m * sizeof *wo.f);
+    for (size_t j = 0; j < wo.m; j++)
+        r[j] = fes_ref_eval(ref, (double)j);
+    wo.r = r;
+    fes_assert_rel(wopt_mse(&wo, w0), m.mse, 1e-9);
+    gsl_vector *z = gsl_vector_alloc(n);
+    for (size_t k = 0; k < n; k++) {
+        double u = (w0[k] - 20.0) / 480.0 * 2.0 - 1.0;
+        u = fmin(fmax(u, -0.999), 0.999);
+        gsl_vector_set(z, k, atanh(u));
+    }
+    gsl_multimin_function_fdf fn = {wopt_f, wopt_df, wopt_fdf, n, &wo};
+    gsl_multimin_fdfminimizer *mz =
+        gsl_multimin_fdfminimizer_alloc(gsl_multimin_fdfminimizer_vector_bfgs2, n);
+    gsl_multimin_fdfminimizer_set(mz, &fn, z, 0.1, 0.1);
+    int iters = fes_test_scale() < 1.0 ? 30 : 300;
+    for (int i = 0; i < iters; i++)
+        if (gsl_multimin_fdfminimizer_iterate(mz) != GSL_SUCCESS)
+            break;
+    double best = mz->f;
+    print_message("tuned width loop (Kp %.4g Ki %.4g Kd %.4g): MSE %.4g N^2; best width "
+                  "sequence %.4g N^2 (ratio %.3g)\n",
+                  tr.best.Kp, tr.best.Ki, tr.best.Kd, m.mse, best, m.mse / best);
+    assert_true(best <= m.mse * (1.0 + 1e-12));
+    if (!(m.mse <= 2.0 * best))
+        fail_msg("tuned width loop MSE %.6g N^2 is more than 2x the best widths' %.6g", m.mse,
+                 best);
+    gsl_multimin_fdfminimizer_free(mz);
+    gsl_vector_free(z);
+    free(r);
+    free(wo.f);
+    fes_train_free(wo.tr);
+    fes_ref_free(ref);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -453,6 +714,9 @@ int main(void)
         cmocka_unit_test(width_curve_and_inverse),
         cmocka_unit_test(joint_fit_across_widths_recovers_every_parameter),
         cmocka_unit_test(one_width_flags_the_width_curve),
+        cmocka_unit_test(widths_never_leave_their_limits),
+        cmocka_unit_test(the_width_curve_is_inverted),
+        cmocka_unit_test(tuned_width_loop_is_within_2x_of_the_best_widths),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
