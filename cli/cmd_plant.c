@@ -54,6 +54,9 @@ static const char usage[] =
     "  --rate HZ         force samples per second of plant time (default 1000)\n"
     "  --i-ident MA      the current of alpha = 1 for a model without recruitment\n"
     "                    (default 50 mA): a pulse of I mA has scale I / i_ident\n"
+    "  --pulse-width US  the width of each phase of every pulse the line protocol\n"
+    "                    sends (default 500 us), which a width model plays (with\n"
+    "                    --stim-device, each pulse's own width)\n"
     "  --i-max MA        the device's own limit (default 130 mA): a configuration\n"
     "                    asking for more is refused, a pulse above it stops the session\n"
     "  --noise SD        white Gaussian noise of SD newtons on each sample sent\n"
@@ -97,6 +100,7 @@ typedef struct plant {
     fes_sim sim;
     double dt_ms, rate_hz, ts_ms, speed;
     double i_ident_ma, i_max_ma, noise_sd, delay_ms, loss, late_max_ms;
+    double width_us; /* [us] the width of line-protocol pulses (--pulse-width) */
     unsigned long long seed;
     fes_noise *noise, *drops;
     /* the session's configuration (from the controller) */
@@ -207,7 +211,7 @@ static int fire_due(plant *pl, double t_ms)
         }
         double i_ma = m->u.pulse.current_ma;
         double scale = fes_control_scale_for(&pl->p, pl->i_ident_ma, i_ma);
-        if (fes_sim_pulse(&pl->sim, scale) < 0)
+        if (fes_sim_pulse_w(&pl->sim, scale, pl->width_us) < 0)
             return -1;
         log_pulse(pl, m, fes_sim_time(&pl->sim), scale, late, late > 0 ? "late" : "on_time");
         pl->applied++;
@@ -330,7 +334,8 @@ static int fire_stim(plant *pl, double t_ms)
                                : i_ma / pl->i_ident_ma;
             if (!(scale >= 0))
                 scale = 0.0;
-            if (fes_sim_pulse(&pl->sim, scale) < 0)
+            /* the width the device fired it with (a width model plays it) */
+            if (fes_sim_pulse_w(&pl->sim, scale, (double)f[i].width_us) < 0)
                 return -1;
             double late = at - f[i].t_ms;
             log_pulse(pl, &m, at, scale, late, late > 0 ? "late" : "on_time");
@@ -535,6 +540,8 @@ int cmd_plant(int argc, char **argv)
                                              {"rate", required_argument, NULL, 'r'},
                                              {"i-ident", required_argument, NULL, 'I'},
                                              {"i-max", required_argument, NULL, 'X'},
+                                             {"pulse-width", required_argument, NULL,
+                                              'W' + 256},
                                              {"noise", required_argument, NULL, 'n'},
                                              {"seed", required_argument, NULL, 's'},
                                              {"delay", required_argument, NULL, 'd'},
@@ -556,6 +563,7 @@ int cmd_plant(int argc, char **argv)
     pl.cmd = cmd;
     pl.rate_hz = 1000;
     pl.i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
+    pl.width_us = 500.0;
     pl.i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
     pl.seed = 1;
     pl.late_max_ms = CLI_NAN;
@@ -592,6 +600,9 @@ int cmd_plant(int argc, char **argv)
         case 'r': ok = cli_double_min(cmd, "--rate", optarg, 0, 0, "Hz", &pl.rate_hz); break;
         case 'I': ok = cli_double_min(cmd, "--i-ident", optarg, 0, 0, "mA", &pl.i_ident_ma); break;
         case 'X': ok = cli_double_min(cmd, "--i-max", optarg, 0, 0, "mA", &pl.i_max_ma); break;
+        case 'W' + 256:
+            ok = cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &pl.width_us);
+            break;
         case 'n': ok = cli_double_min(cmd, "--noise", optarg, 0, 1, "N", &pl.noise_sd); break;
         case 's': ok = cli_u64(cmd, "--seed", optarg, &pl.seed); break;
         case 'd': ok = cli_double_min(cmd, "--delay", optarg, 0, 1, "ms", &pl.delay_ms); break;

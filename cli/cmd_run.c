@@ -259,7 +259,8 @@ static void send_pulse_stim(run *x, const fes_session_cmd *p)
     stim_pc *st = x->stim;
     fes_stim_pulse sent;
     fes_error err;
-    if (fes_stim_driver_pulse(&st->drv, stim_pc_now_ms(st), p->t_ms, p->current_ma, x->width_us,
+    if (fes_stim_driver_pulse(&st->drv, stim_pc_now_ms(st), p->t_ms, p->current_ma,
+                              isnan(p->width_us) ? x->width_us : p->width_us,
                               &sent, &err) < 0) {
         fes_session_abort(&x->s, FES_SESSION_END_DEVICE, "stimulator: %s", st->drv.reason);
         return;
@@ -299,7 +300,7 @@ static void send_pulse(run *x, const fes_session_cmd *p)
         r->c = *p;
         r->sent_ns = sent;
         r->unix_ms = rt_unix_ms();
-        r->width_us = x->width_us;
+        r->width_us = isnan(p->width_us) ? x->width_us : p->width_us;
     }
 }
 
@@ -764,8 +765,11 @@ int cmd_run(int argc, char **argv)
         so.volts_per_ma = x.volts_per_ma;
         so.i_max_ma = l.i_max_ma;
         fes_clock clock = {rt_clock_ns, NULL};
+        fes_ctl_actuation act = l.ctl.actuation;
+        act.pulse_width_us = x.width_us;
         if ((rc = fes_ctl_init_pid(&step, &l.ctl.gains, &l.ctl.pid, &l.p, l.i_ident_ma,
                                    l.i_max_ma, 0, NULL, &err)) < 0 ||
+            (rc = fes_ctl_set_actuation(&step, &act, &err)) < 0 ||
             (rc = fes_session_init(&x.s, &so, ref, &step, &clock, &err)) < 0) {
             cli_error(cmd, &err);
             rc = cli_exit_code(rc);

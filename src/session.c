@@ -301,6 +301,7 @@ static int compute(fes_session *s)
     m->alpha = u.alpha;
     m->current_ma = i;
     m->voltage_v = i * s->o.volts_per_ma; /* NaN without the factor */
+    m->width_us = u.width_us;
     m->trigger = 1;
     m->deadline_ns = s->deadline;
     m->sample = s->s;

@@ -157,6 +157,9 @@ typedef struct fes_session_cmd {
     double alpha;              /* [-] the amplitude (0 for the zero command) */
     double current_ma;         /* [mA] in [0, i_max] (0 for the zero command) */
     double voltage_v;          /* [V] current x volts_per_ma; NaN without it */
+    double width_us;           /* [us] the pulse's width (the controller's with
+                                  actuation by width, else its pulse width; NaN
+                                  for none and for the zero command) */
     int trigger;               /* 1 a pulse; 0 the zero command */
     int64_t deadline_ns;       /* SEND_PULSE: t0 + (t_k + guard) / speed */
     fes_session_sample sample; /* the newest sample (the pulse's) */

@@ -66,4 +66,34 @@ grep -Eq '^a_scale .*undetermined' one.txt || fail "a_scale not flagged: $(cat o
 grep -Eq '^pdt .*undetermined' one.txt || fail "pdt not flagged: $(cat one.txt)"
 expect_fail 2 "no width block" -- "$FES" identify --model ding2003 --data d280.csv \
   --train cft30:1000:w280,rest:500 --free A,pd0
+
+# --- control by width ---
+expect_ok "$FES" tune --model ding2007 --actuate width --period 25 --ref 60@600,120@600,40@600 \
+  --width-min 60 --width-max 400 --current 45 --runs 1 --threads 1 --json g.json
+expect_ok "$FES" control --model ding2007 --actuate width --gains g.json --period 25 \
+  --ref 60@600,120@600,40@600 --width-min 60 --width-max 400 --current 45 -o t.csv \
+  --pulses p.csv --json m.json
+[[ $(head -1 p.csv) == "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us" ]] ||
+  fail "pulses header: $(head -1 p.csv)"
+awk -F, 'NR > 1 && ($8 < 60 || $8 > 400 || $8 != int($8) || $6 != 45) {exit 1}' p.csv ||
+  fail "a width outside [60, 400] us, not whole, or a current not 45 mA"
+awk -F, 'NR > 1 && $8 == 400 {hit = 1} END {exit !hit}' p.csv || fail "the 400 us limit is never used"
+[[ $(json_in m.json settings actuate) == '"width"' ]] || fail "settings.actuate: $(json_in m.json settings actuate)"
+mse=$(json_top m.json mse)
+below "$mse" 150 || fail "width loop MSE $mse N^2"
+expect_fail 2 "no width block" -- "$FES" control --model paper --actuate width --gains 0.01,0.01,0 \
+  --period 25 --ref 60@100
+expect_fail 2 "--actuate: 'phase'" -- "$FES" control --model ding2007 --actuate phase --gains 0.01,0.01,0 \
+  --period 25 --ref 60@100
+expect_fail 2 "--width-min 300 us must be below" -- "$FES" control --model ding2007 --actuate width \
+  --gains 0.01,0.01,0 --period 25 --ref 60@100 --width-min 300 --width-max 200
+# by current, a width model plays --pulse-width (default 500 us)
+expect_ok "$FES" control --model ding2007 --gains 0.005,0.002,0 --period 25 --ref 60@600 --pulses c.csv -o /dev/null
+awk -F, 'NR > 1 && $8 != 500 {exit 1}' c.csv || fail "by current, widths are not the 500 us default"
+expect_ok "$FES" control --model ding2007 --gains 0.005,0.002,0 --period 25 --ref 60@600 --pulses c.csv \
+  --pulse-width 300 -o /dev/null
+awk -F, 'NR > 1 && $8 != 300 {exit 1}' c.csv || fail "--pulse-width 300 not played"
+"$FES" control --help | grep -q -- "--pulse-width US .*" || fail "control --help lacks --pulse-width"
+"$FES" control --help | grep -q "(default 500 us)" || fail "control --help: (default 500 us)"
+"$FES" tune --help | grep -q "(default 500 us)" || fail "tune --help: (default 500 us)"
 finish
