@@ -1431,10 +1431,12 @@ static const char *const int_names[] = {"sum", "trapezoid"};
 static const char *const fault_names[] = {"none", "input", "overflow", "config"};
 
 /* The keyword arguments of the loop options (the CLI's shared ones). */
-#define N_LOOP_KEYS 13
+#define N_LOOP_KEYS 17
 static const char *const loop_keys[N_LOOP_KEYS] = {
-    "alpha_max", "alpha_min", "anti_windup", "kb",    "derivative", "integral", "i_ident",
-    "i_max",     "rate_max",  "soft_start",  "delay", "noise",      "dt"};
+    "alpha_max", "alpha_min", "anti_windup", "kb",      "derivative", "integral",
+    "i_ident",   "i_max",     "rate_max",    "soft_start", "delay",   "noise",
+    "dt",        "actuate",   "current",     "width_min",  "width_max"};
+static const char *const actuate_names[2] = {"current", "width"};
 
 /* A copy of kwin without the loop options, which go to *loopkw. */
 static PyObject *split_loop_kw(PyObject *kwin, PyObject **loopkw)
@@ -1462,7 +1464,9 @@ static int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_co
     double alpha_max = (double)NAN, alpha_min = 0, kb = FES_PID_KB_DEFAULT;
     double i_ident = FES_CONTROL_I_IDENT_DEFAULT_MA, i_max = FES_CONTROL_I_MAX_DEFAULT_MA;
     double rate_max = 0, noise = 0, dt = 0;
-    int aw = -1, der = -1, integ = -1, rc = -1;
+    int aw = -1, der = -1, integ = -1, rc = -1, act = 0;
+    double current = (double)NAN, wmin = FES_CTL_WIDTH_MIN_DEFAULT_US,
+           wmax = FES_CTL_WIDTH_MAX_DEFAULT_US;
     size_t soft = 0, delay = 0;
     if (opt_double(v[0], "alpha_max", 0, 0, &alpha_max) < 0 ||
         opt_double(v[1], "alpha_min", 0, 1, &alpha_min) < 0 ||
@@ -1473,7 +1477,11 @@ static int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_co
         opt_double(v[8], "rate_max", 0, 1, &rate_max) < 0 ||
         opt_size(v[9], "soft_start", 0, FES_TRAIN_MAX_PULSES, &soft) < 0 ||
         opt_size(v[10], "delay", 0, FES_TRAIN_MAX_PULSES, &delay) < 0 ||
-        opt_double(v[11], "noise", 0, 1, &noise) < 0 || opt_double(v[12], "dt", 0, 1, &dt) < 0)
+        opt_double(v[11], "noise", 0, 1, &noise) < 0 || opt_double(v[12], "dt", 0, 1, &dt) < 0 ||
+        opt_pick(v[13], "actuate", actuate_names, 2, &act) < 0 ||
+        opt_double(v[14], "current", 0, 0, &current) < 0 ||
+        opt_double(v[15], "width_min", 0, 1, &wmin) < 0 ||
+        opt_double(v[16], "width_max", 0, 0, &wmax) < 0)
         goto done;
     if (kb > 1) {
         raise_msg("kb: %.17g must be <= 1", kb);
@@ -1502,6 +1510,24 @@ static int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_co
     po->kb = kb;
     po->rate_max = rate_max;
     po->soft_start_pulses = soft;
+    o->pulse_width_us = 500.0; /* the CLI's --pulse-width default */
+    if (act) {
+        /* as the CLI's --actuate width (fes/ctl.h) */
+        if (!p->has_width) {
+            raise_msg("actuate: width needs a model with a width block (e.g. ding2007)");
+            goto done;
+        }
+        if (!(wmin < wmax)) {
+            raise_msg("width_min %.9g us must be below width_max %.9g us", wmin, wmax);
+            goto done;
+        }
+        o->actuation.actuate = FES_ACTUATE_WIDTH;
+        o->actuation.current_ma = isnan(current) ? i_ident : current;
+        o->actuation.width_min_us = wmin;
+        o->actuation.width_max_us = wmax;
+        if (isnan(alpha_max))
+            po->alpha_max = fes_width_fraction(&p->width, wmax);
+    }
     if (!(po->alpha_max > po->alpha_min)) {
         if (isnan(alpha_max))
             raise_msg("alpha_max = %.9g (from i_max %.9g mA) must be above alpha_min %.9g",
@@ -1541,7 +1567,7 @@ static PyObject *decision_py(double *v, size_t n)
 static PyObject *loop_py(const fes_params *p, const fes_control_options *o)
 {
     const fes_pid_options *po = &o->pid;
-    return Py_BuildValue("{s:d,s:d,s:d,s:s,s:d,s:s,s:s,s:d,s:n,s:d,s:d,s:O,s:n,s:d,s:K}",
+    PyObject *d = Py_BuildValue("{s:d,s:d,s:d,s:s,s:d,s:s,s:s,s:d,s:n,s:d,s:d,s:O,s:n,s:d,s:K}",
                          "period_ms", o->period_ms, "alpha_min", po->alpha_min, "alpha_max",
                          po->alpha_max, "anti_windup", aw_names[po->anti_windup], "kb", po->kb,
                          "derivative", der_names[po->derivative], "integral",
@@ -1551,6 +1577,19 @@ static PyObject *loop_py(const fes_params *p, const fes_control_options *o)
                          p->has_recruitment ? Py_True : Py_False, "delay_pulses",
                          (Py_ssize_t)o->delay_pulses, "noise_sd_n", o->noise_sd_n, "noise_seed",
                          (unsigned long long)o->noise_seed);
+    const fes_ctl_actuation *a = &o->actuation;
+    int w = a->actuate == FES_ACTUATE_WIDTH;
+    PyObject *vals[4] = {PyUnicode_FromString(w ? "width" : "current"),
+                         w ? PyFloat_FromDouble(a->current_ma) : (Py_INCREF(Py_None), Py_None),
+                         w ? PyFloat_FromDouble(a->width_min_us) : (Py_INCREF(Py_None), Py_None),
+                         w ? PyFloat_FromDouble(a->width_max_us) : (Py_INCREF(Py_None), Py_None)};
+    static const char *const keys[4] = {"actuate", "current_ma", "width_min_us", "width_max_us"};
+    for (int i = 0; i < 4; i++) {
+        if (d && (!vals[i] || PyDict_SetItemString(d, keys[i], vals[i]) < 0))
+            Py_CLEAR(d);
+        Py_XDECREF(vals[i]);
+    }
+    return d;
 }
 
 /* gains: (Kp, Ki, Kd), a dict with Kp, Ki, Kd (a tune result), a "KP,KI,KD"
@@ -1642,7 +1681,7 @@ PyDoc_STRVAR(control_doc,
 "control(model, gains, period_ms, ref, *, alpha_max=None, alpha_min=0,\n"
 "        anti_windup='clamp', kb=1, derivative='measurement', integral='sum',\n"
 "        i_ident=50, i_max=130, rate_max=0, soft_start=0, delay=0, noise=0, dt=0,\n"
-"        seed=1, volts_per_ma=None, pulse_width=None, controller='pid', horizon=10,\n"
+"        seed=1, volts_per_ma=None, pulse_width=500, controller='pid', horizon=10,\n"
 "        plant=None) -> dict\n"
 "\n"
 "A closed-loop session on a muscle model, as `fes control`: the PID, or with\n"
@@ -1717,7 +1756,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         goto done;
     }
     unsigned long long seed = 1;
-    double volts = (double)NAN, width = (double)NAN;
+    double volts = (double)NAN, width = 500.0;
     if (opt_u64(os, "seed", &seed) < 0 || opt_double(ov, "volts_per_ma", 0, 0, &volts) < 0 ||
         opt_double(ow, "pulse_width", 0, 0, &width) < 0)
         goto done;
@@ -1748,13 +1787,13 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         goto done;
     }
     size_t ns = fes_control_n_samples(ctl), np = fes_control_n_pulses(ctl);
-    double *st, *sr, *sf, *sa, *sc, *ss, *pk, *pt, *pf, *pe, *pa, *pc, *pv;
-    PyObject *arr[13] = {new_vec(ns, &st), new_vec(ns, &sr), new_vec(ns, &sf), new_vec(ns, &sa),
+    double *st, *sr, *sf, *sa, *sc, *ss, *pk, *pt, *pf, *pe, *pa, *pc, *pv, *pw;
+    PyObject *arr[14] = {new_vec(ns, &st), new_vec(ns, &sr), new_vec(ns, &sf), new_vec(ns, &sa),
                          new_vec(ns, &sc), new_vec(ns, &ss), new_vec(np, &pk), new_vec(np, &pt),
                          new_vec(np, &pf), new_vec(np, &pe), new_vec(np, &pa), new_vec(np, &pc),
-                         new_vec(np, &pv)};
+                         new_vec(np, &pv), new_vec(np, &pw)};
     int ok = 1;
-    for (int i = 0; i < 13; i++)
+    for (int i = 0; i < 14; i++)
         ok &= arr[i] != NULL;
     double *dec = PyMem_RawMalloc((np ? np : 1) * sizeof *dec); /* [us] per decision */
     if (!dec && ok) {
@@ -1786,6 +1825,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                 pa[jp] = q->alpha;
                 pc[jp] = q->current_ma;
                 pv[jp] = q->voltage_v;
+                pw[jp] = q->width_us;
                 dec[jp] = q->decision_us;
                 jp++;
             }
@@ -1832,9 +1872,10 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
             for (int i = 0; i < 3 && res; i++)
                 if (put(res, (const char *const[]){"Kp", "Ki", "Kd"}[i], Py_NewRef(Py_None)) < 0)
                     Py_CLEAR(res);
-        PyObject *pulses = Py_BuildValue("{s:O,s:O,s:O,s:O,s:O,s:O,s:O}", "k", arr[6], "t_ms",
+        PyObject *pulses = Py_BuildValue("{s:O,s:O,s:O,s:O,s:O,s:O,s:O,s:O}", "k", arr[6], "t_ms",
                                          arr[7], "force_n", arr[8], "error_n", arr[9], "alpha",
-                                         arr[10], "current_ma", arr[11], "voltage_v", arr[12]);
+                                         arr[10], "current_ma", arr[11], "voltage_v", arr[12],
+                                         "width_us", arr[13]);
         static const char *const tn[6] = {"t_ms", "ref_n", "force_n", "alpha", "current_ma",
                                           "stim"};
         int bad = !res || put(res, "settings", settings) < 0 || put(res, "model", model_py(&p)) < 0 ||
@@ -1844,7 +1885,7 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         if (bad)
             Py_CLEAR(res);
     }
-    for (int i = 0; i < 13; i++)
+    for (int i = 0; i < 14; i++)
         Py_XDECREF(arr[i]);
     PyMem_RawFree(dec);
 done:
