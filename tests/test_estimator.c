@@ -125,7 +125,10 @@ static void fatigue_run(const fes_params *m, double err[3], double *a_ekf, doubl
     uint64_t seed = 12345;
     err[0] = err[1] = err[2] = 0.0;
     double T = 25.0;
-    size_t n = (size_t)(180000.0 / T * fes_test_scale());
+    /* Not scaled down by FES_TEST_SCALE: the filter needs the whole three
+     * minutes of fatigue to show it follows it (0.3 s here, 20 s under
+     * valgrind). */
+    size_t n = (size_t)(180000.0 / T);
     for (size_t k = 0; k < n; k++) {
         double t = T * (double)k;
         assert_int_equal(fes_sim_advance(&s, t), FES_OK);
