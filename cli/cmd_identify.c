@@ -192,14 +192,16 @@ static void print_held(const fes_cv_result *cv, size_t f, const cli_records *rec
     printf("%-*.*s", width, width, buf);
 }
 
-static void print_cv(const fes_cv_result *cv, const cli_records *rec)
+/* base: the model whose names the free quantities take (a_scale for a width
+ * model, A otherwise). */
+static void print_cv(const fes_cv_result *cv, const cli_records *rec, const fes_params *base)
 {
     printf("\ncross-validation: %zu folds%s, each fitted on the other recordings and scored "
            "on its own\n",
            cv->k, cv->k == cv->nrec ? " (leave one out)" : "");
     printf("%-5s %-20s", "fold", "held out");
     for (size_t j = 0; j < cv->nfree; j++)
-        printf(" %11s", fes_iparam_names[cv->which[j]]);
+        printf(" %11s", fes_iparam_name(base, cv->which[j]));
     printf(" %12s %9s\n", "MSE (N^2)", "R^2");
     for (size_t f = 0; f < cv->k; f++) {
         const fes_cv_fold *fd = &cv->folds[f];
@@ -220,7 +222,7 @@ static void print_cv(const fes_cv_result *cv, const cli_records *rec)
     printf("held-out MSE over every sample: %.5g N^2\n", cv->mse_pooled);
 }
 
-static json_t *cv_json(const fes_cv_result *cv, const cli_records *rec)
+static json_t *cv_json(const fes_cv_result *cv, const cli_records *rec, const fes_params *base)
 {
     json_t *folds = json_array(), *mean = json_object(), *sd = json_object();
     for (size_t f = 0; f < cv->k; f++) {
@@ -234,7 +236,7 @@ static json_t *cv_json(const fes_cv_result *cv, const cli_records *rec)
             for (int b = 0; fes_fit_flag_name(b); b++)
                 if (fd->flags[j] & (1 << b))
                     json_array_append_new(fl, json_string(fes_fit_flag_name(b)));
-            json_object_set_new(jflags, fes_iparam_names[cv->which[j]], fl);
+            json_object_set_new(jflags, fes_iparam_name(base, cv->which[j]), fl);
         }
         json_t *jf = json_pack("{s:I,s:o,s:o,s:o,s:o,s:o,s:I,s:o}", "fold", (json_int_t)(f + 1),
                                "held_out", held, "params", fes_model_params_json(&fd->params),
@@ -247,8 +249,8 @@ static json_t *cv_json(const fes_cv_result *cv, const cli_records *rec)
         json_array_append_new(folds, jf);
     }
     for (size_t j = 0; j < cv->nfree; j++) {
-        json_object_set_new(mean, fes_iparam_names[cv->which[j]], cli_num(cv->mean[j]));
-        json_object_set_new(sd, fes_iparam_names[cv->which[j]], cli_num(cv->sd[j]));
+        json_object_set_new(mean, fes_iparam_name(base, cv->which[j]), cli_num(cv->mean[j]));
+        json_object_set_new(sd, fes_iparam_name(base, cv->which[j]), cli_num(cv->sd[j]));
     }
     return json_pack("{s:I,s:s,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "k", (json_int_t)cv->k,
                      "assignment", "round robin: recording i (from 0) in fold i mod k",
@@ -579,7 +581,7 @@ int cmd_identify(int argc, char **argv)
         if (isfinite(res.cond))
             printf("condition number of the Jacobian: %.3g\n", res.cond);
         if (cv_k)
-            print_cv(&cv, &rec);
+            print_cv(&cv, &rec, &base);
     }
 
     if (json_path) {
@@ -667,7 +669,7 @@ int cmd_identify(int argc, char **argv)
         json_object_set_new(root, "G_mean", cli_num(res.G_mean));
         json_object_set_new(root, "G_sd", cli_num(res.G_sd));
         if (cv_k)
-            json_object_set_new(root, "cv", cv_json(&cv, &rec));
+            json_object_set_new(root, "cv", cv_json(&cv, &rec, &base));
         if (fes_json_write_file(root, json_path, &err) < 0) {
             cli_error(cmd, &err);
             rc = FES_EXIT_FAIL;
