@@ -197,7 +197,7 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "beside Table 1's: Fig. 5's three scenarios and Fig. 6's staircase (%s, %s "
                "and %s N, %s N more every %s ms). The paper shows these as figures only, so "
                "the paper's column is Table 1's gains. Overshoot is in %% of the step, "
-               "settling is into a band of %s %% of the step (n/a: never settles within the "
+               "settling is into a band of %s %% of the step (never: it does not settle within the "
                "step).\n\n",
             TNUM(T, stair->steps[0].ref_n), TNUM(T, stair->steps[1].ref_n),
             TNUM(T, stair->steps[2].ref_n), TNUM(T, stair->steps[1].step_n),

@@ -173,7 +173,7 @@ static void control(FILE *f, paper_text *T, const paper_results *R)
     const paper_control_results *C = &R->control;
     fprintf(f, "\n## Closed loop\n\nThe tuned gains of each loop on the fitted model, for "
                "each reference. Overshoot is in %% of the first step; settling is into a band "
-               "of %s %% of the step (n/a: never settles within the step).\n\n",
+               "of %s %% of the step (never: it does not settle within the step).\n\n",
             TNUM(T, C->settle_band_pct));
     static const int lk[2] = {PAPER_CASE_DEFAULT, PAPER_CASE_PAPER};
     static const char *const key[2] = {"default", "paper"};

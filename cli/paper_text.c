@@ -26,22 +26,22 @@ const char *paper_text_num(paper_text *t, double v, int sign, const char *what)
     return b;
 }
 
-/* "n/a" */
-static const char *absent(paper_text *t)
+/* A defined absence, said in words (never "n/a"). */
+static const char *absent(paper_text *t, const char *word)
 {
     char *b = slot(t);
-    snprintf(b, sizeof t->ring[0], "n/a");
+    snprintf(b, sizeof t->ring[0], "%s", word);
     return b;
 }
 
 const char *paper_text_sd(paper_text *t, double v, size_t runs, const char *what)
 {
-    return isnan(v) && runs < 2 ? absent(t) : paper_text_num(t, v, 0, what);
+    return isnan(v) && runs < 2 ? absent(t, "one run") : paper_text_num(t, v, 0, what);
 }
 
 const char *paper_text_settle(paper_text *t, double v, const char *what)
 {
-    return isnan(v) ? absent(t) : paper_text_num(t, v, 0, what);
+    return isnan(v) ? absent(t, "never") : paper_text_num(t, v, 0, what);
 }
 
 void paper_text_code(FILE *f, const char *s)

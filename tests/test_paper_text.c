@@ -52,14 +52,14 @@ static void the_absences_the_report_defines(void **state)
 {
     (void)state;
     paper_text T = {0};
-    assert_string_equal(TSETTLE(&T, (double)NAN), "n/a"); /* never settles */
+    assert_string_equal(TSETTLE(&T, (double)NAN), "never"); /* never settles */
     assert_string_equal(TSETTLE(&T, 977.0), "977");
     assert_null(T.missing);
     double settle = (double)INFINITY;
     assert_string_equal(TSETTLE(&T, settle), "");
     assert_string_equal(T.missing, "settle");
     paper_text U = {0};
-    assert_string_equal(TSD(&U, (double)NAN, 1), "n/a"); /* one run has no sd */
+    assert_string_equal(TSD(&U, (double)NAN, 1), "one run"); /* one run has no sd */
     assert_null(U.missing);
     double sd = (double)NAN;
     assert_string_equal(TSD(&U, sd, 10), "");
