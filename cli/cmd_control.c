@@ -19,7 +19,8 @@
 
 static const char usage[] =
     "usage: fes control --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
-    "       fes control --controller nmpc [--horizon N] --model MODEL --period MS --ref REF\n"
+    "       fes control --controller nmpc [--horizon N] [--w-rate W] [--w-effort W]\n"
+    "                   --model MODEL --period MS --ref REF\n"
     "                   [--alpha-max X] [--anti-windup none|clamp|backcalc]\n"
     "                   [--derivative error|measurement] [-o OUT.csv] [--pulses OUT.csv]\n"
     "                   [--json OUT.json] [more options below]\n"
@@ -32,10 +33,7 @@ static const char usage[] =
     "\n"
     "  --gains G         KP,KI,KD (per pulse, alpha per N; >= 0) or a JSON file with\n"
     "                    top-level Kp, Ki, Kd (what 'fes tune --json' writes)\n"
-    "  --controller C    pid (default) or nmpc: model predictive control, at every\n"
-    "                    pulse the next N pulses' amplitudes that minimise the\n"
-    "                    tracking error on the 1 ms grid (docs/nmpc.md); no --gains\n"
-    "  --horizon N       the NMPC's horizon in pulses, 1 to 200 (default 10)\n"
+    "%s"
     "  --plant MODEL     simulate this muscle instead of --model's, for either\n"
     "                    controller (the NMPC keeps --model as its own model)\n"
     "  --ref REF         reference force: V@D pieces joined by commas, a staircase\n"
@@ -147,25 +145,6 @@ static void *steps_json(const fes_control *c)
     return a;
 }
 
-/* The median, p99 and max of the n decision times in v (sorted here), as
- * {"median", "p99", "max"} [us]. */
-static int cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
-static json_t *decision_json(double *v, size_t n)
-{
-    if (n == 0)
-        return json_pack("{s:n,s:n,s:n}", "median", "p99", "max");
-    qsort(v, n, sizeof *v, cmp_double);
-    double med = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-    size_t i99 = (size_t)ceil(0.99 * (double)n);
-    return json_pack("{s:f,s:f,s:f}", "median", med, "p99", v[i99 ? i99 - 1 : 0], "max",
-                     v[n - 1]);
-}
-
 static void *result_json(const cli_loop *l, const fes_control *c, const fes_control_metrics *m,
                          const char *ref, unsigned long long seed, double volts,
                          double width)
@@ -199,9 +178,7 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     if (nmpc) /* the gains are the PID's: the NMPC has none */
         for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)
             json_object_set_new(r, *k, json_null());
-    json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
-    json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)l->ctl.horizon)
-                                           : json_null());
+    cli_nmpc_json(s, &l->ctl);
     json_object_set_new(r, "settings", s);
     json_object_set_new(r, "model", cli_loop_model_json(l));
     json_object_set_new(r, "provenance", cli_loop_provenance(l, seed));
@@ -221,8 +198,7 @@ int cmd_control(int argc, char **argv)
         {"output", required_argument, NULL, 'o'},
         {"pulses", required_argument, NULL, 'p'},
         {"json", required_argument, NULL, 'j'},
-        {"controller", required_argument, NULL, 'C'},
-        {"horizon", required_argument, NULL, 'H'},
+        CLI_NMPC_LONGOPTS,
         {"plant", required_argument, NULL, 'L'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
@@ -231,8 +207,8 @@ int cmd_control(int argc, char **argv)
     cli_loop_init(&l);
     const char *gains_arg = NULL, *ref_arg = NULL;
     const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL;
-    int nmpc = 0;
-    size_t horizon = FES_NMPC_HORIZON_DEFAULT;
+    cli_nmpc nm;
+    cli_nmpc_init(&nm);
     double *dec_us = NULL;
     size_t n_dec = 0;
     double volts = (double)NAN, width = (double)NAN;
@@ -245,7 +221,8 @@ int cmd_control(int argc, char **argv)
     fes_error_clear(&err);
     optind = 1;
     while ((c = cli_getopt(&opts, argc, argv)) != -1) {
-        if ((taken = cli_loop_option(&l, cmd, c, optarg)) != 0) {
+        if ((taken = cli_loop_option(&l, cmd, c, optarg)) != 0 ||
+            (taken = cli_nmpc_option(&nm, cmd, c, optarg)) != 0) {
             if (taken < 0)
                 goto cleanup;
             continue;
@@ -268,25 +245,14 @@ int cmd_control(int argc, char **argv)
         case 'o': out = optarg; break;
         case 'p': pulses = optarg; break;
         case 'j': json = optarg; break;
-        case 'C':
-            if (strcmp(optarg, "pid") && strcmp(optarg, "nmpc")) {
-                cli_msg(cmd, "--controller: '%s' is not pid or nmpc", optarg);
-                goto cleanup;
-            }
-            nmpc = !strcmp(optarg, "nmpc");
-            break;
-        case 'H':
-            if (cli_size(cmd, "--horizon", optarg, 1, FES_NMPC_HORIZON_MAX, &horizon) < 0)
-                goto cleanup;
-            break;
         case 'L': plant = optarg; break;
         case 'h':
-            printf(usage, cli_loop_help);
+            printf(usage, cli_nmpc_help, cli_loop_help);
             return FES_EXIT_OK;
         default: goto cleanup;
         }
     }
-    if ((!gains_arg && !nmpc) || !ref_arg) {
+    if ((!gains_arg && !nm.nmpc) || !ref_arg) {
         cli_msg(cmd, "%s is required; see 'fes control --help'",
                 !ref_arg ? "--ref" : "--gains");
         goto cleanup;
@@ -316,8 +282,9 @@ int cmd_control(int argc, char **argv)
     rc = FES_EXIT_USAGE;
     if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
         goto cleanup;
-    l.ctl.controller = nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
-    l.ctl.horizon = horizon;
+    if ((rc = cli_nmpc_finish(&nm, cmd, &l.ctl)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
     l.ctl.has_plant = plant != NULL;
     l.ctl.volts_per_ma = volts;
     l.ctl.pulse_width_us = width;
@@ -391,7 +358,7 @@ int cmd_control(int argc, char **argv)
     if (json) {
         result = result_json(&l, ctl, &m, ref_arg, l.noise_seed, volts, width);
         if (result) {
-            json_object_set_new(result, "decision_us", decision_json(dec_us, n_dec));
+            json_object_set_new(result, "decision_us", cli_decision_json(dec_us, n_dec));
             if (plant)
                 json_object_set_new(json_object_get(result, "settings"), "plant",
                                     json_string(plant));

@@ -27,6 +27,7 @@
 
 #include "fes/control.h"
 #include "fes/io.h"
+#include "fes/nmpc.h"
 #include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
@@ -34,6 +35,14 @@
 
 /* Option codes of the stimulator (beyond the short options and the loop's). */
 enum { OPT_STIM = 0x401, OPT_CHANNEL = 0x402, OPT_PULSE_WIDTH = 0x403 };
+enum { OPT_BUDGET = 0x480 };
+
+/* (apart: a C11 string literal may be no longer than 4095 characters) */
+static const char budget_help[] =
+    "  --decision-budget US  with --controller nmpc: a decision that takes longer\n"
+    "                    (wall us) is not used: its pulse carries the fallback PID's\n"
+    "                    current (with --gains) or zero current, logged (default:\n"
+    "                    the period minus --guard, in wall time at --speed)\n";
 
 static const char usage[] =
     "usage: fes run --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
@@ -41,6 +50,8 @@ static const char usage[] =
     "               [--token-file F | --token T] [-o RUN.csv] [--json OUT.json]\n"
     "               [--watchdog MS] [--hold MS] [--speed N] [more options below]\n"
     "               [--stim sm2:PATH|sm4:PATH [--channel N]] [--pulse-width US]\n"
+    "       fes run --controller nmpc [--horizon N] [--gains G] [--decision-budget US]\n"
+    "               --model MODEL --period MS --ref REF (the link options as above)\n"
     "\n"
     "The closed loop of 'fes control' in real time: force samples come from a\n"
     "plant (fes plant, or a device bridge speaking docs/protocol.md); at every\n"
@@ -54,7 +65,10 @@ static const char usage[] =
     "the whole reference, 3 after a fault, 128+N on signal N, 2 on bad usage or a\n"
     "refused session.\n"
     "\n"
-    "  --gains G         KP,KI,KD or a JSON file with Kp, Ki, Kd\n"
+    "  --gains G         KP,KI,KD or a JSON file with Kp, Ki, Kd; with --controller\n"
+    "                    nmpc, the fallback PID (stepped at every pulse beside it)\n"
+    "%s"
+    "%s"
     "  --ref REF         reference force (V@D,... or file:PATH), as fes control\n"
     "%s"
     "  --stim P:PATH     send every pulse to a stimulator on the serial line PATH:\n"
@@ -83,10 +97,12 @@ static const char usage[] =
     "                    unix_ms,event (pulse or zero),width_us, and with --stim\n"
     "                    device_status (ok, or the device's code and name); with\n"
     "                    --stim current_ma is the current sent, on the device's step;\n"
+    "                    with nmpc decision_us, fallback (none, pid, zero);\n"
     "                    default standard output\n"
     "  --json FILE       summary: timing percentiles (latency from the sample's\n"
     "                    receipt to the command, jitter of the send time against the\n"
-    "                    deadline), counts, how it ended, settings, provenance\n"
+    "                    deadline), counts, how it ended, settings, provenance,\n"
+    "                    decision_us (median, p99, max) and fallbacks\n"
     "%s"
     "\n"
     "example: fes run --model paper --gains 0.0935,0.0012,0.1511 --period 20 \\\n"
@@ -102,7 +118,7 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
-        printf(usage, cli_loop_help, rt_link_help);
+        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, rt_link_help);
         return;
     }
     for (const char *p = cli_loop_help; *p;) {
@@ -120,7 +136,7 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
-    printf(usage, loop, rt_link_help);
+    printf(usage, cli_nmpc_help, budget_help, loop, rt_link_help);
 }
 
 /* One command, as logged. */
@@ -142,6 +158,9 @@ typedef struct run {
     double speed, watchdog_ms, guard_ms, hold_ms, volts_per_ma;
     double width_us;
     stim_pc *stim; /* NULL without --stim */
+    int nmpc;      /* --controller nmpc: the log's decision_us and fallback */
+    int has_gains; /* --gains given */
+    double budget_us;
     row *rows;
     size_t nrows, cap;
 } run;
@@ -438,7 +457,8 @@ static void write_rows(const run *x, FILE *f)
     fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,"
           "deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event,width_us",
           f);
-    fputs(x->stim ? ",device_status\n" : "\n", f);
+    fputs(x->stim ? ",device_status" : "", f);
+    fputs(x->nmpc ? ",decision_us,fallback\n" : "\n", f);
     for (size_t i = 0; i < x->nrows; i++) {
         const row *r = &x->rows[i];
         const fes_session_cmd *c = &r->c;
@@ -462,9 +482,13 @@ static void write_rows(const run *x, FILE *f)
         rt_put_num(f, r->zero ? CLI_NAN : (double)(r->sent_ns - c->deadline_ns) * 1e-3, ",");
         rt_put_num(f, r->zero ? CLI_NAN : (double)(r->sent_ns - s->recv_ns) * 1e-3, ",");
         fprintf(f, "%.3f,%s,", r->unix_ms, r->zero ? "zero" : "pulse");
-        rt_put_num(f, r->width_us, x->stim ? "," : "\n");
+        rt_put_num(f, r->width_us, x->stim || x->nmpc ? "," : "\n");
         if (x->stim)
-            fprintf(f, "%s\n", r->status);
+            fprintf(f, "%s%s", r->status, x->nmpc ? "," : "\n");
+        if (x->nmpc) {
+            rt_put_num(f, r->zero ? CLI_NAN : c->decision_us, ",");
+            fprintf(f, "%s\n", r->zero ? "" : fes_session_fallback_name(c->fallback));
+        }
     }
 }
 
@@ -533,10 +557,55 @@ static void *summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, do
     json_object_set_new(set, "ref", json_string(ref_arg));
     json_object_set_new(set, "volts_per_ma", cli_num(x->volts_per_ma));
     json_object_set_new(set, "pulse_width_us", json_real(x->width_us));
+    cli_nmpc_json(set, &l->ctl);
+    if (x->nmpc && !x->has_gains) /* no fallback PID: no gains */
+        for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)
+            json_object_set_new(r, *k, json_null());
+    json_object_set_new(set, "decision_budget_us", x->nmpc ? json_real(x->budget_us) : json_null());
+    json_object_set_new(r, "fallbacks", json_integer((json_int_t)st.fallbacks));
+    {
+        double *v = malloc((x->nrows + 1) * sizeof(double));
+        size_t n = 0;
+        for (size_t i = 0; v && i < x->nrows; i++)
+            if (!x->rows[i].zero)
+                v[n++] = x->rows[i].c.decision_us;
+        json_object_set_new(r, "decision_us",
+                            v ? cli_decision_json(v, n) : json_null());
+        free(v);
+    }
     json_object_set_new(r, "settings", set);
     json_object_set_new(r, "model", cli_loop_model_json(l));
     json_object_set_new(r, "provenance", cli_loop_provenance(l, l->noise_seed));
     return r;
+}
+
+/* The NMPC's model plays what went out (a fallback's current, or zero). */
+static void nmpc_delivered(void *ctx, double scale) { fes_nmpc_delivered(ctx, scale); }
+
+/* The session around fes control's NMPC (fes_control_nmpc_options: the same
+ * controller), with its decision budget and, unless fb is NULL, the PID of
+ * --gains as the fallback. *m is the caller's to free. */
+static int run_nmpc(run *x, const cli_loop *l, const fes_ref *ref, const fes_session_options *so,
+                    const fes_clock *clock, fes_ctl *fb, fes_nmpc **m, fes_ctl *step,
+                    double budget_us, fes_error *err)
+{
+    fes_nmpc_options no;
+    fes_control_nmpc_options(&l->ctl, &no);
+    if (!(*m = fes_nmpc_alloc()))
+        return fes_error_set(err, FES_ENOMEM, NULL, 0, "out of memory");
+    int rc;
+    if ((rc = fes_nmpc_set(*m, &l->p, ref, &no, err)) < 0 ||
+        (rc = fes_ctl_init(step, &fes_ctl_nmpc_law, *m, &l->p, l->i_ident_ma, l->i_max_ma, 0,
+                           NULL, err)) < 0 ||
+        (fb && (rc = fes_ctl_init_pid(fb, &l->ctl.gains, &l->ctl.pid, &l->p, l->i_ident_ma,
+                                      l->i_max_ma, 0, NULL, err)) < 0) ||
+        (rc = fes_session_init(&x->s, so, ref, step, clock, err)) < 0 ||
+        (rc = fes_session_set_fallback(&x->s, budget_us, fb, nmpc_delivered, *m, err)) < 0)
+        return rc;
+    x->nmpc = 1;
+    x->has_gains = fb != NULL;
+    x->budget_us = isnan(budget_us) ? (so->period_ms - so->guard_ms) * 1e3 / so->speed : budget_us;
+    return FES_OK;
 }
 
 int cmd_run(int argc, char **argv)
@@ -556,6 +625,9 @@ int cmd_run(int argc, char **argv)
                                              {"channel", required_argument, NULL, OPT_CHANNEL},
                                              {"pulse-width", required_argument, NULL,
                                               OPT_PULSE_WIDTH},
+                                             CLI_NMPC_LONGOPTS,
+                                             {"decision-budget", required_argument, NULL,
+                                              OPT_BUDGET},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
@@ -579,7 +651,11 @@ int cmd_run(int argc, char **argv)
     const char *stim_arg = NULL;
     double channel = 1;
     int speed_given = 0;
-    fes_ctl step;
+    fes_ctl step, fallback;
+    fes_nmpc *nmpc = NULL;
+    cli_nmpc nm;
+    cli_nmpc_init(&nm);
+    double budget_us = CLI_NAN;
     const char *gains_arg = NULL, *ref_arg = NULL, *out = NULL, *json = NULL;
     fes_ref *ref = NULL;
     fes_control *check = NULL;
@@ -604,7 +680,8 @@ int cmd_run(int argc, char **argv)
         }
         speed_given |= ch == 'x';
         if ((taken = cli_loop_option(&l, cmd, ch, optarg)) != 0 ||
-            (taken = rt_link_option(&link, cmd, ch, optarg)) != 0) {
+            (taken = rt_link_option(&link, cmd, ch, optarg)) != 0 ||
+            (taken = cli_nmpc_option(&nm, cmd, ch, optarg)) != 0) {
             if (taken < 0)
                 goto cleanup;
             continue;
@@ -647,12 +724,20 @@ int cmd_run(int argc, char **argv)
                 goto cleanup;
             }
             break;
+        case OPT_BUDGET:
+            if (cli_double_min(cmd, "--decision-budget", optarg, 0, 0, "us", &budget_us) < 0)
+                goto cleanup;
+            break;
         case 'h': print_usage(); return FES_EXIT_OK;
         default: goto cleanup;
         }
     }
-    if (!gains_arg || !ref_arg) {
+    if ((!gains_arg && !nm.nmpc) || !ref_arg) {
         cli_msg(cmd, "%s is required; see 'fes run --help'", !gains_arg ? "--gains" : "--ref");
+        goto cleanup;
+    }
+    if (!isnan(budget_us) && !nm.nmpc) {
+        cli_msg(cmd, "--decision-budget is for --controller nmpc");
         goto cleanup;
     }
     if (!out)
@@ -676,7 +761,10 @@ int cmd_run(int argc, char **argv)
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
-    if (cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
+    if ((rc = cli_nmpc_finish(&nm, cmd, &l.ctl)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
+    if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
         goto cleanup;
     l.ctl.volts_per_ma = x.volts_per_ma;
     /* The current limit is absolute here: an alpha limit above it would
@@ -764,9 +852,13 @@ int cmd_run(int argc, char **argv)
         so.volts_per_ma = x.volts_per_ma;
         so.i_max_ma = l.i_max_ma;
         fes_clock clock = {rt_clock_ns, NULL};
-        if ((rc = fes_ctl_init_pid(&step, &l.ctl.gains, &l.ctl.pid, &l.p, l.i_ident_ma,
-                                   l.i_max_ma, 0, NULL, &err)) < 0 ||
-            (rc = fes_session_init(&x.s, &so, ref, &step, &clock, &err)) < 0) {
+        if (nm.nmpc)
+            rc = run_nmpc(&x, &l, ref, &so, &clock, gains_arg ? &fallback : NULL, &nmpc, &step,
+                          budget_us, &err);
+        else if ((rc = fes_ctl_init_pid(&step, &l.ctl.gains, &l.ctl.pid, &l.p, l.i_ident_ma,
+                                        l.i_max_ma, 0, NULL, &err)) >= 0)
+            rc = fes_session_init(&x.s, &so, ref, &step, &clock, &err);
+        if (rc < 0) {
             cli_error(cmd, &err);
             rc = cli_exit_code(rc);
             goto cleanup;
@@ -844,6 +936,7 @@ cleanup:
     json_decref(summary);
     free(x.rows);
     fes_control_free(check);
+    fes_nmpc_free(nmpc);
     fes_ref_free(ref);
     return rc;
 }

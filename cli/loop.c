@@ -5,10 +5,12 @@
  * SPDX-License-Identifier: MIT
  */
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include <jansson.h>
 
+#include "fes/nmpc.h"
 #include "fes/train.h"
 #include "loop.h"
 
@@ -187,4 +189,87 @@ void cli_loop_inputs(cli_files *in, const cli_loop *l, const char *gains, const 
     cli_files_add_model(in, "--model", l->model);
     cli_files_add(in, "--gains", gains);
     cli_files_add_ref(in, "--ref", ref);
+}
+
+const char cli_nmpc_help[] =
+    "  --controller C    pid (default) or nmpc: model predictive control, at every\n"
+    "                    pulse the next N pulses' amplitudes that minimise the\n"
+    "                    tracking error on the 1 ms grid (docs/nmpc.md); no --gains\n"
+    "  --horizon N       the NMPC's horizon in pulses, 1 to 200 (default 10)\n"
+    "  --w-rate W        the NMPC's rate weight, N^2 per unit step of alpha between\n"
+    "                    pulses, >= 0 (default 1)\n"
+    "  --w-effort W      its effort weight, N^2 per alpha^2, >= 0 (default 0)\n";
+
+void cli_nmpc_init(cli_nmpc *n)
+{
+    memset(n, 0, sizeof *n);
+    n->horizon = FES_NMPC_HORIZON_DEFAULT;
+    n->w_rate = FES_NMPC_W_RATE_DEFAULT;
+    n->w_effort = FES_NMPC_W_EFFORT_DEFAULT;
+}
+
+int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg)
+{
+    switch (c) {
+    case CLI_OPT_CONTROLLER:
+        if (strcmp(arg, "pid") && strcmp(arg, "nmpc")) {
+            cli_msg(cmd, "--controller: '%s' is not pid or nmpc", arg);
+            return -1;
+        }
+        n->nmpc = !strcmp(arg, "nmpc");
+        return 1;
+    case CLI_OPT_HORIZON:
+        return cli_size(cmd, "--horizon", arg, 1, FES_NMPC_HORIZON_MAX, &n->horizon) < 0 ? -1 : 1;
+    case CLI_OPT_W_RATE:
+    case CLI_OPT_W_EFFORT: {
+        const char *opt = c == CLI_OPT_W_RATE ? "--w-rate" : "--w-effort";
+        if (!n->weight)
+            n->weight = opt;
+        return cli_double_min(cmd, opt, arg, 0, 1, "N^2",
+                              c == CLI_OPT_W_RATE ? &n->w_rate : &n->w_effort) < 0
+                   ? -1
+                   : 1;
+    }
+    default: return 0;
+    }
+}
+
+int cli_nmpc_finish(const cli_nmpc *n, const char *cmd, fes_control_options *o)
+{
+    if (n->weight && !n->nmpc) {
+        cli_msg(cmd, "%s is a weight of --controller nmpc", n->weight);
+        return FES_EXIT_USAGE;
+    }
+    o->controller = n->nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
+    o->horizon = n->horizon;
+    o->w_rate = n->w_rate;
+    o->w_effort = n->w_effort;
+    return 0;
+}
+
+void cli_nmpc_json(void *settings, const fes_control_options *o)
+{
+    json_t *s = settings;
+    int nmpc = o->controller == FES_CONTROL_LAW_NMPC;
+    json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
+    json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)o->horizon) : json_null());
+    json_object_set_new(s, "w_rate", nmpc ? json_real(o->w_rate) : json_null());
+    json_object_set_new(s, "w_effort", nmpc ? json_real(o->w_effort) : json_null());
+}
+
+static int cmp_us(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+void *cli_decision_json(double *v, size_t n)
+{
+    if (n == 0)
+        return json_pack("{s:n,s:n,s:n}", "median", "p99", "max");
+    qsort(v, n, sizeof *v, cmp_us);
+    double med = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    size_t i99 = (size_t)ceil(0.99 * (double)n);
+    return json_pack("{s:f,s:f,s:f}", "median", med, "p99", v[i99 ? i99 - 1 : 0], "max",
+                     v[n - 1]);
 }

@@ -41,6 +41,42 @@
         {"delay", required_argument, NULL, 'd'}, {"noise", required_argument, NULL, 'n'},  \
         {"dt", required_argument, NULL, 't'}
 
+/* The predictive controller's options (fes control, fes tune, fes run). */
+#define CLI_OPT_CONTROLLER 201
+#define CLI_OPT_HORIZON 202
+#define CLI_OPT_W_RATE 203
+#define CLI_OPT_W_EFFORT 204
+#define CLI_NMPC_LONGOPTS                                                   \
+    {"controller", required_argument, NULL, CLI_OPT_CONTROLLER},           \
+        {"horizon", required_argument, NULL, CLI_OPT_HORIZON},             \
+        {"w-rate", required_argument, NULL, CLI_OPT_W_RATE},               \
+        {"w-effort", required_argument, NULL, CLI_OPT_W_EFFORT}
+/* Help lines of --controller, --horizon, --w-rate, --w-effort. */
+extern const char cli_nmpc_help[];
+
+typedef struct cli_nmpc {
+    int nmpc;            /* --controller nmpc */
+    size_t horizon;      /* [pulses] */
+    double w_rate;       /* [N^2] */
+    double w_effort;     /* [N^2] */
+    const char *weight;  /* the first weight option given, or NULL */
+} cli_nmpc;
+
+/* The defaults (pid; the NMPC's horizon and weights of fes/nmpc.h). */
+void cli_nmpc_init(cli_nmpc *n);
+/* As cli_loop_option, for CLI_NMPC_LONGOPTS. */
+int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg);
+/* After the option loop: a weight without --controller nmpc is refused
+ * (returns the exit code after one line), else the choice goes into o
+ * (controller, horizon, weights) and 0 is returned. */
+int cli_nmpc_finish(const cli_nmpc *n, const char *cmd, fes_control_options *o);
+/* settings.controller, horizon, w_rate, w_effort (null for the PID) into
+ * the JSON object settings (json_t *). */
+void cli_nmpc_json(void *settings, const fes_control_options *o);
+/* {"median", "p99", "max"} of v[0..n) [us] (sorted in place; nulls for
+ * n = 0), as a JSON object (json_t *): the decision_us of the JSONs. */
+void *cli_decision_json(double *v, size_t n);
+
 /* Help lines of the loop options (for a command's usage text). */
 extern const char cli_loop_help[];
 

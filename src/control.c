@@ -111,7 +111,24 @@ void fes_control_options_init(fes_control_options *o)
     o->sensor_ctx = NULL;
     o->controller = FES_CONTROL_LAW_PID;
     o->horizon = FES_NMPC_HORIZON_DEFAULT;
+    o->w_rate = FES_NMPC_W_RATE_DEFAULT;
+    o->w_effort = FES_NMPC_W_EFFORT_DEFAULT;
     o->has_plant = 0;
+}
+
+void fes_control_nmpc_options(const fes_control_options *o, fes_nmpc_options *no)
+{
+    fes_nmpc_options_init(no);
+    no->period_ms = o->period_ms;
+    no->horizon = o->horizon;
+    no->w_rate = o->w_rate;
+    no->w_effort = o->w_effort;
+    no->u_min = o->pid.alpha_min;
+    no->u_max = o->pid.alpha_max;
+    no->dt_max_ms = o->dt_max_ms;
+    no->delay_pulses = o->delay_pulses; /* it plans around fes_ctl's delay line */
+    /* the sensor noise the session adds is what its filter should expect */
+    no->est.meas_sd_n = fmax(no->est.meas_sd_n, o->noise_sd_n);
 }
 
 fes_control *fes_control_alloc(void) { return fes_calloc(1, sizeof(fes_control)); }
@@ -316,15 +333,7 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
     c->plant = o->has_plant ? o->plant : *p;
     if (o->controller == FES_CONTROL_LAW_NMPC) {
         fes_nmpc_options no;
-        fes_nmpc_options_init(&no);
-        no.period_ms = o->period_ms;
-        no.horizon = o->horizon;
-        no.u_min = o->pid.alpha_min;
-        no.u_max = o->pid.alpha_max;
-        no.dt_max_ms = o->dt_max_ms;
-        no.delay_pulses = o->delay_pulses; /* it plans around fes_ctl's delay line */
-        /* the sensor noise the session adds is what its filter should expect */
-        no.est.meas_sd_n = fmax(no.est.meas_sd_n, o->noise_sd_n);
+        fes_control_nmpc_options(o, &no);
         if (!c->nmpc && !(c->nmpc = fes_nmpc_alloc()))
             return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
         if ((rc = fes_nmpc_set(c->nmpc, p, &c->ref, &no, err)) < 0)

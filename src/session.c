@@ -34,6 +34,15 @@ const char *fes_session_end_name(int end)
     return end >= 0 && end < (int)(sizeof end_names / sizeof end_names[0]) ? end_names[end] : "?";
 }
 
+static const char *const fallback_names[] = {"none", "pid", "zero"};
+
+const char *fes_session_fallback_name(int fallback)
+{
+    return fallback >= 0 && fallback < (int)(sizeof fallback_names / sizeof fallback_names[0])
+               ? fallback_names[fallback]
+               : "?";
+}
+
 void fes_session_options_init(fes_session_options *o)
 {
     memset(o, 0, sizeof *o);
@@ -91,7 +100,26 @@ int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref
     s->t0 = INT64_MAX;
     s->wd_ns = (int64_t)llround(o->watchdog_ms * 1e6 / o->speed);
     s->zero.t_ms = FES_NAN;
+    s->budget_ns = INT64_MAX;
     fes_proto_order_init(&s->order);
+    return FES_OK;
+}
+
+int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *fallback,
+                             void (*delivered)(void *ctx, double scale), void *ctx,
+                             fes_error *err)
+{
+    if (s->state != ST_NEW)
+        return fes_error_set(err, FES_FAIL(FES_ESTATE), NULL, 0,
+                             "the decision budget is set before the session starts");
+    if (isnan(budget_us))
+        budget_us = (s->o.period_ms - s->o.guard_ms) * 1e3 / s->o.speed;
+    if (!(isfinite(budget_us) && budget_us > 0 && budget_us < 1e12))
+        return bad(err, "decision budget", budget_us, "must be finite and > 0 (us)");
+    s->budget_ns = (int64_t)floor(budget_us * 1e3);
+    s->fallback = fallback;
+    s->delivered = delivered;
+    s->delivered_ctx = ctx;
     return FES_OK;
 }
 
@@ -276,7 +304,31 @@ static int compute(fes_session *s)
     }
     double ref = fes_ref_eval_at(s->ref, &s->cursor, t);
     fes_ctl_out u;
+    int64_t t_a = now(s);
     fes_ctl_step(s->ctl, t, s->s.force_n, ref, &u);
+    int64_t took = now(s) - t_a;
+    int fallback = FES_SESSION_FALLBACK_NONE;
+    if (s->budget_ns != INT64_MAX) {
+        fes_ctl_out f;
+        if (s->fallback)
+            fes_ctl_step(s->fallback, t, s->s.force_n, ref, &f);
+        if (took > s->budget_ns && !u.faulted) {
+            fallback = s->fallback && !f.faulted ? FES_SESSION_FALLBACK_PID
+                                                 : FES_SESSION_FALLBACK_ZERO;
+            if (fallback == FES_SESSION_FALLBACK_PID) {
+                u.alpha = f.alpha;
+                u.current_ma = f.current_ma;
+                u.scale = f.scale;
+            } else {
+                u.alpha = u.current_ma = u.scale = 0.0;
+            }
+            s->st.fallbacks++;
+        }
+        /* every pulse, as fes_control does: also a limit or a fault may
+         * differ from what the law planned */
+        if (s->delivered)
+            s->delivered(s->delivered_ctx, u.scale);
+    }
     if (u.faulted) {
         const char *law = s->ctl->law->name;
         stop(s, FES_SESSION_END_CONTROLLER, "the %s faulted (%s) at pulse %zu",
@@ -304,6 +356,8 @@ static int compute(fes_session *s)
     m->trigger = 1;
     m->deadline_ns = s->deadline;
     m->sample = s->s;
+    m->decision_us = took > 0 ? (double)took * 1e-3 : 0.0;
+    m->fallback = fallback;
     s->age = age;
     s->state = ST_PULSE;
     return 0;

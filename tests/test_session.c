@@ -514,6 +514,109 @@ static void options_are_validated(void **state)
     fes_ref_free(ref);
 }
 
+/* ---- the decision budget and its fallback ---- */
+
+/* A law that gives alpha 0.7 and, at the pulses k % 3 == 1, takes 5 ms of
+ * the fake clock to do it (a decision that overruns). */
+static size_t slow_calls;
+static int slow_step(void *self, double t_ms, double y, double r, double *alpha)
+{
+    (void)self, (void)t_ms, (void)y, (void)r;
+    if (slow_calls++ % 3 == 1)
+        fake_now += 5 * MS;
+    *alpha = 0.7;
+    return FES_OK;
+}
+static void slow_reset(void *self)
+{
+    (void)self;
+    slow_calls = 0;
+}
+static const fes_ctl_law slow = {"slow", slow_reset, slow_step, NULL};
+
+static double delivered_scale[NP_MAX];
+static size_t n_delivered;
+static void record_delivered(void *ctx, double scale)
+{
+    (void)ctx;
+    if (n_delivered < NP_MAX)
+        delivered_scale[n_delivered] = scale;
+    n_delivered++;
+}
+
+static void run_with_budget(int with_pid)
+{
+    fes_session_options so;
+    fes_ref *ref = setup(2, 400.0, &so);
+    fes_ctl main_step;
+    fes_error err;
+    assert_int_equal(fes_ctl_init(&main_step, &slow, NULL, &params, copt.i_ident_ma,
+                                  copt.i_max_ma, 0, NULL, &err),
+                     FES_OK);
+    assert_int_equal(fes_session_init(&sess, &so, ref, &main_step, &fake, &err), FES_OK);
+    /* a budget is finite and > 0 */
+    assert_int_equal(fes_session_set_fallback(&sess, -1.0, NULL, NULL, NULL, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "decision budget -1"));
+    assert_int_equal(fes_session_set_fallback(&sess, 1000.0, with_pid ? &ctl : NULL,
+                                              record_delivered, NULL, &err),
+                     FES_OK);
+    drive d;
+    memset(&d, 0, sizeof d);
+    d.stall_j = SIZE_MAX;
+    d.fail_send_k = -1;
+    d.signal_at_k = -1;
+    fake_now = 0;
+    n_delivered = 0;
+    assert_int_equal(fes_session_start(&sess, 1.0), FES_OK);
+    assert_int_equal(fes_session_set_fallback(&sess, 1000.0, NULL, NULL, NULL, &err),
+                     FES_ESTATE);
+    play(&sess, &d);
+    assert_int_equal(fes_session_get_end(&sess), FES_SESSION_END_COMPLETE);
+    assert_int_equal(d.n_sent, off.np);
+    assert_int_equal(n_delivered, off.np);
+    size_t overruns = 0;
+    for (size_t k = 0; k < off.np; k++) {
+        const fes_session_cmd *c = &d.sent[k];
+        if (k % 3 == 1) {
+            overruns++;
+            assert_true(c->decision_us == 5000.0);
+            assert_int_equal(c->fallback, with_pid ? FES_SESSION_FALLBACK_PID
+                                                   : FES_SESSION_FALLBACK_ZERO);
+            /* the PID, stepped at every pulse on the same samples, is the
+             * offline PID's to the bit */
+            double want = with_pid ? off.alpha[k] : 0.0;
+            assert_memory_equal(&c->alpha, &want, sizeof(double));
+            double want_i = with_pid ? off.current[k] : 0.0;
+            assert_memory_equal(&c->current_ma, &want_i, sizeof(double));
+        } else {
+            assert_true(c->decision_us == 0.0);
+            assert_int_equal(c->fallback, FES_SESSION_FALLBACK_NONE);
+            assert_true(c->alpha == 0.7 && c->current_ma == 35.0);
+        }
+        /* the law hears what went out */
+        assert_true(delivered_scale[k] == c->alpha);
+    }
+    fes_session_stats st;
+    fes_session_get_stats(&sess, &st);
+    assert_int_equal(st.fallbacks, overruns);
+    assert_true(overruns > 5);
+    assert_string_equal(fes_session_fallback_name(FES_SESSION_FALLBACK_PID), "pid");
+    assert_string_equal(fes_session_fallback_name(7), "?");
+    fes_ref_free(ref);
+}
+
+static void an_overrun_decision_falls_back_to_the_pid(void **state)
+{
+    (void)state;
+    run_with_budget(1);
+}
+
+static void an_overrun_decision_without_a_pid_is_zero_current(void **state)
+{
+    (void)state;
+    run_with_budget(0);
+}
+
 /* ---- the controller step alone ---- */
 
 /* A law that counts its calls and returns what it is told. */
@@ -641,6 +744,8 @@ int main(void)
         cmocka_unit_test(duplicates_and_old_samples_are_counted),
         cmocka_unit_test(options_are_validated),
         cmocka_unit_test(a_second_law_plugs_into_the_step),
+        cmocka_unit_test(an_overrun_decision_falls_back_to_the_pid),
+        cmocka_unit_test(an_overrun_decision_without_a_pid_is_zero_current),
         cmocka_unit_test(the_step_allocates_nothing),
         cmocka_unit_test(current_and_scale_rules_agree),
     };

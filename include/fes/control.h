@@ -129,6 +129,10 @@ typedef struct fes_control_options {
                                         pid.alpha_max], its filter expecting at
                                         least noise_sd_n, `gains` unused) */
     size_t horizon;            /* [pulses] the NMPC's horizon, 1 .. 200. Default 10 */
+    double w_rate;             /* [N^2] the NMPC's rate weight (fes_nmpc_options);
+                                  finite, >= 0. Default FES_NMPC_W_RATE_DEFAULT */
+    double w_effort;           /* [N^2] its effort weight; finite, >= 0. Default
+                                  FES_NMPC_W_EFFORT_DEFAULT */
     int has_plant;             /* nonzero: the muscle simulated is `plant`, not the
                                   controller's model p (default 0) */
     fes_params plant;          /* with has_plant: the simulated muscle (validated) */
@@ -139,6 +143,18 @@ typedef struct fes_control_options {
  * fes_control_options. Does not allocate.
  */
 FES_API void fes_control_options_init(fes_control_options *o);
+
+/**
+ * fes_control_nmpc_options - the NMPC options (fes/nmpc.h) that
+ * fes_control_set gives its predictive controller for session options o:
+ * the period, horizon, weights, bounds [pid.alpha_min, pid.alpha_max],
+ * step, delay, and a filter expecting at least the noise sd. So another
+ * loop (the real-time session) runs the same controller. Pure; not
+ * validated (fes_nmpc_set does).
+ */
+struct fes_nmpc_options;
+FES_API void fes_control_nmpc_options(const fes_control_options *o,
+                                      struct fes_nmpc_options *no);
 
 /** fes_control - one closed-loop session (opaque). */
 typedef struct fes_control fes_control;

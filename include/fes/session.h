@@ -161,7 +161,22 @@ typedef struct fes_session_cmd {
     int64_t deadline_ns;       /* SEND_PULSE: t0 + (t_k + guard) / speed */
     fes_session_sample sample; /* the newest sample (the pulse's) */
     fes_session_end end;       /* SEND_ZERO, SEND_END: why */
+    double decision_us;        /* SEND_PULSE: [us of clock time] the controller
+                                  step took (0 for the zero command) */
+    int fallback;              /* SEND_PULSE: a fes_session_fallback: what went
+                                  out instead of an overrunning decision */
 } fes_session_cmd;
+
+/** What a pulse carried instead of an overrunning decision
+ *  (fes_session_fallback_name gives the log's name). */
+typedef enum fes_session_fallback {
+    FES_SESSION_FALLBACK_NONE = 0, /* "none": the decision itself */
+    FES_SESSION_FALLBACK_PID = 1,  /* "pid": the fallback step's */
+    FES_SESSION_FALLBACK_ZERO = 2  /* "zero": zero current */
+} fes_session_fallback;
+
+/** fes_session_fallback_name - "none", "pid", "zero"; "?" for another value. */
+FES_API const char *fes_session_fallback_name(int fallback);
 
 /** fes_session_stats - counts of a session so far. */
 typedef struct fes_session_stats {
@@ -172,6 +187,7 @@ typedef struct fes_session_stats {
     double max_age_ms;   /* [ms] largest t_k - sample stamp of a pulse sent (0
                             before the first) */
     size_t pulses_sent;  /* pulses confirmed by fes_session_sent */
+    size_t fallbacks;    /* decisions over the budget (fes_session_set_fallback) */
 } fes_session_stats;
 
 /** fes_session - one session (fields private: use the functions). */
@@ -195,6 +211,11 @@ typedef struct fes_session {
     fes_session_end end;
     int signo;
     char msg[400];
+    /* fes_session_set_fallback */
+    int64_t budget_ns;  /* INT64_MAX: none */
+    fes_ctl *fallback;  /* borrowed; NULL: zero current */
+    void (*delivered)(void *ctx, double scale);
+    void *delivered_ctx;
 } fes_session;
 
 /**
@@ -205,6 +226,27 @@ typedef struct fes_session {
  */
 FES_API int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref *ref,
                              fes_ctl *ctl, const fes_clock *clock, fes_error *err);
+
+/**
+ * fes_session_set_fallback - a budget for each decision (call after init,
+ * before start): a controller step (fes_ctl_step of the session's ctl,
+ * timed on the session's clock) that takes longer than budget_us [us of
+ * clock time] is too late to trust, so its pulse carries instead the step
+ * of `fallback` (another fes_ctl, e.g. the PID of fes_ctl_init_pid: it is
+ * stepped at every pulse on the same measurement and reference, so its
+ * state is current when it is needed) or, with fallback NULL, zero current
+ * (alpha 0). The pulse says so (cmd.fallback) and the stats count it. After
+ * every step, delivered(ctx, scale) (unless NULL) tells the main law the
+ * calcium scale that went out (for the NMPC: fes_nmpc_delivered). A fallback step that faults gives zero
+ * current for that pulse, not a stop. budget_us NaN selects the period
+ * minus the guard, on the clock: (period_ms - guard_ms) 1000 / speed; else
+ * finite and > 0. Without this call there is no budget (cmd.decision_us is
+ * still measured). Returns FES_OK, FES_EINVAL (err names the value) or
+ * FES_ESTATE (started already). Does not allocate.
+ */
+FES_API int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *fallback,
+                                     void (*delivered)(void *ctx, double scale), void *ctx,
+                                     fes_error *err);
 
 /**
  * fes_session_start - the session starts now (call it right before sending

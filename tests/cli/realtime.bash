@@ -221,3 +221,22 @@ fp_rest() {
   while peer_read l 5; do echo "$l" >>"$SCRATCH/fp_in.txt"; done
   peer_close
 }
+
+# first_anomaly RUN.csv PLANT_PULSES.csv: the first pulse of a 150-pulse run
+# whose sample was not its own or whose command was late (150 when none).
+first_anomaly() {
+  awk -F, 'NR == FNR { if (FNR > 1 && $9 != "on_time") late[$1] = 1; next }
+           FNR > 1 && $16 == "pulse" && ($10 != 0 || ($1 in late)) { print $1; found = 1; exit }
+           END { if (!found) print 150 }' "$2" "$1"
+}
+
+# offline_match OFF.csv RUN.csv N: the first N pulses of fes run's log are
+# fes control --pulses' (force and alpha, to the rounding of the text).
+offline_match() {
+  paste -d, <(tail -n +2 "$1" | cut -d, -f1,3,5) <(tail -n +2 "$2" | cut -d, -f1,3,5) |
+    awk -F, -v n="$3" 'NR <= n { if ($1 != $4) { print "k", $1, $4; bad = 1 }
+        df = $2 - $5; if (df < 0) df = -df; da = $3 - $6; if (da < 0) da = -da
+        if (df > 1e-9 * ($2 < 0 ? -$2 : $2) + 1e-9 || da > 1e-12 * ($3 > 1 ? $3 : 1)) {
+          printf "pulse %s: offline F %s alpha %s, real time F %s alpha %s\n", $1, $2, $3, $5, $6; bad = 1 } }
+      END { exit bad }'
+}

@@ -24,14 +24,6 @@ make_token tok
 expect_ok "$FES" control --model paper --gains $G --period 20 --ref $STAIR -o /dev/null --pulses off.csv
 [[ $(wc -l <off.csv) -eq 151 ]] || fail "offline: $(wc -l <off.csv) lines"
 
-# first_anomaly RUN.csv PLANT_PULSES.csv: the first pulse whose sample was
-# not its own or whose command was late (150 when none).
-first_anomaly() {
-  awk -F, 'NR == FNR { if (FNR > 1 && $9 != "on_time") late[$1] = 1; next }
-           FNR > 1 && $16 == "pulse" && ($10 != 0 || ($1 in late)) { print $1; found = 1; exit }
-           END { if (!found) print 150 }' "$2" "$1"
-}
-
 # 100 samples per second: a sample at every pulse time, and 10 ms for the
 # loop's latency before a command is late (docs/realtime.md); --realtime
 # (SCHED_FIFO where allowed; a warning where not) keeps other work off the
@@ -72,12 +64,7 @@ for attempt in 1 2 3; do
 
   # --- the offline match up to the first timing anomaly ---
   fa=$(first_anomaly run.csv pp.csv)
-  paste -d, <(tail -n +2 off.csv | cut -d, -f1,3,5) <(tail -n +2 run.csv | cut -d, -f1,3,5) |
-    awk -F, -v n="$fa" 'NR <= n { if ($1 != $4) { print "k", $1, $4; bad = 1 }
-        df = $2 - $5; if (df < 0) df = -df; da = $3 - $6; if (da < 0) da = -da
-        if (df > 1e-9 * ($2 < 0 ? -$2 : $2) + 1e-9 || da > 1e-12 * ($3 > 1 ? $3 : 1)) {
-          printf "pulse %s: offline F %s alpha %s, real time F %s alpha %s\n", $1, $2, $3, $5, $6; bad = 1 } }
-      END { exit bad }' || fail "attempt $attempt: the real-time loop differs from fes control before any timing anomaly"
+  offline_match off.csv run.csv "$fa" || fail "attempt $attempt: the real-time loop differs from fes control before any timing anomaly"
   echo "attempt $attempt: ${took} s; exact offline match for pulses 0..$((fa - 1)) of 150; $(grep -c ',late$' pp.csv) late commands, $(awk -F, 'NR > 1 && $10 != 0' run.csv | wc -l) pulses on an older sample"
   (( fa > best )) && best=$fa
 
