@@ -29,6 +29,9 @@ static const char usage[] =
     "open-loop step at the mean reference level; SIMC PI and Ziegler-Nichols PID)\n"
     "under the same settings. The JSON (default: standard output) has top-level Kp,\n"
     "Ki, Kd, mse: 'fes control --gains OUT.json' reads it.\n"
+    "With --controller nmpc [--horizon N]: tune the NMPC's --w-rate and --w-effort\n"
+    "instead, by the same PSO on log10 of each (1e-3..1e3 and 1e-4..1e2 N^2), on\n"
+    "the same objective; the JSON has w_rate, w_effort, mse, ... (docs/nmpc.md).\n"
     "\n"
     "  --ref REF         a reference (V@D,... or file:PATH); repeat for several\n"
     "%s"
@@ -99,6 +102,7 @@ int cmd_tune(int argc, char **argv)
     const char *cmd = "tune";
     static const struct option longopts[] = {
         CLI_LOOP_LONGOPTS,
+        CLI_NMPC_LONGOPTS,
         {"ref", required_argument, NULL, 'r'},
         {"runs", required_argument, NULL, 'u'},
         {"swarm", required_argument, NULL, 'w'},
@@ -117,6 +121,8 @@ int cmd_tune(int argc, char **argv)
     cli_loop_init(&l);
     fes_tune_options to;
     fes_tune_options_init(&to);
+    cli_nmpc nm;
+    cli_nmpc_init(&nm);
     const char *ref_args[MAX_REFS];
     size_t n_refs = 0, threads = 1;
     const char *json = "-", *variant = fes_pso_variant_name(FES_PSO_LDIW);
@@ -130,7 +136,8 @@ int cmd_tune(int argc, char **argv)
     fes_error_clear(&err);
     optind = 1;
     while ((c = cli_getopt(&opts, argc, argv)) != -1) {
-        if ((taken = cli_loop_option(&l, cmd, c, optarg)) != 0) {
+        if ((taken = cli_loop_option(&l, cmd, c, optarg)) != 0 ||
+            (taken = cli_nmpc_option(&nm, cmd, c, optarg)) != 0) {
             if (taken < 0)
                 goto cleanup;
             continue;
@@ -206,6 +213,11 @@ int cmd_tune(int argc, char **argv)
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
+    if (nm.weight) {
+        cli_msg(cmd, "%s: fes tune --controller nmpc tunes the weights", nm.weight);
+        goto cleanup;
+    }
+    cli_nmpc_finish(&nm, cmd, &l.ctl);
     {
         /* The variant's coefficients, with the budget and seed given. */
         size_t iters = to.pso.max_iter;
@@ -227,6 +239,11 @@ int cmd_tune(int argc, char **argv)
             goto cleanup;
         }
         f_op += fes_ref_mean(refs[r]) / (double)n_refs;
+    }
+    if (nm.nmpc) {
+        rc = cli_tune_nmpc(cmd, &l, (const fes_ref *const *)refs, ref_args, n_refs, &to,
+                           variant, seed, json);
+        goto cleanup;
     }
     if (!(tune = fes_tune_alloc())) {
         cli_msg(cmd, "out of memory");

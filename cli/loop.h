@@ -141,4 +141,13 @@ const char *cli_derivative_name(int der);
 const char *cli_integral_name(int in);
 const char *cli_fault_name(int fault);
 
+/* fes tune --controller nmpc (cli/tune_nmpc.c): tune the NMPC's weights on
+ * refs with the loop l and the search to, write the JSON to json. Returns
+ * the exit code (messages printed). */
+struct fes_tune_options;
+int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs,
+                  const char *const *ref_args, size_t n_refs,
+                  const struct fes_tune_options *to, const char *variant,
+                  unsigned long long seed, const char *json);
+
 #endif

@@ -206,6 +206,46 @@ FES_API int fes_tune_baseline(const fes_params *p, const fes_control_options *ct
                               double f_op_n, fes_tune_fopdt *fit, fes_pid_gains *simc,
                               fes_pid_gains *zn, fes_error *err);
 
+/* ---- Tuning the NMPC's weights ---- */
+
+/** The NMPC's search space: (log10 w_rate, log10 w_effort). */
+#define FES_TUNE_NMPC_DIM 2
+/** Default bounds of log10 w_rate [log10 N^2]: 1e-3 .. 1e3 N^2. */
+#define FES_TUNE_NMPC_LOG_RATE_LO (-3.0)
+#define FES_TUNE_NMPC_LOG_RATE_HI 3.0
+/** Default bounds of log10 w_effort: 1e-4 .. 1e2 N^2 (a log space cannot
+ *  hold 0; 1e-4 N^2 per alpha^2 is nothing beside the tracking term). */
+#define FES_TUNE_NMPC_LOG_EFFORT_LO (-4.0)
+#define FES_TUNE_NMPC_LOG_EFFORT_HI 2.0
+
+/** fes_tune_nmpc_result - the outcome of fes_tune_nmpc. */
+typedef struct fes_tune_nmpc_result {
+    double w_rate, w_effort; /* [N^2] the best weights */
+    fes_tune_score score;    /* their score (the objective of fes_tune_eval) */
+    size_t best_run, n_runs;
+    size_t evals;            /* closed loops played, all runs and references */
+    int on_bound[FES_TUNE_NMPC_DIM]; /* the best sits on a bound (log space) */
+} fes_tune_nmpc_result;
+
+/**
+ * fes_tune_nmpc - tune the NMPC's rate and effort weights (fes/nmpc.h) by
+ * PSO in log space, on the objective of the PID's tuning (the mean over
+ * the n_refs references of MSE + W mean alpha^2, W = o->effort_weight):
+ * every evaluation runs the closed loop of fes_control with ctl (its
+ * controller set to the NMPC, ctl->horizon kept) and the particle's
+ * weights 10^x. lb, ub: bounds of (log10 w_rate, log10 w_effort), finite,
+ * lb < ub (NULL: the defaults above). o (NULL: defaults): swarm, runs, pso
+ * (seed pso.seed + i for run i; n_threads is not used: one thread); its
+ * lb, ub (the gains') are not used. Allocates (each evaluation sets up a
+ * session: the NMPC's workspace depends on nothing tuned, but the weights
+ * are validated on set). Returns FES_OK, FES_EINVAL (err names the value,
+ * "reference i: ..." for a scenario) or FES_ENOMEM.
+ */
+FES_API int fes_tune_nmpc(const fes_params *p, const fes_ref *const *refs, size_t n_refs,
+                          const fes_control_options *ctl, const fes_tune_options *o,
+                          const double *lb, const double *ub, fes_tune_nmpc_result *res,
+                          fes_error *err);
+
 #ifdef __cplusplus
 }
 #endif
