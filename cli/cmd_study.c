@@ -28,7 +28,8 @@ static const char usage[] =
     "                 [--duration S] [--scale X] [more options below]\n"
     "\n"
     "Beyond the paper: fatigue, amplitude and how the controller holds up, in one\n"
-    "seeded run. Four parts, each a table and a figure in DIR/study.md:\n"
+    "seeded run. Five parts, each a table (the first four a figure too) in\n"
+    "DIR/study.md:\n"
     "  session      1 s on / 1 s off CFT30 at 50 mA for 5 minutes: the peak force\n"
     "               of each train and the fatigue states A, tau1, Km over time\n"
     "  endurance    how long each strategy holds --target under fatigue (the 1 s\n"
@@ -44,6 +45,10 @@ static const char usage[] =
     "               3-minute fatiguing recording with 2 N noise (a subject whose\n"
     "               fatigue rates are not Ding's typical ones, from which the fit\n"
     "               starts): the recovered parameters, their errors and flags\n"
+    "  nmpc         the NMPC (fes control --controller nmpc) against the safe tuned\n"
+    "               PID on the staircase, a sine and a ramp, with the model right,\n"
+    "               off by --error, with noise and a delay; and the time each holds\n"
+    "               --target under fatigue (nmpc.csv, nmpc_fatigue.csv)\n"
     "\n"
     "  --out DIR        output directory (default study; created if missing)\n"
     "  --seed N         seed of the tunings, the noise and the fit (default 1)\n"
@@ -271,6 +276,8 @@ int cmd_study(int argc, char **argv)
         goto cleanup;
     fprintf(stderr, "fes study: identification...\n");
     if ((rc = study_identify(&s)) != 0)
+        goto cleanup;
+    if ((rc = study_nmpc(&s, &ts)) != 0)
         goto cleanup;
     double total_s = study_now() - t_start;
     json_object_set_new(s.root, "total_s", json_real(total_s));

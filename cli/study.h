@@ -10,6 +10,7 @@
  * study_endurance.c  2. the tunings and how each strategy holds a target
  * study_robust.c     3. the tuned loop on plants that are not its model
  * study_ident.c      4. the fatigue model identified from a recording
+ * study_nmpc.c       5. the NMPC against the tuned PID, and under fatigue
  * study_out.c        the report, the JSON values, the output files, figures
  *
  * SPDX-License-Identifier: MIT
@@ -24,6 +25,7 @@
 #include "fes/control.h"
 #include "fes/io.h"
 #include "fes/model.h"
+#include "fes/study.h"
 #include "fes/study_protocol.h"
 
 #define STUDY_MAX_NOISE 8
@@ -71,6 +73,10 @@ void study_figure(study *s, const char *name, int w, int h, const char *body);
  * from the options. */
 void study_loop_safe(const study *s, fes_control_options *o);
 void study_loop_paper(const study *s, fes_control_options *o);
+/* The hold test of the endurance parts (--target, --band, --window) into
+ * *ho; returns the length of each session [ms] (--duration x --scale, at
+ * least two windows). */
+double study_hold(const study *s, fes_hold_options *ho);
 /* JSON values: a loop (numbers: cli_num; gains and models:
  * fes_gains_json, fes_model_json of fes/model_json.h). */
 json_t *study_loop_json(const fes_control_options *o);
@@ -82,5 +88,6 @@ int study_tune(study *s, fes_study_tuned *paper_loop, fes_study_tuned *safe_loop
 int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *ts);
 int study_robust(study *s, const fes_study_tuned *ts);
 int study_identify(study *s);
+int study_nmpc(study *s, const fes_study_tuned *ts);
 
 #endif

@@ -90,11 +90,7 @@ int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *
     }
 
     fes_hold_options ho;
-    fes_hold_options_init(&ho);
-    ho.target_n = s->o.target_n;
-    ho.band = 1e-2 * s->o.band_pct;
-    ho.window_ms = s->o.window_ms;
-    double dur = fes_study_endurance_ms(1e3 * s->o.duration_s * s->o.scale, ho.window_ms);
+    double dur = study_hold(s, &ho);
     double t0 = study_now();
     for (int i = 0; i < FES_STUDY_N_STRATEGIES; i++) {
         char name[64];

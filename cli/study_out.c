@@ -98,6 +98,15 @@ void study_loop_safe(const study *s, fes_control_options *o)
     fes_study_loop_safe(&s->plant, s->o.period_ms, s->o.width_us, o);
 }
 
+double study_hold(const study *s, fes_hold_options *ho)
+{
+    fes_hold_options_init(ho);
+    ho->target_n = s->o.target_n;
+    ho->band = 1e-2 * s->o.band_pct;
+    ho->window_ms = s->o.window_ms;
+    return fes_study_endurance_ms(1e3 * s->o.duration_s * s->o.scale, ho->window_ms);
+}
+
 void study_loop_paper(const study *s, fes_control_options *o)
 {
     fes_study_loop_paper(&s->plant, s->o.period_ms, s->o.width_us, o);

@@ -134,3 +134,59 @@ double fes_study_endurance_ms(double duration_ms, double window_ms)
 {
     return duration_ms < 2.0 * window_ms ? 2.0 * window_ms : duration_ms;
 }
+
+static const char *const nmpc_ref_names[FES_STUDY_NMPC_NREF] = {"staircase", "sine", "ramp"};
+
+const char *fes_study_nmpc_ref_name(int i)
+{
+    return i >= 0 && i < FES_STUDY_NMPC_NREF ? nmpc_ref_names[i] : "?";
+}
+
+int fes_study_nmpc_ref(fes_ref *ref, int i, fes_error *err)
+{
+    fes_ref_clear(ref);
+    int rc = FES_OK;
+    switch (i) {
+    case 0:
+        for (int k = 0; k < 3 && rc >= 0; k++)
+            rc = fes_ref_add_hold(ref, 80.0 + 50.0 * k, 1000.0, err);
+        return rc;
+    case 1:
+        /* knots every 10 ms: the interpolated sine is within 0.02 N of sin() */
+        for (int k = 0; k <= 300 && rc >= 0; k++) {
+            double t = 10.0 * k;
+            rc = fes_ref_add_knot(ref, t, 100.0 + 40.0 * sin(6.283185307179586 * t / 1000.0), err);
+        }
+        return rc;
+    case 2:
+        if ((rc = fes_ref_add_knot(ref, 0.0, 0.0, err)) < 0 ||
+            (rc = fes_ref_add_knot(ref, 1000.0, 120.0, err)) < 0)
+            return rc;
+        return fes_ref_add_knot(ref, 3000.0, 120.0, err);
+    default:
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "comparison reference %d: there are %d", i, FES_STUDY_NMPC_NREF);
+    }
+}
+
+int fes_study_nmpc_pair(const fes_params *model, const fes_params *plant, const fes_ref *ref,
+                        const fes_control_options *loop, double mse[2], fes_error *err)
+{
+    fes_control *c = fes_control_alloc();
+    if (!c)
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+    fes_control_options o = *loop;
+    o.has_plant = 1;
+    o.plant = *plant;
+    int rc = FES_OK;
+    for (int k = 0; k < 2 && rc >= 0; k++) {
+        o.controller = k ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
+        if ((rc = fes_control_set(c, model, ref, &o, err)) >= 0 && (rc = fes_control_run(c)) >= 0) {
+            fes_control_metrics m;
+            fes_control_get_metrics(c, &m);
+            mse[k] = m.mse;
+        }
+    }
+    fes_control_free(c);
+    return rc;
+}

@@ -244,10 +244,41 @@ static void recordings(void **state)
     fes_train_free(tr);
 }
 
+/* The NMPC comparison: its references, and a pair on the paper's muscle
+ * (the NMPC with the true model reaches the staircase's open-loop optimum,
+ * 74.59 N^2 in docs/nmpc.md, the PID of Table 1 does not). */
+static void nmpc_against_the_pid(void **state)
+{
+    (void)state;
+    fes_ref *ref = fes_ref_alloc();
+    assert_non_null(ref);
+    fes_error err;
+    assert_string_equal(fes_study_nmpc_ref_name(1), "sine");
+    assert_string_equal(fes_study_nmpc_ref_name(3), "?");
+    assert_int_equal(fes_study_nmpc_ref(ref, 3, &err), FES_EINVAL);
+    assert_int_equal(fes_study_nmpc_ref(ref, 2, &err), FES_OK);
+    assert_true(ref->end_ms == 3000.0 && fes_ref_eval(ref, 500.0) == 60.0);
+    assert_int_equal(fes_study_nmpc_ref(ref, 1, &err), FES_OK);
+    assert_true(fabs(fes_ref_eval(ref, 250.0) - 140.0) < 1e-9);
+    assert_int_equal(fes_study_nmpc_ref(ref, 0, &err), FES_OK);
+    assert_true(ref->end_ms == 3000.0 && fes_ref_eval(ref, 2500.0) == 180.0);
+    fes_params p;
+    assert_int_equal(fes_params_preset("paper", &p), FES_OK);
+    fes_control_options o;
+    fes_study_loop_safe(&p, 20.0, 500.0, &o);
+    fes_pid_gains_table1(&o.gains);
+    double mse[2];
+    assert_int_equal(fes_study_nmpc_pair(&p, &p, ref, &o, mse, &err), FES_OK);
+    assert_true(fabs(mse[1] - 74.59) < 0.01);
+    assert_true(mse[0] > 1.5 * mse[1]);
+    fes_ref_free(ref);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(on_off_train_pulse_by_pulse),
+        cmocka_unit_test(nmpc_against_the_pid),
         cmocka_unit_test(scaled_rounds_and_keeps_a_floor),
         cmocka_unit_test(the_two_loops),
         cmocka_unit_test(five_strategies_in_order),

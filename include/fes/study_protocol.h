@@ -21,6 +21,7 @@
 #include "fes/control.h"
 #include "fes/model.h"
 #include "fes/pid.h"
+#include "fes/ref.h"
 #include "fes/train.h"
 
 #ifdef __cplusplus
@@ -142,6 +143,37 @@ FES_API double fes_study_endurance_ms(double duration_ms, double window_ms);
 
 /** The robustness study's reference: the paper's staircase (Fig. 6). */
 #define FES_STUDY_ROBUST_REF "80@1000,130@1000,180@1000"
+
+/* ---- the NMPC against the PSO-tuned PID ---- */
+
+/** The references of the comparison: the paper's staircase (80/130/180 N,
+ *  1 s each), a sine 100 +- 40 N at 1 Hz for 3 s, and a ramp 0-120 N in
+ *  1 s held for 2 s. */
+#define FES_STUDY_NMPC_NREF 3
+
+/** fes_study_nmpc_ref_name - "staircase", "sine", "ramp" (i = 0, 1, 2);
+ *  "?" otherwise. */
+FES_API const char *fes_study_nmpc_ref_name(int i);
+
+/**
+ * fes_study_nmpc_ref - reference i of the comparison into ref (cleared
+ * first). Returns FES_OK, FES_EINVAL (i out of range) or FES_ENOMEM.
+ * Allocates the reference's storage.
+ */
+FES_API int fes_study_nmpc_ref(fes_ref *ref, int i, fes_error *err);
+
+/**
+ * fes_study_nmpc_pair - the same closed loop (loop: period, limits,
+ * noise, delay, gains) on reference ref run twice on plant, by the PID of
+ * loop->gains and by the NMPC (fes/nmpc.h, default horizon and weights)
+ * whose model is `model`: the MSE [N^2] of each into mse[0] (PID) and
+ * mse[1] (NMPC). loop->controller and its plant are replaced. Allocates a
+ * session and frees it. Returns FES_OK, FES_EINVAL (err set), FES_ENOMEM
+ * or FES_ERANGE.
+ */
+FES_API int fes_study_nmpc_pair(const fes_params *model, const fes_params *plant,
+                                const fes_ref *ref, const fes_control_options *loop,
+                                double mse[2], fes_error *err);
 
 #ifdef __cplusplus
 }
