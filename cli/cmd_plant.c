@@ -319,17 +319,13 @@ static int fire_stim(plant *pl, double t_ms)
             double at = f[i].t_ms > now ? fmin(f[i].t_ms, t_ms) : now;
             if (advance_to(pl, at) < 0)
                 return -1;
-            if (pl->sim.n_pulses > 0 && pl->sim.t_prev_ms == fes_sim_time(&pl->sim)) {
+            if (fes_sim_pulses(&pl->sim) > 0 &&
+                fes_sim_last_pulse_ms(&pl->sim) == fes_sim_time(&pl->sim)) {
                 log_pulse(pl, &m, CLI_NAN, CLI_NAN, at - f[i].t_ms, "dropped");
                 pl->dropped++;
                 continue;
             }
-            double i_ma = f[i].current_ma;
-            double scale = pl->p.has_recruitment
-                               ? (i_ma > 0 ? fes_recruit_lambda(&pl->p.recruitment, i_ma) : 0.0)
-                               : i_ma / pl->i_ident_ma;
-            if (!(scale >= 0))
-                scale = 0.0;
+            double scale = fes_control_scale_for(&pl->p, pl->i_ident_ma, f[i].current_ma);
             if (fes_sim_pulse(&pl->sim, scale) < 0)
                 return -1;
             double late = at - f[i].t_ms;
