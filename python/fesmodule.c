@@ -1643,14 +1643,14 @@ PyDoc_STRVAR(control_doc,
 "        anti_windup='clamp', kb=1, derivative='measurement', integral='sum',\n"
 "        i_ident=50, i_max=130, rate_max=0, soft_start=0, delay=0, noise=0, dt=0,\n"
 "        seed=1, volts_per_ma=None, pulse_width=None, controller='pid', horizon=10,\n"
-"        plant=None) -> dict\n"
+"        plant=None, w_rate=1, w_effort=0) -> dict\n"
 "\n"
 "A closed-loop session on a muscle model, as `fes control`: the PID, or with\n"
 "controller='nmpc' the predictive controller (docs/nmpc.md).\n"
 "\n"
 "gains      (Kp, Ki, Kd) [alpha per N, per pulse], a dict with Kp, Ki, Kd (a tune\n"
 "           result), 'KP,KI,KD' or a gain file; None with controller='nmpc'\n"
-"horizon    the NMPC's horizon [pulses], 1 to 200\n"
+"horizon    the NMPC's horizon [pulses], 1 to 200; w_rate, w_effort its weights [N^2]\n"
 "plant      a model simulated instead of `model` (the controller keeps `model`)\n"
 "period_ms  pulse period T [ms]: a pulse at every k*T < the reference's end\n"
 "ref        REF string ('80@1000,130@1000') or a dict of arrays t_ms [ms], ref_n [N]\n"
@@ -1687,7 +1687,8 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
 {
     (void)self;
     static char *kwlist[] = {"model", "gains", "period_ms", "ref", "seed", "volts_per_ma",
-                             "pulse_width", "controller", "horizon", "plant", NULL};
+                             "pulse_width", "controller", "horizon", "plant", "w_rate",
+                             "w_effort", NULL};
     PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw);
     if (!kw)
         return NULL;
@@ -1695,13 +1696,15 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     PyObject *oplant = NULL;
     const char *controller = "pid";
     Py_ssize_t horizon = FES_NMPC_HORIZON_DEFAULT;
+    double w_rate = FES_NMPC_W_RATE_DEFAULT, w_effort = FES_NMPC_W_EFFORT_DEFAULT;
     double period = 0;
     fes_params p;
     fes_control_options o;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOOsnO", kwlist, &om, &og, &period, &oref,
-                                     &os, &ov, &ow, &controller, &horizon, &oplant))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOOsnOdd", kwlist, &om, &og, &period,
+                                     &oref, &os, &ov, &ow, &controller, &horizon, &oplant,
+                                     &w_rate, &w_effort))
         goto done;
     int nmpc = !strcmp(controller, "nmpc");
     if (!nmpc && strcmp(controller, "pid")) {
@@ -1731,6 +1734,8 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     }
     o.controller = nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
     o.horizon = (size_t)horizon;
+    o.w_rate = w_rate;
+    o.w_effort = w_effort;
     o.noise_seed = seed;
     o.volts_per_ma = volts;
     o.pulse_width_us = width;
@@ -1824,6 +1829,10 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                          put(settings, "controller", PyUnicode_FromString(controller)) < 0 ||
                          put(settings, "horizon", nmpc ? PyLong_FromSsize_t(horizon)
                                                        : Py_NewRef(Py_None)) < 0 ||
+                         put(settings, "w_rate", nmpc ? PyFloat_FromDouble(w_rate)
+                                                      : Py_NewRef(Py_None)) < 0 ||
+                         put(settings, "w_effort", nmpc ? PyFloat_FromDouble(w_effort)
+                                                        : Py_NewRef(Py_None)) < 0 ||
                          (o.has_plant && put(settings, "plant", train_label(oplant)) < 0)))
             Py_CLEAR(settings);
         if (res && put(res, "decision_us", decision_py(dec, np)) < 0)
