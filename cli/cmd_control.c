@@ -5,7 +5,9 @@
  *
  * SPDX-License-Identifier: MIT
  */
+#define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -16,6 +18,7 @@
 #include "fes/io.h"
 #include "fes/nmpc.h"
 #include "loop.h"
+#include "plot.h"
 
 static const char usage[] =
     "usage: fes control --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
@@ -23,7 +26,7 @@ static const char usage[] =
     "                   --model MODEL --period MS --ref REF\n"
     "                   [--alpha-max X] [--anti-windup none|clamp|backcalc]\n"
     "                   [--derivative error|measurement] [-o OUT.csv] [--pulses OUT.csv]\n"
-    "                   [--json OUT.json] [more options below]\n"
+    "                   [--json OUT.json] [--plot FILE.png|FILE.svg] [more options below]\n"
     "\n"
     "Simulate the closed loop: at every pulse (k*T < the reference's end) the PID\n"
     "(Eq. 8) sets that pulse's amplitude alpha from e = F_ref - F at the pulse time.\n"
@@ -40,7 +43,10 @@ static const char usage[] =
     "                    (80@1000,130@1000,180@1000: V newtons for D ms each), or\n"
     "                    file:PATH, a CSV t_ms,ref_n linearly interpolated\n"
     "%s"
-    "  --seed S          seed of the measurement noise (default 1)\n"
+    "  --seed S          seed of the measurement noise (default 1; --noise-seed is\n"
+    "                    the same option, as in fes tune)\n"
+    "  --settle-band PCT the band of settle_ms, in %% of the step size (default 2;\n"
+    "                    widen it when the pulse ripple exceeds 2%%)\n"
     "  --volts-per-ma V  analogue control voltage = current x V (DS8R-style input);\n"
     "                    no default: without it the voltage_v column is empty\n"
     "  --pulse-width US  pulse width for the charge per pulse and in total (uC)\n"
@@ -48,9 +54,14 @@ static const char usage[] =
     "  --pulses FILE     one row per pulse, k,t_ms,force_n,error_n,alpha,current_ma,\n"
     "                    voltage_v: the measured force the PID saw, its error, the\n"
     "                    delivered amplitude; full precision\n"
+    "  --plot FILE       a figure (.png or .svg, by gnuplot): force and reference,\n"
+    "                    and the current of every pulse; FILE.gp beside it redraws\n"
+    "                    it (without gnuplot only the script is written, with a\n"
+    "                    warning)\n"
     "  --json FILE       metrics: mse, rmse, iae (N ms), alpha_min/max/mean, current,\n"
     "                    charge, steps (overshoot_pct of the step size, settle_ms in a\n"
-    "                    band of 2%% of the step size, null if it never settles),\n"
+    "                    band of --settle-band %% of the step size, null if it\n"
+    "                    never settles),\n"
     "                    the fault if any, the gains, settings and provenance,\n"
     "                    decision_us (median, p99, max: the controller's time per\n"
     "                    pulse)\n"
@@ -174,6 +185,7 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     json_t *s = cli_loop_json(l);
     json_object_set_new(s, "ref", json_string(ref));
     json_object_set_new(s, "volts_per_ma", cli_num(volts));
+    json_object_set_new(s, "settle_band_pct", cli_num(l->ctl.settle_band_pct));
     int nmpc = l->ctl.controller == FES_CONTROL_LAW_NMPC;
     if (nmpc) /* the gains are the PID's: the NMPC has none */
         for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)
@@ -185,6 +197,110 @@ static void *result_json(const cli_loop *l, const fes_control *c, const fes_cont
     return r;
 }
 
+/* The figure's data, gathered while the loop runs (datablocks in memory):
+ * the 1 ms samples thinned to FIG_POINTS, every pulse. */
+#define FIG_POINTS 20000
+typedef struct fig_data {
+    FILE *loop, *pulses;
+    char *loop_buf, *pulse_buf;
+    size_t loop_len, pulse_len, every, n;
+    double lo, hi, i_max;
+    int open;
+} fig_data;
+
+static int fig_open(fig_data *f, size_t n_pulses)
+{
+    f->loop = open_memstream(&f->loop_buf, &f->loop_len);
+    f->pulses = f->loop ? open_memstream(&f->pulse_buf, &f->pulse_len) : NULL;
+    if (!f->loop || !f->pulses)
+        return -1;
+    f->open = 1;
+    fputs("$loop << EOD\n", f->loop);
+    fputs("$pulses << EOD\n", f->pulses);
+    /* samples on the 1 ms grid: about n_pulses x period of them, unknown
+     * here in ms, so thin by the pulse count (20 samples a pulse or fewer) */
+    f->every = n_pulses * 20 > FIG_POINTS ? (n_pulses * 20 + FIG_POINTS - 1) / FIG_POINTS : 1;
+    f->lo = 0;
+    f->hi = -INFINITY;
+    f->i_max = 0;
+    return 0;
+}
+
+static void fig_sample(fig_data *f, const fes_control_sample *s)
+{
+    if (f->n++ % f->every == 0)
+        fprintf(f->loop, "%.9g,%.9g,%.9g\n", s->t_ms, s->ref_n, s->force_n);
+    f->lo = fmin(f->lo, fmin(s->ref_n, s->force_n));
+    f->hi = fmax(f->hi, fmax(s->ref_n, s->force_n));
+}
+
+static void fig_pulse(fig_data *f, const fes_control_pulse *q)
+{
+    fprintf(f->pulses, "%.9g,%.9g\n", q->t_ms, q->current_ma);
+    f->i_max = fmax(f->i_max, q->current_ma);
+}
+
+static void fig_close(fig_data *f)
+{
+    if (f->loop)
+        fclose(f->loop);
+    if (f->pulses)
+        fclose(f->pulses);
+    f->loop = f->pulses = NULL;
+    free(f->loop_buf);
+    free(f->pulse_buf);
+    f->loop_buf = f->pulse_buf = NULL;
+}
+
+/* Two panels: force and reference; the current of every pulse (a linear
+ * axis a little below 0, and a dot per pulse, so pulses at 0 mA show). 0, or the exit code. */
+static int fig_draw(fig_data *f, const char *cmd, const char *path)
+{
+    fputs("EOD\n", f->loop);
+    fputs("EOD\n", f->pulses);
+    fclose(f->loop);
+    fclose(f->pulses);
+    f->loop = f->pulses = NULL;
+    char *data = malloc(f->loop_len + f->pulse_len + 1);
+    char *body = NULL;
+    size_t blen = 0;
+    FILE *b = data ? open_memstream(&body, &blen) : NULL;
+    if (!b) {
+        free(data);
+        cli_msg(cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    memcpy(data, f->loop_buf, f->loop_len);
+    memcpy(data + f->loop_len, f->pulse_buf, f->pulse_len + 1);
+    double span = f->hi > f->lo ? f->hi - f->lo : 1.0;
+    fprintf(b,
+            "set datafile separator ','\n"
+            "set multiplot layout 2,1 title 'fes control: the closed loop'\n"
+            "set xlabel 'time (ms)'\nset key top right horizontal\n"
+            "set ylabel 'force (N)'\nset yrange [%.9g:%.9g]\n"
+            "plot $loop using 1:2 with lines lw 2 lc rgb '#000000' dt 2 title 'reference', "
+            "$loop using 1:3 with lines lw 2 lc rgb '#1f77b4' title 'force'\n"
+            "set ylabel 'current (mA)'\nset yrange [%.9g:%.9g]\n"
+            "plot $pulses using 1:2 with impulses lc rgb '#d62728' notitle, "
+            "$pulses using 1:2 with points pt 7 ps 0.5 lc rgb '#d62728' "
+            "title 'current per pulse (a dot on 0: no current)'\n"
+            "unset multiplot\n",
+            f->lo - 0.05 * span, f->hi + 0.25 * span, f->i_max > 0 ? -0.04 * f->i_max : -0.04,
+            f->i_max > 0 ? 1.2 * f->i_max : 1.0);
+    fclose(b);
+    char why[4400];
+    int prc = plot_file(path, 1000, 720, data, body, why, sizeof why);
+    free(data);
+    free(body);
+    if (prc < 0) {
+        cli_msg(cmd, "--plot: %s", why);
+        return FES_EXIT_FAIL;
+    }
+    if (prc > 0)
+        cli_msg(cmd, "warning: %s", why);
+    return 0;
+}
+
 int cmd_control(int argc, char **argv)
 {
     const char *cmd = "control";
@@ -193,6 +309,8 @@ int cmd_control(int argc, char **argv)
         {"gains", required_argument, NULL, 'g'},
         {"ref", required_argument, NULL, 'r'},
         {"seed", required_argument, NULL, 's'},
+        {"noise-seed", required_argument, NULL, 'Z'},
+        {"settle-band", required_argument, NULL, 'B'},
         {"volts-per-ma", required_argument, NULL, 'v'},
         {"pulse-width", required_argument, NULL, 'w'},
         {"output", required_argument, NULL, 'o'},
@@ -200,18 +318,22 @@ int cmd_control(int argc, char **argv)
         {"json", required_argument, NULL, 'j'},
         CLI_NMPC_LONGOPTS,
         {"plant", required_argument, NULL, 'L'},
+        {"plot", required_argument, NULL, 'G'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     cli_loop l;
     cli_loop_init(&l);
     const char *gains_arg = NULL, *ref_arg = NULL;
-    const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL;
+    const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL, *plot = NULL;
+    char plot_gp[4200];
+    fig_data fig = {0};
     cli_nmpc nm;
     cli_nmpc_init(&nm);
     double *dec_us = NULL;
     size_t n_dec = 0;
     double volts = (double)NAN, width = (double)NAN;
+    double settle_band = FES_CONTROL_SETTLE_BAND_DEFAULT_PCT;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
@@ -231,8 +353,17 @@ int cmd_control(int argc, char **argv)
         case 'g': gains_arg = optarg; break;
         case 'r': ref_arg = optarg; break;
         case 's':
-            if (cli_u64(cmd, "--seed", optarg, &l.noise_seed) < 0)
+        case 'Z':
+            if (cli_u64(cmd, c == 's' ? "--seed" : "--noise-seed", optarg, &l.noise_seed) < 0)
                 goto cleanup;
+            break;
+        case 'B':
+            if (cli_double_min(cmd, "--settle-band", optarg, 0, 0, "%", &settle_band) < 0)
+                goto cleanup;
+            if (settle_band > 100) {
+                cli_msg(cmd, "--settle-band: %s %% is above 100", optarg);
+                goto cleanup;
+            }
             break;
         case 'v':
             if (cli_double_min(cmd, "--volts-per-ma", optarg, 0, 0, "V/mA", &volts) < 0)
@@ -246,6 +377,7 @@ int cmd_control(int argc, char **argv)
         case 'p': pulses = optarg; break;
         case 'j': json = optarg; break;
         case 'L': plant = optarg; break;
+        case 'G': plot = optarg; break;
         case 'h':
             printf(usage, cli_nmpc_help, cli_loop_help);
             return FES_EXIT_OK;
@@ -267,7 +399,18 @@ int cmd_control(int argc, char **argv)
         cli_files_add(&outs, "-o", out);
         cli_files_add(&outs, "--pulses", pulses);
         cli_files_add(&outs, "--json", json);
+        if (plot) {
+            if (!plot_kind(plot)) {
+                cli_msg(cmd, "--plot: '%s' must end in .png or .svg", plot);
+                goto cleanup;
+            }
+            plot_script_path(plot, plot_gp, sizeof plot_gp);
+            cli_files_add(&outs, "--plot", plot);
+            cli_files_add(&outs, "--plot's script", plot_gp);
+        }
         if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
+        if (plot && (cli_probe_output(cmd, plot) != 0 || cli_probe_output(cmd, plot_gp) != 0))
             goto cleanup;
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
@@ -287,6 +430,7 @@ int cmd_control(int argc, char **argv)
     rc = FES_EXIT_USAGE;
     l.ctl.has_plant = plant != NULL;
     l.ctl.volts_per_ma = volts;
+    l.ctl.settle_band_pct = settle_band;
     l.ctl.pulse_width_us = width;
     if (!(ref = fes_ref_alloc()) || !(ctl = fes_control_alloc())) {
         cli_msg(cmd, "out of memory");
@@ -312,6 +456,11 @@ int cmd_control(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    if (plot && fig_open(&fig, fes_control_n_pulses(ctl)) < 0) {
+        cli_msg(cmd, "out of memory");
+        rc = FES_EXIT_FAIL;
+        goto cleanup;
+    }
     FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
     fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
     if (fp)
@@ -328,7 +477,11 @@ int cmd_control(int argc, char **argv)
             put_g(fo, s->alpha, ",");
             put_g(fo, s->current_ma, ",");
             put_g(fo, s->stim, "\n");
+            if (plot)
+                fig_sample(&fig, s);
         } else {
+            if (plot)
+                fig_pulse(&fig, &ev.pulse);
             if (n_dec <= fes_control_n_pulses(ctl))
                 dec_us[n_dec++] = ev.pulse.decision_us;
             if (!fp)
@@ -376,6 +529,8 @@ int cmd_control(int argc, char **argv)
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
+    if (plot && (rc = fig_draw(&fig, cmd, plot)) != 0)
+        goto cleanup;
     if (m.fault != FES_PID_FAULT_NONE)
         cli_msg(cmd, "warning: controller fault (%s) at pulse %zu (%.9g ms): stimulation "
                      "stopped there",
@@ -389,6 +544,7 @@ cleanup:
     fes_ofile_abort(&of_out);
     fes_ofile_abort(&of_pulses);
     fes_ofile_abort(&of_json);
+    fig_close(&fig);
     json_decref(result);
     free(dec_us);
     fes_control_free(ctl);
