@@ -49,11 +49,14 @@ static const char usage[] =
     "                    widen it when the pulse ripple exceeds 2%%)\n"
     "  --volts-per-ma V  analogue control voltage = current x V (DS8R-style input);\n"
     "                    no default: without it the voltage_v column is empty\n"
-    "  --pulse-width US  pulse width for the charge per pulse and in total (uC)\n"
+    "  --pulse-width US  the width of each phase of every pulse whose current the\n"
+    "                    controller sets (default 500 us): a width model plays\n"
+    "                    it, the charge per pulse and in total (uC) use it\n"
     "  -o FILE           the 1 ms trace (default: standard output)\n"
     "  --pulses FILE     one row per pulse, k,t_ms,force_n,error_n,alpha,current_ma,\n"
-    "                    voltage_v: the measured force the PID saw, its error, the\n"
-    "                    delivered amplitude; full precision\n"
+    "                    voltage_v,width_us: the measured force the PID saw, its\n"
+    "                    error, the delivered amplitude (with --actuate width the\n"
+    "                    fraction A/a_scale), the pulse's width; full precision\n"
     "  --plot FILE       a figure (.png or .svg, by gnuplot): force and reference,\n"
     "                    and the current of every pulse; FILE.gp beside it redraws\n"
     "                    it (without gnuplot only the script is written, with a\n"
@@ -332,7 +335,7 @@ int cmd_control(int argc, char **argv)
     cli_nmpc_init(&nm);
     double *dec_us = NULL;
     size_t n_dec = 0;
-    double volts = (double)NAN, width = (double)NAN;
+    double volts = (double)NAN, width = 500.0;
     double settle_band = FES_CONTROL_SETTLE_BAND_DEFAULT_PCT;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *ref = NULL;
@@ -464,7 +467,7 @@ int cmd_control(int argc, char **argv)
     FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
     fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
     if (fp)
-        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v\n", fp);
+        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us\n", fp);
     fes_control_event ev;
     double t_bad = 0;
     while ((rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
@@ -493,10 +496,13 @@ int cmd_control(int argc, char **argv)
             put_g(fp, q->error_n, ",");
             put_g(fp, q->alpha, ",");
             put_g(fp, q->current_ma, ",");
-            if (isnan(q->voltage_v))
+            if (!isnan(q->voltage_v))
+                put_g(fp, q->voltage_v, "");
+            fputc(',', fp);
+            if (isnan(q->width_us))
                 fputc('\n', fp);
             else
-                put_g(fp, q->voltage_v, "\n");
+                put_g(fp, q->width_us, "\n");
         }
     }
     if (rc < 0) {

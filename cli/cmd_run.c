@@ -65,8 +65,8 @@ static const char usage[] =
     "the whole reference, 3 after a fault, 128+N on signal N, 2 on bad usage or a\n"
     "refused session.\n"
     "\n"
-    "  --gains G         KP,KI,KD or a JSON file with Kp, Ki, Kd; with --controller\n"
-    "                    nmpc, the fallback PID (stepped at every pulse beside it)\n"
+    "  --gains G         KP,KI,KD or a JSON file with Kp, Ki, Kd (with nmpc: the\n"
+    "                    fallback PID)\n"
     "%s"
     "%s"
     "  --ref REF         reference force (V@D,... or file:PATH), as fes control\n"
@@ -80,8 +80,8 @@ static const char usage[] =
     "                    or a lost line stops stimulation (exit 3). Not with --speed.\n"
     "                    See docs/devices.md before a session with a person\n"
     "  --channel N       the stimulator's channel, 1-8 (default 1)\n"
-    "  --pulse-width US  width of each phase of every pulse, whole us, 20-500\n"
-    "                    (default 500 us)\n"
+    "  --pulse-width US  width of each phase of every pulse whose current the\n"
+    "                    controller sets, whole us, 20-500 (default 500 us)\n"
     "  --volts-per-ma V  analogue control voltage = current x V in each command\n"
     "                    (DS8R-style); no default: without it the field is '-'\n"
     "  --watchdog MS     longest time without a fresh force sample, and largest age\n"
@@ -278,7 +278,8 @@ static void send_pulse_stim(run *x, const fes_session_cmd *p)
     stim_pc *st = x->stim;
     fes_stim_pulse sent;
     fes_error err;
-    if (fes_stim_driver_pulse(&st->drv, stim_pc_now_ms(st), p->t_ms, p->current_ma, x->width_us,
+    if (fes_stim_driver_pulse(&st->drv, stim_pc_now_ms(st), p->t_ms, p->current_ma,
+                              isnan(p->width_us) ? x->width_us : p->width_us,
                               &sent, &err) < 0) {
         fes_session_abort(&x->s, FES_SESSION_END_DEVICE, "stimulator: %s", st->drv.reason);
         return;
@@ -318,7 +319,7 @@ static void send_pulse(run *x, const fes_session_cmd *p)
         r->c = *p;
         r->sent_ns = sent;
         r->unix_ms = rt_unix_ms();
-        r->width_us = x->width_us;
+        r->width_us = isnan(p->width_us) ? x->width_us : p->width_us;
     }
 }
 
@@ -587,7 +588,7 @@ static void nmpc_delivered(void *ctx, double scale) { fes_nmpc_delivered(ctx, sc
  * --gains as the fallback. *m is the caller's to free. */
 static int run_nmpc(run *x, const cli_loop *l, const fes_ref *ref, const fes_session_options *so,
                     const fes_clock *clock, fes_ctl *fb, fes_nmpc **m, fes_ctl *step,
-                    double budget_us, fes_error *err)
+                    const fes_ctl_actuation *act, double budget_us, fes_error *err)
 {
     fes_nmpc_options no;
     fes_control_nmpc_options(&l->ctl, &no);
@@ -597,8 +598,10 @@ static int run_nmpc(run *x, const cli_loop *l, const fes_ref *ref, const fes_ses
     if ((rc = fes_nmpc_set(*m, &l->p, ref, &no, err)) < 0 ||
         (rc = fes_ctl_init(step, &fes_ctl_nmpc_law, *m, &l->p, l->i_ident_ma, l->i_max_ma, 0,
                            NULL, err)) < 0 ||
-        (fb && (rc = fes_ctl_init_pid(fb, &l->ctl.gains, &l->ctl.pid, &l->p, l->i_ident_ma,
-                                      l->i_max_ma, 0, NULL, err)) < 0) ||
+        (rc = fes_ctl_set_actuation(step, act, err)) < 0 ||
+        (fb && ((rc = fes_ctl_init_pid(fb, &l->ctl.gains, &l->ctl.pid, &l->p, l->i_ident_ma,
+                                       l->i_max_ma, 0, NULL, err)) < 0 ||
+                (rc = fes_ctl_set_actuation(fb, act, err)) < 0)) ||
         (rc = fes_session_init(&x->s, so, ref, step, clock, err)) < 0 ||
         (rc = fes_session_set_fallback(&x->s, budget_us, fb, nmpc_delivered, *m, err)) < 0)
         return rc;
@@ -852,11 +855,14 @@ int cmd_run(int argc, char **argv)
         so.volts_per_ma = x.volts_per_ma;
         so.i_max_ma = l.i_max_ma;
         fes_clock clock = {rt_clock_ns, NULL};
+        fes_ctl_actuation act = l.ctl.actuation;
+        act.pulse_width_us = x.width_us;
         if (nm.nmpc)
             rc = run_nmpc(&x, &l, ref, &so, &clock, gains_arg ? &fallback : NULL, &nmpc, &step,
-                          budget_us, &err);
+                          &act, budget_us, &err);
         else if ((rc = fes_ctl_init_pid(&step, &l.ctl.gains, &l.ctl.pid, &l.p, l.i_ident_ma,
-                                        l.i_max_ma, 0, NULL, &err)) >= 0)
+                                        l.i_max_ma, 0, NULL, &err)) >= 0 &&
+                 (rc = fes_ctl_set_actuation(&step, &act, &err)) >= 0)
             rc = fes_session_init(&x.s, &so, ref, &step, &clock, &err);
         if (rc < 0) {
             cli_error(cmd, &err);
