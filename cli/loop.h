@@ -52,6 +52,42 @@
         {"width-min", required_argument, NULL, CLI_OPT_WIDTH_MIN},                         \
         {"width-max", required_argument, NULL, CLI_OPT_WIDTH_MAX}
 
+/* The predictive controller's options (fes control, fes tune, fes run). */
+#define CLI_OPT_CONTROLLER 220
+#define CLI_OPT_HORIZON 221
+#define CLI_OPT_W_RATE 222
+#define CLI_OPT_W_EFFORT 223
+#define CLI_NMPC_LONGOPTS                                                   \
+    {"controller", required_argument, NULL, CLI_OPT_CONTROLLER},           \
+        {"horizon", required_argument, NULL, CLI_OPT_HORIZON},             \
+        {"w-rate", required_argument, NULL, CLI_OPT_W_RATE},               \
+        {"w-effort", required_argument, NULL, CLI_OPT_W_EFFORT}
+/* Help lines of --controller, --horizon, --w-rate, --w-effort. */
+extern const char cli_nmpc_help[];
+
+typedef struct cli_nmpc {
+    int nmpc;            /* --controller nmpc */
+    size_t horizon;      /* [pulses] */
+    double w_rate;       /* [N^2] */
+    double w_effort;     /* [N^2] */
+    const char *weight;  /* the first weight option given, or NULL */
+} cli_nmpc;
+
+/* The defaults (pid; the NMPC's horizon and weights of fes/nmpc.h). */
+void cli_nmpc_init(cli_nmpc *n);
+/* As cli_loop_option, for CLI_NMPC_LONGOPTS. */
+int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg);
+/* After the option loop: a weight without --controller nmpc is refused
+ * (returns the exit code after one line), else the choice goes into o
+ * (controller, horizon, weights) and 0 is returned. */
+int cli_nmpc_finish(const cli_nmpc *n, const char *cmd, fes_control_options *o);
+/* settings.controller, horizon, w_rate, w_effort (null for the PID) into
+ * the JSON object settings (json_t *). */
+void cli_nmpc_json(void *settings, const fes_control_options *o);
+/* {"median", "p99", "max"} of v[0..n) [us] (sorted in place; nulls for
+ * n = 0), as a JSON object (json_t *): the decision_us of the JSONs. */
+void *cli_decision_json(double *v, size_t n);
+
 /* Help lines of the loop options (for a command's usage text). */
 extern const char cli_loop_help[];
 
@@ -118,5 +154,14 @@ const char *cli_anti_windup_name(int aw);
 const char *cli_derivative_name(int der);
 const char *cli_integral_name(int in);
 const char *cli_fault_name(int fault);
+
+/* fes tune --controller nmpc (cli/tune_nmpc.c): tune the NMPC's weights on
+ * refs with the loop l and the search to, write the JSON to json. Returns
+ * the exit code (messages printed). */
+struct fes_tune_options;
+int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs,
+                  const char *const *ref_args, size_t n_refs,
+                  const struct fes_tune_options *to, const char *variant,
+                  unsigned long long seed, const char *json);
 
 #endif
