@@ -10,7 +10,6 @@
  */
 #include <math.h>
 #include <stdio.h>
-#include <time.h>
 
 #include <jansson.h>
 
@@ -30,16 +29,14 @@ int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs
         cli_error(cmd, &err);
         return cli_exit_code(rc);
     }
-    struct timespec a, b;
-    clock_gettime(CLOCK_MONOTONIC, &a);
+    double t0 = cli_now_s();
     fes_tune_nmpc_result res;
     if ((rc = fes_tune_nmpc(&l->p, refs, n_refs, &l->ctl, to, NULL, NULL, &res, &err)) < 0) {
         fes_ofile_abort(&of);
         cli_error(cmd, &err);
         return cli_exit_code(rc);
     }
-    clock_gettime(CLOCK_MONOTONIC, &b);
-    double elapsed = (double)(b.tv_sec - a.tv_sec) + 1e-9 * (double)(b.tv_nsec - a.tv_nsec);
+    double elapsed = cli_now_s() - t0;
     /* each reference's MSE at the tuned weights, as the PID's result has */
     json_t *per_ref = json_array(), *refs_j = json_array();
     fes_control_options o = l->ctl;
