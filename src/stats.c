@@ -42,7 +42,7 @@ void fes_estimates_summarise(const fes_estimate *e, size_t n, fes_estimates_summ
 
 void fes_robust_summarise(const fes_robust_result *r, size_t n, fes_robust_summary *s)
 {
-    s->mse_lo = INFINITY;
+    s->mse_lo = (double)INFINITY;
     s->mse_hi = 0;
     s->i_worst = 0;
     s->overshoot_max_pct = 0;
