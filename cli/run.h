@@ -1,0 +1,57 @@
+/*
+ * run.h - the state of one `fes run` session as the command keeps it
+ * (cli/cmd_run.c drives it; cli/run_report.c writes its log and summary).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_CLI_RUN_H
+#define FES_CLI_RUN_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "fes/session.h"
+#include "loop.h"
+#include "rt.h"
+#include "stimlink.h"
+
+/* One command, as logged. */
+typedef struct row {
+    fes_session_cmd c;   /* what the session decided (c.sample: the sample used) */
+    int64_t sent_ns;
+    double unix_ms;
+    int zero;
+    double width_us;     /* [us] NaN for the zero command */
+    char status[96];     /* with --stim: the device's status */
+} row;
+
+typedef struct run {
+    const char *cmd;
+    const cli_loop *l;
+    rt_link *link;
+    rt_conn *c;
+    fes_session s;
+    double speed, watchdog_ms, guard_ms, hold_ms, volts_per_ma;
+    double width_us;
+    stim_pc *stim; /* NULL without --stim */
+    int nmpc;      /* --controller nmpc: the log's decision_us and fallback */
+    int has_gains; /* --gains given */
+    double budget_us;
+    row *rows;
+    size_t nrows, cap;
+} run;
+
+/* The run log (-o): one row per command, the columns of docs/realtime.md. */
+void run_write_rows(const run *x, FILE *f);
+
+/* Latency (sample received to command sent) and jitter (sent minus the
+ * deadline) percentiles [us] over the pulses sent. */
+void run_timing(const run *x, rt_pct *lat, rt_pct *jit);
+
+/* The --json summary (json_t *): the session's end, counts, timing,
+ * settings, model and provenance. NULL on OOM. */
+void *run_summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, double rate,
+                       double plant_i_max, const char *ref_arg, size_t planned);
+
+#endif /* FES_CLI_RUN_H */
