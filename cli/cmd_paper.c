@@ -582,7 +582,7 @@ int cmd_paper(int argc, char **argv)
     P->iters = 100;
     P->verbose = 1;
     P->plots = -1;
-    P->t_start = paper_now();
+    P->t_start = cli_now_s();
     fes_params_preset("paper", &P->table2);
     char out[4096] = "out/paper";
     const char *data = NULL;

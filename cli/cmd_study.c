@@ -243,7 +243,7 @@ int cmd_study(int argc, char **argv)
                   (json_int_t)o->delay, "scale", o->scale, "threads", (json_int_t)o->threads));
     json_object_set_new(s.root, "plant", fes_model_json(&s.plant));
 
-    double t_start = study_now();
+    double t_start = cli_now_s();
     study_md(&s, "# fes study: fatigue, robustness and fatigue identification\n\n");
     study_md(&s,
        "Made by `%s` (fes %s, seed %llu%s). Every number below is in `study.json`; the same "
@@ -280,7 +280,7 @@ int cmd_study(int argc, char **argv)
         goto cleanup;
     if ((rc = study_nmpc(&s, &ts)) != 0)
         goto cleanup;
-    double total_s = study_now() - t_start;
+    double total_s = cli_now_s() - t_start;
     json_object_set_new(s.root, "total_s", json_real(total_s));
 
     study_md(&s, "## README paragraph\n\n");

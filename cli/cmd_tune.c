@@ -77,13 +77,6 @@ static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub
     return 0;
 }
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static json_t *num_array(const double *x, size_t n)
 {
     json_t *a = json_array();
@@ -282,10 +275,10 @@ int cmd_tune(int argc, char **argv)
         goto cleanup;
     }
 
-    double t0 = now_s();
+    double t0 = cli_now_s();
     fes_tune_result res;
     fes_tune_run(tune, &res);
-    double elapsed = now_s() - t0;
+    double elapsed = cli_now_s() - t0;
 
     fes_pid_gains table1, simc, zn;
     fes_pid_gains_table1(&table1);

@@ -61,8 +61,6 @@ typedef struct paper {
     double t_figures;           /* [s] when the first figure started */
 } paper;
 
-/* Monotonic clock [s]. */
-double paper_now(void);
 
 /* Progress line on stderr ("fes paper: ..."), unless quiet. */
 void paper_progress(const paper *P, const char *fmt, ...) __attribute__((format(printf, 2, 3)));

@@ -36,7 +36,7 @@ static int draw(paper *P, const char *name, int w, int h, char *body)
         return -1;
     }
     if (P->n_jobs == 0)
-        P->t_figures = paper_now();
+        P->t_figures = cli_now_s();
     plot_job *job = &P->jobs[P->n_jobs];
     int rc = plot_start(P->stage, name, w, h, body, job, why, sizeof why);
     free(body);
@@ -280,7 +280,7 @@ int paper_figures_wait(paper *P)
             snprintf(R->figures[R->n_figures++], sizeof R->figures[0], "%s", P->job_names[i]);
         }
     }
-    double s = P->n_jobs ? paper_now() - P->t_figures : 0.0;
+    double s = P->n_jobs ? cli_now_s() - P->t_figures : 0.0;
     P->n_jobs = 0;
     R->figures_seconds = s;
     if (rc == 0)

@@ -70,9 +70,9 @@ static int fit_one(paper *P, fes_ident *id, int paper_way, size_t nfree, paper_f
     fo.seed = (unsigned long)P->seed;
     fo.runs = P->runs;
     fo.iters = P->iters;
-    double t0 = paper_now();
+    double t0 = cli_now_s();
     int rc = fes_fit(id, &fo, &res, &err);
-    double seconds = paper_now() - t0;
+    double seconds = cli_now_s() - t0;
     if (rc < 0) {
         cli_msg(P->cmd, "identification: %s", err.msg);
         fes_fit_result_release(&res);
@@ -168,7 +168,7 @@ int paper_identify(paper *P)
     paper_ident_results *I = &P->R.identify;
     fes_error err;
     int rc = FES_EXIT_FAIL;
-    double t0 = paper_now();
+    double t0 = cli_now_s();
     fes_ident *id = fes_ident_alloc();
     if (!id) {
         cli_msg(P->cmd, "out of memory");
@@ -212,7 +212,7 @@ int paper_identify(paper *P)
                                 I->records[i])) != 0)
             goto done;
     }
-    I->seconds = paper_now() - t0;
+    I->seconds = cli_now_s() - t0;
     rc = 0;
     goto done;
 bad:
@@ -271,7 +271,7 @@ done:
 int paper_validate(paper *P)
 {
     paper_validation_results *V = &P->R.validation;
-    double t0 = paper_now();
+    double t0 = cli_now_s();
     for (size_t i = 0; i < P->n_val; i++) {
         const paper_rec *r = &P->val[i];
         const fes_params *models[3] = {&P->model, &P->model_paper, &P->table2};
@@ -283,7 +283,7 @@ int paper_validate(paper *P)
             return rc;
         V->mse_diff[i] = V->records[i][0].mse - V->records[i][2].mse;
     }
-    V->seconds = paper_now() - t0;
+    V->seconds = cli_now_s() - t0;
     paper_progress(P, "validation on %zu recording%s", P->n_val, P->n_val == 1 ? "" : "s");
     return 0;
 }
@@ -314,10 +314,10 @@ static int tune_case(paper *P, const paper_case_def *lc, fes_ref *const *refs,
         fes_tune_free(t);
         return cli_exit_code(rc);
     }
-    double t0 = paper_now();
+    double t0 = cli_now_s();
     fes_tune_result res;
     fes_tune_run(t, &res);
-    double seconds = paper_now() - t0;
+    double seconds = cli_now_s() - t0;
     fes_pid_gains t1;
     fes_pid_gains_table1(&t1);
     fes_tune_score s1;
@@ -371,7 +371,7 @@ static int make_ref(const paper *P, const char *spec, fes_ref **out)
 int paper_tune(paper *P)
 {
     paper_tune_results *T = &P->R.tune;
-    double t0 = paper_now();
+    double t0 = cli_now_s();
     const paper_setup *su = &P->R.setup;
     fes_ref *refs[PAPER_MAX_SCENARIOS] = {0};
     int rc = 0;
@@ -404,7 +404,7 @@ int paper_tune(paper *P)
         if (rc == 0 && crc[c] != 0)
             rc = crc[c];
     if (rc == 0)
-        T->seconds = paper_now() - t0;
+        T->seconds = cli_now_s() - t0;
     for (size_t i = 0; i < su->n_scen; i++)
         fes_ref_free(refs[i]);
     return rc;
@@ -541,7 +541,7 @@ done:
 int paper_control(paper *P)
 {
     paper_control_results *C = &P->R.control;
-    double t0 = paper_now();
+    double t0 = cli_now_s();
     C->grid_ms = FES_CONTROL_GRID_MS;
     C->settle_band_pct = 2; /* fes_control_step's band */
     for (size_t c = 0; c < PAPER_N_CASES; c++) {
@@ -571,7 +571,7 @@ int paper_control(paper *P)
         }
         cc->done = 1;
     }
-    C->seconds = paper_now() - t0;
+    C->seconds = cli_now_s() - t0;
     paper_progress(P, "closed loop: Fig. 5 and Fig. 6 in %zu settings", (size_t)4);
     return 0;
 }
@@ -625,5 +625,5 @@ void paper_finish_results(paper *P)
     pv->seed = P->seed;
     R->timing = (paper_timing){R->identify.seconds, R->validation.seconds, R->tune.seconds,
                                R->control.seconds, R->figures_seconds,
-                               paper_now() - P->t_start};
+                               cli_now_s() - P->t_start};
 }

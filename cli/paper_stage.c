@@ -13,20 +13,13 @@
 #include "cli.h"
 #include "paper.h"
 
-double paper_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 void paper_progress(const paper *P, const char *fmt, ...)
 {
     if (!P->verbose)
         return;
     /* one write per line: the tuning cases report from their threads */
     char line[1024];
-    int k = snprintf(line, sizeof line, "fes paper: [%5.2f s] ", paper_now() - P->t_start);
+    int k = snprintf(line, sizeof line, "fes paper: [%5.2f s] ", cli_now_s() - P->t_start);
     va_list ap;
     va_start(ap, fmt);
     if (k > 0 && (size_t)k < sizeof line)

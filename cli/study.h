@@ -56,8 +56,6 @@ typedef struct study {
 
 /* ---- study_out.c ---- */
 
-/* Monotonic clock [s]. */
-double study_now(void);
 /* Append printf-style text to study.md. */
 void study_md(study *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 /* DIR/name (one of four rotating buffers). */

@@ -91,7 +91,7 @@ int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *
 
     fes_hold_options ho;
     double dur = study_hold(s, &ho);
-    double t0 = study_now();
+    double t0 = cli_now_s();
     for (int i = 0; i < FES_STUDY_N_STRATEGIES; i++) {
         char name[64];
         snprintf(name, sizeof name, "endurance_%s.csv", st[i].key);
@@ -111,7 +111,7 @@ int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *
         if (study_close(s, &of) < 0)
             return FES_EXIT_FAIL;
     }
-    double run_s = study_now() - t0;
+    double run_s = cli_now_s() - t0;
 
     json_t *ja = json_array();
     for (int i = 0; i < FES_STUDY_N_STRATEGIES; i++) {

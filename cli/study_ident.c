@@ -83,12 +83,12 @@ int study_identify(study *s)
         goto out;
     }
     fprintf(stderr, "fes study: identifying 8 parameters from %zu samples...\n", n);
-    double t0 = study_now();
+    double t0 = cli_now_s();
     if (fes_fit(id, &fo, &res, &err) < 0) {
         cli_msg(cmd, "identification: %s", err.msg);
         goto out;
     }
-    double fit_s = study_now() - t0;
+    double fit_s = cli_now_s() - t0;
     char runs_opt[32] = "";
     if (fo.runs != 10)
         snprintf(runs_opt, sizeof runs_opt, " --runs %zu", fo.runs);

@@ -66,7 +66,7 @@ int study_nmpc(study *s, const fes_study_tuned *ts)
     study_loop_safe(s, &base);
     base.gains = ts->gains;
     base.noise_seed = s->o.seed;
-    double t0 = study_now();
+    double t0 = cli_now_s();
     for (int r = 0; r < FES_STUDY_NMPC_NREF; r++) {
         if (fes_study_nmpc_ref(ref, r, &err) < 0)
             goto fail;
@@ -96,7 +96,7 @@ int study_nmpc(study *s, const fes_study_tuned *ts)
                               &err) < 0)
             goto fail;
     }
-    double run_s = study_now() - t0;
+    double run_s = cli_now_s() - t0;
 
     FILE *f = study_open(s, &of, "nmpc.csv");
     FILE *g = f ? study_open(s, &og, "nmpc_fatigue.csv") : NULL;

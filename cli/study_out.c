@@ -15,13 +15,6 @@
 #include "plot.h"
 #include "study.h"
 
-double study_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 void study_md(study *s, const char *fmt, ...)
 {
     va_list ap;

@@ -68,7 +68,7 @@ int study_robust(study *s, const fes_study_tuned *ts)
     study_loop_safe(s, &o);
     o.gains = ts->gains;
     o.noise_seed = s->o.seed;
-    double t0 = study_now();
+    double t0 = cli_now_s();
     for (size_t i = 0; i < n; i++) {
         robust_trace tr = {i < nt ? traces + i * ns : NULL, ns};
         if ((rc = fes_robust_run(&cs[i], ref, &o, &rr[i], robust_row, &tr, &err)) < 0) {
@@ -77,7 +77,7 @@ int study_robust(study *s, const fes_study_tuned *ts)
             goto out;
         }
     }
-    double run_s = study_now() - t0;
+    double run_s = cli_now_s() - t0;
     rc = FES_EXIT_FAIL;
     FILE *f = study_open(s, &of, "robust.csv");
     FILE *g = f ? study_open(s, &ot, "robust_traces.csv") : NULL;

@@ -49,14 +49,14 @@ int study_session(study *s)
     }
     size_t n;
     /* the time of the simulation alone, then again writing the trace */
-    double t0 = study_now();
+    double t0 = cli_now_s();
     if (fes_session_run(&s->plant, tr, FES_ON_OFF_GAP_MS, 0, 1.0, b, nb, &n, NULL, NULL, &err) <
         0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_USAGE;
         goto out;
     }
-    double sim_s = study_now() - t0;
+    double sim_s = cli_now_s() - t0;
     FILE *f = study_open(s, &of, "session.csv");
     if (!f)
         goto out;
