@@ -13,6 +13,7 @@
 #include <jansson.h>
 
 #include "cli.h"
+#include "fes/fit_json.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/names.h"
@@ -525,11 +526,6 @@ int cmd_identify(int argc, char **argv)
             goto cleanup;
         rc = FES_EXIT_USAGE;
     }
-    fes_params mean_p;
-    fes_ident_params(id, res.mean, &mean_p, NULL);
-    double lb[FES_IP_COUNT], ub[FES_IP_COUNT];
-    fes_ident_bounds(id, lb, ub);
-
     if (!quiet) {
         printf("fes identify: %zu recording%s, %zu samples, %zu free parameters; %s PSO, %zu "
                "run%s x %zu particles x %zu iterations%s\n",
@@ -595,79 +591,11 @@ int cmd_identify(int argc, char **argv)
                                                   (json_int_t)rec.data[i]->n, "baseline_n",
                                                   cli_num(rec.baseline_n[i])));
         json_object_set_new(root, "data", data);
-        json_object_set_new(
-            root, "method",
-            json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:I,s:s,s:s,s:I,s:f,s:b,s:o}", "pso",
-                      fes_pso_variant_name(fo.variant), "swarm", (json_int_t)fo.swarm, "iters",
-                      (json_int_t)fo.iters, "runs", (json_int_t)fo.runs, "runs_ran",
-                      (json_int_t)res.nruns, "stop", fes_fit_stop_name(res.stop), "seed",
-                      (json_int_t)fo.seed, "refine", fes_fit_refine_name(fo.refine_lm), "space",
-                      fes_fit_space_name(fo.space), "evaluations",
-                      (json_int_t)res.evals, "seconds", seconds, "staged", res.staged,
-                      "fresh_ms", res.staged ? json_real(fo.fresh_ms) : json_null()));
-        json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
-               *jflags = json_object(), *jcorr = json_object(), *jsd = json_object(),
-               *jnote = json_object();
-        for (size_t k = 0; k < res.nfree; k++) {
-            const char *nm = fes_iparam_name(&base, res.which[k]);
-            json_array_append_new(jfree, json_string(nm));
-            json_object_set_new(jb, nm, json_pack("[o,o]", cli_num(lb[k]), cli_num(ub[k])));
-            /* no number where the se is not meaningful, and the reason beside it */
-            const char *note = fes_fit_se_note(&res, k);
-            json_object_set_new(jse, nm, note ? json_null() : cli_num(res.se[k]));
-            if (note)
-                json_object_set_new(jnote, nm, json_string(note));
-            json_object_set_new(jsd, nm, cli_num(res.sd[k]));
-            json_t *fl = json_array();
-            for (int f = 0; fes_fit_flag_name(f); f++)
-                if (res.flags[k] & (1 << f))
-                    json_array_append_new(fl, json_string(fes_fit_flag_name(f)));
-            json_object_set_new(jflags, nm, fl);
-            json_t *row = json_object();
-            for (size_t j = 0; j < res.nfree; j++)
-                json_object_set_new(row, fes_iparam_name(&base, res.which[j]),
-                                    cli_num(res.corr[k][j]));
-            json_object_set_new(jcorr, nm, row);
+        if (fes_fit_result_json(id, &fo, &res, seconds, root) < 0) {
+            cli_msg(cmd, "out of memory");
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
         }
-        json_object_set_new(root, "free", jfree);
-        json_object_set_new(root, "bounds", jb);
-        fes_model_to_json(&res.params, root);
-        if (rec.baseline == FES_BASELINE_FIT)
-            json_object_set_new(root, "offset_n", cli_num(res.offset_n));
-        json_object_set_new(root, "G", cli_num(res.G));
-        json_object_set_new(root, "rmse", cli_num(sqrt(res.G)));
-        json_object_set_new(root, "n_samples", json_integer((json_int_t)res.n_samples));
-        if (fo.refine_lm) {
-            json_object_set_new(root, "se", jse);
-            json_object_set_new(root, "se_note", jnote);
-            json_object_set_new(root, "correlation", jcorr);
-            json_object_set_new(root, "condition_number", cli_num(res.cond));
-        } else {
-            json_decref(jse);
-            json_decref(jnote);
-            json_decref(jcorr);
-        }
-        json_object_set_new(root, "flags", jflags);
-        json_t *runs = json_array();
-        for (size_t r = 0; r < res.nruns; r++) {
-            fes_params rp;
-            double roff;
-            fes_ident_params(id, res.runs[r].x, &rp, &roff);
-            json_t *jr = json_pack("{s:o,s:o,s:o,s:I,s:I,s:I}", "params",
-                                   fes_model_params_json(&rp), "G", cli_num(res.runs[r].G),
-                                   "G_pso", cli_num(res.runs[r].G_pso), "seed",
-                                   (json_int_t)(fo.seed + r), "evals",
-                                   (json_int_t)res.runs[r].evals, "lm_iters",
-                                   (json_int_t)res.runs[r].lm_iters);
-            if (rec.baseline == FES_BASELINE_FIT)
-                json_object_set_new(jr, "offset_n", cli_num(roff));
-            json_array_append_new(runs, jr);
-        }
-        json_object_set_new(root, "runs", runs);
-        json_object_set_new(root, "mean", fes_model_params_json(&mean_p));
-        json_object_set_new(root, "sd", jsd);
-        json_object_set_new(root, "G_mean", cli_num(res.G_mean));
-        json_object_set_new(root, "G_sd", cli_num(res.G_sd));
         if (cv_k)
             json_object_set_new(root, "cv", cv_json(&cv, &rec, &base));
         if (fes_json_write_file(root, json_path, &err) < 0) {

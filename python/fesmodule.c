@@ -25,6 +25,7 @@
 #include <time.h>
 
 #include "fes/fes.h"
+#include "fes/fit_json.h"
 #include "fes/nmpc.h"
 
 #define MAX_RECORDS 64
@@ -925,8 +926,6 @@ fail:
 /* identify                                                               */
 /* ====================================================================== */
 
-static const char *const flag_names[] = {"at_bound", "large_se", "correlated", "undetermined"};
-
 /* fix: {name: value} or "NAME=V,..." into base and fixed[]. */
 static int fix_from(PyObject *o, fes_params *base, int *fixed, double *offset)
 {
@@ -1209,11 +1208,6 @@ static PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         raise_fes(frc, &err);
         goto done;
     }
-    fes_params mean_p;
-    fes_ident_params(id, res.mean, &mean_p, NULL);
-    double lb[FES_IP_COUNT], ub[FES_IP_COUNT];
-    fes_ident_bounds(id, lb, ub);
-
     if (!(root = PyDict_New()))
         goto done;
     PyObject *data = PyList_New(0);
@@ -1225,98 +1219,20 @@ static PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
             Py_CLEAR(data);
         Py_XDECREF(e);
     }
-    if (put(root, "data", data) < 0 ||
-        put(root, "method",
-            Py_BuildValue("{s:s,s:n,s:n,s:n,s:n,s:s,s:K,s:s,s:s,s:n,s:d,s:O,s:N}", "pso",
-                          fes_pso_variant_name(fo.variant), "swarm", (Py_ssize_t)fo.swarm,
-                          "iters", (Py_ssize_t)fo.iters, "runs", (Py_ssize_t)fo.runs,
-                          "runs_ran", (Py_ssize_t)res.nruns, "stop", fes_fit_stop_name(res.stop),
-                          "seed",
-                          (unsigned long long)fo.seed, "refine", fo.refine_lm ? "lm" : "none",
-                          "space", fo.space == FES_FIT_SPACE_LOG ? "log" : "linear",
-                          "evaluations", (Py_ssize_t)res.evals, "seconds", seconds, "staged",
-                          res.staged ? Py_True : Py_False, "fresh_ms",
-                          res.staged ? PyFloat_FromDouble(fo.fresh_ms) : Py_NewRef(Py_None))) < 0)
+    if (put(root, "data", data) < 0)
         goto fail;
-    PyObject *jfree = PyList_New(0), *jb = PyDict_New(), *jse = PyDict_New(),
-             *jflags = PyDict_New(), *jcorr = PyDict_New(), *jsd = PyDict_New();
-    int bad = !jfree || !jb || !jse || !jflags || !jcorr || !jsd;
-    for (size_t k = 0; !bad && k < res.nfree; k++) {
-        const char *nm = fes_iparam_names[res.which[k]];
-        PyObject *s = PyUnicode_FromString(nm);
-        bad |= !s || PyList_Append(jfree, s) < 0;
-        Py_XDECREF(s);
-        bad |= put(jb, nm, Py_BuildValue("[N,N]", num(lb[k]), num(ub[k]))) < 0;
-        bad |= put(jse, nm, fes_fit_se_note(&res, k) ? Py_NewRef(Py_None) : num(res.se[k])) < 0;
-        bad |= put(jsd, nm, num(res.sd[k])) < 0;
-        PyObject *fl = PyList_New(0);
-        for (int f = 0; fl && f < 4; f++)
-            if (res.flags[k] & (1 << f)) {
-                PyObject *fs = PyUnicode_FromString(flag_names[f]);
-                bad |= !fs || PyList_Append(fl, fs) < 0;
-                Py_XDECREF(fs);
-            }
-        bad |= put(jflags, nm, fl) < 0;
-        PyObject *row = PyDict_New();
-        for (size_t j = 0; row && j < res.nfree; j++)
-            bad |= put(row, fes_iparam_names[res.which[j]], num(res.corr[k][j])) < 0;
-        bad |= put(jcorr, nm, row) < 0;
-    }
-    bad |= put(root, "free", jfree) < 0;
-    bad |= put(root, "bounds", jb) < 0;
-    if (bad) {
-        Py_XDECREF(jse);
-        Py_XDECREF(jflags);
-        Py_XDECREF(jcorr);
-        Py_XDECREF(jsd);
+    /* the rest is fes identify --json's, from the one place that writes it */
+    json_t *jres = json_object();
+    int jrc = fes_fit_result_json(id, &fo, &res, seconds, jres);
+    PyObject *pres = jrc == FES_OK ? json_to_py(jres) : NULL;
+    json_decref(jres);
+    if (!pres) {
+        if (!PyErr_Occurred())
+            PyErr_NoMemory();
         goto fail;
     }
-    if (put(root, "params", params_py(&res.params, 0)) < 0 || extensions_py(&res.params, root) < 0 ||
-        (base_kind == BASE_FIT && put(root, "offset_n", num(res.offset_n)) < 0) ||
-        put(root, "G", num(res.G)) < 0 || put(root, "rmse", num(sqrt(res.G))) < 0 ||
-        put(root, "n_samples", PyLong_FromSize_t(res.n_samples)) < 0) {
-        Py_DECREF(jse);
-        Py_DECREF(jflags);
-        Py_DECREF(jcorr);
-        Py_DECREF(jsd);
-        goto fail;
-    }
-    if (fo.refine_lm) {
-        bad |= put(root, "se", jse) < 0;
-        PyObject *jnote = PyDict_New(); /* why an se is None, as fes identify --json */
-        for (size_t k = 0; jnote && k < res.nfree; k++)
-            if (fes_fit_se_note(&res, k))
-                bad |= put(jnote, fes_iparam_names[res.which[k]],
-                           PyUnicode_FromString(fes_fit_se_note(&res, k))) < 0;
-        bad |= put(root, "se_note", jnote) < 0;
-        bad |= put(root, "correlation", jcorr) < 0;
-        bad |= put(root, "condition_number", num(res.cond)) < 0;
-    } else {
-        Py_DECREF(jse);
-        Py_DECREF(jcorr);
-    }
-    bad |= put(root, "flags", jflags) < 0;
-    PyObject *runs = PyList_New(0);
-    for (size_t r = 0; runs && r < res.nruns; r++) {
-        fes_params rp;
-        double roff;
-        fes_ident_params(id, res.runs[r].x, &rp, &roff);
-        PyObject *jr = Py_BuildValue("{s:N,s:N,s:N,s:K,s:n,s:n}", "params", params_py(&rp, 1), "G",
-                                     num(res.runs[r].G), "G_pso", num(res.runs[r].G_pso), "seed",
-                                     (unsigned long long)(fo.seed + r), "evals",
-                                     (Py_ssize_t)res.runs[r].evals, "lm_iters",
-                                     (Py_ssize_t)res.runs[r].lm_iters);
-        if (jr && base_kind == BASE_FIT && put(jr, "offset_n", num(roff)) < 0)
-            Py_CLEAR(jr);
-        if (!jr || PyList_Append(runs, jr) < 0)
-            Py_CLEAR(runs);
-        Py_XDECREF(jr);
-    }
-    bad |= put(root, "runs", runs) < 0;
-    bad |= put(root, "mean", params_py(&mean_p, 1)) < 0;
-    bad |= put(root, "sd", jsd) < 0;
-    bad |= put(root, "G_mean", num(res.G_mean)) < 0;
-    bad |= put(root, "G_sd", num(res.G_sd)) < 0;
+    int bad = PyDict_Update(root, pres) < 0;
+    Py_DECREF(pres);
     if (!bad)
         goto done;
 fail:

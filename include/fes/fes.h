@@ -18,6 +18,7 @@
 #include "fes/control.h"
 #include "fes/ctl.h"
 #include "fes/estimator.h"
+#include "fes/fit_json.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/json.h"

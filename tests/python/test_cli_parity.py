@@ -58,6 +58,23 @@ def test_identify_same_json(tmp_path, opts):
     assert py["G"] > 0 and set(py["params"]) == {"A", "tau1", "tau2", "Km", "R0", "tau_c"}
 
 
+def test_identify_width_model_same_json(tmp_path):
+    """A width model's result names a_scale, pd0 and pdt as the CLI does
+    (one writer for both: src/fit_json.c)."""
+    name, spec = ident_pair()
+    t, f = recording(name)
+    wspec = ",".join(s + ":w300" if s.startswith("cft") else s for s in spec.split(","))
+    opts = {"runs": 2, "free": "a_scale,tau1,Km"}
+    py = fes.identify([(t, f, wspec, str(SUBJECT / name))], model="ding2007", threads=1, **opts)
+    run_fes("identify", "--model", "ding2007", "--data", SUBJECT / name, "--train", wspec,
+            "--free", opts["free"], "--runs", 2, "--json", tmp_path / "i.json", "-q",
+            "--threads", 1)
+    cli = json.loads((tmp_path / "i.json").read_text())
+    same(py, cli)
+    assert py["free"] == ["a_scale", "tau1", "Km"] and "a_scale" in py["se"]
+    assert "width" in py and "A" not in py["params"]
+
+
 def test_identify_threads_do_not_change_the_result():
     name, spec = ident_pair()
     t, f = recording(name)

@@ -1,0 +1,130 @@
+/*
+ * fit_json.c - an identification result as JSON (fes/fit_json.h): the
+ * command's --json and the Python module's identify() both come from here.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <stddef.h>
+
+#include <jansson.h>
+
+#include "fes/fit_json.h"
+#include "fes/model_json.h"
+#include "fes/names.h"
+#include "fes/pso.h"
+
+/* JSON has no NaN or infinity: a number that is not finite is unknown. */
+static json_t *num(double v) { return isfinite(v) ? json_real(v) : json_null(); }
+
+/* json_object_set_new that remembers a failure instead of returning it. */
+static void set(json_t *o, const char *key, json_t *v, int *bad)
+{
+    if (!v || json_object_set_new(o, key, v) < 0)
+        *bad = 1;
+}
+
+static void append(json_t *a, json_t *v, int *bad)
+{
+    if (!v || json_array_append_new(a, v) < 0)
+        *bad = 1;
+}
+
+static int offset_free(const fes_fit_result *res)
+{
+    for (size_t k = 0; k < res->nfree; k++)
+        if (res->which[k] == FES_IP_OFFSET)
+            return 1;
+    return 0;
+}
+
+static json_t *method_json(const fes_fit_options *o, const fes_fit_result *res, double seconds)
+{
+    return json_pack("{s:s,s:I,s:I,s:I,s:I,s:s,s:I,s:s,s:s,s:I,s:o,s:b,s:o}", "pso",
+                     fes_pso_variant_name(o->variant), "swarm", (json_int_t)o->swarm, "iters",
+                     (json_int_t)o->iters, "runs", (json_int_t)o->runs, "runs_ran",
+                     (json_int_t)res->nruns, "stop", fes_fit_stop_name(res->stop), "seed",
+                     (json_int_t)o->seed, "refine", fes_fit_refine_name(o->refine_lm), "space",
+                     fes_fit_space_name(o->space), "evaluations", (json_int_t)res->evals,
+                     "seconds", num(seconds), "staged", res->staged, "fresh_ms",
+                     res->staged ? num(o->fresh_ms) : json_null());
+}
+
+int fes_fit_result_json(const fes_ident *id, const fes_fit_options *o,
+                        const fes_fit_result *res, double seconds, json_t *root)
+{
+    if (!root)
+        return FES_ENOMEM;
+    const fes_params *p = &res->params;
+    int bad = 0, with_offset = offset_free(res);
+    double lb[FES_IP_COUNT], ub[FES_IP_COUNT];
+    fes_ident_bounds(id, lb, ub);
+    set(root, "method", method_json(o, res, seconds), &bad);
+    json_t *jfree = json_array(), *jb = json_object(), *jse = json_object(),
+           *jflags = json_object(), *jcorr = json_object(), *jsd = json_object(),
+           *jnote = json_object();
+    if (!jfree || !jb || !jse || !jflags || !jcorr || !jsd || !jnote)
+        bad = 1;
+    for (size_t k = 0; !bad && k < res->nfree; k++) {
+        const char *nm = fes_iparam_name(p, res->which[k]);
+        append(jfree, json_string(nm), &bad);
+        set(jb, nm, json_pack("[o,o]", num(lb[k]), num(ub[k])), &bad);
+        /* no number where the se is not meaningful, and the reason beside it */
+        const char *note = fes_fit_se_note(res, k);
+        set(jse, nm, note ? json_null() : num(res->se[k]), &bad);
+        if (note)
+            set(jnote, nm, json_string(note), &bad);
+        set(jsd, nm, num(res->sd[k]), &bad);
+        json_t *fl = json_array();
+        for (int f = 0; fl && fes_fit_flag_name(f); f++)
+            if (res->flags[k] & (1 << f))
+                append(fl, json_string(fes_fit_flag_name(f)), &bad);
+        set(jflags, nm, fl, &bad);
+        json_t *row = json_object();
+        for (size_t j = 0; row && j < res->nfree; j++)
+            set(row, fes_iparam_name(p, res->which[j]), num(res->corr[k][j]), &bad);
+        set(jcorr, nm, row, &bad);
+    }
+    set(root, "free", jfree, &bad);
+    set(root, "bounds", jb, &bad);
+    if (fes_model_to_json(p, root) < 0)
+        bad = 1;
+    if (with_offset)
+        set(root, "offset_n", num(res->offset_n), &bad);
+    set(root, "G", num(res->G), &bad);
+    set(root, "rmse", num(sqrt(res->G)), &bad);
+    set(root, "n_samples", json_integer((json_int_t)res->n_samples), &bad);
+    if (o->refine_lm) {
+        set(root, "se", jse, &bad);
+        set(root, "se_note", jnote, &bad);
+        set(root, "correlation", jcorr, &bad);
+        set(root, "condition_number", num(res->cond), &bad);
+    } else {
+        json_decref(jse);
+        json_decref(jnote);
+        json_decref(jcorr);
+    }
+    set(root, "flags", jflags, &bad);
+    json_t *runs = json_array();
+    for (size_t r = 0; runs && !bad && r < res->nruns; r++) {
+        fes_params rp;
+        double roff;
+        fes_ident_params(id, res->runs[r].x, &rp, &roff);
+        json_t *jr = json_pack("{s:o,s:o,s:o,s:I,s:I,s:I}", "params", fes_model_params_json(&rp),
+                               "G", num(res->runs[r].G), "G_pso", num(res->runs[r].G_pso),
+                               "seed", (json_int_t)(o->seed + r), "evals",
+                               (json_int_t)res->runs[r].evals, "lm_iters",
+                               (json_int_t)res->runs[r].lm_iters);
+        if (jr && with_offset)
+            set(jr, "offset_n", num(roff), &bad);
+        append(runs, jr, &bad);
+    }
+    set(root, "runs", runs, &bad);
+    fes_params mean_p;
+    fes_ident_params(id, res->mean, &mean_p, NULL);
+    set(root, "mean", fes_model_params_json(&mean_p), &bad);
+    set(root, "sd", jsd, &bad);
+    set(root, "G_mean", num(res->G_mean), &bad);
+    set(root, "G_sd", num(res->G_sd), &bad);
+    return bad ? FES_ENOMEM : FES_OK;
+}
