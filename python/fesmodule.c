@@ -425,9 +425,10 @@ static fes_train *train_from(PyObject *o, const char *what)
         goto fail;
     }
     const double *t = PyArray_DATA(a[0]), *al = a[1] ? PyArray_DATA(a[1]) : NULL,
-                 *c = a[2] ? PyArray_DATA(a[2]) : NULL;
+                 *c = a[2] ? PyArray_DATA(a[2]) : NULL, *w = a[3] ? PyArray_DATA(a[3]) : NULL;
     for (npy_intp i = 0; i < n; i++) {
-        int rc = fes_train_add_pulse(tr, t[i], al ? al[i] : 1.0, c ? c[i] : (double)NAN, &err);
+        int rc = fes_train_add_pulse_w(tr, t[i], al ? al[i] : 1.0, c ? c[i] : (double)NAN,
+                                       w ? w[i] : (double)NAN, &err);
         if (rc < 0) {
             char msg[sizeof err.msg];
             memcpy(msg, err.msg, sizeof msg);

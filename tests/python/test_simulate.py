@@ -57,6 +57,21 @@ def test_pulse_arrays_equal_a_pulse_file(tmp_path):
     assert np.max(np.abs(r["force_n"] - ref["force_n"])) < 1e-4
 
 
+def test_width_arrays_equal_a_width_spec_and_the_reference(tmp_path):
+    """A dict's width_us reaches the model (ding2007's A depends on it)."""
+    t = np.arange(0.0, 1000.0, 25.0)
+    w = np.where(t < 500.0, 300.0, 180.0)
+    r = fes.simulate("ding2007", {"t_ms": t, "width_us": w}, until_ms=1000)
+    s = fes.simulate("ding2007", "cft25:500:w300,cft25:500:w180", until_ms=1000)
+    assert np.array_equal(r["force_n"], s["force_n"]) and r["force_n"].max() > 10
+    f = tmp_path / "p.csv"
+    f.write_text("t_ms,width_us\n" + "".join(f"{x!r},{y!r}\n" for x, y in zip(t, w)))
+    ref = refsim("ding2007", f"file:{f}", 1000)
+    assert np.max(np.abs(r["force_n"] - ref["force_n"])) < 1e-4
+    with pytest.raises(ValueError, match="width"):
+        fes.simulate("ding2007", {"t_ms": t})
+
+
 def test_current_arrays_use_the_recruitment_curve():
     t = np.arange(0.0, 500.0, 25.0)
     r = fes.simulate("hmed2018", {"t_ms": t, "current_ma": np.full(t.size, 40.0)})
