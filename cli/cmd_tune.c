@@ -48,6 +48,11 @@ static const char usage[] =
     "                    constriction, which converges faster, because LM polishes\n"
     "                    its runs), paper (w 0.9, c1 = c2 = 1.2: the paper's method)\n"
     "                    or constriction; docs/control.md compares them\n"
+    "  --refine M        nm (default): polish the best of the PSO's answer and the\n"
+    "                    SIMC and Ziegler-Nichols gains by Nelder-Mead on the same\n"
+    "                    cost, within the bounds (at most --refine-evals N closed\n"
+    "                    loops, default 300); none: the PSO's answer as it is (the\n"
+    "                    default with --pso paper: the paper's method)\n"
     "  --swarm N         particles (default 10)\n"
     "  --iters N         iterations, the initial evaluation included (default 100)\n"
     "  --runs N          independent runs, seeds S, S+1, ... (default 1); the best is\n"
@@ -99,6 +104,17 @@ static json_t *scored(fes_tune *t, const fes_pid_gains *g, size_t n_refs, double
                      cli_num(s.effort), "mse_per_ref", num_array(mse, n_refs));
 }
 
+/* What the refinement did: where it started, the PSO's own answer, its cost. */
+static json_t *refine_json(const fes_tune_result *res)
+{
+    if (res->refine == FES_TUNE_REFINE_NONE)
+        return json_pack("{s:s}", "method", "none");
+    return json_pack("{s:s,s:s,s:o,s:o,s:I}", "method", fes_tune_refine_name(res->refine),
+                     "from", fes_tune_from_name(res->refine_from), "pso_mse",
+                     cli_num(res->pso_score.mse), "pso_cost", cli_num(res->pso_score.cost),
+                     "evals", (json_int_t)res->refine_evals);
+}
+
 int cmd_tune(int argc, char **argv)
 {
     const char *cmd = "tune";
@@ -117,6 +133,8 @@ int cmd_tune(int argc, char **argv)
         {"noise-seed", required_argument, NULL, 'N'},
         {"json", required_argument, NULL, 'j'},
         {"pulse-width", required_argument, NULL, 'W' + 256},
+        {"refine", required_argument, NULL, 'R' + 256},
+        {"refine-evals", required_argument, NULL, 'E' + 256},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "r"};
@@ -129,7 +147,7 @@ int cmd_tune(int argc, char **argv)
     cli_nmpc_init(&nm);
     const char *ref_args[MAX_REFS];
     size_t n_refs = 0, threads = 1;
-    const char *json = "-", *variant = fes_pso_variant_name(FES_PSO_LDIW);
+    const char *json = "-", *variant = fes_pso_variant_name(FES_PSO_LDIW), *refine = NULL;
     unsigned long long seed = 1;
     int noise_seed_given = 0;
     int c, rc = FES_EXIT_USAGE, taken;
@@ -194,6 +212,11 @@ int cmd_tune(int argc, char **argv)
             if (cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &pulse_width) < 0)
                 goto cleanup;
             break;
+        case 'R' + 256: refine = optarg; break;
+        case 'E' + 256:
+            if (cli_size(cmd, "--refine-evals", optarg, 1, 10000000, &to.refine_evals) < 0)
+                goto cleanup;
+            break;
         case 'h':
             printf(usage, cli_loop_help);
             return FES_EXIT_OK;
@@ -211,6 +234,10 @@ int cmd_tune(int argc, char **argv)
         cli_msg(cmd, "--pso: '%s' is not one of ldiw, paper, constriction", variant);
         goto cleanup;
     }
+    /* the paper's method is its PSO alone, unless a refinement is asked for */
+    to.refine = v == FES_PSO_PAPER ? FES_TUNE_REFINE_NONE : FES_TUNE_REFINE_NM;
+    if (refine && cli_pick(cmd, "--refine", refine, fes_tune_refine_name, &to.refine) < 0)
+        goto cleanup;
     {
         cli_files in, outs;
         cli_files_init(&in);
@@ -321,7 +348,7 @@ int cmd_tune(int argc, char **argv)
         json_array_append_new(refs_j, json_string(ref_args[r]));
     result = json_pack(
         "{s:f,s:f,s:f,s:o,s:o,s:o,s:o,s:o,s:o,s:{s:o,s:o,s:o,s:o,s:o},s:{s:o,s:o,s:o,s:o,s:o},"
-        "s:o,s:o,s:o,s:o,s:f,s:{s:s,s:I,s:I,s:I,s:I,s:I,s:f},s:o,s:o,s:o}",
+        "s:o,s:o,s:o,s:o,s:f,s:{s:s,s:I,s:I,s:I,s:I,s:I,s:f},s:o,s:o,s:o,s:o}",
         "Kp", res.best.Kp, "Ki", res.best.Ki, "Kd", res.best.Kd, "mse",
         cli_num(res.score.mse), "cost", cli_num(res.score.cost), "effort",
         cli_num(res.score.effort), "mse_per_ref", num_array(mse_best, n_refs), "on_bound",
@@ -334,7 +361,8 @@ int cmd_tune(int argc, char **argv)
         "pso", "variant", fes_pso_variant_name(v), "swarm", (json_int_t)to.swarm, "iters",
         (json_int_t)to.pso.max_iter, "runs", (json_int_t)to.runs, "seed", (json_int_t)seed,
         "evals", (json_int_t)res.evals, "time_s", elapsed, "settings", cli_loop_json(&l),
-        "model", cli_loop_model_json(&l), "provenance", cli_loop_provenance(&l, seed));
+        "model", cli_loop_model_json(&l), "provenance", cli_loop_provenance(&l, seed), "refine",
+        refine_json(&res));
     if (!result || cli_json_put(&of, result) < 0) {
         cli_msg(cmd, "out of memory");
         rc = FES_EXIT_FAIL;
@@ -350,6 +378,10 @@ int cmd_tune(int argc, char **argv)
             "Ziegler-Nichols %.6g) in %.3f s, %zu evaluations\n",
             res.best.Kp, res.best.Ki, res.best.Kd, res.score.mse, mse_t1, mse_simc, mse_zn,
             elapsed, res.evals);
+    if (res.refine != FES_TUNE_REFINE_NONE)
+        fprintf(stderr, "fes tune: refined by Nelder-Mead from the %s gains in %zu evaluations "
+                        "(the PSO alone: MSE %.6g N^2)\n",
+                fes_tune_from_name(res.refine_from), res.refine_evals, res.pso_score.mse);
     for (int d = 0; d < FES_TUNE_DIM; d++)
         if (res.on_bound[d])
             cli_msg(cmd, "warning: %s = %.6g sits on a bound of its search range: widen it "

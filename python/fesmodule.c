@@ -1835,7 +1835,8 @@ done:
 
 PyDoc_STRVAR(tune_doc,
 "tune(model, period_ms, refs, *, runs=1, swarm=10, iters=100, seed=1, pso='ldiw',\n"
-"     bounds=None, effort=0, threads=1, noise_seed=1, <the loop options of control>)\n"
+"     bounds=None, effort=0, threads=1, noise_seed=1, refine=None, refine_evals=300,\n"
+"     <the loop options of control>)\n"
 "     -> dict\n"
 "\n"
 "Tune the PID gains with PSO on closed-loop scenarios, as `fes tune`.\n"
@@ -1845,6 +1846,8 @@ PyDoc_STRVAR(tune_doc,
 "bounds    {'Kp': (lo, hi), ...} or 'Kp=LO:HI,...' [alpha per N, per pulse]\n"
 "effort    W [N^2]: adds W * mean(alpha^2) to each reference's MSE\n"
 "threads   threads evaluating the swarm (0: all cores; same result)\n"
+"refine    'nm' (Nelder-Mead polish of the best of the PSO, SIMC and ZN gains;\n"
+"          the default) or 'none' (the PSO alone; the default with pso='paper')\n"
 "\n"
 "Returns the dict of `fes tune --json`: Kp, Ki, Kd, mse [N^2], cost, effort,\n"
 "mse_per_ref, on_bound, runs, mean, sd, table1, baseline, refs, bounds, pso,\n"
@@ -1882,14 +1885,15 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
 {
     (void)self;
     static char *kwlist[] = {"model", "period_ms", "refs", "runs", "swarm", "iters", "seed", "pso",
-                             "bounds", "effort", "threads", "noise_seed", NULL};
+                             "bounds", "effort", "threads", "noise_seed", "refine",
+                             "refine_evals", NULL};
     static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
     PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw), *res = NULL;
     if (!kw)
         return NULL;
     PyObject *om, *orefs, *oruns = NULL, *oswarm = NULL, *oiters = NULL, *oseed = NULL,
                           *opso = NULL, *obounds = NULL, *oeffort = NULL, *othreads = NULL,
-                          *onseed = NULL, *reflist = NULL;
+                          *onseed = NULL, *orefine = NULL, *orevals = NULL, *reflist = NULL;
     double period = 0;
     fes_ref *refs[MAX_REFS] = {0};
     size_t n_refs = 0;
@@ -1900,9 +1904,12 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     fes_tune_options_init(&to);
     size_t threads = 1;
     unsigned long long seed = 1, nseed = 1;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OdO|$OOOOOOOOO", kwlist, &om, &period,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OdO|$OOOOOOOOOOO", kwlist, &om, &period,
                                                 &orefs, &oruns, &oswarm, &oiters, &oseed, &opso,
-                                                &obounds, &oeffort, &othreads, &onseed))
+                                                &obounds, &oeffort, &othreads, &onseed,
+                                                &orefine, &orevals))
+        goto done;
+    if (opt_size(orevals, "refine_evals", 1, 10000000, &to.refine_evals) < 0)
         goto done;
     if (opt_size(oruns, "runs", 1, 100000, &to.runs) < 0 ||
         opt_size(oswarm, "swarm", 1, 100000, &to.swarm) < 0 ||
@@ -1918,6 +1925,13 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
             raise_msg("pso: '%s' is not one of ldiw, paper, constriction", s ? s : "?");
             goto done;
         }
+    }
+    /* as fes tune: the paper's method is its PSO alone unless refine is given */
+    to.refine = v == FES_PSO_PAPER ? FES_TUNE_REFINE_NONE : FES_TUNE_REFINE_NM;
+    if (orefine && orefine != Py_None) {
+        static const char *const refine_names[] = {"none", "nm"};
+        if (opt_pick(orefine, "refine", refine_names, 2, &to.refine) < 0)
+            goto done;
     }
     if (obounds && obounds != Py_None) {
         PyObject *pairs = pairs_from(obounds, "bounds", "=");
@@ -2066,6 +2080,17 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         fes_pso_variant_name(v), "swarm", (Py_ssize_t)to.swarm, "iters", (Py_ssize_t)to.pso.max_iter,
         "runs", (Py_ssize_t)to.runs, "seed", seed, "evals", (Py_ssize_t)tr.evals, "time_s", elapsed,
         "settings", loop_py(&p, &ctl), "model", model_py(&p));
+    PyObject *jref =
+        tr.refine == FES_TUNE_REFINE_NONE
+            ? Py_BuildValue("{s:s}", "method", "none")
+            : Py_BuildValue("{s:s,s:s,s:N,s:N,s:n}", "method", fes_tune_refine_name(tr.refine),
+                            "from", fes_tune_from_name(tr.refine_from), "pso_mse",
+                            num(tr.pso_score.mse), "pso_cost", num(tr.pso_score.cost), "evals",
+                            (Py_ssize_t)tr.refine_evals);
+    if (!res)
+        Py_XDECREF(jref);
+    else if (put(res, "refine", jref) < 0)
+        Py_CLEAR(res);
 done:
     Py_XDECREF(reflist);
     fes_tune_free(tune);

@@ -11,6 +11,8 @@
 #include <math.h>
 #include <string.h>
 
+#include <gsl/gsl_multimin.h>
+
 #ifdef FES_HAVE_OPENMP
 #include <omp.h>
 #endif
@@ -37,6 +39,13 @@ struct fes_tune {
     double *f_runs;   /* runs */
     fes_tune_score *scores; /* runs */
     int have_runs;
+    fes_params p;              /* the muscle and the loop, for the baseline */
+    fes_control_options ctl;
+    double f_op_n;             /* [N] mean reference level (0: no baseline) */
+    gsl_multimin_fminimizer *nm; /* the refinement's simplex */
+    size_t nm_evals;
+    double nm_best_cost;       /* the lowest cost the simplex has seen, */
+    double nm_best[FES_TUNE_DIM]; /* at these gains */
 };
 
 void fes_tune_options_init(fes_tune_options *o)
@@ -46,6 +55,8 @@ void fes_tune_options_init(fes_tune_options *o)
     o->ub[1] = FES_TUNE_KI_MAX_DEFAULT;
     o->ub[2] = FES_TUNE_KD_MAX_DEFAULT;
     o->effort_weight = 0.0;
+    o->refine = FES_TUNE_REFINE_NM;
+    o->refine_evals = 300;
     o->swarm = 10;
     o->runs = 1;
     /* LDIW: at the paper's budget (10 x 100) it was the most reliable
@@ -73,6 +84,9 @@ static void free_workspace(fes_tune *t)
     fes_free(t->x_runs);
     fes_free(t->f_runs);
     fes_free(t->scores);
+    if (t->nm)
+        gsl_multimin_fminimizer_free(t->nm);
+    t->nm = NULL;
     t->workers = NULL;
     t->wctx = NULL;
     t->pso = NULL;
@@ -155,6 +169,10 @@ static int check_bounds(const fes_tune_options *o, fes_error *err)
     if (o->swarm < 1 || o->runs < 1)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "swarm (%zu) and runs (%zu) must be >= 1", o->swarm, o->runs);
+    if (!fes_tune_refine_name(o->refine) || o->refine_evals < 1)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "refinement %d with %zu evaluations: need none or nm, and >= 1",
+                             o->refine, o->refine_evals);
     return FES_OK;
 }
 
@@ -176,6 +194,11 @@ int fes_tune_set(fes_tune *t, const fes_params *p, const fes_ref *const *refs, s
         return rc;
     t->n_refs = n_refs;
     t->o = *o;
+    t->p = *p;
+    t->ctl = *ctl;
+    t->f_op_n = 0.0;
+    for (size_t r = 0; r < n_refs; r++)
+        t->f_op_n += fes_ref_mean(refs[r]) / (double)n_refs;
     t->n_workers = resolve_threads(o->pso.n_threads, o->swarm);
     if (!(t->workers = fes_calloc(t->n_workers, sizeof(worker))) ||
         !(t->wctx = fes_calloc(t->n_workers, sizeof(void *))))
@@ -201,7 +224,10 @@ int fes_tune_set(fes_tune *t, const fes_params *p, const fes_ref *const *refs, s
     if (!(t->pso = fes_pso_alloc(o->swarm, FES_TUNE_DIM)) ||
         !(t->x_runs = fes_malloc(o->runs * FES_TUNE_DIM * sizeof(double))) ||
         !(t->f_runs = fes_malloc(o->runs * sizeof(double))) ||
-        !(t->scores = fes_malloc(o->runs * sizeof(fes_tune_score))))
+        !(t->scores = fes_malloc(o->runs * sizeof(fes_tune_score))) ||
+        (o->refine == FES_TUNE_REFINE_NM &&
+         !(t->nm = gsl_multimin_fminimizer_alloc(gsl_multimin_fminimizer_nmsimplex2,
+                                                 FES_TUNE_DIM))))
         goto nomem;
     fes_pso_options po = o->pso;
     po.n_threads = t->n_workers;
@@ -240,6 +266,101 @@ static void mean_sd(const double *x, size_t stride, size_t n, double *mean, doub
     *sd = n > 1 ? sqrt(v / (double)(n - 1)) : FES_NAN;
 }
 
+const char *fes_tune_refine_name(int refine)
+{
+    return refine == FES_TUNE_REFINE_NONE ? "none" : refine == FES_TUNE_REFINE_NM ? "nm" : NULL;
+}
+
+const char *fes_tune_from_name(int from)
+{
+    static const char *const names[] = {"pso", "simc", "zn"};
+    return from >= 0 && from < 3 ? names[from] : NULL;
+}
+
+/* The simplex works on u in [0, 1]^3 (u = (g - lb) / (ub - lb)); outside
+ * it, the cost of the nearest point inside plus the squared distance, so
+ * the simplex comes back instead of sliding along a bound's plateau. */
+static double nm_cost(const gsl_vector *u, void *ctx)
+{
+    fes_tune *t = ctx;
+    const fes_tune_options *o = &t->o;
+    double g[FES_TUNE_DIM], out = 0.0;
+    for (int d = 0; d < FES_TUNE_DIM; d++) {
+        double ud = gsl_vector_get(u, (size_t)d), uc = fmin(fmax(ud, 0.0), 1.0);
+        out += (ud - uc) * (ud - uc);
+        g[d] = o->lb[d] + (o->ub[d] - o->lb[d]) * uc;
+    }
+    fes_pid_gains pg = {g[0], g[1], g[2]};
+    fes_tune_score sc;
+    t->nm_evals++;
+    if (score(&t->workers[0], &pg, &sc, NULL) < 0 || !isfinite(sc.cost))
+        return 1e300;
+    if (sc.cost < t->nm_best_cost) {
+        t->nm_best_cost = sc.cost;
+        memcpy(t->nm_best, g, sizeof g);
+    }
+    return sc.cost * (1.0 + out) + out;
+}
+
+/* Polish *g (score *s) from the best of it and the classical baseline. */
+static void refine(fes_tune *t, fes_tune_result *res)
+{
+    const fes_tune_options *o = &t->o;
+    fes_pid_gains start = res->best;
+    fes_tune_score s0 = res->score;
+    res->refine_from = FES_TUNE_FROM_PSO;
+    t->nm_evals = 0;
+    fes_tune_fopdt fit;
+    fes_pid_gains cand[2];
+    fes_error err;
+    fes_error_clear(&err);
+    if (t->f_op_n > 0 &&
+        fes_tune_baseline(&t->p, &t->ctl, t->f_op_n, &fit, &cand[0], &cand[1], &err) >= 0) {
+        for (int c = 0; c < 2; c++) {
+            double *g = &cand[c].Kp;
+            for (int d = 0; d < FES_TUNE_DIM; d++)
+                g[d] = fmin(fmax(g[d], o->lb[d]), o->ub[d]);
+            fes_tune_score sc;
+            t->nm_evals++;
+            if (score(&t->workers[0], &cand[c], &sc, NULL) >= 0 && sc.cost < s0.cost) {
+                start = cand[c];
+                s0 = sc;
+                res->refine_from = c == 0 ? FES_TUNE_FROM_SIMC : FES_TUNE_FROM_ZN;
+            }
+        }
+    }
+    double u[FES_TUNE_DIM], step[FES_TUNE_DIM];
+    const double *g0 = &start.Kp;
+    for (int d = 0; d < FES_TUNE_DIM; d++) {
+        u[d] = (g0[d] - o->lb[d]) / (o->ub[d] - o->lb[d]);
+        /* half of each gain, so a gain near 0 is explored on its own scale */
+        step[d] = fmax(0.5 * u[d], 0.01);
+    }
+    t->nm_best_cost = s0.cost;
+    memcpy(t->nm_best, g0, sizeof t->nm_best);
+    gsl_vector_view uv = gsl_vector_view_array(u, FES_TUNE_DIM),
+                    sv = gsl_vector_view_array(step, FES_TUNE_DIM);
+    gsl_multimin_function fn = {nm_cost, FES_TUNE_DIM, t};
+    if (gsl_multimin_fminimizer_set(t->nm, &fn, &uv.vector, &sv.vector) == GSL_SUCCESS)
+        while (t->nm_evals < o->refine_evals &&
+               gsl_multimin_fminimizer_iterate(t->nm) == GSL_SUCCESS &&
+               gsl_multimin_fminimizer_size(t->nm) > 1e-6)
+            ;
+    res->best = start;
+    res->score = s0;
+    if (t->nm_best_cost < s0.cost) {
+        fes_pid_gains g = {t->nm_best[0], t->nm_best[1], t->nm_best[2]};
+        fes_tune_score sc;
+        if (score(&t->workers[0], &g, &sc, NULL) >= 0 && sc.cost < s0.cost) {
+            res->best = g;
+            res->score = sc;
+        }
+        t->nm_evals++;
+    }
+    res->refine_evals = t->nm_evals;
+    res->evals += t->nm_evals;
+}
+
 int fes_tune_run(fes_tune *t, fes_tune_result *res)
 {
     if (!t->ready)
@@ -263,10 +384,15 @@ int fes_tune_run(fes_tune *t, fes_tune_result *res)
             best = i;
     }
     t->have_runs = 1;
-    const double *xb = t->x_runs + best * FES_TUNE_DIM;
-    res->best = (fes_pid_gains){xb[0], xb[1], xb[2]};
+    const double *xr = t->x_runs + best * FES_TUNE_DIM;
+    res->best = (fes_pid_gains){xr[0], xr[1], xr[2]};
     res->score = t->scores[best];
+    res->pso_score = res->score;
     res->best_run = best;
+    res->refine = o->refine;
+    if (o->refine == FES_TUNE_REFINE_NM)
+        refine(t, res);
+    const double *xb = &res->best.Kp;
     double m[FES_TUNE_DIM], sd[FES_TUNE_DIM];
     for (int d = 0; d < FES_TUNE_DIM; d++) {
         mean_sd(t->x_runs + d, FES_TUNE_DIM, n, &m[d], &sd[d]);

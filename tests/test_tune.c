@@ -262,6 +262,7 @@ static void runs_carry_statistics_and_bound_flags(void **state)
     fes_tune_options o = small_search(5, 8);
     o.runs = 4;
     o.pso.seed = 3;
+    o.refine = FES_TUNE_REFINE_NONE; /* the runs' own statistics */
     /* Gains far too small to track: the best sits at the upper corner. */
     o.ub[0] = 1e-3;
     o.ub[1] = 1e-5;
@@ -300,6 +301,73 @@ static void runs_carry_statistics_and_bound_flags(void **state)
     fes_tune_run(t, &r);
     assert_true(isnan(r.sd.Kp) && isnan(r.mse_sd));
     fes_tune_free(t);
+    problem_free(&pb);
+}
+
+/* The refinement (FES_TUNE_REFINE_NM): never worse than the PSO's answer
+ * nor than the clipped SIMC and Ziegler-Nichols gains it may start from; on
+ * a width loop, whose useful gains (Kp near 0.01) sit in a corner of the
+ * default bounds that ten particles miss, it finds far better gains than
+ * the PSO alone; with FES_TUNE_REFINE_NONE the PSO's answer is untouched. */
+static void refinement_is_never_worse_than_its_starts(void **state)
+{
+    (void)state;
+    const char *specs[] = {"100@1000"};
+    problem pb;
+    problem_init(&pb, "ding2007", specs, 1, 0);
+    pb.ctl.period_ms = 25.0;
+    pb.ctl.pulse_width_us = 500.0;
+    pb.ctl.actuation.actuate = FES_ACTUATE_WIDTH;
+    pb.ctl.actuation.current_ma = pb.ctl.i_ident_ma;
+    pb.ctl.actuation.width_min_us = 20.0;
+    pb.ctl.actuation.width_max_us = 500.0;
+    pb.ctl.pid.alpha_max = fes_width_fraction(&pb.p.width, 500.0);
+    fes_tune_options o = small_search(10, scaled(100, 20));
+    fes_tune_result plain, nm;
+    o.refine = FES_TUNE_REFINE_NONE;
+    tune_once(&pb, &o, &plain);
+    assert_int_equal(plain.refine, FES_TUNE_REFINE_NONE);
+    assert_int_equal(plain.evals, o.swarm * o.pso.max_iter);
+    assert_true(plain.score.cost == plain.pso_score.cost);
+    o.refine = FES_TUNE_REFINE_NM;
+    fes_tune *t = tuner(&pb, &o);
+    assert_int_equal(fes_tune_run(t, &nm), FES_OK);
+    assert_int_equal(nm.refine, FES_TUNE_REFINE_NM);
+    /* the same PSO ran first: its answer is the plain run's */
+    assert_true(nm.pso_score.cost == plain.score.cost);
+    assert_true(nm.refine_evals >= 1 && nm.refine_evals <= o.refine_evals + 8);
+    assert_int_equal(nm.evals, o.swarm * o.pso.max_iter + nm.refine_evals);
+    assert_true(nm.score.cost <= nm.pso_score.cost);
+    fes_tune_fopdt fit;
+    fes_pid_gains g[2];
+    fes_error err;
+    assert_int_equal(fes_tune_baseline(&pb.p, &pb.ctl, 100.0, &fit, &g[0], &g[1], &err), FES_OK);
+    for (int c = 0; c < 2; c++) {
+        double *x = &g[c].Kp;
+        for (int d = 0; d < FES_TUNE_DIM; d++)
+            x[d] = fmin(fmax(x[d], o.lb[d]), o.ub[d]);
+        fes_tune_score sc;
+        assert_int_equal(fes_tune_eval(t, &g[c], &sc, NULL), FES_OK);
+        assert_true(nm.score.cost <= sc.cost);
+    }
+    /* the score reported is the score of the gains reported */
+    fes_tune_score again;
+    assert_int_equal(fes_tune_eval(t, &nm.best, &again, NULL), FES_OK);
+    assert_true(again.cost == nm.score.cost);
+    print_message("width loop, 100 N: PSO alone %.4g N^2, refined from %s %.4g N^2 "
+                  "(Kp %.4g Ki %.4g Kd %.4g) in %zu evaluations\n",
+                  plain.score.mse, fes_tune_from_name(nm.refine_from), nm.score.mse, nm.best.Kp,
+                  nm.best.Ki, nm.best.Kd, nm.refine_evals);
+    if (fes_test_scale() >= 1.0 && !(nm.score.mse < 0.9 * plain.score.mse))
+        fail_msg("the refinement did not improve the width loop: %.6g against %.6g N^2",
+                 nm.score.mse, plain.score.mse);
+    fes_tune_free(t);
+    o.refine = 7;
+    fes_tune *bad = fes_tune_alloc();
+    assert_int_equal(fes_tune_set(bad, &pb.p, (const fes_ref *const *)pb.refs, 1, &pb.ctl, &o,
+                                  &err),
+                     FES_FAIL(FES_EINVAL));
+    fes_tune_free(bad);
     problem_free(&pb);
 }
 
@@ -462,6 +530,7 @@ int main(void)
         cmocka_unit_test(paper_scenarios_beat_table1_and_the_baseline),
         cmocka_unit_test(effort_penalty_trades_error_for_amplitude),
         cmocka_unit_test(runs_carry_statistics_and_bound_flags),
+        cmocka_unit_test(refinement_is_never_worse_than_its_starts),
         cmocka_unit_test(tuning_allocates_nothing_after_set),
         cmocka_unit_test(set_rejects_bad_problems),
         cmocka_unit_test(set_survives_allocation_failures),

@@ -79,12 +79,38 @@ typedef struct fes_tune_options {
     size_t swarm;             /* particles, >= 1. Default 10 (the paper). */
     size_t runs;              /* independent runs, seeds pso.seed, pso.seed + 1, ...;
                                  >= 1. Default 1 (the paper's budget). */
+    int refine;               /* FES_TUNE_REFINE_NM (default) or FES_TUNE_REFINE_NONE
+                                 (the PSO's answer as it is: the paper's method) */
+    size_t refine_evals;      /* most closed-loop evaluations of the refinement, >= 1.
+                                 Default 300 */
     fes_pso_options pso;      /* coefficients, max_iter (default 100: the paper's
                                  10 x 100 = 1000 evaluations per run), seed
                                  (default 1), n_threads (default 1; 0 = one per
                                  core); default variant FES_PSO_LDIW, the most
                                  reliable at this budget (docs/control.md) */
 } fes_tune_options;
+
+/**
+ * How the PSO's answer is polished (fes_tune_options.refine). With
+ * FES_TUNE_REFINE_NM, the best of the PSO's best run and the classical
+ * baseline's SIMC and Ziegler-Nichols gains (fes_tune_baseline at the mean
+ * reference level, clipped to the bounds) starts a Nelder-Mead simplex
+ * (GSL's nmsimplex2) on the same cost, inside the bounds, with steps
+ * proportional to each gain: the useful gains of a loop can sit in a
+ * corner of the default bounds three decades wide (a width loop's Kp of
+ * 0.01 in [0, 0.5]) that ten particles do not sample, and the answer is
+ * then never worse than the textbook rule beside it.
+ */
+enum { FES_TUNE_REFINE_NONE = 0, FES_TUNE_REFINE_NM = 1 };
+
+/** Where the refinement started (fes_tune_result.refine_from). */
+enum { FES_TUNE_FROM_PSO = 0, FES_TUNE_FROM_SIMC = 1, FES_TUNE_FROM_ZN = 2 };
+
+/** fes_tune_refine_name - "none" or "nm"; NULL otherwise. */
+FES_API const char *fes_tune_refine_name(int refine);
+
+/** fes_tune_from_name - "pso", "simc" or "zn"; NULL otherwise. */
+FES_API const char *fes_tune_from_name(int from);
 
 /**
  * fes_tune_options_init - the defaults documented in fes_tune_options.
@@ -125,6 +151,10 @@ typedef struct fes_tune_result {
     size_t evals;                 /* cost evaluations, all runs together */
     int on_bound[FES_TUNE_DIM];   /* the best gain sits on (within 1e-9 of the width
                                      of) a bound: the search did not determine it */
+    int refine;                   /* FES_TUNE_REFINE_*: what was done after the PSO */
+    int refine_from;              /* FES_TUNE_FROM_*: the refinement's start */
+    fes_tune_score pso_score;     /* the PSO's best run's score, before refining */
+    size_t refine_evals;          /* evaluations the refinement took (in evals too) */
 } fes_tune_result;
 
 /** fes_tune - a tuning problem and its workspace (opaque). */
@@ -164,9 +194,11 @@ FES_API int fes_tune_eval(fes_tune *t, const fes_pid_gains *g, fes_tune_score *s
                           double *mse_ref);
 
 /**
- * fes_tune_run - the PSO runs (fes_pso_multi: seeds pso.seed + i), then the
- * best gains, their score and the statistics into *res. A scenario whose
- * simulation fails scores +inf (the swarm moves away); it does not abort.
+ * fes_tune_run - the PSO runs (fes_pso_multi: seeds pso.seed + i), the
+ * refinement (fes_tune_options.refine) of the best, then the best gains,
+ * their score and the statistics (of the PSO runs) into *res. A scenario
+ * whose simulation fails scores +inf (the swarm moves away); it does not
+ * abort.
  * Returns FES_OK, or FES_ESTATE (no successful set). Does not allocate.
  */
 FES_API int fes_tune_run(fes_tune *t, fes_tune_result *res);

@@ -50,7 +50,21 @@ expect_ok "$FES" tune "${quick[@]}" --seed 7 --runs 3 --json r.json
 [[ $(grep -c '^      "seed": ' r.json) -eq 3 ]] || fail "runs: expected 3 run seeds"
 grep -q '"seed": 9,' r.json || fail "runs use seeds 7, 8, 9"
 [[ $(json_in r.json sd mse) != null ]] || fail "3 runs must have an sd"
-[[ $(json_in r.json pso evals) == 360 ]] || fail "evals: $(json_in r.json pso evals)"
+# the Nelder-Mead refinement's evaluations come on top of the swarm's 3 x 6 x 20
+ev=$(json_in r.json pso evals) rev=$(json_in r.json refine evals)
+[[ $(json_in r.json refine method) == '"nm"' && $ev -eq $((360 + rev)) && $rev -ge 1 && $rev -le 308 ]] ||
+  fail "evals: $ev with $rev of the refinement"
+le "$(json_top r.json mse)" "$(json_in r.json refine pso_mse)" || fail "the refinement made the MSE worse"
+expect_ok "$FES" tune "${quick[@]}" --seed 7 --runs 3 --refine none --json n.json
+[[ $(json_in n.json pso evals) == 360 && $(json_in n.json refine method) == '"none"' ]] ||
+  fail "--refine none: evals $(json_in n.json pso evals), method $(json_in n.json refine method)"
+expect_ok "$FES" tune "${quick[@]}" --pso paper --json n.json
+[[ $(json_in n.json refine method) == '"none"' ]] || fail "--pso paper must not refine by default"
+expect_ok "$FES" tune "${quick[@]}" --pso paper --refine nm --refine-evals 20 --json n.json
+[[ $(json_in n.json refine method) == '"nm"' && $(json_in n.json refine evals) -le 28 ]] ||
+  fail "--refine nm --refine-evals 20: $(json_in n.json refine evals) evaluations"
+expect_fail 2 "refine" -- "$FES" tune "${quick[@]}" --refine lm
+expect_fail 2 "refine-evals" -- "$FES" tune "${quick[@]}" --refine-evals 0
 # stdout by default
 expect_ok "$FES" tune --model paper --period 20 --ref 100@400 --swarm 3 --iters 3
 grep -q '"Kp": ' out.txt || fail "no JSON on standard output"
