@@ -273,8 +273,8 @@ const char *fes_tune_refine_name(int refine)
 
 const char *fes_tune_from_name(int from)
 {
-    static const char *const names[] = {"pso", "simc", "zn"};
-    return from >= 0 && from < 3 ? names[from] : NULL;
+    static const char *const names[] = {"pso", "simc", "zn", "grid"};
+    return from >= 0 && from < 4 ? names[from] : NULL;
 }
 
 /* The simplex works on u in [0, 1]^3 (u = (g - lb) / (ub - lb)); outside
@@ -302,14 +302,64 @@ static double nm_cost(const gsl_vector *u, void *ctx)
     return sc.cost * (1.0 + out) + out;
 }
 
-/* Polish *g (score *s) from the best of it and the classical baseline. */
+/* One Nelder-Mead descent from g0 of at most `budget` more evaluations;
+ * the best point seen so far stays in t->nm_best. */
+static void descend(fes_tune *t, const fes_pid_gains *g0, size_t budget)
+{
+    const fes_tune_options *o = &t->o;
+    double u[FES_TUNE_DIM], step[FES_TUNE_DIM];
+    const double *g = &g0->Kp;
+    for (int d = 0; d < FES_TUNE_DIM; d++) {
+        u[d] = (g[d] - o->lb[d]) / (o->ub[d] - o->lb[d]);
+        /* half of each gain, so a gain near 0 is explored on its own scale */
+        step[d] = fmax(0.5 * u[d], 0.01);
+    }
+    size_t stop = t->nm_evals + budget;
+    gsl_vector_view uv = gsl_vector_view_array(u, FES_TUNE_DIM),
+                    sv = gsl_vector_view_array(step, FES_TUNE_DIM);
+    gsl_multimin_function fn = {nm_cost, FES_TUNE_DIM, t};
+    if (gsl_multimin_fminimizer_set(t->nm, &fn, &uv.vector, &sv.vector) == GSL_SUCCESS)
+        while (t->nm_evals < stop && gsl_multimin_fminimizer_iterate(t->nm) == GSL_SUCCESS &&
+               gsl_multimin_fminimizer_size(t->nm) > 1e-6)
+            ;
+}
+
+/* Polish res->best from it and from the classical baseline's gains: one
+ * descent from each start, the budget shared, the best point kept. The
+ * landscape has several valleys (a width loop's best Ki can be five times
+ * the one next to SIMC's), so every start gets its own descent. */
 static void refine(fes_tune *t, fes_tune_result *res)
 {
     const fes_tune_options *o = &t->o;
-    fes_pid_gains start = res->best;
-    fes_tune_score s0 = res->score;
-    res->refine_from = FES_TUNE_FROM_PSO;
+    fes_pid_gains start[4] = {res->best};
+    fes_tune_score s_start[4] = {res->score};
+    int from[4] = {FES_TUNE_FROM_PSO};
+    size_t n = 1;
     t->nm_evals = 0;
+    /* A PI grid, log-spaced over three decades below each upper bound: the
+     * scale of the useful gains, which the swarm's uniform draws miss (36
+     * evaluations, when the budget has room for it). */
+    if (o->refine_evals >= 100) {
+        fes_pid_gains gb = {0};
+        fes_tune_score sb = {FES_INF, FES_INF, FES_INF};
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++) {
+                fes_pid_gains g = {fmax(o->lb[0], o->ub[0] * pow(10.0, -3.0 + 0.6 * i)),
+                                   fmax(o->lb[1], o->ub[1] * pow(10.0, -3.0 + 0.6 * j)),
+                                   o->lb[2]};
+                fes_tune_score sc;
+                t->nm_evals++;
+                if (score(&t->workers[0], &g, &sc, NULL) >= 0 && sc.cost < sb.cost) {
+                    gb = g;
+                    sb = sc;
+                }
+            }
+        if (isfinite(sb.cost)) {
+            start[n] = gb;
+            s_start[n] = sb;
+            from[n++] = FES_TUNE_FROM_GRID;
+        }
+    }
     fes_tune_fopdt fit;
     fes_pid_gains cand[2];
     fes_error err;
@@ -320,43 +370,38 @@ static void refine(fes_tune *t, fes_tune_result *res)
             double *g = &cand[c].Kp;
             for (int d = 0; d < FES_TUNE_DIM; d++)
                 g[d] = fmin(fmax(g[d], o->lb[d]), o->ub[d]);
-            fes_tune_score sc;
             t->nm_evals++;
-            if (score(&t->workers[0], &cand[c], &sc, NULL) >= 0 && sc.cost < s0.cost) {
-                start = cand[c];
-                s0 = sc;
-                res->refine_from = c == 0 ? FES_TUNE_FROM_SIMC : FES_TUNE_FROM_ZN;
+            if (score(&t->workers[0], &cand[c], &s_start[n], NULL) >= 0 &&
+                isfinite(s_start[n].cost)) {
+                start[n] = cand[c];
+                from[n++] = c == 0 ? FES_TUNE_FROM_SIMC : FES_TUNE_FROM_ZN;
             }
         }
     }
-    double u[FES_TUNE_DIM], step[FES_TUNE_DIM];
-    const double *g0 = &start.Kp;
-    for (int d = 0; d < FES_TUNE_DIM; d++) {
-        u[d] = (g0[d] - o->lb[d]) / (o->ub[d] - o->lb[d]);
-        /* half of each gain, so a gain near 0 is explored on its own scale */
-        step[d] = fmax(0.5 * u[d], 0.01);
-    }
-    t->nm_best_cost = s0.cost;
-    memcpy(t->nm_best, g0, sizeof t->nm_best);
-    gsl_vector_view uv = gsl_vector_view_array(u, FES_TUNE_DIM),
-                    sv = gsl_vector_view_array(step, FES_TUNE_DIM);
-    gsl_multimin_function fn = {nm_cost, FES_TUNE_DIM, t};
-    if (gsl_multimin_fminimizer_set(t->nm, &fn, &uv.vector, &sv.vector) == GSL_SUCCESS)
-        while (t->nm_evals < o->refine_evals &&
-               gsl_multimin_fminimizer_iterate(t->nm) == GSL_SUCCESS &&
-               gsl_multimin_fminimizer_size(t->nm) > 1e-6)
-            ;
-    res->best = start;
-    res->score = s0;
-    if (t->nm_best_cost < s0.cost) {
+    res->refine_from = FES_TUNE_FROM_PSO;
+    fes_pid_gains best = res->best;
+    fes_tune_score s_best = res->score;
+    size_t budget = o->refine_evals > t->nm_evals ? o->refine_evals - t->nm_evals : 1;
+    for (size_t i = 0; i < n; i++) {
+        t->nm_best_cost = s_start[i].cost;
+        memcpy(t->nm_best, &start[i].Kp, sizeof t->nm_best);
+        size_t share = budget / n + (i < budget % n);
+        descend(t, &start[i], share > 0 ? share : 1);
         fes_pid_gains g = {t->nm_best[0], t->nm_best[1], t->nm_best[2]};
-        fes_tune_score sc;
-        if (score(&t->workers[0], &g, &sc, NULL) >= 0 && sc.cost < s0.cost) {
-            res->best = g;
-            res->score = sc;
+        fes_tune_score sc = s_start[i];
+        if (t->nm_best_cost < s_start[i].cost) {
+            t->nm_evals++;
+            if (score(&t->workers[0], &g, &sc, NULL) < 0)
+                continue;
         }
-        t->nm_evals++;
+        if (sc.cost < s_best.cost) {
+            best = g;
+            s_best = sc;
+            res->refine_from = from[i];
+        }
     }
+    res->best = best;
+    res->score = s_best;
     res->refine_evals = t->nm_evals;
     res->evals += t->nm_evals;
 }

@@ -87,6 +87,7 @@ static void same_seed_same_gains_other_seed_other_gains(void **state)
     fes_tune_options o = small_search(6, scaled(20, 5));
     o.pso.seed = 11;
     o.pso.n_threads = 1;
+    o.refine = FES_TUNE_REFINE_NONE; /* the swarm's answer, which the seed moves */
     fes_tune_result r1, r2, r4;
     fes_tune *t = tuner(&pb, &o);
     assert_int_equal(fes_tune_run(t, &r1), FES_OK);
@@ -335,7 +336,8 @@ static void refinement_is_never_worse_than_its_starts(void **state)
     assert_int_equal(nm.refine, FES_TUNE_REFINE_NM);
     /* the same PSO ran first: its answer is the plain run's */
     assert_true(nm.pso_score.cost == plain.score.cost);
-    assert_true(nm.refine_evals >= 1 && nm.refine_evals <= o.refine_evals + 8);
+    /* the budget, overrun by at most a last simplex iteration per descent */
+    assert_true(nm.refine_evals >= 1 && nm.refine_evals <= o.refine_evals + 4 * 6);
     assert_int_equal(nm.evals, o.swarm * o.pso.max_iter + nm.refine_evals);
     assert_true(nm.score.cost <= nm.pso_score.cost);
     fes_tune_fopdt fit;

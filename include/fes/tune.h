@@ -81,7 +81,8 @@ typedef struct fes_tune_options {
                                  >= 1. Default 1 (the paper's budget). */
     int refine;               /* FES_TUNE_REFINE_NM (default) or FES_TUNE_REFINE_NONE
                                  (the PSO's answer as it is: the paper's method) */
-    size_t refine_evals;      /* most closed-loop evaluations of the refinement, >= 1.
+    size_t refine_evals;      /* closed-loop evaluations of the refinement, >= 1 (each
+                                 descent may overrun by its last simplex step).
                                  Default 300 */
     fes_pso_options pso;      /* coefficients, max_iter (default 100: the paper's
                                  10 x 100 = 1000 evaluations per run), seed
@@ -92,24 +93,27 @@ typedef struct fes_tune_options {
 
 /**
  * How the PSO's answer is polished (fes_tune_options.refine). With
- * FES_TUNE_REFINE_NM, the best of the PSO's best run and the classical
- * baseline's SIMC and Ziegler-Nichols gains (fes_tune_baseline at the mean
- * reference level, clipped to the bounds) starts a Nelder-Mead simplex
- * (GSL's nmsimplex2) on the same cost, inside the bounds, with steps
- * proportional to each gain: the useful gains of a loop can sit in a
- * corner of the default bounds three decades wide (a width loop's Kp of
- * 0.01 in [0, 0.5]) that ten particles do not sample, and the answer is
- * then never worse than the textbook rule beside it.
+ * FES_TUNE_REFINE_NM, up to four starts (the PSO's best run; the classical
+ * baseline's SIMC and Ziegler-Nichols gains at the mean reference level,
+ * fes_tune_baseline, clipped to the bounds; the best of a 6 x 6 PI grid
+ * log-spaced over three decades below the upper bounds, when refine_evals
+ * >= 100) each start a Nelder-Mead descent (GSL's nmsimplex2) on the same
+ * cost, inside the bounds, with steps proportional to each gain; they
+ * share refine_evals evaluations and the best point of all is the answer.
+ * Why: the useful gains of a loop can sit in a corner of the default bounds
+ * three decades wide (a width loop's Kp of 0.01 in [0, 0.5]) that ten
+ * particles do not sample, and the answer is then never worse than the
+ * textbook rules beside it.
  */
 enum { FES_TUNE_REFINE_NONE = 0, FES_TUNE_REFINE_NM = 1 };
 
 /** Where the refinement started (fes_tune_result.refine_from). */
-enum { FES_TUNE_FROM_PSO = 0, FES_TUNE_FROM_SIMC = 1, FES_TUNE_FROM_ZN = 2 };
+enum { FES_TUNE_FROM_PSO = 0, FES_TUNE_FROM_SIMC = 1, FES_TUNE_FROM_ZN = 2, FES_TUNE_FROM_GRID = 3 };
 
 /** fes_tune_refine_name - "none" or "nm"; NULL otherwise. */
 FES_API const char *fes_tune_refine_name(int refine);
 
-/** fes_tune_from_name - "pso", "simc" or "zn"; NULL otherwise. */
+/** fes_tune_from_name - "pso", "simc", "zn" or "grid"; NULL otherwise. */
 FES_API const char *fes_tune_from_name(int from);
 
 /**

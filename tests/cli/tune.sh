@@ -44,7 +44,8 @@ expect_ok "$FES" tune "${quick[@]}" --seed 4 --threads 2 --json b.json
 for k in Kp Ki Kd mse; do
   [[ $(json_top a.json $k) == "$(json_top b.json $k)" ]] || fail "seed 4: $k differs with 2 threads"
 done
-expect_ok "$FES" tune "${quick[@]}" --seed 5 --json b.json
+expect_ok "$FES" tune "${quick[@]}" --seed 4 --refine none --json a.json
+expect_ok "$FES" tune "${quick[@]}" --seed 5 --refine none --json b.json
 [[ $(json_top a.json Kp) != "$(json_top b.json Kp)" ]] || fail "seeds 4 and 5 gave the same Kp"
 expect_ok "$FES" tune "${quick[@]}" --seed 7 --runs 3 --json r.json
 [[ $(grep -c '^      "seed": ' r.json) -eq 3 ]] || fail "runs: expected 3 run seeds"
@@ -52,7 +53,7 @@ grep -q '"seed": 9,' r.json || fail "runs use seeds 7, 8, 9"
 [[ $(json_in r.json sd mse) != null ]] || fail "3 runs must have an sd"
 # the Nelder-Mead refinement's evaluations come on top of the swarm's 3 x 6 x 20
 ev=$(json_in r.json pso evals) rev=$(json_in r.json refine evals)
-[[ $(json_in r.json refine method) == '"nm"' && $ev -eq $((360 + rev)) && $rev -ge 1 && $rev -le 308 ]] ||
+[[ $(json_in r.json refine method) == '"nm"' && $ev -eq $((360 + rev)) && $rev -ge 1 && $rev -le 324 ]] ||
   fail "evals: $ev with $rev of the refinement"
 le "$(json_top r.json mse)" "$(json_in r.json refine pso_mse)" || fail "the refinement made the MSE worse"
 expect_ok "$FES" tune "${quick[@]}" --seed 7 --runs 3 --refine none --json n.json
@@ -61,7 +62,7 @@ expect_ok "$FES" tune "${quick[@]}" --seed 7 --runs 3 --refine none --json n.jso
 expect_ok "$FES" tune "${quick[@]}" --pso paper --json n.json
 [[ $(json_in n.json refine method) == '"none"' ]] || fail "--pso paper must not refine by default"
 expect_ok "$FES" tune "${quick[@]}" --pso paper --refine nm --refine-evals 20 --json n.json
-[[ $(json_in n.json refine method) == '"nm"' && $(json_in n.json refine evals) -le 28 ]] ||
+[[ $(json_in n.json refine method) == '"nm"' && $(json_in n.json refine evals) -le 44 ]] ||
   fail "--refine nm --refine-evals 20: $(json_in n.json refine evals) evaluations"
 expect_fail 2 "refine" -- "$FES" tune "${quick[@]}" --refine lm
 expect_fail 2 "refine-evals" -- "$FES" tune "${quick[@]}" --refine-evals 0
