@@ -129,6 +129,11 @@ void fes_control_nmpc_options(const fes_control_options *o, fes_nmpc_options *no
     no->u_max = o->pid.alpha_max;
     no->dt_max_ms = o->dt_max_ms;
     no->delay_pulses = o->delay_pulses; /* it plans around fes_ctl's delay line */
+    /* it predicts the pulses fes_ctl_step makes: by width the fraction's
+     * whole-us width at the fixed current, by current the pulse width */
+    no->act = o->actuation;
+    no->act.pulse_width_us = o->pulse_width_us;
+    no->i_ident_ma = o->i_ident_ma;
     /* the sensor noise the session adds is what its filter should expect */
     no->est.meas_sd_n = fmax(no->est.meas_sd_n, o->noise_sd_n);
 }
@@ -282,10 +287,6 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         isnan(act.pulse_width_us))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "the muscle's force depends on the pulse width: give one");
-    if (o->controller == FES_CONTROL_LAW_NMPC && (sim_p->has_width || p->has_width))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "the predictive controller does not model pulse widths yet: "
-                             "use the PID with a width model");
     if (!(ref->n >= 2 && ref->end_ms > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "the reference must last more than 0 ms");
@@ -449,7 +450,7 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     /* The NMPC's model plays what was delivered (the fault latch or the
      * recruitment inverse may differ from what it planned). */
     if (c->o.controller == FES_CONTROL_LAW_NMPC)
-        fes_nmpc_delivered(c->nmpc, u.scale);
+        fes_nmpc_delivered_w(c->nmpc, u.scale, u.width_us);
     /* Another plant receives the calcium of the current through its own
      * recruitment curve (without one on either side, alpha itself). */
     double scale = o->has_plant && (c->plant.has_recruitment || c->recruit)

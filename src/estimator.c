@@ -6,6 +6,9 @@
  * the exact C_N, as src/sim.c does, and its tangent Phi = dz(t+h)/dz(t) by
  * the same RK4 stages applied to the variational equations, which is the
  * exact derivative of the discrete step. d is a random walk (Phi row 1).
+ * With a width block the force equation has A q for A, q the width
+ * fraction of the last pulse (known: the pulses bring it), so A is a_scale,
+ * on which Ding 2007's fatigue acts, and its estimate stays a_scale's.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -89,6 +92,7 @@ void fes_estimator_reset(fes_estimator *e)
     e->t_prev_ms = 0.0;
     e->n_pulses = 0;
     e->last_R = e->last_scale = 0.0;
+    e->wf = p->has_width ? 0.0 : 1.0; /* no pulse has set A yet (as fes_sim) */
     e->z[FES_EST_F] = 0.0;
     e->z[FES_EST_A] = p->A;
     e->z[FES_EST_TAU1] = p->tau1_ms;
@@ -115,7 +119,8 @@ static void rhs(const fes_estimator *e, double c, const double y[NS], double dy[
     double km = y[3], d1 = km + c;
     double x = c / d1;
     double D = y[2] + p->tau2_ms * x;
-    dy[0] = y[1] * x - y[0] / D;
+    const double wf = e->wf;
+    dy[0] = y[1] * wf * x - y[0] / D;
     int fat = p->has_fatigue;
     double ifat = fat ? 1.0 / p->fatigue.tau_fat_ms : 0.0;
     if (fat) {
@@ -131,9 +136,9 @@ static void rhs(const fes_estimator *e, double c, const double y[NS], double dy[
     double dxdk = -c / (d1 * d1);
     double F_D2 = y[0] / (D * D);
     J[0] = -1.0 / D;
-    J[1] = x;
+    J[1] = wf * x;
     J[2] = F_D2;
-    J[3] = (y[1] + F_D2 * p->tau2_ms) * dxdk;
+    J[3] = (y[1] * wf + F_D2 * p->tau2_ms) * dxdk;
     if (fat) {
         J[1 * NS + 0] = p->fatigue.alpha_A;
         J[1 * NS + 1] = -ifat;
@@ -259,7 +264,20 @@ int fes_estimator_advance(fes_estimator *e, double t_ms)
 
 int fes_estimator_pulse(fes_estimator *e, double scale)
 {
-    if (!(scale >= 0) || !isfinite(scale))
+    if (e->p.has_width)
+        return FES_FAIL(FES_EINVAL);
+    return fes_estimator_pulse_w(e, scale, FES_NAN);
+}
+
+/* A width valid for the model: any for a model without a width block. */
+static int width_ok(const fes_estimator *e, double width_us)
+{
+    return !e->p.has_width || (isfinite(width_us) && width_us >= 0);
+}
+
+int fes_estimator_pulse_w(fes_estimator *e, double scale, double width_us)
+{
+    if (!(scale >= 0) || !isfinite(scale) || !width_ok(e, width_us))
         return FES_FAIL(FES_EINVAL);
     double R = 1.0;
     if (e->n_pulses > 0) {
@@ -272,6 +290,8 @@ int fes_estimator_pulse(fes_estimator *e, double scale)
         R = 1.0 + (R0 - 1.0) * exp(-dtp / e->p.tau_c_ms);
     }
     e->E += scale * R;
+    if (e->p.has_width)
+        e->wf = fes_width_fraction(&e->p.width, width_us);
     e->last_R = R;
     e->last_scale = scale;
     e->t_prev_ms = e->t_ms;
@@ -288,6 +308,16 @@ int fes_estimator_rescale_last(fes_estimator *e, double scale)
         e->E = 0.0;
     e->last_scale = scale;
     return FES_OK;
+}
+
+int fes_estimator_rescale_last_w(fes_estimator *e, double scale, double width_us)
+{
+    if (!width_ok(e, width_us))
+        return FES_FAIL(FES_EINVAL);
+    int rc = fes_estimator_rescale_last(e, scale);
+    if (rc == FES_OK && e->p.has_width)
+        e->wf = fes_width_fraction(&e->p.width, width_us);
+    return rc;
 }
 
 int fes_estimator_update(fes_estimator *e, double measured_n)

@@ -13,7 +13,11 @@
  *     dS/dt = f_F(c, F) S + f_c(c, F) c_i,
  * evaluated at the state's own stage values: that is the derivative of the
  * RK4 map itself, not of the ODE (so finite differences of the prediction
- * agree to rounding).
+ * agree to rounding). By width the scales are the width fractions q_i of a
+ * Ding 2007 model: the force equation has A q for A, q that of the last
+ * pulse, the calcium does not depend on q, and the sensitivity to q_i is
+ *     dS/dt = f_F S + A x   while pulse i is the last one, f_F S after,
+ * through the same RK4 stages.
  *
  * solve() is a projected Levenberg-Marquardt method: each iteration solves
  * the box-constrained quadratic model (H + lambda diag H) by an active set
@@ -44,6 +48,7 @@
 /* The state a window starts from. */
 typedef struct start {
     double t, E, c, F, A, tau1, Km, t_prev, d;
+    double wf; /* width fraction of the last pulse (1 without a width block) */
     size_t npulses;
 } start;
 
@@ -64,7 +69,17 @@ typedef struct work {
     double *force;                      /* [cap_m] predicted force, or NULL */
     double *dfdu;                       /* [cap_m * n], or NULL (fes_nmpc_predict) */
     double hc, dec, dech;               /* cached decay factors of step hc */
+    int by_width;       /* u are width fractions (else calcium scales) */
+    double qfix;        /* by current: every pulse's width fraction */
+    double sfix;        /* by width: every pulse's calcium scale */
 } work;
+
+/* How the scales become pulses (fes_nmpc_options.act on the model). */
+typedef struct actuation {
+    int by_width;
+    double qfix, sfix;
+    double lo, hi; /* the bounds of u, by width narrowed to the width limits */
+} actuation;
 
 struct fes_nmpc {
     int ready;
@@ -100,6 +115,8 @@ void fes_nmpc_options_init(fes_nmpc_options *o)
     o->dt_max_ms = 0.0;
     o->delay_pulses = 0;
     fes_estimator_options_init(&o->est);
+    fes_ctl_actuation_init(&o->act);
+    o->i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
 }
 
 static int bad(fes_error *err, const char *name, double v, const char *why)
@@ -127,10 +144,51 @@ static int check_options(const fes_nmpc_options *o, int need_horizon, fes_error 
         return bad(err, "delay", (double)o->delay_pulses, "must be at most 200 pulses");
     if (!(isfinite(o->tol_u) && o->tol_u >= 0))
         return bad(err, "tolerance", o->tol_u, "must be finite and >= 0");
+    if (!(isfinite(o->i_ident_ma) && o->i_ident_ma > 0))
+        return bad(err, "i_ident", o->i_ident_ma, "must be finite and > 0 mA");
     if (isnan(o->dt_max_ms) ||
         (o->dt_max_ms > 0 && !(isfinite(o->dt_max_ms) && o->dt_max_ms >= FES_SIM_DT_MIN_MS)))
         return bad(err, "step", o->dt_max_ms, "must be <= 0 (default) or finite and >= 1e-4 ms");
     return FES_OK;
+}
+
+/* The actuation of o on p: by width the fixed current's scale and the
+ * fractions of the width limits; by current the pulse width's fraction. */
+static int setup_actuation(const fes_params *p, const fes_nmpc_options *o, actuation *a,
+                           fes_error *err)
+{
+    int rc = fes_ctl_check_actuation(&o->act, p, err);
+    if (rc < 0)
+        return rc;
+    a->lo = o->u_min;
+    a->hi = o->u_max;
+    a->sfix = 1.0;
+    a->qfix = 1.0;
+    a->by_width = o->act.actuate == FES_ACTUATE_WIDTH;
+    if (a->by_width) {
+        const fes_ctl_actuation *c = &o->act;
+        a->sfix = fes_control_scale_for(p, o->i_ident_ma, c->current_ma);
+        a->lo = fmax(a->lo, fes_width_fraction(&p->width, c->width_min_us));
+        a->hi = fmin(a->hi, fes_width_fraction(&p->width, c->width_max_us));
+        if (!(a->hi > a->lo))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "nmpc widths %.9g to %.9g us: their fractions of the width "
+                                 "curve leave nothing between the bounds %.9g and %.9g",
+                                 c->width_min_us, c->width_max_us, o->u_min, o->u_max);
+    } else if (p->has_width) {
+        if (isnan(o->act.pulse_width_us))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "nmpc: the model's force depends on the pulse width: give one");
+        a->qfix = fes_width_fraction(&p->width, o->act.pulse_width_us);
+    }
+    return FES_OK;
+}
+
+static void work_actuation(work *w, const actuation *a)
+{
+    w->by_width = a->by_width;
+    w->qfix = a->qfix;
+    w->sfix = a->sfix;
 }
 
 /* ---- workspace ---- */
@@ -182,13 +240,14 @@ fail:
 /* ---- the model over a window ---- */
 
 /* dF/dt = A x - F / D with x = c/(Km + c), D = tau1 + tau2 x, and its
- * partial derivatives in F and c. */
+ * partial derivatives in F and c; x goes to *xo. */
 static inline double fstage(double A, double tau1, double tau2, double Km, double c, double F,
-                            double *fF, double *fc)
+                            double *fF, double *fc, double *xo)
 {
     double d1 = Km + c, x = c / d1, D = tau1 + tau2 * x, iD = 1.0 / D;
     *fF = -iD;
     *fc = Km / (d1 * d1) * (A + F * tau2 * iD * iD);
+    *xo = x;
     return A * x - F * iD;
 }
 
@@ -208,6 +267,8 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
     const int sens = H != NULL;
     double t = st->t, E = st->E, c = st->c, F = st->F, A = st->A, tau1 = st->tau1, Km = st->Km;
     double t_prev = st->t_prev;
+    const int byw = w->by_width;
+    double q = st->wf; /* the width fraction the last pulse set */
     size_t npulses = st->npulses;
     size_t i = 0, j = 0, lo = 0, hi = 0;
     double cost = 0.0;
@@ -234,15 +295,22 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
             for (double s = 0; s < ns; s++) {
                 const double c0 = c, ch = (c0 + 0.5 * E * ht) * dech, c1 = (c0 + E * ht) * dec;
                 double fF1, fF2, fF3, fF4, fc1, fc2, fc3, fc4;
+                /* fq: the stage's partial in q, A x (by width) */
+                double fq1, fq2, fq3, fq4;
                 if (!fat) {
-                    double k1 = fstage(A, tau1, tau2, Km, c0, F, &fF1, &fc1);
+                    const double Aq = A * q;
+                    double k1 = fstage(Aq, tau1, tau2, Km, c0, F, &fF1, &fc1, &fq1);
                     double F2 = F + hh * k1;
-                    double k2 = fstage(A, tau1, tau2, Km, ch, F2, &fF2, &fc2);
+                    double k2 = fstage(Aq, tau1, tau2, Km, ch, F2, &fF2, &fc2, &fq2);
                     double F3 = F + hh * k2;
-                    double k3 = fstage(A, tau1, tau2, Km, ch, F3, &fF3, &fc3);
+                    double k3 = fstage(Aq, tau1, tau2, Km, ch, F3, &fF3, &fc3, &fq3);
                     double F4 = F + h * k3;
-                    double k4 = fstage(A, tau1, tau2, Km, c1, F4, &fF4, &fc4);
+                    double k4 = fstage(Aq, tau1, tau2, Km, c1, F4, &fF4, &fc4, &fq4);
                     F += h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+                    fq1 *= A;
+                    fq2 *= A;
+                    fq3 *= A;
+                    fq4 *= A;
                 } else {
                     /* (F, A, tau1, Km) by RK4, as src/sim.c; the force's
                      * partials at each stage's own values. */
@@ -250,13 +318,16 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
                     double y0[4] = {F, A, tau1, Km}, ys[4], k[4][4];
                     const double cs[4] = {c0, ch, ch, c1}, as[4] = {0.0, hh, hh, h};
                     double *fFs[4] = {&fF1, &fF2, &fF3, &fF4}, *fcs[4] = {&fc1, &fc2, &fc3, &fc4};
-                    for (int q = 0; q < 4; q++) {
+                    double *fqs[4] = {&fq1, &fq2, &fq3, &fq4};
+                    for (int sg = 0; sg < 4; sg++) {
                         for (int r = 0; r < 4; r++)
-                            ys[r] = y0[r] + (q ? as[q] * k[q - 1][r] : 0.0);
-                        k[q][0] = fstage(ys[1], ys[2], tau2, ys[3], cs[q], ys[0], fFs[q], fcs[q]);
-                        k[q][1] = -(ys[1] - p->A) * ifat + fa->alpha_A * ys[0];
-                        k[q][2] = -(ys[2] - p->tau1_ms) * ifat + fa->alpha_tau1 * ys[0];
-                        k[q][3] = -(ys[3] - p->Km) * ifat + fa->alpha_Km * ys[0];
+                            ys[r] = y0[r] + (sg ? as[sg] * k[sg - 1][r] : 0.0);
+                        k[sg][0] = fstage(ys[1] * q, ys[2], tau2, ys[3], cs[sg], ys[0], fFs[sg],
+                                         fcs[sg], fqs[sg]);
+                        *fqs[sg] *= ys[1];
+                        k[sg][1] = -(ys[1] - p->A) * ifat + fa->alpha_A * ys[0];
+                        k[sg][2] = -(ys[2] - p->tau1_ms) * ifat + fa->alpha_tau1 * ys[0];
+                        k[sg][3] = -(ys[3] - p->Km) * ifat + fa->alpha_Km * ys[0];
                     }
                     double y1[4];
                     for (int r = 0; r < 4; r++)
@@ -266,7 +337,20 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
                     tau1 = y1[2];
                     Km = y1[3];
                 }
-                if (sens) {
+                if (sens && byw) {
+                    /* only the last pulse's q drives the force; the others'
+                     * sensitivities decay */
+                    for (size_t l = lo; l < hi; l++) {
+                        const double on = l + 1 == hi ? 1.0 : 0.0, Sl = w->S[l];
+                        const double s1 = fF1 * Sl + on * fq1;
+                        const double s2 = fF2 * (Sl + hh * s1) + on * fq2;
+                        const double s3 = fF3 * (Sl + hh * s2) + on * fq3;
+                        const double s4 = fF4 * (Sl + h * s3) + on * fq4;
+                        w->S[l] = Sl + h6 * (s1 + 2.0 * s2 + 2.0 * s3 + s4);
+                    }
+                    while (lo + 1 < hi && fabs(w->S[lo]) < S_NEGLIGIBLE)
+                        lo++;
+                } else if (sens) {
                     for (size_t l = lo; l < hi; l++) {
                         const double Sl = w->S[l], e0 = w->Ei[l], d0 = w->ci[l];
                         const double dh = (d0 + 0.5 * e0 * ht) * dech, d1 = (d0 + e0 * ht) * dec;
@@ -315,9 +399,15 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
                 double R0 = p->R0 + (r0km ? Km - p->Km : 0.0);
                 R = 1.0 + (R0 - 1.0) * exp(-(t - t_prev) * itc);
             }
-            E += u[i] * R;
+            if (byw) {
+                E += w->sfix * R;
+                q = u[i];
+            } else {
+                E += u[i] * R;
+                q = w->qfix;
+            }
             if (sens) {
-                w->Ei[i] = R;
+                w->Ei[i] = byw ? 0.0 : R;
                 w->ci[i] = 0.0;
                 w->S[i] = 0.0;
                 hi = i + 1;
@@ -557,6 +647,9 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
                              "nmpc reference: must have a positive duration");
     if ((rc = fes_estimator_init(&m->est, p, &o->est, err)) < 0)
         return rc;
+    actuation act;
+    if ((rc = setup_actuation(p, o, &act, err)) < 0)
+        return rc;
     double dt = dt_for(p, o->dt_max_ms);
     if (dt > 2.5 * p->tau1_ms)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
@@ -577,8 +670,11 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
         m->plan = NULL;
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
     }
+    work_actuation(&m->w, &act);
     m->p = *p;
     m->o = *o;
+    m->o.u_min = act.lo; /* by width, the fractions of the width limits */
+    m->o.u_max = act.hi;
     m->ref = ref;
     m->dt = dt;
     m->ready = 1;
@@ -602,6 +698,18 @@ int fes_nmpc_reset(fes_nmpc *m)
     return FES_OK;
 }
 
+/* The pulse that scale u stands for: its calcium scale and width [us]
+ * (NaN without a width block and by current on one without: ignored). */
+static void pulse_of(const fes_nmpc *m, double u, double *scale, double *width_us)
+{
+    if (m->w.by_width) {
+        *scale = m->w.sfix;
+        *width_us = fes_ctl_width_for(&m->p.width, &m->o.act, u);
+    } else {
+        *scale = u;
+        *width_us = m->o.act.pulse_width_us;
+    }
+}
 
 int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
 {
@@ -661,7 +769,7 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
     start st = {.t = t_ms, .E = m->est.E, .c = m->est.cn, .F = m->est.z[FES_EST_F],
                 .A = m->est.z[FES_EST_A], .tau1 = m->est.z[FES_EST_TAU1],
                 .Km = m->est.z[FES_EST_KM], .t_prev = m->est.t_prev_ms,
-                .d = m->est.z[FES_EST_D], .npulses = m->est.n_pulses};
+                .d = m->est.z[FES_EST_D], .wf = m->est.wf, .npulses = m->est.n_pulses};
     size_t ev = 0;
     double cost = 0.0;
     if (mm > 0) {
@@ -689,8 +797,12 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
         m->pending[m->phead] = cmd;
         m->phead = (m->phead + 1) % dl;
     }
-    int prc = fes_estimator_pulse(&m->est, now);
-    m->u_last = now;
+    /* the estimator plays the pulse as fes_ctl_step makes it (by width, the
+     * whole-us width), and the rate penalty starts from what it delivers */
+    double sc, wd;
+    pulse_of(m, now, &sc, &wd);
+    int prc = fes_estimator_pulse_w(&m->est, sc, wd);
+    m->u_last = w->by_width ? fes_width_fraction(&m->p.width, wd) : now;
     m->t_last = t_ms;
     *u = cmd;
     return prc < 0 ? prc : rc;
@@ -700,10 +812,29 @@ int fes_nmpc_delivered(fes_nmpc *m, double u)
 {
     if (!m->ready)
         return FES_FAIL(FES_ESTATE);
+    if (m->w.by_width) {
+        /* u is the calcium scale; no current is fes_ctl_step's fault, whose
+         * width is the smallest */
+        if (!(u > 0))
+            return fes_nmpc_delivered_w(m, u, m->o.act.width_min_us);
+        int rc = fes_estimator_rescale_last(&m->est, u);
+        return rc < 0 ? rc : FES_OK;
+    }
     int rc = fes_estimator_rescale_last(&m->est, u);
     if (rc < 0)
         return rc;
     m->u_last = u;
+    return FES_OK;
+}
+
+int fes_nmpc_delivered_w(fes_nmpc *m, double scale, double width_us)
+{
+    if (!m->ready)
+        return FES_FAIL(FES_ESTATE);
+    int rc = fes_estimator_rescale_last_w(&m->est, scale, width_us);
+    if (rc < 0)
+        return rc;
+    m->u_last = m->w.by_width ? fes_width_fraction(&m->p.width, width_us) : scale;
     return FES_OK;
 }
 
@@ -746,27 +877,47 @@ const fes_ctl_law fes_ctl_nmpc_law = {"nmpc", law_reset, law_step, NULL};
 static start rest_state(const fes_params *p)
 {
     start st = {.t = 0.0, .E = 0.0, .c = 0.0, .F = 0.0, .A = p->A, .tau1 = p->tau1_ms,
-                .Km = p->Km, .t_prev = 0.0, .d = 0.0, .npulses = 0};
+                .Km = p->Km, .t_prev = 0.0, .d = 0.0, .wf = p->has_width ? 0.0 : 1.0,
+                .npulses = 0};
     return st;
 }
 
 int fes_nmpc_predict(const fes_params *p, double period_ms, const double *u, size_t n, size_t m,
                      double dt_max_ms, double *force, double *dfdu, fes_error *err)
 {
+    fes_nmpc_options o;
+    fes_nmpc_options_init(&o);
+    o.period_ms = period_ms;
+    o.dt_max_ms = dt_max_ms;
+    return fes_nmpc_predict_opts(p, &o, u, n, m, force, dfdu, err);
+}
+
+int fes_nmpc_predict_opts(const fes_params *p, const fes_nmpc_options *o, const double *u,
+                          size_t n, size_t m, double *force, double *dfdu, fes_error *err)
+{
     int rc = fes_params_validate(p, err);
     if (rc < 0)
         return rc;
+    const double period_ms = o->period_ms, dt_max_ms = o->dt_max_ms;
     if (!(isfinite(period_ms) && period_ms > 0))
         return bad(err, "period", period_ms, "must be finite and > 0 ms");
     if (n == 0 || m == 0)
         return bad(err, "size", 0.0, "need at least one pulse and one grid point");
+    if ((rc = check_options(o, 0, err)) < 0)
+        return rc;
+    actuation act;
+    if ((rc = setup_actuation(p, o, &act, err)) < 0)
+        return rc;
     for (size_t i = 0; i < n; i++)
-        if (!(u[i] >= 0) || !isfinite(u[i]))
+        if (!(u[i] >= 0) || !isfinite(u[i]) || (act.by_width && !(u[i] < 1.0)))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                                 "pulse %zu: scale %.9g must be finite and >= 0", i + 1, u[i]);
+                                 act.by_width ? "pulse %zu: width fraction %.9g must be in [0, 1)"
+                                              : "pulse %zu: scale %.9g must be finite and >= 0",
+                                 i + 1, u[i]);
     work w;
     if ((rc = work_alloc(&w, n, m, 0)) < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
+    work_actuation(&w, &act);
     for (size_t i = 0; i < n; i++)
         w.tp[i] = (double)i * period_ms;
     for (size_t j = 0; j < m; j++)
@@ -785,10 +936,14 @@ int fes_nmpc_predict(const fes_params *p, double period_ms, const double *u, siz
     return FES_OK;
 }
 
-/* MSE of scales u at pulses k T on the library's simulator, grid 0 .. D. */
-static int sim_mse(const fes_params *p, const fes_ref *ref, double T, const double *u, size_t n,
-                   double dt, double *mse)
+/* MSE of scales u at pulses k T on the library's simulator, grid 0 .. D;
+ * by width u are fractions, played as the widths of their inverse within
+ * the limits (continuous). */
+static int sim_mse(const fes_params *p, const fes_ref *ref, const fes_nmpc_options *o,
+                   const actuation *a, const double *u, size_t n, double *mse)
 {
+    const double T = o->period_ms, dt = o->dt_max_ms;
+    const fes_ctl_actuation *c = &o->act;
     fes_sim s;
     int rc = fes_sim_init(&s, p, dt, NULL);
     if (rc < 0)
@@ -799,8 +954,14 @@ static int sim_mse(const fes_params *p, const fes_ref *ref, double T, const doub
     for (size_t j = 0; j < ng; j++) {
         double tj = (double)j * FES_CONTROL_GRID_MS;
         while (k < n && (double)k * T <= tj + T_EPS) {
+            double sc = u[k], wd = c->pulse_width_us;
+            if (a->by_width) {
+                sc = a->sfix;
+                wd = fmin(fmax(fes_width_inverse(&p->width, u[k]), c->width_min_us),
+                          c->width_max_us);
+            }
             if ((rc = fes_sim_advance(&s, (double)k * T)) < 0 ||
-                (rc = fes_sim_pulse(&s, u[k])) < 0)
+                (rc = fes_sim_pulse_w(&s, sc, wd)) < 0)
                 return rc;
             k++;
         }
@@ -830,6 +991,13 @@ int fes_nmpc_open_loop(const fes_params *p, const fes_ref *ref, const fes_nmpc_o
     if (!ref || ref->n == 0 || !(ref->end_ms > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "open loop reference: must have a positive duration");
+    actuation act;
+    if ((rc = setup_actuation(p, o, &act, err)) < 0)
+        return rc;
+    fes_nmpc_options ob = *o; /* the bounds of the actuation */
+    ob.u_min = act.lo;
+    ob.u_max = act.hi;
+    o = &ob;
     const double T = o->period_ms, D = ref->end_ms;
     size_t n = (size_t)ceil(D / T - T_EPS);
     while (n > 0 && (double)(n - 1) * T >= D - T_EPS)
@@ -849,6 +1017,7 @@ int fes_nmpc_open_loop(const fes_params *p, const fes_ref *ref, const fes_nmpc_o
     if ((rc = work_alloc(&w, n, mg, 0)) < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
     fes_gsl_quiet();
+    work_actuation(&w, &act);
     for (size_t i = 0; i < n; i++) {
         w.tp[i] = (double)i * T;
         w.u[i] = clampu(o, 1.0);
@@ -870,7 +1039,7 @@ int fes_nmpc_open_loop(const fes_params *p, const fes_ref *ref, const fes_nmpc_o
         res->cost = cost;
         res->iterations = ev;
         res->converged = rc == FES_OK;
-        int r2 = sim_mse(p, ref, T, u, n, o->dt_max_ms, &res->mse);
+        int r2 = sim_mse(p, ref, o, &act, u, n, &res->mse);
         if (r2 < 0)
             rc = r2;
     }

@@ -163,7 +163,8 @@ FES_API void fes_control_options_init(fes_control_options *o);
  * fes_control_nmpc_options - the NMPC options (fes/nmpc.h) that
  * fes_control_set gives its predictive controller for session options o:
  * the period, horizon, weights, bounds [pid.alpha_min, pid.alpha_max],
- * step, delay, and a filter expecting at least the noise sd. So another
+ * step, delay, the actuation (o->actuation with o->pulse_width_us) and
+ * i_ident, and a filter expecting at least the noise sd. So another
  * loop (the real-time session) runs the same controller. Pure; not
  * validated (fes_nmpc_set does).
  */

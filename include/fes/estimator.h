@@ -12,7 +12,10 @@
  * where d is an output disturbance (a sensor offset, or whatever the model
  * gets wrong at steady state; a random walk) and A, tau1, Km follow the
  * model's fatigue equations (Ding 2003, fes/model.h) plus a random walk, or
- * stay constant without fatigue. The covariance is propagated with the
+ * stay constant without fatigue. With a width block (Ding 2007) A is
+ * a_scale, the quantity fatigue acts on: the force follows a_scale q with q
+ * the width fraction A(pd)/a_scale of the last pulse, which the pulses
+ * bring (fes_estimator_pulse_w), so the filter estimates a_scale. The covariance is propagated with the
  * exact tangent of the RK4 steps (the variational equations integrated by
  * the same RK4 stages). docs/nmpc.md gives the equations and the defaults.
  *
@@ -82,7 +85,11 @@ typedef struct fes_estimator {
     size_t n_pulses;               /* pulses played */
     double last_R;                 /* [-] R_i of the last pulse */
     double last_scale;             /* [-] its scale */
-    double z[FES_EST_DIM];         /* F [N], A [N/ms], tau1 [ms], Km [-], d [N] */
+    double wf;                     /* [-] width fraction A(pd)/a_scale of the last
+                                      pulse (1 without a width block, 0 with one
+                                      before the first pulse) */
+    double z[FES_EST_DIM];         /* F [N], A [N/ms] (a_scale with a width
+                                      block), tau1 [ms], Km [-], d [N] */
     double P[FES_EST_DIM * FES_EST_DIM]; /* covariance of z, row-major */
     double innovation_n;           /* [N] y - (F + d) at the last update */
     size_t n_updates;              /* measurements taken */
@@ -109,16 +116,35 @@ FES_API int fes_estimator_advance(fes_estimator *e, double t_ms);
 /**
  * fes_estimator_pulse - the pulse of calcium scale `scale` (>= 0, finite)
  * delivered at the current time. Returns FES_OK or FES_EINVAL (bad scale,
- * or a second pulse at the same time).
+ * a second pulse at the same time, or a model with a width block, whose
+ * pulses need their width: fes_estimator_pulse_w).
  */
 FES_API int fes_estimator_pulse(fes_estimator *e, double scale);
 
 /**
+ * fes_estimator_pulse_w - fes_estimator_pulse with the pulse's phase width
+ * width_us [us]: with a width block it sets the force scale a_scale q,
+ * q = fes_width_fraction(width_us), until the next pulse (as fes_sim_pulse_w);
+ * without one the width is ignored. Returns FES_OK or FES_EINVAL (bad
+ * scale, a width model and a width that is not finite and >= 0, or a
+ * second pulse at the same time).
+ */
+FES_API int fes_estimator_pulse_w(fes_estimator *e, double scale, double width_us);
+
+/**
  * fes_estimator_rescale_last - the last pulse was delivered with `scale`
  * after all (a fallback or a limit changed it after fes_estimator_pulse);
- * valid until the model advances. Returns FES_OK or FES_EINVAL.
+ * valid until the model advances. Its width is unchanged. Returns FES_OK
+ * or FES_EINVAL.
  */
 FES_API int fes_estimator_rescale_last(fes_estimator *e, double scale);
+
+/**
+ * fes_estimator_rescale_last_w - fes_estimator_rescale_last with the width
+ * width_us [us] the pulse went out with (with a width block: finite, >= 0;
+ * ignored without one). Returns FES_OK or FES_EINVAL.
+ */
+FES_API int fes_estimator_rescale_last_w(fes_estimator *e, double scale, double width_us);
 
 /**
  * fes_estimator_update - correct the state with the force measured_n [N]
@@ -132,7 +158,7 @@ FES_API int fes_estimator_update(fes_estimator *e, double measured_n);
 static inline double fes_estimator_force(const fes_estimator *e) { return e->z[FES_EST_F]; }
 /** Output disturbance d [N]: the measurement is expected at F + d. */
 static inline double fes_estimator_disturbance(const fes_estimator *e) { return e->z[FES_EST_D]; }
-/** Estimated A [N/ms]. */
+/** Estimated A [N/ms] (a_scale with a width block). */
 static inline double fes_estimator_A(const fes_estimator *e) { return e->z[FES_EST_A]; }
 /** Estimated tau1 [ms]. */
 static inline double fes_estimator_tau1(const fes_estimator *e) { return e->z[FES_EST_TAU1]; }

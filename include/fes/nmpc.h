@@ -28,9 +28,16 @@
  * model evaluations per decision. docs/nmpc.md has the details and the
  * figures.
  *
- * The actuation u is the pulse's calcium scale (alpha of Eq. 11, or
- * lambda(I) with a recruitment curve): a generic per-pulse scale with
- * bounds.
+ * The actuation u is, by current (the default), the pulse's calcium scale
+ * (alpha of Eq. 11, or lambda(I) with a recruitment curve): a generic
+ * per-pulse scale with bounds; a model with a width block (Ding 2007) then
+ * plays the fixed pulse width on every pulse. By width (a width model,
+ * fes_nmpc_options.act), u is the width fraction q = A(pd)/a_scale of the
+ * pulse, the calcium scale that of the fixed current and the width the
+ * inverse of the width curve at q, as fes_ctl_step maps the PID's output:
+ * the force is linear in q (without fatigue), so the problem stays smooth
+ * and its Gauss-Newton Hessian exact, where the width itself enters
+ * through an exponential with a kink at pd0.
  *
  * Life cycle: fes_nmpc_alloc -> fes_nmpc_set (validates, sizes every
  * workspace: the only call that allocates) -> per pulse fes_nmpc_decide ->
@@ -91,6 +98,19 @@ typedef struct fes_nmpc_options {
                             line does; the plan holds the d committed pulses
                             fixed. 0 .. 200 (default 0) */
     fes_estimator_options est; /* the state estimator (fes_estimator_options_init) */
+    fes_ctl_actuation act; /* how u becomes a pulse (fes/ctl.h; default
+                              fes_ctl_actuation_init: by current, no width).
+                              By current: u is the calcium scale and every pulse
+                              has the width act.pulse_width_us (required by a
+                              model with a width block, ignored without). By
+                              width: u is the fraction q, the pulse has the
+                              calcium scale of act.current_ma and the width
+                              fes_ctl_width_for(q) (whole us in [width_min_us,
+                              width_max_us]); [u_min, u_max] is narrowed to the
+                              fractions of those widths */
+    double i_ident_ma;  /* [mA] the current of scale 1 (by width, the fixed
+                           current's scale is fes_control_scale_for of it);
+                           finite, > 0 (default 50) */
 } fes_nmpc_options;
 
 /** fes_nmpc_options_init - the defaults documented above. */
@@ -124,7 +144,8 @@ FES_API int fes_nmpc_reset(fes_nmpc *m);
  * (the pulse time, not before the previous decision's) and takes the force
  * measured_n [N] measured there just before the pulse (NaN or infinite:
  * not taken, the model runs open loop), the plan is optimised, and its
- * first scale goes to *u (within [u_min, u_max]) and to the estimator as
+ * first scale goes to *u (within [u_min, u_max]; by width the fraction q,
+ * for fes_ctl_step to map to the width) and to the estimator as
  * the delivered pulse (with a delay of d pulses, *u is the scale of pulse
  * k + d, and the estimator plays the one decided d pulses ago). Returns FES_OK (converged), FES_MAXITER (stopped on
  * the iteration cap; *u valid), FES_EINVAL (time before the last decision),
@@ -140,6 +161,18 @@ FES_API int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double 
  * FES_EINVAL or FES_ESTATE.
  */
 FES_API int fes_nmpc_delivered(fes_nmpc *m, double u);
+
+/**
+ * fes_nmpc_delivered_w - fes_nmpc_delivered with the whole pulse: its
+ * calcium scale `scale` (not the fraction: by width, the fixed current's,
+ * 0 for no current) and its width width_us [us] (what fes_ctl_out gives);
+ * by width the next rate penalty starts from the width's fraction. Without
+ * a width block the width is ignored. fes_nmpc_delivered(m, u) by width
+ * takes u as the scale and keeps the planned width (the width limit's
+ * smallest for u = 0, as fes_ctl_step's fault does). Returns FES_OK,
+ * FES_EINVAL or FES_ESTATE.
+ */
+FES_API int fes_nmpc_delivered_w(fes_nmpc *m, double scale, double width_us);
 
 /** fes_nmpc_get_estimator - the controller's state estimate, read-only;
  *  NULL before a successful set. */
@@ -186,6 +219,17 @@ FES_API int fes_nmpc_predict(const fes_params *p, double period_ms, const double
                              size_t m, double dt_max_ms, double *force, double *dfdu,
                              fes_error *err);
 
+/**
+ * fes_nmpc_predict_opts - fes_nmpc_predict with o's period, step,
+ * actuation and i_ident (the bounds are not applied): by width u[] are the
+ * fractions q (finite, 0 <= q < 1, played as given, not rounded to whole
+ * us) and dfdu their derivatives; on a width model by current every pulse
+ * has o->act.pulse_width_us. Returns as fes_nmpc_predict.
+ */
+FES_API int fes_nmpc_predict_opts(const fes_params *p, const fes_nmpc_options *o,
+                                  const double *u, size_t n, size_t m, double *force,
+                                  double *dfdu, fes_error *err);
+
 /* ====================================================================== */
 /* The open-loop optimum                                                  */
 /* ====================================================================== */
@@ -209,6 +253,9 @@ typedef struct fes_nmpc_open_loop_result {
  * 200). The scales go to u[0 .. n_pulses-1] (cap_u of room; the needed
  * size is returned in res->n_pulses even when too small, with FES_EINVAL).
  * res->mse is the MSE of the optimum played on the library's simulator.
+ * By width (o->act) u[] are the fractions q and the simulator plays the
+ * widths fes_width_inverse(q) as they are (continuous widths, a lower
+ * bound on what whole us reach), within the width limits.
  * At most FES_NMPC_OPEN_LOOP_MAX_PULSES pulses. Allocates its workspace.
  * Returns FES_OK, FES_MAXITER (stopped on the cap; result valid),
  * FES_EINVAL, FES_ENOMEM or FES_ERANGE.
