@@ -26,6 +26,7 @@
 static const char usage[] =
     "usage: fes study [--out DIR] [--seed N] [--model MODEL] [--target N]\n"
     "                 [--duration S] [--scale X] [more options below]\n"
+    "       fes study width [--model MODEL] [--seed N] [--json FILE] [...]\n"
     "\n"
     "Beyond the paper: fatigue, amplitude and how the controller holds up, in one\n"
     "seeded run. Five parts, each a table (the first four a figure too) in\n"
@@ -72,6 +73,10 @@ static const char usage[] =
     "Same seed, same numbers (study.json's timings and provenance aside). Figures\n"
     "need gnuplot; without it the .gp scripts are written and a warning given.\n"
     "\n"
+    "fes study width [options] compares control by pulse width with control by\n"
+    "current on a width model under fatigue (Ding 2007): tracking, charge and\n"
+    "time held; see 'fes study width --help'.\n"
+    "\n"
     "example: fes study --out study --seed 1\n";
 
 /* ---- options ---- */
@@ -105,6 +110,8 @@ static int parse_noise(const char *cmd, const char *arg, study_opts *o)
 int cmd_study(int argc, char **argv)
 {
     const char *cmd = "study";
+    if (argc > 1 && strcmp(argv[1], "width") == 0)
+        return cmd_study_width(argc - 1, argv + 1);
     static const struct option longopts[] = {
         {"out", required_argument, NULL, 'o'},      {"seed", required_argument, NULL, 's'},
         {"model", required_argument, NULL, 'm'},    {"target", required_argument, NULL, 'T'},

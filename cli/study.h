@@ -11,6 +11,8 @@
  * study_robust.c     3. the tuned loop on plants that are not its model
  * study_ident.c      4. the fatigue model identified from a recording
  * study_nmpc.c       5. the NMPC against the tuned PID, and under fatigue
+ * study_width.c      `fes study width`: control by width against control by
+ *                    current under fatigue (a command of its own)
  * study_out.c        the report, the JSON values, the output files, figures
  *
  * SPDX-License-Identifier: MIT
@@ -87,5 +89,8 @@ int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *
 int study_robust(study *s, const fes_study_tuned *ts);
 int study_identify(study *s);
 int study_nmpc(study *s, const fes_study_tuned *ts);
+
+/* `fes study width` (study_width.c): argv[0] is "width". */
+int cmd_study_width(int argc, char **argv);
 
 #endif

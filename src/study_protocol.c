@@ -54,6 +54,13 @@ int fes_study_tune(const fes_params *fresh, const fes_control_options *loop,
                    unsigned long seed, double scale, size_t n_threads, fes_study_tuned *out,
                    fes_error *err)
 {
+    return fes_study_tune_box(fresh, loop, NULL, NULL, seed, scale, n_threads, out, err);
+}
+
+int fes_study_tune_box(const fes_params *fresh, const fes_control_options *loop,
+                       const double *lb, const double *ub, unsigned long seed, double scale,
+                       size_t n_threads, fes_study_tuned *out, fes_error *err)
+{
     fes_ref *refs[FES_STUDY_TUNE_NREF] = {NULL};
     fes_tune *t = fes_tune_alloc();
     int rc = FES_ENOMEM;
@@ -72,6 +79,12 @@ int fes_study_tune(const fes_params *fresh, const fes_control_options *loop,
     o.pso.seed = seed;
     o.pso.max_iter = fes_study_scaled(o.pso.max_iter, scale, 5);
     o.pso.n_threads = n_threads;
+    for (int d = 0; d < FES_TUNE_DIM; d++) {
+        if (lb)
+            o.lb[d] = lb[d];
+        if (ub)
+            o.ub[d] = ub[d];
+    }
     const fes_ref *const cr[FES_STUDY_TUNE_NREF] = {refs[0], refs[1], refs[2]};
     if ((rc = fes_tune_set(t, fresh, cr, FES_STUDY_TUNE_NREF, loop, &o, err)) < 0)
         goto out;

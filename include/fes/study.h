@@ -42,6 +42,7 @@
 #include "fes/control.h"
 #include "fes/model.h"
 #include "fes/sim.h"
+#include "fes/study_protocol.h"
 #include "fes/train.h"
 
 #ifdef __cplusplus
@@ -313,6 +314,208 @@ typedef int (*fes_session_fn)(const fes_sample *s, void *ctx);
 FES_API int fes_session_run(const fes_params *p, const fes_train *tr, double gap_ms,
                             double dt_max_ms, double sample_ms, fes_burst *bursts, size_t cap,
                             size_t *n_bursts, fes_session_fn fn, void *ctx, fes_error *err);
+
+/* ====================================================================== */
+/* Control by width against control by current, under fatigue            */
+/* ====================================================================== */
+
+/*
+ * On a width model (Ding 2007, fes/model.h) with fatigue, the same PID loop
+ * run twice: (a) actuating the current at a fixed pulse width, (b) the
+ * width at a fixed current (fes/ctl.h), each tuned the same way on the
+ * fresh muscle (fes_width_study_tune), each on a tracking reference and on
+ * a long fatiguing hold. For each session: the tracking error, the charge
+ * the pulses delivered (the commanded current x the commanded width of
+ * every pulse), the time the force was held in a band around the
+ * reference (fes_band_hold) and where the actuator saturated.
+ */
+
+/** Default half-width of the band of fes_band_hold, a fraction of the
+ *  reference. */
+#define FES_BAND_HOLD_BAND_DEFAULT 0.10
+/** Default time the force must stay out of the band to end a hold [ms]. */
+#define FES_BAND_HOLD_OUT_MS_DEFAULT 1000.0
+
+/**
+ * fes_band_hold - the hold test of the width study, on the true force of
+ * each 1 ms sample (no moving mean). A sample at t is in the band when
+ * |F(t) - F_ref(t)| <= band F_ref(t). The hold starts at the first sample
+ * in the band (t_enter) and ends at the start t_fail of the first stretch
+ * of consecutive samples out of the band that lasts out_ms: a sample at
+ * t >= t_fail + out_ms is still out with every sample since t_fail. Shorter
+ * excursions (the ripple between pulses, a transient) do not end it.
+ * Fields are read-only outside fes_band_hold_* (use fes_band_hold_get).
+ */
+typedef struct fes_band_hold {
+    double band;       /* [-] half-width, a fraction of the reference */
+    double out_ms;     /* [ms] the time out of the band that ends the hold */
+    double t_enter_ms; /* [ms] NaN until a sample is in the band */
+    double t_fail_ms;  /* [ms] NaN until the hold ends */
+    double t_out_ms;   /* [ms] start of the stretch out of the band the last
+                          sample belongs to (NaN when it is in the band) */
+    double t_last_ms;  /* [ms] the last sample (NaN before any) */
+    size_t n;          /* samples pushed */
+    size_t n_in_band;  /* of them, in the band */
+    double grid_ms;    /* [ms] spacing of the samples (for in_band_ms) */
+} fes_band_hold;
+
+/**
+ * fes_band_hold_init - start the test with no sample: band finite in (0, 1),
+ * out_ms finite and >= 0, grid_ms (the spacing of the samples, for the time
+ * in the band) finite and > 0. Returns FES_OK or FES_EINVAL (err names the
+ * value). Does not allocate.
+ */
+FES_API int fes_band_hold_init(fes_band_hold *h, double band, double out_ms, double grid_ms,
+                               fes_error *err);
+
+/** fes_band_hold_push - the sample at t_ms [ms] (increasing): reference ref_n
+ *  and force force_n [N]. Returns 1 if it is in the band, else 0. O(1);
+ *  does not allocate. */
+FES_API int fes_band_hold_push(fes_band_hold *h, double t_ms, double ref_n, double force_n);
+
+/**
+ * fes_band_hold_get - the outcome so far, as a fes_hold_result: t_enter,
+ * t_fail (NaN if the hold never ended; a last stretch out of the band
+ * shorter than out_ms does not end it), held_ms = t_fail - t_enter, or the
+ * last sample's time - t_enter when it never ended (held_to_end 1: a lower
+ * bound), 0 if no sample was in the band; in_band_ms = samples in the band
+ * x grid_ms. Does not allocate.
+ */
+FES_API void fes_band_hold_get(const fes_band_hold *h, fes_hold_result *r);
+
+/** The two ways of actuating the loop, in the order of the study's results. */
+#define FES_WIDTH_STUDY_NACT 2
+/** Its two sessions: the tracking reference, the fatiguing hold. */
+#define FES_WIDTH_STUDY_NREF 2
+
+/** Defaults of fes_width_study_options. */
+#define FES_WIDTH_STUDY_PERIOD_MS_DEFAULT 25.0
+#define FES_WIDTH_STUDY_TRACK_N_DEFAULT 100.0
+#define FES_WIDTH_STUDY_TRACK_MS_DEFAULT 10000.0
+#define FES_WIDTH_STUDY_HOLD_N_DEFAULT 100.0
+#define FES_WIDTH_STUDY_HOLD_MS_DEFAULT 300000.0
+/** The tuning's search box: this many times the SIMC PI gains of the loop. */
+#define FES_WIDTH_STUDY_BOX_FACTOR 10.0
+
+/**
+ * fes_width_study_options - the comparison. Fill with
+ * fes_width_study_options_init, change fields, pass to fes_width_study_run
+ * (validated).
+ */
+typedef struct fes_width_study_options {
+    double period_ms;      /* [ms] a pulse every period_ms; finite, > 0. Default 25 */
+    double i_ident_ma;     /* [mA] the current alpha = 1 stands for; default 50 */
+    double i_max_ma;       /* [mA] the current limit of (a); default 130 */
+    double pulse_width_us; /* [us] (a): the width of every pulse; default 500 */
+    double current_ma;     /* [mA] (b): the fixed current, finite, > 0 and
+                              <= i_max_ma; NaN (default) for i_ident_ma */
+    double width_min_us;   /* [us] (b): the width limits, 0 <= min < max; */
+    double width_max_us;   /*      default 20 and 500 */
+    double track_n;        /* [N] the tracking reference: track_n for track_ms */
+    double track_ms;       /*      (default 100 N for 10 s); see `track` below */
+    double hold_n;         /* [N] the fatiguing hold: hold_n for hold_ms */
+    double hold_ms;        /*      (default 100 N for 300 s) */
+    double band;           /* [-] fes_band_hold's band; default 0.10 */
+    double out_ms;         /* [ms] fes_band_hold's out_ms; default 1000 */
+    unsigned long seed;    /* seed of the tunings (default 1) */
+    double scale;          /* in (0, 1]: the sessions' lengths (at least 2 out_ms
+                              and 1 s) and the PSO budget (fes_study_scaled)
+                              shortened by it; default 1 */
+    size_t n_threads;      /* threads of the tunings (results do not depend on
+                              it); default 1 */
+} fes_width_study_options;
+
+/** fes_width_study_options_init - the defaults above. Does not allocate. */
+FES_API void fes_width_study_options_init(fes_width_study_options *o);
+
+/**
+ * fes_width_study_loop - the loop of actuation act on plant (a width model)
+ * for options o: the safe defaults of fes_control_options_init (clamping
+ * anti-windup, derivative on the measurement) with o's period and currents;
+ * by current, every pulse o->pulse_width_us wide and alpha_max the current
+ * limit (fes_control_alpha_max_for); by width, the fixed current and the
+ * width limits, alpha_max the fraction of the largest width. Zero gains.
+ * Returns FES_OK, or FES_EINVAL (err set: no width block, a bad current,
+ * width or limit). Does not allocate.
+ */
+FES_API int fes_width_study_loop(const fes_params *plant, const fes_width_study_options *o,
+                                 fes_actuate act, fes_control_options *loop, fes_error *err);
+
+/** fes_width_session - one session of the width study. */
+typedef struct fes_width_session {
+    fes_control_metrics metrics; /* the whole session: mse, rmse, n_samples, ... */
+    fes_hold_result hold;        /* fes_band_hold on the true force */
+    size_t n_pulses;
+    double charge_uc;            /* [uC] sum over the pulses of the commanded current
+                                    [mA] x the commanded width [us] x 1e-3 */
+    double charge_uc_per_s;      /* [uC/s] charge_uc over the session's duration */
+    double charge_held_uc;       /* [uC] of the pulses before t_fail (all of them if
+                                    the hold never ended) */
+    double current_min_ma, current_max_ma; /* [mA] over the pulses */
+    double width_min_us, width_max_us, width_mean_us; /* [us] likewise */
+    size_t n_sat;                /* pulses at the actuator's upper limit: the
+                                    current at i_max (by current) or the width at
+                                    width_max (by width), to 1e-9 relative */
+    double t_sat_first_ms;       /* [ms] the first of them; NaN if none */
+    double t_sat_from_ms;        /* [ms] the first pulse of the saturated stretch
+                                    that ends the session (the actuator stays at
+                                    its limit from there on); NaN if the last
+                                    pulse is not saturated */
+} fes_width_session;
+
+/**
+ * fes_width_study_session - the loop ctl (fes_width_study_loop with gains)
+ * on plant tracking ref, measured: the metrics, fes_band_hold (band,
+ * out_ms) on the true force, and the charge, widths, currents and
+ * saturation of the pulses delivered. fn (may be NULL) sees every event
+ * (mean_n NaN). Allocates a session and frees it. Returns FES_OK,
+ * FES_EINVAL (err set), FES_ENOMEM, FES_ERANGE or FES_EBADFUNC.
+ */
+FES_API int fes_width_study_session(const fes_params *plant, const fes_ref *ref,
+                                    const fes_control_options *ctl, double band, double out_ms,
+                                    fes_width_session *res, fes_study_event_fn fn, void *ctx,
+                                    fes_error *err);
+
+/**
+ * fes_width_study_tune - the tuning rule of the study, the same for both
+ * actuations: fes_study_tune_box (part 2's references, 80, 120 and 150 N
+ * for 1 s, on fresh) in the search box Kp, Kd in [0, 10 Kc], Ki in [0, 10
+ * Ki'] where Kc, Ki' are the SIMC PI gains (fes_tune_baseline) of the same
+ * loop at operating force f_op_n: a box scaled to the loop's own gain, so
+ * neither actuation is searched in a box too wide or too narrow for it.
+ * The box goes to lb[3], ub[3] (unless NULL). Allocates and frees.
+ * Returns FES_OK, FES_EINVAL (err set) or FES_ENOMEM.
+ */
+FES_API int fes_width_study_tune(const fes_params *fresh, const fes_control_options *loop,
+                                 double f_op_n, unsigned long seed, double scale,
+                                 size_t n_threads, fes_study_tuned *out, double *lb,
+                                 double *ub, fes_error *err);
+
+/** fes_width_study_result - the whole comparison; index a by
+ *  fes_actuate (FES_ACTUATE_CURRENT, FES_ACTUATE_WIDTH), r by 0 (tracking)
+ *  and 1 (fatiguing hold). */
+typedef struct fes_width_study_result {
+    fes_control_options loop[FES_WIDTH_STUDY_NACT]; /* with the tuned gains */
+    fes_study_tuned tuned[FES_WIDTH_STUDY_NACT];
+    double box_lb[FES_WIDTH_STUDY_NACT][3], box_ub[FES_WIDTH_STUDY_NACT][3];
+    double duration_ms[FES_WIDTH_STUDY_NREF];      /* the sessions' lengths */
+    fes_width_session s[FES_WIDTH_STUDY_NACT][FES_WIDTH_STUDY_NREF];
+} fes_width_study_result;
+
+/**
+ * fes_width_study_run - the comparison on plant (a width model, usually
+ * with fatigue): both loops tuned on plant without its fatigue
+ * (fes_width_study_tune at o->hold_n), then each on the tracking
+ * reference (track, or o->track_n for o->track_ms when track is NULL) and
+ * on the hold of o->hold_n for o->hold_ms, both on plant (the lengths
+ * scaled by o->scale). Returns FES_OK, FES_EINVAL (err set: a model
+ * without width block, bad options), FES_ENOMEM or FES_ERANGE. Allocates
+ * and frees.
+ */
+FES_API int fes_width_study_run(const fes_params *plant, const fes_width_study_options *o,
+                                const fes_ref *track, fes_width_study_result *r,
+                                fes_error *err);
+
 
 #ifdef __cplusplus
 }

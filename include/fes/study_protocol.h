@@ -104,6 +104,15 @@ FES_API int fes_study_tune(const fes_params *fresh, const fes_control_options *l
                            unsigned long seed, double scale, size_t n_threads,
                            fes_study_tuned *out, fes_error *err);
 
+/**
+ * fes_study_tune_box - fes_study_tune in the search box lb[3], ub[3] (Kp,
+ * Ki, Kd; NULL for fes_tune's default box). Same returns.
+ */
+FES_API int fes_study_tune_box(const fes_params *fresh, const fes_control_options *loop,
+                               const double *lb, const double *ub, unsigned long seed,
+                               double scale, size_t n_threads, fes_study_tuned *out,
+                               fes_error *err);
+
 /* ---- the strategies that hold a target ---- */
 
 #define FES_STUDY_N_STRATEGIES 5
