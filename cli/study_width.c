@@ -88,12 +88,12 @@ static json_t *session_json(const fes_width_session *s)
 }
 
 /* A table cell of seconds: " | 12.3", or " | never" for NaN [ms]. */
-static void cell_s(double ms)
+static void cell_s(FILE *f, double ms)
 {
     if (isnan(ms))
-        fputs(" | never", stdout);
+        fputs(" | never", f);
     else
-        printf(" | %.1f", 1e-3 * ms);
+        fprintf(f, " | %.1f", 1e-3 * ms);
 }
 
 int cmd_study_width(int argc, char **argv)
@@ -238,17 +238,19 @@ int cmd_study_width(int argc, char **argv)
         goto done;
     }
     double run_s = cli_now_s() - t0;
+    /* the table goes where the JSON does not */
+    FILE *tab = json_path && strcmp(json_path, "-") == 0 ? stderr : stdout;
 
-    printf("Control by width against control by current: %s, a pulse every %.9g ms; (a) "
+    fprintf(tab, "Control by width against control by current: %s, a pulse every %.9g ms; (a) "
            "current up to %.9g mA at %.9g us, (b) width %.9g-%.9g us at %.9g mA; held = from "
            "the first sample within %.9g %% of the reference to the start of the first %.9g "
            "ms entirely outside it; seed %llu%s.\n\n",
            model, o.period_ms, o.i_max_ma, o.pulse_width_us, o.width_min_us, o.width_max_us,
            cur, band_pct, o.out_ms, seed, o.scale < 1 ? ", scaled down" : "");
-    printf("| actuation | reference | MSE (N^2) | RMSE (N) | samples | charge (uC) | charge "
+    fprintf(tab, "| actuation | reference | MSE (N^2) | RMSE (N) | samples | charge (uC) | charge "
            "(uC/s) | held from (s) | held (s) | saturated pulses | saturates at (s) | "
            "saturated from (s) |\n");
-    printf("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    fprintf(tab, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for (int k = 0; k < FES_WIDTH_STUDY_NREF; k++)
         for (int a = 0; a < FES_WIDTH_STUDY_NACT; a++) {
             const fes_width_session *s = &r.s[a][k];
@@ -261,17 +263,17 @@ int cmd_study_width(int argc, char **argv)
             else
                 snprintf(rname, sizeof rname, "tracking %.9g N, %.9g s", o.track_n,
                          1e-3 * r.duration_ms[0]);
-            printf("| %s | %s | %.4g | %.4g | %zu | %.1f | %.2f", act_name(a), rname,
+            fprintf(tab, "| %s | %s | %.4g | %.4g | %zu | %.1f | %.2f", act_name(a), rname,
                    s->metrics.mse, s->metrics.rmse, s->metrics.n_samples, s->charge_uc,
                    s->charge_uc_per_s);
-            cell_s(s->hold.t_enter_ms);
-            printf(" | %.1f%s | %zu / %zu", 1e-3 * s->hold.held_ms,
+            cell_s(tab, s->hold.t_enter_ms);
+            fprintf(tab, " | %.1f%s | %zu / %zu", 1e-3 * s->hold.held_ms,
                    s->hold.held_to_end ? " (to the end)" : "", s->n_sat, s->n_pulses);
-            cell_s(s->t_sat_first_ms);
-            cell_s(s->t_sat_from_ms);
-            fputs(" |\n", stdout);
+            cell_s(tab, s->t_sat_first_ms);
+            cell_s(tab, s->t_sat_from_ms);
+            fputs(" |\n", tab);
         }
-    printf("\nGains (tuned on the fresh model, seed %llu): current Kp %.6g Ki %.6g Kd %.6g "
+    fprintf(tab, "\nGains (tuned on the fresh model, seed %llu): current Kp %.6g Ki %.6g Kd %.6g "
            "(MSE %.4g N^2); width Kp %.6g Ki %.6g Kd %.6g (MSE %.4g N^2). %.2f s.\n",
            seed, r.tuned[0].gains.Kp, r.tuned[0].gains.Ki, r.tuned[0].gains.Kd, r.tuned[0].mse,
            r.tuned[1].gains.Kp, r.tuned[1].gains.Ki, r.tuned[1].gains.Kd, r.tuned[1].mse,
