@@ -200,7 +200,8 @@ int fes_width_study_session(const fes_params *plant, const fes_ref *ref,
         }
     }
     if (rc < 0) {
-        fes_error_set(err, rc, NULL, 0, "the muscle's state became non-finite");
+        fes_error_set(err, rc, NULL, 0, rc == FES_ERANGE ? "the muscle's state became non-finite"
+                                                         : "the closed loop failed");
         goto out;
     }
     fes_control_get_metrics(c, &res->metrics);

@@ -358,6 +358,59 @@ static void bad_input_is_refused(void **state)
     assert_int_equal(fes_width_study_run(&p, &b, NULL, &r, &err), FES_EINVAL);
 }
 
+static int abort_at_pulse_3(const fes_control_event *ev, double mean_n, void *ctx)
+{
+    size_t *n = ctx;
+    (void)mean_n;
+    if (ev->kind == FES_CONTROL_EVENT_PULSE && ++*n == 3)
+        return -1;
+    return 0;
+}
+
+static void aborts_and_allocation_failures_leak_nothing(void **state)
+{
+    (void)state;
+    fes_params p;
+    assert_int_equal(fes_params_preset("ding2007-fatigue", &p), FES_OK);
+    fes_width_study_options o;
+    fes_width_study_options_init(&o);
+    fes_control_options loop;
+    assert_int_equal(fes_width_study_loop(&p, &o, FES_ACTUATE_WIDTH, &loop, NULL), FES_OK);
+    loop.gains = gains_width;
+    fes_ref *ref = fes_ref_alloc();
+    assert_non_null(ref);
+    assert_int_equal(fes_ref_add_hold(ref, 100.0, 1000.0, NULL), FES_OK);
+    fes_width_session s;
+    size_t n = 0;
+    fes_error err;
+    assert_int_equal(fes_width_study_session(&p, ref, &loop, 0.1, 100.0, &s, abort_at_pulse_3,
+                                             &n, &err),
+                     FES_EBADFUNC);
+    assert_int_equal(n, 3);
+    size_t live = fes_alloc_live();
+    for (size_t k = 1; k <= 8; k++) {
+        fes_alloc_fail_at(k);
+        int rc = fes_width_study_session(&p, ref, &loop, 0.1, 100.0, &s, NULL, NULL, NULL);
+        fes_alloc_fail_at(0);
+        assert_true(rc == FES_ENOMEM || rc == FES_OK);
+        assert_int_equal(fes_alloc_live(), live);
+    }
+    fes_ref_free(ref);
+    /* the whole comparison, shortened */
+    o.scale = 0.01;
+    static fes_width_study_result r;
+    live = fes_alloc_live();
+    int rc = FES_ENOMEM;
+    for (size_t k = 1; k <= 200 && rc == FES_ENOMEM; k++) {
+        fes_alloc_fail_at(k);
+        rc = fes_width_study_run(&p, &o, NULL, &r, NULL);
+        fes_alloc_fail_at(0);
+        assert_true(rc == FES_ENOMEM || rc == FES_OK);
+        assert_int_equal(fes_alloc_live(), live);
+    }
+    assert_int_equal(rc, FES_OK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -367,6 +420,7 @@ int main(void)
         cmocka_unit_test(without_fatigue_the_hold_lasts),
         cmocka_unit_test(the_comparison_runs_both_loops),
         cmocka_unit_test(bad_input_is_refused),
+        cmocka_unit_test(aborts_and_allocation_failures_leak_nothing),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
