@@ -239,7 +239,9 @@ static void sessions_agree_with_their_pulses_and_trace(void **state)
         /* 150 N: out of the width loop's reach on the fresh muscle (its first
          * pulses saturate) and lost by both under fatigue */
         check_session(&p, &loop, 150.0, dur, &s);
-        assert_true(s.n_sat > 0);
+        /* the width loop from its first pulse; the current loop once tired */
+        if (a || dur >= 300000)
+            assert_true(s.n_sat > 0);
         if (a) {
             assert_true(s.width_max_us <= o.width_max_us);
             assert_true(s.width_min_us >= o.width_min_us);
