@@ -301,6 +301,9 @@ int cmd_study_width(int argc, char **argv)
             const fes_control_options *l = &r.loop[a];
             json_t *jl = study_loop_json(l);
             json_object_set_new(jl, "actuate", json_string(act_name(a)));
+            /* by width every pulse has its own width */
+            if (a)
+                json_object_set_new(jl, "pulse_width_us", json_null());
             /* what saturates: the actuator's upper limit */
             json_object_set_new(jl, "saturates_at",
                                 json_pack("{s:s,s:f}", "what", a ? "width_us" : "current_ma",
