@@ -19,8 +19,8 @@
 #include "fes/proto.h"
 #include "fes_internal.h"
 
-/* Most fields of any message (pulse: the type and five). */
-#define MAX_FIELDS 6
+/* Most fields of any message (config and pulse with widths: the type and six). */
+#define MAX_FIELDS 7
 
 static const char *const kind_names[] = {NULL,    "hello", "config", "ready", "start",
                                          "force", "pulse", "stop",   "error"};
@@ -212,6 +212,39 @@ static int get_uint(field f, unsigned idx, const char *name, uint64_t hi, uint64
     return FES_OK;
 }
 
+/* A width [us] of the width extension: a whole number, decimal digits only
+ * (what a stimulator takes), in [0, FES_PROTO_WIDTH_MAX_US]. */
+static int get_width(field f, unsigned idx, const char *name, double *out, fes_proto_error *err)
+{
+    for (size_t i = 0; i < f.n; i++)
+        if (!is_digit(f.s[i]))
+            return fail(err, is_nonfinite_text(f) ? FES_PROTO_NONFINITE : FES_PROTO_NUMBER, idx,
+                        "%s '%.*s' is not a whole number of us (digits only)", name, Q(f));
+    uint64_t v;
+    int rc = get_uint(f, idx, name, FES_PROTO_WIDTH_MAX_US, &v, err);
+    if (rc < 0)
+        return rc;
+    *out = (double)v;
+    return FES_OK;
+}
+
+/* The width limits of config and ready (fields idx, idx + 1): 0 < min <= max. */
+static int get_width_limits(const field *f, unsigned idx, double *lo, double *hi,
+                            fes_proto_error *err)
+{
+    int rc;
+    if ((rc = get_width(f[0], idx, "width limit", lo, err)) < 0 ||
+        (rc = get_width(f[1], idx + 1, "width limit", hi, err)) < 0)
+        return rc;
+    if (!(*lo >= 1))
+        return fail(err, FES_PROTO_RANGE, idx,
+                    "width limit 0 us: a pulse that fires has a width of at least 1 us");
+    if (!(*lo <= *hi))
+        return fail(err, FES_PROTO_RANGE, idx + 1, "width limits %.0f to %.0f us: min above max",
+                    *lo, *hi);
+    return FES_OK;
+}
+
 /* ---- words ---- */
 
 static int token_char(char c)
@@ -309,8 +342,10 @@ static int split(const char *line, size_t len, field *f, size_t *nf, fes_proto_e
     return FES_OK;
 }
 
-/* The field count of each kind, the type included (error: at least 2). */
+/* The field count of each kind, the type included (error: at least 2),
+ * and the count with the width extension (0: none). */
 static const size_t n_fields[] = {0, 4, 5, 3, 1, 4, 6, 2, 2};
+static const size_t n_fields_w[] = {0, 0, 7, 5, 0, 0, 7, 0, 0};
 
 int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_error *err)
 {
@@ -325,11 +360,17 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
             kind = k;
     if (!kind)
         return fail(err, FES_PROTO_UNKNOWN, 1, "unknown message '%.*s'", Q(f[0]));
-    size_t want = n_fields[kind];
+    size_t want = n_fields[kind], want_w = n_fields_w[kind];
+    int widths = want_w && nf == want_w;
     if (nf < want)
         return fail(err, FES_PROTO_MISSING, (unsigned)nf + 1, "%s needs %zu fields, got %zu",
                     kind_names[kind], want - 1, nf - 1);
-    if (nf > want && kind != FES_PROTO_ERROR)
+    if (want_w && nf != want && !widths)
+        return fail(err, nf < want_w ? FES_PROTO_MISSING : FES_PROTO_EXTRA,
+                    (unsigned)(nf < want_w ? nf : want_w) + 1,
+                    "%s has %zu fields, expected %zu (or %zu with widths)", kind_names[kind],
+                    nf - 1, want - 1, want_w - 1);
+    if (nf > want && kind != FES_PROTO_ERROR && !widths)
         return fail(err, FES_PROTO_EXTRA, (unsigned)want + 1, "%s has %zu fields, expected %zu",
                     kind_names[kind], nf - 1, want - 1);
     memset(m, 0, sizeof *m);
@@ -360,12 +401,16 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
         if ((rc = get_num(f[1], 2, &F_PERIOD, &m->u.config.period_ms, err)) < 0 ||
             (rc = get_num(f[2], 3, &F_LIMIT, &m->u.config.i_max_ma, err)) < 0 ||
             (rc = get_num(f[3], 4, &F_VPM, &m->u.config.volts_per_ma, err)) < 0 ||
-            (rc = get_num(f[4], 5, &F_SPEED, &m->u.config.speed, err)) < 0)
+            (rc = get_num(f[4], 5, &F_SPEED, &m->u.config.speed, err)) < 0 ||
+            (widths && (rc = get_width_limits(f + 5, 6, &m->u.config.width_min_us,
+                                              &m->u.config.width_max_us, err)) < 0))
             return rc;
         break;
     case FES_PROTO_READY:
         if ((rc = get_num(f[1], 2, &F_RATE, &m->u.ready.rate_hz, err)) < 0 ||
-            (rc = get_num(f[2], 3, &F_LIMIT, &m->u.ready.i_max_ma, err)) < 0)
+            (rc = get_num(f[2], 3, &F_LIMIT, &m->u.ready.i_max_ma, err)) < 0 ||
+            (widths && (rc = get_width_limits(f + 3, 4, &m->u.ready.width_min_us,
+                                              &m->u.ready.width_max_us, err)) < 0))
             return rc;
         break;
     case FES_PROTO_START: break;
@@ -391,6 +436,19 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
                                     !(isnan(m->u.pulse.voltage_v) || m->u.pulse.voltage_v == 0)))
             return fail(err, FES_PROTO_VALUE, 4,
                         "a command with trigger 0 must have zero current and voltage");
+        if (widths) {
+            double w = 0;
+            if ((rc = get_width(f[6], 7, "width", &w, err)) < 0)
+                return rc;
+            /* Width 0 is the zero command's, and only its: a pulse of no
+             * width that fires is a broken controller or a damaged line. */
+            if (!m->u.pulse.trigger && w != 0)
+                return fail(err, FES_PROTO_VALUE, 7, "a command with trigger 0 must have width 0");
+            if (m->u.pulse.trigger && w == 0)
+                return fail(err, FES_PROTO_RANGE, 7,
+                            "width 0 us: a pulse that fires has a width of at least 1 us");
+            m->u.pulse.width_us = w; /* the zero command's 0: no width */
+        }
         break;
     }
     case FES_PROTO_STOP:
@@ -442,6 +500,34 @@ static int put_num(char *tmp, size_t cap, size_t *n, unsigned idx, const num_fie
     return FES_OK;
 }
 
+/* Append the width v [us] (field idx) as digits; refuse what get_width
+ * would. */
+static int put_width(char *tmp, size_t cap, size_t *n, unsigned idx, double v,
+                     fes_proto_error *err)
+{
+    if (!(v >= 0 && v <= FES_PROTO_WIDTH_MAX_US && v == floor(v)))
+        return bad(err, idx, "width %g us is not a whole number in [0, %u]", v,
+                   FES_PROTO_WIDTH_MAX_US);
+    int w = snprintf(tmp + *n, cap - *n, " %.0f", v);
+    if (w > 0)
+        *n += (size_t)w;
+    return FES_OK;
+}
+
+/* The width limits of config and ready: both 0 (left out) or both whole,
+ * 0 < lo <= hi. */
+static int put_width_limits(char *tmp, size_t cap, size_t *n, unsigned idx, double lo, double hi,
+                            fes_proto_error *err)
+{
+    if ((lo == 0 || isnan(lo)) && (hi == 0 || isnan(hi)))
+        return FES_OK;
+    if (!(lo >= 1 && lo <= hi))
+        return bad(err, idx, "width limits %g to %g us: need both, 0 < min <= max (0, 0: none)",
+                   lo, hi);
+    int rc = put_width(tmp, cap, n, idx, lo, err);
+    return rc < 0 ? rc : put_width(tmp, cap, n, idx + 1, hi, err);
+}
+
 int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_error *err)
 {
     /* Built in a local buffer, so buf is untouched on error; every field is
@@ -471,12 +557,16 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
         if ((rc = put_num(tmp, tc, &n, 2, &F_PERIOD, m->u.config.period_ms, err)) < 0 ||
             (rc = put_num(tmp, tc, &n, 3, &F_LIMIT, m->u.config.i_max_ma, err)) < 0 ||
             (rc = put_num(tmp, tc, &n, 4, &F_VPM, m->u.config.volts_per_ma, err)) < 0 ||
-            (rc = put_num(tmp, tc, &n, 5, &F_SPEED, m->u.config.speed, err)) < 0)
+            (rc = put_num(tmp, tc, &n, 5, &F_SPEED, m->u.config.speed, err)) < 0 ||
+            (rc = put_width_limits(tmp, tc, &n, 6, m->u.config.width_min_us,
+                                   m->u.config.width_max_us, err)) < 0)
             return rc;
         break;
     case FES_PROTO_READY:
         if ((rc = put_num(tmp, tc, &n, 2, &F_RATE, m->u.ready.rate_hz, err)) < 0 ||
-            (rc = put_num(tmp, tc, &n, 3, &F_LIMIT, m->u.ready.i_max_ma, err)) < 0)
+            (rc = put_num(tmp, tc, &n, 3, &F_LIMIT, m->u.ready.i_max_ma, err)) < 0 ||
+            (rc = put_width_limits(tmp, tc, &n, 4, m->u.ready.width_min_us,
+                                   m->u.ready.width_max_us, err)) < 0)
             return rc;
         break;
     case FES_PROTO_START: break;
@@ -490,18 +580,24 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
         break;
     case FES_PROTO_PULSE: {
         const double i = m->u.pulse.current_ma, v = m->u.pulse.voltage_v;
+        /* 0 or NaN: no width (the zero command never carries one) */
+        const double w = isnan(m->u.pulse.width_us) ? 0.0 : m->u.pulse.width_us;
         if (m->u.pulse.k > FES_PROTO_SEQ_MAX)
             return bad(err, 2, "pulse number above 2^53");
         if (m->u.pulse.trigger != 0 && m->u.pulse.trigger != 1)
             return bad(err, 6, "trigger %d is not 0 or 1", m->u.pulse.trigger);
         if (!m->u.pulse.trigger && (i != 0 || !(isnan(v) || v == 0)))
             return bad(err, 4, "a command with trigger 0 must have zero current and voltage");
+        if (!m->u.pulse.trigger && w != 0)
+            return bad(err, 7, "a command with trigger 0 has no width (0), not %g us", w);
         n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.pulse.k);
         if ((rc = put_num(tmp, tc, &n, 3, &F_TIME, m->u.pulse.t_ms, err)) < 0 ||
             (rc = put_num(tmp, tc, &n, 4, &F_CURRENT, i, err)) < 0 ||
             (rc = put_num(tmp, tc, &n, 5, &F_VOLTAGE, v, err)) < 0)
             return rc;
         n += (size_t)snprintf(tmp + n, tc - n, " %d", m->u.pulse.trigger);
+        if (w != 0 && (rc = put_width(tmp, tc, &n, 7, w, err)) < 0)
+            return rc;
         break;
     }
     case FES_PROTO_STOP:

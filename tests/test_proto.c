@@ -238,7 +238,7 @@ static void bad_lines_are_refused_with_reason_and_field(void **state)
     refused("force 1 2 3 4", FES_PROTO_EXTRA, 5);
     refused("start now", FES_PROTO_EXTRA, 2);
     refused("hello 1 plant", FES_PROTO_MISSING, 4);
-    refused("pulse 1 2 3 4 1 1 1 1 1 1", FES_PROTO_EXTRA, 7);
+    refused("pulse 1 2 3 4 1 1 1 1 1 1", FES_PROTO_EXTRA, 8); /* past the width form */
     refused("stop", FES_PROTO_MISSING, 2);
     refused("stop end now", FES_PROTO_EXTRA, 3);
     refused("error", FES_PROTO_MISSING, 2);
@@ -746,6 +746,128 @@ static void fuzzed_lines_parse_or_fail_cleanly(void **state)
     }
 }
 
+/* The width extension (docs/protocol.md section 3a): the optional fields,
+ * every refusal, the encoder's, and the lines without widths unchanged. */
+static void widths_parse_format_and_refuse(void **state)
+{
+    (void)state;
+    fes_proto_msg m = parsed("config 20 130 - 1 20 500");
+    assert_true(m.u.config.width_min_us == 20 && m.u.config.width_max_us == 500);
+    m = parsed("config 20 130 - 1");
+    assert_true(m.u.config.width_min_us == 0 && m.u.config.width_max_us == 0);
+    m = parsed("config 20 130 - 1 250 250"); /* one width only */
+    assert_true(m.u.config.width_min_us == 250 && m.u.config.width_max_us == 250);
+    m = parsed("ready 1000 130 1 10000");
+    assert_true(m.u.ready.width_min_us == 1 && m.u.ready.width_max_us == FES_PROTO_WIDTH_MAX_US);
+    m = parsed("ready 1000 130");
+    assert_true(m.u.ready.width_min_us == 0 && m.u.ready.width_max_us == 0);
+    m = parsed("pulse 3 60 50 - 1 237");
+    assert_true(m.u.pulse.width_us == 237 && m.u.pulse.trigger == 1);
+    m = parsed("pulse 3 60 50 - 1");
+    assert_true(m.u.pulse.width_us == 0);
+    m = parsed("pulse 4 60 0 - 0 0"); /* the zero command, with or without its 0 */
+    assert_true(m.u.pulse.width_us == 0 && m.u.pulse.trigger == 0);
+    m = parsed("pulse 4 60 0 - 1 1");
+    assert_true(m.u.pulse.width_us == 1);
+
+    /* counts: the two forms only */
+    refused("config 20 130 - 1 20", FES_PROTO_MISSING, 7);
+    refused("config 20 130 - 1 20 500 9", FES_PROTO_EXTRA, 8);
+    refused("ready 1000 130 20", FES_PROTO_MISSING, 5);
+    refused("ready 1000 130 20 500 1", FES_PROTO_EXTRA, 6);
+    refused("pulse 3 60 50 - 1 237 1", FES_PROTO_EXTRA, 8);
+    /* whole us, digits only, in range */
+    const char *not_whole[] = {"237.5", "237.0", "2.4e2", "-1", "+5", "abc", "0x10", "1e3"};
+    for (size_t i = 0; i < sizeof not_whole / sizeof not_whole[0]; i++) {
+        char line[64];
+        snprintf(line, sizeof line, "pulse 3 60 50 - 1 %s", not_whole[i]);
+        refused(line, FES_PROTO_NUMBER, 7);
+        snprintf(line, sizeof line, "config 20 130 - 1 %s 500", not_whole[i]);
+        refused(line, FES_PROTO_NUMBER, 6);
+        snprintf(line, sizeof line, "ready 1000 130 20 %s", not_whole[i]);
+        refused(line, FES_PROTO_NUMBER, 5);
+    }
+    refused("pulse 3 60 50 - 1 nan", FES_PROTO_NONFINITE, 7);
+    refused("pulse 3 60 50 - 1 inf", FES_PROTO_NONFINITE, 7);
+    refused("pulse 3 60 50 - 1 10001", FES_PROTO_RANGE, 7);
+    refused("pulse 3 60 50 - 1 99999999999999999999999", FES_PROTO_TOO_LONG, 7);
+    /* 0 is the zero command's only; the zero command has no other width */
+    refused("pulse 3 60 50 - 1 0", FES_PROTO_RANGE, 7);
+    refused("pulse 3 60 0 - 0 200", FES_PROTO_VALUE, 7);
+    refused("config 20 130 - 1 0 500", FES_PROTO_RANGE, 6);
+    refused("config 20 130 - 1 500 20", FES_PROTO_RANGE, 7);
+    refused("ready 1000 130 0 500", FES_PROTO_RANGE, 4);
+    refused("ready 1000 130 30 20", FES_PROTO_RANGE, 5);
+    refused("config 20 130 - 1 20 10001", FES_PROTO_RANGE, 7);
+
+    /* the encoder: widths as digits, left out when 0 (or NaN), refused
+     * where the parser would refuse them */
+    char buf[FES_PROTO_LINE_MAX + 1];
+    fes_proto_error e;
+    memset(&m, 0, sizeof m);
+    m.kind = FES_PROTO_PULSE;
+    m.u.pulse.k = 3;
+    m.u.pulse.t_ms = 60;
+    m.u.pulse.current_ma = 50;
+    m.u.pulse.voltage_v = FES_NAN;
+    m.u.pulse.trigger = 1;
+    assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), 18);
+    assert_string_equal(buf, "pulse 3 60 50 - 1\n");
+    m.u.pulse.width_us = FES_NAN;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "pulse 3 60 50 - 1\n");
+    m.u.pulse.width_us = 237;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "pulse 3 60 50 - 1 237\n");
+    round_trip(&m);
+    const double bad_w[] = {237.5, -1, 10001, FES_INF, 0.5};
+    for (size_t i = 0; i < sizeof bad_w / sizeof bad_w[0]; i++) {
+        m.u.pulse.width_us = bad_w[i];
+        assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
+        assert_int_equal(e.field, 7);
+    }
+    m.u.pulse.trigger = 0;
+    m.u.pulse.current_ma = 0;
+    m.u.pulse.width_us = 20;
+    assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
+    m.u.pulse.width_us = 0;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "pulse 3 60 0 - 0\n");
+
+    memset(&m, 0, sizeof m);
+    m.kind = FES_PROTO_CONFIG;
+    m.u.config.period_ms = 20;
+    m.u.config.i_max_ma = 130;
+    m.u.config.volts_per_ma = FES_NAN;
+    m.u.config.speed = 1;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "config 20 130 - 1\n");
+    m.u.config.width_min_us = 20;
+    m.u.config.width_max_us = 500;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "config 20 130 - 1 20 500\n");
+    round_trip(&m);
+    const double bad_lim[][2] = {{20, 0}, {0, 500}, {500, 20}, {20.5, 500}, {20, 1e5}, {-1, 5}};
+    for (size_t i = 0; i < sizeof bad_lim / sizeof bad_lim[0]; i++) {
+        m.u.config.width_min_us = bad_lim[i][0];
+        m.u.config.width_max_us = bad_lim[i][1];
+        assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
+    }
+    memset(&m, 0, sizeof m);
+    m.kind = FES_PROTO_READY;
+    m.u.ready.rate_hz = 1000;
+    m.u.ready.i_max_ma = 130;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "ready 1000 130\n");
+    m.u.ready.width_min_us = 20;
+    m.u.ready.width_max_us = 500;
+    assert_true(fes_proto_format(&m, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "ready 1000 130 20 500\n");
+    round_trip(&m);
+    m.u.ready.width_max_us = 0;
+    assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -754,6 +876,7 @@ int main(void)
         cmocka_unit_test(bad_lines_are_refused_with_reason_and_field),
         cmocka_unit_test(a_refused_value_is_quoted_and_bounded),
         cmocka_unit_test(format_refuses_invalid_fields),
+        cmocka_unit_test(widths_parse_format_and_refuse),
         cmocka_unit_test(error_text_is_made_one_valid_line),
         cmocka_unit_test(framer_splits_lines_fed_in_any_pieces),
         cmocka_unit_test(framer_refuses_an_overlong_line_then_resyncs),

@@ -10,13 +10,21 @@
  * fields separated by one space:
  *
  *     hello VERSION ROLE TOKEN                       both, first line
- *     config PERIOD_MS I_MAX_MA VOLTS_PER_MA SPEED   controller -> plant
- *     ready RATE_HZ I_MAX_MA                         plant -> controller
+ *     config PERIOD_MS I_MAX_MA VOLTS_PER_MA SPEED [W_MIN_US W_MAX_US]
+ *                                                    controller -> plant
+ *     ready RATE_HZ I_MAX_MA [W_MIN_US W_MAX_US]     plant -> controller
  *     start                                          controller -> plant
  *     force T_MS FORCE_N SEQ                         plant -> controller
- *     pulse K T_MS CURRENT_MA VOLTAGE_V TRIGGER      controller -> plant
+ *     pulse K T_MS CURRENT_MA VOLTAGE_V TRIGGER [WIDTH_US]
+ *                                                    controller -> plant
  *     stop REASON                                    both: zero current, end
  *     error CODE [TEXT]                              both: a fault, end
+ *
+ * The bracketed fields are the width extension (docs/protocol.md section
+ * 3a): a controller that sets each pulse's width names its width limits in
+ * the config, the plant answers with its own in the ready, and every pulse
+ * of that session carries its width; without them, the session is the
+ * original one, byte for byte.
  *
  * No I/O and no allocation anywhere in this module: a parser takes a buffer
  * and fills a caller's struct, so it can run on a bridge's microcontroller
@@ -60,6 +68,7 @@ extern "C" {
 #define FES_PROTO_SPEED_MAX 1e3               /* 0 < speed <= 1e3 */
 #define FES_PROTO_RATE_MAX_HZ 1e6             /* 0 < sample rate <= 1e6 Hz */
 #define FES_PROTO_SEQ_MAX 9007199254740992ull /* 2^53: exact in a double */
+#define FES_PROTO_WIDTH_MAX_US 10000u         /* widths: whole us, <= 1e4 us */
 
 /** fes_proto_kind - the message types. */
 typedef enum fes_proto_kind {
@@ -79,7 +88,10 @@ typedef enum fes_proto_role { FES_PROTO_CONTROLLER = 1, FES_PROTO_PLANT = 2 } fe
 /**
  * fes_proto_msg - one message. `kind` says which member of `u` is valid.
  * Optional numbers (VOLTS_PER_MA, VOLTAGE_V written `-`) are NaN when
- * absent; text fields are NUL-terminated and zero-padded to their size (so
+ * absent. The widths of the width extension are whole numbers of us >= 1,
+ * carried as doubles like the session's widths, and 0 when absent (the
+ * fields left out of the line), so a zero-initialised message is one
+ * without widths, as before the extension. Text fields are NUL-terminated and zero-padded to their size (so
  * tokens compare in constant time, fes_proto_token_equal).
  */
 typedef struct fes_proto_msg {
@@ -95,10 +107,15 @@ typedef struct fes_proto_msg {
             double i_max_ma;     /* [mA] the controller's current limit */
             double volts_per_ma; /* [V/mA] analogue output; NaN: none */
             double speed;        /* [-] plant ms per wall ms (1: real time) */
+            double width_min_us; /* [us] the controller's width limits: every
+                                    pulse that fires carries a width in */
+            double width_max_us; /* [min, max]; both 0: pulses carry none */
         } config;
         struct {
-            double rate_hz;  /* [Hz] force samples per second of plant time */
-            double i_max_ma; /* [mA] the device's own current limit */
+            double rate_hz;      /* [Hz] force samples per second of plant time */
+            double i_max_ma;     /* [mA] the device's own current limit */
+            double width_min_us; /* [us] the device's own width limits, in */
+            double width_max_us; /* answer to a config with widths (else 0) */
         } ready;
         struct {
             double t_ms;    /* [ms] plant time of acquisition */
@@ -111,6 +128,9 @@ typedef struct fes_proto_msg {
             double current_ma; /* [mA] */
             double voltage_v;  /* [V] the analogue control voltage; NaN: none */
             int trigger;       /* 1: fire; 0: set zero current, do not fire */
+            double width_us;   /* [us] the width of each phase, whole us >= 1;
+                                  0: none (the plant's own; always for
+                                  trigger 0); the encoder takes NaN as 0 */
         } pulse;
         struct {
             char reason[FES_PROTO_WORD_MAX + 1];
