@@ -32,6 +32,23 @@
 #include "stimlink.h"
 
 enum { OPT_STIM_DEVICE = 0x501, OPT_STIM_LINK = 0x502, OPT_STIM_FAULT = 0x503 };
+enum { OPT_WIDTH_MIN = 0x504, OPT_WIDTH_MAX = 0x505 };
+
+/* (apart: a C11 string literal may be no longer than 4095 characters) */
+static const char stim_help[] =
+    "  --stim-device P   be a simulated stimulator too: sm2 (ScienceMode 2, RehaStim 2)\n"
+    "                    or sm4 (ScienceMode 4 low level, RehaMove 3) on a pseudo-\n"
+    "                    terminal linked at --stim-link; the pulses it fires go into\n"
+    "                    the model (pulse commands over the link are then refused).\n"
+    "                    It speaks the device's side byte for byte: Init until\n"
+    "                    acknowledged, result codes, 0-130 mA and 20-500 us, its\n"
+    "                    watchdog of 1200 ms. Real time only (no --speed)\n"
+    "  --stim-link PATH  where the pseudo-terminal is linked (a symbolic link)\n"
+    "  --stim-fault K@MS at plant time MS: electrode, emergency, module (sm2: the\n"
+    "                    StimulationError -2, -1, -3, then no pulse; sm4 electrode:\n"
+    "                    the next Ll_Channel_Config answered 10), garble (a byte of\n"
+    "                    its next frame flipped), silent (no more answers), unplug\n"
+    "                    (the line goes away)\n";
 
 static const char usage[] =
     "usage: fes plant --model MODEL (--listen ADDR:PORT|unix:PATH | --connect ADDR:PORT |\n"
@@ -48,15 +65,21 @@ static const char usage[] =
     "dropped. One session, then it exits: 0 after the controller's stop, 3 if the\n"
     "controller is lost or breaks the protocol, 128+N on signal N.\n"
     "\n"
-    "  --model MODEL     preset (paper, ding2003, ding2003-fatigue, hmed2018) or a\n"
-    "                    JSON file; fatigue and recruitment come with it\n"
+    "  --model MODEL     preset (paper, ding2003, ding2003-fatigue, hmed2018,\n"
+    "                    ding2007, ding2007-fatigue) or a JSON file; fatigue,\n"
+    "                    recruitment and the width curve come with it\n"
     "  --dt MS           largest internal step of the model (default: fes simulate's)\n"
     "  --rate HZ         force samples per second of plant time (default 1000)\n"
     "  --i-ident MA      the current of alpha = 1 for a model without recruitment\n"
     "                    (default 50 mA): a pulse of I mA has scale I / i_ident\n"
-    "  --pulse-width US  the width of each phase of every pulse the line protocol\n"
-    "                    sends (default 500 us), which a width model plays (with\n"
-    "                    --stim-device, each pulse's own width)\n"
+    "  --pulse-width US  the width of each phase of every pulse that comes without\n"
+    "                    its own (default 500 us), which a width model plays; a\n"
+    "                    controller that sets widths (fes run --actuate width)\n"
+    "                    sends each pulse's, as --stim-device receives it\n"
+    "  --width-min US, --width-max US  the device's own width limits, whole us\n"
+    "                    (default 20 and 500): a controller's widths beyond them\n"
+    "                    are refused at the configuration, a pulse's stops the\n"
+    "                    session\n"
     "  --i-max MA        the device's own limit (default 130 mA): a configuration\n"
     "                    asking for more is refused, a pulse above it stops the session\n"
     "  --noise SD        white Gaussian noise of SD newtons on each sample sent\n"
@@ -69,21 +92,9 @@ static const char usage[] =
     "  -o FILE           trace: t_ms,force_n,measured_n,seq,sent, one row per sample\n"
     "  --pulses FILE     k,t_ms,applied_ms,current_ma,voltage_v,trigger,scale,late_ms,\n"
     "                    status (on_time, late, dropped, zero, cancelled, duplicate,\n"
-    "                    old): every command received\n"
+    "                    old),width_us (the width played): every command received\n"
     "  --json FILE       summary: counts, settings, how the session ended\n"
-    "  --stim-device P   be a simulated stimulator too: sm2 (ScienceMode 2, RehaStim 2)\n"
-    "                    or sm4 (ScienceMode 4 low level, RehaMove 3) on a pseudo-\n"
-    "                    terminal linked at --stim-link; the pulses it fires go into\n"
-    "                    the model (pulse commands over the link are then refused).\n"
-    "                    It speaks the device's side byte for byte: Init until\n"
-    "                    acknowledged, result codes, 0-130 mA and 20-500 us, its\n"
-    "                    watchdog of 1200 ms. Real time only (no --speed)\n"
-    "  --stim-link PATH  where the pseudo-terminal is linked (a symbolic link)\n"
-    "  --stim-fault K@MS at plant time MS: electrode, emergency, module (sm2: the\n"
-    "                    StimulationError -2, -1, -3, then no pulse; sm4 electrode:\n"
-    "                    the next Ll_Channel_Config answered 10), garble (a byte of\n"
-    "                    its next frame flipped), silent (no more answers), unplug\n"
-    "                    (the line goes away)\n"
+    "%s"
     "%s"
     "\n"
     "example: fes plant --model paper --listen 127.0.0.1:5000 --token-file tok &\n"
@@ -100,11 +111,14 @@ typedef struct plant {
     fes_sim sim;
     double dt_ms, rate_hz, ts_ms, speed;
     double i_ident_ma, i_max_ma, noise_sd, delay_ms, loss, late_max_ms;
-    double width_us; /* [us] the width of line-protocol pulses (--pulse-width) */
+    double width_us; /* [us] the width of pulses without their own (--pulse-width) */
+    double w_min_us, w_max_us; /* [us] the device's width limits (--width-min/max) */
     unsigned long long seed;
     fes_noise *noise, *drops;
     /* the session's configuration (from the controller) */
     double period_ms, ctl_i_max_ma, volts_per_ma;
+    int widths;                    /* the config named widths: every pulse has one */
+    double ctl_w_min_us, ctl_w_max_us; /* [us] the controller's width limits */
     /* model time */
     size_t grid; /* next 1 ms grid point to stop at */
     /* commands */
@@ -130,6 +144,15 @@ typedef struct plant {
     char reason[200];
 } plant;
 
+/* [us] the width pulse m plays: its own, else --pulse-width (NaN for the
+ * zero command). */
+static double pulse_width(const plant *pl, const fes_proto_msg *m)
+{
+    if (!m->u.pulse.trigger)
+        return CLI_NAN;
+    return m->u.pulse.width_us > 0 ? m->u.pulse.width_us : pl->width_us;
+}
+
 static void log_pulse(plant *pl, const fes_proto_msg *m, double applied, double scale, double late,
                       const char *status)
 {
@@ -144,7 +167,8 @@ static void log_pulse(plant *pl, const fes_proto_msg *m, double applied, double 
     fprintf(f, "%d,", m->u.pulse.trigger);
     rt_put_num(f, scale, ",");
     rt_put_num(f, late, ",");
-    fprintf(f, "%s\n", status);
+    fprintf(f, "%s,", status);
+    rt_put_num(f, pulse_width(pl, m), "\n");
 }
 
 static int end_with(plant *pl, int code, const char *end, const char *fmt, ...) FES_PRINTF(4, 5);
@@ -211,7 +235,7 @@ static int fire_due(plant *pl, double t_ms)
         }
         double i_ma = m->u.pulse.current_ma;
         double scale = fes_control_scale_for(&pl->p, pl->i_ident_ma, i_ma);
-        if (fes_sim_pulse_w(&pl->sim, scale, pl->width_us) < 0)
+        if (fes_sim_pulse_w(&pl->sim, scale, pulse_width(pl, m)) < 0)
             return -1;
         log_pulse(pl, m, fes_sim_time(&pl->sim), scale, late, late > 0 ? "late" : "on_time");
         pl->applied++;
@@ -263,6 +287,24 @@ static int handle(plant *pl, rt_conn *c, const fes_proto_msg *m, double now_ms)
             snprintf(why, sizeof why, "pulse %llu: voltage %s does not match %.9g mA x %s V/mA",
                      (unsigned long long)m->u.pulse.k, isnan(v) ? "-" : "given", i,
                      isnan(pl->volts_per_ma) ? "none" : "the configured factor");
+            return proto_fault(pl, c, why);
+        }
+        /* With widths named in the config, every pulse that fires has its
+         * own, within both sides' limits; without, none has one. */
+        double w = m->u.pulse.width_us, wlo = fmax(pl->w_min_us, pl->ctl_w_min_us),
+               whi = fmin(pl->w_max_us, pl->ctl_w_max_us);
+        if (m->u.pulse.trigger && (pl->widths ? !(w >= wlo && w <= whi) : w != 0)) {
+            if (!pl->widths)
+                snprintf(why, sizeof why,
+                         "pulse %llu has a width (%.0f us) but the configuration named none",
+                         (unsigned long long)m->u.pulse.k, w);
+            else if (w == 0)
+                snprintf(why, sizeof why,
+                         "pulse %llu has no width but the configuration named widths",
+                         (unsigned long long)m->u.pulse.k);
+            else
+                snprintf(why, sizeof why, "pulse %llu: width %.0f us is outside %.0f to %.0f us",
+                         (unsigned long long)m->u.pulse.k, w, wlo, whi);
             return proto_fault(pl, c, why);
         }
         if (!m->u.pulse.trigger) {
@@ -319,6 +361,7 @@ static int fire_stim(plant *pl, double t_ms)
             m.u.pulse.current_ma = f[i].current_ma;
             m.u.pulse.voltage_v = CLI_NAN;
             m.u.pulse.trigger = 1;
+            m.u.pulse.width_us = (double)f[i].width_us; /* as the device fired it */
             double now = fes_sim_time(&pl->sim);
             double at = f[i].t_ms > now ? fmin(f[i].t_ms, t_ms) : now;
             if (advance_to(pl, at) < 0)
@@ -331,7 +374,7 @@ static int fire_stim(plant *pl, double t_ms)
             }
             double scale = fes_control_scale_for(&pl->p, pl->i_ident_ma, f[i].current_ma);
             /* the width the device fired it with (a width model plays it) */
-            if (fes_sim_pulse_w(&pl->sim, scale, (double)f[i].width_us) < 0)
+            if (fes_sim_pulse_w(&pl->sim, scale, pulse_width(pl, &m)) < 0)
                 return -1;
             double late = at - f[i].t_ms;
             log_pulse(pl, &m, at, scale, late, late > 0 ? "late" : "on_time");
@@ -442,6 +485,16 @@ static int configure(plant *pl, rt_conn *c, int64_t *t0)
     else if (m.u.config.i_max_ma > pl->i_max_ma)
         snprintf(why, sizeof why, "current limit %.9g mA is above this device's %.9g mA",
                  m.u.config.i_max_ma, pl->i_max_ma);
+    else if (m.u.config.width_max_us > 0 && pl->stim)
+        snprintf(why, sizeof why, "widths over this link: its pulses go to the simulated "
+                                  "stimulator");
+    else if (m.u.config.width_max_us > 0 && !pl->p.has_width)
+        snprintf(why, sizeof why, "widths for a model whose force does not depend on the width "
+                                  "(no width block)");
+    else if (m.u.config.width_max_us > 0 && (m.u.config.width_min_us < pl->w_min_us ||
+                                             m.u.config.width_max_us > pl->w_max_us))
+        snprintf(why, sizeof why, "widths %.0f to %.0f us are outside this device's %.0f to %.0f us",
+                 m.u.config.width_min_us, m.u.config.width_max_us, pl->w_min_us, pl->w_max_us);
     if (why[0]) {
         rt_conn_error(c, "config", why);
         cli_msg(pl->cmd, "refused the controller's configuration: %s", why);
@@ -450,12 +503,20 @@ static int configure(plant *pl, rt_conn *c, int64_t *t0)
     pl->period_ms = m.u.config.period_ms;
     pl->ctl_i_max_ma = m.u.config.i_max_ma;
     pl->volts_per_ma = m.u.config.volts_per_ma;
+    pl->widths = m.u.config.width_max_us > 0;
+    pl->ctl_w_min_us = m.u.config.width_min_us;
+    pl->ctl_w_max_us = m.u.config.width_max_us;
     if (isnan(pl->late_max_ms))
         pl->late_max_ms = pl->period_ms;
     memset(&m, 0, sizeof m);
     m.kind = FES_PROTO_READY;
     m.u.ready.rate_hz = pl->rate_hz;
     m.u.ready.i_max_ma = pl->i_max_ma;
+    if (pl->widths) {
+        /* the answer that says this side plays the widths */
+        m.u.ready.width_min_us = pl->w_min_us;
+        m.u.ready.width_max_us = pl->w_max_us;
+    }
     if (rt_conn_send(c, &m, 1000) < 0) {
         cli_msg(pl->cmd, "cannot answer the controller: %s", strerror(errno));
         return FES_EXIT_STOPPED;
@@ -516,6 +577,13 @@ static void *summary_json(const plant *pl, const rt_link *l, const char *model)
         pl->i_ident_ma, "i_max_ma", pl->i_max_ma, "noise_sd_n", cli_num(pl->noise_sd), "seed",
         (json_int_t)pl->seed, "delay_ms", pl->delay_ms, "loss", pl->loss, "late_max_ms",
         cli_num(pl->late_max_ms), "period_ms", pl->period_ms, "link", l->where);
+    if (s) {
+        json_object_set_new(s, "pulse_width_us", json_real(pl->width_us));
+        json_object_set_new(s, "width_min_us", json_real(pl->w_min_us));
+        json_object_set_new(s, "width_max_us", json_real(pl->w_max_us));
+        /* did the controller send each pulse's width? */
+        json_object_set_new(s, "widths", json_boolean(pl->widths));
+    }
     json_t *r = json_pack(
         "{s:s,s:s,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:o,s:o}", "end", pl->end, "reason",
         pl->reason, "samples_sent", (json_int_t)pl->sent, "samples_lost", (json_int_t)pl->lost,
@@ -538,6 +606,8 @@ int cmd_plant(int argc, char **argv)
                                              {"i-max", required_argument, NULL, 'X'},
                                              {"pulse-width", required_argument, NULL,
                                               'W' + 256},
+                                             {"width-min", required_argument, NULL, OPT_WIDTH_MIN},
+                                             {"width-max", required_argument, NULL, OPT_WIDTH_MAX},
                                              {"noise", required_argument, NULL, 'n'},
                                              {"seed", required_argument, NULL, 's'},
                                              {"delay", required_argument, NULL, 'd'},
@@ -560,6 +630,8 @@ int cmd_plant(int argc, char **argv)
     pl.rate_hz = 1000;
     pl.i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
     pl.width_us = 500.0;
+    pl.w_min_us = FES_CTL_WIDTH_MIN_DEFAULT_US;
+    pl.w_max_us = FES_CTL_WIDTH_MAX_DEFAULT_US;
     pl.i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
     pl.seed = 1;
     pl.late_max_ms = CLI_NAN;
@@ -599,6 +671,18 @@ int cmd_plant(int argc, char **argv)
         case 'W' + 256:
             ok = cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &pl.width_us);
             break;
+        case OPT_WIDTH_MIN:
+        case OPT_WIDTH_MAX: {
+            const char *name = ch == OPT_WIDTH_MIN ? "--width-min" : "--width-max";
+            double *w = ch == OPT_WIDTH_MIN ? &pl.w_min_us : &pl.w_max_us;
+            ok = cli_double_min(cmd, name, optarg, 1, 1, "us", w);
+            if (ok >= 0 && (*w != floor(*w) || *w > FES_PROTO_WIDTH_MAX_US)) {
+                cli_msg(cmd, "%s: %s is not a whole number of us in 1-%u", name, optarg,
+                        FES_PROTO_WIDTH_MAX_US);
+                ok = -1;
+            }
+            break;
+        }
         case 'n': ok = cli_double_min(cmd, "--noise", optarg, 0, 1, "N", &pl.noise_sd); break;
         case 's': ok = cli_u64(cmd, "--seed", optarg, &pl.seed); break;
         case 'd': ok = cli_double_min(cmd, "--delay", optarg, 0, 1, "ms", &pl.delay_ms); break;
@@ -615,7 +699,7 @@ int cmd_plant(int argc, char **argv)
             break;
         case OPT_STIM_LINK: stim_link = optarg; break;
         case OPT_STIM_FAULT: stim_fault = optarg; break;
-        case 'h': printf(usage, rt_link_help); return FES_EXIT_OK;
+        case 'h': printf(usage, stim_help, rt_link_help); return FES_EXIT_OK;
         default: goto cleanup;
         }
         if (ok < 0)
@@ -658,6 +742,10 @@ int cmd_plant(int argc, char **argv)
         }
         if (cli_double_min(cmd, "--stim-fault", at + 1, 0, 1, "ms", &fault_ms) < 0)
             goto cleanup;
+    }
+    if (pl.w_min_us > pl.w_max_us) {
+        cli_msg(cmd, "--width-min %.0f us is above --width-max %.0f us", pl.w_min_us, pl.w_max_us);
+        goto cleanup;
     }
     if (pl.loss >= 1) {
         cli_msg(cmd, "--loss: %g must be below 1", pl.loss);
@@ -731,7 +819,8 @@ int cmd_plant(int argc, char **argv)
     if (pl.trace)
         fputs("t_ms,force_n,measured_n,seq,sent\n", pl.trace);
     if (pl.plog)
-        fputs("k,t_ms,applied_ms,current_ma,voltage_v,trigger,scale,late_ms,status\n", pl.plog);
+        fputs("k,t_ms,applied_ms,current_ma,voltage_v,trigger,scale,late_ms,status,width_us\n",
+              pl.plog);
 
     /* The simulated stimulator runs from now on: it repeats Init while
      * nobody is connected. */

@@ -152,7 +152,9 @@ static row *new_row(run *x)
     return r;
 }
 
-static fes_proto_msg pulse_msg(const fes_session_cmd *c)
+/* The command's line: with widths over the link, a pulse that fires
+ * carries its width (the zero command never has one). */
+static fes_proto_msg pulse_msg(const run *x, const fes_session_cmd *c)
 {
     fes_proto_msg m;
     memset(&m, 0, sizeof m);
@@ -162,13 +164,14 @@ static fes_proto_msg pulse_msg(const fes_session_cmd *c)
     m.u.pulse.current_ma = c->current_ma;
     m.u.pulse.voltage_v = c->voltage_v;
     m.u.pulse.trigger = c->trigger;
+    m.u.pulse.width_us = x->line_widths && c->trigger ? c->width_us : 0.0;
     return m;
 }
 
 /* The safe stop the session asked for: zero current now, then stop. */
 static void zero_stop(run *x, const fes_session_cmd *z)
 {
-    fes_proto_msg m = pulse_msg(z);
+    fes_proto_msg m = pulse_msg(x, z);
     int sent, why = 0;
     if (x->stim) {
         /* No current, then the device's stop; the plant gets the stop only
@@ -281,7 +284,16 @@ static void send_pulse(run *x, const fes_session_cmd *p)
         send_pulse_stim(x, p);
         return;
     }
-    fes_proto_msg m = pulse_msg(p);
+    fes_proto_msg m = pulse_msg(x, p);
+    const fes_ctl_actuation *a = &x->l->ctl.actuation;
+    if (x->line_widths && !(p->width_us >= a->width_min_us && p->width_us <= a->width_max_us &&
+                            p->width_us == floor(p->width_us))) {
+        /* never reached (the controller rounds and limits it): never sent */
+        fes_session_abort(&x->s, FES_SESSION_END_CONTROLLER,
+                          "pulse %zu: width %.9g us is not a whole number in %.9g to %.9g us",
+                          p->k, p->width_us, a->width_min_us, a->width_max_us);
+        return;
+    }
     if (rt_conn_send(x->c, &m, 50) < 0) {
         int e = errno;
         fes_session_abort(&x->s, FES_SESSION_END_PEER_LOST,
@@ -391,6 +403,10 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     m.u.config.i_max_ma = l->i_max_ma;
     m.u.config.volts_per_ma = x->volts_per_ma;
     m.u.config.speed = x->speed;
+    if (x->line_widths) {
+        m.u.config.width_min_us = l->ctl.actuation.width_min_us;
+        m.u.config.width_max_us = l->ctl.actuation.width_max_us;
+    }
     if (rt_conn_send(x->c, &m, 1000) < 0) {
         cli_msg(x->cmd, "cannot send the configuration: %s", strerror(errno));
         return FES_EXIT_STOPPED;
@@ -412,6 +428,25 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     }
     *rate_hz = m.u.ready.rate_hz;
     *plant_i_max = m.u.ready.i_max_ma;
+    /* A plant that plays the widths says so, with its limits: one that
+     * answers without them (a bridge that skipped the config's last fields)
+     * would play widths of its own. */
+    char why[160] = "";
+    const double lo = m.u.ready.width_min_us, hi = m.u.ready.width_max_us;
+    if (x->line_widths && hi == 0)
+        snprintf(why, sizeof why, "its ready names no widths: it would not play the widths sent");
+    else if (!x->line_widths && hi > 0)
+        snprintf(why, sizeof why, "its ready names widths, the configuration none");
+    else if (x->line_widths && (l->ctl.actuation.width_min_us < lo ||
+                                l->ctl.actuation.width_max_us > hi))
+        snprintf(why, sizeof why, "its widths %.0f to %.0f us do not cover --width-min %.9g to "
+                 "--width-max %.9g us", lo, hi, l->ctl.actuation.width_min_us,
+                 l->ctl.actuation.width_max_us);
+    if (why[0]) {
+        rt_conn_error(x->c, "config", why);
+        cli_msg(x->cmd, "the plant's ready: %s", why);
+        return FES_EXIT_USAGE;
+    }
     memset(&m, 0, sizeof m);
     m.kind = FES_PROTO_START;
     /* The start is taken before the write: the plant cannot start its clock
@@ -636,6 +671,18 @@ int cmd_run(int argc, char **argv)
         cli_msg(cmd, "--i-max %.9g mA is above the protocol's %g mA", l.i_max_ma,
                 FES_PROTO_CURRENT_MAX_MA);
         goto cleanup;
+    }
+    /* --actuate width over the link: each pulse's width goes out (the
+     * protocol's width extension), in whole us, 0 being the zero command's. */
+    x.line_widths = l.ctl.actuation.actuate == FES_ACTUATE_WIDTH && !stim_arg;
+    if (x.line_widths) {
+        const double w[2] = {l.ctl.actuation.width_min_us, l.ctl.actuation.width_max_us};
+        for (int i = 0; i < 2; i++)
+            if (w[i] != floor(w[i]) || w[i] < 1 || w[i] > FES_PROTO_WIDTH_MAX_US) {
+                cli_msg(cmd, "--%s %.9g us: widths go over the link in whole us, 1 to %u",
+                        i ? "width-max" : "width-min", w[i], FES_PROTO_WIDTH_MAX_US);
+                goto cleanup;
+            }
     }
     if (!(x.guard_ms < l.ctl.period_ms) || !(isnan(x.hold_ms) || x.hold_ms < l.ctl.period_ms)) {
         cli_msg(cmd, "%s %.9g ms must be below the period (%.9g ms)",

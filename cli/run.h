@@ -34,7 +34,8 @@ typedef struct run {
     fes_session s;
     double speed, watchdog_ms, guard_ms, hold_ms, volts_per_ma;
     double width_us;
-    stim_pc *stim; /* NULL without --stim */
+    int line_widths; /* --actuate width over the link: each pulse's width goes out */
+    stim_pc *stim;   /* NULL without --stim */
     int nmpc;      /* --controller nmpc: the log's decision_us and fallback */
     int has_gains; /* --gains given */
     double budget_us;

@@ -121,6 +121,8 @@ void *run_summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, doubl
     json_object_set_new(set, "ref", json_string(ref_arg));
     json_object_set_new(set, "volts_per_ma", cli_num(x->volts_per_ma));
     json_object_set_new(set, "pulse_width_us", json_real(x->width_us));
+    /* did each pulse's width go over the link (protocol's width extension)? */
+    json_object_set_new(set, "widths_sent", json_boolean(x->line_widths));
     cli_nmpc_json(set, &l->ctl);
     if (x->nmpc && !x->has_gains) /* no fallback PID: no gains */
         for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)

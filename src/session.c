@@ -319,8 +319,12 @@ static int compute(fes_session *s)
                 u.alpha = f.alpha;
                 u.current_ma = f.current_ma;
                 u.scale = f.scale;
+                u.width_us = f.width_us; /* by width, the width is the decision */
             } else {
                 u.alpha = u.current_ma = u.scale = 0.0;
+                /* as fes_ctl's own zero: no current, the smallest width */
+                if (s->ctl->act.actuate == FES_ACTUATE_WIDTH)
+                    u.width_us = s->ctl->act.width_min_us;
             }
             s->st.fallbacks++;
         }
@@ -342,6 +346,14 @@ static int compute(fes_session *s)
         i = s->o.i_max_ma;
     if (!(i >= 0))
         i = 0.0;
+    double w = u.width_us;
+    if (s->ctl->act.actuate == FES_ACTUATE_WIDTH) {
+        /* the same for the width: the controller keeps it there already */
+        if (!(w >= s->ctl->act.width_min_us))
+            w = s->ctl->act.width_min_us;
+        if (w > s->ctl->act.width_max_us)
+            w = s->ctl->act.width_max_us;
+    }
     fes_session_cmd *m = &s->pending;
     memset(m, 0, sizeof *m);
     m->action = FES_SESSION_SEND_PULSE;
@@ -353,7 +365,7 @@ static int compute(fes_session *s)
     m->alpha = u.alpha;
     m->current_ma = i;
     m->voltage_v = i * s->o.volts_per_ma; /* NaN without the factor */
-    m->width_us = u.width_us;
+    m->width_us = w;
     m->trigger = 1;
     m->deadline_ns = s->deadline;
     m->sample = s->s;

@@ -36,7 +36,7 @@ static const fes_clock fake = {fake_clock, NULL};
 
 typedef struct offline {
     size_t np, ns;
-    double pulse_t[NP_MAX], measured[NP_MAX], alpha[NP_MAX], current[NP_MAX];
+    double pulse_t[NP_MAX], measured[NP_MAX], alpha[NP_MAX], current[NP_MAX], width[NP_MAX];
     double sample_t[NS_MAX], force[NS_MAX]; /* the 1 ms grid, with the pulses' measurements */
 } offline;
 
@@ -68,6 +68,7 @@ static void run_offline(const fes_params *p, const fes_ref *ref, const fes_contr
             off.measured[off.np] = ev.pulse.measured_n;
             off.alpha[off.np] = ev.pulse.alpha;
             off.current[off.np] = ev.pulse.current_ma;
+            off.width[off.np] = ev.pulse.width_us;
             off.np++;
         } else {
             assert_true(off.ns < NS_MAX);
@@ -182,19 +183,33 @@ static fes_control_options copt;
 static fes_ctl ctl;
 static fes_session sess;
 
+/* Actuation by width for setup (ding2007, a fixed 50 mA, widths 20-500 us,
+ * gains for it), or by current (the paper's muscle and PID). */
+static int by_width;
+
 /* A session like `fes run` on the paper's staircase: offline loop recorded
  * first, then the session set up for the same pulses. */
 static fes_ref *setup(size_t n, double dur_ms, fes_session_options *so)
 {
-    assert_int_equal(fes_params_preset("paper", &params), FES_OK);
+    assert_int_equal(fes_params_preset(by_width ? "ding2007" : "paper", &params), FES_OK);
     fes_control_options_init(&copt);
     copt.period_ms = 20.0;
+    if (by_width) {
+        copt.gains = (fes_pid_gains){0.01, 0.001, 0.005};
+        copt.actuation.actuate = FES_ACTUATE_WIDTH;
+        copt.actuation.current_ma = copt.i_ident_ma;
+        copt.actuation.width_min_us = 20.0;
+        copt.actuation.width_max_us = 500.0;
+        copt.pid.alpha_max = fes_width_fraction(&params.width, 500.0);
+    }
     fes_ref *ref = staircase(n, dur_ms);
     run_offline(&params, ref, &copt);
     fes_error err;
     assert_int_equal(fes_ctl_init_pid(&ctl, &copt.gains, &copt.pid, &params, copt.i_ident_ma,
                                       copt.i_max_ma, 0, NULL, &err),
                      FES_OK);
+    if (by_width)
+        assert_int_equal(fes_ctl_set_actuation(&ctl, &copt.actuation, &err), FES_OK);
     fes_session_options_init(so);
     so->period_ms = copt.period_ms;
     so->n_pulses = off.np;
@@ -252,6 +267,34 @@ static void normal_run_is_bit_identical_to_fes_control(void **state)
     assert_int_equal(st.received, off.ns);
     assert_string_equal(fes_session_message(&sess), "");
     assert_int_equal(fes_session_poll(&sess, &d.zero), FES_SESSION_DONE);
+    fes_ref_free(ref);
+}
+
+/* By width: each pulse's width is fes control's to the bit, whole us in
+ * the limits, at the fixed current (what fes run sends over the link). */
+static void a_width_run_is_bit_identical_to_fes_control(void **state)
+{
+    (void)state;
+    fes_session_options so;
+    by_width = 1;
+    fes_ref *ref = setup(3, 400.0, &so);
+    by_width = 0;
+    drive d;
+    start(&so, ref, &d);
+    play(&sess, &d);
+    assert_int_equal(fes_session_get_end(&sess), FES_SESSION_END_COMPLETE);
+    assert_int_equal(d.n_sent, off.np);
+    size_t varied = 0;
+    for (size_t k = 0; k < off.np; k++) {
+        const fes_session_cmd *c = &d.sent[k];
+        assert_true(c->force_n == off.measured[k]);
+        assert_memory_equal(&c->alpha, &off.alpha[k], sizeof(double));
+        assert_memory_equal(&c->width_us, &off.width[k], sizeof(double));
+        assert_true(c->current_ma == 50.0 && off.current[k] == 50.0);
+        assert_true(c->width_us >= 20 && c->width_us <= 500 && c->width_us == floor(c->width_us));
+        varied += k > 0 && c->width_us != d.sent[k - 1].width_us;
+    }
+    assert_true(varied > 10);
     fes_ref_free(ref);
 }
 
@@ -553,6 +596,9 @@ static void run_with_budget(int with_pid)
     assert_int_equal(fes_ctl_init(&main_step, &slow, NULL, &params, copt.i_ident_ma,
                                   copt.i_max_ma, 0, NULL, &err),
                      FES_OK);
+    if (by_width)
+        assert_int_equal(fes_ctl_set_actuation(&main_step, &copt.actuation, &err), FES_OK);
+    const double main_w = by_width ? fes_ctl_width_for(&params.width, &copt.actuation, 0.7) : 0;
     assert_int_equal(fes_session_init(&sess, &so, ref, &main_step, &fake, &err), FES_OK);
     /* a budget is finite and > 0 */
     assert_int_equal(fes_session_set_fallback(&sess, -1.0, NULL, NULL, NULL, &err), FES_EINVAL);
@@ -588,13 +634,21 @@ static void run_with_budget(int with_pid)
             assert_memory_equal(&c->alpha, &want, sizeof(double));
             double want_i = with_pid ? off.current[k] : 0.0;
             assert_memory_equal(&c->current_ma, &want_i, sizeof(double));
+            /* by width, the width is the decision: the PID's, or the
+             * smallest with zero current (as fes_ctl's own zero) */
+            if (by_width) {
+                double want_w = with_pid ? off.width[k] : 20.0;
+                assert_memory_equal(&c->width_us, &want_w, sizeof(double));
+            }
         } else {
             assert_true(c->decision_us == 0.0);
             assert_int_equal(c->fallback, FES_SESSION_FALLBACK_NONE);
-            assert_true(c->alpha == 0.7 && c->current_ma == 35.0);
+            assert_true(c->alpha == 0.7 && c->current_ma == (by_width ? 50.0 : 35.0));
+            if (by_width)
+                assert_true(c->width_us == main_w);
         }
-        /* the law hears what went out */
-        assert_true(delivered_scale[k] == c->alpha);
+        /* the law hears what went out (by width, the current's calcium scale) */
+        assert_true(delivered_scale[k] == (by_width ? c->current_ma / 50.0 : c->alpha));
     }
     fes_session_stats st;
     fes_session_get_stats(&sess, &st);
@@ -615,6 +669,15 @@ static void an_overrun_decision_without_a_pid_is_zero_current(void **state)
 {
     (void)state;
     run_with_budget(0);
+}
+
+static void an_overrun_width_decision_falls_back_to_the_pids_width(void **state)
+{
+    (void)state;
+    by_width = 1;
+    run_with_budget(1);
+    run_with_budget(0);
+    by_width = 0;
 }
 
 /* ---- the controller step alone ---- */
@@ -746,6 +809,8 @@ int main(void)
         cmocka_unit_test(a_second_law_plugs_into_the_step),
         cmocka_unit_test(an_overrun_decision_falls_back_to_the_pid),
         cmocka_unit_test(an_overrun_decision_without_a_pid_is_zero_current),
+        cmocka_unit_test(an_overrun_width_decision_falls_back_to_the_pids_width),
+        cmocka_unit_test(a_width_run_is_bit_identical_to_fes_control),
         cmocka_unit_test(the_step_allocates_nothing),
         cmocka_unit_test(current_and_scale_rules_agree),
     };

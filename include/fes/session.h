@@ -158,8 +158,10 @@ typedef struct fes_session_cmd {
     double current_ma;         /* [mA] in [0, i_max] (0 for the zero command) */
     double voltage_v;          /* [V] current x volts_per_ma; NaN without it */
     double width_us;           /* [us] the pulse's width (the controller's with
-                                  actuation by width, else its pulse width; NaN
-                                  for none and for the zero command) */
+                                  actuation by width, limited again to its
+                                  [width_min, width_max] as the current is to
+                                  i_max; else its pulse width; NaN for none
+                                  and for the zero command) */
     int trigger;               /* 1 a pulse; 0 the zero command */
     int64_t deadline_ns;       /* SEND_PULSE: t0 + (t_k + guard) / speed */
     fes_session_sample sample; /* the newest sample (the pulse's) */
@@ -237,8 +239,9 @@ FES_API int fes_session_init(fes_session *s, const fes_session_options *o, const
  * clock time] is too late to trust, so its pulse carries instead the step
  * of `fallback` (another fes_ctl, e.g. the PID of fes_ctl_init_pid: it is
  * stepped at every pulse on the same measurement and reference, so its
- * state is current when it is needed) or, with fallback NULL, zero current
- * (alpha 0). The pulse says so (cmd.fallback) and the stats count it. After
+ * state is current when it is needed: its current and, actuating by width,
+ * its width) or, with fallback NULL, zero current (alpha 0; by width, the
+ * smallest width, as fes_ctl's own zero). The pulse says so (cmd.fallback) and the stats count it. After
  * every step, delivered(ctx, scale) (unless NULL) tells the main law the
  * calcium scale that went out (for the NMPC: fes_nmpc_delivered). A fallback step that faults gives zero
  * current for that pulse, not a stop. budget_us NaN selects the period

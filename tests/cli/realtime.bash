@@ -222,6 +222,23 @@ fp_rest() {
   peer_close
 }
 
+# ---- a controller in bash (TOKEN must be set) ----
+
+# fc_open [CONFIG [READY]]: connect to the plant at $ADDR and start a session
+# (the plant must answer READY, by default "ready 1000 130").
+fc_open() {
+  peer_open "$ADDR" || { fail "cannot connect to $ADDR"; return 1; }
+  printf 'hello 1 controller %s\n' "$TOKEN" >&3
+  local l
+  peer_read l && [[ $l == "hello 1 plant $TOKEN" ]] || { fail "plant's hello: '$l'"; return 1; }
+  printf '%s\n' "${1:-config 1000 130 - 1}" >&3
+  peer_read l && [[ $l == "${2:-ready 1000 130}" ]] || { fail "ready: '$l'"; return 1; }
+  printf 'start\n' >&3
+  peer_read l && [[ $l == "force 0 0 0" ]] || { fail "first sample: '$l'"; return 1; }
+}
+# fc_rest: read what is left until the plant closes (the last line in LASTIN).
+fc_rest() { local l; while peer_read l 5; do LASTIN=$l; done; peer_close; }
+
 # first_anomaly RUN.csv PLANT_PULSES.csv: the first pulse of a 150-pulse run
 # whose sample was not its own or whose command was late (150 when none).
 first_anomaly() {

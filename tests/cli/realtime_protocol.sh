@@ -125,25 +125,13 @@ fp_rest
 wait_pid "$run_pid" 10
 [[ $rc -eq 3 ]] && grep -q "the first force sample is stamped 7 ms" run.err || fail "first sample at 7 ms: exit $rc: $(cat run.err)"
 
-# ---- a controller in bash ----
+# ---- a controller in bash (fc_open, fc_rest: realtime.bash) ----
 
-# fc_open [CONFIG]: connect to the plant at $ADDR and start a session.
-fc_open() {
-  peer_open "$ADDR" || { fail "cannot connect to $ADDR"; return 1; }
-  printf 'hello 1 controller %s\n' "$TOKEN" >&3
-  local l
-  peer_read l && [[ $l == "hello 1 plant $TOKEN" ]] || { fail "plant's hello: '$l'"; return 1; }
-  printf '%s\n' "${1:-config 1000 130 - 1}" >&3
-  peer_read l && [[ $l == "ready 1000 130" ]] || { fail "ready: '$l'"; return 1; }
-  printf 'start\n' >&3
-  peer_read l && [[ $l == "force 0 0 0" ]] || { fail "first sample: '$l'"; return 1; }
-}
 # fc_wait MS: let the plant run (its samples are read and dropped).
 fc_wait() {
   local l end=$(( ${EPOCHREALTIME/./} / 1000 + $1 ))
   while (( ${EPOCHREALTIME/./} / 1000 < end )) && peer_read l 1; do LASTIN=$l; done
 }
-fc_rest() { local l; while peer_read l 5; do LASTIN=$l; done; peer_close; }
 status_of() { awk -F, -v k="$2" -v t="$3" 'NR > 1 && $1 == k && $2 == t {print $9}' "$1" | tr '\n' ' ' | sed 's/ $//'; }
 
 start_plant plant --model paper --token-file tok --pulses pp.csv -o trace.csv --json plant.json
