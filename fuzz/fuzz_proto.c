@@ -38,11 +38,15 @@ static void check_same(const fes_proto_msg *a, const fes_proto_msg *b)
         FUZZ_CHECK(same_double(a->u.config.period_ms, b->u.config.period_ms) &&
                    same_double(a->u.config.i_max_ma, b->u.config.i_max_ma) &&
                    same_double(a->u.config.volts_per_ma, b->u.config.volts_per_ma) &&
-                   same_double(a->u.config.speed, b->u.config.speed));
+                   same_double(a->u.config.speed, b->u.config.speed) &&
+                   same_double(a->u.config.width_min_us, b->u.config.width_min_us) &&
+                   same_double(a->u.config.width_max_us, b->u.config.width_max_us));
         break;
     case FES_PROTO_READY:
         FUZZ_CHECK(same_double(a->u.ready.rate_hz, b->u.ready.rate_hz) &&
-                   same_double(a->u.ready.i_max_ma, b->u.ready.i_max_ma));
+                   same_double(a->u.ready.i_max_ma, b->u.ready.i_max_ma) &&
+                   same_double(a->u.ready.width_min_us, b->u.ready.width_min_us) &&
+                   same_double(a->u.ready.width_max_us, b->u.ready.width_max_us));
         break;
     case FES_PROTO_FORCE:
         FUZZ_CHECK(same_double(a->u.force.t_ms, b->u.force.t_ms) &&
@@ -53,7 +57,8 @@ static void check_same(const fes_proto_msg *a, const fes_proto_msg *b)
         FUZZ_CHECK(a->u.pulse.k == b->u.pulse.k && same_double(a->u.pulse.t_ms, b->u.pulse.t_ms) &&
                    same_double(a->u.pulse.current_ma, b->u.pulse.current_ma) &&
                    same_double(a->u.pulse.voltage_v, b->u.pulse.voltage_v) &&
-                   a->u.pulse.trigger == b->u.pulse.trigger);
+                   a->u.pulse.trigger == b->u.pulse.trigger &&
+                   same_double(a->u.pulse.width_us, b->u.pulse.width_us));
         break;
     case FES_PROTO_STOP:
         FUZZ_CHECK(strcmp(a->u.stop.reason, b->u.stop.reason) == 0);
