@@ -100,19 +100,28 @@ start_run_listening() {
 # A peer written in bash, as a device bridge could be: open fd 3 on ADDR.
 peer_open() { PEER_BUF=; exec 3<>"/dev/tcp/${1%:*}/${1##*:}"; }
 peer_close() { exec 3<&- 3>&-; }
-# peer_read VAR [SECONDS]: the next line from fd 3 (fails at EOF/timeout).
-# A read that times out in the middle of a line (bash reads a socket byte
-# by byte, and a loaded machine can stop it there) keeps what it got for the
-# next call, so no line is ever lost or split.
+# peer_read VAR [SECONDS]: the next line from fd 3 (fails at EOF, or when no
+# byte came for SECONDS). One byte at a time: bash's `read -t` for a whole
+# line can consume the newline and still report a timeout, when its timer
+# runs out just as the newline is read: the line then looks partial and runs
+# into the next one, and a line is lost (seen as "10 pulses logged, 9 sent"
+# in realtime_protocol, under valgrind and under load; reproduced with a
+# bash reader polling with -t 0.001: 6 of 2000 lines merged). A byte read
+# with -N 1 is kept even when the timer runs out as it is read, and what
+# has come of a line waits in PEER_BUF for the next call.
 peer_read() {
-  local part=
-  if IFS= read -r -t "${2:-5}" -u 3 part; then
-    printf -v "$1" '%s' "$PEER_BUF$part"
-    PEER_BUF=
-    return 0
-  fi
-  PEER_BUF+=$part
-  return 1
+  local c
+  while :; do
+    c=
+    IFS= read -r -N 1 -t "${2:-5}" -u 3 c
+    [[ -n $c ]] || return 1
+    if [[ $c == $'\n' ]]; then
+      printf -v "$1" '%s' "$PEER_BUF"
+      PEER_BUF=
+      return 0
+    fi
+    PEER_BUF+=$c
+  done
 }
 
 # Columns of a CSV by header name: col FILE NAME -> the 1-based index.

@@ -42,17 +42,11 @@ bad_plant() {
     fail "$name: no zero command for pulse $n: $(tail -3 fp_in.txt)"
   tail -1 fp_in.txt | grep -Eq '^stop [a-z_]+$' || fail "$name: no stop: $(tail -1 fp_in.txt)"
   tail -1 run.csv | grep -q ',zero,' || fail "$name: the log does not end with the zero command"
-  # Every logged pulse reached the plant. Under valgrind the test's own
-  # reader (bash, beside a process 50 times slower) has lost the last pulse
-  # line before the huge line's refusal (10 logged, 9 read, once in CI's
-  # valgrind pass; never in the plain or sanitizer passes): there the count
-  # is reported, and the safety checks above (zero command, then stop, last)
-  # still decide.
+  # Every logged pulse reached the plant, in every pass (the reader that
+  # once lost a line is peer_read's, fixed in realtime.bash).
   local got; got=$(grep -c '^pulse .* 1$' fp_in.txt)
-  if [[ $got -ne $n ]]; then
-    if timing_checked; then fail "$name: $n pulses logged, $got sent"
-    else echo "note: $name: $n pulses logged, $got read by the test's plant (valgrind pass)"; fi
-  fi
+  [[ $got -eq $n ]] || fail "$name: $n pulses logged, $got sent: $(cat fp_in.txt)"
+  ! grep -q 'pulse.*pulse' fp_in.txt || fail "$name: lines ran together: $(cat fp_in.txt)"
 }
 
 # --- duplicates and out-of-order samples are ignored, counted, never used ---
