@@ -100,19 +100,28 @@ start_run_listening() {
 # A peer written in bash, as a device bridge could be: open fd 3 on ADDR.
 peer_open() { PEER_BUF=; exec 3<>"/dev/tcp/${1%:*}/${1##*:}"; }
 peer_close() { exec 3<&- 3>&-; }
-# peer_read VAR [SECONDS]: the next line from fd 3 (fails at EOF/timeout).
-# A read that times out in the middle of a line (bash reads a socket byte
-# by byte, and a loaded machine can stop it there) keeps what it got for the
-# next call, so no line is ever lost or split.
+# peer_read VAR [SECONDS]: the next line from fd 3 (fails at EOF, or when no
+# byte came for SECONDS). One byte at a time: bash's `read -t` for a whole
+# line can consume the newline and still report a timeout, when its timer
+# runs out just as the newline is read: the line then looks partial and runs
+# into the next one, and a line is lost (seen as "10 pulses logged, 9 sent"
+# in realtime_protocol, under valgrind and under load; reproduced with a
+# bash reader polling with -t 0.001: 6 of 2000 lines merged). A byte read
+# with -N 1 is kept even when the timer runs out as it is read, and what
+# has come of a line waits in PEER_BUF for the next call.
 peer_read() {
-  local part=
-  if IFS= read -r -t "${2:-5}" -u 3 part; then
-    printf -v "$1" '%s' "$PEER_BUF$part"
-    PEER_BUF=
-    return 0
-  fi
-  PEER_BUF+=$part
-  return 1
+  local c
+  while :; do
+    c=
+    IFS= read -r -N 1 -t "${2:-5}" -u 3 c
+    [[ -n $c ]] || return 1
+    if [[ $c == $'\n' ]]; then
+      printf -v "$1" '%s' "$PEER_BUF"
+      PEER_BUF=
+      return 0
+    fi
+    PEER_BUF+=$c
+  done
 }
 
 # Columns of a CSV by header name: col FILE NAME -> the 1-based index.
@@ -221,6 +230,23 @@ fp_rest() {
   while peer_read l 5; do echo "$l" >>"$SCRATCH/fp_in.txt"; done
   peer_close
 }
+
+# ---- a controller in bash (TOKEN must be set) ----
+
+# fc_open [CONFIG [READY]]: connect to the plant at $ADDR and start a session
+# (the plant must answer READY, by default "ready 1000 130").
+fc_open() {
+  peer_open "$ADDR" || { fail "cannot connect to $ADDR"; return 1; }
+  printf 'hello 1 controller %s\n' "$TOKEN" >&3
+  local l
+  peer_read l && [[ $l == "hello 1 plant $TOKEN" ]] || { fail "plant's hello: '$l'"; return 1; }
+  printf '%s\n' "${1:-config 1000 130 - 1}" >&3
+  peer_read l && [[ $l == "${2:-ready 1000 130}" ]] || { fail "ready: '$l'"; return 1; }
+  printf 'start\n' >&3
+  peer_read l && [[ $l == "force 0 0 0" ]] || { fail "first sample: '$l'"; return 1; }
+}
+# fc_rest: read what is left until the plant closes (the last line in LASTIN).
+fc_rest() { local l; while peer_read l 5; do LASTIN=$l; done; peer_close; }
 
 # first_anomaly RUN.csv PLANT_PULSES.csv: the first pulse of a 150-pulse run
 # whose sample was not its own or whose command was late (150 when none).

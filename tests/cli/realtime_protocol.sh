@@ -42,17 +42,11 @@ bad_plant() {
     fail "$name: no zero command for pulse $n: $(tail -3 fp_in.txt)"
   tail -1 fp_in.txt | grep -Eq '^stop [a-z_]+$' || fail "$name: no stop: $(tail -1 fp_in.txt)"
   tail -1 run.csv | grep -q ',zero,' || fail "$name: the log does not end with the zero command"
-  # Every logged pulse reached the plant. Under valgrind the test's own
-  # reader (bash, beside a process 50 times slower) has lost the last pulse
-  # line before the huge line's refusal (10 logged, 9 read, once in CI's
-  # valgrind pass; never in the plain or sanitizer passes): there the count
-  # is reported, and the safety checks above (zero command, then stop, last)
-  # still decide.
+  # Every logged pulse reached the plant, in every pass (the reader that
+  # once lost a line is peer_read's, fixed in realtime.bash).
   local got; got=$(grep -c '^pulse .* 1$' fp_in.txt)
-  if [[ $got -ne $n ]]; then
-    if timing_checked; then fail "$name: $n pulses logged, $got sent"
-    else echo "note: $name: $n pulses logged, $got read by the test's plant (valgrind pass)"; fi
-  fi
+  [[ $got -eq $n ]] || fail "$name: $n pulses logged, $got sent: $(cat fp_in.txt)"
+  ! grep -q 'pulse.*pulse' fp_in.txt || fail "$name: lines ran together: $(cat fp_in.txt)"
 }
 
 # --- duplicates and out-of-order samples are ignored, counted, never used ---
@@ -125,25 +119,13 @@ fp_rest
 wait_pid "$run_pid" 10
 [[ $rc -eq 3 ]] && grep -q "the first force sample is stamped 7 ms" run.err || fail "first sample at 7 ms: exit $rc: $(cat run.err)"
 
-# ---- a controller in bash ----
+# ---- a controller in bash (fc_open, fc_rest: realtime.bash) ----
 
-# fc_open [CONFIG]: connect to the plant at $ADDR and start a session.
-fc_open() {
-  peer_open "$ADDR" || { fail "cannot connect to $ADDR"; return 1; }
-  printf 'hello 1 controller %s\n' "$TOKEN" >&3
-  local l
-  peer_read l && [[ $l == "hello 1 plant $TOKEN" ]] || { fail "plant's hello: '$l'"; return 1; }
-  printf '%s\n' "${1:-config 1000 130 - 1}" >&3
-  peer_read l && [[ $l == "ready 1000 130" ]] || { fail "ready: '$l'"; return 1; }
-  printf 'start\n' >&3
-  peer_read l && [[ $l == "force 0 0 0" ]] || { fail "first sample: '$l'"; return 1; }
-}
 # fc_wait MS: let the plant run (its samples are read and dropped).
 fc_wait() {
   local l end=$(( ${EPOCHREALTIME/./} / 1000 + $1 ))
   while (( ${EPOCHREALTIME/./} / 1000 < end )) && peer_read l 1; do LASTIN=$l; done
 }
-fc_rest() { local l; while peer_read l 5; do LASTIN=$l; done; peer_close; }
 status_of() { awk -F, -v k="$2" -v t="$3" 'NR > 1 && $1 == k && $2 == t {print $9}' "$1" | tr '\n' ' ' | sed 's/ $//'; }
 
 start_plant plant --model paper --token-file tok --pulses pp.csv -o trace.csv --json plant.json
