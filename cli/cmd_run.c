@@ -463,7 +463,11 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     return 0;
 }
 
-static void nmpc_delivered(void *ctx, double scale) { fes_nmpc_delivered(ctx, scale); }
+/* the whole pulse, so that by width a fallback's width reaches the NMPC's model */
+static void nmpc_delivered(void *ctx, double scale, double width_us)
+{
+    fes_nmpc_delivered_w(ctx, scale, width_us);
+}
 
 /* The session around fes control's NMPC (fes_control_nmpc_options: the same
  * controller), with its decision budget and, unless fb is NULL, the PID of
@@ -474,6 +478,7 @@ static int run_nmpc(run *x, const cli_loop *l, const fes_ref *ref, const fes_ses
 {
     fes_nmpc_options no;
     fes_control_nmpc_options(&l->ctl, &no);
+    no.act = *act; /* the run's actuation: its --pulse-width, or its widths */
     if (!(*m = fes_nmpc_alloc()))
         return fes_error_set(err, FES_ENOMEM, NULL, 0, "out of memory");
     int rc;

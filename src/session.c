@@ -106,7 +106,8 @@ int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref
 }
 
 int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *fallback,
-                             void (*delivered)(void *ctx, double scale), void *ctx,
+                             void (*delivered)(void *ctx, double scale, double width_us),
+                             void *ctx,
                              fes_error *err)
 {
     if (s->state != ST_NEW)
@@ -331,7 +332,7 @@ static int compute(fes_session *s)
         /* every pulse, as fes_control does: also a limit or a fault may
          * differ from what the law planned */
         if (s->delivered)
-            s->delivered(s->delivered_ctx, u.scale);
+            s->delivered(s->delivered_ctx, u.scale, u.width_us);
     }
     if (u.faulted) {
         const char *law = s->ctl->law->name;

@@ -577,13 +577,15 @@ static void slow_reset(void *self)
 }
 static const fes_ctl_law slow = {"slow", slow_reset, slow_step, NULL};
 
-static double delivered_scale[NP_MAX];
+static double delivered_scale[NP_MAX], delivered_width[NP_MAX];
 static size_t n_delivered;
-static void record_delivered(void *ctx, double scale)
+static void record_delivered(void *ctx, double scale, double width_us)
 {
     (void)ctx;
-    if (n_delivered < NP_MAX)
+    if (n_delivered < NP_MAX) {
         delivered_scale[n_delivered] = scale;
+        delivered_width[n_delivered] = width_us;
+    }
     n_delivered++;
 }
 
@@ -647,8 +649,11 @@ static void run_with_budget(int with_pid)
             if (by_width)
                 assert_true(c->width_us == main_w);
         }
-        /* the law hears what went out (by width, the current's calcium scale) */
+        /* the law hears what went out (by width, the current's calcium scale
+         * and the width, the fallback's when it stood in) */
         assert_true(delivered_scale[k] == (by_width ? c->current_ma / 50.0 : c->alpha));
+        if (by_width)
+            assert_memory_equal(&delivered_width[k], &c->width_us, sizeof(double));
     }
     fes_session_stats st;
     fes_session_get_stats(&sess, &st);

@@ -219,7 +219,7 @@ typedef struct fes_session {
     /* fes_session_set_fallback */
     int64_t budget_ns;  /* INT64_MAX: none */
     fes_ctl *fallback;  /* borrowed; NULL: zero current */
-    void (*delivered)(void *ctx, double scale);
+    void (*delivered)(void *ctx, double scale, double width_us);
     void *delivered_ctx;
 } fes_session;
 
@@ -242,8 +242,9 @@ FES_API int fes_session_init(fes_session *s, const fes_session_options *o, const
  * state is current when it is needed: its current and, actuating by width,
  * its width) or, with fallback NULL, zero current (alpha 0; by width, the
  * smallest width, as fes_ctl's own zero). The pulse says so (cmd.fallback) and the stats count it. After
- * every step, delivered(ctx, scale) (unless NULL) tells the main law the
- * calcium scale that went out (for the NMPC: fes_nmpc_delivered). A fallback step that faults gives zero
+ * every step, delivered(ctx, scale, width_us) (unless NULL) tells the main
+ * law the calcium scale and the width [us] that went out (for the NMPC:
+ * fes_nmpc_delivered_w; the width is NaN when the pulse has none). A fallback step that faults gives zero
  * current for that pulse, not a stop. budget_us NaN selects the period
  * minus the guard, on the clock: (period_ms - guard_ms) 1000 / speed; else
  * finite and > 0. Without this call there is no budget (cmd.decision_us is
@@ -251,7 +252,9 @@ FES_API int fes_session_init(fes_session *s, const fes_session_options *o, const
  * FES_ESTATE (started already). Does not allocate.
  */
 FES_API int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *fallback,
-                                     void (*delivered)(void *ctx, double scale), void *ctx,
+                                     void (*delivered)(void *ctx, double scale,
+                                                       double width_us),
+                                     void *ctx,
                                      fes_error *err);
 
 /**
