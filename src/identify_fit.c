@@ -31,6 +31,7 @@ void fes_fit_options_init(fes_fit_options *o)
     o->n_threads = 0;
     o->fresh_ms = FES_FIT_FRESH_MS_DEFAULT;
     o->agree = FES_FIT_AGREE_DEFAULT;
+    o->project = 1;
 }
 
 void fes_fit_options_paper(fes_fit_options *o)
@@ -40,6 +41,7 @@ void fes_fit_options_paper(fes_fit_options *o)
     o->refine_lm = 0;
     o->space = FES_FIT_SPACE_LINEAR;
     o->agree = 0;
+    o->project = 0;
 }
 
 const char *fes_fit_stop_name(int stop) { return stop == FES_FIT_STOP_AGREE ? "agree" : "all"; }

@@ -91,6 +91,22 @@ static inline void x_to_s(const space *sp, const double *x, double *s)
  * most simulations. */
 int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, double *f_out);
 
+/* Variable projection: the free values that enter the force linearly. */
+typedef struct fes_ident_vp {
+    size_t ka; /* A's index among the free values */
+    size_t kc; /* the offset's, or nfree when it is not free */
+} fes_ident_vp;
+
+/* Variable projection applies: A is free, the model has no fatigue (so the
+ * force is linear in A, affine with a free offset) and some other value is
+ * free. Fills *vp. */
+int fes_ident_projectable(const fes_ident *id, fes_ident_vp *vp);
+
+/* G at x with A (and a free offset) replaced by their best values for the
+ * other free values: least squares within their bounds, written to x. One
+ * simulation, at A = 1. */
+int fes_ident_cost_projected(double *x, fes_ident_ws *ws, const fes_ident_vp *vp, double *f_out);
+
 /* Polish x (in place) by LM; returns the iterations done. *G is updated
  * only if LM found a lower objective. *oom is set when GSL could not
  * allocate its workspace (a fit must say so, not skip the polish). */

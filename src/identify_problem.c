@@ -382,6 +382,109 @@ int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, do
     return 0;
 }
 
+/* ---- variable projection ---- */
+
+int fes_ident_projectable(const fes_ident *id, fes_ident_vp *vp)
+{
+    /* With fatigue A changes with F itself (Ding 2003's dA/dt): not linear. */
+    if (id->model.has_fatigue)
+        return 0;
+    vp->ka = vp->kc = id->nfree;
+    for (size_t k = 0; k < id->nfree; k++) {
+        if (id->which[k] == FES_IP_A)
+            vp->ka = k;
+        if (id->which[k] == FES_IP_OFFSET)
+            vp->kc = k;
+    }
+    size_t nlin = (size_t)(vp->ka < id->nfree) + (size_t)(vp->kc < id->nfree);
+    /* the swarm needs something left to search */
+    return vp->ka < id->nfree && id->nfree > nlin;
+}
+
+/* sum (a f + c - y)^2 from the sums of f, f^2, y, f y, y^2 over n samples */
+typedef struct lsums {
+    double n, f, ff, y, fy, yy;
+} lsums;
+
+static double lsq(const lsums *m, double a, double c)
+{
+    return m->yy + a * a * m->ff + c * c * m->n + 2.0 * a * c * m->f - 2.0 * a * m->fy -
+           2.0 * c * m->y;
+}
+
+static double clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/* The best a in [alo, ahi] for c held (the parabola's clipped vertex). */
+static double best_a(const lsums *m, double c, double alo, double ahi)
+{
+    return m->ff > 0 ? clip((m->fy - c * m->f) / m->ff, alo, ahi) : alo;
+}
+
+int fes_ident_cost_projected(double *x, fes_ident_ws *ws, const fes_ident_vp *vp, double *f_out)
+{
+    const fes_ident *id = ws->id;
+    const int has_c = vp->kc < id->nfree;
+    /* F(t; A) = A F(t; 1) exactly, also after the integrator (docs/identify.md):
+     * one simulation at A = 1 gives the force of every A, and the least-squares
+     * A (and offset) over every sample of every recording has a closed form. */
+    x[vp->ka] = 1.0;
+    if (has_c)
+        x[vp->kc] = 0.0;
+    lsums m = {(double)id->n_samples, 0, 0, 0, 0, 0};
+    ws->evals++;
+    for (size_t r = 0; r < id->nrec; r++) {
+        if (fes_ident_predict(ws, x, r, ws->pred) < 0) {
+            *f_out = FES_NAN;
+            return 0;
+        }
+        const double *F = id->rec[r].force_n, *P = ws->pred;
+        for (size_t k = 0; k < id->rec[r].n; k++) {
+            m.f += P[k];
+            m.ff += P[k] * P[k];
+            m.y += F[k];
+            m.fy += P[k] * F[k];
+            m.yy += F[k] * F[k];
+        }
+    }
+    const double alo = id->lb[vp->ka], ahi = id->ub[vp->ka];
+    double a, c = 0.0;
+    if (!has_c) {
+        a = best_a(&m, 0.0, alo, ahi);
+    } else {
+        /* A convex quadratic on a box: the free minimum if it lies inside,
+         * else the best of the four edges' minima. */
+        const double clo = id->lb[vp->kc], chi = id->ub[vp->kc];
+        double det = m.ff * m.n - m.f * m.f;
+        a = det > 0 ? (m.fy * m.n - m.f * m.y) / det : FES_NAN;
+        c = det > 0 ? (m.ff * m.y - m.f * m.fy) / det : FES_NAN;
+        if (!(a >= alo && a <= ahi && c >= clo && c <= chi)) {
+            double best = FES_INF;
+            const double cs[2] = {clo, chi}, as[2] = {alo, ahi};
+            for (int e = 0; e < 2; e++) {
+                double ae = best_a(&m, cs[e], alo, ahi);
+                double q = lsq(&m, ae, cs[e]);
+                if (q < best) {
+                    best = q;
+                    a = ae;
+                    c = cs[e];
+                }
+                double ce = clip((m.y - as[e] * m.f) / m.n, clo, chi);
+                q = lsq(&m, as[e], ce);
+                if (q < best) {
+                    best = q;
+                    a = as[e];
+                    c = ce;
+                }
+            }
+        }
+        x[vp->kc] = c;
+    }
+    x[vp->ka] = a;
+    double sse = lsq(&m, a, c);
+    *f_out = isfinite(sse) ? (sse > 0 ? sse : 0.0) / (double)id->n_samples : FES_NAN;
+    return 0;
+}
+
 /* ---- identifiability of the width curve ---- */
 
 void fes_ident_flag_width_curve(const fes_ident *id, fes_fit_result *res)

@@ -30,6 +30,8 @@ typedef struct pso_ctx {
     fes_ident_ws *ws;
     const space *sp;
     size_t swarm, dim;
+    int vp;         /* variable projection: the swarm searches the nonlinear values */
+    fes_ident_vp lin; /* the linear ones (A, a free offset) */
     double *best;      /* [swarm] each particle's best value so far */
     const double *base; /* position of particle 0 */
     size_t calls;
@@ -45,10 +47,27 @@ static void pso_ctx_reset(pso_ctx *c)
     c->bounded = 1;
 }
 
+static int is_linear(const fes_ident_vp *lin, size_t k) { return k == lin->ka || k == lin->kc; }
+
+/* The full s of a projected swarm's point (the linear coordinates left at
+ * their lower bounds: fes_ident_cost_projected replaces them). */
+static void s_expand(const pso_ctx *c, const double *sr, double *s)
+{
+    for (size_t k = 0, j = 0; k < c->sp->n; k++)
+        s[k] = is_linear(&c->lin, k) ? c->sp->lo[k] : sr[j++];
+}
+
 static int pso_cost(const double *s, void *vctx, double *f)
 {
     pso_ctx *c = vctx;
     double x[FES_IP_COUNT];
+    if (c->vp) {
+        /* No early stop here: the best A needs every sample. */
+        double sf[FES_IP_COUNT];
+        s_expand(c, s, sf);
+        s_to_x(c->sp, c->ws->id, sf, x);
+        return fes_ident_cost_projected(x, c->ws, &c->lin, f);
+    }
     s_to_x(c->sp, c->ws->id, s, x);
     const size_t i = c->calls++ % c->swarm;
     if (c->bounded) {
@@ -105,17 +124,27 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
     fes_pso_reset(w->pso, o->seed + r);
     pso_ctx_reset(&w->ctx);
     int rc;
-    while ((rc = fes_pso_iterate(w->pso)) == FES_CONTINUE)
+    while ((rc = fes_pso_iterate(w->pso)) == FES_CONTINUE) {
         if (dropped(stop_m, r))
             return FES_OK; /* its result will not be read */
+    }
     if (rc < 0)
         return rc;
     double s[FES_IP_COUNT], g;
     fes_pso_get_best(w->pso, s, &g);
-    s_to_x(sp, id, s, run->x);
+    run->evals = fes_pso_get_evals(w->pso);
+    if (w->ctx.vp) {
+        double sf[FES_IP_COUNT];
+        s_expand(&w->ctx, s, sf);
+        s_to_x(sp, id, sf, run->x);
+        double g2;
+        fes_ident_cost_projected(run->x, w->ws, &w->ctx.lin, &g2); /* the best's A */
+        run->evals++;
+    } else {
+        s_to_x(sp, id, s, run->x);
+    }
     run->G_pso = g;
     run->G = g;
-    run->evals = fes_pso_get_evals(w->pso);
     int oom = 0;
     if (o->refine_lm && isfinite(g))
         run->lm_iters =
@@ -163,6 +192,20 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
         nth = o->runs;
     space sp;
     space_init(&sp, id, o->space);
+    /* Variable projection, with LM only: without it a run is the swarm's
+     * literal search over every free value (the paper's method). */
+    fes_ident_vp lin = {p, p};
+    const int vp = o->project && o->refine_lm && fes_ident_projectable(id, &lin);
+    if (!vp)
+        lin.ka = lin.kc = p;
+    size_t dim = 0;
+    double plo[FES_IP_COUNT], phi[FES_IP_COUNT];
+    for (size_t k = 0, j = 0; k < p; k++)
+        if (!is_linear(&lin, k)) {
+            dim++;
+            plo[j] = sp.lo[k];
+            phi[j++] = sp.hi[k];
+        }
     int rc = FES_OK;
     int *failed = NULL; /* per run: 0 not done, -1 done, 1 objective failed, 2 no memory */
     worker *wk = fes_calloc(nth, sizeof *wk);
@@ -177,7 +220,7 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
     po.seed = o->seed;
     po.n_threads = 1;
     for (size_t t = 0; t < nth; t++) {
-        wk[t].pso = fes_pso_alloc(o->swarm, p);
+        wk[t].pso = fes_pso_alloc(o->swarm, dim);
         wk[t].ws = fes_ident_ws_alloc(id);
         if (!wk[t].pso || !wk[t].ws) {
             rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
@@ -186,12 +229,14 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
         wk[t].ctx.ws = wk[t].ws;
         wk[t].ctx.sp = &sp;
         wk[t].ctx.swarm = o->swarm;
-        wk[t].ctx.dim = p;
+        wk[t].ctx.dim = dim;
+        wk[t].ctx.vp = vp;
+        wk[t].ctx.lin = lin;
         if (!(wk[t].ctx.best = fes_calloc(o->swarm, sizeof *wk[t].ctx.best))) {
             rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
             goto out;
         }
-        if ((rc = fes_pso_set(wk[t].pso, pso_cost, &wk[t].ctx, sp.lo, sp.hi, &po)) < 0) {
+        if ((rc = fes_pso_set(wk[t].pso, pso_cost, &wk[t].ctx, plo, phi, &po)) < 0) {
             fes_error_set(err, rc, NULL, 0, "invalid PSO settings");
             goto out;
         }

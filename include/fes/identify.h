@@ -222,6 +222,11 @@ typedef struct fes_fit_options {
                                 point (runs is then an upper bound; see fes_fit);
                                 0 = always all runs. Default FES_FIT_AGREE_DEFAULT;
                                 0 for the paper's method */
+    int project;             /* with LM and the force linear in A (A free, no
+                                fatigue, no free offset): 1 = variable projection,
+                                the swarm searches the other free values and every
+                                evaluation takes its least-squares A (default);
+                                0 = the swarm searches A too (the paper's method) */
 } fes_fit_options;
 
 /** Default fes_fit_options.agree: two independent PSO + LM runs that end
