@@ -22,6 +22,13 @@ typedef struct lm_ctx {
     const space *sp;
     double scale; /* 1/sqrt(N): the residual norm squared is G */
     size_t evals;
+    /* The Jacobian: the columns of A (fatigue off) and of the offset are
+     * analytic (the force is linear in them), the others central
+     * differences as GSL's own. */
+    size_t ka, kc;     /* their indices among the free values, p when not analytic */
+    gsl_vector *zl, *fl; /* the last point the residuals were computed at, and them */
+    gsl_vector *zh, *fp, *fm;
+    int have_fl;
 } lm_ctx;
 
 static void z_to_x(const lm_ctx *c, const gsl_vector *z, double *x)
@@ -58,6 +65,84 @@ static int lm_resid(const gsl_vector *z, void *vctx, gsl_vector *f)
     return GSL_SUCCESS;
 }
 
+/* GSL's f: the residuals, kept for lm_jac */
+static int lm_f(const gsl_vector *z, void *vctx, gsl_vector *f)
+{
+    lm_ctx *c = vctx;
+    int rc = lm_resid(z, c, f);
+    if (rc == GSL_SUCCESS) {
+        gsl_vector_memcpy(c->zl, z);
+        gsl_vector_memcpy(c->fl, f);
+        c->have_fl = 1;
+    }
+    return rc;
+}
+
+/* d s_k / d z_k of the logistic transform */
+static double ds_dz(const space *sp, size_t k, double zk)
+{
+    double sig = zk >= 0 ? 1.0 / (1.0 + exp(-zk)) : exp(zk) / (1.0 + exp(zk));
+    return (sp->hi[k] - sp->lo[k]) * sig * (1.0 - sig);
+}
+
+static int lm_jac(const gsl_vector *z, void *vctx, gsl_matrix *J)
+{
+    lm_ctx *c = vctx;
+    const fes_ident *id = c->ws->id;
+    const size_t p = c->sp->n;
+    int rc;
+    /* GSL asks for J where it last asked for f: reuse those residuals */
+    int same = c->have_fl;
+    for (size_t k = 0; k < p && same; k++)
+        same = gsl_vector_get(c->zl, k) == gsl_vector_get(z, k);
+    if (!same) {
+        if ((rc = lm_resid(z, c, c->fl)) != GSL_SUCCESS)
+            return rc;
+        gsl_vector_memcpy(c->zl, z);
+        c->have_fl = 1;
+    }
+    double x[FES_IP_COUNT];
+    z_to_x(c, z, x);
+    const double off = c->kc < p ? x[c->kc] : 0.0;
+    gsl_vector_memcpy(c->zh, z);
+    for (size_t j = 0; j < p; j++) {
+        gsl_vector_view col = gsl_matrix_column(J, j);
+        const double zj = gsl_vector_get(z, j), d = ds_dz(c->sp, j, zj);
+        if (j == c->ka) {
+            /* dF/dA = (F - offset) / A, F - offset = r / scale + data - offset */
+            const double da = c->sp->is_log[j] ? 1.0 : 1.0 / x[j];
+            size_t o = 0;
+            for (size_t r = 0; r < id->nrec; r++) {
+                const double *F = id->rec[r].force_n;
+                for (size_t k = 0; k < id->rec[r].n; k++, o++) {
+                    double fk = gsl_vector_get(c->fl, o) + c->scale * (F[k] - off);
+                    gsl_vector_set(&col.vector, o, fk * da * d);
+                }
+            }
+            continue;
+        }
+        if (j == c->kc) {
+            gsl_vector_set_all(&col.vector, c->scale * d);
+            continue;
+        }
+        /* GSL_MULTIFIT_NLINEAR_CTRDIFF with h_df = 1e-6 */
+        double h = 1e-6 * fabs(zj);
+        if (h == 0.0)
+            h = 1e-6;
+        gsl_vector_set(c->zh, j, zj + 0.5 * h);
+        if ((rc = lm_resid(c->zh, c, c->fp)) != GSL_SUCCESS)
+            return rc;
+        gsl_vector_set(c->zh, j, zj - 0.5 * h);
+        if ((rc = lm_resid(c->zh, c, c->fm)) != GSL_SUCCESS)
+            return rc;
+        gsl_vector_set(c->zh, j, zj);
+        gsl_vector_memcpy(&col.vector, c->fp);
+        gsl_vector_sub(&col.vector, c->fm);
+        gsl_vector_scale(&col.vector, 1.0 / h);
+    }
+    return GSL_SUCCESS;
+}
+
 size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
                            double *G, size_t *evals, int *oom)
 {
@@ -65,11 +150,18 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
     const size_t n = id->n_samples, p = id->nfree;
     if (n <= p)
         return 0;
-    lm_ctx c = {ws, sp, 1.0 / sqrt((double)n), 0};
+    lm_ctx c = {ws, sp, 1.0 / sqrt((double)n), 0, p, p, NULL, NULL, NULL, NULL, NULL, 0};
+    for (size_t k = 0; k < p; k++) {
+        if (id->which[k] == FES_IP_A && !id->model.has_fatigue)
+            c.ka = k;
+        if (id->which[k] == FES_IP_OFFSET)
+            c.kc = k;
+    }
+    const int analytic = c.ka < p || c.kc < p;
     gsl_multifit_nlinear_fdf fdf;
     memset(&fdf, 0, sizeof fdf);
-    fdf.f = lm_resid;
-    fdf.df = NULL; /* finite differences */
+    fdf.f = analytic ? lm_f : lm_resid;
+    fdf.df = analytic ? lm_jac : NULL; /* NULL: GSL's finite differences */
     fdf.fvv = NULL;
     fdf.n = n;
     fdf.p = p;
@@ -84,6 +176,12 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
         gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     gsl_vector *z = gsl_vector_alloc(p);
     size_t iters = 0;
+    if (analytic && (!(c.zl = gsl_vector_alloc(p)) || !(c.zh = gsl_vector_alloc(p)) ||
+                     !(c.fl = gsl_vector_alloc(n)) || !(c.fp = gsl_vector_alloc(n)) ||
+                     !(c.fm = gsl_vector_alloc(n)))) {
+        *oom = 1;
+        goto out;
+    }
     if (!w || !z) {
         *oom = 1;
         goto out;
@@ -120,6 +218,11 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
 out:
     *evals += c.evals;
     gsl_vector_free(z);
+    gsl_vector_free(c.zl);
+    gsl_vector_free(c.zh);
+    gsl_vector_free(c.fl);
+    gsl_vector_free(c.fp);
+    gsl_vector_free(c.fm);
     gsl_multifit_nlinear_free(w);
     return iters;
 }
