@@ -32,6 +32,7 @@ void fes_fit_options_init(fes_fit_options *o)
     o->fresh_ms = FES_FIT_FRESH_MS_DEFAULT;
     o->agree = FES_FIT_AGREE_DEFAULT;
     o->project = 1;
+    o->stall = FES_FIT_STALL_DEFAULT;
 }
 
 void fes_fit_options_paper(fes_fit_options *o)
@@ -42,6 +43,7 @@ void fes_fit_options_paper(fes_fit_options *o)
     o->space = FES_FIT_SPACE_LINEAR;
     o->agree = 0;
     o->project = 0;
+    o->stall = 0;
 }
 
 const char *fes_fit_stop_name(int stop) { return stop == FES_FIT_STOP_AGREE ? "agree" : "all"; }

@@ -103,6 +103,8 @@ typedef struct worker {
     fes_pso *pso;
     fes_ident_ws *ws;
     pso_ctx ctx;
+    size_t stall; /* fes_fit_options.stall, at most iters; 0 unless projected */
+    double *hist; /* [stall + 1] the swarm's best G of the last iterations */
 } worker;
 
 /* Run r lies beyond where the runs stopped (*stop_m is 0 until then). */
@@ -124,10 +126,24 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
     fes_pso_reset(w->pso, o->seed + r);
     pso_ctx_reset(&w->ctx);
     int rc;
+    /* A projected swarm lands every evaluation on its best A, and once its
+     * best stalls LM does the rest faster than more iterations would. */
+    const size_t K = w->stall;
+    size_t it = 0;
     while ((rc = fes_pso_iterate(w->pso)) == FES_CONTINUE) {
         if (dropped(stop_m, r))
             return FES_OK; /* its result will not be read */
+        if (K) {
+            double bs[FES_IP_COUNT], bg;
+            fes_pso_get_best(w->pso, bs, &bg);
+            w->hist[it % (K + 1)] = bg;
+            if (it >= K && !(w->hist[(it - K) % (K + 1)] - bg > FES_FIT_STALL_TOL * bg))
+                break;
+            it++;
+        }
     }
+    if (rc == FES_CONTINUE)
+        rc = FES_OK;
     if (rc < 0)
         return rc;
     double s[FES_IP_COUNT], g;
@@ -232,7 +248,9 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
         wk[t].ctx.dim = dim;
         wk[t].ctx.vp = vp;
         wk[t].ctx.lin = lin;
-        if (!(wk[t].ctx.best = fes_calloc(o->swarm, sizeof *wk[t].ctx.best))) {
+        wk[t].stall = vp ? (o->stall < o->iters ? o->stall : o->iters) : 0;
+        if (!(wk[t].ctx.best = fes_calloc(o->swarm, sizeof *wk[t].ctx.best)) ||
+            !(wk[t].hist = fes_calloc(wk[t].stall + 1, sizeof *wk[t].hist))) {
             rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
             goto out;
         }
@@ -312,6 +330,7 @@ out:
             fes_ident_ws_free(wk[t].ws);
             fes_pso_free(wk[t].pso);
             fes_free(wk[t].ctx.best);
+            fes_free(wk[t].hist);
         }
     fes_free(wk);
     fes_free(failed);

@@ -220,6 +220,45 @@ static void paper_method_does_not_project(void **state)
     fes_train_free(tr);
 }
 
+/* A projected swarm stops once it stalls, and the fit lands where the full
+ * budget, with or without the projection, does. */
+static void a_stalled_swarm_hands_over_to_lm(void **state)
+{
+    (void)state;
+    fes_train *tr;
+    fes_ident *id = paper_problem(&tr, 0.0);
+    fes_fit_options o;
+    fes_fit_options_init(&o);
+    assert_int_equal(o.stall, FES_FIT_STALL_DEFAULT);
+    o.n_threads = 1;
+    o.runs = 3;
+    fes_fit_result a, full, plain;
+    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
+    o.stall = 0;
+    assert_int_equal(fes_fit(id, &o, &full, NULL), FES_OK);
+    o.project = 0;
+    assert_int_equal(fes_fit(id, &o, &plain, NULL), FES_OK);
+    /* the full budget: every iteration, and one more simulation for the best's A */
+    for (size_t r = 0; r < full.nruns; r++)
+        assert_true(full.runs[r].evals > o.swarm * o.iters + 1);
+    size_t stalled = 0;
+    for (size_t r = 0; r < a.nruns; r++)
+        stalled += a.runs[r].evals < o.swarm * o.iters;
+    assert_true(stalled > 0);
+    assert_true(a.evals < full.evals);
+    fes_assert_rel(a.G, plain.G, 1e-9);
+    fes_assert_rel(full.G, plain.G, 1e-9);
+    for (size_t k = 0; k < 4; k++) {
+        fes_assert_rel(a.x[k], plain.x[k], 1e-5);
+        fes_assert_rel(full.x[k], plain.x[k], 1e-5);
+    }
+    fes_fit_result_release(&a);
+    fes_fit_result_release(&full);
+    fes_fit_result_release(&plain);
+    fes_ident_free(id);
+    fes_train_free(tr);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -228,6 +267,7 @@ int main(void)
         cmocka_unit_test(projected_a_and_offset),
         cmocka_unit_test(projection_applies_only_where_linear),
         cmocka_unit_test(paper_method_does_not_project),
+        cmocka_unit_test(a_stalled_swarm_hands_over_to_lm),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

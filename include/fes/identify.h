@@ -227,7 +227,18 @@ typedef struct fes_fit_options {
                                 the swarm searches the other free values and every
                                 evaluation takes its least-squares A (default);
                                 0 = the swarm searches A too (the paper's method) */
+    size_t stall;            /* with variable projection: a run's swarm stops once its
+                                best G has improved by less than FES_FIT_STALL_TOL
+                                (relative) over the last `stall` iterations, and LM
+                                takes over; iters stays the most. 0 = always iters.
+                                Default FES_FIT_STALL_DEFAULT */
 } fes_fit_options;
+
+/** Default fes_fit_options.stall [iterations] and the relative improvement
+ *  below which a projected swarm's best counts as stalled (docs/identify.md
+ *  has what they were measured on). */
+#define FES_FIT_STALL_DEFAULT 10
+#define FES_FIT_STALL_TOL 1e-4
 
 /** Default fes_fit_options.agree: two independent PSO + LM runs that end
  *  on the same point (G within 1e-9 relative, every free value within
