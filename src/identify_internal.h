@@ -39,6 +39,7 @@ struct fes_ident_ws {
     const fes_ident *id;
     double *pred; /* max_n */
     size_t evals;
+    double sum_y, sum_yy; /* [N], [N^2] of the recorded force, every sample */
 };
 
 /* Flag the width curve's free quantities (a_scale, pd0, pdt) undetermined

@@ -310,6 +310,11 @@ fes_ident_ws *fes_ident_ws_alloc(const fes_ident *id)
         fes_free(ws);
         return NULL;
     }
+    for (size_t r = 0; r < id->nrec; r++)
+        for (size_t k = 0; k < id->rec[r].n; k++) {
+            ws->sum_y += id->rec[r].force_n[k];
+            ws->sum_yy += id->rec[r].force_n[k] * id->rec[r].force_n[k];
+        }
     return ws;
 }
 
@@ -430,7 +435,7 @@ int fes_ident_cost_projected(double *x, fes_ident_ws *ws, const fes_ident_vp *vp
     x[vp->ka] = 1.0;
     if (has_c)
         x[vp->kc] = 0.0;
-    lsums m = {(double)id->n_samples, 0, 0, 0, 0, 0};
+    lsums m = {(double)id->n_samples, 0, 0, ws->sum_y, 0, ws->sum_yy};
     ws->evals++;
     for (size_t r = 0; r < id->nrec; r++) {
         if (fes_ident_predict(ws, x, r, ws->pred) < 0) {
@@ -438,13 +443,15 @@ int fes_ident_cost_projected(double *x, fes_ident_ws *ws, const fes_ident_vp *vp
             return 0;
         }
         const double *F = id->rec[r].force_n, *P = ws->pred;
+        double sf = 0.0, sff = 0.0, sfy = 0.0;
         for (size_t k = 0; k < id->rec[r].n; k++) {
-            m.f += P[k];
-            m.ff += P[k] * P[k];
-            m.y += F[k];
-            m.fy += P[k] * F[k];
-            m.yy += F[k] * F[k];
+            sf += P[k];
+            sff += P[k] * P[k];
+            sfy += P[k] * F[k];
         }
+        m.f += sf;
+        m.ff += sff;
+        m.fy += sfy;
     }
     const double alo = id->lb[vp->ka], ahi = id->ub[vp->ka];
     double a, c = 0.0;
