@@ -28,6 +28,7 @@ run: build
 	@bash scripts/run.sh $(BUILD)
 
 bench: build
+	@bash scripts/deps.sh --bench
 	@bash scripts/bench.sh $(BUILD)
 	@if ls $(BUILD)/python/fes.*.so >/dev/null 2>&1; then echo "== bench_python.py"; \
 	  PYTHONPATH=$(BUILD)/python OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 bench/bench_python.py $(BUILD); fi

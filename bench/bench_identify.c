@@ -3,7 +3,8 @@
  * subject made from Table 2 with 2 N of seeded noise. Wall time of the
  * paper's budget (10 runs x 10 particles x 100 iterations = 10,000
  * simulations, the paper's PSO, no LM) and of the default method (the same
- * budget with the constriction PSO, then LM on each run), the G reached,
+ * budget with the constriction PSO, then LM on each run; on one thread
+ * also without variable projection), the G reached,
  * and the parameters' errors against the truth. Times are the best of 5
  * (bench_util.h says why).
  *
@@ -75,6 +76,9 @@ int main(void)
     run("default", id, &o, &truth);
     o.n_threads = 1;
     run("default1", id, &o, &truth);
+    /* what variable projection and its stall stop buy (docs/benchmarks.md) */
+    o.project = 0;
+    run("noproj1", id, &o, &truth);
     fes_ident_free(id);
     fes_train_free(tr);
     return 0;

@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # Install the Debian packages that fes needs to build, test, run and benchmark,
 # but only those that are missing, so the common case costs one dpkg query.
-# Usage: scripts/deps.sh [--check]   (--check: only report, exit 1 if any missing)
+# Usage: scripts/deps.sh [--bench] [--check]   (--check: only report, exit 1 if any
+# missing; --bench: also what `make bench` runs beside fes, scipy for bench/lab_identify.py)
 set -euo pipefail
+bench=0
+if [[ ${1:-} == --bench ]]; then bench=1; shift; fi
 
 pkgs=(
   build-essential cmake pkg-config
@@ -13,6 +16,7 @@ pkgs=(
   time
   python3-dev python3-numpy python3-pytest python3-matplotlib
 )
+if ((bench)); then pkgs+=(python3-scipy); fi
 
 missing=()
 for p in "${pkgs[@]}"; do

@@ -18,9 +18,14 @@
  * free parameter from the Jacobian, their correlations, the runs, their mean
  * and sd, and flags for parameters that end on a bound or that the data do
  * not determine. The paper's method is FES_PSO_PAPER with refine none.
+ * With LM and fatigue off, the force is linear in A: the swarm searches the
+ * other free values and takes each candidate's least-squares A (variable
+ * projection, fes_fit_options.project), and LM's Jacobian has A's column
+ * analytic.
  *
  * References: the paper, section 3.2 and Table 2; Ding et al. 2003
- * (R0 = Km + 1.04); More (1978) for the scaled LM used by GSL.
+ * (R0 = Km + 1.04); More (1978) for the scaled LM used by GSL; Golub and
+ * Pereyra (1973) for variable projection.
  *
  * SPDX-License-Identifier: MIT
  */
