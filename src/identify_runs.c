@@ -137,7 +137,8 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
             double bs[FES_IP_COUNT], bg;
             fes_pso_get_best(w->pso, bs, &bg);
             w->hist[it % (K + 1)] = bg;
-            if (it >= K && !(w->hist[(it - K) % (K + 1)] - bg > FES_FIT_STALL_TOL * bg))
+            if (it >= K && isfinite(bg) &&
+                !(w->hist[(it - K) % (K + 1)] - bg > FES_FIT_STALL_TOL * bg))
                 break;
             it++;
         }
