@@ -18,9 +18,14 @@
  * free parameter from the Jacobian, their correlations, the runs, their mean
  * and sd, and flags for parameters that end on a bound or that the data do
  * not determine. The paper's method is FES_PSO_PAPER with refine none.
+ * With LM and fatigue off, the force is linear in A: the swarm searches the
+ * other free values and takes each candidate's least-squares A (variable
+ * projection, fes_fit_options.project), and LM's Jacobian has A's column
+ * analytic.
  *
  * References: the paper, section 3.2 and Table 2; Ding et al. 2003
- * (R0 = Km + 1.04); More (1978) for the scaled LM used by GSL.
+ * (R0 = Km + 1.04); More (1978) for the scaled LM used by GSL; Golub and
+ * Pereyra (1973) for variable projection.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -222,7 +227,23 @@ typedef struct fes_fit_options {
                                 point (runs is then an upper bound; see fes_fit);
                                 0 = always all runs. Default FES_FIT_AGREE_DEFAULT;
                                 0 for the paper's method */
+    int project;             /* with LM and the force linear in A (A free, no
+                                fatigue, no free offset): 1 = variable projection,
+                                the swarm searches the other free values and every
+                                evaluation takes its least-squares A (default);
+                                0 = the swarm searches A too (the paper's method) */
+    size_t stall;            /* with variable projection: a run's swarm stops once its
+                                best G has improved by less than FES_FIT_STALL_TOL
+                                (relative) over the last `stall` iterations, and LM
+                                takes over; iters stays the most. 0 = always iters.
+                                Default FES_FIT_STALL_DEFAULT */
 } fes_fit_options;
+
+/** Default fes_fit_options.stall [iterations] and the relative improvement
+ *  below which a projected swarm's best counts as stalled (docs/identify.md
+ *  has what they were measured on). */
+#define FES_FIT_STALL_DEFAULT 10
+#define FES_FIT_STALL_TOL 1e-4
 
 /** Default fes_fit_options.agree: two independent PSO + LM runs that end
  *  on the same point (G within 1e-9 relative, every free value within
