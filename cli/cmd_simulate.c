@@ -183,6 +183,7 @@ int cmd_simulate(int argc, char **argv)
     fes_noise *noise = NULL;
     int c, rc = FES_EXIT_USAGE;
     fes_train *tr = NULL;
+    fes_train_lazy *lz = NULL;
     fes_ofile of = {0};
     fes_error err;
     fes_error_clear(&err);
@@ -238,25 +239,44 @@ int cmd_simulate(int argc, char **argv)
     fes_params p;
     if ((rc = cli_load_model(cmd, model, &p)) != 0)
         goto cleanup;
-    if (!(tr = fes_train_alloc())) {
-        cli_msg(cmd, "out of memory");
-        rc = FES_EXIT_FAIL;
-        goto cleanup;
-    }
-    if ((rc = fes_train_from_spec(tr, spec, "--train", &err)) < 0) {
-        cli_error(cmd, &err);
-        rc = cli_exit_code(rc);
-        goto cleanup;
-    }
-    if (isnan(until) && last_is_file(spec)) {
-        double last = tr->n ? tr->t_ms[tr->n - 1] : 0.0;
-        until = fmax(tr->end_ms, last + SIMULATE_RELAX_MS);
-    }
+    /* The train as its segments (no array of pulses: a 10 min CFT30 has
+     * 20,000); on any failure the array path below runs instead, so every
+     * error message is the array path's. */
     fes_run run;
-    if ((rc = fes_run_init(&run, &p, tr, dt, sample, until, &err)) < 0) {
-        cli_error(cmd, &err);
-        rc = cli_exit_code(rc);
-        goto cleanup;
+    if (getenv("FES_SIMULATE_ARRAY") == NULL && (lz = fes_train_lazy_alloc()) != NULL &&
+        fes_train_lazy_parse(lz, spec, fes_pulses_read, NULL, &err) == FES_OK) {
+        double u = until;
+        if (isnan(u) && last_is_file(spec))
+            u = fmax(fes_train_lazy_end(lz), (lz->n ? lz->last_ms : 0.0) + SIMULATE_RELAX_MS);
+        if (fes_run_init_lazy(&run, &p, lz, dt, sample, u, &err) != FES_OK) {
+            fes_train_lazy_free(lz);
+            lz = NULL;
+        }
+    } else {
+        fes_train_lazy_free(lz);
+        lz = NULL;
+    }
+    if (!lz) {
+        fes_error_clear(&err);
+        if (!(tr = fes_train_alloc())) {
+            cli_msg(cmd, "out of memory");
+            rc = FES_EXIT_FAIL;
+            goto cleanup;
+        }
+        if ((rc = fes_train_from_spec(tr, spec, "--train", &err)) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(rc);
+            goto cleanup;
+        }
+        if (isnan(until) && last_is_file(spec)) {
+            double last = tr->n ? tr->t_ms[tr->n - 1] : 0.0;
+            until = fmax(tr->end_ms, last + SIMULATE_RELAX_MS);
+        }
+        if ((rc = fes_run_init(&run, &p, tr, dt, sample, until, &err)) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(rc);
+            goto cleanup;
+        }
     }
     if (sigma > 0 && !(noise = fes_noise_alloc(seed, sigma))) {
         cli_msg(cmd, "out of memory");
@@ -296,5 +316,6 @@ cleanup:
     fes_ofile_abort(&of);
     fes_noise_free(noise);
     fes_train_free(tr);
+    fes_train_lazy_free(lz);
     return rc;
 }

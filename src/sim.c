@@ -556,26 +556,73 @@ double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_params *p)
     return tr->alpha[i];
 }
 
+static int bad_width(fes_error *err, size_t i, double t_ms, double w)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                         "pulse %zu at %.9g ms: the model's A depends on the pulse width, and %s",
+                         i + 1, t_ms, isnan(w) ? "this pulse has none" : "its width is invalid");
+}
+
+static int bad_current(fes_error *err, size_t i, double t_ms, double c)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                         "pulse %zu at %.9g ms gives a current (%.9g mA) but the model has no "
+                         "recruitment curve",
+                         i + 1, t_ms, c);
+}
+
 int fes_sim_check_train(const fes_params *p, const fes_train *tr, fes_error *err)
 {
     if (p->has_width)
         for (size_t i = 0; i < tr->n; i++) {
             double w = fes_train_pulse_width(tr, i);
             if (!(isfinite(w) && w >= 0))
-                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                                     "pulse %zu at %.9g ms: the model's A depends on the "
-                                     "pulse width, and %s",
-                                     i + 1, tr->t_ms[i],
-                                     isnan(w) ? "this pulse has none" : "its width is invalid");
+                return bad_width(err, i, tr->t_ms[i], w);
         }
     if (!tr->current_ma || p->has_recruitment)
         return FES_OK;
     for (size_t i = 0; i < tr->n; i++)
         if (!isnan(tr->current_ma[i]))
-            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                                 "pulse %zu at %.9g ms gives a current (%.9g mA) but the "
-                                 "model has no recruitment curve",
-                                 i + 1, tr->t_ms[i], tr->current_ma[i]);
+            return bad_current(err, i, tr->t_ms[i], tr->current_ma[i]);
+    return FES_OK;
+}
+
+int fes_sim_check_lazy(const fes_params *p, const fes_train_lazy *lz, fes_error *err)
+{
+    /* as fes_sim_check_train: every width first, then every current; a
+     * periodic part's pulses all have its width and no current */
+    const fes_train *tr = lz->pulses;
+    size_t before = 0;
+    for (size_t j = 0; p->has_width && j < lz->nparts; j++) {
+        const fes_train_part *pt = &lz->part[j];
+        if (pt->periodic) {
+            if (!(isfinite(pt->width_us) && pt->width_us >= 0)) {
+                fes_train_cursor c;
+                fes_train_cursor_init(&c, lz);
+                while (c.part < j)
+                    fes_train_cursor_next(&c);
+                return bad_width(err, before, c.t_ms, pt->width_us);
+            }
+        } else {
+            for (size_t i = 0; i < pt->n; i++) {
+                double w = fes_train_pulse_width(tr, pt->i0 + i);
+                if (!(isfinite(w) && w >= 0))
+                    return bad_width(err, before + i, tr->t_ms[pt->i0 + i], w);
+            }
+        }
+        before += pt->n;
+    }
+    if (!tr->current_ma || p->has_recruitment)
+        return FES_OK;
+    before = 0;
+    for (size_t j = 0; j < lz->nparts; j++) {
+        const fes_train_part *pt = &lz->part[j];
+        for (size_t i = 0; !pt->periodic && i < pt->n; i++)
+            if (!isnan(tr->current_ma[pt->i0 + i]))
+                return bad_current(err, before + i, tr->t_ms[pt->i0 + i],
+                                   tr->current_ma[pt->i0 + i]);
+        before += pt->n;
+    }
     return FES_OK;
 }
 
@@ -587,6 +634,21 @@ HOT void play_to(kern *k, const kconst *kc, const fes_train *tr, const fes_param
         kadvance(k, kc, tr->t_ms[*next], fat);
         kpulse(k, kc, fes_train_pulse_scale(tr, *next, p), fes_train_pulse_width(tr, *next));
         (*next)++;
+    }
+    kadvance(k, kc, t, fat);
+}
+
+/* play_to for a lazy train: the same pulses, from the cursor. */
+HOT void play_lazy(kern *k, const kconst *kc, fes_train_cursor *c, const fes_params *p, double t,
+                   int fat)
+{
+    while (c->t_ms <= t) {
+        kadvance(k, kc, c->t_ms, fat);
+        double scale = !isnan(c->current_ma) && p->has_recruitment
+                           ? fes_recruit_lambda(&p->recruitment, c->current_ma)
+                           : c->alpha;
+        kpulse(k, kc, scale, c->width_us);
+        fes_train_cursor_next(c);
     }
     kadvance(k, kc, t, fat);
 }
@@ -699,19 +761,14 @@ int fes_sim_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, con
     return fes_sim_eval_sorted(p, tr, dt_max_ms, t_ms, n, force_n, cn, err);
 }
 
-int fes_run_init(fes_run *r, const fes_params *p, const fes_train *tr, double dt_max_ms,
-                 double sample_ms, double until_ms, fes_error *err)
+/* The samples of a run ending at tr_end_ms (or until_ms), after the train's check. */
+static int run_grid(fes_run *r, double tr_end_ms, double sample_ms, double until_ms,
+                    fes_error *err)
 {
-    memset(r, 0, sizeof *r);
-    int rc = fes_sim_init(&r->sim, p, dt_max_ms, err);
-    if (rc < 0)
-        return rc;
-    if ((rc = fes_sim_check_train(p, tr, err)) < 0)
-        return rc;
     if (!(isfinite(sample_ms) && sample_ms > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "sample interval %.9g ms: must be finite and > 0", sample_ms);
-    double end = tr->end_ms;
+    double end = tr_end_ms;
     if (!isnan(until_ms)) {
         if (!(isfinite(until_ms) && until_ms >= 0 && until_ms <= FES_TRAIN_MAX_MS))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
@@ -724,9 +781,39 @@ int fes_run_init(fes_run *r, const fes_params *p, const fes_train *tr, double dt
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "%.0f samples of %.9g ms up to %.9g ms: the limit is %u rows",
                              q + 1.0, sample_ms, end, FES_RUN_MAX_SAMPLES);
-    r->train = tr;
     r->sample_ms = sample_ms;
     r->n = (size_t)q + 1;
+    return FES_OK;
+}
+
+int fes_run_init(fes_run *r, const fes_params *p, const fes_train *tr, double dt_max_ms,
+                 double sample_ms, double until_ms, fes_error *err)
+{
+    memset(r, 0, sizeof *r);
+    int rc = fes_sim_init(&r->sim, p, dt_max_ms, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = fes_sim_check_train(p, tr, err)) < 0)
+        return rc;
+    if ((rc = run_grid(r, tr->end_ms, sample_ms, until_ms, err)) < 0)
+        return rc;
+    r->train = tr;
+    return FES_OK;
+}
+
+int fes_run_init_lazy(fes_run *r, const fes_params *p, const fes_train_lazy *lz,
+                      double dt_max_ms, double sample_ms, double until_ms, fes_error *err)
+{
+    memset(r, 0, sizeof *r);
+    int rc = fes_sim_init(&r->sim, p, dt_max_ms, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = fes_sim_check_lazy(p, lz, err)) < 0)
+        return rc;
+    if ((rc = run_grid(r, fes_train_lazy_end(lz), sample_ms, until_ms, err)) < 0)
+        return rc;
+    r->lazy = lz;
+    fes_train_cursor_init(&r->cursor, lz);
     return FES_OK;
 }
 
@@ -740,10 +827,16 @@ int fes_run_next(fes_run *r, fes_sample *out)
     kern k;
     kconst_load(&kc, s);
     kern_load(&k, s);
-    if (s->p.has_fatigue)
+    if (r->lazy) {
+        if (s->p.has_fatigue)
+            play_lazy(&k, &kc, &r->cursor, &s->p, t, 1);
+        else
+            play_lazy(&k, &kc, &r->cursor, &s->p, t, 0);
+    } else if (s->p.has_fatigue) {
         play_to(&k, &kc, r->train, &s->p, &r->next, t, 1);
-    else
+    } else {
         play_to(&k, &kc, r->train, &s->p, &r->next, t, 0);
+    }
     kern_store(&k, s);
     if (!kern_finite(&k, kc.itc))
         return FES_FAIL(FES_ERANGE);

@@ -7,6 +7,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -197,32 +198,49 @@ undo:
     return rc;
 }
 
-int fes_train_add_cft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
+/* The layout of a periodic segment of kind 'c', 'v' or 'd' (cft, vft,
+ * dft) of period_ms for dur_ms from the end of tr, for add_periodic;
+ * checks the values and the train's length. */
+static int periodic_layout(const fes_train *tr, char kind, double period_ms, double dur_ms,
+                           double *first, double *doublet, int *lead, fes_error *err)
 {
-    int rc = check_nd("cft", period_ms, dur_ms, err);
+    const char *what = kind == 'c' ? "cft" : kind == 'v' ? "vft" : "dft";
+    int rc = check_nd(what, period_ms, dur_ms, err);
     if (rc < 0 || (rc = check_end(tr, dur_ms, err)) < 0)
         return rc;
-    return add_periodic(tr, 0.0, period_ms, dur_ms, 0.0, 0, err);
+    if (kind == 'd' && !(period_ms > FES_DOUBLET_MS))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "dft period %.9g ms: must exceed the doublet interval (5 ms)",
+                             period_ms);
+    *first = kind == 'v' ? FES_DOUBLET_MS : 0.0;
+    *doublet = kind == 'd' ? FES_DOUBLET_MS : 0.0;
+    *lead = kind == 'v';
+    return FES_OK;
+}
+
+static int add_kind(fes_train *tr, char kind, double period_ms, double dur_ms, fes_error *err)
+{
+    double first, doublet;
+    int lead;
+    int rc = periodic_layout(tr, kind, period_ms, dur_ms, &first, &doublet, &lead, err);
+    if (rc < 0)
+        return rc;
+    return add_periodic(tr, first, period_ms, dur_ms, doublet, lead, err);
+}
+
+int fes_train_add_cft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
+{
+    return add_kind(tr, 'c', period_ms, dur_ms, err);
 }
 
 int fes_train_add_vft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
 {
-    int rc = check_nd("vft", period_ms, dur_ms, err);
-    if (rc < 0 || (rc = check_end(tr, dur_ms, err)) < 0)
-        return rc;
-    return add_periodic(tr, FES_DOUBLET_MS, period_ms, dur_ms, 0.0, 1, err);
+    return add_kind(tr, 'v', period_ms, dur_ms, err);
 }
 
 int fes_train_add_dft(fes_train *tr, double period_ms, double dur_ms, fes_error *err)
 {
-    int rc = check_nd("dft", period_ms, dur_ms, err);
-    if (rc < 0 || (rc = check_end(tr, dur_ms, err)) < 0)
-        return rc;
-    if (!(period_ms > FES_DOUBLET_MS))
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "dft period %.9g ms: must exceed the doublet interval (5 ms)",
-                             period_ms);
-    return add_periodic(tr, 0.0, period_ms, dur_ms, FES_DOUBLET_MS, 0, err);
+    return add_kind(tr, 'd', period_ms, dur_ms, err);
 }
 
 int fes_train_add_rest(fes_train *tr, double dur_ms, fes_error *err)
@@ -289,6 +307,160 @@ int fes_train_set_end(fes_train *tr, double end_ms, fes_error *err)
     return FES_OK;
 }
 
+/* ---- Lazy trains ---- */
+
+fes_train_lazy *fes_train_lazy_alloc(void)
+{
+    fes_train_lazy *lz = fes_calloc(1, sizeof *lz);
+    if (!lz)
+        return NULL;
+    if (!(lz->pulses = fes_train_alloc())) {
+        fes_free(lz);
+        return NULL;
+    }
+    lz->last_ms = -FES_INF;
+    return lz;
+}
+
+void fes_train_lazy_free(fes_train_lazy *lz)
+{
+    if (!lz)
+        return;
+    fes_train_free(lz->pulses);
+    fes_free(lz->part);
+    fes_free(lz);
+}
+
+static int lazy_add_part(fes_train_lazy *lz, const fes_train_part *pt, fes_error *err)
+{
+    if (lz->nparts == lz->cap) {
+        size_t cap = lz->cap ? 2 * lz->cap : 8;
+        fes_train_part *np = fes_realloc_array(lz->part, cap, sizeof *np);
+        if (!np)
+            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        lz->part = np;
+        lz->cap = cap;
+    }
+    lz->part[lz->nparts++] = *pt;
+    lz->n += pt->n;
+    lz->last_ms = pt->last_ms;
+    return FES_OK;
+}
+
+/* The error fes_train_add_pulse_w gives for a pulse at t_ms not after the
+ * last one. */
+static int not_after(fes_error *err, double t_ms, double last_ms)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                         "pulse time %.9g ms: not after the previous pulse (%.9g ms)", t_ms,
+                         last_ms);
+}
+
+static int too_many(fes_error *err)
+{
+    return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "train has more than %u pulses",
+                         FES_TRAIN_MAX_PULSES);
+}
+
+/* Offset k of a periodic part, as add_periodic computes it. */
+static double part_off(const fes_train_part *pt, size_t k)
+{
+    return pt->first_ms + (double)k * pt->period_ms;
+}
+
+/* Record a periodic segment of lz as add_periodic would build it: the same
+ * checks, the same count of pulses, the same times (the cursor computes
+ * them with add_periodic's arithmetic). */
+static int lazy_periodic(fes_train_lazy *lz, char kind, double period_ms, double dur_ms,
+                         double width_us, fes_error *err)
+{
+    fes_train *tr = lz->pulses;
+    fes_train_part pt = {.periodic = 1, .period_ms = period_ms, .width_us = width_us};
+    int rc = periodic_layout(tr, kind, period_ms, dur_ms, &pt.first_ms, &pt.doublet_ms, &pt.lead,
+                             err);
+    if (rc < 0)
+        return rc;
+    pt.t0_ms = tr->end_ms;
+    pt.lim_ms = dur_ms * (1.0 - OFFSET_RTOL);
+    double count = floor((dur_ms - pt.first_ms) / period_ms) + 2.0;
+    if (count * (pt.doublet_ms > 0 ? 2.0 : 1.0) > (double)FES_TRAIN_MAX_PULSES)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "segment would have more than %u pulses", FES_TRAIN_MAX_PULSES);
+    /* ks: the series' length, the first k whose offset is not below lim
+     * (offsets grow with k, rounding included) */
+    double est = ceil((pt.lim_ms - pt.first_ms) / period_ms);
+    size_t ks = est > 0 ? (size_t)est : 0;
+    while (ks > 0 && !(part_off(&pt, ks - 1) < pt.lim_ms))
+        ks--;
+    while (part_off(&pt, ks) < pt.lim_ms)
+        ks++;
+    /* kd: the series pulses that have a partner */
+    size_t kd = 0;
+    if (pt.doublet_ms > 0) {
+        kd = ks;
+        while (kd > 0 && !(part_off(&pt, kd - 1) + pt.doublet_ms < pt.lim_ms))
+            kd--;
+    }
+    pt.n = (size_t)pt.lead + ks + kd;
+    if (pt.n == 0) {
+        tr->end_ms = pt.t0_ms + dur_ms;
+        return FES_OK;
+    }
+    double t_first = pt.lead || ks == 0 ? pt.t0_ms : pt.t0_ms + part_off(&pt, 0);
+    if (ks == 0)
+        pt.last_ms = pt.t0_ms;
+    else if (kd == ks)
+        pt.last_ms = pt.t0_ms + part_off(&pt, ks - 1) + pt.doublet_ms;
+    else
+        pt.last_ms = pt.t0_ms + part_off(&pt, ks - 1);
+    if (!(t_first > lz->last_ms))
+        return not_after(err, t_first, lz->last_ms);
+    if (lz->n + pt.n > FES_TRAIN_MAX_PULSES)
+        return too_many(err);
+    /* Rounding moves each time by at most 2 eps of the segment's end, so
+     * pulses whose exact gap is 16 eps of it come out strictly increasing,
+     * as fes_train_add_pulse requires. */
+    double gap = period_ms;
+    if (pt.lead && pt.first_ms < gap)
+        gap = pt.first_ms;
+    if (pt.doublet_ms > 0 && pt.doublet_ms < gap)
+        gap = pt.doublet_ms;
+    if (pt.doublet_ms > 0 && period_ms - pt.doublet_ms < gap)
+        gap = period_ms - pt.doublet_ms;
+    if (pt.n > 1 && !(gap > 16.0 * DBL_EPSILON * (pt.t0_ms + dur_ms) && gap > 1e-300))
+        return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
+                             "pulses %.9g ms apart at %.9g ms: too close to generate lazily",
+                             gap, pt.t0_ms);
+    if ((rc = lazy_add_part(lz, &pt, err)) < 0)
+        return rc;
+    tr->end_ms = pt.t0_ms + dur_ms;
+    return FES_OK;
+}
+
+/* Append the pulses of a file segment to lz, as fes_train_append would. */
+static int lazy_append(fes_train_lazy *lz, const fes_train *src, fes_error *err)
+{
+    fes_train *tr = lz->pulses;
+    if (src->n > 0 && src->t_ms[0] >= tr->end_ms) {
+        /* fes_train_append's own check refuses the rest; these are the
+         * periodic pulses it does not see */
+        if (!(src->t_ms[0] > lz->last_ms))
+            return not_after(err, src->t_ms[0], lz->last_ms);
+        if (lz->n + src->n > FES_TRAIN_MAX_PULSES)
+            return too_many(err);
+    }
+    fes_train_part pt = {.periodic = 0, .i0 = tr->n, .n = src->n, .width_us = FES_NAN};
+    int rc = fes_train_append(tr, src, err);
+    if (rc < 0 || src->n == 0)
+        return rc;
+    pt.last_ms = tr->t_ms[tr->n - 1];
+    if ((rc = lazy_add_part(lz, &pt, err)) < 0) {
+        tr->n = pt.i0;
+        return rc;
+    }
+    return FES_OK;
+}
+
 /* ---- SPEC parser ---- */
 
 /* Parse a whole field [s, e) as a finite double (see fes_internal.h). */
@@ -324,7 +496,9 @@ static int spec_error(fes_error *err, int code, size_t pos, const char *seg, siz
                          (int)(seglen > 200 ? 200 : seglen), seg, why);
 }
 
-static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
+/* Append one segment to tr, or, with lz, to the lazy train (tr is then
+ * lz->pulses). */
+static int parse_segment(fes_train *tr, fes_train_lazy *lz, const char *s, size_t len, size_t pos,
                          fes_train_loader_fn load, void *ctx, fes_error *err)
 {
     const char *e = s + len;
@@ -345,7 +519,7 @@ static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
         if (rc >= 0) {
             fes_error sub;
             fes_error_clear(&sub);
-            rc = fes_train_append(tr, f, &sub);
+            rc = lz ? lazy_append(lz, f, &sub) : fes_train_append(tr, f, &sub);
             if (rc < 0)
                 fes_error_set(err, rc, path, 0, "%s", sub.msg);
         }
@@ -391,30 +565,36 @@ static int parse_segment(fes_train *tr, const char *s, size_t len, size_t pos,
                               "period is not a finite number (ms)");
         if (!(n > 0))
             return spec_error(err, FES_EINVAL, pos, s, len, "period must be > 0 ms");
-        if (s[0] == 'c')
-            rc = fes_train_add_cft(tr, n, d, &sub);
-        else if (s[0] == 'v')
-            rc = fes_train_add_vft(tr, n, d, &sub);
-        else
-            rc = fes_train_add_dft(tr, n, d, &sub);
+        rc = lz ? lazy_periodic(lz, s[0], n, d, width, &sub) : add_kind(tr, s[0], n, d, &sub);
     } else {
         return spec_error(err, FES_EPARSE, pos, s, len,
                           "expected cftN:D, vftN:D, dftN:D, rest:D or file:PATH");
     }
-    if (rc >= 0 && !isnan(width))
+    if (rc >= 0 && !isnan(width) && !lz)
         rc = fes_train_set_width(tr, n_before, width, &sub);
     if (rc < 0)
         return spec_error(err, rc, pos, s, len, sub.msg);
     return FES_OK;
 }
 
-int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load, void *ctx,
-                    fes_error *err)
+static void lazy_clear(fes_train_lazy *lz)
+{
+    fes_train_clear(lz->pulses);
+    lz->nparts = 0;
+    lz->n = 0;
+    lz->last_ms = -FES_INF;
+}
+
+/* The segments of spec into tr, or, with lz, into the lazy train. */
+static int parse_spec(fes_train *tr, fes_train_lazy *lz, const char *spec,
+                      fes_train_loader_fn load, void *ctx, fes_error *err)
 {
     if (!spec || !*spec) {
         /* Like every other failure: the caller gets an empty train, not
          * the pulses of an earlier call. */
         fes_train_clear(tr);
+        if (lz)
+            lazy_clear(lz);
         fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "empty train spec");
         return FES_EPARSE;
     }
@@ -423,9 +603,11 @@ int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load, v
     for (;;) {
         const char *comma = strchr(s, ',');
         size_t len = comma ? (size_t)(comma - s) : strlen(s);
-        int rc = parse_segment(tr, s, len, pos, load, ctx, err);
+        int rc = parse_segment(tr, lz, s, len, pos, load, ctx, err);
         if (rc < 0) {
             fes_train_clear(tr);
+            if (lz)
+                lazy_clear(lz);
             return rc;
         }
         if (!comma)
@@ -434,4 +616,96 @@ int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load, v
         pos++;
     }
     return FES_OK;
+}
+
+int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn load, void *ctx,
+                    fes_error *err)
+{
+    return parse_spec(tr, NULL, spec, load, ctx, err);
+}
+
+int fes_train_lazy_parse(fes_train_lazy *lz, const char *spec, fes_train_loader_fn load,
+                         void *ctx, fes_error *err)
+{
+    return parse_spec(lz->pulses, lz, spec, load, ctx, err);
+}
+
+/* ---- Cursor ---- */
+
+/* Settle c on a pulse: the one its (part, k, phase) names if that exists,
+ * else the first of the following parts. */
+static void cursor_settle(fes_train_cursor *c)
+{
+    const fes_train_lazy *lz = c->lz;
+    for (;;) {
+        if (c->part >= lz->nparts) {
+            c->t_ms = FES_INF;
+            return;
+        }
+        const fes_train_part *pt = &lz->part[c->part];
+        if (!pt->periodic) {
+            if (c->k < pt->i0 + pt->n) {
+                const fes_train *tr = lz->pulses;
+                c->t_ms = tr->t_ms[c->k];
+                c->alpha = tr->alpha[c->k];
+                c->current_ma = tr->current_ma ? tr->current_ma[c->k] : FES_NAN;
+                c->width_us = fes_train_pulse_width(tr, c->k);
+                return;
+            }
+        } else {
+            c->alpha = 1.0;
+            c->current_ma = FES_NAN;
+            c->width_us = pt->width_us;
+            if (c->phase == 0) {
+                c->t_ms = pt->t0_ms;
+                return;
+            }
+            /* the arithmetic of add_periodic, so the times are the same bits */
+            double off = pt->first_ms + (double)c->k * pt->period_ms;
+            if (off < pt->lim_ms) {
+                c->t_ms = c->phase == 1 ? pt->t0_ms + off : pt->t0_ms + off + pt->doublet_ms;
+                return;
+            }
+        }
+        c->part++;
+        if (c->part < lz->nparts) {
+            pt = &lz->part[c->part];
+            c->k = pt->periodic ? 0 : pt->i0;
+            c->phase = pt->periodic && pt->lead ? 0 : 1;
+        }
+    }
+}
+
+void fes_train_cursor_init(fes_train_cursor *c, const fes_train_lazy *lz)
+{
+    c->lz = lz;
+    c->part = 0;
+    c->k = 0;
+    c->phase = 1;
+    if (lz->nparts > 0) {
+        const fes_train_part *pt = &lz->part[0];
+        c->k = pt->periodic ? 0 : pt->i0;
+        c->phase = pt->periodic && pt->lead ? 0 : 1;
+    }
+    cursor_settle(c);
+}
+
+void fes_train_cursor_next(fes_train_cursor *c)
+{
+    if (c->part >= c->lz->nparts)
+        return;
+    const fes_train_part *pt = &c->lz->part[c->part];
+    if (!pt->periodic) {
+        c->k++;
+    } else if (c->phase == 0) {
+        c->phase = 1;
+        c->k = 0;
+    } else if (c->phase == 1 && pt->doublet_ms > 0 &&
+               pt->first_ms + (double)c->k * pt->period_ms + pt->doublet_ms < pt->lim_ms) {
+        c->phase = 2;
+    } else {
+        c->phase = 1;
+        c->k++;
+    }
+    cursor_settle(c);
 }

@@ -192,11 +192,13 @@ typedef struct fes_sample {
  */
 typedef struct fes_run {
     fes_sim sim;
-    const fes_train *train; /* borrowed */
+    const fes_train *train; /* borrowed; NULL when playing a lazy train */
     size_t next;            /* next pulse to deliver */
     double sample_ms;       /* [ms] */
     size_t k;               /* next sample index */
     size_t n;               /* number of samples */
+    const fes_train_lazy *lazy; /* borrowed, or NULL */
+    fes_train_cursor cursor;    /* the lazy train's next pulse */
 } fes_run;
 
 /**
@@ -209,6 +211,19 @@ typedef struct fes_run {
  */
 FES_API int fes_run_init(fes_run *r, const fes_params *p, const fes_train *tr, double dt_max_ms,
                          double sample_ms, double until_ms, fes_error *err);
+
+/**
+ * fes_run_init_lazy - fes_run_init for a lazy train (fes/train.h): the
+ * same samples, bit for bit, as fes_run_init on the train fes_train_parse
+ * builds from the same SPEC, and the same errors, without an array of
+ * pulses. Keep lz alive and unchanged while iterating.
+ */
+FES_API int fes_run_init_lazy(fes_run *r, const fes_params *p, const fes_train_lazy *lz,
+                              double dt_max_ms, double sample_ms, double until_ms,
+                              fes_error *err);
+
+/** fes_sim_check_lazy - fes_sim_check_train for a lazy train. */
+FES_API int fes_sim_check_lazy(const fes_params *p, const fes_train_lazy *lz, fes_error *err);
 
 /** Most samples fes_run will produce (about 1.2 GB of CSV). */
 #define FES_RUN_MAX_SAMPLES 50000000u

@@ -132,6 +132,88 @@ FES_API int fes_train_parse(fes_train *tr, const char *spec, fes_train_loader_fn
  *  pulse time and <= FES_TRAIN_MAX_MS). */
 FES_API int fes_train_set_end(fes_train *tr, double end_ms, fes_error *err);
 
+/* ---- Lazy trains ---- */
+
+/**
+ * fes_train_part - a run of consecutive pulses of a fes_train_lazy: either
+ * a periodic segment, generated on demand (pulses at t0 + off_k with off_k
+ * = first + k period below lim, each with a partner doublet ms later when
+ * doublet > 0 and its offset is also below lim, and, with lead, one at t0
+ * first), or pulses i0 .. i0 + n - 1 of the lazy train's explicit pulses.
+ * Read-only outside fes_train_lazy_*.
+ */
+typedef struct fes_train_part {
+    int periodic;        /* 1: generated; 0: explicit pulses */
+    int lead;            /* periodic: a pulse at t0 before the series */
+    double t0_ms;        /* [ms] start of the segment */
+    double first_ms;     /* [ms] offset of the series' first pulse */
+    double period_ms;    /* [ms] */
+    double lim_ms;       /* [ms] offsets are kept below this */
+    double doublet_ms;   /* [ms] partner delay, 0 for none */
+    double width_us;     /* [us] width of every pulse, NaN for none */
+    double last_ms;      /* [ms] time of the part's last pulse */
+    size_t i0;           /* explicit: index of the first pulse */
+    size_t n;            /* pulses in the part */
+} fes_train_part;
+
+/**
+ * fes_train_lazy - a train held as its segments: the pulses of periodic
+ * segments (cft, vft, dft) are generated when played, so a long train
+ * costs no memory per pulse; pulse files are held as explicit pulses.
+ * It plays exactly the pulses (times, scales, widths) that fes_train_parse
+ * builds from the same SPEC. Fields are read-only.
+ */
+typedef struct fes_train_lazy {
+    fes_train *pulses;     /* explicit pulses; its end_ms is the train's end */
+    fes_train_part *part;  /* the parts, in time order */
+    size_t nparts, cap;
+    size_t n;              /* pulses in all */
+    double last_ms;        /* [ms] last pulse's time (-inf with no pulse) */
+} fes_train_lazy;
+
+/** fes_train_lazy_alloc - an empty lazy train; NULL if out of memory. */
+FES_API fes_train_lazy *fes_train_lazy_alloc(void);
+
+/** fes_train_lazy_free - release a lazy train. NULL is a no-op. */
+FES_API void fes_train_lazy_free(fes_train_lazy *lz);
+
+/**
+ * fes_train_lazy_parse - fes_train_parse into a lazy train (which must be
+ * empty): the same SPEC, the same pulses, the same errors. One exception:
+ * a periodic segment whose pulses would come closer than a few units of
+ * rounding of their times (a period near 1e-14 of the train's length)
+ * gives FES_ERANGE with err set, where fes_train_parse may accept it; a
+ * caller then builds the train with fes_train_parse. On error lz is
+ * cleared.
+ */
+FES_API int fes_train_lazy_parse(fes_train_lazy *lz, const char *spec, fes_train_loader_fn load,
+                                 void *ctx, fes_error *err);
+
+/** fes_train_lazy_end - [ms] end of the lazy train's last segment. */
+static inline double fes_train_lazy_end(const fes_train_lazy *lz) { return lz->pulses->end_ms; }
+
+/**
+ * fes_train_cursor - walks the pulses of a fes_train_lazy in time order:
+ * t_ms is the next pulse's time (+inf after the last), alpha, current_ma
+ * and width_us its values (NaN for none).
+ */
+typedef struct fes_train_cursor {
+    const fes_train_lazy *lz;
+    size_t part;      /* current part */
+    size_t k;         /* periodic: series index; explicit: pulse index */
+    int phase;        /* periodic: 0 lead, 1 series pulse, 2 its partner */
+    double t_ms;      /* [ms] next pulse, +inf when none is left */
+    double alpha;     /* [-] */
+    double current_ma; /* [mA] */
+    double width_us;  /* [us] */
+} fes_train_cursor;
+
+/** fes_train_cursor_init - a cursor on the first pulse of lz. */
+FES_API void fes_train_cursor_init(fes_train_cursor *c, const fes_train_lazy *lz);
+
+/** fes_train_cursor_next - move the cursor to the next pulse. */
+FES_API void fes_train_cursor_next(fes_train_cursor *c);
+
 #ifdef __cplusplus
 }
 #endif
