@@ -149,6 +149,12 @@ int main(int argc, char **argv)
     bench_figure("cli_long_run_time", t_long * 1e3, "ms");
     bench_figure("cli_long_run_over_library", t_long / t_lib, "x");
     bench_figure("cli_long_run_over_library_cpu", c_long / c_lib, "x");
+    /* The process's per-step cost: its CPU time less that of the start-up
+     * run (an empty process's exec and exit, which no command avoids, plus
+     * fes's own start-up), against the library's. */
+    printf("cli long run net of start-up: CPU %.2f ms against the library's %.2f ms: %.2fx\n",
+           (c_long - c_start) * 1e3, c_lib * 1e3, (c_long - c_start) / c_lib);
+    bench_figure("cli_long_run_net_over_library_cpu", (c_long - c_start) / c_lib, "x");
 
     char *six[] = {fes, "simulate", "--model", "paper", "--train", "cft30:6000", "-o", out, NULL};
     double c_six, t_six = run_best(50, six, &c_six);

@@ -131,6 +131,23 @@ static void bench_long_run(void)
            best * 1e3, best * 1e9 / (double)steps, steps, sink > 0 ? "" : " ");
     bench_figure("sim_long_run_time", best * 1e3, "ms");
     bench_figure("sim_long_run_step", best * 1e9 / (double)steps, "ns");
+    /* the same with the train held as its segments, as fes simulate plays it */
+    for (int b = 0; b < 9; b++) {
+        double t0 = bench_now_s();
+        fes_train_lazy *lz = fes_train_lazy_alloc();
+        fes_train_lazy_parse(lz, "cft30:600000", NULL, NULL, NULL);
+        fes_run r;
+        fes_sample row;
+        fes_run_init_lazy(&r, &p, lz, 0, 1000.0, (double)NAN, NULL);
+        while (fes_run_next(&r, &row) == FES_CONTINUE)
+            sink += row.force_n;
+        fes_train_lazy_free(lz);
+        times[b] = bench_now_s() - t0;
+    }
+    best = bench_best(times, 9);
+    printf("sim paper cft30 10 min, lazy train (fes simulate's path): %.2f ms (best of 9)%s\n",
+           best * 1e3, sink > 0 ? "" : " ");
+    bench_figure("sim_long_run_lazy_time", best * 1e3, "ms");
 }
 
 int main(void)
