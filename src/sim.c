@@ -325,6 +325,147 @@ HOT void kstep(kern *k, const kconst *kc, double h, int fat)
     k->nsteps++;
 }
 
+/* The fast loops' form of step_plain and flush_tiny (fatigue off), for
+ * runs of steps with no pulse inside: the same arithmetic, lane for lane
+ * (the same bits), with what the run holds fixed out of the loop, the state
+ * in registers, and each stage's beta kept negated (k - ..., where
+ * step_plain has -k + ...: negation is exact and rounding symmetric, so
+ * the values are step_plain's up to their sign), which saves the sign
+ * flips and the packing of the pairs: about 40 % fewer instructions a step
+ * than kstep. step_plain's test of an overflowing product is made once for
+ * the run (pfast_ok). */
+typedef struct pfast {
+    double E, c0, F;
+    double d10; /* Km + c0, the refinement test's */
+    v2 s0;      /* (alpha, -beta) of the step's first stage */
+} pfast;
+
+/* The run's constants; the decay factors are those cached in k. */
+typedef struct pfast_const {
+    v2 fac, vkm, vt1, vt2, vaw, one;
+    double dec, km, ks;
+} pfast_const;
+
+/* With no pulse inside a run, C_N(t) = (c0 + E t/tau_c) exp(-t/tau_c)
+ * stays below c0 + E and the product d1 d2 grows with C_N: if it is far
+ * from overflowing there, no step of the run needs step_plain's test. */
+HOT int pfast_ok(const kern *k, const kconst *kc)
+{
+    const double cmax = (k->c + k->E) * (1.0 + 1e-12);
+    const double d1max = kc->Km + cmax;
+    return d1max * (kc->tau1 * d1max + kc->tau2 * cmax) < 1e299;
+}
+
+HOT void pfast_load(pfast *f, pfast_const *pc, const kern *k, const kconst *kc)
+{
+    f->E = k->E;
+    f->c0 = k->c;
+    f->F = k->F;
+    f->d10 = kc->Km + k->c;
+    f->s0 = v2_set(k->a0, k->k0);
+    pc->fac = v2_set(k->dech, k->dec);
+    pc->vkm = v2_dup(kc->Km);
+    pc->vt1 = v2_dup(kc->tau1);
+    pc->vt2 = v2_dup(kc->tau2);
+    pc->vaw = v2_dup(k->Aw);
+    pc->one = v2_dup(1.0);
+    pc->dec = k->dec;
+    pc->km = kc->Km;
+    pc->ks = kc->kscale;
+}
+
+HOT void pfast_store(const pfast *f, kern *k, size_t steps)
+{
+    k->E = f->E;
+    k->c = f->c0;
+    k->F = f->F;
+    k->a0 = v2_lo(f->s0);
+    k->k0 = v2_hi(f->s0);
+    k->nsteps += steps;
+}
+
+/* x's time scale allows a step of h (kadvance's test). */
+HOT int pfast_fits(const pfast *f, const pfast_const *pc, double h)
+{
+    return !(fabs(f->E - f->c0) * h > pc->ks * f->d10);
+}
+
+/* One step of h: vht = h/tau_c, uvh = (h/2, h), h6 = h/6 (both lanes). */
+HOT void pfast_step(pfast *f, const pfast_const *pc, v2 vht, v2 uvh, v2 h6)
+{
+    const double E = f->E;
+    const v2 c = v2_mul(v2_add(v2_dup(f->c0), v2_mul(v2_set(0.5 * E, E), vht)), pc->fac);
+    const v2 d1 = v2_add(pc->vkm, c);
+    const v2 d2 = v2_add(v2_mul(pc->vt1, d1), v2_mul(pc->vt2, c));
+    const v2 inv = v2_div(pc->one, v2_mul(d1, d2));
+    const v2 a = v2_mul(v2_mul(v2_mul(pc->vaw, c), d2), inv);
+    const v2 kk = v2_mul(v2_mul(d1, d1), inv);
+    /* sh = (a_h, k_h), s1 = (a_1, k_1); u = k_h h/2, v = k_1 h */
+    const v2 sh = v2_set(v2_lo(a), v2_lo(kk)), s1 = v2_set(v2_hi(a), v2_hi(kk));
+    const v2 uv = v2_mul(kk, uvh);
+    const v2 u = v2_dup(v2_lo(uv)), v = v2_dup(v2_hi(uv));
+    const v2 s0 = f->s0;
+    const v2 s2 = v2_sub(sh, v2_mul(u, s0));
+    const v2 s3 = v2_sub(sh, v2_mul(u, s2));
+    const v2 s4 = v2_sub(s1, v2_mul(v, s3));
+    const v2 sum = v2_add(v2_add(v2_add(s0, v2_add(s2, s2)), v2_add(s3, s3)), s4);
+    const v2 qp = v2_mul(h6, sum);
+    double F = (1.0 - v2_hi(qp)) * f->F + v2_lo(qp);
+    double c0 = v2_hi(c), En = E * pc->dec;
+    f->d10 = v2_hi(d1);
+    f->s0 = s1;
+    /* flush_tiny, one test in the common case (a NaN state ends the run
+     * anyway: kern_finite) */
+    double m = F < En ? F : En;
+    m = m < c0 ? m : c0;
+    if (m < FLUSH_BELOW) {
+        if (F < FLUSH_BELOW)
+            F = 0.0;
+        if (En < FLUSH_BELOW)
+            En = 0.0;
+        if (c0 < FLUSH_BELOW) {
+            c0 = 0.0;
+            f->d10 = pc->km;
+            f->s0 = v2_set(0.0, v2_hi(s1));
+        }
+    }
+    f->F = F;
+    f->c0 = c0;
+    f->E = En;
+}
+
+/* Up to n steps of h, fatigue off, while x's time scale allows them;
+ * returns the number taken. */
+HOT double uniform_plain(kern *k, const kconst *kc, double h, double n)
+{
+    if (!pfast_ok(k, kc)) {
+        double j = 0.0;
+        for (; j < n; j += 1.0) {
+            if (fabs(k->E - k->c) * h > kc->kscale * (kc->Km + k->c))
+                break;
+            kstep(k, kc, h, 0);
+        }
+        return j;
+    }
+    pfast f;
+    pfast_const pc;
+    pfast_load(&f, &pc, k, kc);
+    /* the decay factors are cached only once a step of h is taken, as
+     * kstep does (the cache's state decides later steps' factors) */
+    if (n < 1.0 || !pfast_fits(&f, &pc, h))
+        return 0.0;
+    step_factors(k, kc, h);
+    pc.fac = v2_set(k->dech, k->dec);
+    pc.dec = k->dec;
+    const v2 vht = v2_dup(h * kc->itc), uvh = v2_set(0.5 * h, h), h6 = v2_dup(h * (1.0 / 6.0));
+    const size_t nn = (size_t)n;
+    size_t j = 0;
+    for (; j < nn && pfast_fits(&f, &pc, h); j++)
+        pfast_step(&f, &pc, vht, uvh, h6);
+    pfast_store(&f, k, j);
+    return (double)j;
+}
+
 /* Steps of a span of uniform steps of at most dt_max (the span itself if
  * it fits, within rounding). */
 HOT double uniform_steps(const kconst *kc, double span)
@@ -354,12 +495,14 @@ HOT void kadvance(kern *k, const kconst *kc, double t, int fat)
         const double n = uniform_steps(kc, t - now);
         const double h = n == 1.0 ? t - now : (t - now) / n;
         double j = 0.0;
-        for (; j < n; j += 1.0) {
-            const double km = fat ? k->Km : kc->Km;
-            if (fabs(k->E - k->c) * h > kc->kscale * (km + k->c))
-                break;
-            kstep(k, kc, h, fat);
-        }
+        if (!fat)
+            j = uniform_plain(k, kc, h, n);
+        else
+            for (; j < n; j += 1.0) {
+                if (fabs(k->E - k->c) * h > kc->kscale * (k->Km + k->c))
+                    break;
+                kstep(k, kc, h, fat);
+            }
         if (j == n)
             break;
         if (j > 0.0)
@@ -653,11 +796,77 @@ HOT void play_lazy(kern *k, const kconst *kc, fes_train_cursor *c, const fes_par
     kadvance(k, kc, t, fat);
 }
 
+/* Samples i, i+1, ... of eval_loop (sse = 0) or sse_loop (sse = 1),
+ * fatigue off, for as long as each is one step of kadvance's fast path from
+ * the previous and comes before the next pulse (at tp): the force (and
+ * C_N) into force_n (and cn), or the squared residuals into *acc, stopping
+ * (*stop = 1) once *acc exceeds limit. At 1 kHz data and 1 ms steps
+ * (identification) this is nearly every sample. Returns the first sample
+ * it did not take. */
+HOT size_t samples_plain(kern *k, const kconst *kc, const double *t_ms, size_t i, size_t n,
+                         double tp, double *force_n, double *cn, const double *data,
+                         double offset, double limit, double *acc, int *stop, int sse)
+{
+    if (i >= n || !pfast_ok(k, kc))
+        return i;
+    pfast f;
+    pfast_const pc;
+    pfast_load(&f, &pc, k, kc);
+    const double hc = k->hc, dtm = kc->dt_max, itc = kc->itc;
+    double now = k->t, hprev = -1.0, a = sse ? *acc : 0.0;
+    v2 vht = v2_dup(0.0), uvh = vht, h6 = vht;
+    const size_t i0 = i;
+    for (; i < n; i++) {
+        const double t = t_ms[i];
+        if (!(t < tp))
+            break;
+        const double span = t - now;
+        if (span != hprev) {
+            /* kadvance's fast path with step_factors' cached decay (a span
+             * equal to the last one passed this already) */
+            if (!(span > 0 && span <= dtm) || fabs(span - hc) > 1e-12 * span)
+                break;
+            hprev = span;
+            vht = v2_dup(span * itc);
+            uvh = v2_set(0.5 * span, span);
+            h6 = v2_dup(span * (1.0 / 6.0));
+        }
+        if (!pfast_fits(&f, &pc, span))
+            break;
+        pfast_step(&f, &pc, vht, uvh, h6);
+        now = t;
+        if (sse) {
+            const double d = (f.F + offset) - data[i];
+            a += d * d;
+            if (a > limit) {
+                *stop = 1;
+                i++;
+                break;
+            }
+        } else {
+            force_n[i] = f.F;
+            if (cn)
+                cn[i] = f.c0;
+        }
+    }
+    pfast_store(&f, k, i - i0);
+    k->t = now;
+    if (sse)
+        *acc = a;
+    return i;
+}
+
 HOT void eval_loop(kern *k, const kconst *kc, const fes_train *tr, const fes_params *p,
                    const double *t_ms, size_t n, double *force_n, double *cn, int fat)
 {
     size_t next = 0;
     for (size_t i = 0; i < n; i++) {
+        if (!fat) {
+            i = samples_plain(k, kc, t_ms, i, n, next < tr->n ? tr->t_ms[next] : FES_INF, force_n,
+                              cn, NULL, 0.0, 0.0, NULL, NULL, 0);
+            if (i >= n)
+                break;
+        }
         double t = t_ms[i];
         if (t < 0) {
             force_n[i] = 0.0;
@@ -714,6 +923,17 @@ HOT int sse_loop(kern *k, const kconst *kc, const fes_train *tr, const fes_param
     size_t next = 0;
     double acc = *sse;
     for (size_t i = 0; i < n; i++) {
+        if (!fat) {
+            int stop = 0;
+            i = samples_plain(k, kc, t_ms, i, n, next < tr->n ? tr->t_ms[next] : FES_INF, NULL,
+                              NULL, data, offset, limit, &acc, &stop, 1);
+            if (stop) {
+                *sse = acc;
+                return 1;
+            }
+            if (i >= n)
+                break;
+        }
         double t = t_ms[i], f = 0.0;
         if (t >= 0) {
             play_to(k, kc, tr, p, &next, t, fat);
