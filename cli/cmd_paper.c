@@ -5,9 +5,9 @@
  * and the figures. This file holds the options, the data directory and its
  * manifest, and the staging directory that makes the outputs appear only
  * when the whole run succeeded. It runs the steps (paper_run.c), which fill
- * the typed results (paper_results.h), then the writers of the figures
- * (paper_figures.c), report.md (paper_report.c) and summary.json
- * (paper_summary.c) from them.
+ * the typed results (paper_results.h) and start the figures
+ * (paper_figures.c) as their data are ready, then the writers of
+ * report.md (paper_report.c) and summary.json (paper_summary.c).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -649,12 +649,9 @@ int cmd_paper(int argc, char **argv)
         goto cleanup;
     }
     staged = 1;
-    /* gnuplot draws each figure as soon as its data are written, beside the
-     * steps that follow */
-    if ((rc = paper_identify(P)) != 0 || (rc = paper_reach(P)) != 0 ||
-        (rc = paper_validate(P)) != 0 ||
-        (rc = paper_figures_fits(P)) != 0 || (rc = paper_tune(P)) != 0 ||
-        (rc = paper_control(P)) != 0 || (rc = paper_figures_control(P)) != 0 ||
+    /* gnuplot starts now and draws each figure as soon as its data are
+     * written, beside the steps that follow */
+    if ((rc = paper_figures_open(P)) != 0 || (rc = paper_steps(P)) != 0 ||
         (rc = paper_figures_wait(P)) != 0)
         goto cleanup;
     paper_finish_results(P);

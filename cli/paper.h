@@ -6,8 +6,9 @@
  * report.md is one of summary.json.
  *
  * cmd_paper.c       options, the data directory and its manifest, staging;
- *                   runs the steps, then the writers, in order
- * paper_run.c       the steps: identification, validation, tuning, control
+ *                   runs the steps, then the writers
+ * paper_run.c       the steps: identification, validation, tuning, control,
+ *                   side by side on the cores
  * paper_figures.c   the figures, from the results and the CSVs
  * paper_report.c    report.md, from the results (its tables: paper_tables.c)
  * paper_summary.c   summary.json, from the results
@@ -52,12 +53,13 @@ typedef struct paper {
     fes_params table2;          /* the paper's Table 2 (the `paper` preset) */
     fes_params model;           /* identified: default method, 4 free */
     fes_params model_paper;     /* identified: the paper's method, mean of runs, 4 free */
+    fes_params model5;          /* identified: default method, 5 free */
     double t_start;             /* [s] monotonic clock at the start */
-    /* figures being drawn by gnuplot children while the steps go on */
+    /* figures being drawn by gnuplot processes while the steps go on */
+    plot_pool *pool;
     int plots;                  /* 1 gnuplot is there, 0 not, -1 not asked yet */
-    plot_job jobs[PAPER_MAX_FIGURES];
-    char job_names[PAPER_MAX_FIGURES][32];
-    size_t n_jobs;
+    char fig_names[PAPER_MAX_FIGURES][32]; /* each figure's slot ("" if not drawn):
+                                              the order of the report and summary */
     double t_figures;           /* [s] when the first figure started */
 } paper;
 
@@ -70,31 +72,31 @@ int paper_open(const paper *P, const char *name, fes_ofile *of);
 /* Commit it; 0, or prints and returns -1. */
 int paper_commit(const paper *P, fes_ofile *of);
 
-/* The steps (paper_run.c). Each fills its part of P->R and writes its CSV
- * traces into the stage; returns 0, or an exit code after printing one
- * line. */
-int paper_identify(paper *P);
-int paper_validate(paper *P);
-int paper_tune(paper *P);
-int paper_control(paper *P);
+/* The steps (paper_run.c): identification, validation, tuning and the
+ * closed loop, side by side on the cores (OpenMP threads; a job each: a
+ * fit, a loop case), each job as it would run alone, so that the results
+ * do not depend on the threads. They fill P->R, write the CSV traces into
+ * the stage and start each figure once its data are written. Returns 0, or
+ * an exit code after printing. */
+int paper_steps(paper *P);
 
-/* The figures (paper_figures.c), from P->R and the CSVs: started in
- * the background as soon as their data are written (the fits after the
- * validation, Fig. 5 and 6 after the closed loop), then waited for.
- * paper_figures_reap waits for any left (after a failure). */
+/* The figures (paper_figures.c), from P->R and the CSVs, drawn by a pool
+ * of gnuplot processes (plot.h) beside the steps. paper_figures_open
+ * starts the processes (at the start of the run: their start-up overlaps
+ * the identification); paper_figures_fits draws the fits and Fig. 4 once
+ * the validation is written, paper_figures_case Fig. 5 (and Fig. 6) of a
+ * loop case once its closed loop is (both thread-safe); paper_figures_wait
+ * waits for all and lists them in P->R; paper_figures_reap stops any left
+ * (after a failure). Each returns 0 or an exit code after printing. */
+int paper_figures_open(paper *P);
 int paper_figures_fits(paper *P);
-int paper_figures_control(paper *P);
+int paper_figures_case(paper *P, size_t c);
 int paper_figures_wait(paper *P);
 void paper_figures_reap(paper *P);
 
 /* The references a user's subject without "refs" is tuned and controlled
  * on, from su->reach_n (cmd_paper.c). */
 void paper_default_refs(paper_setup *su);
-
-/* After the identification (paper_run.c): the force the fitted muscle makes
- * at the current limit into P->R.setup.reach_n, and the default references
- * if the run needs them. 0 or an exit code. */
-int paper_reach(paper *P);
 
 /* The warnings of the run (paper_warnings.c), from P->R, into P->R.warnings. */
 void paper_warnings(paper *P);

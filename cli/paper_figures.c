@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "cli.h"
 #include "paper.h"
@@ -25,26 +26,46 @@ static const char gp_common[] = "set termoption noenhanced\n"
                                 "set grid lc rgb '#e0e0e0'\n"
                                 "set border lc rgb '#404040'\n";
 
-/* Start drawing one figure from a body built in memory (freed here); 0 or
- * -1 (message printed). */
-static int draw(paper *P, const char *name, int w, int h, char *body)
+/* The figures' slots: the order of the report and summary.json, whatever
+ * the order they are drawn in. */
+enum { SLOT_IDENT, SLOT_FIG4, SLOT_FIG5, SLOT_FIG6 = SLOT_FIG5 + 4, N_SLOTS = SLOT_FIG6 + 2 };
+
+/* Whether figures can be drawn at all (asked once). */
+static int plots_on(paper *P)
+{
+    if (P->plots < 0) {
+        P->plots = plot_pool_available(P->pool);
+        if (!P->plots)
+            cli_msg(P->cmd, "warning: no gnuplot with the svg and png terminals: no figures "
+                            "(scripts/deps.sh installs gnuplot-nox)");
+    }
+    return P->plots;
+}
+
+/* Queue one figure from a body built in memory (freed here); cost: its
+ * work, in panels; 0 or -1 (message printed). Called from the steps'
+ * threads: the pool is used under one lock. */
+static int draw(paper *P, size_t slot, const char *name, int w, int h, double cost, char *body)
 {
     char why[512];
-    if (P->n_jobs == PAPER_MAX_FIGURES) {
-        cli_msg(P->cmd, "figure %s: too many figures", name);
-        free(body);
-        return -1;
+    int rc = 0;
+#ifdef _OPENMP
+#pragma omp critical(paper_figures)
+#endif
+    {
+        if (plots_on(P)) {
+            if (P->t_figures == 0)
+                P->t_figures = cli_now_s();
+            rc = plot_pool_draw(P->pool, name, w, h, body, cost + 1, why, sizeof why);
+            if (rc == 0)
+                snprintf(P->fig_names[slot], sizeof P->fig_names[0], "%s", name);
+        }
     }
-    if (P->n_jobs == 0)
-        P->t_figures = cli_now_s();
-    plot_job *job = &P->jobs[P->n_jobs];
-    int rc = plot_start(P->stage, name, w, h, body, job, why, sizeof why);
     free(body);
     if (rc < 0) {
         cli_msg(P->cmd, "figure %s: %s", name, why);
         return -1;
     }
-    snprintf(P->job_names[P->n_jobs++], sizeof P->job_names[0], "%s", name);
     return 0;
 }
 
@@ -64,8 +85,8 @@ static void layout(size_t n, size_t *rows, size_t *cols)
 
 /* Data against the models, one panel per recording (the identification fit
  * and Fig. 4). */
-static int fig_fit(paper *P, const char *name, const char *title, const paper_rec *recs,
-                   size_t n, int with_free5)
+static int fig_fit(paper *P, size_t slot, const char *name, const char *title,
+                   const paper_rec *recs, size_t n, int with_free5)
 {
     char *body = NULL;
     size_t len = 0, rows, cols;
@@ -96,12 +117,13 @@ static int fig_fit(paper *P, const char *name, const char *title, const paper_re
     }
     fputs("unset multiplot\n", f);
     fclose(f);
-    return draw(P, name, cols == 1 ? 1000 : (int)(cols * 560), (int)(rows * 400 + 40), body);
+    return draw(P, slot, name, cols == 1 ? 1000 : (int)(cols * 560), (int)(rows * 400 + 40),
+                (double)n, body);
 }
 
 /* Fig. 5: for each scenario (columns A, B, C) the force against the
  * reference, the amplitude alpha and the stimulus output u* (rows 1-3). */
-static int fig5(paper *P, int ci, const char *what)
+static int fig5(paper *P, size_t slot, int ci, const char *what)
 {
     const paper_control_case *cc = &P->R.control.cases[ci];
     const char *key = paper_cases[ci].key;
@@ -173,12 +195,12 @@ static int fig5(paper *P, int ci, const char *what)
     fclose(f);
     if (T.missing)
         return missing(P, name, T.missing, body);
-    return draw(P, name, 500 * ncol, 1050, body);
+    return draw(P, slot, name, 500 * ncol, 1050, 3.0 * ncol, body);
 }
 
 /* Fig. 6: the staircase, (a) force against the reference, (b) the pulses
  * with their controlled amplitude. */
-static int fig6(paper *P, int ci, const char *what)
+static int fig6(paper *P, size_t slot, int ci, const char *what)
 {
     const paper_control_case *cc = &P->R.control.cases[ci];
     const char *key = paper_cases[ci].key;
@@ -213,42 +235,44 @@ static int fig6(paper *P, int ci, const char *what)
     fclose(f);
     if (T.missing)
         return missing(P, name, T.missing, body);
-    return draw(P, name, 1100, 800, body);
+    return draw(P, slot, name, 1100, 800, 2, body);
 }
 
-/* Whether figures can be drawn at all (asked once). */
-static int plots_on(paper *P)
+int paper_figures_open(paper *P)
 {
-    if (P->plots < 0) {
-        P->plots = plot_available();
-        if (!P->plots)
-            cli_msg(P->cmd, "warning: no gnuplot with the svg and png terminals: no figures "
-                            "(scripts/deps.sh installs gnuplot-nox)");
+    /* a process per core: each draws its figures one after another */
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    size_t n = ncpu < 1 ? 1 : ncpu > 4 ? 4 : (size_t)ncpu;
+    if (!(P->pool = plot_pool_open(P->stage, n))) {
+        cli_msg(P->cmd, "out of memory");
+        return FES_EXIT_FAIL;
     }
-    return P->plots;
+    return 0;
 }
 
 int paper_figures_fits(paper *P)
 {
-    if (!plots_on(P))
-        return 0;
     char title[256];
     snprintf(title, sizeof title, "The identification recording%s and the identified models",
              P->n_ident > 1 ? "s" : "");
-    if (fig_fit(P, "fig_ident", title, P->ident, P->n_ident, 1) < 0)
+    if (fig_fit(P, SLOT_IDENT, "fig_ident", title, P->ident, P->n_ident, 1) < 0)
         return FES_EXIT_FAIL;
-    if (P->n_val > 0 && fig_fit(P, "fig4", "Fig. 4: validation, recorded against predicted force",
-                                P->val, P->n_val, 0) < 0)
+    if (P->n_val > 0 && fig_fit(P, SLOT_FIG4, "fig4",
+                                "Fig. 4: validation, recorded against predicted force", P->val,
+                                P->n_val, 0) < 0)
         return FES_EXIT_FAIL;
     return 0;
 }
 
-int paper_figures_control(paper *P)
+int paper_figures_case(paper *P, size_t c)
 {
-    if (!plots_on(P))
-        return 0;
-    static const int keys[4] = {PAPER_CASE_PAPER, PAPER_CASE_DEFAULT, PAPER_CASE_PAPER_T30,
-                                PAPER_CASE_DEFAULT_T30};
+    static const size_t keys[4] = {PAPER_CASE_PAPER, PAPER_CASE_DEFAULT, PAPER_CASE_PAPER_T30,
+                                   PAPER_CASE_DEFAULT_T30};
+    size_t k = 0;
+    while (k < 4 && keys[k] != c)
+        k++;
+    if (k == 4)
+        return 0; /* no closed loop of its own */
     paper_text T = {0};
     char def[160];
     snprintf(def, sizeof def, "default safety limits, alpha <= %s, clamping, D on the measurement",
@@ -256,12 +280,10 @@ int paper_figures_control(paper *P)
     const char *const what[4] = {"the paper's loop, unbounded, no anti-windup, D on the error",
                                  def, "the paper's loop at MCFT30",
                                  "default safety limits at MCFT30"};
-    for (int k = 0; k < 4; k++)
-        if (fig5(P, keys[k], what[k]) < 0)
-            return FES_EXIT_FAIL;
-    for (int k = 0; k < 2; k++)
-        if (fig6(P, keys[k], what[k]) < 0)
-            return FES_EXIT_FAIL;
+    if (fig5(P, SLOT_FIG5 + k, (int)c, what[k]) < 0)
+        return FES_EXIT_FAIL;
+    if (k < 2 && fig6(P, SLOT_FIG6 + k, (int)c, what[k]) < 0)
+        return FES_EXIT_FAIL;
     return 0;
 }
 
@@ -271,17 +293,21 @@ int paper_figures_wait(paper *P)
     R->n_figures = 0;
     int rc = 0;
     char why[512];
-    for (size_t i = 0; i < P->n_jobs; i++) {
-        if (plot_finish(P->stage, &P->jobs[i], why, sizeof why) < 0) {
+    if (P->pool)
+        plot_pool_finish(P->pool);
+    for (size_t i = 0; i < N_SLOTS; i++) {
+        const char *name = P->fig_names[i];
+        if (!name[0])
+            continue;
+        if (plot_pool_figure(P->pool, name, why, sizeof why) < 0) {
             if (rc == 0)
-                cli_msg(P->cmd, "figure %s: %s", P->job_names[i], why);
+                cli_msg(P->cmd, "figure %s: %s", name, why);
             rc = FES_EXIT_FAIL;
         } else {
-            snprintf(R->figures[R->n_figures++], sizeof R->figures[0], "%s", P->job_names[i]);
+            snprintf(R->figures[R->n_figures++], sizeof R->figures[0], "%s", name);
         }
     }
-    double s = P->n_jobs ? cli_now_s() - P->t_figures : 0.0;
-    P->n_jobs = 0;
+    double s = P->t_figures > 0 ? cli_now_s() - P->t_figures : 0.0;
     R->figures_seconds = s;
     if (rc == 0)
         paper_progress(P, "figures: %zu, drawn alongside in %.2f s", R->n_figures, s);
@@ -290,10 +316,6 @@ int paper_figures_wait(paper *P)
 
 void paper_figures_reap(paper *P)
 {
-    char why[512];
-    for (size_t i = 0; i < P->n_jobs; i++)
-        if (P->jobs[i].pid >= 0)
-            plot_finish(P->stage, &P->jobs[i], why, sizeof why);
-    P->n_jobs = 0;
+    plot_pool_free(P->pool);
+    P->pool = NULL;
 }
-

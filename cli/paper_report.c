@@ -310,9 +310,10 @@ void paper_report_tail(FILE *f, paper_text *T, const paper_results *R)
     paper_text_code(f, pv->fes_version);
     fputs(", ", f);
     paper_text_code(f, pv->utc);
-    fprintf(f, "), seed %s. It took %s s: identification %s s, validation %s s, tuning %s s, "
-               "closed loop %s s; the figures took %s s, drawn by gnuplot alongside the tuning "
-               "and the closed loop.\n",
+    fprintf(f, "), seed %s. It took %s s, its steps side by side on the cores (each step's "
+               "time is the sum of its parts', so together they exceed it): identification %s s, "
+               "validation %s s, tuning %s s, closed loop %s s; the figures took %s s, drawn by "
+               "gnuplot alongside the steps.\n",
             TNUM(T, (double)pv->seed), TNUM(T, tm->total_s), TNUM(T, tm->identify_s),
             TNUM(T, tm->validate_s), TNUM(T, tm->tune_s), TNUM(T, tm->control_s),
             TNUM(T, tm->figures_s));

@@ -222,6 +222,7 @@ typedef struct paper_control_case {
     fes_pid_gains gains_tuned, gains_table1;
     size_t n_runs;                        /* the tuning references, then the staircase */
     paper_control_run runs[PAPER_MAX_RUNS];
+    double seconds;                       /* [s] its closed loops */
 } paper_control_case;
 
 typedef struct paper_control_results {

@@ -70,6 +70,7 @@ static int fit_one(paper *P, fes_ident *id, int paper_way, size_t nfree, paper_f
     fo.seed = (unsigned long)P->seed;
     fo.runs = P->runs;
     fo.iters = P->iters;
+    fo.n_threads = 1; /* the fits themselves run side by side (paper_steps) */
     double t0 = cli_now_s();
     int rc = fes_fit(id, &fo, &res, &err);
     double seconds = cli_now_s() - t0;
@@ -163,18 +164,19 @@ done:
     return rc;
 }
 
-int paper_identify(paper *P)
+/* The identification problem: every identification recording, tau_c = 20 ms
+ * held (the paper, section 3.2), R0 tied to Km unless free. Each fit gets
+ * its own (a fit sets the free parameters of its problem), so that fits run
+ * side by side. */
+static int ident_problem(const paper *P, fes_ident **out)
 {
-    paper_ident_results *I = &P->R.identify;
     fes_error err;
-    int rc = FES_EXIT_FAIL;
-    double t0 = cli_now_s();
     fes_ident *id = fes_ident_alloc();
+    *out = id;
     if (!id) {
         cli_msg(P->cmd, "out of memory");
-        return rc;
+        return FES_EXIT_FAIL;
     }
-    /* tau_c = 20 ms held (the paper, section 3.2); R0 tied to Km unless free */
     if (fes_ident_set_model(id, &P->table2, &err) < 0)
         goto bad;
     for (size_t i = 0; i < P->n_ident; i++) {
@@ -183,49 +185,38 @@ int paper_identify(paper *P)
                                  r->series->n, &err) < 0)
             goto bad;
     }
-    I->table2 = P->table2;
-    I->n_samples = fes_ident_sample_count(id);
-    I->r0_km_offset = FES_R0_KM_OFFSET;
-    fes_params best, mean, unused;
-    if ((rc = fit_one(P, id, 0, 4, &I->free4.def, &P->model, &mean)) != 0)
-        goto done;
-    if ((rc = fit_one(P, id, 1, 4, &I->free4.paper, &best, &P->model_paper)) != 0)
-        goto done;
-    if ((rc = fit_one(P, id, 0, 5, &I->free5.def, &best, &unused)) != 0)
-        goto done;
-    fes_params model5 = best;
-    if ((rc = fit_one(P, id, 1, 5, &I->free5.paper, &best, &unused)) != 0)
-        goto done;
+    return 0;
+bad:
+    cli_error(P->cmd, &err);
+    return cli_exit_code(err.code);
+}
+
+/* ident<i>.csv, the fit on the identification recordings themselves. */
+static int identify_outputs(paper *P)
+{
+    paper_ident_results *I = &P->R.identify;
     double worst = 0;
     for (int i = 0; i < 4; i++)
         worst = fmax(worst, fabs(I->free4.def.diff_pct[i]));
     I->max_abs_diff_pct = worst;
-
-    /* the fit on the identification recordings themselves */
     for (size_t i = 0; i < P->n_ident; i++) {
         const paper_rec *r = &P->ident[i];
-        const fes_params *models[4] = {&P->model, &P->model_paper, &model5, &P->table2};
+        const fes_params *models[4] = {&P->model, &P->model_paper, &P->model5, &P->table2};
         char name[96];
         snprintf(name, sizeof name, "%s.csv", r->stem);
-        if ((rc = write_fit_csv(P, r, name, models, 4,
-                                "t_ms,data_n,default_n,paper_mean_n,default_free5_n,table2_n",
-                                I->records[i])) != 0)
-            goto done;
+        int rc = write_fit_csv(P, r, name, models, 4,
+                               "t_ms,data_n,default_n,paper_mean_n,default_free5_n,table2_n",
+                               I->records[i]);
+        if (rc != 0)
+            return rc;
     }
-    I->seconds = cli_now_s() - t0;
-    rc = 0;
-    goto done;
-bad:
-    cli_error(P->cmd, &err);
-    rc = cli_exit_code(err.code);
-done:
-    fes_ident_free(id);
-    return rc;
+    return 0;
 }
 
 /* The plateau force of the fitted muscle under a CFT at the subject's
- * period and the largest amplitude the default limits allow. */
-int paper_reach(paper *P)
+ * period and the largest amplitude the default limits allow, into
+ * P->R.setup.reach_n, and the default references if the run needs them. */
+static int paper_reach(paper *P)
 {
     paper_setup *su = &P->R.setup;
     fes_control_options ctl;
@@ -268,7 +259,7 @@ done:
 /* Validation (Fig. 4)                                                    */
 /* ====================================================================== */
 
-int paper_validate(paper *P)
+static int paper_validate(paper *P)
 {
     paper_validation_results *V = &P->R.validation;
     double t0 = cli_now_s();
@@ -366,48 +357,6 @@ static int make_ref(const paper *P, const char *spec, fes_ref **out)
         return FES_EXIT_FAIL;
     }
     return 0;
-}
-
-int paper_tune(paper *P)
-{
-    paper_tune_results *T = &P->R.tune;
-    double t0 = cli_now_s();
-    const paper_setup *su = &P->R.setup;
-    fes_ref *refs[PAPER_MAX_SCENARIOS] = {0};
-    int rc = 0;
-    for (size_t i = 0; i < su->n_scen && rc == 0; i++)
-        rc = make_ref(P, su->scen_ref[i], &refs[i]);
-    fes_tune_options to;
-    fes_tune_options_init(&to);
-    T->pso = fes_pso_variant_name(FES_PSO_LDIW); /* fes_tune_options_init's */
-    T->w = to.pso.w;
-    T->w_end = to.pso.w_end;
-    T->c1 = to.pso.c1;
-    T->c2 = to.pso.c2;
-    T->swarm = to.swarm;
-    T->iters = P->iters;
-    T->runs = to.runs;
-    T->seed = P->seed;
-    fes_pid_gains_table1(&T->table1);
-    /* The cases are independent problems: tune them side by side, one
-     * serial swarm each (no per-iteration barrier for a busy core to hold
-     * up), each into its own slot. */
-    int crc[PAPER_N_CASES] = {0};
-    if (rc == 0) {
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-        for (int c = 0; c < (int)PAPER_N_CASES; c++)
-            crc[c] = tune_case(P, &paper_cases[c], refs, &T->cases[c]);
-    }
-    for (size_t c = 0; c < PAPER_N_CASES; c++)
-        if (rc == 0 && crc[c] != 0)
-            rc = crc[c];
-    if (rc == 0)
-        T->seconds = cli_now_s() - t0;
-    for (size_t i = 0; i < su->n_scen; i++)
-        fes_ref_free(refs[i]);
-    return rc;
 }
 
 /* ====================================================================== */
@@ -538,42 +487,250 @@ done:
 }
 
 
-int paper_control(paper *P)
+/* The closed loop of case c, after its tuning: each reference with the tuned
+ * gains beside Table 1's. */
+static int control_case(paper *P, size_t c)
 {
+    const paper_case_def *lc = &paper_cases[c];
+    const paper_tune_case *tc = &P->R.tune.cases[c];
+    if (!tc->done) {
+        cli_msg(P->cmd, "control (%s): the case has no tuned gains", lc->key);
+        return FES_EXIT_FAIL;
+    }
+    paper_control_case *cc = &P->R.control.cases[c];
+    fes_pid_gains g[2];
+    g[0] = tc->gains;
+    fes_pid_gains_table1(&g[1]);
+    fes_control_options o;
+    paper_case_options(lc, &P->R.setup, &P->model, &o);
+    paper_settings_of(lc, &o, &cc->settings);
+    cc->gains_tuned = g[0];
+    cc->gains_table1 = g[1];
+    const paper_setup *su = &P->R.setup;
+    cc->n_runs = su->n_runs;
+    for (size_t r = 0; r < su->n_runs; r++) {
+        int rc = control_pair(P, lc, g, su->run_ref[r], su->run_name[r], &cc->runs[r]);
+        if (rc != 0)
+            return rc;
+    }
+    cc->done = 1;
+    paper_progress(P, "closed loop, %s: Fig. 5%s", lc->key,
+                   c == PAPER_CASE_PAPER || c == PAPER_CASE_DEFAULT ? " and Fig. 6" : "");
+    return 0;
+}
+
+/* ====================================================================== */
+/* The steps side by side                                                 */
+/* ====================================================================== */
+
+#ifdef _OPENMP
+#define PAPER_OMP(x) _Pragma(x)
+#else
+#define PAPER_OMP(x)
+#endif
+
+/*
+ * The work of a run is a set of jobs, independent given their seeds but
+ * for what they read: the four fits; the outputs of the fits (the CSVs of
+ * the identification recordings, the validation and their figures) after
+ * the default and the paper's 4-free fits and the default 5-free one; and
+ * per loop case its tuning, its closed loop and its figures, after the
+ * default 4-free fit (the tuned model). The threads take them in the
+ * order below, as each becomes ready: the cases whose figures are the
+ * largest come first, so that gnuplot draws them while the rest runs. A
+ * job computes what it would alone (each fit one thread, each tuning one
+ * serial swarm), so the results do not depend on the threads or the order.
+ */
+enum {
+    JOB_FIT_DEFAULT4,
+    JOB_FIT_PAPER4,
+    JOB_FIT_DEFAULT5,
+    JOB_FIT_PAPER5,
+    JOB_FIT_OUTPUTS,
+    JOB_CASE, /* + the case: JOB_CASE .. JOB_CASE + PAPER_N_CASES - 1 */
+    N_JOBS = JOB_CASE + PAPER_N_CASES
+};
+
+static const int job_order[N_JOBS] = {
+    JOB_FIT_DEFAULT4, JOB_FIT_OUTPUTS, JOB_CASE + PAPER_CASE_PAPER,
+    JOB_CASE + PAPER_CASE_DEFAULT, JOB_CASE + PAPER_CASE_PAPER_T30,
+    JOB_CASE + PAPER_CASE_DEFAULT_T30, JOB_FIT_PAPER4, JOB_FIT_DEFAULT5, JOB_FIT_PAPER5,
+    JOB_CASE + PAPER_CASE_PAPER_TRAPEZOID, JOB_CASE + PAPER_CASE_DEFAULT_TRAPEZOID};
+
+enum { JOB_WAITING, JOB_RUNNING, JOB_DONE };
+
+typedef struct steps {
+    paper *P;
+    fes_ident *id[4];                    /* one problem per fit */
+    fes_ref *refs[PAPER_MAX_SCENARIOS];  /* the tuning references */
+    int state[N_JOBS];
+    int rc[N_JOBS];                      /* 0, or the job's exit code */
+    int failed;                          /* a job failed: start no other */
+} steps;
+
+/* The jobs j needs done first (a bit per job). */
+static unsigned job_needs(int j)
+{
+    if (j == JOB_FIT_OUTPUTS)
+        return 1u << JOB_FIT_DEFAULT4 | 1u << JOB_FIT_PAPER4 | 1u << JOB_FIT_DEFAULT5;
+    if (j >= JOB_CASE)
+        return 1u << JOB_FIT_DEFAULT4;
+    return 0;
+}
+
+/* Under the lock: the next job to run, -1 when none is left to start, -2
+ * when those left wait for running ones. */
+static int take_job(steps *S)
+{
+    int waiting = 0;
+    for (int k = 0; k < N_JOBS; k++) {
+        int j = job_order[k];
+        if (S->state[j] != JOB_WAITING)
+            continue;
+        if (S->failed) {
+            S->state[j] = JOB_DONE; /* not started: the run fails anyway */
+            continue;
+        }
+        unsigned need = job_needs(j);
+        int ready = 1;
+        for (int d = 0; d < N_JOBS; d++)
+            if (need & 1u << d)
+                ready &= S->state[d] == JOB_DONE;
+        if (ready) {
+            S->state[j] = JOB_RUNNING;
+            return j;
+        }
+        waiting = 1;
+    }
+    return waiting ? -2 : -1;
+}
+
+/* The default 4-free fit is the model the loops are tuned on: the
+ * references drawn from it (a user's subject without refs) and parsed. */
+static int after_default_fit(steps *S)
+{
+    paper *P = S->P;
+    int rc = paper_reach(P);
+    const paper_setup *su = &P->R.setup;
+    for (size_t i = 0; i < su->n_scen && rc == 0; i++)
+        rc = make_ref(P, su->scen_ref[i], &S->refs[i]);
+    return rc;
+}
+
+static int run_job(steps *S, int j)
+{
+    paper *P = S->P;
+    paper_ident_results *I = &P->R.identify;
+    fes_params unused;
+    int rc;
+    switch (j) {
+    case JOB_FIT_DEFAULT4:
+        rc = fit_one(P, S->id[0], 0, 4, &I->free4.def, &P->model, &unused);
+        return rc != 0 ? rc : after_default_fit(S);
+    case JOB_FIT_PAPER4:
+        return fit_one(P, S->id[1], 1, 4, &I->free4.paper, &unused, &P->model_paper);
+    case JOB_FIT_DEFAULT5:
+        return fit_one(P, S->id[2], 0, 5, &I->free5.def, &P->model5, &unused);
+    case JOB_FIT_PAPER5:
+        return fit_one(P, S->id[3], 1, 5, &I->free5.paper, &unused, &unused);
+    case JOB_FIT_OUTPUTS:
+        if ((rc = identify_outputs(P)) != 0 || (rc = paper_validate(P)) != 0)
+            return rc;
+        return paper_figures_fits(P);
+    default: {
+        size_t c = (size_t)(j - JOB_CASE);
+        const paper_case_def *lc = &paper_cases[c];
+        if ((rc = tune_case(P, lc, S->refs, &P->R.tune.cases[c])) != 0 || !lc->control)
+            return rc;
+        double t0 = cli_now_s();
+        rc = control_case(P, c);
+        P->R.control.cases[c].seconds = cli_now_s() - t0;
+        return rc != 0 ? rc : paper_figures_case(P, c);
+    }
+    }
+}
+
+/* Each thread takes the next ready job until none is left. */
+static void work(steps *S)
+{
+    for (;;) {
+        int j;
+        PAPER_OMP("omp critical(paper_steps)")
+        j = take_job(S);
+        if (j == -1)
+            return;
+        if (j == -2) {
+            /* only while the first fit runs, on a machine with more threads
+             * than independent jobs */
+            struct timespec ts = {0, 500000};
+            nanosleep(&ts, NULL);
+            continue;
+        }
+        int rc = run_job(S, j);
+        PAPER_OMP("omp critical(paper_steps)")
+        {
+            S->rc[j] = rc;
+            S->state[j] = JOB_DONE;
+            if (rc != 0)
+                S->failed = 1;
+        }
+    }
+}
+
+int paper_steps(paper *P)
+{
+    steps *S = calloc(1, sizeof *S);
+    if (!S) {
+        cli_msg(P->cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    S->P = P;
+    int rc = 0;
+    for (size_t k = 0; k < 4 && rc == 0; k++)
+        rc = ident_problem(P, &S->id[k]);
+    paper_ident_results *I = &P->R.identify;
+    I->table2 = P->table2;
+    I->r0_km_offset = FES_R0_KM_OFFSET;
+    if (rc == 0)
+        I->n_samples = fes_ident_sample_count(S->id[0]);
+    paper_tune_results *T = &P->R.tune;
+    fes_tune_options to;
+    fes_tune_options_init(&to);
+    T->pso = fes_pso_variant_name(FES_PSO_LDIW); /* fes_tune_options_init's */
+    T->w = to.pso.w;
+    T->w_end = to.pso.w_end;
+    T->c1 = to.pso.c1;
+    T->c2 = to.pso.c2;
+    T->swarm = to.swarm;
+    T->iters = P->iters;
+    T->runs = to.runs;
+    T->seed = P->seed;
+    fes_pid_gains_table1(&T->table1);
     paper_control_results *C = &P->R.control;
-    double t0 = cli_now_s();
     C->grid_ms = FES_CONTROL_GRID_MS;
     C->settle_band_pct = 2; /* fes_control_step's band */
-    for (size_t c = 0; c < PAPER_N_CASES; c++) {
-        const paper_case_def *lc = &paper_cases[c];
-        if (!lc->control)
-            continue;
-        const paper_tune_case *tc = &P->R.tune.cases[c];
-        if (!tc->done) {
-            cli_msg(P->cmd, "control (%s): the case has no tuned gains", lc->key);
-            return FES_EXIT_FAIL;
-        }
-        paper_control_case *cc = &C->cases[c];
-        fes_pid_gains g[2];
-        g[0] = tc->gains;
-        fes_pid_gains_table1(&g[1]);
-        fes_control_options o;
-        paper_case_options(lc, &P->R.setup, &P->model, &o);
-        paper_settings_of(lc, &o, &cc->settings);
-        cc->gains_tuned = g[0];
-        cc->gains_table1 = g[1];
-        const paper_setup *su = &P->R.setup;
-        cc->n_runs = su->n_runs;
-        for (size_t r = 0; r < su->n_runs; r++) {
-            int rc = control_pair(P, lc, g, su->run_ref[r], su->run_name[r], &cc->runs[r]);
-            if (rc != 0)
-                return rc;
-        }
-        cc->done = 1;
+    if (rc == 0) {
+        PAPER_OMP("omp parallel")
+        work(S);
+        /* the first failure in the order of the steps is the one reported */
+        for (int j = 0; j < N_JOBS && rc == 0; j++)
+            rc = S->rc[j];
     }
-    C->seconds = cli_now_s() - t0;
-    paper_progress(P, "closed loop: Fig. 5 and Fig. 6 in %zu settings", (size_t)4);
-    return 0;
+    /* each step's time is the sum of its parts': they ran side by side */
+    I->seconds = I->free4.def.seconds + I->free4.paper.seconds + I->free5.def.seconds +
+                 I->free5.paper.seconds;
+    T->seconds = 0;
+    C->seconds = 0;
+    for (size_t c = 0; c < PAPER_N_CASES; c++) {
+        T->seconds += T->cases[c].seconds;
+        C->seconds += C->cases[c].seconds;
+    }
+    for (size_t k = 0; k < 4; k++)
+        fes_ident_free(S->id[k]);
+    for (size_t i = 0; i < PAPER_MAX_SCENARIOS; i++)
+        fes_ref_free(S->refs[i]);
+    free(S);
+    return rc;
 }
 
 /* ====================================================================== */

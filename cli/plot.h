@@ -42,6 +42,54 @@ int plot_start(const char *dir, const char *name, int width, int height, const c
 int plot_finish(const char *dir, plot_job *job, char *why, size_t n);
 
 /*
+ * A pool of gnuplot processes, each drawing figures one after another
+ * from their saved scripts (`load 'NAME.gp'` on its standard input). A
+ * process pays gnuplot's start-up (loading cairo, pango and the fonts:
+ * about 60 ms of CPU, more than drawing a small figure) once for all its
+ * figures, and one process per core draws side by side with the caller.
+ * The figures are the same, byte for byte, as `gnuplot NAME.gp` draws them:
+ * each script starts with `reset` and sets its terminal and output.
+ *
+ * plot_pool_open starts the processes in DIR (the figures' directory) at
+ * once, so that their start-up overlaps the caller's work; the first line
+ * each sends back says whether it has the svg terminal. plot_pool_draw
+ * writes DIR/NAME.gp and hands it to the process with the least work
+ * waiting (cost: the caller's estimate of the figure's work, any unit).
+ * plot_pool_finish waits for every figure; plot_pool_figure then says
+ * whether one was drawn. plot_pool_free ends what is left (after a
+ * failure: the processes are stopped) and frees the pool. None of them is
+ * thread-safe: callers on several threads hold one lock around them.
+ */
+typedef struct plot_pool plot_pool;
+
+/* Start n gnuplot processes (at least 1) working in dir; NULL if out of
+ * memory. A process that cannot start is noticed later (plot_pool_available,
+ * plot_pool_figure). */
+plot_pool *plot_pool_open(const char *dir, size_t n);
+
+/* 1 if gnuplot with the svg terminal is there (as plot_available), 0 if
+ * not; waits for the processes' first line, once. */
+int plot_pool_available(plot_pool *pp);
+
+/* Write dir/NAME.gp (as plot_start) and queue it; 0, or -1 with a message
+ * in why (size n) if the script cannot be written. Whether gnuplot drew it
+ * is known after plot_pool_finish. */
+int plot_pool_draw(plot_pool *pp, const char *name, int width, int height, const char *body,
+                   double cost, char *why, size_t n);
+
+/* Wait until every queued figure is drawn or failed and the processes have
+ * exited. */
+void plot_pool_finish(plot_pool *pp);
+
+/* After plot_pool_finish: 0 if figure NAME was drawn, -1 with a message in
+ * why if gnuplot failed on it (or it was never queued). */
+int plot_pool_figure(const plot_pool *pp, const char *name, char *why, size_t n);
+
+/* Stop the processes still running (a failed run does not wait for its
+ * figures), reap them and free the pool; NULL is a no-op. */
+void plot_pool_free(plot_pool *pp);
+
+/*
  * One figure at a path the user named (--plot FILE.png|FILE.svg): the
  * format comes from the extension. plot_kind returns "png" or "svg" for a
  * path with that extension (any case), else NULL. plot_script_path puts
