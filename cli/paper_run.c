@@ -536,8 +536,9 @@ static int control_case(paper *P, size_t c)
  * the default and the paper's 4-free fits and the default 5-free one; and
  * per loop case its tuning, its closed loop and its figures, after the
  * default 4-free fit (the tuned model). The threads take them in the
- * order below, as each becomes ready: the cases whose figures are the
- * largest come first, so that gnuplot draws them while the rest runs. A
+ * order below, as each becomes ready: every job with figures before the
+ * ones without (the paper's 5-free fit, the trapezoid's tunings), so that
+ * gnuplot draws while the rest runs and little is left to draw at the end. A
  * job computes what it would alone (each fit one thread, each tuning one
  * serial swarm), so the results do not depend on the threads or the order.
  */
@@ -552,10 +553,10 @@ enum {
 };
 
 static const int job_order[N_JOBS] = {
-    JOB_FIT_DEFAULT4, JOB_FIT_OUTPUTS, JOB_CASE + PAPER_CASE_PAPER,
-    JOB_CASE + PAPER_CASE_DEFAULT, JOB_CASE + PAPER_CASE_PAPER_T30,
-    JOB_CASE + PAPER_CASE_DEFAULT_T30, JOB_FIT_PAPER4, JOB_FIT_DEFAULT5, JOB_FIT_PAPER5,
-    JOB_CASE + PAPER_CASE_PAPER_TRAPEZOID, JOB_CASE + PAPER_CASE_DEFAULT_TRAPEZOID};
+    JOB_FIT_DEFAULT4, JOB_FIT_OUTPUTS, JOB_FIT_PAPER4, JOB_FIT_DEFAULT5,
+    JOB_CASE + PAPER_CASE_PAPER, JOB_CASE + PAPER_CASE_DEFAULT, JOB_CASE + PAPER_CASE_PAPER_T30,
+    JOB_CASE + PAPER_CASE_DEFAULT_T30, JOB_FIT_PAPER5, JOB_CASE + PAPER_CASE_PAPER_TRAPEZOID,
+    JOB_CASE + PAPER_CASE_DEFAULT_TRAPEZOID};
 
 enum { JOB_WAITING, JOB_RUNNING, JOB_DONE };
 

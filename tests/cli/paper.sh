@@ -35,6 +35,23 @@ done
 ls -a . | grep -q '\.tmp\.' && fail "a staging directory was left behind"
 # the figures' scripts remake them where they are
 (cd run1 && gnuplot fig4.gp) || fail "gnuplot fig4.gp does not run in the output directory"
+# the pool of gnuplot processes draws what each script draws alone, byte for byte
+figs=(fig_ident fig4 fig5_paper fig5_default fig5_paper_T30 fig5_default_T30 fig6_paper fig6_default)
+mkdir -p remake && cp run1/*.csv run1/*.gp remake/
+(cd remake && for g in *.gp; do gnuplot "$g" || exit 1; done) || fail "the figures' scripts do not run"
+for fig in "${figs[@]}"; do
+  for ext in svg png; do
+    cmp -s "run1/$fig.$ext" "remake/$fig.$ext" || fail "$fig.$ext is not what gnuplot $fig.gp draws alone"
+  done
+done
+# on one thread, the same results bit for bit (the steps run side by side)
+expect_ok env OMP_NUM_THREADS=1 "$FES" paper --out run1t -q "${quick[@]}"
+for f in run1/*.csv run1/*.svg run1/*.png; do
+  cmp -s "$f" "run1t/${f#run1/}" || fail "${f#run1/} differs between 1 thread and the default"
+done
+untimed() { grep -Ev '"(seconds|figures_seconds|[a-z]+_s|command|utc)":' "$1"; }
+cmp -s <(untimed run1/summary.json) <(untimed run1t/summary.json) ||
+  fail "summary.json differs between 1 thread and the default: $(diff <(untimed run1/summary.json) <(untimed run1t/summary.json) | head -5)"
 head -1 run1/ctl_paper_80.csv | grep -q '^t_ms,ref_n,force_tuned_n,alpha_tuned,current_tuned_ma,stim_tuned,force_table1_n' ||
   fail "trace header: $(head -1 run1/ctl_paper_80.csv)"
 [[ $(wc -l <run1/ctl_paper_80.csv) -eq 1002 ]] || fail "1 s trace should have 1001 rows"
