@@ -1,7 +1,8 @@
 /*
  * plot.c - see plot.h. gnuplot runs as a child process on a saved script,
  * so a figure can always be remade from its .gp file; several may run at
- * once (plot_start, plot_finish).
+ * once (plot_start, plot_finish), or a pool of gnuplots draws many
+ * (plot_pool_*).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -256,9 +257,9 @@ typedef struct pool_worker {
     long pid;        /* the gnuplot child, or -1 once reaped */
     int fd;          /* our end of its standard input and output, or -1 */
     int state;       /* W_*: W_GONE once its output ended */
-    int status;      /* exit status once reaped (-1: killed, or not started) */
-    size_t acked;    /* of which it answered for */
-    double waiting;  /* the cost of those it has not answered for */
+    int status;      /* exit status once reaped (-1: killed; 127: could not start) */
+    size_t acked;    /* figures it answered for */
+    double waiting;  /* the cost of those handed to it and not answered for */
     char line[128];  /* a partial line of its output */
     size_t len;
 } pool_worker;
