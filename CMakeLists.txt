@@ -50,7 +50,9 @@ target_include_directories(fes
          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_options(fes PRIVATE ${FES_WARNINGS} -fvisibility=hidden)
-target_link_libraries(fes PUBLIC PkgConfig::GSL PkgConfig::JANSSON m)
+# pthread_once (src/base.c): fits run on several threads at once.
+find_package(Threads REQUIRED)
+target_link_libraries(fes PUBLIC PkgConfig::GSL PkgConfig::JANSSON m Threads::Threads)
 if(OpenMP_C_FOUND)
   target_link_libraries(fes PUBLIC OpenMP::OpenMP_C)
   target_compile_definitions(fes PRIVATE FES_HAVE_OPENMP=1)

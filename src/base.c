@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include <gsl/gsl_errno.h>
+#include <pthread.h>
 
 #include "fes_internal.h"
 
@@ -218,7 +219,13 @@ int fes_fail(int code, const char *file, int line)
     return code;
 }
 
+/* Once per process: fits run on several threads at once (fes paper's
+ * jobs, the Python module's threads), and two unsynchronised stores of the
+ * same handler are still a data race. */
+static void gsl_quiet_once(void) { gsl_set_error_handler_off(); }
+
 void fes_gsl_quiet(void)
 {
-    gsl_set_error_handler_off();
+    static pthread_once_t once = PTHREAD_ONCE_INIT;
+    pthread_once(&once, gsl_quiet_once);
 }

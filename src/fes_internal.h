@@ -55,8 +55,8 @@ FES_API int fes_sim_eval_sorted(const struct fes_params *p, const struct fes_tra
                                 double dt_max_ms, const double *t_ms, size_t n, double *force_n,
                                 double *cn, fes_error *err);
 
-/* Turn off GSL's aborting error handler once (idempotent, thread-safe
- * enough: it only ever stores the same pointer). */
+/* Turn off GSL's aborting error handler, once per process (pthread_once:
+ * any thread may call it, at the same time as others). */
 FES_API void fes_gsl_quiet(void);
 
 #endif /* FES_INTERNAL_H */
