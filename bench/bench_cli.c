@@ -4,7 +4,8 @@
  * sparsely sampled simulation of docs/benchmarks.md against the library's
  * per-step cost, 6 s of CFT30 (the solve_ivp comparison of
  * bench/lab_identify.py), and `fes identify` with its default method on the
- * embedded virtual subject.
+ * embedded virtual subject, and `fes paper` (make run's main job, with
+ * its figures).
  *
  * The fes binary is ../fes from this executable (the build tree's layout);
  * the data are under $FES_SRCDIR (scripts/bench.sh sets it). Each figure is
@@ -172,6 +173,27 @@ int main(int argc, char **argv)
                t_id, c_id);
         bench_figure("cli_identify_default_time", t_id, "s");
         bench_figure("cli_identify_default_cpu", c_id, "s");
+    }
+
+    /* make run's main job, figures included (gnuplot's processes count in
+     * the CPU time); skipped without gnuplot, whose figures it waits for */
+    char paper_dir[] = "/tmp/fes_bench_paper_XXXXXX";
+    if (mkdtemp(paper_dir)) {
+        char outdir[sizeof paper_dir + 8];
+        snprintf(outdir, sizeof outdir, "%s/out", paper_dir);
+        char *paper[] = {fes, "paper", "-q", "--out", outdir, NULL};
+        double c_p, t_p = run_best(5, paper, &c_p);
+        if (t_p > 0) {
+            printf("cli fes paper (make run's job, figures included): %.3f s (best of 5; CPU of "
+                   "fes and gnuplot %.3f s)\n",
+                   t_p, c_p);
+            bench_figure("cli_paper_time", t_p, "s");
+            bench_figure("cli_paper_cpu", c_p, "s");
+        }
+        char rm[sizeof paper_dir + 16];
+        snprintf(rm, sizeof rm, "rm -rf '%s'", paper_dir);
+        if (system(rm) != 0)
+            fprintf(stderr, "bench_cli: could not remove %s\n", paper_dir);
     }
     remove(out);
     return 0;
