@@ -43,11 +43,13 @@ def validate(model: Model, data: Sequence[Record], *,
 def tune(model: Model, period_ms: float, refs: Ref | Sequence[Ref], *, runs: int = 1,
          swarm: int = 10, iters: int = 100, seed: int = 1, pso: str = "ldiw",
          bounds: Named | None = None, effort: float = 0, threads: int = 1,
-         noise_seed: int = 1, alpha_max: float | None = None, alpha_min: float = 0,
+         noise_seed: int = 1, refine: str | None = None, refine_evals: int = 300,
+         alpha_max: float | None = None, alpha_min: float = 0,
          anti_windup: str = "clamp", kb: float = 1, derivative: str = "measurement",
          integral: str = "sum", i_ident: float = 50, i_max: float = 130,
          rate_max: float = 0, soft_start: int = 0, delay: int = 0, noise: float = 0,
-         dt: float = 0) -> dict[str, Any]: ...
+         dt: float = 0, actuate: str = "current", current: float | None = None,
+         width_min: float = 20, width_max: float = 500) -> dict[str, Any]: ...
 def control(model: Model, gains: Gains | None, period_ms: float, ref: Ref, *, seed: int = 1,
             volts_per_ma: float | None = None, pulse_width: float | None = None,
             controller: str = "pid", horizon: int = 10, plant: Model | None = None,
@@ -55,7 +57,9 @@ def control(model: Model, gains: Gains | None, period_ms: float, ref: Ref, *, se
             anti_windup: str = "clamp", kb: float = 1, derivative: str = "measurement",
             integral: str = "sum", i_ident: float = 50, i_max: float = 130,
             rate_max: float = 0, soft_start: int = 0, delay: int = 0, noise: float = 0,
-            dt: float = 0) -> dict[str, Any]: ...
+            dt: float = 0, actuate: str = "current", current: float | None = None,
+            width_min: float = 20, width_max: float = 500, w_rate: float = 1,
+            w_effort: float = 0) -> dict[str, Any]: ...
 
 class Sim:
     """One simulated muscle for custom loops."""
