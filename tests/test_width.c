@@ -634,7 +634,9 @@ static void tuned_width_loop_is_within_2x_of_the_best_widths(void **state)
     width_options(&o, &p, 20.0, 500.0);
     fes_tune_options to;
     fes_tune_options_init(&to);
-    to.runs = fes_test_scale() < 1.0 ? 1 : 2;
+    /* two runs at every scale: one run's answer on this staircase is a
+     * valley of 113 N^2 (2.5x), docs/control.md section 6 */
+    to.runs = 2;
     fes_tune *t = fes_tune_alloc();
     fes_error err;
     if (fes_tune_set(t, &p, refs, 1, &o, &to, &err) < 0)
