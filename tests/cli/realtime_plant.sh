@@ -73,7 +73,10 @@ session delay paper 80@1000 --delay 30
 ! timing_checked || awk -F, 'NR > 1 && $16 == "pulse" && $2 >= 40 && $12 * 4 - $9 < 25 {print; exit 1}' delay.run.csv ||
   fail "delay: a pulse used a sample before the sensor delay could have let it out"
 med=$(awk -F, 'NR > 1 && $16 == "pulse" && $2 >= 40 {print $10}' delay.run.csv | sort -g | awk '{v[NR] = $1} END {print v[int((NR + 1) / 2)]}')
-! timing_checked || awk -v m="$med" 'BEGIN {exit !(m >= 28 && m <= 35)}' || fail "delay: median sample age $med ms, expected about 30"
+# The controller's clock lags the plant's by the first sample's transport,
+# a few ms on a loaded machine under a sanitizer (27 ms seen there): the
+# bounds tell a 30 ms delay from none (about 1 ms) without timing the load.
+! timing_checked || awk -v m="$med" 'BEGIN {exit !(m >= 24 && m <= 36)}' || fail "delay: median sample age $med ms, expected about 30"
 # the sample stamped 0 went at once: it sets the controller's clock
 [[ $(sed -n 2p delay.run.csv | cut -d, -f8,9) == 0,0 ]] || fail "delay: the first pulse did not use the sample at 0"
 
