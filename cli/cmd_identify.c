@@ -13,7 +13,7 @@
 #include <jansson.h>
 
 #include "cli.h"
-#include "fes/fit_json.h"
+#include "fes/result_json.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/names.h"

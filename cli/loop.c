@@ -11,6 +11,7 @@
 #include <jansson.h>
 
 #include "fes/nmpc.h"
+#include "fes/result_json.h"
 #include "fes/train.h"
 #include "loop.h"
 
@@ -202,29 +203,7 @@ int cli_loop_finish(cli_loop *l, const char *cmd)
 }
 
 
-void *cli_loop_json(const cli_loop *l)
-{
-    const fes_control_options *o = &l->ctl;
-    const fes_pid_options *po = &o->pid;
-    json_t *j = json_pack("{s:f,s:f,s:f,s:s,s:f,s:s,s:s,s:f,s:I,s:f,s:f,s:b,s:I,s:f,s:I}",
-                     "period_ms", o->period_ms, "alpha_min", po->alpha_min, "alpha_max",
-                     po->alpha_max, "anti_windup", cli_anti_windup_name((int)po->anti_windup),
-                     "kb", po->kb, "derivative", cli_derivative_name((int)po->derivative),
-                     "integral", cli_integral_name((int)po->integral), "rate_max",
-                     po->rate_max, "soft_start_pulses", (json_int_t)po->soft_start_pulses,
-                     "i_ident_ma", o->i_ident_ma, "i_max_ma", o->i_max_ma, "recruitment",
-                     l->p.has_recruitment, "delay_pulses", (json_int_t)o->delay_pulses,
-                     "noise_sd_n", o->noise_sd_n, "noise_seed", (json_int_t)o->noise_seed);
-    if (j) {
-        const fes_ctl_actuation *a = &o->actuation;
-        int w = a->actuate == FES_ACTUATE_WIDTH;
-        json_object_set_new(j, "actuate", json_string(w ? "width" : "current"));
-        json_object_set_new(j, "current_ma", w ? json_real(a->current_ma) : json_null());
-        json_object_set_new(j, "width_min_us", w ? json_real(a->width_min_us) : json_null());
-        json_object_set_new(j, "width_max_us", w ? json_real(a->width_max_us) : json_null());
-    }
-    return j;
-}
+void *cli_loop_json(const cli_loop *l) { return fes_control_settings_json(&l->p, &l->ctl); }
 
 void *cli_loop_model_json(const cli_loop *l)
 {

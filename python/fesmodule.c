@@ -25,7 +25,7 @@
 #include <time.h>
 
 #include "fes/fes.h"
-#include "fes/fit_json.h"
+#include "fes/result_json.h"
 #include "fes/nmpc.h"
 
 #define MAX_RECORDS 64
@@ -1487,31 +1487,12 @@ static PyObject *decision_py(double *v, size_t n)
 }
 
 /* The loop settings as the CLI's JSON "settings". */
+/* the command's "settings", from the one place that writes them */
 static PyObject *loop_py(const fes_params *p, const fes_control_options *o)
 {
-    const fes_pid_options *po = &o->pid;
-    PyObject *d = Py_BuildValue("{s:d,s:d,s:d,s:s,s:d,s:s,s:s,s:d,s:n,s:d,s:d,s:O,s:n,s:d,s:K}",
-                         "period_ms", o->period_ms, "alpha_min", po->alpha_min, "alpha_max",
-                         po->alpha_max, "anti_windup", aw_names[po->anti_windup], "kb", po->kb,
-                         "derivative", der_names[po->derivative], "integral",
-                         int_names[po->integral], "rate_max", po->rate_max, "soft_start_pulses",
-                         (Py_ssize_t)po->soft_start_pulses, "i_ident_ma", o->i_ident_ma,
-                         "i_max_ma", o->i_max_ma, "recruitment",
-                         p->has_recruitment ? Py_True : Py_False, "delay_pulses",
-                         (Py_ssize_t)o->delay_pulses, "noise_sd_n", o->noise_sd_n, "noise_seed",
-                         (unsigned long long)o->noise_seed);
-    const fes_ctl_actuation *a = &o->actuation;
-    int w = a->actuate == FES_ACTUATE_WIDTH;
-    PyObject *vals[4] = {PyUnicode_FromString(w ? "width" : "current"),
-                         w ? PyFloat_FromDouble(a->current_ma) : (Py_INCREF(Py_None), Py_None),
-                         w ? PyFloat_FromDouble(a->width_min_us) : (Py_INCREF(Py_None), Py_None),
-                         w ? PyFloat_FromDouble(a->width_max_us) : (Py_INCREF(Py_None), Py_None)};
-    static const char *const keys[4] = {"actuate", "current_ma", "width_min_us", "width_max_us"};
-    for (int i = 0; i < 4; i++) {
-        if (d && (!vals[i] || PyDict_SetItemString(d, keys[i], vals[i]) < 0))
-            Py_CLEAR(d);
-        Py_XDECREF(vals[i]);
-    }
+    json_t *j = fes_control_settings_json(p, o);
+    PyObject *d = j ? json_to_py(j) : PyErr_NoMemory();
+    json_decref(j);
     return d;
 }
 

@@ -60,7 +60,7 @@ def test_identify_same_json(tmp_path, opts):
 
 def test_identify_width_model_same_json(tmp_path):
     """A width model's result names a_scale, pd0 and pdt as the CLI does
-    (one writer for both: src/fit_json.c)."""
+    (one writer for both: src/result_json.c)."""
     name, spec = ident_pair()
     t, f = recording(name)
     wspec = ",".join(s + ":w300" if s.startswith("cft") else s for s in spec.split(","))

@@ -1,13 +1,16 @@
 /*
- * fes/fit_json.h - an identification result as JSON: the one schema of
- * `fes identify --json` and of the Python module's identify(), built here
- * so that both say the same thing in the same words (docs/identify.md).
+ * fes/result_json.h - results as JSON, built here so that the command's
+ * --json and the Python module's dicts say the same thing in the same
+ * words: an identification result (`fes identify --json`, fes.identify;
+ * docs/identify.md) and a closed loop's settings (the "settings" of `fes
+ * control`, `fes tune` and their Python twins; docs/control.md).
  *
  * SPDX-License-Identifier: MIT
  */
-#ifndef FES_FIT_JSON_H
-#define FES_FIT_JSON_H
+#ifndef FES_RESULT_JSON_H
+#define FES_RESULT_JSON_H
 
+#include "fes/control.h"
 #include "fes/identify.h"
 #include "fes/json.h"
 
@@ -33,8 +36,20 @@ extern "C" {
 FES_API int fes_fit_result_json(const fes_ident *id, const fes_fit_options *o,
                                 const fes_fit_result *res, double seconds, struct json_t *root);
 
+/**
+ * fes_control_settings_json - a new object with the loop's settings:
+ * period_ms [ms], alpha_min, alpha_max, anti_windup, kb, derivative,
+ * integral, rate_max, soft_start_pulses, i_ident_ma and i_max_ma [mA],
+ * recruitment (whether p has a recruitment curve), delay_pulses,
+ * noise_sd_n [N], noise_seed, actuate ("current" or "width"), and by width
+ * current_ma [mA], width_min_us and width_max_us [us] (null by current).
+ * NULL if out of memory.
+ */
+FES_API struct json_t *fes_control_settings_json(const fes_params *p,
+                                                 const fes_control_options *o);
+
 #ifdef __cplusplus
 }
 #endif
 
-#endif /* FES_FIT_JSON_H */
+#endif /* FES_RESULT_JSON_H */

@@ -1,6 +1,6 @@
 /*
- * fit_json.c - an identification result as JSON (fes/fit_json.h): the
- * command's --json and the Python module's identify() both come from here.
+ * result_json.c - results as JSON (fes/result_json.h): the command's --json
+ * and the Python module's dicts both come from here.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -9,9 +9,10 @@
 
 #include <jansson.h>
 
-#include "fes/fit_json.h"
+#include "fes/result_json.h"
 #include "fes/model_json.h"
 #include "fes/names.h"
+#include "fes/pid.h"
 #include "fes/pso.h"
 
 /* JSON has no NaN or infinity: a number that is not finite is unknown. */
@@ -127,4 +128,33 @@ int fes_fit_result_json(const fes_ident *id, const fes_fit_options *o,
     set(root, "G_mean", num(res->G_mean), &bad);
     set(root, "G_sd", num(res->G_sd), &bad);
     return bad ? FES_ENOMEM : FES_OK;
+}
+
+json_t *fes_control_settings_json(const fes_params *p, const fes_control_options *o)
+{
+    const fes_pid_options *po = &o->pid;
+    json_t *j = json_pack("{s:o,s:o,s:o,s:s,s:o,s:s,s:s,s:o,s:I,s:o,s:o,s:b,s:I,s:o,s:I}",
+                          "period_ms", num(o->period_ms), "alpha_min", num(po->alpha_min),
+                          "alpha_max", num(po->alpha_max), "anti_windup",
+                          fes_pid_anti_windup_name((int)po->anti_windup), "kb", num(po->kb),
+                          "derivative", fes_pid_derivative_name((int)po->derivative),
+                          "integral", fes_pid_integral_name((int)po->integral), "rate_max",
+                          num(po->rate_max), "soft_start_pulses",
+                          (json_int_t)po->soft_start_pulses, "i_ident_ma", num(o->i_ident_ma),
+                          "i_max_ma", num(o->i_max_ma), "recruitment", p->has_recruitment,
+                          "delay_pulses", (json_int_t)o->delay_pulses, "noise_sd_n",
+                          num(o->noise_sd_n), "noise_seed", (json_int_t)o->noise_seed);
+    if (!j)
+        return NULL;
+    const fes_ctl_actuation *a = &o->actuation;
+    int w = a->actuate == FES_ACTUATE_WIDTH, bad = 0;
+    set(j, "actuate", json_string(w ? "width" : "current"), &bad);
+    set(j, "current_ma", w ? num(a->current_ma) : json_null(), &bad);
+    set(j, "width_min_us", w ? num(a->width_min_us) : json_null(), &bad);
+    set(j, "width_max_us", w ? num(a->width_max_us) : json_null(), &bad);
+    if (bad) {
+        json_decref(j);
+        return NULL;
+    }
+    return j;
 }
