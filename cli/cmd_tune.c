@@ -12,6 +12,7 @@
 
 #include <jansson.h>
 
+#include "fes/result_json.h"
 #include "fes/tune.h"
 #include "loop.h"
 
@@ -82,37 +83,11 @@ static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub
     return 0;
 }
 
-static json_t *num_array(const double *x, size_t n)
+/* a scored entry's mse [N^2] (NaN where there is none) */
+static double json_mse(const json_t *o)
 {
-    json_t *a = json_array();
-    for (size_t i = 0; i < n; i++)
-        json_array_append_new(a, cli_num(x[i]));
-    return a;
-}
-
-/* {Kp, Ki, Kd, mse, cost, mse_per_ref} of gains g on the problem. */
-static json_t *scored(fes_tune *t, const fes_pid_gains *g, size_t n_refs, double *mse_out)
-{
-    fes_tune_score s;
-    double mse[MAX_REFS];
-    if (fes_tune_eval(t, g, &s, mse) < 0)
-        s.mse = s.cost = s.effort = (double)NAN;
-    if (mse_out)
-        *mse_out = s.mse;
-    return json_pack("{s:f,s:f,s:f,s:o,s:o,s:o,s:o}", "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd,
-                     "mse", cli_num(s.mse), "cost", cli_num(s.cost), "effort",
-                     cli_num(s.effort), "mse_per_ref", num_array(mse, n_refs));
-}
-
-/* What the refinement did: where it started, the PSO's own answer, its cost. */
-static json_t *refine_json(const fes_tune_result *res)
-{
-    if (res->refine == FES_TUNE_REFINE_NONE)
-        return json_pack("{s:s}", "method", "none");
-    return json_pack("{s:s,s:s,s:o,s:o,s:I}", "method", fes_tune_refine_name(res->refine),
-                     "from", fes_tune_from_name(res->refine_from), "pso_mse",
-                     cli_num(res->pso_score.mse), "pso_cost", cli_num(res->pso_score.cost),
-                     "evals", (json_int_t)res->refine_evals);
+    const json_t *m = json_object_get(o, "mse");
+    return json_is_number(m) ? json_number_value(m) : (double)NAN;
 }
 
 int cmd_tune(int argc, char **argv)
@@ -266,7 +241,6 @@ int cmd_tune(int argc, char **argv)
         to.pso.seed = (unsigned long)seed;
         to.pso.n_threads = threads;
     }
-    double f_op = 0.0;
     for (size_t r = 0; r < n_refs; r++) {
         if (!(refs[r] = fes_ref_alloc())) {
             cli_msg(cmd, "out of memory");
@@ -278,7 +252,6 @@ int cmd_tune(int argc, char **argv)
             rc = cli_exit_code(rc);
             goto cleanup;
         }
-        f_op += fes_ref_mean(refs[r]) / (double)n_refs;
     }
     if (nm.nmpc) {
         rc = cli_tune_nmpc(cmd, &l, (const fes_ref *const *)refs, ref_args, n_refs, &to,
@@ -307,62 +280,16 @@ int cmd_tune(int argc, char **argv)
     fes_tune_run(tune, &res);
     double elapsed = cli_now_s() - t0;
 
-    fes_pid_gains table1, simc, zn;
-    fes_pid_gains_table1(&table1);
-    double mse_t1, mse_simc = (double)NAN, mse_zn = (double)NAN;
-    json_t *jt1 = scored(tune, &table1, n_refs, &mse_t1);
-    json_t *base = json_null();
-    fes_tune_fopdt fit;
     fes_error berr;
-    fes_error_clear(&berr);
-    if (f_op > 0 && fes_tune_baseline(&l.p, &l.ctl, f_op, &fit, &simc, &zn, &berr) >= 0) {
-        json_decref(base);
-        base = json_pack("{s:{s:f,s:f,s:f,s:f,s:f,s:f},s:o,s:o}", "fopdt", "f_op_n", f_op,
-                         "alpha_step", fit.alpha_step, "gain_n", fit.gain, "tau_ms", fit.tau_ms,
-                         "theta_ms", fit.theta_ms, "f_ss_n", fit.f_ss_n, "simc",
-                         scored(tune, &simc, n_refs, &mse_simc), "zn",
-                         scored(tune, &zn, n_refs, &mse_zn));
-    } else {
-        cli_msg(cmd, "warning: no classical baseline: %s",
-                f_op > 0 ? berr.msg : "the references are all 0 N");
+    result = fes_tune_result_json(tune, &res, &l.p, &l.ctl, &to, v, seed, elapsed, ref_args,
+                                  &berr);
+    if (result) {
+        json_t *base = json_object_get(result, "baseline");
+        if (json_is_null(base))
+            cli_msg(cmd, "warning: no classical baseline: %s", berr.msg);
+        json_t *prov = cli_loop_provenance(&l, seed);
+        json_object_set_new(result, "provenance", prov ? prov : json_null());
     }
-
-    json_t *runs = json_array();
-    for (size_t i = 0; i < res.n_runs; i++) {
-        fes_pid_gains g;
-        fes_tune_score s;
-        fes_tune_get_run(tune, i, &g, &s);
-        json_array_append_new(
-            runs, json_pack("{s:I,s:f,s:f,s:f,s:o,s:o}", "seed", (json_int_t)(seed + i), "Kp",
-                            g.Kp, "Ki", g.Ki, "Kd", g.Kd, "mse", cli_num(s.mse), "cost",
-                            cli_num(s.cost)));
-    }
-    double mse_best[MAX_REFS];
-    fes_tune_eval(tune, &res.best, NULL, mse_best);
-    json_t *bounds = json_object(), *on_bound = json_object(), *refs_j = json_array();
-    for (int d = 0; d < FES_TUNE_DIM; d++) {
-        json_object_set_new(bounds, fes_tune_gain_name(d), json_pack("[f,f]", to.lb[d], to.ub[d]));
-        json_object_set_new(on_bound, fes_tune_gain_name(d), json_boolean(res.on_bound[d]));
-    }
-    for (size_t r = 0; r < n_refs; r++)
-        json_array_append_new(refs_j, json_string(ref_args[r]));
-    result = json_pack(
-        "{s:f,s:f,s:f,s:o,s:o,s:o,s:o,s:o,s:o,s:{s:o,s:o,s:o,s:o,s:o},s:{s:o,s:o,s:o,s:o,s:o},"
-        "s:o,s:o,s:o,s:o,s:f,s:{s:s,s:I,s:I,s:I,s:I,s:I,s:f},s:o,s:o,s:o,s:o}",
-        "Kp", res.best.Kp, "Ki", res.best.Ki, "Kd", res.best.Kd, "mse",
-        cli_num(res.score.mse), "cost", cli_num(res.score.cost), "effort",
-        cli_num(res.score.effort), "mse_per_ref", num_array(mse_best, n_refs), "on_bound",
-        on_bound, "runs", runs, "mean", "Kp", cli_num(res.mean.Kp), "Ki",
-        cli_num(res.mean.Ki), "Kd", cli_num(res.mean.Kd), "mse",
-        cli_num(res.mse_mean), "cost", cli_num(res.cost_mean), "sd", "Kp",
-        cli_num(res.sd.Kp), "Ki", cli_num(res.sd.Ki), "Kd", cli_num(res.sd.Kd),
-        "mse", cli_num(res.mse_sd), "cost", cli_num(res.cost_sd), "table1", jt1,
-        "baseline", base, "refs", refs_j, "bounds", bounds, "effort_weight", to.effort_weight,
-        "pso", "variant", fes_pso_variant_name(v), "swarm", (json_int_t)to.swarm, "iters",
-        (json_int_t)to.pso.max_iter, "runs", (json_int_t)to.runs, "seed", (json_int_t)seed,
-        "evals", (json_int_t)res.evals, "time_s", elapsed, "settings", cli_loop_json(&l),
-        "model", cli_loop_model_json(&l), "provenance", cli_loop_provenance(&l, seed), "refine",
-        refine_json(&res));
     if (!result || cli_json_put(&of, result) < 0) {
         cli_msg(cmd, "out of memory");
         rc = FES_EXIT_FAIL;
@@ -376,8 +303,11 @@ int cmd_tune(int argc, char **argv)
     fprintf(stderr,
             "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g N^2 (Table 1 %.6g, SIMC %.6g, "
             "Ziegler-Nichols %.6g) in %.3f s, %zu evaluations\n",
-            res.best.Kp, res.best.Ki, res.best.Kd, res.score.mse, mse_t1, mse_simc, mse_zn,
-            elapsed, res.evals);
+            res.best.Kp, res.best.Ki, res.best.Kd, res.score.mse,
+            json_mse(json_object_get(result, "table1")),
+            json_mse(json_object_get(json_object_get(result, "baseline"), "simc")),
+            json_mse(json_object_get(json_object_get(result, "baseline"), "zn")), elapsed,
+            res.evals);
     if (res.refine != FES_TUNE_REFINE_NONE)
         fprintf(stderr, "fes tune: refined by Nelder-Mead from the %s gains in %zu evaluations "
                         "(the PSO alone: MSE %.6g N^2)\n",

@@ -1834,34 +1834,6 @@ PyDoc_STRVAR(tune_doc,
 "mse_per_ref, on_bound, runs, mean, sd, table1, baseline, refs, bounds, pso,\n"
 "settings, model. It reads back as gains in fes.control. Releases the GIL.\n");
 
-/* Gains with their score on the tuning problem (fes_tune_eval). */
-typedef struct scored {
-    fes_pid_gains g;
-    fes_tune_score s;
-    double mse[MAX_REFS];
-} scored;
-
-/* Score g (no Python object: runs without the GIL). */
-static void tune_score(fes_tune *t, const fes_pid_gains *g, size_t n_refs, scored *out)
-{
-    out->g = *g;
-    if (fes_tune_eval(t, g, &out->s, out->mse) < 0) {
-        out->s.mse = out->s.cost = out->s.effort = (double)NAN;
-        for (size_t i = 0; i < n_refs; i++)
-            out->mse[i] = (double)NAN;
-    }
-}
-
-static PyObject *scored_py(const scored *c, size_t n_refs)
-{
-    PyObject *l = PyList_New((Py_ssize_t)n_refs);
-    for (size_t i = 0; l && i < n_refs; i++)
-        PyList_SET_ITEM(l, (Py_ssize_t)i, num(c->mse[i]));
-    return Py_BuildValue("{s:d,s:d,s:d,s:N,s:N,s:N,s:N}", "Kp", c->g.Kp, "Ki", c->g.Ki, "Kd",
-                         c->g.Kd, "mse", num(c->s.mse), "cost", num(c->s.cost), "effort",
-                         num(c->s.effort), "mse_per_ref", l);
-}
-
 static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
 {
     (void)self;
@@ -1976,7 +1948,6 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         raise_msg("refs: give 1 to %d references", MAX_REFS);
         goto done;
     }
-    double f_op = 0.0;
     for (Py_ssize_t r = 0; r < PyList_GET_SIZE(reflist); r++) {
         char what[32];
         snprintf(what, sizeof what, "refs[%zd]", r);
@@ -1984,8 +1955,6 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
             goto done;
         n_refs++;
     }
-    for (size_t r = 0; r < n_refs; r++)
-        f_op += fes_ref_mean(refs[r]) / (double)n_refs;
     fes_error err;
     fes_error_clear(&err);
     if (!(tune = fes_tune_alloc())) {
@@ -1997,81 +1966,25 @@ static PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         raise_fes(rc, &err);
         goto done;
     }
+    /* the references' SPEC strings (None for arrays), for the result */
+    const char *names[MAX_REFS];
+    for (size_t r = 0; r < n_refs; r++) {
+        PyObject *o = PyList_GET_ITEM(reflist, (Py_ssize_t)r);
+        names[r] = PyUnicode_Check(o) ? PyUnicode_AsUTF8(o) : NULL;
+        if (PyUnicode_Check(o) && !names[r])
+            goto done;
+    }
     fes_tune_result tr;
-    double elapsed, mse_best[MAX_REFS];
-    fes_pid_gains table1, simc, zn;
-    fes_tune_fopdt fit;
-    fes_error berr;
-    fes_error_clear(&berr);
-    int brc = FES_EINVAL;
-    scored sc_t1, sc_simc, sc_zn;
-    fes_pid_gains_table1(&table1);
+    json_t *jres;
     Py_BEGIN_ALLOW_THREADS
     double t0 = now_s();
     fes_tune_run(tune, &tr);
-    elapsed = now_s() - t0;
-    fes_tune_eval(tune, &tr.best, NULL, mse_best);
-    tune_score(tune, &table1, n_refs, &sc_t1);
-    if (f_op > 0)
-        brc = fes_tune_baseline(&p, &ctl, f_op, &fit, &simc, &zn, &berr);
-    if (brc >= 0) {
-        tune_score(tune, &simc, n_refs, &sc_simc);
-        tune_score(tune, &zn, n_refs, &sc_zn);
-    }
+    double elapsed = now_s() - t0;
+    /* fes tune --json's, from the one place that writes it */
+    jres = fes_tune_result_json(tune, &tr, &p, &ctl, &to, v, seed, elapsed, names, NULL);
     Py_END_ALLOW_THREADS
-    PyObject *base;
-    if (brc >= 0)
-        base = Py_BuildValue("{s:{s:d,s:d,s:d,s:d,s:d,s:d},s:N,s:N}", "fopdt", "f_op_n", f_op,
-                             "alpha_step", fit.alpha_step, "gain_n", fit.gain, "tau_ms",
-                             fit.tau_ms, "theta_ms", fit.theta_ms, "f_ss_n", fit.f_ss_n, "simc",
-                             scored_py(&sc_simc, n_refs), "zn", scored_py(&sc_zn, n_refs));
-    else
-        base = Py_NewRef(Py_None);
-    PyObject *runs = PyList_New(0);
-    for (size_t i = 0; runs && i < tr.n_runs; i++) {
-        fes_pid_gains g;
-        fes_tune_score s;
-        fes_tune_get_run(tune, i, &g, &s);
-        PyObject *e = Py_BuildValue("{s:K,s:d,s:d,s:d,s:N,s:N}", "seed", seed + i, "Kp", g.Kp,
-                                    "Ki", g.Ki, "Kd", g.Kd, "mse", num(s.mse), "cost", num(s.cost));
-        if (!e || PyList_Append(runs, e) < 0)
-            Py_CLEAR(runs);
-        Py_XDECREF(e);
-    }
-    PyObject *bounds = PyDict_New(), *on_bound = PyDict_New(), *mlist = PyList_New((Py_ssize_t)n_refs);
-    for (int d = 0; bounds && on_bound && d < FES_TUNE_DIM; d++) {
-        put(bounds, gain_names[d], Py_BuildValue("[d,d]", to.lb[d], to.ub[d]));
-        put(on_bound, gain_names[d], PyBool_FromLong(tr.on_bound[d]));
-    }
-    for (size_t r = 0; mlist && r < n_refs; r++)
-        PyList_SET_ITEM(mlist, (Py_ssize_t)r, num(mse_best[r]));
-    PyObject *reflabels = PyList_New((Py_ssize_t)n_refs);
-    for (size_t r = 0; reflabels && r < n_refs; r++)
-        PyList_SET_ITEM(reflabels, (Py_ssize_t)r, train_label(PyList_GET_ITEM(reflist, r)));
-    res = Py_BuildValue(
-        "{s:d,s:d,s:d,s:N,s:N,s:N,s:N,s:N,s:N,s:{s:N,s:N,s:N,s:N,s:N},s:{s:N,s:N,s:N,s:N,s:N},"
-        "s:N,s:N,s:N,s:N,s:d,s:{s:s,s:n,s:n,s:n,s:K,s:n,s:d},s:N,s:N}",
-        "Kp", tr.best.Kp, "Ki", tr.best.Ki, "Kd", tr.best.Kd, "mse", num(tr.score.mse), "cost",
-        num(tr.score.cost), "effort", num(tr.score.effort), "mse_per_ref", mlist, "on_bound",
-        on_bound, "runs", runs, "mean", "Kp", num(tr.mean.Kp), "Ki", num(tr.mean.Ki), "Kd",
-        num(tr.mean.Kd), "mse", num(tr.mse_mean), "cost", num(tr.cost_mean), "sd", "Kp",
-        num(tr.sd.Kp), "Ki", num(tr.sd.Ki), "Kd", num(tr.sd.Kd), "mse", num(tr.mse_sd), "cost",
-        num(tr.cost_sd), "table1", scored_py(&sc_t1, n_refs), "baseline", base, "refs",
-        reflabels, "bounds", bounds, "effort_weight", to.effort_weight, "pso", "variant",
-        fes_pso_variant_name(v), "swarm", (Py_ssize_t)to.swarm, "iters", (Py_ssize_t)to.pso.max_iter,
-        "runs", (Py_ssize_t)to.runs, "seed", seed, "evals", (Py_ssize_t)tr.evals, "time_s", elapsed,
-        "settings", loop_py(&p, &ctl), "model", model_py(&p));
-    PyObject *jref =
-        tr.refine == FES_TUNE_REFINE_NONE
-            ? Py_BuildValue("{s:s}", "method", "none")
-            : Py_BuildValue("{s:s,s:s,s:N,s:N,s:n}", "method", fes_tune_refine_name(tr.refine),
-                            "from", fes_tune_from_name(tr.refine_from), "pso_mse",
-                            num(tr.pso_score.mse), "pso_cost", num(tr.pso_score.cost), "evals",
-                            (Py_ssize_t)tr.refine_evals);
-    if (!res)
-        Py_XDECREF(jref);
-    else if (put(res, "refine", jref) < 0)
-        Py_CLEAR(res);
+    res = jres ? json_to_py(jres) : PyErr_NoMemory();
+    json_decref(jres);
 done:
     Py_XDECREF(reflist);
     fes_tune_free(tune);

@@ -6,6 +6,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <stdlib.h>
 
 #include <jansson.h>
 
@@ -157,4 +158,128 @@ json_t *fes_control_settings_json(const fes_params *p, const fes_control_options
         return NULL;
     }
     return j;
+}
+
+/* {Kp, Ki, Kd, mse, cost, effort, mse_per_ref} of gains g on t. */
+static json_t *scored(fes_tune *t, const fes_pid_gains *g, size_t n, double *mse)
+{
+    fes_tune_score s;
+    if (fes_tune_eval(t, g, &s, mse) < 0) {
+        s.mse = s.cost = s.effort = (double)NAN;
+        for (size_t r = 0; r < n; r++)
+            mse[r] = (double)NAN;
+    }
+    json_t *per = json_array();
+    for (size_t r = 0; per && r < n; r++)
+        if (json_array_append_new(per, num(mse[r])) < 0)
+            break;
+    return json_pack("{s:f,s:f,s:f,s:o,s:o,s:o,s:o}", "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd,
+                     "mse", num(s.mse), "cost", num(s.cost), "effort", num(s.effort),
+                     "mse_per_ref", per ? per : json_null());
+}
+
+static json_t *gains_stats(const fes_pid_gains *g, double mse, double cost)
+{
+    return json_pack("{s:o,s:o,s:o,s:o,s:o}", "Kp", num(g->Kp), "Ki", num(g->Ki), "Kd",
+                     num(g->Kd), "mse", num(mse), "cost", num(cost));
+}
+
+static json_t *refine_json(const fes_tune_result *res)
+{
+    if (res->refine == FES_TUNE_REFINE_NONE)
+        return json_pack("{s:s}", "method", "none");
+    return json_pack("{s:s,s:s,s:o,s:o,s:I}", "method", fes_tune_refine_name(res->refine),
+                     "from", fes_tune_from_name(res->refine_from), "pso_mse",
+                     num(res->pso_score.mse), "pso_cost", num(res->pso_score.cost), "evals",
+                     (json_int_t)res->refine_evals);
+}
+
+json_t *fes_tune_result_json(fes_tune *t, const fes_tune_result *res, const fes_params *p,
+                             const fes_control_options *ctl, const fes_tune_options *o,
+                             fes_pso_variant v, unsigned long long seed, double seconds,
+                             const char *const *ref_names, fes_error *baseline_err)
+{
+    size_t n = fes_tune_ref_count(t);
+    double *mse = malloc((n ? n : 1) * sizeof *mse);
+    json_t *root = json_object();
+    if (!mse || !root) {
+        free(mse);
+        json_decref(root);
+        return NULL;
+    }
+    int bad = 0;
+    set(root, "Kp", json_real(res->best.Kp), &bad);
+    set(root, "Ki", json_real(res->best.Ki), &bad);
+    set(root, "Kd", json_real(res->best.Kd), &bad);
+    set(root, "mse", num(res->score.mse), &bad);
+    set(root, "cost", num(res->score.cost), &bad);
+    set(root, "effort", num(res->score.effort), &bad);
+    fes_tune_score s;
+    if (fes_tune_eval(t, &res->best, &s, mse) < 0)
+        for (size_t r = 0; r < n; r++)
+            mse[r] = (double)NAN;
+    json_t *per = json_array(), *on_bound = json_object(), *bounds = json_object();
+    for (size_t r = 0; per && r < n; r++)
+        append(per, num(mse[r]), &bad);
+    set(root, "mse_per_ref", per, &bad);
+    for (int d = 0; on_bound && bounds && d < FES_TUNE_DIM; d++) {
+        set(on_bound, fes_tune_gain_name(d), json_boolean(res->on_bound[d]), &bad);
+        set(bounds, fes_tune_gain_name(d), json_pack("[f,f]", o->lb[d], o->ub[d]), &bad);
+    }
+    set(root, "on_bound", on_bound, &bad);
+    json_t *runs = json_array();
+    for (size_t i = 0; runs && i < res->n_runs; i++) {
+        fes_pid_gains g;
+        fes_tune_score rs;
+        fes_tune_get_run(t, i, &g, &rs);
+        append(runs,
+               json_pack("{s:I,s:f,s:f,s:f,s:o,s:o}", "seed", (json_int_t)(seed + i), "Kp", g.Kp,
+                         "Ki", g.Ki, "Kd", g.Kd, "mse", num(rs.mse), "cost", num(rs.cost)),
+               &bad);
+    }
+    set(root, "runs", runs, &bad);
+    set(root, "mean", gains_stats(&res->mean, res->mse_mean, res->cost_mean), &bad);
+    set(root, "sd", gains_stats(&res->sd, res->mse_sd, res->cost_sd), &bad);
+    fes_pid_gains table1, simc, zn;
+    fes_pid_gains_table1(&table1);
+    set(root, "table1", scored(t, &table1, n, mse), &bad);
+    double f_op = fes_tune_mean_ref(t);
+    fes_tune_fopdt fit;
+    fes_error berr;
+    fes_error_clear(&berr);
+    json_t *base = NULL;
+    if (!(f_op > 0))
+        fes_error_set(&berr, FES_EINVAL, NULL, 0, "the references are all 0 N");
+    else if (fes_tune_baseline(p, ctl, f_op, &fit, &simc, &zn, &berr) >= 0)
+        base = json_pack("{s:{s:f,s:f,s:f,s:f,s:f,s:f},s:o,s:o}", "fopdt", "f_op_n", f_op,
+                         "alpha_step", fit.alpha_step, "gain_n", fit.gain, "tau_ms", fit.tau_ms,
+                         "theta_ms", fit.theta_ms, "f_ss_n", fit.f_ss_n, "simc",
+                         scored(t, &simc, n, mse), "zn", scored(t, &zn, n, mse));
+    if (base)
+        set(root, "baseline", base, &bad);
+    else
+        set(root, "baseline", json_null(), &bad);
+    if (baseline_err)
+        *baseline_err = berr;
+    json_t *refs = json_array();
+    for (size_t r = 0; refs && ref_names && r < n; r++)
+        append(refs, ref_names[r] ? json_string(ref_names[r]) : json_null(), &bad);
+    set(root, "refs", refs, &bad);
+    set(root, "bounds", bounds, &bad);
+    set(root, "effort_weight", json_real(o->effort_weight), &bad);
+    set(root, "pso",
+        json_pack("{s:s,s:I,s:I,s:I,s:I,s:I,s:o}", "variant", fes_pso_variant_name(v), "swarm",
+                  (json_int_t)o->swarm, "iters", (json_int_t)o->pso.max_iter, "runs",
+                  (json_int_t)o->runs, "seed", (json_int_t)seed, "evals", (json_int_t)res->evals,
+                  "time_s", num(seconds)),
+        &bad);
+    set(root, "settings", fes_control_settings_json(p, ctl), &bad);
+    set(root, "model", fes_model_json(p), &bad);
+    set(root, "refine", refine_json(res), &bad);
+    free(mse);
+    if (bad) {
+        json_decref(root);
+        return NULL;
+    }
+    return root;
 }

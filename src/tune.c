@@ -452,6 +452,10 @@ int fes_tune_run(fes_tune *t, fes_tune_result *res)
     return FES_OK;
 }
 
+size_t fes_tune_ref_count(const fes_tune *t) { return t->ready ? t->n_refs : 0; }
+
+double fes_tune_mean_ref(const fes_tune *t) { return t->ready ? t->f_op_n : FES_NAN; }
+
 int fes_tune_get_run(const fes_tune *t, size_t i, fes_pid_gains *g, fes_tune_score *s)
 {
     if (!t->ready || !t->have_runs)

@@ -12,6 +12,7 @@
 
 #include "fes/control.h"
 #include "fes/identify.h"
+#include "fes/tune.h"
 #include "fes/json.h"
 
 #ifdef __cplusplus
@@ -47,6 +48,25 @@ FES_API int fes_fit_result_json(const fes_ident *id, const fes_fit_options *o,
  */
 FES_API struct json_t *fes_control_settings_json(const fes_params *p,
                                                  const fes_control_options *o);
+
+/**
+ * fes_tune_result_json - a new object with what fes_tune_run found on t
+ * (set with muscle p, loop ctl and search o; PSO variant v, first seed
+ * seed, `seconds` [s] of wall time): Kp, Ki, Kd, mse [N^2], cost, effort,
+ * mse_per_ref, on_bound, runs, mean, sd, table1 and baseline (Table 1's and
+ * the FOPDT/SIMC/Ziegler-Nichols gains scored on the same problem; baseline
+ * null when it cannot be fitted, the reason in *baseline_err unless NULL),
+ * refs (ref_names[i], NULL entries as null; the array may be NULL),
+ * bounds, effort_weight, pso, settings, model and refine: the schema of
+ * `fes tune --json`, which reads back as gains. Scores gains on t (so not
+ * concurrently with another use of t). NULL if out of memory.
+ */
+FES_API struct json_t *fes_tune_result_json(fes_tune *t, const fes_tune_result *res,
+                                            const fes_params *p, const fes_control_options *ctl,
+                                            const fes_tune_options *o, fes_pso_variant v,
+                                            unsigned long long seed, double seconds,
+                                            const char *const *ref_names,
+                                            fes_error *baseline_err);
 
 #ifdef __cplusplus
 }

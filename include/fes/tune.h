@@ -207,6 +207,14 @@ FES_API int fes_tune_eval(fes_tune *t, const fes_pid_gains *g, fes_tune_score *s
  */
 FES_API int fes_tune_run(fes_tune *t, fes_tune_result *res);
 
+/** fes_tune_ref_count - the references of the problem (0 before a
+ *  successful fes_tune_set). */
+FES_API size_t fes_tune_ref_count(const fes_tune *t);
+
+/** fes_tune_mean_ref - [N] the mean over the references of their time
+ *  average (fes_ref_mean): the baseline's operating force. */
+FES_API double fes_tune_mean_ref(const fes_tune *t);
+
 /**
  * fes_tune_get_run - run i's best gains and score (after fes_tune_run).
  * Returns FES_OK, FES_EINVAL (i out of range) or FES_ESTATE.
