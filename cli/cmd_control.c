@@ -15,6 +15,7 @@
 #include <jansson.h>
 
 #include "fes/control.h"
+#include "fes/result_json.h"
 #include "fes/io.h"
 #include "fes/nmpc.h"
 #include "loop.h"
@@ -144,55 +145,18 @@ static void put_g(FILE *f, double v, const char *sep)
     fprintf(f, "%.17g%s", v, sep);
 }
 
-static void *steps_json(const fes_control *c)
+/* fes control --json: the session's metrics (the library's writer, as
+ * fes.control's), the loop's settings, the model, the provenance. */
+static void *result_json(const cli_loop *l, const fes_control *c, const char *ref,
+                         unsigned long long seed, double volts)
 {
-    json_t *a = json_array();
-    for (size_t i = 0; i < fes_control_n_steps(c); i++) {
-        fes_control_step s;
-        fes_control_get_step(c, i, &s);
-        json_array_append_new(
-            a, json_pack("{s:f,s:f,s:f,s:f,s:o,s:o,s:o}", "t_ms", s.t_ms, "end_ms", s.end_ms,
-                         "ref_n", s.ref_n, "step_n", s.step_n, "overshoot_pct",
-                         cli_num(s.overshoot_pct), "settle_ms", cli_num(s.settle_ms),
-                         "mse", cli_num(s.mse)));
-    }
-    return a;
-}
-
-static void *result_json(const cli_loop *l, const fes_control *c, const fes_control_metrics *m,
-                         const char *ref, unsigned long long seed, double volts,
-                         double width)
-{
-    const fes_pid_gains *g = &l->ctl.gains;
-    json_t *fault = m->fault == FES_PID_FAULT_NONE
-                        ? json_null()
-                        : json_pack("{s:s,s:I,s:f}", "kind", fes_pid_fault_name((int)m->fault),
-                                    "pulse", (json_int_t)m->fault_pulse, "t_ms", m->fault_t_ms);
-    json_t *r = json_pack(
-        "{s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:I,s:I,s:f,s:o,s:o,"
-        "s:f,s:f,s:f}",
-        "mse", cli_num(m->mse), "rmse", cli_num(m->rmse), "iae", cli_num(m->iae),
-        "alpha_min", cli_num(m->alpha_min), "alpha_max", cli_num(m->alpha_max),
-        "alpha_mean", cli_num(m->alpha_mean), "alpha2_mean", cli_num(m->alpha2_mean),
-        "dalpha2_mean", cli_num(m->dalpha2_mean), "current_min_ma",
-        cli_num(m->current_min_ma), "current_max_ma", cli_num(m->current_max_ma),
-        "current_mean_ma", cli_num(m->current_mean_ma), "voltage_max_v",
-        cli_num(m->voltage_max_v), "pulse_width_us", cli_num(width),
-        "charge_per_pulse_uc", cli_num(m->charge_mean_uc), "charge_per_pulse_max_uc",
-        cli_num(m->charge_max_uc), "charge_total_uc", cli_num(m->charge_total_uc),
-        "n_pulses", (json_int_t)m->n_pulses, "n_samples", (json_int_t)m->n_samples,
-        "duration_ms", m->duration_ms, "steps", steps_json(c), "fault", fault, "Kp", g->Kp, "Ki",
-        g->Ki, "Kd", g->Kd);
+    json_t *r = fes_control_metrics_json(c, &l->ctl);
     if (!r)
         return NULL;
     json_t *s = cli_loop_json(l);
     json_object_set_new(s, "ref", json_string(ref));
     json_object_set_new(s, "volts_per_ma", cli_num(volts));
     json_object_set_new(s, "settle_band_pct", cli_num(l->ctl.settle_band_pct));
-    int nmpc = l->ctl.controller == FES_CONTROL_LAW_NMPC;
-    if (nmpc) /* the gains are the PID's: the NMPC has none */
-        for (const char *const *k = (const char *const[]){"Kp", "Ki", "Kd", NULL}; *k; k++)
-            json_object_set_new(r, *k, json_null());
     cli_nmpc_json(s, &l->ctl);
     json_object_set_new(r, "settings", s);
     json_object_set_new(r, "model", cli_loop_model_json(l));
@@ -515,7 +479,7 @@ int cmd_control(int argc, char **argv)
     fes_control_metrics m;
     fes_control_get_metrics(ctl, &m);
     if (json) {
-        result = result_json(&l, ctl, &m, ref_arg, l.noise_seed, volts, width);
+        result = result_json(&l, ctl, ref_arg, l.noise_seed, volts);
         if (result) {
             json_object_set_new(result, "decision_us", cli_decision_json(dec_us, n_dec));
             if (plant)

@@ -1351,7 +1351,6 @@ done:
 static const char *const aw_names[] = {"none", "clamp", "backcalc"};
 static const char *const der_names[] = {"measurement", "error"};
 static const char *const int_names[] = {"sum", "trapezoid"};
-static const char *const fault_names[] = {"none", "input", "overflow", "config"};
 
 /* The keyword arguments of the loop options (the CLI's shared ones). */
 #define N_LOOP_KEYS 17
@@ -1609,23 +1608,6 @@ PyDoc_STRVAR(control_doc,
 "stim [1/ms] and 'pulses', a dict of per-pulse arrays k, t_ms, force_n (the\n"
 "measured force), error_n, alpha, current_ma, voltage_v. Releases the GIL.\n");
 
-static PyObject *steps_py(const fes_control *c)
-{
-    PyObject *a = PyList_New(0);
-    for (size_t i = 0; a && i < fes_control_n_steps(c); i++) {
-        fes_control_step s;
-        fes_control_get_step(c, i, &s);
-        PyObject *e = Py_BuildValue("{s:d,s:d,s:d,s:d,s:N,s:N,s:N}", "t_ms", s.t_ms, "end_ms",
-                                    s.end_ms, "ref_n", s.ref_n, "step_n", s.step_n,
-                                    "overshoot_pct", num(s.overshoot_pct), "settle_ms",
-                                    num(s.settle_ms), "mse", num(s.mse));
-        if (!e || PyList_Append(a, e) < 0)
-            Py_CLEAR(a);
-        Py_XDECREF(e);
-    }
-    return a;
-}
-
 static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
 {
     (void)self;
@@ -1746,27 +1728,10 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                   "extreme (the force or the calcium overflows)",
                   t_bad);
     if (ok && rc >= 0) {
-        fes_control_metrics m;
-        fes_control_get_metrics(ctl, &m);
-        const fes_pid_gains *g = &o.gains;
-        PyObject *fault =
-            m.fault == FES_PID_FAULT_NONE
-                ? Py_NewRef(Py_None)
-                : Py_BuildValue("{s:s,s:n,s:d}", "kind", fault_names[m.fault], "pulse",
-                                (Py_ssize_t)m.fault_pulse, "t_ms", m.fault_t_ms);
-        res = Py_BuildValue(
-            "{s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:n,s:n,s:d,s:N,s:N,"
-            "s:d,s:d,s:d}",
-            "mse", num(m.mse), "rmse", num(m.rmse), "iae", num(m.iae), "alpha_min",
-            num(m.alpha_min), "alpha_max", num(m.alpha_max), "alpha_mean", num(m.alpha_mean),
-            "alpha2_mean", num(m.alpha2_mean), "dalpha2_mean", num(m.dalpha2_mean),
-            "current_min_ma", num(m.current_min_ma), "current_max_ma", num(m.current_max_ma),
-            "current_mean_ma", num(m.current_mean_ma), "voltage_max_v", num(m.voltage_max_v),
-            "pulse_width_us", num(width), "charge_per_pulse_uc", num(m.charge_mean_uc),
-            "charge_per_pulse_max_uc", num(m.charge_max_uc), "charge_total_uc",
-            num(m.charge_total_uc), "n_pulses", (Py_ssize_t)m.n_pulses, "n_samples",
-            (Py_ssize_t)m.n_samples, "duration_ms", m.duration_ms, "steps", steps_py(ctl), "fault",
-            fault, "Kp", g->Kp, "Ki", g->Ki, "Kd", g->Kd);
+        /* fes control --json's metrics, from the one place that writes them */
+        json_t *jm = fes_control_metrics_json(ctl, &o);
+        res = jm ? json_to_py(jm) : PyErr_NoMemory();
+        json_decref(jm);
         PyObject *settings = res ? loop_py(&p, &o) : NULL;
         if (settings && (put(settings, "ref", train_label(oref)) < 0 ||
                          put(settings, "volts_per_ma", num(volts)) < 0 ||
@@ -1782,10 +1747,6 @@ static PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
             Py_CLEAR(settings);
         if (res && put(res, "decision_us", decision_py(dec, np)) < 0)
             Py_CLEAR(res);
-        if (res && nmpc) /* the gains are the PID's: the NMPC has none */
-            for (int i = 0; i < 3 && res; i++)
-                if (put(res, (const char *const[]){"Kp", "Ki", "Kd"}[i], Py_NewRef(Py_None)) < 0)
-                    Py_CLEAR(res);
         PyObject *pulses = Py_BuildValue("{s:O,s:O,s:O,s:O,s:O,s:O,s:O,s:O}", "k", arr[6], "t_ms",
                                          arr[7], "force_n", arr[8], "error_n", arr[9], "alpha",
                                          arr[10], "current_ma", arr[11], "voltage_v", arr[12],

@@ -283,3 +283,45 @@ json_t *fes_tune_result_json(fes_tune *t, const fes_tune_result *res, const fes_
     }
     return root;
 }
+
+json_t *fes_control_metrics_json(const fes_control *c, const fes_control_options *o)
+{
+    fes_control_metrics m;
+    fes_control_get_metrics(c, &m);
+    json_t *steps = json_array();
+    int bad = !steps;
+    for (size_t i = 0; !bad && i < fes_control_n_steps(c); i++) {
+        fes_control_step st;
+        fes_control_get_step(c, i, &st);
+        append(steps,
+               json_pack("{s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "t_ms", num(st.t_ms), "end_ms",
+                         num(st.end_ms), "ref_n", num(st.ref_n), "step_n", num(st.step_n),
+                         "overshoot_pct", num(st.overshoot_pct), "settle_ms", num(st.settle_ms),
+                         "mse", num(st.mse)),
+               &bad);
+    }
+    json_t *fault = m.fault == FES_PID_FAULT_NONE
+                        ? json_null()
+                        : json_pack("{s:s,s:I,s:o}", "kind", fes_pid_fault_name((int)m.fault),
+                                    "pulse", (json_int_t)m.fault_pulse, "t_ms",
+                                    num(m.fault_t_ms));
+    int nmpc = o->controller == FES_CONTROL_LAW_NMPC;
+    const fes_pid_gains *g = &o->gains;
+    json_t *r = json_pack(
+        "{s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:I,s:I,s:o,s:o,s:o,"
+        "s:o,s:o,s:o}",
+        "mse", num(m.mse), "rmse", num(m.rmse), "iae", num(m.iae), "alpha_min",
+        num(m.alpha_min), "alpha_max", num(m.alpha_max), "alpha_mean", num(m.alpha_mean),
+        "alpha2_mean", num(m.alpha2_mean), "dalpha2_mean", num(m.dalpha2_mean),
+        "current_min_ma", num(m.current_min_ma), "current_max_ma", num(m.current_max_ma),
+        "current_mean_ma", num(m.current_mean_ma), "voltage_max_v", num(m.voltage_max_v),
+        "pulse_width_us", num(o->pulse_width_us), "charge_per_pulse_uc", num(m.charge_mean_uc),
+        "charge_per_pulse_max_uc", num(m.charge_max_uc), "charge_total_uc",
+        num(m.charge_total_uc), "n_pulses", (json_int_t)m.n_pulses, "n_samples",
+        (json_int_t)m.n_samples, "duration_ms", num(m.duration_ms), "steps",
+        bad ? NULL : steps, "fault", fault, "Kp", nmpc ? json_null() : num(g->Kp), "Ki",
+        nmpc ? json_null() : num(g->Ki), "Kd", nmpc ? json_null() : num(g->Kd));
+    if (bad)
+        json_decref(steps);
+    return r;
+}

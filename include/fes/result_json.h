@@ -50,6 +50,21 @@ FES_API struct json_t *fes_control_settings_json(const fes_params *p,
                                                  const fes_control_options *o);
 
 /**
+ * fes_control_metrics_json - a new object with a finished session's
+ * metrics (fes_control_get_metrics): mse [N^2], rmse [N], iae [N ms],
+ * alpha_min, alpha_max, alpha_mean, alpha2_mean, dalpha2_mean,
+ * current_min_ma, current_max_ma, current_mean_ma [mA], voltage_max_v [V],
+ * pulse_width_us [us] (o's), charge_per_pulse_uc, charge_per_pulse_max_uc,
+ * charge_total_uc [uC], n_pulses, n_samples, duration_ms [ms], steps (each
+ * reference step's t_ms, end_ms, ref_n, step_n, overshoot_pct, settle_ms,
+ * mse), fault (null, or kind, pulse and t_ms) and o's gains Kp, Ki, Kd
+ * (null with the NMPC, which has none). Non-finite numbers are null. NULL
+ * if out of memory.
+ */
+FES_API struct json_t *fes_control_metrics_json(const fes_control *c,
+                                                const fes_control_options *o);
+
+/**
  * fes_tune_result_json - a new object with what fes_tune_run found on t
  * (set with muscle p, loop ctl and search o; PSO variant v, first seed
  * seed, `seconds` [s] of wall time): Kp, Ki, Kd, mse [N^2], cost, effort,

@@ -22,7 +22,10 @@ def counts(objs):
 
 
 def flat(fn, objs, n=N):
-    for _ in range(200):  # warm up: caches, allocator arenas
+    # warm up: caches, allocator arenas (a session's JSON results grow
+    # malloc's arena by about 0.9 MB over its first few thousand calls,
+    # once, then not at all)
+    for _ in range(2000):
         fn()
     gc.collect()
     before, rss0 = counts(objs), rss_kb()
