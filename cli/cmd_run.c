@@ -264,6 +264,12 @@ static void send_pulse_stim(run *x, const fes_session_cmd *p)
         return;
     }
     stim_pc_service(st); /* out now: the frame's bytes leave at the deadline */
+    /* The device's current step, not the controller's current, reached the
+     * muscle: the NMPC's model plays what went out before its next plan. */
+    if (x->nmpc_law && (sent.current_ma != p->current_ma || sent.width_us != p->width_us))
+        fes_nmpc_delivered_w(x->nmpc_law,
+                             fes_control_scale_for(&x->l->p, x->l->i_ident_ma, sent.current_ma),
+                             sent.width_us);
     int64_t at = fes_session_sent(&x->s);
     row *r = new_row(x);
     if (r) {
@@ -493,6 +499,7 @@ static int run_nmpc(run *x, const cli_loop *l, const fes_ref *ref, const fes_ses
         (rc = fes_session_set_fallback(&x->s, budget_us, fb, nmpc_delivered, *m, err)) < 0)
         return rc;
     x->nmpc = 1;
+    x->nmpc_law = *m;
     x->has_gains = fb != NULL;
     x->budget_us = isnan(budget_us) ? (so->period_ms - so->guard_ms) * 1e3 / so->speed : budget_us;
     return FES_OK;

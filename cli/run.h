@@ -37,6 +37,7 @@ typedef struct run {
     int line_widths; /* --actuate width over the link: each pulse's width goes out */
     stim_pc *stim;   /* NULL without --stim */
     int nmpc;      /* --controller nmpc: the log's decision_us and fallback */
+    struct fes_nmpc *nmpc_law; /* its controller, told what a stimulator delivered */
     int has_gains; /* --gains given */
     double budget_us;
     row *rows;

@@ -28,5 +28,17 @@ for proto in sm2 sm4; do
   [[ $(json_in st_$proto.plant.json stimulator fired) == 100 ]] || fail "$proto: plant json fired $(json_in st_$proto.plant.json stimulator fired)"
   [[ $(json_in st_$proto.plant.json stimulator watchdog_expiries) == 0 ]] || fail "$proto: the device's watchdog expired"
 done
+# The NMPC through a stimulator: its currents on the device's step too, every
+# pulse fired as sent (the controller's model is told the device's current).
+session sm2 st_nmpc 80@1000,130@1000 -- --pulse-width 300 --controller nmpc --horizon 5
+[[ $run_rc -eq 0 ]] || fail "nmpc: fes run exit $run_rc: $(cat st_nmpc.run.err)"
+n=$(awk -F, 'NR > 1 && $16 == "pulse" && $18 == "ok"' st_nmpc.run.csv | wc -l)
+[[ $n -eq 100 ]] || fail "nmpc: $n pulses with status ok, expected 100"
+awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) c[$i] = i; next }
+  $c["event"] == "pulse" && ($c["current_ma"] != int($c["current_ma"]) || $c["current_ma"] > 130 || $c["width_us"] != 300) {
+    print "nmpc: pulse " $1 ": " $c["current_ma"] " mA, " $c["width_us"] " us"; bad = 1 } END { exit bad }' st_nmpc.run.csv ||
+  fail "nmpc: a pulse off the device's step, over the limit or at another width"
+paste -d, <(awk -F, 'NR > 1 && $16 == "pulse" { print $6 }' st_nmpc.run.csv) <(tail -n +2 st_nmpc.pp.csv | cut -d, -f4) |
+  awk -F, '$1 != $2 { bad = 1 } END { exit bad }' || fail "nmpc: currents fired differ from those sent"
 check_no_strays
 finish
