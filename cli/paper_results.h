@@ -193,6 +193,7 @@ typedef struct paper_tune_case {
 
 typedef struct paper_tune_results {
     const char *pso;             /* variant name */
+    const char *refine;          /* fes_tune_refine_name: what followed the PSO */
     double w, w_end, c1, c2;
     size_t swarm, iters, runs;
     unsigned long long seed;

@@ -698,6 +698,7 @@ int paper_steps(paper *P)
     fes_tune_options to;
     fes_tune_options_init(&to);
     T->pso = fes_pso_variant_name(FES_PSO_LDIW); /* fes_tune_options_init's */
+    T->refine = fes_tune_refine_name(to.refine);
     T->w = to.pso.w;
     T->w_end = to.pso.w_end;
     T->c1 = to.pso.c1;

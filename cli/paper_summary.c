@@ -213,10 +213,10 @@ static json_t *tune_json(const paper_results *R)
         set(tune, "duration_ms", json_real(su->scen_ms[0]));
     set(tune, "model", json_string("identify.default.params"));
     set(tune, "pso",
-        json_pack("{s:s,s:f,s:f,s:f,s:f,s:I,s:I,s:I,s:I}", "variant", T->pso, "w", T->w,
+        json_pack("{s:s,s:f,s:f,s:f,s:f,s:I,s:I,s:I,s:I,s:s}", "variant", T->pso, "w", T->w,
                   "w_end", T->w_end, "c1", T->c1, "c2", T->c2, "swarm", (json_int_t)T->swarm,
                   "iters", (json_int_t)T->iters, "runs", (json_int_t)T->runs, "seed",
-                  (json_int_t)T->seed));
+                  (json_int_t)T->seed, "refine", T->refine));
     set(tune, "table1", gains_json(&T->table1));
     for (size_t c = 0; c < PAPER_N_CASES; c++)
         set(jc, paper_cases[c].key, tune_case_json(&T->cases[c], su->n_scen));
