@@ -47,7 +47,7 @@ static json_t *method_json(const fes_fit_options *o, const fes_fit_result *res, 
                      (json_int_t)o->iters, "runs", (json_int_t)o->runs, "runs_ran",
                      (json_int_t)res->nruns, "stop", fes_fit_stop_name(res->stop), "seed",
                      (json_int_t)o->seed, "refine", fes_fit_refine_name(o->refine_lm), "space",
-                     fes_fit_space_name(o->space), "evaluations", (json_int_t)res->evals,
+                     fes_fit_space_name((int)o->space), "evaluations", (json_int_t)res->evals,
                      "seconds", num(seconds), "staged", res->staged, "fresh_ms",
                      res->staged ? num(o->fresh_ms) : json_null());
 }
