@@ -103,9 +103,11 @@ sd=$(awk -F, 'NR > 1 {d = $3 - $2; s += d; s2 += d * d; n++} END {m = s / n; pri
 awk -v s="$sd" 'BEGIN {exit !(s > 1.8 && s < 2.2)}' || fail "noise: sd $sd N, expected 2"
 session noise2 paper 80@600 --noise 2 --seed 5
 n=$(( $(wc -l <noise2.trace.csv) ))
-# the noise of sample j is the seed's j-th draw whatever the forces
-cmp -s <(head -"$n" noise.trace.csv | awk -F, 'NR > 1 {printf "%.12f\n", $3 - $2}') \
-       <(head -"$n" noise2.trace.csv | awk -F, 'NR > 1 {printf "%.12f\n", $3 - $2}') || fail "noise: the same seed drew other noise"
+# the noise of sample j is the seed's j-th draw whatever the forces; to 1e-6
+# N, since both forces are printed to 10 digits and, when a loaded machine
+# (valgrind) makes a pulse late, differ between the sessions in the last one
+cmp -s <(head -"$n" noise.trace.csv | awk -F, 'NR > 1 {printf "%.6f\n", $3 - $2}') \
+       <(head -"$n" noise2.trace.csv | awk -F, 'NR > 1 {printf "%.6f\n", $3 - $2}') || fail "noise: the same seed drew other noise"
 
 # --- fatigue and recruitment come with the model ---
 session fatigue ding2003-fatigue 150@2000 --rate 250
