@@ -8,12 +8,14 @@
  * SPDX-License-Identifier: MIT
  */
 #define _POSIX_C_SOURCE 200809L
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "cli.h"
+#include "fes/text.h"
 #include "paper.h"
 #include "paper_text.h"
 #include "plot.h"
@@ -21,10 +23,33 @@
 static const char colour_data[] = "#8c8c8c", colour_ours[] = "#1f77b4",
                   colour_paper[] = "#d62728", colour_ref[] = "#000000";
 
-/* A gnuplot double-quoted string of s (labels come from the manifest). */
+/* Every figure's settings: the manifest's labels are shown as written
+ * (no enhanced-text markup), and every user string reaches the script
+ * through fes_text_gp_write (fes/text.h). */
 static const char gp_common[] = "set termoption noenhanced\n"
                                 "set grid lc rgb '#e0e0e0'\n"
                                 "set border lc rgb '#404040'\n";
+
+/* "set title T\n" with T formatted (it may hold a manifest's REF). */
+static void gp_title(FILE *f, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void gp_title(FILE *f, const char *fmt, ...)
+{
+    char t[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(t, sizeof t, fmt, ap);
+    va_end(ap);
+    fputs("set title ", f);
+    fes_text_gp_write(f, t);
+    fputc('\n', f);
+}
+
+/* "plot 'FILE'": the CSV a panel reads. */
+static void gp_plot(FILE *f, const char *csv)
+{
+    fputs("plot ", f);
+    fes_text_gp_write(f, csv);
+}
 
 /* The figures' slots: the order of the report and summary.json, whatever
  * the order they are drawn in. */
@@ -96,21 +121,25 @@ static int fig_fit(paper *P, size_t slot, const char *name, const char *title,
     layout(n, &rows, &cols);
     fputs(gp_common, f);
     fprintf(f, "set multiplot layout %zu,%zu title ", rows, cols);
-    paper_text_gp_str(f, title);
+    fes_text_gp_write(f, title);
     /* head room above the data for the key */
     fputs("\nset xlabel 'time (ms)'\nset ylabel 'force (N)'\nset key top right\n"
           "set autoscale xfix\nset offsets 0, 0, graph 0.45, 0\n",
           f);
     for (size_t i = 0; i < n; i++) {
         fputs("set title ", f);
-        paper_text_gp_str(f, recs[i].label);
+        fes_text_gp_write(f, recs[i].label);
+        char csv[96];
+        snprintf(csv, sizeof csv, "%s.csv", recs[i].stem);
+        fputs("\nplot ", f);
+        fes_text_gp_write(f, csv);
         fprintf(f,
-                "\nplot '%s.csv' using 1:2 with lines lc rgb '%s' lw 1 title 'data', \\\n"
+                " using 1:2 with lines lc rgb '%s' lw 1 title 'data', \\\n"
                 "     '' using 1:3 with lines lc rgb '%s' lw 2.5 title 'model: default method "
                 "(PSO + LM), 4 free', \\\n"
                 "     '' using 1:4 with lines lc rgb '%s' lw 2 dt 2 title \"model: paper's "
                 "method (mean of %zu runs)\"%s\n",
-                recs[i].stem, colour_data, colour_ours, colour_paper, P->runs,
+                colour_data, colour_ours, colour_paper, P->runs,
                 with_free5 ? ", \\\n     '' using 1:5 with lines lc rgb '#2ca02c' lw 1.5 dt 3 "
                              "title 'model: default method, 5 free'"
                            : "");
@@ -142,7 +171,7 @@ static int fig5(paper *P, size_t slot, int ci, const char *what)
     char title[256];
     snprintf(title, sizeof title, "Fig. 5: %s; a pulse every %s ms", what,
              TNUM(&T, cc->settings.period_ms));
-    paper_text_gp_str(f, title);
+    fes_text_gp_write(f, title);
     fputs("\nset xlabel 'time (ms)'\n", f);
     static const char letter[PAPER_MAX_SCENARIOS] = {'A', 'B', 'C', 'D', 'E', 'F'};
     char amp[64];
@@ -154,41 +183,45 @@ static int fig5(paper *P, size_t slot, int ci, const char *what)
             fprintf(f, "set xrange [0:%s]\n", TNUM(&T, su->scen_ms[r]));
             fprintf(f, "set key %s\n", row == 0 ? "bottom right" : "top right");
             if (row == 0) {
+                gp_title(f, "%c-1: force, F_ref %s", letter[r], ref);
+                fputs("set ylabel 'force (N)'\nset yrange [0:*]\n", f);
+                gp_plot(f, csv);
                 fprintf(f,
-                        "set title '%c-1: force, F_ref %s'\nset ylabel 'force (N)'\n"
-                        "set yrange [0:*]\n"
-                        "plot '%s' using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title "
+                        " using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title "
                         "'reference', \\\n"
                         "     '' using 1:3 with lines lc rgb '%s' lw 2.5 title 'tuned gains', "
                         "\\\n     '' using 1:7 with lines lc rgb '%s' lw 1.5 title "
                         "'Table 1 gains'\n",
-                        letter[r], ref, csv, colour_ref, colour_ours, colour_paper);
+                        colour_ref, colour_ours, colour_paper);
             } else if (row == 1 && log_alpha) {
                 /* The paper's first pulse carries the derivative kick, tens of
                  * times the amplitude that follows: a log axis shows both
                  * (alpha = 0, a pulse at zero amplitude, is drawn at 0.01). */
+                gp_title(f, "%c-2: pulse amplitude alpha (%s)", letter[r], amp);
+                fputs("set ylabel 'alpha (-), log scale'\nset logscale y\n"
+                      "set yrange [0.01:100]\n",
+                      f);
+                gp_plot(f, csv);
                 fprintf(f,
-                        "set title '%c-2: pulse amplitude alpha (%s)'\n"
-                        "set ylabel 'alpha (-), log scale'\nset logscale y\n"
-                        "set yrange [0.01:100]\n"
-                        "plot '%s' using 1:($4 > 0.01 ? $4 : 0.01) with steps lc rgb '%s' lw 2 "
+                        " using 1:($4 > 0.01 ? $4 : 0.01) with steps lc rgb '%s' lw 2 "
                         "title 'tuned gains', \\\n     '' using 1:($8 > 0.01 ? $8 : 0.01) with "
                         "steps lc rgb '%s' lw 1.5 dt 2 title 'Table 1 gains'\nunset logscale y\n",
-                        letter[r], amp, csv, colour_ours, colour_paper);
+                        colour_ours, colour_paper);
             } else if (row == 1) {
+                gp_title(f, "%c-2: pulse amplitude alpha (%s)", letter[r], amp);
+                fputs("set ylabel 'alpha (-)'\nset yrange [0:*]\n", f);
+                gp_plot(f, csv);
                 fprintf(f,
-                        "set title '%c-2: pulse amplitude alpha (%s)'\n"
-                        "set ylabel 'alpha (-)'\nset yrange [0:*]\n"
-                        "plot '%s' using 1:4 with steps lc rgb '%s' lw 2 title 'tuned gains', "
+                        " using 1:4 with steps lc rgb '%s' lw 2 title 'tuned gains', "
                         "\\\n     '' using 1:8 with steps lc rgb '%s' lw 1.5 dt 2 title "
                         "'Table 1 gains'\n",
-                        letter[r], amp, csv, colour_ours, colour_paper);
+                        colour_ours, colour_paper);
             } else {
-                fprintf(f,
-                        "set title '%c-3: stimulus output u*(t), Eq. 11'\n"
-                        "set ylabel 'u* (1/ms)'\nset yrange [0:*]\n"
-                        "plot '%s' using 1:6 with lines lc rgb '%s' lw 1.5 title 'tuned gains'\n",
-                        letter[r], csv, colour_ours);
+                gp_title(f, "%c-3: stimulus output u*(t), Eq. 11", letter[r]);
+                fputs("set ylabel 'u* (1/ms)'\nset yrange [0:*]\n", f);
+                gp_plot(f, csv);
+                fprintf(f, " using 1:6 with lines lc rgb '%s' lw 1.5 title 'tuned gains'\n",
+                        colour_ours);
             }
         }
     fputs("unset multiplot\n", f);
@@ -217,21 +250,26 @@ static int fig6(paper *P, size_t slot, int ci, const char *what)
     snprintf(title, sizeof title, "Fig. 6: the staircase, %s; a pulse every %s ms", what,
              TNUM(&T, cc->settings.period_ms));
     fputs("set multiplot layout 2,1 title ", f);
-    paper_text_gp_str(f, title);
+    fes_text_gp_write(f, title);
     fprintf(f,
             "\nset xlabel 'time (ms)'\nset xrange [0:%s]\n"
             "set title '(a) force against the reference'\nset ylabel 'force (N)'\n"
-            "set yrange [0:*]\nset key bottom right\n"
-            "plot '%s' using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title 'reference', \\\n"
+            "set yrange [0:*]\nset key bottom right\n",
+            TNUM(&T, P->R.setup.staircase_ms));
+    gp_plot(f, trace);
+    fprintf(f,
+            " using 1:2 with lines lc rgb '%s' lw 1.5 dt 2 title 'reference', \\\n"
             "     '' using 1:3 with lines lc rgb '%s' lw 2.5 title 'tuned gains', \\\n"
             "     '' using 1:7 with lines lc rgb '%s' lw 1.5 title 'Table 1 gains'\n"
             "set title '(b) stimulation pulses with the controlled amplitude'\n"
-            "set ylabel 'pulse amplitude (mA)'\nset key top right\n"
-            "plot '%s' using 2:6 with impulses lc rgb '%s' lw 2 title 'tuned gains', \\\n"
+            "set ylabel 'pulse amplitude (mA)'\nset key top right\n",
+            colour_ref, colour_ours, colour_paper);
+    gp_plot(f, pulses);
+    fprintf(f,
+            " using 2:6 with impulses lc rgb '%s' lw 2 title 'tuned gains', \\\n"
             "     '' using 2:9 with points pt 7 ps 0.5 lc rgb '%s' title 'Table 1 gains'\n"
             "unset multiplot\n",
-            TNUM(&T, P->R.setup.staircase_ms), trace, colour_ref, colour_ours, colour_paper,
-            pulses, colour_ours, colour_paper);
+            colour_ours, colour_paper);
     fclose(f);
     if (T.missing)
         return missing(P, name, T.missing, body);

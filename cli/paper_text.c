@@ -51,14 +51,3 @@ void paper_text_code(FILE *f, const char *s)
         fputc(*s == '`' ? '\'' : *s == '\n' ? ' ' : *s, f);
     fputc('`', f);
 }
-
-void paper_text_gp_str(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (; *s; s++) {
-        if (*s == '"' || *s == '\\')
-            fputc('\\', f);
-        fputc(*s == '\n' ? ' ' : *s, f);
-    }
-    fputc('"', f);
-}

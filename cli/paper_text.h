@@ -1,7 +1,7 @@
 /*
  * paper_text.h - how `fes paper` prints its numbers and strings in
  * report.md and the figures' scripts: %.4g (signed for a difference), a
- * markdown code span, a gnuplot string. A number that is not finite is not
+ * markdown code span (gnuplot strings are fes_text_gp_write's, fes/text.h). A number that is not finite is not
  * printed: the writer records the first one (by the expression that gave
  * it) and fails, so that no table ever shows a placeholder for a number it
  * lacks. The one value that may be absent is a settling time (a step that
@@ -43,8 +43,5 @@ const char *paper_text_sd(paper_text *t, double v, size_t runs, const char *what
 
 /* A markdown code span of s (no backticks inside). */
 void paper_text_code(FILE *f, const char *s);
-
-/* A gnuplot double-quoted string of s (labels come from the manifest). */
-void paper_text_gp_str(FILE *f, const char *s);
 
 #endif

@@ -10,6 +10,7 @@
 #include "plot.h"
 
 #include "fes/io.h"
+#include "fes/text.h"
 
 #include <errno.h>
 #include <math.h>
@@ -66,11 +67,29 @@ int plot_available(void)
     return system("gnuplot -e 'set terminal svg' >/dev/null 2>&1") == 0;
 }
 
+/* A figure's name is the stem of its files and of a `load` command: letters,
+ * digits, '_', '-' and '.', at most 60 (the library's names, never a user's
+ * text, which goes through fes_text_gp_write). 0, or -1 with why. */
+static int check_name(const char *name, char *why, size_t n)
+{
+    size_t len = strlen(name);
+    int ok = len > 0 && len <= 60;
+    for (const char *c = name; ok && *c; c++)
+        ok = (*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
+             *c == '_' || *c == '-' || *c == '.';
+    if (!ok)
+        snprintf(why, n, "figure name '%.60s': letters, digits, '_', '-', '.' only", name);
+    return ok ? 0 : -1;
+}
+
 /* DIR/NAME.gp: the figure's script, drawing NAME.svg then NAME.png. */
 static int write_script(const char *dir, const char *name, int width, int height,
                         const char *body, char *why, size_t n)
 {
-    char path[4096];
+    char path[4096], out[80];
+    if (check_name(name, why, n) < 0)
+        return -1;
+    snprintf(out, sizeof out, "%s.%%s", name);
     snprintf(path, sizeof path, "%s/%s.gp", dir, name);
     FILE *f = fopen(path, "w");
     if (!f) {
@@ -88,11 +107,10 @@ static int write_script(const char *dir, const char *name, int width, int height
             "  } else {\n"
             "    set terminal pngcairo size %d,%d font 'Helvetica,11' background rgb 'white'\n"
             "  }\n"
-            "  set output sprintf(\"%s.%%s\", fmt)\n"
-            "%s\n"
-            "  unset output\n"
-            "}\n",
-            name, name, name, name, width, height, width, height, name, body);
+            "  set output sprintf(",
+            name, name, name, name, width, height, width, height);
+    fes_text_gp_write(f, out);
+    fprintf(f, ", fmt)\n%s\n  unset output\n}\n", body);
     if (fclose(f) != 0) {
         snprintf(why, n, "cannot write %s", path);
         return -1;
@@ -139,18 +157,6 @@ void plot_script_path(const char *path, char *buf, size_t n)
     snprintf(buf, n, "%.*s.gp", stem, path);
 }
 
-/* Write s as a gnuplot single-quoted string ('' stands for '). */
-static void gp_quote(FILE *f, const char *s)
-{
-    fputc('\'', f);
-    for (; *s; s++) {
-        if (*s == '\'')
-            fputc('\'', f);
-        fputc(*s, f);
-    }
-    fputc('\'', f);
-}
-
 int plot_file(const char *path, int width, int height, const char *data, const char *body,
               char *why, size_t n)
 {
@@ -158,6 +164,11 @@ int plot_file(const char *path, int width, int height, const char *data, const c
     char script[4200];
     if (!kind) {
         snprintf(why, n, "%s: a figure must end in .png or .svg", path);
+        return -1;
+    }
+    if (!fes_text_gp_exact(path)) {
+        /* gnuplot would draw to a name that differs from it */
+        snprintf(why, n, "a figure's path must be UTF-8 without control characters");
         return -1;
     }
     plot_script_path(path, script, sizeof script);
@@ -170,10 +181,14 @@ int plot_file(const char *path, int width, int height, const char *data, const c
         return -1;
     }
     const char *sbase = strrchr(script, '/');
-    fprintf(gp.fp, "# made by fes: `gnuplot %s` in this directory remakes %s\n",
-            sbase ? sbase + 1 : script, base);
-    fputs("if (!exists('fes_out')) fes_out = ", gp.fp);
-    gp_quote(gp.fp, base);
+    /* the names in the comment quoted too: a new line in a user's file name
+     * would otherwise end the comment */
+    fputs("# made by fes: `gnuplot ", gp.fp);
+    fes_text_gp_write(gp.fp, sbase ? sbase + 1 : script);
+    fputs("` in this directory remakes ", gp.fp);
+    fes_text_gp_write(gp.fp, base);
+    fputs("\nif (!exists('fes_out')) fes_out = ", gp.fp);
+    fes_text_gp_write(gp.fp, base);
     fputs("\nset encoding utf8\n", gp.fp);
     if (strcmp(kind, "svg") == 0)
         fprintf(gp.fp, "set terminal svg size %d,%d dynamic font 'Helvetica,13' background "
@@ -211,7 +226,7 @@ int plot_file(const char *path, int width, int height, const char *data, const c
         return -1;
     }
     fputs("fes_out = ", m);
-    gp_quote(m, img.is_stdout ? "/dev/stdout" : (img.tmp[0] ? img.tmp : path));
+    fes_text_gp_write(m, img.is_stdout ? "/dev/stdout" : (img.tmp[0] ? img.tmp : path));
     fclose(m);
     fflush(img.fp);
     pid_t pid = fork();
@@ -461,13 +476,6 @@ int plot_pool_draw(plot_pool *pp, const char *name, int width, int height, const
         snprintf(why, n, "more than %d figures", POOL_MAX_FIGURES);
         return -1;
     }
-    for (const char *c = name; *c; c++)
-        if (!((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
-              *c == '_' || *c == '-' || *c == '.') ||
-            c - name >= 60) {
-            snprintf(why, n, "figure name '%s': letters, digits, '_', '-', '.' only", name);
-            return -1;
-        }
     if (write_script(pp->dir, name, width, height, body, why, n) < 0)
         return -1;
     /* the least work waiting, among the processes that answered */
@@ -491,8 +499,11 @@ int plot_pool_draw(plot_pool *pp, const char *name, int width, int height, const
     f->drawn = -1;
     pool_worker *w = &pp->w[best];
     w->waiting += cost;
-    char cmd[160];
-    int k = snprintf(cmd, sizeof cmd, "load '%s.gp'\n", name);
+    char cmd[160], script[80];
+    snprintf(script, sizeof script, "%s.gp", name);
+    int k = snprintf(cmd, sizeof cmd, "load ");
+    k += (int)fes_text_gp_quote(cmd + k, sizeof cmd - (size_t)k, script);
+    k += snprintf(cmd + k, sizeof cmd - (size_t)k, "\n");
     if (send_all(w, cmd, (size_t)k) == 0)
         send_all(w, pool_after, sizeof pool_after - 1);
     return 0;

@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/text.h"
 #include "plot.h"
 
 /* Points per recording in a figure. */
@@ -81,18 +82,6 @@ int trace_write(const char *cmd, const char *path, const cli_records *rec, doubl
     return 0;
 }
 
-/* A gnuplot double-quoted string (labels are file names). */
-static void gp_str(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (; *s; s++) {
-        if (*s == '"' || *s == '\\')
-            fputc('\\', f);
-        fputc(*s, f);
-    }
-    fputc('"', f);
-}
-
 /* A y range a little wider than [lo, hi] (a flat series gets +-1), with
  * `top` of the span free above the data for the key. */
 static void yrange(FILE *f, double lo, double hi, double top)
@@ -126,7 +115,7 @@ int trace_plot(const char *cmd, const char *path, const char *title, const cli_r
         fputs("EOD\n", d);
     }
     fprintf(b, "set multiplot layout %zu,%zu title ", 2 * rows, cols);
-    gp_str(b, title);
+    fes_text_gp_write(b, title);
     fputs("\nset datafile separator ','\nset xlabel 'time (ms)'\nset key top right horizontal\n", b);
     for (size_t r = 0; r < rows; r++) {
         for (int resid = 0; resid < 2; resid++) {
@@ -152,7 +141,7 @@ int trace_plot(const char *cmd, const char *path, const char *title, const cli_r
                 fprintf(b, "set xrange [%.9g:%.9g]\n", s->t_ms[0], s->t_ms[s->n - 1]);
                 yrange(b, lo, hi, resid ? 0.08 : 0.3);
                 fputs("set title ", b);
-                gp_str(b, resid ? "residual, data - model" : trace_label(rec->data_path[i]));
+                fes_text_gp_write(b, resid ? "residual, data - model" : trace_label(rec->data_path[i]));
                 if (resid)
                     fprintf(b, "\nset ylabel 'residual (N)'\n"
                                "plot $rec%zu using 1:4 with lines lc rgb '#d62728' "

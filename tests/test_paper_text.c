@@ -3,7 +3,8 @@
  * built into this test): %.4g and signed differences, a number that is not
  * finite recorded by name instead of printed (the report then fails), the
  * two absences the report defines (a step that never settles, the sd of a
- * single run), and the escaping of code spans and gnuplot strings.
+ * single run), and the escaping of code spans (gnuplot strings are
+ * tests/test_text.c's).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -67,7 +68,7 @@ static void the_absences_the_report_defines(void **state)
     assert_string_equal(TSD(&U, 0.0123456, 10), "0.01235");
 }
 
-static void code_spans_and_gnuplot_strings(void **state)
+static void code_spans(void **state)
 {
     (void)state;
     char *buf = NULL;
@@ -75,10 +76,8 @@ static void code_spans_and_gnuplot_strings(void **state)
     FILE *f = open_memstream(&buf, &len);
     assert_non_null(f);
     paper_text_code(f, "a`b\nc");
-    fputc('|', f);
-    paper_text_gp_str(f, "say \"hi\"\\\n");
     fclose(f);
-    assert_string_equal(buf, "`a'b c`|\"say \\\"hi\\\"\\\\ \"");
+    assert_string_equal(buf, "`a'b c`");
     free(buf);
 }
 
@@ -88,7 +87,7 @@ int main(void)
         cmocka_unit_test(numbers_print_with_4_digits),
         cmocka_unit_test(a_missing_number_is_recorded_not_printed),
         cmocka_unit_test(the_absences_the_report_defines),
-        cmocka_unit_test(code_spans_and_gnuplot_strings),
+        cmocka_unit_test(code_spans),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

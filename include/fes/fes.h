@@ -40,6 +40,7 @@
 #include "fes/study.h"
 #include "fes/study_protocol.h"
 #include "fes/subject.h"
+#include "fes/text.h"
 #include "fes/train.h"
 #include "fes/tune.h"
 
