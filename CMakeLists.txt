@@ -113,7 +113,7 @@ endforeach()
 
 # ---- fuzz harnesses: fuzz_<target>, run by scripts/fuzz.sh ----
 if(FES_FUZZ)
-  foreach(target spec csv json ref proto sm2 sm4)
+  foreach(target spec csv json ref proto sm2 sm4 gptext)
     add_executable(fuzz_${target} ${PROJECT_SOURCE_DIR}/fuzz/fuzz_${target}.c
                    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_abort.c)
     target_include_directories(fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/src
@@ -157,7 +157,7 @@ if(FES_BUILD_TESTS)
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_csv.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_json.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_ref.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_proto.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_sm2.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_sm4.c
-    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c)
+    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_gptext.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c)
   target_include_directories(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
   target_compile_definitions(test_fuzz_regress PRIVATE FES_FUZZ_REPLAY=1
                              FES_FUZZ_DIR="${PROJECT_SOURCE_DIR}/fuzz")
