@@ -6,7 +6,7 @@
  * The input is the text (a NUL byte ends it, as in a C string).
  *
  * Invariants of the gnuplot expression: it is single-quoted pieces joined
- * by ."'". (read back by a scanner of gnuplot's grammar written here), so
+ * by ."\047". (read back by a scanner of gnuplot's grammar written here), so
  * no byte of the text is outside single quotes and no piece holds a single
  * quote; it is one line of printable valid UTF-8 (no byte below 0x20, no
  * 0x7f); read back, it is the text with each control character a space and
@@ -78,10 +78,10 @@ static int gp_value(const char *e, char *out)
             return -1;
         if (*e == '\0')
             break;
-        if (strncmp(e, ".\"'\".", 5) != 0)
+        if (strncmp(e, ".\"\\047\".", 8) != 0)
             return -1;
         out[k++] = '\'';
-        e += 5;
+        e += 8;
     }
     out[k] = '\0';
     return 0;

@@ -127,9 +127,11 @@ int fes_text_gp_exact(const char *s)
 static void gp_char(sink *k, const char *c, size_t len)
 {
     if (len == 1 && c[0] == '\'') {
-        /* close, a double-quoted quote, reopen: '' is misread by gnuplot
-         * next to another quote */
-        put_str(k, "'.\"'\".'");
+        /* close, the quote as an octal escape between double quotes,
+         * reopen: gnuplot misreads '' next to another quote, and a quote
+         * between double quotes throws its macro scanner out of step (it
+         * then expands @name inside the next single quotes) */
+        put_str(k, "'.\"\\047\".'");
         return;
     }
     for (size_t i = 0; i < len; i++)

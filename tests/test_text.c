@@ -36,9 +36,9 @@ static void gnuplot_quotes_between_single_quotes(void **state)
           "'a \\ b \\n \"c\" $HOME @macro #no; comment'");
     /* each single quote concatenated in double quotes, also in a row and
      * at either end, where gnuplot misreads a doubled one */
-    gp_is("it's", "'it'.\"'\".'s'");
-    gp_is("''", "''.\"'\".''.\"'\".''");
-    gp_is("'a", "''.\"'\".'a'");
+    gp_is("it's", "'it'.\"\\047\".'s'");
+    gp_is("''", "''.\"\\047\".''.\"\\047\".''");
+    gp_is("'a", "''.\"\\047\".'a'");
 }
 
 static void gnuplot_replaces_what_cannot_be_shown(void **state)
@@ -56,7 +56,7 @@ static void gnuplot_replaces_what_cannot_be_shown(void **state)
     gp_is("\xed\xa0\x80", "'?" "?" "?'");        /* a surrogate */
     gp_is("\xf4\x90\x80\x80", "'?" "?" "?" "?'");   /* above U+10FFFF */
     gp_is("\xe2\x82", "'?" "?'");             /* cut short by the end */
-    gp_is("\xe2\x82'", "'?" "?'.\"'\".''");   /* cut short by a quote */
+    gp_is("\xe2\x82'", "'?" "?'.\"\\047\".''");   /* cut short by a quote */
     assert_int_equal(fes_text_gp_exact("caf\xc3\xa9 it's `x`.png"), 1);
     assert_int_equal(fes_text_gp_exact("a\nb.png"), 0);
     assert_int_equal(fes_text_gp_exact("caf\xe9.png"), 0);
@@ -121,7 +121,7 @@ static void write_errors_are_reported(void **state)
     fputc('|', m);
     assert_int_equal(fes_text_csv_write(m, "=x"), FES_OK);
     fclose(m);
-    assert_string_equal(buf, "'it'.\"'\".'s'|'=x");
+    assert_string_equal(buf, "'it'.\"\\047\".'s'|'=x");
     free(buf);
 }
 
@@ -137,6 +137,9 @@ static const char *const hostile[][2] = {
     {"back\\'slash\\n", "back\\'slash\\n"},
     {"x\n!touch PWNED\n", "x !touch PWNED "},
     {"$HOME @x $data", "$HOME @x $data"},
+    /* a macro: gnuplot expands @name outside strings (and inside, if its
+     * scanner loses track of the quotes) */
+    {"it's @fmt @GPVAL_PWD '@x' ''@x''", "it's @fmt @GPVAL_PWD '@x' ''@x''"},
     {"\xc3\xa9\xe2\x82\xac \xff", "\xc3\xa9\xe2\x82\xac ?"},
 };
 
@@ -159,7 +162,7 @@ static void gnuplot_runs_nothing_and_prints_the_text(void **state)
     FILE *f = fopen(path, "w");
     assert_non_null(f);
     fputs("set encoding utf8\nset print 'out.txt'\nset terminal svg\nset output 't.svg'\n"
-          "set termoption noenhanced\n",
+          "set termoption noenhanced\nfmt = 'touch PWNED'\n",
           f);
     size_t n = sizeof hostile / sizeof hostile[0];
     for (size_t i = 0; i < n; i++) {

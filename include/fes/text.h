@@ -29,10 +29,12 @@ extern "C" {
  * on a line of its own, and expands escapes there; inside single quotes it
  * does neither. So the text is written between single quotes. A single
  * quote inside cannot be doubled reliably (gnuplot 5.4 misreads `''''` and
- * `'''a'`), so each one is concatenated in double quotes, which hold
- * nothing but it: "it's" becomes 'it'."'".'s'. gnuplot accepts such an
- * expression wherever these scripts write a string (titles, labels, keys,
- * the multiplot title, file names of plot and set output).
+ * `'''a'`), nor written as "'" (gnuplot's macro scanner then loses track
+ * of the quotes and expands `@name` inside the text), so each one is
+ * concatenated as an octal escape in double quotes: "it's" becomes
+ * 'it'."\047".'s'. gnuplot accepts such an expression wherever these
+ * scripts write a string (titles, labels, keys, the multiplot title, file
+ * names of plot and set output).
  *
  * Bytes that would end the line or that no terminal shows are replaced: a
  * control byte (below 0x20, 0x7f) and a C1 control (U+0080 to U+009F) by a
