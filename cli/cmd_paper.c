@@ -19,15 +19,16 @@
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <signal.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 
-#include <jansson.h>
-
 #include "cli.h"
 #include "fes/io.h"
-#include "fes/ref.h"
+#include "fes/manifest.h"
+#include "fes/paper.h"
 #include "paper.h"
 
 #ifndef FES_DATA_DIR
@@ -126,27 +127,7 @@ static int find_default_data(char *out, size_t n)
 
 /* ---- the manifest ---- */
 
-/* A `file:` segment of a train in the manifest names a pulse file relative
- * to the data directory. */
-static int load_rel_pulses(const char *path, fes_train *dst, void *ctx, fes_error *err)
-{
-    char full[4400];
-    if (path[0] == '/')
-        snprintf(full, sizeof full, "%s", path);
-    else
-        snprintf(full, sizeof full, "%s/%s", (const char *)ctx, path);
-    return fes_pulses_read(full, dst, NULL, err);
-}
-
-static char *dup_str(const char *s)
-{
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d)
-        memcpy(d, s, n);
-    return d;
-}
-
+/* A file-name-safe short name of a recording's outputs ("val1_val_cft100"). */
 static void stem_of(char *out, size_t n, const char *prefix, size_t i, const char *path)
 {
     const char *base = strrchr(path, '/');
@@ -160,352 +141,40 @@ static void stem_of(char *out, size_t n, const char *prefix, size_t i, const cha
     out[used] = '\0';
 }
 
-/* The first key of object o that is not among keys[n], or NULL. */
-static const char *unknown_key(json_t *o, const char *const *keys, size_t n)
+/* The recordings of the manifest as the steps see them. */
+static void take_recs(paper_rec *dst, const fes_manifest_record *src, size_t n,
+                      const char *prefix)
 {
-    const char *key;
-    json_t *v;
-    json_object_foreach(o, key, v)
-    {
-        int known = 0;
-        for (size_t k = 0; k < n; k++)
-            known |= strcmp(key, keys[k]) == 0;
-        if (!known)
-            return key;
+    for (size_t i = 0; i < n; i++) {
+        dst[i] = (paper_rec){src[i].label, src[i].data, src[i].path, src[i].train_spec,
+                             "",           src[i].series, src[i].train};
+        stem_of(dst[i].stem, sizeof dst[i].stem, prefix, i, src[i].data);
     }
-    return NULL;
 }
 
-/* Report a manifest problem: one line naming the manifest and the entry. */
-static int bad(const paper *P, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static int bad(const paper *P, const char *fmt, ...)
-{
-    char msg[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    cli_msg(P->cmd, "%s: %s", P->manifest_path, msg);
-    return FES_EXIT_USAGE;
-}
-
-/* One entry {"data", "train", ["label"], ["time_col"], ["force_col"],
- * ["time_unit"]}: read the recording and parse its train. */
-static int load_entry(paper *P, json_t *e, const char *list, size_t i, paper_rec *r)
-{
-    static const char *const keys[] = {"data", "train", "label", "time_col", "force_col",
-                                       "time_unit"};
-    if (!json_is_object(e))
-        return bad(P, "%s[%zu] is not an object {\"data\": ..., \"train\": ...}", list, i);
-    const char *key = unknown_key(e, keys, sizeof keys / sizeof keys[0]);
-    json_t *v;
-    if (key)
-        return bad(P, "%s[%zu]: unknown key '%s' (data, train, label, time_col, force_col, "
-                      "time_unit)",
-                   list, i, key);
-    json_object_foreach(e, key, v)
-    {
-        if (!json_is_string(v))
-            return bad(P, "%s[%zu].%s must be a string", list, i, key);
-    }
-    const char *data = json_string_value(json_object_get(e, "data"));
-    const char *spec = json_string_value(json_object_get(e, "train"));
-    const char *label = json_string_value(json_object_get(e, "label"));
-    if (!data || !spec)
-        return bad(P, "%s[%zu] needs \"%s\"", list, i, !data ? "data" : "train");
-    fes_series_options so;
-    fes_series_options_init(&so);
-    const char *tc = json_string_value(json_object_get(e, "time_col"));
-    const char *fc = json_string_value(json_object_get(e, "force_col"));
-    const char *tu = json_string_value(json_object_get(e, "time_unit"));
-    if (tc)
-        so.time_col = tc;
-    if (fc)
-        so.force_col = fc;
-    if (tu) {
-        if (strcmp(tu, "s") == 0)
-            so.time_scale = 1000.0;
-        else if (strcmp(tu, "ms") != 0)
-            return bad(P, "%s[%zu].time_unit '%s' is not s or ms", list, i, tu);
-    }
-    char path[4400];
-    if (data[0] == '/')
-        snprintf(path, sizeof path, "%s", data);
-    else
-        snprintf(path, sizeof path, "%s/%s", P->data_dir, data);
-    r->data = dup_str(data);
-    r->path = dup_str(path);
-    r->train_spec = dup_str(spec);
-    r->label = dup_str(label ? label : data);
-    r->train = fes_train_alloc();
-    if (!r->data || !r->path || !r->train_spec || !r->label || !r->train) {
-        cli_msg(P->cmd, "out of memory");
-        return FES_EXIT_FAIL;
-    }
-    stem_of(r->stem, sizeof r->stem, list[0] == 'i' ? "ident" : "val", i, data);
-    fes_error err;
-    fes_error_clear(&err); /* fes_train_parse leaves the source to us */
-    int rc = fes_series_read(path, &so, &r->series, &err);
-    if (rc < 0) {
-        cli_error(P->cmd, &err);
-        return cli_exit_code(rc);
-    }
-    fes_error_clear(&err);
-    rc = fes_train_parse(r->train, spec, load_rel_pulses, P->data_dir, &err);
-    if (rc < 0) {
-        if (!err.source[0] || strcmp(err.source, "--train") == 0)
-            return bad(P, "%s[%zu].train '%s': %s", list, i, spec, err.msg);
-        cli_error(P->cmd, &err); /* names the pulse file and line */
-        return cli_exit_code(rc);
-    }
-    const fes_series *s = r->series;
-    const fes_train *tr = r->train;
-    if (tr->n == 0)
-        return bad(P, "%s[%zu].train '%s' has no pulse", list, i, spec);
-    if (tr->t_ms[0] > s->t_ms[s->n - 1])
-        return bad(P, "%s[%zu]: the recording %s ends at %.9g ms, before the train's first "
-                      "pulse (%.9g ms): they must share one clock",
-                   list, i, data, s->t_ms[s->n - 1], tr->t_ms[0]);
-    return 0;
-}
-
-static int load_list(paper *P, json_t *root, const char *list, int required, paper_rec *recs,
-                     size_t *n)
-{
-    json_t *a = json_object_get(root, list);
-    *n = 0;
-    if (!a) {
-        if (required)
-            return bad(P, "no \"%s\" list of recordings", list);
-        return 0;
-    }
-    if (!json_is_array(a))
-        return bad(P, "\"%s\" must be a list of {\"data\": ..., \"train\": ...}", list);
-    if (required && json_array_size(a) == 0)
-        return bad(P, "\"%s\" is empty: give at least one recording", list);
-    if (json_array_size(a) > PAPER_MAX_RECORDS)
-        return bad(P, "\"%s\" has %zu recordings; at most %d", list, json_array_size(a),
-                   PAPER_MAX_RECORDS);
-    for (size_t i = 0; i < json_array_size(a); i++) {
-        int rc = load_entry(P, json_array_get(a, i), list, i, &recs[i]);
-        *n = i + 1;
-        if (rc != 0)
-            return rc;
-    }
-    return 0;
-}
-
-/* A positive finite number of the manifest into *out (left alone if absent). */
-static int opt_positive(paper *P, json_t *root, const char *key, const char *unit, double *out)
-{
-    json_t *v = json_object_get(root, key);
-    if (!v)
-        return 0;
-    if (!json_is_number(v) || !(json_number_value(v) > 0) || !isfinite(json_number_value(v)))
-        return bad(P, "\"%s\" must be a number > 0 (%s)", key, unit);
-    *out = json_number_value(v);
-    return 0;
-}
-
-/* Check REF string spec of refs[i]; its largest value and duration. */
-static int check_ref(paper *P, size_t i, const char *spec, double *max_n, double *dur_ms)
-{
-    fes_ref *ref = fes_ref_alloc();
-    fes_error err;
-    if (!ref) {
-        cli_msg(P->cmd, "out of memory");
-        return FES_EXIT_FAIL;
-    }
-    if (strlen(spec) >= sizeof P->R.setup.staircase) {
-        fes_ref_free(ref);
-        return bad(P, "refs[%zu] is longer than %zu characters", i,
-                   sizeof P->R.setup.staircase - 1);
-    }
-    if (fes_ref_parse(ref, spec, NULL, NULL, &err) < 0) {
-        fes_ref_free(ref);
-        return bad(P, "refs[%zu] '%s': %s (V@D pieces; file: is not taken here)", i, spec,
-                   err.msg);
-    }
-    double m = 0;
-    for (size_t k = 0; k < ref->n; k++)
-        m = fmax(m, ref->v_n[k]);
-    *max_n = m;
-    *dur_ms = ref->end_ms;
-    fes_ref_free(ref);
-    return 0;
-}
-
-/* The paper's scenarios, or the manifest's refs, into the setup (a user's
- * subject without refs gets references drawn from the fitted muscle after
- * the identification: paper_default_refs). */
-static void set_run_names(paper_setup *su, int paper_names)
-{
-    su->n_runs = su->n_scen + 1;
-    for (size_t i = 0; i < su->n_scen; i++) {
-        snprintf(su->run_ref[i], sizeof su->run_ref[i], "%s", su->scen_ref[i]);
-        if (paper_names)
-            snprintf(su->run_name[i], sizeof su->run_name[i], "%s", paper_run_names[i]);
-        else
-            snprintf(su->run_name[i], sizeof su->run_name[i], "ref%u", (unsigned)(i + 1));
-    }
-    snprintf(su->run_ref[su->n_scen], sizeof su->run_ref[0], "%s", su->staircase);
-    snprintf(su->run_name[su->n_scen], sizeof su->run_name[0], "staircase");
-}
-
-static int load_setup(paper *P, json_t *root)
-{
-    paper_setup *su = &P->R.setup;
-    int rc;
-    su->user = json_object_get(root, "truth") == NULL;
-    su->period_ms = 20;
-    su->i_ident_ma = 50;
-    su->i_max_ma = 130;
-    if ((rc = opt_positive(P, root, "period_ms", "ms", &su->period_ms)) != 0 ||
-        (rc = opt_positive(P, root, "i_ident_ma", "mA", &su->i_ident_ma)) != 0 ||
-        (rc = opt_positive(P, root, "i_max_ma", "mA", &su->i_max_ma)) != 0)
-        return rc;
-    if (su->i_ident_ma > su->i_max_ma)
-        return bad(P, "\"i_ident_ma\" (%.9g mA) is above \"i_max_ma\" (%.9g mA)",
-                   su->i_ident_ma, su->i_max_ma);
-    json_t *refs = json_object_get(root, "refs");
-    if (refs) {
-        if (!json_is_array(refs) || json_array_size(refs) < 2 ||
-            json_array_size(refs) > PAPER_MAX_SCENARIOS + 1)
-            return bad(P, "\"refs\" must be a list of 2 to %d REF strings (the tuning uses all "
-                          "but the last; the last is the staircase of Fig. 6)",
-                       PAPER_MAX_SCENARIOS + 1);
-        size_t n = json_array_size(refs);
-        for (size_t i = 0; i < n; i++) {
-            const char *spec = json_string_value(json_array_get(refs, i));
-            if (!spec)
-                return bad(P, "refs[%zu] is not a string", i);
-            double mx = 0, dur = 0;
-            if ((rc = check_ref(P, i, spec, &mx, &dur)) != 0)
-                return rc;
-            if (i + 1 < n) {
-                snprintf(su->scen_ref[i], sizeof su->scen_ref[i], "%s", spec);
-                su->scen_max_n[i] = mx;
-                su->scen_ms[i] = dur;
-            } else {
-                snprintf(su->staircase, sizeof su->staircase, "%s", spec);
-                su->staircase_max_n = mx;
-                su->staircase_ms = dur;
-            }
-        }
-        su->n_scen = n - 1;
-        su->refs_from = "manifest";
-        set_run_names(su, 0);
-    } else if (!su->user) {
-        su->n_scen = PAPER_N_SCENARIOS;
-        for (size_t i = 0; i < PAPER_N_SCENARIOS; i++) {
-            snprintf(su->scen_ref[i], sizeof su->scen_ref[i], "%s", paper_scenario_refs[i]);
-            su->scen_max_n[i] = paper_scenario_n[i];
-            su->scen_ms[i] = PAPER_SCENARIO_MS;
-        }
-        snprintf(su->staircase, sizeof su->staircase, "%s", PAPER_STAIRCASE);
-        su->staircase_max_n = 180;
-        su->staircase_ms = 3 * PAPER_SCENARIO_MS;
-        su->refs_from = "paper";
-        set_run_names(su, 1);
-    } else {
-        su->refs_from_data = 1; /* after the identification */
-        su->refs_from = "fitted muscle";
-    }
-    return 0;
-}
-
-void paper_default_refs(paper_setup *su)
-{
-    /* a third, a half and two thirds of what the muscle can make at the
-     * limit, each held 1 s; the staircase climbs through them: within
-     * reach, with room for the controller to correct an overshoot */
-    static const double frac[3] = {1.0 / 3, 0.5, 2.0 / 3};
-    double v[3];
-    for (int i = 0; i < 3; i++) {
-        v[i] = su->reach_n * frac[i];
-        /* two significant digits: references a person would write */
-        double e = pow(10, floor(log10(v[i])) - 1);
-        v[i] = round(v[i] / e) * e;
-    }
-    su->n_scen = 3;
-    for (int i = 0; i < 3; i++) {
-        snprintf(su->scen_ref[i], sizeof su->scen_ref[i], "%.4g@1000", v[i]);
-        su->scen_max_n[i] = v[i];
-        su->scen_ms[i] = 1000;
-    }
-    snprintf(su->staircase, sizeof su->staircase, "%.4g@1000,%.4g@1000,%.4g@1000", v[0], v[1],
-             v[2]);
-    su->staircase_max_n = v[2];
-    su->staircase_ms = 3000;
-    set_run_names(su, 0);
-}
-
+/* Read and check DIR/manifest.json and every file it names (the schema is
+ * the library's, fes/manifest.h), then the run's setup from it. */
 static int load_manifest(paper *P)
 {
-    snprintf(P->manifest_path, sizeof P->manifest_path, "%s/manifest.json", P->data_dir);
     if (!is_dir(P->data_dir)) {
         struct stat st;
         cli_msg(P->cmd, "--data '%s': %s", P->data_dir,
                 stat(P->data_dir, &st) == 0 ? "not a directory" : strerror(errno));
         return FES_EXIT_USAGE;
     }
-    void *rootv = NULL;
     fes_error err;
-    int rc;
-    rc = fes_json_read_file(P->manifest_path, &rootv, &err);
+    int rc = fes_manifest_read(P->data_dir, &P->manifest, &err);
     if (rc < 0) {
         cli_error(P->cmd, &err);
-        return FES_EXIT_USAGE;
+        return cli_exit_code(rc);
     }
-    json_t *root = rootv;
-    P->manifest = root;
-    if (!json_is_object(root))
-        return bad(P, "not a JSON object");
-    static const char *const keys[] = {"description", "identification", "validation", "truth",
-                                       "noise_sd_n",  "i_ident_ma",     "i_max_ma",   "period_ms",
-                                       "refs"};
-    const char *key = unknown_key(root, keys, sizeof keys / sizeof keys[0]);
-    json_t *v;
-    if (key)
-        return bad(P, "unknown key '%s' (description, identification, validation, truth, "
-                      "noise_sd_n, i_ident_ma, i_max_ma, period_ms, refs)",
-                   key);
-    if ((rc = load_setup(P, root)) != 0)
-        return rc;
-    json_t *d = json_object_get(root, "description");
-    if (d && !json_is_string(d))
-        return bad(P, "\"description\" must be a string");
-    json_t *noise = json_object_get(root, "noise_sd_n");
-    if (noise && !(json_is_number(noise) && json_number_value(noise) >= 0))
-        return bad(P, "\"noise_sd_n\" must be a number >= 0 (N)");
-    json_t *truth = json_object_get(root, "truth");
-    if (truth) {
-        if (!json_is_object(truth))
-            return bad(P, "\"truth\" must be an object {\"A\": ..., \"tau1\": ...}");
-        json_object_foreach(truth, key, v)
-        {
-            if (fes_param_index(key) < 0)
-                return bad(P, "truth: unknown parameter '%s' (A, tau1, tau2, Km, R0, tau_c)",
-                           key);
-            if (!json_is_number(v) || !isfinite(json_number_value(v)))
-                return bad(P, "truth.%s must be a finite number", key);
-        }
-    }
-    if ((rc = load_list(P, root, "identification", 1, P->ident, &P->n_ident)) != 0)
-        return rc;
-    return load_list(P, root, "validation", 0, P->val, &P->n_val);
-}
-
-static void release_recs(paper_rec *r, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        free(r[i].label);
-        free(r[i].data);
-        free(r[i].path);
-        free(r[i].train_spec);
-        fes_series_free(r[i].series);
-        fes_train_free(r[i].train);
-    }
+    const fes_manifest *m = P->manifest;
+    P->n_ident = m->n_ident;
+    P->n_val = m->n_val;
+    take_recs(P->ident, m->ident, m->n_ident, "ident");
+    take_recs(P->val, m->val, m->n_val, "val");
+    fes_paper_setup_init(&P->R.setup, m);
+    return 0;
 }
 
 /* ---- staging: outputs appear only when everything succeeded ---- */
@@ -559,6 +228,78 @@ static int publish(const char *cmd, const char *stage, const char *out)
     return rc;
 }
 
+/* ---- a signal during the run: no staging directory left ---- */
+
+/*
+ * The run goes on in a child process of its own process group (its gnuplots
+ * join it); this process only waits. A SIGINT, SIGTERM or SIGHUP here kills
+ * the whole group at once from the handler (kill is async-signal-safe), so
+ * that no thread or gnuplot writes into the stage any more; then the stage
+ * is removed outside the handler and the signal raised again, so the exit
+ * status is 128 + N as for a plain kill. The child handles every other end
+ * itself (a failure removes the stage, success publishes it).
+ */
+static volatile sig_atomic_t stop_signal;
+static volatile sig_atomic_t worker_pid;
+
+static void on_stop(int sig)
+{
+    stop_signal = sig;
+    if (worker_pid > 0)
+        kill(-(pid_t)worker_pid, SIGKILL);
+}
+
+static const int stop_signals[] = {SIGINT, SIGTERM, SIGHUP};
+
+static void catch_stop(void (*handler)(int))
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = handler;
+    sigemptyset(&sa.sa_mask);
+    for (size_t i = 0; i < sizeof stop_signals / sizeof stop_signals[0]; i++)
+        sigaction(stop_signals[i], &sa, NULL);
+}
+
+/* The stage, removed even while the last killed writers finish a call. */
+static void remove_stage_killed(const char *stage)
+{
+    for (int tries = 0; tries < 50; tries++) {
+        remove_stage(stage);
+        if (!is_dir(stage))
+            return;
+        struct timespec ts = {0, 10000000};
+        nanosleep(&ts, NULL);
+    }
+}
+
+/* The parent's part: wait for the run in worker; the exit code. */
+static int supervise(const paper *P, pid_t worker)
+{
+    int st = 0;
+    pid_t r;
+    while ((r = waitpid(worker, &st, 0)) < 0 && errno == EINTR)
+        ;
+    worker_pid = 0;
+    if (r < 0) {
+        cli_msg(P->cmd, "cannot wait for the run: %s", strerror(errno));
+        return FES_EXIT_FAIL;
+    }
+    if (stop_signal || WIFSIGNALED(st)) {
+        kill(-worker, SIGKILL); /* its gnuplots */
+        remove_stage_killed(P->stage);
+    }
+    if (stop_signal) {
+        int sig = stop_signal;
+        signal(sig, SIG_DFL);
+        raise(sig);
+        return 128 + sig; /* if it was blocked */
+    }
+    if (WIFSIGNALED(st))
+        return 128 + WTERMSIG(st);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : FES_EXIT_FAIL;
+}
+
 int cmd_paper(int argc, char **argv)
 {
     const char *cmd = "paper";
@@ -595,6 +336,11 @@ int cmd_paper(int argc, char **argv)
                 cli_msg(cmd, "--out: empty directory name");
                 goto cleanup;
             }
+            if (strlen(optarg) >= sizeof out) {
+                cli_msg(cmd, "--out: a path of %zu bytes: at most %zu", strlen(optarg),
+                        sizeof out - 1);
+                goto cleanup;
+            }
             snprintf(out, sizeof out, "%s", optarg);
             break;
         case 's':
@@ -627,8 +373,10 @@ int cmd_paper(int argc, char **argv)
         goto cleanup;
     }
     if (data) {
-        snprintf(P->data_dir, sizeof P->data_dir, "%s", data);
-    } else if (find_default_data(P->data_dir, sizeof P->data_dir) < 0) {
+        P->data_dir = data;
+    } else if (find_default_data(P->default_dir, sizeof P->default_dir) == 0) {
+        P->data_dir = P->default_dir;
+    } else {
         cli_msg(cmd, "the embedded data (%s) is not beside the executable nor in %s or %s: "
                      "give --data DIR",
                 DEFAULT_SUBJECT, FES_INSTALLED_DATA_DIR, FES_DATA_DIR);
@@ -644,11 +392,29 @@ int cmd_paper(int argc, char **argv)
     if (cli_make_dirs(cmd, out, 0) < 0)
         goto cleanup;
     snprintf(P->stage, sizeof P->stage, "%s.tmp.XXXXXX", out);
+    catch_stop(on_stop); /* before the stage exists: a signal from now on removes it */
     if (!mkdtemp(P->stage)) {
         cli_msg(cmd, "cannot write in the directory of '%s': %s", out, strerror(errno));
         goto cleanup;
     }
     staged = 1;
+    fflush(NULL);
+    pid_t worker = fork();
+    if (worker < 0) {
+        cli_msg(cmd, "cannot start the run: %s", strerror(errno));
+        goto cleanup;
+    }
+    if (worker > 0) {
+        setpgid(worker, worker); /* also here: the handler may kill the group at once */
+        worker_pid = worker;
+        if (stop_signal)
+            kill(-worker, SIGKILL);
+        rc = supervise(P, worker);
+        staged = 0; /* the run's, or removed by supervise */
+        goto cleanup;
+    }
+    setpgid(0, 0);
+    catch_stop(SIG_DFL);
     /* gnuplot starts now and draws each figure as soon as its data are
      * written, beside the steps that follow */
     if ((rc = paper_figures_open(P)) != 0 || (rc = paper_steps(P)) != 0 ||
@@ -670,9 +436,7 @@ cleanup:
     paper_figures_reap(P); /* no child may still write into the stage */
     if (staged)
         remove_stage(P->stage);
-    release_recs(P->ident, P->n_ident);
-    release_recs(P->val, P->n_val);
-    json_decref(P->manifest);
+    fes_manifest_free(P->manifest);
     free(P);
     return rc;
 }

@@ -21,26 +21,28 @@
 #include <stddef.h>
 
 #include "fes/io.h"
+#include "fes/manifest.h"
 #include "fes/model.h"
 #include "fes/train.h"
 #include "paper_results.h"
 #include "plot.h"
 
-/* One recording of the manifest. */
+/* One recording of the manifest (the manifest's fes_manifest_record, which
+ * owns them) and the name of its outputs. */
 typedef struct paper_rec {
-    char *label;       /* "10 Hz (CFT100)"; the file name if the manifest has none */
-    char *data;        /* the path as the manifest gives it */
-    char *path;        /* resolved against the data directory */
-    char *train_spec;  /* its SPEC */
-    char stem[64];     /* a file-name-safe short name ("val1_val_cft100") */
-    fes_series *series;
-    fes_train *train;
+    const char *label;       /* "10 Hz (CFT100)"; the file name if the manifest has none */
+    const char *data;        /* the path as the manifest gives it */
+    const char *path;        /* resolved against the data directory */
+    const char *train_spec;  /* its SPEC */
+    char stem[64];           /* a file-name-safe short name ("val1_val_cft100") */
+    const fes_series *series;
+    const fes_train *train;
 } paper_rec;
 
 typedef struct paper {
     const char *cmd;
-    char data_dir[4096];
-    char manifest_path[4200];
+    const char *data_dir;       /* --data, or the embedded data's directory */
+    char default_dir[4096];     /* the embedded data's, when found */
     char stage[4200];           /* the private directory the outputs go to */
     unsigned long long seed;    /* identification runs seed, seed+1, ...; tuning seed */
     size_t runs;                /* identification runs (default 10, the paper's) */
@@ -48,7 +50,7 @@ typedef struct paper {
     int verbose;                /* progress on stderr */
     paper_rec ident[PAPER_MAX_RECORDS], val[PAPER_MAX_RECORDS];
     size_t n_ident, n_val;
-    void *manifest;             /* json_t *: the manifest as read */
+    fes_manifest *manifest;     /* the manifest as read (fes/manifest.h) */
     paper_results R;            /* every number of the report */
     fes_params table2;          /* the paper's Table 2 (the `paper` preset) */
     fes_params model;           /* identified: default method, 4 free */
@@ -93,10 +95,6 @@ int paper_figures_fits(paper *P);
 int paper_figures_case(paper *P, size_t c);
 int paper_figures_wait(paper *P);
 void paper_figures_reap(paper *P);
-
-/* The references a user's subject without "refs" is tuned and controlled
- * on, from su->reach_n (cmd_paper.c). */
-void paper_default_refs(paper_setup *su);
 
 /* The warnings of the run (paper_warnings.c), from P->R, into P->R.warnings. */
 void paper_warnings(paper *P);

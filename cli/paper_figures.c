@@ -155,7 +155,7 @@ static int fig_fit(paper *P, size_t slot, const char *name, const char *title,
 static int fig5(paper *P, size_t slot, int ci, const char *what)
 {
     const paper_control_case *cc = &P->R.control.cases[ci];
-    const char *key = paper_cases[ci].key;
+    const char *key = fes_paper_cases[ci].key;
     int log_alpha = cc->settings.paper_loop;
     paper_text T = {0};
     char *body = NULL, name[64];
@@ -173,7 +173,7 @@ static int fig5(paper *P, size_t slot, int ci, const char *what)
              TNUM(&T, cc->settings.period_ms));
     fes_text_gp_write(f, title);
     fputs("\nset xlabel 'time (ms)'\n", f);
-    static const char letter[PAPER_MAX_SCENARIOS] = {'A', 'B', 'C', 'D', 'E', 'F'};
+    static const char letter[FES_PAPER_MAX_SCENARIOS] = {'A', 'B', 'C', 'D', 'E', 'F'};
     char amp[64];
     snprintf(amp, sizeof amp, "1 = %s mA", TNUM(&T, cc->settings.i_ident_ma));
     for (int row = 0; row < 3; row++)
@@ -236,7 +236,7 @@ static int fig5(paper *P, size_t slot, int ci, const char *what)
 static int fig6(paper *P, size_t slot, int ci, const char *what)
 {
     const paper_control_case *cc = &P->R.control.cases[ci];
-    const char *key = paper_cases[ci].key;
+    const char *key = fes_paper_cases[ci].key;
     paper_text T = {0};
     char *body = NULL, name[64], title[256];
     size_t len = 0;
@@ -304,8 +304,8 @@ int paper_figures_fits(paper *P)
 
 int paper_figures_case(paper *P, size_t c)
 {
-    static const size_t keys[4] = {PAPER_CASE_PAPER, PAPER_CASE_DEFAULT, PAPER_CASE_PAPER_T30,
-                                   PAPER_CASE_DEFAULT_T30};
+    static const size_t keys[4] = {FES_PAPER_CASE_PAPER, FES_PAPER_CASE_DEFAULT, FES_PAPER_CASE_PAPER_T30,
+                                   FES_PAPER_CASE_DEFAULT_T30};
     size_t k = 0;
     while (k < 4 && keys[k] != c)
         k++;
@@ -314,7 +314,7 @@ int paper_figures_case(paper *P, size_t c)
     paper_text T = {0};
     char def[160];
     snprintf(def, sizeof def, "default safety limits, alpha <= %s, clamping, D on the measurement",
-             TNUM(&T, P->R.control.cases[PAPER_CASE_DEFAULT].settings.alpha_max));
+             TNUM(&T, P->R.control.cases[FES_PAPER_CASE_DEFAULT].settings.alpha_max));
     const char *const what[4] = {"the paper's loop, unbounded, no anti-windup, D on the error",
                                  def, "the paper's loop at MCFT30",
                                  "default safety limits at MCFT30"};

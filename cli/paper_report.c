@@ -18,22 +18,6 @@
 #include "paper_tables.h"
 #include "paper_text.h"
 
-static int has_fig(const paper_results *R, const char *name)
-{
-    for (size_t i = 0; i < R->n_figures; i++)
-        if (strcmp(R->figures[i], name) == 0)
-            return 1;
-    return 0;
-}
-
-void paper_report_figure(FILE *f, const paper_results *R, const char *name,
-                         const char *caption)
-{
-    if (has_fig(R, name))
-        fprintf(f, "\n![%s](%s.png)\n\n*%s* (`%s.svg`, `%s.gp`)\n", caption, name, caption,
-                name, name);
-}
-
 /* A count as the report prints numbers (%.4g). */
 static double cnt(size_t n) { return (double)n; }
 
@@ -48,8 +32,8 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
     const paper_fit *d4 = &I->free4.def, *p4 = &I->free4.paper, *d5 = &I->free5.def,
                     *p5 = &I->free5.paper;
     const paper_tune_results *Tu = &R->tune;
-    const paper_tune_case *tp = &Tu->cases[PAPER_CASE_PAPER],
-                          *td = &Tu->cases[PAPER_CASE_DEFAULT];
+    const paper_tune_case *tp = &Tu->cases[FES_PAPER_CASE_PAPER],
+                          *td = &Tu->cases[FES_PAPER_CASE_DEFAULT];
     const paper_control_results *C = &R->control;
     fprintf(f, "# Ben Hmed et al., reproduced by fes\n\n"
                "The paper: *A Novel Strategy for Adjusting Current Pulse Amplitude of "
@@ -151,9 +135,9 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "%s N for %s ms each), with a pulse every %s ms (CFT20), in two loops:\n\n"
                "- **the paper's loop** (Eq. 8 as printed): ",
             Tu->pso, TNUM(T, cnt(Tu->swarm)), TNUM(T, cnt(Tu->iters)),
-            TNUM(T, (double)Tu->seed), TNUM(T, C->grid_ms), TNUM(T, paper_scenario_n[0]),
-            TNUM(T, paper_scenario_n[1]), TNUM(T, paper_scenario_n[2]),
-            TNUM(T, PAPER_SCENARIO_MS), TNUM(T, tp->settings.period_ms));
+            TNUM(T, (double)Tu->seed), TNUM(T, C->grid_ms), TNUM(T, fes_paper_scenario_n[0]),
+            TNUM(T, fes_paper_scenario_n[1]), TNUM(T, fes_paper_scenario_n[2]),
+            TNUM(T, FES_PAPER_SCENARIO_MS), TNUM(T, tp->settings.period_ms));
     paper_settings_words(f, T, &tp->settings);
     fputs(";\n- **default safety limits** (ours): ", f);
     paper_settings_words(f, T, &td->settings);
@@ -183,14 +167,14 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
     fprintf(f, "\nPer scenario (N²):\n\n| loop | reference (N) | Table 1's gains | tuned gains "
                "|\n| --- | --- | --- | --- |\n");
     for (int l = 0; l < 2; l++)
-        for (int r = 0; r < PAPER_N_SCENARIOS; r++)
+        for (int r = 0; r < FES_PAPER_N_SCENARIOS; r++)
             fprintf(f, "| %s | %s | %s | %s |\n", paper_loop_words(l == 0),
-                    TNUM(T, paper_scenario_n[r]), TNUM(T, lk[l]->mse_per_ref_paper_gains[r]),
+                    TNUM(T, fes_paper_scenario_n[r]), TNUM(T, lk[l]->mse_per_ref_paper_gains[r]),
                     TNUM(T, lk[l]->mse_per_ref_tuned[r]));
 
     /* ---- control ---- */
-    const paper_control_case *cp = &C->cases[PAPER_CASE_PAPER],
-                             *cd = &C->cases[PAPER_CASE_DEFAULT];
+    const paper_control_case *cp = &C->cases[FES_PAPER_CASE_PAPER],
+                             *cd = &C->cases[FES_PAPER_CASE_DEFAULT];
     const paper_metrics *stair = &cp->runs[3].tuned;
     fprintf(f, "\n## Control (Fig. 5 and Fig. 6)\n\n"
                "The closed loop on the identified model with the tuned gains of each loop "
@@ -201,7 +185,7 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "step).\n\n",
             TNUM(T, stair->steps[0].ref_n), TNUM(T, stair->steps[1].ref_n),
             TNUM(T, stair->steps[2].ref_n), TNUM(T, stair->steps[1].step_n),
-            TNUM(T, PAPER_SCENARIO_MS), TNUM(T, C->settle_band_pct));
+            TNUM(T, FES_PAPER_SCENARIO_MS), TNUM(T, C->settle_band_pct));
     static const char *const lkey[2] = {"paper", "default"};
     const paper_control_case *cc[2] = {cp, cd};
     for (int l = 0; l < 2; l++) {
@@ -223,7 +207,7 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
     }
 
     /* ---- readings ---- */
-    const paper_tune_case *tp30 = &Tu->cases[PAPER_CASE_PAPER_T30];
+    const paper_tune_case *tp30 = &Tu->cases[FES_PAPER_CASE_PAPER_T30];
     fprintf(f, "## Where the paper disagrees with itself\n\n"
                "| question | one reading | the other | our default |\n"
                "| --- | --- | --- | --- |\n"
@@ -250,8 +234,8 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "difference (N²) | difference | tuned Kp / Ki / Kd |\n"
                "| --- | --- | --- | --- | --- | --- | --- | --- |\n",
             TNUM(T, tp30->settings.period_ms));
-    static const int t30[4] = {PAPER_CASE_PAPER, PAPER_CASE_PAPER_T30, PAPER_CASE_DEFAULT,
-                               PAPER_CASE_DEFAULT_T30};
+    static const int t30[4] = {FES_PAPER_CASE_PAPER, FES_PAPER_CASE_PAPER_T30, FES_PAPER_CASE_DEFAULT,
+                               FES_PAPER_CASE_DEFAULT_T30};
     for (int k = 0; k < 4; k++)
         paper_tune_row(f, T, &Tu->cases[t30[k]]);
     fputc('\n', f);
@@ -264,59 +248,12 @@ static void write_report(const paper *P, FILE *f, paper_text *T)
                "| loop | period | settings | MSE, Table 1's gains (N²) | MSE, tuned (N²) | "
                "difference (N²) | difference | tuned Kp / Ki / Kd |\n"
                "| --- | --- | --- | --- | --- | --- | --- | --- |\n");
-    static const int trap[4] = {PAPER_CASE_PAPER, PAPER_CASE_PAPER_TRAPEZOID,
-                                PAPER_CASE_DEFAULT, PAPER_CASE_DEFAULT_TRAPEZOID};
+    static const int trap[4] = {FES_PAPER_CASE_PAPER, FES_PAPER_CASE_PAPER_TRAPEZOID,
+                                FES_PAPER_CASE_DEFAULT, FES_PAPER_CASE_DEFAULT_TRAPEZOID};
     for (int k = 0; k < 4; k++)
         paper_tune_row(f, T, &Tu->cases[trap[k]]);
 
     paper_report_tail(f, T, R);
-}
-
-void paper_report_warnings(FILE *f, const paper_results *R)
-{
-    fputs("## Warnings\n\n", f);
-    if (R->n_warnings == 0)
-        fputs("None: no parameter ended on a bound, every reference is within reach at the "
-              "current limit, and no check below failed.\n\n",
-              f);
-    for (size_t i = 0; i < R->n_warnings; i++) {
-        fputs("- ", f);
-        paper_text_code(f, R->warnings[i].kind);
-        fprintf(f, ": %s\n", R->warnings[i].message);
-    }
-    if (R->n_warnings > 0)
-        fputc('\n', f);
-}
-
-void paper_report_tail(FILE *f, paper_text *T, const paper_results *R)
-{
-    /* ---- files and provenance ---- */
-    fprintf(f, "\n## Files\n\n"
-               "- `summary.json`: every number of this report, and more;\n"
-               "- `ident*.csv`, `val*.csv`: each recording (`data_n`) with the models' force "
-               "on its time stamps;\n"
-               "- `ctl_<setting>_<reference>.csv`: the closed loop on the 1 ms grid, tuned "
-               "gains and Table 1's side by side (force, alpha, current, u*); "
-               "`pulses_<setting>_<reference>.csv`: one row per pulse, the program a "
-               "stimulator would play;\n"
-               "- each figure as `.png`, `.svg` and the gnuplot script `.gp` that draws both "
-               "(`gnuplot fig4.gp` in this directory remakes them).\n\n"
-               "## Provenance\n\n");
-    const paper_provenance *pv = &R->provenance;
-    const paper_timing *tm = &R->timing;
-    fputs("Made by ", f);
-    paper_text_code(f, pv->command);
-    fputs(" (fes ", f);
-    paper_text_code(f, pv->fes_version);
-    fputs(", ", f);
-    paper_text_code(f, pv->utc);
-    fprintf(f, "), seed %s. It took %s s, its steps side by side on the cores (each step's "
-               "time is the sum of its parts', so together they exceed it): identification %s s, "
-               "validation %s s, tuning %s s, closed loop %s s; the figures took %s s, drawn by "
-               "gnuplot alongside the steps.\n",
-            TNUM(T, (double)pv->seed), TNUM(T, tm->total_s), TNUM(T, tm->identify_s),
-            TNUM(T, tm->validate_s), TNUM(T, tm->tune_s), TNUM(T, tm->control_s),
-            TNUM(T, tm->figures_s));
 }
 
 int paper_report(paper *P)

@@ -140,18 +140,18 @@ static void tuning(FILE *f, paper_text *T, const paper_results *R)
                "tuning references, in two loops: **default safety limits** (",
             Tu->pso, TNUM(T, cnt(Tu->swarm)), TNUM(T, cnt(Tu->iters)),
             TNUM(T, (double)Tu->seed));
-    paper_settings_words(f, T, &Tu->cases[PAPER_CASE_DEFAULT].settings);
+    paper_settings_words(f, T, &Tu->cases[FES_PAPER_CASE_DEFAULT].settings);
     fputs("; the gains to use) and **the paper's loop** (", f);
-    paper_settings_words(f, T, &Tu->cases[PAPER_CASE_PAPER].settings);
+    paper_settings_words(f, T, &Tu->cases[FES_PAPER_CASE_PAPER].settings);
     fputs("; no amplitude limit, for comparison only). `tune.cases`:\n\n"
           "| loop | Kp | Ki | Kd | mean MSE (N²) | gains on a search bound |\n"
           "| --- | --- | --- | --- | --- | --- |\n",
           f);
-    static const int lk[2] = {PAPER_CASE_DEFAULT, PAPER_CASE_PAPER};
+    static const int lk[2] = {FES_PAPER_CASE_DEFAULT, FES_PAPER_CASE_PAPER};
     for (int l = 0; l < 2; l++) {
         const paper_tune_case *c = &Tu->cases[lk[l]];
         fprintf(f, "| %s | %s | %s | %s | %s | %s%s%s%s |\n",
-                paper_loop_words(lk[l] == PAPER_CASE_PAPER), TNUM(T, c->gains.Kp),
+                paper_loop_words(lk[l] == FES_PAPER_CASE_PAPER), TNUM(T, c->gains.Kp),
                 TNUM(T, c->gains.Ki), TNUM(T, c->gains.Kd), TNUM(T, c->mse_tuned),
                 c->near_bound[0] ? "Kp " : "", c->near_bound[1] ? "Ki " : "",
                 c->near_bound[2] ? "Kd" : "",
@@ -162,7 +162,7 @@ static void tuning(FILE *f, paper_text *T, const paper_results *R)
           f);
     for (int l = 0; l < 2; l++)
         for (size_t r = 0; r < su->n_scen; r++) {
-            fprintf(f, "| %s | ", paper_loop_words(lk[l] == PAPER_CASE_PAPER));
+            fprintf(f, "| %s | ", paper_loop_words(lk[l] == FES_PAPER_CASE_PAPER));
             paper_text_code(f, su->scen_ref[r]);
             fprintf(f, " | %s |\n", TNUM(T, Tu->cases[lk[l]].mse_per_ref_tuned[r]));
         }
@@ -175,14 +175,14 @@ static void control(FILE *f, paper_text *T, const paper_results *R)
                "each reference. Overshoot is in %% of the first step; settling is into a band "
                "of %s %% of the step (never: it does not settle within the step).\n\n",
             TNUM(T, C->settle_band_pct));
-    static const int lk[2] = {PAPER_CASE_DEFAULT, PAPER_CASE_PAPER};
+    static const int lk[2] = {FES_PAPER_CASE_DEFAULT, FES_PAPER_CASE_PAPER};
     static const char *const key[2] = {"default", "paper"};
     for (int l = 0; l < 2; l++) {
         const paper_control_case *cc = &C->cases[lk[l]];
         fprintf(f, "### %s\n\n`control.cases.%s`:\n\n"
                    "| reference | MSE (N²) | largest current (mA) | overshoot (%%) | settling "
                    "(ms) |\n| --- | --- | --- | --- | --- |\n",
-                paper_loop_words(lk[l] == PAPER_CASE_PAPER), key[l]);
+                paper_loop_words(lk[l] == FES_PAPER_CASE_PAPER), key[l]);
         for (size_t r = 0; r < cc->n_runs; r++) {
             const paper_metrics *m = &cc->runs[r].tuned;
             fputs("| ", f);

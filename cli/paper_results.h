@@ -5,8 +5,8 @@
  * summary.json (paper_summary.c) are written from. Data flows one way:
  * run -> results -> report, figures, summary.
  *
- * Also the definitions the steps and their readers share: the paper's
- * scenarios and the loop settings ("cases") of each reading.
+ * The paper's scenarios, its cases and the setup of a run are the
+ * library's (fes/paper.h).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -18,54 +18,19 @@
 #include "fes/control.h"
 #include "fes/identify.h"
 #include "fes/model.h"
+#include "fes/paper.h"
 #include "fes/pid.h"
 #include "fes/tune.h"
 
-#define PAPER_MAX_RECORDS 16
+#define PAPER_MAX_RECORDS FES_MANIFEST_MAX_RECORDS
 #define PAPER_MAX_FIGURES 16
 #define PAPER_MAX_STEPS 8   /* constant pieces of one reference */
 #define PAPER_MAX_FREE 5
-#define PAPER_MAX_TRUTH 16  /* entries of the manifest's "truth" */
-#define PAPER_MAX_SCENARIOS 6 /* tuning references (the manifest's refs but the last) */
-#define PAPER_MAX_RUNS (PAPER_MAX_SCENARIOS + 1)
+#define PAPER_MAX_TRUTH FES_P_COUNT /* entries of the manifest's "truth" */
 #define PAPER_MAX_WARNINGS 48
 
-/* ---- the definitions ---- */
-
-/* The paper's three scenarios (section 4.3, Fig. 5) and Fig. 6's staircase. */
-#define PAPER_N_SCENARIOS 3
-extern const char *const paper_scenario_refs[PAPER_N_SCENARIOS]; /* "80@1000", ... */
-extern const double paper_scenario_n[PAPER_N_SCENARIOS];         /* [N] 80, 120, 150 */
-#define PAPER_SCENARIO_MS 1000.0                                 /* [ms] each */
-#define PAPER_STAIRCASE "80@1000,130@1000,180@1000"
-/* The closed-loop runs of a case: the three scenarios, then the staircase. */
-#define PAPER_N_RUNS 4
-extern const char *const paper_run_names[PAPER_N_RUNS]; /* "80", ..., "staircase" */
-extern const char *const paper_run_refs[PAPER_N_RUNS];
-
-/* What the run tunes and controls: the paper's scenarios and current for
- * the embedded subject, the manifest's (or ones drawn from the fitted
- * muscle) for a user's. */
-typedef struct paper_setup {
-    int user;                 /* a user's subject: no truth block in the manifest */
-    int refs_from_data;       /* the references were drawn from the fitted muscle */
-    const char *refs_from;    /* "paper", "manifest" or "fitted muscle" */
-    double period_ms;         /* [ms] the pulse period of the main loops */
-    double i_ident_ma;        /* [mA] the current alpha = 1 stands for */
-    double i_max_ma;          /* [mA] the current limit */
-    double reach_n;           /* [N] the largest force the fitted muscle makes at
-                                 i_max (a CFT at period_ms) */
-    size_t n_scen;            /* tuning references */
-    char scen_ref[PAPER_MAX_SCENARIOS][160];
-    double scen_max_n[PAPER_MAX_SCENARIOS]; /* [N] their largest value */
-    double scen_ms[PAPER_MAX_SCENARIOS];    /* [ms] their duration */
-    char staircase[160];      /* the last reference: Fig. 6 */
-    double staircase_max_n;   /* [N] its largest value */
-    double staircase_ms;      /* [ms] its duration */
-    size_t n_runs;            /* n_scen + 1 */
-    char run_ref[PAPER_MAX_RUNS][160];
-    char run_name[PAPER_MAX_RUNS][16];
-} paper_setup;
+/* What the run tunes and controls (the library's: fes/paper.h). */
+typedef fes_paper_setup paper_setup;
 
 /* One warning of the run: a kind ("param_at_bound", ...) and a sentence. */
 typedef struct paper_warning {
@@ -75,36 +40,6 @@ typedef struct paper_warning {
 
 /* The R^2 below which a validation recording is flagged (docs/paper.md). */
 #define PAPER_POOR_R2 0.8
-
-/* The loop settings of each reading: the paper's literal loop or the
- * default safety limits; the pulse period of the text (CFT20) or of Fig.
- * 5's caption (MCFT30); Eq. 8's sum as printed or the trapezoid of the
- * text. */
-typedef struct paper_case_def {
-    const char *key;
-    int paper_loop;
-    double period_ms;
-    fes_pid_integral integral;
-    int control; /* also run the closed-loop figures */
-} paper_case_def;
-
-enum {
-    PAPER_CASE_PAPER = 0,
-    PAPER_CASE_DEFAULT,
-    PAPER_CASE_PAPER_T30,
-    PAPER_CASE_DEFAULT_T30,
-    PAPER_CASE_PAPER_TRAPEZOID,
-    PAPER_CASE_DEFAULT_TRAPEZOID,
-    PAPER_N_CASES
-};
-extern const paper_case_def paper_cases[PAPER_N_CASES];
-
-/* The loop options of case c on the identified model (its alpha limit). */
-void paper_case_options(const paper_case_def *c, const paper_setup *su,
-                        const fes_params *model, fes_control_options *ctl);
-
-/* Percent difference of ours from the paper's value. */
-double paper_pct(double ours, double theirs);
 
 /* ---- the results ---- */
 
@@ -183,7 +118,7 @@ typedef struct paper_tune_case {
     fes_pid_gains gains;
     double gains_diff_pct[3];       /* [%] Kp, Ki, Kd from Table 1 */
     double mse_tuned, mse_paper_gains, mse_diff, mse_diff_pct;
-    double mse_per_ref_tuned[PAPER_MAX_SCENARIOS], mse_per_ref_paper_gains[PAPER_MAX_SCENARIOS];
+    double mse_per_ref_tuned[FES_PAPER_MAX_SCENARIOS], mse_per_ref_paper_gains[FES_PAPER_MAX_SCENARIOS];
     int on_bound[3];
     int near_bound[3];              /* within 0.1 % of the bounds' width of one */
     double lb[3], ub[3];            /* the search bounds */
@@ -198,7 +133,7 @@ typedef struct paper_tune_results {
     size_t swarm, iters, runs;
     unsigned long long seed;
     fes_pid_gains table1;
-    paper_tune_case cases[PAPER_N_CASES];
+    paper_tune_case cases[FES_PAPER_N_CASES];
     double seconds;
 } paper_tune_results;
 
@@ -222,12 +157,12 @@ typedef struct paper_control_case {
     paper_settings settings;
     fes_pid_gains gains_tuned, gains_table1;
     size_t n_runs;                        /* the tuning references, then the staircase */
-    paper_control_run runs[PAPER_MAX_RUNS];
+    paper_control_run runs[FES_PAPER_MAX_RUNS];
     double seconds;                       /* [s] its closed loops */
 } paper_control_case;
 
 typedef struct paper_control_results {
-    paper_control_case cases[PAPER_N_CASES];
+    paper_control_case cases[FES_PAPER_N_CASES];
     double grid_ms, settle_band_pct;
     double seconds;
 } paper_control_results;
@@ -273,7 +208,7 @@ typedef struct paper_results {
 } paper_results;
 
 /* Fill the settings of case c from its loop options. */
-void paper_settings_of(const paper_case_def *c, const fes_control_options *ctl,
+void paper_settings_of(const fes_paper_case *c, const fes_control_options *ctl,
                        paper_settings *s);
 
 #endif

@@ -16,11 +16,10 @@
 #include <string.h>
 #include <time.h>
 
-#include <jansson.h>
-
 #include "cli.h"
 #include "fes/control.h"
 #include "fes/identify.h"
+#include "fes/paper.h"
 #include "fes/sim.h"
 #include "fes/tune.h"
 #include "paper.h"
@@ -29,7 +28,7 @@
 static void params_diff_pct(const fes_params *p, const fes_params *ref, double *out)
 {
     for (int i = 0; i < FES_P_COUNT; i++)
-        out[i] = paper_pct(fes_params_get(p, i), fes_params_get(ref, i));
+        out[i] = fes_paper_pct(fes_params_get(p, i), fes_params_get(ref, i));
 }
 
 /* Predict recording r with model p into out (r's n samples); 0 or an exit code. */
@@ -213,46 +212,16 @@ static int identify_outputs(paper *P)
     return 0;
 }
 
-/* The plateau force of the fitted muscle under a CFT at the subject's
- * period and the largest amplitude the default limits allow, into
- * P->R.setup.reach_n, and the default references if the run needs them. */
+/* The force the fitted muscle can reach, and the default references if
+ * the run needs them (fes_paper_reach). */
 static int paper_reach(paper *P)
 {
-    paper_setup *su = &P->R.setup;
-    fes_control_options ctl;
-    paper_case_options(&paper_cases[PAPER_CASE_DEFAULT], su, &P->model, &ctl);
-    double alpha = ctl.pid.alpha_max;
-    enum { N_T = 3001 };
-    double *t = malloc(2 * N_T * sizeof *t);
-    fes_train *tr = fes_train_alloc();
     fes_error err;
-    int rc = FES_EXIT_FAIL;
-    if (!t || !tr) {
-        cli_msg(P->cmd, "out of memory");
-        goto done;
-    }
-    for (double tp = 0; tp < N_T - 1; tp += su->period_ms)
-        if (fes_train_add_pulse(tr, tp, alpha, (double)NAN, &err) < 0) {
-            cli_msg(P->cmd, "reach: %s", err.msg);
-            goto done;
-        }
-    for (size_t k = 0; k < N_T; k++)
-        t[k] = (double)k;
-    if (fes_sim_eval(&P->model, tr, 0, t, N_T, t + N_T, NULL, &err) < 0) {
+    if (fes_paper_reach(&P->R.setup, &P->model, &err) < 0) {
         cli_msg(P->cmd, "reach: %s", err.msg);
-        goto done;
+        return cli_exit_code(err.code);
     }
-    double m = 0;
-    for (size_t k = 0; k < N_T; k++)
-        m = fmax(m, t[N_T + k]);
-    su->reach_n = m;
-    if (su->refs_from_data)
-        paper_default_refs(su);
-    rc = 0;
-done:
-    free(t);
-    fes_train_free(tr);
-    return rc;
+    return 0;
 }
 
 /* ====================================================================== */
@@ -283,11 +252,11 @@ static int paper_validate(paper *P)
 /* Tuning (Table 1)                                                       */
 /* ====================================================================== */
 
-static int tune_case(paper *P, const paper_case_def *lc, fes_ref *const *refs,
+static int tune_case(paper *P, const fes_paper_case *lc, fes_ref *const *refs,
                      paper_tune_case *out)
 {
     fes_control_options ctl;
-    paper_case_options(lc, &P->R.setup, &P->model, &ctl);
+    fes_paper_case_options(lc, &P->R.setup, &P->model, &ctl);
     fes_tune_options to;
     fes_tune_options_init(&to);
     to.pso.seed = (unsigned long)P->seed;
@@ -317,23 +286,20 @@ static int tune_case(paper *P, const paper_case_def *lc, fes_ref *const *refs,
     fes_tune_free(t);
     paper_settings_of(lc, &ctl, &out->settings);
     out->gains = res.best;
-    out->gains_diff_pct[0] = paper_pct(res.best.Kp, t1.Kp);
-    out->gains_diff_pct[1] = paper_pct(res.best.Ki, t1.Ki);
-    out->gains_diff_pct[2] = paper_pct(res.best.Kd, t1.Kd);
+    out->gains_diff_pct[0] = fes_paper_pct(res.best.Kp, t1.Kp);
+    out->gains_diff_pct[1] = fes_paper_pct(res.best.Ki, t1.Ki);
+    out->gains_diff_pct[2] = fes_paper_pct(res.best.Kd, t1.Kd);
     out->mse_tuned = res.score.mse;
     out->mse_paper_gains = s1.mse;
     out->mse_diff = res.score.mse - s1.mse;
-    out->mse_diff_pct = paper_pct(res.score.mse, s1.mse);
-    /* a swarm that ends pressing on a bound stops a hair short of it: the
-     * report flags 0.1 % of the width, the library's on_bound 1e-9 */
+    out->mse_diff_pct = fes_paper_pct(res.score.mse, s1.mse);
+    /* the report flags 0.1 % of the width, the library's on_bound 1e-9 */
     const double gb[3] = {res.best.Kp, res.best.Ki, res.best.Kd};
     for (int i = 0; i < 3; i++) {
-        double w = to.ub[i] - to.lb[i];
         out->on_bound[i] = res.on_bound[i];
         out->lb[i] = to.lb[i];
         out->ub[i] = to.ub[i];
-        out->near_bound[i] = res.on_bound[i] || gb[i] - to.lb[i] <= 1e-3 * w ||
-                             to.ub[i] - gb[i] <= 1e-3 * w;
+        out->near_bound[i] = res.on_bound[i] || fes_paper_near_bound(gb[i], to.lb[i], to.ub[i]);
     }
     out->evals = res.evals;
     out->seconds = seconds;
@@ -378,11 +344,11 @@ static void get_metrics(const fes_control *c, double first_alpha, paper_metrics 
  * the same order and one CSV row holds both. ctl_<case>_<ref>.csv is the
  * grid trace, pulses_<case>_<ref>.csv the per-pulse program.
  */
-static int control_pair(paper *P, const paper_case_def *lc, const fes_pid_gains *g2,
+static int control_pair(paper *P, const fes_paper_case *lc, const fes_pid_gains *g2,
                         const char *spec, const char *refname, paper_control_run *out)
 {
     fes_control_options ctl;
-    paper_case_options(lc, &P->R.setup, &P->model, &ctl);
+    fes_paper_case_options(lc, &P->R.setup, &P->model, &ctl);
     fes_ref *ref = NULL;
     fes_control *c[2] = {fes_control_alloc(), fes_control_alloc()};
     fes_ofile ot = {0}, op = {0};
@@ -418,14 +384,8 @@ static int control_pair(paper *P, const paper_case_def *lc, const fes_pid_gains 
           op.fp);
     fes_control_event ev[2];
     double first[2] = {(double)NAN, (double)NAN};
-    int r0, r1 = FES_CONTINUE;
-    while ((r0 = fes_control_next(c[0], &ev[0])) == FES_CONTINUE &&
-           (r1 = fes_control_next(c[1], &ev[1])) == FES_CONTINUE) {
-        if (ev[0].kind != ev[1].kind) {
-            cli_msg(P->cmd, "control (%s, %s): the two sessions went out of step", lc->key,
-                    spec);
-            goto done;
-        }
+    int r;
+    while ((r = fes_paper_pair_next(c[0], c[1], &ev[0], &ev[1], &err)) == FES_CONTINUE) {
         if (ev[0].kind == FES_CONTROL_EVENT_SAMPLE) {
             const fes_control_sample *a = &ev[0].sample, *b = &ev[1].sample;
             const double row[10] = {a->t_ms,  a->ref_n,      a->force_n, a->alpha,
@@ -451,12 +411,8 @@ static int control_pair(paper *P, const paper_case_def *lc, const fes_pid_gains 
             fputc('\n', op.fp);
         }
     }
-    if (r0 < 0 || r1 < 0) {
-        cli_msg(P->cmd, "control (%s, %s): the simulation became non-finite", lc->key, spec);
-        goto done;
-    }
-    if (r0 != FES_OK || fes_control_next(c[1], NULL) != FES_OK) {
-        cli_msg(P->cmd, "control (%s, %s): the two sessions went out of step", lc->key, spec);
+    if (r < 0) {
+        cli_msg(P->cmd, "control (%s, %s): %s", lc->key, spec, err.msg);
         goto done;
     }
     if (paper_commit(P, &ot) < 0 || paper_commit(P, &op) < 0)
@@ -475,7 +431,7 @@ static int control_pair(paper *P, const paper_case_def *lc, const fes_pid_gains 
     snprintf(out->pulses, sizeof out->pulses, "%s", name);
     snprintf(out->trace, sizeof out->trace, "ctl_%s_%s.csv", lc->key, refname);
     out->mse_diff = out->tuned.m.mse - out->table1.m.mse;
-    out->mse_diff_pct = paper_pct(out->tuned.m.mse, out->table1.m.mse);
+    out->mse_diff_pct = fes_paper_pct(out->tuned.m.mse, out->table1.m.mse);
     rc = 0;
 done:
     fes_ofile_abort(&ot);
@@ -491,7 +447,7 @@ done:
  * gains beside Table 1's. */
 static int control_case(paper *P, size_t c)
 {
-    const paper_case_def *lc = &paper_cases[c];
+    const fes_paper_case *lc = &fes_paper_cases[c];
     const paper_tune_case *tc = &P->R.tune.cases[c];
     if (!tc->done) {
         cli_msg(P->cmd, "control (%s): the case has no tuned gains", lc->key);
@@ -502,7 +458,7 @@ static int control_case(paper *P, size_t c)
     g[0] = tc->gains;
     fes_pid_gains_table1(&g[1]);
     fes_control_options o;
-    paper_case_options(lc, &P->R.setup, &P->model, &o);
+    fes_paper_case_options(lc, &P->R.setup, &P->model, &o);
     paper_settings_of(lc, &o, &cc->settings);
     cc->gains_tuned = g[0];
     cc->gains_table1 = g[1];
@@ -515,7 +471,7 @@ static int control_case(paper *P, size_t c)
     }
     cc->done = 1;
     paper_progress(P, "closed loop, %s: Fig. 5%s", lc->key,
-                   c == PAPER_CASE_PAPER || c == PAPER_CASE_DEFAULT ? " and Fig. 6" : "");
+                   c == FES_PAPER_CASE_PAPER || c == FES_PAPER_CASE_DEFAULT ? " and Fig. 6" : "");
     return 0;
 }
 
@@ -523,88 +479,12 @@ static int control_case(paper *P, size_t c)
 /* The steps side by side                                                 */
 /* ====================================================================== */
 
-#ifdef _OPENMP
-#define PAPER_OMP(x) _Pragma(x)
-#else
-#define PAPER_OMP(x)
-#endif
-
-/*
- * The work of a run is a set of jobs, independent given their seeds but
- * for what they read: the four fits; the outputs of the fits (the CSVs of
- * the identification recordings, the validation and their figures) after
- * the default and the paper's 4-free fits and the default 5-free one; and
- * per loop case its tuning, its closed loop and its figures, after the
- * default 4-free fit (the tuned model). The threads take them in the
- * order below, as each becomes ready: every job with figures before the
- * ones without (the paper's 5-free fit, the trapezoid's tunings), so that
- * gnuplot draws while the rest runs and little is left to draw at the end. A
- * job computes what it would alone (each fit one thread, each tuning one
- * serial swarm), so the results do not depend on the threads or the order.
- */
-enum {
-    JOB_FIT_DEFAULT4,
-    JOB_FIT_PAPER4,
-    JOB_FIT_DEFAULT5,
-    JOB_FIT_PAPER5,
-    JOB_FIT_OUTPUTS,
-    JOB_CASE, /* + the case: JOB_CASE .. JOB_CASE + PAPER_N_CASES - 1 */
-    N_JOBS = JOB_CASE + PAPER_N_CASES
-};
-
-static const int job_order[N_JOBS] = {
-    JOB_FIT_DEFAULT4, JOB_FIT_OUTPUTS, JOB_FIT_PAPER4, JOB_FIT_DEFAULT5,
-    JOB_CASE + PAPER_CASE_PAPER, JOB_CASE + PAPER_CASE_DEFAULT, JOB_CASE + PAPER_CASE_PAPER_T30,
-    JOB_CASE + PAPER_CASE_DEFAULT_T30, JOB_FIT_PAPER5, JOB_CASE + PAPER_CASE_PAPER_TRAPEZOID,
-    JOB_CASE + PAPER_CASE_DEFAULT_TRAPEZOID};
-
-enum { JOB_WAITING, JOB_RUNNING, JOB_DONE };
-
+/* What the jobs of a run share (fes_paper_jobs_run runs them). */
 typedef struct steps {
     paper *P;
-    fes_ident *id[4];                    /* one problem per fit */
-    fes_ref *refs[PAPER_MAX_SCENARIOS];  /* the tuning references */
-    int state[N_JOBS];
-    int rc[N_JOBS];                      /* 0, or the job's exit code */
-    int failed;                          /* a job failed: start no other */
+    fes_ident *id[4];                        /* one problem per fit */
+    fes_ref *refs[FES_PAPER_MAX_SCENARIOS];  /* the tuning references */
 } steps;
-
-/* The jobs j needs done first (a bit per job). */
-static unsigned job_needs(int j)
-{
-    if (j == JOB_FIT_OUTPUTS)
-        return 1u << JOB_FIT_DEFAULT4 | 1u << JOB_FIT_PAPER4 | 1u << JOB_FIT_DEFAULT5;
-    if (j >= JOB_CASE)
-        return 1u << JOB_FIT_DEFAULT4;
-    return 0;
-}
-
-/* Under the lock: the next job to run, -1 when none is left to start, -2
- * when those left wait for running ones. */
-static int take_job(steps *S)
-{
-    int waiting = 0;
-    for (int k = 0; k < N_JOBS; k++) {
-        int j = job_order[k];
-        if (S->state[j] != JOB_WAITING)
-            continue;
-        if (S->failed) {
-            S->state[j] = JOB_DONE; /* not started: the run fails anyway */
-            continue;
-        }
-        unsigned need = job_needs(j);
-        int ready = 1;
-        for (int d = 0; d < N_JOBS; d++)
-            if (need & 1u << d)
-                ready &= S->state[d] == JOB_DONE;
-        if (ready) {
-            S->state[j] = JOB_RUNNING;
-            return j;
-        }
-        waiting = 1;
-    }
-    return waiting ? -2 : -1;
-}
 
 /* The default 4-free fit is the model the loops are tuned on: the
  * references drawn from it (a user's subject without refs) and parsed. */
@@ -618,29 +498,30 @@ static int after_default_fit(steps *S)
     return rc;
 }
 
-static int run_job(steps *S, int j)
+static int run_job(void *ctx, int j)
 {
+    steps *S = ctx;
     paper *P = S->P;
     paper_ident_results *I = &P->R.identify;
     fes_params unused;
     int rc;
     switch (j) {
-    case JOB_FIT_DEFAULT4:
+    case FES_PAPER_JOB_FIT_DEFAULT4:
         rc = fit_one(P, S->id[0], 0, 4, &I->free4.def, &P->model, &unused);
         return rc != 0 ? rc : after_default_fit(S);
-    case JOB_FIT_PAPER4:
+    case FES_PAPER_JOB_FIT_PAPER4:
         return fit_one(P, S->id[1], 1, 4, &I->free4.paper, &unused, &P->model_paper);
-    case JOB_FIT_DEFAULT5:
+    case FES_PAPER_JOB_FIT_DEFAULT5:
         return fit_one(P, S->id[2], 0, 5, &I->free5.def, &P->model5, &unused);
-    case JOB_FIT_PAPER5:
+    case FES_PAPER_JOB_FIT_PAPER5:
         return fit_one(P, S->id[3], 1, 5, &I->free5.paper, &unused, &unused);
-    case JOB_FIT_OUTPUTS:
+    case FES_PAPER_JOB_FIT_OUTPUTS:
         if ((rc = identify_outputs(P)) != 0 || (rc = paper_validate(P)) != 0)
             return rc;
         return paper_figures_fits(P);
     default: {
-        size_t c = (size_t)(j - JOB_CASE);
-        const paper_case_def *lc = &paper_cases[c];
+        size_t c = (size_t)(j - FES_PAPER_JOB_CASE);
+        const fes_paper_case *lc = &fes_paper_cases[c];
         if ((rc = tune_case(P, lc, S->refs, &P->R.tune.cases[c])) != 0 || !lc->control)
             return rc;
         double t0 = cli_now_s();
@@ -648,33 +529,6 @@ static int run_job(steps *S, int j)
         P->R.control.cases[c].seconds = cli_now_s() - t0;
         return rc != 0 ? rc : paper_figures_case(P, c);
     }
-    }
-}
-
-/* Each thread takes the next ready job until none is left. */
-static void work(steps *S)
-{
-    for (;;) {
-        int j;
-        PAPER_OMP("omp critical(paper_steps)")
-        j = take_job(S);
-        if (j == -1)
-            return;
-        if (j == -2) {
-            /* only while the first fit runs, on a machine with more threads
-             * than independent jobs */
-            struct timespec ts = {0, 500000};
-            nanosleep(&ts, NULL);
-            continue;
-        }
-        int rc = run_job(S, j);
-        PAPER_OMP("omp critical(paper_steps)")
-        {
-            S->rc[j] = rc;
-            S->state[j] = JOB_DONE;
-            if (rc != 0)
-                S->failed = 1;
-        }
     }
 }
 
@@ -712,24 +566,21 @@ int paper_steps(paper *P)
     C->grid_ms = FES_CONTROL_GRID_MS;
     C->settle_band_pct = 2; /* fes_control_step's band */
     if (rc == 0) {
-        PAPER_OMP("omp parallel")
-        work(S);
-        /* the first failure in the order of the steps is the one reported */
-        for (int j = 0; j < N_JOBS && rc == 0; j++)
-            rc = S->rc[j];
+        int job_rc[FES_PAPER_N_JOBS];
+        rc = fes_paper_jobs_run(run_job, S, job_rc);
     }
     /* each step's time is the sum of its parts': they ran side by side */
     I->seconds = I->free4.def.seconds + I->free4.paper.seconds + I->free5.def.seconds +
                  I->free5.paper.seconds;
     T->seconds = 0;
     C->seconds = 0;
-    for (size_t c = 0; c < PAPER_N_CASES; c++) {
+    for (size_t c = 0; c < FES_PAPER_N_CASES; c++) {
         T->seconds += T->cases[c].seconds;
         C->seconds += C->cases[c].seconds;
     }
     for (size_t k = 0; k < 4; k++)
         fes_ident_free(S->id[k]);
-    for (size_t i = 0; i < PAPER_MAX_SCENARIOS; i++)
+    for (size_t i = 0; i < FES_PAPER_MAX_SCENARIOS; i++)
         fes_ref_free(S->refs[i]);
     free(S);
     return rc;
@@ -755,22 +606,16 @@ void paper_finish_results(paper *P)
     }
     /* what the manifest said of the data */
     paper_data_info *d = &R->data;
-    json_t *m = P->manifest;
+    const fes_manifest *m = P->manifest;
     d->dir = P->data_dir;
-    d->description = json_string_value(json_object_get(m, "description"));
-    json_t *noise = json_object_get(m, "noise_sd_n");
-    d->has_noise = noise != NULL;
-    d->noise_sd_n = json_number_value(noise);
-    const char *key;
-    json_t *v;
-    d->n_truth = 0;
-    json_object_foreach(json_object_get(m, "truth"), key, v)
-    {
-        if (d->n_truth == PAPER_MAX_TRUTH)
-            break; /* the manifest check allows only the base parameters */
-        d->truth_key[d->n_truth] = key;
-        d->truth_value[d->n_truth] = json_number_value(v);
-        d->truth_is_int[d->n_truth++] = json_is_integer(v);
+    d->description = m->description;
+    d->has_noise = m->has_noise;
+    d->noise_sd_n = m->noise_sd_n;
+    d->n_truth = m->n_truth;
+    for (size_t k = 0; k < m->n_truth; k++) {
+        d->truth_key[k] = m->truth_key[k];
+        d->truth_value[k] = m->truth_value[k];
+        d->truth_is_int[k] = m->truth_is_int[k];
     }
     /* provenance and timing */
     paper_provenance *pv = &R->provenance;

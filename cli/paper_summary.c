@@ -218,11 +218,11 @@ static json_t *tune_json(const paper_results *R)
                   "iters", (json_int_t)T->iters, "runs", (json_int_t)T->runs, "seed",
                   (json_int_t)T->seed, "refine", T->refine));
     set(tune, "table1", gains_json(&T->table1));
-    for (size_t c = 0; c < PAPER_N_CASES; c++)
-        set(jc, paper_cases[c].key, tune_case_json(&T->cases[c], su->n_scen));
+    for (size_t c = 0; c < FES_PAPER_N_CASES; c++)
+        set(jc, fes_paper_cases[c].key, tune_case_json(&T->cases[c], su->n_scen));
     set(tune, "cases", jc);
     /* The reproduction of Table 1: the paper's loop at the text's period. */
-    const paper_tune_case *lit = &T->cases[PAPER_CASE_PAPER];
+    const paper_tune_case *lit = &T->cases[FES_PAPER_CASE_PAPER];
     set(tune, "loop", json_string("paper"));
     set(tune, "gains", gains_json(&lit->gains));
     set(tune, "mse_tuned", num(lit->mse_tuned));
@@ -255,9 +255,9 @@ static json_t *control_json(const paper_results *R)
 {
     const paper_control_results *C = &R->control;
     json_t *ctl = json_object(), *jc = json_object();
-    for (size_t c = 0; c < PAPER_N_CASES; c++) {
+    for (size_t c = 0; c < FES_PAPER_N_CASES; c++) {
         const paper_control_case *cc = &C->cases[c];
-        if (!paper_cases[c].control)
+        if (!fes_paper_cases[c].control)
             continue;
         json_t *jcase = json_object(), *runs = json_array();
         set(jcase, "settings", settings_json(&cc->settings));
@@ -277,7 +277,7 @@ static json_t *control_json(const paper_results *R)
             json_array_append_new(runs, jr);
         }
         set(jcase, "runs", runs);
-        set(jc, paper_cases[c].key, jcase);
+        set(jc, fes_paper_cases[c].key, jcase);
     }
     set(ctl, "cases", jc);
     set(ctl, "staircase", json_string(R->setup.staircase));

@@ -33,8 +33,8 @@ void paper_control_table(FILE *f, paper_text *T, const paper_control_results *C,
 /* One row of a tuning comparison: period, settings, the MSEs, the gains. */
 void paper_tune_row(FILE *f, paper_text *T, const paper_tune_case *c);
 
-/* The report's parts both reports share (paper_report.c): a figure if it
- * was drawn, the Warnings section, the files and the provenance. */
+/* The report's parts both reports share (paper_sections.c): a figure if
+ * it was drawn, the Warnings section, the files and the provenance. */
 struct paper;
 void paper_report_figure(FILE *f, const paper_results *R, const char *name,
                          const char *caption);

@@ -102,9 +102,9 @@ void paper_warnings(paper *P)
 
     /* gains on their search bounds */
     static const char *const gname[3] = {"Kp", "Ki", "Kd"};
-    for (size_t c = 0; c < PAPER_N_CASES; c++) {
+    for (size_t c = 0; c < FES_PAPER_N_CASES; c++) {
         const paper_tune_case *tc = &R->tune.cases[c];
-        if (!tc->done || (c != PAPER_CASE_PAPER && c != PAPER_CASE_DEFAULT))
+        if (!tc->done || (c != FES_PAPER_CASE_PAPER && c != FES_PAPER_CASE_DEFAULT))
             continue;
         for (int g = 0; g < 3; g++)
             if (tc->near_bound[g]) {
@@ -112,12 +112,12 @@ void paper_warnings(paper *P)
                 warn(R, "gain_at_bound",
                      "the tuned %s (%s loop) ended at %.4g, on its search bound (%.4g:%.4g): "
                      "the best gains may lie beyond it (fes tune --bounds %s=LO:HI widens it)",
-                     gname[g], paper_cases[c].key, gv[g], tc->lb[g], tc->ub[g], gname[g]);
+                     gname[g], fes_paper_cases[c].key, gv[g], tc->lb[g], tc->ub[g], gname[g]);
             }
     }
 
     /* currents above the limit in the paper's unbounded loop */
-    const paper_control_case *cp = &R->control.cases[PAPER_CASE_PAPER];
+    const paper_control_case *cp = &R->control.cases[FES_PAPER_CASE_PAPER];
     if (cp->done) {
         double worst = 0;
         const char *at = NULL;
