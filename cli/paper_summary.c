@@ -8,12 +8,14 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include <jansson.h>
 
 #include "cli.h"
 #include "fes/io.h"
+#include "fes/text.h"
 #include "loop.h"
 #include "paper.h"
 
@@ -21,6 +23,21 @@
 static json_t *num(double x) { return cli_num(x); }
 
 static void set(json_t *o, const char *key, json_t *v) { json_object_set_new(o, key, v); }
+
+/* A user's text (a path, the command line) as a JSON string: jansson
+ * refuses bytes that are not UTF-8, and the member would be lost. */
+static json_t *text(const char *s)
+{
+    size_t n = fes_text_utf8(NULL, 0, s) + 1;
+    char *u = malloc(n);
+    json_t *j = NULL;
+    if (u) {
+        fes_text_utf8(u, n, s);
+        j = json_string(u);
+        free(u);
+    }
+    return j;
+}
 
 static json_t *params_json(const fes_params *p) { return (json_t *)fes_params_to_json(p); }
 
@@ -291,7 +308,7 @@ static json_t *control_json(const paper_results *R)
 static json_t *data_json(const paper_data_info *d)
 {
     json_t *data = json_object();
-    set(data, "dir", json_string(d->dir));
+    set(data, "dir", text(d->dir));
     if (d->description)
         set(data, "description", json_string(d->description));
     if (d->has_noise) {
@@ -352,7 +369,7 @@ static json_t *summary_json(const paper_results *R)
     set(S, "data", data_json(&R->data));
     const paper_provenance *p = &R->provenance;
     set(S, "provenance",
-        json_pack("{s:s,s:s,s:s,s:I}", "fes_version", p->fes_version, "command", p->command,
+        json_pack("{s:s,s:o,s:s,s:I}", "fes_version", p->fes_version, "command", text(p->command),
                   "utc", p->utc, "seed", (json_int_t)p->seed));
     const paper_timing *t = &R->timing;
     set(S, "timing",

@@ -160,6 +160,28 @@ int fes_text_gp_write(FILE *f, const char *s)
     return k.failed ? FES_FAIL(FES_EIO) : FES_OK;
 }
 
+/* ---- UTF-8 ---- */
+
+size_t fes_text_utf8(char *out, size_t n, const char *s)
+{
+    sink k = {.out = out, .n = n};
+    const unsigned char *p = (const unsigned char *)s;
+    while (*p) {
+        unsigned long cp;
+        size_t len = utf8_seq(p, &cp);
+        if (len == 0) {
+            put_str(&k, "\xef\xbf\xbd"); /* U+FFFD */
+            p++;
+            continue;
+        }
+        for (size_t i = 0; i < len; i++)
+            put(&k, (char)p[i]);
+        p += len;
+    }
+    sink_end(&k);
+    return k.len;
+}
+
 /* ---- CSV ---- */
 
 static void csv_char(sink *k, const char *c, size_t len)

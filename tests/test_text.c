@@ -104,6 +104,17 @@ static void csv_cells_are_no_formula_and_one_field(void **state)
     csv_is("caf\xc3\xa9 \xff", "caf\xc3\xa9 ?");
 }
 
+static void utf8_replaces_broken_bytes_only(void **state)
+{
+    (void)state;
+    char buf[64];
+    assert_int_equal(fes_text_utf8(buf, sizeof buf, "caf\xc3\xa9\n`x`"), 9);
+    assert_string_equal(buf, "caf\xc3\xa9\n`x`");
+    assert_int_equal(fes_text_utf8(buf, sizeof buf, "/d\xff" "ir"), 7);
+    assert_string_equal(buf, "/d\xef\xbf\xbd" "ir");
+    assert_int_equal(fes_text_utf8(buf, sizeof buf, "\xed\xa0\x80"), 9); /* a surrogate */
+}
+
 static void write_errors_are_reported(void **state)
 {
     (void)state;
@@ -202,6 +213,7 @@ int main(void)
         cmocka_unit_test(gnuplot_replaces_what_cannot_be_shown),
         cmocka_unit_test(quoting_cuts_like_snprintf),
         cmocka_unit_test(csv_cells_are_no_formula_and_one_field),
+        cmocka_unit_test(utf8_replaces_broken_bytes_only),
         cmocka_unit_test(write_errors_are_reported),
         cmocka_unit_test(gnuplot_runs_nothing_and_prints_the_text),
     };

@@ -5,8 +5,9 @@
  * the result is inert (no command, no formula, no new line or field) and
  * shows the text as it was, but for the bytes no printout can show.
  *
- * JSON needs no function here: jansson (fes/json.h) escapes every string it
- * writes, and refuses a string that is not valid UTF-8.
+ * JSON: jansson (fes/json.h) escapes every string it writes, but refuses a
+ * string that is not valid UTF-8 (json_string returns NULL: the member
+ * would be lost); fes_text_utf8 makes any bytes valid first.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -86,6 +87,15 @@ FES_API size_t fes_text_csv_cell(char *out, size_t n, const char *s);
  * FES_EIO.
  */
 FES_API int fes_text_csv_write(FILE *f, const char *s);
+
+/**
+ * fes_text_utf8 - s as valid UTF-8 (RFC 3629): each byte that is not part
+ * of a well-formed sequence replaced by U+FFFD, everything else kept (a
+ * control character too: JSON escapes it). For a path or a command line
+ * that reaches a JSON document. Writes and returns as fes_text_gp_quote.
+ * Does not allocate.
+ */
+FES_API size_t fes_text_utf8(char *out, size_t n, const char *s);
 
 #ifdef __cplusplus
 }

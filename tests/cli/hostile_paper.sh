@@ -122,6 +122,13 @@ if gnuplot -e 'set terminal svg' >/dev/null 2>&1; then
 fi
 grep -q '"label": "x`touch PWNED`y it'"'"'s' evilout/summary.json || fail "summary.json lacks the label"
 
+# a folder whose name is not UTF-8 is named in summary.json all the same
+# (jansson refuses such bytes: U+FFFD stands for them)
+cp -r ok $'bad\xffname'
+expect_ok "$FES" paper --data $'bad\xffname' --out utf8out "${quick[@]}"
+grep -q $'"dir": "bad\xef\xbf\xbdname"' utf8out/summary.json || fail "summary.json lacks the data folder"
+grep -q $'"command": ".*--data bad\xef\xbf\xbdname' utf8out/summary.json || fail "summary.json lacks the command"
+
 # --- a signal leaves no staging folder, and the status is 128 + N ---
 # (the default budget: the run lasts seconds, the signal comes first)
 for sig in TERM INT HUP; do
