@@ -80,7 +80,8 @@ static int confined(reader *r, const char *field, const char *name, const char *
         return 0;
     }
     size_t n = strlen(r->real_dir);
-    int inside = strncmp(real, r->real_dir, n) == 0 && (real[n] == '/' || n == 1);
+    int inside = strncmp(real, r->real_dir, n) == 0 &&
+                 (real[n] == '/' || real[n] == '\0' || n == 1);
     struct stat st;
     int regular = stat(real, &st) == 0 && S_ISREG(st.st_mode);
     free(real);
