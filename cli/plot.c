@@ -86,14 +86,21 @@ static int check_name(const char *name, char *why, size_t n)
 static int write_script(const char *dir, const char *name, int width, int height,
                         const char *body, char *why, size_t n)
 {
-    char path[4096], out[80];
+    char out[80];
     if (check_name(name, why, n) < 0)
         return -1;
     snprintf(out, sizeof out, "%s.%%s", name);
-    snprintf(path, sizeof path, "%s/%s.gp", dir, name);
+    size_t len = strlen(dir) + strlen(name) + 5;
+    char *path = malloc(len);
+    if (!path) {
+        snprintf(why, n, "out of memory");
+        return -1;
+    }
+    snprintf(path, len, "%s/%s.gp", dir, name);
     FILE *f = fopen(path, "w");
     if (!f) {
         snprintf(why, n, "cannot write %s", path);
+        free(path);
         return -1;
     }
     fprintf(f,
@@ -111,11 +118,13 @@ static int write_script(const char *dir, const char *name, int width, int height
             name, name, name, name, width, height, width, height);
     fes_text_gp_write(f, out);
     fprintf(f, ", fmt)\n%s\n  unset output\n}\n", body);
+    int rc = 0;
     if (fclose(f) != 0) {
         snprintf(why, n, "cannot write %s", path);
-        return -1;
+        rc = -1;
     }
-    return 0;
+    free(path);
+    return rc;
 }
 
 int plot_start(const char *dir, const char *name, int width, int height, const char *body,
@@ -157,11 +166,11 @@ void plot_script_path(const char *path, char *buf, size_t n)
     snprintf(buf, n, "%.*s.gp", stem, path);
 }
 
-int plot_file(const char *path, int width, int height, const char *data, const char *body,
-              char *why, size_t n)
+/* plot_file with the script's path (FILE.gp) in script. */
+static int plot_file_as(const char *path, const char *script, int width, int height,
+                        const char *data, const char *body, char *why, size_t n)
 {
     const char *kind = plot_kind(path);
-    char script[4200];
     if (!kind) {
         snprintf(why, n, "%s: a figure must end in .png or .svg", path);
         return -1;
@@ -171,7 +180,6 @@ int plot_file(const char *path, int width, int height, const char *data, const c
         snprintf(why, n, "a figure's path must be UTF-8 without control characters");
         return -1;
     }
-    plot_script_path(path, script, sizeof script);
     const char *base = strrchr(path, '/');
     base = base ? base + 1 : path;
     fes_ofile gp;
@@ -251,6 +259,21 @@ int plot_file(const char *path, int width, int height, const char *data, const c
     return 0;
 }
 
+int plot_file(const char *path, int width, int height, const char *data, const char *body,
+              char *why, size_t n)
+{
+    size_t len = strlen(path) + 4; /* FILE.gp is at most 3 bytes longer */
+    char *script = malloc(len);
+    if (!script) {
+        snprintf(why, n, "out of memory");
+        return -1;
+    }
+    plot_script_path(path, script, len);
+    int rc = plot_file_as(path, script, width, height, data, body, why, n);
+    free(script);
+    return rc;
+}
+
 /* ---- a pool of gnuplot processes ---- */
 
 #define POOL_MAX_WORKERS 8
@@ -287,7 +310,7 @@ typedef struct pool_figure {
 } pool_figure;
 
 struct plot_pool {
-    char dir[4096];
+    char *dir;       /* the figures' directory (a copy) */
     char **env;      /* the workers' environment */
     size_t n;
     pool_worker w[POOL_MAX_WORKERS];
@@ -440,7 +463,12 @@ plot_pool *plot_pool_open(const char *dir, size_t n)
     if (!pp)
         return NULL;
     pp->env = worker_env();
-    snprintf(pp->dir, sizeof pp->dir, "%s", dir);
+    if (!(pp->dir = malloc(strlen(dir) + 1))) {
+        free(pp->env);
+        free(pp);
+        return NULL;
+    }
+    memcpy(pp->dir, dir, strlen(dir) + 1);
     pp->n = n < 1 ? 1 : n > POOL_MAX_WORKERS ? POOL_MAX_WORKERS : n;
     pp->available = -1;
     for (size_t i = 0; i < pp->n; i++)
@@ -551,5 +579,6 @@ void plot_pool_free(plot_pool *pp)
         reap(w);
     }
     free(pp->env);
+    free(pp->dir);
     free(pp);
 }
