@@ -54,9 +54,10 @@ n=$((n + 1)) && man "m$n" "$(ent up/subj/train1.csv cft32:930)" && ln -s .. "m$n
 reject path "m$n/manifest\\.json: identification\\[0\\]\\.data 'up/subj/train1\\.csv' $out" --data "m$n" --out "$SCRATCH/rows/fresh/out" "${quick[@]}"
 n=$((n + 1)) && man "m$n" "$(ent train1.csv file:p.csv)" && ln -s ../outside.csv "m$n/p.csv"
 reject path "m$n/manifest\\.json: identification\\[0\\]\\.train: pulse file 'p\\.csv' $out" --data "m$n" --out "$SCRATCH/rows/fresh/out" "${quick[@]}"
-# a link that stays inside is a file like any other
+# a link that stays inside is a file like any other (a whole run: not
+# under valgrind, where the first control row stands for it)
 n=$((n + 1)) && man "m$n" "$(ent same.csv cft32:930,rest:600)" && ln -s train1.csv "m$n/same.csv"
-accept --data "m$n" --out "$SCRATCH/rows/ok/out" "${quick[@]}"
+[[ -n ${FES_WRAP:-} ]] || accept --data "m$n" --out "$SCRATCH/rows/ok/out" "${quick[@]}"
 # not a regular file: a FIFO would block the run for ever, a folder is none
 n=$((n + 1)) && man "m$n" "$(ent fifo.csv cft32:930)" && mkfifo "m$n/fifo.csv"
 reject path "m$n/manifest\\.json: identification\\[0\\]\\.data 'fifo\\.csv' is not a regular file" --data "m$n" --out "$SCRATCH/rows/fresh/out" "${quick[@]}"
