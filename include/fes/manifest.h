@@ -19,7 +19,9 @@
 #include <stddef.h>
 
 #include "fes/base.h"
+#include "fes/control.h"
 #include "fes/io.h"
+#include "fes/proto.h"
 #include "fes/train.h"
 
 #ifdef __cplusplus
@@ -43,12 +45,12 @@ extern "C" {
 #define FES_MANIFEST_PERIOD_MAX_MS 1000.0
 /** Largest current of "i_ident_ma" and "i_max_ma" [mA]: the line
  *  protocol's (FES_PROTO_CURRENT_MAX_MA). */
-#define FES_MANIFEST_CURRENT_MAX_MA 1e4
+#define FES_MANIFEST_CURRENT_MAX_MA FES_PROTO_CURRENT_MAX_MA
 /** The defaults of "period_ms", "i_ident_ma", "i_max_ma": the paper's
  *  CFT20, 50 mA and the default limit of 130 mA. */
 #define FES_MANIFEST_PERIOD_DEFAULT_MS 20.0
-#define FES_MANIFEST_I_IDENT_DEFAULT_MA 50.0
-#define FES_MANIFEST_I_MAX_DEFAULT_MA 130.0
+#define FES_MANIFEST_I_IDENT_DEFAULT_MA FES_CONTROL_I_IDENT_DEFAULT_MA
+#define FES_MANIFEST_I_MAX_DEFAULT_MA FES_CONTROL_I_MAX_DEFAULT_MA
 
 /** One recording: its data and its train. Read-only for users. */
 typedef struct fes_manifest_record {
