@@ -112,6 +112,8 @@ int cmd_study(int argc, char **argv)
     const char *cmd = "study";
     if (argc > 1 && strcmp(argv[1], "width") == 0)
         return cmd_study_width(argc - 1, argv + 1);
+    if (argc > 1 && strcmp(argv[1], "population") == 0)
+        return cmd_study_population(argc - 1, argv + 1);
     static const struct option longopts[] = {
         {"out", required_argument, NULL, 'o'},      {"seed", required_argument, NULL, 's'},
         {"model", required_argument, NULL, 'm'},    {"target", required_argument, NULL, 'T'},

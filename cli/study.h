@@ -92,5 +92,7 @@ int study_nmpc(study *s, const fes_study_tuned *ts);
 
 /* `fes study width` (study_width.c): argv[0] is "width". */
 int cmd_study_width(int argc, char **argv);
+/* `fes study population` (study_population.c): argv[0] is "population". */
+int cmd_study_population(int argc, char **argv);
 
 #endif

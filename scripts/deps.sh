@@ -15,6 +15,7 @@ pkgs=(
   procps
   time
   python3-dev python3-numpy python3-pytest python3-matplotlib
+  python3-distributed
 )
 if ((bench)); then pkgs+=(python3-scipy); fi
 
