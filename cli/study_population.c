@@ -311,7 +311,7 @@ int cmd_study_population(int argc, char **argv)
         goto out;
     }
     if (fes_population_set(pop, &p, ref, &o, &err) < 0) {
-        cli_msg(cmd, "%s", err.msg);
+        cli_msg(cmd, "%s%s", strcmp(err.source, "spread") ? "" : "--spread: ", err.msg);
         rc = cli_exit_code(err.code);
         goto out;
     }

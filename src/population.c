@@ -7,6 +7,7 @@
  */
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -225,10 +226,14 @@ int fes_population_set(fes_population *pop, const fes_params *model, const fes_r
     for (size_t k = 0; k < o->n_spread; k++) {
         int i = o->spread_which[k];
         const char *nm = i >= 0 && i < FES_IP_COUNT ? fes_iparam_names[i] : "?";
-        if ((rc = fes_pop_options_spread(&chk, model, nm, o->spread_cv[k], err)) < 0)
+        /* err->source "spread" tells a front end which of its options to name */
+        if ((rc = fes_pop_options_spread(&chk, model, nm, o->spread_cv[k], err)) < 0) {
+            if (err)
+                snprintf(err->source, sizeof err->source, "spread");
             return rc;
+        }
         if (!o->fatigue && i >= FES_IP_ALPHA_A && i <= FES_IP_TAU_FAT)
-            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), "spread", 0,
                                  "%s: the subjects have no fatigue", nm);
     }
     if ((rc = copy_ref(pop->ref, ref, err)) < 0)
