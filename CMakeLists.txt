@@ -216,7 +216,8 @@ if(FES_PYTHON)
   find_package(Python3 COMPONENTS Interpreter Development.Module NumPy)
 endif()
 if(FES_PYTHON AND Python3_NumPy_FOUND)
-  Python3_add_library(fes_python MODULE WITH_SOABI ${PROJECT_SOURCE_DIR}/python/fesmodule.c)
+  Python3_add_library(fes_python MODULE WITH_SOABI ${PROJECT_SOURCE_DIR}/python/fesmodule.c
+                      ${PROJECT_SOURCE_DIR}/python/population.c)
   set_target_properties(fes_python PROPERTIES OUTPUT_NAME fes
                         LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
   target_compile_options(fes_python PRIVATE ${FES_WARNINGS} -Wno-pedantic)

@@ -27,6 +27,7 @@
 #include "fes/fes.h"
 #include "fes/result_json.h"
 #include "fes/nmpc.h"
+#include "population.h"
 
 #define MAX_RECORDS 64
 #define MAX_REFS 64
@@ -2129,6 +2130,7 @@ static PyMethodDef methods[] = {
     {"control", (PyCFunction)(void (*)(void))py_control, METH_VARARGS | METH_KEYWORDS, control_doc},
     {"model", (PyCFunction)py_model, METH_O, model_doc},
     {"presets", (PyCFunction)py_presets, METH_NOARGS, "presets() -> list: the preset model names"},
+    FES_PY_POPULATION_METHODS
     {NULL, NULL, 0, NULL}};
 
 PyDoc_STRVAR(module_doc,
