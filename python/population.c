@@ -317,7 +317,15 @@ static int run_on_client(PyObject *client, PyObject *cfg, size_t n, size_t chunk
         if (!PyList_GET_ITEM(i0s, (Py_ssize_t)j) || !PyList_GET_ITEM(i1s, (Py_ssize_t)j))
             goto out;
     }
-    futures = PyObject_CallMethod(client, "map", "OOOO", fn, cfgs, i0s, i1s);
+    /* pure=False: every call computes (the same arguments would otherwise
+     * fetch an earlier call's results still held by the scheduler) */
+    PyObject *margs = PyTuple_Pack(4, fn, cfgs, i0s, i1s);
+    PyObject *mkw = margs ? Py_BuildValue("{s:O}", "pure", Py_False) : NULL;
+    PyObject *map = mkw ? PyObject_GetAttrString(client, "map") : NULL;
+    futures = map ? PyObject_Call(map, margs, mkw) : NULL;
+    Py_XDECREF(map);
+    Py_XDECREF(mkw);
+    Py_XDECREF(margs);
     results = futures ? PyObject_CallMethod(client, "gather", "O", futures) : NULL;
     if (!results)
         goto out;

@@ -61,6 +61,14 @@ elif [[ ${FES_BENCH_LAB:-1} != 0 ]]; then
   echo "== lab_identify.py skipped: python3 has no scipy (Debian: apt-get install python3-scipy)"
 fi
 
+# fes.population on a dask LocalCluster against the local path (optional)
+if ls "$build"/python/fes.*.so >/dev/null 2>&1 && /usr/bin/python3 -c 'import distributed' 2>/dev/null; then
+  echo "== bench_population.py (dask.distributed)"
+  PYTHONPATH=$build/python /usr/bin/python3 "$src/bench/bench_population.py" 2>/dev/null | compare
+else
+  echo "== bench_population.py skipped: no Python module or no dask.distributed (Debian: python3-distributed)"
+fi
+
 if [[ $update == 1 ]]; then
   { printf '# scripts/bench.sh --update, %s, %s (%s cores): name, value, unit\n' \
       "$(git -C "$src" rev-parse --short HEAD 2>/dev/null || echo unknown)" \
