@@ -395,19 +395,29 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
 {
     (void)self;
     static char *kwlist[] = {"model", "spread", "subjects", "seed", "gains", "tune",
-                             "nmpc",  "ref",    "period_ms", "fatigue", "client", "chunk",
+                             "nmpc",  "ref",    "period_ms", "client", "fatigue", "chunk",
                              "threads", NULL};
     pop_args a;
     memset(&a, 0, sizeof a);
     a.seed = 1;
     a.period_ms = FES_POP_PERIOD_MS_DEFAULT;
     a.fatigue = 1;
-    PyObject *client = Py_None, *ref = NULL;
+    PyObject *client = Py_None, *ref = NULL, *seed = NULL;
     Py_ssize_t chunk = 0, threads = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|$KOppOdpOnn", kwlist, &a.model, &a.spread,
-                                     &a.subjects, &a.seed, &a.gains, &a.tune, &a.nmpc, &ref,
-                                     &a.period_ms, &a.fatigue, &client, &chunk, &threads))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnn", kwlist, &a.model, &a.spread,
+                                     &a.subjects, &seed, &a.gains, &a.tune, &a.nmpc, &ref,
+                                     &a.period_ms, &client, &a.fatigue, &chunk, &threads))
         return NULL;
+    if (seed) {
+        /* a seed is a non-negative integer below 2^64, as --seed's */
+        a.seed = PyLong_Check(seed) ? PyLong_AsUnsignedLongLong(seed) : 0;
+        if (!PyLong_Check(seed) || PyErr_Occurred()) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_ValueError, "seed: expected an integer in [0, 2^64), not %R",
+                         seed);
+            return NULL;
+        }
+    }
     if (chunk < 0 || threads < 0) {
         PyErr_SetString(PyExc_ValueError, chunk < 0 ? "chunk: must be >= 0 (0: automatic)"
                                                     : "threads: must be >= 0 (0: one per core)");

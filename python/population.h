@@ -13,8 +13,8 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw);
 PyObject *fes_py_population_chunk(PyObject *self, PyObject *args);
 
 #define FES_PY_POPULATION_DOC                                                                \
-    "population(model, spread, subjects, *, seed=1, gains=None, tune=False, nmpc=False,\n"   \
-    "           ref='80@1000,130@1000,180@1000', period_ms=20, fatigue=True, client=None,\n" \
+    "population(model, spread, subjects, seed=1, gains=None, tune=False, nmpc=False,\n"      \
+    "           ref='80@1000,130@1000,180@1000', period_ms=20, client=None, fatigue=True,\n" \
     "           chunk=0, threads=0) -> dict\n"                                               \
     "\n"                                                                                     \
     "`fes study population`: N virtual subjects, each parameter of `spread` (a dict of\n"    \
