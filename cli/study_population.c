@@ -29,7 +29,7 @@ static const char usage[] =
     "                            --subjects N [--seed S] [--ref REF] [--period MS]\n"
     "                            [--gains G] [--tune] [--nmpc] [--no-fatigue]\n"
     "                            [--subjects-csv FILE] [--json FILE] [--plot FILE]\n"
-    "                            [--threads N]\n"
+    "                            [--corr A:B=R,...] [--threads N]\n"
     "\n"
     "A controller judged on N virtual subjects: each parameter named in --spread\n"
     "is log-normal with its median at MODEL's value and the coefficient of\n"
@@ -48,6 +48,8 @@ static const char usage[] =
     "  --model MODEL       the model the subjects are drawn around (preset or JSON)\n"
     "  --spread LIST       NAME=CV,...: positive parameters only (A, tau1, tau2, Km,\n"
     "                      R0, tau_c, alpha_tau1, alpha_Km, tau_fat, ...)\n"
+    "  --corr A:B=R,...    correlate the logarithms of spread parameters A and B\n"
+    "                      by R in (-1, 1) (default: independent)\n"
     "  --subjects N        number of subjects (1 to 100000000)\n"
     "  --seed S            seed of the draws and the tunings (default 1)\n"
     "  --ref REF           the reference (default 80@1000,130@1000,180@1000)\n"
@@ -64,7 +66,7 @@ static const char usage[] =
     "example: fes study population --model paper --spread A=0.3,tau1=0.2,Km=0.3 \\\n"
     "             --subjects 1000 --gains 0.0935,0.0012,0.1511 --nmpc --json pop.json\n";
 
-enum { OPT_TUNE = 256, OPT_NMPC, OPT_NOFAT, OPT_CSV, OPT_PLOT };
+enum { OPT_TUNE = 256, OPT_NMPC, OPT_NOFAT, OPT_CSV, OPT_PLOT, OPT_CORR };
 
 /* The scenarios run, in order. */
 static size_t runs(const fes_pop_options *o, int *sc)
@@ -204,11 +206,12 @@ int cmd_study_population(int argc, char **argv)
         {"nmpc", no_argument, NULL, OPT_NMPC},     {"no-fatigue", no_argument, NULL, OPT_NOFAT},
         {"subjects-csv", required_argument, NULL, OPT_CSV},
         {"json", required_argument, NULL, 'j'},    {"plot", required_argument, NULL, OPT_PLOT},
-        {"threads", required_argument, NULL, 't'}, {"help", no_argument, NULL, 'h'},
+        {"threads", required_argument, NULL, 't'}, {"corr", required_argument, NULL, OPT_CORR},
+        {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts};
     const char *model = NULL, *spread = NULL, *ref_arg = FES_POP_REF_DEFAULT, *gains = NULL;
-    const char *csv = NULL, *json = NULL, *plot = NULL;
+    const char *csv = NULL, *json = NULL, *plot = NULL, *corr = NULL;
     size_t n_subjects = 0, threads = 0;
     unsigned long long seed = 1;
     double period = FES_POP_PERIOD_MS_DEFAULT;
@@ -232,6 +235,7 @@ int cmd_study_population(int argc, char **argv)
         case OPT_CSV: csv = optarg; break;
         case 'j': json = optarg; break;
         case OPT_PLOT: plot = optarg; break;
+        case OPT_CORR: corr = optarg; break;
         case 't': bad = cli_size(cmd, "--threads", optarg, 0, 1024, &threads); break;
         case 'h': fputs(usage, stdout); return FES_EXIT_OK;
         default: return FES_EXIT_USAGE;
@@ -296,6 +300,10 @@ int cmd_study_population(int argc, char **argv)
         cli_msg(cmd, "--spread: %s", err.msg);
         return FES_EXIT_USAGE;
     }
+    if (corr && fes_pop_corr_parse(&o, corr, &err) < 0) {
+        cli_msg(cmd, "--corr: %s", err.msg);
+        return FES_EXIT_USAGE;
+    }
     fes_ref *ref = fes_ref_alloc();
     fes_population *pop = fes_population_alloc();
     fes_pop_subject *sub = NULL;
@@ -311,7 +319,11 @@ int cmd_study_population(int argc, char **argv)
         goto out;
     }
     if (fes_population_set(pop, &p, ref, &o, &err) < 0) {
-        cli_msg(cmd, "%s%s", strcmp(err.source, "spread") ? "" : "--spread: ", err.msg);
+        cli_msg(cmd, "%s%s",
+                !strcmp(err.source, "spread")        ? "--spread: "
+                : !strcmp(err.source, "correlation") ? "--corr: "
+                                                     : "",
+                err.msg);
         rc = cli_exit_code(err.code);
         goto out;
     }

@@ -133,9 +133,54 @@ static int pop_gains(PyObject *o, fes_pid_gains *g, int *given)
     return 0;
 }
 
+/* corr: {"A:B": r} or {("A", "B"): r}, through the library's checks. 0, or
+ * -1 with an exception. */
+static int pop_corr(PyObject *corr, fes_pop_options *o)
+{
+    if (!PyDict_Check(corr)) {
+        PyErr_SetString(PyExc_TypeError, "corr: expected a dict of 'A:B' (or (A, B)) to r");
+        return -1;
+    }
+    PyObject *key, *val;
+    Py_ssize_t pos = 0;
+    fes_error err;
+    fes_error_clear(&err);
+    while (PyDict_Next(corr, &pos, &key, &val)) {
+        char a[64] = "", b[64] = "";
+        const char *ka = NULL, *kb = NULL;
+        if (PyTuple_Check(key) && PyTuple_GET_SIZE(key) == 2 &&
+            PyUnicode_Check(PyTuple_GET_ITEM(key, 0)) && PyUnicode_Check(PyTuple_GET_ITEM(key, 1))) {
+            ka = PyUnicode_AsUTF8(PyTuple_GET_ITEM(key, 0));
+            kb = PyUnicode_AsUTF8(PyTuple_GET_ITEM(key, 1));
+        } else if (PyUnicode_Check(key)) {
+            const char *k = PyUnicode_AsUTF8(key), *c = k ? strchr(k, ':') : NULL;
+            if (c && (size_t)(c - k) < sizeof a) {
+                memcpy(a, k, (size_t)(c - k));
+                ka = a;
+                kb = c + 1;
+            }
+        }
+        if (!ka || !kb) {
+            if (!PyErr_Occurred())
+                PyErr_Format(PyExc_TypeError, "corr: the key %R is not 'A:B' nor (A, B)", key);
+            return -1;
+        }
+        snprintf(b, sizeof b, "%s", kb);
+        double r = PyFloat_AsDouble(val);
+        if (PyErr_Occurred())
+            return -1;
+        int rc = fes_pop_options_correlate(o, ka, b, r, &err);
+        if (rc < 0) {
+            pop_raise_kw(rc, "corr", &err);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* The arguments of population() and of a chunk, checked into a population. */
 typedef struct pop_args {
-    PyObject *model, *spread, *gains, *ref;
+    PyObject *model, *spread, *gains, *ref, *corr;
     Py_ssize_t subjects;
     unsigned long long seed;
     int tune, nmpc, fatigue;
@@ -189,6 +234,8 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
             return -1;
         }
     }
+    if (a->corr && a->corr != Py_None && pop_corr(a->corr, &o) < 0)
+        return -1;
     *ref_text = PyUnicode_Check(a->ref) ? PyUnicode_AsUTF8(a->ref) : NULL;
     if (!*ref_text) {
         if (!PyErr_Occurred())
@@ -202,6 +249,8 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
         rc = fes_population_set(*pop, &p, ref, &o, &err);
         if (rc < 0 && strcmp(err.source, "spread") == 0)
             pop_raise_kw(rc, "spread", &err);
+        else if (rc < 0 && strcmp(err.source, "correlation") == 0)
+            pop_raise_kw(rc, "corr", &err);
         else if (rc < 0)
             pop_raise(rc, &err);
     } else
@@ -248,9 +297,9 @@ static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
     Py_XDECREF(model);
     if (!dict)
         return NULL;
-    PyObject *cfg = Py_BuildValue("(OOnKOiiOdi)", dict, a->spread, a->subjects, a->seed,
+    PyObject *cfg = Py_BuildValue("(OOnKOiiOdiO)", dict, a->spread, a->subjects, a->seed,
                                   a->gains ? a->gains : Py_None, a->tune, a->nmpc, a->ref,
-                                  a->period_ms, a->fatigue);
+                                  a->period_ms, a->fatigue, a->corr ? a->corr : Py_None);
     Py_DECREF(dict);
     return cfg;
 }
@@ -258,9 +307,9 @@ static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
 static int config_args(PyObject *cfg, pop_args *a)
 {
     memset(a, 0, sizeof *a);
-    return PyArg_ParseTuple(cfg, "OOnKOppOdp", &a->model, &a->spread, &a->subjects, &a->seed,
-                            &a->gains, &a->tune, &a->nmpc, &a->ref, &a->period_ms,
-                            &a->fatigue)
+    return PyArg_ParseTuple(cfg, "OOnKOppOdpO", &a->model, &a->spread, &a->subjects,
+                            &a->seed, &a->gains, &a->tune, &a->nmpc, &a->ref, &a->period_ms,
+                            &a->fatigue, &a->corr)
                ? 0
                : -1;
 }
@@ -396,7 +445,7 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     (void)self;
     static char *kwlist[] = {"model", "spread", "subjects", "seed", "gains", "tune",
                              "nmpc",  "ref",    "period_ms", "client", "fatigue", "chunk",
-                             "threads", NULL};
+                             "threads", "corr", NULL};
     pop_args a;
     memset(&a, 0, sizeof a);
     a.seed = 1;
@@ -404,9 +453,10 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     a.fatigue = 1;
     PyObject *client = Py_None, *ref = NULL, *seed = NULL;
     Py_ssize_t chunk = 0, threads = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnn", kwlist, &a.model, &a.spread,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnnO", kwlist, &a.model, &a.spread,
                                      &a.subjects, &seed, &a.gains, &a.tune, &a.nmpc, &ref,
-                                     &a.period_ms, &client, &a.fatigue, &chunk, &threads))
+                                     &a.period_ms, &client, &a.fatigue, &chunk, &threads,
+                                     &a.corr))
         return NULL;
     if (seed) {
         /* a seed is a non-negative integer below 2^64, as --seed's */

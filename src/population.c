@@ -11,6 +11,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_linalg.h>
+
 #ifdef FES_HAVE_OPENMP
 #include <omp.h>
 #endif
@@ -28,6 +31,9 @@ struct fes_population {
     fes_ref *ref;
     fes_pop_options o;
     double log_sd[FES_IP_COUNT]; /* sqrt(ln(1 + CV^2)) of each spread quantity */
+    int correlated;              /* chol holds the factor (else the deviates are independent) */
+    double chol[FES_IP_COUNT * FES_IP_COUNT]; /* lower Cholesky factor of the deviates'
+                                                 correlations, row-major, n_spread wide */
 };
 
 static const char *const scen_names[FES_POP_NSCEN] = {"pid", "pid_tuned", "nmpc"};
@@ -150,6 +156,103 @@ int fes_pop_spread_parse(fes_pop_options *o, const fes_params *model, const char
     }
 }
 
+/* The position of quantity `name` in o's spread, or -1. */
+static int spread_pos(const fes_pop_options *o, const char *name)
+{
+    int i = fes_iparam_index(name);
+    for (size_t k = 0; i >= 0 && k < o->n_spread; k++)
+        if (o->spread_which[k] == i)
+            return (int)k;
+    return -1;
+}
+
+int fes_pop_options_correlate(fes_pop_options *o, const char *a, const char *b, double r,
+                              fes_error *err)
+{
+    int ka = spread_pos(o, a), kb = spread_pos(o, b);
+    if (ka < 0 || kb < 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%s:%s: '%s' is not a spread parameter", a, b, ka < 0 ? a : b);
+    int ia = o->spread_which[ka], ib = o->spread_which[kb];
+    if (ia == ib)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%s:%s: a parameter with itself", a, b);
+    if (!(r > -1 && r < 1))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%s:%s: the correlation %.9g must be in (-1, 1)", a, b, r);
+    for (size_t k = 0; k < o->n_corr; k++)
+        if ((o->corr_a[k] == ia && o->corr_b[k] == ib) ||
+            (o->corr_a[k] == ib && o->corr_b[k] == ia))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "%s:%s: the pair is given twice", a, b);
+    if (o->n_corr >= FES_POP_MAX_CORR)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "too many correlations");
+    o->corr_a[o->n_corr] = ia;
+    o->corr_b[o->n_corr] = ib;
+    o->corr_r[o->n_corr] = r;
+    o->n_corr++;
+    return FES_OK;
+}
+
+int fes_pop_corr_parse(fes_pop_options *o, const char *text, fes_error *err)
+{
+    const char *s = text;
+    if (!*s)
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "the correlations are empty");
+    for (;;) {
+        const char *comma = strchr(s, ',');
+        size_t len = comma ? (size_t)(comma - s) : strlen(s);
+        const char *colon = memchr(s, ':', len), *eq = memchr(s, '=', len);
+        char a[64], b[64];
+        double r;
+        if (!colon || !eq || colon > eq || colon == s || eq == colon + 1 ||
+            (size_t)(colon - s) >= sizeof a || (size_t)(eq - colon - 1) >= sizeof b)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'%.*s' is not A:B=R",
+                                 (int)(len > 80 ? 80 : len), s);
+        memcpy(a, s, (size_t)(colon - s));
+        a[colon - s] = '\0';
+        memcpy(b, colon + 1, (size_t)(eq - colon - 1));
+        b[eq - colon - 1] = '\0';
+        if (fes_parse_number(eq + 1, s + len, &r) < 0)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                 "%s:%s: the correlation '%.*s' is not a number", a, b,
+                                 (int)(s + len - eq - 1 > 80 ? 80 : s + len - eq - 1), eq + 1);
+        int rc = fes_pop_options_correlate(o, a, b, r, err);
+        if (rc < 0)
+            return rc;
+        if (!comma)
+            return FES_OK;
+        s = comma + 1;
+    }
+}
+
+/* The Cholesky factor of o's correlations into pop->chol; FES_OK, or
+ * FES_EINVAL when the matrix is not positive definite. */
+static int factor(fes_population *pop, const fes_pop_options *o, fes_error *err)
+{
+    size_t n = o->n_spread;
+    pop->correlated = o->n_corr > 0;
+    if (!pop->correlated)
+        return FES_OK;
+    for (size_t r = 0; r < n; r++)
+        for (size_t c = 0; c < n; c++)
+            pop->chol[r * n + c] = r == c ? 1.0 : 0.0;
+    for (size_t k = 0; k < o->n_corr; k++) {
+        size_t a = (size_t)spread_pos(o, fes_iparam_names[o->corr_a[k]]);
+        size_t b = (size_t)spread_pos(o, fes_iparam_names[o->corr_b[k]]);
+        pop->chol[a * n + b] = pop->chol[b * n + a] = o->corr_r[k];
+    }
+    fes_gsl_quiet();
+    gsl_matrix_view m = gsl_matrix_view_array(pop->chol, n, n);
+    if (gsl_linalg_cholesky_decomp1(&m.matrix) != GSL_SUCCESS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), "correlation", 0,
+                             "the correlations do not make a positive definite matrix");
+    for (size_t r = 0; r < n; r++) /* the upper triangle holds L^T: clear it */
+        for (size_t c = r + 1; c < n; c++)
+            pop->chol[r * n + c] = 0.0;
+    return FES_OK;
+}
+
 /* ---- life cycle ---- */
 
 fes_population *fes_population_alloc(void)
@@ -223,6 +326,7 @@ int fes_population_set(fes_population *pop, const fes_params *model, const fes_r
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "too many spread parameters");
     fes_pop_options chk = *o;
     chk.n_spread = 0;
+    chk.n_corr = 0;
     for (size_t k = 0; k < o->n_spread; k++) {
         int i = o->spread_which[k];
         const char *nm = i >= 0 && i < FES_IP_COUNT ? fes_iparam_names[i] : "?";
@@ -236,6 +340,21 @@ int fes_population_set(fes_population *pop, const fes_params *model, const fes_r
             return fes_error_set(err, FES_FAIL(FES_EINVAL), "spread", 0,
                                  "%s: the subjects have no fatigue", nm);
     }
+    /* the pairs again, against this spread */
+    for (size_t k = 0; k < o->n_corr; k++) {
+        int a = o->corr_a[k], b = o->corr_b[k];
+        if (k >= FES_POP_MAX_CORR || a < 0 || a >= FES_IP_COUNT || b < 0 || b >= FES_IP_COUNT)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), "correlation", 0,
+                                 "correlation %zu: not a pair of quantities", k);
+        if ((rc = fes_pop_options_correlate(&chk, fes_iparam_names[a], fes_iparam_names[b],
+                                            o->corr_r[k], err)) < 0) {
+            if (err)
+                snprintf(err->source, sizeof err->source, "correlation");
+            return rc;
+        }
+    }
+    if ((rc = factor(pop, o, err)) < 0)
+        return rc;
     if ((rc = copy_ref(pop->ref, ref, err)) < 0)
         return rc;
     pop->model = *model;
@@ -277,10 +396,22 @@ int fes_population_draw(const fes_population *pop, size_t i, fes_params *subject
     fes_noise *nz = fes_noise_alloc(subject_seed(pop->o.seed, i, 0), 1.0);
     if (!nz)
         return FES_FAIL(FES_ENOMEM);
+    size_t n = pop->o.n_spread;
+    double u[FES_IP_COUNT], z[FES_IP_COUNT];
+    for (size_t k = 0; k < n; k++)
+        u[k] = fes_noise_draw(nz);
+    for (size_t k = 0; k < n; k++) {
+        z[k] = u[k];
+        if (pop->correlated) { /* z = L u */
+            z[k] = 0.0;
+            for (size_t j = 0; j <= k; j++)
+                z[k] += pop->chol[k * n + j] * u[j];
+        }
+    }
     int r0_named = 0;
-    for (size_t k = 0; k < pop->o.n_spread; k++) {
+    for (size_t k = 0; k < n; k++) {
         int q = pop->o.spread_which[k];
-        double v = iparam_get(&pop->model, q) * exp(pop->log_sd[k] * fes_noise_draw(nz));
+        double v = iparam_get(&pop->model, q) * exp(pop->log_sd[k] * z[k]);
         fes_iparam_set(subject, q, v, NULL);
         r0_named |= q == FES_IP_R0;
         if (x)

@@ -111,6 +111,18 @@ json_t *fes_population_json(const fes_population *pop, const fes_pop_subject *su
         put(spread, fes_iparam_name(fes_population_model(pop), o->spread_which[k]),
             json_real(o->spread_cv[k]), &bad);
     put(root, "spread", spread, &bad);
+    json_t *corr = json_object();
+    for (size_t k = 0; corr && k < o->n_corr; k++) {
+        const fes_params *m = fes_population_model(pop);
+        json_t *key = json_sprintf("%s:%s", fes_iparam_name(m, o->corr_a[k]),
+                                   fes_iparam_name(m, o->corr_b[k]));
+        if (!key)
+            bad = 1;
+        else
+            put(corr, json_string_value(key), json_real(o->corr_r[k]), &bad);
+        json_decref(key);
+    }
+    put(root, "correlation", corr, &bad);
     put(root, "model", fes_model_json(fes_population_model(pop)), &bad);
     put(root, "ref", json_string(ref_text ? ref_text : ""), &bad);
     put(root, "period_ms", json_real(o->period_ms), &bad);

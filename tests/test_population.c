@@ -2,6 +2,8 @@
  * test_population.c - virtual subjects (fes/population.h): the draw's log
  * sd and median match the CV over many subjects and R0 follows Km; subject
  * i is the same for N = 50 and N = 500, for any chunking and thread count;
+ * correlated logarithms correlate as asked (and non-positive-definite
+ * correlations are refused);
  * the percentiles against a direct computation (and numpy's values); a
  * failed subject counted, listed and left out; bad spreads refused.
  *
@@ -309,11 +311,64 @@ static void bad_spreads_refused(void **state)
     fes_ref_free(ref);
 }
 
+static void correlated_logs_match_r(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("paper", &p);
+    fes_pop_options o;
+    fes_pop_options_init(&o);
+    o.n_subjects = 1;
+    o.seed = 7;
+    o.run[FES_POP_PID] = 1;
+    fes_error err;
+    assert_int_equal(fes_pop_spread_parse(&o, &p, "A=0.3,tau1=0.15", &err), FES_OK);
+    fes_pop_options ind = o; /* the same spread, independent */
+    assert_int_equal(fes_pop_corr_parse(&o, "tau1:A=-0.6", &err), FES_OK);
+    fes_ref *ref = fes_ref_alloc();
+    assert_int_equal(fes_ref_add_hold(ref, 50, 100, &err), FES_OK);
+    fes_population *pc = fes_population_alloc(), *pi = fes_population_alloc();
+    assert_int_equal(fes_population_set(pc, &p, ref, &o, &err), FES_OK);
+    assert_int_equal(fes_population_set(pi, &p, ref, &ind, &err), FES_OK);
+    const size_t n = 4000;
+    double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+    for (size_t i = 0; i < n; i++) {
+        fes_params c, d;
+        double xc[2], xi[2];
+        assert_int_equal(fes_population_draw(pc, i, &c, xc), FES_OK);
+        assert_int_equal(fes_population_draw(pi, i, &d, xi), FES_OK);
+        /* z = L u: the first deviate is the independent draw's, the second mixes */
+        fes_assert_rel(xc[0], xi[0], 1e-15);
+        double a = log(xc[0] / p.A), b = log(xc[1] / p.tau1_ms);
+        sa += a, sb += b, saa += a * a, sbb += b * b, sab += a * b;
+    }
+    double dn = (double)n, ma = sa / dn, mb = sb / dn;
+    double r = (sab / dn - ma * mb) / sqrt((saa / dn - ma * ma) * (sbb / dn - mb * mb));
+    /* the sd of r is (1 - r^2) / sqrt(n), 0.01 here: allow 4 of them */
+    fes_assert_abs(r, -0.6, 4 * 0.64 / sqrt(dn));
+    fes_assert_rel(sqrt(sbb / dn - mb * mb), sqrt(log1p(0.15 * 0.15)), 4.0 / sqrt(2.0 * dn));
+    /* refused: not spread, itself, |r| >= 1, twice, not positive definite */
+    static const char *const bad[] = {"A:Km=0.2", "A:A=0.2", "A:tau1=1", "A:tau1=-1.5",
+                                      "A:tau1=0.1,tau1:A=0.2", "A:tau1", "A=0.2", ":A=0.1"};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        fes_pop_options b2 = ind;
+        assert_true(fes_pop_corr_parse(&b2, bad[k], &err) < 0);
+    }
+    assert_int_equal(fes_pop_spread_parse(&ind, &p, "Km=0.2", &err), FES_OK);
+    assert_int_equal(fes_pop_corr_parse(&ind, "A:tau1=0.9,A:Km=0.9,tau1:Km=-0.9", &err), FES_OK);
+    assert_int_equal(fes_population_set(pi, &p, ref, &ind, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "positive definite"));
+    fes_population_free(pc);
+    fes_population_free(pi);
+    fes_ref_free(ref);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(draw_log_sd_matches_cv),
         cmocka_unit_test(r0_follows_km_unless_named),
+        cmocka_unit_test(correlated_logs_match_r),
         cmocka_unit_test(subject_same_for_any_n_and_chunking),
         cmocka_unit_test(tuned_subject_same_however_split),
         cmocka_unit_test(percentiles_against_direct),

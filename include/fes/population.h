@@ -5,7 +5,8 @@
  * A population is a model and a spread: each named parameter of subject i
  * is log-normal with its median at the model's value and the given
  * coefficient of variation CV, i.e. log(x_i) = log(x) + s z_i with
- * s = sqrt(ln(1 + CV^2)) and z_i standard normal. R0 follows its rule
+ * s = sqrt(ln(1 + CV^2)) and z_i standard normal (independent, or with the
+ * correlations given, fes_pop_options_correlate). R0 follows its rule
  * unless it is named: R0_i = R0 + (Km_i - Km), which is Km_i + 1.04 for
  * Ding's models whose R0 is Km + 1.04. Subject i's draws come from its own
  * generator (GSL's MT19937 through fes_noise) seeded from (seed, i), so
@@ -88,6 +89,9 @@ FES_API const char *fes_pop_status_name(int st);
 /** The largest coefficient of variation accepted (a log sd of 2.1). */
 #define FES_POP_CV_MAX 10.0
 
+/** The most correlated pairs: every pair of quantities. */
+#define FES_POP_MAX_CORR (FES_IP_COUNT * (FES_IP_COUNT - 1) / 2)
+
 /**
  * fes_pop_options - a population and its scenarios. Fill with
  * fes_pop_options_init, add the spread with fes_pop_options_spread (or
@@ -99,6 +103,11 @@ typedef struct fes_pop_options {
     size_t n_spread;             /* parameters spread, 0 .. FES_IP_COUNT */
     int spread_which[FES_IP_COUNT]; /* FES_IP_* of each, no duplicates */
     double spread_cv[FES_IP_COUNT]; /* [-] its CV, finite, 0 < CV <= FES_POP_CV_MAX */
+    size_t n_corr;               /* correlated pairs, 0 .. FES_POP_MAX_CORR */
+    int corr_a[FES_POP_MAX_CORR], corr_b[FES_POP_MAX_CORR]; /* FES_IP_* of each pair,
+                                    both spread, a != b, no pair twice */
+    double corr_r[FES_POP_MAX_CORR]; /* the correlation of their logarithms, -1 < r < 1;
+                                    the matrix of all must be positive definite */
     int run[FES_POP_NSCEN];      /* nonzero: run the scenario (at least one) */
     fes_pid_gains gains;         /* the pid scenario's gains; default Table 1's */
     int fatigue;                 /* nonzero (default): the subjects keep the
@@ -130,6 +139,25 @@ FES_API int fes_pop_options_spread(fes_pop_options *o, const fes_params *model,
  */
 FES_API int fes_pop_spread_parse(fes_pop_options *o, const fes_params *model,
                                  const char *text, fes_error *err);
+
+/**
+ * fes_pop_options_correlate - correlate the logarithms of spread quantities
+ * a and b (names as fes_pop_options_spread's; both already spread) with r:
+ * their normal deviates are then z = L u with L the Cholesky factor of the
+ * correlation matrix (checked positive definite by fes_population_set).
+ * Refused (FES_EINVAL, err names the value): a name not spread, a == b, r
+ * not finite or outside (-1, 1), a pair given twice (in either order).
+ * Does not allocate.
+ */
+FES_API int fes_pop_options_correlate(fes_pop_options *o, const char *a, const char *b,
+                                      double r, fes_error *err);
+
+/**
+ * fes_pop_corr_parse - A:B=R[,A:B=R...] through fes_pop_options_correlate.
+ * Returns FES_OK, FES_EPARSE (err names the piece) or FES_EINVAL. Does not
+ * allocate.
+ */
+FES_API int fes_pop_corr_parse(fes_pop_options *o, const char *text, fes_error *err);
 
 /**
  * fes_pop_subject - one subject's draw and scores. Fields of scenarios not
@@ -219,7 +247,8 @@ FES_API int fes_population_stats(const fes_pop_subject *subjects, size_t n, int 
 /**
  * fes_population_json - the result as a JSON object (a json_t, owned by the
  * caller: json_decref): "subjects", "seed", "spread" (name to CV), "model",
- * "ref", "period_ms", "fatigue", "gains" (with pid), and "scenarios": for
+ * "correlation" ("A:B" to r), "ref", "period_ms", "fatigue", "gains" (with
+ * pid), and "scenarios": for
  * each scenario run, per metric "median", "p5", "p95", "worst" {"subject",
  * "value", "params" (the worst subject's drawn values by name)} and "n",
  * then "failed" (the failed subjects' indices, ascending) and "n_failed".

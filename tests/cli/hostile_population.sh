@@ -43,6 +43,25 @@ reject spread "--spread: alpha_A = -4e-07 in the model: only positive parameters
   "${fat[@]}" --spread alpha_A=0.2
 reject spread "--spread: tau_fat: the subjects have no fatigue" "${fat[@]}" --spread tau_fat=0.2 --no-fatigue
 
+# --- the correlations: A:B=R between spread parameters ---
+sp=(--spread A=0.3,tau1=0.2,Km=0.3)
+accept "${base[@]}" "${sp[@]}" --corr A:Km=0.5,tau1:Km=-0.3
+while IFS='|' read -r v pat; do
+  reject corr "$pat" "${base[@]}" "${sp[@]}" --corr "$v"
+done <<'ROWS'
+|--corr: the correlations are empty
+A:Km|--corr: 'A:Km' is not A:B=R
+A=0.5|--corr: 'A=0.5' is not A:B=R
+:Km=0.5|--corr: ':Km=0.5' is not A:B=R
+A:Km=x|--corr: A:Km: the correlation 'x' is not a number
+A:Km=1|--corr: A:Km: the correlation 1 must be in \(-1, 1\)
+A:Km=-1|--corr: A:Km: the correlation -1 must be in
+A:A=0.5|--corr: A:A: a parameter with itself
+A:tau2=0.5|--corr: A:tau2: 'tau2' is not a spread parameter
+A:Km=0.2,Km:A=0.1|--corr: Km:A: the pair is given twice
+A:tau1=0.9,A:Km=0.9,tau1:Km=-0.9|--corr: the correlations do not make a positive definite matrix
+ROWS
+
 # --- required options, scenarios, counts ---
 reject usage "--model is required" --spread A=0.2 --subjects 2 "${gains[@]}"
 reject usage "--spread is required" --model paper --subjects 2 "${gains[@]}"

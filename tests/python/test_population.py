@@ -38,6 +38,22 @@ def test_same_numbers_as_the_command(scratch):
     assert r == cli
 
 
+def test_correlations_as_the_command(scratch):
+    r = fes.population("paper", SPREAD, 20, corr={"A:Km": 0.5, ("tau1", "Km"): -0.3}, **KW)
+    csv = scratch / "corr.csv"
+    run_fes("study", "population", "--model", "paper", "--spread", "A=0.3,tau1=0.2,Km=0.3",
+            "--corr", "A:Km=0.5,tau1:Km=-0.3", "--subjects", 20, "--seed", 11, "--gains",
+            "0.0935,0.0012,0.1511", "--nmpc", "--ref", "80@300,130@300", "--subjects-csv", csv)
+    for k, v in read_csv(csv.read_text()).items():
+        assert np.array_equal(r["per_subject"][k], np.array(v, dtype=float)), k
+    assert r["correlation"] == {"A:Km": 0.5, "tau1:Km": -0.3}
+    with pytest.raises(fes.Error, match="corr: .*positive definite"):
+        fes.population("paper", SPREAD, 3, corr={"A:Km": 0.9, "A:tau1": 0.9, "tau1:Km": -0.9},
+                       **KW)
+    with pytest.raises(fes.Error, match="corr: A:tau2: 'tau2' is not a spread parameter"):
+        fes.population("paper", SPREAD, 3, corr={"A:tau2": 0.2}, **KW)
+
+
 def test_percentiles_are_numpys():
     r = fes.population("paper", SPREAD, 41, **KW)
     for s in ("pid", "nmpc"):
@@ -71,11 +87,12 @@ def test_dask_local_cluster_same_bits():
         from distributed import Client, LocalCluster
     except ImportError as e:  # Debian's python3-distributed (scripts/deps.sh)
         pytest.skip(f"dask.distributed cannot be imported: {e}")
-    local = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", **{
+    local = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", corr={"A:Km": 0.4}, **{
         k: v for k, v in KW.items() if k != "ref"})
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
         dist = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", client=client,
+                              corr={"A:Km": 0.4},
                               chunk=5, **{k: v for k, v in KW.items() if k != "ref"})
         # the tasks ran on the workers, not here
         assert len(client.scheduler_info()["workers"]) == 2
