@@ -26,6 +26,7 @@
 
 static const char usage[] =
     "usage: fes study population --model MODEL --spread NAME=CV[,NAME=CV...]\n"
+    "                            [--resample FITS.csv]\n"
     "                            --subjects N [--seed S] [--ref REF] [--period MS]\n"
     "                            [--gains G] [--tune] [--nmpc] [--no-fatigue]\n"
     "                            [--subjects-csv FILE] [--json FILE] [--plot FILE]\n"
@@ -50,6 +51,10 @@ static const char usage[] =
     "                      R0, tau_c, alpha_tau1, alpha_Km, tau_fat, ...)\n"
     "  --corr A:B=R,...    correlate the logarithms of spread parameters A and B\n"
     "                      by R in (-1, 1) (default: independent)\n"
+    "  --resample FILE     fitted subjects to resample from: a CSV with a column per\n"
+    "                      parameter (A, tau1, ...; a 'subject' column is ignored);\n"
+    "                      subject i is a row drawn from its stream, with --spread\n"
+    "                      (optional then) around the row's values\n"
     "  --subjects N        number of subjects (1 to 100000000)\n"
     "  --seed S            seed of the draws and the tunings (default 1)\n"
     "  --ref REF           the reference (default 80@1000,130@1000,180@1000)\n"
@@ -66,7 +71,7 @@ static const char usage[] =
     "example: fes study population --model paper --spread A=0.3,tau1=0.2,Km=0.3 \\\n"
     "             --subjects 1000 --gains 0.0935,0.0012,0.1511 --nmpc --json pop.json\n";
 
-enum { OPT_TUNE = 256, OPT_NMPC, OPT_NOFAT, OPT_CSV, OPT_PLOT, OPT_CORR };
+enum { OPT_TUNE = 256, OPT_NMPC, OPT_NOFAT, OPT_CSV, OPT_PLOT, OPT_CORR, OPT_POOL };
 
 /* The scenarios run, in order. */
 static size_t runs(const fes_pop_options *o, int *sc)
@@ -195,6 +200,43 @@ static int draw(const char *cmd, const char *path, const fes_population *pop,
     return 0;
 }
 
+/* --resample FILE: the fitted subjects' table into o (its values in *values,
+ * row-major; the table kept for its line numbers). 0, or the exit code. */
+static int read_pool(const char *cmd, const char *path, const fes_params *p, fes_pop_options *o,
+                     fes_table **t, double **values)
+{
+    fes_error err;
+    if (fes_csv_read(path, FES_CSV_HEADER_REQUIRED, t, &err) < 0) {
+        cli_msg(cmd, "--resample: %s", fes_error_format(&err, (char[1100]){0}, 1100));
+        return FES_EXIT_USAGE;
+    }
+    const fes_table *tb = *t;
+    const char *names[FES_IP_COUNT];
+    size_t cols[FES_IP_COUNT], nc = 0;
+    for (size_t c = 0; c < tb->ncols; c++) {
+        if (strcmp(tb->names[c], "subject") == 0)
+            continue;
+        if (nc == FES_IP_COUNT) {
+            cli_msg(cmd, "--resample: %s: more than %d parameter columns", path, FES_IP_COUNT);
+            return FES_EXIT_USAGE;
+        }
+        names[nc] = tb->names[c];
+        cols[nc++] = c;
+    }
+    if (tb->nrows && nc && !(*values = malloc(tb->nrows * nc * sizeof **values))) {
+        cli_msg(cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    for (size_t r = 0; r < tb->nrows && nc; r++)
+        for (size_t c = 0; c < nc; c++)
+            (*values)[r * nc + c] = tb->cols[cols[c]][r];
+    if (fes_pop_options_pool(o, p, names, nc, *values, tb->nrows, &err) < 0) {
+        cli_msg(cmd, "--resample: %s: %s", path, err.msg);
+        return FES_EXIT_USAGE;
+    }
+    return 0;
+}
+
 int cmd_study_population(int argc, char **argv)
 {
     const char *cmd = "study population";
@@ -207,11 +249,12 @@ int cmd_study_population(int argc, char **argv)
         {"subjects-csv", required_argument, NULL, OPT_CSV},
         {"json", required_argument, NULL, 'j'},    {"plot", required_argument, NULL, OPT_PLOT},
         {"threads", required_argument, NULL, 't'}, {"corr", required_argument, NULL, OPT_CORR},
+        {"resample", required_argument, NULL, OPT_POOL},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts};
     const char *model = NULL, *spread = NULL, *ref_arg = FES_POP_REF_DEFAULT, *gains = NULL;
-    const char *csv = NULL, *json = NULL, *plot = NULL, *corr = NULL;
+    const char *csv = NULL, *json = NULL, *plot = NULL, *corr = NULL, *pool = NULL;
     size_t n_subjects = 0, threads = 0;
     unsigned long long seed = 1;
     double period = FES_POP_PERIOD_MS_DEFAULT;
@@ -236,6 +279,7 @@ int cmd_study_population(int argc, char **argv)
         case 'j': json = optarg; break;
         case OPT_PLOT: plot = optarg; break;
         case OPT_CORR: corr = optarg; break;
+        case OPT_POOL: pool = optarg; break;
         case 't': bad = cli_size(cmd, "--threads", optarg, 0, 1024, &threads); break;
         case 'h': fputs(usage, stdout); return FES_EXIT_OK;
         default: return FES_EXIT_USAGE;
@@ -248,9 +292,9 @@ int cmd_study_population(int argc, char **argv)
                 argv[optind]);
         return FES_EXIT_USAGE;
     }
-    if (!model || !spread || !n_subjects) {
+    if (!model || (!spread && !pool) || !n_subjects) {
         cli_msg(cmd, "%s is required; see 'fes study population --help'",
-                !model ? "--model" : !spread ? "--spread" : "--subjects");
+                !model ? "--model" : !n_subjects ? "--subjects" : "--spread (or --resample)");
         return FES_EXIT_USAGE;
     }
     if (!gains && !tune && !nmpc) {
@@ -263,6 +307,7 @@ int cmd_study_population(int argc, char **argv)
         cli_files_init(&in);
         cli_files_add_model(&in, "--model", model);
         cli_files_add_ref(&in, "--ref", ref_arg);
+        cli_files_add(&in, "--resample", pool);
         if (gains && strchr(gains, ',') == NULL)
             cli_files_add(&in, "--gains", gains);
         cli_files_init(&outs);
@@ -296,13 +341,18 @@ int cmd_study_population(int argc, char **argv)
     if (gains && cli_parse_gains(cmd, gains, &o.gains) < 0)
         return FES_EXIT_USAGE;
     fes_error err;
-    if (fes_pop_spread_parse(&o, &p, spread, &err) < 0) {
+    fes_table *fits = NULL;
+    double *pool_v = NULL;
+    if (pool && (rc = read_pool(cmd, pool, &p, &o, &fits, &pool_v)) != 0)
+        return rc;
+    rc = FES_EXIT_USAGE;
+    if (spread && fes_pop_spread_parse(&o, &p, spread, &err) < 0) {
         cli_msg(cmd, "--spread: %s", err.msg);
-        return FES_EXIT_USAGE;
+        goto pool_out;
     }
     if (corr && fes_pop_corr_parse(&o, corr, &err) < 0) {
         cli_msg(cmd, "--corr: %s", err.msg);
-        return FES_EXIT_USAGE;
+        goto pool_out;
     }
     fes_ref *ref = fes_ref_alloc();
     fes_population *pop = fes_population_alloc();
@@ -319,12 +369,17 @@ int cmd_study_population(int argc, char **argv)
         goto out;
     }
     if (fes_population_set(pop, &p, ref, &o, &err) < 0) {
-        cli_msg(cmd, "%s%s",
-                !strcmp(err.source, "spread")        ? "--spread: "
-                : !strcmp(err.source, "correlation") ? "--corr: "
-                                                     : "",
-                err.msg);
         rc = cli_exit_code(err.code);
+        if (!strcmp(err.source, "pool") && fits) {
+            /* err.line is the fitted subject's row: name the file's line */
+            size_t line = err.line >= 1 && err.line <= fits->nrows ? fits->lines[err.line - 1] : 0;
+            cli_msg(cmd, "--resample: %s:%zu: %s", pool, line, err.msg);
+        } else
+            cli_msg(cmd, "%s%s",
+                    !strcmp(err.source, "spread")        ? "--spread: "
+                    : !strcmp(err.source, "correlation") ? "--corr: "
+                                                         : "",
+                    err.msg);
         goto out;
     }
     if ((csv && cli_probe_output(cmd, csv)) || (json && cli_probe_output(cmd, json)) ||
@@ -380,5 +435,8 @@ out:
     free(sub);
     fes_population_free(pop);
     fes_ref_free(ref);
+pool_out:
+    fes_table_free(fits);
+    free(pool_v);
     return rc;
 }

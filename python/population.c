@@ -178,9 +178,68 @@ static int pop_corr(PyObject *corr, fes_pop_options *o)
     return 0;
 }
 
+/* resample: {name: values} (equal lengths) into o; the values row-major in
+ * *v (the caller frees it after fes_population_set). 0, or -1 with an
+ * exception. */
+static int pop_pool(PyObject *d, const fes_params *p, fes_pop_options *o, double **v)
+{
+    *v = NULL;
+    if (!PyDict_Check(d) || PyDict_Size(d) < 1 || PyDict_Size(d) > FES_IP_COUNT) {
+        PyErr_Format(PyExc_TypeError, "resample: expected a dict of 1 to %d names to arrays "
+                                      "of the fitted subjects' values", FES_IP_COUNT);
+        return -1;
+    }
+    const char *names[FES_IP_COUNT];
+    PyObject *key, *val;
+    Py_ssize_t pos = 0, n = -1;
+    size_t nc = (size_t)PyDict_Size(d), c = 0;
+    while (PyDict_Next(d, &pos, &key, &val)) {
+        names[c] = PyUnicode_Check(key) ? PyUnicode_AsUTF8(key) : NULL;
+        PyObject *seq = names[c] ? PySequence_Fast(val, "resample: values must be a sequence")
+                                 : NULL;
+        if (!seq) {
+            if (!PyErr_Occurred())
+                PyErr_SetString(PyExc_TypeError, "resample: the names must be strings");
+            return -1;
+        }
+        Py_ssize_t m = PySequence_Fast_GET_SIZE(seq);
+        if (n < 0) {
+            n = m;
+            if (n < 1 || !(*v = malloc((size_t)n * nc * sizeof **v))) {
+                Py_DECREF(seq);
+                if (n >= 1)
+                    PyErr_NoMemory();
+                else
+                    PyErr_SetString(PyExc_ValueError, "resample: no fitted subject");
+                return -1;
+            }
+        }
+        if (m != n) {
+            PyErr_Format(PyExc_ValueError, "resample: '%s' has %zd values, '%s' %zd", names[c],
+                         m, names[0], n);
+            Py_DECREF(seq);
+            return -1;
+        }
+        for (Py_ssize_t r = 0; r < n; r++)
+            (*v)[(size_t)r * nc + c] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, r));
+        Py_DECREF(seq);
+        if (PyErr_Occurred())
+            return -1;
+        c++;
+    }
+    fes_error err;
+    fes_error_clear(&err);
+    int rc = fes_pop_options_pool(o, p, names, nc, *v, (size_t)n, &err);
+    if (rc < 0) {
+        pop_raise_kw(rc, "resample", &err);
+        return -1;
+    }
+    return 0;
+}
+
 /* The arguments of population() and of a chunk, checked into a population. */
 typedef struct pop_args {
-    PyObject *model, *spread, *gains, *ref, *corr;
+    PyObject *model, *spread, *gains, *ref, *corr, *resample;
     Py_ssize_t subjects;
     unsigned long long seed;
     int tune, nmpc, fatigue;
@@ -213,7 +272,8 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
     if (pop_gains(a->gains, &o.gains, &o.run[FES_POP_PID]) < 0)
         return -1;
     if (!PyDict_Check(a->spread)) {
-        PyErr_SetString(PyExc_TypeError, "spread: expected a dict of name to CV");
+        PyErr_SetString(PyExc_TypeError, "spread: expected a dict of name to CV (may be empty "
+                                         "with resample)");
         return -1;
     }
     PyObject *key, *val;
@@ -234,12 +294,20 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
             return -1;
         }
     }
-    if (a->corr && a->corr != Py_None && pop_corr(a->corr, &o) < 0)
+    double *pool = NULL;
+    if (a->resample && a->resample != Py_None && pop_pool(a->resample, &p, &o, &pool) < 0) {
+        free(pool);
         return -1;
+    }
+    if (a->corr && a->corr != Py_None && pop_corr(a->corr, &o) < 0) {
+        free(pool);
+        return -1;
+    }
     *ref_text = PyUnicode_Check(a->ref) ? PyUnicode_AsUTF8(a->ref) : NULL;
     if (!*ref_text) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_TypeError, "ref: expected a REF string");
+        free(pool);
         return -1;
     }
     fes_ref *ref = fes_ref_alloc();
@@ -251,11 +319,14 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
             pop_raise_kw(rc, "spread", &err);
         else if (rc < 0 && strcmp(err.source, "correlation") == 0)
             pop_raise_kw(rc, "corr", &err);
+        else if (rc < 0 && strcmp(err.source, "pool") == 0)
+            pop_raise_kw(rc, "resample", &err);
         else if (rc < 0)
             pop_raise(rc, &err);
     } else
         pop_raise(rc, &err);
     fes_ref_free(ref);
+    free(pool); /* copied by fes_population_set */
     if (rc < 0) {
         fes_population_free(*pop);
         *pop = NULL;
@@ -297,9 +368,10 @@ static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
     Py_XDECREF(model);
     if (!dict)
         return NULL;
-    PyObject *cfg = Py_BuildValue("(OOnKOiiOdiO)", dict, a->spread, a->subjects, a->seed,
+    PyObject *cfg = Py_BuildValue("(OOnKOiiOdiOO)", dict, a->spread, a->subjects, a->seed,
                                   a->gains ? a->gains : Py_None, a->tune, a->nmpc, a->ref,
-                                  a->period_ms, a->fatigue, a->corr ? a->corr : Py_None);
+                                  a->period_ms, a->fatigue, a->corr ? a->corr : Py_None,
+                                  a->resample ? a->resample : Py_None);
     Py_DECREF(dict);
     return cfg;
 }
@@ -307,9 +379,9 @@ static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
 static int config_args(PyObject *cfg, pop_args *a)
 {
     memset(a, 0, sizeof *a);
-    return PyArg_ParseTuple(cfg, "OOnKOppOdpO", &a->model, &a->spread, &a->subjects,
+    return PyArg_ParseTuple(cfg, "OOnKOppOdpOO", &a->model, &a->spread, &a->subjects,
                             &a->seed, &a->gains, &a->tune, &a->nmpc, &a->ref, &a->period_ms,
-                            &a->fatigue, &a->corr)
+                            &a->fatigue, &a->corr, &a->resample)
                ? 0
                : -1;
 }
@@ -445,7 +517,7 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     (void)self;
     static char *kwlist[] = {"model", "spread", "subjects", "seed", "gains", "tune",
                              "nmpc",  "ref",    "period_ms", "client", "fatigue", "chunk",
-                             "threads", "corr", NULL};
+                             "threads", "corr", "resample", NULL};
     pop_args a;
     memset(&a, 0, sizeof a);
     a.seed = 1;
@@ -453,10 +525,10 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     a.fatigue = 1;
     PyObject *client = Py_None, *ref = NULL, *seed = NULL;
     Py_ssize_t chunk = 0, threads = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnnO", kwlist, &a.model, &a.spread,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnnOO", kwlist, &a.model, &a.spread,
                                      &a.subjects, &seed, &a.gains, &a.tune, &a.nmpc, &ref,
                                      &a.period_ms, &client, &a.fatigue, &chunk, &threads,
-                                     &a.corr))
+                                     &a.corr, &a.resample))
         return NULL;
     if (seed) {
         /* a seed is a non-negative integer below 2^64, as --seed's */

@@ -15,12 +15,13 @@ PyObject *fes_py_population_chunk(PyObject *self, PyObject *args);
 #define FES_PY_POPULATION_DOC                                                                \
     "population(model, spread, subjects, seed=1, gains=None, tune=False, nmpc=False,\n"      \
     "           ref='80@1000,130@1000,180@1000', period_ms=20, client=None, fatigue=True,\n" \
-    "           chunk=0, threads=0, corr=None) -> dict\n"                                    \
+    "           chunk=0, threads=0, corr=None, resample=None) -> dict\n"                     \
     "\n"                                                                                     \
     "`fes study population`: N virtual subjects, each parameter of `spread` (a dict of\n"    \
     "name to coefficient of variation) log-normal around the model's value, subject i\n"     \
     "seeded from (seed, i); on each the scenarios pid (`gains`), pid_tuned (`tune`) and\n"   \
-    "nmpc (`nmpc`); `corr` ({'A:B': r}) correlates the logarithms. Returns the command's JSON as a dict (subjects, seed, spread,\n"         \
+    "nmpc (`nmpc`); `corr` ({'A:B': r}) correlates the logarithms; `resample` ({name:\n"    \
+    "values}) draws each subject from fitted ones, the spread around them. Returns the command's JSON as a dict (subjects, seed, spread,\n"         \
     "scenarios: per metric median, p5, p95, worst; failed) with `per_subject`, a dict\n"     \
     "of numpy arrays named as the command's CSV columns. With a dask.distributed\n"          \
     "`client` the subjects run as tasks on its workers in chunks of `chunk` (0:\n"           \

@@ -31,6 +31,9 @@ struct fes_population {
     fes_ref *ref;
     fes_pop_options o;
     double log_sd[FES_IP_COUNT]; /* sqrt(ln(1 + CV^2)) of each spread quantity */
+    size_t n_drawn;              /* the quantities a subject's x holds: */
+    int drawn[FES_IP_COUNT];     /* the pool's, then the spread's not in the pool */
+    double *pool;                /* the pool's copy (n_pool x pool_cols), or NULL */
     int correlated;              /* chol holds the factor (else the deviates are independent) */
     double chol[FES_IP_COUNT * FES_IP_COUNT]; /* lower Cholesky factor of the deviates'
                                                  correlations, row-major, n_spread wide */
@@ -253,6 +256,101 @@ static int factor(fes_population *pop, const fes_pop_options *o, fes_error *err)
     return FES_OK;
 }
 
+int fes_pop_options_pool(fes_pop_options *o, const fes_params *model,
+                         const char *const *names, size_t ncols, const double *values,
+                         size_t n, fes_error *err)
+{
+    if (n == 0 || ncols == 0 || ncols > FES_IP_COUNT)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%zu fitted subjects of %zu quantities: want at least one of "
+                             "1 to %d", n, ncols, FES_IP_COUNT);
+    int which[FES_IP_COUNT];
+    for (size_t c = 0; c < ncols; c++) {
+        int i = fes_iparam_index(names[c]);
+        if (i < 0 || i == FES_IP_OFFSET)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "'%s' is not a parameter a subject can differ in", names[c]);
+        for (size_t k = 0; k < c; k++)
+            if (which[k] == i)
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                     "'%s' is given twice", names[c]);
+        const char *block = missing_block(model, i);
+        if (block)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "%s: the model has no %s block", names[c], block);
+        which[c] = i;
+    }
+    memcpy(o->pool_which, which, ncols * sizeof *which);
+    o->pool_cols = ncols;
+    o->n_pool = n;
+    o->pool = values;
+    return FES_OK;
+}
+
+/* Row j of the pool into p. */
+static void pool_apply(const fes_population *pop, size_t j, fes_params *p)
+{
+    for (size_t c = 0; c < pop->o.pool_cols; c++)
+        fes_iparam_set(p, pop->o.pool_which[c], pop->pool[j * pop->o.pool_cols + c], NULL);
+}
+
+/* The pool checked (every row a valid muscle, a spread quantity positive in
+ * every row) and copied into pop, the drawn list set. */
+static int take_pool(fes_population *pop, const fes_params *model, const fes_pop_options *o,
+                     fes_error *err)
+{
+    fes_free(pop->pool);
+    pop->pool = NULL;
+    pop->n_drawn = 0;
+    size_t nc = o->n_pool ? o->pool_cols : 0;
+    if (o->n_pool) {
+        fes_pop_options chk;
+        const char *names[FES_IP_COUNT];
+        for (size_t c = 0; c < nc && c < FES_IP_COUNT; c++)
+            names[c] = o->pool_which[c] >= 0 && o->pool_which[c] < FES_IP_COUNT
+                           ? fes_iparam_names[o->pool_which[c]]
+                           : "?";
+        int rc = fes_pop_options_pool(&chk, model, names, nc, o->pool, o->n_pool, err);
+        if (rc < 0 || !o->pool)
+            return rc < 0 ? rc : fes_error_set(err, FES_FAIL(FES_EINVAL), "pool", 0, "no values");
+        if (o->n_pool > SIZE_MAX / sizeof(double) / nc ||
+            !(pop->pool = fes_malloc(o->n_pool * nc * sizeof(double))))
+            return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        memcpy(pop->pool, o->pool, o->n_pool * nc * sizeof(double));
+        pop->o.pool_cols = nc;
+        memcpy(pop->o.pool_which, o->pool_which, nc * sizeof(int));
+        for (size_t j = 0; j < o->n_pool; j++) {
+            fes_params p = *model;
+            pool_apply(pop, j, &p);
+            rc = fes_params_validate(&p, err);
+            for (size_t k = 0; rc >= 0 && k < o->n_spread; k++) {
+                double v = iparam_get(&p, o->spread_which[k]);
+                if (!(v > 0))
+                    rc = fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                       "%s = %.9g: only positive parameters can be spread",
+                                       fes_iparam_names[o->spread_which[k]], v);
+            }
+            if (rc < 0) {
+                char msg[sizeof err->msg];
+                snprintf(msg, sizeof msg, "%s", err->msg);
+                /* line: the row (1-based), for a front end to map to its file */
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), "pool", j + 1,
+                                     "fitted subject %zu: %s", j + 1, msg);
+            }
+        }
+        for (size_t c = 0; c < nc; c++)
+            pop->drawn[pop->n_drawn++] = o->pool_which[c];
+    }
+    for (size_t k = 0; k < o->n_spread; k++) {
+        int in_pool = 0;
+        for (size_t c = 0; c < nc; c++)
+            in_pool |= o->pool_which[c] == o->spread_which[k];
+        if (!in_pool)
+            pop->drawn[pop->n_drawn++] = o->spread_which[k];
+    }
+    return FES_OK;
+}
+
 /* ---- life cycle ---- */
 
 fes_population *fes_population_alloc(void)
@@ -270,6 +368,7 @@ void fes_population_free(fes_population *pop)
     if (!pop)
         return;
     fes_ref_free(pop->ref);
+    fes_free(pop->pool);
     fes_free(pop);
 }
 
@@ -353,18 +452,29 @@ int fes_population_set(fes_population *pop, const fes_params *model, const fes_r
             return rc;
         }
     }
-    if ((rc = factor(pop, o, err)) < 0)
+    if ((rc = factor(pop, o, err)) < 0 || (rc = take_pool(pop, model, o, err)) < 0)
         return rc;
     if ((rc = copy_ref(pop->ref, ref, err)) < 0)
         return rc;
     pop->model = *model;
     pop->o = *o;
+    pop->o.pool = NULL; /* the copy, pop->pool, holds the values */
     if (!o->fatigue)
         pop->model.has_fatigue = 0;
     for (size_t k = 0; k < o->n_spread; k++)
         pop->log_sd[k] = sqrt(log1p(o->spread_cv[k] * o->spread_cv[k]));
     pop->ready = 1;
     return FES_OK;
+}
+
+size_t fes_population_n_drawn(const fes_population *pop)
+{
+    return pop->ready ? pop->n_drawn : 0;
+}
+
+int fes_population_drawn(const fes_population *pop, size_t k)
+{
+    return pop->ready && k < pop->n_drawn ? pop->drawn[k] : -1;
 }
 
 /* ---- the draw ---- */
@@ -386,16 +496,31 @@ static uint64_t subject_seed(uint64_t seed, size_t i, unsigned stream)
     return (h ^ (h >> 32)) & 0xffffffffULL;
 }
 
-int fes_population_draw(const fes_population *pop, size_t i, fes_params *subject, double *x)
+int fes_population_draw(const fes_population *pop, size_t i, fes_params *subject, double *x,
+                        size_t *row)
 {
     if (!pop->ready)
         return FES_FAIL(FES_ESTATE);
     *subject = pop->model;
-    if (pop->o.n_spread == 0)
+    if (row)
+        *row = SIZE_MAX;
+    if (pop->o.n_spread == 0 && !pop->pool)
         return FES_OK;
     fes_noise *nz = fes_noise_alloc(subject_seed(pop->o.seed, i, 0), 1.0);
     if (!nz)
         return FES_FAIL(FES_ENOMEM);
+    int r0_named = 0;
+    if (pop->pool) { /* the fitted subject first: its values are the medians */
+        size_t j = (size_t)(fes_noise_uniform(nz) * (double)pop->o.n_pool);
+        if (j >= pop->o.n_pool)
+            j = pop->o.n_pool - 1;
+        pool_apply(pop, j, subject);
+        for (size_t c = 0; c < pop->o.pool_cols; c++)
+            r0_named |= pop->o.pool_which[c] == FES_IP_R0;
+        if (row)
+            *row = j;
+    }
+    const fes_params base = *subject;
     size_t n = pop->o.n_spread;
     double u[FES_IP_COUNT], z[FES_IP_COUNT];
     for (size_t k = 0; k < n; k++)
@@ -408,18 +533,16 @@ int fes_population_draw(const fes_population *pop, size_t i, fes_params *subject
                 z[k] += pop->chol[k * n + j] * u[j];
         }
     }
-    int r0_named = 0;
     for (size_t k = 0; k < n; k++) {
         int q = pop->o.spread_which[k];
-        double v = iparam_get(&pop->model, q) * exp(pop->log_sd[k] * z[k]);
-        fes_iparam_set(subject, q, v, NULL);
+        fes_iparam_set(subject, q, iparam_get(&base, q) * exp(pop->log_sd[k] * z[k]), NULL);
         r0_named |= q == FES_IP_R0;
-        if (x)
-            x[k] = v;
     }
     fes_noise_free(nz);
     if (!r0_named)
         subject->R0 = pop->model.R0 + (subject->Km - pop->model.Km);
+    for (size_t k = 0; x && k < pop->n_drawn; k++)
+        x[k] = iparam_get(subject, pop->drawn[k]);
     return FES_OK;
 }
 
@@ -462,7 +585,7 @@ static int run_subject(const fes_population *pop, size_t i, fes_pop_subject *s)
             s->m[sc][m] = (double)NAN;
     s->tuned.Kp = s->tuned.Ki = s->tuned.Kd = (double)NAN;
     fes_params p;
-    int rc = fes_population_draw(pop, i, &p, s->x);
+    int rc = fes_population_draw(pop, i, &p, s->x, &s->pool_row);
     if (rc < 0)
         return -1;
     fes_error err;
@@ -591,17 +714,18 @@ size_t fes_population_column_name(const fes_population *pop, size_t k, char *buf
     for (int sc = 0; sc < FES_POP_NSCEN; sc++)
         if (pop->o.run[sc])
             runs[nrun++] = sc;
-    size_t ncol = 1 + pop->o.n_spread + FES_POP_NMETRIC * nrun;
+    size_t lead = pop->pool ? 2 : 1; /* subject, pool_row */
+    size_t ncol = lead + pop->n_drawn + FES_POP_NMETRIC * nrun;
     if (cap)
         buf[0] = '\0';
     if (k >= ncol || !cap)
         return k == SIZE_MAX || k < ncol ? ncol : 0;
-    if (k == 0)
-        snprintf(buf, cap, "subject");
-    else if (k <= pop->o.n_spread)
-        snprintf(buf, cap, "%s", fes_iparam_name(&pop->model, pop->o.spread_which[k - 1]));
+    if (k < lead)
+        snprintf(buf, cap, "%s", k == 0 ? "subject" : "pool_row");
+    else if (k < lead + pop->n_drawn)
+        snprintf(buf, cap, "%s", fes_iparam_name(&pop->model, pop->drawn[k - lead]));
     else {
-        size_t j = k - 1 - pop->o.n_spread;
+        size_t j = k - lead - pop->n_drawn;
         snprintf(buf, cap, "%s_%s", scen_names[runs[j / FES_POP_NMETRIC]],
                  metric_names[j % FES_POP_NMETRIC]);
     }
@@ -611,11 +735,14 @@ size_t fes_population_column_name(const fes_population *pop, size_t k, char *buf
 double fes_population_column_value(const fes_population *pop, const fes_pop_subject *s,
                                    size_t k)
 {
+    size_t lead = pop->pool ? 2 : 1;
     if (k == 0)
         return (double)s->index;
-    if (k <= pop->o.n_spread)
-        return s->x[k - 1];
-    size_t j = k - 1 - pop->o.n_spread, nrun = 0;
+    if (k < lead)
+        return s->pool_row == SIZE_MAX ? (double)NAN : (double)s->pool_row;
+    if (k < lead + pop->n_drawn)
+        return s->x[k - lead];
+    size_t j = k - lead - pop->n_drawn, nrun = 0;
     for (int sc = 0; sc < FES_POP_NSCEN; sc++)
         if (pop->o.run[sc] && nrun++ == j / FES_POP_NMETRIC)
             return s->m[sc][j % FES_POP_NMETRIC];

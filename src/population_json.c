@@ -26,15 +26,16 @@ static void put(json_t *o, const char *key, json_t *v, int *bad)
 /* The drawn values of subject s by name. */
 static json_t *params_json(const fes_population *pop, const fes_pop_subject *s, int *bad)
 {
-    const fes_pop_options *o = fes_population_options(pop);
     json_t *j = json_object();
     if (!j) {
         *bad = 1;
         return NULL;
     }
-    for (size_t k = 0; k < o->n_spread; k++)
-        put(j, fes_iparam_name(fes_population_model(pop), o->spread_which[k]), jnum(s->x[k]),
-            bad);
+    for (size_t k = 0; k < fes_population_n_drawn(pop); k++)
+        put(j, fes_iparam_name(fes_population_model(pop), fes_population_drawn(pop, k)),
+            jnum(s->x[k]), bad);
+    if (s->pool_row != SIZE_MAX)
+        put(j, "pool_row", json_integer((json_int_t)s->pool_row), bad);
     return j;
 }
 
@@ -123,6 +124,17 @@ json_t *fes_population_json(const fes_population *pop, const fes_pop_subject *su
         json_decref(key);
     }
     put(root, "correlation", corr, &bad);
+    if (o->n_pool) {
+        json_t *cols = json_array();
+        for (size_t c = 0; cols && c < o->pool_cols; c++)
+            if (json_array_append_new(cols, json_string(fes_iparam_name(
+                                                fes_population_model(pop), o->pool_which[c]))) < 0)
+                bad = 1;
+        put(root, "pool",
+            cols ? json_pack("{s:I,s:o}", "subjects", (json_int_t)o->n_pool, "columns", cols)
+                 : NULL,
+            &bad);
+    }
     put(root, "model", fes_model_json(fes_population_model(pop)), &bad);
     put(root, "ref", json_string(ref_text ? ref_text : ""), &bad);
     put(root, "period_ms", json_real(o->period_ms), &bad);

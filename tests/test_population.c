@@ -3,7 +3,7 @@
  * sd and median match the CV over many subjects and R0 follows Km; subject
  * i is the same for N = 50 and N = 500, for any chunking and thread count;
  * correlated logarithms correlate as asked (and non-positive-definite
- * correlations are refused);
+ * correlations are refused); resampling from fitted subjects;
  * the percentiles against a direct computation (and numpy's values); a
  * failed subject counted, listed and left out; bad spreads refused.
  *
@@ -55,7 +55,7 @@ static void draw_log_sd_matches_cv(void **state)
     for (size_t i = 0; i < n; i++) {
         fes_params p;
         double x[2];
-        assert_int_equal(fes_population_draw(pop, i, &p, x), FES_OK);
+        assert_int_equal(fes_population_draw(pop, i, &p, x, NULL), FES_OK);
         fes_assert_abs(p.A, x[0], 0);
         fes_assert_abs(p.tau1_ms, x[1], 0);
         fes_assert_rel(p.R0 - p.Km, m->R0 - m->Km, 1e-12); /* R0 follows Km... */
@@ -86,7 +86,7 @@ static void r0_follows_km_unless_named(void **state)
     fes_population *pop = make("Km=0.4", 20, 1, 0, 0, "80@100");
     for (size_t i = 0; i < 20; i++) {
         fes_params p;
-        assert_int_equal(fes_population_draw(pop, i, &p, NULL), FES_OK);
+        assert_int_equal(fes_population_draw(pop, i, &p, NULL, NULL), FES_OK);
         fes_assert_rel(p.R0, p.Km + FES_R0_KM_OFFSET, 1e-12);
     }
     fes_population_free(pop);
@@ -94,7 +94,7 @@ static void r0_follows_km_unless_named(void **state)
     int differ = 0;
     for (size_t i = 0; i < 20; i++) {
         fes_params p;
-        assert_int_equal(fes_population_draw(pop, i, &p, NULL), FES_OK);
+        assert_int_equal(fes_population_draw(pop, i, &p, NULL, NULL), FES_OK);
         differ |= fabs(p.R0 - (p.Km + FES_R0_KM_OFFSET)) > 1e-6;
     }
     assert_true(differ); /* named: drawn on its own */
@@ -305,7 +305,7 @@ static void bad_spreads_refused(void **state)
     o.n_subjects = 3;
     assert_int_equal(fes_population_set(pop, &fat, ref, &o, &err), FES_OK);
     fes_params d;
-    assert_int_equal(fes_population_draw(pop, 2, &d, NULL), FES_OK);
+    assert_int_equal(fes_population_draw(pop, 2, &d, NULL, NULL), FES_OK);
     assert_true(d.has_fatigue);
     fes_population_free(pop);
     fes_ref_free(ref);
@@ -335,8 +335,8 @@ static void correlated_logs_match_r(void **state)
     for (size_t i = 0; i < n; i++) {
         fes_params c, d;
         double xc[2], xi[2];
-        assert_int_equal(fes_population_draw(pc, i, &c, xc), FES_OK);
-        assert_int_equal(fes_population_draw(pi, i, &d, xi), FES_OK);
+        assert_int_equal(fes_population_draw(pc, i, &c, xc, NULL), FES_OK);
+        assert_int_equal(fes_population_draw(pi, i, &d, xi, NULL), FES_OK);
         /* z = L u: the first deviate is the independent draw's, the second mixes */
         fes_assert_rel(xc[0], xi[0], 1e-15);
         double a = log(xc[0] / p.A), b = log(xc[1] / p.tau1_ms);
@@ -363,12 +363,78 @@ static void correlated_logs_match_r(void **state)
     fes_ref_free(ref);
 }
 
+static void resampled_from_fitted_subjects(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("paper", &p);
+    const char *const names[2] = {"A", "tau1"};
+    const double fits[3 * 2] = {1.2, 60.0, 2.4, 80.0, 1.9, 71.5};
+    fes_pop_options o;
+    fes_pop_options_init(&o);
+    o.n_subjects = 600;
+    o.run[FES_POP_PID] = 1;
+    fes_error err;
+    assert_int_equal(fes_pop_options_pool(&o, &p, names, 2, fits, 3, &err), FES_OK);
+    fes_ref *ref = fes_ref_alloc();
+    assert_int_equal(fes_ref_add_hold(ref, 50, 100, &err), FES_OK);
+    fes_population *pop = fes_population_alloc();
+    assert_int_equal(fes_population_set(pop, &p, ref, &o, &err), FES_OK);
+    /* without a spread: every subject is one of the rows, each row drawn */
+    size_t count[3] = {0, 0, 0};
+    for (size_t i = 0; i < 600; i++) {
+        fes_params d;
+        double x[2];
+        size_t row;
+        assert_int_equal(fes_population_draw(pop, i, &d, x, &row), FES_OK);
+        assert_true(row < 3);
+        count[row]++;
+        fes_assert_abs(d.A, fits[2 * row], 0);
+        fes_assert_abs(d.tau1_ms, fits[2 * row + 1], 0);
+        fes_assert_abs(x[0], d.A, 0);
+        fes_assert_abs(d.Km, p.Km, 0);
+    }
+    for (int r = 0; r < 3; r++) /* 200 expected each; sd 11.5 */
+        assert_true(count[r] > 150 && count[r] < 250);
+    char name[32];
+    assert_int_equal(fes_population_column_name(pop, 1, name, sizeof name), 7);
+    assert_string_equal(name, "pool_row");
+    fes_population_column_name(pop, 3, name, sizeof name);
+    assert_string_equal(name, "tau1");
+    /* with a spread: Km around the model, tau1 around the row */
+    assert_int_equal(fes_pop_spread_parse(&o, &p, "tau1=0.1,Km=0.2", &err), FES_OK);
+    assert_int_equal(fes_population_set(pop, &p, ref, &o, &err), FES_OK);
+    assert_int_equal(fes_population_n_drawn(pop), 3); /* A, tau1, Km */
+    assert_int_equal(fes_population_drawn(pop, 2), FES_IP_KM);
+    fes_params d;
+    size_t row;
+    double x[3];
+    assert_int_equal(fes_population_draw(pop, 5, &d, x, &row), FES_OK);
+    fes_assert_abs(d.A, fits[2 * row], 0);
+    assert_true(d.tau1_ms != fits[2 * row + 1] && fabs(log(d.tau1_ms / fits[2 * row + 1])) < 0.5);
+    fes_assert_rel(d.R0, d.Km + FES_R0_KM_OFFSET, 1e-12);
+    /* refused: a bad name, a row that is not a muscle */
+    const char *const bad_names[2] = {"A", "offset"};
+    assert_int_equal(fes_pop_options_pool(&o, &p, bad_names, 2, fits, 3, &err), FES_EINVAL);
+    const double bad[2 * 2] = {1.2, 60.0, -1.0, 80.0};
+    fes_pop_options_init(&o);
+    o.n_subjects = 2;
+    o.run[FES_POP_PID] = 1;
+    assert_int_equal(fes_pop_options_pool(&o, &p, names, 2, bad, 2, &err), FES_OK);
+    assert_int_equal(fes_population_set(pop, &p, ref, &o, &err), FES_EINVAL);
+    assert_string_equal(err.source, "pool");
+    assert_int_equal(err.line, 2);
+    fes_population_free(pop);
+    fes_ref_free(ref);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(draw_log_sd_matches_cv),
         cmocka_unit_test(r0_follows_km_unless_named),
         cmocka_unit_test(correlated_logs_match_r),
+        cmocka_unit_test(resampled_from_fitted_subjects),
         cmocka_unit_test(subject_same_for_any_n_and_chunking),
         cmocka_unit_test(tuned_subject_same_however_split),
         cmocka_unit_test(percentiles_against_direct),

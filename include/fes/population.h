@@ -108,6 +108,11 @@ typedef struct fes_pop_options {
                                     both spread, a != b, no pair twice */
     double corr_r[FES_POP_MAX_CORR]; /* the correlation of their logarithms, -1 < r < 1;
                                     the matrix of all must be positive definite */
+    size_t n_pool;               /* fitted subjects to resample from (0: none) */
+    size_t pool_cols;            /* quantities of each, 1 .. FES_IP_COUNT */
+    int pool_which[FES_IP_COUNT]; /* FES_IP_* of each column, no duplicates */
+    const double *pool;          /* borrowed until fes_population_set copies it:
+                                    n_pool rows of pool_cols values, row-major */
     int run[FES_POP_NSCEN];      /* nonzero: run the scenario (at least one) */
     fes_pid_gains gains;         /* the pid scenario's gains; default Table 1's */
     int fatigue;                 /* nonzero (default): the subjects keep the
@@ -160,12 +165,31 @@ FES_API int fes_pop_options_correlate(fes_pop_options *o, const char *a, const c
 FES_API int fes_pop_corr_parse(fes_pop_options *o, const char *text, fes_error *err);
 
 /**
+ * fes_pop_options_pool - resample from n fitted subjects: names[0 .. ncols-1]
+ * (quantities as fes_pop_options_spread's) and values, n rows of ncols,
+ * row-major (borrowed: keep them until fes_population_set, which copies
+ * them and checks every row as a muscle of model). Subject i is then row j
+ * of the pool, j uniform from its stream, with the spread applied around
+ * the row's values (the model's for quantities the pool lacks). Refused
+ * (FES_EINVAL, err names the value): no row, no column, an unknown name,
+ * the offset, a name twice, a quantity of a block model lacks. Does not
+ * allocate.
+ */
+FES_API int fes_pop_options_pool(fes_pop_options *o, const fes_params *model,
+                                 const char *const *names, size_t ncols, const double *values,
+                                 size_t n, fes_error *err);
+
+/**
  * fes_pop_subject - one subject's draw and scores. Fields of scenarios not
  * run are NaN (status FES_POP_OK).
  */
 typedef struct fes_pop_subject {
     size_t index;                 /* i, from 0 */
-    double x[FES_IP_COUNT];       /* the drawn values, in the options' spread order */
+    size_t pool_row;              /* the fitted subject it was resampled from
+                                     (SIZE_MAX without a pool) */
+    double x[FES_IP_COUNT];       /* the drawn values: the pool's quantities, then
+                                     the spread's not in the pool
+                                     (fes_population_column_name's order) */
     double m[FES_POP_NSCEN][FES_POP_NMETRIC]; /* mse, rmse, iae of each scenario */
     int status[FES_POP_NSCEN];    /* FES_POP_OK or why it failed */
     fes_pid_gains tuned;          /* the pid_tuned scenario's gains (NaN without) */
@@ -197,15 +221,21 @@ FES_API const fes_pop_options *fes_population_options(const fes_population *pop)
 /** fes_population_model - the model of the last successful set. */
 FES_API const fes_params *fes_population_model(const fes_population *pop);
 
+/** fes_population_n_drawn - the quantities a subject's x holds (the pool's,
+ *  then the spread's not in the pool); fes_population_drawn - quantity k
+ *  of them (FES_IP_*), -1 for k out of range. */
+FES_API size_t fes_population_n_drawn(const fes_population *pop);
+FES_API int fes_population_drawn(const fes_population *pop, size_t k);
+
 /**
  * fes_population_draw - subject i's muscle into *subject (with the fatigue
- * block or without, as the options say) and its drawn values into
- * x[n_spread] (unless NULL). Any i, even >= n_subjects: subject i does not
+ * block or without, as the options say), its drawn values into x (unless
+ * NULL; as fes_pop_subject.x) and its pool row into *row (unless NULL). Any i, even >= n_subjects: subject i does not
  * depend on the population's size. Returns FES_OK, FES_ESTATE (no set) or
  * FES_ENOMEM. Allocates a generator and frees it.
  */
 FES_API int fes_population_draw(const fes_population *pop, size_t i, fes_params *subject,
-                                double *x);
+                                double *x, size_t *row);
 
 /**
  * fes_population_run - subjects i0 .. i1 - 1 (i0 <= i1 <= n_subjects) into
@@ -247,7 +277,7 @@ FES_API int fes_population_stats(const fes_pop_subject *subjects, size_t n, int 
 /**
  * fes_population_json - the result as a JSON object (a json_t, owned by the
  * caller: json_decref): "subjects", "seed", "spread" (name to CV), "model",
- * "correlation" ("A:B" to r), "ref", "period_ms", "fatigue", "gains" (with
+ * "correlation" ("A:B" to r), "pool" (with one: "subjects", "columns"), "ref", "period_ms", "fatigue", "gains" (with
  * pid), and "scenarios": for
  * each scenario run, per metric "median", "p5", "p95", "worst" {"subject",
  * "value", "params" (the worst subject's drawn values by name)} and "n",
@@ -261,7 +291,8 @@ FES_API struct json_t *fes_population_json(const fes_population *pop,
 
 /**
  * fes_population_column_name - the per-subject table's columns, in order:
- * "subject", each spread quantity by its name, then SCENARIO_mse,
+ * "subject", "pool_row" (with a pool), each drawn quantity by its name (the
+ * pool's, then the spread's not in the pool), then SCENARIO_mse,
  * SCENARIO_rmse, SCENARIO_iae for each scenario run. Column k's name into
  * buf (cap bytes); returns the number of columns, or 0 with buf empty for k
  * out of range (k = SIZE_MAX asks for the count alone).

@@ -62,9 +62,26 @@ A:Km=0.2,Km:A=0.1|--corr: Km:A: the pair is given twice
 A:tau1=0.9,A:Km=0.9,tau1:Km=-0.9|--corr: the correlations do not make a positive definite matrix
 ROWS
 
+# --- the fitted subjects to resample from ---
+printf 'subject,A,tau1\n0,1.2,60\n1,2.4,80\n' >fits.csv
+printf 'A,foo\n1.2,3\n' >fits_foo.csv
+printf 'A,tau1\n1.2,60\n-1,80\n' >fits_neg.csv
+printf 'A,A\n1.2,1.3\n' >fits_twice.csv
+printf 'A,tau1\n' >fits_empty.csv
+printf 'A,tau1\n1.2,abc\n' >fits_text.csv
+pbase=(--model paper --subjects 2 --ref 80@100 "${gains[@]}")
+accept "${pbase[@]}" --resample fits.csv
+accept "${pbase[@]}" --resample fits.csv --spread Km=0.2
+reject resample "--resample: .*nosuch.csv" "${pbase[@]}" --resample nosuch.csv
+reject resample "--resample: fits_foo.csv: 'foo' is not a parameter a subject can differ in" "${pbase[@]}" --resample fits_foo.csv
+reject resample "--resample: fits_neg.csv:3: fitted subject 2: A = -1" "${pbase[@]}" --resample fits_neg.csv
+reject resample "--resample: fits_twice.csv: 'A' is given twice" "${pbase[@]}" --resample fits_twice.csv
+reject resample "--resample: fits_empty.csv: no data rows" "${pbase[@]}" --resample fits_empty.csv
+reject resample "--resample: fits_text.csv:2" "${pbase[@]}" --resample fits_text.csv
+
 # --- required options, scenarios, counts ---
 reject usage "--model is required" --spread A=0.2 --subjects 2 "${gains[@]}"
-reject usage "--spread is required" --model paper --subjects 2 "${gains[@]}"
+reject usage "--spread \(or --resample\) is required" --model paper --subjects 2 "${gains[@]}"
 reject usage "--subjects is required" --model paper --spread A=0.2 "${gains[@]}"
 reject usage "no scenario: give --gains, --tune or --nmpc" --model paper --spread A=0.2 --subjects 2
 reject usage "unexpected argument 'extra'" "${base[@]}" --spread A=0.2 extra

@@ -68,6 +68,17 @@ nf=$(grep '"n_failed"' f.json | head -1 | tr -dc 0-9)
 want=$(tail -n +2 f.csv | awk -F, '$2 < 1 {n++} END {print n + 0}')
 [[ $nf == "$want" && $nf -gt 0 ]] || fail "n_failed $nf, subjects with R0 < 1: $want"
 
+# --- resampled from fitted subjects: each subject one of the rows ---
+printf 'subject,A,tau1\n0,1.2,60\n1,2.4,80\n2,1.9,71.5\n' >fits.csv
+expect_ok "$FES" study population --model paper --resample fits.csv --subjects 30 --ref 80@100 \
+  "${gains[@]}" --subjects-csv r.csv --json r.json
+[[ $(head -1 r.csv) == subject,pool_row,A,tau1,pid_mse,pid_rmse,pid_iae ]] || fail "columns: $(head -1 r.csv)"
+bad=$(tail -n +2 r.csv | awk -F, 'BEGIN {a[0] = 1.2; t[0] = 60; a[1] = 2.4; t[1] = 80; a[2] = 1.9; t[2] = 71.5}
+  !($2 in a) || $3 != a[$2] || $4 != t[$2] {n++} END {print n + 0}')
+[[ $bad == 0 ]] || fail "$bad subjects are not their pool row"
+[[ $(tail -n +2 r.csv | cut -d, -f2 | sort -u | wc -l) == 3 ]] || fail "not every fitted subject drawn"
+grep -q '"pool": {' r.json || fail "r.json has no pool"
+
 # --- the figure ---
 if command -v gnuplot >/dev/null; then
   expect_ok "$FES" study population "${common[@]}" "${gains[@]}" --ref 80@100 --subjects 10 --plot pop.png

@@ -54,6 +54,24 @@ def test_correlations_as_the_command(scratch):
         fes.population("paper", SPREAD, 3, corr={"A:tau2": 0.2}, **KW)
 
 
+def test_resample_as_the_command(scratch):
+    fits = scratch / "fits.csv"
+    fits.write_text("subject,A,tau1\n0,1.2,60\n1,2.4,80\n2,1.9,71.5\n")
+    r = fes.population("paper", {"Km": 0.2}, 25, resample={"A": np.array([1.2, 2.4, 1.9]),
+                                                             "tau1": [60, 80, 71.5]}, **KW)
+    csv = scratch / "r.csv"
+    run_fes("study", "population", "--model", "paper", "--spread", "Km=0.2", "--resample", fits,
+            "--subjects", 25, "--seed", 11, "--gains", "0.0935,0.0012,0.1511", "--nmpc",
+            "--ref", "80@300,130@300", "--subjects-csv", csv)
+    cols = read_csv(csv.read_text())
+    assert list(r["per_subject"]) == list(cols)
+    for k, v in cols.items():
+        assert np.array_equal(r["per_subject"][k], np.array(v, dtype=float)), k
+    assert r["pool"] == {"subjects": 3, "columns": ["A", "tau1"]}
+    with pytest.raises(fes.Error, match="resample: 'foo' is not a parameter"):
+        fes.population("paper", {}, 3, resample={"foo": [1.0]}, **KW)
+
+
 def test_percentiles_are_numpys():
     r = fes.population("paper", SPREAD, 41, **KW)
     for s in ("pid", "nmpc"):
@@ -87,12 +105,13 @@ def test_dask_local_cluster_same_bits():
         from distributed import Client, LocalCluster
     except ImportError as e:  # Debian's python3-distributed (scripts/deps.sh)
         pytest.skip(f"dask.distributed cannot be imported: {e}")
-    local = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", corr={"A:Km": 0.4}, **{
+    extra = dict(corr={"A:Km": 0.4}, resample={"tau2": [90.0, 110.0]})
+    local = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", **extra, **{
         k: v for k, v in KW.items() if k != "ref"})
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
         dist = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", client=client,
-                              corr={"A:Km": 0.4},
+                              **extra,
                               chunk=5, **{k: v for k, v in KW.items() if k != "ref"})
         # the tasks ran on the workers, not here
         assert len(client.scheduler_info()["workers"]) == 2
