@@ -1,0 +1,611 @@
+/*
+ * fim.c - the force's forward sensitivities to the model's parameters and
+ * the Fisher information of a protocol (see fes/design.h).
+ *
+ * The integration repeats src/sim.c's decisions step for step (the same
+ * step lengths: one step per sample where it fits, else uniform steps of
+ * at most dt_max, refined where x = C_N/(Km + C_N) moves fast; the same
+ * flushing of tiny values), so the force is fes_sim_eval's to rounding and
+ * the sensitivities are the derivative of that discrete map:
+ *  - the calcium (E, C_N) is exact over a step, and so is its derivative
+ *    (in tau_c through the decay exp(-h/tau_c), in R0 through each pulse's
+ *    R_i);
+ *  - the force and the fatigue states (F, A, tau1, Km) take classical RK4
+ *    steps, and their sensitivities the RK4 stages of the variational
+ *    equation dS/dt = f_y S + f_c dC_N + f_theta, evaluated at the state's
+ *    own stage values (the derivative of the RK4 map, not of the ODE).
+ * Without fatigue A, tau1 and Km are constant states (their sensitivities
+ * are the direction's own components); the same code then is RK4 on the
+ * force equation alone, as sim.c's step_plain.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include <gsl/gsl_eigen.h>
+#include <gsl/gsl_linalg.h>
+#include <gsl/gsl_matrix.h>
+
+#include "fes/design.h"
+#include "fes/sim.h"
+#include "fes_internal.h"
+
+/* sim.c's constants: the step refinement and the flush of tiny values */
+#define X_SCALE_FRACTION 0.1
+#define FLUSH_BELOW 1e-200
+#define ND_MAX FES_IP_COUNT
+
+/* Constants of a run. */
+typedef struct sconst {
+    double A, tau1, tau2, Km, R0, itc, tau_c;
+    double kscale, dt_max, h_floor;
+    int fat, r0km, width;
+    double aA, aT, aK, ifat, tau_fat;
+    fes_width w;
+    size_t nd;
+    /* each direction's components, by quantity */
+    double v[ND_MAX][FES_IP_COUNT];
+    double ditc[ND_MAX]; /* d(1/tau_c) along the direction */
+} sconst;
+
+/* The state and its sensitivities. y = (F, A, tau1, Km). */
+typedef struct sstate {
+    double t, E, c, y[4], wf, t_prev;
+    size_t npulses;
+    double dE[ND_MAX], dc[ND_MAX], dy[ND_MAX][4], dwf[ND_MAX];
+} sstate;
+
+/* f(y) at calcium c, its Jacobian in y (rows F, A, tau1, Km), its partial
+ * in c and in wf (force row only) and the force row's partial in tau2. */
+typedef struct stage {
+    double f[4];
+    double J0[4];  /* dfF/dy */
+    double fc, fwf, ftau2;
+} stage;
+
+static void stage_eval(const sconst *k, double wf, double c, const double y[4], stage *s)
+{
+    const double F = y[0], A = y[1], T1 = y[2], K = y[3];
+    const double d1 = K + c, x = c / d1, D = T1 + k->tau2 * x, iD = 1.0 / D;
+    const double gx = A * wf + F * k->tau2 * iD * iD; /* dfF/dx */
+    s->f[0] = A * wf * x - F * iD;
+    s->J0[0] = -iD;
+    s->J0[1] = wf * x;
+    s->J0[2] = F * iD * iD;
+    s->J0[3] = -gx * x / d1;
+    s->fc = gx * K / (d1 * d1);
+    s->fwf = A * x;
+    s->ftau2 = F * x * iD * iD;
+    if (k->fat) {
+        s->f[1] = -(A - k->A) * k->ifat + k->aA * F;
+        s->f[2] = -(T1 - k->tau1) * k->ifat + k->aT * F;
+        s->f[3] = -(K - k->Km) * k->ifat + k->aK * F;
+    } else {
+        s->f[1] = s->f[2] = s->f[3] = 0.0;
+    }
+}
+
+/* The stage's derivative along direction d: J dy + f_c dc + f_wf dwf +
+ * f_theta v. */
+static void stage_dir(const sconst *k, const stage *s, const double y[4], const double dy[4],
+                      double dc, double dwf, size_t d, double out[4])
+{
+    const double *v = k->v[d];
+    out[0] = s->J0[0] * dy[0] + s->J0[1] * dy[1] + s->J0[2] * dy[2] + s->J0[3] * dy[3] +
+             s->fc * dc + s->fwf * dwf + s->ftau2 * v[FES_IP_TAU2];
+    if (!k->fat) {
+        out[1] = out[2] = out[3] = 0.0;
+        return;
+    }
+    const double i2 = k->ifat * k->ifat, vt = v[FES_IP_TAU_FAT];
+    out[1] = -dy[1] * k->ifat + k->aA * dy[0] + v[FES_IP_A] * k->ifat +
+             v[FES_IP_ALPHA_A] * y[0] + vt * (y[1] - k->A) * i2;
+    out[2] = -dy[2] * k->ifat + k->aT * dy[0] + v[FES_IP_TAU1] * k->ifat +
+             v[FES_IP_ALPHA_TAU1] * y[0] + vt * (y[2] - k->tau1) * i2;
+    out[3] = -dy[3] * k->ifat + k->aK * dy[0] + v[FES_IP_KM] * k->ifat +
+             v[FES_IP_ALPHA_KM] * y[0] + vt * (y[3] - k->Km) * i2;
+}
+
+/* One RK4 step of h with no pulse inside. */
+static void sstep(sstate *st, const sconst *k, double h)
+{
+    const double itc = k->itc, ht = h * itc, hh = 0.5 * h, h6 = h / 6.0;
+    const double dech = exp(-0.5 * h * itc), dec = dech * dech;
+    const double E = st->E, c0 = st->c;
+    const double ch = (c0 + 0.5 * E * ht) * dech, c1 = (c0 + E * ht) * dec;
+    const double cs[4] = {c0, ch, ch, c1}, as[4] = {0.0, hh, hh, h};
+    double ys[4][4];
+    stage sg[4];
+    for (int s = 0; s < 4; s++) {
+        for (int r = 0; r < 4; r++)
+            ys[s][r] = st->y[r] + (s ? as[s] * sg[s - 1].f[r] : 0.0);
+        stage_eval(k, st->wf, cs[s], ys[s], &sg[s]);
+    }
+    for (size_t d = 0; d < k->nd; d++) {
+        /* the calcium's derivative: exact, through the decay too */
+        const double di = k->ditc[d], dE = st->dE[d], dc0 = st->dc[d];
+        const double ddech = -0.5 * h * di * dech, ddec = -h * di * dec;
+        const double dch = (dc0 + 0.5 * (dE * ht + E * h * di)) * dech +
+                           (c0 + 0.5 * E * ht) * ddech;
+        const double dc1 = (dc0 + dE * ht + E * h * di) * dec + (c0 + E * ht) * ddec;
+        const double dcs[4] = {dc0, dch, dch, dc1};
+        double dk[4][4], dys[4];
+        for (int s = 0; s < 4; s++) {
+            for (int r = 0; r < 4; r++)
+                dys[r] = st->dy[d][r] + (s ? as[s] * dk[s - 1][r] : 0.0);
+            stage_dir(k, &sg[s], ys[s], dys, dcs[s], st->dwf[d], d, dk[s]);
+        }
+        for (int r = 0; r < 4; r++)
+            st->dy[d][r] += h6 * (dk[0][r] + 2.0 * dk[1][r] + 2.0 * dk[2][r] + dk[3][r]);
+        st->dc[d] = dc1;
+        st->dE[d] = dE * dec + E * ddec;
+    }
+    for (int r = 0; r < 4; r++)
+        st->y[r] += h6 * (sg[0].f[r] + 2.0 * sg[1].f[r] + 2.0 * sg[2].f[r] + sg[3].f[r]);
+    st->c = c1;
+    st->E = E * dec;
+    /* sim.c's flush_tiny: a flushed value is a constant 0 */
+    if (st->y[0] < FLUSH_BELOW) {
+        st->y[0] = 0.0;
+        for (size_t d = 0; d < k->nd; d++)
+            st->dy[d][0] = 0.0;
+    }
+    if (st->E < FLUSH_BELOW) {
+        st->E = 0.0;
+        for (size_t d = 0; d < k->nd; d++)
+            st->dE[d] = 0.0;
+    }
+    if (st->c < FLUSH_BELOW) {
+        st->c = 0.0;
+        for (size_t d = 0; d < k->nd; d++)
+            st->dc[d] = 0.0;
+    }
+}
+
+/* The x-scale test of sim.c: a step of h is too long where x moves fast. */
+static int too_fast(const sstate *st, const sconst *k, double h)
+{
+    return fabs(st->E - st->c) * h > k->kscale * (st->y[3] + st->c);
+}
+
+/* sim.c's next_step: a refined step towards a span. */
+static double next_step(const sconst *k, const sstate *st, double span, int *last)
+{
+    double hmax = k->dt_max;
+    double rate = fabs(st->E - st->c);
+    if (rate * hmax > k->kscale * (st->y[3] + st->c)) {
+        hmax = k->kscale * (st->y[3] + st->c) / rate;
+        if (!(hmax >= k->h_floor))
+            hmax = k->h_floor;
+    }
+    if (span <= hmax * (1.0 + 1e-12)) {
+        *last = 1;
+        return span;
+    }
+    *last = 0;
+    return span / ceil(span / hmax);
+}
+
+/* sim.c's kadvance: integrate to t with the same steps. */
+static void sadvance(sstate *st, const sconst *k, double t)
+{
+    double now = st->t;
+    const double span = t - now;
+    if (span > 0 && span <= k->dt_max && !too_fast(st, k, span)) {
+        sstep(st, k, span);
+        st->t = t;
+        return;
+    }
+    while (t > now) {
+        const double rem = t - now;
+        const double n = rem <= k->dt_max * (1.0 + 1e-12) ? 1.0 : ceil(rem / k->dt_max);
+        const double h = n == 1.0 ? rem : rem / n;
+        double j = 0.0;
+        for (; j < n; j += 1.0) {
+            if (too_fast(st, k, h))
+                break;
+            sstep(st, k, h);
+        }
+        if (j == n)
+            break;
+        if (j > 0.0)
+            now += j * h;
+        int last;
+        double hr = next_step(k, st, t - now, &last);
+        sstep(st, k, hr);
+        if (last)
+            break;
+        now += hr;
+    }
+    if (t > st->t)
+        st->t = t;
+}
+
+/* sim.c's kpulse, with the derivative of R_i and of the width fraction. */
+static int spulse(sstate *st, const sconst *k, double scale, double width_us)
+{
+    double R = 1.0, efac = 0.0, dtp = 0.0, R0 = k->R0;
+    if (st->npulses > 0) {
+        dtp = st->t - st->t_prev;
+        if (!(dtp > 0))
+            return -1;
+        efac = exp(-dtp * k->itc);
+        if (k->r0km)
+            R0 += st->y[3] - k->Km;
+        R = 1.0 + (R0 - 1.0) * efac;
+    }
+    st->E += scale * R;
+    double u = 0.0, eu = 0.0;
+    if (k->width) {
+        st->wf = fes_width_fraction(&k->w, width_us);
+        if (width_us > k->w.pd0_us) {
+            u = (width_us - k->w.pd0_us) / k->w.pdt_us;
+            eu = exp(-u);
+        }
+    }
+    for (size_t d = 0; d < k->nd; d++) {
+        const double *v = k->v[d];
+        if (st->npulses > 0) {
+            double dR0 = v[FES_IP_R0] + (k->r0km ? st->dy[d][3] - v[FES_IP_KM] : 0.0);
+            st->dE[d] += scale * (dR0 * efac - (R0 - 1.0) * efac * dtp * k->ditc[d]);
+        }
+        if (k->width) {
+            /* wf = 1 - exp(-u), u = (pd - pd0)/pdt; 0 at or below pd0 */
+            double du = -v[FES_IP_PD0] / k->w.pdt_us - u * v[FES_IP_PDT] / k->w.pdt_us;
+            st->dwf[d] = eu * du;
+        }
+    }
+    st->t_prev = st->t;
+    st->npulses++;
+    return 0;
+}
+
+int fes_sens_supported(const fes_params *p, int i)
+{
+    if (i >= FES_IP_A && i <= FES_IP_TAU_C)
+        return 1;
+    if (i >= FES_IP_ALPHA_A && i <= FES_IP_TAU_FAT)
+        return p->has_fatigue;
+    if (i == FES_IP_PD0 || i == FES_IP_PDT)
+        return p->has_width;
+    return 0;
+}
+
+static int sconst_init(sconst *k, const fes_params *p, double dt_max_ms, size_t nd,
+                       const double *dir, fes_error *err)
+{
+    fes_sim s;
+    int rc = fes_sim_init(&s, p, dt_max_ms, err);
+    if (rc < 0)
+        return rc;
+    if (nd > ND_MAX)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%zu directions: at most %d", nd, ND_MAX);
+    memset(k, 0, sizeof *k);
+    k->A = p->A;
+    k->tau1 = p->tau1_ms;
+    k->tau2 = p->tau2_ms;
+    k->Km = p->Km;
+    k->R0 = p->R0;
+    k->tau_c = p->tau_c_ms;
+    k->itc = 1.0 / p->tau_c_ms;
+    k->kscale = X_SCALE_FRACTION * p->tau_c_ms;
+    k->dt_max = s.dt_max_ms;
+    k->h_floor = s.dt_max_ms < 1e-3 ? s.dt_max_ms : 1e-3;
+    k->fat = p->has_fatigue;
+    if (k->fat) {
+        k->aA = p->fatigue.alpha_A;
+        k->aT = p->fatigue.alpha_tau1;
+        k->aK = p->fatigue.alpha_Km;
+        k->tau_fat = p->fatigue.tau_fat_ms;
+        k->ifat = 1.0 / p->fatigue.tau_fat_ms;
+        k->r0km = p->fatigue.r0_follows_km;
+    }
+    k->width = p->has_width;
+    k->w = p->width;
+    k->nd = nd;
+    for (size_t d = 0; d < nd; d++) {
+        for (int i = 0; i < FES_IP_COUNT; i++) {
+            double vi = dir[d * FES_IP_COUNT + (size_t)i];
+            if (!isfinite(vi) || (vi != 0.0 && !fes_sens_supported(p, i)))
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                     "direction %zu: %s = %.9g: no sensitivity to it", d + 1,
+                                     fes_iparam_name(p, i), vi);
+            k->v[d][i] = vi;
+        }
+        k->ditc[d] = -k->v[d][FES_IP_TAU_C] * k->itc * k->itc;
+    }
+    return FES_OK;
+}
+
+static void sstate_init(sstate *st, const sconst *k)
+{
+    memset(st, 0, sizeof *st);
+    st->y[1] = k->A;
+    st->y[2] = k->tau1;
+    st->y[3] = k->Km;
+    st->wf = k->width ? 0.0 : 1.0;
+    for (size_t d = 0; d < k->nd; d++) {
+        st->dy[d][1] = k->v[d][FES_IP_A];
+        st->dy[d][2] = k->v[d][FES_IP_TAU1];
+        st->dy[d][3] = k->v[d][FES_IP_KM];
+    }
+}
+
+int fes_sens_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, const double *t_ms,
+                  size_t n, size_t nd, const double *dir, double *force_n, double *S,
+                  fes_error *err)
+{
+    sconst k;
+    int rc = sconst_init(&k, p, dt_max_ms, nd, dir, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = fes_sim_check_train(p, tr, err)) < 0)
+        return rc;
+    if (tr->current_ma)
+        for (size_t i = 0; i < tr->n; i++)
+            if (!isnan(tr->current_ma[i]))
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                     "pulse %zu gives a current: the sensitivities take "
+                                     "alpha scales only",
+                                     i + 1);
+    sstate st;
+    sstate_init(&st, &k);
+    size_t next = 0;
+    double tlast = -FES_INF;
+    for (size_t i = 0; i < n; i++) {
+        const double t = t_ms[i];
+        if (!isfinite(t) || t < tlast)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "sample %zu: time %.9g ms is not finite or out of order", i + 1,
+                                 t);
+        tlast = t;
+        if (t < 0) {
+            if (force_n)
+                force_n[i] = 0.0;
+            for (size_t d = 0; d < nd; d++)
+                S[i * nd + d] = 0.0;
+            continue;
+        }
+        while (next < tr->n && tr->t_ms[next] <= t) {
+            sadvance(&st, &k, tr->t_ms[next]);
+            if (spulse(&st, &k, tr->alpha[next], fes_train_pulse_width(tr, next)) < 0)
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                     "pulse %zu: at the time of the previous one", next + 1);
+            next++;
+        }
+        sadvance(&st, &k, t);
+        if (!isfinite(st.y[0]) || !isfinite(st.y[1]))
+            return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
+                                 "the force became non-finite: parameters too extreme");
+        if (force_n)
+            force_n[i] = st.y[0];
+        for (size_t d = 0; d < nd; d++) {
+            if (!isfinite(st.dy[d][0]))
+                return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
+                                     "a sensitivity became non-finite");
+            S[i * nd + d] = st.dy[d][0];
+        }
+    }
+    return FES_OK;
+}
+
+/* ---- the information ---- */
+
+/* A free parameter that may take negative values has no log coordinate. */
+static int may_be_negative(int i)
+{
+    return i == FES_IP_OFFSET || i == FES_IP_ALPHA_A || i == FES_IP_ALPHA_TAU1 ||
+           i == FES_IP_ALPHA_KM || i == FES_IP_IS || i == FES_IP_CR;
+}
+
+double fes_iparam_value(const fes_params *p, int i)
+{
+    if (i >= FES_IP_A && i <= FES_IP_TAU_C)
+        return fes_params_get(p, i); /* FES_IP_* and FES_P_* agree there */
+    switch (i) {
+    case FES_IP_ALPHA_A: return p->fatigue.alpha_A;
+    case FES_IP_ALPHA_TAU1: return p->fatigue.alpha_tau1;
+    case FES_IP_ALPHA_KM: return p->fatigue.alpha_Km;
+    case FES_IP_TAU_FAT: return p->fatigue.tau_fat_ms;
+    case FES_IP_PD0: return p->width.pd0_us;
+    case FES_IP_PDT: return p->width.pdt_us;
+    default: return FES_NAN;
+    }
+}
+
+int fes_fim_setup_init(fes_fim_setup *s, const fes_params *p, const int *which, size_t nfree,
+                       int r0_tie, double dt_max_ms, fes_error *err)
+{
+    int rc = fes_params_validate(p, err);
+    if (rc < 0)
+        return rc;
+    if (nfree < 1 || nfree > FES_IP_COUNT)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%zu free parameters: give 1 to %d", nfree, FES_IP_COUNT);
+    memset(s, 0, sizeof *s);
+    s->model = *p;
+    s->nfree = nfree;
+    s->dt_max_ms = dt_max_ms;
+    int r0_free = 0;
+    for (size_t k = 0; k < nfree; k++) {
+        int i = which[k];
+        if (i < 0 || i >= FES_IP_COUNT)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "free parameter %zu: no such quantity (%d)", k + 1, i);
+        const char *name = fes_iparam_name(p, i);
+        for (size_t j = 0; j < k; j++)
+            if (which[j] == i)
+                return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                     "%s: listed twice among the free parameters", name);
+        if (may_be_negative(i))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "%s may be negative: the information is taken in log "
+                                 "coordinates, so a free parameter must be positive",
+                                 name);
+        if (!fes_sens_supported(p, i))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "%s: the model has no such parameter, or its sensitivity is "
+                                 "not propagated",
+                                 name);
+        double v = fes_iparam_value(p, i);
+        if (!(v > 0) || !isfinite(v))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "%s = %.9g: a free parameter must be > 0 (log coordinates)",
+                                 name, v);
+        s->which[k] = i;
+        s->value[k] = v;
+        r0_free |= i == FES_IP_R0;
+    }
+    s->r0_tie = r0_tie && !r0_free;
+    return FES_OK;
+}
+
+const char *fes_fim_name(const fes_fim_setup *s, size_t k)
+{
+    return fes_iparam_name(&s->model, s->which[k]);
+}
+
+/* The directions of the log coordinates: theta_k e_k (and e_R0 for Km
+ * under the tie, since R0 = Km + 1.04 moves with it). */
+static void log_dirs(const fes_fim_setup *s, double *dir)
+{
+    memset(dir, 0, s->nfree * FES_IP_COUNT * sizeof *dir);
+    for (size_t k = 0; k < s->nfree; k++) {
+        int i = s->which[k];
+        dir[k * FES_IP_COUNT + (size_t)i] = s->value[k];
+        if (i == FES_IP_KM && s->r0_tie)
+            dir[k * FES_IP_COUNT + FES_IP_R0] = s->value[k];
+    }
+}
+
+int fes_fim_add(const fes_fim_setup *s, const fes_train *tr, const double *t_ms, size_t n,
+                double *work, double *M, double *peak_n, fes_error *err)
+{
+    const size_t p = s->nfree;
+    double dir[FES_IP_COUNT * FES_IP_COUNT];
+    log_dirs(s, dir);
+    double *force = work, *S = work + n;
+    int rc = fes_sens_eval(&s->model, tr, s->dt_max_ms, t_ms, n, p, dir, force, S, err);
+    if (rc < 0)
+        return rc;
+    double peak = 0.0;
+    for (size_t i = 0; i < n; i++) {
+        const double *r = S + i * p;
+        if (force[i] > peak)
+            peak = force[i];
+        for (size_t a = 0; a < p; a++)
+            for (size_t b = a; b < p; b++)
+                M[a * p + b] += r[a] * r[b];
+    }
+    for (size_t a = 0; a < p; a++)
+        for (size_t b = 0; b < a; b++)
+            M[a * p + b] = M[b * p + a];
+    if (peak_n)
+        *peak_n = peak;
+    return FES_OK;
+}
+
+size_t fes_fim_grid_count(const fes_train *tr)
+{
+    double end = tr->end_ms;
+    if (tr->n && tr->t_ms[tr->n - 1] > end)
+        end = tr->t_ms[tr->n - 1];
+    return (size_t)floor(end + 1e-9) + 1;
+}
+
+int fes_fim_add_train(const fes_fim_setup *s, const fes_train *tr, double *M, double *peak_n,
+                      fes_error *err)
+{
+    const size_t n = fes_fim_grid_count(tr), p = s->nfree;
+    double *t = fes_malloc(n * sizeof *t), *work = fes_malloc(n * (p + 1) * sizeof *work);
+    int rc = FES_OK;
+    if (!t || !work) {
+        rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+    } else {
+        for (size_t i = 0; i < n; i++)
+            t[i] = (double)i;
+        rc = fes_fim_add(s, tr, t, n, work, M, peak_n, err);
+    }
+    fes_free(t);
+    fes_free(work);
+    return rc;
+}
+
+/* Rank-deficient beyond this condition number (double precision). */
+#define COND_SINGULAR 1e14
+
+int fes_fim_stats_compute(const fes_fim_setup *s, const double *M, double sd_n,
+                          fes_fim_stats *st, fes_error *err)
+{
+    const size_t p = s->nfree;
+    if (!(sd_n > 0) || !isfinite(sd_n))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "noise sd %.9g N: must be finite and > 0", sd_n);
+    memset(st, 0, sizeof *st);
+    st->p = p;
+    st->singular = 1;
+    st->d_criterion = FES_NAN;
+    st->cond = FES_INF;
+    for (size_t a = 0; a < FES_IP_COUNT; a++) {
+        st->se[a] = st->rel_se[a] = FES_NAN;
+        for (size_t b = 0; b < FES_IP_COUNT; b++)
+            st->corr[a][b] = FES_NAN;
+    }
+    gsl_matrix *m = gsl_matrix_alloc(p, p), *ev = gsl_matrix_alloc(p, p);
+    gsl_vector *eval = gsl_vector_alloc(p);
+    gsl_eigen_symm_workspace *w = gsl_eigen_symm_alloc(p);
+    int rc = FES_OK;
+    if (!m || !ev || !eval || !w) {
+        rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        goto out;
+    }
+    const double iv = 1.0 / (sd_n * sd_n);
+    int finite = 1;
+    for (size_t a = 0; a < p; a++)
+        for (size_t b = 0; b < p; b++) {
+            double x = M[a * p + b] * iv;
+            finite &= isfinite(x);
+            gsl_matrix_set(m, a, b, x);
+            gsl_matrix_set(ev, a, b, x);
+        }
+    if (!finite)
+        goto out;
+    fes_gsl_quiet();
+    gsl_eigen_symm(ev, eval, w);
+    double lo = FES_INF, hi = 0.0;
+    for (size_t a = 0; a < p; a++) {
+        double e = gsl_vector_get(eval, a);
+        lo = e < lo ? e : lo;
+        hi = e > hi ? e : hi;
+    }
+    if (!(lo > 0) || !(hi / lo < COND_SINGULAR)) {
+        st->cond = lo > 0 ? hi / lo : FES_INF;
+        goto out;
+    }
+    st->cond = hi / lo;
+    if (gsl_linalg_cholesky_decomp1(m) != GSL_SUCCESS)
+        goto out;
+    double ld = 0.0;
+    for (size_t a = 0; a < p; a++)
+        ld += 2.0 * log(gsl_matrix_get(m, a, a));
+    if (gsl_linalg_cholesky_invert(m) != GSL_SUCCESS)
+        goto out;
+    st->singular = 0;
+    st->d_criterion = ld / (double)p;
+    for (size_t a = 0; a < p; a++) {
+        st->rel_se[a] = sqrt(gsl_matrix_get(m, a, a));
+        st->se[a] = s->value[a] * st->rel_se[a];
+    }
+    for (size_t a = 0; a < p; a++)
+        for (size_t b = 0; b < p; b++)
+            st->corr[a][b] = a == b ? 1.0
+                                    : gsl_matrix_get(m, a, b) / (st->rel_se[a] * st->rel_se[b]);
+out:
+    gsl_matrix_free(m);
+    gsl_matrix_free(ev);
+    gsl_vector_free(eval);
+    gsl_eigen_symm_free(w);
+    return rc;
+}
