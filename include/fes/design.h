@@ -142,6 +142,160 @@ typedef struct fes_fim_stats {
 FES_API int fes_fim_stats_compute(const fes_fim_setup *s, const double *M, double sd_n,
                                   fes_fim_stats *st, fes_error *err);
 
+
+/* ---- Train time ---- */
+
+/**
+ * fes_spec_train_ms - the train time [ms] of a SPEC played as one
+ * recording: from the start of its first stimulating segment to the end of
+ * its last (rests between its own segments count; a leading or trailing
+ * rest does not; a `file:` segment runs from its first pulse to its last).
+ * 0 for a SPEC without a stimulating segment. load as fes_train_parse.
+ * Returns FES_OK or the parse error (err set).
+ */
+FES_API int fes_spec_train_ms(const char *spec, fes_train_loader_fn load, void *ctx,
+                              double *train_ms, fes_error *err);
+
+/* ---- The search (D-optimal design) ---- */
+
+/** The candidate family's limits [ms, us]. */
+#define FES_DESIGN_IPI_LO_MS 10.0
+#define FES_DESIGN_IPI_HI_MS 100.0
+#define FES_DESIGN_DUR_LO_MS 200.0
+#define FES_DESIGN_DUR_HI_MS 2000.0
+#define FES_DESIGN_WIDTH_LO_US 100.0
+#define FES_DESIGN_WIDTH_HI_US 500.0
+/** Most trains a plan holds. */
+#define FES_DESIGN_MAX_TRAINS 32
+
+/** Options of fes_design_run (fes_design_options_init gives the defaults). */
+typedef struct fes_design_options {
+    double budget_ms;    /* total train time of the plan, > 0 (no default: 0) */
+    double noise_sd_n;   /* [N] white noise of the recordings, default 2 */
+    double rest_ms;      /* [ms] between one recording's end and the next one's
+                            start (counts for fatigue only), default 2000 */
+    double tail_ms;      /* [ms] relaxation recorded after each train (its
+                            trailing rest), default 500 */
+    double ipi_min_ms;   /* [ms] least pulse interval (a doublet's 5 ms
+                            excepted), default 10 */
+    int doublets;        /* candidates with a starting doublet, default 1 */
+    double force_max_n;  /* [N] most predicted peak force of a train, default inf */
+    double fatigue_max;  /* with a fatigue model: most predicted loss of A over
+                            the plan, as a fraction of A, default 0.1 */
+    int refine;          /* 1: refine the chosen trains' interval and duration
+                            by 1 ms steps after the grid search (default); 0:
+                            the grid only (faster) */
+} fes_design_options;
+
+/** fes_design_options_init - the defaults above (budget 0: set it). */
+FES_API void fes_design_options_init(fes_design_options *o);
+
+/** One train of a plan. */
+typedef struct fes_design_train {
+    char spec[96];       /* its SPEC, e.g. "vft25:800,rest:500" */
+    double ipi_ms;       /* [ms] */
+    double dur_ms;       /* [ms] its train time */
+    double width_us;     /* [us] NaN for a model without a width block */
+    int doublet;         /* starts with a 5 ms doublet (vft) */
+    double peak_n;       /* [N] predicted peak force */
+    double info_gain;    /* D-criterion of the plan minus that without this train
+                            (p times it is the log of the determinant's ratio) */
+} fes_design_train;
+
+/** fes_design_result - a plan and what it determines. Release with
+ *  fes_design_result_release. */
+typedef struct fes_design_result {
+    size_t ntrains;
+    fes_design_train train[FES_DESIGN_MAX_TRAINS];
+    double train_ms;        /* [ms] total train time */
+    double *M;              /* p x p: J^T J of the plan plus the given information */
+    fes_fim_stats stats;    /* its figures at noise_sd_n */
+    double fatigue_loss;    /* predicted loss of A over the plan (fraction; 0
+                               without a fatigue model) */
+    size_t candidates;      /* candidates whose information was computed */
+    size_t evaluations;     /* simulations in all (the refinement's included) */
+} fes_design_result;
+
+/**
+ * fes_design_run - the plan of constant-frequency trains (inter-pulse
+ * interval FES_DESIGN_IPI_*, duration FES_DESIGN_DUR_*, with or without a
+ * starting doublet; on a width model widths FES_DESIGN_WIDTH_*), each its
+ * own recording with o->tail_ms of relaxation, of total train time at most
+ * o->budget_ms, that maximises the D-criterion of s's free parameters,
+ * M_given (J^T J, p x p, may be NULL) added to the plan's: greedy additions
+ * (by gain and by gain per ms), then exchanges of one train for another,
+ * then (o->refine) 1 ms steps of each train's interval and duration, each
+ * kept while the D-criterion grows. Limits: o->ipi_min_ms, o->doublets,
+ * o->force_max_n on each train's peak and, with a fatigue model, the
+ * plan's predicted loss of A (the trains played one after another with
+ * o->rest_ms between recordings) at most o->fatigue_max. Allocates.
+ * Returns FES_OK, FES_EINVAL (bad options, or no candidate within the
+ * limits; err set), FES_ENOMEM, or a simulation error.
+ */
+FES_API int fes_design_run(const fes_fim_setup *s, const fes_design_options *o,
+                           const double *M_given, fes_design_result *res, fes_error *err);
+
+/** fes_design_result_release - free what a result owns. NULL-safe. */
+FES_API void fes_design_result_release(fes_design_result *res);
+
+/**
+ * fes_design_specs_info - J^T J (p x p, overwritten) of n SPECs, each its
+ * own recording on the 1 ms grid, and the largest peak force [N] of them
+ * (may be NULL); *train_ms (may be NULL) their total train time. load as
+ * fes_train_parse. err->source names the SPEC that failed. Returns FES_OK
+ * or the first error.
+ */
+FES_API int fes_design_specs_info(const fes_fim_setup *s, const char *const *specs, size_t n,
+                                  fes_train_loader_fn load, void *ctx, double *M,
+                                  double *peak_n, double *train_ms, fes_error *err);
+
+/* ---- As JSON ---- */
+
+struct json_t;
+
+/**
+ * fes_fim_stats_json - set on obj what an information says, in s's free
+ * parameters' names: "d_criterion" (null when singular), "predicted_se"
+ * (name to se in the parameter's units, null when singular),
+ * "correlation" (name to name to r: the form of fes identify's),
+ * "condition_number" (null when singular beyond numbers). Returns FES_OK
+ * or FES_ENOMEM.
+ */
+FES_API int fes_fim_stats_json(const fes_fim_setup *s, const fes_fim_stats *st,
+                               struct json_t *obj);
+
+/**
+ * fes_design_json - a new object with a plan: "trains" (its SPECs),
+ * "free", the figures of fes_fim_stats_json, "train_ms", "noise_sd_n",
+ * "peak_force_n" (per train), "fatigue_loss" (with a fatigue model), and
+ * "compare" (may be NULL: then absent), an object the caller built with
+ * fes_fim_stats_json, set as is (the new object owns it). NULL if out of
+ * memory.
+ */
+FES_API struct json_t *fes_design_json(const fes_fim_setup *s, const fes_design_options *o,
+                                       const fes_design_result *res, struct json_t *compare);
+
+/**
+ * fes_identifiability_json - the identifiability of a fit of id, set on
+ * root: "identifiability" = {"noise_sd_n" (the residual RMS, sqrt(G)),
+ * "parameters" (the free parameters it covers: positive ones with a
+ * propagated sensitivity), "condition_number" of the log-coordinate
+ * information at the fit, "predicted_se" (name to se), "train_ms" (the
+ * recordings' train time, first to last pulse of each plus its last
+ * interval), "design" {"trains", "predicted_se", "shrink" (name to the
+ * ratio designed se / present se)}: a plan of fes_design_run at the fit
+ * with the same train time, no faster than the recordings' least pulse
+ * interval (at least 10 ms)}; and appends to root's "warnings" array
+ * (made if absent) one line per parameter the data do not determine
+ * (predicted se above half its value, or flagged at_bound or
+ * undetermined), naming it and the shrink, with the advice to run fes
+ * design. Returns FES_OK, FES_ENOMEM, or FES_OK with "identifiability"
+ * null when the information cannot be computed (an error message then in
+ * its place under "identifiability_error").
+ */
+FES_API int fes_identifiability_json(const fes_ident *id, const fes_fit_result *res,
+                                     struct json_t *root);
+
 #ifdef __cplusplus
 }
 #endif
