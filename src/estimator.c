@@ -15,6 +15,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "ding_force.h"
 #include "fes/estimator.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
@@ -116,29 +117,27 @@ void fes_estimator_reset(fes_estimator *e)
 static void rhs(const fes_estimator *e, double c, const double y[NS], double dy[NS], double *J)
 {
     const fes_params *p = &e->p;
-    double km = y[3], d1 = km + c;
-    double x = c / d1;
-    double D = y[2] + p->tau2_ms * x;
     const double wf = e->wf;
-    dy[0] = y[1] * wf * x - y[0] / D;
+    dy[0] = fes_ding_force_rate(y[1] * wf, y[2], p->tau2_ms, y[3], c, y[0]);
     int fat = p->has_fatigue;
     double ifat = fat ? 1.0 / p->fatigue.tau_fat_ms : 0.0;
     if (fat) {
-        dy[1] = -(y[1] - p->A) * ifat + p->fatigue.alpha_A * y[0];
-        dy[2] = -(y[2] - p->tau1_ms) * ifat + p->fatigue.alpha_tau1 * y[0];
-        dy[3] = -(y[3] - p->Km) * ifat + p->fatigue.alpha_Km * y[0];
+        const fes_fatigue *fa = &p->fatigue;
+        dy[1] = fes_ding_fatigue_rate(y[1], p->A, ifat, fa->alpha_A, y[0]);
+        dy[2] = fes_ding_fatigue_rate(y[2], p->tau1_ms, ifat, fa->alpha_tau1, y[0]);
+        dy[3] = fes_ding_fatigue_rate(y[3], p->Km, ifat, fa->alpha_Km, y[0]);
     } else {
         dy[1] = dy[2] = dy[3] = 0.0;
     }
     if (!J)
         return;
     memset(J, 0, NS * NS * sizeof *J);
-    double dxdk = -c / (d1 * d1);
-    double F_D2 = y[0] / (D * D);
-    J[0] = -1.0 / D;
-    J[1] = wf * x;
-    J[2] = F_D2;
-    J[3] = (y[1] * wf + F_D2 * p->tau2_ms) * dxdk;
+    fes_ding_force_partials d;
+    (void)fes_ding_force_partials_at(y[1] * wf, y[2], p->tau2_ms, y[3], c, y[0], &d);
+    J[0] = d.dF;
+    J[1] = wf * d.dA; /* the force equation's A is y[1] wf */
+    J[2] = d.dtau1;
+    J[3] = d.dKm;
     if (fat) {
         J[1 * NS + 0] = p->fatigue.alpha_A;
         J[1 * NS + 1] = -ifat;
@@ -167,8 +166,8 @@ static void step(fes_estimator *e, double h)
     const double itc = 1.0 / e->p.tau_c_ms;
     const double dech = exp(-0.5 * h * itc), dec = dech * dech;
     const double c0 = e->cn, E = e->E, ht = h * itc;
-    const double ch = (c0 + 0.5 * E * ht) * dech;
-    const double c1 = (c0 + E * ht) * dec;
+    const double ch = fes_ding_cn_after(c0, 0.5 * E, ht, dech);
+    const double c1 = fes_ding_cn_after(c0, E, ht, dec);
     double y[NS] = {e->z[0], e->z[1], e->z[2], e->z[3]};
     double k1[NS], k2[NS], k3[NS], k4[NS], yt[NS];
     double J1[NS * NS], J2[NS * NS], J3[NS * NS], J4[NS * NS];
@@ -284,10 +283,9 @@ int fes_estimator_pulse_w(fes_estimator *e, double scale, double width_us)
         double dtp = e->t_ms - e->t_prev_ms;
         if (!(dtp > 0))
             return FES_FAIL(FES_EINVAL);
-        double R0 = e->p.R0;
-        if (e->p.has_fatigue && e->p.fatigue.r0_follows_km)
-            R0 += e->z[FES_EST_KM] - e->p.Km;
-        R = 1.0 + (R0 - 1.0) * exp(-dtp / e->p.tau_c_ms);
+        const int follows = e->p.has_fatigue && e->p.fatigue.r0_follows_km;
+        R = fes_ding_R(fes_ding_R0(e->p.R0, e->p.Km, e->z[FES_EST_KM], follows),
+                       exp(-dtp / e->p.tau_c_ms));
     }
     e->E += scale * R;
     if (e->p.has_width)

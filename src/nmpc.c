@@ -33,6 +33,7 @@
 #include <gsl/gsl_errno.h>
 #include <gsl/gsl_linalg.h>
 
+#include "ding_force.h"
 #include "fes/nmpc.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
@@ -239,16 +240,17 @@ fail:
 
 /* ---- the model over a window ---- */
 
-/* dF/dt = A x - F / D with x = c/(Km + c), D = tau1 + tau2 x, and its
- * partial derivatives in F and c; x goes to *xo. */
+/* dF/dt and its partial derivatives in F and c (fes_ding_force_partials_at,
+ * the reciprocal form); x goes to *xo. */
 static inline double fstage(double A, double tau1, double tau2, double Km, double c, double F,
                             double *fF, double *fc, double *xo)
 {
-    double d1 = Km + c, x = c / d1, D = tau1 + tau2 * x, iD = 1.0 / D;
-    *fF = -iD;
-    *fc = Km / (d1 * d1) * (A + F * tau2 * iD * iD);
-    *xo = x;
-    return A * x - F * iD;
+    fes_ding_force_partials d;
+    const double f = fes_ding_force_partials_at(A, tau1, tau2, Km, c, F, &d);
+    *fF = d.dF;
+    *fc = d.dc;
+    *xo = d.x;
+    return f;
 }
 
 /*
@@ -293,7 +295,8 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
             const double dec = w->dec, dech = w->dech, ht = h * itc, hh = 0.5 * h,
                          h6 = h / 6.0;
             for (double s = 0; s < ns; s++) {
-                const double c0 = c, ch = (c0 + 0.5 * E * ht) * dech, c1 = (c0 + E * ht) * dec;
+                const double c0 = c, ch = fes_ding_cn_after(c0, 0.5 * E, ht, dech),
+                             c1 = fes_ding_cn_after(c0, E, ht, dec);
                 double fF1, fF2, fF3, fF4, fc1, fc2, fc3, fc4;
                 /* fq: the stage's partial in q, A x (by width) */
                 double fq1, fq2, fq3, fq4;
@@ -325,9 +328,10 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
                         k[sg][0] = fstage(ys[1] * q, ys[2], tau2, ys[3], cs[sg], ys[0], fFs[sg],
                                          fcs[sg], fqs[sg]);
                         *fqs[sg] *= ys[1];
-                        k[sg][1] = -(ys[1] - p->A) * ifat + fa->alpha_A * ys[0];
-                        k[sg][2] = -(ys[2] - p->tau1_ms) * ifat + fa->alpha_tau1 * ys[0];
-                        k[sg][3] = -(ys[3] - p->Km) * ifat + fa->alpha_Km * ys[0];
+                        k[sg][1] = fes_ding_fatigue_rate(ys[1], p->A, ifat, fa->alpha_A, ys[0]);
+                        k[sg][2] =
+                            fes_ding_fatigue_rate(ys[2], p->tau1_ms, ifat, fa->alpha_tau1, ys[0]);
+                        k[sg][3] = fes_ding_fatigue_rate(ys[3], p->Km, ifat, fa->alpha_Km, ys[0]);
                     }
                     double y1[4];
                     for (int r = 0; r < 4; r++)
@@ -353,7 +357,8 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
                 } else if (sens) {
                     for (size_t l = lo; l < hi; l++) {
                         const double Sl = w->S[l], e0 = w->Ei[l], d0 = w->ci[l];
-                        const double dh = (d0 + 0.5 * e0 * ht) * dech, d1 = (d0 + e0 * ht) * dec;
+                        const double dh = fes_ding_cn_after(d0, 0.5 * e0, ht, dech),
+                                     d1 = fes_ding_cn_after(d0, e0, ht, dec);
                         const double s1 = fF1 * Sl + fc1 * d0;
                         const double s2 = fF2 * (Sl + hh * s1) + fc2 * dh;
                         const double s3 = fF3 * (Sl + hh * s2) + fc3 * dh;
@@ -396,8 +401,7 @@ static double forward(work *w, const fes_params *p, const start *st, double dt_m
         if (i < n && fabs(w->tp[i] - tn) <= T_EPS) {
             double R = 1.0;
             if (npulses > 0) {
-                double R0 = p->R0 + (r0km ? Km - p->Km : 0.0);
-                R = 1.0 + (R0 - 1.0) * exp(-(t - t_prev) * itc);
+                R = fes_ding_R(fes_ding_R0(p->R0, p->Km, Km, r0km), exp(-(t - t_prev) * itc));
             }
             if (byw) {
                 E += w->sfix * R;

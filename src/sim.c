@@ -17,6 +17,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "ding_force.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
 
@@ -154,23 +155,11 @@ static void kern_store(const kern *k, fes_sim *s)
     s->pulse_decay = k->efac;
 }
 
-/* The force equation at calcium c, fatigue off: dF/dt = a - k F with
- * a = A x and k = 1/(tau1 + tau2 x), x = c/(Km + c). One division:
- * a = A c d2/(d1 d2), k = d1^2/(d1 d2) with d1 = Km + c, d2 = tau1 d1 + tau2 c. */
+/* The force equation at calcium c, fatigue off, as dF/dt = a - k F
+ * (fes_ding_force_coeffs) with the run's rest values. */
 HOT void force_coeffs(const kconst *kc, double A, double c, double *a, double *k)
 {
-    const double d1 = kc->Km + c;
-    const double d2 = kc->tau1 * d1 + kc->tau2 * c;
-    const double dd = d1 * d2;
-    if (dd < 1e300) {
-        const double inv = 1.0 / dd;
-        *a = A * c * d2 * inv;
-        *k = d1 * d1 * inv;
-    } else {
-        /* a huge Km or C_N: the product would overflow */
-        *a = A * (c / d1);
-        *k = d1 / d2;
-    }
+    fes_ding_force_coeffs(A, kc->tau1, kc->tau2, kc->Km, c, a, k);
 }
 
 /* Length of the next step towards t: the whole span if allowed, else the
@@ -261,11 +250,10 @@ HOT void step_plain(kern *k, const kconst *kc, double h)
 /* Right-hand side of (F, A, tau1, Km) with fatigue, at calcium c. */
 HOT void rhs_fatigue(const kconst *kc, double wf, double c, const double y[4], double dy[4])
 {
-    const double x = c / (y[3] + c);
-    dy[0] = y[1] * wf * x - y[0] / (y[2] + kc->tau2 * x);
-    dy[1] = -(y[1] - kc->A) * kc->ifat + kc->a_fat * y[0];
-    dy[2] = -(y[2] - kc->tau1) * kc->ifat + kc->t_fat * y[0];
-    dy[3] = -(y[3] - kc->Km) * kc->ifat + kc->k_fat * y[0];
+    dy[0] = fes_ding_force_rate(y[1] * wf, y[2], kc->tau2, y[3], c, y[0]);
+    dy[1] = fes_ding_fatigue_rate(y[1], kc->A, kc->ifat, kc->a_fat, y[0]);
+    dy[2] = fes_ding_fatigue_rate(y[2], kc->tau1, kc->ifat, kc->t_fat, y[0]);
+    dy[3] = fes_ding_fatigue_rate(y[3], kc->Km, kc->ifat, kc->k_fat, y[0]);
 }
 
 /* One classical RK4 step of h for the fatigue model. */
@@ -273,8 +261,8 @@ HOT void step_fatigue(kern *k, const kconst *kc, double h)
 {
     step_factors(k, kc, h);
     const double E = k->E, c0 = k->c, ht = h * kc->itc;
-    const double ch = (c0 + 0.5 * E * ht) * k->dech;
-    const double c1 = (c0 + E * ht) * k->dec;
+    const double ch = fes_ding_cn_after(c0, 0.5 * E, ht, k->dech);
+    const double c1 = fes_ding_cn_after(c0, E, ht, k->dec);
     double y[4] = {k->F, k->A, k->tau1, k->Km};
     double d1[4], d2[4], d3[4], d4[4], yt[4];
     rhs_fatigue(kc, k->wf, c0, y, d1);
@@ -534,10 +522,7 @@ HOT int kpulse(kern *k, const kconst *kc, double scale, double width_us)
             k->dtpc = dtp;
             k->efac = exp(-dtp * kc->itc);
         }
-        double R0 = kc->R0;
-        if (kc->r0_follows_km)
-            R0 += k->Km - kc->Km;
-        R = 1.0 + (R0 - 1.0) * k->efac;
+        R = fes_ding_R(fes_ding_R0(kc->R0, kc->Km, k->Km, kc->r0_follows_km), k->efac);
     }
     k->E += scale * R;
     if (kc->has_width) {
