@@ -1,6 +1,6 @@
 /*
  * ding_force.h - Ding's force dynamics and their partial derivatives,
- * written once for the simulator (sim.c), the NMPC (nmpc.c) and its
+ * written once for the simulator (sim_kernel.h), the NMPC (nmpc.c) and its
  * estimator (estimator.c). Internal: not installed.
  *
  * Ding J, Wexler AS, Binder-Macleod SA (2000), J Appl Physiol 88:917,
@@ -51,7 +51,7 @@ static inline double fes_ding_force_rate(double A, double tau1, double tau2, dou
  * states held): a = A x (N/ms), k = 1/(tau1 + tau2 x) (1/ms). One
  * division: a = A c d2/(d1 d2), k = d1^2/(d1 d2) with d1 = Km + c,
  * d2 = tau1 d1 + tau2 c; where d1 d2 would overflow (a huge Km or C_N),
- * two divisions instead. sim.c also has this in pairs of lanes. */
+ * two divisions instead. sim_kernel.h also has this in pairs of lanes. */
 static inline void fes_ding_force_coeffs(double A, double tau1, double tau2, double Km, double c,
                                          double *a, double *k)
 {
