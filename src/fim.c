@@ -14,7 +14,8 @@
  *    steps, and their sensitivities the RK4 stages of the variational
  *    equation dS/dt = f_y S + f_c dC_N + f_theta, evaluated at the state's
  *    own stage values (the derivative of the RK4 map, not of the ODE).
- * Without fatigue A, tau1 and Km are constant states (their sensitivities
+ * The force equation, its partials and the calcium step are
+ * ding_force.h's, the simulator's own. Without fatigue A, tau1 and Km are constant states (their sensitivities
  * are the direction's own components); the same code then is RK4 on the
  * force equation alone, as sim.c's step_plain.
  *
@@ -28,6 +29,7 @@
 #include <gsl/gsl_matrix.h>
 
 #include "fes/design.h"
+#include "ding_force.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
 
@@ -67,20 +69,19 @@ typedef struct stage {
 static void stage_eval(const sconst *k, double wf, double c, const double y[4], stage *s)
 {
     const double F = y[0], A = y[1], T1 = y[2], K = y[3];
-    const double d1 = K + c, x = c / d1, D = T1 + k->tau2 * x, iD = 1.0 / D;
-    const double gx = A * wf + F * k->tau2 * iD * iD; /* dfF/dx */
-    s->f[0] = A * wf * x - F * iD;
-    s->J0[0] = -iD;
-    s->J0[1] = wf * x;
-    s->J0[2] = F * iD * iD;
-    s->J0[3] = -gx * x / d1;
-    s->fc = gx * K / (d1 * d1);
-    s->fwf = A * x;
-    s->ftau2 = F * x * iD * iD;
+    fes_ding_force_partials d;
+    s->f[0] = fes_ding_force_partials_at(A * wf, T1, k->tau2, K, c, F, &d);
+    s->J0[0] = d.dF;
+    s->J0[1] = wf * d.dA; /* df/da_scale = q x */
+    s->J0[2] = d.dtau1;
+    s->J0[3] = d.dKm;
+    s->fc = d.dc;
+    s->fwf = A * d.dA;
+    s->ftau2 = d.dtau2;
     if (k->fat) {
-        s->f[1] = -(A - k->A) * k->ifat + k->aA * F;
-        s->f[2] = -(T1 - k->tau1) * k->ifat + k->aT * F;
-        s->f[3] = -(K - k->Km) * k->ifat + k->aK * F;
+        s->f[1] = fes_ding_fatigue_rate(A, k->A, k->ifat, k->aA, F);
+        s->f[2] = fes_ding_fatigue_rate(T1, k->tau1, k->ifat, k->aT, F);
+        s->f[3] = fes_ding_fatigue_rate(K, k->Km, k->ifat, k->aK, F);
     } else {
         s->f[1] = s->f[2] = s->f[3] = 0.0;
     }
@@ -113,7 +114,8 @@ static void sstep(sstate *st, const sconst *k, double h)
     const double itc = k->itc, ht = h * itc, hh = 0.5 * h, h6 = h / 6.0;
     const double dech = exp(-0.5 * h * itc), dec = dech * dech;
     const double E = st->E, c0 = st->c;
-    const double ch = (c0 + 0.5 * E * ht) * dech, c1 = (c0 + E * ht) * dec;
+    const double ch = fes_ding_cn_after(c0, 0.5 * E, ht, dech);
+    const double c1 = fes_ding_cn_after(c0, E, ht, dec);
     const double cs[4] = {c0, ch, ch, c1}, as[4] = {0.0, hh, hh, h};
     double ys[4][4];
     stage sg[4];
@@ -125,10 +127,9 @@ static void sstep(sstate *st, const sconst *k, double h)
     for (size_t d = 0; d < k->nd; d++) {
         /* the calcium's derivative: exact, through the decay too */
         const double di = k->ditc[d], dE = st->dE[d], dc0 = st->dc[d];
-        const double ddech = -0.5 * h * di * dech, ddec = -h * di * dec;
-        const double dch = (dc0 + 0.5 * (dE * ht + E * h * di)) * dech +
-                           (c0 + 0.5 * E * ht) * ddech;
-        const double dc1 = (dc0 + dE * ht + E * h * di) * dec + (c0 + E * ht) * ddec;
+        /* d(c dec)/d = (dc) dec + c ddec, ddec = -h di dec */
+        const double dch = (dc0 + 0.5 * (dE * ht + E * h * di)) * dech - 0.5 * h * di * ch;
+        const double dc1 = (dc0 + dE * ht + E * h * di) * dec - h * di * c1;
         const double dcs[4] = {dc0, dch, dch, dc1};
         double dk[4][4], dys[4];
         for (int s = 0; s < 4; s++) {
@@ -139,7 +140,7 @@ static void sstep(sstate *st, const sconst *k, double h)
         for (int r = 0; r < 4; r++)
             st->dy[d][r] += h6 * (dk[0][r] + 2.0 * dk[1][r] + 2.0 * dk[2][r] + dk[3][r]);
         st->dc[d] = dc1;
-        st->dE[d] = dE * dec + E * ddec;
+        st->dE[d] = dE * dec - h * di * E * dec;
     }
     for (int r = 0; r < 4; r++)
         st->y[r] += h6 * (sg[0].f[r] + 2.0 * sg[1].f[r] + 2.0 * sg[2].f[r] + sg[3].f[r]);
@@ -231,9 +232,8 @@ static int spulse(sstate *st, const sconst *k, double scale, double width_us)
         if (!(dtp > 0))
             return -1;
         efac = exp(-dtp * k->itc);
-        if (k->r0km)
-            R0 += st->y[3] - k->Km;
-        R = 1.0 + (R0 - 1.0) * efac;
+        R0 = fes_ding_R0(k->R0, k->Km, st->y[3], k->r0km);
+        R = fes_ding_R(R0, efac);
     }
     st->E += scale * R;
     double u = 0.0, eu = 0.0;
