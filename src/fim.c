@@ -38,6 +38,14 @@
 #define FLUSH_BELOW 1e-200
 #define ND_MAX FES_IP_COUNT
 
+/* How a direction enters the force equation without fatigue: one of its
+ * parameters (an index into dir_q, its weight the direction's component;
+ * R0 and tau_c may move too, through the calcium), the calcium alone (R0,
+ * tau_c), A alone on a force linear in A (nothing to propagate), or any
+ * mix. */
+enum { DIR_GENERAL = -1, DIR_CALCIUM = -2, DIR_LIN_A = -3 };
+static const int dir_q[4] = {FES_IP_A, FES_IP_TAU1, FES_IP_KM, FES_IP_TAU2};
+
 /* Constants of a run. */
 typedef struct sconst {
     double A, tau1, tau2, Km, R0, itc, tau_c;
@@ -49,12 +57,17 @@ typedef struct sconst {
     /* each direction's components, by quantity */
     double v[ND_MAX][FES_IP_COUNT];
     double ditc[ND_MAX]; /* d(1/tau_c) along the direction */
+    int kind[ND_MAX];    /* DIR_* or an index into dir_q (without fatigue) */
 } sconst;
 
 /* The state and its sensitivities. y = (F, A, tau1, Km). */
 typedef struct sstate {
     double t, E, c, y[4], wf, t_prev;
     size_t npulses;
+    double hc, dec, dech; /* the step whose decay factors are cached */
+    struct xat {
+        double c, x, iD;
+    } x0; /* x and 1/D at the present C_N (without fatigue) */
     double dE[ND_MAX], dc[ND_MAX], dy[ND_MAX][4], dwf[ND_MAX];
 } sstate;
 
@@ -109,10 +122,138 @@ static void stage_dir(const sconst *k, const stage *s, const double y[4], const 
 }
 
 /* One RK4 step of h with no pulse inside. */
-static void sstep(sstate *st, const sconst *k, double h)
+/* The decay over a step of h (cached: on a uniform grid exp runs once). */
+static inline void decay(sstate *st, const sconst *k, double h)
 {
+    if (h != st->hc) {
+        st->hc = h;
+        st->dech = exp(-0.5 * h * k->itc);
+        st->dec = st->dech * st->dech;
+    }
+}
+
+/* sim.c's flush_tiny: a flushed value is a constant 0 */
+static inline void flush(sstate *st, const sconst *k)
+{
+    if (st->y[0] < FLUSH_BELOW) {
+        st->y[0] = 0.0;
+        for (size_t d = 0; d < k->nd; d++)
+            st->dy[d][0] = 0.0;
+    }
+    if (st->E < FLUSH_BELOW) {
+        st->E = 0.0;
+        for (size_t d = 0; d < k->nd; d++)
+            st->dE[d] = 0.0;
+    }
+    if (st->c < FLUSH_BELOW) {
+        st->c = 0.0;
+        for (size_t d = 0; d < k->nd; d++)
+            st->dc[d] = 0.0;
+    }
+}
+
+/* x = C_N/(Km + C_N) and 1/D = 1/(tau1 + tau2 x) at one calcium, by the
+ * simulator's one-division form (fes_ding_force_coeffs at A = 1). */
+typedef struct xat xat;
+
+static inline void x_at(xat *p, const sconst *k, double T1, double K, double c)
+{
+    p->c = c;
+    fes_ding_force_coeffs(1.0, T1, k->tau2, K, c, &p->x, &p->iD);
+}
+
+/* One RK4 step of h without fatigue: only the force evolves (A, tau1 and
+ * Km are the parameters), so each direction carries dF, dE, dC_N and the
+ * width fraction's derivative, and a stage's derivative is
+ *     dF_s' = f_F dF_s + f_A dA + f_tau1 dtau1 + f_Km dKm + f_tau2 dtau2
+ *             + f_c dC_N,s + f_q dq
+ * with ding_force.h's partials (df/dKm = -x (1 - x) g / Km and df/dC_N =
+ * (1 - x)^2 g / Km, g = df/dx, since Km/(Km + C_N) = 1 - x). x and 1/D
+ * depend on C_N only: once at C_N(t + h/2) and C_N(t + h), the latter
+ * kept for the next step (C_N is continuous across pulses). The
+ * identification's LM calls this for every Jacobian: it is kept lean. */
+static void sstep_plain(sstate *restrict st, const sconst *restrict k, double h)
+{
+    decay(st, k, h);
     const double itc = k->itc, ht = h * itc, hh = 0.5 * h, h6 = h / 6.0;
-    const double dech = exp(-0.5 * h * itc), dec = dech * dech;
+    const double dech = st->dech, dec = st->dec, E = st->E, c0 = st->c, F = st->y[0];
+    const double A = st->y[1], wf = st->wf, Aw = A * wf, T1 = st->y[2], K = st->y[3];
+    const double t2 = k->tau2, iK = 1.0 / K;
+    if (st->x0.c != c0)
+        x_at(&st->x0, k, T1, K, c0);
+    xat xh, x1;
+    x_at(&xh, k, T1, K, fes_ding_cn_after(c0, 0.5 * E, ht, dech));
+    x_at(&x1, k, T1, K, fes_ding_cn_after(c0, E, ht, dec));
+    /* the stages: F_s, f_s and the partials at (C_N,s, F_s) */
+    double fF[4], fc[4], par[5][4]; /* par: df/d(A, tau1, Km, tau2, q) */
+    double kk[4];
+    {
+        const xat *xs[4] = {&st->x0, &xh, &xh, &x1};
+        const double as[4] = {0.0, hh, hh, h};
+        double Fs = F;
+        for (int s = 0; s < 4; s++) {
+            const double x = xs[s]->x, iD = xs[s]->iD, iD2 = iD * iD, u = 1.0 - x;
+            if (s)
+                Fs = F + as[s] * kk[s - 1];
+            const double g = (Aw + Fs * t2 * iD2) * iK;
+            kk[s] = Aw * x - Fs * iD;
+            fF[s] = -iD;
+            fc[s] = u * u * g;
+            par[0][s] = wf * x;
+            par[1][s] = Fs * iD2;
+            par[2][s] = -x * u * g;
+            par[3][s] = Fs * x * iD2;
+            par[4][s] = A * x;
+        }
+    }
+    for (size_t j = 0; j < k->nd; j++) {
+        const int kind = k->kind[j];
+        if (kind == DIR_LIN_A)
+            continue;
+        const double di = k->ditc[j] * h, dE = st->dE[j], dc0 = st->dc[j];
+        const double dch = (dc0 + 0.5 * (dE * ht + E * di)) * dech - 0.5 * di * xh.c;
+        const double dc1 = (dc0 + dE * ht + E * di) * dec - di * x1.c;
+        double P[4];
+        if (kind >= 0) {
+            /* one parameter of the force equation (and maybe R0, tau_c) */
+            const double w = k->v[j][dir_q[kind]];
+            for (int s = 0; s < 4; s++)
+                P[s] = w * par[kind][s];
+        } else if (kind == DIR_CALCIUM) {
+            P[0] = P[1] = P[2] = P[3] = 0.0;
+        } else {
+            const double *v = k->v[j], dq = st->dwf[j];
+            for (int s = 0; s < 4; s++)
+                P[s] = par[0][s] * v[FES_IP_A] + par[1][s] * v[FES_IP_TAU1] +
+                       par[2][s] * v[FES_IP_KM] + par[3][s] * v[FES_IP_TAU2] + par[4][s] * dq;
+        }
+        const double dF = st->dy[j][0];
+        const double d1 = fF[0] * dF + fc[0] * dc0 + P[0];
+        const double d2 = fF[1] * (dF + hh * d1) + fc[1] * dch + P[1];
+        const double d3 = fF[2] * (dF + hh * d2) + fc[2] * dch + P[2];
+        const double d4 = fF[3] * (dF + h * d3) + fc[3] * dc1 + P[3];
+        st->dy[j][0] = dF + h6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+        st->dc[j] = dc1;
+        st->dE[j] = (dE - di * E) * dec;
+    }
+    st->y[0] = F + h6 * (kk[0] + 2.0 * kk[1] + 2.0 * kk[2] + kk[3]);
+    st->c = x1.c;
+    st->E = E * dec;
+    st->x0 = x1;
+    flush(st, k);
+}
+
+/* One RK4 step of h with fatigue: (F, A, tau1, Km) and their
+ * sensitivities. */
+static void sstep(sstate *restrict st, const sconst *restrict k, double h)
+{
+    if (!k->fat) {
+        sstep_plain(st, k, h);
+        return;
+    }
+    decay(st, k, h);
+    const double itc = k->itc, ht = h * itc, hh = 0.5 * h, h6 = h / 6.0;
+    const double dech = st->dech, dec = st->dec;
     const double E = st->E, c0 = st->c;
     const double ch = fes_ding_cn_after(c0, 0.5 * E, ht, dech);
     const double c1 = fes_ding_cn_after(c0, E, ht, dec);
@@ -146,22 +287,7 @@ static void sstep(sstate *st, const sconst *k, double h)
         st->y[r] += h6 * (sg[0].f[r] + 2.0 * sg[1].f[r] + 2.0 * sg[2].f[r] + sg[3].f[r]);
     st->c = c1;
     st->E = E * dec;
-    /* sim.c's flush_tiny: a flushed value is a constant 0 */
-    if (st->y[0] < FLUSH_BELOW) {
-        st->y[0] = 0.0;
-        for (size_t d = 0; d < k->nd; d++)
-            st->dy[d][0] = 0.0;
-    }
-    if (st->E < FLUSH_BELOW) {
-        st->E = 0.0;
-        for (size_t d = 0; d < k->nd; d++)
-            st->dE[d] = 0.0;
-    }
-    if (st->c < FLUSH_BELOW) {
-        st->c = 0.0;
-        for (size_t d = 0; d < k->nd; d++)
-            st->dc[d] = 0.0;
-    }
+    flush(st, k);
 }
 
 /* The x-scale test of sim.c: a step of h is too long where x moves fast. */
@@ -272,6 +398,31 @@ int fes_sens_supported(const fes_params *p, int i)
     return 0;
 }
 
+static int dir_kind(const sconst *k, const double *v)
+{
+    int nq = 0, q = 0, other = 0;
+    for (int i = 0; i < FES_IP_COUNT; i++) {
+        if (v[i] == 0.0)
+            continue;
+        int found = -1;
+        for (int j = 0; j < 4; j++)
+            found = dir_q[j] == i ? j : found;
+        if (found >= 0) {
+            nq++;
+            q = found;
+        } else if (i != FES_IP_R0 && i != FES_IP_TAU_C) {
+            other = 1; /* pd0, pdt (through q), fatigue rates */
+        }
+    }
+    if (other || nq > 1)
+        return DIR_GENERAL;
+    if (nq == 0)
+        return DIR_CALCIUM;
+    if (q == 0 && !k->fat && !k->width && v[FES_IP_R0] == 0.0 && v[FES_IP_TAU_C] == 0.0)
+        return DIR_LIN_A;
+    return q;
+}
+
 static int sconst_init(sconst *k, const fes_params *p, double dt_max_ms, size_t nd,
                        const double *dir, fes_error *err)
 {
@@ -315,6 +466,7 @@ static int sconst_init(sconst *k, const fes_params *p, double dt_max_ms, size_t 
             k->v[d][i] = vi;
         }
         k->ditc[d] = -k->v[d][FES_IP_TAU_C] * k->itc * k->itc;
+        k->kind[d] = dir_kind(k, k->v[d]);
     }
     return FES_OK;
 }
@@ -322,6 +474,8 @@ static int sconst_init(sconst *k, const fes_params *p, double dt_max_ms, size_t 
 static void sstate_init(sstate *st, const sconst *k)
 {
     memset(st, 0, sizeof *st);
+    st->hc = -1.0;
+    st->x0.c = -1.0;
     st->y[1] = k->A;
     st->y[2] = k->tau1;
     st->y[3] = k->Km;
@@ -353,7 +507,9 @@ int fes_sens_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, co
     sstate st;
     sstate_init(&st, &k);
     size_t next = 0;
-    double tlast = -FES_INF;
+    double tlast = -FES_INF, acc = 0.0, lin[ND_MAX];
+    for (size_t d = 0; d < nd; d++)
+        lin[d] = k.v[d][FES_IP_A] / k.A; /* dF = F dA / A where the force is linear in A */
     for (size_t i = 0; i < n; i++) {
         const double t = t_ms[i];
         if (!isfinite(t) || t < tlast)
@@ -376,18 +532,20 @@ int fes_sens_eval(const fes_params *p, const fes_train *tr, double dt_max_ms, co
             next++;
         }
         sadvance(&st, &k, t);
-        if (!isfinite(st.y[0]) || !isfinite(st.y[1]))
-            return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
-                                 "the force became non-finite: parameters too extreme");
         if (force_n)
             force_n[i] = st.y[0];
+        /* a non-finite value stays so: one test of their sum at the end */
+        acc += st.y[0];
         for (size_t d = 0; d < nd; d++) {
-            if (!isfinite(st.dy[d][0]))
-                return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
-                                     "a sensitivity became non-finite");
-            S[i * nd + d] = st.dy[d][0];
+            const double v = k.kind[d] == DIR_LIN_A ? st.y[0] * lin[d] : st.dy[d][0];
+            S[i * nd + d] = v;
+            acc += v;
         }
     }
+    if (!isfinite(acc) || !isfinite(st.y[1]))
+        return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
+                             "the force or a sensitivity became non-finite: parameters too "
+                             "extreme");
     return FES_OK;
 }
 

@@ -1,8 +1,13 @@
 /*
  * identify_lm.c - Levenberg-Marquardt refinement of a fit's estimate: GSL's
  * gsl_multifit_nlinear trust-region solver with the LM step and More's
- * scaling, central finite differences; each bounded coordinate is
- * s = lo + (hi - lo) / (1 + exp(-z)) of an unbounded z.
+ * scaling; each bounded coordinate is s = lo + (hi - lo) / (1 + exp(-z))
+ * of an unbounded z. The Jacobian is exact where fim.c propagates the
+ * force's sensitivities (the base parameters, the fatigue rates, the width
+ * curve; the offset's column is 1): one simulation with its sensitivities
+ * per recording instead of two per free value. Otherwise (a recruitment
+ * curve's quantity is free) it is central differences, with A's and the
+ * offset's columns analytic.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -13,6 +18,7 @@
 #include <gsl/gsl_multifit_nlinear.h>
 #include <gsl/gsl_vector.h>
 
+#include "fes/design.h"
 #include "fes/identify.h"
 #include "fes_internal.h"
 #include "identify_internal.h"
@@ -29,6 +35,12 @@ typedef struct lm_ctx {
     gsl_vector *zl, *fl; /* the last point the residuals were computed at, and them */
     gsl_vector *zh, *fp, *fm;
     int have_fl;
+    /* the exact Jacobian: each free value's direction in parameter space
+     * (natural units; R0 moves with Km under the tie) and a buffer of the
+     * sensitivities of the longest recording */
+    int exact;
+    double dir[FES_IP_COUNT * FES_IP_COUNT];
+    double *S;
 } lm_ctx;
 
 static void z_to_x(const lm_ctx *c, const gsl_vector *z, double *x)
@@ -143,6 +155,56 @@ static int lm_jac(const gsl_vector *z, void *vctx, gsl_matrix *J)
     return GSL_SUCCESS;
 }
 
+/* The exact Jacobian: dr_k/dz_j = scale dF(t_k)/dx_j dx_j/ds_j ds_j/dz_j. */
+static int lm_jac_exact(const gsl_vector *z, void *vctx, gsl_matrix *J)
+{
+    lm_ctx *c = vctx;
+    const fes_ident *id = c->ws->id;
+    const size_t p = c->sp->n;
+    double x[FES_IP_COUNT], chain[FES_IP_COUNT];
+    z_to_x(c, z, x);
+    fes_params pm;
+    double off;
+    fes_ident_params(id, x, &pm, &off);
+    for (size_t j = 0; j < p; j++)
+        chain[j] = c->scale * ds_dz(c->sp, j, gsl_vector_get(z, j)) *
+                   (c->sp->is_log[j] ? x[j] : 1.0);
+    size_t o = 0;
+    for (size_t r = 0; r < id->nrec; r++) {
+        const record *rec = &id->rec[r];
+        if (fes_sens_eval(&pm, rec->tr, id->dt_ms, rec->t_ms, rec->n, p, c->dir, NULL, c->S,
+                          NULL) < 0)
+            return GSL_EDOM;
+        c->evals++;
+        for (size_t k = 0; k < rec->n; k++, o++)
+            for (size_t j = 0; j < p; j++)
+                gsl_matrix_set(J, o, j,
+                               (j == c->kc ? 1.0 : c->S[k * p + j]) * chain[j]);
+    }
+    return GSL_SUCCESS;
+}
+
+/* Every free value has a propagated sensitivity (or is the offset): fill
+ * the directions. */
+static int exact_dirs(lm_ctx *c, const fes_ident *id)
+{
+    int r0_free = 0;
+    for (size_t k = 0; k < id->nfree; k++)
+        r0_free |= id->which[k] == FES_IP_R0;
+    memset(c->dir, 0, sizeof c->dir);
+    for (size_t k = 0; k < id->nfree; k++) {
+        const int i = id->which[k];
+        if (i == FES_IP_OFFSET)
+            continue; /* its column is 1; the direction stays 0 */
+        if (!fes_sens_supported(&id->model, i))
+            return 0;
+        c->dir[k * FES_IP_COUNT + (size_t)i] = 1.0;
+        if (i == FES_IP_KM && id->r0_tie && !r0_free)
+            c->dir[k * FES_IP_COUNT + FES_IP_R0] = 1.0;
+    }
+    return 1;
+}
+
 size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
                            double *G, size_t *evals, int *oom)
 {
@@ -150,7 +212,12 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
     const size_t n = id->n_samples, p = id->nfree;
     if (n <= p)
         return 0;
-    lm_ctx c = {ws, sp, 1.0 / sqrt((double)n), 0, p, p, NULL, NULL, NULL, NULL, NULL, 0};
+    lm_ctx c;
+    memset(&c, 0, sizeof c);
+    c.ws = ws;
+    c.sp = sp;
+    c.scale = 1.0 / sqrt((double)n);
+    c.ka = c.kc = p;
     for (size_t k = 0; k < p; k++) {
         if (id->which[k] == FES_IP_A && !id->model.has_fatigue)
             c.ka = k;
@@ -158,10 +225,12 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
             c.kc = k;
     }
     const int analytic = c.ka < p || c.kc < p;
+    c.exact = exact_dirs(&c, id);
     gsl_multifit_nlinear_fdf fdf;
     memset(&fdf, 0, sizeof fdf);
-    fdf.f = analytic ? lm_f : lm_resid;
-    fdf.df = analytic ? lm_jac : NULL; /* NULL: GSL's finite differences */
+    fdf.f = analytic && !c.exact ? lm_f : lm_resid;
+    /* NULL: GSL's finite differences */
+    fdf.df = c.exact ? lm_jac_exact : analytic ? lm_jac : NULL;
     fdf.fvv = NULL;
     fdf.n = n;
     fdf.p = p;
@@ -176,7 +245,11 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
         gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     gsl_vector *z = gsl_vector_alloc(p);
     size_t iters = 0;
-    if (analytic && (!(c.zl = gsl_vector_alloc(p)) || !(c.zh = gsl_vector_alloc(p)) ||
+    if (c.exact && !(c.S = fes_malloc(id->max_n * p * sizeof *c.S))) {
+        *oom = 1;
+        goto out;
+    }
+    if (analytic && !c.exact && (!(c.zl = gsl_vector_alloc(p)) || !(c.zh = gsl_vector_alloc(p)) ||
                      !(c.fl = gsl_vector_alloc(n)) || !(c.fp = gsl_vector_alloc(n)) ||
                      !(c.fm = gsl_vector_alloc(n)))) {
         *oom = 1;
@@ -223,6 +296,7 @@ out:
     gsl_vector_free(c.fl);
     gsl_vector_free(c.fp);
     gsl_vector_free(c.fm);
+    fes_free(c.S);
     gsl_multifit_nlinear_free(w);
     return iters;
 }
