@@ -14,6 +14,7 @@
 
 #include "cli.h"
 #include "fes/result_json.h"
+#include "fes/design.h"
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/names.h"
@@ -591,7 +592,8 @@ int cmd_identify(int argc, char **argv)
                                                   (json_int_t)rec.data[i]->n, "baseline_n",
                                                   cli_num(rec.baseline_n[i])));
         json_object_set_new(root, "data", data);
-        if (fes_fit_result_json(id, &fo, &res, seconds, root) < 0) {
+        if (fes_fit_result_json(id, &fo, &res, seconds, root) < 0 ||
+            (fo.refine_lm && fes_identifiability_json(id, &res, root) < 0)) {
             cli_msg(cmd, "out of memory");
             rc = FES_EXIT_FAIL;
             goto cleanup;

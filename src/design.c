@@ -258,10 +258,14 @@ static int fatigue_ok(search *S, size_t k, const cand *c, int *ok, fes_error *er
         return FES_OK;
     const cand *tr[FES_DESIGN_MAX_TRAINS + 1];
     size_t n = 0;
+    /* in the plan's order, c in train k's place (the order changes the
+     * recovery between trains) */
     for (size_t i = 0; i < S->n; i++)
         if (i != k)
             tr[n++] = &S->plan[i];
-    if (c)
+        else if (c)
+            tr[n++] = c;
+    if (c && k >= S->n)
         tr[n++] = c;
     double loss;
     int rc = plan_fatigue(S, tr, n, &loss, err);

@@ -235,14 +235,18 @@ int fes_identifiability_json(const fes_ident *id, const fes_fit_result *res, jso
     for (size_t k = 0; !bad && k < p; k++) {
         const int fl = res->flags[idx[k]];
         const double rel = now.rel_se[k];
-        if (!now.singular && rel <= 0.5 && !(fl & (FES_FIT_AT_BOUND | FES_FIT_UNDETERMINED)))
+        if (!now.singular && rel <= 0.5 &&
+            !(fl & (FES_FIT_AT_BOUND | FES_FIT_UNDETERMINED | FES_FIT_CORRELATED)))
             continue;
         char why[160], gain[200], line[512];
         if (now.singular)
             snprintf(why, sizeof why, "the information of the recordings is singular");
         else
             snprintf(why, sizeof why, "predicted se %.3g, %.0f %% of its value%s", now.se[k],
-                     100.0 * rel, fl & FES_FIT_AT_BOUND ? ", on its search bound" : "");
+                     100.0 * rel,
+                     fl & FES_FIT_AT_BOUND     ? ", on its search bound"
+                     : fl & FES_FIT_CORRELATED ? ", correlated beyond 0.99 with another"
+                                               : "");
         if (have_design && isfinite(des.se[k]) && isfinite(now.se[k]))
             snprintf(gain, sizeof gain,
                      "a designed protocol of the same train time (%.0f ms) would shrink its se "
@@ -256,8 +260,8 @@ int fes_identifiability_json(const fes_ident *id, const fes_fit_result *res, jso
         else
             snprintf(gain, sizeof gain, "a designed protocol may determine it");
         snprintf(line, sizeof line,
-                 "%s: the data do not determine it (%s); %s: run fes design --model FIT.json "
-                 "--budget %.0f to get its trains",
+                 "%s: the data do not determine it (%s); %s: run fes design with this JSON as "
+                 "--model and --budget %.0f to get its trains",
                  fes_fim_name(&s, k), why, gain, train_ms > 200 ? train_ms : 200.0);
         bad |= json_array_append_new(warn, json_string(line)) < 0;
     }

@@ -287,7 +287,7 @@ FES_API struct json_t *fes_design_json(const fes_fim_setup *s, const fes_design_
  * with the same train time, no faster than the recordings' least pulse
  * interval (at least 10 ms)}; and appends to root's "warnings" array
  * (made if absent) one line per parameter the data do not determine
- * (predicted se above half its value, or flagged at_bound or
+ * (predicted se above half its value, or flagged at_bound, correlated or
  * undetermined), naming it and the shrink, with the advice to run fes
  * design. Returns FES_OK, FES_ENOMEM, or FES_OK with "identifiability"
  * null when the information cannot be computed (an error message then in
