@@ -420,9 +420,13 @@ int cmd_design(int argc, char **argv)
     }
     /* the compared protocols, each its own recording */
     double Mc[FES_IP_COUNT * FES_IP_COUNT], cmp_ms = 0.0, cmp_peak = 0.0;
+    size_t bad_spec = 0;
     if ((rc = fes_design_specs_info(&s, a.compare, a.ncompare, fes_pulses_read, NULL, Mc,
-                                    &cmp_peak, &cmp_ms, &err)) < 0) {
-        cli_msg(cmd, "--compare '%s': %s", err.source, err.msg);
+                                    &cmp_peak, &cmp_ms, &bad_spec, &err)) < 0) {
+        if (err.source[0])
+            cli_msg(cmd, "--compare '%s': %s: %s", a.compare[bad_spec], err.source, err.msg);
+        else
+            cli_msg(cmd, "--compare '%s': %s", a.compare[bad_spec], err.msg);
         rc = cli_exit_code(rc);
         goto out;
     }

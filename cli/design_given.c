@@ -66,7 +66,7 @@ int design_given_load(const char *cmd, const char *dir, design_given *g)
     fes_error err;
     fes_error_clear(&err);
     if (fes_json_load_file(path, &root, &err) < 0) {
-        cli_msg(cmd, "--given %s: %s", dir, err.msg);
+        cli_msg(cmd, "--given %s: %s: %s", dir, err.source[0] ? err.source : path, err.msg);
         return FES_EXIT_USAGE;
     }
     int rc = FES_EXIT_USAGE;

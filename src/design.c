@@ -616,7 +616,7 @@ void fes_design_result_release(fes_design_result *res)
 
 int fes_design_specs_info(const fes_fim_setup *s, const char *const *specs, size_t n,
                           fes_train_loader_fn load, void *ctx, double *M, double *peak_n,
-                          double *train_ms, fes_error *err)
+                          double *train_ms, size_t *failed, fes_error *err)
 {
     const size_t p = s->nfree;
     memset(M, 0, p * p * sizeof *M);
@@ -633,7 +633,8 @@ int fes_design_specs_info(const fes_fim_setup *s, const char *const *specs, size
             rc = fes_spec_train_ms(specs[i], load, ctx, &ms, err);
         fes_train_free(tr);
         if (rc < 0) {
-            snprintf(err->source, sizeof err->source, "%s", specs[i]);
+            if (failed)
+                *failed = i;
             return rc;
         }
         peak = pk > peak ? pk : peak;

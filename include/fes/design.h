@@ -242,12 +242,13 @@ FES_API void fes_design_result_release(fes_design_result *res);
  * fes_design_specs_info - J^T J (p x p, overwritten) of n SPECs, each its
  * own recording on the 1 ms grid, and the largest peak force [N] of them
  * (may be NULL); *train_ms (may be NULL) their total train time. load as
- * fes_train_parse. err->source names the SPEC that failed. Returns FES_OK
- * or the first error.
+ * fes_train_parse. Returns FES_OK or the first error, *failed (may be
+ * NULL) then the index of the SPEC that failed.
  */
 FES_API int fes_design_specs_info(const fes_fim_setup *s, const char *const *specs, size_t n,
                                   fes_train_loader_fn load, void *ctx, double *M,
-                                  double *peak_n, double *train_ms, fes_error *err);
+                                  double *peak_n, double *train_ms, size_t *failed,
+                                  fes_error *err);
 
 /* ---- As JSON ---- */
 
