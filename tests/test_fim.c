@@ -1,7 +1,8 @@
 /*
  * test_fim.c - the force's sensitivities against central finite
- * differences of the simulator, and the predicted standard errors against
- * the spread of fits on simulated noisy recordings (a small Monte Carlo).
+ * differences of the simulator, the predicted standard errors against
+ * the spread of fits on simulated noisy recordings (a small Monte Carlo),
+ * and the optimum the LM polish reaches with them as its Jacobian.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -235,6 +236,58 @@ static void predicted_se_matches_monte_carlo(void **state)
     fes_train_free(tr);
 }
 
+/* The fit's LM polish, with the exact Jacobian, ends on the optimum: no
+ * step of 1e-5 relative in any free value lowers G, on
+ * the base parameters and on a fit with R0 and tau_c free too. */
+static void lm_reaches_the_optimum(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("paper", &p);
+    fes_train *tr = parse_ok("cft80:1000,rest:500,cft30:1000,rest:500");
+    const size_t n = fes_fim_grid_count(tr);
+    double *t = fes_malloc(n * sizeof *t), *y = fes_malloc(n * sizeof *y);
+    for (size_t k = 0; k < n; k++)
+        t[k] = (double)k;
+    fes_error err;
+    fes_sim_eval(&p, tr, 0.0, t, n, y, NULL, &err);
+    fes_noise *nz = fes_noise_alloc(7, 2.0);
+    for (size_t k = 0; k < n; k++)
+        y[k] += fes_noise_draw(nz);
+    fes_noise_free(nz);
+    const int six[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM, FES_IP_R0, FES_IP_TAU_C};
+    for (size_t nf = 4; nf <= 6; nf += 2) {
+        fes_ident *id = fes_ident_alloc();
+        fes_ident_add_record(id, "lm", tr, t, y, n, &err);
+        fes_ident_set_model(id, &p, &err);
+        fes_ident_set_free(id, six, nf, &err);
+        fes_fit_options o;
+        fes_fit_options_init(&o);
+        o.n_threads = 1;
+        fes_fit_result res;
+        assert_int_equal(fes_fit(id, &o, &res, &err), FES_OK);
+        fes_ident_ws *ws = fes_ident_ws_alloc(id);
+        double g0, g, x[FES_IP_COUNT];
+        fes_ident_cost(res.x, ws, &g0);
+        fes_assert_rel(g0, res.G, 1e-12);
+        for (size_t a = 0; a < nf; a++)
+            for (int sa = -1; sa <= 1; sa += 2) {
+                memcpy(x, res.x, sizeof x);
+                x[a] *= 1.0 + sa * 1e-5;
+                fes_ident_cost(x, ws, &g);
+                if (g < g0 * (1.0 - 1e-12))
+                    fail_msg("%zu free: G %.12g below the fit's %.12g at %s %+g", nf, g, g0,
+                             fes_iparam_names[six[a]], sa * 1e-5);
+            }
+        fes_ident_ws_free(ws);
+        fes_fit_result_release(&res);
+        fes_ident_free(id);
+    }
+    fes_free(t);
+    fes_free(y);
+    fes_train_free(tr);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -242,6 +295,7 @@ int main(void)
         cmocka_unit_test(fatigue_and_width_match_finite_differences),
         cmocka_unit_test(tie_and_log_coordinates),
         cmocka_unit_test(predicted_se_matches_monte_carlo),
+        cmocka_unit_test(lm_reaches_the_optimum),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
