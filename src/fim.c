@@ -32,10 +32,8 @@
 #include "ding_force.h"
 #include "fes/sim.h"
 #include "fes_internal.h"
+#include "sim_kernel.h"
 
-/* sim.c's constants: the step refinement and the flush of tiny values */
-#define X_SCALE_FRACTION 0.1
-#define FLUSH_BELOW 1e-200
 #define ND_MAX FES_IP_COUNT
 
 /* How a direction enters the force equation without fatigue: one of its
@@ -48,8 +46,8 @@ static const int dir_q[4] = {FES_IP_A, FES_IP_TAU1, FES_IP_KM, FES_IP_TAU2};
 
 /* Constants of a run. */
 typedef struct sconst {
+    kconst kc; /* the simulator's: its step decisions are made on it */
     double A, tau1, tau2, Km, R0, itc, tau_c;
-    double kscale, dt_max, h_floor;
     int fat, r0km, width;
     double aA, aT, aK, ifat, tau_fat;
     fes_width w;
@@ -290,43 +288,26 @@ static void sstep(sstate *restrict st, const sconst *restrict k, double h)
     flush(st, k);
 }
 
-/* The x-scale test of sim.c: a step of h is too long where x moves fast. */
+/* The x-scale test of the simulator's kadvance: a step of h is too long
+ * where x moves fast. */
 static int too_fast(const sstate *st, const sconst *k, double h)
 {
-    return fabs(st->E - st->c) * h > k->kscale * (st->y[3] + st->c);
+    return fabs(st->E - st->c) * h > k->kc.kscale * (st->y[3] + st->c);
 }
 
-/* sim.c's next_step: a refined step towards a span. */
-static double next_step(const sconst *k, const sstate *st, double span, int *last)
-{
-    double hmax = k->dt_max;
-    double rate = fabs(st->E - st->c);
-    if (rate * hmax > k->kscale * (st->y[3] + st->c)) {
-        hmax = k->kscale * (st->y[3] + st->c) / rate;
-        if (!(hmax >= k->h_floor))
-            hmax = k->h_floor;
-    }
-    if (span <= hmax * (1.0 + 1e-12)) {
-        *last = 1;
-        return span;
-    }
-    *last = 0;
-    return span / ceil(span / hmax);
-}
-
-/* sim.c's kadvance: integrate to t with the same steps. */
+/* The simulator's kadvance: integrate to t with the same steps. */
 static void sadvance(sstate *st, const sconst *k, double t)
 {
     double now = st->t;
     const double span = t - now;
-    if (span > 0 && span <= k->dt_max && !too_fast(st, k, span)) {
+    if (span > 0 && span <= k->kc.dt_max && !too_fast(st, k, span)) {
         sstep(st, k, span);
         st->t = t;
         return;
     }
     while (t > now) {
         const double rem = t - now;
-        const double n = rem <= k->dt_max * (1.0 + 1e-12) ? 1.0 : ceil(rem / k->dt_max);
+        const double n = uniform_steps(&k->kc, rem);
         const double h = n == 1.0 ? rem : rem / n;
         double j = 0.0;
         for (; j < n; j += 1.0) {
@@ -339,7 +320,7 @@ static void sadvance(sstate *st, const sconst *k, double t)
         if (j > 0.0)
             now += j * h;
         int last;
-        double hr = next_step(k, st, t - now, &last);
+        double hr = next_step(&k->kc, t - now, st->y[3], st->E, st->c, &last);
         sstep(st, k, hr);
         if (last)
             break;
@@ -441,9 +422,7 @@ static int sconst_init(sconst *k, const fes_params *p, double dt_max_ms, size_t 
     k->R0 = p->R0;
     k->tau_c = p->tau_c_ms;
     k->itc = 1.0 / p->tau_c_ms;
-    k->kscale = X_SCALE_FRACTION * p->tau_c_ms;
-    k->dt_max = s.dt_max_ms;
-    k->h_floor = s.dt_max_ms < 1e-3 ? s.dt_max_ms : 1e-3;
+    kconst_load(&k->kc, &s);
     k->fat = p->has_fatigue;
     if (k->fat) {
         k->aA = p->fatigue.alpha_A;
