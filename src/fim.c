@@ -42,6 +42,8 @@
  * tau_c), A alone on a force linear in A (nothing to propagate), or any
  * mix. */
 enum { DIR_GENERAL = -1, DIR_CALCIUM = -2, DIR_LIN_A = -3 };
+/* The partials a step computes for its directions (bits of sconst.need). */
+enum { NEED_A = 1, NEED_T1 = 2, NEED_KM = 4, NEED_T2 = 8, NEED_Q = 16, NEED_C = 32 };
 static const int dir_q[4] = {FES_IP_A, FES_IP_TAU1, FES_IP_KM, FES_IP_TAU2};
 
 /* Constants of a run. */
@@ -56,6 +58,10 @@ typedef struct sconst {
     double v[ND_MAX][FES_IP_COUNT];
     double ditc[ND_MAX]; /* d(1/tau_c) along the direction */
     int kind[ND_MAX];    /* DIR_* or an index into dir_q (without fatigue) */
+    double wq[ND_MAX];   /* the weight of dir_q[kind] */
+    int need;            /* NEED_*: what the directions use */
+    int cal[ND_MAX];     /* the calcium moves along it (R0, tau_c, or Km with R0
+                            following it under fatigue) */
 } sconst;
 
 /* The state and its sensitivities. y = (F, A, tau1, Km). */
@@ -182,41 +188,48 @@ static void sstep_plain(sstate *restrict st, const sconst *restrict k, double h)
     xat xh, x1;
     x_at(&xh, k, T1, K, fes_ding_cn_after(c0, 0.5 * E, ht, dech));
     x_at(&x1, k, T1, K, fes_ding_cn_after(c0, E, ht, dec));
-    /* the stages: F_s, f_s and the partials at (C_N,s, F_s) */
+    /* the stages: F_s and f_s, and the partials the directions need, at
+     * (C_N,s, F_s) */
     double fF[4], fc[4], par[5][4]; /* par: df/d(A, tau1, Km, tau2, q) */
-    double kk[4];
-    {
-        const xat *xs[4] = {&st->x0, &xh, &xh, &x1};
-        const double as[4] = {0.0, hh, hh, h};
-        double Fs = F;
-        for (int s = 0; s < 4; s++) {
-            const double x = xs[s]->x, iD = xs[s]->iD, iD2 = iD * iD, u = 1.0 - x;
-            if (s)
-                Fs = F + as[s] * kk[s - 1];
-            const double g = (Aw + Fs * t2 * iD2) * iK;
-            kk[s] = Aw * x - Fs * iD;
-            fF[s] = -iD;
-            fc[s] = u * u * g;
-            par[0][s] = wf * x;
-            par[1][s] = Fs * iD2;
-            par[2][s] = -x * u * g;
-            par[3][s] = Fs * x * iD2;
-            par[4][s] = A * x;
-        }
+    double kk[4], Fs[4], g[4];
+    const xat *xs[4] = {&st->x0, &xh, &xh, &x1};
+    Fs[0] = F;
+    kk[0] = Aw * xs[0]->x - F * xs[0]->iD;
+    Fs[1] = F + hh * kk[0];
+    kk[1] = Aw * xh.x - Fs[1] * xh.iD;
+    Fs[2] = F + hh * kk[1];
+    kk[2] = Aw * xh.x - Fs[2] * xh.iD;
+    Fs[3] = F + h * kk[2];
+    kk[3] = Aw * x1.x - Fs[3] * x1.iD;
+    const int need = k->need;
+    for (int s = 0; s < 4; s++) {
+        const double x = xs[s]->x, iD = xs[s]->iD, iD2 = iD * iD;
+        g[s] = (Aw + Fs[s] * t2 * iD2) * iK;
+        fF[s] = -iD;
+        par[1][s] = Fs[s] * iD2;
+        par[2][s] = -x * (1.0 - x) * g[s];
+        par[3][s] = Fs[s] * x * iD2;
     }
+    if (need & NEED_C)
+        for (int s = 0; s < 4; s++)
+            fc[s] = (1.0 - xs[s]->x) * (1.0 - xs[s]->x) * g[s];
+    if (need & (NEED_A | NEED_Q))
+        for (int s = 0; s < 4; s++) {
+            par[0][s] = wf * xs[s]->x;
+            par[4][s] = A * xs[s]->x;
+        }
     for (size_t j = 0; j < k->nd; j++) {
         const int kind = k->kind[j];
         if (kind == DIR_LIN_A)
             continue;
-        const double di = k->ditc[j] * h, dE = st->dE[j], dc0 = st->dc[j];
-        const double dch = (dc0 + 0.5 * (dE * ht + E * di)) * dech - 0.5 * di * xh.c;
-        const double dc1 = (dc0 + dE * ht + E * di) * dec - di * x1.c;
         double P[4];
         if (kind >= 0) {
             /* one parameter of the force equation (and maybe R0, tau_c) */
-            const double w = k->v[j][dir_q[kind]];
-            for (int s = 0; s < 4; s++)
-                P[s] = w * par[kind][s];
+            const double w = k->wq[j], *pr = par[kind];
+            P[0] = w * pr[0];
+            P[1] = w * pr[1];
+            P[2] = w * pr[2];
+            P[3] = w * pr[3];
         } else if (kind == DIR_CALCIUM) {
             P[0] = P[1] = P[2] = P[3] = 0.0;
         } else {
@@ -226,13 +239,25 @@ static void sstep_plain(sstate *restrict st, const sconst *restrict k, double h)
                        par[2][s] * v[FES_IP_KM] + par[3][s] * v[FES_IP_TAU2] + par[4][s] * dq;
         }
         const double dF = st->dy[j][0];
-        const double d1 = fF[0] * dF + fc[0] * dc0 + P[0];
-        const double d2 = fF[1] * (dF + hh * d1) + fc[1] * dch + P[1];
-        const double d3 = fF[2] * (dF + hh * d2) + fc[2] * dch + P[2];
-        const double d4 = fF[3] * (dF + h * d3) + fc[3] * dc1 + P[3];
+        double d1, d2, d3, d4;
+        if (!k->cal[j]) {
+            /* the calcium does not move along it: no f_c terms */
+            d1 = fF[0] * dF + P[0];
+            d2 = fF[1] * (dF + hh * d1) + P[1];
+            d3 = fF[2] * (dF + hh * d2) + P[2];
+            d4 = fF[3] * (dF + h * d3) + P[3];
+        } else {
+            const double di = k->ditc[j] * h, dE = st->dE[j], dc0 = st->dc[j];
+            const double dch = (dc0 + 0.5 * (dE * ht + E * di)) * dech - 0.5 * di * xh.c;
+            const double dc1 = (dc0 + dE * ht + E * di) * dec - di * x1.c;
+            d1 = fF[0] * dF + fc[0] * dc0 + P[0];
+            d2 = fF[1] * (dF + hh * d1) + fc[1] * dch + P[1];
+            d3 = fF[2] * (dF + hh * d2) + fc[2] * dch + P[2];
+            d4 = fF[3] * (dF + h * d3) + fc[3] * dc1 + P[3];
+            st->dc[j] = dc1;
+            st->dE[j] = (dE - di * E) * dec;
+        }
         st->dy[j][0] = dF + h6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
-        st->dc[j] = dc1;
-        st->dE[j] = (dE - di * E) * dec;
     }
     st->y[0] = F + h6 * (kk[0] + 2.0 * kk[1] + 2.0 * kk[2] + kk[3]);
     st->c = x1.c;
@@ -446,6 +471,16 @@ static int sconst_init(sconst *k, const fes_params *p, double dt_max_ms, size_t 
         }
         k->ditc[d] = -k->v[d][FES_IP_TAU_C] * k->itc * k->itc;
         k->kind[d] = dir_kind(k, k->v[d]);
+        k->wq[d] = k->kind[d] >= 0 ? k->v[d][dir_q[k->kind[d]]] : 0.0;
+        k->cal[d] = k->v[d][FES_IP_R0] != 0.0 || k->v[d][FES_IP_TAU_C] != 0.0 ||
+                    (k->r0km && k->v[d][FES_IP_KM] != 0.0) || k->fat;
+        static const int bit[4] = {NEED_A, NEED_T1, NEED_KM, NEED_T2};
+        if (k->kind[d] >= 0)
+            k->need |= bit[k->kind[d]]; /* tau1, Km, tau2: always computed */
+        else if (k->kind[d] == DIR_GENERAL)
+            k->need |= NEED_A | NEED_T1 | NEED_KM | NEED_T2 | NEED_Q;
+        if (k->cal[d] && k->kind[d] != DIR_LIN_A)
+            k->need |= NEED_C;
     }
     return FES_OK;
 }
