@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include <jansson.h>
 
@@ -259,7 +260,11 @@ static int check_files(const char *cmd, const dargs *a, char *plan_path, size_t 
     cli_files_add(&outs, "--plot", a->plot);
     if (a->out) {
         snprintf(plan_path, n, "%s/plan.json", a->out);
-        cli_files_add(&outs, "--out", plan_path);
+        /* a directory still to be made holds no input to clash with (and
+         * cli_check_outputs resolves the directories of its paths) */
+        struct stat st;
+        if (stat(a->out, &st) == 0)
+            cli_files_add(&outs, "--out", plan_path);
     }
     int rc = cli_check_outputs(cmd, &outs, &in);
     if (rc == 0 && a->json)
