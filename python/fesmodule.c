@@ -1225,6 +1225,8 @@ static PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     /* the rest is fes identify --json's, from the one place that writes it */
     json_t *jres = json_object();
     int jrc = fes_fit_result_json(id, &fo, &res, seconds, jres);
+    if (jrc == FES_OK && fo.refine_lm)
+        jrc = fes_identifiability_json(id, &res, jres);
     PyObject *pres = jrc == FES_OK ? json_to_py(jres) : NULL;
     json_decref(jres);
     if (!pres) {

@@ -17,6 +17,7 @@
 #include "fes/base.h"
 #include "fes/control.h"
 #include "fes/ctl.h"
+#include "fes/design.h"
 #include "fes/estimator.h"
 #include "fes/identify.h"
 #include "fes/io.h"
