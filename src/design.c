@@ -197,7 +197,8 @@ static int make_candidates(search *S, fes_error *err)
                     if (rc < 0)
                         return rc;
                     const cand *one = c;
-                    if (S->s->model.has_fatigue && (rc = plan_fatigue(S, &one, 1, &c->loss, err)) < 0)
+                    if (S->s->model.has_fatigue &&
+                        (rc = plan_fatigue(S, &one, 1, &c->loss, err)) < 0)
                         return rc;
                     k++;
                     if (!(c->peak <= o->force_max_n)) {
@@ -390,7 +391,8 @@ static int refine(search *S, double *own, fes_error *err)
     double Mtry[P_MAX * P_MAX];
     cand t;
     t.M = Mtry;
-    const double ipi_lo = o->ipi_min_ms > FES_DESIGN_IPI_LO_MS ? o->ipi_min_ms : FES_DESIGN_IPI_LO_MS;
+    const double ipi_lo =
+        o->ipi_min_ms > FES_DESIGN_IPI_LO_MS ? o->ipi_min_ms : FES_DESIGN_IPI_LO_MS;
     static const double steps[] = {4.0, 1.0};
     for (int pass = 0; pass < 3; pass++) {
         int moved = 0;

@@ -2,7 +2,7 @@
  * fim.c - the force's forward sensitivities to the model's parameters and
  * the Fisher information of a protocol (see fes/design.h).
  *
- * The integration repeats src/sim.c's decisions step for step (the same
+ * The integration repeats the simulator's decisions step for step (the same
  * step lengths: one step per sample where it fits, else uniform steps of
  * at most dt_max, refined where x = C_N/(Km + C_N) moves fast; the same
  * flushing of tiny values), so the force is fes_sim_eval's to rounding and
@@ -15,9 +15,12 @@
  *    equation dS/dt = f_y S + f_c dC_N + f_theta, evaluated at the state's
  *    own stage values (the derivative of the RK4 map, not of the ODE).
  * The force equation, its partials and the calcium step are
- * ding_force.h's, the simulator's own. Without fatigue A, tau1 and Km are constant states (their sensitivities
- * are the direction's own components); the same code then is RK4 on the
- * force equation alone, as sim.c's step_plain.
+ * ding_force.h's and the step decisions sim_kernel.h's, the simulator's
+ * own. Without fatigue A, tau1 and Km are constant states (their
+ * sensitivities are the direction's own components) and a lean step
+ * (sstep_plain) is RK4 on the force equation alone, as the simulator's
+ * step_plain; without a width block either the force is linear in A, so
+ * A's sensitivity is F / A.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -136,7 +139,7 @@ static inline void decay(sstate *st, const sconst *k, double h)
     }
 }
 
-/* sim.c's flush_tiny: a flushed value is a constant 0 */
+/* the simulator's flush_tiny: a flushed value is a constant 0 */
 static inline void flush(sstate *st, const sconst *k)
 {
     if (st->y[0] < FLUSH_BELOW) {
@@ -355,7 +358,7 @@ static void sadvance(sstate *st, const sconst *k, double t)
         st->t = t;
 }
 
-/* sim.c's kpulse, with the derivative of R_i and of the width fraction. */
+/* the simulator's kpulse, with the derivative of R_i and of the width fraction. */
 static int spulse(sstate *st, const sconst *k, double scale, double width_us)
 {
     double R = 1.0, efac = 0.0, dtp = 0.0, R0 = k->R0;
