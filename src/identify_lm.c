@@ -176,10 +176,14 @@ static int lm_jac_exact(const gsl_vector *z, void *vctx, gsl_matrix *J)
                           NULL) < 0)
             return GSL_EDOM;
         c->evals++;
-        for (size_t k = 0; k < rec->n; k++, o++)
+        for (size_t k = 0; k < rec->n; k++, o++) {
+            double *row = J->data + o * J->tda; /* gsl_matrix_set's checks, once */
+            const double *sk = c->S + k * p;
             for (size_t j = 0; j < p; j++)
-                gsl_matrix_set(J, o, j,
-                               (j == c->kc ? 1.0 : c->S[k * p + j]) * chain[j]);
+                row[j] = sk[j] * chain[j];
+            if (c->kc < p)
+                row[c->kc] = chain[c->kc];
+        }
     }
     return GSL_SUCCESS;
 }
