@@ -38,6 +38,9 @@ endif()
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(GSL REQUIRED IMPORTED_TARGET gsl)
 pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
+# The live view's HTTP server (cli/view.c, docs/view.md); without it --view
+# is refused and the rest builds.
+pkg_check_modules(MHD IMPORTED_TARGET libmicrohttpd)
 if(FES_OPENMP)
   find_package(OpenMP COMPONENTS C)
 endif()
@@ -62,6 +65,41 @@ set_target_properties(fes PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # ---- the command ----
 if(FES_BUILD_CLI)
   file(GLOB FES_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cli/*.c)
+  if(MHD_FOUND)
+    list(REMOVE_ITEM FES_CLI_SOURCES ${PROJECT_SOURCE_DIR}/cli/view_none.c)
+  else()
+    list(REMOVE_ITEM FES_CLI_SOURCES ${PROJECT_SOURCE_DIR}/cli/view.c)
+    message(STATUS "fes: no live view (libmicrohttpd not found; scripts/deps.sh installs it)")
+  endif()
+  # The live view's page, embedded: cli/assets/ and uPlot from the npm
+  # registry (scripts/deps.sh installs it into build/npm; here too, once, if
+  # npm is there). Without uPlot the page says the chart is unavailable.
+  set(FES_UPLOT_DIST ${PROJECT_BINARY_DIR}/npm/node_modules/uplot/dist)
+  if(NOT EXISTS ${FES_UPLOT_DIST}/uPlot.iife.min.js)
+    find_program(FES_NPM npm)
+    if(FES_NPM)
+      execute_process(COMMAND ${FES_NPM} install --no-audit --no-fund --silent
+                      --prefix ${PROJECT_BINARY_DIR}/npm uplot@1.6.32
+                      TIMEOUT 180 RESULT_VARIABLE npm_rc OUTPUT_QUIET ERROR_QUIET)
+    endif()
+    if(NOT EXISTS ${FES_UPLOT_DIST}/uPlot.iife.min.js)
+      message(STATUS "fes: uPlot not installed (npm unavailable): the live view has no chart")
+    endif()
+  endif()
+  set(FES_VIEW_ASSETS
+    "index_html=${PROJECT_SOURCE_DIR}/cli/assets/index.html|view_js=${PROJECT_SOURCE_DIR}/cli/assets/view.js|view_css=${PROJECT_SOURCE_DIR}/cli/assets/view.css|uplot_js=${FES_UPLOT_DIST}/uPlot.iife.min.js|uplot_css=${FES_UPLOT_DIST}/uPlot.min.css")
+  set(FES_VIEW_ASSET_FILES ${PROJECT_SOURCE_DIR}/cli/assets/index.html
+    ${PROJECT_SOURCE_DIR}/cli/assets/view.js ${PROJECT_SOURCE_DIR}/cli/assets/view.css)
+  if(EXISTS ${FES_UPLOT_DIST}/uPlot.iife.min.js)
+    list(APPEND FES_VIEW_ASSET_FILES ${FES_UPLOT_DIST}/uPlot.iife.min.js
+         ${FES_UPLOT_DIST}/uPlot.min.css)
+  endif()
+  add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/view_assets.c
+    COMMAND ${CMAKE_COMMAND} -DOUT=${PROJECT_BINARY_DIR}/view_assets.c
+            "-DASSETS=${FES_VIEW_ASSETS}" -P ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    DEPENDS ${FES_VIEW_ASSET_FILES} ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    COMMENT "embedding the live view's page" VERBATIM)
+  list(APPEND FES_CLI_SOURCES ${PROJECT_BINARY_DIR}/view_assets.c)
   add_executable(fes_cli ${FES_CLI_SOURCES})
   set_target_properties(fes_cli PROPERTIES OUTPUT_NAME fes
                         RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
@@ -80,7 +118,11 @@ if(FES_BUILD_CLI)
   # -DFES_STATIC_CLI=OFF).
   find_library(FES_GSL_A libgsl.a)
   find_library(FES_JANSSON_A libjansson.a)
-  if(FES_STATIC_CLI AND NOT FES_SANITIZE AND NOT FES_FUZZ AND FES_GSL_A AND FES_JANSSON_A)
+  # (libmicrohttpd cannot be linked statically on Debian: its GnuTLS needs
+  # libp11-kit and libunistring, which ship no static library; with the
+  # view the command is linked dynamically)
+  if(FES_STATIC_CLI AND NOT FES_SANITIZE AND NOT FES_FUZZ AND FES_GSL_A AND FES_JANSSON_A
+     AND NOT MHD_FOUND)
     add_dependencies(fes_cli fes)
     target_include_directories(fes_cli PRIVATE ${PROJECT_SOURCE_DIR}/include ${GSL_INCLUDE_DIRS}
                                                ${JANSSON_INCLUDE_DIRS})
@@ -93,6 +135,9 @@ if(FES_BUILD_CLI)
     endif()
   else()
     target_link_libraries(fes_cli PRIVATE fes Threads::Threads)
+    if(MHD_FOUND)
+      target_link_libraries(fes_cli PRIVATE PkgConfig::MHD)
+    endif()
   endif()
   install(TARGETS fes_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
@@ -113,7 +158,7 @@ endforeach()
 
 # ---- fuzz harnesses: fuzz_<target>, run by scripts/fuzz.sh ----
 if(FES_FUZZ)
-  foreach(target spec csv json ref proto sm2 sm4)
+  foreach(target spec csv json ref proto sm2 sm4 view)
     add_executable(fuzz_${target} ${PROJECT_SOURCE_DIR}/fuzz/fuzz_${target}.c
                    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_abort.c)
     target_include_directories(fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR}/src
@@ -124,6 +169,9 @@ if(FES_FUZZ)
     set_target_properties(fuzz_${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
                           ${PROJECT_BINARY_DIR}/fuzz)
   endforeach()
+  # the view's request checks are the command's (cli/view_req.c)
+  target_sources(fuzz_view PRIVATE ${PROJECT_SOURCE_DIR}/cli/view_req.c)
+  target_include_directories(fuzz_view PRIVATE ${PROJECT_SOURCE_DIR}/cli)
 endif()
 
 # ---- tests ----
@@ -157,8 +205,14 @@ if(FES_BUILD_TESTS)
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_csv.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_json.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_ref.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_proto.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_sm2.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_sm4.c
+    ${PROJECT_SOURCE_DIR}/fuzz/fuzz_view.c ${PROJECT_SOURCE_DIR}/cli/view_req.c
     ${PROJECT_SOURCE_DIR}/fuzz/fuzz_util.c)
-  target_include_directories(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
+  target_include_directories(test_fuzz_regress PRIVATE ${PROJECT_SOURCE_DIR}/fuzz
+                             ${PROJECT_SOURCE_DIR}/cli)
+  # the live view's queue and request checks (library-free, in cli/)
+  target_sources(test_view PRIVATE ${PROJECT_SOURCE_DIR}/cli/view_queue.c
+                 ${PROJECT_SOURCE_DIR}/cli/view_req.c)
+  target_include_directories(test_view PRIVATE ${PROJECT_SOURCE_DIR}/cli)
   target_compile_definitions(test_fuzz_regress PRIVATE FES_FUZZ_REPLAY=1
                              FES_FUZZ_DIR="${PROJECT_SOURCE_DIR}/fuzz")
 

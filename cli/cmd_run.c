@@ -33,10 +33,13 @@
 #include "rt.h"
 #include "run.h"
 #include "stimlink.h"
+#include "plot.h"
+#include "run_view.h"
 
 /* Option codes of the stimulator (beyond the short options and the loop's). */
 enum { OPT_STIM = 0x401, OPT_CHANNEL = 0x402, OPT_PULSE_WIDTH = 0x403 };
 enum { OPT_BUDGET = 0x480 };
+enum { OPT_VIEW = 0x4a0, OPT_VIEW_FILE = 0x4a1, OPT_PLOT = 0x4a2 };
 
 /* (apart: a C11 string literal may be no longer than 4095 characters) */
 static const char budget_help[] =
@@ -44,6 +47,17 @@ static const char budget_help[] =
     "                    (wall us) is not used: its pulse carries the fallback PID's\n"
     "                    current (with --gains) or zero current, logged (default:\n"
     "                    the period minus --guard, in wall time at --speed)\n";
+
+/* (apart, as the budget's: the view's and the figure's options) */
+static const char view_help[] =
+    "  --view ADDR:PORT  watch the session live in a browser and stop it from there\n"
+    "                    (docs/view.md): a loopback address only (localhost,\n"
+    "                    127.x.y.z, [::1]), port 0 a free one; the URL with its\n"
+    "                    token goes to stderr as 'view: http://...'\n"
+    "  --view-file F     also write that URL to F (mode 600)\n"
+    "                    (--json: also late_pulses, the pulses sent after t_k + --hold)\n"
+    "  --plot FILE       draw the session at its end (force, reference, current per\n"
+    "                    pulse) as FILE.png or FILE.svg, with gnuplot (FILE.gp too)\n";
 
 static const char usage[] =
     "usage: fes run --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
@@ -105,6 +119,7 @@ static const char usage[] =
     "                    deadline), counts, how it ended, settings, provenance,\n"
     "                    decision_us (median, p99, max) and fallbacks\n"
     "%s"
+    "%s"
     "\n"
     "example: fes run --model paper --gains 0.0935,0.0012,0.1511 --period 20 \\\n"
     "             --ref 80@1000,130@1000,180@1000 --connect 127.0.0.1:5000 \\\n"
@@ -119,7 +134,7 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
-        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, rt_link_help);
+        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, rt_link_help, view_help);
         return;
     }
     for (const char *p = cli_loop_help; *p;) {
@@ -137,7 +152,7 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
-    printf(usage, cli_nmpc_help, budget_help, loop, rt_link_help);
+    printf(usage, cli_nmpc_help, budget_help, loop, rt_link_help, view_help);
 }
 
 
@@ -337,7 +352,7 @@ static void finish(run *x)
 }
 
 /* The session, driven over the link (fes/session.h: feed, ask, do). */
-static void drive(run *x)
+static void drive(run *x, run_view *rv)
 {
     fes_session *s = &x->s;
     fes_session_cmd cmd;
@@ -377,8 +392,8 @@ static void drive(run *x)
                 fes_session_no_input(s);
             break;
         }
-        case FES_SESSION_SEND_PULSE: send_pulse(x, &cmd); break;
-        case FES_SESSION_SEND_ZERO: zero_stop(x, &cmd); break;
+        case FES_SESSION_SEND_PULSE: send_pulse(x, &cmd); run_view_rows(x, rv); break;
+        case FES_SESSION_SEND_ZERO: zero_stop(x, &cmd); run_view_rows(x, rv); break;
         case FES_SESSION_SEND_END:
             if (x->stim)
                 stim_pc_end(x->stim, 1, NULL, NULL);
@@ -525,6 +540,10 @@ int cmd_run(int argc, char **argv)
                                              CLI_NMPC_LONGOPTS,
                                              {"decision-budget", required_argument, NULL,
                                               OPT_BUDGET},
+                                             {"view", required_argument, NULL, OPT_VIEW},
+                                             {"view-file", required_argument, NULL,
+                                              OPT_VIEW_FILE},
+                                             {"plot", required_argument, NULL, OPT_PLOT},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
@@ -553,6 +572,9 @@ int cmd_run(int argc, char **argv)
     cli_nmpc nm;
     cli_nmpc_init(&nm);
     double budget_us = CLI_NAN;
+    const char *view_arg = NULL, *view_file = NULL, *plot = NULL;
+    view_addr vaddr;
+    run_view rv = {NULL, 0, 0.0};
     const char *gains_arg = NULL, *ref_arg = NULL, *out = NULL, *json = NULL;
     fes_ref *ref = NULL;
     fes_control *check = NULL;
@@ -625,6 +647,23 @@ int cmd_run(int argc, char **argv)
             if (cli_double_min(cmd, "--decision-budget", optarg, 0, 0, "us", &budget_us) < 0)
                 goto cleanup;
             break;
+        case OPT_VIEW: {
+            char why[256];
+            view_arg = optarg;
+            if (view_parse_addr(optarg, &vaddr, why, sizeof why) < 0) {
+                cli_msg(cmd, "--view: %s", why);
+                goto cleanup;
+            }
+            break;
+        }
+        case OPT_VIEW_FILE: view_file = optarg; break;
+        case OPT_PLOT:
+            if (!plot_kind(optarg)) {
+                cli_msg(cmd, "--plot %s: the name must end in .png or .svg", optarg);
+                goto cleanup;
+            }
+            plot = optarg;
+            break;
         case 'h': print_usage(); return FES_EXIT_OK;
         default: goto cleanup;
         }
@@ -635,6 +674,10 @@ int cmd_run(int argc, char **argv)
     }
     if (!isnan(budget_us) && !nm.nmpc) {
         cli_msg(cmd, "--decision-budget is for --controller nmpc");
+        goto cleanup;
+    }
+    if (view_file && !view_arg) {
+        cli_msg(cmd, "--view-file needs --view");
         goto cleanup;
     }
     if (!out)
@@ -652,6 +695,8 @@ int cmd_run(int argc, char **argv)
         cli_files_add(&in, "--token-file", link.token_file);
         cli_files_add(&outs, "-o", out);
         cli_files_add(&outs, "--json", json);
+        cli_files_add(&outs, "--view-file", view_file);
+        cli_files_add(&outs, "--plot", plot);
         if (cli_check_outputs(cmd, &outs, &in) != 0)
             goto cleanup;
     }
@@ -733,7 +778,8 @@ int cmd_run(int argc, char **argv)
                      "files");
         goto cleanup;
     }
-    if (cli_probe_output(cmd, out) || (json && cli_probe_output(cmd, json)))
+    if (cli_probe_output(cmd, out) || (json && cli_probe_output(cmd, json)) ||
+        (view_file && cli_probe_output(cmd, view_file)) || (plot && cli_probe_output(cmd, plot)))
         goto cleanup;
     x.speed = link.speed;
     x.l = &l;
@@ -782,6 +828,16 @@ int cmd_run(int argc, char **argv)
         goto cleanup;
     }
     rt_tune(cmd, link.realtime);
+    if (view_arg) {
+        json_t *set = json_pack("{s:s,s:s,s:f,s:f,s:I,s:f,s:f,s:s?,s:s}", "model", l.model ? l.model : "", "ref", ref_arg,
+                                "period_ms", l.ctl.period_ms, "end_ms", ref->end_ms,
+                                "pulses_planned", (json_int_t)planned, "i_max_ma", l.i_max_ma,
+                                "watchdog_ms", x.watchdog_ms, "stimulator", stim_arg,
+                                "controller", nm.nmpc ? "nmpc" : "pid");
+        if (!(rv.v = view_open(cmd, &vaddr, view_file, planned + 2, l.ctl.period_ms, set, &rc)))
+            goto cleanup;
+        rc = FES_EXIT_USAGE;
+    }
 
     if ((rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0)
         goto cleanup;
@@ -794,12 +850,23 @@ int cmd_run(int argc, char **argv)
         x.stim = &stim;
     }
     if ((rc = open_session(&x, &rate, &plant_i_max)) != 0) {
+        view_push_state(rv.v, VIEW_FAULT, "the session did not open");
         if (x.stim)
             stim_pc_end(x.stim, 0, "no session", "the session did not open");
         goto cleanup;
     }
-    drive(&x);
+    rv.late_ms = (x.hold_ms - x.guard_ms) / x.speed;
+    drive(&x, &rv);
     rc = exit_code(&x.s);
+    {
+        fes_session_end end = fes_session_get_end(&x.s);
+        view_push_state(rv.v,
+                        end == FES_SESSION_END_COMPLETE ? VIEW_DONE
+                        : end == FES_SESSION_END_SIGNAL ? VIEW_STOPPED
+                                                        : VIEW_FAULT,
+                        "%s%s%s", fes_session_end_name(end),
+                        fes_session_message(&x.s)[0] ? ": " : "", fes_session_message(&x.s));
+    }
     if (x.stim && rc == FES_EXIT_OK && x.stim->drv.state == FES_STIM_FAULT) {
         cli_msg(cmd, "the stimulator failed at the end: %s", x.stim->drv.reason);
         rc = FES_EXIT_STOPPED;
@@ -829,7 +896,11 @@ int cmd_run(int argc, char **argv)
     run_write_rows(&x, of_out.fp);
     if (json) {
         summary = run_summary_json(&x, &lat, &jit, rate, plant_i_max, ref_arg, planned);
-        if (!summary || cli_json_put(&of_json, summary) < 0) {
+        size_t late = 0;
+        for (size_t i = 0; i < x.nrows; i++)
+            late += (size_t)run_row_late(&x.rows[i], rv.late_ms);
+        if (!summary || json_object_set_new(summary, "late_pulses", json_integer((json_int_t)late)) < 0 ||
+            cli_json_put(&of_json, summary) < 0) {
             cli_msg(cmd, "out of memory");
             rc = FES_EXIT_FAIL;
             goto cleanup;
@@ -839,7 +910,10 @@ int cmd_run(int argc, char **argv)
         cli_error(cmd, &err);
         rc = FES_EXIT_FAIL;
     }
+    if (plot && run_plot(&x, plot) != 0 && rc == FES_EXIT_OK)
+        rc = FES_EXIT_FAIL;
 cleanup:
+    view_close(rv.v);
     stim_pc_close(&stim);
     rt_conn_close(&c);
     rt_link_close(&link);

@@ -28,6 +28,7 @@ int fes_fuzz_ref(const uint8_t *data, size_t size);
 int fes_fuzz_proto(const uint8_t *data, size_t size);
 int fes_fuzz_sm2(const uint8_t *data, size_t size);
 int fes_fuzz_sm4(const uint8_t *data, size_t size);
+int fes_fuzz_view(const uint8_t *data, size_t size);
 
 /* Report a broken invariant and do not return. Defined by fuzz_abort.c for
  * the fuzzers and by the replay test. */

@@ -133,6 +133,12 @@ static void sm4_inputs_replay_clean(void **state)
     replay("sm4", fes_fuzz_sm4);
 }
 
+static void view_inputs_replay_clean(void **state)
+{
+    (void)state;
+    replay("view", fes_fuzz_view);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -143,6 +149,7 @@ int main(void)
         cmocka_unit_test(proto_inputs_replay_clean),
         cmocka_unit_test(sm2_inputs_replay_clean),
         cmocka_unit_test(sm4_inputs_replay_clean),
+        cmocka_unit_test(view_inputs_replay_clean),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
