@@ -238,6 +238,10 @@ if(FES_BUILD_TESTS)
         # real-time loops and stimulators measure time: not beside the heavy tests
         set_tests_properties(${tname} PROPERTIES RUN_SERIAL TRUE)
       endif()
+      if(tname MATCHES "^realtime_view")
+        # no browser (or curl) here: skipped, and ctest says so
+        set_tests_properties(${tname} PROPERTIES SKIP_RETURN_CODE 77)
+      endif()
       set_tests_properties(${tname} PROPERTIES LABELS cli
         ENVIRONMENT "FES_SANITIZE=${FES_SANITIZE};OMP_WAIT_POLICY=PASSIVE;FES=$<TARGET_FILE:fes_cli>;REFSIM=$<TARGET_FILE:fes_refsim>;FIXTURES=${PROJECT_SOURCE_DIR}/tests/fixtures;SRCDIR=${PROJECT_SOURCE_DIR};SCRATCH=${PROJECT_BINARY_DIR}/scratch/${tname}")
     endforeach()

@@ -95,9 +95,10 @@
     var b = $('stop');
     b.disabled = true;
     fetch('/stop' + q, { method: 'POST' }).then(function (r) {
+      if (FINAL[body.dataset.state]) return; /* the final state came first */
       $('reason').textContent = r.ok ? 'stopping: zero current, then stop' : 'the stop was refused (HTTP ' + r.status + ')';
       if (!r.ok) b.disabled = false;
-    }).catch(function () { $('reason').textContent = 'the stop did not reach fes: press Ctrl-C'; b.disabled = false; });
+    }).catch(function () { if (FINAL[body.dataset.state]) return; $('reason').textContent = 'the stop did not reach fes: press Ctrl-C'; b.disabled = false; });
   });
 
   charts();
