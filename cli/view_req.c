@@ -68,7 +68,12 @@ static int loopback_host(const char *h, size_t len, int *family, char *bind, siz
 int view_parse_addr(const char *arg, view_addr *a, char *why, size_t n)
 {
     memset(a, 0, sizeof *a);
+    /* the port's colon: after the bracket of an IPv6 address, else the last */
     const char *colon = strrchr(arg, ':');
+    if (arg[0] == '[') {
+        const char *close = strchr(arg, ']');
+        colon = close && close[1] == ':' ? close + 1 : NULL;
+    }
     if (!colon || colon == arg) {
         snprintf(why, n, "'%.80s' is not ADDR:PORT", arg);
         return -1;

@@ -3,6 +3,9 @@
 # but only those that are missing, so the common case costs one dpkg query.
 # Usage: scripts/deps.sh [--bench] [--check]   (--check: only report, exit 1 if any
 # missing; --bench: also what `make bench` runs beside fes, scipy for bench/lab_identify.py)
+# The live view (docs/view.md) needs libmicrohttpd, and uPlot from the npm
+# registry, installed into ${BUILD:-build}/npm where CMake embeds it; its
+# browser test needs chromium, chromium-driver and python3-selenium.
 set -euo pipefail
 bench=0
 if [[ ${1:-} == --bench ]]; then bench=1; shift; fi
@@ -15,8 +18,22 @@ pkgs=(
   procps
   time
   python3-dev python3-numpy python3-pytest python3-matplotlib
+  libmicrohttpd-dev curl
+  chromium chromium-driver python3-selenium python3-pil
 )
 if ((bench)); then pkgs+=(python3-scipy); fi
+# (an npm that came with another Node.js, e.g. NodeSource's, will do)
+command -v npm >/dev/null || pkgs+=(npm)
+
+# uPlot for the live view's page, pinned (CMake embeds its dist/ files)
+uplot() {
+  local dir=${BUILD:-build}/npm
+  [[ -s $dir/node_modules/uplot/dist/uPlot.iife.min.js ]] && return 0
+  command -v npm >/dev/null || { echo "deps: no npm: the live view will have no chart" >&2; return 0; }
+  mkdir -p "$dir"
+  npm install --no-audit --no-fund --silent --prefix "$dir" uplot@1.6.32 >/dev/null ||
+    echo "deps: npm install uplot@1.6.32 failed: the live view will have no chart" >&2
+}
 
 missing=()
 for p in "${pkgs[@]}"; do
@@ -26,6 +43,7 @@ for p in "${pkgs[@]}"; do
 done
 
 if [[ ${#missing[@]} -eq 0 ]]; then
+  [[ ${1:-} == --check ]] || uplot
   exit 0
 fi
 if [[ ${1:-} == --check ]]; then
@@ -45,3 +63,4 @@ if ! $sudo apt-get install -y --no-install-recommends "${missing[@]}" >/dev/null
   $sudo apt-get update >/dev/null
   $sudo apt-get install -y --no-install-recommends "${missing[@]}" >/dev/null
 fi
+uplot

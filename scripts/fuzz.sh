@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Build the libFuzzer harnesses (clang, ASan + UBSan) and run each target
 # for FUZZ_SECONDS (default 600) on one core. See docs/fuzzing.md.
-# Usage: scripts/fuzz.sh [spec] [csv] [json] [ref] [proto] [sm2] [sm4]   (default: all seven)
+# Usage: scripts/fuzz.sh [spec] [csv] [json] [ref] [proto] [sm2] [sm4] [view]   (default: all eight)
 # Environment: FUZZ_SECONDS, FUZZ_BUILD (default build-fuzz), JOBS (build
 #   parallelism, at most 2), CMAKE_FLAGS (extra cmake flags, as for make),
 #   FUZZ_ARGS (extra libFuzzer flags for every run).
@@ -17,7 +17,7 @@ build=${FUZZ_BUILD:-build-fuzz}
 jobs=${JOBS:-2}
 ((jobs > 2)) && jobs=2
 targets=("$@")
-((${#targets[@]})) || targets=(spec csv json ref proto sm2 sm4)
+((${#targets[@]})) || targets=(spec csv json ref proto sm2 sm4 view)
 # Inputs up to 2 MiB in part of the CSV run reach the 1 MiB line limit.
 csv_big_len=$((2 << 20))
 
