@@ -48,17 +48,6 @@ static const char budget_help[] =
     "                    current (with --gains) or zero current, logged (default:\n"
     "                    the period minus --guard, in wall time at --speed)\n";
 
-/* (apart, as the budget's: the view's and the figure's options) */
-static const char view_help[] =
-    "  --view ADDR:PORT  watch the session live in a browser and stop it from there\n"
-    "                    (docs/view.md): a loopback address only (localhost,\n"
-    "                    127.x.y.z, [::1]), port 0 a free one; the URL with its\n"
-    "                    token goes to stderr as 'view: http://...'\n"
-    "  --view-file F     also write that URL to F (mode 600)\n"
-    "                    (--json: also late_pulses, the pulses sent after t_k + --hold)\n"
-    "  --plot FILE       draw the session at its end (force, reference, current per\n"
-    "                    pulse) as FILE.png or FILE.svg, with gnuplot (FILE.gp too)\n";
-
 static const char usage[] =
     "usage: fes run --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
     "               (--connect ADDR:PORT|unix:PATH | --listen ADDR:PORT | --stdio)\n"
@@ -134,7 +123,7 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
-        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, rt_link_help, view_help);
+        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, rt_link_help, run_view_help);
         return;
     }
     for (const char *p = cli_loop_help; *p;) {
@@ -152,7 +141,7 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
-    printf(usage, cli_nmpc_help, budget_help, loop, rt_link_help, view_help);
+    printf(usage, cli_nmpc_help, budget_help, loop, rt_link_help, run_view_help);
 }
 
 
@@ -828,16 +817,10 @@ int cmd_run(int argc, char **argv)
         goto cleanup;
     }
     rt_tune(cmd, link.realtime);
-    if (view_arg) {
-        json_t *set = json_pack("{s:s,s:s,s:f,s:f,s:I,s:f,s:f,s:s?,s:s}", "model", l.model ? l.model : "", "ref", ref_arg,
-                                "period_ms", l.ctl.period_ms, "end_ms", ref->end_ms,
-                                "pulses_planned", (json_int_t)planned, "i_max_ma", l.i_max_ma,
-                                "watchdog_ms", x.watchdog_ms, "stimulator", stim_arg,
-                                "controller", nm.nmpc ? "nmpc" : "pid");
-        if (!(rv.v = view_open(cmd, &vaddr, view_file, planned + 2, l.ctl.period_ms, set, &rc)))
-            goto cleanup;
-        rc = FES_EXIT_USAGE;
-    }
+    if (view_arg && (rc = run_view_open(&rv, &x, &vaddr, view_file, ref_arg, ref->end_ms, planned,
+                                        stim_arg, nm.nmpc)) != 0)
+        goto cleanup;
+    rc = FES_EXIT_USAGE;
 
     if ((rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0)
         goto cleanup;
@@ -858,19 +841,11 @@ int cmd_run(int argc, char **argv)
     rv.late_ms = (x.hold_ms - x.guard_ms) / x.speed;
     drive(&x, &rv);
     rc = exit_code(&x.s);
-    {
-        fes_session_end end = fes_session_get_end(&x.s);
-        view_push_state(rv.v,
-                        end == FES_SESSION_END_COMPLETE ? VIEW_DONE
-                        : end == FES_SESSION_END_SIGNAL ? VIEW_STOPPED
-                                                        : VIEW_FAULT,
-                        "%s%s%s", fes_session_end_name(end),
-                        fes_session_message(&x.s)[0] ? ": " : "", fes_session_message(&x.s));
-    }
     if (x.stim && rc == FES_EXIT_OK && x.stim->drv.state == FES_STIM_FAULT) {
         cli_msg(cmd, "the stimulator failed at the end: %s", x.stim->drv.reason);
         rc = FES_EXIT_STOPPED;
     }
+    run_view_end(&rv, &x.s, rc);
     fes_session_stats st;
     fes_session_get_stats(&x.s, &st);
 
@@ -896,11 +871,7 @@ int cmd_run(int argc, char **argv)
     run_write_rows(&x, of_out.fp);
     if (json) {
         summary = run_summary_json(&x, &lat, &jit, rate, plant_i_max, ref_arg, planned);
-        size_t late = 0;
-        for (size_t i = 0; i < x.nrows; i++)
-            late += (size_t)run_row_late(&x.rows[i], rv.late_ms);
-        if (!summary || json_object_set_new(summary, "late_pulses", json_integer((json_int_t)late)) < 0 ||
-            cli_json_put(&of_json, summary) < 0) {
+        if (!summary || run_late_json(&x, &rv, summary) < 0 || cli_json_put(&of_json, summary) < 0) {
             cli_msg(cmd, "out of memory");
             rc = FES_EXIT_FAIL;
             goto cleanup;

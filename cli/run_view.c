@@ -11,8 +11,60 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <jansson.h>
+
 #include "cli.h"
 #include "plot.h"
+
+const char run_view_help[] =
+    "  --view ADDR:PORT  watch the session live in a browser and stop it from there\n"
+    "                    (docs/view.md): a loopback address only (localhost,\n"
+    "                    127.x.y.z, [::1]), port 0 a free one; the URL with its\n"
+    "                    token goes to stderr as 'view: http://...'\n"
+    "  --view-file F     also write that URL to F (mode 600)\n"
+    "  --plot FILE       draw the session at its end (force, reference, current per\n"
+    "                    pulse) as FILE.png or FILE.svg, with gnuplot (FILE.gp too)\n"
+    "  (the --json summary also counts late_pulses: pulses sent after t_k + --hold)\n";
+
+
+int run_view_open(run_view *rv, const run *x, const view_addr *a, const char *view_file,
+                  const char *ref_arg, double end_ms, size_t planned, const char *stim, int nmpc)
+{
+    const cli_loop *l = x->l;
+    json_t *set = json_pack("{s:s,s:s,s:f,s:f,s:I,s:f,s:f,s:s?,s:s}", "model",
+                            l->model ? l->model : "", "ref", ref_arg, "period_ms",
+                            l->ctl.period_ms, "end_ms", end_ms, "pulses_planned",
+                            (json_int_t)planned, "i_max_ma", l->i_max_ma, "watchdog_ms",
+                            x->watchdog_ms, "stimulator", stim, "controller",
+                            nmpc ? "nmpc" : "pid");
+    int rc;
+    if (!set) {
+        cli_msg(x->cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    /* every pulse, the zero command, the states */
+    rv->v = view_open(x->cmd, a, view_file, planned + 2, l->ctl.period_ms, set, &rc);
+    return rv->v ? 0 : rc;
+}
+
+void run_view_end(run_view *rv, const fes_session *s, int rc)
+{
+    fes_session_end end = fes_session_get_end(s);
+    const char *msg = fes_session_message(s);
+    view_push_state(rv->v,
+                    rc == FES_EXIT_OK ? VIEW_DONE
+                    : rc > 128        ? VIEW_STOPPED
+                                      : VIEW_FAULT,
+                    "%s%s%s", fes_session_end_name(end), msg[0] ? ": " : "", msg);
+}
+
+int run_late_json(const run *x, const run_view *rv, void *summary)
+{
+    size_t late = 0;
+    for (size_t i = 0; i < x->nrows; i++)
+        late += (size_t)run_row_late(&x->rows[i], rv->late_ms);
+    return json_object_set_new(summary, "late_pulses", json_integer((json_int_t)late));
+}
 
 int run_row_late(const row *r, double late_ms)
 {

@@ -20,6 +20,24 @@ typedef struct run_view {
                        (t_k + guard) + this, i.e. after t_k + hold, is late */
 } run_view;
 
+/* Help lines of --view, --view-file and --plot. */
+extern const char run_view_help[];
+
+/* Start the view of session x (its loop's settings, the reference's end
+ * end_ms [ms], planned pulses, the stimulator's argument or NULL, nmpc 1
+ * for the NMPC) at a, with view_file or NULL. 0, or the exit code after a
+ * message. */
+int run_view_open(run_view *rv, const run *x, const view_addr *a, const char *view_file,
+                  const char *ref_arg, double end_ms, size_t planned, const char *stim, int nmpc);
+
+/* The final state from the command's exit code rc (0 done, 128+N stopped,
+ * else fault), with the session's end and message as the reason. */
+void run_view_end(run_view *rv, const fes_session *s, int rc);
+
+/* Add late_pulses (the pulses sent after their hold) to the --json
+ * summary (a json_t object). 0, or -1 out of memory. */
+int run_late_json(const run *x, const run_view *rv, void *summary);
+
 /* 1 if row r is a pulse sent after its hold. */
 int run_row_late(const row *r, double late_ms);
 

@@ -13,7 +13,7 @@ command -v curl >/dev/null || { echo "SKIP: curl is missing (scripts/deps.sh ins
 py=/usr/bin/python3
 [[ -x $py ]] || py=python3
 make_token tok
-run_cmd=("$FES" run --model paper --gains $G --period 20 --ref 80@5000,130@5000 --token-file tok "${wd[@]}")
+run_cmd=("$FES" run --model paper --gains $G --period 20 --ref 80@30000,130@30000 --token-file tok "${wd[@]}")
 
 # --- a non-loopback address is refused before anything starts ---
 for a in 0.0.0.0:0 192.168.1.1:8080 '[::]:0' example.com:80; do
