@@ -124,7 +124,7 @@ for _ in $(seq 600); do [[ -s browser.ready ]] || ! kill -0 $browser 2>/dev/null
 if [[ -s browser.ready ]]; then
   sleep 1 # the browser's start-up settles
   start_plant plant --model paper --token-file tok --pulses pp.csv
-  start_bg run "$FES" run --model paper --gains $G --period 20 --ref 80@60000 --token-file tok \
+  start_bg run "$FES" run --model paper --gains $G --period 20 --ref 80@2000,130@2000,180@56000 --token-file tok \
     "${wd[@]}" --connect "$ADDR" -o run.csv --json run.json --view 127.0.0.1:0 --view-file vf
   # when the session's process ends (a zombie, until this shell waits for it)
   (while [[ -e /proc/$run_pid && $(cut -d' ' -f3 /proc/$run_pid/stat 2>/dev/null) != Z ]]; do
