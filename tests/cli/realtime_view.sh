@@ -82,7 +82,8 @@ c=$(status body -X POST -H "Origin: $base" "$base/stop?token=$token")
 wait_pid "$run_pid" 5
 t1=${EPOCHREALTIME/./}
 [[ $rc -eq 130 ]] || fail "after /stop: exit $rc, expected 130: $(cat run.err)"
-(( (t1 - t0) / 1000 < 2000 )) || fail "exit $(( (t1 - t0) / 1000 )) ms after /stop"
+# (under valgrind the process runs 20-50 times slower: no timing there)
+! timing_checked || (( (t1 - t0) / 1000 < 2000 )) || fail "exit $(( (t1 - t0) / 1000 )) ms after /stop"
 echo "/stop to exit: $(( (t1 - t0) / 1000 )) ms"
 grep -q "stop from the view" run.err || fail "no message of the stop: $(cat run.err)"
 tail -1 run.csv | awk -F, '{exit !($16 == "zero" && $6 == 0)}' || fail "the log's last row is not the zero command: $(tail -1 run.csv)"

@@ -16,6 +16,9 @@ skip() { echo "SKIP: $*" >&2; cleanup_procs; exit 77; }
 [[ -x $py ]] && $py -c 'import selenium' 2>/dev/null || skip "python3-selenium is missing (scripts/deps.sh installs it)"
 command -v chromium >/dev/null && command -v chromedriver >/dev/null ||
   skip "chromium or chromium-driver is missing (scripts/deps.sh installs them)"
+# A browser's pace against a loop under valgrind (20-50 times slower) tests
+# neither: the plain and sanitizer passes run this test.
+timing_checked || skip "under valgrind the loop cannot keep its deadlines (the plain and sanitizer passes run this test)"
 make_token tok
 
 cat >browser.py <<'EOF'

@@ -13,6 +13,7 @@ source "$(dirname "$0")/lib.bash"
 source "$(dirname "$0")/realtime.bash"
 py=/usr/bin/python3
 [[ -x $py ]] || py=python3
+timing_checked || { echo "SKIP: late pulses under valgrind measure valgrind (the plain and sanitizer passes run this test)" >&2; exit 77; }
 make_token tok
 stuck=$SRCDIR/tests/tools/view_stuck.py
 
