@@ -31,12 +31,12 @@ int run_view_open(run_view *rv, const run *x, const view_addr *a, const char *vi
                   const char *ref_arg, double end_ms, size_t planned, const char *stim, int nmpc)
 {
     const cli_loop *l = x->l;
-    json_t *set = json_pack("{s:s,s:s,s:f,s:f,s:I,s:f,s:f,s:s?,s:s}", "model",
+    json_t *set = json_pack("{s:s,s:s,s:f,s:f,s:I,s:f,s:f,s:s?,s:s,s:s}", "model",
                             l->model ? l->model : "", "ref", ref_arg, "period_ms",
                             l->ctl.period_ms, "end_ms", end_ms, "pulses_planned",
                             (json_int_t)planned, "i_max_ma", l->i_max_ma, "watchdog_ms",
                             x->watchdog_ms, "stimulator", stim, "controller",
-                            nmpc ? "nmpc" : "pid");
+                            nmpc ? "nmpc" : "pid", "force_from", x->link->where);
     int rc;
     if (!set) {
         cli_msg(x->cmd, "out of memory");

@@ -86,7 +86,7 @@
       endMs = st.end_ms;
       $('title').textContent = 'fes ' + s.command + ': live view';
       $('device').textContent = st.stimulator || 'none (pulses go to the plant)';
-      if (st.force_from) $('sensor').textContent = st.force_from;
+      if (st.force_from && !pulses) $('sensor').textContent = 'from ' + st.force_from;
       dirty = true;
     }).catch(function () {});
   }
