@@ -118,26 +118,31 @@ if(FES_BUILD_CLI)
   # -DFES_STATIC_CLI=OFF).
   find_library(FES_GSL_A libgsl.a)
   find_library(FES_JANSSON_A libjansson.a)
-  # (libmicrohttpd cannot be linked statically on Debian: its GnuTLS needs
-  # libp11-kit and libunistring, which ship no static library; with the
-  # view the command is linked dynamically)
-  if(FES_STATIC_CLI AND NOT FES_SANITIZE AND NOT FES_FUZZ AND FES_GSL_A AND FES_JANSSON_A
-     AND NOT MHD_FOUND)
+  # The live view loads libmicrohttpd with dlopen when --view is given (its
+  # GnuTLS would cost every start-up some 5 ms), which a static binary
+  # cannot do: with the view, the libraries are static but glibc.
+  if(MHD_FOUND)
+    target_include_directories(fes_cli PRIVATE ${MHD_INCLUDE_DIRS})
+    target_link_libraries(fes_cli PRIVATE ${CMAKE_DL_LIBS})
+  endif()
+  if(FES_STATIC_CLI AND NOT FES_SANITIZE AND NOT FES_FUZZ AND FES_GSL_A AND FES_JANSSON_A)
     add_dependencies(fes_cli fes)
     target_include_directories(fes_cli PRIVATE ${PROJECT_SOURCE_DIR}/include ${GSL_INCLUDE_DIRS}
                                                ${JANSSON_INCLUDE_DIRS})
-    target_link_options(fes_cli PRIVATE -static)
-    target_link_libraries(fes_cli PRIVATE $<TARGET_FILE:fes> ${JANSSON_STATIC_LDFLAGS}
-                                          ${GSL_STATIC_LDFLAGS} Threads::Threads)
+    if(MHD_FOUND)
+      target_link_libraries(fes_cli PRIVATE $<TARGET_FILE:fes> -Wl,-Bstatic ${JANSSON_STATIC_LDFLAGS}
+                                            -lgsl -lgslcblas -Wl,-Bdynamic -lm Threads::Threads)
+    else()
+      target_link_options(fes_cli PRIVATE -static)
+      target_link_libraries(fes_cli PRIVATE $<TARGET_FILE:fes> ${JANSSON_STATIC_LDFLAGS}
+                                            ${GSL_STATIC_LDFLAGS} Threads::Threads)
+    endif()
     if(OpenMP_C_FOUND)
       target_compile_options(fes_cli PRIVATE ${OpenMP_C_FLAGS})
       target_link_options(fes_cli PRIVATE ${OpenMP_C_FLAGS})
     endif()
   else()
     target_link_libraries(fes_cli PRIVATE fes Threads::Threads)
-    if(MHD_FOUND)
-      target_link_libraries(fes_cli PRIVATE PkgConfig::MHD)
-    endif()
   endif()
   install(TARGETS fes_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
