@@ -253,6 +253,15 @@ static void *pump(void *arg)
 
 /* ---- formatting ---- */
 
+/* Free what json_dumps returned, with the allocator jansson was given. */
+static void dumps_free(char *s)
+{
+    json_malloc_t m;
+    json_free_t f;
+    json_get_alloc_funcs(&m, &f);
+    f(s);
+}
+
 /* ",\"name\":v" for a finite v, nothing for NaN. */
 static int put_num(char *b, size_t n, const char *name, double v)
 {
@@ -276,7 +285,7 @@ static size_t format_event(const view *v, uint64_t seq, char *b, size_t n)
         if (!s)
             return 0;
         snprintf(body, sizeof body, "%s", s);
-        free(s);
+        dumps_free(s);
     } else {
         int m = snprintf(body, sizeof body, "{\"k\":%zu,\"t_ms\":%.17g", h->k, h->t_ms);
         m += put_num(body + m, sizeof body - (size_t)m, "force_n", h->force_n);
@@ -325,7 +334,7 @@ static ssize_t stream_read(void *cls, uint64_t pos, char *buf, size_t max)
             char *t = o ? json_dumps(o, JSON_COMPACT) : NULL;
             json_decref(o);
             int w = t ? snprintf(buf, max, "data: %s\n\n", t) : 0;
-            free(t);
+            dumps_free(t);
             if (w > 0 && (size_t)w < max)
                 n = (size_t)w;
         }
@@ -436,7 +445,10 @@ static enum MHD_Result state_json(view *v, struct MHD_Connection *con)
     json_decref(o);
     if (!s)
         return MHD_NO;
-    return answer(con, MHD_HTTP_OK, s, strlen(s), "application/json", MHD_RESPMEM_MUST_FREE);
+    enum MHD_Result rc =
+        answer(con, MHD_HTTP_OK, s, strlen(s), "application/json", MHD_RESPMEM_MUST_COPY);
+    dumps_free(s);
+    return rc;
 }
 
 static enum MHD_Result events(view *v, struct MHD_Connection *con)
