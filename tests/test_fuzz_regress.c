@@ -139,6 +139,12 @@ static void gptext_inputs_replay_clean(void **state)
     replay("gptext", fes_fuzz_gptext);
 }
 
+static void view_inputs_replay_clean(void **state)
+{
+    (void)state;
+    replay("view", fes_fuzz_view);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -150,6 +156,7 @@ int main(void)
         cmocka_unit_test(sm2_inputs_replay_clean),
         cmocka_unit_test(sm4_inputs_replay_clean),
         cmocka_unit_test(gptext_inputs_replay_clean),
+        cmocka_unit_test(view_inputs_replay_clean),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
