@@ -28,6 +28,7 @@
 #include "fes/control.h"
 #include "fes/io.h"
 #include "fes/nmpc.h"
+#include "fes/plant.h"
 #include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
@@ -413,6 +414,7 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
         m.u.config.width_min_us = l->ctl.actuation.width_min_us;
         m.u.config.width_max_us = l->ctl.actuation.width_max_us;
     }
+    const fes_proto_msg cfg = m;
     if (rt_conn_send(x->c, &m, 1000) < 0) {
         cli_msg(x->cmd, "cannot send the configuration: %s", strerror(errno));
         return FES_EXIT_STOPPED;
@@ -434,23 +436,10 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     }
     *rate_hz = m.u.ready.rate_hz;
     *plant_i_max = m.u.ready.i_max_ma;
-    /* A plant that plays the widths says so, with its limits: one that
-     * answers without them (a bridge that skipped the config's last fields)
-     * would play widths of its own. */
-    char why[160] = "";
-    const double lo = m.u.ready.width_min_us, hi = m.u.ready.width_max_us;
-    if (x->line_widths && hi == 0)
-        snprintf(why, sizeof why, "its ready names no widths: it would not play the widths sent");
-    else if (!x->line_widths && hi > 0)
-        snprintf(why, sizeof why, "its ready names widths, the configuration none");
-    else if (x->line_widths && (l->ctl.actuation.width_min_us < lo ||
-                                l->ctl.actuation.width_max_us > hi))
-        snprintf(why, sizeof why, "its widths %.0f to %.0f us do not cover --width-min %.9g to "
-                 "--width-max %.9g us", lo, hi, l->ctl.actuation.width_min_us,
-                 l->ctl.actuation.width_max_us);
-    if (why[0]) {
-        rt_conn_error(x->c, "config", why);
-        cli_msg(x->cmd, "the plant's ready: %s", why);
+    fes_error err;
+    if (fes_plant_check_ready(&cfg, &m, "--width-min", "--width-max", &err) < 0) {
+        rt_conn_error(x->c, "config", err.msg);
+        cli_msg(x->cmd, "the plant's ready: %s", err.msg);
         return FES_EXIT_USAGE;
     }
     memset(&m, 0, sizeof m);

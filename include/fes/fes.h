@@ -27,6 +27,7 @@
 #include "fes/nmpc.h"
 #include "fes/noise.h"
 #include "fes/pid.h"
+#include "fes/plant.h"
 #include "fes/proto.h"
 #include "fes/pso.h"
 #include "fes/result_json.h"
