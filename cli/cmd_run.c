@@ -29,6 +29,7 @@
 #include "fes/io.h"
 #include "fes/nmpc.h"
 #include "fes/plant.h"
+#include "fes/serial.h"
 #include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
@@ -45,6 +46,15 @@ static const char budget_help[] =
     "                    (wall us) is not used: its pulse carries the fallback PID's\n"
     "                    current (with --gains) or zero current, logged (default:\n"
     "                    the period minus --guard, in wall time at --speed)\n";
+
+/* (apart: a C11 string literal may be no longer than 4095 characters) */
+static const char width_help[] =
+    "  --pulse-width US  width of each phase of every pulse whose current the\n"
+    "                    controller sets (default 500 us). One rule for every width\n"
+    "                    (and --width-min, --width-max): whole us in the range the\n"
+    "                    session's device plays, 1-10000 over the line protocol,\n"
+    "                    20-500 with --stim; and at most 65 uC per phase (--i-max, or\n"
+    "                    --current by width, times the largest width)\n";
 
 static const char usage[] =
     "usage: fes run --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
@@ -82,8 +92,8 @@ static const char usage[] =
     "                    or a lost line stops stimulation (exit 3). Not with --speed.\n"
     "                    See docs/devices.md before a session with a person\n"
     "  --channel N       the stimulator's channel, 1-8 (default 1)\n"
-    "  --pulse-width US  width of each phase of every pulse whose current the\n"
-    "                    controller sets, whole us, 20-500 (default 500 us)\n"
+    "%s"
+
     "  --volts-per-ma V  analogue control voltage = current x V in each command\n"
     "                    (DS8R-style); no default: without it the field is '-'\n"
     "  --watchdog MS     longest time without a fresh force sample, and largest age\n"
@@ -120,7 +130,7 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
-        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, rt_link_help);
+        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, width_help, rt_link_help);
         return;
     }
     for (const char *p = cli_loop_help; *p;) {
@@ -138,7 +148,7 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
-    printf(usage, cli_nmpc_help, budget_help, loop, rt_link_help);
+    printf(usage, cli_nmpc_help, budget_help, loop, width_help, rt_link_help);
 }
 
 
@@ -603,12 +613,9 @@ int cmd_run(int argc, char **argv)
             }
             break;
         case OPT_PULSE_WIDTH:
+            /* its range is the device's: checked once the device is known */
             if (cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &x.width_us) < 0)
                 goto cleanup;
-            if (x.width_us != floor(x.width_us) || x.width_us < 20 || x.width_us > 500) {
-                cli_msg(cmd, "--pulse-width: %s is not a whole number of us in 20-500", optarg);
-                goto cleanup;
-            }
             break;
         case OPT_BUDGET:
             if (cli_double_min(cmd, "--decision-budget", optarg, 0, 0, "us", &budget_us) < 0)
@@ -630,6 +637,13 @@ int cmd_run(int argc, char **argv)
         out = "-";
     if (stim_arg && stim_pc_parse(&stim, cmd, stim_arg) < 0)
         goto cleanup;
+    /* The line is checked now, before any connection: a session with the
+     * plant would open only to stop at the handshake. */
+    if (stim_arg && fes_serial_check(stim.path, &err) < 0) {
+        char why[1024];
+        cli_msg(cmd, "--stim: %s", fes_error_format(&err, why, sizeof why));
+        goto cleanup;
+    }
     if (stim_arg && speed_given) {
         cli_msg(cmd, "--speed is refused with --stim: a stimulator's timings are wall time");
         goto cleanup;
@@ -676,14 +690,29 @@ int cmd_run(int argc, char **argv)
     /* --actuate width over the link: each pulse's width goes out (the
      * protocol's width extension), in whole us, 0 being the zero command's. */
     x.line_widths = l.ctl.actuation.actuate == FES_ACTUATE_WIDTH && !stim_arg;
-    if (x.line_widths) {
-        const double w[2] = {l.ctl.actuation.width_min_us, l.ctl.actuation.width_max_us};
-        for (int i = 0; i < 2; i++)
-            if (w[i] != floor(w[i]) || w[i] < 1 || w[i] > FES_PROTO_WIDTH_MAX_US) {
-                cli_msg(cmd, "--%s %.9g us: widths go over the link in whole us, 1 to %u",
-                        i ? "width-max" : "width-min", w[i], FES_PROTO_WIDTH_MAX_US);
-                goto cleanup;
-            }
+    /* One rule for every width: the range of the session's device, and the
+     * charge per phase of the largest pulse. */
+    fes_session_device device;
+    if (stim_arg)
+        fes_session_device_stim(&device);
+    else
+        fes_session_device_line(&device);
+    {
+        fes_ctl_actuation act = l.ctl.actuation;
+        act.pulse_width_us = x.width_us;
+        fes_session_device_fault why;
+        if (fes_session_check_device(&device, l.i_max_ma, &act, &why, &err) < 0) {
+            if (why == FES_SESSION_DEVICE_WIDTH_MIN || why == FES_SESSION_DEVICE_WIDTH_MAX)
+                cli_msg(cmd, "--%s %.9g us: widths go %s in whole us, %.0f to %.0f",
+                        why == FES_SESSION_DEVICE_WIDTH_MAX ? "width-max" : "width-min",
+                        why == FES_SESSION_DEVICE_WIDTH_MAX ? act.width_max_us : act.width_min_us,
+                        stim_arg ? "to the stimulator" : "over the link", device.width_min_us,
+                        device.width_max_us);
+            else
+                cli_msg(cmd, "%s%s", why == FES_SESSION_DEVICE_PULSE_WIDTH ? "--pulse-width: " : "",
+                        err.msg);
+            goto cleanup;
+        }
     }
     if (!(x.guard_ms < l.ctl.period_ms) || !(isnan(x.hold_ms) || x.hold_ms < l.ctl.period_ms)) {
         cli_msg(cmd, "%s %.9g ms must be below the period (%.9g ms)",
@@ -749,6 +778,7 @@ int cmd_run(int argc, char **argv)
         so.hold_ms = x.hold_ms;
         so.volts_per_ma = x.volts_per_ma;
         so.i_max_ma = l.i_max_ma;
+        so.device = device;
         fes_clock clock = {rt_clock_ns, NULL};
         fes_ctl_actuation act = l.ctl.actuation;
         act.pulse_width_us = x.width_us;

@@ -15,6 +15,7 @@
 #include "fes/ctl.h"
 #include "fes/noise.h"
 #include "fes/plant.h"
+#include "fes/session.h"
 #include "fes_internal.h"
 
 /* A message of a stop, and the reply of a protocol error [bytes]. */
@@ -92,6 +93,7 @@ void fes_plant_options_init(fes_plant_options *o)
     o->pulse_width_us = 500.0;
     o->width_min_us = FES_CTL_WIDTH_MIN_DEFAULT_US;
     o->width_max_us = FES_CTL_WIDTH_MAX_DEFAULT_US;
+    o->charge_max_uc = FES_SESSION_CHARGE_MAX_DEFAULT_UC;
     o->seed = 1;
     o->late_max_ms = FES_NAN;
 }
@@ -155,6 +157,8 @@ int fes_plant_options_check(const fes_plant_options *o,
         return bad(err, "i_ident %.9g mA: must be finite and > 0", o->i_ident_ma);
     if (!(isfinite(o->pulse_width_us) && o->pulse_width_us >= 0))
         return bad(err, "pulse width %.9g us: must be finite and >= 0", o->pulse_width_us);
+    if (!(isfinite(o->charge_max_uc) && o->charge_max_uc > 0))
+        return bad(err, "charge limit %.9g uC: must be finite and > 0", o->charge_max_uc);
     if (!(isfinite(o->noise_sd_n) && o->noise_sd_n >= 0))
         return bad(err, "noise %.9g N: must be finite and >= 0", o->noise_sd_n);
     if (!isnan(o->late_max_ms) && !(isfinite(o->late_max_ms) && o->late_max_ms >= 0))
@@ -254,6 +258,13 @@ int fes_plant_configure(fes_plant *pl, const fes_proto_msg *config, fes_proto_ms
     if (whi > 0 && (wlo < o->width_min_us || whi > o->width_max_us))
         return bad(err, "widths %.0f to %.0f us are outside this device's %.0f to %.0f us", wlo,
                    whi, o->width_min_us, o->width_max_us);
+    /* the largest pulse the controller may send: its limit for the largest
+     * width this side plays */
+    const double i = config->u.config.i_max_ma, w = whi > 0 ? whi : o->pulse_width_us;
+    if (i * w / 1000.0 > o->charge_max_uc * (1 + 1e-12))
+        return bad(err, "current limit %.9g mA for %.9g us is %.9g uC per phase, above this "
+                        "device's %.9g uC",
+                   i, w, i * w / 1000.0, o->charge_max_uc);
     pl->configured = 1;
     pl->period_ms = config->u.config.period_ms;
     pl->ctl_i_max_ma = config->u.config.i_max_ma;
@@ -468,6 +479,9 @@ static void check_pulse(const fes_plant *pl, const fes_proto_msg *m, char *why, 
                  fmin(pl->o.i_max_ma, pl->ctl_i_max_ma));
         return;
     }
+    /* (The charge needs no check here: the current is within the config's
+     * limit and the width within its, and fes_plant_configure bounded their
+     * product.) */
     /* The voltage must say what the current says: a mismatch is a broken
      * controller or a damaged line. */
     int vbad = isnan(pl->volts_per_ma)

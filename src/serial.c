@@ -101,6 +101,21 @@ static int configure(int fd, const char *path, fes_stim_proto proto, char *warn,
     return FES_OK;
 }
 
+int fes_serial_check(const char *path, fes_error *err)
+{
+    struct stat st;
+    if (stat(path, &st) != 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), path, 0, "cannot use the serial line: %s",
+                             strerror(errno));
+    if (!S_ISCHR(st.st_mode))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), path, 0,
+                             "not a serial line (not a character device)");
+    if (access(path, R_OK | W_OK) != 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), path, 0, "cannot use the serial line: %s",
+                             strerror(errno));
+    return FES_OK;
+}
+
 int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, char *warn, size_t n,
                     fes_error *err)
 {
@@ -129,14 +144,13 @@ int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int *master
 {
     *master = *keep = -1;
     struct stat st;
-    if (lstat(link_path, &st) == 0) {
-        if (!S_ISLNK(st.st_mode))
-            return fes_error_set(err, FES_EIO, link_path, 0,
-                                 "exists and is not a symbolic link: not replaced");
-        if (unlink(link_path) != 0)
-            return fes_error_set(err, FES_EIO, link_path, 0, "cannot replace the link: %s",
-                                 strerror(errno));
-    }
+    /* Another plant's live link, or one it left: never taken over. */
+    if (lstat(link_path, &st) == 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), link_path, 0,
+                             S_ISLNK(st.st_mode)
+                                 ? "exists (another simulated device's link, or a stale one: "
+                                   "remove it if no fes plant uses it): not replaced"
+                                 : "exists and is not a symbolic link: not replaced");
     int m = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
     if (m < 0)
         return fes_error_set(err, FES_EIO, link_path, 0, "cannot open a pseudo-terminal: %s",
@@ -168,10 +182,15 @@ int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int *master
 
 void fes_serial_pty_close(const char *link_path, int master, int keep)
 {
-    if (link_path) {
-        struct stat st;
-        if (lstat(link_path, &st) == 0 && S_ISLNK(st.st_mode))
-            (void)unlink(link_path);
+    if (link_path && master >= 0) {
+        /* only our own link: the terminal of this master */
+        char name[128], to[128];
+        ssize_t n = readlink(link_path, to, sizeof to - 1);
+        if (n > 0 && ptsname_r(master, name, sizeof name) == 0) {
+            to[n] = '\0';
+            if (strcmp(to, name) == 0)
+                (void)unlink(link_path);
+        }
     }
     if (keep >= 0)
         close(keep);

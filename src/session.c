@@ -52,6 +52,67 @@ void fes_session_options_init(fes_session_options *o)
     o->hold_ms = FES_NAN;
     o->volts_per_ma = FES_NAN;
     o->i_max_ma = 130.0;
+    fes_session_device_line(&o->device);
+}
+
+void fes_session_device_line(fes_session_device *d)
+{
+    d->name = "the line protocol";
+    d->width_min_us = 1.0;
+    d->width_max_us = FES_PROTO_WIDTH_MAX_US;
+    d->charge_max_uc = FES_SESSION_CHARGE_MAX_DEFAULT_UC;
+}
+
+void fes_session_device_stim(fes_session_device *d)
+{
+    d->name = "the stimulator";
+    d->width_min_us = FES_CTL_WIDTH_MIN_DEFAULT_US;
+    d->width_max_us = FES_CTL_WIDTH_MAX_DEFAULT_US;
+    d->charge_max_uc = FES_SESSION_CHARGE_MAX_DEFAULT_UC;
+}
+
+/* w a whole number of us in d's range. */
+static int playable(const fes_session_device *d, double w)
+{
+    return w >= d->width_min_us && w <= d->width_max_us && w == floor(w);
+}
+
+int fes_session_check_device(const fes_session_device *d, double i_max_ma,
+                             const fes_ctl_actuation *act, fes_session_device_fault *why,
+                             fes_error *err)
+{
+    fes_session_device_fault f = FES_SESSION_DEVICE_OK;
+    double w = FES_NAN, i = i_max_ma;
+    if (!(d->width_min_us >= 1 && d->width_max_us >= d->width_min_us &&
+          isfinite(d->width_max_us) && d->charge_max_uc > 0 && isfinite(d->charge_max_uc)))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the device's range %.9g-%.9g us, %.9g uC is not a range",
+                             d->width_min_us, d->width_max_us, d->charge_max_uc);
+    if (act->actuate == FES_ACTUATE_WIDTH) {
+        if (!playable(d, act->width_min_us))
+            f = FES_SESSION_DEVICE_WIDTH_MIN, w = act->width_min_us;
+        else if (!playable(d, act->width_max_us))
+            f = FES_SESSION_DEVICE_WIDTH_MAX, w = act->width_max_us;
+        i = act->current_ma;
+    } else if (!isnan(act->pulse_width_us) && !playable(d, act->pulse_width_us)) {
+        f = FES_SESSION_DEVICE_PULSE_WIDTH, w = act->pulse_width_us;
+    }
+    if (why)
+        *why = f;
+    if (f != FES_SESSION_DEVICE_OK)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "%.9g is not a whole number of us in %.0f-%.0f (%s's range)", w,
+                             d->width_min_us, d->width_max_us, d->name);
+    w = act->actuate == FES_ACTUATE_WIDTH ? act->width_max_us : act->pulse_width_us;
+    if (!isnan(w) && i * w / 1000.0 > d->charge_max_uc * (1 + 1e-12)) {
+        if (why)
+            *why = FES_SESSION_DEVICE_CHARGE;
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "a pulse of %.9g mA for %.9g us is %.9g uC per phase, above the "
+                             "%.9g uC of %s",
+                             i, w, i * w / 1000.0, d->charge_max_uc, d->name);
+    }
+    return FES_OK;
 }
 
 static int bad(fes_error *err, const char *what, double v, const char *rule)
@@ -92,6 +153,9 @@ int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref
     int rc = check(o, err);
     if (rc < 0)
         return rc;
+    if ((rc = fes_session_check_device(&o->device, fmin(o->i_max_ma, ctl->i_max_ma), &ctl->act,
+                                       NULL, err)) < 0)
+        return rc;
     s->o = *o;
     s->ref = ref;
     s->ctl = ctl;
@@ -117,6 +181,11 @@ int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *fallback
         budget_us = (s->o.period_ms - s->o.guard_ms) * 1e3 / s->o.speed;
     if (!(isfinite(budget_us) && budget_us > 0 && budget_us < 1e12))
         return bad(err, "decision budget", budget_us, "must be finite and > 0 (us)");
+    int rc;
+    if (fallback && (rc = fes_session_check_device(&s->o.device,
+                                                   fmin(s->o.i_max_ma, fallback->i_max_ma),
+                                                   &fallback->act, NULL, err)) < 0)
+        return rc;
     s->budget_ns = (int64_t)floor(budget_us * 1e3);
     s->fallback = fallback;
     s->delivered = delivered;

@@ -177,6 +177,16 @@ static void configure_checks_the_device(void **state)
     assert_int_equal(fes_plant_configure(pl, &c, &ready, &err), FES_OK);
     assert_true(ready.u.ready.width_max_us == 0.0 && !fes_plant_widths(pl));
     assert_int_equal(fes_plant_check_ready(&c, &ready, NULL, NULL, &err), FES_OK);
+    /* the largest pulse within the charge per phase: 100 mA for 700 us is 70 uC */
+    o.pulse_width_us = 700.0;
+    assert_int_equal(fes_plant_set(pl, &p, &o, &err), FES_OK);
+    c = config(20.0, 100.0, 0, 0);
+    assert_int_equal(fes_plant_configure(pl, &c, &ready, &err), FES_EINVAL);
+    assert_string_equal(err.msg, "current limit 100 mA for 700 us is 70 uC per phase, above this "
+                                 "device's 65 uC");
+    c = config(20.0, 90.0, 0, 0);
+    assert_int_equal(fes_plant_configure(pl, &c, &ready, &err), FES_OK);
+    o.pulse_width_us = 500.0;
     /* widths and a simulated stimulator do not mix */
     o.external_pulses = 1;
     assert_int_equal(fes_plant_set(pw, &w, &o, &err), FES_OK);

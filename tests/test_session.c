@@ -557,6 +557,66 @@ static void options_are_validated(void **state)
     fes_ref_free(ref);
 }
 
+/* One rule for every width: the session's device range and the charge per
+ * phase, refused before the first pulse. */
+static void what_the_device_cannot_play_is_refused(void **state)
+{
+    (void)state;
+    fes_session_device line, stim;
+    fes_session_device_line(&line);
+    fes_session_device_stim(&stim);
+    fes_ctl_actuation a;
+    fes_ctl_actuation_init(&a);
+    fes_session_device_fault why;
+    fes_error err;
+    a.pulse_width_us = 600.0;
+    assert_int_equal(fes_session_check_device(&line, 100.0, &a, &why, &err), FES_OK);
+    assert_int_equal(fes_session_check_device(&stim, 100.0, &a, &why, &err), FES_EINVAL);
+    assert_int_equal(why, FES_SESSION_DEVICE_PULSE_WIDTH);
+    assert_string_equal(err.msg, "600 is not a whole number of us in 20-500 (the stimulator's range)");
+    /* 130 mA for 600 us: 78 uC per phase, over the line protocol too */
+    assert_int_equal(fes_session_check_device(&line, 130.0, &a, &why, &err), FES_EINVAL);
+    assert_int_equal(why, FES_SESSION_DEVICE_CHARGE);
+    assert_string_equal(err.msg, "a pulse of 130 mA for 600 us is 78 uC per phase, above the 65 "
+                                 "uC of the line protocol");
+    a.pulse_width_us = 500.0;
+    assert_int_equal(fes_session_check_device(&stim, 130.0, &a, &why, &err), FES_OK);
+    assert_int_equal(why, FES_SESSION_DEVICE_OK);
+    a.pulse_width_us = 0.5;
+    assert_int_equal(fes_session_check_device(&line, 130.0, &a, &why, &err), FES_EINVAL);
+    a.actuate = FES_ACTUATE_WIDTH;
+    a.current_ma = 50.0;
+    a.width_min_us = 20.0;
+    a.width_max_us = 1000.0;
+    assert_int_equal(fes_session_check_device(&line, 130.0, &a, &why, &err), FES_OK);
+    assert_int_equal(fes_session_check_device(&stim, 130.0, &a, &why, &err), FES_EINVAL);
+    assert_int_equal(why, FES_SESSION_DEVICE_WIDTH_MAX);
+    a.width_min_us = 20.5;
+    assert_int_equal(fes_session_check_device(&line, 130.0, &a, &why, &err), FES_EINVAL);
+    assert_int_equal(why, FES_SESSION_DEVICE_WIDTH_MIN);
+    a.width_min_us = 20.0;
+    a.current_ma = 100.0; /* 100 mA for 1000 us */
+    assert_int_equal(fes_session_check_device(&line, 130.0, &a, &why, &err), FES_EINVAL);
+    assert_int_equal(why, FES_SESSION_DEVICE_CHARGE);
+    /* fes_session_init applies it: a PID whose pulses are 600 us wide */
+    fes_session_options so;
+    fes_ref *ref = setup(1, 400.0, &so);
+    fes_ctl_actuation act;
+    fes_ctl_actuation_init(&act);
+    act.pulse_width_us = 600.0;
+    assert_int_equal(fes_ctl_set_actuation(&ctl, &act, &err), FES_OK);
+    so.i_max_ma = 100.0;
+    assert_int_equal(fes_session_init(&sess, &so, ref, &ctl, &fake, &err), FES_OK);
+    fes_session_device_stim(&so.device);
+    assert_int_equal(fes_session_init(&sess, &so, ref, &ctl, &fake, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "the stimulator's range"));
+    fes_session_device_line(&so.device);
+    so.i_max_ma = 130.0;
+    assert_int_equal(fes_session_init(&sess, &so, ref, &ctl, &fake, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "78 uC per phase"));
+    fes_ref_free(ref);
+}
+
 /* ---- the decision budget and its fallback ---- */
 
 /* A law that gives alpha 0.7 and, at the pulses k % 3 == 1, takes 5 ms of
@@ -818,6 +878,7 @@ int main(void)
         cmocka_unit_test(a_width_run_is_bit_identical_to_fes_control),
         cmocka_unit_test(the_step_allocates_nothing),
         cmocka_unit_test(current_and_scale_rules_agree),
+        cmocka_unit_test(what_the_device_cannot_play_is_refused),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -6,7 +6,8 @@
  * drives it on a fake clock. fes/session.h is the controller's side.
  *
  * The opening: fes_plant_configure checks the controller's config against
- * the device (speed, current limit, widths) and fills the ready answer;
+ * the device (speed, current limit, widths, charge per phase) and fills the
+ * ready answer;
  * fes_plant_check_ready is the controller's check of that answer. Both
  * sides' rules of the opening live here.
  *
@@ -31,7 +32,9 @@
  * never share an instant; duplicates and older numbers are ignored and
  * counted; a current above either side's limit, a voltage that does not
  * match the current, or a width outside both sides' limits (or a width
- * where the config named none) is a protocol error that ends the session.
+ * where the config named none) is a protocol error that ends the session
+ * (the charge per phase of any pulse within both limits was bounded at the
+ * configuration).
  * Every command received, and what became of it, goes to the pulse log
  * (fes_plant_set_log).
  *
@@ -80,6 +83,10 @@ typedef struct fes_plant_options {
                               >= 0 (default 500) */
     double width_min_us;   /* [us] the device's own width limits: whole us, */
     double width_max_us;   /* 1 to 1e4, min <= max (default 20 and 500) */
+    double charge_max_uc;  /* [uC] the device's charge per phase: a config whose
+                              largest pulse (its current limit for the largest
+                              width played) exceeds it is refused; > 0
+                              (default 65) */
     double noise_sd_n;     /* [N] white Gaussian noise on each sample; >= 0 */
     uint64_t seed;         /* of the noise and the losses (default 1) */
     double delay_ms;       /* [ms] sensor delay: acquired at t, sent at t + delay
@@ -215,7 +222,8 @@ FES_API void fes_plant_set_log(fes_plant *pl, fes_plant_log_fn fn, void *ctx);
  * fes_plant_configure - the controller's config (a FES_PROTO_CONFIG
  * message) against the device: the speed must be the plant's, its current
  * limit at most the device's, and widths only with a width model, within
- * the device's limits, and not with external pulses. On FES_OK the session
+ * the device's limits, and not with external pulses; the largest pulse (the
+ * config's current limit for the largest width played) within the charge. On FES_OK the session
  * takes the config (its period sets the default late_max_ms) and *ready is
  * the answer (FES_PROTO_READY; with the device's width limits when the
  * config named widths). FES_EINVAL: refused, err's message is what to

@@ -37,6 +37,15 @@ typedef struct fes_serial_settings {
 FES_API void fes_serial_settings_of(fes_stim_proto proto, fes_serial_settings *s);
 
 /**
+ * fes_serial_check - is path a serial line this process may open (it
+ * exists, is a character device, readable and writable)? Checked without
+ * opening it (opening a line can reset a device). FES_OK, or FES_EINVAL with
+ * err naming the path and the reason, so a command refuses before any
+ * session opens.
+ */
+FES_API int fes_serial_check(const char *path, fes_error *err);
+
+/**
  * fes_serial_open - open the serial line at path for proto: raw,
  * non-blocking, the protocol's settings, stale input and output flushed.
  * *fd gets the descriptor. warn (n bytes, may be NULL) gets "" or one line
@@ -49,8 +58,10 @@ FES_API int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, cha
 /**
  * fes_serial_pty_open - a pseudo-terminal for a simulated device: *master
  * is the device's end (non-blocking); the terminal end, which the PC
- * opens, gets proto's settings and is linked at link_path (a symlink; an
- * old symlink there is replaced, anything else is refused with FES_EIO).
+ * opens, gets proto's settings and is linked at link_path (a symlink). A
+ * link_path that exists, whatever it is (another plant's live link, a
+ * stale one, a file), is refused with FES_EINVAL naming it: nothing there is
+ * replaced or removed.
  * *keep is a descriptor of the terminal end held open so the device's end
  * never reads a hang-up between two PC sessions; close it with the master.
  */
@@ -59,8 +70,9 @@ FES_API int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int
 
 /**
  * fes_serial_pty_close - close both descriptors (-1: none) and remove the
- * symlink link_path (NULL: keep it). A PC that has the line open then
- * reads a hang-up, as from an unplugged device.
+ * symlink link_path (NULL: keep it) if it still points at this master's
+ * terminal (a link made by someone else since stays). A PC that has the
+ * line open then reads a hang-up, as from an unplugged device.
  */
 FES_API void fes_serial_pty_close(const char *link_path, int master, int keep);
 

@@ -75,6 +75,55 @@ typedef struct fes_clock {
 #define FES_SESSION_WATCHDOG_DEFAULT_MS 50.0
 
 /**
+ * fes_session_device - what the session's device can play: the width of
+ * each phase in whole us within [width_min_us, width_max_us], and at most
+ * charge_max_uc per phase (current x width). fes_session_device_line is the
+ * line protocol's (1-10000 us, 65 uC), fes_session_device_stim a
+ * ScienceMode stimulator's (20-500 us, 65 uC). `name` says whose range it
+ * is in messages ("the line protocol", "the stimulator").
+ */
+typedef struct fes_session_device {
+    const char *name;     /* static */
+    double width_min_us;  /* [us] whole, >= 1 */
+    double width_max_us;  /* [us] whole, >= width_min_us */
+    double charge_max_uc; /* [uC] per phase, > 0 */
+} fes_session_device;
+
+/** The charge per phase no device of a session exceeds by default [uC]:
+ *  130 mA for 500 us. */
+#define FES_SESSION_CHARGE_MAX_DEFAULT_UC 65.0
+
+/** fes_session_device_line - the line protocol's range (1-10000 us, 65 uC). */
+FES_API void fes_session_device_line(fes_session_device *d);
+
+/** fes_session_device_stim - a ScienceMode stimulator's (20-500 us, 65 uC). */
+FES_API void fes_session_device_stim(fes_session_device *d);
+
+/** What fes_session_check_device found outside the device's range. */
+typedef enum fes_session_device_fault {
+    FES_SESSION_DEVICE_OK = 0,
+    FES_SESSION_DEVICE_PULSE_WIDTH = 1, /* the pulse width of actuation by current */
+    FES_SESSION_DEVICE_WIDTH_MIN = 2,   /* the smallest width of actuation by width */
+    FES_SESSION_DEVICE_WIDTH_MAX = 3,   /* the largest */
+    FES_SESSION_DEVICE_CHARGE = 4       /* the largest pulse's charge */
+} fes_session_device_fault;
+
+/**
+ * fes_session_check_device - can device d play every pulse a controller
+ * with actuation act and current limit i_max_ma [mA] may command? By
+ * current: the pulse width (unless NaN) in d's range, whole us, and i_max
+ * for it within the charge; by width: the width limits in d's range, whole
+ * us, and the fixed current for the largest width within the charge.
+ * FES_OK, or FES_EINVAL with err naming the values and *why (may be NULL)
+ * saying which, so that a front end can name its option first (the
+ * message of a width begins with its value: "600 is not a whole number of
+ * us in 20-500 (the stimulator's range)"). Does not allocate.
+ */
+FES_API int fes_session_check_device(const fes_session_device *d, double i_max_ma,
+                                     const fes_ctl_actuation *act, fes_session_device_fault *why,
+                                     fes_error *err);
+
+/**
  * fes_session_options - the schedule and its limits. Fill with
  * fes_session_options_init, set period_ms, n_pulses and end_ms (and what
  * else differs), pass to fes_session_init, which validates and copies it.
@@ -98,6 +147,10 @@ typedef struct fes_session_options {
                             NaN (default): none */
     double i_max_ma;     /* [mA] no command above this current; finite, > 0
                             (default 130) */
+    fes_session_device device; /* what the device plays (default: the line
+                            protocol's): fes_session_init refuses a
+                            controller (and set_fallback a fallback) that
+                            could command a pulse outside it */
 } fes_session_options;
 
 /** fes_session_options_init - the defaults above (period, pulses and end 0:
@@ -227,7 +280,9 @@ typedef struct fes_session {
  * fes_session_init - a session of options o (copied) on reference ref and
  * controller step ctl (both borrowed until the session is over; ctl is reset
  * at the start and stepped once per pulse), timed by clock (copied).
- * Returns FES_OK or FES_EINVAL with err naming the bad value. Does not allocate.
+ * Returns FES_OK or FES_EINVAL with err naming the bad value (among them a
+ * pulse ctl could command that o->device cannot play: fes_session_check_device
+ * at the smaller of o->i_max_ma and ctl's limit). Does not allocate.
  */
 FES_API int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref *ref,
                              fes_ctl *ctl, const fes_clock *clock, fes_error *err);

@@ -9,7 +9,7 @@ expect_fail 2 "not sm2:PATH" -- "$FES" "${R[@]}" --stim /dev/ttyUSB0
 expect_fail 2 "not a stimulator protocol" -- "$FES" "${R[@]}" --stim sm3:/dev/ttyUSB0
 expect_fail 2 "channel 1-8" -- "$FES" "${R[@]}" --stim sm2:/dev/null --channel 9
 expect_fail 2 "above the stimulator's 130 mA" -- "$FES" "${R[@]}" --stim sm4:/dev/null --i-max 150 --alpha-max 3
-expect_fail 2 "pulse-width" -- "$FES" "${R[@]}" --pulse-width 10
+expect_fail 2 "pulse-width: 10 is not a whole number of us in 20-500 \(the stimulator.s range\)" -- "$FES" "${R[@]}" --stim sm2:/dev/null --pulse-width 10
 expect_fail 2 "pulse-width" -- "$FES" "${R[@]}" --pulse-width 250.5
 P=(plant --model paper --listen 127.0.0.1:0 --token-file tok)
 expect_fail 2 "needs --stim-link" -- "$FES" "${P[@]}" --stim-device sm2
