@@ -378,7 +378,9 @@ int cmd_plant(int argc, char **argv)
         case 'm': model = optarg; break;
         case 't': ok = cli_double_min(cmd, "--dt", optarg, 0, 0, "ms", &pl.o.dt_ms); break;
         case 'r': ok = cli_double_min(cmd, "--rate", optarg, 0, 0, "Hz", &pl.o.rate_hz); break;
-        case 'I': ok = cli_double_min(cmd, "--i-ident", optarg, 0, 0, "mA", &pl.o.i_ident_ma); break;
+        case 'I':
+            ok = cli_double_min(cmd, "--i-ident", optarg, 0, 0, "mA", &pl.o.i_ident_ma);
+            break;
         case 'X': ok = cli_double_min(cmd, "--i-max", optarg, 0, 0, "mA", &pl.o.i_max_ma); break;
         case 'W' + 256:
             ok = cli_double_min(cmd, "--pulse-width", optarg, 0, 0, "us", &pl.o.pulse_width_us);

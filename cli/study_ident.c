@@ -94,10 +94,9 @@ int study_identify(study *s)
         snprintf(runs_opt, sizeof runs_opt, " --runs %zu", fo.runs);
     /* the truth's and the fit's trains, burst by burst */
     size_t nt, nf;
-    if (fes_session_run(&truth, tr, FES_ON_OFF_GAP_MS, 0, 1.0, bt, nb, &nt, NULL, NULL, &err) <
-            0 ||
-        fes_session_run(&res.params, tr, FES_ON_OFF_GAP_MS, 0, 1.0, bf, nb, &nf, NULL, NULL,
-                        &err) < 0) {
+    if (fes_burst_run(&truth, tr, FES_ON_OFF_GAP_MS, 0, 1.0, bt, nb, &nt, NULL, NULL, &err) < 0 ||
+        fes_burst_run(&res.params, tr, FES_ON_OFF_GAP_MS, 0, 1.0, bf, nb, &nf, NULL, NULL, &err) <
+            0) {
         cli_error(cmd, &err);
         goto out;
     }

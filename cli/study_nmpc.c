@@ -3,7 +3,7 @@
  * PSO-tuned PID of the safe loop, on the staircase, a sine and a ramp
  * (fes_study_nmpc_ref), with the model right, +-30 % off (A, tau1, Km
  * together, the directions of docs/nmpc.md), with sensor noise and with a
- * delay (fes_study_nmpc_pair); then the time each holds the target under
+ * delay (fes_study_nmpc_condition, fes_study_nmpc_pair); then the time each holds the target under
  * fatigue (fes_endurance_run, the hold test of part 2): nmpc.csv,
  * nmpc_fatigue.csv, study.json's "nmpc", a table.
  *
@@ -17,38 +17,6 @@
 #include "fes/study.h"
 #include "study.h"
 
-#define NMPC_NCOND 5
-
-/* Condition c of the comparison on the fresh model: the plant and the loop. */
-static void condition(const study *s, int c, fes_params *plant, fes_control_options *o,
-                      char *name, size_t cap)
-{
-    double e = 1e-2 * s->o.error_pct;
-    *plant = s->fresh;
-    switch (c) {
-    case 1:
-    case 2: {
-        double f = c == 1 ? 1.0 + e : 1.0 - e; /* A+, tau1-, Km+ or the other way */
-        plant->A = s->fresh.A * f;
-        plant->tau1_ms = s->fresh.tau1_ms * (2.0 - f);
-        plant->Km = s->fresh.Km * f;
-        plant->R0 = s->fresh.R0 + (plant->Km - s->fresh.Km);
-        snprintf(name, cap, "A%c tau1%c Km%c %.0f %%", c == 1 ? '+' : '-', c == 1 ? '-' : '+',
-                 c == 1 ? '+' : '-', s->o.error_pct);
-        break;
-    }
-    case 3:
-        o->noise_sd_n = s->o.n_noise ? s->o.noise[s->o.n_noise - 1] : 2.0;
-        snprintf(name, cap, "noise %g N", o->noise_sd_n);
-        break;
-    case 4:
-        o->delay_pulses = s->o.delay ? s->o.delay : 1;
-        snprintf(name, cap, "delay %zu pulse%s", o->delay_pulses, o->delay_pulses > 1 ? "s" : "");
-        break;
-    default: snprintf(name, cap, "nominal"); break;
-    }
-}
-
 int study_nmpc(study *s, const fes_study_tuned *ts)
 {
     const char *cmd = s->cmd;
@@ -56,8 +24,8 @@ int study_nmpc(study *s, const fes_study_tuned *ts)
     fes_ofile of = {0}, og = {0};
     fes_ref *ref = fes_ref_alloc();
     int rc = FES_EXIT_FAIL;
-    double mse[FES_STUDY_NMPC_NREF][NMPC_NCOND][2];
-    char names[NMPC_NCOND][48];
+    double mse[FES_STUDY_NMPC_NREF][FES_STUDY_NMPC_NCOND][2];
+    char names[FES_STUDY_NMPC_NCOND][48];
     if (!ref) {
         cli_msg(cmd, "out of memory");
         return rc;
@@ -70,11 +38,13 @@ int study_nmpc(study *s, const fes_study_tuned *ts)
     for (int r = 0; r < FES_STUDY_NMPC_NREF; r++) {
         if (fes_study_nmpc_ref(ref, r, &err) < 0)
             goto fail;
-        for (int c = 0; c < NMPC_NCOND; c++) {
+        for (int c = 0; c < FES_STUDY_NMPC_NCOND; c++) {
             fes_params plant;
             fes_control_options o = base;
-            condition(s, c, &plant, &o, names[c], sizeof names[c]);
-            if (fes_study_nmpc_pair(&s->fresh, &plant, ref, &o, mse[r][c], &err) < 0)
+            if (fes_study_nmpc_condition(&s->fresh, c, s->o.error_pct, s->o.noise, s->o.n_noise,
+                                         s->o.delay, &plant, &o, names[c], sizeof names[c],
+                                         &err) < 0 ||
+                fes_study_nmpc_pair(&s->fresh, &plant, ref, &o, mse[r][c], &err) < 0)
                 goto fail;
         }
     }
@@ -105,7 +75,7 @@ int study_nmpc(study *s, const fes_study_tuned *ts)
     fputs("ref,condition,mse_pid,mse_nmpc,nmpc_over_pid\n", f);
     json_t *ja = json_array();
     for (int r = 0; r < FES_STUDY_NMPC_NREF; r++)
-        for (int c = 0; c < NMPC_NCOND; c++) {
+        for (int c = 0; c < FES_STUDY_NMPC_NCOND; c++) {
             const double *m = mse[r][c];
             fprintf(f, "%s,\"%s\",%.10g,%.10g,%.6g\n", fes_study_nmpc_ref_name(r), names[c], m[0],
                     m[1], m[1] / m[0]);
@@ -145,7 +115,7 @@ int study_nmpc(study *s, const fes_study_tuned *ts)
              ts->gains.Kp, ts->gains.Ki, ts->gains.Kd, s->o.error_pct, run_s);
     study_md(s, "| reference | condition | PID | NMPC | NMPC / PID |\n| --- | --- | --- | --- | --- |\n");
     for (int r = 0; r < FES_STUDY_NMPC_NREF; r++)
-        for (int c = 0; c < NMPC_NCOND; c++)
+        for (int c = 0; c < FES_STUDY_NMPC_NCOND; c++)
             study_md(s, "| %s | %s | %.4g | %.4g | %.3g |\n", fes_study_nmpc_ref_name(r),
                      names[c], mse[r][c][0], mse[r][c][1], mse[r][c][1] / mse[r][c][0]);
     study_md(s,

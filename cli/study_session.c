@@ -1,6 +1,6 @@
 /*
  * study_session.c - part 1 of `fes study`: a long session of the on/off
- * train on the fatiguing plant, burst by burst (fes_session_run): the
+ * train on the fatiguing plant, burst by burst (fes_burst_run): the
  * trace, the peak force of each burst and the fatigue states at its start,
  * as CSVs, study.json's "session", a table and a figure.
  *
@@ -50,8 +50,7 @@ int study_session(study *s)
     size_t n;
     /* the time of the simulation alone, then again writing the trace */
     double t0 = cli_now_s();
-    if (fes_session_run(&s->plant, tr, FES_ON_OFF_GAP_MS, 0, 1.0, b, nb, &n, NULL, NULL, &err) <
-        0) {
+    if (fes_burst_run(&s->plant, tr, FES_ON_OFF_GAP_MS, 0, 1.0, b, nb, &n, NULL, NULL, &err) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_USAGE;
         goto out;
@@ -62,8 +61,8 @@ int study_session(study *s)
         goto out;
     fputs("t_s,force_n,a_n_per_ms,tau1_ms,km\n", f);
     every_ctx ec = {f, 10.0};
-    if (fes_session_run(&s->plant, tr, FES_ON_OFF_GAP_MS, 0, 1.0, b, nb, &n, session_row, &ec,
-                        &err) < 0) {
+    if (fes_burst_run(&s->plant, tr, FES_ON_OFF_GAP_MS, 0, 1.0, b, nb, &n, session_row, &ec,
+                      &err) < 0) {
         cli_error(cmd, &err);
         goto out;
     }

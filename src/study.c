@@ -371,7 +371,7 @@ out:
 /* Sessions, burst by burst                                               */
 /* ====================================================================== */
 
-size_t fes_session_count_bursts(const fes_train *tr, double gap_ms)
+size_t fes_burst_count(const fes_train *tr, double gap_ms)
 {
     size_t n = 0;
     for (size_t i = 0; i < tr->n; i++)
@@ -380,9 +380,9 @@ size_t fes_session_count_bursts(const fes_train *tr, double gap_ms)
     return n;
 }
 
-int fes_session_run(const fes_params *p, const fes_train *tr, double gap_ms, double dt_max_ms,
-                    double sample_ms, fes_burst *bursts, size_t cap, size_t *n_bursts,
-                    fes_session_fn fn, void *ctx, fes_error *err)
+int fes_burst_run(const fes_params *p, const fes_train *tr, double gap_ms, double dt_max_ms,
+                  double sample_ms, fes_burst *bursts, size_t cap, size_t *n_bursts,
+                  fes_burst_fn fn, void *ctx, fes_error *err)
 {
     *n_bursts = 0;
     if (!(isfinite(gap_ms) && gap_ms > 0))

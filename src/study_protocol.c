@@ -4,6 +4,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "fes/study.h"
@@ -153,6 +154,41 @@ static const char *const nmpc_ref_names[FES_STUDY_NMPC_NREF] = {"staircase", "si
 const char *fes_study_nmpc_ref_name(int i)
 {
     return i >= 0 && i < FES_STUDY_NMPC_NREF ? nmpc_ref_names[i] : "?";
+}
+
+int fes_study_nmpc_condition(const fes_params *fresh, int c, double error_pct,
+                             const double *noise_n, size_t n_noise, size_t delay_pulses,
+                             fes_params *plant, fes_control_options *o, char *name, size_t cap,
+                             fes_error *err)
+{
+    if (c < 0 || c >= FES_STUDY_NMPC_NCOND)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "comparison condition %d: there are %d", c, FES_STUDY_NMPC_NCOND);
+    double e = 1e-2 * error_pct;
+    *plant = *fresh;
+    switch (c) {
+    case 1:
+    case 2: {
+        double f = c == 1 ? 1.0 + e : 1.0 - e; /* A+, tau1-, Km+ or the other way */
+        plant->A = fresh->A * f;
+        plant->tau1_ms = fresh->tau1_ms * (2.0 - f);
+        plant->Km = fresh->Km * f;
+        plant->R0 = fresh->R0 + (plant->Km - fresh->Km);
+        snprintf(name, cap, "A%c tau1%c Km%c %.0f %%", c == 1 ? '+' : '-', c == 1 ? '-' : '+',
+                 c == 1 ? '+' : '-', error_pct);
+        break;
+    }
+    case 3:
+        o->noise_sd_n = n_noise ? noise_n[n_noise - 1] : 2.0;
+        snprintf(name, cap, "noise %g N", o->noise_sd_n);
+        break;
+    case 4:
+        o->delay_pulses = delay_pulses ? delay_pulses : 1;
+        snprintf(name, cap, "delay %zu pulse%s", o->delay_pulses, o->delay_pulses > 1 ? "s" : "");
+        break;
+    default: snprintf(name, cap, "nominal"); break;
+    }
+    return FES_OK;
 }
 
 int fes_study_nmpc_ref(fes_ref *ref, int i, fes_error *err)

@@ -400,13 +400,13 @@ static void session_bursts_repeat_without_fatigue_and_decline_with_it(void **sta
 {
     (void)state;
     fes_train *tr = on_off_train(10);
-    assert_int_equal(fes_session_count_bursts(tr, 100.0), 10);
-    assert_int_equal(fes_session_count_bursts(tr, 1e6), 1);
+    assert_int_equal(fes_burst_count(tr, 100.0), 10);
+    assert_int_equal(fes_burst_count(tr, 1e6), 1);
     fes_burst b[10];
     size_t nb;
     fes_params p;
     paper_muscle(&p, 0);
-    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, NULL, NULL, NULL),
+    assert_int_equal(fes_burst_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, NULL, NULL, NULL),
                      FES_OK);
     assert_int_equal(nb, 10);
     for (size_t i = 0; i < nb; i++) {
@@ -435,7 +435,7 @@ static void session_bursts_repeat_without_fatigue_and_decline_with_it(void **sta
     fes_assert_rel(b[0].mean_n, mean, 1e-12);
     /* with fatigue every burst is weaker, A lower, tau1 and Km higher */
     paper_muscle(&p, 1);
-    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, NULL, NULL, NULL),
+    assert_int_equal(fes_burst_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, NULL, NULL, NULL),
                      FES_OK);
     for (size_t i = 1; i < nb; i++) {
         assert_true(b[i].peak_n < b[i - 1].peak_n);
@@ -443,16 +443,16 @@ static void session_bursts_repeat_without_fatigue_and_decline_with_it(void **sta
                     b[i].Km > b[i - 1].Km);
     }
     /* a short buffer, a bad gap, an aborting callback */
-    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 3, &nb, NULL, NULL, NULL),
+    assert_int_equal(fes_burst_run(&p, tr, 100.0, 0, 1.0, b, 3, &nb, NULL, NULL, NULL),
                      FES_OK);
     assert_int_equal(nb, 3);
     assert_true(b[2].t_end_ms == 6000.0);
     fes_error err;
-    assert_int_equal(fes_session_run(&p, tr, 0.0, 0, 1.0, b, 10, &nb, NULL, NULL, &err),
+    assert_int_equal(fes_burst_run(&p, tr, 0.0, 0, 1.0, b, 10, &nb, NULL, NULL, &err),
                      FES_EINVAL);
     assert_non_null(strstr(err.msg, "gap"));
     size_t ns = 0;
-    assert_int_equal(fes_session_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, count_samples, &ns,
+    assert_int_equal(fes_burst_run(&p, tr, 100.0, 0, 1.0, b, 10, &nb, count_samples, &ns,
                                      &err),
                      FES_EBADFUNC);
     assert_int_equal(ns, 5000);

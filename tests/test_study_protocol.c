@@ -36,7 +36,7 @@ static void on_off_train_pulse_by_pulse(void **state)
             fes_assert_abs(tr->alpha[j], 0.8, 0);
         }
     fes_assert_abs(tr->t_ms[FES_ON_OFF_PULSES - 1], 990.0, 0); /* 1 s of CFT30 */
-    assert_int_equal(fes_session_count_bursts(tr, FES_ON_OFF_GAP_MS), 3);
+    assert_int_equal(fes_burst_count(tr, FES_ON_OFF_GAP_MS), 3);
     fes_error err;
     assert_true(fes_protocol_on_off(tr, 2, -1.0, &err) < 0); /* a negative amplitude */
     fes_train_free(tr);
@@ -274,6 +274,57 @@ static void nmpc_against_the_pid(void **state)
     fes_ref_free(ref);
 }
 
+/* The NMPC comparison's conditions: each plant and loop change, named. */
+static void the_nmpc_conditions(void **state)
+{
+    (void)state;
+    fes_params fresh, plant;
+    assert_int_equal(fes_params_preset("paper", &fresh), FES_OK);
+    fes_control_options o;
+    fes_control_options_init(&o);
+    char name[48];
+    fes_error err;
+    const double noise[2] = {1.0, 4.0};
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 0, 30.0, noise, 2, 2, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "nominal");
+    assert_memory_equal(&plant, &fresh, sizeof plant);
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 1, 30.0, noise, 2, 2, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "A+ tau1- Km+ 30 %");
+    assert_true(plant.A == fresh.A * 1.3 && plant.Km == fresh.Km * 1.3);
+    assert_true(plant.tau1_ms == fresh.tau1_ms * (2.0 - 1.3));
+    assert_true(plant.R0 == fresh.R0 + (plant.Km - fresh.Km));
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 2, 30.0, noise, 2, 2, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "A- tau1+ Km- 30 %");
+    assert_true(plant.A < fresh.A && plant.tau1_ms > fresh.tau1_ms);
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 3, 30.0, noise, 2, 2, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "noise 4 N");
+    assert_true(o.noise_sd_n == 4.0);
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 3, 30.0, NULL, 0, 0, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "noise 2 N");
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 4, 30.0, NULL, 0, 0, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "delay 1 pulse");
+    assert_int_equal(fes_study_nmpc_condition(&fresh, 4, 30.0, NULL, 0, 3, &plant, &o, name,
+                                              sizeof name, &err),
+                     FES_OK);
+    assert_string_equal(name, "delay 3 pulses");
+    assert_true(o.delay_pulses == 3);
+    assert_int_equal(fes_study_nmpc_condition(&fresh, FES_STUDY_NMPC_NCOND, 30.0, NULL, 0, 0,
+                                              &plant, &o, name, sizeof name, &err),
+                     FES_EINVAL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -285,6 +336,7 @@ int main(void)
         cmocka_unit_test(tuning_on_the_fresh_muscle_repeats),
         cmocka_unit_test(the_subjects),
         cmocka_unit_test(recordings),
+        cmocka_unit_test(the_nmpc_conditions),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -11,7 +11,7 @@
  *  - Sessions: play a long train (say 1 s on / 1 s off CFT30 for five
  *    minutes) and summarise it burst by burst: the peak force of each
  *    burst (the force capacity left) and the fatigue states A, tau1, Km
- *    at its start (fes_session_run).
+ *    at its start (fes_burst_run).
  *  - Holding a target: a target is held while the moving mean of the force
  *    (1 s by default) stays within a band around it (5 % by default); the
  *    time held runs from the first time the mean enters the band to the
@@ -291,29 +291,29 @@ typedef struct fes_burst {
 } fes_burst;
 
 /**
- * fes_session_count_bursts - the number of bursts of tr: a pulse more than
+ * fes_burst_count - the number of bursts of tr: a pulse more than
  * gap_ms after the previous one starts a new burst (the first pulse starts
  * the first). 0 for a train without pulses. Does not allocate.
  */
-FES_API size_t fes_session_count_bursts(const fes_train *tr, double gap_ms);
+FES_API size_t fes_burst_count(const fes_train *tr, double gap_ms);
 
-/** fes_session_fn - called with every sample of a session; 0 to go on, < 0
+/** fes_burst_fn - called with every sample of a burst session; 0 to go on, < 0
  *  to abort. */
-typedef int (*fes_session_fn)(const fes_sample *s, void *ctx);
+typedef int (*fes_burst_fn)(const fes_sample *s, void *ctx);
 
 /**
- * fes_session_run - play tr on p from rest (fes_run, step dt_max_ms, 0 for
+ * fes_burst_run - play tr on p from rest (fes_run, step dt_max_ms, 0 for
  * the default), sampling every sample_ms up to the train's end, and fill
- * bursts[] (cap entries; fes_session_count_bursts(tr, gap_ms) of them
+ * bursts[] (cap entries; fes_burst_count(tr, gap_ms) of them
  * exist) with each burst's peak and mean force and the fatigue states at
  * its start; *n_bursts receives the number filled. Samples before the first
  * pulse belong to no burst. fn (may be NULL) sees every sample. gap_ms must
  * be finite and > 0. Does not allocate. Returns FES_OK, FES_EINVAL (err
  * set), FES_ERANGE or FES_EBADFUNC (fn aborted).
  */
-FES_API int fes_session_run(const fes_params *p, const fes_train *tr, double gap_ms,
-                            double dt_max_ms, double sample_ms, fes_burst *bursts, size_t cap,
-                            size_t *n_bursts, fes_session_fn fn, void *ctx, fes_error *err);
+FES_API int fes_burst_run(const fes_params *p, const fes_train *tr, double gap_ms,
+                          double dt_max_ms, double sample_ms, fes_burst *bursts, size_t cap,
+                          size_t *n_bursts, fes_burst_fn fn, void *ctx, fes_error *err);
 
 /* ====================================================================== */
 /* Control by width against control by current, under fatigue            */

@@ -37,7 +37,7 @@ extern "C" {
 /** [ms] one burst and its rest: 1 s on, 1 s off. */
 #define FES_ON_OFF_CYCLE_MS 2000.0
 /** [ms] a pulse this long after the previous one starts a new burst
- *  (fes_session_count_bursts, fes_session_run). */
+ *  (fes_burst_count, fes_burst_run). */
 #define FES_ON_OFF_GAP_MS 100.0
 /** Bursts of the long session (5 minutes) and of the fatigue recording (3). */
 #define FES_STUDY_SESSION_BURSTS 150
@@ -170,6 +170,27 @@ FES_API const char *fes_study_nmpc_ref_name(int i);
  * Allocates the reference's storage.
  */
 FES_API int fes_study_nmpc_ref(fes_ref *ref, int i, fes_error *err);
+
+/** The conditions of the comparison on the fresh muscle: nominal; A, tau1
+ *  and Km off together both ways; sensor noise; a delay. */
+#define FES_STUDY_NMPC_NCOND 5
+
+/**
+ * fes_study_nmpc_condition - condition c (0 to FES_STUDY_NMPC_NCOND - 1) of
+ * the comparison: 0 the model right; 1 the plant with A and Km up by
+ * error_pct % and tau1 down by as much, 2 the other way (R0 keeps its offset
+ * from Km: the directions of docs/nmpc.md); 3 sensor noise, the last of the
+ * n_noise levels noise_n[] [N] (2 N without any); 4 a delay of
+ * delay_pulses pulses (1 if 0). The plant (from fresh) into *plant, the
+ * loop's noise or delay into *o (the rest untouched), and the condition's
+ * name ("nominal", "A+ tau1- Km+ 30 %", "noise 2 N", "delay 1 pulse") into
+ * name (cap bytes). Returns FES_OK, or FES_EINVAL for c out of range (err
+ * set). Does not allocate.
+ */
+FES_API int fes_study_nmpc_condition(const fes_params *fresh, int c, double error_pct,
+                                     const double *noise_n, size_t n_noise, size_t delay_pulses,
+                                     fes_params *plant, fes_control_options *o, char *name,
+                                     size_t cap, fes_error *err);
 
 /**
  * fes_study_nmpc_pair - the same closed loop (loop: period, limits,
