@@ -146,7 +146,7 @@ int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int *master
     struct stat st;
     /* Another plant's live link, or one it left: never taken over. */
     if (lstat(link_path, &st) == 0)
-        return fes_error_set(err, FES_FAIL(FES_EINVAL), link_path, 0,
+        return fes_error_set(err, FES_FAIL(FES_EIO), link_path, 0,
                              S_ISLNK(st.st_mode)
                                  ? "exists (another simulated device's link, or a stale one: "
                                    "remove it if no fes plant uses it): not replaced"

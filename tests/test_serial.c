@@ -167,6 +167,33 @@ static void refusals(void **state)
     fclose(f);
     assert_int_equal(fes_serial_pty_open(link_path, FES_STIM_SM4, &m, &k, NULL, 0, &err), FES_EIO);
     unlink(link_path);
+    /* nor a stale link, nor another device's live one: both stay as they are */
+    assert_int_equal(symlink("/nonexistent/pts", link_path), 0);
+    assert_int_equal(fes_serial_pty_open(link_path, FES_STIM_SM2, &m, &k, NULL, 0, &err), FES_EIO);
+    assert_non_null(strstr(err.msg, "exists"));
+    char to[64];
+    ssize_t n = readlink(link_path, to, sizeof to - 1);
+    assert_true(n > 0);
+    to[n] = '\0';
+    assert_string_equal(to, "/nonexistent/pts");
+    unlink(link_path);
+    assert_int_equal(fes_serial_pty_open(link_path, FES_STIM_SM2, &m, &k, NULL, 0, &err), FES_OK);
+    int m2, k2;
+    assert_int_equal(fes_serial_pty_open(link_path, FES_STIM_SM2, &m2, &k2, NULL, 0, &err),
+                     FES_EIO);
+    /* closing removes only its own link: one put there since stays */
+    unlink(link_path);
+    assert_int_equal(symlink("/nonexistent/other", link_path), 0);
+    fes_serial_pty_close(link_path, m, k);
+    n = readlink(link_path, to, sizeof to - 1);
+    assert_true(n > 0);
+    unlink(link_path);
+    /* the check before a session: a character device this process may use */
+    assert_int_equal(fes_serial_check("/dev/null", &err), FES_OK);
+    assert_int_equal(fes_serial_check("/nonexistent/tty", &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "No such file"));
+    assert_int_equal(fes_serial_check("/", &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "not a character device"));
     fes_serial_settings s;
     fes_serial_settings_of(FES_STIM_SM4, &s);
     assert_int_equal(s.baud, 3000000);

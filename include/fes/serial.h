@@ -60,7 +60,7 @@ FES_API int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, cha
  * is the device's end (non-blocking); the terminal end, which the PC
  * opens, gets proto's settings and is linked at link_path (a symlink). A
  * link_path that exists, whatever it is (another plant's live link, a
- * stale one, a file), is refused with FES_EINVAL naming it: nothing there is
+ * stale one, a file), is refused with FES_EIO naming it: nothing there is
  * replaced or removed.
  * *keep is a descriptor of the terminal end held open so the device's end
  * never reads a hang-up between two PC sessions; close it with the master.
