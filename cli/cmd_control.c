@@ -299,7 +299,7 @@ int cmd_control(int argc, char **argv)
     cli_nmpc_init(&nm);
     double *dec_us = NULL;
     size_t n_dec = 0;
-    double volts = (double)NAN, width = 500.0;
+    double volts = (double)NAN, width = FES_LIMIT_WIDTH_DEFAULT_US;
     double settle_band = FES_CONTROL_SETTLE_BAND_DEFAULT_PCT;
     int c, rc = FES_EXIT_USAGE, taken;
     fes_ref *ref = NULL;

@@ -324,17 +324,17 @@ int cmd_identify(int argc, char **argv)
         case 'p': pso_name = optarg; break;
         case 'x': space_name = optarg; break;
         case 'r':
-            if (cli_size(cmd, "--runs", optarg, 1, 100000, &sz) < 0)
+            if (cli_size(cmd, "--runs", optarg, 1, FES_LIMIT_RUNS_MAX, &sz) < 0)
                 goto cleanup;
             fo.runs = sz;
             break;
         case 'w':
-            if (cli_size(cmd, "--swarm", optarg, 1, 100000, &sz) < 0)
+            if (cli_size(cmd, "--swarm", optarg, 1, FES_LIMIT_SWARM_MAX, &sz) < 0)
                 goto cleanup;
             fo.swarm = sz;
             break;
         case 'i':
-            if (cli_size(cmd, "--iters", optarg, 1, 10000000, &sz) < 0)
+            if (cli_size(cmd, "--iters", optarg, 1, FES_LIMIT_ITERS_MAX, &sz) < 0)
                 goto cleanup;
             fo.iters = sz;
             break;
@@ -354,7 +354,7 @@ int cmd_identify(int argc, char **argv)
                 goto cleanup;
             break;
         case 'j':
-            if (cli_size(cmd, "--threads", optarg, 0, 1024, &sz) < 0)
+            if (cli_size(cmd, "--threads", optarg, 0, FES_LIMIT_THREADS_MAX, &sz) < 0)
                 goto cleanup;
             fo.n_threads = sz;
             break;

@@ -149,15 +149,15 @@ int cmd_tune(int argc, char **argv)
             ref_args[n_refs++] = optarg;
             break;
         case 'u':
-            if (cli_size(cmd, "--runs", optarg, 1, 100000, &to.runs) < 0)
+            if (cli_size(cmd, "--runs", optarg, 1, FES_LIMIT_RUNS_MAX, &to.runs) < 0)
                 goto cleanup;
             break;
         case 'w':
-            if (cli_size(cmd, "--swarm", optarg, 1, 100000, &to.swarm) < 0)
+            if (cli_size(cmd, "--swarm", optarg, 1, FES_LIMIT_SWARM_MAX, &to.swarm) < 0)
                 goto cleanup;
             break;
         case 'i':
-            if (cli_size(cmd, "--iters", optarg, 1, 10000000, &to.pso.max_iter) < 0)
+            if (cli_size(cmd, "--iters", optarg, 1, FES_LIMIT_ITERS_MAX, &to.pso.max_iter) < 0)
                 goto cleanup;
             break;
         case 's':
@@ -174,7 +174,7 @@ int cmd_tune(int argc, char **argv)
                 goto cleanup;
             break;
         case 'T':
-            if (cli_size(cmd, "--threads", optarg, 0, 1024, &threads) < 0)
+            if (cli_size(cmd, "--threads", optarg, 0, FES_LIMIT_THREADS_MAX, &threads) < 0)
                 goto cleanup;
             break;
         case 'N':
@@ -189,7 +189,7 @@ int cmd_tune(int argc, char **argv)
             break;
         case 'R' + 256: refine = optarg; break;
         case 'E' + 256:
-            if (cli_size(cmd, "--refine-evals", optarg, 1, 10000000, &to.refine_evals) < 0)
+            if (cli_size(cmd, "--refine-evals", optarg, 1, FES_LIMIT_ITERS_MAX, &to.refine_evals) < 0)
                 goto cleanup;
             break;
         case 'h':

@@ -12,6 +12,7 @@
 
 #include "fes/nmpc.h"
 #include "fes/result_json.h"
+#include "fes/limits.h"
 #include "fes/train.h"
 #include "loop.h"
 
@@ -120,9 +121,9 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
         break;
     case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
     case 'S':
-        ok = cli_size(cmd, "--soft-start", arg, 0, FES_TRAIN_MAX_PULSES, &l->soft_start);
+        ok = cli_size(cmd, "--soft-start", arg, 0, FES_LIMIT_PULSES_MAX, &l->soft_start);
         break;
-    case 'd': ok = cli_size(cmd, "--delay", arg, 0, FES_TRAIN_MAX_PULSES, &l->delay); break;
+    case 'd': ok = cli_size(cmd, "--delay", arg, 0, FES_LIMIT_PULSES_MAX, &l->delay); break;
     case 'n': ok = cli_double_min(cmd, "--noise", arg, 0, 1, "N", &l->noise_sd); break;
     case 't': ok = cli_double_min(cmd, "--dt", arg, 0, 0, "ms", &l->dt_ms); break;
     default: return 0;

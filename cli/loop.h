@@ -26,8 +26,8 @@
  * command's own options must use other val characters. */
 /* Option values of the shared loop options that are not letters, so that
  * a command's own letters cannot collide with them. */
-/* The default --pulse-width [us]: the paper's 500 us. */
-#define CLI_PULSE_WIDTH_DEFAULT_US 500.0
+/* The default --pulse-width [us] (fes/limits.h). */
+#define CLI_PULSE_WIDTH_DEFAULT_US FES_LIMIT_WIDTH_DEFAULT_US
 
 #define CLI_OPT_INTEGRAL 200
 #define CLI_OPT_ACTUATE 201

@@ -45,6 +45,7 @@
 #ifndef FES_CONTROL_H
 #define FES_CONTROL_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 #include <stdint.h>
 
@@ -66,9 +67,9 @@ extern "C" {
 /* ====================================================================== */
 
 /** Default identification amplitude I_ident [mA] (alpha = 1; the paper's 50 mA). */
-#define FES_CONTROL_I_IDENT_DEFAULT_MA 50.0
+#define FES_CONTROL_I_IDENT_DEFAULT_MA FES_LIMIT_I_IDENT_DEFAULT_MA
 /** Default largest current I_max [mA] (docs/control.md). */
-#define FES_CONTROL_I_MAX_DEFAULT_MA 130.0
+#define FES_CONTROL_I_MAX_DEFAULT_MA FES_LIMIT_I_MAX_DEFAULT_MA
 
 /** fes_control_law_kind - which controller decides each pulse. */
 typedef enum fes_control_law_kind {

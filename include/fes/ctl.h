@@ -40,6 +40,7 @@
 #ifndef FES_CTL_H
 #define FES_CTL_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 
 #include "fes/base.h"
@@ -111,8 +112,8 @@ typedef struct fes_ctl_actuation {
 
 /** FES_CTL_WIDTH_MIN_DEFAULT_US, ..._MAX_: the default width limits [us]
  *  (a RehaStim 2's range, 20-500 us). */
-#define FES_CTL_WIDTH_MIN_DEFAULT_US 20.0
-#define FES_CTL_WIDTH_MAX_DEFAULT_US 500.0
+#define FES_CTL_WIDTH_MIN_DEFAULT_US FES_LIMIT_WIDTH_MIN_DEFAULT_US
+#define FES_CTL_WIDTH_MAX_DEFAULT_US FES_LIMIT_WIDTH_MAX_DEFAULT_US
 
 /** fes_ctl_actuation_init - actuation by current, no pulse width given. */
 FES_API void fes_ctl_actuation_init(fes_ctl_actuation *a);

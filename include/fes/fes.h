@@ -21,6 +21,7 @@
 #include "fes/identify.h"
 #include "fes/io.h"
 #include "fes/json.h"
+#include "fes/limits.h"
 #include "fes/model.h"
 #include "fes/model_json.h"
 #include "fes/names.h"

@@ -32,6 +32,7 @@
 #ifndef FES_IDENTIFY_H
 #define FES_IDENTIFY_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 
 #include "fes/base.h"
@@ -402,7 +403,7 @@ FES_API void fes_fit_score_compute(const double *data, const double *model, size
 /* ---- Cross-validation ---- */
 
 /** The most folds fes_fit_cv runs. */
-#define FES_CV_MAX_FOLDS 1024
+#define FES_CV_MAX_FOLDS FES_LIMIT_CV_FOLDS_MAX
 
 /** One fold of a cross-validation: fitted on every other recording, scored
  *  on its own (the held-out ones, pooled). */

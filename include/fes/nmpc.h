@@ -50,6 +50,7 @@
 #ifndef FES_NMPC_H
 #define FES_NMPC_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 
 #include "fes/base.h"
@@ -65,7 +66,7 @@ extern "C" {
 /** Default horizon [pulses]. */
 #define FES_NMPC_HORIZON_DEFAULT 10
 /** Largest horizon of fes_nmpc_set [pulses]. */
-#define FES_NMPC_HORIZON_MAX 200
+#define FES_NMPC_HORIZON_MAX FES_LIMIT_HORIZON_MAX
 /** Most pulses fes_nmpc_open_loop optimises at once. */
 #define FES_NMPC_OPEN_LOOP_MAX_PULSES 1000
 /** Default effort weight [N^2 per scale^2 per pulse]. */

@@ -8,6 +8,7 @@
 #ifndef FES_NOISE_H
 #define FES_NOISE_H
 
+#include "fes/limits.h"
 #include <stdint.h>
 
 #include "fes/base.h"
@@ -21,7 +22,7 @@ extern "C" {
  * within a few tens of sd, so below this every sample, and a force plus a
  * sample, stays finite: no "inf" can reach an output file.
  */
-#define FES_NOISE_SIGMA_MAX 1e300
+#define FES_NOISE_SIGMA_MAX FES_LIMIT_NOISE_SD_MAX
 
 /** fes_noise - a noise source (opaque; one per stream, not shared). */
 typedef struct fes_noise fes_noise;

@@ -36,6 +36,7 @@
 #ifndef FES_PROTO_H
 #define FES_PROTO_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 #include <stdint.h>
 
@@ -59,16 +60,16 @@ extern "C" {
 
 /* Ranges of the fields (docs/protocol.md section 3). A value outside is an
  * error, never clamped: a number that far off is a broken peer. */
-#define FES_PROTO_T_MAX_MS 1e9                /* plant time: 0 <= t <= 1e9 ms (11.6 days) */
-#define FES_PROTO_FORCE_MAX_N 1e6             /* |force| <= 1e6 N */
-#define FES_PROTO_CURRENT_MAX_MA 1e4          /* 0 <= current <= 1e4 mA */
-#define FES_PROTO_VOLTAGE_MAX_V 1e4           /* 0 <= voltage <= 1e4 V */
-#define FES_PROTO_PERIOD_MAX_MS 1e6           /* 0 < period <= 1e6 ms */
-#define FES_PROTO_VPM_MAX 1e3                 /* 0 < volts per mA <= 1e3 */
-#define FES_PROTO_SPEED_MAX 1e3               /* 0 < speed <= 1e3 */
-#define FES_PROTO_RATE_MAX_HZ 1e6             /* 0 < sample rate <= 1e6 Hz */
+#define FES_PROTO_T_MAX_MS FES_LIMIT_PROTO_T_MAX_MS               /* plant time: 0 <= t <= 1e9 ms (11.6 days) */
+#define FES_PROTO_FORCE_MAX_N FES_LIMIT_PROTO_FORCE_MAX_N            /* |force| <= 1e6 N */
+#define FES_PROTO_CURRENT_MAX_MA FES_LIMIT_PROTO_CURRENT_MAX_MA         /* 0 <= current <= 1e4 mA */
+#define FES_PROTO_VOLTAGE_MAX_V FES_LIMIT_PROTO_VOLTAGE_MAX_V          /* 0 <= voltage <= 1e4 V */
+#define FES_PROTO_PERIOD_MAX_MS FES_LIMIT_PERIOD_MAX_MS          /* 0 < period <= 1e6 ms */
+#define FES_PROTO_VPM_MAX FES_LIMIT_PROTO_VPM_MAX                /* 0 < volts per mA <= 1e3 */
+#define FES_PROTO_SPEED_MAX FES_LIMIT_PROTO_SPEED_MAX              /* 0 < speed <= 1e3 */
+#define FES_PROTO_RATE_MAX_HZ FES_LIMIT_PROTO_RATE_MAX_HZ            /* 0 < sample rate <= 1e6 Hz */
 #define FES_PROTO_SEQ_MAX 9007199254740992ull /* 2^53: exact in a double */
-#define FES_PROTO_WIDTH_MAX_US 10000u         /* widths: whole us, <= 1e4 us */
+#define FES_PROTO_WIDTH_MAX_US FES_LIMIT_PROTO_WIDTH_MAX_US        /* widths: whole us, <= 1e4 us */
 
 /** fes_proto_kind - the message types. */
 typedef enum fes_proto_kind {

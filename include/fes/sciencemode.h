@@ -24,6 +24,7 @@
 #ifndef FES_SCIENCEMODE_H
 #define FES_SCIENCEMODE_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 #include <stdint.h>
 
@@ -41,10 +42,10 @@ extern "C" {
 
 /* The devices' own hard limits, below every configured one (fes/stim.h):
  * what no encoder of this module ever puts in a pulse command. */
-#define FES_SM_CURRENT_MAX_MA 130.0 /* [mA] */
-#define FES_SM_WIDTH_MIN_US 20u     /* [us] per phase */
-#define FES_SM_WIDTH_MAX_US 500u    /* [us] per phase */
-#define FES_SM_CHARGE_MAX_UC 65.0   /* [uC] per phase: 130 mA for 500 us */
+#define FES_SM_CURRENT_MAX_MA FES_LIMIT_STIM_CURRENT_MAX_MA /* [mA] */
+#define FES_SM_WIDTH_MIN_US FES_LIMIT_STIM_WIDTH_MIN_US /* [us] per phase */
+#define FES_SM_WIDTH_MAX_US FES_LIMIT_STIM_WIDTH_MAX_US /* [us] per phase */
+#define FES_SM_CHARGE_MAX_UC FES_LIMIT_CHARGE_MAX_UC /* [uC] per phase: 130 mA for 500 us */
 #define FES_SM_CHANNELS 8u          /* channels 1-8 */
 
 /** fes_sm_why - why a decoder refused bytes (the event of a negative feed). */

@@ -27,6 +27,7 @@
 #ifndef FES_SIM_H
 #define FES_SIM_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 
 #include "fes/base.h"
@@ -226,7 +227,7 @@ FES_API int fes_run_init_lazy(fes_run *r, const fes_params *p, const fes_train_l
 FES_API int fes_sim_check_lazy(const fes_params *p, const fes_train_lazy *lz, fes_error *err);
 
 /** Most samples fes_run will produce (about 1.2 GB of CSV). */
-#define FES_RUN_MAX_SAMPLES 50000000u
+#define FES_RUN_MAX_SAMPLES FES_LIMIT_SAMPLES_MAX
 
 /** fes_run_count - number of samples the iterator will produce. */
 static inline size_t fes_run_count(const fes_run *r) { return r->n; }

@@ -16,6 +16,7 @@
 #ifndef FES_TRAIN_H
 #define FES_TRAIN_H
 
+#include "fes/limits.h"
 #include <math.h>
 #include <stddef.h>
 
@@ -26,9 +27,9 @@ extern "C" {
 #endif
 
 /** Longest train accepted [ms] (about 28 hours). */
-#define FES_TRAIN_MAX_MS 1e8
+#define FES_TRAIN_MAX_MS FES_LIMIT_TIME_MAX_MS
 /** Most pulses a train may hold (28 hours at 100 Hz). */
-#define FES_TRAIN_MAX_PULSES 10000000u
+#define FES_TRAIN_MAX_PULSES FES_LIMIT_PULSES_MAX
 /** Interval of Ding's doublets [ms]. */
 #define FES_DOUBLET_MS 5.0
 
