@@ -18,6 +18,7 @@
 #include "fes/io.h"
 #include "fes/model_json.h"
 #include "fes/names.h"
+#include "fes/options.h"
 #include "fes/model.h"
 
 /* Print "fes CMD: TEXT" as one line: a message quotes what the user gave
@@ -74,29 +75,13 @@ int cli_exit_code(int status)
     }
 }
 
-static int is_number_text(const char *s)
-{
-    for (const char *p = s; *p; p++)
-        if (!((*p >= '0' && *p <= '9') || *p == '.' || *p == 'e' || *p == 'E' || *p == '+' ||
-              *p == '-'))
-            return 0;
-    return *s != '\0';
-}
-
 int cli_double(const char *cmd, const char *opt, const char *s, double *out)
 {
-    errno = 0;
-    char *end;
-    double v = is_number_text(s) ? strtod(s, &end) : 0.0;
-    if (!is_number_text(s) || *end != '\0') {
-        cli_msg(cmd, "%s: '%s' is not a number", opt, s);
+    fes_error err;
+    if (fes_option_number(opt, s, NULL, out, &err) < 0) {
+        cli_msg(cmd, "%s", err.msg);
         return -1;
     }
-    if (!isfinite(v) || (errno == ERANGE && fabs(v) > 1.0)) {
-        cli_msg(cmd, "%s: '%s' is out of range", opt, s);
-        return -1;
-    }
-    *out = v;
     return 0;
 }
 

@@ -17,6 +17,7 @@
 #include "fes/control.h"
 #include "fes/result_json.h"
 #include "fes/io.h"
+#include "fes/model_json.h"
 #include "fes/nmpc.h"
 #include "loop.h"
 #include "plot.h"
@@ -77,48 +78,11 @@ static const char usage[] =
     "example: fes control --model paper --gains 0.0935,0.0012,0.1511 --period 20 \\\n"
     "             --ref 120@1000 -o trace.csv --pulses pulses.csv --json m.json\n";
 
-static int check_gains(const char *cmd, const char *where, const double g[3])
-{
-    static const char *const names[3] = {"Kp", "Ki", "Kd"};
-    for (int i = 0; i < 3; i++)
-        if (!(isfinite(g[i]) && g[i] >= 0)) {
-            cli_msg(cmd, "%s: %s = %g must be finite and >= 0", where, names[i], g[i]);
-            return -1;
-        }
-    return 0;
-}
-
-/* Read Kp, Ki, Kd (top-level numbers) from a JSON file. */
-static int gains_from_file(const char *cmd, const char *path, double g[3])
-{
-    static const char *const names[3] = {"Kp", "Ki", "Kd"};
-    void *rootv;
-    fes_error err;
-    if (fes_json_read_file(path, &rootv, &err) < 0) {
-        char buf[1024];
-        cli_msg(cmd, "--gains: %s", fes_error_format(&err, buf, sizeof buf));
-        return -1;
-    }
-    json_t *root = rootv;
-    int rc = 0;
-    for (int i = 0; i < 3 && rc == 0; i++) {
-        json_t *v = json_is_object(root) ? json_object_get(root, names[i]) : NULL;
-        if (!json_is_number(v)) {
-            cli_msg(cmd, "%s: '%s' %s: a gain file needs numbers Kp, Ki and Kd", path, names[i],
-                    v ? "is not a number" : "is missing");
-            rc = -1;
-        } else {
-            g[i] = json_number_value(v);
-        }
-    }
-    json_decref(root);
-    return rc == 0 ? check_gains(cmd, path, g) : -1;
-}
-
 int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out)
 {
-    double g[3];
     struct stat st;
+    fes_error err;
+    fes_error_clear(&err);
     /* A text with commas that is not an existing file is a triple. */
     if (strchr(arg, ',') && stat(arg, &st) != 0) {
         fes_pid_gains t;
@@ -126,17 +90,23 @@ int cli_parse_gains(const char *cmd, const char *arg, fes_pid_gains *out)
             cli_msg(cmd, "--gains: '%s' is not KP,KI,KD (three numbers) nor a gain file", arg);
             return -1;
         }
-        g[0] = t.Kp;
-        g[1] = t.Ki;
-        g[2] = t.Kd;
-        if (check_gains(cmd, "--gains", g) < 0)
+        if (fes_gains_check(&t, "--gains", &err) < 0) {
+            cli_error(cmd, &err);
             return -1;
-    } else if (gains_from_file(cmd, arg, g) < 0) {
+        }
+        *out = t;
+        return 0;
+    }
+    int rc = fes_gains_read_file(arg, out, &err);
+    if (rc == FES_EINVAL) { /* a value: the file names itself */
+        cli_error(cmd, &err);
         return -1;
     }
-    out->Kp = g[0];
-    out->Ki = g[1];
-    out->Kd = g[2];
+    if (rc < 0) { /* the file could not be read as JSON */
+        char buf[1024];
+        cli_msg(cmd, "--gains: %s", fes_error_format(&err, buf, sizeof buf));
+        return -1;
+    }
     return 0;
 }
 

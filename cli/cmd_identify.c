@@ -15,6 +15,7 @@
 #include "cli.h"
 #include "fes/result_json.h"
 #include "fes/identify.h"
+#include "fes/options.h"
 #include "fes/io.h"
 #include "fes/names.h"
 #include "records.h"
@@ -82,103 +83,6 @@ static const char usage_flags[] =
     "Flags: at_bound (the data pushed the value to a bound: widen it or fix the\n"
     "parameter), large_se (standard error above half the value), correlated (|r| >\n"
     "0.99 with another parameter), undetermined (the data do not constrain it).\n";
-
-/* Parse "NAME=V,NAME=V". */
-static int parse_fix(const char *cmd, const char *arg, fes_params *p, int *fixed, double *offset)
-{
-    char buf[1024], *items[64];
-    int n = cli_split(cmd, "--fix", arg, buf, sizeof buf, items, 64);
-    for (int k = 0; k < n; k++) {
-        char *tok = items[k], *eq = strchr(tok, '=');
-        if (!eq) {
-            cli_msg(cmd, "--fix: '%s' is not NAME=VALUE", tok);
-            return -1;
-        }
-        *eq = '\0';
-        int i = fes_iparam_index(tok);
-        if (i < 0) {
-            cli_msg(cmd, "--fix: unknown parameter '%s'", tok);
-            return -1;
-        }
-        if (fixed[i]) {
-            cli_msg(cmd, "--fix: '%s' given twice", tok);
-            return -1;
-        }
-        double v;
-        if (cli_double(cmd, "--fix", eq + 1, &v) < 0)
-            return -1;
-        fixed[i] = 1;
-        fes_iparam_set(p, i, v, offset);
-    }
-    return n < 0 ? -1 : 0;
-}
-
-/* Parse --free into which[]/n; names listed explicitly may not be fixed. */
-static int parse_free(const char *cmd, const char *arg, const int *fixed, int *which, size_t *n)
-{
-    static const int order[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM, FES_IP_R0,
-                                FES_IP_TAU_C};
-    *n = 0;
-    if (strcmp(arg, "4") == 0 || strcmp(arg, "5") == 0 || strcmp(arg, "6") == 0) {
-        size_t k = (size_t)(arg[0] - '0');
-        for (size_t j = 0; j < k; j++)
-            if (!fixed[order[j]])
-                which[(*n)++] = order[j];
-        return 0;
-    }
-    char buf[1024], *items[64];
-    int nt = cli_split(cmd, "--free", arg, buf, sizeof buf, items, 64);
-    if (nt < 0)
-        return -1;
-    for (int k = 0; k < nt; k++) {
-        const char *tok = items[k];
-        int i = fes_iparam_index(tok);
-        if (i < 0) {
-            cli_msg(cmd, "--free: unknown parameter '%s' (4, 5, 6 or names such as A,tau1)", tok);
-            return -1;
-        }
-        if (fixed[i]) {
-            cli_msg(cmd, "--free: '%s' is also held by --fix", tok);
-            return -1;
-        }
-        if (*n == FES_IP_COUNT) {
-            cli_msg(cmd, "--free: too many parameters");
-            return -1;
-        }
-        which[(*n)++] = i;
-    }
-    return 0;
-}
-
-static int parse_bounds(const char *cmd, const char *arg, fes_ident *id)
-{
-    char buf[1024], *items[64];
-    int n = cli_split(cmd, "--bounds", arg, buf, sizeof buf, items, 64);
-    fes_error err;
-    for (int k = 0; k < n; k++) {
-        char *tok = items[k], *eq = strchr(tok, '='), *colon = eq ? strchr(eq, ':') : NULL;
-        if (!eq || !colon) {
-            cli_msg(cmd, "--bounds: '%s' is not NAME=LO:HI", tok);
-            return -1;
-        }
-        *eq = '\0';
-        *colon = '\0';
-        int i = fes_iparam_index(tok);
-        if (i < 0) {
-            cli_msg(cmd, "--bounds: unknown parameter '%s'", tok);
-            return -1;
-        }
-        double lo, hi;
-        if (cli_double(cmd, "--bounds", eq + 1, &lo) < 0 ||
-            cli_double(cmd, "--bounds", colon + 1, &hi) < 0)
-            return -1;
-        if (fes_ident_set_bounds(id, i, lo, hi, &err) < 0) {
-            cli_msg(cmd, "--bounds: %s", err.msg);
-            return -1;
-        }
-    }
-    return n < 0 ? -1 : 0;
-}
 
 /* The recordings fold f holds out, by their short labels. */
 static void print_held(const fes_cv_result *cv, size_t f, const cli_records *rec, int width)
@@ -395,9 +299,7 @@ int cmd_identify(int argc, char **argv)
                     fes_names_join(fes_pso_variant_name_of, ", ", names, sizeof names));
             goto cleanup;
         }
-        fo.variant = v;
-        if (v == FES_PSO_PAPER)
-            fo.space = FES_FIT_SPACE_LINEAR;
+        fes_fit_options_set_variant(&fo, v);
     }
     if (space_name) {
         if (fes_fit_space_parse(space_name, &fo.space) < 0) {
@@ -417,37 +319,14 @@ int cmd_identify(int argc, char **argv)
         fes_params_preset("paper", &base);
     }
     rc = FES_EXIT_USAGE;
-    int fixed[FES_IP_COUNT] = {0};
-    double fixed_offset = 0.0;
-    if (fix_arg && parse_fix(cmd, fix_arg, &base, fixed, &fixed_offset) < 0)
-        goto cleanup;
-    for (int i = FES_IP_ALPHA_A; i <= FES_IP_CR; i++)
-        if (fixed[i] && !(i <= FES_IP_TAU_FAT ? base.has_fatigue : base.has_recruitment)) {
-            cli_msg(cmd, "--fix %s: the model has no %s block (give --model with one)",
-                    fes_iparam_names[i], i <= FES_IP_TAU_FAT ? "fatigue" : "recruitment");
-            goto cleanup;
-        }
-    if ((fixed[FES_IP_PD0] || fixed[FES_IP_PDT]) && !base.has_width) {
-        cli_msg(cmd, "--fix %s: the model has no width block (give --model with one)",
-                fixed[FES_IP_PD0] ? "pd0" : "pdt");
+    fes_fit_spec spec;
+    fes_fit_spec_init(&spec, &base, fes_option_cli_name);
+    if ((fix_arg && fes_fit_spec_parse_fix(&spec, fix_arg, &err) < 0) ||
+        fes_fit_spec_parse_free(&spec, free_arg, &err) < 0) {
+        cli_msg(cmd, "%s", err.msg);
         goto cleanup;
     }
-    if (fixed[FES_IP_OFFSET]) {
-        cli_msg(cmd, "--fix offset: use --baseline N to subtract a known offset");
-        goto cleanup;
-    }
-    int which[FES_IP_COUNT];
-    size_t nfree;
-    if (parse_free(cmd, free_arg, fixed, which, &nfree) < 0)
-        goto cleanup;
-    if (rec.baseline == FES_BASELINE_FIT) {
-        for (size_t k = 0; k < nfree; k++)
-            if (which[k] == FES_IP_OFFSET)
-                goto have_offset;
-        which[nfree++] = FES_IP_OFFSET;
-    have_offset:;
-    }
-    if (nfree == 0) {
+    if (spec.n_free == 0 && rec.baseline != FES_BASELINE_FIT) {
         cli_msg(cmd, "no free parameter left (every one is held by --fix)");
         goto cleanup;
     }
@@ -459,15 +338,13 @@ int cmd_identify(int argc, char **argv)
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
-    fes_ident_set_r0_tie(id, !fixed[FES_IP_R0]);
     fes_error_clear(&err);
-    if (fes_ident_set_model(id, &base, &err) < 0 ||
-        fes_ident_set_free(id, which, nfree, &err) < 0 || fes_ident_set_dt(id, dt, &err) < 0) {
+    if ((bounds_arg && fes_fit_spec_parse_bounds(&spec, bounds_arg, &err) < 0) ||
+        fes_fit_spec_apply(&spec, rec.baseline == FES_BASELINE_FIT, id, &err) < 0 ||
+        fes_ident_set_dt(id, dt, &err) < 0) {
         cli_msg(cmd, "%s", err.msg);
         goto cleanup;
     }
-    if (bounds_arg && parse_bounds(cmd, bounds_arg, id) < 0)
-        goto cleanup;
     for (size_t i = 0; i < rec.n; i++) {
         const fes_series *s = rec.data[i];
         if (fes_ident_add_record(id, rec.data_path[i], rec.train[i], s->t_ms, s->force_n, s->n,
@@ -549,7 +426,7 @@ int cmd_identify(int argc, char **argv)
                 free_i |= res.which[k] == i;
             if (free_i)
                 continue;
-            const char *why = i == FES_IP_R0 && !fixed[FES_IP_R0] ? "(= Km + 1.04)" : "(held)";
+            const char *why = i == FES_IP_R0 && !spec.fixed[FES_IP_R0] ? "(= Km + 1.04)" : "(held)";
             printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_iparam_name(&base, i),
                    fes_params_get(&res.params, i), "", "", "", fes_param_units[i], why);
         }
@@ -564,7 +441,7 @@ int cmd_identify(int argc, char **argv)
                        fes_iparam_names[res.which[k]], v, lo, hi);
         }
         double r0_lb, r0_ub;
-        if (!fixed[FES_IP_R0] && fes_fit_r0_out_of_bounds(&res, &r0_lb, &r0_ub))
+        if (!spec.fixed[FES_IP_R0] && fes_fit_r0_out_of_bounds(&res, &r0_lb, &r0_ub))
             printf("note: R0 = Km + 1.04 = %.4g lies outside R0's own bounds (%.4g:%.4g)\n",
                    res.params.R0, r0_lb, r0_ub);
         if (res.staged)

@@ -84,10 +84,15 @@ static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub
 }
 
 /* a scored entry's mse [N^2] (NaN where there is none) */
-static double json_mse(const json_t *o)
+/* The "mse" of o for the summary line: "%.6g", or "none" where there is
+ * no such result (no baseline), never "nan". */
+static const char *json_mse(const json_t *o, char *buf, size_t n)
 {
     const json_t *m = json_object_get(o, "mse");
-    return json_is_number(m) ? json_number_value(m) : (double)NAN;
+    if (!json_is_number(m) || !isfinite(json_number_value(m)))
+        return "none";
+    snprintf(buf, n, "%.6g", json_number_value(m));
+    return buf;
 }
 
 int cmd_tune(int argc, char **argv)
@@ -209,8 +214,9 @@ int cmd_tune(int argc, char **argv)
         cli_msg(cmd, "--pso: '%s' is not one of ldiw, paper, constriction", variant);
         goto cleanup;
     }
-    /* the paper's method is its PSO alone, unless a refinement is asked for */
-    to.refine = v == FES_PSO_PAPER ? FES_TUNE_REFINE_NONE : FES_TUNE_REFINE_NM;
+    to.pso.seed = (unsigned long)seed;
+    to.pso.n_threads = threads;
+    fes_tune_options_set_variant(&to, v);
     if (refine && cli_pick(cmd, "--refine", refine, fes_tune_refine_name, &to.refine) < 0)
         goto cleanup;
     {
@@ -233,14 +239,6 @@ int cmd_tune(int argc, char **argv)
         goto cleanup;
     }
     cli_nmpc_finish(&nm, cmd, &l.ctl);
-    {
-        /* The variant's coefficients, with the budget and seed given. */
-        size_t iters = to.pso.max_iter;
-        fes_pso_options_init_variant(&to.pso, v);
-        to.pso.max_iter = iters;
-        to.pso.seed = (unsigned long)seed;
-        to.pso.n_threads = threads;
-    }
     for (size_t r = 0; r < n_refs; r++) {
         if (!(refs[r] = fes_ref_alloc())) {
             cli_msg(cmd, "out of memory");
@@ -300,14 +298,15 @@ int cmd_tune(int argc, char **argv)
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
+    char m1[32], m2[32], m3[32];
     fprintf(stderr,
-            "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g N^2 (Table 1 %.6g, SIMC %.6g, "
-            "Ziegler-Nichols %.6g) in %.3f s, %zu evaluations\n",
+            "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g N^2 (Table 1 %s, SIMC %s, "
+            "Ziegler-Nichols %s) in %.3f s, %zu evaluations\n",
             res.best.Kp, res.best.Ki, res.best.Kd, res.score.mse,
-            json_mse(json_object_get(result, "table1")),
-            json_mse(json_object_get(json_object_get(result, "baseline"), "simc")),
-            json_mse(json_object_get(json_object_get(result, "baseline"), "zn")), elapsed,
-            res.evals);
+            json_mse(json_object_get(result, "table1"), m1, sizeof m1),
+            json_mse(json_object_get(json_object_get(result, "baseline"), "simc"), m2, sizeof m2),
+            json_mse(json_object_get(json_object_get(result, "baseline"), "zn"), m3, sizeof m3),
+            elapsed, res.evals);
     if (res.refine != FES_TUNE_REFINE_NONE)
         fprintf(stderr, "fes tune: refined by Nelder-Mead from the %s gains in %zu evaluations "
                         "(the PSO alone: MSE %.6g N^2)\n",

@@ -11,6 +11,7 @@
 #include <jansson.h>
 
 #include "fes/nmpc.h"
+#include "fes/options.h"
 #include "fes/result_json.h"
 #include "fes/limits.h"
 #include "fes/train.h"
@@ -141,63 +142,31 @@ int cli_loop_finish(cli_loop *l, const char *cmd)
     int rc = cli_load_model(cmd, l->model, &l->p);
     if (rc != 0)
         return rc;
-    fes_control_options *o = &l->ctl;
-    fes_control_options_init(o);
-    o->period_ms = l->period_ms;
-    o->i_ident_ma = l->i_ident_ma;
-    o->i_max_ma = l->i_max_ma;
-    o->noise_sd_n = l->noise_sd;
-    o->noise_seed = l->noise_seed;
-    o->delay_pulses = l->delay;
-    o->dt_max_ms = l->dt_ms;
-    o->pulse_width_us = CLI_PULSE_WIDTH_DEFAULT_US;
-    fes_pid_options *po = &o->pid;
-    po->alpha_min = l->alpha_min;
-    po->alpha_max = isnan(l->alpha_max)
-                        ? fes_control_alpha_max_for(&l->p, l->i_ident_ma, l->i_max_ma)
-                        : l->alpha_max;
-    if (l->actuate_width) {
-        fes_ctl_actuation *a = &o->actuation;
-        a->actuate = FES_ACTUATE_WIDTH;
-        a->current_ma = isnan(l->current_ma) ? l->i_ident_ma : l->current_ma;
-        a->width_min_us = l->width_min_us;
-        a->width_max_us = l->width_max_us;
-        if (!l->p.has_width) {
-            cli_msg(cmd, "--actuate width: the model %s has no width block (its force does "
-                    "not depend on the width; use e.g. ding2007)", l->model);
-            return FES_EXIT_USAGE;
-        }
-        if (!(l->width_min_us < l->width_max_us)) {
-            cli_msg(cmd, "--width-min %.9g us must be below --width-max %.9g us",
-                    l->width_min_us, l->width_max_us);
-            return FES_EXIT_USAGE;
-        }
-        if (l->current_ma > l->i_max_ma) {
-            cli_msg(cmd, "--current %.9g mA is above --i-max %.9g mA", l->current_ma,
-                    l->i_max_ma);
-            return FES_EXIT_USAGE;
-        }
-        /* the law's output is the fraction A/a_scale: its limit is the
-         * fraction of the largest width (the anti-windup sees the limit) */
-        if (isnan(l->alpha_max))
-            po->alpha_max = fes_width_fraction(&l->p.width, l->width_max_us);
-    }
-    if (l->anti_windup >= 0)
-        po->anti_windup = (fes_pid_anti_windup)l->anti_windup;
-    if (l->derivative >= 0)
-        po->derivative = (fes_pid_derivative)l->derivative;
-    if (l->integral >= 0)
-        po->integral = (fes_pid_integral)l->integral;
-    po->kb = l->kb;
-    po->rate_max = l->rate_max;
-    po->soft_start_pulses = l->soft_start;
-    if (!(po->alpha_max > po->alpha_min)) {
-        if (isnan(l->alpha_max))
-            cli_msg(cmd, "alpha_max = %.9g (from --i-max %.9g mA) must be above --alpha-min %.9g",
-                    po->alpha_max, l->i_max_ma, po->alpha_min);
-        else
-            cli_msg(cmd, "--alpha-max %.9g must be above --alpha-min %.9g", po->alpha_max,
-                    po->alpha_min);
+    fes_loop_spec s;
+    fes_loop_spec_init(&s);
+    s.period_ms = l->period_ms;
+    s.i_ident_ma = l->i_ident_ma;
+    s.i_max_ma = l->i_max_ma;
+    s.alpha_max = l->alpha_max;
+    s.alpha_min = l->alpha_min;
+    s.kb = l->kb;
+    s.anti_windup = l->anti_windup;
+    s.derivative = l->derivative;
+    s.integral = l->integral;
+    s.rate_max = l->rate_max;
+    s.soft_start = l->soft_start;
+    s.delay = l->delay;
+    s.noise_sd_n = l->noise_sd;
+    s.noise_seed = l->noise_seed;
+    s.dt_ms = l->dt_ms;
+    s.actuate = l->actuate_width ? FES_ACTUATE_WIDTH : FES_ACTUATE_CURRENT;
+    s.current_ma = l->current_ma;
+    s.width_min_us = l->width_min_us;
+    s.width_max_us = l->width_max_us;
+    s.pulse_width_us = CLI_PULSE_WIDTH_DEFAULT_US;
+    fes_error err;
+    if (fes_loop_options(&s, &l->p, fes_option_cli_name, &l->ctl, &err) < 0) {
+        cli_msg(cmd, "%s", err.msg);
         return FES_EXIT_USAGE;
     }
     return 0;

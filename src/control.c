@@ -164,6 +164,8 @@ static int check_options(const fes_params *p, const fes_control_options *o, fes_
 {
     if (!(isfinite(o->period_ms) && o->period_ms > 0))
         return bad_value(err, "period", o->period_ms, "ms", "must be finite and > 0");
+    if (o->period_ms > FES_LIMIT_PERIOD_MAX_MS)
+        return bad_value(err, "period", o->period_ms, "ms", "is above the limit of 1e+06 ms");
     if (!(isfinite(o->i_ident_ma) && o->i_ident_ma > 0))
         return bad_value(err, "i_ident", o->i_ident_ma, "mA", "must be finite and > 0");
     if (!(isfinite(o->i_max_ma) && o->i_max_ma > 0))
@@ -280,7 +282,8 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         return rc;
     fes_ctl_actuation act = o->actuation;
     act.pulse_width_us = o->pulse_width_us;
-    if ((rc = fes_ctl_check_actuation(&act, p, err)) < 0)
+    if ((rc = fes_ctl_check_actuation(&act, p, err)) < 0 ||
+        (rc = fes_ctl_check_current(&act, o->i_max_ma, err)) < 0)
         return rc;
     const fes_params *sim_p = o->has_plant ? &o->plant : p;
     if ((sim_p->has_width || p->has_width) && act.actuate == FES_ACTUATE_CURRENT &&

@@ -77,9 +77,9 @@ int fes_ctl_check_actuation(const fes_ctl_actuation *a, const fes_params *p, fes
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "current %.9g mA: must be finite and > 0", a->current_ma);
     if (!(isfinite(a->width_min_us) && isfinite(a->width_max_us) && a->width_min_us >= 0 &&
-          a->width_min_us < a->width_max_us))
+          a->width_min_us <= a->width_max_us))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "widths %.9g to %.9g us: need finite 0 <= min < max",
+                             "widths %.9g to %.9g us: need finite 0 <= min <= max",
                              a->width_min_us, a->width_max_us);
     return FES_OK;
 }
@@ -141,10 +141,29 @@ int fes_ctl_init(fes_ctl *c, const fes_ctl_law *law, void *self, const fes_param
     return FES_OK;
 }
 
+int fes_ctl_check_current(const fes_ctl_actuation *a, double i_max_ma, fes_error *err)
+{
+    if (a->actuate != FES_ACTUATE_WIDTH)
+        return FES_OK;
+    /* the fixed current is commanded at every pulse, whatever the law says:
+     * it must be within the session's limit, and so its charge at the
+     * widest pulse */
+    if (!(a->current_ma <= i_max_ma))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "current %.9g mA is above i_max %.9g mA", a->current_ma, i_max_ma);
+    double q_uc = a->current_ma * a->width_max_us * 1e-3;
+    if (!(q_uc <= FES_LIMIT_CHARGE_MAX_UC))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "current %.9g mA for %.9g us is %.9g uC a phase: above the limit "
+                             "of %.9g uC",
+                             a->current_ma, a->width_max_us, q_uc, FES_LIMIT_CHARGE_MAX_UC);
+    return FES_OK;
+}
+
 int fes_ctl_set_actuation(fes_ctl *c, const fes_ctl_actuation *a, fes_error *err)
 {
     int rc = fes_ctl_check_actuation(a, &c->p, err);
-    if (rc < 0)
+    if (rc < 0 || (rc = fes_ctl_check_current(a, c->i_max_ma, err)) < 0)
         return rc;
     c->act = *a;
     return FES_OK;

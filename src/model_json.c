@@ -392,13 +392,21 @@ int fes_gains_from_json(const json_t *root, const char *name, fes_pid_gains *g,
                                  x ? "is not a number" : "is missing");
         v[i] = json_number_value(x);
     }
+    fes_pid_gains t = {v[0], v[1], v[2]};
+    int rc = fes_gains_check(&t, name, err);
+    if (rc == FES_OK)
+        *g = t;
+    return rc;
+}
+
+int fes_gains_check(const fes_pid_gains *g, const char *name, fes_error *err)
+{
+    static const char *const names[3] = {"Kp", "Ki", "Kd"};
+    const double v[3] = {g->Kp, g->Ki, g->Kd};
     for (int i = 0; i < 3; i++)
         if (!(isfinite(v[i]) && v[i] >= 0))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), name, 0,
                                  "%s = %g must be finite and >= 0", names[i], v[i]);
-    g->Kp = v[0];
-    g->Ki = v[1];
-    g->Kd = v[2];
     return FES_OK;
 }
 

@@ -48,6 +48,17 @@ struct fes_tune {
     double nm_best[FES_TUNE_DIM]; /* at these gains */
 };
 
+void fes_tune_options_set_variant(fes_tune_options *o, fes_pso_variant v)
+{
+    size_t iters = o->pso.max_iter, threads = o->pso.n_threads;
+    unsigned long seed = o->pso.seed;
+    fes_pso_options_init_variant(&o->pso, v);
+    o->pso.max_iter = iters;
+    o->pso.seed = seed;
+    o->pso.n_threads = threads;
+    o->refine = v == FES_PSO_PAPER ? FES_TUNE_REFINE_NONE : FES_TUNE_REFINE_NM;
+}
+
 void fes_tune_options_init(fes_tune_options *o)
 {
     memset(o, 0, sizeof *o);
@@ -573,11 +584,16 @@ int fes_tune_baseline(const fes_params *p, const fes_control_options *ctl, doubl
     double f_ss = steady_force(p, ctl, a, y, CAP, &n);
     double t28 = crossing(y, n, T, 0.283 * f_ss), t63 = crossing(y, n, T, 0.632 * f_ss);
     double tau = 1.5 * (t63 - t28);
-    if (!(f_ss > 0) || !(tau > 0))
+    if (!(f_ss > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "the open-loop step at alpha %.9g cannot be fitted (steady force "
-                             "%.9g N, 28%%/63%% times %.9g/%.9g ms)",
-                             a, f_ss, t28, t63);
+                             "the open-loop step at alpha %.9g cannot be fitted: its steady "
+                             "force at the pulse times is %.9g N",
+                             a, f_ss);
+    if (!(tau > 0)) /* a crossing not found is NaN: say so, never print it */
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the open-loop step at alpha %.9g cannot be fitted: its rise to "
+                             "%.9g N is not resolved by pulses %.9g ms apart",
+                             a, f_ss, T);
     double theta = fmax(t63 - tau, 0.0);
     double K = f_ss / a;
     if (fit) {

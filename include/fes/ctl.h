@@ -105,7 +105,7 @@ typedef enum fes_actuate {
 typedef struct fes_ctl_actuation {
     fes_actuate actuate;
     double current_ma;     /* [mA] width: the fixed current, finite, > 0 */
-    double width_min_us;   /* [us] width: the limits, 0 <= min < max, finite */
+    double width_min_us;   /* [us] width: the limits, 0 <= min <= max, finite */
     double width_max_us;
     double pulse_width_us; /* [us] current: every pulse's width (NaN none) */
 } fes_ctl_actuation;
@@ -121,10 +121,21 @@ FES_API void fes_ctl_actuation_init(fes_ctl_actuation *a);
 /**
  * fes_ctl_check_actuation - FES_OK if actuation a can drive muscle p;
  * FES_EINVAL with err saying why (width needs a width block, a current > 0
- * and limits 0 <= min < max; a pulse width, when given, finite and > 0).
+ * and limits 0 <= min <= max; a pulse width, when given, finite and > 0).
  */
 FES_API int fes_ctl_check_actuation(const fes_ctl_actuation *a, const fes_params *p,
                                     fes_error *err);
+
+/**
+ * fes_ctl_check_current - FES_OK if the fixed current of actuation by width
+ * (a->current_ma) is at most i_max_ma [mA] and its charge at the widest
+ * pulse, current x width_max, at most FES_LIMIT_CHARGE_MAX_UC; FES_EINVAL
+ * with err saying which otherwise. Actuation by current: FES_OK (its
+ * current is bounded by the law's limit). fes_ctl_set_actuation and
+ * fes_control_set apply it, so no caller can command a current above the
+ * limit by width.
+ */
+FES_API int fes_ctl_check_current(const fes_ctl_actuation *a, double i_max_ma, fes_error *err);
 
 /**
  * fes_ctl_width_for - the width [us] that delivers the fraction q =

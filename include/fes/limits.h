@@ -50,6 +50,12 @@
 /** Largest noise standard deviation [N] (a larger one overflows a square). */
 #define FES_LIMIT_NOISE_SD_MAX 1e300
 
+/* ---- work: option text ----------------------------------------------- */
+
+/** Longest list option (free, fix, bounds) [bytes], and most items in it. */
+#define FES_LIMIT_LIST_TEXT_MAX 1023u
+#define FES_LIMIT_LIST_ITEMS_MAX 64u
+
 /* ---- safety: currents, widths, charge -------------------------------- */
 
 /** Default current alpha = 1 stands for, I_ident [mA] (the paper's 50 mA). */

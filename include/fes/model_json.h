@@ -92,6 +92,11 @@ FES_API struct json_t *fes_model_params_json(const fes_params *p);
 FES_API int fes_gains_from_json(const struct json_t *root, const char *name,
                                 fes_pid_gains *g, fes_error *err);
 
+/** fes_gains_check - FES_OK if every gain of g is finite and >= 0, else
+ *  FES_EINVAL with err (source `name`, may be NULL) naming the gain and
+ *  its value. What fes_gains_from_json checks, for gains given otherwise. */
+FES_API int fes_gains_check(const fes_pid_gains *g, const char *name, fes_error *err);
+
 /** fes_gains_read_file - fes_gains_from_json on the file at path; errors of
  *  the file itself (cannot open, malformed JSON) keep their own codes. */
 FES_API int fes_gains_read_file(const char *path, fes_pid_gains *g, fes_error *err);

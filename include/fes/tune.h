@@ -113,6 +113,15 @@ enum { FES_TUNE_FROM_PSO = 0, FES_TUNE_FROM_SIMC = 1, FES_TUNE_FROM_ZN = 2, FES_
 /** fes_tune_refine_name - "none" or "nm"; NULL otherwise. */
 FES_API const char *fes_tune_refine_name(int refine);
 
+/**
+ * fes_tune_options_set_variant - the PSO variant v's coefficients (its
+ * budget, seed and threads kept) and the defaults it brings: the paper's
+ * method (FES_PSO_PAPER) is its PSO alone (refine none), every other
+ * variant is refined by Nelder-Mead. The one place of the `pso=paper`
+ * defaults of a tuning; an explicit refine set afterwards wins.
+ */
+FES_API void fes_tune_options_set_variant(fes_tune_options *o, fes_pso_variant v);
+
 /** fes_tune_from_name - "pso", "simc", "zn" or "grid"; NULL otherwise. */
 FES_API const char *fes_tune_from_name(int from);
 

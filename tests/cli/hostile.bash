@@ -504,6 +504,8 @@ hostile_loop_rows() {
 --noise|1e308|noise sd 1e\+308 N: must be finite, >= 0 and <= 1e\+300
 --i-ident|1e308 --alpha-max 2|the largest current .* is not finite
 --alpha-max|1e308|the largest current .* is not finite
+--period|1e300|--period: 1e\+300 is above the limit of 1e\+06 ms
+--period|1e8|--period: 100000000 is above the limit of 1e\+06 ms
 --delay|6|delay of 6 pulses: the session has only 5
 --delay|10000001|--delay: 10000001 is out of range
 --soft-start|10000001|--soft-start: 10000001 is out of range
@@ -515,6 +517,16 @@ hostile_loop_rows() {
 --alpha|2|unknown option '--alpha'
 --i-m|100|unknown option '--i-m' \(did you mean '--i-max'\?\)
 ROWS
+  # By width: every current in use checked against --i-max, given or
+  # defaulted (--current defaults to --i-ident), with the PID or the NMPC;
+  # the widths' order; a derived alpha_max named by what the user gave.
+  local w=("$@" --model ding2007 --period 25 --ref 80@100 --actuate width)
+  reject loop "--current 1000 mA \(the default: --i-ident\) is above --i-max 60 mA" "${w[@]}" --i-ident 1000 --i-max 60
+  reject loop "--current 1000 mA \(the default: --i-ident\) is above --i-max 60 mA" "${w[@]}" --i-ident 1000 --i-max 60 --controller nmpc
+  reject loop "--current 400 mA is above --i-max 130 mA" "${w[@]}" --current 400
+  reject loop "--current 130 mA for --width-max 600 us is 78 uC a phase: above the limit of 65 uC" "${w[@]}" --current 130 --width-max 600
+  reject loop "--width-min 300 us must be below --width-max 200 us" "${w[@]}" --width-min 300 --width-max 200
+  reject loop "^fes [a-z]*: alpha_max = 0.580389611 \(the width fraction at --width-max 300 us\) must be above --alpha-min 0.9$" "${w[@]}" --width-max 300 --alpha-min 0.9
 }
 
 # re_quote TEXT: TEXT as an extended regular expression matching itself.

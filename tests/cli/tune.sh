@@ -105,4 +105,11 @@ expect_fail 2 "required" -- "$FES" tune --period 20 --ref 80@100 --json bad.json
 expect_fail 2 "given twice" -- "$FES" tune --model paper --period 20 --ref 80@100 --seed 1 --seed 2 --json bad.json
 expect_fail 2 "cannot create" -- "$FES" tune --model paper --period 20 --ref 80@100 --json /nonexistent/g.json
 no_file bad.json
+
+# A period longer than the reference: one pulse, no classical baseline to
+# fit, and the summary says so in words, never -nan or nan.
+"$FES" tune --model paper --period 1e5 --ref 80@100 --swarm 3 --iters 2 --json long.json 2>long.err \
+  || fail "tune --period 1e5: $(cat long.err)"
+grep -qi "nan" long.err && fail "tune --period 1e5 printed nan: $(cat long.err)"
+grep -q "SIMC none, Ziegler-Nichols none" long.err || fail "tune --period 1e5: $(cat long.err)"
 finish
