@@ -47,16 +47,89 @@ static void put_line(const char *cmd, const char *text)
 
 void cli_msg(const char *cmd, const char *fmt, ...)
 {
-    char buf[2048];
+    /* sized to the text: a message quotes paths and values whole, whatever
+     * their length */
+    char small[1024];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
+    int n = vsnprintf(small, sizeof small, fmt, ap);
     va_end(ap);
-    put_line(cmd, buf);
+    if (n < 0)
+        return;
+    if ((size_t)n < sizeof small) {
+        put_line(cmd, small);
+        return;
+    }
+    char *big = malloc((size_t)n + 1);
+    if (!big) {
+        put_line(cmd, small); /* out of memory: the message cut, not lost */
+        return;
+    }
+    va_start(ap, fmt);
+    vsnprintf(big, (size_t)n + 1, fmt, ap);
+    va_end(ap);
+    put_line(cmd, big);
+    free(big);
+}
+
+static int g_argc;
+static char **g_argv;
+
+/* 1 if cand, escaped as put_line shows it, starts with src: src is the
+ * library's bounded (escaped) copy of cand. */
+static int escapes_to_prefix(const char *cand, const char *src)
+{
+    char esc[8];
+    for (const unsigned char *p = (const unsigned char *)cand; *src; p++) {
+        if (!*p)
+            return 0;
+        if (*p == '\n')
+            snprintf(esc, sizeof esc, "\\n");
+        else if (*p == '\r')
+            snprintf(esc, sizeof esc, "\\r");
+        else if (*p == '\t')
+            snprintf(esc, sizeof esc, "\\t");
+        else if (*p < 32 || *p == 127)
+            snprintf(esc, sizeof esc, "\\x%02x", *p);
+        else
+            esc[0] = (char)*p, esc[1] = '\0';
+        for (const char *e = esc; *e && *src; e++, src++)
+            if (*e != *src)
+                return 0;
+    }
+    return 1;
+}
+
+/* The argument (or its part after "file:" or "OPT=") of the command line
+ * whose bounded copy is err->source, when the library had to cut it:
+ * NULL if the source is whole or is no argument. */
+static const char *whole_source(const fes_error *err)
+{
+    size_t have = strlen(err->source);
+    if (have + 4 < sizeof err->source)
+        return NULL; /* not cut (an escape takes at most 4 bytes) */
+    for (int i = 1; i < g_argc; i++) {
+        const char *a = g_argv[i], *eq = strchr(a, '=');
+        const char *cands[3] = {a, strncmp(a, "file:", 5) == 0 ? a + 5 : NULL,
+                                eq && a[0] == '-' ? eq + 1 : NULL};
+        for (int k = 0; k < 3; k++)
+            if (cands[k] && strlen(cands[k]) == err->source_len &&
+                escapes_to_prefix(cands[k], err->source))
+                return cands[k];
+    }
+    return NULL;
 }
 
 void cli_error(const char *cmd, const fes_error *err)
 {
+    const char *src = whole_source(err);
+    if (src) {
+        if (err->line)
+            cli_msg(cmd, "%s:%zu: %s", src, err->line, err->msg[0] ? err->msg : fes_strerror(err->code));
+        else
+            cli_msg(cmd, "%s: %s", src, err->msg[0] ? err->msg : fes_strerror(err->code));
+        return;
+    }
     char buf[1024];
     fes_error_format(err, buf, sizeof buf);
     put_line(cmd, buf);
@@ -313,24 +386,32 @@ int cli_load_model(const char *cmd, const char *model, fes_params *p)
     return rc;
 }
 
-static char command_line[4096];
+static char *command_line;
 
 void cli_set_argv(int argc, char **argv)
 {
+    g_argc = argc;
+    g_argv = argv;
+    /* the whole command line, however long: it goes into provenance */
+    size_t n = 1;
+    for (int i = 0; i < argc; i++)
+        n += strlen(argv[i]) + 1;
+    free(command_line);
+    command_line = malloc(n);
+    if (!command_line)
+        return;
     size_t used = 0;
     command_line[0] = '\0';
-    for (int i = 0; i < argc && used + 2 < sizeof command_line; i++) {
-        int n = snprintf(command_line + used, sizeof command_line - used, "%s%s", i ? " " : "",
-                         argv[i]);
-        if (n < 0)
-            break;
-        used += (size_t)n;
+    for (int i = 0; i < argc; i++) {
+        size_t len = strlen(argv[i]);
+        if (i)
+            command_line[used++] = ' ';
+        memcpy(command_line + used, argv[i], len + 1);
+        used += len;
     }
-    if (used >= sizeof command_line)
-        command_line[sizeof command_line - 1] = '\0';
 }
 
-const char *cli_command_line(void) { return command_line; }
+const char *cli_command_line(void) { return command_line ? command_line : ""; }
 
 json_t *cli_provenance(void)
 {
@@ -339,7 +420,7 @@ json_t *cli_provenance(void)
     struct tm tm;
     if (gmtime_r(&now, &tm))
         strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
-    return json_pack("{s:s,s:s,s:s}", "fes_version", FES_VERSION, "command", command_line,
+    return json_pack("{s:s,s:s,s:s}", "fes_version", FES_VERSION, "command", cli_command_line(),
                      "utc", when);
 }
 

@@ -462,9 +462,8 @@ int cmd_control(int argc, char **argv)
             goto cleanup;
         }
     }
-    if ((rc = fes_ofile_commit(&of_out, &err)) < 0 ||
-        (pulses && (rc = fes_ofile_commit(&of_pulses, &err)) < 0) ||
-        (json && (rc = fes_ofile_commit(&of_json, &err)) < 0)) {
+    fes_ofile *const outs[] = {&of_out, &of_pulses, &of_json};
+    if ((rc = fes_ofile_commit_all(outs, 3, &err)) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_FAIL;
         goto cleanup;

@@ -42,6 +42,7 @@ void fes_error_clear(fes_error *err)
     err->line = 0;
     err->source[0] = '\0';
     err->msg[0] = '\0';
+    err->source_len = 0;
 }
 
 /* Messages quote the user's text (a SPEC segment, a CSV column name, a
@@ -83,7 +84,9 @@ int fes_error_set(fes_error *err, int code, const char *source, size_t line,
         err->code = code;
         if (source) {
             char src[sizeof err->source];
+            size_t len = strlen(source);
             snprintf(src, sizeof src, "%s", source); /* source may be err->source */
+            err->source_len = len;
             escape_into(err->source, sizeof err->source, src);
             err->line = line;
         } else if (line) {

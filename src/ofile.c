@@ -69,7 +69,9 @@ int fes_ofile_open(fes_ofile *o, const char *path, fes_error *err)
     return FES_OK;
 }
 
-int fes_ofile_commit(fes_ofile *o, fes_error *err)
+/* Flush and close o, its data still under the temporary name. On an error
+ * the temporary file is removed. */
+static int finish(fes_ofile *o, fes_error *err)
 {
     if (!o->fp)
         return fes_error_set(err, FES_FAIL(FES_EIO), NULL, 0, "output not open");
@@ -91,10 +93,16 @@ int fes_ofile_commit(fes_ofile *o, fes_error *err)
         o->tmp[0] = '\0';
         return fes_error_set(err, FES_FAIL(FES_EIO), o->path, 0, "write error: %s", strerror(e));
     }
+    return FES_OK;
+}
+
+/* Rename a finished o into place. */
+static int publish(fes_ofile *o, fes_error *err)
+{
     if (!o->tmp[0])
-        return FES_OK; /* written in place (a device or FIFO) */
+        return FES_OK; /* stdout, or written in place (a device or FIFO) */
     if (rename(o->tmp, o->path) != 0) {
-        e = errno;
+        int e = errno;
         unlink(o->tmp);
         o->tmp[0] = '\0';
         return fes_error_set(err, FES_FAIL(FES_EIO), o->path, 0, "cannot rename into place: %s",
@@ -102,6 +110,40 @@ int fes_ofile_commit(fes_ofile *o, fes_error *err)
     }
     o->tmp[0] = '\0';
     return FES_OK;
+}
+
+int fes_ofile_commit(fes_ofile *o, fes_error *err)
+{
+    int rc = finish(o, err);
+    return rc < 0 ? rc : publish(o, err);
+}
+
+int fes_ofile_commit_all(fes_ofile *const *files, size_t n, fes_error *err)
+{
+    /* Every file is finished before any is renamed: a write error on one
+     * (a full disk, /dev/full) leaves none of them. */
+    int rc = FES_OK;
+    for (size_t i = 0; i < n; i++) {
+        if (!files[i] || !files[i]->fp)
+            continue;
+        int r = finish(files[i], rc < 0 ? NULL : err);
+        if (r < 0 && rc == FES_OK)
+            rc = r;
+    }
+    if (rc < 0) {
+        for (size_t i = 0; i < n; i++)
+            if (files[i])
+                fes_ofile_abort(files[i]);
+        return rc;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (!files[i])
+            continue;
+        int r = publish(files[i], rc < 0 ? NULL : err);
+        if (r < 0 && rc == FES_OK)
+            rc = r;
+    }
+    return rc;
 }
 
 void fes_ofile_abort(fes_ofile *o)

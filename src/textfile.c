@@ -1,16 +1,18 @@
 /*
  * textfile.c - whole text files into memory, for the CSV and JSON
- * readers: stdin as "-", directories, binary data and huge files refused
- * with a message naming the file.
+ * readers: stdin as "-"; directories, FIFOs, devices, binary data and huge
+ * files refused with a message naming the file.
  *
  * SPDX-License-Identifier: MIT
  */
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "fes_internal.h"
 #include "io_internal.h"
@@ -30,14 +32,35 @@ size_t fes_nul_line(const char *text, size_t len)
 
 int fes_read_all(const char *path, char **buf_out, size_t *len_out, fes_error *err)
 {
-    FILE *f = strcmp(path, "-") == 0 ? stdin : fopen(path, "rb");
-    if (!f)
-        return fes_error_set(err, FES_FAIL(FES_EIO), path, 0, "cannot open: %s", strerror(errno));
-    if (f != stdin) {
+    FILE *f = stdin;
+    if (strcmp(path, "-") != 0) {
+        /* Non-blocking, so that opening a FIFO does not wait for a writer;
+         * only a regular file is read (a FIFO or a device would block or
+         * never end: /dev/zero, /dev/urandom, a terminal). */
+        int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+        if (fd < 0)
+            return fes_error_set(err, FES_FAIL(FES_EIO), path, 0, "cannot open: %s",
+                                 strerror(errno));
         struct stat st;
-        if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
-            fclose(f);
-            return fes_error_set(err, FES_FAIL(FES_EIO), path, 0, "is a directory");
+        const char *kind = NULL;
+        if (fstat(fd, &st) != 0)
+            kind = "cannot be examined";
+        else if (S_ISDIR(st.st_mode))
+            kind = "is a directory";
+        else if (S_ISFIFO(st.st_mode))
+            kind = "is not a regular file (a FIFO): give a file, or - for standard input";
+        else if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode))
+            kind = "is not a regular file (a device): give a file, or - for standard input";
+        else if (!S_ISREG(st.st_mode))
+            kind = "is not a regular file: give a file, or - for standard input";
+        int flags = kind ? 0 : fcntl(fd, F_GETFL);
+        if (!kind && (flags < 0 || fcntl(fd, F_SETFL, flags & ~O_NONBLOCK) < 0))
+            kind = "cannot be read";
+        if (!kind && !(f = fdopen(fd, "rb")))
+            kind = "cannot be read";
+        if (kind) {
+            close(fd);
+            return fes_error_set(err, FES_FAIL(FES_EIO), path, 0, "%s", kind);
         }
     }
     size_t cap = 1 << 16, len = 0;

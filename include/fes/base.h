@@ -61,8 +61,12 @@ FES_API const char *fes_strerror(int status);
 typedef struct fes_error {
     int code;          /* the fes_status returned */
     size_t line;       /* 1-based line in `source`, 0 if not applicable */
-    char source[256];  /* file name or option the message refers to */
+    char source[256];  /* file name or option the message refers to: a
+                          bounded copy, cut when longer (see source_len) */
     char msg[512];     /* what is wrong, naming the offending value */
+    size_t source_len; /* the length [bytes] of the source as given: more
+                          than strlen(source) when it was cut, so that a
+                          front end prints the whole path it passed */
 } fes_error;
 
 /** fes_error_clear - reset an error struct to "no error". NULL-safe. */

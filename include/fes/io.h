@@ -202,6 +202,14 @@ FES_API int fes_ofile_open(fes_ofile *o, const char *path, fes_error *err);
  *  write failed (the temporary file is then removed). */
 FES_API int fes_ofile_commit(fes_ofile *o, fes_error *err);
 
+/** fes_ofile_commit_all - commit the n outputs of files (NULL entries and
+ *  outputs never opened are skipped) together: all are flushed and closed
+ *  first, and only when every one succeeded are they renamed into place;
+ *  otherwise none appears (each is discarded) and err names the first that
+ *  failed. What a command with several outputs calls, so that a write error
+ *  on one (-o A --json /dev/full) leaves no other. */
+FES_API int fes_ofile_commit_all(fes_ofile *const *files, size_t n, fes_error *err);
+
 /** fes_ofile_abort - discard what was written. Safe on an unopened or
  *  committed fes_ofile. */
 FES_API void fes_ofile_abort(fes_ofile *o);

@@ -145,4 +145,14 @@ no_file bad.csv; no_file same.csv
 echo keep >keep.csv
 expect_fail 2 "ref" -- "$FES" control --model paper --gains $G --period 20 --ref banana -o keep.csv
 [[ $(cat keep.csv) == keep ]] || fail "keep.csv was changed"
+# The outputs commit together or not at all: a write error on one (a full
+# device) leaves none of the others, and an existing one keeps its bytes.
+if [[ -w /dev/full ]]; then
+  expect_fail 1 "/dev/full: write error" -- "$FES" control --model paper --gains $G --period 20 --ref 80@100 -o full_a.csv --pulses full_p.csv --json /dev/full
+  no_file full_a.csv
+  no_file full_p.csv
+  expect_fail 1 "/dev/full: write error" -- "$FES" control --model paper --gains $G --period 20 --ref 80@100 -o keep.csv --json /dev/full
+  [[ $(cat keep.csv) == keep ]] || fail "keep.csv was changed by a failed commit"
+  ls ./*.tmp.* >/dev/null 2>&1 && fail "a temporary file was left: $(ls ./*.tmp.*)"
+fi
 finish

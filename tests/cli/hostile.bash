@@ -289,8 +289,11 @@ hostile_csv_files() {
   mkdir -p "${p}dir.csv"
   H_CSV+=("${p}dir.csv|${p}dir.csv: is a directory")
   H_CSV+=("${p}absent.csv|${p}absent.csv: cannot open: No such file")
-  # endless devices: refused at the first NUL, not after a gigabyte
-  H_CSV+=("/dev/zero|/dev/zero:1: binary data" "/dev/urandom|/dev/urandom:[0-9]+: binary data")
+  # endless devices and FIFOs: refused before the first read (a FIFO
+  # without a writer blocked the open forever, /dev/zero read on)
+  H_CSV+=("/dev/zero|/dev/zero: is not a regular file \\(a device\\)" "/dev/urandom|/dev/urandom: is not a regular file \\(a device\\)")
+  rm -f "${p}fifo.csv" && mkfifo "${p}fifo.csv"
+  H_CSV+=("${p}fifo.csv|${p}fifo.csv: is not a regular file \\(a FIFO\\)")
 }
 
 # hostile_pulse_files: H_CSV for pulse files (t_ms,alpha), then what only
@@ -396,7 +399,9 @@ hostile_json_files() {
   mkdir -p "${p}dir.json"
   H_JSON+=("${p}dir.json|${p}dir.json: is a directory")
   H_JSON+=("${p}absent.json|${p}absent.json: cannot open: No such file")
-  H_JSON+=("/dev/zero|/dev/zero:1: binary data")
+  H_JSON+=("/dev/zero|/dev/zero: is not a regular file \\(a device\\)")
+  rm -f "${p}fifo.json" && mkfifo "${p}fifo.json"
+  H_JSON+=("${p}fifo.json|${p}fifo.json: is not a regular file \\(a FIFO\\)")
   unset -f h_json
 }
 

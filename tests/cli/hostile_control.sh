@@ -43,7 +43,9 @@ H_GAINS+=("g_deep.json|--gains: g_deep.json:1: maximum parsing depth")
 mkdir -p g_dir.json
 H_GAINS+=("g_dir.json|--gains: g_dir.json: is a directory")
 H_GAINS+=("g_absent.json|--gains: g_absent.json: cannot open: No such file")
-H_GAINS+=("/dev/zero|--gains: /dev/zero:1: binary data")
+H_GAINS+=("/dev/zero|--gains: /dev/zero: is not a regular file \\(a device\\)")
+mkfifo g_fifo.json
+H_GAINS+=("g_fifo.json|--gains: g_fifo.json: is not a regular file \\(a FIFO\\)")
 reject_files gains H_GAINS --model paper --period 20 --ref 80@100 --gains @F
 
 # --- the stimulator's outputs ---

@@ -63,4 +63,17 @@ done
 # the bounds syntax is the same NAME=LO:HI list in identify and tune
 "$FES" identify --help | grep -q -- '--bounds NAME=LO:HI' || fail "identify --bounds syntax"
 "$FES" tune --help | grep -q -- 'Kp=0:0.5,Ki=0:0.05' || fail "tune --bounds syntax"
+# A message names the path the user gave whole, whatever its length (the
+# library keeps a bounded copy, cut at 255 bytes): a 600-character path.
+long=$PWD/$(printf 'p%.0s' $(seq 100))
+long=$long/$(basename "$long")/$(basename "$long")/$(basename "$long")/$(basename "$long")/$(basename "$long")
+mkdir -p "$long"
+printf 't_ms,force_n\n0,1\n0,2\n' >"$long/rec.csv"
+((${#long} > 600)) || fail "the long path has only ${#long} bytes"
+"$FES" identify --data "$long/rec.csv" --train cft80:100 2>long.err
+grep -qF "fes identify: $long/rec.csv:3: time 0" long.err || fail "identify cut the path: $(cut -c1-80 long.err)..."
+"$FES" simulate --model paper --train "file:$long/absent.csv" 2>long.err
+grep -qF "$long/absent.csv: cannot open" long.err || fail "simulate cut the path: $(cut -c1-80 long.err)..."
+"$FES" control --model "$long/absent.json" --gains 0.1,0,0 --period 20 --ref 80@100 -o /dev/null 2>long.err
+grep -qF "$long/absent.json: cannot open" long.err || fail "control cut the path: $(cut -c1-80 long.err)..."
 finish
