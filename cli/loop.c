@@ -13,6 +13,7 @@
 #include "fes/nmpc.h"
 #include "fes/options.h"
 #include "fes/result_json.h"
+#include "fes/stats.h"
 #include "fes/limits.h"
 #include "fes/train.h"
 #include "loop.h"
@@ -269,19 +270,11 @@ void cli_nmpc_json(void *settings, const fes_control_options *o)
     json_object_set_new(s, "w_effort", nmpc ? json_real(o->w_effort) : json_null());
 }
 
-static int cmp_us(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
 void *cli_decision_json(double *v, size_t n)
 {
     if (n == 0)
         return json_pack("{s:n,s:n,s:n}", "median", "p99", "max");
-    qsort(v, n, sizeof *v, cmp_us);
-    double med = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-    size_t i99 = (size_t)ceil(0.99 * (double)n);
-    return json_pack("{s:f,s:f,s:f}", "median", med, "p99", v[i99 ? i99 - 1 : 0], "max",
-                     v[n - 1]);
+    fes_sort(v, n);
+    return json_pack("{s:f,s:f,s:f}", "median", fes_median_sorted(v, n), "p99",
+                     fes_percentile_sorted(v, n, 99), "max", v[n - 1]);
 }

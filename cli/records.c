@@ -10,6 +10,7 @@
 
 #include "cli.h"
 #include "fes/names.h"
+#include "fes/options.h"
 
 void cli_records_init(cli_records *r)
 {
@@ -95,29 +96,13 @@ int cli_records_load(cli_records *r, const char *cmd)
             cli_msg(cmd, "--train '%s' (for %s) has no pulse", r->spec[i], r->data_path[i]);
             return FES_EXIT_USAGE;
         }
-        if (tr->t_ms[0] > s->t_ms[s->n - 1] || tr->t_ms[tr->n - 1] < s->t_ms[0] - 1e4) {
-            cli_msg(cmd,
-                    "%s: the recording (%.9g..%.9g ms) and its train (pulses %.9g..%.9g ms) "
-                    "do not overlap: they must share one clock",
-                    r->data_path[i], s->t_ms[0], s->t_ms[s->n - 1], tr->t_ms[0],
-                    tr->t_ms[tr->n - 1]);
-            return FES_EXIT_USAGE;
-        }
         double b = 0.0;
-        if (r->baseline == FES_BASELINE_VALUE) {
-            b = r->baseline_value;
-        } else if (r->baseline == FES_BASELINE_PRE &&
-                   fes_series_mean_before(s, tr->t_ms[0], &b, NULL) < 0) {
-            cli_msg(cmd,
-                    "%s: --baseline pre needs samples before the first pulse (%.9g ms); "
-                    "the recording starts at %.9g ms",
-                    r->data_path[i], tr->t_ms[0], s->t_ms[0]);
+        if ((rc = fes_record_prepare(s, tr, r->baseline, r->baseline_value, fes_option_cli_name,
+                                     &b, &err)) < 0) {
+            cli_error(cmd, &err);
             return FES_EXIT_USAGE;
         }
         r->baseline_n[i] = b;
-        if (b != 0.0)
-            for (size_t k = 0; k < s->n; k++)
-                s->force_n[k] -= b;
     }
     return 0;
 }

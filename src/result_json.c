@@ -325,3 +325,43 @@ json_t *fes_control_metrics_json(const fes_control *c, const fes_control_options
         json_decref(steps);
     return r;
 }
+
+/* ---- cross-validation ---- */
+
+json_t *fes_cv_result_json(const fes_cv_result *cv, const char *const *names,
+                           const fes_params *base)
+{
+    json_t *folds = json_array(), *mean = json_object(), *sd = json_object();
+    for (size_t f = 0; f < cv->k; f++) {
+        const fes_cv_fold *fd = &cv->folds[f];
+        json_t *held = json_array(), *jflags = json_object();
+        for (size_t r = 0; r < cv->nrec; r++)
+            if (cv->fold_of[r] == f)
+                json_array_append_new(held, json_string(names[r]));
+        for (size_t j = 0; j < cv->nfree; j++) {
+            json_t *fl = json_array();
+            for (int b = 0; fes_fit_flag_name(b); b++)
+                if (fd->flags[j] & (1 << b))
+                    json_array_append_new(fl, json_string(fes_fit_flag_name(b)));
+            json_object_set_new(jflags, fes_iparam_name(base, cv->which[j]), fl);
+        }
+        json_t *jf = json_pack("{s:I,s:o,s:o,s:o,s:o,s:o,s:I,s:o}", "fold", (json_int_t)(f + 1),
+                               "held_out", held, "params", fes_model_params_json(&fd->params),
+                               "mse", num(fd->score.mse), "r2", num(fd->score.r2),
+                               "G_train", num(fd->G), "n_held_samples",
+                               (json_int_t)fd->score.n, "flags", jflags);
+        for (size_t j = 0; j < cv->nfree; j++)
+            if (cv->which[j] == FES_IP_OFFSET)
+                json_object_set_new(jf, "offset_n", num(fd->offset_n));
+        json_array_append_new(folds, jf);
+    }
+    for (size_t j = 0; j < cv->nfree; j++) {
+        json_object_set_new(mean, fes_iparam_name(base, cv->which[j]), num(cv->mean[j]));
+        json_object_set_new(sd, fes_iparam_name(base, cv->which[j]), num(cv->sd[j]));
+    }
+    return json_pack("{s:I,s:s,s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "k", (json_int_t)cv->k,
+                     "assignment", "round robin: recording i (from 0) in fold i mod k",
+                     "folds", folds, "mean", mean, "sd", sd, "mse_mean", num(cv->mse_mean),
+                     "mse_sd", num(cv->mse_sd), "r2_mean", num(cv->r2_mean), "r2_sd",
+                     num(cv->r2_sd), "mse_pooled", num(cv->mse_pooled));
+}

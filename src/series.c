@@ -8,6 +8,8 @@
 #include <string.h>
 
 #include "fes/io.h"
+#include "fes/options.h"
+#include "fes/train.h"
 #include "fes_internal.h"
 #include "io_internal.h"
 
@@ -108,5 +110,37 @@ int fes_series_mean_before(const fes_series *s, double t_ms, double *mean_n, fes
                              "no sample before %.9g ms: the recording starts at %.9g ms", t_ms,
                              s->t_ms[0]);
     *mean_n = sum / (double)m;
+    return FES_OK;
+}
+
+int fes_record_prepare(fes_series *s, const fes_train *tr, fes_baseline mode, double value,
+                       fes_option_namer namer, double *baseline_n, fes_error *err)
+{
+    const char *opt = namer ? namer("baseline") : NULL;
+    if (tr->n == 0)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), s->name, 0, "its train has no pulse");
+    if (tr->t_ms[0] > s->t_ms[s->n - 1] ||
+        tr->t_ms[tr->n - 1] < s->t_ms[0] - FES_RECORD_LEAD_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), s->name, 0,
+                             "the recording (%.9g..%.9g ms) and its train (pulses %.9g..%.9g ms) "
+                             "do not overlap: they must share one clock",
+                             s->t_ms[0], s->t_ms[s->n - 1], tr->t_ms[0], tr->t_ms[tr->n - 1]);
+    double b = 0.0;
+    if (mode == FES_BASELINE_VALUE) {
+        if (!isfinite(value))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), s->name, 0,
+                                 "%s %.9g N: must be finite", opt ? opt : "baseline", value);
+        b = value;
+    } else if (mode == FES_BASELINE_PRE && fes_series_mean_before(s, tr->t_ms[0], &b, NULL) < 0) {
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), s->name, 0,
+                             "%s pre needs samples before the first pulse (%.9g ms); the "
+                             "recording starts at %.9g ms",
+                             opt ? opt : "baseline", tr->t_ms[0], s->t_ms[0]);
+    }
+    if (b != 0.0)
+        for (size_t k = 0; k < s->n; k++)
+            s->force_n[k] -= b;
+    if (baseline_n)
+        *baseline_n = b;
     return FES_OK;
 }

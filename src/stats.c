@@ -4,6 +4,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include <math.h>
+#include <stdlib.h>
 
 #include "fes/stats.h"
 
@@ -78,4 +79,35 @@ double fes_max_abs_diff(const double *a, const double *b, size_t n)
     for (size_t k = 0; k < n; k++)
         e = fmax(e, fabs(a[k] - b[k]));
     return e;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    if (isnan(x) || isnan(y))
+        return isnan(x) - isnan(y); /* NaN last, and a total order */
+    return (x > y) - (x < y);
+}
+
+void fes_sort(double *v, size_t n)
+{
+    if (n > 1)
+        qsort(v, n, sizeof *v, cmp_double);
+}
+
+double fes_percentile_sorted(const double *v, size_t n, unsigned q)
+{
+    if (n == 0)
+        return (double)NAN;
+    size_t r = ((size_t)q * n + 99) / 100;
+    if (r < 1)
+        r = 1;
+    return v[(r > n ? n : r) - 1];
+}
+
+double fes_median_sorted(const double *v, size_t n)
+{
+    if (n == 0)
+        return (double)NAN;
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }

@@ -112,6 +112,27 @@ static void name_tables(void **state)
     assert_string_equal(fes_robust_kind_name((fes_robust_kind)17), "?");
 }
 
+/* Nearest rank in integers: at n = 100 the 99th percentile is the 99th
+ * value (ceil(0.99 * 100) in floating point is 100); the median of an
+ * even count is the mean of the middle two. */
+static void percentiles_by_nearest_rank(void **state)
+{
+    (void)state;
+    double v[100];
+    for (size_t i = 0; i < 100; i++)
+        v[i] = (double)(100 - i); /* 100 .. 1 */
+    fes_sort(v, 100);
+    assert_true(v[0] == 1.0 && v[99] == 100.0);
+    assert_true(fes_percentile_sorted(v, 100, 99) == 99.0);
+    assert_true(fes_percentile_sorted(v, 100, 50) == 50.0);
+    assert_true(fes_percentile_sorted(v, 100, 100) == 100.0);
+    assert_true(fes_median_sorted(v, 100) == 50.5);
+    assert_true(fes_median_sorted(v, 99) == 50.0);
+    assert_true(fes_percentile_sorted(v, 1, 99) == 1.0);
+    assert_true(isnan(fes_percentile_sorted(v, 0, 99)));
+    assert_true(isnan(fes_median_sorted(v, 0)));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -120,6 +141,7 @@ int main(void)
         cmocka_unit_test(a_robustness_studys_extremes),
         cmocka_unit_test(mean_sd_and_differences),
         cmocka_unit_test(name_tables),
+        cmocka_unit_test(percentiles_by_nearest_rank),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

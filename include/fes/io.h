@@ -120,6 +120,10 @@ typedef enum fes_baseline {
 FES_API int fes_series_mean_before(const fes_series *s, double t_ms, double *mean_n,
                                    fes_error *err);
 
+/** How far before a recording's first sample its train may start [ms]: a
+ *  train whose last pulse is earlier than that does not belong to it. */
+#define FES_RECORD_LEAD_MAX_MS 1e4
+
 /** fes_series_options_init - defaults: columns t_ms and force_n, time in ms,
  *  no hints. */
 FES_API void fes_series_options_init(fes_series_options *o);

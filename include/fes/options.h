@@ -28,9 +28,11 @@
 #include "fes/base.h"
 #include "fes/control.h"
 #include "fes/identify.h"
+#include "fes/io.h"
 #include "fes/limits.h"
 #include "fes/model.h"
 #include "fes/pso.h"
+#include "fes/train.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -198,6 +200,23 @@ FES_API int fes_fit_spec_apply(const fes_fit_spec *s, int fit_offset, fes_ident 
  * wins.
  */
 FES_API void fes_fit_options_set_variant(fes_fit_options *o, fes_pso_variant v);
+
+/**
+ * fes_record_prepare - the rules of a recording and its pulse train, for
+ * every front end: the two must overlap on one clock (the first pulse not
+ * after the last sample, the last pulse not more than
+ * FES_RECORD_LEAD_MAX_MS before the first sample), and the baseline is
+ * subtracted from s's force: `value` [N] for FES_BASELINE_VALUE, the mean
+ * before the first pulse (fes_series_mean_before) for FES_BASELINE_PRE,
+ * nothing for NONE and FIT. The baseline taken goes to *baseline_n (may be
+ * NULL). FES_EINVAL (err names the recording, its times and the train's)
+ * on a train without pulses, no overlap, or no sample before the first
+ * pulse for PRE (naming the option `baseline` through namer); s is then
+ * unchanged.
+ */
+FES_API int fes_record_prepare(fes_series *s, const fes_train *tr, fes_baseline mode,
+                               double value, fes_option_namer namer, double *baseline_n,
+                               fes_error *err);
 
 #ifdef __cplusplus
 }

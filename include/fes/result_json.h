@@ -83,6 +83,17 @@ FES_API struct json_t *fes_tune_result_json(fes_tune *t, const fes_tune_result *
                                             const char *const *ref_names,
                                             fes_error *baseline_err);
 
+/**
+ * fes_cv_result_json - a new object for cross-validation cv (`fes
+ * identify --cv`'s "cv"): k, the assignment, each fold's held-out
+ * recordings (by names[r], the recordings' names in order), parameters
+ * (named for model base: a_scale for a width model), MSE, R^2, training
+ * cost and flags; the folds' mean and sd of each free value; the MSE and
+ * R^2 summaries. Non-finite numbers are null. NULL when out of memory.
+ */
+FES_API struct json_t *fes_cv_result_json(const fes_cv_result *cv, const char *const *names,
+                                          const fes_params *base);
+
 #ifdef __cplusplus
 }
 #endif

@@ -74,6 +74,22 @@ FES_API void fes_robust_summarise(const fes_robust_result *r, size_t n,
  */
 FES_API void fes_mean_sd(const double *x, size_t n, size_t stride, double *mean, double *sd);
 
+/** fes_sort - sort v[0..n) in increasing order, in place (NaN last). */
+FES_API void fes_sort(double *v, size_t n);
+
+/**
+ * fes_percentile_sorted - the q-th percentile (0 < q <= 100) of the sorted
+ * v[0..n) by nearest rank: the value at 1-based rank ceil(q n / 100),
+ * computed in integers (0.99 n in floating point can land on either side
+ * of an integer). NaN for n = 0. The one percentile of fes: the JSONs'
+ * decision_us and a session's latencies.
+ */
+FES_API double fes_percentile_sorted(const double *v, size_t n, unsigned q);
+
+/** fes_median_sorted - the median of the sorted v[0..n): the middle
+ *  value, or the mean of the middle two for an even n. NaN for n = 0. */
+FES_API double fes_median_sorted(const double *v, size_t n);
+
 /** fes_max_abs_diff - max |a[k] - b[k]| over k < n (0 for n = 0). */
 FES_API double fes_max_abs_diff(const double *a, const double *b, size_t n);
 
