@@ -10,6 +10,7 @@
 
 #include <jansson.h>
 
+#include "fes/names.h"
 #include "fes/nmpc.h"
 #include "fes/options.h"
 #include "fes/result_json.h"
@@ -94,14 +95,16 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
         }
         break;
     case 'I': ok = cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &l->i_ident_ma); break;
-    case CLI_OPT_ACTUATE:
+    case CLI_OPT_ACTUATE: {
+        int a = FES_ACTUATE_CURRENT;
         ok = 0;
-        if (strcmp(arg, "current") && strcmp(arg, "width")) {
+        if (fes_actuate_parse(arg, &a) < 0) {
             cli_msg(cmd, "--actuate: '%s' is not current or width", arg);
             ok = -1;
         }
-        l->actuate_width = strcmp(arg, "width") == 0;
+        l->actuate_width = a == FES_ACTUATE_WIDTH;
         break;
+    }
     case CLI_OPT_CURRENT:
         ok = cli_double_min(cmd, "--current", arg, 0, 0, "mA", &l->current_ma);
         break;
@@ -224,13 +227,15 @@ void cli_nmpc_init(cli_nmpc *n)
 int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg)
 {
     switch (c) {
-    case CLI_OPT_CONTROLLER:
-        if (strcmp(arg, "pid") && strcmp(arg, "nmpc")) {
+    case CLI_OPT_CONTROLLER: {
+        int law;
+        if (fes_control_law_parse(arg, &law) < 0) {
             cli_msg(cmd, "--controller: '%s' is not pid or nmpc", arg);
             return -1;
         }
-        n->nmpc = !strcmp(arg, "nmpc");
+        n->nmpc = law == FES_CONTROL_LAW_NMPC;
         return 1;
+    }
     case CLI_OPT_HORIZON:
         return cli_size(cmd, "--horizon", arg, 1, FES_NMPC_HORIZON_MAX, &n->horizon) < 0 ? -1 : 1;
     case CLI_OPT_W_RATE:
@@ -264,7 +269,7 @@ void cli_nmpc_json(void *settings, const fes_control_options *o)
 {
     json_t *s = settings;
     int nmpc = o->controller == FES_CONTROL_LAW_NMPC;
-    json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
+    json_object_set_new(s, "controller", json_string(fes_control_law_name((int)o->controller)));
     json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)o->horizon) : json_null());
     json_object_set_new(s, "w_rate", nmpc ? json_real(o->w_rate) : json_null());
     json_object_set_new(s, "w_effort", nmpc ? json_real(o->w_effort) : json_null());

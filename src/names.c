@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "fes/names.h"
+#include "fes/control.h"
 #include "fes/pso.h"
 #include "fes_internal.h"
 
@@ -132,6 +133,30 @@ int fes_pid_integral_parse(const char *name, fes_pid_integral *in)
     if (i < 0)
         return FES_FAIL(FES_EINVAL);
     *in = (fes_pid_integral)i;
+    return FES_OK;
+}
+
+static const char *const actuate_names[] = {[FES_ACTUATE_CURRENT] = "current",
+                                            [FES_ACTUATE_WIDTH] = "width"};
+const char *fes_actuate_name(int a) { return lookup(actuate_names, COUNT(actuate_names), a); }
+int fes_actuate_parse(const char *name, int *a)
+{
+    int i = find(actuate_names, COUNT(actuate_names), name);
+    if (i < 0)
+        return FES_FAIL(FES_EINVAL);
+    *a = i;
+    return FES_OK;
+}
+
+static const char *const law_names[] = {[FES_CONTROL_LAW_PID] = "pid",
+                                        [FES_CONTROL_LAW_NMPC] = "nmpc"};
+const char *fes_control_law_name(int law) { return lookup(law_names, COUNT(law_names), law); }
+int fes_control_law_parse(const char *name, int *law)
+{
+    int i = find(law_names, COUNT(law_names), name);
+    if (i < 0)
+        return FES_FAIL(FES_EINVAL);
+    *law = i;
     return FES_OK;
 }
 

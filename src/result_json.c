@@ -149,7 +149,7 @@ json_t *fes_control_settings_json(const fes_params *p, const fes_control_options
         return NULL;
     const fes_ctl_actuation *a = &o->actuation;
     int w = a->actuate == FES_ACTUATE_WIDTH, bad = 0;
-    set(j, "actuate", json_string(w ? "width" : "current"), &bad);
+    set(j, "actuate", json_string(fes_actuate_name(w ? FES_ACTUATE_WIDTH : FES_ACTUATE_CURRENT)), &bad);
     set(j, "current_ma", w ? num(a->current_ma) : json_null(), &bad);
     set(j, "width_min_us", w ? num(a->width_min_us) : json_null(), &bad);
     set(j, "width_max_us", w ? num(a->width_max_us) : json_null(), &bad);

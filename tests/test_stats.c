@@ -11,6 +11,8 @@
 
 #include "fes/identify.h"
 #include "fes/stats.h"
+#include "fes/names.h"
+#include "fes/control.h"
 #include "fes/study.h"
 #include "test_util.h"
 
@@ -105,6 +107,16 @@ static void name_tables(void **state)
     assert_string_equal(fes_fit_flag_names[1], "large_se");
     assert_string_equal(fes_fit_flag_names[2], "correlated");
     assert_string_equal(fes_fit_flag_names[3], "undetermined");
+    /* the loop's choices: one table each, names both ways */
+    int v = -1;
+    assert_int_equal(fes_actuate_parse("width", &v), FES_OK);
+    assert_int_equal(v, FES_ACTUATE_WIDTH);
+    assert_string_equal(fes_actuate_name(FES_ACTUATE_CURRENT), "current");
+    assert_true(fes_actuate_parse("Width", &v) < 0);
+    assert_int_equal(fes_control_law_parse("nmpc", &v), FES_OK);
+    assert_int_equal(v, FES_CONTROL_LAW_NMPC);
+    assert_string_equal(fes_control_law_name(FES_CONTROL_LAW_PID), "pid");
+    assert_null(fes_control_law_name(2));
     assert_int_equal(1 << 2, FES_FIT_CORRELATED); /* bit b is the name b */
     assert_string_equal(fes_robust_kind_name(FES_ROBUST_NOMINAL), "nominal");
     assert_string_equal(fes_robust_kind_name(FES_ROBUST_CORNER), "corner");

@@ -64,6 +64,15 @@ FES_API const char *fes_pid_integral_name(int in);
 FES_API int fes_pid_integral_parse(const char *name, fes_pid_integral *in);
 FES_API const char *fes_pid_fault_name(int fault);
 
+/** The closed loop's choices: actuation "current", "width" (fes_actuate of
+ *  fes/ctl.h); controller "pid", "nmpc" (fes_control_law_kind of
+ *  fes/control.h). The parsers give the enum's value as an int (fes/ctl.h
+ *  includes this header). */
+FES_API const char *fes_actuate_name(int a);
+FES_API int fes_actuate_parse(const char *name, int *a);
+FES_API const char *fes_control_law_name(int law);
+FES_API int fes_control_law_parse(const char *name, int *law);
+
 /** fes_names_join - the names name_of(0), name_of(1), ... (until NULL)
  *  joined by sep into buf (n bytes; truncated to fit), e.g. for "one of
  *  none, clamp, backcalc". Returns buf. */
