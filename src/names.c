@@ -139,13 +139,19 @@ int fes_pid_integral_parse(const char *name, fes_pid_integral *in)
 static const char *const actuate_names[] = {[FES_ACTUATE_CURRENT] = "current",
                                             [FES_ACTUATE_WIDTH] = "width"};
 const char *fes_actuate_name(int a) { return lookup(actuate_names, COUNT(actuate_names), a); }
-int fes_actuate_parse(const char *name, int *a)
+/* The index of name in names into *out, or FES_EINVAL. */
+static int parse_index(const char *const *names, int n, const char *name, int *out)
 {
-    int i = find(actuate_names, COUNT(actuate_names), name);
+    int i = find(names, n, name);
     if (i < 0)
         return FES_FAIL(FES_EINVAL);
-    *a = i;
+    *out = i;
     return FES_OK;
+}
+
+int fes_actuate_parse(const char *name, int *a)
+{
+    return parse_index(actuate_names, COUNT(actuate_names), name, a);
 }
 
 static const char *const law_names[] = {[FES_CONTROL_LAW_PID] = "pid",
@@ -153,11 +159,7 @@ static const char *const law_names[] = {[FES_CONTROL_LAW_PID] = "pid",
 const char *fes_control_law_name(int law) { return lookup(law_names, COUNT(law_names), law); }
 int fes_control_law_parse(const char *name, int *law)
 {
-    int i = find(law_names, COUNT(law_names), name);
-    if (i < 0)
-        return FES_FAIL(FES_EINVAL);
-    *law = i;
-    return FES_OK;
+    return parse_index(law_names, COUNT(law_names), name, law);
 }
 
 static const char *const fault_names[] = {[FES_PID_FAULT_NONE] = "none",
