@@ -341,6 +341,10 @@ int cmd_control(int argc, char **argv)
                 cli_msg(cmd, "--plot: '%s' must end in .png or .svg", plot);
                 goto cleanup;
             }
+            if (strlen(plot) + 4 > sizeof plot_gp) { /* its script's name would not fit */
+                cli_msg(cmd, "--plot: the path is longer than %zu bytes", sizeof plot_gp - 4);
+                goto cleanup;
+            }
             plot_script_path(plot, plot_gp, sizeof plot_gp);
             cli_files_add(&outs, "--plot", plot);
             cli_files_add(&outs, "--plot's script", plot_gp);

@@ -33,6 +33,10 @@ int trace_check(const char *cmd, const cli_records *rec, const char *model, cons
         cli_msg(cmd, "--plot: '%s' must end in .png or .svg", plot);
         return FES_EXIT_USAGE;
     }
+    if (plot && strlen(plot) + 4 > sizeof gp) { /* its script's name would not fit */
+        cli_msg(cmd, "--plot: the path is longer than %zu bytes", sizeof gp - 4);
+        return FES_EXIT_USAGE;
+    }
     cli_files in, outs;
     cli_files_init(&in);
     cli_files_init(&outs);

@@ -111,10 +111,20 @@ int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
             return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                                  "sample %zu (t = %.9g ms, F = %.9g N) is not finite", k + 1,
                                  t_ms[k], force_n[k]);
+        if (fabs(t_ms[k]) > FES_LIMIT_RECORD_TIME_MAX_MS)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
+                                 "sample %zu: time %.9g ms is beyond +-%.9g ms", k + 1, t_ms[k],
+                                 FES_LIMIT_RECORD_TIME_MAX_MS);
         if (k > 0 && !(t_ms[k] > t_ms[k - 1]))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                                  "sample %zu: time %.9g ms does not increase", k + 1, t_ms[k]);
     }
+    /* the fit simulates the whole span at every evaluation: bound its work
+     * by the limit of every simulation */
+    if (t_ms[n - 1] - t_ms[0] > FES_LIMIT_TIME_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
+                             "the recording spans %.9g ms (%.9g to %.9g ms): the limit is %.9g ms",
+                             t_ms[n - 1] - t_ms[0], t_ms[0], t_ms[n - 1], FES_LIMIT_TIME_MAX_MS);
     if (id->nrec == id->cap) {
         size_t cap = id->cap ? 2 * id->cap : 4;
         record *nr = fes_realloc_array(id->rec, cap, sizeof *nr);

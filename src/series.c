@@ -74,7 +74,7 @@ int fes_series_read(const char *path, const fes_series_options *o, fes_series **
     s->n = t->nrows;
     for (size_t i = 0; i < t->nrows; i++) {
         double tm = t->cols[jt][i] * o->time_scale;
-        if (!isfinite(tm) || fabs(tm) > 10.0 * FES_TRAIN_MAX_MS) {
+        if (!isfinite(tm) || fabs(tm) > FES_LIMIT_RECORD_TIME_MAX_MS) {
             rc = fes_error_set(err, FES_FAIL(FES_EPARSE), path, t->lines[i],
                                "time %.9g ms is out of range", tm);
             goto out;

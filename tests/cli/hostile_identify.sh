@@ -14,6 +14,10 @@ accept "${base[@]}"
 
 # --- the recordings and their trains ---
 hostile_records_rows "${quick[@]}"
+# a recording whose span no fit can simulate in time (each time within the
+# reader's +-1e9 ms): refused by the library, as for Python
+printf 't_ms,force_n\n-9e8,0\n0,1\n9e8,2\n' >span.csv
+reject records "span.csv: the recording spans 1.8e\+09 ms .*: the limit is 100000000 ms" --data span.csv --train cft30:1000 "${quick[@]}"
 
 # --- JSON model files ---
 hostile_json_files m_
