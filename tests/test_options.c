@@ -9,7 +9,10 @@
 #include <math.h>
 #include <string.h>
 
+#include <jansson.h>
+
 #include "fes/control.h"
+#include "fes/json.h"
 #include "fes/model_json.h"
 #include "fes/options.h"
 #include "test_util.h"
@@ -130,6 +133,13 @@ static void the_library_refuses_what_no_caller_may_pass(void **state)
     fes_pid_gains g = {1, (double)INFINITY, 0};
     assert_true(fes_gains_check(&g, "x.json", &err) < 0);
     expect_msg(&err, "Ki = inf must be finite and >= 0");
+    /* a gain is a JSON number: "1" is text, refused */
+    json_t *j = NULL;
+    assert_int_equal(fes_json_parse("{\"Kp\": \"1\", \"Ki\": 0, \"Kd\": 0}", "g.json", &j, &err),
+                     FES_OK);
+    assert_true(fes_gains_from_json(j, "g.json", &g, &err) < 0);
+    expect_msg(&err, "'Kp' is not a number");
+    json_decref(j);
     fes_control_free(c);
     fes_ref_free(ref);
 }
