@@ -28,6 +28,9 @@ static const double default_ub[FES_IP_COUNT] = {20.0, 500.0, 1000.0, 5.0, 5.0,  
                                                 1e-6, 1e7,   5.0,    1.0, 200.0, 3.0,  100.0,
                                                 400.0, 2000.0};
 
+const int fes_iparam_free_order[6] = {FES_IP_A,  FES_IP_TAU1, FES_IP_TAU2,
+                                      FES_IP_KM, FES_IP_R0,   FES_IP_TAU_C};
+
 int fes_iparam_index(const char *name)
 {
     int i = fes_param_index(name);
@@ -72,8 +75,7 @@ fes_ident *fes_ident_alloc(void)
         return NULL;
     fes_params_preset("paper", &id->model);
     id->r0_tie = 1;
-    static const int four[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM};
-    fes_ident_set_free(id, four, 4, NULL);
+    fes_ident_set_free(id, fes_iparam_free_order, 4, NULL); /* the paper's four */
     return id;
 }
 

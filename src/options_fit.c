@@ -14,9 +14,6 @@
 #include "fes/options.h"
 #include "fes_internal.h"
 
-const int fes_iparam_free_order[6] = {FES_IP_A,  FES_IP_TAU1, FES_IP_TAU2,
-                                      FES_IP_KM, FES_IP_R0,   FES_IP_TAU_C};
-
 static const char *nm(fes_option_namer namer, const char *key)
 {
     const char *s = namer ? namer(key) : NULL;

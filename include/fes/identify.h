@@ -75,6 +75,13 @@ enum {
 FES_API extern const char *const fes_iparam_names[FES_IP_COUNT];
 FES_API extern const char *const fes_iparam_units[FES_IP_COUNT];
 
+/**
+ * fes_iparam_free_order - the order in which `free` = 4, 5 or 6 takes the
+ * parameters: A, tau1, tau2, Km, R0, tau_c (the paper's four, then R0 and
+ * tau_c). The one copy of this table (fes/options.h's free sets use it).
+ */
+FES_API extern const int fes_iparam_free_order[6];
+
 /** fes_iparam_index - index of a quantity by name (aliases as in
  *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma", "pd0_us",
  *  "pdt_us", and "a_scale" for FES_IP_A), or -1. */

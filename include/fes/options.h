@@ -113,13 +113,6 @@ FES_API int fes_loop_options(const fes_loop_spec *s, const fes_params *p, fes_op
 /* ====================================================================== */
 
 /**
- * fes_iparam_free_order - the order in which `free` = 4, 5 or 6 takes the
- * parameters: A, tau1, tau2, Km, R0, tau_c (the paper's four, then R0 and
- * tau_c). The one copy of this table.
- */
-FES_API extern const int fes_iparam_free_order[6];
-
-/**
  * fes_option_number - option `key`'s text as a finite number (the
  * command's grammar: digits, '.', 'e', signs; no spaces, hex, inf or
  * nan). Refused: "KEY: 'TEXT' is not a number" or "... is out of range".
