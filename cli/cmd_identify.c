@@ -159,6 +159,7 @@ int cmd_identify(int argc, char **argv)
     const char *model = NULL, *free_arg = "4", *fix_arg = NULL, *bounds_arg = NULL;
     const char *json_path = NULL, *pso_name = NULL, *space_name = NULL, *cv_arg = NULL;
     const char *plot_path = NULL, *trace_path = NULL;
+    fes_ofile of_trace = {0};
     double *pred[CLI_MAX_RECORDS] = {NULL};
     fes_ident_ws *ws = NULL;
     fes_cv_result cv;
@@ -362,7 +363,7 @@ int cmd_identify(int argc, char **argv)
                                           "fes identify: recordings against the fitted model",
                                           &rec, pred)) != 0)
             goto cleanup;
-        if (trace_path && (rc = trace_write(cmd, trace_path, &rec, pred)) != 0)
+        if (trace_path && (rc = trace_put(cmd, &of_trace, trace_path, &rec, pred)) != 0)
             goto cleanup;
         rc = FES_EXIT_USAGE;
     }
@@ -438,14 +439,13 @@ int cmd_identify(int argc, char **argv)
         }
         if (cv_k)
             json_object_set_new(root, "cv", fes_cv_result_json(&cv, (const char *const *)rec.data_path, &base));
-        if (fes_json_write_file(root, json_path, &err) < 0) {
-            cli_error(cmd, &err);
-            rc = FES_EXIT_FAIL;
-            goto cleanup;
-        }
     }
+    /* the trace and the JSON appear together or not at all */
+    if ((rc = trace_commit(cmd, &of_trace, json_path, root)) != 0)
+        goto cleanup;
     rc = FES_EXIT_OK;
 cleanup:
+    fes_ofile_abort(&of_trace);
     json_decref(root);
     fes_cv_result_release(&cv);
     fes_ident_ws_free(ws);

@@ -51,6 +51,7 @@ int cmd_validate(int argc, char **argv)
     cli_records rec;
     cli_records_init(&rec);
     const char *model = NULL, *json_path = NULL, *plot_path = NULL, *trace_path = NULL;
+    fes_ofile of_trace = {0};
     int c, rc = FES_EXIT_USAGE;
     double *pred[CLI_MAX_RECORDS] = {NULL};
     json_t *root = NULL;
@@ -142,7 +143,7 @@ int cmd_validate(int argc, char **argv)
     if (plot_path && (rc = trace_plot(cmd, plot_path, "fes validate: recordings against the model",
                                       &rec, pred)) != 0)
         goto cleanup;
-    if (trace_path && (rc = trace_write(cmd, trace_path, &rec, pred)) != 0)
+    if (trace_path && (rc = trace_put(cmd, &of_trace, trace_path, &rec, pred)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
     json_t *arr = json_array();
@@ -173,13 +174,12 @@ int cmd_validate(int argc, char **argv)
     json_object_set_new(root, "recordings", arr);
     json_object_set_new(root, "mse_all", cli_num(sse_all / (double)n_all));
 
-    if (json_path && fes_json_write_file(root, json_path, &err) < 0) {
-        cli_error(cmd, &err);
-        rc = FES_EXIT_FAIL;
+    /* the trace and the JSON appear together or not at all */
+    if ((rc = trace_commit(cmd, &of_trace, json_path, root)) != 0)
         goto cleanup;
-    }
     rc = FES_EXIT_OK;
 cleanup:
+    fes_ofile_abort(&of_trace);
     json_decref(root);
     for (size_t i = 0; i < CLI_MAX_RECORDS; i++)
         free(pred[i]);

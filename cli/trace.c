@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/json.h"
 #include "plot.h"
 
 /* Points per recording in a figure. */
@@ -60,25 +61,46 @@ int trace_check(const char *cmd, const cli_records *rec, const char *model, cons
     return rc;
 }
 
-int trace_write(const char *cmd, const char *path, const cli_records *rec, double *const *pred)
+int trace_put(const char *cmd, fes_ofile *o, const char *path, const cli_records *rec,
+              double *const *pred)
 {
-    fes_ofile o;
     fes_error err;
-    if (fes_ofile_open(&o, path, &err) < 0) {
+    if (fes_ofile_open(o, path, &err) < 0) {
         cli_error(cmd, &err);
         return FES_EXIT_FAIL;
     }
-    fputs("record,t_ms,data_n,model_n\n", o.fp);
+    fputs("record,t_ms,data_n,model_n\n", o->fp);
     for (size_t i = 0; i < rec->n; i++) {
         const fes_series *s = rec->data[i];
         for (size_t k = 0; k < s->n; k++) {
-            fprintf(o.fp, "%zu,", i + 1);
-            cli_put_exact(o.fp, s->t_ms[k], ",");
-            cli_put_exact(o.fp, s->force_n[k], ",");
-            cli_put_exact(o.fp, pred[i][k], "\n");
+            fprintf(o->fp, "%zu,", i + 1);
+            cli_put_exact(o->fp, s->t_ms[k], ",");
+            cli_put_exact(o->fp, s->force_n[k], ",");
+            cli_put_exact(o->fp, pred[i][k], "\n");
         }
     }
-    if (fes_ofile_commit(&o, &err) < 0) {
+    return 0;
+}
+
+int trace_commit(const char *cmd, fes_ofile *trace, const char *json_path, const void *json)
+{
+    fes_ofile oj = {0};
+    fes_error err;
+    if (json_path) {
+        if (fes_ofile_open(&oj, json_path, &err) < 0) {
+            cli_error(cmd, &err);
+            fes_ofile_abort(trace);
+            return FES_EXIT_FAIL;
+        }
+        if (fes_json_write(json, oj.fp, NULL) < 0) {
+            cli_msg(cmd, "out of memory");
+            fes_ofile_abort(&oj);
+            fes_ofile_abort(trace);
+            return FES_EXIT_FAIL;
+        }
+    }
+    fes_ofile *const all[] = {trace, &oj};
+    if (fes_ofile_commit_all(all, 2, &err) < 0) {
         cli_error(cmd, &err);
         return FES_EXIT_FAIL;
     }

@@ -20,10 +20,18 @@ const char *trace_label(const char *path);
 int trace_check(const char *cmd, const cli_records *rec, const char *model, const char *json,
                 const char *plot, const char *trace);
 
-/* The --trace CSV: one row per sample, record (1 for the first --data),
- * t_ms, data_n, model_n (pred[i] holds recording i's model force). Returns
- * 0, or the exit code after printing the error. */
-int trace_write(const char *cmd, const char *path, const cli_records *rec, double *const *pred);
+/* The --trace CSV into o (opened here on path, not committed): one row per
+ * sample, record (1 for the first --data), t_ms, data_n, model_n (pred[i]
+ * holds recording i's model force). Returns 0, or the exit code after
+ * printing the error. */
+int trace_put(const char *cmd, fes_ofile *o, const char *path, const cli_records *rec,
+              double *const *pred);
+
+/* Commit the trace o (if opened) and the JSON json (json_t *, written to
+ * json_path unless NULL) together: both appear or neither (a write error
+ * on one leaves no other). Returns 0, or the exit code after printing the
+ * error. */
+int trace_commit(const char *cmd, fes_ofile *trace, const char *json_path, const void *json);
 
 /* The --plot figure titled `title`. Returns 0 (drawn, or only its script
  * when gnuplot is missing: a warning is printed), or the exit code after

@@ -79,4 +79,13 @@ expect_fail 2 "cannot create" -- "$FES" identify --data rec.csv --train $proto -
 no_file o.json
 expect_fail 2 "required" -- "$FES" validate --data rec.csv --train $proto
 expect_fail 2 "fit is for identify" -- "$FES" validate --model paper --data rec.csv --train $proto --baseline fit
+# --trace and --json commit together: a write error on the JSON (a full
+# device) leaves no trace, in identify and validate alike.
+if [[ -w /dev/full ]]; then
+  "$FES" simulate --model paper --train cft30:1000 -o full_rec.csv || fail "cannot make full_rec.csv"
+  expect_fail 1 "/dev/full: write error" -- "$FES" identify --data full_rec.csv --train cft30:1000 --runs 1 --swarm 3 --iters 2 --refine none -q --trace full_t.csv --json /dev/full
+  no_file full_t.csv
+  expect_fail 1 "/dev/full: write error" -- "$FES" validate --model paper --data full_rec.csv --train cft30:1000 --trace full_v.csv --json /dev/full
+  no_file full_v.csv
+fi
 finish
