@@ -15,6 +15,7 @@
 
 #include "cli.h"
 #include "fes/text.h"
+#include "fes/json.h"
 #include "plot.h"
 
 /* Points per recording in a figure. */
@@ -32,6 +33,10 @@ int trace_check(const char *cmd, const cli_records *rec, const char *model, cons
     char gp[4200];
     if (plot && !plot_kind(plot)) {
         cli_msg(cmd, "--plot: '%s' must end in .png or .svg", plot);
+        return FES_EXIT_USAGE;
+    }
+    if (plot && strlen(plot) + 4 > sizeof gp) { /* its script's name would not fit */
+        cli_msg(cmd, "--plot: the path is longer than %zu bytes", sizeof gp - 4);
         return FES_EXIT_USAGE;
     }
     cli_files in, outs;
@@ -57,25 +62,46 @@ int trace_check(const char *cmd, const cli_records *rec, const char *model, cons
     return rc;
 }
 
-int trace_write(const char *cmd, const char *path, const cli_records *rec, double *const *pred)
+int trace_put(const char *cmd, fes_ofile *o, const char *path, const cli_records *rec,
+              double *const *pred)
 {
-    fes_ofile o;
     fes_error err;
-    if (fes_ofile_open(&o, path, &err) < 0) {
+    if (fes_ofile_open(o, path, &err) < 0) {
         cli_error(cmd, &err);
         return FES_EXIT_FAIL;
     }
-    fputs("record,t_ms,data_n,model_n\n", o.fp);
+    fputs("record,t_ms,data_n,model_n\n", o->fp);
     for (size_t i = 0; i < rec->n; i++) {
         const fes_series *s = rec->data[i];
         for (size_t k = 0; k < s->n; k++) {
-            fprintf(o.fp, "%zu,", i + 1);
-            cli_put_exact(o.fp, s->t_ms[k], ",");
-            cli_put_exact(o.fp, s->force_n[k], ",");
-            cli_put_exact(o.fp, pred[i][k], "\n");
+            fprintf(o->fp, "%zu,", i + 1);
+            cli_put_exact(o->fp, s->t_ms[k], ",");
+            cli_put_exact(o->fp, s->force_n[k], ",");
+            cli_put_exact(o->fp, pred[i][k], "\n");
         }
     }
-    if (fes_ofile_commit(&o, &err) < 0) {
+    return 0;
+}
+
+int trace_commit(const char *cmd, fes_ofile *trace, const char *json_path, const void *json)
+{
+    fes_ofile oj = {0};
+    fes_error err;
+    if (json_path) {
+        if (fes_ofile_open(&oj, json_path, &err) < 0) {
+            cli_error(cmd, &err);
+            fes_ofile_abort(trace);
+            return FES_EXIT_FAIL;
+        }
+        if (fes_json_write(json, oj.fp, NULL) < 0) {
+            cli_msg(cmd, "out of memory");
+            fes_ofile_abort(&oj);
+            fes_ofile_abort(trace);
+            return FES_EXIT_FAIL;
+        }
+    }
+    fes_ofile *const all[] = {trace, &oj};
+    if (fes_ofile_commit_all(all, 2, &err) < 0) {
         cli_error(cmd, &err);
         return FES_EXIT_FAIL;
     }

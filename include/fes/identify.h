@@ -32,6 +32,7 @@
 #ifndef FES_IDENTIFY_H
 #define FES_IDENTIFY_H
 
+#include "fes/limits.h"
 #include <stddef.h>
 
 #include "fes/base.h"
@@ -73,6 +74,13 @@ enum {
 /** Names ("A", "tau1", ..., "alpha_A", ..., "offset") and units. */
 FES_API extern const char *const fes_iparam_names[FES_IP_COUNT];
 FES_API extern const char *const fes_iparam_units[FES_IP_COUNT];
+
+/**
+ * fes_iparam_free_order - the order in which `free` = 4, 5 or 6 takes the
+ * parameters: A, tau1, tau2, Km, R0, tau_c (the paper's four, then R0 and
+ * tau_c). The one copy of this table (fes/options.h's free sets use it).
+ */
+FES_API extern const int fes_iparam_free_order[6];
 
 /** fes_iparam_index - index of a quantity by name (aliases as in
  *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma", "pd0_us",
@@ -402,7 +410,7 @@ FES_API void fes_fit_score_compute(const double *data, const double *model, size
 /* ---- Cross-validation ---- */
 
 /** The most folds fes_fit_cv runs. */
-#define FES_CV_MAX_FOLDS 1024
+#define FES_CV_MAX_FOLDS FES_LIMIT_CV_FOLDS_MAX
 
 /** One fold of a cross-validation: fitted on every other recording, scored
  *  on its own (the held-out ones, pooled). */
