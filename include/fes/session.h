@@ -91,7 +91,7 @@ typedef struct fes_session_device {
 
 /** The charge per phase no device of a session exceeds by default [uC]:
  *  130 mA for 500 us. */
-#define FES_SESSION_CHARGE_MAX_DEFAULT_UC 65.0
+#define FES_SESSION_CHARGE_MAX_DEFAULT_UC FES_LIMIT_CHARGE_MAX_UC
 
 /** fes_session_device_line - the line protocol's range (1-10000 us, 65 uC). */
 FES_API void fes_session_device_line(fes_session_device *d);

@@ -27,8 +27,8 @@ reject width "a pulse of 130 mA for 600 us is 78 uC per phase, above the 65 uC o
 reject width "a pulse of 100 mA for 700 us is 70 uC per phase" "${R[@]}" --pulse-width 700 --i-max 100 --alpha-max 2
 reject width "--width-max 600 us: widths go to the stimulator in whole us, 20 to 500" "${W[@]}" --stim sm2:/dev/null --width-max 600
 reject width "--width-min 10 us: widths go to the stimulator in whole us, 20 to 500" "${W[@]}" --stim sm2:/dev/null --width-min 10
-reject width "a pulse of 100 mA for 1000 us is 100 uC per phase" "${W[@]}" --current 100 --width-max 1000
-reject width "--width-max 20000 us: widths go over the link in whole us, 1 to 10000" "${W[@]}" --width-max 20000
+reject width "--current 100 mA for --width-max 1000 us is 100 uC a phase: above the limit of 65 uC" "${W[@]}" --current 100 --width-max 1000
+reject width "for --width-max 20000 us is 1000 uC a phase: above the limit of 65 uC" "${W[@]}" --width-max 20000
 
 # --- a Unix socket path longer than the system allows ---
 long=unix:/tmp/$(printf 'x%.0s' $(seq 1 120))
