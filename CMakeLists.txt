@@ -216,10 +216,12 @@ if(FES_PYTHON)
   find_package(Python3 COMPONENTS Interpreter Development.Module NumPy)
 endif()
 if(FES_PYTHON AND Python3_NumPy_FOUND)
-  Python3_add_library(fes_python MODULE WITH_SOABI ${PROJECT_SOURCE_DIR}/python/fesmodule.c)
+  file(GLOB FES_PYTHON_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/python/*.c)
+  Python3_add_library(fes_python MODULE WITH_SOABI ${FES_PYTHON_SOURCES})
   set_target_properties(fes_python PROPERTIES OUTPUT_NAME fes
                         LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
-  target_compile_options(fes_python PRIVATE ${FES_WARNINGS} -Wno-pedantic)
+  # only PyInit_fes is exported: the files' shared helpers stay inside the .so
+  target_compile_options(fes_python PRIVATE ${FES_WARNINGS} -Wno-pedantic -fvisibility=hidden)
   target_link_libraries(fes_python PRIVATE fes Python3::NumPy)
   add_custom_command(TARGET fes_python POST_BUILD COMMAND ${CMAKE_COMMAND} -E copy_if_different
     ${PROJECT_SOURCE_DIR}/python/fes.pyi ${PROJECT_BINARY_DIR}/python/fes.pyi)

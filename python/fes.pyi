@@ -1,4 +1,4 @@
-"""Type stubs of the fes extension module (python/fesmodule.c).
+"""Type stubs of the fes extension module (python/py_*.c).
 
 Units: time ms, force N, current mA, width us; gains alpha per N, per pulse.
 """

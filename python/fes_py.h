@@ -1,0 +1,154 @@
+/*
+ * fes_py.h - what the files of the Python module `fes` share (private: not
+ * installed). The module is libfes from Python, with numpy arrays in and out
+ * and plain dicts shaped like the command's JSON (docs/python.md).
+ *
+ * Every call into libfes goes through these files and only through the
+ * public headers. The option handling follows the commands of cli/
+ * (simulate, identify, validate, tune, control), so the same inputs give the
+ * same numbers.
+ *
+ * Long calls (simulate, identify, validate, tune, control) copy their
+ * inputs into C structures first, then release the GIL for the numerics:
+ * nothing in a released section touches a Python object.
+ *
+ * Conventions: a function returning int gives 0 or -1 with a Python
+ * exception set; one returning a pointer gives a new reference (or a new
+ * library object), or NULL with an exception set.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef FES_PY_H
+#define FES_PY_H
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+/* numpy's C API table is one symbol shared by the module's files;
+ * py_module.c fills it (import_array), the others only use it. */
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#define PY_ARRAY_UNIQUE_SYMBOL fes_py_numpy_api
+#ifndef FES_PY_IMPORT_ARRAY
+#define NO_IMPORT_ARRAY
+#endif
+#include <numpy/arrayobject.h>
+
+#include <jansson.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fes/fes.h"
+#include "fes/nmpc.h"
+#include "fes/result_json.h"
+
+#define MAX_RECORDS 64 /* recordings per identify or validate call */
+#define MAX_REFS 64    /* references per tune call */
+
+/* ---- py_module.c ---- */
+
+extern PyObject *fes_exc; /* fes.Error, a ValueError */
+
+/* ---- py_convert.c: errors, values, keyword arguments ---- */
+
+/* A monotonic clock [s], for the results' wall times. */
+double now_s(void);
+/* Raise fes.Error with the library's message ("source:line: msg") and
+ * err->code as its `code`, or MemoryError for FES_ENOMEM. Returns NULL. */
+PyObject *raise_fes(int rc, const fes_error *err);
+/* Raise fes.Error (code FES_EINVAL) with a message of this module. */
+PyObject *raise_msg(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+
+/* v as a float, or None where JSON would write null (NaN, infinite). */
+PyObject *num(double v);
+/* A jansson value as Python (for the library's own JSON builders). */
+PyObject *json_to_py(const json_t *j);
+/* The base parameters {A, tau1, ...}; with `nest`, the fatigue and
+ * recruitment blocks inside. */
+PyObject *params_py(const fes_params *p, int nest);
+/* {"params": {...}, [fatigue], [recruitment]}: a model that reads back. */
+PyObject *model_py(const fes_params *p);
+/* d[key] = v, stealing v (NULL: fails). */
+int put(PyObject *d, const char *key, PyObject *v);
+/* A 1-D C-contiguous float64 view or copy of o; `what` names it. */
+PyArrayObject *as_vec(PyObject *o, const char *what);
+/* A new float64 array of n entries; *data its storage. */
+PyObject *new_vec(size_t n, double **data);
+/* o's UTF-8 text if o is a str (borrowed from o), else NULL. */
+const char *str_of(PyObject *o);
+
+/* Keyword readers: o may be NULL or None (keep *out). */
+int opt_double(PyObject *o, const char *name, double lo, int inclusive, double *out);
+int opt_size(PyObject *o, const char *name, size_t lo, size_t hi, size_t *out);
+int opt_u64(PyObject *o, const char *name, unsigned long long *out);
+/* o as the index of one of names[0..n-1]. */
+int opt_pick(PyObject *o, const char *name, const char *const *names, int n, int *out);
+/* Remove and return kw[key] (new reference), or NULL if absent. */
+PyObject *take(PyObject *kw, const char *key);
+/* str o split at sep (at most max splits; -1: all), as a new list. */
+PyObject *split(PyObject *o, const char *sep, Py_ssize_t max);
+/* "A=1,B=2" or {A: 1, B: 2} as a list of (name, value-object) pairs. */
+PyObject *pairs_from(PyObject *o, const char *name, const char *sep);
+/* A number given as a number or as text (from a "NAME=V" string). */
+int number_of(PyObject *v, const char *name, const char *what, double *out);
+
+/* ---- py_inputs.c: models, trains, references ---- */
+
+/* A preset name, a model JSON file or a dict shaped like the model JSON;
+ * *offset_n gets a result's top-level offset_n (0 if none; may be NULL). */
+int model_from(PyObject *m, fes_params *p, double *offset_n);
+/* A SPEC string or a dict of arrays t_ms[, alpha | current_ma, width_us,
+ * end_ms]. */
+fes_train *train_from(PyObject *o, const char *what);
+/* The SPEC of a train (or REF of a reference) for the results, or None. */
+PyObject *train_label(PyObject *o);
+/* A REF string or a dict of knot arrays t_ms, ref_n. */
+fes_ref *ref_from(PyObject *o, const char *what);
+
+/* ---- py_records.c: the recordings of identify and validate ---- */
+
+enum { BASE_NONE = 0, BASE_PRE, BASE_VALUE, BASE_FIT };
+
+typedef struct records {
+    size_t n;
+    PyArrayObject *t[MAX_RECORDS], *f[MAX_RECORDS];
+    double *force[MAX_RECORDS]; /* owned copy with the baseline subtracted */
+    fes_train *train[MAX_RECORDS];
+    PyObject *label[MAX_RECORDS]; /* the SPEC, or None */
+    char name[MAX_RECORDS][64];
+    double baseline_n[MAX_RECORDS];
+} records;
+
+void records_release(records *r);
+/* baseline: None/'none', 'pre', 'fit' (allow_fit) or a number [N]. */
+int baseline_from(PyObject *o, int allow_fit, int *kind, double *value);
+/* data: a list of (t_ms, force_n, train[, name]) as records, with the
+ * command's checks and baseline. */
+int records_from(PyObject *data, int base_kind, double base_value, records *r);
+
+/* ---- py_loop.c: the closed loop's options (control, tune) ---- */
+
+/* A copy of kwin without the loop options, which go to *loopkw. */
+PyObject *split_loop_kw(PyObject *kwin, PyObject **loopkw);
+/* The loop options, taken out of kw, on top of muscle p and period. */
+int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_control_options *o);
+/* decision_us {median, p99, max} of v[0..n-1] [us] (sorts v). */
+PyObject *decision_py(double *v, size_t n);
+/* The loop settings as the command's JSON "settings". */
+PyObject *loop_py(const fes_params *p, const fes_control_options *o);
+/* (Kp, Ki, Kd), a dict, "KP,KI,KD" or a gain file. */
+int gains_from(PyObject *o, fes_pid_gains *g);
+
+/* ---- the functions of the module (one file per family) ---- */
+
+PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw);
+PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw);
+PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw);
+PyObject *py_control(PyObject *self, PyObject *args, PyObject *kw);
+PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kw);
+extern const char simulate_doc[], identify_doc[], validate_doc[], control_doc[], tune_doc[];
+
+/* ---- py_sim.c ---- */
+
+extern PyTypeObject SimType; /* fes.Sim */
+
+#endif /* FES_PY_H */
