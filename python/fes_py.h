@@ -52,10 +52,17 @@ extern PyObject *fes_exc; /* fes.Error, a ValueError */
 
 /* A monotonic clock [s], for the results' wall times. */
 double now_s(void);
-/* Raise fes.Error with the library's message ("source:line: msg") and
- * err->code as its `code`, or MemoryError for FES_ENOMEM. Returns NULL. */
+/* Raise fes.Error with the library's message ("source:line: msg") and rc
+ * as its `code`, or MemoryError for FES_ENOMEM. Returns NULL. */
 PyObject *raise_fes(int rc, const fes_error *err);
-/* Raise fes.Error (code FES_EINVAL) with a message of this module. */
+/* raise_fes with `source` (the caller's whole name: a record's, an
+ * argument's) in place of err->source. */
+PyObject *raise_as(int rc, const fes_error *err, const char *source);
+/* raise_fes with `whole` in place of err->source where that is `whole` or
+ * the start of it (the library keeps a bounded copy of a long path). */
+PyObject *raise_whole(int rc, const fes_error *err, const char *whole);
+/* Raise fes.Error (code FES_EINVAL) with a message of this module, whole
+ * whatever its length. */
 PyObject *raise_msg(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 
 /* v as a float, or None where JSON would write null (NaN, infinite). */
@@ -73,23 +80,54 @@ int put(PyObject *d, const char *key, PyObject *v);
 PyArrayObject *as_vec(PyObject *o, const char *what);
 /* A new float64 array of n entries; *data its storage. */
 PyObject *new_vec(size_t n, double **data);
-/* o's UTF-8 text if o is a str (borrowed from o), else NULL. */
-const char *str_of(PyObject *o);
+/* The UTF-8 text of str o (borrowed from o): TypeError if o is not a str,
+ * fes.Error if it holds a lone surrogate or a NUL (which would cut it). */
+const char *utf8_of(PyObject *o, const char *what);
 
-/* Keyword readers: o may be NULL or None (keep *out). */
+/* Keyword readers: o may be NULL or None (keep *out). A number is a finite
+ * float or int >= lo (> lo unless inclusive); a size an int in lo..hi. */
 int opt_double(PyObject *o, const char *name, double lo, int inclusive, double *out);
 int opt_size(PyObject *o, const char *name, size_t lo, size_t hi, size_t *out);
 int opt_u64(PyObject *o, const char *name, unsigned long long *out);
-/* o as the index of one of names[0..n-1]. */
-int opt_pick(PyObject *o, const char *name, const char *const *names, int n, int *out);
+/* o as one of the names of a library table (fes/names.h): parse gives its
+ * value, name_of(0), name_of(1), ... the names for the message. */
+int opt_choice(PyObject *o, const char *name, int (*parse)(const char *, int *),
+               const char *(*name_of)(int), int *out);
+/* The library's name tables (fes/names.h, fes/pso.h, fes/tune.h) as
+ * opt_choice parsers: FES_OK and *v, or FES_EINVAL. */
+int parse_pso_variant(const char *s, int *v);
+int parse_fit_space(const char *s, int *v);
+int parse_anti_windup(const char *s, int *v);
+int parse_derivative(const char *s, int *v);
+int parse_integral(const char *s, int *v);
+int parse_tune_refine(const char *s, int *v);
 /* Remove and return kw[key] (new reference), or NULL if absent. */
 PyObject *take(PyObject *kw, const char *key);
 /* str o split at sep (at most max splits; -1: all), as a new list. */
 PyObject *split(PyObject *o, const char *sep, Py_ssize_t max);
 /* "A=1,B=2" or {A: 1, B: 2} as a list of (name, value-object) pairs. */
 PyObject *pairs_from(PyObject *o, const char *name, const char *sep);
-/* A number given as a number or as text (from a "NAME=V" string). */
+/* A number given as a number (float, int, numpy scalar; text is a
+ * TypeError); `what` (may be NULL) follows `name` in the message. */
 int number_of(PyObject *v, const char *name, const char *what, double *out);
+/* A number written as text (a piece of a "NAME=V" string), as the command
+ * reads its options' numbers. */
+int number_text(PyObject *v, const char *name, const char *what, double *out);
+
+/* A long loop with the GIL released (gil_release, gil_retake around it)
+ * calls gil_interrupted once per step: every FES_PY_SIGNAL_S seconds it
+ * takes the GIL back for a moment and runs Python's signal handlers, so that
+ * Ctrl-C stops the call; nonzero then (KeyboardInterrupt is set once the
+ * GIL is retaken). Nothing else may touch Python objects in the loop. */
+#define FES_PY_SIGNAL_S 0.05
+typedef struct nogil {
+    PyThreadState *ts;
+    double next_s;
+    unsigned count;
+} nogil;
+void gil_release(nogil *g);
+void gil_retake(nogil *g);
+int gil_interrupted(nogil *g);
 
 /* ---- py_inputs.c: models, trains, references ---- */
 
@@ -106,24 +144,24 @@ fes_ref *ref_from(PyObject *o, const char *what);
 
 /* ---- py_records.c: the recordings of identify and validate ---- */
 
-enum { BASE_NONE = 0, BASE_PRE, BASE_VALUE, BASE_FIT };
-
 typedef struct records {
     size_t n;
     PyArrayObject *t[MAX_RECORDS], *f[MAX_RECORDS];
     double *force[MAX_RECORDS]; /* owned copy with the baseline subtracted */
     fes_train *train[MAX_RECORDS];
     PyObject *label[MAX_RECORDS]; /* the SPEC, or None */
-    char name[MAX_RECORDS][64];
+    PyObject *name[MAX_RECORDS];  /* str: the caller's name (whole), or "record N" */
+    const char *name_s[MAX_RECORDS]; /* its UTF-8, owned by name[i] */
     double baseline_n[MAX_RECORDS];
 } records;
 
 void records_release(records *r);
-/* baseline: None/'none', 'pre', 'fit' (allow_fit) or a number [N]. */
-int baseline_from(PyObject *o, int allow_fit, int *kind, double *value);
+/* baseline: None/'none', 'pre', 'fit' (allow_fit) or a number [N] (or its
+ * text). */
+int baseline_from(PyObject *o, int allow_fit, fes_baseline *kind, double *value);
 /* data: a list of (t_ms, force_n, train[, name]) as records, with the
  * command's checks and baseline. */
-int records_from(PyObject *data, int base_kind, double base_value, records *r);
+int records_from(PyObject *data, fes_baseline base_kind, double base_value, records *r);
 
 /* ---- py_loop.c: the closed loop's options (control, tune) ---- */
 

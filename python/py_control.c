@@ -44,27 +44,29 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         return NULL;
     PyObject *res = NULL, *om = NULL, *og = Py_None, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
     PyObject *oplant = NULL;
+    PyObject *octl = NULL, *ohor = NULL, *operiod = NULL;
     const char *controller = "pid";
-    Py_ssize_t horizon = FES_NMPC_HORIZON_DEFAULT;
+    size_t horizon = FES_NMPC_HORIZON_DEFAULT;
     double w_rate = FES_NMPC_W_RATE_DEFAULT, w_effort = FES_NMPC_W_EFFORT_DEFAULT;
     double period = 0;
     fes_params p;
     fes_control_options o;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOdO|$OOOsnOdd", kwlist, &om, &og, &period,
-                                     &oref, &os, &ov, &ow, &controller, &horizon, &oplant,
-                                     &w_rate, &w_effort))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|$OOOOOOdd", kwlist, &om, &og, &operiod,
+                                     &oref, &os, &ov, &ow, &octl, &ohor, &oplant, &w_rate,
+                                     &w_effort))
+        goto done;
+    if (opt_double(operiod, "period_ms", 0, 0, &period) < 0 ||
+        (octl && octl != Py_None && !(controller = utf8_of(octl, "controller"))))
         goto done;
     int nmpc = !strcmp(controller, "nmpc");
     if (!nmpc && strcmp(controller, "pid")) {
         raise_msg("controller: '%s' is not pid or nmpc", controller);
         goto done;
     }
-    if (horizon < 1 || horizon > FES_NMPC_HORIZON_MAX) {
-        raise_msg("horizon: %zd is not in 1 .. %d", horizon, (int)FES_NMPC_HORIZON_MAX);
+    if (opt_size(ohor, "horizon", 1, FES_NMPC_HORIZON_MAX, &horizon) < 0)
         goto done;
-    }
     if (og == Py_None && !nmpc) {
         raise_msg("gains: needed by the PID (only the NMPC runs without gains)");
         goto done;
@@ -117,11 +119,13 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         ok = 0;
     }
     double t_bad = 0;
+    int stopped = 0;
     if (ok) {
         size_t js = 0, jp = 0;
-        Py_BEGIN_ALLOW_THREADS
+        nogil g;
+        gil_release(&g);
         fes_control_event ev;
-        while ((rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
+        while (!(stopped = gil_interrupted(&g)) && (rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
             if (ev.kind == FES_CONTROL_EVENT_SAMPLE && js < ns) {
                 const fes_control_sample *s = &ev.sample;
                 t_bad = s->t_ms;
@@ -146,7 +150,8 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                 jp++;
             }
         }
-        Py_END_ALLOW_THREADS
+        gil_retake(&g);
+        ok = !stopped;
     }
     if (ok && rc < 0)
         raise_msg("the simulation became non-finite after %.9g ms: the parameters are too "
@@ -162,7 +167,7 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                          put(settings, "volts_per_ma", num(volts)) < 0 ||
                          put(settings, "settle_band_pct", num(o.settle_band_pct)) < 0 ||
                          put(settings, "controller", PyUnicode_FromString(controller)) < 0 ||
-                         put(settings, "horizon", nmpc ? PyLong_FromSsize_t(horizon)
+                         put(settings, "horizon", nmpc ? PyLong_FromSize_t(horizon)
                                                        : Py_NewRef(Py_None)) < 0 ||
                          put(settings, "w_rate", nmpc ? PyFloat_FromDouble(w_rate)
                                                       : Py_NewRef(Py_None)) < 0 ||

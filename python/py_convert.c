@@ -18,18 +18,31 @@ double now_s(void)
 /* Errors                                                                 */
 /* ====================================================================== */
 
-/* Raise fes.Error with the library's message ("source:line: msg"), or
- * MemoryError. Returns NULL. */
-PyObject *raise_fes(int rc, const fes_error *err)
+/* n bytes of UTF-8 as a str. The library's messages live in fixed buffers
+ * that may end inside a multi-byte character: that partial character is
+ * dropped (and any other invalid byte replaced), so a message always
+ * reaches Python instead of raising UnicodeDecodeError. */
+static PyObject *text_py(const char *s, size_t n)
 {
-    if (rc == FES_ENOMEM)
-        return PyErr_NoMemory();
-    char buf[1024];
-    if (err && err->msg[0])
-        fes_error_format(err, buf, sizeof buf);
-    else
-        snprintf(buf, sizeof buf, "%s", fes_strerror(rc));
-    PyObject *exc = PyObject_CallFunction(fes_exc, "s", buf);
+    size_t i = n;
+    while (i > 0 && n - i < 4 && ((unsigned char)s[i - 1] & 0xC0) == 0x80)
+        i--;
+    if (i > 0) {
+        unsigned char lead = (unsigned char)s[i - 1];
+        size_t len = lead >= 0xF0 ? 4 : lead >= 0xE0 ? 3 : lead >= 0xC0 ? 2 : 1;
+        if (n - (i - 1) < len)
+            n = i - 1;
+    }
+    return PyUnicode_DecodeUTF8(s, (Py_ssize_t)n, "replace");
+}
+
+/* Raise fes.Error(text) with `code` rc, stealing text. Returns NULL. */
+static PyObject *raise_text(int rc, PyObject *text)
+{
+    if (!text)
+        return NULL;
+    PyObject *exc = PyObject_CallOneArg(fes_exc, text);
+    Py_DECREF(text);
     if (exc) {
         PyObject *code = PyLong_FromLong(rc);
         if (code) {
@@ -42,17 +55,51 @@ PyObject *raise_fes(int rc, const fes_error *err)
     return NULL;
 }
 
-/* Raise fes.Error with a message of this module. Returns NULL. */
+PyObject *raise_as(int rc, const fes_error *err, const char *source)
+{
+    if (rc == FES_ENOMEM)
+        return PyErr_NoMemory();
+    const char *src = source ? source : err ? err->source : "";
+    const char *msg = err && err->msg[0] ? err->msg : fes_strerror(rc);
+    size_t line = err ? err->line : 0;
+    PyObject *m = text_py(msg, strlen(msg));
+    if (!m || !src[0])
+        return raise_text(rc, m);
+    PyObject *s = text_py(src, strlen(src)), *text = NULL;
+    if (s)
+        text = line ? PyUnicode_FromFormat("%U:%zu: %U", s, line, m)
+                    : PyUnicode_FromFormat("%U: %U", s, m);
+    Py_XDECREF(s);
+    Py_DECREF(m);
+    return raise_text(rc, text);
+}
+
+PyObject *raise_fes(int rc, const fes_error *err) { return raise_as(rc, err, NULL); }
+
+PyObject *raise_whole(int rc, const fes_error *err, const char *whole)
+{
+    size_t n = err ? strlen(err->source) : 0;
+    int cut = n > 0 && whole && strncmp(err->source, whole, n) == 0;
+    return raise_as(rc, err, cut ? whole : NULL);
+}
+
 PyObject *raise_msg(const char *fmt, ...)
 {
-    fes_error e;
-    fes_error_clear(&e);
-    e.code = FES_EINVAL;
-    va_list ap;
+    va_list ap, aq;
     va_start(ap, fmt);
-    vsnprintf(e.msg, sizeof e.msg, fmt, ap);
+    va_copy(aq, ap);
+    int n = vsnprintf(NULL, 0, fmt, aq);
+    va_end(aq);
+    char *buf = n >= 0 ? PyMem_Malloc((size_t)n + 1) : NULL;
+    if (!buf) {
+        va_end(ap);
+        return PyErr_NoMemory();
+    }
+    vsnprintf(buf, (size_t)n + 1, fmt, ap);
     va_end(ap);
-    return raise_fes(FES_EINVAL, &e);
+    PyObject *text = text_py(buf, (size_t)n);
+    PyMem_Free(buf);
+    return raise_text(FES_EINVAL, text);
 }
 
 /* ====================================================================== */
@@ -193,9 +240,25 @@ PyObject *new_vec(size_t n, double **data)
     return a;
 }
 
-const char *str_of(PyObject *o)
+const char *utf8_of(PyObject *o, const char *what)
 {
-    return PyUnicode_Check(o) ? PyUnicode_AsUTF8(o) : NULL;
+    if (!PyUnicode_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a str, not %.100s", what,
+                     Py_TYPE(o)->tp_name);
+        return NULL;
+    }
+    Py_ssize_t n;
+    const char *s = PyUnicode_AsUTF8AndSize(o, &n);
+    if (!s) {
+        PyErr_Clear();
+        raise_msg("%s: not valid text (it holds a lone surrogate, which has no UTF-8)", what);
+        return NULL;
+    }
+    if (strlen(s) != (size_t)n) {
+        raise_msg("%s: holds a NUL character (at byte %zu)", what, strlen(s));
+        return NULL;
+    }
+    return s;
 }
 
 /* ---- small option helpers ---- */
@@ -205,18 +268,23 @@ int opt_double(PyObject *o, const char *name, double lo, int inclusive, double *
 {
     if (!o || o == Py_None)
         return 0;
-    double v = PyFloat_AsDouble(o);
-    if (v == -1.0 && PyErr_Occurred()) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "%s: expected a number, not %.100s", name,
-                     Py_TYPE(o)->tp_name);
+    double v;
+    if (number_of(o, name, NULL, &v) < 0)
         return -1;
-    }
     if (!isfinite(v) || (inclusive ? v < lo : v <= lo)) {
-        raise_msg("%s: %.17g must be finite and %s %g", name, v, inclusive ? ">=" : ">", lo);
+        raise_msg("%s: %.9g must be finite and %s %g", name, v, inclusive ? ">=" : ">", lo);
         return -1;
     }
     *out = v;
+    return 0;
+}
+
+/* o as an int (not a bool, not a float), or a TypeError naming `name`. */
+static int is_int(PyObject *o, const char *name)
+{
+    if (PyLong_Check(o) && !PyBool_Check(o))
+        return 1;
+    PyErr_Format(PyExc_TypeError, "%s: expected an int, not %.100s", name, Py_TYPE(o)->tp_name);
     return 0;
 }
 
@@ -224,15 +292,19 @@ int opt_size(PyObject *o, const char *name, size_t lo, size_t hi, size_t *out)
 {
     if (!o || o == Py_None)
         return 0;
-    if (!PyLong_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected an int, not %.100s", name,
-                     Py_TYPE(o)->tp_name);
+    if (!is_int(o, name))
         return -1;
-    }
-    long long v = PyLong_AsLongLong(o);
-    if (PyErr_Occurred() || v < (long long)lo || (unsigned long long)v > hi) {
-        PyErr_Clear();
-        raise_msg("%s: %lld must be in %zu..%zu", name, v, lo, hi);
+    int over;
+    long long v = PyLong_AsLongLongAndOverflow(o, &over);
+    if (PyErr_Occurred())
+        return -1;
+    if (over || v < (long long)lo || (unsigned long long)v > hi) {
+        PyObject *r = PyObject_Repr(o);
+        const char *rs = r ? PyUnicode_AsUTF8(r) : NULL;
+        if (rs)
+            raise_msg("%s: %.40s%s must be in %zu..%zu", name, rs, strlen(rs) > 40 ? "..." : "",
+                      lo, hi);
+        Py_XDECREF(r);
         return -1;
     }
     *out = (size_t)v;
@@ -243,11 +315,8 @@ int opt_u64(PyObject *o, const char *name, unsigned long long *out)
 {
     if (!o || o == Py_None)
         return 0;
-    if (!PyLong_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected an int, not %.100s", name,
-                     Py_TYPE(o)->tp_name);
+    if (!is_int(o, name))
         return -1;
-    }
     unsigned long long v = PyLong_AsUnsignedLongLong(o);
     if (PyErr_Occurred()) {
         PyErr_Clear();
@@ -258,23 +327,19 @@ int opt_u64(PyObject *o, const char *name, unsigned long long *out)
     return 0;
 }
 
-/* o (NULL/None: keep *out) as the index of one of names[0..n-1]. */
-int opt_pick(PyObject *o, const char *name, const char *const *names, int n, int *out)
+int opt_choice(PyObject *o, const char *name, int (*parse)(const char *, int *),
+               const char *(*name_of)(int), int *out)
 {
     if (!o || o == Py_None)
         return 0;
-    const char *s = str_of(o);
-    for (int i = 0; s && i < n; i++)
-        if (strcmp(s, names[i]) == 0) {
-            *out = i;
-            return 0;
-        }
-    PyErr_Clear();
-    if (n == 3)
-        raise_msg("%s: %s is not one of %s, %s, %s", name, s ? s : "?", names[0], names[1],
-                  names[2]);
-    else
-        raise_msg("%s: %s is not one of %s, %s", name, s ? s : "?", names[0], names[1]);
+    const char *s = utf8_of(o, name);
+    if (!s)
+        return -1;
+    if (parse(s, out) == FES_OK)
+        return 0;
+    char known[256];
+    fes_names_join(name_of, ", ", known, sizeof known);
+    raise_msg("%s: '%s' is not one of %s", name, s, known);
     return -1;
 }
 
@@ -300,16 +365,17 @@ PyObject *split(PyObject *o, const char *sep, Py_ssize_t max)
     return l;
 }
 
-/* "A=1,B=2" or {A: 1, B: 2} as a list of (name, value-object) pairs. */
 PyObject *pairs_from(PyObject *o, const char *name, const char *sep)
 {
     if (PyDict_Check(o))
         return PyDict_Items(o);
     if (!PyUnicode_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a dict or a 'NAME%sVALUE,...' string", name,
-                     sep);
+        PyErr_Format(PyExc_TypeError, "%s: expected a dict or a 'NAME%sVALUE,...' string, not "
+                     "%.100s", name, sep, Py_TYPE(o)->tp_name);
         return NULL;
     }
+    if (!utf8_of(o, name))
+        return NULL;
     PyObject *items = split(o, ",", -1);
     if (!items)
         return NULL;
@@ -334,15 +400,15 @@ PyObject *pairs_from(PyObject *o, const char *name, const char *sep)
     return out;
 }
 
-/* A number given as a number or as text (from a "NAME=V" string). */
 int number_of(PyObject *v, const char *name, const char *what, double *out)
 {
-    PyObject *f = PyUnicode_Check(v) ? PyFloat_FromString(v) : PyNumber_Float(v);
+    PyObject *f = NULL;
+    if (!PyUnicode_Check(v) && !PyBytes_Check(v) && !PyByteArray_Check(v))
+        f = PyNumber_Float(v);
     if (!f) {
         PyErr_Clear();
-        PyObject *r = PyObject_Repr(v);
-        raise_msg("%s: %s: %s is not a number", name, what, r ? PyUnicode_AsUTF8(r) : "?");
-        Py_XDECREF(r);
+        PyErr_Format(PyExc_TypeError, "%s%s%s: expected a number, not %.100s", name,
+                     what ? ": " : "", what ? what : "", Py_TYPE(v)->tp_name);
         return -1;
     }
     *out = PyFloat_AS_DOUBLE(f);
@@ -350,3 +416,66 @@ int number_of(PyObject *v, const char *name, const char *what, double *out)
     return 0;
 }
 
+int number_text(PyObject *v, const char *name, const char *what, double *out)
+{
+    const char *s = utf8_of(v, name);
+    if (!s)
+        return -1;
+    if (fes_parse_number(s, s + strlen(s), out) < 0) {
+        raise_msg("%s: %s: '%s' is not a number", name, what, s);
+        return -1;
+    }
+    return 0;
+}
+
+/* ---- the library's name tables as opt_choice's int parsers ---- */
+
+/* An int parser over the library's parser of an enum type. */
+#define ENUM_PARSER(fn, type, parse)                                                               \
+    int fn(const char *s, int *v)                                                                  \
+    {                                                                                              \
+        type x;                                                                                    \
+        if (parse(s, &x) < 0)                                                                      \
+            return FES_EINVAL;                                                                     \
+        *v = (int)x;                                                                               \
+        return FES_OK;                                                                             \
+    }
+
+ENUM_PARSER(parse_pso_variant, fes_pso_variant, fes_pso_variant_parse)
+ENUM_PARSER(parse_fit_space, fes_fit_space, fes_fit_space_parse)
+ENUM_PARSER(parse_anti_windup, fes_pid_anti_windup, fes_pid_anti_windup_parse)
+ENUM_PARSER(parse_derivative, fes_pid_derivative, fes_pid_derivative_parse)
+ENUM_PARSER(parse_integral, fes_pid_integral, fes_pid_integral_parse)
+
+/* fes_tune_refine_name's inverse (the library has the names, not a parser). */
+int parse_tune_refine(const char *s, int *v)
+{
+    for (int i = 0; fes_tune_refine_name(i); i++)
+        if (strcmp(s, fes_tune_refine_name(i)) == 0) {
+            *v = i;
+            return FES_OK;
+        }
+    return FES_EINVAL;
+}
+
+/* ---- long calls: the GIL released, Ctrl-C still heard ---- */
+
+void gil_release(nogil *g)
+{
+    g->count = 0;
+    g->next_s = now_s() + FES_PY_SIGNAL_S;
+    g->ts = PyEval_SaveThread();
+}
+
+void gil_retake(nogil *g) { PyEval_RestoreThread(g->ts); }
+
+int gil_interrupted(nogil *g)
+{
+    if (++g->count % 64 != 0 || now_s() < g->next_s)
+        return 0;
+    PyEval_RestoreThread(g->ts);
+    int rc = PyErr_CheckSignals();
+    g->ts = PyEval_SaveThread();
+    g->next_s = now_s() + FES_PY_SIGNAL_S;
+    return rc < 0;
+}

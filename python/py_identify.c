@@ -5,28 +5,42 @@
  */
 #include "fes_py.h"
 
-/* fix: {name: value} or "NAME=V,..." into base and fixed[]. */
+/* A model parameter's name (a str) as its index, or -1 with fes.Error. */
+static int param_of(PyObject *o, const char *what, const char **name)
+{
+    const char *s = *name = utf8_of(o, what);
+    if (!s)
+        return -1;
+    int i = fes_iparam_index(s);
+    if (i < 0)
+        raise_msg("%s: unknown parameter '%s'", what, s);
+    return i;
+}
+
+/* fix: {name: number} or "NAME=V,..." into base and fixed[]. */
 static int fix_from(PyObject *o, fes_params *base, int *fixed, double *offset)
 {
     if (!o || o == Py_None)
         return 0;
+    int text = PyUnicode_Check(o);
     PyObject *pairs = pairs_from(o, "fix", "=");
     if (!pairs)
         return -1;
     int rc = 0;
     for (Py_ssize_t k = 0; rc == 0 && k < PyList_GET_SIZE(pairs); k++) {
-        PyObject *kv = PyList_GET_ITEM(pairs, k);
-        const char *nm = str_of(PyTuple_GET_ITEM(kv, 0));
-        int i = nm ? fes_iparam_index(nm) : -1;
+        PyObject *kv = PyList_GET_ITEM(pairs, k), *ov = PyTuple_GET_ITEM(kv, 1);
+        const char *nm;
+        int i = param_of(PyTuple_GET_ITEM(kv, 0), "fix", &nm);
         double v;
         if (i < 0) {
-            PyErr_Clear();
-            raise_msg("fix: unknown parameter %s", nm ? nm : "?");
             rc = -1;
         } else if (fixed[i]) {
             raise_msg("fix: '%s' given twice", nm);
             rc = -1;
-        } else if (number_of(PyTuple_GET_ITEM(kv, 1), "fix", nm, &v) < 0) {
+        } else if ((text ? number_text(ov, "fix", nm, &v) : number_of(ov, "fix", nm, &v)) < 0) {
+            rc = -1;
+        } else if (!isfinite(v)) {
+            raise_msg("fix: %s = %.9g is not finite", nm, v);
             rc = -1;
         } else {
             fixed[i] = 1;
@@ -46,24 +60,30 @@ static int free_from(PyObject *o, const int *fixed, int *which, size_t *n)
     long k = 4;
     PyObject *names = NULL;
     if (o && o != Py_None) {
-        if (PyLong_Check(o)) {
-            k = PyLong_AsLong(o);
+        if (PyLong_Check(o) && !PyBool_Check(o)) {
+            int over;
+            k = PyLong_AsLongAndOverflow(o, &over);
+            if (over)
+                k = -1;
         } else if (PyUnicode_Check(o)) {
-            const char *s = PyUnicode_AsUTF8(o);
-            if (s && (strcmp(s, "4") == 0 || strcmp(s, "5") == 0 || strcmp(s, "6") == 0)) {
+            const char *s = utf8_of(o, "free");
+            if (!s)
+                return -1;
+            if (strcmp(s, "4") == 0 || strcmp(s, "5") == 0 || strcmp(s, "6") == 0) {
                 k = s[0] - '0';
             } else {
                 names = split(o, ",", -1);
                 if (!names)
                     return -1;
             }
-        } else {
+        } else if (PyList_Check(o) || PyTuple_Check(o)) {
             names = PySequence_List(o);
-            if (!names) {
-                PyErr_Clear();
-                PyErr_SetString(PyExc_TypeError, "free: expected 4, 5, 6 or parameter names");
+            if (!names)
                 return -1;
-            }
+        } else {
+            PyErr_Format(PyExc_TypeError, "free: expected 4, 5, 6 or parameter names, not %.100s",
+                         Py_TYPE(o)->tp_name);
+            return -1;
         }
     }
     if (!names) {
@@ -78,12 +98,9 @@ static int free_from(PyObject *o, const int *fixed, int *which, size_t *n)
     }
     int rc = 0;
     for (Py_ssize_t j = 0; rc == 0 && j < PyList_GET_SIZE(names); j++) {
-        const char *tok = str_of(PyList_GET_ITEM(names, j));
-        int i = tok ? fes_iparam_index(tok) : -1;
+        const char *tok;
+        int i = param_of(PyList_GET_ITEM(names, j), "free", &tok);
         if (i < 0) {
-            PyErr_Clear();
-            raise_msg("free: unknown parameter '%s' (4, 5, 6 or names such as A,tau1)",
-                      tok ? tok : "?");
             rc = -1;
         } else if (fixed[i]) {
             raise_msg("free: '%s' is also held by fix", tok);
@@ -104,6 +121,7 @@ static int bounds_from(PyObject *o, fes_ident *id)
 {
     if (!o || o == Py_None)
         return 0;
+    int text = PyUnicode_Check(o);
     PyObject *pairs = pairs_from(o, "bounds", "=");
     if (!pairs)
         return -1;
@@ -112,27 +130,30 @@ static int bounds_from(PyObject *o, fes_ident *id)
     fes_error_clear(&err);
     for (Py_ssize_t k = 0; rc == 0 && k < PyList_GET_SIZE(pairs); k++) {
         PyObject *kv = PyList_GET_ITEM(pairs, k), *v = PyTuple_GET_ITEM(kv, 1);
-        const char *nm = str_of(PyTuple_GET_ITEM(kv, 0));
-        int i = nm ? fes_iparam_index(nm) : -1;
-        double lo, hi;
-        PyObject *lh = NULL;
+        const char *nm;
+        int i = param_of(PyTuple_GET_ITEM(kv, 0), "bounds", &nm);
         if (i < 0) {
-            PyErr_Clear();
-            raise_msg("bounds: unknown parameter %s", nm ? nm : "?");
             rc = -1;
             break;
         }
-        if (PyUnicode_Check(v)) {
+        PyObject *lh = NULL;
+        if (text)
             lh = split(v, ":", 1);
-        } else {
+        else if (PyList_Check(v) || PyTuple_Check(v))
             lh = PySequence_List(v);
-        }
-        if (!lh || PyList_GET_SIZE(lh) != 2) {
-            PyErr_Clear();
-            raise_msg("bounds: %s: expected (LO, HI) or 'LO:HI'", nm);
+        double lo, hi;
+        if (!lh && !PyErr_Occurred()) {
+            PyErr_Format(PyExc_TypeError, "bounds: %s: expected (LO, HI), not %.100s", nm,
+                         Py_TYPE(v)->tp_name);
             rc = -1;
-        } else if (number_of(PyList_GET_ITEM(lh, 0), "bounds", nm, &lo) < 0 ||
-                   number_of(PyList_GET_ITEM(lh, 1), "bounds", nm, &hi) < 0) {
+        } else if (!lh || PyList_GET_SIZE(lh) != 2) {
+            if (!PyErr_Occurred())
+                raise_msg("bounds: %s: expected (LO, HI) or 'LO:HI'", nm);
+            rc = -1;
+        } else if (text ? number_text(PyList_GET_ITEM(lh, 0), "bounds", nm, &lo) < 0 ||
+                              number_text(PyList_GET_ITEM(lh, 1), "bounds", nm, &hi) < 0
+                        : number_of(PyList_GET_ITEM(lh, 0), "bounds", nm, &lo) < 0 ||
+                              number_of(PyList_GET_ITEM(lh, 1), "bounds", nm, &hi) < 0) {
             rc = -1;
         } else if (fes_ident_set_bounds(id, i, lo, hi, &err) < 0) {
             raise_msg("bounds: %s", err.msg);
@@ -193,25 +214,19 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         opt_double(ofresh, "fresh_ms", 0, 1, &fo.fresh_ms) < 0 || opt_double(odt, "dt", 0, 1, &dt) < 0)
         return NULL;
     fo.seed = (unsigned long)seed;
-    if (opso && opso != Py_None) {
-        const char *s = str_of(opso);
-        fes_pso_variant v;
-        if (!s || fes_pso_variant_parse(s, &v) < 0) {
-            PyErr_Clear();
-            return raise_msg("pso: unknown variant '%s' (constriction, paper, ldiw)", s ? s : "?");
-        }
-        fo.variant = v;
-        if (v == FES_PSO_PAPER)
-            fo.space = FES_FIT_SPACE_LINEAR;
-    }
-    static const char *const spaces[] = {"linear", "log"}, *const refines[] = {"none", "lm"};
+    int variant = (int)fo.variant;
+    if (opt_choice(opso, "pso", parse_pso_variant, fes_pso_variant_name_of, &variant) < 0)
+        return NULL;
+    fo.variant = (fes_pso_variant)variant;
+    if (fo.variant == FES_PSO_PAPER)
+        fo.space = FES_FIT_SPACE_LINEAR;
     int space = (int)fo.space, refine = fo.refine_lm;
-    if (opt_pick(ospace, "space", spaces, 2, &space) < 0 ||
-        opt_pick(orefine, "refine", refines, 2, &refine) < 0)
+    if (opt_choice(ospace, "space", parse_fit_space, fes_fit_space_name, &space) < 0 ||
+        opt_choice(orefine, "refine", fes_fit_refine_parse, fes_fit_refine_name, &refine) < 0)
         return NULL;
     fo.space = (fes_fit_space)space;
     fo.refine_lm = refine;
-    int base_kind;
+    fes_baseline base_kind;
     double base_value;
     if (baseline_from(obase, 1, &base_kind, &base_value) < 0)
         return NULL;
@@ -237,7 +252,7 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     size_t nfree;
     if (free_from(ofree, fixed, which, &nfree) < 0)
         return NULL;
-    if (base_kind == BASE_FIT) {
+    if (base_kind == FES_BASELINE_FIT) {
         int have = 0;
         for (size_t k = 0; k < nfree; k++)
             have |= which[k] == FES_IP_OFFSET;
@@ -269,10 +284,10 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     if (bounds_from(obounds, id) < 0)
         goto done;
     for (size_t i = 0; i < rec.n; i++) {
-        int rc = fes_ident_add_record(id, rec.name[i], rec.train[i], PyArray_DATA(rec.t[i]),
+        int rc = fes_ident_add_record(id, rec.name_s[i], rec.train[i], PyArray_DATA(rec.t[i]),
                                       rec.force[i], (size_t)PyArray_DIM(rec.t[i], 0), &err);
         if (rc < 0) {
-            raise_fes(rc, &err);
+            raise_as(rc, &err, rec.name_s[i]);
             goto done;
         }
     }
@@ -291,7 +306,7 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         goto done;
     PyObject *data = PyList_New(0);
     for (size_t i = 0; data && i < rec.n; i++) {
-        PyObject *e = Py_BuildValue("{s:s,s:O,s:n,s:N}", "file", rec.name[i], "train",
+        PyObject *e = Py_BuildValue("{s:O,s:O,s:n,s:N}", "file", rec.name[i], "train",
                                     rec.label[i], "n", (Py_ssize_t)PyArray_DIM(rec.t[i], 0),
                                     "baseline_n", num(rec.baseline_n[i]));
         if (!e || PyList_Append(data, e) < 0)
@@ -347,7 +362,7 @@ PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
     PyObject *om, *odata, *obase = NULL;
     if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|$O", kwlist, &om, &odata, &obase))
         return NULL;
-    int base_kind;
+    fes_baseline base_kind;
     double base_value, offset;
     if (baseline_from(obase, 0, &base_kind, &base_value) < 0)
         return NULL;
@@ -367,13 +382,14 @@ PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
     fes_error err;
     fes_error_clear(&err);
     size_t bad_i = 0;
-    int src = FES_OK;
+    int src = FES_OK, stopped = 0;
     if (!pred) {
         PyErr_NoMemory();
         goto done;
     }
-    Py_BEGIN_ALLOW_THREADS
-    for (size_t i = 0; i < rec.n; i++) {
+    nogil g;
+    gil_release(&g);
+    for (size_t i = 0; i < rec.n && !(stopped = gil_interrupted(&g)); i++) {
         size_t n = (size_t)PyArray_DIM(rec.t[i], 0);
         src = fes_sim_eval(&p, rec.train[i], 0, PyArray_DATA(rec.t[i]), n, pred, NULL, &err);
         if (src < 0) {
@@ -384,10 +400,11 @@ PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
             pred[k] += offset;
         fes_fit_score_compute(rec.force[i], pred, n, &sc[i]);
     }
-    Py_END_ALLOW_THREADS
+    gil_retake(&g);
+    if (stopped)
+        goto done;
     if (src < 0) {
-        snprintf(err.source, sizeof err.source, "%s", rec.name[bad_i]);
-        raise_fes(src, &err);
+        raise_as(src, &err, rec.name_s[bad_i]);
         goto done;
     }
     double sse_all = 0;
@@ -397,7 +414,7 @@ PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
         const fes_fit_score *q = &sc[i];
         sse_all += q->mse * (double)q->n;
         n_all += q->n;
-        PyObject *e = Py_BuildValue("{s:s,s:O,s:n,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N}", "data",
+        PyObject *e = Py_BuildValue("{s:O,s:O,s:n,s:N,s:N,s:N,s:N,s:N,s:N,s:N,s:N}", "data",
                                     rec.name[i], "train", rec.label[i], "n", (Py_ssize_t)q->n,
                                     "mse", num(q->mse), "rmse", num(q->rmse), "r2", num(q->r2),
                                     "peak_data_n", num(q->peak_data), "peak_model_n",

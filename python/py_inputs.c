@@ -18,14 +18,14 @@ int model_from(PyObject *m, fes_params *p, double *offset_n)
     if (offset_n)
         *offset_n = 0.0;
     if (PyUnicode_Check(m)) {
-        const char *s = PyUnicode_AsUTF8(m);
+        const char *s = utf8_of(m, "model");
         if (!s)
             return -1;
         int rc = fes_model_load(s, p, &err);
         if (rc < 0 && strncmp(err.source, "--", 2) == 0)
             snprintf(err.source, sizeof err.source, "model"); /* the library's CLI wording */
         if (rc < 0) {
-            raise_fes(rc, &err);
+            raise_whole(rc, &err, s);
             return -1;
         }
         fes_params scratch;
@@ -73,11 +73,8 @@ int model_from(PyObject *m, fes_params *p, double *offset_n)
         return -1;
     }
     PyObject *off = PyDict_GetItemString(m, "offset_n");
-    if (offset_n && off && PyNumber_Check(off)) {
-        *offset_n = PyFloat_AsDouble(off);
-        if (PyErr_Occurred())
-            return -1;
-    }
+    if (offset_n && off && off != Py_None && number_of(off, "model", "offset_n", offset_n) < 0)
+        return -1;
     return 0;
 }
 
@@ -88,14 +85,16 @@ typedef int (*text_fn)(void *obj, const char *text, const char *what, fes_error 
 
 static int parse_text(PyObject *o, const char *what, void *obj, text_fn fn)
 {
-    const char *s = PyUnicode_AsUTF8(o);
+    const char *s = utf8_of(o, what);
     if (!s)
         return -1;
     fes_error err;
     fes_error_clear(&err);
     int rc = fn(obj, s, what, &err);
     if (rc < 0) {
-        raise_fes(rc, &err);
+        /* a file's errors name it: give its path whole */
+        const char *file = strstr(s, "file:");
+        raise_whole(rc, &err, file ? file + 5 : s);
         return -1;
     }
     return 0;
@@ -123,12 +122,10 @@ static int dict_vecs(PyObject *d, const char *what, const char *const *keys, int
     for (int i = 0; i < narrays; i++)
         out[i] = NULL;
     while (PyDict_Next(d, &pos, &k, &v)) {
-        const char *ks = str_of(k);
         int ok = 0;
-        for (int i = 0; ks && i < nkeys; i++)
-            ok |= strcmp(ks, keys[i]) == 0;
+        for (int i = 0; PyUnicode_Check(k) && i < nkeys; i++)
+            ok |= PyUnicode_CompareWithASCIIString(k, keys[i]) == 0;
         if (!ok) {
-            PyErr_Clear();
             char known[256] = "";
             for (int i = 0; i < nkeys; i++)
                 snprintf(known + strlen(known), sizeof known - strlen(known), "%s%s",
@@ -181,8 +178,8 @@ static int text_or_vecs(PyObject *o, const char *what, const char *expected, voi
 }
 
 /* A train: a SPEC string, or a dict of arrays t_ms and optionally alpha,
- * current_ma, width_us (widths are accepted and ignored: no model of this
- * library has a width block), and end_ms. A new train, or NULL with an
+ * current_ma, width_us (for a model with a width block; others ignore
+ * widths, as the command does), and end_ms. A new train, or NULL with an
  * exception set. */
 fes_train *train_from(PyObject *o, const char *what)
 {
@@ -211,23 +208,21 @@ fes_train *train_from(PyObject *o, const char *what)
         int rc = fes_train_add_pulse_w(tr, t[i], al ? al[i] : 1.0, c ? c[i] : (double)NAN,
                                        w ? w[i] : (double)NAN, &err);
         if (rc < 0) {
-            char msg[sizeof err.msg];
-            memcpy(msg, err.msg, sizeof msg);
-            snprintf(err.msg, sizeof err.msg, "pulse %zd: %.480s", (Py_ssize_t)i, msg);
-            snprintf(err.source, sizeof err.source, "%s", what);
-            raise_fes(rc, &err);
+            if (rc == FES_ENOMEM)
+                PyErr_NoMemory();
+            else
+                raise_msg("%s: pulse %zd: %s", what, (Py_ssize_t)i, err.msg);
             goto fail;
         }
     }
     PyObject *oe = PyDict_GetItemString(o, "end_ms");
     if (oe && oe != Py_None) {
-        double e = PyFloat_AsDouble(oe);
-        if (PyErr_Occurred())
+        double e;
+        if (number_of(oe, what, "end_ms", &e) < 0)
             goto fail;
         int rc = fes_train_set_end(tr, e, &err);
         if (rc < 0) {
-            snprintf(err.source, sizeof err.source, "%s", what);
-            raise_fes(rc, &err);
+            raise_as(rc, &err, what);
             goto fail;
         }
     }
@@ -273,8 +268,7 @@ fes_ref *ref_from(PyObject *o, const char *what)
     for (npy_intp i = 0; i < n; i++) {
         int rc = fes_ref_add_knot(ref, t[i], v[i], &err);
         if (rc < 0) {
-            snprintf(err.source, sizeof err.source, "%s", what);
-            raise_fes(rc, &err);
+            raise_as(rc, &err, what);
             goto fail;
         }
     }

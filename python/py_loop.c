@@ -5,9 +5,7 @@
  */
 #include "fes_py.h"
 
-static const char *const aw_names[] = {"none", "clamp", "backcalc"};
-static const char *const der_names[] = {"measurement", "error"};
-static const char *const int_names[] = {"sum", "trapezoid"};
+#include <sys/stat.h>
 
 /* The keyword arguments of the loop options (the CLI's shared ones). */
 #define N_LOOP_KEYS 17
@@ -15,7 +13,23 @@ static const char *const loop_keys[N_LOOP_KEYS] = {
     "alpha_max", "alpha_min", "anti_windup", "kb",      "derivative", "integral",
     "i_ident",   "i_max",     "rate_max",    "soft_start", "delay",   "noise",
     "dt",        "actuate",   "current",     "width_min",  "width_max"};
-static const char *const actuate_names[2] = {"current", "width"};
+
+/* What the loop actuates, FES_ACTUATE_CURRENT or _WIDTH (fes/ctl.h), by the
+ * command's --actuate names (the library has no table for them). */
+static const char *actuate_name(int v)
+{
+    return v == FES_ACTUATE_CURRENT ? "current" : v == FES_ACTUATE_WIDTH ? "width" : NULL;
+}
+
+static int parse_actuate(const char *s, int *v)
+{
+    for (int i = 0; actuate_name(i); i++)
+        if (strcmp(s, actuate_name(i)) == 0) {
+            *v = i;
+            return FES_OK;
+        }
+    return FES_EINVAL;
+}
 
 /* A copy of kwin without the loop options, which go to *loopkw. */
 PyObject *split_loop_kw(PyObject *kwin, PyObject **loopkw)
@@ -43,31 +57,37 @@ int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_control_o
     double alpha_max = (double)NAN, alpha_min = 0, kb = FES_PID_KB_DEFAULT;
     double i_ident = FES_CONTROL_I_IDENT_DEFAULT_MA, i_max = FES_CONTROL_I_MAX_DEFAULT_MA;
     double rate_max = 0, noise = 0, dt = 0;
-    int aw = -1, der = -1, integ = -1, rc = -1, act = 0;
+    int aw = -1, der = -1, integ = -1, rc = -1, act = FES_ACTUATE_CURRENT;
     double current = (double)NAN, wmin = FES_CTL_WIDTH_MIN_DEFAULT_US,
            wmax = FES_CTL_WIDTH_MAX_DEFAULT_US;
     size_t soft = 0, delay = 0;
     if (opt_double(v[0], "alpha_max", 0, 0, &alpha_max) < 0 ||
         opt_double(v[1], "alpha_min", 0, 1, &alpha_min) < 0 ||
-        opt_pick(v[2], "anti_windup", aw_names, 3, &aw) < 0 || opt_double(v[3], "kb", 0, 0, &kb) < 0 ||
-        opt_pick(v[4], "derivative", der_names, 2, &der) < 0 ||
-        opt_pick(v[5], "integral", int_names, 2, &integ) < 0 ||
+        opt_choice(v[2], "anti_windup", parse_anti_windup, fes_pid_anti_windup_name, &aw) < 0 || opt_double(v[3], "kb", 0, 0, &kb) < 0 ||
+        opt_choice(v[4], "derivative", parse_derivative, fes_pid_derivative_name, &der) < 0 ||
+        opt_choice(v[5], "integral", parse_integral, fes_pid_integral_name, &integ) < 0 ||
         opt_double(v[6], "i_ident", 0, 0, &i_ident) < 0 || opt_double(v[7], "i_max", 0, 0, &i_max) < 0 ||
         opt_double(v[8], "rate_max", 0, 1, &rate_max) < 0 ||
         opt_size(v[9], "soft_start", 0, FES_TRAIN_MAX_PULSES, &soft) < 0 ||
         opt_size(v[10], "delay", 0, FES_TRAIN_MAX_PULSES, &delay) < 0 ||
         opt_double(v[11], "noise", 0, 1, &noise) < 0 || opt_double(v[12], "dt", 0, 1, &dt) < 0 ||
-        opt_pick(v[13], "actuate", actuate_names, 2, &act) < 0 ||
+        opt_choice(v[13], "actuate", parse_actuate, actuate_name, &act) < 0 ||
         opt_double(v[14], "current", 0, 0, &current) < 0 ||
         opt_double(v[15], "width_min", 0, 1, &wmin) < 0 ||
         opt_double(v[16], "width_max", 0, 0, &wmax) < 0)
         goto done;
     if (kb > 1) {
-        raise_msg("kb: %.17g must be <= 1", kb);
+        raise_msg("kb: %.9g must be <= 1", kb);
         goto done;
     }
     if (!isfinite(period_ms) || !(period_ms > 0)) {
-        raise_msg("period_ms: %.17g must be finite and > 0 ms", period_ms);
+        raise_msg("period_ms: %.9g must be finite and > 0 ms", period_ms);
+        goto done;
+    }
+    /* a longer period is not a pulse train (and tune's baselines would
+     * simulate it for hours) */
+    if (period_ms > FES_PROTO_PERIOD_MAX_MS) {
+        raise_msg("period_ms: %.9g must be <= %.9g ms", period_ms, FES_PROTO_PERIOD_MAX_MS);
         goto done;
     }
     fes_control_options_init(o);
@@ -90,7 +110,7 @@ int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_control_o
     po->rate_max = rate_max;
     po->soft_start_pulses = soft;
     o->pulse_width_us = 500.0; /* the CLI's --pulse-width default */
-    if (act) {
+    if (act == FES_ACTUATE_WIDTH) {
         /* as the CLI's --actuate width (fes/ctl.h) */
         if (!p->has_width) {
             raise_msg("actuate: width needs a model with a width block (e.g. ding2007)");
@@ -169,42 +189,27 @@ int gains_from(PyObject *o, fes_pid_gains *g)
                 return -1;
         }
     } else if (PyUnicode_Check(o)) {
-        const char *s = PyUnicode_AsUTF8(o);
+        /* as the command's --gains: a text with commas that is not an
+         * existing file is a triple, anything else a gain file */
+        const char *s = utf8_of(o, "gains");
         if (!s)
             return -1;
-        if (!strchr(s, ',')) {
-            void *rootv = NULL;
-            fes_error err;
-            int rc = fes_json_read_file(s, &rootv, &err);
-            json_t *root = rootv;
-            if (rc < 0) {
-                raise_fes(rc, &err);
-                return -1;
-            }
-            for (int i = 0; i < 3; i++) {
-                json_t *v = json_is_object(root) ? json_object_get(root, names[i]) : NULL;
-                if (!json_is_number(v)) {
-                    json_decref(root);
-                    raise_msg("%s: '%s' %s: a gain file needs numbers Kp, Ki and Kd", s, names[i],
-                              v ? "is not a number" : "is missing");
-                    return -1;
-                }
-                x[i] = json_number_value(v);
-            }
-            json_decref(root);
-        } else {
-            PyObject *parts = split(o, ",", -1);
-            if (!parts)
-                return -1;
-            int ok = PyList_GET_SIZE(parts) == 3;
-            for (int i = 0; ok && i < 3; i++)
-                ok = number_of(PyList_GET_ITEM(parts, i), "gains", names[i], &x[i]) == 0;
-            Py_DECREF(parts);
-            if (!ok) {
-                PyErr_Clear();
+        struct stat st;
+        fes_error err;
+        fes_error_clear(&err);
+        if (strchr(s, ',') && stat(s, &st) != 0) {
+            if (fes_pid_gains_parse(s, g) < 0) {
                 raise_msg("gains: '%s' is not KP,KI,KD (three numbers) nor a gain file", s);
                 return -1;
             }
+            x[0] = g->Kp;
+            x[1] = g->Ki;
+            x[2] = g->Kd;
+        } else {
+            int rc = fes_gains_read_file(s, g, &err);
+            if (rc < 0)
+                raise_whole(rc, &err, s);
+            return rc < 0 ? -1 : 0;
         }
     } else {
         PyObject *seq = PySequence_Fast(o, "gains: expected (Kp, Ki, Kd) or a dict");
@@ -224,7 +229,7 @@ int gains_from(PyObject *o, fes_pid_gains *g)
     }
     for (int i = 0; i < 3; i++)
         if (!(isfinite(x[i]) && x[i] >= 0)) {
-            raise_msg("gains: %s = %g must be finite and >= 0", names[i], x[i]);
+            raise_msg("gains: %s = %.9g must be finite and >= 0", names[i], x[i]);
             return -1;
         }
     g->Kp = x[0];

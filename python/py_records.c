@@ -6,50 +6,74 @@
  */
 #include "fes_py.h"
 
+#include <stdint.h>
+
 void records_release(records *r)
 {
     for (size_t i = 0; i < r->n; i++) {
         Py_XDECREF(r->t[i]);
         Py_XDECREF(r->f[i]);
         Py_XDECREF(r->label[i]);
+        Py_XDECREF(r->name[i]);
         free(r->force[i]);
         fes_train_free(r->train[i]);
     }
     r->n = 0;
 }
 
-/* baseline: None/'none', 'pre', 'fit' (allow_fit) or a number [N]. */
-int baseline_from(PyObject *o, int allow_fit, int *kind, double *value)
+int baseline_from(PyObject *o, int allow_fit, fes_baseline *kind, double *value)
 {
-    *kind = BASE_NONE;
+    *kind = FES_BASELINE_NONE;
     *value = 0.0;
     if (!o || o == Py_None)
         return 0;
-    const char *s = str_of(o);
-    if (s && strcmp(s, "none") == 0)
-        return 0;
-    if (s && strcmp(s, "pre") == 0) {
-        *kind = BASE_PRE;
-        return 0;
-    }
-    if (s && strcmp(s, "fit") == 0) {
-        if (!allow_fit) {
-            raise_msg("baseline 'fit' is for identify; give 'none', 'pre' or a value in N");
+    if (PyUnicode_Check(o)) {
+        const char *s = utf8_of(o, "baseline");
+        if (!s)
+            return -1;
+        fes_baseline b;
+        if (fes_baseline_parse(s, &b) == FES_OK && b != FES_BASELINE_VALUE) {
+            if (b == FES_BASELINE_FIT && !allow_fit) {
+                raise_msg("baseline 'fit' is for identify; give 'none', 'pre' or a value in N");
+                return -1;
+            }
+            *kind = b;
+            return 0;
+        }
+        if (fes_parse_number(s, s + strlen(s), value) < 0) {
+            raise_msg("baseline: '%s' is not none, pre%s or a value in N", s,
+                      allow_fit ? ", fit" : "");
             return -1;
         }
-        *kind = BASE_FIT;
-        return 0;
-    }
-    PyErr_Clear();
-    if (number_of(o, "baseline", "not none, pre, fit or a value in N", value) < 0)
+    } else if (number_of(o, "baseline", NULL, value) < 0) {
         return -1;
-    *kind = BASE_VALUE;
+    } else if (!isfinite(*value)) {
+        raise_msg("baseline: %.9g N is not finite", *value);
+        return -1;
+    }
+    *kind = FES_BASELINE_VALUE;
     return 0;
 }
 
-/* data: a list of (t_ms, force_n, train[, name]) as records, with the
- * checks and the baseline of the CLI's --data/--train pairs. */
-int records_from(PyObject *data, int base_kind, double base_value, records *r)
+/* The name of recording i: the caller's str, whole, or "record N". */
+static int record_name(records *r, Py_ssize_t i, PyObject *onm)
+{
+    if (onm) {
+        if (!PyUnicode_Check(onm)) {
+            PyErr_Format(PyExc_TypeError, "data[%zd]: the name must be a str, not %.100s", i,
+                         Py_TYPE(onm)->tp_name);
+            return -1;
+        }
+        r->name[i] = Py_NewRef(onm);
+    } else {
+        r->name[i] = PyUnicode_FromFormat("record %zd", i + 1);
+    }
+    char what[48];
+    snprintf(what, sizeof what, "data[%zd]: the name", i);
+    return r->name[i] && (r->name_s[i] = utf8_of(r->name[i], what)) ? 0 : -1;
+}
+
+int records_from(PyObject *data, fes_baseline base_kind, double base_value, records *r)
 {
     memset(r, 0, sizeof *r);
     PyObject *seq = PySequence_Fast(data, "data: expected a list of (t_ms, force_n, train)");
@@ -75,58 +99,56 @@ int records_from(PyObject *data, int base_kind, double base_value, records *r)
         PyObject *ot = PySequence_GetItem(it, 0), *of = PySequence_GetItem(it, 1),
                  *otr = PySequence_GetItem(it, 2), *onm = m == 4 ? PySequence_GetItem(it, 3) : NULL;
         r->n = (size_t)i + 1;
-        r->t[i] = ot ? as_vec(ot, "t_ms") : NULL;
-        r->f[i] = r->t[i] && of ? as_vec(of, "force_n") : NULL;
-        r->train[i] = r->f[i] && otr ? train_from(otr, "train") : NULL;
+        int ok = ot && of && otr && (m == 3 || onm) && record_name(r, i, onm) == 0 &&
+                 (r->t[i] = as_vec(ot, "t_ms")) && (r->f[i] = as_vec(of, "force_n")) &&
+                 (r->train[i] = train_from(otr, "train"));
         r->label[i] = otr ? train_label(otr) : NULL;
-        const char *nm = onm ? str_of(onm) : NULL;
-        if (nm)
-            snprintf(r->name[i], sizeof r->name[i], "%s", nm);
-        else
-            snprintf(r->name[i], sizeof r->name[i], "record %zd", i + 1);
         Py_XDECREF(ot);
         Py_XDECREF(of);
         Py_XDECREF(otr);
         Py_XDECREF(onm);
-        if (!r->train[i])
+        if (!ok)
             goto fail;
+        const char *name = r->name_s[i];
         npy_intp len = PyArray_DIM(r->t[i], 0);
         if (PyArray_DIM(r->f[i], 0) != len) {
-            raise_msg("%s: t_ms has %zd samples but force_n %zd", r->name[i], (Py_ssize_t)len,
+            raise_msg("%s: t_ms has %zd samples but force_n %zd", name, (Py_ssize_t)len,
                       (Py_ssize_t)PyArray_DIM(r->f[i], 0));
             goto fail;
         }
         if (len < 2) {
-            raise_msg("%s: a recording needs at least 2 samples", r->name[i]);
+            raise_msg("%s: a recording needs at least 2 samples", name);
             goto fail;
         }
         const double *t = PyArray_DATA(r->t[i]), *f = PyArray_DATA(r->f[i]);
+        /* the times a recording file may hold (fes_series_read's bound) */
+        for (npy_intp k = 0; k < len; k++)
+            if (!isfinite(t[k]) || fabs(t[k]) > 10.0 * FES_TRAIN_MAX_MS) {
+                raise_msg("%s: sample %zd: time %.9g ms is out of range", name,
+                          (Py_ssize_t)k + 1, t[k]);
+                goto fail;
+            }
         const fes_train *tr = r->train[i];
         if (tr->n == 0) {
-            raise_msg("train of %s has no pulse", r->name[i]);
+            raise_msg("train of %s has no pulse", name);
             goto fail;
         }
         if (tr->t_ms[0] > t[len - 1] || tr->t_ms[tr->n - 1] < t[0] - 1e4) {
             raise_msg("%s: the recording (%.9g..%.9g ms) and its train (pulses %.9g..%.9g ms) "
                       "do not overlap: they must share one clock",
-                      r->name[i], t[0], t[len - 1], tr->t_ms[0], tr->t_ms[tr->n - 1]);
+                      name, t[0], t[len - 1], tr->t_ms[0], tr->t_ms[tr->n - 1]);
             goto fail;
         }
         double b = 0.0;
-        if (base_kind == BASE_VALUE) {
+        fes_series s = {(size_t)len, (double *)(uintptr_t)t, (double *)(uintptr_t)f, NULL};
+        if (base_kind == FES_BASELINE_VALUE) {
             b = base_value;
-        } else if (base_kind == BASE_PRE) {
-            size_t cnt = 0;
-            double sum = 0;
-            for (npy_intp k = 0; k < len && t[k] < tr->t_ms[0]; k++, cnt++)
-                sum += f[k];
-            if (cnt == 0) {
-                raise_msg("%s: baseline 'pre' needs samples before the first pulse (%.9g ms); "
-                          "the recording starts at %.9g ms",
-                          r->name[i], tr->t_ms[0], t[0]);
-                goto fail;
-            }
-            b = sum / (double)cnt;
+        } else if (base_kind == FES_BASELINE_PRE &&
+                   fes_series_mean_before(&s, tr->t_ms[0], &b, NULL) < 0) {
+            raise_msg("%s: baseline 'pre' needs samples before the first pulse (%.9g ms); "
+                      "the recording starts at %.9g ms",
+                      name, tr->t_ms[0], t[0]);
+            goto fail;
         }
         r->baseline_n[i] = b;
         if (!(r->force[i] = malloc((size_t)len * sizeof(double)))) {
@@ -143,4 +165,3 @@ fail:
     records_release(r);
     return -1;
 }
-

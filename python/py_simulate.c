@@ -28,19 +28,18 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
     (void)self;
     static char *kwlist[] = {"model", "train", "sample_ms", "until_ms", "dt", "noise", "seed",
                              NULL};
-    PyObject *om, *ot, *ou = Py_None, *odt = NULL, *on = NULL, *os = NULL;
+    PyObject *om, *ot, *osample = NULL, *ou = Py_None, *odt = NULL, *on = NULL, *os = NULL;
     double sample = 1.0, until = (double)NAN, dt = 0.0, sigma = 0.0;
     unsigned long long seed = 1;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|dO$OOO", kwlist, &om, &ot, &sample, &ou, &odt,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|OO$OOO", kwlist, &om, &ot, &osample, &ou, &odt,
                                      &on, &os))
         return NULL;
-    if (opt_double(ou, "until_ms", 0, 1, &until) < 0 || opt_double(odt, "dt", 0, 1, &dt) < 0 ||
+    if (opt_double(osample, "sample_ms", 0, 0, &sample) < 0 ||
+        opt_double(ou, "until_ms", 0, 1, &until) < 0 || opt_double(odt, "dt", 0, 1, &dt) < 0 ||
         opt_double(on, "noise", 0, 1, &sigma) < 0 || opt_u64(os, "seed", &seed) < 0)
         return NULL;
-    if (!(sample > 0) || !isfinite(sample))
-        return raise_msg("sample_ms: %.17g must be finite and > 0 ms", sample);
     if (sigma > FES_NOISE_SIGMA_MAX)
-        return raise_msg("noise: %.17g must be <= %g N", sigma, FES_NOISE_SIGMA_MAX);
+        return raise_msg("noise: %.9g must be <= %g N", sigma, FES_NOISE_SIGMA_MAX);
     fes_params p;
     if (model_from(om, &p, NULL) < 0)
         return NULL;
@@ -70,9 +69,12 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
     if (!at || !acn || !af || (fat && (!aa || !atau || !akm)))
         goto done;
     size_t k = 0;
-    Py_BEGIN_ALLOW_THREADS
+    int stopped = 0;
+    nogil g;
+    gil_release(&g);
     fes_sample row;
-    while ((rc = fes_run_next(&run, &row)) == FES_CONTINUE && k < n) {
+    while (!(stopped = gil_interrupted(&g)) && (rc = fes_run_next(&run, &row)) == FES_CONTINUE &&
+           k < n) {
         t[k] = row.t_ms;
         cn[k] = row.cn;
         f[k] = row.force_n + (noise ? fes_noise_draw(noise) : 0.0);
@@ -83,7 +85,9 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
         }
         k++;
     }
-    Py_END_ALLOW_THREADS
+    gil_retake(&g);
+    if (stopped)
+        goto done;
     if (rc < 0) {
         raise_msg("the simulation became non-finite at %.9g ms: the parameters are too "
                   "extreme (the force or the calcium overflows)",

@@ -25,19 +25,94 @@ const char tune_doc[] = PyDoc_STR(
 "mse_per_ref, on_bound, runs, mean, sd, table1, baseline, refs, bounds, pso,\n"
 "settings, model. It reads back as gains in fes.control. Releases the GIL.\n");
 
+/* bounds: "Kp=LO:HI,..." or {"Kp": (LO, HI), ...}, read by the library's
+ * parser (a dict written out as its text), so the command's rules and
+ * messages hold. */
+static int bounds_from(PyObject *o, double *lb, double *ub)
+{
+    if (!o || o == Py_None)
+        return 0;
+    PyObject *text = NULL;
+    if (PyDict_Check(o)) {
+        PyObject *k, *v, *parts = PyList_New(0);
+        Py_ssize_t pos = 0;
+        while (parts && PyDict_Next(o, &pos, &k, &v)) {
+            int d = -1;
+            for (int i = 0; PyUnicode_Check(k) && i < FES_TUNE_DIM; i++)
+                if (PyUnicode_CompareWithASCIIString(k, fes_tune_gain_name(i)) == 0)
+                    d = i;
+            PyObject *lh = d >= 0 && (PyList_Check(v) || PyTuple_Check(v)) ? PySequence_List(v)
+                                                                             : NULL;
+            double x[2];
+            const char *ks = d < 0 ? utf8_of(k, "bounds") : NULL;
+            if (d < 0) {
+                if (ks)
+                    raise_msg("bounds: '%s' is not Kp, Ki or Kd", ks);
+            } else if (!lh || PyList_GET_SIZE(lh) != 2) {
+                if (!PyErr_Occurred())
+                    PyErr_Format(PyExc_TypeError, "bounds: %s: expected (LO, HI), not %.100s",
+                                 fes_tune_gain_name(d), Py_TYPE(v)->tp_name);
+            } else if (number_of(PyList_GET_ITEM(lh, 0), "bounds", fes_tune_gain_name(d),
+                                 &x[0]) == 0 &&
+                       number_of(PyList_GET_ITEM(lh, 1), "bounds", fes_tune_gain_name(d),
+                                 &x[1]) == 0) {
+                char *lo = PyOS_double_to_string(x[0], 'r', 0, 0, NULL),
+                     *hi = lo ? PyOS_double_to_string(x[1], 'r', 0, 0, NULL) : NULL;
+                PyObject *piece = hi ? PyUnicode_FromFormat("%s=%s:%s", fes_tune_gain_name(d),
+                                                            lo, hi)
+                                     : PyErr_NoMemory();
+                PyMem_Free(lo);
+                PyMem_Free(hi);
+                if (piece && PyList_Append(parts, piece) == 0) {
+                    Py_DECREF(piece);
+                    Py_DECREF(lh);
+                    continue;
+                }
+                Py_XDECREF(piece);
+            }
+            Py_XDECREF(lh);
+            Py_CLEAR(parts);
+        }
+        PyObject *comma = parts ? PyUnicode_FromString(",") : NULL;
+        text = comma ? PyUnicode_Join(comma, parts) : NULL;
+        Py_XDECREF(comma);
+        Py_XDECREF(parts);
+        if (!text)
+            return -1;
+        if (PyUnicode_GetLength(text) == 0) {
+            Py_DECREF(text);
+            return 0; /* an empty dict: the default bounds */
+        }
+    } else if (PyUnicode_Check(o)) {
+        text = Py_NewRef(o);
+    } else {
+        PyErr_Format(PyExc_TypeError, "bounds: expected a dict or a 'Kp=LO:HI,...' string, not "
+                     "%.100s", Py_TYPE(o)->tp_name);
+        return -1;
+    }
+    const char *s = utf8_of(text, "bounds");
+    fes_error err;
+    fes_error_clear(&err);
+    int rc = s ? fes_tune_bounds_parse(s, lb, ub, &err) : FES_EINVAL;
+    if (s && rc < 0)
+        raise_msg("bounds: %s", err.msg);
+    Py_DECREF(text);
+    return rc < 0 ? -1 : 0;
+}
+
 PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
 {
     (void)self;
     static char *kwlist[] = {"model", "period_ms", "refs", "runs", "swarm", "iters", "seed", "pso",
                              "bounds", "effort", "threads", "noise_seed", "refine",
                              "refine_evals", NULL};
-    static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
     PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw), *res = NULL;
     if (!kw)
         return NULL;
     PyObject *om, *orefs, *oruns = NULL, *oswarm = NULL, *oiters = NULL, *oseed = NULL,
                           *opso = NULL, *obounds = NULL, *oeffort = NULL, *othreads = NULL,
-                          *onseed = NULL, *orefine = NULL, *orevals = NULL, *reflist = NULL;
+                          *onseed = NULL, *orefine = NULL, *orevals = NULL, *reflist = NULL,
+                          *operiod = NULL;
     double period = 0;
     fes_ref *refs[MAX_REFS] = {0};
     size_t n_refs = 0;
@@ -48,12 +123,13 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     fes_tune_options_init(&to);
     size_t threads = 1;
     unsigned long long seed = 1, nseed = 1;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OdO|$OOOOOOOOOOO", kwlist, &om, &period,
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOO|$OOOOOOOOOOO", kwlist, &om, &operiod,
                                                 &orefs, &oruns, &oswarm, &oiters, &oseed, &opso,
                                                 &obounds, &oeffort, &othreads, &onseed,
                                                 &orefine, &orevals))
         goto done;
-    if (opt_size(orevals, "refine_evals", 1, 10000000, &to.refine_evals) < 0)
+    if (opt_double(operiod, "period_ms", 0, 0, &period) < 0 ||
+        opt_size(orevals, "refine_evals", 1, 10000000, &to.refine_evals) < 0)
         goto done;
     if (opt_size(oruns, "runs", 1, 100000, &to.runs) < 0 ||
         opt_size(oswarm, "swarm", 1, 100000, &to.swarm) < 0 ||
@@ -61,64 +137,15 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         opt_u64(oseed, "seed", &seed) < 0 || opt_double(oeffort, "effort", 0, 1, &to.effort_weight) < 0 ||
         opt_size(othreads, "threads", 0, 1024, &threads) < 0 || opt_u64(onseed, "noise_seed", &nseed) < 0)
         goto done;
-    fes_pso_variant v = FES_PSO_LDIW;
-    if (opso && opso != Py_None) {
-        const char *s = str_of(opso);
-        if (!s || fes_pso_variant_parse(s, &v) < 0) {
-            PyErr_Clear();
-            raise_msg("pso: '%s' is not one of ldiw, paper, constriction", s ? s : "?");
-            goto done;
-        }
-    }
+    int variant = FES_PSO_LDIW;
+    if (opt_choice(opso, "pso", parse_pso_variant, fes_pso_variant_name_of, &variant) < 0)
+        goto done;
+    fes_pso_variant v = (fes_pso_variant)variant;
     /* as fes tune: the paper's method is its PSO alone unless refine is given */
     to.refine = v == FES_PSO_PAPER ? FES_TUNE_REFINE_NONE : FES_TUNE_REFINE_NM;
-    if (orefine && orefine != Py_None) {
-        static const char *const refine_names[] = {"none", "nm"};
-        if (opt_pick(orefine, "refine", refine_names, 2, &to.refine) < 0)
-            goto done;
-    }
-    if (obounds && obounds != Py_None) {
-        PyObject *pairs = pairs_from(obounds, "bounds", "=");
-        if (!pairs)
-            goto done;
-        int seen[FES_TUNE_DIM] = {0}, bad = 0;
-        for (Py_ssize_t k = 0; !bad && k < PyList_GET_SIZE(pairs); k++) {
-            PyObject *kvp = PyList_GET_ITEM(pairs, k), *val = PyTuple_GET_ITEM(kvp, 1);
-            const char *nm = str_of(PyTuple_GET_ITEM(kvp, 0));
-            int d = -1;
-            for (int i = 0; nm && i < FES_TUNE_DIM; i++)
-                if (strcmp(nm, gain_names[i]) == 0)
-                    d = i;
-            PyObject *lh = NULL;
-            if (PyUnicode_Check(val)) {
-                lh = split(val, ":", 1);
-            } else {
-                lh = PySequence_List(val);
-            }
-            double lo, hi;
-            PyErr_Clear();
-            if (d < 0 || !lh || PyList_GET_SIZE(lh) != 2) {
-                raise_msg("bounds: '%s' is not Kp=LO:HI, Ki=LO:HI or Kd=LO:HI", nm ? nm : "?");
-                bad = 1;
-            } else if (number_of(PyList_GET_ITEM(lh, 0), "bounds", nm, &lo) < 0 ||
-                       number_of(PyList_GET_ITEM(lh, 1), "bounds", nm, &hi) < 0) {
-                bad = 1;
-            } else if (seen[d]++) {
-                raise_msg("bounds: %s given twice", nm);
-                bad = 1;
-            } else if (!(lo >= 0 && hi > lo && isfinite(hi))) {
-                raise_msg("bounds: %s=%g:%g needs 0 <= LO < HI", nm, lo, hi);
-                bad = 1;
-            } else {
-                to.lb[d] = lo;
-                to.ub[d] = hi;
-            }
-            Py_XDECREF(lh);
-        }
-        Py_DECREF(pairs);
-        if (bad)
-            goto done;
-    }
+    if (opt_choice(orefine, "refine", parse_tune_refine, fes_tune_refine_name, &to.refine) < 0 ||
+        bounds_from(obounds, to.lb, to.ub) < 0)
+        goto done;
     if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, period, &ctl) < 0)
         goto done;
     ctl.noise_seed = nseed;
@@ -131,8 +158,11 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     }
     if (PyUnicode_Check(orefs) || PyDict_Check(orefs))
         reflist = Py_BuildValue("[O]", orefs);
-    else
+    else if (PyList_Check(orefs) || PyTuple_Check(orefs))
         reflist = PySequence_List(orefs);
+    else
+        PyErr_Format(PyExc_TypeError, "refs: expected a REF string, a dict of arrays or a list "
+                     "of them, not %.100s", Py_TYPE(orefs)->tp_name);
     if (!reflist)
         goto done;
     if (PyList_GET_SIZE(reflist) == 0 || PyList_GET_SIZE(reflist) > MAX_REFS) {
@@ -161,7 +191,7 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     const char *names[MAX_REFS];
     for (size_t r = 0; r < n_refs; r++) {
         PyObject *o = PyList_GET_ITEM(reflist, (Py_ssize_t)r);
-        names[r] = PyUnicode_Check(o) ? PyUnicode_AsUTF8(o) : NULL;
+        names[r] = PyUnicode_Check(o) ? utf8_of(o, "refs") : NULL;
         if (PyUnicode_Check(o) && !names[r])
             goto done;
     }

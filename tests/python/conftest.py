@@ -1,13 +1,20 @@
 """Shared fixtures of the Python tests: the fes command, the rk8pd reference
 (tests/tools/refsim.c), the source tree and a scratch directory. ctest sets
 FES, REFSIM, SRCDIR, BUILDDIR and SCRATCH (CMakeLists.txt); run by hand,
-the defaults are the build/ of this checkout."""
+the defaults are the build/ of this checkout.
+
+The tests run as in a clone at a deep path: the virtual subject's
+recordings are read from a copy over 200 characters deep, and every test's
+tmp_path is that deep too, so a name or a path cut anywhere shows."""
+import atexit
 import csv
 import io
 import json
 import os
 import pathlib
+import shutil
 import subprocess
+import tempfile
 
 import numpy as np
 import pytest
@@ -16,7 +23,27 @@ SRC = pathlib.Path(os.environ.get("SRCDIR", pathlib.Path(__file__).resolve().par
 BUILD = pathlib.Path(os.environ.get("BUILDDIR", SRC / "build"))
 FES = os.environ.get("FES", str(BUILD / "fes"))
 REFSIM = os.environ.get("REFSIM", str(BUILD / "tests" / "fes_refsim"))
-SUBJECT = SRC / "data" / "virtual-subject"
+# four of these make a path of over 200 characters
+DEEP = ["a-folder-with-a-name-long-enough-that-four-pass-200-chars"] * 4
+
+
+def _deep_copy_of_the_subject():
+    root = pathlib.Path(tempfile.mkdtemp(prefix="fes-py-"))
+    atexit.register(shutil.rmtree, root, ignore_errors=True)
+    dest = root.joinpath(*DEEP, "virtual-subject")
+    shutil.copytree(SRC / "data" / "virtual-subject", dest)
+    return dest
+
+
+SUBJECT = _deep_copy_of_the_subject()
+
+
+@pytest.fixture
+def tmp_path(tmp_path):
+    """pytest's tmp_path, over 200 characters deeper."""
+    deep = tmp_path.joinpath(*DEEP)
+    deep.mkdir(parents=True)
+    return deep
 
 
 @pytest.fixture

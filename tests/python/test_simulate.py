@@ -100,6 +100,24 @@ def test_sim_steps_like_simulate():
     assert s.force == 0.0 and s.t_ms == 0.0
 
 
+def test_sim_drives_a_width_model_like_simulate():
+    """Sim.pulse's width_us reaches ding2007's A (it was parsed and dropped,
+    and the pulse refused); a width model's pulse needs one."""
+    spec = "cft25:500:w300,cft25:500:w180"
+    whole = fes.simulate("ding2007", spec, until_ms=1000)
+    s = fes.Sim("ding2007")
+    forces = []
+    for t in range(0, 1001):
+        s.advance(float(t))
+        if t < 1000 and t % 25 == 0:
+            s.pulse(1.0, width_us=300.0 if t < 500 else 180.0)
+        forces.append(s.force)
+    assert np.max(np.abs(np.array(forces) - whole["force_n"])) < 1e-9
+    assert whole["force_n"].max() > 10 and s.n_pulses == 40
+    with pytest.raises(fes.Error, match="width_us"):
+        s.pulse(1.0)
+
+
 def test_sim_models_as_dicts():
     m = fes.model("paper")
     m["params"]["A"] = 2 * m["params"]["A"]
