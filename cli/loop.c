@@ -10,8 +10,12 @@
 
 #include <jansson.h>
 
+#include "fes/names.h"
 #include "fes/nmpc.h"
+#include "fes/options.h"
 #include "fes/result_json.h"
+#include "fes/stats.h"
+#include "fes/limits.h"
 #include "fes/train.h"
 #include "loop.h"
 
@@ -91,14 +95,16 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
         }
         break;
     case 'I': ok = cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &l->i_ident_ma); break;
-    case CLI_OPT_ACTUATE:
+    case CLI_OPT_ACTUATE: {
+        int a = FES_ACTUATE_CURRENT;
         ok = 0;
-        if (strcmp(arg, "current") && strcmp(arg, "width")) {
+        if (fes_actuate_parse(arg, &a) < 0) {
             cli_msg(cmd, "--actuate: '%s' is not current or width", arg);
             ok = -1;
         }
-        l->actuate_width = strcmp(arg, "width") == 0;
+        l->actuate_width = a == FES_ACTUATE_WIDTH;
         break;
+    }
     case CLI_OPT_CURRENT:
         ok = cli_double_min(cmd, "--current", arg, 0, 0, "mA", &l->current_ma);
         break;
@@ -120,9 +126,9 @@ int cli_loop_option(cli_loop *l, const char *cmd, int c, const char *arg)
         break;
     case 'R': ok = cli_double_min(cmd, "--rate-max", arg, 0, 1, "", &l->rate_max); break;
     case 'S':
-        ok = cli_size(cmd, "--soft-start", arg, 0, FES_TRAIN_MAX_PULSES, &l->soft_start);
+        ok = cli_size(cmd, "--soft-start", arg, 0, FES_LIMIT_PULSES_MAX, &l->soft_start);
         break;
-    case 'd': ok = cli_size(cmd, "--delay", arg, 0, FES_TRAIN_MAX_PULSES, &l->delay); break;
+    case 'd': ok = cli_size(cmd, "--delay", arg, 0, FES_LIMIT_PULSES_MAX, &l->delay); break;
     case 'n': ok = cli_double_min(cmd, "--noise", arg, 0, 1, "N", &l->noise_sd); break;
     case 't': ok = cli_double_min(cmd, "--dt", arg, 0, 0, "ms", &l->dt_ms); break;
     default: return 0;
@@ -140,63 +146,31 @@ int cli_loop_finish(cli_loop *l, const char *cmd)
     int rc = cli_load_model(cmd, l->model, &l->p);
     if (rc != 0)
         return rc;
-    fes_control_options *o = &l->ctl;
-    fes_control_options_init(o);
-    o->period_ms = l->period_ms;
-    o->i_ident_ma = l->i_ident_ma;
-    o->i_max_ma = l->i_max_ma;
-    o->noise_sd_n = l->noise_sd;
-    o->noise_seed = l->noise_seed;
-    o->delay_pulses = l->delay;
-    o->dt_max_ms = l->dt_ms;
-    o->pulse_width_us = CLI_PULSE_WIDTH_DEFAULT_US;
-    fes_pid_options *po = &o->pid;
-    po->alpha_min = l->alpha_min;
-    po->alpha_max = isnan(l->alpha_max)
-                        ? fes_control_alpha_max_for(&l->p, l->i_ident_ma, l->i_max_ma)
-                        : l->alpha_max;
-    if (l->actuate_width) {
-        fes_ctl_actuation *a = &o->actuation;
-        a->actuate = FES_ACTUATE_WIDTH;
-        a->current_ma = isnan(l->current_ma) ? l->i_ident_ma : l->current_ma;
-        a->width_min_us = l->width_min_us;
-        a->width_max_us = l->width_max_us;
-        if (!l->p.has_width) {
-            cli_msg(cmd, "--actuate width: the model %s has no width block (its force does "
-                    "not depend on the width; use e.g. ding2007)", l->model);
-            return FES_EXIT_USAGE;
-        }
-        if (!(l->width_min_us < l->width_max_us)) {
-            cli_msg(cmd, "--width-min %.9g us must be below --width-max %.9g us",
-                    l->width_min_us, l->width_max_us);
-            return FES_EXIT_USAGE;
-        }
-        if (l->current_ma > l->i_max_ma) {
-            cli_msg(cmd, "--current %.9g mA is above --i-max %.9g mA", l->current_ma,
-                    l->i_max_ma);
-            return FES_EXIT_USAGE;
-        }
-        /* the law's output is the fraction A/a_scale: its limit is the
-         * fraction of the largest width (the anti-windup sees the limit) */
-        if (isnan(l->alpha_max))
-            po->alpha_max = fes_width_fraction(&l->p.width, l->width_max_us);
-    }
-    if (l->anti_windup >= 0)
-        po->anti_windup = (fes_pid_anti_windup)l->anti_windup;
-    if (l->derivative >= 0)
-        po->derivative = (fes_pid_derivative)l->derivative;
-    if (l->integral >= 0)
-        po->integral = (fes_pid_integral)l->integral;
-    po->kb = l->kb;
-    po->rate_max = l->rate_max;
-    po->soft_start_pulses = l->soft_start;
-    if (!(po->alpha_max > po->alpha_min)) {
-        if (isnan(l->alpha_max))
-            cli_msg(cmd, "alpha_max = %.9g (from --i-max %.9g mA) must be above --alpha-min %.9g",
-                    po->alpha_max, l->i_max_ma, po->alpha_min);
-        else
-            cli_msg(cmd, "--alpha-max %.9g must be above --alpha-min %.9g", po->alpha_max,
-                    po->alpha_min);
+    fes_loop_spec s;
+    fes_loop_spec_init(&s);
+    s.period_ms = l->period_ms;
+    s.i_ident_ma = l->i_ident_ma;
+    s.i_max_ma = l->i_max_ma;
+    s.alpha_max = l->alpha_max;
+    s.alpha_min = l->alpha_min;
+    s.kb = l->kb;
+    s.anti_windup = l->anti_windup;
+    s.derivative = l->derivative;
+    s.integral = l->integral;
+    s.rate_max = l->rate_max;
+    s.soft_start = l->soft_start;
+    s.delay = l->delay;
+    s.noise_sd_n = l->noise_sd;
+    s.noise_seed = l->noise_seed;
+    s.dt_ms = l->dt_ms;
+    s.actuate = l->actuate_width ? FES_ACTUATE_WIDTH : FES_ACTUATE_CURRENT;
+    s.current_ma = l->current_ma;
+    s.width_min_us = l->width_min_us;
+    s.width_max_us = l->width_max_us;
+    s.pulse_width_us = CLI_PULSE_WIDTH_DEFAULT_US;
+    fes_error err;
+    if (fes_loop_options(&s, &l->p, fes_option_cli_name, &l->ctl, &err) < 0) {
+        cli_msg(cmd, "%s", err.msg);
         return FES_EXIT_USAGE;
     }
     return 0;
@@ -253,13 +227,15 @@ void cli_nmpc_init(cli_nmpc *n)
 int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg)
 {
     switch (c) {
-    case CLI_OPT_CONTROLLER:
-        if (strcmp(arg, "pid") && strcmp(arg, "nmpc")) {
+    case CLI_OPT_CONTROLLER: {
+        int law;
+        if (fes_control_law_parse(arg, &law) < 0) {
             cli_msg(cmd, "--controller: '%s' is not pid or nmpc", arg);
             return -1;
         }
-        n->nmpc = !strcmp(arg, "nmpc");
+        n->nmpc = law == FES_CONTROL_LAW_NMPC;
         return 1;
+    }
     case CLI_OPT_HORIZON:
         return cli_size(cmd, "--horizon", arg, 1, FES_NMPC_HORIZON_MAX, &n->horizon) < 0 ? -1 : 1;
     case CLI_OPT_W_RATE:
@@ -293,25 +269,17 @@ void cli_nmpc_json(void *settings, const fes_control_options *o)
 {
     json_t *s = settings;
     int nmpc = o->controller == FES_CONTROL_LAW_NMPC;
-    json_object_set_new(s, "controller", json_string(nmpc ? "nmpc" : "pid"));
+    json_object_set_new(s, "controller", json_string(fes_control_law_name((int)o->controller)));
     json_object_set_new(s, "horizon", nmpc ? json_integer((json_int_t)o->horizon) : json_null());
     json_object_set_new(s, "w_rate", nmpc ? json_real(o->w_rate) : json_null());
     json_object_set_new(s, "w_effort", nmpc ? json_real(o->w_effort) : json_null());
-}
-
-static int cmp_us(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
 }
 
 void *cli_decision_json(double *v, size_t n)
 {
     if (n == 0)
         return json_pack("{s:n,s:n,s:n}", "median", "p99", "max");
-    qsort(v, n, sizeof *v, cmp_us);
-    double med = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-    size_t i99 = (size_t)ceil(0.99 * (double)n);
-    return json_pack("{s:f,s:f,s:f}", "median", med, "p99", v[i99 ? i99 - 1 : 0], "max",
-                     v[n - 1]);
+    fes_sort(v, n);
+    return json_pack("{s:f,s:f,s:f}", "median", fes_median_sorted(v, n), "p99",
+                     fes_percentile_sorted(v, n, 99), "max", v[n - 1]);
 }

@@ -11,6 +11,8 @@
 
 #include "fes/identify.h"
 #include "fes/stats.h"
+#include "fes/names.h"
+#include "fes/control.h"
 #include "fes/study.h"
 #include "test_util.h"
 
@@ -105,11 +107,42 @@ static void name_tables(void **state)
     assert_string_equal(fes_fit_flag_names[1], "large_se");
     assert_string_equal(fes_fit_flag_names[2], "correlated");
     assert_string_equal(fes_fit_flag_names[3], "undetermined");
+    /* the loop's choices: one table each, names both ways */
+    int v = -1;
+    assert_int_equal(fes_actuate_parse("width", &v), FES_OK);
+    assert_int_equal(v, FES_ACTUATE_WIDTH);
+    assert_string_equal(fes_actuate_name(FES_ACTUATE_CURRENT), "current");
+    assert_true(fes_actuate_parse("Width", &v) < 0);
+    assert_int_equal(fes_control_law_parse("nmpc", &v), FES_OK);
+    assert_int_equal(v, FES_CONTROL_LAW_NMPC);
+    assert_string_equal(fes_control_law_name(FES_CONTROL_LAW_PID), "pid");
+    assert_null(fes_control_law_name(2));
     assert_int_equal(1 << 2, FES_FIT_CORRELATED); /* bit b is the name b */
     assert_string_equal(fes_robust_kind_name(FES_ROBUST_NOMINAL), "nominal");
     assert_string_equal(fes_robust_kind_name(FES_ROBUST_CORNER), "corner");
     assert_string_equal(fes_robust_kind_name(FES_ROBUST_DELAY), "delay");
     assert_string_equal(fes_robust_kind_name((fes_robust_kind)17), "?");
+}
+
+/* Nearest rank in integers: at n = 100 the 99th percentile is the 99th
+ * value (ceil(0.99 * 100) in floating point is 100); the median of an
+ * even count is the mean of the middle two. */
+static void percentiles_by_nearest_rank(void **state)
+{
+    (void)state;
+    double v[100];
+    for (size_t i = 0; i < 100; i++)
+        v[i] = (double)(100 - i); /* 100 .. 1 */
+    fes_sort(v, 100);
+    assert_true(v[0] == 1.0 && v[99] == 100.0);
+    assert_true(fes_percentile_sorted(v, 100, 99) == 99.0);
+    assert_true(fes_percentile_sorted(v, 100, 50) == 50.0);
+    assert_true(fes_percentile_sorted(v, 100, 100) == 100.0);
+    assert_true(fes_median_sorted(v, 100) == 50.5);
+    assert_true(fes_median_sorted(v, 99) == 50.0);
+    assert_true(fes_percentile_sorted(v, 1, 99) == 1.0);
+    assert_true(isnan(fes_percentile_sorted(v, 0, 99)));
+    assert_true(isnan(fes_median_sorted(v, 0)));
 }
 
 int main(void)
@@ -120,6 +153,7 @@ int main(void)
         cmocka_unit_test(a_robustness_studys_extremes),
         cmocka_unit_test(mean_sd_and_differences),
         cmocka_unit_test(name_tables),
+        cmocka_unit_test(percentiles_by_nearest_rank),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
