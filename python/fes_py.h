@@ -39,6 +39,7 @@
 
 #include "fes/fes.h"
 #include "fes/nmpc.h"
+#include "fes/options.h"
 #include "fes/result_json.h"
 
 #define MAX_RECORDS 64 /* recordings per identify or validate call */
@@ -89,30 +90,14 @@ const char *utf8_of(PyObject *o, const char *what);
 int opt_double(PyObject *o, const char *name, double lo, int inclusive, double *out);
 int opt_size(PyObject *o, const char *name, size_t lo, size_t hi, size_t *out);
 int opt_u64(PyObject *o, const char *name, unsigned long long *out);
-/* o as one of the names of a library table (fes/names.h): parse gives its
- * value, name_of(0), name_of(1), ... the names for the message. */
-int opt_choice(PyObject *o, const char *name, int (*parse)(const char *, int *),
-               const char *(*name_of)(int), int *out);
-/* The library's name tables (fes/names.h, fes/pso.h, fes/tune.h) as
- * opt_choice parsers: FES_OK and *v, or FES_EINVAL. */
-int parse_pso_variant(const char *s, int *v);
-int parse_fit_space(const char *s, int *v);
-int parse_anti_windup(const char *s, int *v);
-int parse_derivative(const char *s, int *v);
-int parse_integral(const char *s, int *v);
-int parse_tune_refine(const char *s, int *v);
+/* o as one of the names of a library table (fes/names.h, fes/pso.h,
+ * fes/tune.h): *out the i with name_of(i) equal to it. */
+int opt_choice(PyObject *o, const char *name, const char *(*name_of)(int), int *out);
 /* Remove and return kw[key] (new reference), or NULL if absent. */
 PyObject *take(PyObject *kw, const char *key);
-/* str o split at sep (at most max splits; -1: all), as a new list. */
-PyObject *split(PyObject *o, const char *sep, Py_ssize_t max);
-/* "A=1,B=2" or {A: 1, B: 2} as a list of (name, value-object) pairs. */
-PyObject *pairs_from(PyObject *o, const char *name, const char *sep);
 /* A number given as a number (float, int, numpy scalar; text is a
  * TypeError); `what` (may be NULL) follows `name` in the message. */
 int number_of(PyObject *v, const char *name, const char *what, double *out);
-/* A number written as text (a piece of a "NAME=V" string), as the command
- * reads its options' numbers. */
-int number_text(PyObject *v, const char *name, const char *what, double *out);
 
 /* A long loop with the GIL released (gil_release, gil_retake around it)
  * calls gil_interrupted once per step: every FES_PY_SIGNAL_S seconds it
@@ -165,10 +150,16 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, reco
 
 /* ---- py_loop.c: the closed loop's options (control, tune) ---- */
 
+/* The module's spelling of option `key` in the library's messages
+ * (fes_option_namer): the keyword, "period_ms" for "period". */
+const char *py_option_name(const char *key);
 /* A copy of kwin without the loop options, which go to *loopkw. */
 PyObject *split_loop_kw(PyObject *kwin, PyObject **loopkw);
-/* The loop options, taken out of kw, on top of muscle p and period. */
-int loop_from(PyObject *kw, const fes_params *p, double period_ms, fes_control_options *o);
+/* The loop options, taken out of kw (a dict the caller owns), on top of
+ * muscle p and what the caller put in spec (the period, the controller):
+ * each read as the command reads its flag, then built and checked by the
+ * library (fes_loop_options) as the command's. */
+int loop_from(PyObject *kw, const fes_params *p, fes_loop_spec *spec, fes_control_options *o);
 /* decision_us {median, p99, max} of v[0..n-1] [us] (sorts v). */
 PyObject *decision_py(double *v, size_t n);
 /* The loop settings as the command's JSON "settings". */

@@ -43,40 +43,42 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     if (!kw)
         return NULL;
     PyObject *res = NULL, *om = NULL, *og = Py_None, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
-    PyObject *oplant = NULL;
-    PyObject *octl = NULL, *ohor = NULL, *operiod = NULL;
-    const char *controller = "pid";
-    size_t horizon = FES_NMPC_HORIZON_DEFAULT;
-    double w_rate = FES_NMPC_W_RATE_DEFAULT, w_effort = FES_NMPC_W_EFFORT_DEFAULT;
-    double period = 0;
+    PyObject *oplant = NULL, *octl = NULL, *ohor = NULL, *operiod = NULL, *owr = NULL,
+             *owe = NULL;
     fes_params p;
     fes_control_options o;
     fes_ref *ref = NULL;
     fes_control *ctl = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|$OOOOOOdd", kwlist, &om, &og, &operiod,
-                                     &oref, &os, &ov, &ow, &octl, &ohor, &oplant, &w_rate,
-                                     &w_effort))
+    fes_loop_spec spec;
+    fes_loop_spec_init(&spec);
+    int law = (int)spec.controller;
+    double width = FES_LIMIT_WIDTH_DEFAULT_US, volts = (double)NAN;
+    unsigned long long seed = 1;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|$OOOOOOOO", kwlist, &om, &og, &operiod,
+                                     &oref, &os, &ov, &ow, &octl, &ohor, &oplant, &owr, &owe) ||
+        opt_double(operiod, "period_ms", 0, 0, &spec.period_ms) < 0 ||
+        opt_choice(octl, "controller", fes_control_law_name, &law) < 0 ||
+        opt_size(ohor, "horizon", 1, FES_LIMIT_HORIZON_MAX, &spec.horizon) < 0 ||
+        opt_double(owr, "w_rate", 0, 1, &spec.w_rate) < 0 ||
+        opt_double(owe, "w_effort", 0, 1, &spec.w_effort) < 0 ||
+        opt_u64(os, "seed", &seed) < 0 || opt_double(ov, "volts_per_ma", 0, 0, &volts) < 0 ||
+        opt_double(ow, "pulse_width", 0, 0, &width) < 0)
         goto done;
-    if (opt_double(operiod, "period_ms", 0, 0, &period) < 0 ||
-        (octl && octl != Py_None && !(controller = utf8_of(octl, "controller"))))
-        goto done;
-    int nmpc = !strcmp(controller, "nmpc");
-    if (!nmpc && strcmp(controller, "pid")) {
-        raise_msg("controller: '%s' is not pid or nmpc", controller);
+    int nmpc = law == FES_CONTROL_LAW_NMPC;
+    if (!nmpc && ((owr && owr != Py_None) || (owe && owe != Py_None))) {
+        raise_msg("%s is a weight of controller='nmpc'", owr && owr != Py_None ? "w_rate"
+                                                                                : "w_effort");
         goto done;
     }
-    if (opt_size(ohor, "horizon", 1, FES_NMPC_HORIZON_MAX, &horizon) < 0)
-        goto done;
     if (og == Py_None && !nmpc) {
         raise_msg("gains: needed by the PID (only the NMPC runs without gains)");
         goto done;
     }
-    unsigned long long seed = 1;
-    double volts = (double)NAN, width = 500.0;
-    if (opt_u64(os, "seed", &seed) < 0 || opt_double(ov, "volts_per_ma", 0, 0, &volts) < 0 ||
-        opt_double(ow, "pulse_width", 0, 0, &width) < 0)
-        goto done;
-    if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, period, &o) < 0 ||
+    spec.controller = (fes_control_law_kind)law;
+    /* as the command: the loop's options with the default width, then the
+     * width of --pulse-width */
+    spec.pulse_width_us = FES_LIMIT_WIDTH_DEFAULT_US;
+    if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, &spec, &o) < 0 ||
         (og != Py_None && gains_from(og, &o.gains) < 0))
         goto done;
     if (oplant && oplant != Py_None) {
@@ -84,10 +86,6 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
             goto done;
         o.has_plant = 1;
     }
-    o.controller = nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
-    o.horizon = (size_t)horizon;
-    o.w_rate = w_rate;
-    o.w_effort = w_effort;
     o.noise_seed = seed;
     o.volts_per_ma = volts;
     o.pulse_width_us = width;
@@ -166,12 +164,13 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         if (settings && (put(settings, "ref", train_label(oref)) < 0 ||
                          put(settings, "volts_per_ma", num(volts)) < 0 ||
                          put(settings, "settle_band_pct", num(o.settle_band_pct)) < 0 ||
-                         put(settings, "controller", PyUnicode_FromString(controller)) < 0 ||
-                         put(settings, "horizon", nmpc ? PyLong_FromSize_t(horizon)
+                         put(settings, "controller",
+                             PyUnicode_FromString(fes_control_law_name(law))) < 0 ||
+                         put(settings, "horizon", nmpc ? PyLong_FromSize_t(o.horizon)
                                                        : Py_NewRef(Py_None)) < 0 ||
-                         put(settings, "w_rate", nmpc ? PyFloat_FromDouble(w_rate)
+                         put(settings, "w_rate", nmpc ? PyFloat_FromDouble(o.w_rate)
                                                       : Py_NewRef(Py_None)) < 0 ||
-                         put(settings, "w_effort", nmpc ? PyFloat_FromDouble(w_effort)
+                         put(settings, "w_effort", nmpc ? PyFloat_FromDouble(o.w_effort)
                                                         : Py_NewRef(Py_None)) < 0 ||
                          (o.has_plant && put(settings, "plant", train_label(oplant)) < 0)))
             Py_CLEAR(settings);

@@ -327,16 +327,18 @@ int opt_u64(PyObject *o, const char *name, unsigned long long *out)
     return 0;
 }
 
-int opt_choice(PyObject *o, const char *name, int (*parse)(const char *, int *),
-               const char *(*name_of)(int), int *out)
+int opt_choice(PyObject *o, const char *name, const char *(*name_of)(int), int *out)
 {
     if (!o || o == Py_None)
         return 0;
     const char *s = utf8_of(o, name);
     if (!s)
         return -1;
-    if (parse(s, out) == FES_OK)
-        return 0;
+    for (int i = 0; name_of(i); i++)
+        if (strcmp(s, name_of(i)) == 0) {
+            *out = i;
+            return 0;
+        }
     char known[256];
     fes_names_join(name_of, ", ", known, sizeof known);
     raise_msg("%s: '%s' is not one of %s", name, s, known);
@@ -356,50 +358,6 @@ PyObject *take(PyObject *kw, const char *key)
     return v;
 }
 
-/* str o split at sep (at most max splits; -1: all), as a new list. */
-PyObject *split(PyObject *o, const char *sep, Py_ssize_t max)
-{
-    PyObject *d = PyUnicode_FromString(sep);
-    PyObject *l = d ? PyUnicode_Split(o, d, max) : NULL;
-    Py_XDECREF(d);
-    return l;
-}
-
-PyObject *pairs_from(PyObject *o, const char *name, const char *sep)
-{
-    if (PyDict_Check(o))
-        return PyDict_Items(o);
-    if (!PyUnicode_Check(o)) {
-        PyErr_Format(PyExc_TypeError, "%s: expected a dict or a 'NAME%sVALUE,...' string, not "
-                     "%.100s", name, sep, Py_TYPE(o)->tp_name);
-        return NULL;
-    }
-    if (!utf8_of(o, name))
-        return NULL;
-    PyObject *items = split(o, ",", -1);
-    if (!items)
-        return NULL;
-    PyObject *out = PyList_New(0), *eq = PyUnicode_FromString(sep);
-    for (Py_ssize_t i = 0; out && eq && i < PyList_GET_SIZE(items); i++) {
-        PyObject *it = PyList_GET_ITEM(items, i);
-        PyObject *kv = PyUnicode_Split(it, eq, 1);
-        if (!kv || PyList_GET_SIZE(kv) != 2 || PyUnicode_GetLength(PyList_GET_ITEM(kv, 0)) == 0) {
-            Py_XDECREF(kv);
-            Py_CLEAR(out);
-            raise_msg("%s: '%s' is not NAME%sVALUE", name, PyUnicode_AsUTF8(it), sep);
-            break;
-        }
-        PyObject *t = PyList_AsTuple(kv);
-        Py_DECREF(kv);
-        if (!t || PyList_Append(out, t) < 0)
-            Py_CLEAR(out);
-        Py_XDECREF(t);
-    }
-    Py_XDECREF(eq);
-    Py_DECREF(items);
-    return out;
-}
-
 int number_of(PyObject *v, const char *name, const char *what, double *out)
 {
     PyObject *f = NULL;
@@ -414,48 +372,6 @@ int number_of(PyObject *v, const char *name, const char *what, double *out)
     *out = PyFloat_AS_DOUBLE(f);
     Py_DECREF(f);
     return 0;
-}
-
-int number_text(PyObject *v, const char *name, const char *what, double *out)
-{
-    const char *s = utf8_of(v, name);
-    if (!s)
-        return -1;
-    if (fes_parse_number(s, s + strlen(s), out) < 0) {
-        raise_msg("%s: %s: '%s' is not a number", name, what, s);
-        return -1;
-    }
-    return 0;
-}
-
-/* ---- the library's name tables as opt_choice's int parsers ---- */
-
-/* An int parser over the library's parser of an enum type. */
-#define ENUM_PARSER(fn, type, parse)                                                               \
-    int fn(const char *s, int *v)                                                                  \
-    {                                                                                              \
-        type x;                                                                                    \
-        if (parse(s, &x) < 0)                                                                      \
-            return FES_EINVAL;                                                                     \
-        *v = (int)x;                                                                               \
-        return FES_OK;                                                                             \
-    }
-
-ENUM_PARSER(parse_pso_variant, fes_pso_variant, fes_pso_variant_parse)
-ENUM_PARSER(parse_fit_space, fes_fit_space, fes_fit_space_parse)
-ENUM_PARSER(parse_anti_windup, fes_pid_anti_windup, fes_pid_anti_windup_parse)
-ENUM_PARSER(parse_derivative, fes_pid_derivative, fes_pid_derivative_parse)
-ENUM_PARSER(parse_integral, fes_pid_integral, fes_pid_integral_parse)
-
-/* fes_tune_refine_name's inverse (the library has the names, not a parser). */
-int parse_tune_refine(const char *s, int *v)
-{
-    for (int i = 0; fes_tune_refine_name(i); i++)
-        if (strcmp(s, fes_tune_refine_name(i)) == 0) {
-            *v = i;
-            return FES_OK;
-        }
-    return FES_EINVAL;
 }
 
 /* ---- long calls: the GIL released, Ctrl-C still heard ---- */

@@ -5,164 +5,109 @@
  */
 #include "fes_py.h"
 
-/* A model parameter's name (a str) as its index, or -1 with fes.Error. */
-static int param_of(PyObject *o, const char *what, const char **name)
+/* Raise the library's message about a fit option as it stands (it names
+ * the option through py_option_name). Returns -1. */
+static int spec_error(const fes_error *err)
 {
-    const char *s = *name = utf8_of(o, what);
-    if (!s)
-        return -1;
-    int i = fes_iparam_index(s);
-    if (i < 0)
-        raise_msg("%s: unknown parameter '%s'", what, s);
-    return i;
+    raise_as(err->code ? err->code : FES_EINVAL, err, "");
+    return -1;
 }
 
-/* fix: {name: number} or "NAME=V,..." into base and fixed[]. */
-static int fix_from(PyObject *o, fes_params *base, int *fixed, double *offset)
+/* fix: {name: number} or the command's "NAME=V,..." into s. */
+static int fix_from(PyObject *o, fes_fit_spec *s)
 {
-    if (!o || o == Py_None)
-        return 0;
-    int text = PyUnicode_Check(o);
-    PyObject *pairs = pairs_from(o, "fix", "=");
-    if (!pairs)
-        return -1;
-    int rc = 0;
-    for (Py_ssize_t k = 0; rc == 0 && k < PyList_GET_SIZE(pairs); k++) {
-        PyObject *kv = PyList_GET_ITEM(pairs, k), *ov = PyTuple_GET_ITEM(kv, 1);
-        const char *nm;
-        int i = param_of(PyTuple_GET_ITEM(kv, 0), "fix", &nm);
-        double v;
-        if (i < 0) {
-            rc = -1;
-        } else if (fixed[i]) {
-            raise_msg("fix: '%s' given twice", nm);
-            rc = -1;
-        } else if ((text ? number_text(ov, "fix", nm, &v) : number_of(ov, "fix", nm, &v)) < 0) {
-            rc = -1;
-        } else if (!isfinite(v)) {
-            raise_msg("fix: %s = %.9g is not finite", nm, v);
-            rc = -1;
-        } else {
-            fixed[i] = 1;
-            fes_iparam_set(base, i, v, offset);
-        }
-    }
-    Py_DECREF(pairs);
-    return rc;
-}
-
-/* free: 4, 5, 6 (or "4"...), "A,tau1,..." or a list of names. */
-static int free_from(PyObject *o, const int *fixed, int *which, size_t *n)
-{
-    static const int order[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM, FES_IP_R0,
-                                FES_IP_TAU_C};
-    *n = 0;
-    long k = 4;
-    PyObject *names = NULL;
-    if (o && o != Py_None) {
-        if (PyLong_Check(o) && !PyBool_Check(o)) {
-            int over;
-            k = PyLong_AsLongAndOverflow(o, &over);
-            if (over)
-                k = -1;
-        } else if (PyUnicode_Check(o)) {
-            const char *s = utf8_of(o, "free");
-            if (!s)
-                return -1;
-            if (strcmp(s, "4") == 0 || strcmp(s, "5") == 0 || strcmp(s, "6") == 0) {
-                k = s[0] - '0';
-            } else {
-                names = split(o, ",", -1);
-                if (!names)
-                    return -1;
-            }
-        } else if (PyList_Check(o) || PyTuple_Check(o)) {
-            names = PySequence_List(o);
-            if (!names)
-                return -1;
-        } else {
-            PyErr_Format(PyExc_TypeError, "free: expected 4, 5, 6 or parameter names, not %.100s",
-                         Py_TYPE(o)->tp_name);
-            return -1;
-        }
-    }
-    if (!names) {
-        if (k < 4 || k > 6) {
-            raise_msg("free: %ld is not 4, 5, 6 or parameter names", k);
-            return -1;
-        }
-        for (long j = 0; j < k; j++)
-            if (!fixed[order[j]])
-                which[(*n)++] = order[j];
-        return 0;
-    }
-    int rc = 0;
-    for (Py_ssize_t j = 0; rc == 0 && j < PyList_GET_SIZE(names); j++) {
-        const char *tok;
-        int i = param_of(PyList_GET_ITEM(names, j), "free", &tok);
-        if (i < 0) {
-            rc = -1;
-        } else if (fixed[i]) {
-            raise_msg("free: '%s' is also held by fix", tok);
-            rc = -1;
-        } else if (*n == FES_IP_COUNT) {
-            raise_msg("free: too many parameters");
-            rc = -1;
-        } else {
-            which[(*n)++] = i;
-        }
-    }
-    Py_DECREF(names);
-    return rc;
-}
-
-/* bounds: {name: (lo, hi)} or "NAME=LO:HI,...". */
-static int bounds_from(PyObject *o, fes_ident *id)
-{
-    if (!o || o == Py_None)
-        return 0;
-    int text = PyUnicode_Check(o);
-    PyObject *pairs = pairs_from(o, "bounds", "=");
-    if (!pairs)
-        return -1;
-    int rc = 0;
     fes_error err;
     fes_error_clear(&err);
-    for (Py_ssize_t k = 0; rc == 0 && k < PyList_GET_SIZE(pairs); k++) {
-        PyObject *kv = PyList_GET_ITEM(pairs, k), *v = PyTuple_GET_ITEM(kv, 1);
-        const char *nm;
-        int i = param_of(PyTuple_GET_ITEM(kv, 0), "bounds", &nm);
-        if (i < 0) {
-            rc = -1;
-            break;
-        }
-        PyObject *lh = NULL;
-        if (text)
-            lh = split(v, ":", 1);
-        else if (PyList_Check(v) || PyTuple_Check(v))
-            lh = PySequence_List(v);
-        double lo, hi;
-        if (!lh && !PyErr_Occurred()) {
+    if (!o || o == Py_None)
+        return 0;
+    if (PyUnicode_Check(o)) {
+        const char *t = utf8_of(o, "fix");
+        return !t ? -1 : fes_fit_spec_parse_fix(s, t, &err) < 0 ? spec_error(&err) : 0;
+    }
+    if (!PyDict_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "fix: expected a dict or a 'NAME=VALUE,...' string, not "
+                     "%.100s", Py_TYPE(o)->tp_name);
+        return -1;
+    }
+    PyObject *k, *v;
+    Py_ssize_t pos = 0;
+    while (PyDict_Next(o, &pos, &k, &v)) {
+        const char *nm = utf8_of(k, "fix");
+        double x;
+        if (!nm || number_of(v, "fix", nm, &x) < 0)
+            return -1;
+        if (fes_fit_spec_fix(s, nm, x, &err) < 0)
+            return spec_error(&err);
+    }
+    return 0;
+}
+
+/* free: 4, 5, 6, the command's "4" or "A,tau1,...", or a list of names. */
+static int free_from(PyObject *o, fes_fit_spec *s)
+{
+    fes_error err;
+    fes_error_clear(&err);
+    if (!o || o == Py_None)
+        return fes_fit_spec_free_count(s, 4, &err) < 0 ? spec_error(&err) : 0;
+    if (PyLong_Check(o) && !PyBool_Check(o)) {
+        int over;
+        long k = PyLong_AsLongAndOverflow(o, &over);
+        return fes_fit_spec_free_count(s, over ? -1 : k, &err) < 0 ? spec_error(&err) : 0;
+    }
+    if (PyUnicode_Check(o)) {
+        const char *t = utf8_of(o, "free");
+        return !t ? -1 : fes_fit_spec_parse_free(s, t, &err) < 0 ? spec_error(&err) : 0;
+    }
+    if (!PyList_Check(o) && !PyTuple_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "free: expected 4, 5, 6 or parameter names, not %.100s",
+                     Py_TYPE(o)->tp_name);
+        return -1;
+    }
+    for (Py_ssize_t j = 0; j < PySequence_Fast_GET_SIZE(o); j++) {
+        const char *nm = utf8_of(PySequence_Fast_GET_ITEM(o, j), "free");
+        if (!nm)
+            return -1;
+        if (fes_fit_spec_free_name(s, nm, &err) < 0)
+            return spec_error(&err);
+    }
+    return 0;
+}
+
+/* bounds: {name: (lo, hi)} or the command's "NAME=LO:HI,...". */
+static int bounds_from(PyObject *o, fes_fit_spec *s)
+{
+    fes_error err;
+    fes_error_clear(&err);
+    if (!o || o == Py_None)
+        return 0;
+    if (PyUnicode_Check(o)) {
+        const char *t = utf8_of(o, "bounds");
+        return !t ? -1 : fes_fit_spec_parse_bounds(s, t, &err) < 0 ? spec_error(&err) : 0;
+    }
+    if (!PyDict_Check(o)) {
+        PyErr_Format(PyExc_TypeError, "bounds: expected a dict or a 'NAME=LO:HI,...' string, "
+                     "not %.100s", Py_TYPE(o)->tp_name);
+        return -1;
+    }
+    PyObject *k, *v;
+    Py_ssize_t pos = 0;
+    while (PyDict_Next(o, &pos, &k, &v)) {
+        const char *nm = utf8_of(k, "bounds");
+        if (!nm)
+            return -1;
+        if ((!PyList_Check(v) && !PyTuple_Check(v)) || PySequence_Fast_GET_SIZE(v) != 2) {
             PyErr_Format(PyExc_TypeError, "bounds: %s: expected (LO, HI), not %.100s", nm,
                          Py_TYPE(v)->tp_name);
-            rc = -1;
-        } else if (!lh || PyList_GET_SIZE(lh) != 2) {
-            if (!PyErr_Occurred())
-                raise_msg("bounds: %s: expected (LO, HI) or 'LO:HI'", nm);
-            rc = -1;
-        } else if (text ? number_text(PyList_GET_ITEM(lh, 0), "bounds", nm, &lo) < 0 ||
-                              number_text(PyList_GET_ITEM(lh, 1), "bounds", nm, &hi) < 0
-                        : number_of(PyList_GET_ITEM(lh, 0), "bounds", nm, &lo) < 0 ||
-                              number_of(PyList_GET_ITEM(lh, 1), "bounds", nm, &hi) < 0) {
-            rc = -1;
-        } else if (fes_ident_set_bounds(id, i, lo, hi, &err) < 0) {
-            raise_msg("bounds: %s", err.msg);
-            rc = -1;
+            return -1;
         }
-        Py_XDECREF(lh);
+        double lo, hi;
+        if (number_of(PySequence_Fast_GET_ITEM(v, 0), "bounds", nm, &lo) < 0 ||
+            number_of(PySequence_Fast_GET_ITEM(v, 1), "bounds", nm, &hi) < 0)
+            return -1;
+        if (fes_fit_spec_bound(s, nm, lo, hi, &err) < 0)
+            return spec_error(&err);
     }
-    Py_DECREF(pairs);
-    return rc;
+    return 0;
 }
 
 const char identify_doc[] = PyDoc_STR(
@@ -215,14 +160,13 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         return NULL;
     fo.seed = (unsigned long)seed;
     int variant = (int)fo.variant;
-    if (opt_choice(opso, "pso", parse_pso_variant, fes_pso_variant_name_of, &variant) < 0)
+    if (opt_choice(opso, "pso", fes_pso_variant_name_of, &variant) < 0)
         return NULL;
-    fo.variant = (fes_pso_variant)variant;
-    if (fo.variant == FES_PSO_PAPER)
-        fo.space = FES_FIT_SPACE_LINEAR;
+    if (opso && opso != Py_None)
+        fes_fit_options_set_variant(&fo, (fes_pso_variant)variant);
     int space = (int)fo.space, refine = fo.refine_lm;
-    if (opt_choice(ospace, "space", parse_fit_space, fes_fit_space_name, &space) < 0 ||
-        opt_choice(orefine, "refine", fes_fit_refine_parse, fes_fit_refine_name, &refine) < 0)
+    if (opt_choice(ospace, "space", fes_fit_space_name, &space) < 0 ||
+        opt_choice(orefine, "refine", fes_fit_refine_name, &refine) < 0)
         return NULL;
     fo.space = (fes_fit_space)space;
     fo.refine_lm = refine;
@@ -238,28 +182,13 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     } else {
         fes_params_preset("paper", &base);
     }
-    int fixed[FES_IP_COUNT] = {0};
-    double fixed_offset = 0.0;
-    if (fix_from(ofix, &base, fixed, &fixed_offset) < 0)
+    /* the free set, fixes and bounds by the library's rules, in the
+     * command's order */
+    fes_fit_spec spec;
+    fes_fit_spec_init(&spec, &base, py_option_name);
+    if (fix_from(ofix, &spec) < 0 || free_from(ofree, &spec) < 0)
         return NULL;
-    for (int i = FES_IP_ALPHA_A; i <= FES_IP_CR; i++)
-        if (fixed[i] && !(i <= FES_IP_TAU_FAT ? base.has_fatigue : base.has_recruitment))
-            return raise_msg("fix %s: the model has no %s block (give a model with one)",
-                             fes_iparam_names[i], i <= FES_IP_TAU_FAT ? "fatigue" : "recruitment");
-    if (fixed[FES_IP_OFFSET])
-        return raise_msg("fix offset: use baseline=N to subtract a known offset");
-    int which[FES_IP_COUNT];
-    size_t nfree;
-    if (free_from(ofree, fixed, which, &nfree) < 0)
-        return NULL;
-    if (base_kind == FES_BASELINE_FIT) {
-        int have = 0;
-        for (size_t k = 0; k < nfree; k++)
-            have |= which[k] == FES_IP_OFFSET;
-        if (!have)
-            which[nfree++] = FES_IP_OFFSET;
-    }
-    if (nfree == 0)
+    if (spec.n_free == 0 && base_kind != FES_BASELINE_FIT)
         return raise_msg("no free parameter left (every one is held by fix)");
     records rec;
     if (records_from(odata, base_kind, base_value, &rec) < 0)
@@ -275,14 +204,13 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         PyErr_NoMemory();
         goto done;
     }
-    fes_ident_set_r0_tie(id, !fixed[FES_IP_R0]);
-    if (fes_ident_set_model(id, &base, &err) < 0 || fes_ident_set_free(id, which, nfree, &err) < 0 ||
+    if (bounds_from(obounds, &spec) < 0)
+        goto done;
+    if (fes_fit_spec_apply(&spec, base_kind == FES_BASELINE_FIT, id, &err) < 0 ||
         fes_ident_set_dt(id, dt, &err) < 0) {
-        raise_fes(FES_EINVAL, &err);
+        spec_error(&err);
         goto done;
     }
-    if (bounds_from(obounds, id) < 0)
-        goto done;
     for (size_t i = 0; i < rec.n; i++) {
         int rc = fes_ident_add_record(id, rec.name_s[i], rec.train[i], PyArray_DATA(rec.t[i]),
                                       rec.force[i], (size_t)PyArray_DIM(rec.t[i], 0), &err);

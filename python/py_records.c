@@ -121,42 +121,30 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, reco
             goto fail;
         }
         const double *t = PyArray_DATA(r->t[i]), *f = PyArray_DATA(r->f[i]);
-        /* the times a recording file may hold (fes_series_read's bound) */
+        /* the times a recording file may hold (fes_series_read's bound; the
+         * library has no check of a recording given as arrays) */
         for (npy_intp k = 0; k < len; k++)
-            if (!isfinite(t[k]) || fabs(t[k]) > 10.0 * FES_TRAIN_MAX_MS) {
+            if (!isfinite(t[k]) || fabs(t[k]) > FES_LIMIT_RECORD_TIME_MAX_MS) {
                 raise_msg("%s: sample %zd: time %.9g ms is out of range", name,
                           (Py_ssize_t)k + 1, t[k]);
                 goto fail;
             }
-        const fes_train *tr = r->train[i];
-        if (tr->n == 0) {
-            raise_msg("train of %s has no pulse", name);
-            goto fail;
-        }
-        if (tr->t_ms[0] > t[len - 1] || tr->t_ms[tr->n - 1] < t[0] - 1e4) {
-            raise_msg("%s: the recording (%.9g..%.9g ms) and its train (pulses %.9g..%.9g ms) "
-                      "do not overlap: they must share one clock",
-                      name, t[0], t[len - 1], tr->t_ms[0], tr->t_ms[tr->n - 1]);
-            goto fail;
-        }
-        double b = 0.0;
-        fes_series s = {(size_t)len, (double *)(uintptr_t)t, (double *)(uintptr_t)f, NULL};
-        if (base_kind == FES_BASELINE_VALUE) {
-            b = base_value;
-        } else if (base_kind == FES_BASELINE_PRE &&
-                   fes_series_mean_before(&s, tr->t_ms[0], &b, NULL) < 0) {
-            raise_msg("%s: baseline 'pre' needs samples before the first pulse (%.9g ms); "
-                      "the recording starts at %.9g ms",
-                      name, tr->t_ms[0], t[0]);
-            goto fail;
-        }
-        r->baseline_n[i] = b;
+        /* the overlap rule and the baseline are the library's (the force
+         * copied first: the caller's array is not modified) */
         if (!(r->force[i] = malloc((size_t)len * sizeof(double)))) {
             PyErr_NoMemory();
             goto fail;
         }
-        for (npy_intp k = 0; k < len; k++)
-            r->force[i][k] = f[k] - b;
+        memcpy(r->force[i], f, (size_t)len * sizeof(double));
+        fes_series s = {(size_t)len, (double *)(uintptr_t)t, r->force[i], (char *)(uintptr_t)name};
+        fes_error err;
+        fes_error_clear(&err);
+        int rc = fes_record_prepare(&s, r->train[i], base_kind, base_value, py_option_name,
+                                    &r->baseline_n[i], &err);
+        if (rc < 0) {
+            raise_whole(rc, &err, name);
+            goto fail;
+        }
     }
     Py_DECREF(seq);
     return 0;

@@ -138,24 +138,22 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         opt_size(othreads, "threads", 0, 1024, &threads) < 0 || opt_u64(onseed, "noise_seed", &nseed) < 0)
         goto done;
     int variant = FES_PSO_LDIW;
-    if (opt_choice(opso, "pso", parse_pso_variant, fes_pso_variant_name_of, &variant) < 0)
+    if (opt_choice(opso, "pso", fes_pso_variant_name_of, &variant) < 0)
         goto done;
     fes_pso_variant v = (fes_pso_variant)variant;
-    /* as fes tune: the paper's method is its PSO alone unless refine is given */
-    to.refine = v == FES_PSO_PAPER ? FES_TUNE_REFINE_NONE : FES_TUNE_REFINE_NM;
-    if (opt_choice(orefine, "refine", parse_tune_refine, fes_tune_refine_name, &to.refine) < 0 ||
+    to.pso.seed = (unsigned long)seed;
+    to.pso.n_threads = threads;
+    fes_tune_options_set_variant(&to, v); /* the variant's defaults, refine's among them */
+    if (opt_choice(orefine, "refine", fes_tune_refine_name, &to.refine) < 0 ||
         bounds_from(obounds, to.lb, to.ub) < 0)
         goto done;
-    if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, period, &ctl) < 0)
+    fes_loop_spec spec;
+    fes_loop_spec_init(&spec);
+    spec.period_ms = period;
+    spec.pulse_width_us = FES_LIMIT_WIDTH_DEFAULT_US;
+    if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, &spec, &ctl) < 0)
         goto done;
     ctl.noise_seed = nseed;
-    {
-        size_t iters = to.pso.max_iter;
-        fes_pso_options_init_variant(&to.pso, v);
-        to.pso.max_iter = iters;
-        to.pso.seed = (unsigned long)seed;
-        to.pso.n_threads = threads;
-    }
     if (PyUnicode_Check(orefs) || PyDict_Check(orefs))
         reflist = Py_BuildValue("[O]", orefs);
     else if (PyList_Check(orefs) || PyTuple_Check(orefs))
