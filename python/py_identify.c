@@ -152,10 +152,10 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     fes_fit_options_init(&fo);
     double dt = 0.0;
     unsigned long long seed = fo.seed;
-    if (opt_size(oruns, "runs", 1, 100000, &fo.runs) < 0 ||
-        opt_size(oswarm, "swarm", 1, 100000, &fo.swarm) < 0 ||
-        opt_size(oiters, "iters", 1, 10000000, &fo.iters) < 0 || opt_u64(oseed, "seed", &seed) < 0 ||
-        opt_size(othreads, "threads", 0, 1024, &fo.n_threads) < 0 ||
+    if (opt_size(oruns, "runs", 1, FES_LIMIT_RUNS_MAX, &fo.runs) < 0 ||
+        opt_size(oswarm, "swarm", 1, FES_LIMIT_SWARM_MAX, &fo.swarm) < 0 ||
+        opt_size(oiters, "iters", 1, FES_LIMIT_ITERS_MAX, &fo.iters) < 0 || opt_u64(oseed, "seed", &seed) < 0 ||
+        opt_size(othreads, "threads", 0, FES_LIMIT_THREADS_MAX, &fo.n_threads) < 0 ||
         opt_double(ofresh, "fresh_ms", 0, 1, &fo.fresh_ms) < 0 || opt_double(odt, "dt", 0, 1, &dt) < 0)
         return NULL;
     fo.seed = (unsigned long)seed;

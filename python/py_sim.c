@@ -79,9 +79,9 @@ static PyObject *Sim_advance(SimObject *self, PyObject *arg)
     if (!isfinite(t) || t < now)
         return raise_msg("advance: t_ms = %.9g is before the current time %.9g ms or not "
                          "finite (t_ms is absolute)", t, now);
-    if (t > FES_TRAIN_MAX_MS)
+    if (t > FES_LIMIT_TIME_MAX_MS)
         return raise_msg("advance: t_ms = %.9g is beyond %.9g ms, the longest simulation", t,
-                         FES_TRAIN_MAX_MS);
+                         FES_LIMIT_TIME_MAX_MS);
     /* a long span in pieces, Ctrl-C heard between them; a call that
      * raises leaves the muscle where it was */
     fes_sim before = self->sim;

@@ -38,8 +38,8 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
         opt_double(ou, "until_ms", 0, 1, &until) < 0 || opt_double(odt, "dt", 0, 1, &dt) < 0 ||
         opt_double(on, "noise", 0, 1, &sigma) < 0 || opt_u64(os, "seed", &seed) < 0)
         return NULL;
-    if (sigma > FES_NOISE_SIGMA_MAX)
-        return raise_msg("noise: %.9g must be <= %g N", sigma, FES_NOISE_SIGMA_MAX);
+    if (sigma > FES_LIMIT_NOISE_SD_MAX)
+        return raise_msg("noise: %.9g must be <= %g N", sigma, FES_LIMIT_NOISE_SD_MAX);
     fes_params p;
     if (model_from(om, &p, NULL) < 0)
         return NULL;

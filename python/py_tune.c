@@ -129,13 +129,13 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
                                                 &orefine, &orevals))
         goto done;
     if (opt_double(operiod, "period_ms", 0, 0, &period) < 0 ||
-        opt_size(orevals, "refine_evals", 1, 10000000, &to.refine_evals) < 0)
+        opt_size(orevals, "refine_evals", 1, FES_LIMIT_ITERS_MAX, &to.refine_evals) < 0)
         goto done;
-    if (opt_size(oruns, "runs", 1, 100000, &to.runs) < 0 ||
-        opt_size(oswarm, "swarm", 1, 100000, &to.swarm) < 0 ||
-        opt_size(oiters, "iters", 1, 10000000, &to.pso.max_iter) < 0 ||
+    if (opt_size(oruns, "runs", 1, FES_LIMIT_RUNS_MAX, &to.runs) < 0 ||
+        opt_size(oswarm, "swarm", 1, FES_LIMIT_SWARM_MAX, &to.swarm) < 0 ||
+        opt_size(oiters, "iters", 1, FES_LIMIT_ITERS_MAX, &to.pso.max_iter) < 0 ||
         opt_u64(oseed, "seed", &seed) < 0 || opt_double(oeffort, "effort", 0, 1, &to.effort_weight) < 0 ||
-        opt_size(othreads, "threads", 0, 1024, &threads) < 0 || opt_u64(onseed, "noise_seed", &nseed) < 0)
+        opt_size(othreads, "threads", 0, FES_LIMIT_THREADS_MAX, &threads) < 0 || opt_u64(onseed, "noise_seed", &nseed) < 0)
         goto done;
     int variant = FES_PSO_LDIW;
     if (opt_choice(opso, "pso", fes_pso_variant_name_of, &variant) < 0)
