@@ -100,17 +100,19 @@ PyObject *take(PyObject *kw, const char *key);
 int number_of(PyObject *v, const char *name, const char *what, double *out);
 
 /* A long loop with the GIL released (gil_release, gil_retake around it)
- * calls gil_interrupted once per step: every FES_PY_SIGNAL_S seconds it
- * takes the GIL back for a moment and runs Python's signal handlers, so that
- * Ctrl-C stops the call; nonzero then (KeyboardInterrupt is set once the
- * GIL is retaken). Nothing else may touch Python objects in the loop. */
+ * calls gil_interrupted once per step: every `every` steps it reads the
+ * clock (a step may be cheaper than that), and every FES_PY_SIGNAL_S
+ * seconds it takes the GIL back for a moment and runs Python's signal
+ * handlers, so that Ctrl-C stops the call; nonzero then (KeyboardInterrupt
+ * is set once the GIL is retaken). Nothing else in the loop may touch a
+ * Python object. */
 #define FES_PY_SIGNAL_S 0.05
 typedef struct nogil {
     PyThreadState *ts;
     double next_s;
-    unsigned count;
+    unsigned count, every;
 } nogil;
-void gil_release(nogil *g);
+void gil_release(nogil *g, unsigned every);
 void gil_retake(nogil *g);
 int gil_interrupted(nogil *g);
 

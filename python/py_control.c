@@ -121,7 +121,7 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     if (ok) {
         size_t js = 0, jp = 0;
         nogil g;
-        gil_release(&g);
+        gil_release(&g, 64);
         fes_control_event ev;
         while (!(stopped = gil_interrupted(&g)) && (rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
             if (ev.kind == FES_CONTROL_EVENT_SAMPLE && js < ns) {

@@ -79,8 +79,8 @@ PyObject *raise_fes(int rc, const fes_error *err) { return raise_as(rc, err, NUL
 PyObject *raise_whole(int rc, const fes_error *err, const char *whole)
 {
     size_t n = err ? strlen(err->source) : 0;
-    int cut = n > 0 && whole && strncmp(err->source, whole, n) == 0;
-    return raise_as(rc, err, cut ? whole : NULL);
+    int start = n > 0 && whole && strncmp(err->source, whole, n) == 0;
+    return raise_as(rc, err, start ? whole : NULL);
 }
 
 PyObject *raise_msg(const char *fmt, ...)
@@ -376,9 +376,10 @@ int number_of(PyObject *v, const char *name, const char *what, double *out)
 
 /* ---- long calls: the GIL released, Ctrl-C still heard ---- */
 
-void gil_release(nogil *g)
+void gil_release(nogil *g, unsigned every)
 {
     g->count = 0;
+    g->every = every ? every : 1;
     g->next_s = now_s() + FES_PY_SIGNAL_S;
     g->ts = PyEval_SaveThread();
 }
@@ -387,7 +388,7 @@ void gil_retake(nogil *g) { PyEval_RestoreThread(g->ts); }
 
 int gil_interrupted(nogil *g)
 {
-    if (++g->count % 64 != 0 || now_s() < g->next_s)
+    if (++g->count % g->every != 0 || now_s() < g->next_s)
         return 0;
     PyEval_RestoreThread(g->ts);
     int rc = PyErr_CheckSignals();

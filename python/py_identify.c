@@ -316,7 +316,7 @@ PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
         goto done;
     }
     nogil g;
-    gil_release(&g);
+    gil_release(&g, 1);
     for (size_t i = 0; i < rec.n && !(stopped = gil_interrupted(&g)); i++) {
         size_t n = (size_t)PyArray_DIM(rec.t[i], 0);
         src = fes_sim_eval(&p, rec.train[i], 0, PyArray_DATA(rec.t[i]), n, pred, NULL, &err);

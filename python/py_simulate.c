@@ -71,7 +71,7 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
     size_t k = 0;
     int stopped = 0;
     nogil g;
-    gil_release(&g);
+    gil_release(&g, 64);
     fes_sample row;
     while (!(stopped = gil_interrupted(&g)) && (rc = fes_run_next(&run, &row)) == FES_CONTINUE &&
            k < n) {
