@@ -28,6 +28,9 @@ static const double default_ub[FES_IP_COUNT] = {20.0, 500.0, 1000.0, 5.0, 5.0,  
                                                 1e-6, 1e7,   5.0,    1.0, 200.0, 3.0,  100.0,
                                                 400.0, 2000.0};
 
+const int fes_iparam_free_order[6] = {FES_IP_A,  FES_IP_TAU1, FES_IP_TAU2,
+                                      FES_IP_KM, FES_IP_R0,   FES_IP_TAU_C};
+
 int fes_iparam_index(const char *name)
 {
     int i = fes_param_index(name);
@@ -72,8 +75,7 @@ fes_ident *fes_ident_alloc(void)
         return NULL;
     fes_params_preset("paper", &id->model);
     id->r0_tie = 1;
-    static const int four[] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM};
-    fes_ident_set_free(id, four, 4, NULL);
+    fes_ident_set_free(id, fes_iparam_free_order, 4, NULL); /* the paper's four */
     return id;
 }
 
@@ -111,10 +113,20 @@ int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
             return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                                  "sample %zu (t = %.9g ms, F = %.9g N) is not finite", k + 1,
                                  t_ms[k], force_n[k]);
+        if (fabs(t_ms[k]) > FES_LIMIT_RECORD_TIME_MAX_MS)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
+                                 "sample %zu: time %.9g ms is beyond +-%.9g ms", k + 1, t_ms[k],
+                                 FES_LIMIT_RECORD_TIME_MAX_MS);
         if (k > 0 && !(t_ms[k] > t_ms[k - 1]))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                                  "sample %zu: time %.9g ms does not increase", k + 1, t_ms[k]);
     }
+    /* the fit simulates the whole span at every evaluation: bound its work
+     * by the limit of every simulation */
+    if (t_ms[n - 1] - t_ms[0] > FES_LIMIT_TIME_MAX_MS)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
+                             "the recording spans %.9g ms (%.9g to %.9g ms): the limit is %.9g ms",
+                             t_ms[n - 1] - t_ms[0], t_ms[0], t_ms[n - 1], FES_LIMIT_TIME_MAX_MS);
     if (id->nrec == id->cap) {
         size_t cap = id->cap ? 2 * id->cap : 4;
         record *nr = fes_realloc_array(id->rec, cap, sizeof *nr);
