@@ -147,8 +147,10 @@ void records_release(records *r);
  * text). */
 int baseline_from(PyObject *o, int allow_fit, fes_baseline *kind, double *value);
 /* data: a list of (t_ms, force_n, train[, name]) as records, with the
- * command's checks and baseline. */
-int records_from(PyObject *data, fes_baseline base_kind, double base_value, records *r);
+ * command's checks and baseline; check_times: the times' bound of a
+ * recording file (for validate: identify's library calls check them). */
+int records_from(PyObject *data, fes_baseline base_kind, double base_value, int check_times,
+                 records *r);
 
 /* ---- py_loop.c: the closed loop's options (control, tune) ---- */
 

@@ -191,7 +191,7 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     if (spec.n_free == 0 && base_kind != FES_BASELINE_FIT)
         return raise_msg("no free parameter left (every one is held by fix)");
     records rec;
-    if (records_from(odata, base_kind, base_value, &rec) < 0)
+    if (records_from(odata, base_kind, base_value, 0, &rec) < 0)
         return NULL;
 
     PyObject *root = NULL;
@@ -298,7 +298,7 @@ PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
     if (model_from(om, &p, &offset) < 0)
         return NULL;
     records rec;
-    if (records_from(odata, base_kind, base_value, &rec) < 0)
+    if (records_from(odata, base_kind, base_value, 1, &rec) < 0)
         return NULL;
     size_t nmax = 0;
     for (size_t i = 0; i < rec.n; i++)

@@ -73,7 +73,8 @@ static int record_name(records *r, Py_ssize_t i, PyObject *onm)
     return r->name[i] && (r->name_s[i] = utf8_of(r->name[i], what)) ? 0 : -1;
 }
 
-int records_from(PyObject *data, fes_baseline base_kind, double base_value, records *r)
+int records_from(PyObject *data, fes_baseline base_kind, double base_value, int check_times,
+                 records *r)
 {
     memset(r, 0, sizeof *r);
     PyObject *seq = PySequence_Fast(data, "data: expected a list of (t_ms, force_n, train)");
@@ -121,9 +122,9 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, reco
             goto fail;
         }
         const double *t = PyArray_DATA(r->t[i]), *f = PyArray_DATA(r->f[i]);
-        /* the times a recording file may hold (fes_series_read's bound; the
-         * library has no check of a recording given as arrays) */
-        for (npy_intp k = 0; k < len; k++)
+        /* validate: the times a recording file may hold (fes_series_read's
+         * bound; identify's recordings are checked by fes_ident_add_record) */
+        for (npy_intp k = 0; check_times && k < len; k++)
             if (!isfinite(t[k]) || fabs(t[k]) > FES_LIMIT_RECORD_TIME_MAX_MS) {
                 raise_msg("%s: sample %zd: time %.9g ms is out of range", name,
                           (Py_ssize_t)k + 1, t[k]);
