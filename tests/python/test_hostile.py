@@ -83,7 +83,7 @@ BAD_VALUES = [
     (lambda: fes.identify(rec(t=np.array([0.0, 2e9]), f=np.zeros(2))),
      "sample 2: time 2e\\+09 ms is beyond"),
     (lambda: fes.identify(rec(t=np.array([0.0, NAN, 2.0]), f=np.zeros(3))), "sample 2"),
-    (lambda: fes.identify(rec(t=np.array([0.0, 5e8]), f=np.zeros(2))), "spans 5e\\+08 ms"),
+    (lambda: fes.identify(rec(t=np.array([0.0, 5e8]), f=np.zeros(2))), "spans 500000000 ms"),
     (lambda: fes.validate("paper", rec(t=np.array([-2e9, 0.0]), f=np.zeros(2))),
      "out of range"),
     (lambda: fes.identify(rec(), runs=10**30), "runs"),
