@@ -7,7 +7,7 @@
 
 const char tune_doc[] = PyDoc_STR(
 "tune(model, period_ms, refs, *, runs=1, swarm=10, iters=100, seed=1, pso='ldiw',\n"
-"     bounds=None, effort=0, threads=1, noise_seed=1, refine=None, refine_evals=300,\n"
+"     bounds=None, effort=0, threads=1, noise_seed=seed, refine=None, refine_evals=300,\n"
 "     <the loop options of control>)\n"
 "     -> dict\n"
 "\n"
@@ -135,7 +135,10 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         opt_size(oswarm, "swarm", 1, FES_LIMIT_SWARM_MAX, &to.swarm) < 0 ||
         opt_size(oiters, "iters", 1, FES_LIMIT_ITERS_MAX, &to.pso.max_iter) < 0 ||
         opt_u64(oseed, "seed", &seed) < 0 || opt_double(oeffort, "effort", 0, 1, &to.effort_weight) < 0 ||
-        opt_size(othreads, "threads", 0, FES_LIMIT_THREADS_MAX, &threads) < 0 || opt_u64(onseed, "noise_seed", &nseed) < 0)
+        opt_size(othreads, "threads", 0, FES_LIMIT_THREADS_MAX, &threads) < 0)
+        goto done;
+    nseed = seed; /* as fes tune: the noise's seed is seed's unless given */
+    if (opt_u64(onseed, "noise_seed", &nseed) < 0)
         goto done;
     int variant = FES_PSO_LDIW;
     if (opt_choice(opso, "pso", fes_pso_variant_name_of, &variant) < 0)

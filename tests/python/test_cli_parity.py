@@ -115,6 +115,7 @@ def test_validate_reads_an_identify_result(tmp_path):
      "alpha_max": 1e9},
     {"iters": 30, "noise": 1.5, "noise_seed": 3, "delay": 1, "effort": 50,
      "bounds": "Kp=0:0.3,Kd=0:0.2", "threads": 2},
+    {"iters": 10, "noise": 1.5, "seed": 7},  # the noise's seed defaults to seed's
 ])
 def test_tune_same_json(tmp_path, opts):
     refs = ["80@1000", "120@1000"]
