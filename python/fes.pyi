@@ -1,4 +1,4 @@
-"""Type stubs of the fes extension module (python/fesmodule.c).
+"""Type stubs of the fes extension module (python/py_*.c).
 
 Units: time ms, force N, current mA, width us; gains alpha per N, per pulse.
 """
@@ -43,7 +43,7 @@ def validate(model: Model, data: Sequence[Record], *,
 def tune(model: Model, period_ms: float, refs: Ref | Sequence[Ref], *, runs: int = 1,
          swarm: int = 10, iters: int = 100, seed: int = 1, pso: str = "ldiw",
          bounds: Named | None = None, effort: float = 0, threads: int = 1,
-         noise_seed: int = 1, refine: str | None = None, refine_evals: int = 300,
+         noise_seed: int | None = None, refine: str | None = None, refine_evals: int = 300,
          alpha_max: float | None = None, alpha_min: float = 0,
          anti_windup: str = "clamp", kb: float = 1, derivative: str = "measurement",
          integral: str = "sum", i_ident: float = 50, i_max: float = 130,
