@@ -40,7 +40,7 @@ static int run_grid(fes_run *r, double tr_end_ms, double sample_ms, double until
     double q = floor(end / sample_ms * (1.0 + 1e-9) + 1e-9);
     if (q + 1.0 > (double)FES_RUN_MAX_SAMPLES)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                             "%.0f samples of %.9g ms up to %.9g ms: the limit is %u rows",
+                             "%.6g samples of %.9g ms up to %.9g ms: the limit is %u rows",
                              q + 1.0, sample_ms, end, FES_RUN_MAX_SAMPLES);
     r->sample_ms = sample_ms;
     r->n = (size_t)q + 1;

@@ -189,8 +189,6 @@ def test_a_long_path_is_named_whole(tmp_path):
         assert str(deep) in str(e.value), str(e.value)[:80]
 
 
-@pytest.mark.xfail(strict=True, reason="the library's message (src/sim.c: '%.0f samples') "
-                   "prints the count in full; needs %g there")
 def test_a_tiny_sample_interval_is_refused_with_a_short_number():
     with pytest.raises(fes.Error) as e:
         fes.simulate("paper", "cft30:100", 1e-300)
