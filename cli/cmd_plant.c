@@ -579,9 +579,9 @@ int cmd_plant(int argc, char **argv)
             goto cleanup;
         }
     }
-    if ((out && fes_ofile_commit(&of_out, &err) < 0) ||
-        (pulses && fes_ofile_commit(&of_pulses, &err) < 0) ||
-        (json && fes_ofile_commit(&of_json, &err) < 0)) {
+    fes_ofile *const all[] = {out ? &of_out : NULL, pulses ? &of_pulses : NULL,
+                              json ? &of_json : NULL};
+    if (fes_ofile_commit_all(all, 3, &err) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_FAIL;
     }

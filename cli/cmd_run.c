@@ -312,13 +312,13 @@ static void send_pulse(run *x, const fes_session_cmd *p)
         /* never reached (the controller rounds and limits it): never sent */
         fes_session_abort(&x->s, FES_SESSION_END_CONTROLLER,
                           "pulse %zu: width %.9g us is not a whole number in %.9g to %.9g us",
-                          p->k, p->width_us, a->width_min_us, a->width_max_us);
+                          p->k + 1, p->width_us, a->width_min_us, a->width_max_us);
         return;
     }
     if (rt_conn_send(x->c, &m, 50) < 0) {
         int e = errno;
         fes_session_abort(&x->s, FES_SESSION_END_PEER_LOST,
-                          "plant lost: cannot send pulse %zu (%s)", p->k,
+                          "plant lost: cannot send pulse %zu (%s)", p->k + 1,
                           e == ETIMEDOUT ? "it does not read" : strerror(e));
         return;
     }
@@ -896,7 +896,8 @@ int cmd_run(int argc, char **argv)
             goto cleanup;
         }
     }
-    if (fes_ofile_commit(&of_out, &err) < 0 || (json && fes_ofile_commit(&of_json, &err) < 0)) {
+    fes_ofile *const all[] = {&of_out, json ? &of_json : NULL};
+    if (fes_ofile_commit_all(all, 2, &err) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_FAIL;
     }

@@ -48,8 +48,8 @@ static int predict(const paper *P, const paper_rec *r, const fes_params *p, doub
 /* ====================================================================== */
 
 /* The two readings of the paper: section 3.2 frees A, tau1, tau2 and Km with
- * R0 = Km + 1.04 and tau_c = 20 ms; section 4.2 frees R0 too. */
-static const int free_order[5] = {FES_IP_A, FES_IP_TAU1, FES_IP_TAU2, FES_IP_KM, FES_IP_R0};
+ * R0 = Km + 1.04 and tau_c = 20 ms; section 4.2 frees R0 too: the first 4 or
+ * 5 of the library's order. */
 
 static int fit_one(paper *P, fes_ident *id, int paper_way, size_t nfree, paper_fit *out,
                    fes_params *best, fes_params *mean)
@@ -57,7 +57,7 @@ static int fit_one(paper *P, fes_ident *id, int paper_way, size_t nfree, paper_f
     fes_error err;
     fes_fit_result res;
     memset(&res, 0, sizeof res);
-    if (fes_ident_set_free(id, free_order, nfree, &err) < 0) {
+    if (fes_ident_set_free(id, fes_iparam_free_order, nfree, &err) < 0) {
         cli_msg(P->cmd, "%s", err.msg);
         return FES_EXIT_FAIL;
     }

@@ -32,6 +32,7 @@
 #include <jansson.h>
 
 #include "fes/io.h"
+#include "fes/stats.h"
 #include "loop.h"
 #include "rt.h"
 
@@ -370,12 +371,6 @@ void rt_conn_error(rt_conn *c, const char *code, const char *text)
 /* Timing report                                                          */
 /* ====================================================================== */
 
-static int cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
 rt_pct rt_percentiles(double *v, size_t n)
 {
     rt_pct p;
@@ -384,15 +379,10 @@ rt_pct rt_percentiles(double *v, size_t n)
         p.p50 = p.p90 = p.p99 = p.max = p.mean = (double)NAN;
         return p;
     }
-    qsort(v, n, sizeof *v, cmp_double);
-    /* Nearest rank: the value at 1-based rank ceil(q n / 100), in integers
-     * (0.99 n in floating point can land on either side of an integer). */
-    const size_t q[3] = {50, 90, 99};
-    double *out[3] = {&p.p50, &p.p90, &p.p99};
-    for (int i = 0; i < 3; i++) {
-        size_t r = (q[i] * n + 99) / 100;
-        *out[i] = v[(r < 1 ? 1 : r) - 1];
-    }
+    fes_sort(v, n);
+    p.p50 = fes_percentile_sorted(v, n, 50);
+    p.p90 = fes_percentile_sorted(v, n, 90);
+    p.p99 = fes_percentile_sorted(v, n, 99);
     p.max = v[n - 1];
     double s = 0;
     for (size_t i = 0; i < n; i++)
