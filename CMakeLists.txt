@@ -131,7 +131,7 @@ if(FES_BUILD_TESTS)
   enable_testing()
   find_package(cmocka CONFIG REQUIRED)
   add_library(fes_testutil STATIC ${PROJECT_SOURCE_DIR}/tests/test_util.c
-              ${PROJECT_SOURCE_DIR}/tests/ref_ding.c)
+              ${PROJECT_SOURCE_DIR}/tests/ref_ding.c ${PROJECT_SOURCE_DIR}/tests/ref_knee.c)
   target_include_directories(fes_testutil PUBLIC ${PROJECT_SOURCE_DIR}/tests
     ${PROJECT_SOURCE_DIR}/src ${CMOCKA_INCLUDE_DIR})
   target_compile_definitions(fes_testutil PUBLIC

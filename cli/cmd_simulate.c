@@ -11,6 +11,7 @@
 
 #include "cli.h"
 #include "fes/io.h"
+#include "fes/joint_json.h"
 #include "fes/noise.h"
 #include "fes/sim.h"
 
@@ -28,7 +29,8 @@ static int last_is_file(const char *spec)
 
 static const char usage[] =
     "usage: fes simulate --model MODEL --train SPEC [--dt MS] [--sample MS]\n"
-    "                    [--until MS] [--noise N --seed S] [-o OUT.csv]\n"
+    "                    [--until MS] [--noise N --seed S] [--joint knee|FILE]\n"
+    "                    [--angle DEG] [-o OUT.csv]\n"
     "\n"
     "Integrate Ding's muscle model for a stimulation train and write the\n"
     "force as CSV: t_ms,cn,force_n (plus a_n_per_ms,tau1_ms,km with fatigue),\n"
@@ -53,6 +55,11 @@ static const char usage[] =
     "  --noise N      add white Gaussian noise of N newtons (sd) to force_n, to\n"
     "                 make a synthetic recording (cn stays exact)\n"
     "  --seed S       seed of the noise (default 1): same seed, same bytes\n"
+    "  --joint J      the muscle drives a seated knee: the preset knee, or a JSON\n"
+    "                 file with a joint block (docs/knee.md); adds the columns\n"
+    "                 theta_deg,omega_deg_s,torque_nm after force_n\n"
+    "  --angle DEG    hold the knee at DEG (flexion) for an angle-dependent model\n"
+    "                 (marion2009) without a joint (default: its theta_ref)\n"
     "  -o FILE        output file (default: standard output); written only\n"
     "                 when the simulation succeeded\n"
     "\n"
@@ -156,7 +163,7 @@ static int fmt_g10(char *buf, double v)
 /* One CSV row of n values: each as %.10g, comma-separated, newline. */
 static void put_row(FILE *fp, const double *v, int n)
 {
-    char line[8 * 32];
+    char line[10 * 32];
     size_t len = 0;
     for (int i = 0; i < n; i++) {
         if (i)
@@ -175,9 +182,11 @@ int cmd_simulate(int argc, char **argv)
         {"dt", required_argument, NULL, 'd'},    {"sample", required_argument, NULL, 's'},
         {"until", required_argument, NULL, 'u'}, {"output", required_argument, NULL, 'o'},
         {"noise", required_argument, NULL, 'n'}, {"seed", required_argument, NULL, 'S'},
+        {"joint", required_argument, NULL, 'J'}, {"angle", required_argument, NULL, 'G'},
         {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
     cli_opts o = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
-    const char *model = NULL, *spec = NULL, *out = "-";
+    const char *model = NULL, *spec = NULL, *out = "-", *joint = NULL;
+    double angle = (double)NAN;
     double dt = 0.0, sample = 1.0, until = (double)NAN, sigma = 0.0;
     unsigned long long seed = 1;
     fes_noise *noise = NULL;
@@ -217,6 +226,15 @@ int cmd_simulate(int argc, char **argv)
             if (cli_u64(cmd, "--seed", optarg, &seed) < 0)
                 goto cleanup;
             break;
+        case 'J': joint = optarg; break;
+        case 'G':
+            if (cli_double(cmd, "--angle", optarg, &angle) < 0)
+                goto cleanup;
+            if (!(fabs(angle) <= 180)) {
+                cli_msg(cmd, "--angle: %s must be within -180 and 180 deg", optarg);
+                goto cleanup;
+            }
+            break;
         case 'o': out = optarg; break;
         case 'h': fputs(usage, stdout); return FES_EXIT_OK;
         default: goto cleanup;
@@ -232,6 +250,9 @@ int cmd_simulate(int argc, char **argv)
         cli_files_init(&outs);
         cli_files_add_model(&in, "--model", model);
         cli_files_add_spec(&in, "--train", spec);
+        fes_joint jp;
+        if (joint && fes_joint_preset(joint, &jp) != FES_OK)
+            cli_files_add(&in, "--joint", joint);
         cli_files_add(&outs, "-o", out);
         if (cli_check_outputs(cmd, &outs, &in) != 0)
             goto cleanup;
@@ -239,6 +260,22 @@ int cmd_simulate(int argc, char **argv)
     fes_params p;
     if ((rc = cli_load_model(cmd, model, &p)) != 0)
         goto cleanup;
+    if (joint) {
+        if (fes_joint_resolve(joint, &p.joint, &err) < 0) {
+            cli_error(cmd, &err);
+            rc = FES_EXIT_USAGE;
+            goto cleanup;
+        }
+        p.has_joint = 1;
+    }
+    if (!isnan(angle) && (!p.has_angle || p.has_joint)) {
+        cli_msg(cmd, "--angle: %s", p.has_joint ? "the knee's angle is a state of the joint; "
+                                                  "give its start as theta0_deg"
+                                                : "the model does not depend on the angle "
+                                                  "(no angle block)");
+        rc = FES_EXIT_USAGE;
+        goto cleanup;
+    }
     /* The train as its segments (no array of pulses: a 10 min CFT30 has
      * 20,000); on any failure the array path below runs instead, so every
      * error message is the array path's. */
@@ -288,10 +325,25 @@ int cmd_simulate(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
-    fputs(p.has_fatigue ? "t_ms,cn,force_n,a_n_per_ms,tau1_ms,km\n" : "t_ms,cn,force_n\n", of.fp);
+    if (!isnan(angle))
+        fes_sim_hold_angle(&run.sim, angle);
+    if (p.has_joint)
+        fputs(p.has_fatigue ? "t_ms,cn,force_n,theta_deg,omega_deg_s,torque_nm,a_n_per_ms,"
+                              "tau1_ms,km\n"
+                            : "t_ms,cn,force_n,theta_deg,omega_deg_s,torque_nm\n",
+              of.fp);
+    else
+        fputs(p.has_fatigue ? "t_ms,cn,force_n,a_n_per_ms,tau1_ms,km\n" : "t_ms,cn,force_n\n",
+              of.fp);
     fes_sample row;
     while ((rc = fes_run_next(&run, &row)) == FES_CONTINUE) {
         double force = row.force_n + (noise ? fes_noise_draw(noise) : 0.0);
+        if (p.has_joint) {
+            const double v[9] = {row.t_ms,      row.cn, force, row.theta_deg, row.omega_deg_s,
+                                 row.torque_nm, row.A,  row.tau1_ms, row.Km};
+            put_row(of.fp, v, p.has_fatigue ? 9 : 6);
+            continue;
+        }
         const double v[6] = {row.t_ms, row.cn, force, row.A, row.tau1_ms, row.Km};
         put_row(of.fp, v, p.has_fatigue ? 6 : 3);
     }

@@ -13,7 +13,8 @@
 const char *const fes_param_names[FES_P_COUNT] = {"A", "tau1", "tau2", "Km", "R0", "tau_c"};
 const char *const fes_param_units[FES_P_COUNT] = {"N/ms", "ms", "ms", "", "", "ms"};
 const char *const fes_preset_names[] = {"paper", "ding2003", "ding2003-fatigue", "hmed2018",
-                                         "ding2007", "ding2007-fatigue", NULL};
+                                         "ding2007", "ding2007-fatigue", "marion2009",
+                                         "marion2009-fatigue", NULL};
 
 int fes_param_index(const char *name)
 {
@@ -106,6 +107,30 @@ static void ding2007(fes_params *p)
     p->width.pdt_us = 194.138;
 }
 
+/* Marion et al. 2009, Muscle Nerve 40:573, as coded in cocofest's
+ * marion2009 model (A90 1473 N/s, tau1 42.98 ms, tau2 105.36 ms, Km 0.128,
+ * r0 1.168, tau_c 20 ms); the angle coefficients are those given with
+ * Marion et al. 2013 (docs/knee.md). */
+static void marion2009(fes_params *p)
+{
+    memset(p, 0, sizeof *p);
+    p->A = 1.473;
+    p->tau1_ms = 42.98;
+    p->tau2_ms = 105.36;
+    p->Km = 0.128;
+    p->R0 = 0.128 + FES_R0_KM_OFFSET_MARION;
+    p->tau_c_ms = 20.0;
+    p->has_angle = 1;
+    p->angle.a = -0.000449;
+    p->angle.b = 0.0344;
+    p->angle.theta_ref_deg = 90.0;
+}
+
+double fes_params_r0_offset(const fes_params *p)
+{
+    return p->has_angle ? FES_R0_KM_OFFSET_MARION : FES_R0_KM_OFFSET;
+}
+
 int fes_params_preset(const char *name, fes_params *p)
 {
     if (!name)
@@ -144,6 +169,23 @@ int fes_params_preset(const char *name, fes_params *p)
         ding2007(p);
         p->has_fatigue = 1;
         fes_fatigue_default(&p->fatigue);
+        return FES_OK;
+    }
+    if (strcmp(name, "marion2009") == 0) {
+        marion2009(p);
+        return FES_OK;
+    }
+    if (strcmp(name, "marion2009-fatigue") == 0) {
+        /* cocofest's rates (ms units), provisional: with them tau1 grows
+         * during a train and the force rises (docs/knee.md); R0 stays
+         * Km_rest + 1.168, as cocofest has it */
+        marion2009(p);
+        p->has_fatigue = 1;
+        p->fatigue.alpha_A = -2.006e-7;
+        p->fatigue.alpha_tau1 = 1.563e-4;
+        p->fatigue.alpha_Km = 6.269e-8;
+        p->fatigue.tau_fat_ms = 97480.0;
+        p->fatigue.r0_follows_km = 0;
         return FES_OK;
     }
     return FES_FAIL(FES_EINVAL);
@@ -200,6 +242,16 @@ int fes_params_validate(const fes_params *p, fes_error *err)
             return bad(err, "pd0", p->width.pd0_us, "us", "must be finite and >= 0");
         if (!(isfinite(p->width.pdt_us) && p->width.pdt_us > 0))
             return bad(err, "pdt", p->width.pdt_us, "us", "must be finite and > 0");
+    }
+    if (p->has_angle) {
+        int rc = fes_angle_validate(&p->angle, err);
+        if (rc < 0)
+            return rc;
+    }
+    if (p->has_joint) {
+        int rc = fes_joint_validate(&p->joint, err);
+        if (rc < 0)
+            return rc;
     }
     return FES_OK;
 }

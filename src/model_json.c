@@ -15,6 +15,7 @@
 
 #include <jansson.h>
 
+#include "fes/joint_json.h"
 #include "fes/json.h"
 #include "fes/model_json.h"
 #include "fes_internal.h"
@@ -137,7 +138,7 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
 {
     memset(p, 0, sizeof *p);
     int seen[FES_P_COUNT] = {0};
-    json_t *fat = NULL, *rec = NULL, *wid = NULL;
+    json_t *fat = NULL, *rec = NULL, *wid = NULL, *ang = NULL, *jnt = NULL;
     const char *key;
     json_t *v;
     json_object_foreach(po, key, v)
@@ -152,6 +153,10 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
         }
         if (strcmp(key, "width") == 0) {
             wid = v;
+            continue;
+        }
+        if (strcmp(key, "angle") == 0 || strcmp(key, "joint") == 0) {
+            *(key[0] == 'a' ? &ang : &jnt) = v;
             continue;
         }
         int i = fes_param_index(key);
@@ -189,8 +194,29 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
         if (!seen[required[k]])
             return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "params: missing '%s'",
                                  fes_param_names[required[k]]);
+    /* the joint and angle blocks sit beside "params" */
+    if (root != po) {
+        json_t *a2 = json_object_get(root, "angle"), *j2 = json_object_get(root, "joint");
+        if ((a2 && ang) || (j2 && jnt))
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                 "'%s' given both inside and beside 'params'",
+                                 a2 && ang ? "angle" : "joint");
+        ang = ang ? ang : a2;
+        jnt = jnt ? jnt : j2;
+    }
+    int rc;
+    if (ang && !json_is_null(ang)) {
+        if ((rc = fes_angle_from_json(ang, &p->angle, err)) < 0)
+            return rc;
+        p->has_angle = 1;
+    }
+    if (jnt && !json_is_null(jnt)) {
+        if ((rc = fes_joint_from_json(jnt, &p->joint, err)) < 0)
+            return rc;
+        p->has_joint = 1;
+    }
     if (!seen[FES_P_R0])
-        p->R0 = p->Km + FES_R0_KM_OFFSET;
+        p->R0 = p->Km + fes_params_r0_offset(p);
     if (!seen[FES_P_TAU_C])
         p->tau_c_ms = 20.0;
     if (root != po) {
@@ -208,7 +234,6 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
             rec = r2;
         }
     }
-    int rc;
     if (wid && (rc = read_width(wid, p, err)) < 0)
         return rc;
     if (fat && !json_is_null(fat) && (rc = read_fatigue(fat, p, err)) < 0)
@@ -343,6 +368,16 @@ int fes_params_extensions_to_json(const fes_params *p, json_t *root)
         json_t *w = json_pack("{s:f,s:f,s:f}", "a_scale", p->A, "pd0_us", p->width.pd0_us,
                               "pdt_us", p->width.pdt_us);
         if (!w || json_object_set_new(root, "width", w) < 0)
+            return FES_FAIL(FES_ENOMEM);
+    }
+    if (p->has_angle) {
+        json_t *g = fes_angle_to_json(&p->angle);
+        if (!g || json_object_set_new(root, "angle", g) < 0)
+            return FES_FAIL(FES_ENOMEM);
+    }
+    if (p->has_joint) {
+        json_t *j = fes_joint_to_json(&p->joint);
+        if (!j || json_object_set_new(root, "joint", j) < 0)
             return FES_FAIL(FES_ENOMEM);
     }
     return FES_OK;

@@ -43,6 +43,8 @@ void fes_sim_reset(fes_sim *s)
     s->n_steps = 0;
     s->a_now = 0.0;                 /* A x at C_N = 0 */
     s->k_now = 1.0 / s->p.tau1_ms; /* 1/(tau1 + tau2 x) at C_N = 0 */
+    s->theta_rad = s->p.has_joint ? s->p.joint.theta0_deg * FES_RAD_PER_DEG : 0.0;
+    s->omega_rad_s = s->p.has_joint ? s->p.joint.omega0_deg_s * FES_RAD_PER_DEG : 0.0;
 }
 
 int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *err)
@@ -81,6 +83,7 @@ int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *e
     s->inv_tau_c = 1.0 / p->tau_c_ms;
     s->h_cached = -1.0;
     s->dtp_cached = -1.0;
+    s->hold_deg = FES_NAN;
     fes_sim_reset(s);
     return FES_OK;
 }
@@ -89,6 +92,8 @@ int fes_sim_advance(fes_sim *s, double t_ms)
 {
     if (!(t_ms >= s->t_ms) || !isfinite(t_ms))
         return FES_FAIL(FES_EINVAL);
+    if (kcoupled(&s->p))
+        return fes_knee_advance_(s, t_ms);
     if (t_ms > s->t_ms) {
         kconst kc;
         kern k;
@@ -319,6 +324,16 @@ int fes_sim_eval_sorted(const fes_params *p, const fes_train *tr, double dt_max_
 {
     kconst kc;
     kern k;
+    if (kcoupled(p)) {
+        fes_sim s;
+        int rc = fes_sim_init(&s, p, dt_max_ms, err);
+        if (rc >= 0)
+            rc = fes_sim_check_train(p, tr, err);
+        if (rc >= 0 && fes_knee_eval_(&s, tr, t_ms, n, force_n, cn, NULL, 0.0, 0.0, NULL) < 0)
+            rc = fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0,
+                               "the force or the knee became non-finite: parameters too extreme");
+        return rc;
+    }
     int rc = kstart(p, tr, dt_max_ms, &kc, &k, err);
     if (rc < 0)
         return rc;
@@ -374,6 +389,15 @@ int fes_sim_sse_sorted(const fes_params *p, const fes_train *tr, double dt_max_m
 {
     kconst kc;
     kern k;
+    if (kcoupled(p)) {
+        fes_sim s;
+        int rc = fes_sim_init(&s, p, dt_max_ms, NULL);
+        if (rc >= 0)
+            rc = fes_sim_check_train(p, tr, NULL);
+        if (rc >= 0)
+            rc = fes_knee_eval_(&s, tr, t_ms, n, NULL, NULL, data, offset, limit, sse);
+        return rc;
+    }
     int rc = kstart(p, tr, dt_max_ms, &kc, &k, NULL);
     if (rc < 0)
         return rc;

@@ -566,4 +566,19 @@ HOT void play_to(kern *k, const kconst *kc, const fes_train *tr, const fes_param
     kadvance(k, kc, t, fat);
 }
 
+/* The coupled muscle and knee (knee.c), for models with a joint or an
+ * angle factor. */
+static inline int kcoupled(const fes_params *p) { return p->has_joint || p->has_angle; }
+/* fes_sim_advance's coupled form. */
+int fes_knee_advance_(fes_sim *s, double t_ms);
+/* Play the pulses of tr (from *next) or of the cursor cur up to and
+ * including t_ms, then integrate to t_ms. */
+int fes_knee_run_to_(fes_sim *s, const fes_train *tr, size_t *next, fes_train_cursor *cur,
+                     double t_ms);
+/* fes_sim_eval (sse NULL: the force and C_N) or fes_sim_sse_sorted (the
+ * squared residuals into *sse, stopping above limit) from s0 at rest. */
+int fes_knee_eval_(const fes_sim *s0, const fes_train *tr, const double *t_ms, size_t n,
+                   double *force_n, double *cn, const double *data, double offset, double limit,
+                   double *sse);
+
 #endif

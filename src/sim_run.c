@@ -78,12 +78,34 @@ int fes_run_init_lazy(fes_run *r, const fes_params *p, const fes_train_lazy *lz,
     return FES_OK;
 }
 
+/* The sample at t of the state s. */
+static void sample_out(const fes_sim *s, double t, fes_sample *out)
+{
+    out->t_ms = t;
+    out->cn = s->cn;
+    out->force_n = s->F;
+    out->stim = fes_sim_stim(s);
+    out->A = s->A;
+    out->tau1_ms = s->tau1_ms;
+    out->Km = s->Km;
+    out->theta_deg = fes_sim_theta_deg(s);
+    out->omega_deg_s = fes_sim_omega_deg_s(s);
+    out->torque_nm = fes_sim_torque_nm(s);
+}
+
 int fes_run_next(fes_run *r, fes_sample *out)
 {
     if (r->k >= r->n)
         return FES_OK;
     fes_sim *s = &r->sim;
     double t = (double)r->k * r->sample_ms;
+    if (kcoupled(&s->p)) {
+        if (fes_knee_run_to_(s, r->train, &r->next, r->lazy ? &r->cursor : NULL, t) < 0)
+            return FES_FAIL(FES_ERANGE);
+        sample_out(s, t, out);
+        r->k++;
+        return FES_CONTINUE;
+    }
     kconst kc;
     kern k;
     kconst_load(&kc, s);
@@ -101,13 +123,7 @@ int fes_run_next(fes_run *r, fes_sample *out)
     kern_store(&k, s);
     if (!kern_finite(&k, kc.itc))
         return FES_FAIL(FES_ERANGE);
-    out->t_ms = t;
-    out->cn = s->cn;
-    out->force_n = s->F;
-    out->stim = fes_sim_stim(s);
-    out->A = s->A;
-    out->tau1_ms = s->tau1_ms;
-    out->Km = s->Km;
+    sample_out(s, t, out);
     r->k++;
     return FES_CONTINUE;
 }

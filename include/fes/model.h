@@ -23,6 +23,7 @@
 #include <math.h>
 
 #include "fes/base.h"
+#include "fes/joint.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -30,6 +31,9 @@ extern "C" {
 
 /** The R0 - Km offset of Ding et al. 2003: R0 = Km + 1.04. */
 #define FES_R0_KM_OFFSET 1.04
+
+/** The R0 - Km offset of Marion et al. 2009's models: R0 = Km + 1.168. */
+#define FES_R0_KM_OFFSET_MARION 1.168
 
 /**
  * fes_fatigue - Ding 2003 fatigue: A, tau1 and Km become states,
@@ -84,6 +88,10 @@ typedef struct fes_params {
     fes_recruitment recruitment;
     int has_width;
     fes_width width;
+    int has_angle;   /* Marion 2009: A scaled by s(theta) (fes/joint.h) */
+    fes_angle angle;
+    int has_joint;   /* the muscle drives a knee (fes/joint.h) */
+    fes_joint joint;
 } fes_params;
 
 /** Indices of the six base parameters, in the order of fes_param_names. */
@@ -132,9 +140,22 @@ FES_API void fes_params_set(fes_params *p, int i, double v);
  *                      tau_c 11 ms)
  *   "ding2007-fatigue" ding2007 plus Ding 2003's fatigue rates acting on
  *                      a_scale, tau1 and Km (R0 follows Km)
+ *   "marion2009"       Marion et al. 2009 with its angle factor (A 1.473
+ *                      N/ms at 90 deg, tau1 42.98 ms, tau2 105.36 ms, Km
+ *                      0.128, R0 = Km + 1.168, tau_c 20 ms, a -0.000449,
+ *                      b 0.0344, theta_ref 90 deg)
+ *   "marion2009-fatigue" marion2009 plus its fatigue rates (provisional:
+ *                      docs/knee.md), R0 fixed
  * Returns FES_OK, or FES_EINVAL for an unknown name (*p untouched).
  */
 FES_API int fes_params_preset(const char *name, fes_params *p);
+
+/**
+ * fes_params_r0_offset - the R0 - Km offset of p's family, which a fit that
+ * frees Km keeps: FES_R0_KM_OFFSET_MARION with an angle block, else
+ * FES_R0_KM_OFFSET.
+ */
+FES_API double fes_params_r0_offset(const fes_params *p);
 
 /** Names of the presets, NULL-terminated (for help texts). */
 FES_API extern const char *const fes_preset_names[];

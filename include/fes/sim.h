@@ -20,6 +20,11 @@
  *    a uniform grid; and fes_sim_eval, which plays a train and records the
  *    force at given times (the identification hot path).
  *
+ * With a joint or an angle factor (fes/joint.h) the muscle and the knee
+ * are one ODE: the force, the fatigue states, the angle and its rate by
+ * RK4 on the exact C_N, in steps that also resolve the joint's fastest
+ * mode (docs/knee.md).
+ *
  * Units: time ms, force N.
  *
  * SPDX-License-Identifier: MIT
@@ -69,6 +74,10 @@ typedef struct fes_sim {
     double k_now;        /* [1/ms] 1/(tau1 + tau2 x) at t_ms (fatigue off) */
     double dtp_cached;   /* [ms] pulse interval whose decay is cached */
     double pulse_decay;  /* exp(-dtp_cached/tau_c) */
+    double theta_rad;    /* [rad] knee flexion (with a joint) */
+    double omega_rad_s;  /* [rad/s] its rate */
+    double hold_deg;     /* [deg] the fixed angle of an angle-dependent model
+                            without a joint (NaN: its theta_ref) */
 } fes_sim;
 
 /**
@@ -121,6 +130,22 @@ FES_API int fes_sim_pulse_w(fes_sim *s, double scale, double width_us);
 /** fes_sim_pulse_current - deliver a pulse of current_ma [mA] through the
  *  model's recruitment curve. FES_EINVAL if the model has none. */
 FES_API int fes_sim_pulse_current(fes_sim *s, double current_ma);
+
+/**
+ * fes_sim_hold_angle - hold the knee at theta_deg [deg] for a model with an
+ * angle factor and no joint (isometric at that angle); NaN returns to the
+ * factor's theta_ref. FES_EINVAL for a model with a joint (its angle is a
+ * state) or an angle beyond +-180 deg. Takes effect from the current time.
+ */
+FES_API int fes_sim_hold_angle(fes_sim *s, double theta_deg);
+
+/** Knee angle [deg]: the joint's state, or the held angle (0 for a model
+ *  with neither a joint nor an angle factor). */
+FES_API double fes_sim_theta_deg(const fes_sim *s);
+/** Knee angular velocity [deg/s] (0 without a joint). */
+FES_API double fes_sim_omega_deg_s(const fes_sim *s);
+/** Quadriceps torque r(theta) F [N m], extending, >= 0 (0 without a joint). */
+FES_API double fes_sim_torque_nm(const fes_sim *s);
 
 /** Current time [ms]. */
 static inline double fes_sim_time(const fes_sim *s) { return s->t_ms; }
@@ -183,6 +208,9 @@ typedef struct fes_sample {
                        width block a_scale(t), before the width's fraction) */
     double tau1_ms; /* [ms] current tau1 */
     double Km;      /* [-] current Km */
+    double theta_deg;   /* [deg] knee flexion (fes_sim_theta_deg) */
+    double omega_deg_s; /* [deg/s] its rate */
+    double torque_nm;   /* [N m] quadriceps torque r(theta) F */
 } fes_sample;
 
 /**

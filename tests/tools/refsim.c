@@ -8,6 +8,10 @@
  * The second form is the paper's closed loop (literal Eq. 8 PID on a
  * staircase, tests/ref_ding.c), independent of fes_sim, fes_pid and the
  * REF parser.
+ *        fes_refsim knee MODEL SPEC JOINT|- ANGLE_DEG|- [END_MS]
+ * The third form is the knee (tests/ref_knee.c): MODEL driving the joint
+ * JOINT (a preset or a file, - for the model's own or none), or held at
+ * ANGLE_DEG, as CSV t_ms,force_n,theta_deg.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -16,7 +20,9 @@
 #include <string.h>
 
 #include "fes/io.h"
+#include "fes/joint_json.h"
 #include "ref_ding.h"
+#include "ref_knee.h"
 
 static int load_model(const char *name, fes_params *p)
 {
@@ -68,8 +74,52 @@ static int closed_loop(int argc, char **argv)
     return 0;
 }
 
+static int knee(int argc, char **argv)
+{
+    if (argc < 6) {
+        fprintf(stderr, "usage: fes_refsim knee MODEL SPEC JOINT|- ANGLE|- [END_MS]\n");
+        return 2;
+    }
+    fes_params p;
+    fes_error err;
+    if (load_model(argv[2], &p) < 0)
+        return 2;
+    if (strcmp(argv[4], "-") != 0) {
+        if (fes_joint_resolve(argv[4], &p.joint, &err) < 0) {
+            fprintf(stderr, "refsim: %s\n", err.msg);
+            return 2;
+        }
+        p.has_joint = 1;
+    }
+    double hold = strcmp(argv[5], "-") == 0 ? (double)NAN : atof(argv[5]);
+    fes_train *tr = fes_train_alloc();
+    if (fes_train_from_spec(tr, argv[3], "spec", &err) < 0) {
+        fprintf(stderr, "refsim: %s\n", err.msg);
+        return 2;
+    }
+    double end = argc > 6 ? atof(argv[6]) : tr->end_ms;
+    size_t n = (size_t)end + 1;
+    double *t = malloc(n * sizeof *t), *f = malloc(n * sizeof *f), *th = malloc(n * sizeof *th);
+    for (size_t k = 0; k < n; k++)
+        t[k] = (double)k;
+    if (ref_knee_eval(&p, tr, hold, t, n, f, th, 1e-12) != 0) {
+        fprintf(stderr, "refsim: integration failed\n");
+        return 1;
+    }
+    printf("t_ms,force_n,theta_deg\n");
+    for (size_t k = 0; k < n; k++)
+        printf("%.17g,%.17g,%.17g\n", t[k], f[k], th[k]);
+    free(t);
+    free(f);
+    free(th);
+    fes_train_free(tr);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc > 1 && strcmp(argv[1], "knee") == 0)
+        return knee(argc, argv);
     if (argc > 1 && strcmp(argv[1], "control") == 0)
         return closed_loop(argc, argv);
     if (argc < 3) {
