@@ -30,7 +30,7 @@ static int last_is_file(const char *spec)
 static const char usage[] =
     "usage: fes simulate --model MODEL --train SPEC [--dt MS] [--sample MS]\n"
     "                    [--until MS] [--noise N --seed S] [--joint knee|FILE]\n"
-    "                    [--angle DEG] [-o OUT.csv]\n"
+    "                    [--angle DEG] [--i-ident MA] [-o OUT.csv]\n"
     "\n"
     "Integrate Ding's muscle model for a stimulation train and write the\n"
     "force as CSV: t_ms,cn,force_n (plus a_n_per_ms,tau1_ms,km with fatigue),\n"
@@ -40,7 +40,8 @@ static const char usage[] =
     "still decides when given; the train's own end does not change).\n"
     "\n"
     "  --model MODEL  preset (paper, ding2003, ding2003-fatigue, hmed2018,\n"
-    "                 ding2007, ding2007-fatigue) or a JSON file\n"
+    "                 ding2007, ding2007-fatigue, marion2009, marion2009-fatigue,\n"
+    "                 veltink1992, veltink1992-riener) or a JSON file\n"
     "                 {\"params\": {A, tau1, tau2, Km, R0, tau_c}}\n"
     "  --train SPEC   segments joined by commas: cftN:D (a pulse every N ms\n"
     "                 for D ms), vftN:D, dftN:D, rest:D, file:PATH (CSV\n"
@@ -60,6 +61,9 @@ static const char usage[] =
     "                 theta_deg,omega_deg_s,torque_nm after force_n\n"
     "  --angle DEG    hold the knee at DEG (flexion) for an angle-dependent model\n"
     "                 (marion2009) without a joint (default: its theta_ref)\n"
+    "  --i-ident MA   the current of alpha = 1 for a current-driven model\n"
+    "                 (veltink1992: a cft/vft/dft segment's current for its whole\n"
+    "                 duration; default 50 mA); its rows have a (and mu) for cn\n"
     "  -o FILE        output file (default: standard output); written only\n"
     "                 when the simulation succeeded\n"
     "\n"
@@ -183,10 +187,11 @@ int cmd_simulate(int argc, char **argv)
         {"until", required_argument, NULL, 'u'}, {"output", required_argument, NULL, 'o'},
         {"noise", required_argument, NULL, 'n'}, {"seed", required_argument, NULL, 'S'},
         {"joint", required_argument, NULL, 'J'}, {"angle", required_argument, NULL, 'G'},
+        {"i-ident", required_argument, NULL, 'I'},
         {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
     cli_opts o = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     const char *model = NULL, *spec = NULL, *out = "-", *joint = NULL;
-    double angle = (double)NAN;
+    double angle = (double)NAN, i_ident = 50.0, i_ident_opt = (double)NAN;
     double dt = 0.0, sample = 1.0, until = (double)NAN, sigma = 0.0;
     unsigned long long seed = 1;
     fes_noise *noise = NULL;
@@ -227,6 +232,11 @@ int cmd_simulate(int argc, char **argv)
                 goto cleanup;
             break;
         case 'J': joint = optarg; break;
+        case 'I':
+            if (cli_double_min(cmd, "--i-ident", optarg, 0, 1, "mA", &i_ident) < 0)
+                goto cleanup;
+            i_ident_opt = i_ident;
+            break;
         case 'G':
             if (cli_double(cmd, "--angle", optarg, &angle) < 0)
                 goto cleanup;
@@ -327,25 +337,39 @@ int cmd_simulate(int argc, char **argv)
     }
     if (!isnan(angle))
         fes_sim_hold_angle(&run.sim, angle);
-    if (p.has_joint)
-        fputs(p.has_fatigue ? "t_ms,cn,force_n,theta_deg,omega_deg_s,torque_nm,a_n_per_ms,"
-                              "tau1_ms,km\n"
-                            : "t_ms,cn,force_n,theta_deg,omega_deg_s,torque_nm\n",
-              of.fp);
-    else
-        fputs(p.has_fatigue ? "t_ms,cn,force_n,a_n_per_ms,tau1_ms,km\n" : "t_ms,cn,force_n\n",
-              of.fp);
+    if (p.family == FES_FAMILY_VELTINK)
+        fes_sim_set_i_ident(&run.sim, i_ident);
+    else if (!isnan(i_ident_opt)) {
+        cli_msg(cmd, "--i-ident: only a current-driven model (veltink1992) uses it");
+        rc = FES_EXIT_USAGE;
+        goto cleanup;
+    }
+    /* t_ms, the muscle's own state (cn; Veltink's a and mu), force_n, the
+     * joint's columns, the fatigue states */
+    const int velt = p.family == FES_FAMILY_VELTINK, mu = velt && p.has_riener;
+    fprintf(of.fp, "t_ms,%s,force_n%s%s\n", velt ? (mu ? "a,mu" : "a") : "cn",
+            p.has_joint ? ",theta_deg,omega_deg_s,torque_nm" : "",
+            p.has_fatigue && !velt ? ",a_n_per_ms,tau1_ms,km" : "");
     fes_sample row;
     while ((rc = fes_run_next(&run, &row)) == FES_CONTINUE) {
-        double force = row.force_n + (noise ? fes_noise_draw(noise) : 0.0);
+        double v[10];
+        int n = 0;
+        v[n++] = row.t_ms;
+        v[n++] = velt ? row.act : row.cn;
+        if (mu)
+            v[n++] = row.mu;
+        v[n++] = row.force_n + (noise ? fes_noise_draw(noise) : 0.0);
         if (p.has_joint) {
-            const double v[9] = {row.t_ms,      row.cn, force, row.theta_deg, row.omega_deg_s,
-                                 row.torque_nm, row.A,  row.tau1_ms, row.Km};
-            put_row(of.fp, v, p.has_fatigue ? 9 : 6);
-            continue;
+            v[n++] = row.theta_deg;
+            v[n++] = row.omega_deg_s;
+            v[n++] = row.torque_nm;
         }
-        const double v[6] = {row.t_ms, row.cn, force, row.A, row.tau1_ms, row.Km};
-        put_row(of.fp, v, p.has_fatigue ? 6 : 3);
+        if (p.has_fatigue && !velt) {
+            v[n++] = row.A;
+            v[n++] = row.tau1_ms;
+            v[n++] = row.Km;
+        }
+        put_row(of.fp, v, n);
     }
     if (rc < 0) {
         /* The failed sample is run.k (row is unset if the first one failed).

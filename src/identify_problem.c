@@ -292,7 +292,7 @@ void fes_ident_params(const fes_ident *id, const double *x, fes_params *p, doubl
         r0_free |= id->which[k] == FES_IP_R0;
     }
     if (!r0_free && id->r0_tie)
-        p->R0 = p->Km + FES_R0_KM_OFFSET;
+        p->R0 = p->Km + fes_params_r0_offset(p);
     if (offset_n)
         *offset_n = off;
 }

@@ -110,37 +110,6 @@ int fes_joint_from_json(const json_t *co, fes_joint *j, fes_error *err)
     return fes_joint_validate(j, err);
 }
 
-int fes_angle_from_json(const json_t *co, fes_angle *g, fes_error *err)
-{
-    json_t *o = (json_t *)co;
-    if (!json_is_object(o))
-        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'angle' must be an object");
-    static const char *const keys[3] = {"a", "b", "theta_ref_deg"};
-    double *dst[3] = {&g->a, &g->b, &g->theta_ref_deg};
-    int seen[3] = {0};
-    g->theta_ref_deg = 90.0;
-    const char *key;
-    json_t *v;
-    json_object_foreach(o, key, v)
-    {
-        int i = 0;
-        while (i < 3 && strcmp(key, keys[i]) != 0)
-            i++;
-        if (i == 3)
-            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
-                                 "angle: unknown key '%s' (known: a, b, theta_ref_deg)", key);
-        int rc = number(v, "angle", key, dst[i], err);
-        if (rc < 0)
-            return rc;
-        seen[i] = 1;
-    }
-    for (int i = 0; i < 2; i++)
-        if (!seen[i])
-            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "angle: missing '%s'",
-                                 keys[i]);
-    return fes_angle_validate(g, err);
-}
-
 json_t *fes_joint_to_json(const fes_joint *j)
 {
     fes_io_init();

@@ -226,6 +226,163 @@ HOT void knee_advance(kern *k, const kconst *kc, const jconst *jc, double *th, d
         k->t = t;
 }
 
+/* ---- Veltink's family: y = (a, mu, theta, omega) ---- */
+
+/* What Veltink's stepper holds fixed over a run. */
+typedef struct vconst {
+    double iTa, Fmax, mu_min, iTfat, iTrec, dt_max;
+    int riener;
+} vconst;
+
+static void vconst_load(vconst *vc, const fes_sim *s)
+{
+    const fes_params *p = &s->p;
+    vc->iTa = 1.0 / p->veltink.Ta_ms;
+    vc->Fmax = p->veltink.Fmax_n;
+    vc->riener = p->has_riener;
+    vc->mu_min = p->riener.mu_min;
+    vc->iTfat = p->has_riener ? 1.0 / p->riener.T_fat_ms : 0.0;
+    vc->iTrec = p->has_riener ? 1.0 / p->riener.T_rec_ms : 0.0;
+    vc->dt_max = s->dt_max_ms;
+}
+
+/* dy/dt per ms at the held input u. */
+HOT void velt_rhs(const vconst *vc, const jconst *jc, double u, const double y[4], double dy[4])
+{
+    const double a = y[0], mu = y[1];
+    dy[0] = (u - a) * vc->iTa;
+    dy[1] = vc->riener ? (vc->mu_min - mu) * a * vc->iTfat + (1.0 - mu) * (1.0 - a) * vc->iTrec
+                       : 0.0;
+    if (jc->joint) {
+        dy[2] = 1e-3 * y[3];
+        dy[3] = 1e-3 * jc->iJ * knee_torque(jc, y[2], y[3], vc->Fmax * a * mu);
+    } else {
+        dy[2] = dy[3] = 0.0;
+    }
+}
+
+/* One RK4 step of h at the held input u. */
+HOT void velt_step(const vconst *vc, const jconst *jc, double u, double y[4], double h)
+{
+    double d1[4], d2[4], d3[4], d4[4], yt[4];
+    velt_rhs(vc, jc, u, y, d1);
+    for (int i = 0; i < 4; i++)
+        yt[i] = y[i] + 0.5 * h * d1[i];
+    velt_rhs(vc, jc, u, yt, d2);
+    for (int i = 0; i < 4; i++)
+        yt[i] = y[i] + 0.5 * h * d2[i];
+    velt_rhs(vc, jc, u, yt, d3);
+    for (int i = 0; i < 4; i++)
+        yt[i] = y[i] + h * d3[i];
+    velt_rhs(vc, jc, u, yt, d4);
+    const double h6 = h * (1.0 / 6.0);
+    for (int i = 0; i < 4; i++)
+        y[i] += h6 * (d1[i] + 2.0 * d2[i] + 2.0 * d3[i] + d4[i]);
+}
+
+/* Integrate s to t (>= s->t_ms): steps of at most dt_max and the joint's
+ * limits, ending where the held input drops to 0. */
+static int velt_advance(fes_sim *s, double t)
+{
+    vconst vc;
+    jconst jc;
+    vconst_load(&vc, s);
+    jconst_load(&jc, s);
+    double y[4] = {s->act, s->mu, s->theta_rad, s->omega_rad_s};
+    double now = s->t_ms;
+    size_t steps = 0;
+    while (t > now) {
+        if (s->u_held != 0.0 && !(s->u_until_ms > now))
+            s->u_held = 0.0;
+        double end = t;
+        const int drop = s->u_held != 0.0 && s->u_until_ms < t;
+        if (drop)
+            end = s->u_until_ms;
+        while (end > now) {
+            const double span = end - now;
+            double hmax = vc.dt_max, hj = joint_step_ms(&jc, y[2]);
+            if (hj < hmax)
+                hmax = hj;
+            const double tk = jc.nkinks ? kink_time_ms(&jc, y[2], y[3]) : FES_INF;
+            double h;
+            if (tk < hmax && tk < span)
+                h = tk > KINK_STEP_MS ? tk : KINK_STEP_MS;
+            else
+                h = span <= hmax * (1.0 + 1e-12) ? span : span / ceil(span / hmax);
+            if (h >= span)
+                h = span;
+            velt_step(&vc, &jc, s->u_held, y, h);
+            steps++;
+            now = h == span ? end : now + h;
+        }
+        if (drop)
+            s->u_held = 0.0;
+    }
+    s->act = y[0];
+    s->mu = y[1];
+    s->theta_rad = y[2];
+    s->omega_rad_s = y[3];
+    s->F = vc.Fmax * y[0] * y[1];
+    if (t > s->t_ms)
+        s->t_ms = t;
+    s->n_steps += steps;
+    return isfinite(s->F) && isfinite(y[2]) && isfinite(y[3]) ? FES_OK : FES_FAIL(FES_ERANGE);
+}
+
+int fes_veltink_pulse_(fes_sim *s, double current_ma, double until_ms)
+{
+    const double t = s->t_ms;
+    double until = FES_INF;
+    if (s->n_pulses > 0) {
+        if (!(t > s->t_prev_ms))
+            return FES_FAIL(FES_EINVAL);
+        until = t + (t - s->t_prev_ms);
+    }
+    if (!isnan(until_ms) && until_ms < until)
+        until = until_ms;
+    s->u_held = fes_veltink_input(&s->p.veltink, current_ma);
+    s->u_until_ms = until;
+    s->t_prev_ms = t;
+    s->n_pulses++;
+    return FES_OK;
+}
+
+/* The current [mA] of a pulse: its own, or alpha x i_ident. */
+static double velt_current(const fes_sim *s, double alpha, double current_ma)
+{
+    return isnan(current_ma) ? alpha * s->i_ident_ma : current_ma;
+}
+
+/* Veltink's fes_knee_run_to_: the pulses of a lazy train's periodic
+ * segments hold their current to the segment's end. */
+static int velt_run_to(fes_sim *s, const fes_train *tr, size_t *next, fes_train_cursor *cur,
+                       double t)
+{
+    int rc;
+    if (tr) {
+        while (*next < tr->n && tr->t_ms[*next] <= t) {
+            if ((rc = velt_advance(s, tr->t_ms[*next])) < 0)
+                return rc;
+            const double c = tr->current_ma ? tr->current_ma[*next] : FES_NAN;
+            fes_veltink_pulse_(s, velt_current(s, tr->alpha[*next], c), FES_NAN);
+            (*next)++;
+        }
+    } else if (cur) {
+        while (cur->t_ms <= t) {
+            if ((rc = velt_advance(s, cur->t_ms)) < 0)
+                return rc;
+            const fes_train_part *pt = &cur->lz->part[cur->part];
+            /* a cft/vft/dft segment: its current for its whole duration
+             * (lim_ms is the duration less 1e-12 of it) */
+            fes_veltink_pulse_(s, velt_current(s, cur->alpha, cur->current_ma), FES_NAN);
+            if (pt->periodic) /* not the interval rule */
+                s->u_until_ms = pt->t0_ms + pt->lim_ms;
+            fes_train_cursor_next(cur);
+        }
+    }
+    return velt_advance(s, t);
+}
+
 /* The state of a coupled run, loaded from and stored to a fes_sim. */
 typedef struct krun {
     kconst kc;
@@ -257,6 +414,8 @@ static int krun_finite(const krun *r)
 
 int fes_knee_advance_(fes_sim *s, double t_ms)
 {
+    if (s->p.family == FES_FAMILY_VELTINK)
+        return velt_advance(s, t_ms);
     krun r;
     krun_load(&r, s);
     knee_advance(&r.k, &r.kc, &r.jc, &r.th, &r.om, t_ms);
@@ -292,6 +451,8 @@ static void krun_play(krun *r, const fes_train *tr, size_t *next, fes_train_curs
 int fes_knee_run_to_(fes_sim *s, const fes_train *tr, size_t *next, fes_train_cursor *cur,
                      double t_ms)
 {
+    if (s->p.family == FES_FAMILY_VELTINK)
+        return velt_run_to(s, tr, next, cur, t_ms);
     krun r;
     krun_load(&r, s);
     krun_play(&r, tr, next, cur, &s->p, t_ms);
@@ -299,10 +460,45 @@ int fes_knee_run_to_(fes_sim *s, const fes_train *tr, size_t *next, fes_train_cu
     return krun_finite(&r) ? FES_OK : FES_FAIL(FES_ERANGE);
 }
 
+/* fes_knee_eval_ for Veltink's family (cn receives the activation). */
+static int velt_eval(const fes_sim *s0, const fes_train *tr, const double *t_ms, size_t n,
+                     double *force_n, double *cn, const double *data, double offset,
+                     double limit, double *sse)
+{
+    fes_sim s = *s0;
+    size_t next = 0;
+    double acc = sse ? *sse : 0.0;
+    for (size_t i = 0; i < n; i++) {
+        double f = 0.0, c = 0.0;
+        if (t_ms[i] >= 0) {
+            int rc = velt_run_to(&s, tr, &next, NULL, t_ms[i]);
+            if (rc < 0)
+                return rc;
+            f = s.F;
+            c = s.act;
+        }
+        if (sse) {
+            const double d = (f + offset) - data[i];
+            acc += d * d;
+            if (acc > limit)
+                break;
+        } else {
+            force_n[i] = f;
+            if (cn)
+                cn[i] = c;
+        }
+    }
+    if (sse)
+        *sse = acc;
+    return FES_OK;
+}
+
 int fes_knee_eval_(const fes_sim *s0, const fes_train *tr, const double *t_ms, size_t n,
                    double *force_n, double *cn, const double *data, double offset, double limit,
                    double *sse)
 {
+    if (s0->p.family == FES_FAMILY_VELTINK)
+        return velt_eval(s0, tr, t_ms, n, force_n, cn, data, offset, limit, sse);
     krun r;
     krun_load(&r, s0);
     size_t next = 0;
@@ -331,6 +527,18 @@ int fes_knee_eval_(const fes_sim *s0, const fes_train *tr, const double *t_ms, s
         *sse = acc;
     return krun_finite(&r) ? FES_OK : FES_FAIL(FES_ERANGE);
 }
+
+int fes_sim_set_i_ident(fes_sim *s, double i_ident_ma)
+{
+    if (!(isfinite(i_ident_ma) && i_ident_ma >= 0))
+        return FES_FAIL(FES_EINVAL);
+    s->i_ident_ma = i_ident_ma;
+    return FES_OK;
+}
+
+double fes_sim_activation(const fes_sim *s) { return s->act; }
+
+double fes_sim_fitness(const fes_sim *s) { return s->mu; }
 
 int fes_sim_hold_angle(fes_sim *s, double theta_deg)
 {

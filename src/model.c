@@ -14,7 +14,8 @@ const char *const fes_param_names[FES_P_COUNT] = {"A", "tau1", "tau2", "Km", "R0
 const char *const fes_param_units[FES_P_COUNT] = {"N/ms", "ms", "ms", "", "", "ms"};
 const char *const fes_preset_names[] = {"paper", "ding2003", "ding2003-fatigue", "hmed2018",
                                          "ding2007", "ding2007-fatigue", "marion2009",
-                                         "marion2009-fatigue", NULL};
+                                         "marion2009-fatigue", "veltink1992",
+                                         "veltink1992-riener", NULL};
 
 int fes_param_index(const char *name)
 {
@@ -188,6 +189,23 @@ int fes_params_preset(const char *name, fes_params *p)
         p->fatigue.r0_follows_km = 0;
         return FES_OK;
     }
+    if (strcmp(name, "veltink1992") == 0 || strcmp(name, "veltink1992-riener") == 0) {
+        /* cocofest's veltink1992 defaults (Fmax its example's 350 N) and
+         * its Riener fitness defaults, in ms (docs/knee.md) */
+        memset(p, 0, sizeof *p);
+        p->family = FES_FAMILY_VELTINK;
+        p->veltink.Ta_ms = 260.0;
+        p->veltink.I_th_ma = 20.0;
+        p->veltink.I_sat_ma = 60.0;
+        p->veltink.Fmax_n = 350.0;
+        if (name[11] == '-') {
+            p->has_riener = 1;
+            p->riener.mu_min = 0.2;
+            p->riener.T_fat_ms = 30000.0;
+            p->riener.T_rec_ms = 50000.0;
+        }
+        return FES_OK;
+    }
     return FES_FAIL(FES_EINVAL);
 }
 
@@ -197,9 +215,40 @@ static int bad(fes_error *err, const char *name, double v, const char *unit, con
                          unit[0] ? " " : "", unit, rule);
 }
 
+/* The Veltink family's parameters and Riener's block. */
+static int validate_veltink(const fes_params *p, fes_error *err)
+{
+    const fes_veltink *v = &p->veltink;
+    if (!(isfinite(v->Ta_ms) && v->Ta_ms > 0))
+        return bad(err, "Ta_ms", v->Ta_ms, "ms", "must be finite and > 0");
+    if (!(isfinite(v->I_th_ma) && v->I_th_ma >= 0))
+        return bad(err, "I_th_ma", v->I_th_ma, "mA", "must be finite and >= 0");
+    if (!(isfinite(v->I_sat_ma) && v->I_sat_ma > v->I_th_ma))
+        return bad(err, "I_sat_ma", v->I_sat_ma, "mA", "must be finite and > I_th_ma");
+    if (!(isfinite(v->Fmax_n) && v->Fmax_n > 0))
+        return bad(err, "Fmax_n", v->Fmax_n, "N", "must be finite and > 0");
+    if (p->has_riener) {
+        const fes_riener *r = &p->riener;
+        if (!(isfinite(r->mu_min) && r->mu_min >= 0 && r->mu_min <= 1))
+            return bad(err, "mu_min", r->mu_min, "", "must be within 0 and 1");
+        if (!(isfinite(r->T_fat_ms) && r->T_fat_ms > 0))
+            return bad(err, "T_fat_ms", r->T_fat_ms, "ms", "must be finite and > 0");
+        if (!(isfinite(r->T_rec_ms) && r->T_rec_ms > 0))
+            return bad(err, "T_rec_ms", r->T_rec_ms, "ms", "must be finite and > 0");
+    }
+    if (p->has_joint)
+        return fes_joint_validate(&p->joint, err);
+    return FES_OK;
+}
+
 int fes_params_validate(const fes_params *p, fes_error *err)
 {
     static const int positive[] = {FES_P_A, FES_P_TAU_C, FES_P_TAU1, FES_P_KM};
+    if (p->family == FES_FAMILY_VELTINK)
+        return validate_veltink(p, err);
+    if (p->family != FES_FAMILY_DING)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "unknown model family %d",
+                             p->family);
     for (int i = 0; i < FES_P_COUNT; i++) {
         double v = fes_params_get(p, i);
         if (!isfinite(v))

@@ -101,6 +101,41 @@ static int read_recruitment(json_t *o, fes_params *p, fes_error *err)
     return FES_OK;
 }
 
+/* The numbers of block o: keys[0..n-1] into dst[], the first `required`
+ * of them required; keys in skip (NULL-terminated, or NULL) left to the
+ * caller; an unknown key is an error ending in `tail` (the known keys). */
+static int read_fixed(json_t *o, const char *block, const char *const *keys, double *const *dst,
+                      int n, int required, const char *const *skip, const char *tail,
+                      fes_error *err)
+{
+    int seen[8] = {0};
+    const char *key;
+    json_t *v;
+    json_object_foreach(o, key, v)
+    {
+        int skipped = 0;
+        for (size_t k = 0; skip && skip[k]; k++)
+            skipped |= strcmp(key, skip[k]) == 0;
+        if (skipped)
+            continue;
+        int i = 0;
+        while (i < n && strcmp(key, keys[i]) != 0)
+            i++;
+        if (i == n)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "%s: unknown key '%s'%s",
+                                 block, key, tail);
+        int rc = json_number(v, block, key, dst[i], err);
+        if (rc < 0)
+            return rc;
+        seen[i] = 1;
+    }
+    for (int i = 0; i < required; i++)
+        if (!seen[i])
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "%s: missing '%s'", block,
+                                 keys[i]);
+    return FES_OK;
+}
+
 /* The width block of Ding 2007: a_scale [N/ms] (which takes A's place),
  * pd0_us and pdt_us [us], all required. */
 static int read_width(json_t *o, fes_params *p, fes_error *err)
@@ -108,35 +143,97 @@ static int read_width(json_t *o, fes_params *p, fes_error *err)
     if (!json_is_object(o))
         return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'width' must be an object");
     static const char *const keys[3] = {"a_scale", "pd0_us", "pdt_us"};
-    double *dst[3] = {&p->A, &p->width.pd0_us, &p->width.pdt_us};
-    int seen[3] = {0};
-    const char *key;
-    json_t *v;
-    json_object_foreach(o, key, v)
-    {
-        int i = 0;
-        while (i < 3 && strcmp(key, keys[i]) != 0)
-            i++;
-        if (i == 3)
-            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
-                                 "width: unknown key '%s' (known: a_scale, pd0_us, pdt_us)", key);
-        int rc = json_number(v, "width", key, dst[i], err);
-        if (rc < 0)
-            return rc;
-        seen[i] = 1;
-    }
-    for (int i = 0; i < 3; i++)
-        if (!seen[i])
-            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "width: missing '%s'",
-                                 keys[i]);
+    double *const dst[3] = {&p->A, &p->width.pd0_us, &p->width.pdt_us};
+    int rc = read_fixed(o, "width", keys, dst, 3, 3, NULL, " (known: a_scale, pd0_us, pdt_us)",
+                        err);
+    if (rc < 0)
+        return rc;
     p->has_width = 1;
     return FES_OK;
+}
+
+/* Riener's fitness block {"mu_min", "T_fat_ms", "T_rec_ms"}, all required. */
+static int read_riener(json_t *o, fes_params *p, fes_error *err)
+{
+    if (!json_is_object(o))
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'riener' must be an object");
+    static const char *const keys[3] = {"mu_min", "T_fat_ms", "T_rec_ms"};
+    double *const dst[3] = {&p->riener.mu_min, &p->riener.T_fat_ms, &p->riener.T_rec_ms};
+    int rc = read_fixed(o, "riener", keys, dst, 3, 3, NULL,
+                        " (known: mu_min, T_fat_ms, T_rec_ms)", err);
+    if (rc < 0)
+        return rc;
+    p->has_riener = 1;
+    return FES_OK;
+}
+
+/* The params of Veltink's family {"family": "veltink1992", "Ta_ms",
+ * "I_th_ma", "I_sat_ma", "Fmax_n"} (all required), with a riener block
+ * inside or beside them and a joint block beside them. */
+static int read_veltink(json_t *root, json_t *po, fes_params *p, fes_error *err)
+{
+    static const char *const keys[4] = {"Ta_ms", "I_th_ma", "I_sat_ma", "Fmax_n"};
+    static const char *const skip[3] = {"family", "riener", NULL};
+    double *const dst[4] = {&p->veltink.Ta_ms, &p->veltink.I_th_ma, &p->veltink.I_sat_ma,
+                            &p->veltink.Fmax_n};
+    p->family = FES_FAMILY_VELTINK;
+    int rc = read_fixed(po, "params", keys, dst, 4, 4, skip,
+                        " for the veltink1992 family (known: family, Ta_ms, I_th_ma, I_sat_ma, "
+                        "Fmax_n)",
+                        err);
+    if (rc < 0)
+        return rc;
+    json_t *rie = json_object_get(po, "riener");
+    if (root != po) {
+        static const char *const ding_only[] = {"fatigue", "recruitment", "width", "angle"};
+        for (size_t i = 0; i < 4; i++)
+            if (json_object_get(root, ding_only[i]))
+                return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                     "'%s' is a block of Ding's family, not of veltink1992",
+                                     ding_only[i]);
+        json_t *r2 = json_object_get(root, "riener"), *j = json_object_get(root, "joint");
+        if (r2 && rie)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                 "'riener' given both inside and beside 'params'");
+        rie = rie ? rie : r2;
+        if (j && !json_is_null(j)) {
+            if ((rc = fes_joint_from_json(j, &p->joint, err)) < 0)
+                return rc;
+            p->has_joint = 1;
+        }
+    }
+    if (rie && !json_is_null(rie) && (rc = read_riener(rie, p, err)) < 0)
+        return rc;
+    return fes_params_validate(p, err);
+}
+
+int fes_angle_from_json(const json_t *co, fes_angle *g, fes_error *err)
+{
+    json_t *o = (json_t *)co; /* jansson iterates through non-const pointers */
+    if (!json_is_object(o))
+        return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0, "'angle' must be an object");
+    static const char *const keys[3] = {"a", "b", "theta_ref_deg"};
+    double *const dst[3] = {&g->a, &g->b, &g->theta_ref_deg};
+    g->theta_ref_deg = 90.0;
+    int rc = read_fixed(o, "angle", keys, dst, 3, 2, NULL, " (known: a, b, theta_ref_deg)", err);
+    if (rc < 0)
+        return rc;
+    return fes_angle_validate(g, err);
 }
 
 /* Read the params object `po` (and extension blocks found in it or in root). */
 static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error *err)
 {
     memset(p, 0, sizeof *p);
+    json_t *fam = json_object_get(po, "family");
+    if (fam) {
+        const char *f = json_is_string(fam) ? json_string_value(fam) : "";
+        if (strcmp(f, "veltink1992") == 0)
+            return read_veltink(root, po, p, err);
+        if (strcmp(f, "ding") != 0)
+            return fes_error_set(err, FES_FAIL(FES_EPARSE), NULL, 0,
+                                 "params: 'family' must be \"ding\" or \"veltink1992\"");
+    }
     int seen[FES_P_COUNT] = {0};
     json_t *fat = NULL, *rec = NULL, *wid = NULL, *ang = NULL, *jnt = NULL;
     const char *key;
@@ -155,6 +252,8 @@ static int read_params_object(json_t *root, json_t *po, fes_params *p, fes_error
             wid = v;
             continue;
         }
+        if (strcmp(key, "family") == 0)
+            continue;
         if (strcmp(key, "angle") == 0 || strcmp(key, "joint") == 0) {
             *(key[0] == 'a' ? &ang : &jnt) = v;
             continue;
@@ -336,6 +435,10 @@ int fes_model_resolve(const char *model, fes_model_file *m, fes_error *err)
 json_t *fes_params_to_json(const fes_params *p)
 {
     fes_io_init();
+    if (p->family == FES_FAMILY_VELTINK)
+        return json_pack("{s:s,s:f,s:f,s:f,s:f}", "family", "veltink1992", "Ta_ms",
+                         p->veltink.Ta_ms, "I_th_ma", p->veltink.I_th_ma, "I_sat_ma",
+                         p->veltink.I_sat_ma, "Fmax_n", p->veltink.Fmax_n);
     json_t *o = json_object();
     if (!o)
         return NULL;
@@ -368,6 +471,12 @@ int fes_params_extensions_to_json(const fes_params *p, json_t *root)
         json_t *w = json_pack("{s:f,s:f,s:f}", "a_scale", p->A, "pd0_us", p->width.pd0_us,
                               "pdt_us", p->width.pdt_us);
         if (!w || json_object_set_new(root, "width", w) < 0)
+            return FES_FAIL(FES_ENOMEM);
+    }
+    if (p->has_riener) {
+        json_t *r = json_pack("{s:f,s:f,s:f}", "mu_min", p->riener.mu_min, "T_fat_ms",
+                              p->riener.T_fat_ms, "T_rec_ms", p->riener.T_rec_ms);
+        if (!r || json_object_set_new(root, "riener", r) < 0)
             return FES_FAIL(FES_ENOMEM);
     }
     if (p->has_angle) {

@@ -11,6 +11,10 @@
 
 double fes_sim_default_dt(const fes_params *p)
 {
+    /* Veltink's activation is linear with a time constant of hundreds of
+     * ms: 1 ms steps resolve it (and the knee bounds its own steps) */
+    if (p->family == FES_FAMILY_VELTINK)
+        return FES_SIM_DT_DEFAULT_MS;
     /* C_N is exact, but x = C_N/(Km + C_N) varies on the scale of tau_c:
      * tau_c/20 keeps RK4 accurate on it. tau1 bounds the force's decay
      * rate (dF/dt = ... - F/(tau1 + tau2 x)): h <= tau1/4 keeps h k <= 0.25,
@@ -41,8 +45,12 @@ void fes_sim_reset(fes_sim *s)
     s->t_prev_ms = 0.0;
     s->n_pulses = 0;
     s->n_steps = 0;
-    s->a_now = 0.0;                 /* A x at C_N = 0 */
-    s->k_now = 1.0 / s->p.tau1_ms; /* 1/(tau1 + tau2 x) at C_N = 0 */
+    s->a_now = 0.0; /* A x at C_N = 0; and 1/(tau1 + tau2 x) there */
+    s->k_now = s->p.family == FES_FAMILY_DING ? 1.0 / s->p.tau1_ms : 0.0;
+    s->act = 0.0;
+    s->mu = 1.0;
+    s->u_held = 0.0;
+    s->u_until_ms = 0.0;
     s->theta_rad = s->p.has_joint ? s->p.joint.theta0_deg * FES_RAD_PER_DEG : 0.0;
     s->omega_rad_s = s->p.has_joint ? s->p.joint.omega0_deg_s * FES_RAD_PER_DEG : 0.0;
 }
@@ -64,7 +72,7 @@ int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *e
      * stable only for steps below 2.785 tau1: beyond, the force grows by a
      * factor (h/tau1)^4/24 per step and overflows mid-run (a 1e-6 ms tau1 on
      * the smallest step went to inf after 2.4 s). Refuse it up front. */
-    if (dt_max_ms > STABLE_STEPS_PER_TAU1 * p->tau1_ms) {
+    if (p->family == FES_FAMILY_DING && dt_max_ms > STABLE_STEPS_PER_TAU1 * p->tau1_ms) {
         if (!given)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "tau1 = %.9g ms: too short to integrate (the smallest "
@@ -80,7 +88,8 @@ int fes_sim_init(fes_sim *s, const fes_params *p, double dt_max_ms, fes_error *e
     memset(s, 0, sizeof *s);
     s->p = *p;
     s->dt_max_ms = dt_max_ms;
-    s->inv_tau_c = 1.0 / p->tau_c_ms;
+    s->inv_tau_c = p->family == FES_FAMILY_DING ? 1.0 / p->tau_c_ms : 0.0;
+    s->i_ident_ma = FES_VELTINK_I_IDENT_MA;
     s->h_cached = -1.0;
     s->dtp_cached = -1.0;
     s->hold_deg = FES_NAN;
@@ -123,6 +132,8 @@ int fes_sim_pulse_w(fes_sim *s, double scale, double width_us)
 {
     if (!(scale >= 0) || !isfinite(scale))
         return FES_FAIL(FES_EINVAL);
+    if (s->p.family == FES_FAMILY_VELTINK)
+        return fes_veltink_pulse_(s, scale * s->i_ident_ma, FES_NAN);
     if (s->p.has_width && !(isfinite(width_us) && width_us >= 0))
         return FES_FAIL(FES_EINVAL);
     kconst kc;
@@ -137,7 +148,11 @@ int fes_sim_pulse_w(fes_sim *s, double scale, double width_us)
 
 int fes_sim_pulse_current(fes_sim *s, double current_ma)
 {
-    if (!s->p.has_recruitment || !(current_ma >= 0) || !isfinite(current_ma))
+    if (!(current_ma >= 0) || !isfinite(current_ma))
+        return FES_FAIL(FES_EINVAL);
+    if (s->p.family == FES_FAMILY_VELTINK)
+        return fes_veltink_pulse_(s, current_ma, FES_NAN);
+    if (!s->p.has_recruitment)
         return FES_FAIL(FES_EINVAL);
     return fes_sim_pulse(s, fes_recruit_lambda(&s->p.recruitment, current_ma));
 }
@@ -166,6 +181,8 @@ static int bad_current(fes_error *err, size_t i, double t_ms, double c)
 
 int fes_sim_check_train(const fes_params *p, const fes_train *tr, fes_error *err)
 {
+    if (p->family == FES_FAMILY_VELTINK) /* any current; no width model */
+        return FES_OK;
     if (p->has_width)
         for (size_t i = 0; i < tr->n; i++) {
             double w = fes_train_pulse_width(tr, i);
@@ -184,6 +201,8 @@ int fes_sim_check_lazy(const fes_params *p, const fes_train_lazy *lz, fes_error 
 {
     /* as fes_sim_check_train: every width first, then every current; a
      * periodic part's pulses all have its width and no current */
+    if (p->family == FES_FAMILY_VELTINK)
+        return FES_OK;
     const fes_train *tr = lz->pulses;
     size_t before = 0;
     for (size_t j = 0; p->has_width && j < lz->nparts; j++) {

@@ -568,7 +568,17 @@ HOT void play_to(kern *k, const kconst *kc, const fes_train *tr, const fes_param
 
 /* The coupled muscle and knee (knee.c), for models with a joint or an
  * angle factor. */
-static inline int kcoupled(const fes_params *p) { return p->has_joint || p->has_angle; }
+static inline int kcoupled(const fes_params *p)
+{
+    return p->has_joint || p->has_angle || p->family != FES_FAMILY_DING;
+}
+/* The current [mA] alpha = 1 stands for in Veltink's family by default. */
+#define FES_VELTINK_I_IDENT_MA 50.0
+/* A Veltink pulse of current_ma at s's time: its input held until the next
+ * pulse, for at most the interval since the previous one, and at most to
+ * until_ms when that is not NaN (the end of its train segment). Returns
+ * FES_OK, or FES_EINVAL for a second pulse at the same time. */
+int fes_veltink_pulse_(fes_sim *s, double current_ma, double until_ms);
 /* fes_sim_advance's coupled form. */
 int fes_knee_advance_(fes_sim *s, double t_ms);
 /* Play the pulses of tr (from *next) or of the cursor cur up to and

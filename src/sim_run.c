@@ -88,6 +88,8 @@ static void sample_out(const fes_sim *s, double t, fes_sample *out)
     out->A = s->A;
     out->tau1_ms = s->tau1_ms;
     out->Km = s->Km;
+    out->act = s->act;
+    out->mu = s->mu;
     out->theta_deg = fes_sim_theta_deg(s);
     out->omega_deg_s = fes_sim_omega_deg_s(s);
     out->torque_nm = fes_sim_torque_nm(s);

@@ -131,3 +131,80 @@ int ref_knee_eval(const fes_params *p, const fes_train *tr, double hold_deg, con
     free(w);
     return bad ? -1 : 0;
 }
+
+/* Veltink and Riener, y = (a, mu, theta, omega [rad/ms]); the input u in
+ * the context. */
+typedef struct vref {
+    const fes_params *p;
+    double u;
+} vref;
+
+static int vrhs(double t, const double y[], double dy[], void *vctx)
+{
+    (void)t;
+    const vref *c = vctx;
+    const fes_params *p = c->p;
+    double a = y[0], mu = y[1];
+    dy[0] = (c->u - a) / p->veltink.Ta_ms;
+    dy[1] = 0.0;
+    if (p->has_riener)
+        dy[1] = (p->riener.mu_min - mu) * a / p->riener.T_fat_ms +
+                (1.0 - mu) * (1.0 - a) / p->riener.T_rec_ms;
+    double F = p->veltink.Fmax_n * a * mu;
+    if (p->has_joint) {
+        const fes_joint *j = &p->joint;
+        double th = y[2];
+        double tq = j->mass_kg * 9.80665 * j->com_m * cos(th) +
+                    j->passive_scale * passive(th * 180.0 / PI, j->hip_deg, j->ankle_deg) -
+                    j->damping_nms_per_rad * y[3] * 1e3 - arm(j, th) * F;
+        dy[2] = y[3];
+        dy[3] = tq / j->inertia_kgm2 * 1e-6;
+    } else {
+        dy[2] = dy[3] = 0.0;
+    }
+    return GSL_SUCCESS;
+}
+
+int ref_knee_veltink(const fes_params *p, size_t nseg, const double *t0, const double *t1,
+                     const double *cur_ma, const double *t, size_t n, double *force,
+                     double *theta_deg, double *act, double tol)
+{
+    gsl_set_error_handler_off();
+    vref c = {p, 0.0};
+    gsl_odeiv2_system sys = {vrhs, NULL, 4, &c};
+    double y[4] = {0.0, 1.0, 0.0, 0.0};
+    if (p->has_joint) {
+        y[2] = p->joint.theta0_deg * PI / 180.0;
+        y[3] = p->joint.omega0_deg_s * PI / 180.0 * 1e-3;
+    }
+    double now = 0.0;
+    size_t s = 0;
+    for (size_t k = 0; k < n; k++) {
+        /* segment boundaries up to t[k], each a restart with the new input */
+        for (;;) {
+            while (s < nseg && now >= t1[s])
+                s++;
+            int in = s < nseg && now >= t0[s];
+            double next = s < nseg ? (in ? t1[s] : t0[s]) : INFINITY;
+            c.u = 0.0;
+            if (in) {
+                double u =
+                    (cur_ma[s] - p->veltink.I_th_ma) / (p->veltink.I_sat_ma - p->veltink.I_th_ma);
+                c.u = u < 0 ? 0 : u > 1 ? 1 : u;
+            }
+            if (!(next <= t[k]))
+                break;
+            if (integrate(&sys, &now, next, y, tol) < 0)
+                return -1;
+            now = next;
+        }
+        if (integrate(&sys, &now, t[k], y, tol) < 0)
+            return -1;
+        force[k] = p->veltink.Fmax_n * y[0] * y[1];
+        if (theta_deg)
+            theta_deg[k] = y[2] * 180.0 / PI;
+        if (act)
+            act[k] = y[0];
+    }
+    return 0;
+}

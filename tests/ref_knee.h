@@ -25,4 +25,13 @@
 int ref_knee_eval(const fes_params *p, const fes_train *tr, double hold_deg, const double *t,
                   size_t n, double *force, double *theta_deg, double tol);
 
+/* Veltink's family (p->family == FES_FAMILY_VELTINK, with Riener's fitness
+ * if p->has_riener, driving p's knee if p->has_joint): the current
+ * cur_ma[i] over [t0[i], t1[i]) (disjoint, in order; 0 elsewhere),
+ * normalised and clamped to [0, 1]. Force [N], angle [deg] (or NULL) and
+ * the activation a (or NULL) at t[0..n-1]. Returns 0 on success. */
+int ref_knee_veltink(const fes_params *p, size_t nseg, const double *t0, const double *t1,
+                     const double *cur_ma, const double *t, size_t n, double *force,
+                     double *theta_deg, double *act, double tol);
+
 #endif

@@ -4,7 +4,9 @@
  * convergence, whole traces against the independent rk8pd reference
  * (tests/ref_knee.c) for Ding 2003 with and without fatigue, both moment
  * arms, the hyperextension term, Marion 2009 coupled and at fixed angles;
- * no allocation in the step; the model file's joint and angle blocks.
+ * no allocation in the step; the model file's joint and angle blocks;
+ * Veltink's family with Riener's fitness against the reference, its
+ * current held over a segment or one pulse interval, its model file.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -412,6 +414,159 @@ static void joint_resolve(void **state)
     assert_non_null(strstr(err.msg, "neither a joint preset"));
 }
 
+/* Veltink over a SPEC against the reference: the segments' current i_ma
+ * over their whole durations. */
+static void veltink_case(const fes_params *p, const char *spec, double i_ma, const double *t0,
+                         const double *t1, size_t nseg, double end_ms, const char *what)
+{
+    size_t n = (size_t)end_ms + 1;
+    double *t = malloc(n * sizeof *t), *f = malloc(n * sizeof *f), *th = malloc(n * sizeof *th);
+    double cur[8];
+    assert_true(t && f && th && nseg <= 8);
+    for (size_t k = 0; k < n; k++)
+        t[k] = (double)k;
+    for (size_t i = 0; i < nseg; i++)
+        cur[i] = i_ma;
+    assert_int_equal(ref_knee_veltink(p, nseg, t0, t1, cur, t, n, f, th, NULL, 1e-12), 0);
+    fes_train_lazy *lz = fes_train_lazy_alloc();
+    fes_error err;
+    if (fes_train_lazy_parse(lz, spec, fes_pulses_read, NULL, &err) < 0)
+        fail_msg("%s", err.msg);
+    fes_run r;
+    if (fes_run_init_lazy(&r, p, lz, 0.0, 1.0, FES_NAN, &err) < 0)
+        fail_msg("%s", err.msg);
+    assert_int_equal(fes_sim_set_i_ident(&r.sim, i_ma), FES_OK);
+    fes_sample s;
+    double ef = 0.0, eth = 0.0;
+    for (size_t k = 0; k < n; k++) {
+        assert_int_equal(fes_run_next(&r, &s), FES_CONTINUE);
+        ef = fmax(ef, fabs(s.force_n - f[k]));
+        if (p->has_joint)
+            eth = fmax(eth, fabs(s.theta_deg - th[k]));
+        assert_true(s.mu >= (p->has_riener ? p->riener.mu_min : 1.0) && s.mu <= 1.0);
+    }
+    if (!(ef < 1e-5 && eth < 1e-5))
+        fail_msg("%s at %g mA: max errors %.3g N, %.3g deg", what, i_ma, ef, eth);
+    fes_train_lazy_free(lz);
+    free(t);
+    free(f);
+    free(th);
+}
+
+static void veltink_as_the_reference(void **state)
+{
+    (void)state;
+    static const char spec[] = "cft30:1000,rest:500,vft25:700,dft40:600,rest:200";
+    static const double t0[3] = {0, 1500, 2200}, t1[3] = {1000, 2200, 2800};
+    static const char *const models[2] = {"veltink1992", "veltink1992-riener"};
+    /* 10 mA is below the threshold and 80 mA above saturation: the clamp */
+    static const double currents[3] = {50.0, 80.0, 10.0};
+    for (int m = 0; m < 2; m++)
+        for (int j = 0; j < 3; j++) {
+            fes_params p;
+            assert_int_equal(fes_params_preset(models[m], &p), FES_OK);
+            if (j) {
+                fes_joint_preset("knee", &p.joint);
+                p.has_joint = 1;
+                if (j == 2)
+                    cubic_arm(&p.joint);
+            }
+            for (int c = 0; c < 3; c++)
+                veltink_case(&p, spec, currents[c], t0, t1, 3, 3000.0, models[m]);
+        }
+}
+
+static void veltink_pulse_holds_one_interval(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("veltink1992", &p);
+    fes_sim s;
+    assert_int_equal(fes_sim_init(&s, &p, 0.0, NULL), FES_OK);
+    /* 40 mA: u = 0.5 from 0 ms; pulses every 25 ms to 50 ms, then none: the
+     * last pulse's current holds one interval, to 75 ms */
+    for (int i = 0; i <= 2; i++) {
+        assert_int_equal(fes_sim_advance(&s, 25.0 * i), FES_OK);
+        assert_int_equal(fes_sim_pulse_current(&s, 40.0), FES_OK);
+    }
+    const double Ta = p.veltink.Ta_ms;
+    assert_int_equal(fes_sim_advance(&s, 75.0), FES_OK);
+    double a75 = 0.5 * -expm1(-75.0 / Ta);
+    fes_assert_abs(fes_sim_activation(&s), a75, 1e-12);
+    assert_int_equal(fes_sim_advance(&s, 200.0), FES_OK);
+    fes_assert_abs(fes_sim_activation(&s), a75 * exp(-125.0 / Ta), 1e-12);
+    fes_assert_rel(fes_sim_force(&s), p.veltink.Fmax_n * fes_sim_activation(&s), 1e-15);
+    /* alpha x i_ident, and the clamp of the normalised current */
+    assert_int_equal(fes_sim_set_i_ident(&s, 120.0), FES_OK);
+    assert_int_equal(fes_sim_pulse(&s, 1.0), FES_OK); /* 120 mA: u = 1 */
+    assert_int_equal(fes_sim_advance(&s, 201.0), FES_OK);
+    double a = a75 * exp(-125.0 / Ta);
+    fes_assert_abs(fes_sim_activation(&s), 1.0 + (a - 1.0) * exp(-1.0 / Ta), 1e-12);
+    fes_assert_abs(fes_veltink_input(&p.veltink, 0.0), 0.0, 0.0);
+    fes_assert_abs(fes_veltink_input(&p.veltink, 30.0), 0.25, 0.0);
+    fes_assert_abs(fes_veltink_input(&p.veltink, 600.0), 1.0, 0.0);
+    assert_int_equal(fes_sim_pulse(&s, 1.0), FES_OK);
+    assert_int_equal(fes_sim_pulse(&s, 1.0), FES_EINVAL); /* the same instant */
+    assert_int_equal(fes_sim_set_i_ident(&s, -1.0), FES_EINVAL);
+}
+
+static void veltink_model_file(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_error err;
+    assert_int_equal(read_model("{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, "
+                                "\"I_th_ma\": 15, \"I_sat_ma\": 70, \"Fmax_n\": 300}, "
+                                "\"riener\": {\"mu_min\": 0.3, \"T_fat_ms\": 20000, "
+                                "\"T_rec_ms\": 40000}, \"joint\": {\"theta0_deg\": 80}}",
+                                &p, &err),
+                     FES_OK);
+    assert_int_equal(p.family, FES_FAMILY_VELTINK);
+    assert_true(p.has_riener && p.has_joint);
+    fes_assert_abs(p.veltink.I_sat_ma, 70.0, 0.0);
+    fes_assert_abs(p.riener.mu_min, 0.3, 0.0);
+    json_t *j = fes_model_json(&p);
+    char *text = json_dumps(j, JSON_REAL_PRECISION(17));
+    fes_params q;
+    assert_int_equal(read_model(text, &q, &err), FES_OK);
+    assert_memory_equal(&q.veltink, &p.veltink, sizeof q.veltink);
+    assert_memory_equal(&q.riener, &p.riener, sizeof q.riener);
+    assert_true(q.has_riener && q.has_joint && q.family == FES_FAMILY_VELTINK);
+    free(text);
+    json_decref(j);
+    static const struct {
+        const char *text, *msg;
+    } bad[] = {
+        {"{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, \"I_th_ma\": 15, "
+         "\"I_sat_ma\": 70}}",
+         "missing 'Fmax_n'"},
+        {"{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, \"I_th_ma\": 15, "
+         "\"I_sat_ma\": 70, \"Fmax_n\": 300, \"A\": 3}}",
+         "unknown key 'A' for the veltink1992 family"},
+        {"{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, \"I_th_ma\": 15, "
+         "\"I_sat_ma\": 10, \"Fmax_n\": 300}}",
+         "I_sat_ma = 10 mA: must be finite and > I_th_ma"},
+        {"{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, \"I_th_ma\": 15, "
+         "\"I_sat_ma\": 70, \"Fmax_n\": 300}, \"riener\": {\"mu_min\": 0.3, \"T_fat\": 1, "
+         "\"T_rec_ms\": 1}}",
+         "riener: unknown key 'T_fat'"},
+        {"{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, \"I_th_ma\": 15, "
+         "\"I_sat_ma\": 70, \"Fmax_n\": 300}, \"riener\": {\"mu_min\": 1.5, \"T_fat_ms\": 1, "
+         "\"T_rec_ms\": 1}}",
+         "mu_min = 1.5: must be within 0 and 1"},
+        {"{\"params\": {\"family\": \"veltink1992\", \"Ta_ms\": 200, \"I_th_ma\": 15, "
+         "\"I_sat_ma\": 70, \"Fmax_n\": 300}, \"fatigue\": {}}",
+         "'fatigue' is a block of Ding's family"},
+        {"{\"params\": {\"family\": \"hill\"}}", "'family' must be"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        if (read_model(bad[i].text, &p, &err) >= 0)
+            fail_msg("accepted %s", bad[i].text);
+        if (!strstr(err.msg, bad[i].msg))
+            fail_msg("'%s': message '%s' lacks '%s'", bad[i].text, err.msg, bad[i].msg);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -425,6 +580,9 @@ int main(void)
         cmocka_unit_test(the_step_allocates_nothing),
         cmocka_unit_test(model_file_blocks),
         cmocka_unit_test(joint_resolve),
+        cmocka_unit_test(veltink_as_the_reference),
+        cmocka_unit_test(veltink_pulse_holds_one_interval),
+        cmocka_unit_test(veltink_model_file),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -73,6 +73,33 @@ typedef struct fes_width {
     double pdt_us; /* [us] time constant of the width curve, > 0 */
 } fes_width;
 
+/** The model families: Ding's calcium and force (the default), or
+ *  Veltink 1992's current-driven activation. */
+enum { FES_FAMILY_DING = 0, FES_FAMILY_VELTINK = 1 };
+
+/**
+ * fes_veltink - Veltink et al. 1992's activation (IEEE Trans Biomed Eng
+ * 39:368): a current I [mA], held over an interval, drives
+ *   u = clamp((I - I_th)/(I_sat - I_th), 0, 1),   da/dt = (u - a)/Ta,
+ *   F = Fmax a (mu with Riener's fitness).
+ */
+typedef struct fes_veltink {
+    double Ta_ms;    /* [ms] activation time constant, > 0 */
+    double I_th_ma;  /* [mA] threshold current, >= 0 */
+    double I_sat_ma; /* [mA] saturation current, > I_th */
+    double Fmax_n;   /* [N] largest force, > 0 */
+} fes_veltink;
+
+/**
+ * fes_riener - Riener et al. 1996's fitness mu in [mu_min, 1], from 1:
+ *   dmu/dt = (mu_min - mu) a / T_fat + (1 - mu)(1 - a) / T_rec.
+ */
+typedef struct fes_riener {
+    double mu_min;   /* [-] fitness of the exhausted muscle, in [0, 1] */
+    double T_fat_ms; /* [ms] fatigue time constant, > 0 */
+    double T_rec_ms; /* [ms] recovery time constant, > 0 */
+} fes_riener;
+
 /** fes_params - one muscle: Ding's six parameters and the extensions. */
 typedef struct fes_params {
     double A;        /* [N/ms] force scaling factor (A_rest with fatigue;
@@ -92,6 +119,11 @@ typedef struct fes_params {
     fes_angle angle;
     int has_joint;   /* the muscle drives a knee (fes/joint.h) */
     fes_joint joint;
+    int family;      /* FES_FAMILY_DING or FES_FAMILY_VELTINK (then the six
+                        base parameters and Ding's blocks are unused) */
+    fes_veltink veltink;
+    int has_riener;  /* Veltink with Riener's fitness */
+    fes_riener riener;
 } fes_params;
 
 /** Indices of the six base parameters, in the order of fes_param_names. */
@@ -146,6 +178,10 @@ FES_API void fes_params_set(fes_params *p, int i, double v);
  *                      b 0.0344, theta_ref 90 deg)
  *   "marion2009-fatigue" marion2009 plus its fatigue rates (provisional:
  *                      docs/knee.md), R0 fixed
+ *   "veltink1992"      Veltink 1992 (Ta 260 ms, I_th 20 mA, I_sat 60 mA,
+ *                      Fmax 350 N)
+ *   "veltink1992-riener" veltink1992 plus Riener's fitness (mu_min 0.2,
+ *                      T_fat 30000 ms, T_rec 50000 ms)
  * Returns FES_OK, or FES_EINVAL for an unknown name (*p untouched).
  */
 FES_API int fes_params_preset(const char *name, fes_params *p);
@@ -162,6 +198,14 @@ FES_API extern const char *const fes_preset_names[];
 
 /** fes_fatigue_default - Ding 2003's typical fatigue rates. */
 FES_API void fes_fatigue_default(fes_fatigue *f);
+
+/** fes_veltink_input - Veltink's normalised input u [-] of a current
+ *  current_ma [mA]: (I - I_th)/(I_sat - I_th) clamped to [0, 1]. */
+static inline double fes_veltink_input(const fes_veltink *v, double current_ma)
+{
+    const double u = (current_ma - v->I_th_ma) / (v->I_sat_ma - v->I_th_ma);
+    return u > 1.0 ? 1.0 : u > 0.0 ? u : 0.0;
+}
 
 /** fes_recruitment_default - Ben Hmed 2018's typical recruitment curve. */
 FES_API void fes_recruitment_default(fes_recruitment *r);

@@ -78,6 +78,11 @@ typedef struct fes_sim {
     double omega_rad_s;  /* [rad/s] its rate */
     double hold_deg;     /* [deg] the fixed angle of an angle-dependent model
                             without a joint (NaN: its theta_ref) */
+    double act;          /* [-] Veltink's activation a */
+    double mu;           /* [-] Riener's fitness (1 without) */
+    double u_held;       /* [-] Veltink's normalised input, held ... */
+    double u_until_ms;   /* [ms] ... until this time, then 0 */
+    double i_ident_ma;   /* [mA] the current of alpha = 1 (Veltink) */
 } fes_sim;
 
 /**
@@ -109,7 +114,9 @@ FES_API int fes_sim_advance(fes_sim *s, double t_ms);
 
 /**
  * fes_sim_pulse - deliver a pulse at the current time with calcium scale
- * `scale` (alpha_i of Eq. 11, or lambda(I) with recruitment; >= 0). The
+ * `scale` (alpha_i of Eq. 11, or lambda(I) with recruitment; >= 0; for
+ * Veltink's family a current of scale x i_ident, held until the next
+ * pulse and for at most the interval since the previous one). The
  * pulse counts as the previous pulse for the next R_i even if scale is 0.
  * Returns FES_OK or FES_EINVAL (scale negative or not finite; or a second
  * pulse at the same time; or a model with a width block, which needs
@@ -128,7 +135,8 @@ FES_API int fes_sim_pulse(fes_sim *s, double scale);
 FES_API int fes_sim_pulse_w(fes_sim *s, double scale, double width_us);
 
 /** fes_sim_pulse_current - deliver a pulse of current_ma [mA] through the
- *  model's recruitment curve. FES_EINVAL if the model has none. */
+ *  model's recruitment curve (or Veltink's recruitment, held as
+ *  fes_sim_pulse says). FES_EINVAL if the model has neither. */
 FES_API int fes_sim_pulse_current(fes_sim *s, double current_ma);
 
 /**
@@ -138,6 +146,19 @@ FES_API int fes_sim_pulse_current(fes_sim *s, double current_ma);
  * state) or an angle beyond +-180 deg. Takes effect from the current time.
  */
 FES_API int fes_sim_hold_angle(fes_sim *s, double theta_deg);
+
+/**
+ * fes_sim_set_i_ident - the current [mA] a pulse of scale alpha = 1 stands
+ * for in a current-driven model (Veltink: a pulse of scale alpha without a
+ * current of its own is a current of alpha x i_ident_ma; default 50 mA).
+ * FES_EINVAL unless finite and >= 0.
+ */
+FES_API int fes_sim_set_i_ident(fes_sim *s, double i_ident_ma);
+
+/** Veltink's activation a [-] (0 for Ding's family). */
+FES_API double fes_sim_activation(const fes_sim *s);
+/** Riener's fitness mu [-] (1 without). */
+FES_API double fes_sim_fitness(const fes_sim *s);
 
 /** Knee angle [deg]: the joint's state, or the held angle (0 for a model
  *  with neither a joint nor an angle factor). */
@@ -208,6 +229,8 @@ typedef struct fes_sample {
                        width block a_scale(t), before the width's fraction) */
     double tau1_ms; /* [ms] current tau1 */
     double Km;      /* [-] current Km */
+    double act;         /* [-] Veltink's activation (0 for Ding's family) */
+    double mu;          /* [-] Riener's fitness (1 without) */
     double theta_deg;   /* [deg] knee flexion (fes_sim_theta_deg) */
     double omega_deg_s; /* [deg/s] its rate */
     double torque_nm;   /* [N m] quadriceps torque r(theta) F */

@@ -53,6 +53,23 @@ reject option "--angle: 200 must be within -180 and 180 deg" --model marion2009 
 reject option "--angle" --model marion2009 --train cft30:200 --angle nan
 reject option "--angle" --model marion2009 --train cft30:200 --angle 4x
 
+# Veltink's family
+v='{"params": {"family": "veltink1992", "Ta_ms": 260, "I_th_ma": 20, "I_sat_ma": 60, "Fmax_n": 350}'
+printf '%s, "riener": {"mu_min": 0.2, "T_fat_ms": 1}}\n' "$v" >v_miss.json
+printf '%s, "riener": {"mu_min": 0.2, "T_fat_ms": 1, "T_rec_ms": 1, "x": 1}}\n' "$v" >v_unk.json
+printf '%s, "width": {"a_scale": 1, "pd0_us": 1, "pdt_us": 1}}\n' "$v" >v_width.json
+printf '{"params": {"family": "veltink1992", "Ta_ms": 0, "I_th_ma": 20, "I_sat_ma": 60, "Fmax_n": 350}}\n' >v_ta.json
+printf '{"params": {"family": "veltink1992", "Ta_ms": 1, "I_th_ma": 20, "I_sat_ma": 60}}\n' >v_f.json
+printf '{"params": {"family": 3}}\n' >v_fam.json
+reject json "v_miss.json: riener: missing 'T_rec_ms'" --model v_miss.json --train cft30:200
+reject json "v_unk.json: riener: unknown key 'x'" --model v_unk.json --train cft30:200
+reject json "v_width.json: 'width' is a block of Ding's family" --model v_width.json --train cft30:200
+reject json "v_ta.json: Ta_ms = 0 ms: must be finite and > 0" --model v_ta.json --train cft30:200
+reject json "v_f.json: params: missing 'Fmax_n'" --model v_f.json --train cft30:200
+reject json "v_fam.json: params: 'family' must be" --model v_fam.json --train cft30:200
+reject option "--i-ident: only a current-driven model" --model ding2003 --train cft30:200 --i-ident 40
+reject option "--i-ident" --model veltink1992 --train cft30:200 --i-ident -5
+
 # outputs
 printf '{"joint": {}}\n' >jk.json
 protect jk.json

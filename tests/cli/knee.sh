@@ -69,6 +69,36 @@ expect_ok "$FES" simulate --model mm.json --train cft30:1000 --angle 40 -o f.csv
 expect_ok "$FES" simulate --model marion2009 --train cft30:1000 --angle 40 -o g.csv
 cmp -s f.csv g.csv || fail "a file's angle block without R0 is not marion2009 (R0 = Km + 1.168)"
 
+# Veltink 1992 (with Riener's fitness), the segments' current over their
+# whole durations, isometric and driving the knee, in and beyond the clamp
+vspec=cft30:1000,rest:500,vft25:700,dft40:600,rest:200
+for model in veltink1992 veltink1992-riener; do
+  for joint in - knee cubic.json; do
+    for i in 50 80 10; do
+      jopt=(); [[ $joint != - ]] && jopt=(--joint $joint)
+      expect_ok "$FES" simulate --model $model --train $vspec "${jopt[@]}" --i-ident $i -o f.csv
+      "$REFSIM" veltink $model $vspec $joint $i >ref.csv || fail "refsim veltink $model"
+      col=3; [[ $model == *riener ]] && col=4
+      ef=$(max_abs_diff f.csv ref.csv $col 2)
+      et=0
+      [[ $joint != - ]] && et=$(max_abs_diff f.csv ref.csv $((col + 1)) 3)
+      awk -v e="$ef" -v t="$et" 'BEGIN{exit !(e < 1e-5 && t < 1e-5)}' ||
+        fail "$model $joint $i mA: max errors $ef N, $et deg"
+    done
+  done
+done
+expect_ok "$FES" simulate --model veltink1992-riener --train cft30:100 --joint knee -o f.csv
+[[ $(head -1 f.csv) == "t_ms,a,mu,force_n,theta_deg,omega_deg_s,torque_nm" ]] || fail "veltink header: $(head -1 f.csv)"
+expect_ok "$FES" simulate --model veltink1992 --train cft30:100 -o f.csv
+[[ $(head -1 f.csv) == "t_ms,a,force_n" ]] || fail "veltink header: $(head -1 f.csv)"
+# a pulse file: each pulse's current until the next pulse, at most one interval
+printf 't_ms,current_ma\n0,40\n25,40\n50,40\n' >vp.csv
+expect_ok "$FES" simulate --model veltink1992 --train file:vp.csv,rest:200 -o f.csv
+a75=$(awk -F, '$1 == 75 {print $2}' f.csv)
+a200=$(awk -F, '$1 == 200 {print $2}' f.csv)
+awk -v a="$a75" -v b="$a200" 'BEGIN{x = 0.5 * (1 - exp(-75 / 260)); y = x * exp(-125 / 260);
+  exit !((a - x)^2 < 1e-18 && (b - y)^2 < 1e-18)}' || fail "pulse file hold: a(75) $a75, a(200) $a200"
+
 # a model without a joint or an angle block: the same bytes as before
 expect_ok "$FES" simulate --model ding2003 --train cft25:1000 -o plain.csv
 [[ $(head -1 plain.csv) == "t_ms,cn,force_n" ]] || fail "plain header"

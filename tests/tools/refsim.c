@@ -12,6 +12,10 @@
  * The third form is the knee (tests/ref_knee.c): MODEL driving the joint
  * JOINT (a preset or a file, - for the model's own or none), or held at
  * ANGLE_DEG, as CSV t_ms,force_n,theta_deg.
+ *        fes_refsim veltink MODEL SPEC JOINT|- I_IDENT_MA [END_MS]
+ * The fourth is Veltink's family: the SPEC's cft/vft/dft segments read here
+ * (independently of the SPEC parser) as I_IDENT_MA over each segment's
+ * whole duration, 0 in rests, as CSV t_ms,force_n,theta_deg,a.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -74,6 +78,23 @@ static int closed_loop(int argc, char **argv)
     return 0;
 }
 
+/* The model MODEL with the joint JOINT (a preset or a file; "-" for none
+ * beyond the model's own). */
+static int load_with_joint(const char *model, const char *joint, fes_params *p)
+{
+    fes_error err;
+    if (load_model(model, p) < 0)
+        return -1;
+    if (strcmp(joint, "-") != 0) {
+        if (fes_joint_resolve(joint, &p->joint, &err) < 0) {
+            fprintf(stderr, "refsim: %s\n", err.msg);
+            return -1;
+        }
+        p->has_joint = 1;
+    }
+    return 0;
+}
+
 static int knee(int argc, char **argv)
 {
     if (argc < 6) {
@@ -82,15 +103,8 @@ static int knee(int argc, char **argv)
     }
     fes_params p;
     fes_error err;
-    if (load_model(argv[2], &p) < 0)
+    if (load_with_joint(argv[2], argv[4], &p) < 0)
         return 2;
-    if (strcmp(argv[4], "-") != 0) {
-        if (fes_joint_resolve(argv[4], &p.joint, &err) < 0) {
-            fprintf(stderr, "refsim: %s\n", err.msg);
-            return 2;
-        }
-        p.has_joint = 1;
-    }
     double hold = strcmp(argv[5], "-") == 0 ? (double)NAN : atof(argv[5]);
     fes_train *tr = fes_train_alloc();
     if (fes_train_from_spec(tr, argv[3], "spec", &err) < 0) {
@@ -116,8 +130,59 @@ static int knee(int argc, char **argv)
     return 0;
 }
 
+static int veltink(int argc, char **argv)
+{
+    if (argc < 6) {
+        fprintf(stderr, "usage: fes_refsim veltink MODEL SPEC JOINT|- I_IDENT_MA [END_MS]\n");
+        return 2;
+    }
+    fes_params p;
+    fes_error err;
+    if (load_with_joint(argv[2], argv[4], &p) < 0)
+        return 2;
+    double t0[256], t1[256], cur[256], T = 0.0;
+    size_t ns = 0;
+    for (const char *q = argv[3]; q && *q && ns < 256;) {
+        char kind[8];
+        double per, dur;
+        if (sscanf(q, "rest:%lf", &dur) == 1) {
+            T += dur;
+        } else if (sscanf(q, "%3[a-z]%lf:%lf", kind, &per, &dur) == 3) {
+            t0[ns] = T;
+            t1[ns] = T + dur;
+            cur[ns++] = atof(argv[5]);
+            T += dur;
+        } else {
+            fprintf(stderr, "refsim: bad segment %s\n", q);
+            return 2;
+        }
+        q = strchr(q, ',');
+        q = q ? q + 1 : NULL;
+    }
+    double end = argc > 6 ? atof(argv[6]) : T;
+    size_t n = (size_t)end + 1;
+    double *t = malloc(n * sizeof *t), *f = malloc(n * sizeof *f), *th = malloc(n * sizeof *th),
+           *a = malloc(n * sizeof *a);
+    for (size_t k = 0; k < n; k++)
+        t[k] = (double)k;
+    if (ref_knee_veltink(&p, ns, t0, t1, cur, t, n, f, th, a, 1e-12) != 0) {
+        fprintf(stderr, "refsim: integration failed\n");
+        return 1;
+    }
+    printf("t_ms,force_n,theta_deg,a\n");
+    for (size_t k = 0; k < n; k++)
+        printf("%.17g,%.17g,%.17g,%.17g\n", t[k], f[k], th[k], a[k]);
+    free(t);
+    free(f);
+    free(th);
+    free(a);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc > 1 && strcmp(argv[1], "veltink") == 0)
+        return veltink(argc, argv);
     if (argc > 1 && strcmp(argv[1], "knee") == 0)
         return knee(argc, argv);
     if (argc > 1 && strcmp(argv[1], "control") == 0)
