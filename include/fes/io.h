@@ -120,6 +120,10 @@ typedef enum fes_baseline {
 FES_API int fes_series_mean_before(const fes_series *s, double t_ms, double *mean_n,
                                    fes_error *err);
 
+/** How far before a recording's first sample its train may start [ms]: a
+ *  train whose last pulse is earlier than that does not belong to it. */
+#define FES_RECORD_LEAD_MAX_MS 1e4
+
 /** fes_series_options_init - defaults: columns t_ms and force_n, time in ms,
  *  no hints. */
 FES_API void fes_series_options_init(fes_series_options *o);
@@ -201,6 +205,14 @@ FES_API int fes_ofile_open(fes_ofile *o, const char *path, fes_error *err);
 /** fes_ofile_commit - flush, close and rename into place. FES_EIO if any
  *  write failed (the temporary file is then removed). */
 FES_API int fes_ofile_commit(fes_ofile *o, fes_error *err);
+
+/** fes_ofile_commit_all - commit the n outputs of files (NULL entries and
+ *  outputs never opened are skipped) together: all are flushed and closed
+ *  first, and only when every one succeeded are they renamed into place;
+ *  otherwise none appears (each is discarded) and err names the first that
+ *  failed. What a command with several outputs calls, so that a write error
+ *  on one (-o A --json /dev/full) leaves no other. */
+FES_API int fes_ofile_commit_all(fes_ofile *const *files, size_t n, fes_error *err);
 
 /** fes_ofile_abort - discard what was written. Safe on an unopened or
  *  committed fes_ofile. */
