@@ -119,6 +119,12 @@ int gil_interrupted(nogil *g);
 /* A preset name, a model JSON file or a dict shaped like the model JSON;
  * *offset_n gets a result's top-level offset_n (0 if none; may be NULL). */
 int model_from(PyObject *m, fes_params *p, double *offset_n);
+/* The joint= argument (py_joint.c): None, 'knee', a file or a dict, into
+ * p's joint block; 0, or -1 with an exception set. */
+int joint_from(PyObject *oj, fes_params *p);
+/* The joint= keyword taken out of the dict kw (a copy the caller owns): a
+ * new reference, or NULL when absent. */
+PyObject *joint_take(PyObject *kw);
 /* A SPEC string or a dict of arrays t_ms[, alpha | current_ma, width_us,
  * end_ms]. */
 fes_train *train_from(PyObject *o, const char *what);

@@ -42,6 +42,7 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw);
     if (!kw)
         return NULL;
+    PyObject *oj = joint_take(kw); /* the muscle's knee, and the plant's */
     PyObject *res = NULL, *om = NULL, *og = Py_None, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
     PyObject *oplant = NULL, *octl = NULL, *ohor = NULL, *operiod = NULL, *owr = NULL,
              *owe = NULL;
@@ -78,11 +79,12 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     /* as the command: the loop's options with the default width, then the
      * width of --pulse-width */
     spec.pulse_width_us = FES_LIMIT_WIDTH_DEFAULT_US;
-    if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, &spec, &o) < 0 ||
+    if (model_from(om, &p, NULL) < 0 || joint_from(oj, &p) < 0 ||
+        loop_from(loopkw, &p, &spec, &o) < 0 ||
         (og != Py_None && gains_from(og, &o.gains) < 0))
         goto done;
     if (oplant && oplant != Py_None) {
-        if (model_from(oplant, &o.plant, NULL) < 0)
+        if (model_from(oplant, &o.plant, NULL) < 0 || joint_from(oj, &o.plant) < 0)
             goto done;
         o.has_plant = 1;
     }
@@ -195,6 +197,7 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
 done:
     fes_control_free(ctl);
     fes_ref_free(ref);
+    Py_XDECREF(oj);
     Py_DECREF(loopkw);
     Py_DECREF(kw);
     return res;

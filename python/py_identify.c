@@ -140,13 +140,14 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     (void)self;
     static char *kwlist[] = {"data", "model", "free", "fix", "bounds", "pso", "runs", "swarm",
                              "iters", "seed", "refine", "space", "threads", "fresh_ms", "dt",
-                             "baseline", NULL};
+                             "baseline", "joint", NULL};
     PyObject *odata, *om = Py_None, *ofree = NULL, *ofix = NULL, *obounds = NULL, *opso = NULL,
              *oruns = NULL, *oswarm = NULL, *oiters = NULL, *oseed = NULL, *orefine = NULL,
              *ospace = NULL, *othreads = NULL, *ofresh = NULL, *odt = NULL, *obase = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "O|$OOOOOOOOOOOOOOO", kwlist, &odata, &om, &ofree,
+    PyObject *oj = Py_None;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "O|$OOOOOOOOOOOOOOOO", kwlist, &odata, &om, &ofree,
                                      &ofix, &obounds, &opso, &oruns, &oswarm, &oiters, &oseed,
-                                     &orefine, &ospace, &othreads, &ofresh, &odt, &obase))
+                                     &orefine, &ospace, &othreads, &ofresh, &odt, &obase, &oj))
         return NULL;
     fes_fit_options fo;
     fes_fit_options_init(&fo);
@@ -182,6 +183,8 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     } else {
         fes_params_preset("paper", &base);
     }
+    if (joint_from(oj, &base) < 0)
+        return NULL;
     /* the free set, fixes and bounds by the library's rules, in the
      * command's order */
     fes_fit_spec spec;
@@ -286,16 +289,16 @@ const char validate_doc[] = PyDoc_STR(
 PyObject *py_validate(PyObject *self, PyObject *args, PyObject *kw)
 {
     (void)self;
-    static char *kwlist[] = {"model", "data", "baseline", NULL};
-    PyObject *om, *odata, *obase = NULL;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|$O", kwlist, &om, &odata, &obase))
+    static char *kwlist[] = {"model", "data", "baseline", "joint", NULL};
+    PyObject *om, *odata, *obase = NULL, *oj = Py_None;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|$OO", kwlist, &om, &odata, &obase, &oj))
         return NULL;
     fes_baseline base_kind;
     double base_value, offset;
     if (baseline_from(obase, 0, &base_kind, &base_value) < 0)
         return NULL;
     fes_params p;
-    if (model_from(om, &p, &offset) < 0)
+    if (model_from(om, &p, &offset) < 0 || joint_from(oj, &p) < 0)
         return NULL;
     records rec;
     if (records_from(odata, base_kind, base_value, &rec) < 0)

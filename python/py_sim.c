@@ -44,18 +44,18 @@ static int ready(const SimObject *self)
 
 static int Sim_init(SimObject *self, PyObject *args, PyObject *kw)
 {
-    static char *kwlist[] = {"model", "dt", NULL};
-    PyObject *om, *odt = NULL;
+    static char *kwlist[] = {"model", "dt", "joint", NULL};
+    PyObject *om, *odt = NULL, *oj = Py_None;
     double dt = 0;
     if (self->busy) {
         raise_msg("Sim: in use by a long advance in another thread");
         return -1;
     }
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "O|O", kwlist, &om, &odt) ||
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "O|O$O", kwlist, &om, &odt, &oj) ||
         opt_double(odt, "dt", 0, 1, &dt) < 0)
         return -1;
     fes_params p;
-    if (model_from(om, &p, NULL) < 0)
+    if (model_from(om, &p, NULL) < 0 || joint_from(oj, &p) < 0)
         return -1;
     fes_error err;
     fes_error_clear(&err);

@@ -6,7 +6,8 @@
 #include "fes_py.h"
 
 const char simulate_doc[] = PyDoc_STR(
-"simulate(model, train, sample_ms=1, until_ms=None, *, dt=0, noise=0, seed=1) -> dict\n"
+"simulate(model, train, sample_ms=1, until_ms=None, *, dt=0, noise=0, seed=1,\n"
+"         joint=None, angle=None, i_ident=50) -> dict\n"
 "\n"
 "The force of a muscle model driven by a pulse train, as `fes simulate`.\n"
 "\n"
@@ -19,20 +20,30 @@ const char simulate_doc[] = PyDoc_STR(
 "until_ms  end [ms] instead of the train's end\n"
 "dt        largest internal step [ms] (0: the default, error below 1e-4 N)\n"
 "noise     sd [N] of white Gaussian noise added to force_n; seed its seed\n"
+"joint     'knee', a joint JSON file or a dict (the joint block): the muscle\n"
+"          drives a seated knee (docs/knee.md)\n"
+"angle     [deg] the knee held at this angle (a model with an angle block,\n"
+"          no joint); i_ident [mA] the current of alpha = 1 (veltink1992)\n"
 "\n"
 "Returns {'t_ms', 'cn', 'force_n'} float64 arrays (force in N), plus\n"
-"'a_n_per_ms', 'tau1_ms', 'km' for a fatigue model. Releases the GIL.\n");
+"'a_n_per_ms', 'tau1_ms', 'km' for a fatigue model, 'theta_deg', 'omega_deg_s',\n"
+"'torque_nm' with a joint, 'a' (and 'mu') for veltink1992 (its 'cn' is 0).\n"
+"Releases the GIL.\n");
 
 PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
 {
     (void)self;
     static char *kwlist[] = {"model", "train", "sample_ms", "until_ms", "dt", "noise", "seed",
-                             NULL};
+                             "joint", "angle", "i_ident", NULL};
     PyObject *om, *ot, *osample = NULL, *ou = Py_None, *odt = NULL, *on = NULL, *os = NULL;
-    double sample = 1.0, until = (double)NAN, dt = 0.0, sigma = 0.0;
+    PyObject *oj = Py_None, *oa = Py_None, *oi = NULL;
+    double sample = 1.0, until = (double)NAN, dt = 0.0, sigma = 0.0, angle = (double)NAN,
+           i_ident = 50.0;
     unsigned long long seed = 1;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|OO$OOO", kwlist, &om, &ot, &osample, &ou, &odt,
-                                     &on, &os))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OO|OO$OOOOOO", kwlist, &om, &ot, &osample, &ou,
+                                     &odt, &on, &os, &oj, &oa, &oi))
+        return NULL;
+    if (opt_double(oa, "angle", -180, 1, &angle) < 0 || opt_double(oi, "i_ident", 0, 1, &i_ident) < 0)
         return NULL;
     if (opt_double(osample, "sample_ms", 0, 0, &sample) < 0 ||
         opt_double(ou, "until_ms", 0, 1, &until) < 0 || opt_double(odt, "dt", 0, 1, &dt) < 0 ||
@@ -41,8 +52,12 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
     if (sigma > FES_NOISE_SIGMA_MAX)
         return raise_msg("noise: %.9g must be <= %g N", sigma, FES_NOISE_SIGMA_MAX);
     fes_params p;
-    if (model_from(om, &p, NULL) < 0)
+    if (model_from(om, &p, NULL) < 0 || joint_from(oj, &p) < 0)
         return NULL;
+    if (!isnan(angle) && (!p.has_angle || p.has_joint || !(angle <= 180)))
+        return raise_msg("angle: %s", p.has_joint    ? "the knee's angle is a state of the joint"
+                                      : !p.has_angle ? "the model does not depend on the angle"
+                                                     : "must be within -180 and 180 deg");
     fes_train *tr = train_from(ot, "train");
     if (!tr)
         return NULL;
@@ -54,6 +69,9 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
         fes_train_free(tr);
         return raise_fes(rc, &err);
     }
+    if (!isnan(angle))
+        fes_sim_hold_angle(&run.sim, angle);
+    fes_sim_set_i_ident(&run.sim, i_ident);
     fes_noise *noise = NULL;
     if (sigma > 0 && !(noise = fes_noise_alloc(seed, sigma))) {
         fes_train_free(tr);
@@ -65,8 +83,14 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
     PyObject *at = new_vec(n, &t), *acn = new_vec(n, &cn), *af = new_vec(n, &f);
     PyObject *aa = fat ? new_vec(n, &a) : NULL, *atau = fat ? new_vec(n, &tau1) : NULL,
              *akm = fat ? new_vec(n, &km) : NULL;
+    const int jt = p.has_joint, velt = p.family == FES_FAMILY_VELTINK;
+    double *th = NULL, *om_ = NULL, *tq = NULL, *va = NULL, *vmu = NULL;
+    PyObject *ath = jt ? new_vec(n, &th) : NULL, *aom = jt ? new_vec(n, &om_) : NULL,
+             *atq = jt ? new_vec(n, &tq) : NULL, *ava = velt ? new_vec(n, &va) : NULL,
+             *amu = velt ? new_vec(n, &vmu) : NULL;
     PyObject *res = NULL;
-    if (!at || !acn || !af || (fat && (!aa || !atau || !akm)))
+    if (!at || !acn || !af || (fat && (!aa || !atau || !akm)) ||
+        (jt && (!ath || !aom || !atq)) || (velt && (!ava || !amu)))
         goto done;
     size_t k = 0;
     int stopped = 0;
@@ -82,6 +106,15 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
             a[k] = row.A;
             tau1[k] = row.tau1_ms;
             km[k] = row.Km;
+        }
+        if (jt) {
+            th[k] = row.theta_deg;
+            om_[k] = row.omega_deg_s;
+            tq[k] = row.torque_nm;
+        }
+        if (velt) {
+            va[k] = row.act;
+            vmu[k] = row.mu;
         }
         k++;
     }
@@ -99,7 +132,21 @@ PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw)
         (PyDict_SetItemString(res, "a_n_per_ms", aa) < 0 ||
          PyDict_SetItemString(res, "tau1_ms", atau) < 0 || PyDict_SetItemString(res, "km", akm) < 0))
         Py_CLEAR(res);
+    if (res && jt &&
+        (PyDict_SetItemString(res, "theta_deg", ath) < 0 ||
+         PyDict_SetItemString(res, "omega_deg_s", aom) < 0 ||
+         PyDict_SetItemString(res, "torque_nm", atq) < 0))
+        Py_CLEAR(res);
+    if (res && velt &&
+        (PyDict_SetItemString(res, "a", ava) < 0 ||
+         (p.has_riener && PyDict_SetItemString(res, "mu", amu) < 0)))
+        Py_CLEAR(res);
 done:
+    Py_XDECREF(ath);
+    Py_XDECREF(aom);
+    Py_XDECREF(atq);
+    Py_XDECREF(ava);
+    Py_XDECREF(amu);
     Py_XDECREF(at);
     Py_XDECREF(acn);
     Py_XDECREF(af);

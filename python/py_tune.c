@@ -109,6 +109,7 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     PyObject *loopkw, *kw = split_loop_kw(kwin, &loopkw), *res = NULL;
     if (!kw)
         return NULL;
+    PyObject *oj = joint_take(kw);
     PyObject *om, *orefs, *oruns = NULL, *oswarm = NULL, *oiters = NULL, *oseed = NULL,
                           *opso = NULL, *obounds = NULL, *oeffort = NULL, *othreads = NULL,
                           *onseed = NULL, *orefine = NULL, *orevals = NULL, *reflist = NULL,
@@ -151,7 +152,8 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     fes_loop_spec_init(&spec);
     spec.period_ms = period;
     spec.pulse_width_us = FES_LIMIT_WIDTH_DEFAULT_US;
-    if (model_from(om, &p, NULL) < 0 || loop_from(loopkw, &p, &spec, &ctl) < 0)
+    if (model_from(om, &p, NULL) < 0 || joint_from(oj, &p) < 0 ||
+        loop_from(loopkw, &p, &spec, &ctl) < 0)
         goto done;
     ctl.noise_seed = nseed;
     if (PyUnicode_Check(orefs) || PyDict_Check(orefs))
@@ -205,6 +207,7 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     res = jres ? json_to_py(jres) : PyErr_NoMemory();
     json_decref(jres);
 done:
+    Py_XDECREF(oj);
     Py_XDECREF(reflist);
     fes_tune_free(tune);
     for (size_t r = 0; r < MAX_REFS; r++)
