@@ -17,6 +17,7 @@
 #include "fes/control.h"
 #include "fes/result_json.h"
 #include "fes/io.h"
+#include "fes/joint_json.h"
 #include "fes/model_json.h"
 #include "fes/nmpc.h"
 #include "loop.h"
@@ -238,6 +239,46 @@ static int fig_draw(fig_data *f, const char *cmd, const char *path)
     return 0;
 }
 
+/* The knee's options (codes beyond any character the shared tables use). */
+enum { OPT_JOINT = 0x4b01, OPT_REF_ANGLE, OPT_ANGLE_MIN };
+
+/* The angle loop's metrics under their names in degrees (mse_deg2,
+ * rmse_deg, iae_deg_ms, each step's ref_deg), and the joint in the
+ * settings. */
+static void angle_names(json_t *r, const char *joint)
+{
+    static const char *const from[] = {"mse", "rmse", "iae"};
+    static const char *const to[] = {"mse_deg2", "rmse_deg", "iae_deg_ms"};
+    for (size_t i = 0; i < 3; i++) {
+        json_t *v = json_object_get(r, from[i]);
+        if (v) {
+            json_object_set(r, to[i], v);
+            json_object_del(r, from[i]);
+        }
+    }
+    size_t i;
+    json_t *st;
+    json_array_foreach(json_object_get(r, "steps"), i, st)
+    {
+        json_t *v = json_object_get(st, "ref_n");
+        if (v) {
+            json_object_set(st, "ref_deg", v);
+            json_object_del(st, "ref_n");
+        }
+        static const char *const keep[] = {"mse"};
+        json_t *m = json_object_get(st, keep[0]);
+        if (m) {
+            json_object_set(st, "mse_deg2", m);
+            json_object_del(st, keep[0]);
+        }
+    }
+    json_t *s = json_object_get(r, "settings");
+    if (s) {
+        json_object_set_new(s, "ref_angle", json_object_get(s, "ref") ? json_incref(json_object_get(s, "ref")) : json_null());
+        json_object_set_new(s, "joint", joint ? json_string(joint) : json_null());
+    }
+}
+
 int cmd_control(int argc, char **argv)
 {
     const char *cmd = "control";
@@ -256,12 +297,17 @@ int cmd_control(int argc, char **argv)
         CLI_NMPC_LONGOPTS,
         {"plant", required_argument, NULL, 'L'},
         {"plot", required_argument, NULL, 'G'},
+        {"joint", required_argument, NULL, OPT_JOINT},
+        {"ref-angle", required_argument, NULL, OPT_REF_ANGLE},
+        {"angle-min", required_argument, NULL, OPT_ANGLE_MIN},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     cli_loop l;
     cli_loop_init(&l);
-    const char *gains_arg = NULL, *ref_arg = NULL;
+    const char *gains_arg = NULL, *ref_arg = NULL, *joint = NULL;
+    int angle = 0;
+    double angle_min = 0.0;
     const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL, *plot = NULL;
     char plot_gp[4200];
     fig_data fig = {0};
@@ -288,7 +334,20 @@ int cmd_control(int argc, char **argv)
         }
         switch (c) {
         case 'g': gains_arg = optarg; break;
-        case 'r': ref_arg = optarg; break;
+        case 'r':
+        case OPT_REF_ANGLE:
+            if (ref_arg) {
+                cli_msg(cmd, "--ref and --ref-angle: give one of them");
+                goto cleanup;
+            }
+            ref_arg = optarg;
+            angle = c == OPT_REF_ANGLE;
+            break;
+        case OPT_JOINT: joint = optarg; break;
+        case OPT_ANGLE_MIN:
+            if (cli_double(cmd, "--angle-min", optarg, &angle_min) < 0)
+                goto cleanup;
+            break;
         case 's':
         case 'Z':
             if (cli_u64(cmd, c == 's' ? "--seed" : "--noise-seed", optarg, &l.noise_seed) < 0)
@@ -363,6 +422,19 @@ int cmd_control(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    /* the knee: on the model and the plant; the angle loop on it */
+    if (joint) {
+        if ((rc = fes_joint_resolve(joint, &l.p.joint, &err)) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(rc);
+            goto cleanup;
+        }
+        l.p.has_joint = 1;
+        l.ctl.plant.joint = l.p.joint;
+        l.ctl.plant.has_joint = 1;
+    }
+    l.ctl.angle = angle;
+    l.ctl.angle_min_deg = angle_min;
     rc = FES_EXIT_USAGE;
     if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
         goto cleanup;
@@ -403,9 +475,13 @@ int cmd_control(int argc, char **argv)
         goto cleanup;
     }
     FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
-    fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
+    fputs(angle ? "t_ms,ref_deg,theta_deg,omega_deg_s,force_n,alpha,current_ma,stim\n"
+                : "t_ms,ref_n,force_n,alpha,current_ma,stim\n",
+          fo);
     if (fp)
-        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us\n", fp);
+        fputs(angle ? "k,t_ms,theta_deg,error_deg,alpha,current_ma,voltage_v\n"
+                    : "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us\n",
+              fp);
     fes_control_event ev;
     double t_bad = 0;
     while ((rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
@@ -414,6 +490,10 @@ int cmd_control(int argc, char **argv)
             t_bad = s->t_ms;
             put_g(fo, s->t_ms, ",");
             put_g(fo, s->ref_n, ",");
+            if (angle) {
+                put_g(fo, s->theta_deg, ",");
+                put_g(fo, s->omega_deg_s, ",");
+            }
             put_g(fo, s->force_n, ",");
             put_g(fo, s->alpha, ",");
             put_g(fo, s->current_ma, ",");
@@ -436,6 +516,10 @@ int cmd_control(int argc, char **argv)
             put_g(fp, q->current_ma, ",");
             if (!isnan(q->voltage_v))
                 put_g(fp, q->voltage_v, "");
+            if (angle) {
+                fputc('\n', fp);
+                continue;
+            }
             fputc(',', fp);
             if (isnan(q->width_us))
                 fputc('\n', fp);
@@ -454,6 +538,8 @@ int cmd_control(int argc, char **argv)
     fes_control_get_metrics(ctl, &m);
     if (json) {
         result = result_json(&l, ctl, ref_arg, l.noise_seed, volts);
+        if (result && angle)
+            angle_names(result, joint);
         if (result) {
             json_object_set_new(result, "decision_us", cli_decision_json(dec_us, n_dec));
             if (plant)
@@ -478,10 +564,16 @@ int cmd_control(int argc, char **argv)
         cli_msg(cmd, "warning: controller fault (%s) at pulse %zu (%.9g ms): stimulation "
                      "stopped there",
                 fes_pid_fault_name((int)m.fault), m.fault_pulse, m.fault_t_ms);
-    fprintf(stderr,
-            "fes control: mse %.6g N^2, rmse %.6g N, iae %.6g N ms, alpha %.6g..%.6g, "
-            "current up to %.6g mA, %zu pulses\n",
-            m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
+    if (angle)
+        fprintf(stderr,
+                "fes control: mse %.6g deg^2, rmse %.6g deg, iae %.6g deg ms, alpha "
+                "%.6g..%.6g, current up to %.6g mA, %zu pulses\n",
+                m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
+    else
+        fprintf(stderr,
+                "fes control: mse %.6g N^2, rmse %.6g N, iae %.6g N ms, alpha %.6g..%.6g, "
+                "current up to %.6g mA, %zu pulses\n",
+                m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
     rc = FES_EXIT_OK;
 cleanup:
     fes_ofile_abort(&of_out);

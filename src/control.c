@@ -116,6 +116,8 @@ void fes_control_options_init(fes_control_options *o)
     o->w_effort = FES_NMPC_W_EFFORT_DEFAULT;
     o->has_plant = 0;
     o->settle_band_pct = FES_CONTROL_SETTLE_BAND_DEFAULT_PCT;
+    o->angle = 0;
+    o->angle_min_deg = 0.0;
 }
 
 void fes_control_nmpc_options(const fes_control_options *o, fes_nmpc_options *no)
@@ -182,6 +184,17 @@ static int check_options(const fes_params *p, const fes_control_options *o, fes_
     if (!(isfinite(o->settle_band_pct) && o->settle_band_pct > 0 && o->settle_band_pct <= 100))
         return bad_value(err, "settling band", o->settle_band_pct, "%",
                          "must be finite, > 0 and <= 100");
+    if (o->angle) {
+        if (!p->has_joint || (o->has_plant && !o->plant.has_joint))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "angle control needs a joint (--joint knee) on the %s",
+                                 !p->has_joint ? "model" : "plant");
+        if (o->controller != FES_CONTROL_LAW_PID)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "angle control: the PID only (the NMPC's model has no knee yet)");
+        if (!isfinite(o->angle_min_deg))
+            return bad_value(err, "minimum angle", o->angle_min_deg, "deg", "must be finite");
+    }
     const char *why = NULL;
     fes_pid probe;
     if (fes_pid_init(&probe, &o->gains, &o->pid, &why) < 0)
@@ -427,9 +440,10 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     int rc = fes_sim_advance(&c->sim, t);
     if (rc < 0)
         return rc;
-    double force = fes_sim_force(&c->sim);
-    double y = force;
-    if (o->sensor && o->sensor(k, t, force, o->sensor_ctx, &y) < 0)
+    double force = fes_sim_force(&c->sim), theta = fes_sim_theta_deg(&c->sim);
+    /* angle control: the PID sees y = -theta (more current, more extension) */
+    double y = o->angle ? -theta : force;
+    if (o->sensor && o->sensor(k, t, y, o->sensor_ctx, &y) < 0)
         return FES_FAIL(FES_EBADFUNC);
     /* The buffer outlives a session (set keeps the larger one), so whether
      * this session has noise is the option's, not the pointer's, to say. */
@@ -437,12 +451,17 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         y += c->noise[k];
     double r = ref_now(c, t);
     fes_ctl_out u;
+    const double r_ctl = o->angle ? -r : r;
     /* The step is timed only for a caller that reads the pulse (the tuning
      * path, fes_control_run, passes none and pays nothing). */
     struct timespec t0 = {0, 0}, t1 = {0, 0};
     if (out)
         timespec_get(&t0, TIME_UTC);
-    fes_ctl_step(&c->ctl, t, y, r, &u); /* a fault is in u: zero current */
+    fes_ctl_step(&c->ctl, t, y, r_ctl, &u); /* a fault is in u: zero current */
+    if (o->angle && theta < o->angle_min_deg) {
+        /* the hard stop: below the minimum angle no current, whatever the law */
+        u.alpha = u.current_ma = u.scale = 0.0;
+    }
     if (out)
         timespec_get(&t1, TIME_UTC);
     double dec_us =
@@ -484,8 +503,9 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
         out->t_ms = t;
         out->ref_n = r;
         out->force_n = force;
-        out->measured_n = y;
-        out->error_n = r - y;
+        out->measured_n = o->angle ? theta : y;
+        out->error_n = o->angle ? r - theta : r - y;
+        out->theta_deg = theta;
         out->alpha_cmd = u.alpha_cmd;
         out->alpha = alpha;
         out->current_ma = current;
@@ -522,14 +542,16 @@ static void piece_sample(fes_control *c, double t, double force, double e)
 
 static void do_sample(fes_control *c, double t, fes_control_sample *out)
 {
-    double force = fes_sim_force(&c->sim);
+    double force = fes_sim_force(&c->sim), theta = fes_sim_theta_deg(&c->sim);
     double r = ref_now(c, t);
-    double e = r - force;
+    /* angle control: the error and the steps in degrees */
+    double y = c->o.angle ? theta : force;
+    double e = r - y;
     c->sum_e2 += e * e;
     if (c->j > 0)
         c->iae += 0.5 * (fabs(e) + c->e_prev_abs) * FES_CONTROL_GRID_MS;
     c->e_prev_abs = fabs(e);
-    piece_sample(c, t, force, e);
+    piece_sample(c, t, y, e);
     c->j++;
     if (out) {
         out->t_ms = t;
@@ -538,6 +560,8 @@ static void do_sample(fes_control *c, double t, fes_control_sample *out)
         out->alpha = c->alpha_now;
         out->current_ma = c->current_now;
         out->stim = fes_sim_stim(&c->sim);
+        out->theta_deg = theta;
+        out->omega_deg_s = fes_sim_omega_deg_s(&c->sim);
     }
 }
 

@@ -149,6 +149,14 @@ typedef struct fes_control_options {
     double settle_band_pct;    /* [%] the settling band of the steps' settle_ms, in %
                                   of the step size; finite, > 0, <= 100. Default
                                   FES_CONTROL_SETTLE_BAND_DEFAULT_PCT */
+    int angle;                 /* nonzero: control the knee angle (the model, and
+                                  the plant, need a joint; PID only): the
+                                  reference is in degrees, the PID runs on
+                                  y = -theta against -theta_ref (more current
+                                  extends), the metrics and the steps are in
+                                  degrees (docs/knee.md). Default 0. */
+    double angle_min_deg;      /* [deg] with angle: a fresh angle below it gives
+                                  zero current (a hard stop); finite. Default 0 */
 } fes_control_options;
 
 /** The default settling band [%] of the step size. */
@@ -237,6 +245,7 @@ typedef struct fes_control_pulse {
     double decision_us; /* [us] wall time the controller step took at this
                            pulse (for the decision_us figures; measured for
                            fes_control_next with an event only) */
+    double theta_deg;  /* [deg] the knee's angle at t_k (0 without a joint) */
     int faulted;       /* nonzero from the pulse whose measurement (or
                           arithmetic) tripped the controller's fault latch */
 } fes_control_pulse;
@@ -249,6 +258,8 @@ typedef struct fes_control_sample {
     double alpha;      /* [-] held from the last pulse at or before t */
     double current_ma; /* [mA] held likewise */
     double stim;       /* [1/ms] u*(t) of Eq. 11 (fes_sim_stim) */
+    double theta_deg;  /* [deg] the knee's angle (0 without a joint) */
+    double omega_deg_s; /* [deg/s] its rate */
 } fes_control_sample;
 
 /** What an event holds. */

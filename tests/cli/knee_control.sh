@@ -1,0 +1,47 @@
+# fes control --joint knee --ref-angle: the angle loop (the PID on
+# y = -theta), its trace, pulses and metrics in degrees, never above the
+# current limit, the hard stop below --angle-min, and its refusals.
+source "$(dirname "$0")/lib.bash"
+
+args=(--model ding2003 --joint knee --gains 0.0005,0.0002,0 --period 25)
+expect_ok "$FES" control "${args[@]}" --ref-angle 60@3000,40@3000 -o tr.csv --pulses p.csv --json m.json
+[[ $(head -1 tr.csv) == t_ms,ref_deg,theta_deg,omega_deg_s,force_n,alpha,current_ma,stim ]] || fail "trace header: $(head -1 tr.csv)"
+[[ $(head -1 p.csv) == k,t_ms,theta_deg,error_deg,alpha,current_ma,voltage_v ]] || fail "pulses header: $(head -1 p.csv)"
+[[ $(wc -l <tr.csv) -eq 6002 ]] || fail "trace rows: $(wc -l <tr.csv)"
+for key in mse_deg2 rmse_deg iae_deg_ms; do
+  [[ -n $(json_top m.json $key) ]] || fail "no $key in the JSON"
+done
+[[ -z $(json_top m.json mse) ]] || fail "the JSON still has mse in N^2"
+grep -q '"ref_deg": 40' m.json || fail "no step with ref_deg 40"
+# the loop holds the last 500 ms of each step within 10 deg with these gains
+awk -F, 'NR > 1 && ($1 % 3000) >= 2500 {e = $2 - $3; if (e < 0) e = -e; if (e > m) m = e}
+  END {exit !(m < 10)}' tr.csv || fail "the angle loop does not hold its steps"
+# error_deg = ref - theta at each pulse; the current within alpha_max x I_ident
+awk -F, 'NR > 1 && $6 > 130 + 1e-9 {bad = 1} END {exit bad}' p.csv || fail "current above the limit"
+# the trace's theta is the simulated knee: the same as fes simulate's for the same pulses
+cut -d, -f2,5 p.csv | awk -F, 'NR == 1 {print "t_ms,alpha"; next} {print}' >pp.csv
+expect_ok "$FES" simulate --model ding2003 --joint knee --train file:pp.csv --until 6000 -o s.csv
+d=$(max_abs_diff tr.csv s.csv 3 4)
+awk -v d="$d" 'BEGIN{exit !(d < 1e-6)}' || fail "the loop's knee differs from simulate's by $d deg"
+
+# the hard stop: below --angle-min no current
+expect_ok "$FES" control "${args[@]}" --ref-angle 20@3000 --angle-min 50 --pulses p.csv -o tr.csv
+awk -F, 'NR > 1 && $3 < 50 && $6 != 0 {bad = 1} END {exit bad}' p.csv || fail "current below --angle-min"
+awk -F, 'NR > 1 && $3 < 50 {n++} END {exit !(n > 0)}' p.csv || fail "the knee never passed --angle-min"
+
+# refusals: exit 2, one line, no output
+for row in "--ref-angle 60@1000 --model ding2003 --gains 0.001,0,0 --period 25|needs a joint" \
+           "--ref-angle 60@1000 --ref 10@1000 --model ding2003 --joint knee --gains 0.001,0,0 --period 25|give one of them" \
+           "--ref-angle 60@1000 --model ding2003 --joint knee --controller nmpc --period 25|the PID only" \
+           "--ref-angle 60@1000 --model ding2003 --joint elbow --gains 0.001,0,0 --period 25|neither a joint preset" \
+           "--ref-angle 60@1000 --model ding2003 --joint knee --gains 0.001,0,0 --period 25 --angle-min x|--angle-min"; do
+  a=${row%|*}
+  re=${row#*|}
+  rm -f out.csv
+  "$FES" control $a -o out.csv >o.txt 2>e.txt
+  st=$?
+  [[ $st -eq 2 ]] || fail "$a: exit $st"
+  [[ $(wc -l <e.txt) -eq 1 ]] && grep -q -- "$re" e.txt || fail "$a: stderr $(cat e.txt)"
+  no_file out.csv
+done
+finish
