@@ -16,8 +16,8 @@
 
 #include "fes/control.h"
 #include "fes/result_json.h"
+#include "knee.h"
 #include "fes/io.h"
-#include "fes/joint_json.h"
 #include "fes/model_json.h"
 #include "fes/nmpc.h"
 #include "loop.h"
@@ -239,46 +239,6 @@ static int fig_draw(fig_data *f, const char *cmd, const char *path)
     return 0;
 }
 
-/* The knee's options (codes beyond any character the shared tables use). */
-enum { OPT_JOINT = 0x4b01, OPT_REF_ANGLE, OPT_ANGLE_MIN };
-
-/* The angle loop's metrics under their names in degrees (mse_deg2,
- * rmse_deg, iae_deg_ms, each step's ref_deg), and the joint in the
- * settings. */
-static void angle_names(json_t *r, const char *joint)
-{
-    static const char *const from[] = {"mse", "rmse", "iae"};
-    static const char *const to[] = {"mse_deg2", "rmse_deg", "iae_deg_ms"};
-    for (size_t i = 0; i < 3; i++) {
-        json_t *v = json_object_get(r, from[i]);
-        if (v) {
-            json_object_set(r, to[i], v);
-            json_object_del(r, from[i]);
-        }
-    }
-    size_t i;
-    json_t *st;
-    json_array_foreach(json_object_get(r, "steps"), i, st)
-    {
-        json_t *v = json_object_get(st, "ref_n");
-        if (v) {
-            json_object_set(st, "ref_deg", v);
-            json_object_del(st, "ref_n");
-        }
-        static const char *const keep[] = {"mse"};
-        json_t *m = json_object_get(st, keep[0]);
-        if (m) {
-            json_object_set(st, "mse_deg2", m);
-            json_object_del(st, keep[0]);
-        }
-    }
-    json_t *s = json_object_get(r, "settings");
-    if (s) {
-        json_object_set_new(s, "ref_angle", json_object_get(s, "ref") ? json_incref(json_object_get(s, "ref")) : json_null());
-        json_object_set_new(s, "joint", joint ? json_string(joint) : json_null());
-    }
-}
-
 int cmd_control(int argc, char **argv)
 {
     const char *cmd = "control";
@@ -423,16 +383,8 @@ int cmd_control(int argc, char **argv)
         goto cleanup;
     }
     /* the knee: on the model and the plant; the angle loop on it */
-    if (joint) {
-        if ((rc = fes_joint_resolve(joint, &l.p.joint, &err)) < 0) {
-            cli_error(cmd, &err);
-            rc = cli_exit_code(rc);
-            goto cleanup;
-        }
-        l.p.has_joint = 1;
-        l.ctl.plant.joint = l.p.joint;
-        l.ctl.plant.has_joint = 1;
-    }
+    if (joint && (rc = cli_knee_joint(cmd, joint, &l)) != 0)
+        goto cleanup;
     l.ctl.angle = angle;
     l.ctl.angle_min_deg = angle_min;
     rc = FES_EXIT_USAGE;
@@ -539,7 +491,7 @@ int cmd_control(int argc, char **argv)
     if (json) {
         result = result_json(&l, ctl, ref_arg, l.noise_seed, volts);
         if (result && angle)
-            angle_names(result, joint);
+            cli_knee_mse_names(result);
         if (result) {
             json_object_set_new(result, "decision_us", cli_decision_json(dec_us, n_dec));
             if (plant)

@@ -14,6 +14,7 @@
 
 #include "fes/result_json.h"
 #include "fes/tune.h"
+#include "knee.h"
 #include "loop.h"
 
 #define MAX_REFS 64
@@ -89,6 +90,8 @@ static int parse_bounds(const char *cmd, const char *arg, double *lb, double *ub
 static const char *json_mse(const json_t *o, char *buf, size_t n)
 {
     const json_t *m = json_object_get(o, "mse");
+    if (!m) /* the angle loop's */
+        m = json_object_get(o, "mse_deg2");
     if (!json_is_number(m) || !isfinite(json_number_value(m)))
         return "none";
     snprintf(buf, n, "%.6g", json_number_value(m));
@@ -115,9 +118,15 @@ int cmd_tune(int argc, char **argv)
         {"pulse-width", required_argument, NULL, 'W' + 256},
         {"refine", required_argument, NULL, 'R' + 256},
         {"refine-evals", required_argument, NULL, 'E' + 256},
+        {"joint", required_argument, NULL, OPT_JOINT},
+        {"ref-angle", required_argument, NULL, OPT_REF_ANGLE},
+        {"angle-min", required_argument, NULL, OPT_ANGLE_MIN},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "r"};
+    const char *joint = NULL;
+    int angle = 0, plain_ref = 0;
+    double angle_min = 0.0;
     cli_loop l;
     cli_loop_init(&l);
     double pulse_width = CLI_PULSE_WIDTH_DEFAULT_US;
@@ -147,11 +156,22 @@ int cmd_tune(int argc, char **argv)
         }
         switch (c) {
         case 'r':
+        case OPT_REF_ANGLE:
             if (n_refs == MAX_REFS) {
                 cli_msg(cmd, "--ref: at most %d references", MAX_REFS);
                 goto cleanup;
             }
+            *(c == 'r' ? &plain_ref : &angle) = 1;
+            if (angle && plain_ref) {
+                cli_msg(cmd, "--ref and --ref-angle: give one kind of reference");
+                goto cleanup;
+            }
             ref_args[n_refs++] = optarg;
+            break;
+        case OPT_JOINT: joint = optarg; break;
+        case OPT_ANGLE_MIN:
+            if (cli_double(cmd, "--angle-min", optarg, &angle_min) < 0)
+                goto cleanup;
             break;
         case 'u':
             if (cli_size(cmd, "--runs", optarg, 1, FES_LIMIT_RUNS_MAX, &to.runs) < 0)
@@ -232,6 +252,10 @@ int cmd_tune(int argc, char **argv)
     }
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
+    if (joint && (rc = cli_knee_joint(cmd, joint, &l)) != 0)
+        goto cleanup;
+    l.ctl.angle = angle;
+    l.ctl.angle_min_deg = angle_min;
     l.ctl.pulse_width_us = pulse_width;
     rc = FES_EXIT_USAGE;
     if (nm.weight) {
@@ -245,7 +269,8 @@ int cmd_tune(int argc, char **argv)
             rc = FES_EXIT_FAIL;
             goto cleanup;
         }
-        if ((rc = fes_ref_from_spec(refs[r], ref_args[r], "--ref", &err)) < 0) {
+        if ((rc = fes_ref_from_spec(refs[r], ref_args[r], angle ? "--ref-angle" : "--ref",
+                                    &err)) < 0) {
             cli_error(cmd, &err);
             rc = cli_exit_code(rc);
             goto cleanup;
@@ -287,6 +312,8 @@ int cmd_tune(int argc, char **argv)
             cli_msg(cmd, "warning: no classical baseline: %s", berr.msg);
         json_t *prov = cli_loop_provenance(&l, seed);
         json_object_set_new(result, "provenance", prov ? prov : json_null());
+        if (angle)
+            cli_knee_mse_names(result);
     }
     if (!result || cli_json_put(&of, result) < 0) {
         cli_msg(cmd, "out of memory");
@@ -300,7 +327,9 @@ int cmd_tune(int argc, char **argv)
     }
     char m1[32], m2[32], m3[32];
     fprintf(stderr,
-            "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g N^2 (Table 1 %s, SIMC %s, "
+            angle ? "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g deg^2 (Table 1 %s, SIMC %s, "
+                    "Ziegler-Nichols %s) in %.3f s, %zu evaluations\n"
+                  : "fes tune: Kp %.6g Ki %.6g Kd %.6g: mean MSE %.6g N^2 (Table 1 %s, SIMC %s, "
             "Ziegler-Nichols %s) in %.3f s, %zu evaluations\n",
             res.best.Kp, res.best.Ki, res.best.Kd, res.score.mse,
             json_mse(json_object_get(result, "table1"), m1, sizeof m1),
@@ -309,8 +338,9 @@ int cmd_tune(int argc, char **argv)
             elapsed, res.evals);
     if (res.refine != FES_TUNE_REFINE_NONE)
         fprintf(stderr, "fes tune: refined by Nelder-Mead from the %s gains in %zu evaluations "
-                        "(the PSO alone: MSE %.6g N^2)\n",
-                fes_tune_from_name(res.refine_from), res.refine_evals, res.pso_score.mse);
+                        "(the PSO alone: MSE %.6g %s)\n",
+                fes_tune_from_name(res.refine_from), res.refine_evals, res.pso_score.mse,
+                angle ? "deg^2" : "N^2");
     for (int d = 0; d < FES_TUNE_DIM; d++)
         if (res.on_bound[d])
             cli_msg(cmd, "warning: %s = %.6g sits on a bound of its search range: widen it "

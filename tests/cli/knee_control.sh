@@ -29,6 +29,18 @@ expect_ok "$FES" control "${args[@]}" --ref-angle 20@3000 --angle-min 50 --pulse
 awk -F, 'NR > 1 && $3 < 50 && $6 != 0 {bad = 1} END {exit bad}' p.csv || fail "current below --angle-min"
 awk -F, 'NR > 1 && $3 < 50 {n++} END {exit !(n > 0)}' p.csv || fail "the knee never passed --angle-min"
 
+# fes tune on the angle loop: its JSON's mse_deg2, the tuned gains hold the
+# steps as fes control plays them
+expect_ok "$FES" tune --model ding2003 --joint knee --period 25 --ref-angle 60@2000,40@2000 \
+  --iters 15 --swarm 6 --bounds Kp=0:0.01,Ki=0:0.005,Kd=0:0.01 --json t.json
+mse=$(json_top t.json mse_deg2)
+[[ -n $mse ]] || fail "no mse_deg2 in fes tune's JSON"
+expect_ok "$FES" control --model ding2003 --joint knee --period 25 --gains t.json \
+  --ref-angle 60@2000,40@2000 --json m.json -o tr.csv
+awk -v a="$mse" -v b="$(json_top m.json mse_deg2)" 'BEGIN{d = a - b; exit !(d * d < 1e-12 * a * a)}' ||
+  fail "tune's mse_deg2 $mse is not control's $(json_top m.json mse_deg2)"
+awk -v a="$mse" 'BEGIN{exit !(a < 200)}' || fail "tuned angle loop: mse $mse deg^2"
+
 # refusals: exit 2, one line, no output
 for row in "--ref-angle 60@1000 --model ding2003 --gains 0.001,0,0 --period 25|needs a joint" \
            "--ref-angle 60@1000 --ref 10@1000 --model ding2003 --joint knee --gains 0.001,0,0 --period 25|give one of them" \
