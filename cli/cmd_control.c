@@ -45,6 +45,10 @@ static const char usage[] =
     "  --ref REF         reference force: V@D pieces joined by commas, a staircase\n"
     "                    (80@1000,130@1000,180@1000: V newtons for D ms each), or\n"
     "                    file:PATH, a CSV t_ms,ref_n linearly interpolated\n"
+    "  --joint J         the muscle drives a knee: knee or a joint file (docs/knee.md)\n"
+    "  --ref-angle REF   control the knee's angle (degrees) instead, by the PID on\n"
+    "                    -theta; columns and metrics in degrees (docs/knee.md)\n"
+    "  --angle-min DEG   its hard stop: no current below DEG (default 0)\n"
     "%s"
     "  --seed S          seed of the measurement noise (default 1; --noise-seed is\n"
     "                    the same option, as in fes tune)\n"
@@ -144,6 +148,7 @@ typedef struct fig_data {
     size_t loop_len, pulse_len, every, n;
     double lo, hi, i_max;
     int open;
+    int angle; /* the angle loop: the knee's angle in the upper panel */
 } fig_data;
 
 static int fig_open(fig_data *f, size_t n_pulses)
@@ -166,10 +171,11 @@ static int fig_open(fig_data *f, size_t n_pulses)
 
 static void fig_sample(fig_data *f, const fes_control_sample *s)
 {
+    const double y = f->angle ? s->theta_deg : s->force_n;
     if (f->n++ % f->every == 0)
-        fprintf(f->loop, "%.9g,%.9g,%.9g\n", s->t_ms, s->ref_n, s->force_n);
-    f->lo = fmin(f->lo, fmin(s->ref_n, s->force_n));
-    f->hi = fmax(f->hi, fmax(s->ref_n, s->force_n));
+        fprintf(f->loop, "%.9g,%.9g,%.9g\n", s->t_ms, s->ref_n, y);
+    f->lo = fmin(f->lo, fmin(s->ref_n, y));
+    f->hi = fmax(f->hi, fmax(s->ref_n, y));
 }
 
 static void fig_pulse(fig_data *f, const fes_control_pulse *q)
@@ -215,15 +221,16 @@ static int fig_draw(fig_data *f, const char *cmd, const char *path)
             "set datafile separator ','\n"
             "set multiplot layout 2,1 title 'fes control: the closed loop'\n"
             "set xlabel 'time (ms)'\nset key top right horizontal\n"
-            "set ylabel 'force (N)'\nset yrange [%.9g:%.9g]\n"
+            "set ylabel '%s'\nset yrange [%.9g:%.9g]\n"
             "plot $loop using 1:2 with lines lw 2 lc rgb '#000000' dt 2 title 'reference', "
-            "$loop using 1:3 with lines lw 2 lc rgb '#1f77b4' title 'force'\n"
+            "$loop using 1:3 with lines lw 2 lc rgb '#1f77b4' title '%s'\n"
             "set ylabel 'current (mA)'\nset yrange [%.9g:%.9g]\n"
             "plot $pulses using 1:2 with impulses lc rgb '#d62728' notitle, "
             "$pulses using 1:2 with points pt 7 ps 0.5 lc rgb '#d62728' "
             "title 'current per pulse (a dot on 0: no current)'\n"
             "unset multiplot\n",
-            f->lo - 0.05 * span, f->hi + 0.25 * span, f->i_max > 0 ? -0.04 * f->i_max : -0.04,
+            f->angle ? "knee flexion (deg)" : "force (N)", f->lo - 0.05 * span,
+            f->hi + 0.25 * span, f->angle ? "angle" : "force", f->i_max > 0 ? -0.04 * f->i_max : -0.04,
             f->i_max > 0 ? 1.2 * f->i_max : 1.0);
     fclose(b);
     char why[4400];
@@ -421,6 +428,7 @@ int cmd_control(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    fig.angle = angle;
     if (plot && fig_open(&fig, fes_control_n_pulses(ctl)) < 0) {
         cli_msg(cmd, "out of memory");
         rc = FES_EXIT_FAIL;
