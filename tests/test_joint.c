@@ -16,7 +16,9 @@
 
 #include <jansson.h>
 
+#include "fes/control.h"
 #include "fes/io.h"
+#include "fes/ref.h"
 #include "fes/joint_json.h"
 #include "fes/model_json.h"
 #include "fes/sim.h"
@@ -567,6 +569,59 @@ static void veltink_model_file(void **state)
     }
 }
 
+static void angle_loop(void **state)
+{
+    (void)state;
+    fes_params p;
+    knee_params("ding2003", &p);
+    fes_ref *ref = fes_ref_alloc();
+    fes_control *c = fes_control_alloc();
+    assert_true(ref && c);
+    assert_int_equal(fes_ref_add_hold(ref, 60.0, 2000.0, NULL), FES_OK);
+    assert_int_equal(fes_ref_add_hold(ref, 40.0, 2000.0, NULL), FES_OK);
+    fes_control_options o;
+    fes_control_options_init(&o);
+    o.period_ms = 25.0;
+    o.gains.Kp = 0.0005;
+    o.gains.Ki = 0.0002;
+    o.gains.Kd = 0.0;
+    o.angle = 1;
+    o.angle_min_deg = 45.0;
+    fes_error err;
+    /* a model without a joint has no angle to control */
+    fes_params iso;
+    fes_params_preset("ding2003", &iso);
+    assert_int_equal(fes_control_set(c, &iso, ref, &o, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "needs a joint"));
+    assert_int_equal(fes_control_set(c, &p, ref, &o, &err), FES_OK);
+    assert_int_equal(fes_control_start(c), FES_OK);
+    fes_control_event ev;
+    double sum = 0.0;
+    size_t n = 0, stopped = 0;
+    int rc;
+    while ((rc = fes_control_next(c, &ev)) == FES_CONTINUE) {
+        if (ev.kind == FES_CONTROL_EVENT_SAMPLE) {
+            double e = ev.sample.ref_n - ev.sample.theta_deg;
+            sum += e * e;
+            n++;
+        } else {
+            /* the hard stop, and the error in degrees */
+            fes_assert_abs(ev.pulse.error_n, ev.pulse.ref_n - ev.pulse.theta_deg, 1e-12);
+            if (ev.pulse.theta_deg < 45.0) {
+                assert_true(ev.pulse.current_ma == 0.0);
+                stopped++;
+            }
+        }
+    }
+    assert_int_equal(rc, FES_OK);
+    assert_true(stopped > 0); /* the 40 deg step needs the knee below 45 */
+    fes_control_metrics m;
+    assert_int_equal(fes_control_get_metrics(c, &m), FES_OK);
+    fes_assert_rel(m.mse, sum / (double)n, 1e-12);
+    fes_control_free(c);
+    fes_ref_free(ref);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -583,6 +638,7 @@ int main(void)
         cmocka_unit_test(veltink_as_the_reference),
         cmocka_unit_test(veltink_pulse_holds_one_interval),
         cmocka_unit_test(veltink_model_file),
+        cmocka_unit_test(angle_loop),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
