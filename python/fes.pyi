@@ -62,7 +62,8 @@ def control(model: Model, gains: Gains | None, period_ms: float, ref: Ref, *, se
             rate_max: float = 0, soft_start: int = 0, delay: int = 0, noise: float = 0,
             dt: float = 0, actuate: str = "current", current: float | None = None,
             width_min: float = 20, width_max: float = 500, w_rate: float = 1,
-            w_effort: float = 0, joint: Joint = None) -> dict[str, Any]: ...
+            w_effort: float = 0, joint: Joint = None, ref_angle: bool = False,
+            angle_min: float = 0) -> dict[str, Any]: ...
 
 class Sim:
     """One simulated muscle for custom loops."""

@@ -125,6 +125,15 @@ int joint_from(PyObject *oj, fes_params *p);
 /* The joint= keyword taken out of the dict kw (a copy the caller owns): a
  * new reference, or NULL when absent. */
 PyObject *joint_take(PyObject *kw);
+/* The key taken out of the dict kw (a new reference, or NULL). */
+PyObject *kw_take(PyObject *kw, const char *key);
+/* The angle loop's keywords (taken out of the keywords before parsing):
+ * ref_angle (true: the ref is the knee's angle in degrees) and angle_min
+ * [deg], either NULL when absent, into o. 0, or -1 with an exception set. */
+int angle_loop_from(PyObject *oangle, PyObject *oamin, fes_control_options *o);
+/* A control result's names in degrees (mse_deg2, rmse_deg, iae_deg_ms,
+ * ref_deg; the pulses' theta_deg and error_deg). */
+int angle_names_py(PyObject *res);
 /* A SPEC string or a dict of arrays t_ms[, alpha | current_ma, width_us,
  * end_ms]. */
 fes_train *train_from(PyObject *o, const char *what);

@@ -43,6 +43,7 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
     if (!kw)
         return NULL;
     PyObject *oj = joint_take(kw); /* the muscle's knee, and the plant's */
+    PyObject *oangle = kw_take(kw, "ref_angle"), *oamin = kw_take(kw, "angle_min");
     PyObject *res = NULL, *om = NULL, *og = Py_None, *oref = NULL, *os = NULL, *ov = NULL, *ow = NULL;
     PyObject *oplant = NULL, *octl = NULL, *ohor = NULL, *operiod = NULL, *owr = NULL,
              *owe = NULL;
@@ -80,7 +81,7 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
      * width of --pulse-width */
     spec.pulse_width_us = FES_LIMIT_WIDTH_DEFAULT_US;
     if (model_from(om, &p, NULL) < 0 || joint_from(oj, &p) < 0 ||
-        loop_from(loopkw, &p, &spec, &o) < 0 ||
+        loop_from(loopkw, &p, &spec, &o) < 0 || angle_loop_from(oangle, oamin, &o) < 0 ||
         (og != Py_None && gains_from(og, &o.gains) < 0))
         goto done;
     if (oplant && oplant != Py_None) {
@@ -110,7 +111,9 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                          new_vec(ns, &sc), new_vec(ns, &ss), new_vec(np, &pk), new_vec(np, &pt),
                          new_vec(np, &pf), new_vec(np, &pe), new_vec(np, &pa), new_vec(np, &pc),
                          new_vec(np, &pv), new_vec(np, &pw)};
-    int ok = 1;
+    double *th = NULL;
+    PyObject *ath = o.angle ? new_vec(ns, &th) : NULL;
+    int ok = !o.angle || ath != NULL;
     for (int i = 0; i < 14; i++)
         ok &= arr[i] != NULL;
     double *dec = PyMem_RawMalloc((np ? np : 1) * sizeof *dec); /* [us] per decision */
@@ -132,6 +135,8 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                 st[js] = s->t_ms;
                 sr[js] = s->ref_n;
                 sf[js] = s->force_n;
+                if (th)
+                    th[js] = s->theta_deg;
                 sa[js] = s->alpha;
                 sc[js] = s->current_ma;
                 ss[js] = s->stim;
@@ -188,9 +193,12 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
                   put(res, "pulses", pulses) < 0;
         for (int i = 0; !bad && i < 6; i++)
             bad = PyDict_SetItemString(res, tn[i], arr[i]) < 0;
+        if (!bad && o.angle)
+            bad = PyDict_SetItemString(res, "theta_deg", ath) < 0 || angle_names_py(res) < 0;
         if (bad)
             Py_CLEAR(res);
     }
+    Py_XDECREF(ath);
     for (int i = 0; i < 14; i++)
         Py_XDECREF(arr[i]);
     PyMem_RawFree(dec);
@@ -198,6 +206,8 @@ done:
     fes_control_free(ctl);
     fes_ref_free(ref);
     Py_XDECREF(oj);
+    Py_XDECREF(oangle);
+    Py_XDECREF(oamin);
     Py_DECREF(loopkw);
     Py_DECREF(kw);
     return res;

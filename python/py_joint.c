@@ -55,12 +55,69 @@ int joint_from(PyObject *oj, fes_params *p)
     return 0;
 }
 
-PyObject *joint_take(PyObject *kw)
+PyObject *kw_take(PyObject *kw, const char *key)
 {
-    PyObject *v = kw ? PyDict_GetItemString(kw, "joint") : NULL;
+    PyObject *v = kw ? PyDict_GetItemString(kw, key) : NULL;
     if (!v)
         return NULL;
     Py_INCREF(v);
-    PyDict_DelItemString(kw, "joint");
+    PyDict_DelItemString(kw, key);
     return v;
+}
+
+PyObject *joint_take(PyObject *kw) { return kw_take(kw, "joint"); }
+
+int angle_loop_from(PyObject *oangle, PyObject *on, fes_control_options *o)
+{
+    int rc = 0;
+    if (oangle && oangle != Py_None) {
+        int t = PyObject_IsTrue(oangle);
+        if (t < 0)
+            rc = -1;
+        o->angle = t > 0;
+    }
+    double v = 0.0;
+    if (rc == 0 && on && on != Py_None) {
+        if (number_of(on, "angle_min", NULL, &v) < 0)
+            rc = -1;
+        else if (!isfinite(v)) {
+            raise_msg("angle_min: %.9g must be finite", v);
+            rc = -1;
+        }
+        o->angle_min_deg = v;
+    }
+    return rc;
+}
+
+/* Rename key `from` of the dict d to `to`, if there. */
+static int py_rename(PyObject *d, const char *from, const char *to)
+{
+    PyObject *v = PyDict_GetItemString(d, from);
+    if (!v)
+        return 0;
+    Py_INCREF(v);
+    int rc = PyDict_SetItemString(d, to, v);
+    Py_DECREF(v);
+    return rc < 0 ? -1 : PyDict_DelItemString(d, from);
+}
+
+int angle_names_py(PyObject *res)
+{
+    static const char *const from[] = {"mse", "rmse", "iae", "ref_n"};
+    static const char *const to[] = {"mse_deg2", "rmse_deg", "iae_deg_ms", "ref_deg"};
+    for (int i = 0; i < 4; i++)
+        if (py_rename(res, from[i], to[i]) < 0)
+            return -1;
+    PyObject *steps = PyDict_GetItemString(res, "steps");
+    for (Py_ssize_t i = 0; steps && PyList_Check(steps) && i < PyList_Size(steps); i++) {
+        PyObject *st = PyList_GetItem(steps, i);
+        if (PyDict_Check(st) && (py_rename(st, "ref_n", "ref_deg") < 0 ||
+                                 py_rename(st, "mse", "mse_deg2") < 0))
+            return -1;
+    }
+    PyObject *pulses = PyDict_GetItemString(res, "pulses");
+    if (pulses && PyDict_Check(pulses) &&
+        (py_rename(pulses, "force_n", "theta_deg") < 0 || py_rename(pulses, "error_n", "error_deg") < 0))
+        return -1;
+    return 0;
 }

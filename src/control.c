@@ -187,7 +187,7 @@ static int check_options(const fes_params *p, const fes_control_options *o, fes_
     if (o->angle) {
         if (!p->has_joint || (o->has_plant && !o->plant.has_joint))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                                 "angle control needs a joint (--joint knee) on the %s",
+                                 "angle control needs a joint (a joint block) on the %s",
                                  !p->has_joint ? "model" : "plant");
         if (o->controller != FES_CONTROL_LAW_PID)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,

@@ -90,3 +90,26 @@ def test_bad_joints(joint, message):
         fes.simulate("ding2003", "cft30:100", joint=3)
     with pytest.raises(fes.Error, match="does not depend on the angle"):
         fes.simulate("ding2003", "cft30:100", angle=40)
+
+
+def test_angle_loop(tmp_path):
+    gains = {"Kp": 0.0005, "Ki": 0.0002, "Kd": 0}
+    r = fes.control("ding2003", gains, 25, "60@3000,40@3000", joint="knee", ref_angle=True,
+                    angle_min=45)
+    for key in ("mse_deg2", "rmse_deg", "iae_deg_ms", "theta_deg", "ref_deg"):
+        assert key in r
+    assert "mse" not in r and r["steps"][1]["ref_deg"] == 40
+    p = r["pulses"]
+    below = p["theta_deg"] < 45
+    assert below.any() and (p["current_ma"][below] == 0).all()
+    np.testing.assert_allclose(p["error_deg"], np.interp(p["t_ms"], r["t_ms"], r["ref_deg"])
+                               - p["theta_deg"], atol=1e-9)
+    # the command's loop: the same metrics
+    out = tmp_path / "m.json"
+    subprocess.run([FES, "control", "--model", "ding2003", "--joint", "knee", "--gains",
+                    "0.0005,0.0002,0", "--period", "25", "--ref-angle", "60@3000,40@3000",
+                    "--angle-min", "45", "--json", str(out), "-o", str(tmp_path / "t.csv")],
+                   check=True, capture_output=True)
+    assert json.loads(out.read_text())["mse_deg2"] == pytest.approx(r["mse_deg2"], rel=1e-12)
+    with pytest.raises(fes.Error, match="needs a joint"):
+        fes.control("ding2003", gains, 25, "60@3000", ref_angle=True)
