@@ -16,6 +16,7 @@
 
 #include "fes/control.h"
 #include "fes/result_json.h"
+#include "knee.h"
 #include "fes/io.h"
 #include "fes/model_json.h"
 #include "fes/nmpc.h"
@@ -44,6 +45,10 @@ static const char usage[] =
     "  --ref REF         reference force: V@D pieces joined by commas, a staircase\n"
     "                    (80@1000,130@1000,180@1000: V newtons for D ms each), or\n"
     "                    file:PATH, a CSV t_ms,ref_n linearly interpolated\n"
+    "  --joint J         the muscle drives a knee: knee or a joint file (docs/knee.md)\n"
+    "  --ref-angle REF   control the knee's angle (degrees) instead, by the PID on\n"
+    "                    -theta; columns and metrics in degrees (docs/knee.md)\n"
+    "  --angle-min DEG   its hard stop: no current below DEG (default 0)\n"
     "%s"
     "  --seed S          seed of the measurement noise (default 1; --noise-seed is\n"
     "                    the same option, as in fes tune)\n"
@@ -143,6 +148,7 @@ typedef struct fig_data {
     size_t loop_len, pulse_len, every, n;
     double lo, hi, i_max;
     int open;
+    int angle; /* the angle loop: the knee's angle in the upper panel */
 } fig_data;
 
 static int fig_open(fig_data *f, size_t n_pulses)
@@ -165,10 +171,11 @@ static int fig_open(fig_data *f, size_t n_pulses)
 
 static void fig_sample(fig_data *f, const fes_control_sample *s)
 {
+    const double y = f->angle ? s->theta_deg : s->force_n;
     if (f->n++ % f->every == 0)
-        fprintf(f->loop, "%.9g,%.9g,%.9g\n", s->t_ms, s->ref_n, s->force_n);
-    f->lo = fmin(f->lo, fmin(s->ref_n, s->force_n));
-    f->hi = fmax(f->hi, fmax(s->ref_n, s->force_n));
+        fprintf(f->loop, "%.9g,%.9g,%.9g\n", s->t_ms, s->ref_n, y);
+    f->lo = fmin(f->lo, fmin(s->ref_n, y));
+    f->hi = fmax(f->hi, fmax(s->ref_n, y));
 }
 
 static void fig_pulse(fig_data *f, const fes_control_pulse *q)
@@ -214,15 +221,16 @@ static int fig_draw(fig_data *f, const char *cmd, const char *path)
             "set datafile separator ','\n"
             "set multiplot layout 2,1 title 'fes control: the closed loop'\n"
             "set xlabel 'time (ms)'\nset key top right horizontal\n"
-            "set ylabel 'force (N)'\nset yrange [%.9g:%.9g]\n"
+            "set ylabel '%s'\nset yrange [%.9g:%.9g]\n"
             "plot $loop using 1:2 with lines lw 2 lc rgb '#000000' dt 2 title 'reference', "
-            "$loop using 1:3 with lines lw 2 lc rgb '#1f77b4' title 'force'\n"
+            "$loop using 1:3 with lines lw 2 lc rgb '#1f77b4' title '%s'\n"
             "set ylabel 'current (mA)'\nset yrange [%.9g:%.9g]\n"
             "plot $pulses using 1:2 with impulses lc rgb '#d62728' notitle, "
             "$pulses using 1:2 with points pt 7 ps 0.5 lc rgb '#d62728' "
             "title 'current per pulse (a dot on 0: no current)'\n"
             "unset multiplot\n",
-            f->lo - 0.05 * span, f->hi + 0.25 * span, f->i_max > 0 ? -0.04 * f->i_max : -0.04,
+            f->angle ? "knee flexion (deg)" : "force (N)", f->lo - 0.05 * span,
+            f->hi + 0.25 * span, f->angle ? "angle" : "force", f->i_max > 0 ? -0.04 * f->i_max : -0.04,
             f->i_max > 0 ? 1.2 * f->i_max : 1.0);
     fclose(b);
     char why[4400];
@@ -256,12 +264,17 @@ int cmd_control(int argc, char **argv)
         CLI_NMPC_LONGOPTS,
         {"plant", required_argument, NULL, 'L'},
         {"plot", required_argument, NULL, 'G'},
+        {"joint", required_argument, NULL, OPT_JOINT},
+        {"ref-angle", required_argument, NULL, OPT_REF_ANGLE},
+        {"angle-min", required_argument, NULL, OPT_ANGLE_MIN},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     cli_loop l;
     cli_loop_init(&l);
-    const char *gains_arg = NULL, *ref_arg = NULL;
+    const char *gains_arg = NULL, *ref_arg = NULL, *joint = NULL;
+    int angle = 0;
+    double angle_min = 0.0;
     const char *out = NULL, *pulses = NULL, *json = NULL, *plant = NULL, *plot = NULL;
     char plot_gp[4200];
     fig_data fig = {0};
@@ -288,7 +301,20 @@ int cmd_control(int argc, char **argv)
         }
         switch (c) {
         case 'g': gains_arg = optarg; break;
-        case 'r': ref_arg = optarg; break;
+        case 'r':
+        case OPT_REF_ANGLE:
+            if (ref_arg) {
+                cli_msg(cmd, "--ref and --ref-angle: give one of them");
+                goto cleanup;
+            }
+            ref_arg = optarg;
+            angle = c == OPT_REF_ANGLE;
+            break;
+        case OPT_JOINT: joint = optarg; break;
+        case OPT_ANGLE_MIN:
+            if (cli_double(cmd, "--angle-min", optarg, &angle_min) < 0)
+                goto cleanup;
+            break;
         case 's':
         case 'Z':
             if (cli_u64(cmd, c == 's' ? "--seed" : "--noise-seed", optarg, &l.noise_seed) < 0)
@@ -363,6 +389,11 @@ int cmd_control(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    /* the knee: on the model and the plant; the angle loop on it */
+    if (joint && (rc = cli_knee_joint(cmd, joint, &l)) != 0)
+        goto cleanup;
+    l.ctl.angle = angle;
+    l.ctl.angle_min_deg = angle_min;
     rc = FES_EXIT_USAGE;
     if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
         goto cleanup;
@@ -397,15 +428,20 @@ int cmd_control(int argc, char **argv)
         rc = cli_exit_code(rc);
         goto cleanup;
     }
+    fig.angle = angle;
     if (plot && fig_open(&fig, fes_control_n_pulses(ctl)) < 0) {
         cli_msg(cmd, "out of memory");
         rc = FES_EXIT_FAIL;
         goto cleanup;
     }
     FILE *fo = of_out.fp, *fp = pulses ? of_pulses.fp : NULL;
-    fputs("t_ms,ref_n,force_n,alpha,current_ma,stim\n", fo);
+    fputs(angle ? "t_ms,ref_deg,theta_deg,omega_deg_s,force_n,alpha,current_ma,stim\n"
+                : "t_ms,ref_n,force_n,alpha,current_ma,stim\n",
+          fo);
     if (fp)
-        fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us\n", fp);
+        fputs(angle ? "k,t_ms,theta_deg,error_deg,alpha,current_ma,voltage_v\n"
+                    : "k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,width_us\n",
+              fp);
     fes_control_event ev;
     double t_bad = 0;
     while ((rc = fes_control_next(ctl, &ev)) == FES_CONTINUE) {
@@ -414,6 +450,10 @@ int cmd_control(int argc, char **argv)
             t_bad = s->t_ms;
             put_g(fo, s->t_ms, ",");
             put_g(fo, s->ref_n, ",");
+            if (angle) {
+                put_g(fo, s->theta_deg, ",");
+                put_g(fo, s->omega_deg_s, ",");
+            }
             put_g(fo, s->force_n, ",");
             put_g(fo, s->alpha, ",");
             put_g(fo, s->current_ma, ",");
@@ -436,6 +476,10 @@ int cmd_control(int argc, char **argv)
             put_g(fp, q->current_ma, ",");
             if (!isnan(q->voltage_v))
                 put_g(fp, q->voltage_v, "");
+            if (angle) {
+                fputc('\n', fp);
+                continue;
+            }
             fputc(',', fp);
             if (isnan(q->width_us))
                 fputc('\n', fp);
@@ -454,6 +498,8 @@ int cmd_control(int argc, char **argv)
     fes_control_get_metrics(ctl, &m);
     if (json) {
         result = result_json(&l, ctl, ref_arg, l.noise_seed, volts);
+        if (result && angle)
+            cli_knee_mse_names(result);
         if (result) {
             json_object_set_new(result, "decision_us", cli_decision_json(dec_us, n_dec));
             if (plant)
@@ -478,10 +524,16 @@ int cmd_control(int argc, char **argv)
         cli_msg(cmd, "warning: controller fault (%s) at pulse %zu (%.9g ms): stimulation "
                      "stopped there",
                 fes_pid_fault_name((int)m.fault), m.fault_pulse, m.fault_t_ms);
-    fprintf(stderr,
-            "fes control: mse %.6g N^2, rmse %.6g N, iae %.6g N ms, alpha %.6g..%.6g, "
-            "current up to %.6g mA, %zu pulses\n",
-            m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
+    if (angle)
+        fprintf(stderr,
+                "fes control: mse %.6g deg^2, rmse %.6g deg, iae %.6g deg ms, alpha "
+                "%.6g..%.6g, current up to %.6g mA, %zu pulses\n",
+                m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
+    else
+        fprintf(stderr,
+                "fes control: mse %.6g N^2, rmse %.6g N, iae %.6g N ms, alpha %.6g..%.6g, "
+                "current up to %.6g mA, %zu pulses\n",
+                m.mse, m.rmse, m.iae, m.alpha_min, m.alpha_max, m.current_max_ma, m.n_pulses);
     rc = FES_EXIT_OK;
 cleanup:
     fes_ofile_abort(&of_out);
