@@ -56,4 +56,15 @@ void run_timing(const run *x, rt_pct *lat, rt_pct *jit);
 void *run_summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, double rate,
                        double plant_i_max, const char *ref_arg, size_t planned);
 
+struct run_view;
+
+/* The session driven to its end over x's link (cli/run_loop.c): every
+ * command the session returns is sent (line peer or stimulator) and
+ * logged; rv (NULL: no view) hears each logged row. */
+void run_drive(run *x, struct run_view *rv);
+
+/* The exit status of a session's end: 0 complete, 128+N on signal N, 3
+ * otherwise. */
+int run_exit_code(const fes_session *s);
+
 #endif /* FES_CLI_RUN_H */
