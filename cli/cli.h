@@ -35,6 +35,7 @@ int cmd_paper(int argc, char **argv);
 int cmd_study(int argc, char **argv);
 int cmd_run(int argc, char **argv);
 int cmd_plant(int argc, char **argv);
+int cmd_record(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" ("fes: <message>" for a NULL cmd) to
  * stderr as one line: control bytes in the message are escaped. */

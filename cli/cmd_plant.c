@@ -20,11 +20,14 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include <jansson.h>
 
 #include "fes/control.h"
 #include "fes/io.h"
+#include "fes/manifest.h"
+#include "fes/serial.h"
 #include "fes/plant.h"
 #include "fes/sim.h"
 #include "loop.h"
@@ -33,6 +36,7 @@
 
 enum { OPT_STIM_DEVICE = 0x501, OPT_STIM_LINK = 0x502, OPT_STIM_FAULT = 0x503 };
 enum { OPT_WIDTH_MIN = 0x504, OPT_WIDTH_MAX = 0x505 };
+enum { OPT_SENSOR_LINK = 0x506, OPT_SENSOR_RATE, OPT_SENSOR_GAIN, OPT_SENSOR_ZERO };
 
 /* (apart: a C11 string literal may be no longer than 4095 characters) */
 static const char stim_help[] =
@@ -48,7 +52,17 @@ static const char stim_help[] =
     "                    StimulationError -2, -1, -3, then no pulse; sm4 electrode:\n"
     "                    the next Ll_Channel_Config answered 10), garble (a byte of\n"
     "                    its next frame flipped), silent (no more answers), unplug\n"
-    "                    (the line goes away)\n";
+    "                    (the line goes away)\n"
+    "  --sensor-link PATH  be a load cell too: a pseudo-terminal linked at PATH\n"
+    "                    writing one reading a line, gain x force + zero (with\n"
+    "                    --noise, gain x the noisy force) as %%.6g; raw, never\n"
+    "                    blocking (lines nobody reads are dropped). With\n"
+    "                    --stim-device and no --listen/--connect/--stdio the\n"
+    "                    plant is the whole rig: its clock starts when it starts\n"
+    "                    and it exits after the stimulator's stop (or a signal)\n"
+    "  --sensor-rate HZ  readings per second of wall time (default 1000)\n"
+    "  --sensor-gain G   sensor units per newton (default 1)\n"
+    "  --sensor-zero U   the reading at no force (default 0)\n";
 
 static const char usage[] =
     "usage: fes plant --model MODEL (--listen ADDR:PORT|unix:PATH | --connect ADDR:PORT |\n"
@@ -110,6 +124,10 @@ typedef struct plant {
     fes_plant *pl;
     /* the simulated stimulator (NULL: pulses come over the link) */
     stim_dev *stim;
+    /* the load cell (fd -1: none) */
+    int sensor_fd;
+    double sensor_rate_hz, sensor_gain, sensor_zero;
+    uint64_t sensor_lines, sensor_dropped;
     /* outputs */
     FILE *trace, *plog;
     /* how it ended */
@@ -271,6 +289,62 @@ static void run_session(plant *x, rt_link *l, rt_conn *c, int64_t t0)
     }
 }
 
+/* The load cell's reading of sample acq, if one is due at its time: a
+ * line nobody reads is dropped, never queued. */
+static void sensor_line(plant *x, const fes_plant_sample *acq, double *next_ms)
+{
+    if (x->sensor_fd < 0 || acq->t_ms < *next_ms)
+        return;
+    *next_ms += 1000.0 / x->sensor_rate_hz;
+    if (*next_ms <= acq->t_ms)
+        *next_ms = acq->t_ms + 1000.0 / x->sensor_rate_hz;
+    char line[48];
+    int n = snprintf(line, sizeof line, "%.6g\n",
+                     x->sensor_gain * acq->measured_n + x->sensor_zero);
+    if (write(x->sensor_fd, line, (size_t)n) == n)
+        x->sensor_lines++;
+    else
+        x->sensor_dropped++;
+}
+
+/* The simulated rig: no controller on a link, the stimulator's pulses
+ * into the model and the force out on the load cell, from t0 until the
+ * stimulator's stop or a signal. Returns the exit code. */
+static int run_rig(plant *x, stim_dev *sd, int64_t t0)
+{
+    double next_ms = 0;
+    uint64_t stops0;
+    pthread_mutex_lock(&sd->mu);
+    stops0 = sd->dev.stops;
+    pthread_mutex_unlock(&sd->mu);
+    for (uint64_t j = 0;; j++) {
+        double t;
+        if (fes_plant_begin_tick(x->pl, j, &t) < 0)
+            return FES_EXIT_STOPPED;
+        rt_sleep_until(t0 + (int64_t)llround(t * 1e6));
+        if (rt_signal_caught()) {
+            fes_plant_on_signal(x->pl, rt_signal_caught());
+            return 128 + rt_signal_caught();
+        }
+        fire_stim(x, t);
+        fes_plant_sample acq;
+        if (fes_plant_end_tick(x->pl, &acq) < 0)
+            return FES_EXIT_STOPPED;
+        if (x->trace) {
+            rt_put_num(x->trace, acq.t_ms, ",");
+            rt_put_num(x->trace, acq.force_n, ",");
+            rt_put_num(x->trace, acq.measured_n, ",");
+            fprintf(x->trace, "%llu,%d\n", (unsigned long long)acq.seq, acq.sent);
+        }
+        sensor_line(x, &acq, &next_ms);
+        pthread_mutex_lock(&sd->mu);
+        int stopped = sd->dev.stops != stops0 || sd->gone;
+        pthread_mutex_unlock(&sd->mu);
+        if (stopped)
+            return FES_EXIT_OK;
+    }
+}
+
 /* The exit code and the summary's word for how the session ended. */
 static int end_code(const fes_plant *pl, const char **word)
 {
@@ -339,6 +413,14 @@ int cmd_plant(int argc, char **argv)
                                              {"stim-link", required_argument, NULL, OPT_STIM_LINK},
                                              {"stim-fault", required_argument, NULL,
                                               OPT_STIM_FAULT},
+                                             {"sensor-link", required_argument, NULL,
+                                              OPT_SENSOR_LINK},
+                                             {"sensor-rate", required_argument, NULL,
+                                              OPT_SENSOR_RATE},
+                                             {"sensor-gain", required_argument, NULL,
+                                              OPT_SENSOR_GAIN},
+                                             {"sensor-zero", required_argument, NULL,
+                                              OPT_SENSOR_ZERO},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
@@ -347,6 +429,11 @@ int cmd_plant(int argc, char **argv)
     pl.cmd = cmd;
     fes_plant_options_init(&pl.o);
     pl.code = FES_EXIT_USAGE;
+    pl.sensor_fd = -1;
+    pl.sensor_rate_hz = 1000;
+    pl.sensor_gain = 1;
+    const char *sensor_link = NULL;
+    int sensor_keep = -1, rig = 0;
     unsigned long long seed = pl.o.seed;
     rt_link l;
     rt_link_init(&l);
@@ -408,6 +495,12 @@ int cmd_plant(int argc, char **argv)
             break;
         case OPT_STIM_LINK: stim_link = optarg; break;
         case OPT_STIM_FAULT: stim_fault = optarg; break;
+        case OPT_SENSOR_LINK: sensor_link = optarg; break;
+        case OPT_SENSOR_RATE:
+            ok = cli_double_min(cmd, "--sensor-rate", optarg, 0, 0, "Hz", &pl.sensor_rate_hz);
+            break;
+        case OPT_SENSOR_GAIN: ok = cli_double(cmd, "--sensor-gain", optarg, &pl.sensor_gain); break;
+        case OPT_SENSOR_ZERO: ok = cli_double(cmd, "--sensor-zero", optarg, &pl.sensor_zero); break;
         case 'h': printf(usage, stim_help, rt_link_help); return FES_EXIT_OK;
         default: goto cleanup;
         }
@@ -472,7 +565,24 @@ int cmd_plant(int argc, char **argv)
             goto cleanup;
         }
     }
-    if ((rc = rt_link_finish(&l, cmd)) != 0)
+    /* a stimulator without a link: the plant is the whole rig */
+    rig = stim_device && !l.listen && !l.connect && !l.stdio;
+    if (rig && !sensor_link) {
+        cli_msg(cmd, "--stim-device without --listen, --connect or --stdio needs --sensor-link "
+                     "(the force must go somewhere)");
+        goto cleanup;
+    }
+    if (sensor_link && !stim_device) {
+        cli_msg(cmd, "--sensor-link needs --stim-device (the rig's load cell)");
+        goto cleanup;
+    }
+    if (rig && json) {
+        cli_msg(cmd, "--json is the summary of a link session: not with the rig alone");
+        goto cleanup;
+    }
+    if (rig)
+        snprintf(l.where, sizeof l.where, "%s", "rig");
+    else if ((rc = rt_link_finish(&l, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
     pl.o.speed = l.speed;
@@ -532,6 +642,43 @@ int cmd_plant(int argc, char **argv)
             cli_msg(cmd, "warning: %s: %s (a pseudo-terminal has no parity)", stim_link,
                     sdev.warn);
     }
+    if (sensor_link) {
+        fes_serial_settings ss = {115200u, 'N', 1u, 0};
+        char warn[256];
+        if (fes_serial_pty_open_line(sensor_link, &ss, &pl.sensor_fd, &sensor_keep, warn,
+                                     sizeof warn, &err) < 0) {
+            cli_error(cmd, &err);
+            rc = FES_EXIT_USAGE;
+            goto cleanup;
+        }
+    }
+    if (rig) {
+        fes_proto_msg cfg, ready;
+        memset(&cfg, 0, sizeof cfg);
+        cfg.kind = FES_PROTO_CONFIG;
+        cfg.u.config.period_ms = FES_MANIFEST_PERIOD_DEFAULT_MS;
+        cfg.u.config.i_max_ma = pl.o.i_max_ma;
+        cfg.u.config.volts_per_ma = (double)NAN;
+        cfg.u.config.speed = 1;
+        if (fes_plant_configure(pl.pl, &cfg, &ready, &err) < 0) {
+            cli_error(cmd, &err);
+            goto cleanup;
+        }
+        t0 = rt_now_ns();
+        stim_dev_session_start(pl.stim, t0);
+        rc = run_rig(&pl, &sdev, t0);
+        fire_stim(&pl, fes_plant_time_ms(pl.pl));
+        stim_dev_stop(pl.stim);
+        cli_msg(cmd, "rig: %llu pulses fired, %llu readings written, %llu dropped (nobody read)",
+                (unsigned long long)sdev.fired, (unsigned long long)pl.sensor_lines,
+                (unsigned long long)pl.sensor_dropped);
+        if ((out && fes_ofile_commit(&of_out, &err) < 0) ||
+            (pulses && fes_ofile_commit(&of_pulses, &err) < 0)) {
+            cli_error(cmd, &err);
+            rc = FES_EXIT_FAIL;
+        }
+        goto cleanup;
+    }
     /* Wait for a controller; a refused one changes nothing here. */
     if ((rc = rt_link_open(&l, cmd, FES_PROTO_PLANT, &c)) != 0 ||
         (rc = configure(&pl, &c, &t0)) != 0)
@@ -587,6 +734,8 @@ int cmd_plant(int argc, char **argv)
     }
 cleanup:
     stim_dev_stop(&sdev);
+    if (pl.sensor_fd >= 0)
+        fes_serial_pty_close(sensor_link, pl.sensor_fd, sensor_keep);
     rt_conn_close(&c);
     rt_link_close(&l);
     fes_ofile_abort(&of_out);

@@ -21,6 +21,7 @@ static const struct fes_cmd commands[] = {
     {"study", cmd_study, "fatigue, robustness and fatigue identification, in one seeded run"},
     {"run", cmd_run, "run the closed loop in real time against a plant process"},
     {"plant", cmd_plant, "serve the muscle model as a real-time device"},
+    {"record", cmd_record, "record identification trains through a stimulator and a force sensor"},
     {"help", cmd_help, "show help for a command"},
 };
 

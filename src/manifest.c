@@ -384,14 +384,14 @@ static int read_root(reader *r, json_t *root)
 {
     static const char *const keys[] = {"description", "identification", "validation", "truth",
                                        "noise_sd_n",  "i_ident_ma",     "i_max_ma",   "period_ms",
-                                       "refs"};
+                                       "refs",        "provenance",     "incomplete"};
     if (!json_is_object(root))
         return bad(r, FES_FAIL(FES_EPARSE), "not a JSON object");
     const char *key = unknown_key(root, keys, sizeof keys / sizeof keys[0]);
     if (key)
         return bad(r, FES_FAIL(FES_EINVAL),
                    "unknown key '%s' (description, identification, validation, truth, "
-                   "noise_sd_n, i_ident_ma, i_max_ma, period_ms, refs)",
+                   "noise_sd_n, i_ident_ma, i_max_ma, period_ms, refs, provenance, incomplete)",
                    key);
     int rc;
     if ((rc = read_loop(r, root)) < 0 || (rc = read_facts(r, root)) < 0)

@@ -28,7 +28,22 @@ void fes_serial_settings_of(fes_stim_proto proto, fes_serial_settings *s)
 static speed_t speed_of(unsigned baud)
 {
     switch (baud) {
+    case 9600u: return B9600;
+    case 19200u: return B19200;
+    case 38400u: return B38400;
+    case 57600u: return B57600;
+    case 115200u: return B115200;
+    case 230400u: return B230400;
     case 460800u: return B460800;
+#ifdef B921600
+    case 921600u: return B921600;
+#endif
+#ifdef B1000000
+    case 1000000u: return B1000000;
+#endif
+#ifdef B2000000
+    case 2000000u: return B2000000;
+#endif
 #ifdef B3000000
     case 3000000u: return B3000000;
 #endif
@@ -46,11 +61,9 @@ static void add_warning(char *warn, size_t n, const char *what)
 
 /* Raw mode and the protocol's settings on fd; what did not stick is named
  * in warn. Returns FES_OK or FES_EIO with err. */
-static int configure(int fd, const char *path, fes_stim_proto proto, char *warn, size_t n,
+static int configure(int fd, const char *path, fes_serial_settings s, char *warn, size_t n,
                      fes_error *err)
 {
-    fes_serial_settings s;
-    fes_serial_settings_of(proto, &s);
     if (warn && n)
         warn[0] = '\0';
     struct termios t;
@@ -116,8 +129,21 @@ int fes_serial_check(const char *path, fes_error *err)
     return FES_OK;
 }
 
+int fes_serial_baud_ok(unsigned baud)
+{
+    return speed_of(baud) != B0;
+}
+
 int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, char *warn, size_t n,
                     fes_error *err)
+{
+    fes_serial_settings s;
+    fes_serial_settings_of(proto, &s);
+    return fes_serial_open_line(path, &s, fd, warn, n, err);
+}
+
+int fes_serial_open_line(const char *path, const fes_serial_settings *s, int *fd, char *warn,
+                         size_t n, fes_error *err)
 {
     *fd = -1;
     int f = open(path, O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
@@ -128,7 +154,7 @@ int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, char *warn,
         close(f);
         return fes_error_set(err, FES_EIO, path, 0, "not a serial line (not a terminal)");
     }
-    int rc = configure(f, path, proto, warn, n, err);
+    int rc = configure(f, path, *s, warn, n, err);
     if (rc < 0) {
         close(f);
         return rc;
@@ -141,6 +167,14 @@ int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, char *warn,
 
 int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int *master, int *keep,
                         char *warn, size_t n, fes_error *err)
+{
+    fes_serial_settings s;
+    fes_serial_settings_of(proto, &s);
+    return fes_serial_pty_open_line(link_path, &s, master, keep, warn, n, err);
+}
+
+int fes_serial_pty_open_line(const char *link_path, const fes_serial_settings *s, int *master,
+                             int *keep, char *warn, size_t n, fes_error *err)
 {
     *master = *keep = -1;
     struct stat st;
@@ -164,7 +198,7 @@ int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int *master
         return fes_error_set(err, FES_EIO, link_path, 0, "cannot set up the pseudo-terminal: %s",
                              strerror(e));
     }
-    int rc = configure(k, name, proto, warn, n, err);
+    int rc = configure(k, name, *s, warn, n, err);
     if (rc == FES_OK && fcntl(m, F_SETFL, fcntl(m, F_GETFL) | O_NONBLOCK) != 0)
         rc = fes_error_set(err, FES_EIO, name, 0, "cannot make the pseudo-terminal non-blocking");
     if (rc == FES_OK && symlink(name, link_path) != 0)

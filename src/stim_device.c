@@ -233,6 +233,7 @@ static void sm2_frame(fes_stim_device *v, double now_ms, const fes_sm2_packet *p
         return;
     case FES_SM2_STOP_CL:
         v->mode = 0;
+        v->stops++;
         sm2_send(v, m.number, ack, FES_SM2_OK, 0);
         return;
     case FES_SM2_SINGLE_PULSE:
@@ -275,6 +276,7 @@ static void sm4_frame(fes_stim_device *v, double now_ms, const fes_sm4_packet *p
         return;
     case FES_SM4_LL_STOP:
         v->connected = 0;
+        v->stops++;
         sm4_send(v, m.number, ack, FES_SM4_OK, 0, 0);
         return;
     case FES_SM4_LL_CHANNEL_CONFIG: {

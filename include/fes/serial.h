@@ -56,6 +56,17 @@ FES_API int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, cha
                             size_t n, fes_error *err);
 
 /**
+ * fes_serial_open_line - fes_serial_open with the settings s (a force
+ * sensor's line: s->baud, 8 data bits, s->parity, s->stop_bits).
+ */
+FES_API int fes_serial_open_line(const char *path, const fes_serial_settings *s, int *fd,
+                                 char *warn, size_t n, fes_error *err);
+
+/** fes_serial_baud_ok - 1 if this system can set baud [bit/s] (9600 to
+ *  460800, and the higher rates it has), else 0. */
+FES_API int fes_serial_baud_ok(unsigned baud);
+
+/**
  * fes_serial_pty_open - a pseudo-terminal for a simulated device: *master
  * is the device's end (non-blocking); the terminal end, which the PC
  * opens, gets proto's settings and is linked at link_path (a symlink). A
@@ -67,6 +78,11 @@ FES_API int fes_serial_open(const char *path, fes_stim_proto proto, int *fd, cha
  */
 FES_API int fes_serial_pty_open(const char *link_path, fes_stim_proto proto, int *master,
                                 int *keep, char *warn, size_t n, fes_error *err);
+
+/** fes_serial_pty_open_line - fes_serial_pty_open with the settings s. */
+FES_API int fes_serial_pty_open_line(const char *link_path, const fes_serial_settings *s,
+                                     int *master, int *keep, char *warn, size_t n,
+                                     fes_error *err);
 
 /**
  * fes_serial_pty_close - close both descriptors (-1: none) and remove the

@@ -246,6 +246,7 @@ typedef struct fes_stim_device {
     fes_stim_fired fired[FES_STIM_FIRED_MAX];
     size_t nfired;
     uint64_t fired_total, refused, frames_in, watchdog_expiries;
+    uint64_t stops; /* the PC's stop commands answered */
 } fes_stim_device;
 
 /** fes_stim_device_init - a device at now_ms, waiting for its PC. */
