@@ -451,6 +451,7 @@ int cmd_identify(int argc, char **argv)
         cli_msg(cmd, "no free parameter left (every one is held by --fix)");
         goto cleanup;
     }
+    rec.keep_currents = base.has_recruitment;
     if ((rc = cli_records_load(&rec, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;

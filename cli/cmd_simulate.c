@@ -10,8 +10,10 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/control.h"
 #include "fes/io.h"
 #include "fes/noise.h"
+#include "fes/record.h"
 #include "fes/sim.h"
 
 /* [ms] how long `simulate` runs on after the last pulse of a train whose
@@ -28,7 +30,7 @@ static int last_is_file(const char *spec)
 
 static const char usage[] =
     "usage: fes simulate --model MODEL --train SPEC [--dt MS] [--sample MS]\n"
-    "                    [--until MS] [--noise N --seed S] [-o OUT.csv]\n"
+    "                    [--until MS] [--noise N --seed S] [--i-ident MA] [-o OUT.csv]\n"
     "\n"
     "Integrate Ding's muscle model for a stimulation train and write the\n"
     "force as CSV: t_ms,cn,force_n (plus a_n_per_ms,tau1_ms,km with fatigue),\n"
@@ -53,6 +55,8 @@ static const char usage[] =
     "  --noise N      add white Gaussian noise of N newtons (sd) to force_n, to\n"
     "                 make a synthetic recording (cn stays exact)\n"
     "  --seed S       seed of the noise (default 1): same seed, same bytes\n"
+    "  --i-ident MA   a pulse file's current_ma, for a model without recruitment,\n"
+    "                 plays as alpha = current / MA (default 50; fes record's)\n"
     "  -o FILE        output file (default: standard output); written only\n"
     "                 when the simulation succeeded\n"
     "\n"
@@ -175,10 +179,12 @@ int cmd_simulate(int argc, char **argv)
         {"dt", required_argument, NULL, 'd'},    {"sample", required_argument, NULL, 's'},
         {"until", required_argument, NULL, 'u'}, {"output", required_argument, NULL, 'o'},
         {"noise", required_argument, NULL, 'n'}, {"seed", required_argument, NULL, 'S'},
-        {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
+        {"i-ident", required_argument, NULL, 'A'}, {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
     cli_opts o = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     const char *model = NULL, *spec = NULL, *out = "-";
     double dt = 0.0, sample = 1.0, until = (double)NAN, sigma = 0.0;
+    double i_ident = FES_CONTROL_I_IDENT_DEFAULT_MA;
     unsigned long long seed = 1;
     fes_noise *noise = NULL;
     int c, rc = FES_EXIT_USAGE;
@@ -217,6 +223,10 @@ int cmd_simulate(int argc, char **argv)
             if (cli_u64(cmd, "--seed", optarg, &seed) < 0)
                 goto cleanup;
             break;
+        case 'A':
+            if (cli_double_min(cmd, "--i-ident", optarg, 0, 0, "mA", &i_ident) < 0)
+                goto cleanup;
+            break;
         case 'o': out = optarg; break;
         case 'h': fputs(usage, stdout); return FES_EXIT_OK;
         default: goto cleanup;
@@ -245,6 +255,8 @@ int cmd_simulate(int argc, char **argv)
     fes_run run;
     if (getenv("FES_SIMULATE_ARRAY") == NULL && (lz = fes_train_lazy_alloc()) != NULL &&
         fes_train_lazy_parse(lz, spec, fes_pulses_read, NULL, &err) == FES_OK) {
+        if (!p.has_recruitment)
+            fes_record_alpha_of_currents(lz->pulses, i_ident);
         double u = until;
         if (isnan(u) && last_is_file(spec))
             u = fmax(fes_train_lazy_end(lz), (lz->n ? lz->last_ms : 0.0) + SIMULATE_RELAX_MS);
@@ -268,6 +280,8 @@ int cmd_simulate(int argc, char **argv)
             rc = cli_exit_code(rc);
             goto cleanup;
         }
+        if (!p.has_recruitment)
+            fes_record_alpha_of_currents(tr, i_ident);
         if (isnan(until) && last_is_file(spec)) {
             double last = tr->n ? tr->t_ms[tr->n - 1] : 0.0;
             until = fmax(tr->end_ms, last + SIMULATE_RELAX_MS);

@@ -82,6 +82,7 @@ int cmd_validate(int argc, char **argv)
         goto cleanup;
     const fes_params p = mf.params;
     const double offset = mf.offset_n;
+    rec.keep_currents = p.has_recruitment;
     if ((rc = cli_records_load(&rec, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;

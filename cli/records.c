@@ -9,7 +9,9 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/control.h"
 #include "fes/names.h"
+#include "fes/record.h"
 
 void cli_records_init(cli_records *r)
 {
@@ -18,6 +20,7 @@ void cli_records_init(cli_records *r)
     r->opt.time_col_hint = "--time-col";
     r->opt.force_col_hint = "--force-col";
     r->baseline = FES_BASELINE_NONE;
+    r->i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
 }
 
 int cli_records_option(cli_records *r, const char *cmd, int c, const char *arg, int allow_fit)
@@ -37,6 +40,7 @@ int cli_records_option(cli_records *r, const char *cmd, int c, const char *arg, 
         }
         r->spec[r->nspec++] = arg;
         return 1;
+    case 'A': return cli_double_min(cmd, "--i-ident", arg, 0, 0, "mA", &r->i_ident_ma) < 0 ? -1 : 1;
     case 'c': r->opt.time_col = arg; return 1;
     case 'f': r->opt.force_col = arg; return 1;
     case 'U':
@@ -89,6 +93,8 @@ int cli_records_load(cli_records *r, const char *cmd)
             cli_error(cmd, &err);
             return cli_exit_code(rc);
         }
+        if (!r->keep_currents)
+            fes_record_alpha_of_currents(r->train[i], r->i_ident_ma);
         fes_series *s = r->data[i];
         const fes_train *tr = r->train[i];
         if (tr->n == 0) {

@@ -26,6 +26,8 @@ typedef struct cli_records {
     fes_baseline baseline;
     double baseline_value;
     const char *time_unit;
+    double i_ident_ma; /* [mA] a pulse file's current_ma is alpha x this (--i-ident) */
+    int keep_currents; /* the model has a recruitment curve: currents stay currents */
 } cli_records;
 
 void cli_records_init(cli_records *r);
@@ -51,7 +53,8 @@ int cli_records_check_json(const cli_records *r, const char *cmd, const char *mo
         {"time-col", required_argument, NULL, 'c'},                                     \
         {"force-col", required_argument, NULL, 'f'},                                    \
         {"time-unit", required_argument, NULL, 'U'},                                    \
-        {"baseline", required_argument, NULL, 'B'}
+        {"baseline", required_argument, NULL, 'B'},                                     \
+        {"i-ident", required_argument, NULL, 'A'}
 
 #define CLI_RECORDS_HELP                                                                  \
     "  --data FILE     a force recording: CSV with a header, columns t_ms,force_n\n"      \
@@ -63,6 +66,8 @@ int cli_records_check_json(const cli_records *r, const char *cmd, const char *mo
     "  --baseline none|pre|fit|N   the model starts at rest (0 N): none uses the\n"       \
     "                  data as recorded (default); pre subtracts the mean force\n"        \
     "                  before the first pulse; N subtracts N newtons; fit (identify\n"    \
-    "                  only) fits a constant offset with the model\n"
+    "                  only) fits a constant offset with the model\n"                    \
+    "  --i-ident MA    a pulse file's current_ma, for a model without recruitment,\n"   \
+    "                  plays as alpha = current / MA (default 50; fes record's)\n"
 
 #endif

@@ -6,6 +6,7 @@
  */
 #define _XOPEN_SOURCE 700 /* realpath */
 #include "fes/manifest.h"
+#include "fes/record.h"
 
 #include <errno.h>
 #include <limits.h>
@@ -192,6 +193,8 @@ static int read_entry(reader *r, json_t *e, const char *list, size_t i, fes_mani
             return bad(r, rc, "%s[%zu].train '%s': %s", list, i, spec, r->err->msg);
         return rc; /* names the pulse file and line, or the manifest */
     }
+    /* a recording's currents (fes record) play as alpha = I / i_ident_ma */
+    fes_record_alpha_of_currents(rec->train, r->m->i_ident_ma);
     const fes_series *s = rec->series;
     const fes_train *tr = rec->train;
     if (tr->n == 0)

@@ -86,3 +86,14 @@ int fes_record_split(size_t n, size_t fit, size_t *n_ident, fes_error *err)
     *n_ident = fit ? fit : n > 1 ? n - 1 : n;
     return FES_OK;
 }
+
+void fes_record_alpha_of_currents(fes_train *tr, double i_ident_ma)
+{
+    if (!tr->current_ma || !(i_ident_ma > 0) || !isfinite(i_ident_ma))
+        return;
+    for (size_t i = 0; i < tr->n; i++)
+        if (!isnan(tr->current_ma[i])) {
+            tr->alpha[i] = tr->current_ma[i] / i_ident_ma;
+            tr->current_ma[i] = FES_NAN;
+        }
+}

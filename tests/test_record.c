@@ -86,9 +86,22 @@ static void split(void **state)
     assert_int_equal(fes_record_split(2, 3, &k, &err), FES_EINVAL);
 }
 
+static void currents(void **state)
+{
+    (void)state;
+    fes_train *tr = fes_train_alloc();
+    fes_error err;
+    assert_int_equal(fes_train_add_pulse(tr, 10, 1, 20, &err), FES_OK);
+    assert_int_equal(fes_train_add_pulse(tr, 30, 0.5, (double)NAN, &err), FES_OK);
+    fes_record_alpha_of_currents(tr, 40);
+    assert_true(tr->alpha[0] == 0.5 && isnan(tr->current_ma[0]));
+    assert_true(tr->alpha[1] == 0.5);
+    fes_train_free(tr);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {cmocka_unit_test(ask), cmocka_unit_test(check),
-                                       cmocka_unit_test(split)};
+                                       cmocka_unit_test(split), cmocka_unit_test(currents)};
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -92,7 +92,8 @@ typedef struct fes_manifest {
  * Checks every key (an unknown one is an error), type and range above,
  * reads each recording (fes_series_read, with the entry's time_col,
  * force_col and time_unit) and parses its train (pulse files of `file:`
- * segments relative to DIR), and checks that they share one clock. Every
+ * segments relative to DIR; a pulse file's current_ma reads as alpha =
+ * current / i_ident_ma, for the models without recruitment it is fitted to), and checks that they share one clock. Every
  * data and pulse-file path must resolve (symbolic links followed) inside
  * DIR, to a regular file: an absolute path, `..` or a link that leads out
  * is refused before the file is opened, so no message quotes a foreign

@@ -69,6 +69,15 @@ FES_API double fes_record_length_ms(const fes_train *tr, const fes_record_opts *
  */
 FES_API int fes_record_split(size_t n, size_t fit, size_t *n_ident, fes_error *err);
 
+/**
+ * fes_record_alpha_of_currents - a recording's pulse currents read back
+ * for a model without a recruitment curve: each pulse with a current
+ * gets alpha = current_ma / i_ident_ma (> 0, finite) and no current, so
+ * the pulses play as they were played. Pulses without a current keep their
+ * alpha.
+ */
+FES_API void fes_record_alpha_of_currents(fes_train *tr, double i_ident_ma);
+
 #ifdef __cplusplus
 }
 #endif

@@ -37,6 +37,13 @@ tr -d ' \n' <r1/manifest.json | grep -q '"identification":\[{"data":"rec01_force
   fail "manifest identification: $(cat r1/manifest.json)"
 tr -d ' \n' <r1/manifest.json | grep -q '"validation":\[{"data":"rec02_force.csv"' || fail "manifest validation"
 grep -q '"incomplete"' r1/manifest.json && fail "a whole session lists an incomplete recording"
+# read back as played: the currents are alpha x 40 mA
+"$FES" identify --data r1/rec01_force.csv --train file:r1/rec01_pulses.csv --i-ident 40 --runs 2 \
+  --json id.json >/dev/null 2>id.err || fail "fes identify on rec01: $(cat id.err)"
+if [[ $proto == sm2 ]]; then
+  "$FES" paper --data r1 --out paper --runs 1 --iters 10 -q 2>paper.err ||
+    fail "fes paper --data on the recorded folder: $(cat paper.err)"
+fi
 
 # refused before any pulse: the folder is not empty; a 5 ms doublet
 rig $proto r2 -- --train cft25:200

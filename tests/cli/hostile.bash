@@ -304,7 +304,8 @@ hostile_pulse_files() {
   h_file H_PULSES p_negcurrent.csv 't_ms,current_ma\n0,20\n30,-25\n' "p_negcurrent.csv:3: current_ma -25"
   h_file H_PULSES p_three.csv '0,1,2\n30,1,2\n' "p_three.csv:1: 3 columns without a header"
   h_file H_PULSES p_names.csv 'time,amp\n0,1\n' "p_names.csv:1: no column 't_ms'"
-  h_file H_PULSES p_current.csv 't_ms,current_ma\n0,20\n30,25\n' "p_current.csv: pulse 1 at 0 ms gives a current \\(20 mA\\) but the model has no recruitment curve|pulse 1 at 0 ms gives a current \\(20 mA\\) but the model has no recruitment curve"
+  # (p_current.csv: fes identify and validate read currents as alpha =
+  # current / --i-ident; fes simulate refuses them, hostile_simulate.sh)
 }
 
 # hostile_data_files: H_CSV for recordings (t_ms,force_n), then what only a

@@ -14,7 +14,6 @@ accept "${base[@]}"
 hostile_records_rows --model paper
 reject records "--baseline fit is for identify" "${base[@]}" --baseline fit
 # The second recording fails: the first one's line must not be printed.
-reject csv "p_current.csv|pulse 1 at 0 ms gives a current" "${base[@]}" --data rec.csv --train file:p_current.csv
 
 # --- JSON model files ---
 hostile_json_files m_

@@ -41,7 +41,7 @@ same_csv hmed2018 rest:100,file:current.csv,rest:50,cft40:400
 same_csv paper cft30:100000 --noise 2 --seed 7
 
 same_error ding2007 cft30:1000:w300,cft40:200
-same_error paper rest:100,file:current.csv
+same_csv paper rest:100,file:current.csv  # currents as alpha = I / --i-ident
 same_error paper file:alpha.csv,cft30:100
 same_error paper cft30:100,file:alpha.csv,file:alpha.csv
 same_error paper cft30:100,file:nope.csv
