@@ -141,6 +141,7 @@ typedef struct recorder {
     size_t incomplete;
     char reason[4800]; /* holds the sensor's path whole */
     uint64_t late; /* pulses sent more than 1 ms after their deadline */
+    int made_out;  /* --out was made here: removed if the session never began */
 } recorder;
 
 static void on_reading(void *ctx, double t_sess_ms, double reading)
@@ -578,6 +579,8 @@ static int check_out(recorder *r)
         }
     } else if (cli_make_dirs(r->cmd, r->out, 1) < 0)
         return FES_EXIT_USAGE;
+    else
+        r->made_out = 1;
     char probe[4200];
     if (join(probe, sizeof probe, r->out, "manifest.json") < 0)
         return cli_msg(r->cmd, "--out: path too long"), FES_EXIT_USAGE;
@@ -789,13 +792,14 @@ int cmd_record(int argc, char **argv)
         cli_error(cmd, &err);
         goto out;
     }
-    if ((rc = check_out(&r)) != 0)
-        goto out;
-    rc = FES_EXIT_USAGE;
-    if (fes_serial_check(r.sensor_path, &err) < 0) {
+    /* the lines before the folder: a refusal leaves nothing behind */
+    if (fes_serial_check(r.stim.path, &err) < 0 || fes_serial_check(r.sensor_path, &err) < 0) {
         cli_error(cmd, &err);
         goto out;
     }
+    if ((rc = check_out(&r)) != 0)
+        goto out;
+    rc = FES_EXIT_USAGE;
     if (rt_signals_install() < 0) {
         cli_msg(cmd, "cannot install the signal handlers");
         rc = FES_EXIT_FAIL;
@@ -834,6 +838,8 @@ int cmd_record(int argc, char **argv)
             r.n, r.out, (unsigned long long)r.late, (unsigned long long)r.sp.bad_lines);
     rc = FES_EXIT_OK;
 out:
+    if (r.made_out && r.n_done == 0 && !r.have_incomplete)
+        (void)rmdir(r.out); /* nothing was recorded (the devices never answered) */
     if (r.sfd >= 0)
         close(r.sfd);
     stim_pc_close(&r.stim);

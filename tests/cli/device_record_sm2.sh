@@ -48,7 +48,7 @@ fi
 # refused before any pulse: the folder is not empty; a 5 ms doublet
 rig $proto r2 -- --train cft25:200
 [[ $rec_rc -eq 0 ]] || fail "r2: exit $rec_rc"
-"$FES" record --out r2 --train cft25:200 --stim $proto:$SCRATCH/none --sensor serial:$SCRATCH/none 2>r2b.err
+"$FES" record --out r2 --train cft25:200 --stim $proto:/dev/null --sensor serial:/dev/null 2>r2b.err
 [[ $? -eq 2 ]] && grep -q "not empty" r2b.err || fail "an --out that is not empty: $(cat r2b.err)"
 rig $proto r3 -- --train cft25:200 --train vft50:300
 [[ $rec_rc -eq 2 ]] || fail "a doublet: exit $rec_rc, expected 2"
