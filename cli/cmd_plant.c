@@ -60,7 +60,8 @@ static const char stim_help[] =
     "                    --stim-device and no --listen/--connect/--stdio the\n"
     "                    plant is the whole rig: its clock starts when it starts\n"
     "                    and it exits after the stimulator's stop (or a signal)\n"
-    "  --sensor-rate HZ  readings per second of wall time (default 1000)\n"
+    "  --sensor-rate HZ  readings per second of wall time (default 1000; at most\n"
+    "                    --rate: one per model sample at most)\n"
     "  --sensor-gain G   sensor units per newton (default 1)\n"
     "  --sensor-zero U   the reading at no force (default 0)\n";
 
@@ -69,7 +70,9 @@ static const char usage[] =
     "                 --stdio) [--token-file F | --token T] [--rate HZ] [--speed N]\n"
     "                 [--noise SD] [--seed S] [--delay MS] [--loss P] [-o TRACE.csv]\n"
     "                 [--pulses PULSES.csv] [--json OUT.json] [more options below]\n"
-    "                 [--stim-device sm2|sm4 --stim-link PATH [--stim-fault KIND@MS]]\n"
+    "                 [--stim-device sm2|sm4 --stim-link PATH [--stim-fault KIND@MS]\n"
+    "                  [--sensor-link PATH [--sensor-rate HZ] [--sensor-gain G]\n"
+    "                  [--sensor-zero U]]]\n"
     "\n"
     "The muscle model as a device for 'fes run' (or any controller speaking\n"
     "docs/protocol.md): after the controller's hello, config and start, it streams\n"
@@ -128,6 +131,7 @@ typedef struct plant {
     int sensor_fd;
     double sensor_rate_hz, sensor_gain, sensor_zero;
     uint64_t sensor_lines, sensor_dropped;
+    double sensor_next_ms; /* [plant ms] the next reading is due */
     /* outputs */
     FILE *trace, *plog;
     /* how it ended */
@@ -258,6 +262,8 @@ static int configure(plant *x, rt_conn *c, int64_t *t0)
     return 0;
 }
 
+static void sensor_line(plant *x, const fes_plant_sample *acq, double *next_ms);
+
 /* The ticks on the monotonic clock, until the session ends. */
 static void run_session(plant *x, rt_link *l, rt_conn *c, int64_t t0)
 {
@@ -286,6 +292,7 @@ static void run_session(plant *x, rt_link *l, rt_conn *c, int64_t t0)
         if (fes_plant_end_tick(x->pl, &acq) < 0)
             return;
         send_samples(x, c, &acq);
+        sensor_line(x, &acq, &x->sensor_next_ms);
     }
 }
 
@@ -312,7 +319,7 @@ static void sensor_line(plant *x, const fes_plant_sample *acq, double *next_ms)
  * stimulator's stop or a signal. Returns the exit code. */
 static int run_rig(plant *x, stim_dev *sd, int64_t t0)
 {
-    double next_ms = 0;
+    double *next_ms = &x->sensor_next_ms;
     uint64_t stops0;
     pthread_mutex_lock(&sd->mu);
     stops0 = sd->dev.stops;
@@ -336,7 +343,7 @@ static int run_rig(plant *x, stim_dev *sd, int64_t t0)
             rt_put_num(x->trace, acq.measured_n, ",");
             fprintf(x->trace, "%llu,%d\n", (unsigned long long)acq.seq, acq.sent);
         }
-        sensor_line(x, &acq, &next_ms);
+        sensor_line(x, &acq, next_ms);
         pthread_mutex_lock(&sd->mu);
         int stopped = sd->dev.stops != stops0 || sd->gone;
         pthread_mutex_unlock(&sd->mu);
