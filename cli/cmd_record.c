@@ -30,6 +30,7 @@
 #include "fes/control.h"
 #include "fes/io.h"
 #include "fes/record.h"
+#include "fes/ref.h"
 #include "fes/sensor.h"
 #include "fes/serial.h"
 #include "fes/session.h"
@@ -736,6 +737,19 @@ int cmd_record(int argc, char **argv)
     if (r.n_refs == 1) {
         cli_msg(cmd, "--ref: give 2 to %d (the tuning's, then the staircase)", MAX_REFS);
         goto out;
+    }
+    for (size_t i = 0; i < r.n_refs; i++) {
+        /* the manifest's rule: REF strings it can hold, no file of their own */
+        fes_ref *ref = fes_ref_alloc();
+        fes_error rerr;
+        int bad = !ref || strncmp(r.refs[i], "file:", 5) == 0 ||
+                  fes_ref_parse(ref, r.refs[i], NULL, NULL, &rerr) < 0;
+        fes_ref_free(ref);
+        if (bad) {
+            cli_msg(cmd, "--ref '%s': not a REF the manifest can hold (%s)", r.refs[i],
+                    strncmp(r.refs[i], "file:", 5) == 0 ? "no file: references" : "see docs/fes.1");
+            goto out;
+        }
     }
     if (!isfinite(r.scale) || r.scale == 0) {
         cli_msg(cmd, "--sensor-scale %g: must be finite and not 0", r.scale);

@@ -24,6 +24,8 @@ reject option "--fit 3: only 2 recordings" "${P[@]}" "${T[@]}" --train cft30:200
 reject option "--sensor-tare 600 ms is longer than --pre 500 ms" "${P[@]}" "${T[@]}" --sensor-tare 600
 reject option "--i-ident 80 mA is above --i-max 60 mA" "${P[@]}" "${T[@]}" --i-ident 80 --i-max 60
 reject option "--ref: give 2 to 7" "${P[@]}" "${T[@]}" --ref 50@1000
+reject option "--ref 'file:r.csv': not a REF the manifest can hold \(no file: references\)" "${P[@]}" "${T[@]}" --ref 50@1000 --ref file:r.csv
+reject option "--ref '50@': not a REF the manifest can hold" "${P[@]}" "${T[@]}" --ref 50@1000 --ref 50@
 reject option "--sensor-scale 0: must be finite and not 0" "${P[@]}" "${T[@]}" --sensor-scale 0
 reject option "--channel" "${P[@]}" "${T[@]}" --channel 9
 reject option "--watchdog" "${P[@]}" "${T[@]}" --watchdog 0
