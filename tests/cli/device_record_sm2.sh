@@ -40,6 +40,19 @@ grep -q '"incomplete"' r1/manifest.json && fail "a whole session lists an incomp
 # read back as played: the currents are alpha x 40 mA
 "$FES" identify --data r1/rec01_force.csv --train file:r1/rec01_pulses.csv --i-ident 40 --runs 2 \
   --json id.json >/dev/null 2>id.err || fail "fes identify on rec01: $(cat id.err)"
+if [[ $proto == sm4 ]]; then
+  # a plan file: its trains, labels and fit; the options win over its times
+  printf '{"trains": ["cft25:200", "cft40:120", "cft30:150"], "labels": ["a", "b", "c"], "fit": 2, "rest_ms": 200, "pre_ms": 50, "post_ms": 5000}\n' >plan.json
+  rig $proto p1 -- --plan plan.json --post 100
+  [[ $rec_rc -eq 0 ]] || fail "p1: exit $rec_rc: $(cat p1.rec.err)"
+  check_rec p1 01 8 $step
+  check_rec p1 03 5 $step
+  [[ $(sed -n 2p p1/rec02_pulses.csv | cut -d, -f1) == 50 ]] || fail "p1: the plan's pre_ms not used"
+  last=$(tail -1 p1/rec01_force.csv | cut -d, -f1)
+  awk -v t="$last" 'BEGIN { exit !(t <= 350) }' || fail "p1: --post did not win over post_ms (last sample $last ms)"
+  tr -d ' \n' <p1/manifest.json | grep -q '"validation":\[{"data":"rec03_force.csv","train":"file:rec03_pulses.csv","label":"c"}\]' ||
+    fail "p1: the plan's fit and labels: $(cat p1/manifest.json)"
+fi
 if [[ $proto == sm2 ]]; then
   "$FES" paper --data r1 --out paper --runs 1 --iters 10 -q 2>paper.err ||
     fail "fes paper --data on the recorded folder: $(cat paper.err)"
