@@ -36,6 +36,7 @@ int cmd_study(int argc, char **argv);
 int cmd_run(int argc, char **argv);
 int cmd_plant(int argc, char **argv);
 int cmd_design(int argc, char **argv);
+int cmd_record(int argc, char **argv);
 
 /* Print "fes <cmd>: <message>" ("fes: <message>" for a NULL cmd) to
  * stderr as one line: control bytes in the message are escaped. */

@@ -10,9 +10,11 @@
 #include <string.h>
 
 #include "cli.h"
+#include "fes/control.h"
 #include "fes/io.h"
 #include "fes/joint_json.h"
 #include "fes/noise.h"
+#include "fes/record.h"
 #include "fes/sim.h"
 
 /* [ms] how long `simulate` runs on after the last pulse of a train whose
@@ -61,9 +63,11 @@ static const char usage[] =
     "                 theta_deg,omega_deg_s,torque_nm after force_n\n"
     "  --angle DEG    hold the knee at DEG (flexion) for an angle-dependent model\n"
     "                 (marion2009) without a joint (default: its theta_ref)\n"
-    "  --i-ident MA   the current of alpha = 1 for a current-driven model\n"
-    "                 (veltink1992: a cft/vft/dft segment's current for its whole\n"
-    "                 duration; default 50 mA); its rows have a (and mu) for cn\n"
+    "  --i-ident MA   the current alpha = 1 stands for (default 50 mA): a pulse\n"
+    "                 file's current_ma plays as alpha = current / MA on a model\n"
+    "                 without recruitment (fes record's files); a current-driven\n"
+    "                 model (veltink1992) takes a cft/vft/dft segment's alpha x MA\n"
+    "                 for its whole duration; its rows have a (and mu) for cn\n"
     "  -o FILE        output file (default: standard output); written only\n"
     "                 when the simulation succeeded\n"
     "\n"
@@ -191,8 +195,9 @@ int cmd_simulate(int argc, char **argv)
         {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0}};
     cli_opts o = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
     const char *model = NULL, *spec = NULL, *out = "-", *joint = NULL;
-    double angle = (double)NAN, i_ident = 50.0, i_ident_opt = (double)NAN;
+    double angle = (double)NAN;
     double dt = 0.0, sample = 1.0, until = (double)NAN, sigma = 0.0;
+    double i_ident = FES_CONTROL_I_IDENT_DEFAULT_MA;
     unsigned long long seed = 1;
     fes_noise *noise = NULL;
     int c, rc = FES_EXIT_USAGE;
@@ -233,9 +238,8 @@ int cmd_simulate(int argc, char **argv)
             break;
         case 'J': joint = optarg; break;
         case 'I':
-            if (cli_double_min(cmd, "--i-ident", optarg, 0, 1, "mA", &i_ident) < 0)
+            if (cli_double_min(cmd, "--i-ident", optarg, 0, 0, "mA", &i_ident) < 0)
                 goto cleanup;
-            i_ident_opt = i_ident;
             break;
         case 'G':
             if (cli_double(cmd, "--angle", optarg, &angle) < 0)
@@ -292,6 +296,8 @@ int cmd_simulate(int argc, char **argv)
     fes_run run;
     if (getenv("FES_SIMULATE_ARRAY") == NULL && (lz = fes_train_lazy_alloc()) != NULL &&
         fes_train_lazy_parse(lz, spec, fes_pulses_read, NULL, &err) == FES_OK) {
+        if (!p.has_recruitment && p.family != FES_FAMILY_VELTINK)
+            fes_record_alpha_of_currents(lz->pulses, i_ident);
         double u = until;
         if (isnan(u) && last_is_file(spec))
             u = fmax(fes_train_lazy_end(lz), (lz->n ? lz->last_ms : 0.0) + SIMULATE_RELAX_MS);
@@ -315,6 +321,8 @@ int cmd_simulate(int argc, char **argv)
             rc = cli_exit_code(rc);
             goto cleanup;
         }
+        if (!p.has_recruitment && p.family != FES_FAMILY_VELTINK)
+            fes_record_alpha_of_currents(tr, i_ident);
         if (isnan(until) && last_is_file(spec)) {
             double last = tr->n ? tr->t_ms[tr->n - 1] : 0.0;
             until = fmax(tr->end_ms, last + SIMULATE_RELAX_MS);
@@ -339,11 +347,6 @@ int cmd_simulate(int argc, char **argv)
         fes_sim_hold_angle(&run.sim, angle);
     if (p.family == FES_FAMILY_VELTINK)
         fes_sim_set_i_ident(&run.sim, i_ident);
-    else if (!isnan(i_ident_opt)) {
-        cli_msg(cmd, "--i-ident: only a current-driven model (veltink1992) uses it");
-        rc = FES_EXIT_USAGE;
-        goto cleanup;
-    }
     /* t_ms, the muscle's own state (cn; Veltink's a and mu), force_n, the
      * joint's columns, the fatigue states */
     const int velt = p.family == FES_FAMILY_VELTINK, mu = velt && p.has_riener;

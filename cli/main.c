@@ -22,6 +22,7 @@ static const struct fes_cmd commands[] = {
     {"run", cmd_run, "run the closed loop in real time against a plant process"},
     {"plant", cmd_plant, "serve the muscle model as a real-time device"},
     {"design", cmd_design, "propose the identification trains that determine a model best"},
+    {"record", cmd_record, "record identification trains through a stimulator and a force sensor"},
     {"help", cmd_help, "show help for a command"},
 };
 

@@ -6,6 +6,7 @@
  */
 #define _XOPEN_SOURCE 700 /* realpath */
 #include "fes/manifest.h"
+#include "fes/record.h"
 
 #include <errno.h>
 #include <limits.h>
@@ -192,6 +193,8 @@ static int read_entry(reader *r, json_t *e, const char *list, size_t i, fes_mani
             return bad(r, rc, "%s[%zu].train '%s': %s", list, i, spec, r->err->msg);
         return rc; /* names the pulse file and line, or the manifest */
     }
+    /* a recording's currents (fes record) play as alpha = I / i_ident_ma */
+    fes_record_alpha_of_currents(rec->train, r->m->i_ident_ma);
     const fes_series *s = rec->series;
     const fes_train *tr = rec->train;
     if (tr->n == 0)
@@ -384,14 +387,14 @@ static int read_root(reader *r, json_t *root)
 {
     static const char *const keys[] = {"description", "identification", "validation", "truth",
                                        "noise_sd_n",  "i_ident_ma",     "i_max_ma",   "period_ms",
-                                       "refs"};
+                                       "refs",        "provenance",     "incomplete"};
     if (!json_is_object(root))
         return bad(r, FES_FAIL(FES_EPARSE), "not a JSON object");
     const char *key = unknown_key(root, keys, sizeof keys / sizeof keys[0]);
     if (key)
         return bad(r, FES_FAIL(FES_EINVAL),
                    "unknown key '%s' (description, identification, validation, truth, "
-                   "noise_sd_n, i_ident_ma, i_max_ma, period_ms, refs)",
+                   "noise_sd_n, i_ident_ma, i_max_ma, period_ms, refs, provenance, incomplete)",
                    key);
     int rc;
     if ((rc = read_loop(r, root)) < 0 || (rc = read_facts(r, root)) < 0)
