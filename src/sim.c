@@ -157,13 +157,6 @@ int fes_sim_pulse_current(fes_sim *s, double current_ma)
     return fes_sim_pulse(s, fes_recruit_lambda(&s->p.recruitment, current_ma));
 }
 
-double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_params *p)
-{
-    if (tr->current_ma && !isnan(tr->current_ma[i]) && p->has_recruitment)
-        return fes_recruit_lambda(&p->recruitment, tr->current_ma[i]);
-    return tr->alpha[i];
-}
-
 static int bad_width(fes_error *err, size_t i, double t_ms, double w)
 {
     return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,

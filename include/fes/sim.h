@@ -183,7 +183,12 @@ static inline double fes_sim_stim(const fes_sim *s) { return s->E * s->inv_tau_c
  * lambda(current) when the pulse has a current (p must then have a
  * recruitment curve), otherwise alpha_i.
  */
-FES_API double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_params *p);
+static inline double fes_train_pulse_scale(const fes_train *tr, size_t i, const fes_params *p)
+{
+    if (tr->current_ma && !isnan(tr->current_ma[i]) && p->has_recruitment)
+        return fes_recruit_lambda(&p->recruitment, tr->current_ma[i]);
+    return tr->alpha[i];
+}
 
 /**
  * fes_sim_check_train - FES_OK if every pulse of tr can be played on p;

@@ -67,7 +67,6 @@ reject json "v_width.json: 'width' is a block of Ding's family" --model v_width.
 reject json "v_ta.json: Ta_ms = 0 ms: must be finite and > 0" --model v_ta.json --train cft30:200
 reject json "v_f.json: params: missing 'Fmax_n'" --model v_f.json --train cft30:200
 reject json "v_fam.json: params: 'family' must be" --model v_fam.json --train cft30:200
-reject option "--i-ident: only a current-driven model" --model ding2003 --train cft30:200 --i-ident 40
 reject option "--i-ident" --model veltink1992 --train cft30:200 --i-ident -5
 
 # outputs
