@@ -30,6 +30,7 @@ const char *fes_strerror(int status)
     case FES_ESTEP: return "integration step failed";
     case FES_ERANGE: return "value out of range";
     case FES_ESTATE: return "operation not allowed in this state";
+    case FES_ECANCELED: return "canceled by the caller";
     default: return "unknown status";
     }
 }

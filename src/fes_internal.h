@@ -42,6 +42,12 @@ FES_API size_t fes_alloc_failures(void);
 FES_API int fes_fail(int code, const char *file, int line);
 #define FES_FAIL(code) fes_fail((code), __FILE__, __LINE__)
 
+/* The caller's cancel flag c (NULL for none) is set. */
+static inline int fes_canceled(const fes_cancel *c)
+{
+    return c && atomic_load_explicit(c, memory_order_relaxed) != 0;
+}
+
 /* NAN and INFINITY are floats; these avoid -Wdouble-promotion noise. */
 #define FES_NAN ((double)NAN)
 #define FES_INF ((double)INFINITY)

@@ -33,6 +33,7 @@ void fes_fit_options_init(fes_fit_options *o)
     o->agree = FES_FIT_AGREE_DEFAULT;
     o->project = 1;
     o->stall = FES_FIT_STALL_DEFAULT;
+    o->cancel = NULL;
 }
 
 void fes_fit_options_paper(fes_fit_options *o)
@@ -44,6 +45,11 @@ void fes_fit_options_paper(fes_fit_options *o)
     o->agree = 0;
     o->project = 0;
     o->stall = 0;
+}
+
+int fes_ident_canceled(fes_error *err)
+{
+    return fes_error_set(err, FES_FAIL(FES_ECANCELED), NULL, 0, "the fit was canceled");
 }
 
 const char *fes_fit_stop_name(int stop) { return stop == FES_FIT_STOP_AGREE ? "agree" : "all"; }
@@ -207,6 +213,8 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
 #else
         fes_ident_ws *w = ws[0];
 #endif
+        if (fes_canceled(o->cancel))
+            continue; /* an OpenMP loop cannot break: the rest are skipped */
         fes_fit_run *run = &res->runs[todo[i]];
         double g;
         fes_ident_cost(run->x, w, &g);
@@ -214,11 +222,16 @@ static int fit_staged(fes_ident *id, const fes_fit_options *o, fes_fit_result *r
         run->G = isfinite(g) ? g : FES_INF;
         int o_oom = 0;
         run->lm_iters +=
-            fes_ident_lm_polish(w, &sp, o->lm_max_iter, run->x, &run->G, &run->evals, &o_oom);
+            fes_ident_lm_polish(w, &sp, o->lm_max_iter, o->cancel, run->x, &run->G, &run->evals,
+                                &o_oom);
         oom |= o_oom;
     }
     if (oom) {
         rc = fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+        goto out;
+    }
+    if (fes_canceled(o->cancel)) {
+        rc = fes_ident_canceled(err);
         goto out;
     }
     for (size_t r = 0; r < nruns; r++)

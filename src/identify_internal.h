@@ -108,11 +108,16 @@ int fes_ident_projectable(const fes_ident *id, fes_ident_vp *vp);
  * simulation, at A = 1. */
 int fes_ident_cost_projected(double *x, fes_ident_ws *ws, const fes_ident_vp *vp, double *f_out);
 
+/* FES_ECANCELED with err saying the fit was canceled. */
+int fes_ident_canceled(fes_error *err);
+
 /* Polish x (in place) by LM; returns the iterations done. *G is updated
  * only if LM found a lower objective. *oom is set when GSL could not
- * allocate its workspace (a fit must say so, not skip the polish). */
-size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
-                           double *G, size_t *evals, int *oom);
+ * allocate its workspace (a fit must say so, not skip the polish). Once
+ * *cancel (NULL for none) is set LM stops; the caller then drops x. */
+size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter,
+                           const fes_cancel *cancel, double *x, double *G, size_t *evals,
+                           int *oom);
 
 /* The best run, the statistics over the runs, the standard errors and the
  * flags, once res->runs holds every run of id. ws is a workspace of id. */

@@ -41,6 +41,7 @@ typedef struct lm_ctx {
     int exact;
     double dir[FES_IP_COUNT * FES_IP_COUNT];
     double *S;
+    const fes_cancel *cancel; /* borrowed: a set flag fails the next evaluation */
 } lm_ctx;
 
 static void z_to_x(const lm_ctx *c, const gsl_vector *z, double *x)
@@ -58,6 +59,10 @@ static int lm_resid(const gsl_vector *z, void *vctx, gsl_vector *f)
 {
     lm_ctx *c = vctx;
     const fes_ident *id = c->ws->id;
+    /* GSL's driver ends at the first failed evaluation: a set flag stops
+     * LM within one simulation, not at the end of its iterations. */
+    if (fes_canceled(c->cancel))
+        return GSL_EBADFUNC;
     double x[FES_IP_COUNT];
     z_to_x(c, z, x);
     c->evals++;
@@ -209,8 +214,9 @@ static int exact_dirs(lm_ctx *c, const fes_ident *id)
     return 1;
 }
 
-size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, double *x,
-                           double *G, size_t *evals, int *oom)
+size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter,
+                           const fes_cancel *cancel, double *x, double *G, size_t *evals,
+                           int *oom)
 {
     const fes_ident *id = ws->id;
     const size_t n = id->n_samples, p = id->nfree;
@@ -220,6 +226,7 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter, d
     memset(&c, 0, sizeof c);
     c.ws = ws;
     c.sp = sp;
+    c.cancel = cancel;
     c.scale = 1.0 / sqrt((double)n);
     c.ka = c.kc = p;
     for (size_t k = 0; k < p; k++) {

@@ -119,7 +119,8 @@ static int dropped(const size_t *stop_m, size_t r)
 }
 
 /* One independent run r: PSO with seed + r, then LM. Returns < 0 if the
- * objective aborted, FES_ENOMEM if LM could not allocate. */
+ * objective aborted, FES_ENOMEM if LM could not allocate, FES_ECANCELED
+ * once o->cancel is set. */
 static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fit_options *o,
                    size_t r, fes_fit_run *run, const size_t *stop_m)
 {
@@ -165,7 +166,10 @@ static int one_run(worker *w, const fes_ident *id, const space *sp, const fes_fi
     int oom = 0;
     if (o->refine_lm && isfinite(g))
         run->lm_iters =
-            fes_ident_lm_polish(w->ws, sp, o->lm_max_iter, run->x, &run->G, &run->evals, &oom);
+            fes_ident_lm_polish(w->ws, sp, o->lm_max_iter, o->cancel, run->x, &run->G,
+                                &run->evals, &oom);
+    if (fes_canceled(o->cancel))
+        return FES_FAIL(FES_ECANCELED);
     return oom ? FES_FAIL(FES_ENOMEM) : FES_OK;
 }
 
@@ -224,7 +228,8 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
             phi[j++] = sp.hi[k];
         }
     int rc = FES_OK;
-    int *failed = NULL; /* per run: 0 not done, -1 done, 1 objective failed, 2 no memory */
+    int *failed = NULL; /* per run: 0 not done, -1 done, 1 objective failed, 2 no memory,
+                           4 canceled */
     worker *wk = fes_calloc(nth, sizeof *wk);
     res->runs = fes_calloc(o->runs, sizeof *res->runs);
     if (!wk || !res->runs) {
@@ -236,6 +241,7 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
     po.max_iter = o->iters;
     po.seed = o->seed;
     po.n_threads = 1;
+    po.cancel = o->cancel;
     for (size_t t = 0; t < nth; t++) {
         wk[t].pso = fes_pso_alloc(o->swarm, dim);
         wk[t].ws = fes_ident_ws_alloc(id);
@@ -287,7 +293,7 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
 #pragma omp critical(fes_fit_runs)
 #endif
             {
-                go = next < o->runs && stop_m == 0;
+                go = next < o->runs && stop_m == 0 && !fes_canceled(o->cancel);
                 if (go)
                     r = next++;
             }
@@ -298,7 +304,7 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
 #pragma omp critical(fes_fit_runs)
 #endif
             {
-                failed[r] = orc < 0 ? (orc == FES_ENOMEM ? 2 : 1) : -1;
+                failed[r] = orc >= 0 ? -1 : orc == FES_ENOMEM ? 2 : orc == FES_ECANCELED ? 4 : 1;
                 while (prefix < o->runs && failed[prefix] != 0) {
                     prefix++;
                     if (stop_m == 0 && agree > 0 && runs_agree(id, res->runs, prefix, agree)) {
@@ -310,6 +316,12 @@ int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result 
                 }
             }
         }
+    }
+    /* A run not started when the flag was set is left 0 in failed: the
+     * flag, not the runs, says the fit was canceled. */
+    if (fes_canceled(o->cancel)) {
+        rc = fes_ident_canceled(err);
+        goto out;
     }
     res->nruns = stop_m ? stop_m : o->runs;
     res->stop = stop_m ? FES_FIT_STOP_AGREE : FES_FIT_STOP_ALL;

@@ -78,6 +78,7 @@ void fes_pso_options_init(fes_pso_options *o)
     o->ftol_abs = 0.0;
     o->f_stop = -FES_INF;
     o->n_threads = 1;
+    o->cancel = NULL;
 }
 
 int fes_pso_options_init_variant(fes_pso_options *o, fes_pso_variant v)
@@ -511,6 +512,10 @@ int fes_pso_iterate(fes_pso *p)
         return FES_FAIL(FES_ESTATE);
     if (p->state != STATE_RUNNING)
         return p->state;
+    if (fes_canceled(p->opt.cancel)) {
+        p->state = FES_ECANCELED;
+        return FES_FAIL(FES_ECANCELED);
+    }
     if (eval_swarm(p) != 0) {
         p->state = FES_EBADFUNC;
         return FES_FAIL(FES_EBADFUNC);

@@ -52,7 +52,9 @@ void fes_tune_options_set_variant(fes_tune_options *o, fes_pso_variant v)
 {
     size_t iters = o->pso.max_iter, threads = o->pso.n_threads;
     unsigned long seed = o->pso.seed;
+    const fes_cancel *cancel = o->pso.cancel;
     fes_pso_options_init_variant(&o->pso, v);
+    o->pso.cancel = cancel;
     o->pso.max_iter = iters;
     o->pso.seed = seed;
     o->pso.n_threads = threads;
@@ -330,7 +332,8 @@ static void descend(fes_tune *t, const fes_pid_gains *g0, size_t budget)
                     sv = gsl_vector_view_array(step, FES_TUNE_DIM);
     gsl_multimin_function fn = {nm_cost, FES_TUNE_DIM, t};
     if (gsl_multimin_fminimizer_set(t->nm, &fn, &uv.vector, &sv.vector) == GSL_SUCCESS)
-        while (t->nm_evals < stop && gsl_multimin_fminimizer_iterate(t->nm) == GSL_SUCCESS &&
+        while (t->nm_evals < stop && !fes_canceled(o->pso.cancel) &&
+               gsl_multimin_fminimizer_iterate(t->nm) == GSL_SUCCESS &&
                gsl_multimin_fminimizer_size(t->nm) > 1e-6)
             ;
 }
@@ -354,7 +357,7 @@ static void refine(fes_tune *t, fes_tune_result *res)
         fes_pid_gains gb = {0};
         fes_tune_score sb = {FES_INF, FES_INF, FES_INF};
         for (int i = 0; i < 6; i++)
-            for (int j = 0; j < 6; j++) {
+            for (int j = 0; j < 6 && !fes_canceled(o->pso.cancel); j++) {
                 fes_pid_gains g = {fmax(o->lb[0], o->ub[0] * pow(10.0, -3.0 + 0.6 * i)),
                                    fmax(o->lb[1], o->ub[1] * pow(10.0, -3.0 + 0.6 * j)),
                                    o->lb[2]};
@@ -425,7 +428,7 @@ int fes_tune_run(fes_tune *t, fes_tune_result *res)
     size_t n = o->runs;
     int rc = fes_pso_multi(t->pso, n, o->pso.seed, t->x_runs, t->f_runs, NULL, NULL);
     if (rc < 0)
-        return rc; /* cannot happen: the cost never aborts */
+        return rc; /* FES_ECANCELED: the cost never aborts */
     memset(res, 0, sizeof *res);
     res->n_runs = n;
     res->evals = n * o->swarm * o->pso.max_iter;
@@ -448,6 +451,8 @@ int fes_tune_run(fes_tune *t, fes_tune_result *res)
     res->refine = o->refine;
     if (o->refine == FES_TUNE_REFINE_NM)
         refine(t, res);
+    if (fes_canceled(o->pso.cancel))
+        return FES_FAIL(FES_ECANCELED);
     const double *xb = &res->best.Kp;
     double m[FES_TUNE_DIM], sd[FES_TUNE_DIM];
     for (int d = 0; d < FES_TUNE_DIM; d++) {

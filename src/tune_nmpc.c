@@ -129,7 +129,10 @@ int fes_tune_nmpc(const fes_params *p, const fes_ref *const *refs, size_t n_refs
         double x[FES_TUNE_NMPC_DIM], f;
         if ((rc = fes_pso_reset(pso, (unsigned long)(o->pso.seed + i))) < 0)
             goto done;
-        fes_pso_run(pso);
+        if (fes_pso_run(pso) == FES_ECANCELED) {
+            rc = fes_error_set(err, FES_ECANCELED, NULL, 0, "the tuning was canceled");
+            goto done;
+        }
         fes_pso_get_best(pso, x, &f);
         if (f < best_f) {
             best_f = f;

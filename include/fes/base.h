@@ -7,6 +7,7 @@
 #ifndef FES_BASE_H
 #define FES_BASE_H
 
+#include <stdatomic.h>
 #include <stddef.h>
 
 #ifdef __cplusplus
@@ -40,8 +41,18 @@ typedef enum fes_status {
     FES_EBADFUNC = -5, /* a callback failed or returned NaN/Inf */
     FES_ESTEP = -6,    /* integrator: step too small or too many steps */
     FES_ERANGE = -7,   /* a result overflowed or left its valid range */
-    FES_ESTATE = -8    /* called in the wrong state (e.g. after a fault) */
+    FES_ESTATE = -8,   /* called in the wrong state (e.g. after a fault) */
+    FES_ECANCELED = -9 /* the caller's cancel flag was set (fes_cancel) */
 } fes_status;
+
+/**
+ * fes_cancel - a flag the caller of a long call (fes_fit, fes_fit_cv,
+ * fes_tune_run, fes_pso_run) may set from another thread or a signal
+ * handler to stop it: the call looks at it between PSO iterations, runs,
+ * LM and Nelder-Mead iterations, and then returns FES_ECANCELED with
+ * everything it allocated freed. Set with atomic_store; 0 = go on.
+ */
+typedef atomic_int fes_cancel;
 
 /**
  * fes_strerror - a static description of a status code, never NULL.

@@ -245,6 +245,9 @@ typedef struct fes_fit_options {
                                 (relative) over the last `stall` iterations, and LM
                                 takes over; iters stays the most. 0 = always iters.
                                 Default FES_FIT_STALL_DEFAULT */
+    const fes_cancel *cancel; /* borrowed; once *cancel is nonzero the fit stops at
+                                the next PSO or LM iteration and returns
+                                FES_ECANCELED. NULL (default) = never */
 } fes_fit_options;
 
 /** Default fes_fit_options.stall [iterations] and the relative improvement
@@ -350,7 +353,8 @@ FES_API const char *fes_fit_stop_name(int stop);
  * Allocates its workspaces; GSL's LM workspace allocates outside fes's
  * allocator. res is filled (release it with fes_fit_result_release, also
  * after a failure). Returns FES_OK, FES_EINVAL (no recording, bad options;
- * err set), FES_ENOMEM, or FES_EBADFUNC if no evaluation was finite.
+ * err set), FES_ENOMEM, FES_EBADFUNC if no evaluation was finite, or
+ * FES_ECANCELED (o->cancel was set; err says so, nothing is kept).
  */
 FES_API int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
                     fes_error *err);
@@ -447,7 +451,8 @@ typedef struct fes_cv_result {
  * f and scores them. 2 <= k <= number of recordings (and
  * FES_CV_MAX_FOLDS). id is not changed.
  * Returns FES_OK, FES_EINVAL (k out of range; err set), FES_ENOMEM, or a
- * fold's fes_fit failure (err names the fold). res is filled; release it
+ * fold's fes_fit failure (err names the fold; FES_ECANCELED once o->cancel
+ * is set). res is filled; release it
  * (also after a failure).
  */
 FES_API int fes_fit_cv(const fes_ident *id, size_t k, const fes_fit_options *o,

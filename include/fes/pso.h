@@ -155,6 +155,9 @@ typedef struct fes_pso_options {
                             (usually all cores). Ignored without OpenMP.
                             Default 1, so a cost that is not reentrant
                             stays safe. */
+    const fes_cancel *cancel; /* borrowed; once *cancel is nonzero the next
+                            iteration does not start and returns
+                            FES_ECANCELED. NULL (default) = never. */
 } fes_pso_options;
 
 /* ---- Options ---- */
@@ -273,6 +276,7 @@ FES_API int fes_pso_reset(fes_pso *p, unsigned long seed);
  * iterations are done (FES_OK wins if both hold at once); FES_EBADFUNC if
  * the cost returned < 0 for some particle (this iteration's values are
  * then discarded: the bests stay those of the previous iteration);
+ * FES_ECANCELED if opt.cancel was set before it started (nothing done);
  * FES_ESTATE before a successful fes_pso_set. Once it has returned
  * anything else than FES_CONTINUE, it does nothing and returns the same
  * code until the next fes_pso_set or fes_pso_reset.
@@ -299,8 +303,8 @@ FES_API int fes_pso_run(fes_pso *p);
  * NaN when n_runs is 1. The object is left in the state of the last run.
  *
  * Returns FES_OK when every run ended with FES_OK or FES_MAXITER;
- * FES_EBADFUNC when a run's cost aborted (the runs before it are filled,
- * the statistics are not); FES_EINVAL for n_runs == 0; FES_ESTATE before
+ * FES_EBADFUNC when a run's cost aborted, FES_ECANCELED when the cancel
+ * flag was set (the runs before it are filled, the statistics are not); FES_EINVAL for n_runs == 0; FES_ESTATE before
  * a successful fes_pso_set. Does not allocate.
  */
 FES_API int fes_pso_multi(fes_pso *p, size_t n_runs, unsigned long seed0, double *x_runs_out,

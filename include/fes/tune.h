@@ -88,7 +88,9 @@ typedef struct fes_tune_options {
                                  10 x 100 = 1000 evaluations per run), seed
                                  (default 1), n_threads (default 1; 0 = one per
                                  core); default variant FES_PSO_LDIW, the most
-                                 reliable at this budget (docs/control.md) */
+                                 reliable at this budget (docs/control.md);
+                                 cancel (default NULL): fes_tune_run's and
+                                 fes_tune_nmpc's cancel flag */
 } fes_tune_options;
 
 /**
@@ -211,8 +213,10 @@ FES_API int fes_tune_eval(fes_tune *t, const fes_pid_gains *g, fes_tune_score *s
  * refinement (fes_tune_options.refine) of the best, then the best gains,
  * their score and the statistics (of the PSO runs) into *res. A scenario
  * whose simulation fails scores +inf (the swarm moves away); it does not
- * abort.
- * Returns FES_OK, or FES_ESTATE (no successful set). Does not allocate.
+ * abort. Once o->pso.cancel is set it stops at the next PSO or Nelder-Mead
+ * iteration (*res is then not meaningful).
+ * Returns FES_OK, FES_ESTATE (no successful set) or FES_ECANCELED. Does not
+ * allocate.
  */
 FES_API int fes_tune_run(fes_tune *t, fes_tune_result *res);
 
@@ -292,7 +296,8 @@ typedef struct fes_tune_nmpc_result {
  * lb, ub (the gains') are not used. Allocates (each evaluation sets up a
  * session: the NMPC's workspace depends on nothing tuned, but the weights
  * are validated on set). Returns FES_OK, FES_EINVAL (err names the value,
- * "reference i: ..." for a scenario) or FES_ENOMEM.
+ * "reference i: ..." for a scenario), FES_ENOMEM or FES_ECANCELED
+ * (o->pso.cancel set).
  */
 FES_API int fes_tune_nmpc(const fes_params *p, const fes_ref *const *refs, size_t n_refs,
                           const fes_control_options *ctl, const fes_tune_options *o,
