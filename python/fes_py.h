@@ -116,6 +116,16 @@ void gil_release(nogil *g, unsigned every);
 void gil_retake(nogil *g);
 int gil_interrupted(nogil *g);
 
+/* A long library call with a cancel flag (fes_fit, fes_tune_run), called
+ * with the GIL held: fn(arg) runs on a worker thread while this one waits
+ * with the GIL released and every FES_PY_SIGNAL_S seconds takes it back to
+ * run Python's signal handlers. When one raises (KeyboardInterrupt on
+ * Ctrl-C), *cancel is set, the worker is joined (the call returns within
+ * one iteration, everything freed) and -1 returned with the exception
+ * set; 0 once fn has returned by itself. fn must not touch a Python
+ * object. */
+int run_cancelable(void (*fn)(void *), void *arg, fes_cancel *cancel);
+
 /* ---- py_inputs.c: models, trains, references ---- */
 
 /* A preset name, a model JSON file or a dict shaped like the model JSON;

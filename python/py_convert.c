@@ -5,6 +5,8 @@
  */
 #include "fes_py.h"
 
+#include <errno.h>
+#include <pthread.h>
 #include <time.h>
 
 double now_s(void)
@@ -395,4 +397,70 @@ int gil_interrupted(nogil *g)
     g->ts = PyEval_SaveThread();
     g->next_s = now_s() + FES_PY_SIGNAL_S;
     return rc < 0;
+}
+
+typedef struct worker_call {
+    void (*fn)(void *);
+    void *arg;
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    int done;
+} worker_call;
+
+static void *worker_main(void *v)
+{
+    worker_call *w = v;
+    w->fn(w->arg);
+    pthread_mutex_lock(&w->mu);
+    w->done = 1;
+    pthread_cond_signal(&w->cv);
+    pthread_mutex_unlock(&w->mu);
+    return NULL;
+}
+
+/* Wait (the GIL released) until the worker is done or FES_PY_SIGNAL_S
+ * have passed; 1 if done. */
+static int worker_wait(worker_call *w)
+{
+    struct timespec until;
+    clock_gettime(CLOCK_REALTIME, &until);
+    long ns = until.tv_nsec + (long)(FES_PY_SIGNAL_S * 1e9);
+    until.tv_sec += ns / 1000000000L;
+    until.tv_nsec = ns % 1000000000L;
+    int done;
+    Py_BEGIN_ALLOW_THREADS
+    pthread_mutex_lock(&w->mu);
+    while (!w->done && pthread_cond_timedwait(&w->cv, &w->mu, &until) != ETIMEDOUT)
+        continue;
+    done = w->done;
+    pthread_mutex_unlock(&w->mu);
+    Py_END_ALLOW_THREADS
+    return done;
+}
+
+int run_cancelable(void (*fn)(void *), void *arg, fes_cancel *cancel)
+{
+    worker_call w = {fn, arg, PTHREAD_MUTEX_INITIALIZER, PTHREAD_COND_INITIALIZER, 0};
+    pthread_t th;
+    atomic_store(cancel, 0);
+    if (pthread_create(&th, NULL, worker_main, &w) != 0) {
+        /* no thread to spare: the call runs here, deaf to signals */
+        Py_BEGIN_ALLOW_THREADS
+        fn(arg);
+        Py_END_ALLOW_THREADS
+        return 0;
+    }
+    int rc = 0;
+    while (!worker_wait(&w))
+        if (PyErr_CheckSignals() < 0) {
+            atomic_store(cancel, 1);
+            rc = -1;
+            break;
+        }
+    Py_BEGIN_ALLOW_THREADS
+    pthread_join(th, NULL);
+    Py_END_ALLOW_THREADS
+    pthread_cond_destroy(&w.cv);
+    pthread_mutex_destroy(&w.mu);
+    return rc;
 }

@@ -133,7 +133,23 @@ const char identify_doc[] = PyDoc_STR(
 "baseline  None/'none', 'pre' (mean before the first pulse), 'fit' or N newtons\n"
 "\n"
 "Returns the dict of `fes identify --json`: params, G [N^2], rmse [N], se, flags,\n"
-"runs, mean, sd, ... (it reads back as a model). Releases the GIL.\n");
+"runs, mean, sd, ... (it reads back as a model). Releases the GIL; Ctrl-C\n"
+"stops it within one iteration (KeyboardInterrupt).\n");
+
+/* fes_fit on run_cancelable's worker thread */
+typedef struct fit_call {
+    fes_ident *id;
+    const fes_fit_options *o;
+    fes_fit_result *res;
+    fes_error *err;
+    int rc;
+} fit_call;
+
+static void fit_in_worker(void *v)
+{
+    fit_call *c = v;
+    c->rc = fes_fit(c->id, c->o, c->res, c->err);
+}
 
 PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
 {
@@ -219,13 +235,14 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
             goto done;
         }
     }
-    int frc;
-    double seconds;
-    Py_BEGIN_ALLOW_THREADS
+    fes_cancel cancel = 0;
+    fo.cancel = &cancel; /* Ctrl-C stops the fit (run_cancelable) */
+    fit_call call = {id, &fo, &res, &err, 0};
     double t0 = now_s();
-    frc = fes_fit(id, &fo, &res, &err);
-    seconds = now_s() - t0;
-    Py_END_ALLOW_THREADS
+    if (run_cancelable(fit_in_worker, &call, &cancel) < 0)
+        goto done;
+    double seconds = now_s() - t0;
+    int frc = call.rc;
     if (frc < 0) {
         raise_fes(frc, &err);
         goto done;

@@ -23,7 +23,8 @@ const char tune_doc[] = PyDoc_STR(
 "\n"
 "Returns the dict of `fes tune --json`: Kp, Ki, Kd, mse [N^2], cost, effort,\n"
 "mse_per_ref, on_bound, runs, mean, sd, table1, baseline, refs, bounds, pso,\n"
-"settings, model. It reads back as gains in fes.control. Releases the GIL.\n");
+"settings, model. It reads back as gains in fes.control. Releases the GIL;\n"
+"Ctrl-C stops it within one iteration (KeyboardInterrupt).\n");
 
 /* bounds: "Kp=LO:HI,..." or {"Kp": (LO, HI), ...}, read by the library's
  * parser (a dict written out as its text), so the command's rules and
@@ -98,6 +99,32 @@ static int bounds_from(PyObject *o, double *lb, double *ub)
         raise_msg("bounds: %s", err.msg);
     Py_DECREF(text);
     return rc < 0 ? -1 : 0;
+}
+
+/* fes_tune_run and its JSON on run_cancelable's worker thread */
+typedef struct tune_call {
+    fes_tune *t;
+    const fes_params *p;
+    const fes_control_options *ctl;
+    const fes_tune_options *o;
+    fes_pso_variant v;
+    unsigned long long seed;
+    const char *const *names;
+    int rc;
+    json_t *json;
+} tune_call;
+
+static void tune_in_worker(void *v)
+{
+    tune_call *c = v;
+    fes_tune_result tr;
+    double t0 = now_s();
+    c->rc = fes_tune_run(c->t, &tr);
+    double elapsed = now_s() - t0;
+    /* fes tune --json's, from the one place that writes it */
+    c->json = c->rc < 0 ? NULL
+                        : fes_tune_result_json(c->t, &tr, c->p, c->ctl, c->o, c->v, c->seed,
+                                               elapsed, c->names, NULL);
 }
 
 PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
@@ -183,6 +210,8 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         PyErr_NoMemory();
         goto done;
     }
+    fes_cancel cancel = 0;
+    to.pso.cancel = &cancel; /* Ctrl-C stops the tuning (run_cancelable) */
     int rc = fes_tune_set(tune, &p, (const fes_ref *const *)refs, n_refs, &ctl, &to, &err);
     if (rc < 0) {
         raise_fes(rc, &err);
@@ -196,17 +225,14 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         if (PyUnicode_Check(o) && !names[r])
             goto done;
     }
-    fes_tune_result tr;
-    json_t *jres;
-    Py_BEGIN_ALLOW_THREADS
-    double t0 = now_s();
-    fes_tune_run(tune, &tr);
-    double elapsed = now_s() - t0;
-    /* fes tune --json's, from the one place that writes it */
-    jres = fes_tune_result_json(tune, &tr, &p, &ctl, &to, v, seed, elapsed, names, NULL);
-    Py_END_ALLOW_THREADS
-    res = jres ? json_to_py(jres) : PyErr_NoMemory();
-    json_decref(jres);
+    tune_call call = {tune, &p, &ctl, &to, v, seed, names, 0, NULL};
+    if (run_cancelable(tune_in_worker, &call, &cancel) < 0)
+        goto done;
+    if (call.rc < 0)
+        raise_fes(call.rc, NULL);
+    else
+        res = call.json ? json_to_py(call.json) : PyErr_NoMemory();
+    json_decref(call.json);
 done:
     Py_XDECREF(reflist);
     fes_tune_free(tune);

@@ -285,11 +285,14 @@ def test_ctrl_c_interrupts_a_long_control():
         "fes.control('ding2003', None, 20, '80@1000000', controller='nmpc')") < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="fes_fit has no cancel hook: the fit runs to its end "
-                   "with the GIL released, the KeyboardInterrupt comes after")
 def test_ctrl_c_interrupts_a_long_identify():
     path = SUBJECT / "ident_cft80_cft30.csv"
     assert seconds_to_interrupt(
         f"fes.identify([(d['t_ms'], d['force_n'], {IDENT_SPEC!r})], runs=30, refine='none', "
         "threads=1)",
         setup=f"d = np.genfromtxt({str(path)!r}, delimiter=',', names=True)") < 1.0
+
+
+def test_ctrl_c_interrupts_a_long_tune():
+    """1000 runs of 1000 closed-loop evaluations: minutes without the signal."""
+    assert seconds_to_interrupt("fes.tune('paper', 25, '80@1000', runs=1000, refine='none')") < 1.0
