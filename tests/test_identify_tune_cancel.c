@@ -1,8 +1,8 @@
 /*
  * test_identify_tune_cancel.c - the cancel flag of fes_fit, fes_tune_run
  * and fes_pso_run: set before the call, it returns FES_ECANCELED at once;
- * set from another thread while a long fit or tuning runs, the call
- * returns within 200 ms of it; never set, the results are bit for bit
+ * set from another thread while a long fit (plain or staged) or tuning
+ * runs, the call returns within 200 ms of it; fes_fit_cv passes it on; never set, the results are bit for bit
  * those of a call without a flag.
  *
  * SPDX-License-Identifier: MIT
@@ -224,6 +224,69 @@ static void a_flag_set_during_a_long_tuning_stops_it_promptly(void **state)
     tune_problem_free(&pb, t);
 }
 
+/* The staged fatigue fit's two stages and cross-validation's folds hear
+ * the flag too: set before, and set while stage 1 runs. */
+static void staged_fits_and_cross_validation_are_canceled(void **state)
+{
+    (void)state;
+    fes_train *tr;
+    fes_ident *id = fit_problem(&tr);
+    fes_params p;
+    assert_int_equal(fes_params_preset("ding2003-fatigue", &p), FES_OK);
+    assert_int_equal(fes_ident_set_model(id, &p, NULL), FES_OK);
+    const int which[] = {FES_IP_A, FES_IP_TAU1, FES_IP_ALPHA_A};
+    assert_int_equal(fes_ident_set_free(id, which, 3, NULL), FES_OK);
+    fes_fit_options o;
+    fes_fit_options_init(&o);
+    o.n_threads = 1;
+    fes_cancel flag = 1;
+    o.cancel = &flag;
+    fes_fit_result res;
+    assert_int_equal(fes_fit(id, &o, &res, NULL), FES_ECANCELED);
+    assert_int_equal(res.staged, 1);
+    fes_fit_result_release(&res);
+
+    atomic_store(&flag, 0);
+    o.runs = 50;
+    o.iters = 1000;
+    o.stall = 0;
+    o.agree = 0;
+    setter s;
+    setter_start(&s, &flag, 0.05);
+    int rc = fes_fit(id, &o, &res, NULL);
+    double lat = setter_latency(&s, now_s());
+    assert_int_equal(rc, FES_ECANCELED);
+    assert_true(lat < latency_max_s());
+    fes_fit_result_release(&res);
+
+    /* two recordings, two folds */
+    assert_int_equal(fes_ident_add_record(id, "again", tr, T, F, (size_t)tr->end_ms + 1, NULL),
+                     FES_OK);
+    fes_cv_result cv;
+    fes_error err;
+    fes_error_clear(&err);
+    assert_int_equal(fes_fit_cv(id, 2, &o, &cv, &err), FES_ECANCELED);
+    assert_string_equal(err.msg, "fold 1: the fit was canceled");
+    fes_cv_result_release(&cv);
+
+    /* never set: the staged fit's bits are those without a flag */
+    atomic_store(&flag, 0);
+    o.runs = 2;
+    o.iters = 20;
+    fes_fit_result a;
+    o.cancel = NULL;
+    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
+    o.cancel = &flag;
+    assert_int_equal(fes_fit(id, &o, &res, NULL), FES_OK);
+    assert_int_equal(a.staged, 1);
+    assert_memory_equal(a.x, res.x, sizeof a.x);
+    assert_memory_equal(a.runs, res.runs, a.nruns * sizeof *a.runs);
+    fes_fit_result_release(&a);
+    fes_fit_result_release(&res);
+    fes_ident_free(id);
+    fes_train_free(tr);
+}
+
 static void a_flag_never_set_changes_no_bit(void **state)
 {
     (void)state;
@@ -277,6 +340,7 @@ int main(void)
         cmocka_unit_test(a_flag_set_before_the_call_cancels_at_once),
         cmocka_unit_test(a_flag_set_during_a_long_fit_stops_it_promptly),
         cmocka_unit_test(a_flag_set_during_a_long_tuning_stops_it_promptly),
+        cmocka_unit_test(staged_fits_and_cross_validation_are_canceled),
         cmocka_unit_test(a_flag_never_set_changes_no_bit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
