@@ -224,6 +224,26 @@ static void a_flag_set_during_a_long_tuning_stops_it_promptly(void **state)
     tune_problem_free(&pb, t);
 }
 
+/* fes_fit of id with o, without a flag and with one never set: the same
+ * bits (staged: whether it is a staged fit). */
+static void fits_alike_with_a_flag_never_set(fes_ident *id, fes_fit_options *o, int staged)
+{
+    fes_cancel flag = 0;
+    fes_fit_result a, b;
+    o->cancel = NULL;
+    assert_int_equal(fes_fit(id, o, &a, NULL), FES_OK);
+    o->cancel = &flag;
+    assert_int_equal(fes_fit(id, o, &b, NULL), FES_OK);
+    assert_int_equal(a.staged, staged);
+    assert_int_equal(a.nruns, b.nruns);
+    assert_memory_equal(a.x, b.x, sizeof a.x);
+    assert_memory_equal(&a.G, &b.G, sizeof a.G);
+    assert_memory_equal(a.se, b.se, sizeof a.se);
+    assert_memory_equal(a.runs, b.runs, a.nruns * sizeof *a.runs);
+    fes_fit_result_release(&a);
+    fes_fit_result_release(&b);
+}
+
 /* The staged fatigue fit's two stages and cross-validation's folds hear
  * the flag too: set before, and set while stage 1 runs. */
 static void staged_fits_and_cross_validation_are_canceled(void **state)
@@ -270,19 +290,9 @@ static void staged_fits_and_cross_validation_are_canceled(void **state)
     fes_cv_result_release(&cv);
 
     /* never set: the staged fit's bits are those without a flag */
-    atomic_store(&flag, 0);
     o.runs = 2;
     o.iters = 20;
-    fes_fit_result a;
-    o.cancel = NULL;
-    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
-    o.cancel = &flag;
-    assert_int_equal(fes_fit(id, &o, &res, NULL), FES_OK);
-    assert_int_equal(a.staged, 1);
-    assert_memory_equal(a.x, res.x, sizeof a.x);
-    assert_memory_equal(a.runs, res.runs, a.nruns * sizeof *a.runs);
-    fes_fit_result_release(&a);
-    fes_fit_result_release(&res);
+    fits_alike_with_a_flag_never_set(id, &o, 1);
     fes_ident_free(id);
     fes_train_free(tr);
 }
@@ -299,17 +309,7 @@ static void a_flag_never_set_changes_no_bit(void **state)
     o.runs = 3;
     o.iters = 30;
     o.agree = 0;
-    fes_fit_result a, b;
-    assert_int_equal(fes_fit(id, &o, &a, NULL), FES_OK);
-    o.cancel = &flag;
-    assert_int_equal(fes_fit(id, &o, &b, NULL), FES_OK);
-    assert_int_equal(a.nruns, b.nruns);
-    assert_memory_equal(a.x, b.x, sizeof a.x);
-    assert_memory_equal(&a.G, &b.G, sizeof a.G);
-    assert_memory_equal(a.se, b.se, sizeof a.se);
-    assert_memory_equal(a.runs, b.runs, a.nruns * sizeof *a.runs);
-    fes_fit_result_release(&a);
-    fes_fit_result_release(&b);
+    fits_alike_with_a_flag_never_set(id, &o, 0);
     fes_ident_free(id);
     fes_train_free(tr);
 
