@@ -447,7 +447,7 @@ int cmd_run(int argc, char **argv)
     l.ctl.volts_per_ma = x.volts_per_ma;
     /* The current limit is absolute here: an alpha limit above it would
      * hide the saturation from the PID's anti-windup. */
-    double amax = fes_control_alpha_max_for(&l.p, l.i_ident_ma, l.i_max_ma);
+    double amax = fes_ctl_alpha_max_for(&l.p, l.i_ident_ma, l.i_max_ma);
     if (l.ctl.pid.alpha_max > amax * (1 + 1e-12)) {
         cli_msg(cmd,
                 "--alpha-max %.9g is above %.9g, the alpha of --i-max %.9g mA: fes run "

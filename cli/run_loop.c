@@ -148,7 +148,7 @@ static void send_pulse_stim(run *x, const fes_session_cmd *p)
      * muscle: the NMPC's model plays what went out before its next plan. */
     if (x->nmpc_law && (sent.current_ma != p->current_ma || sent.width_us != p->width_us))
         fes_nmpc_delivered_w(x->nmpc_law,
-                             fes_control_scale_for(&x->l->p, x->l->i_ident_ma, sent.current_ma),
+                             fes_ctl_scale_for(&x->l->p, x->l->i_ident_ma, sent.current_ma),
                              sent.width_us);
     int64_t at = fes_session_sent(&x->s);
     row *r = new_row(x);

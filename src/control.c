@@ -476,7 +476,7 @@ static int do_pulse(fes_control *c, fes_control_pulse *out)
     /* Another plant receives the calcium of the current through its own
      * recruitment curve (without one on either side, alpha itself). */
     double scale = o->has_plant && (c->plant.has_recruitment || c->recruit)
-                       ? fes_control_scale_for(&c->plant, o->i_ident_ma, current)
+                       ? fes_ctl_scale_for(&c->plant, o->i_ident_ma, current)
                        : u.scale;
     if ((rc = fes_sim_pulse_w(&c->sim, scale, u.width_us)) < 0)
         return rc;

@@ -12,14 +12,14 @@
 #include "fes/ctl.h"
 #include "fes_internal.h"
 
-double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma, double i_max_ma)
+double fes_ctl_alpha_max_for(const fes_params *p, double i_ident_ma, double i_max_ma)
 {
     if (p->has_recruitment)
         return fes_recruit_lambda(&p->recruitment, i_max_ma);
     return i_max_ma / i_ident_ma;
 }
 
-double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
+double fes_ctl_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
                                double alpha, double *scale)
 {
     double i, sc;
@@ -40,7 +40,7 @@ double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_
     return i;
 }
 
-double fes_control_scale_for(const fes_params *p, double i_ident_ma, double current_ma)
+double fes_ctl_scale_for(const fes_params *p, double i_ident_ma, double current_ma)
 {
     double scale = p->has_recruitment
                        ? (current_ma > 0 ? fes_recruit_lambda(&p->recruitment, current_ma) : 0.0)
@@ -232,9 +232,9 @@ int fes_ctl_step(fes_ctl *c, double t_ms, double measured_n, double ref_n, fes_c
         /* A zero current is no pulse; the width stays within its limits. */
         width = fes_ctl_width_for(&c->p.width, &c->act, faulted ? 0.0 : alpha);
         current = faulted ? 0.0 : c->act.current_ma;
-        scale = fes_control_scale_for(&c->p, c->i_ident_ma, current);
+        scale = fes_ctl_scale_for(&c->p, c->i_ident_ma, current);
     } else {
-        current = fes_control_current_for(&c->p, c->i_ident_ma, c->i_max_ma, alpha, &scale);
+        current = fes_ctl_current_for(&c->p, c->i_ident_ma, c->i_max_ma, alpha, &scale);
     }
     if (c->k < SIZE_MAX)
         c->k++;

@@ -103,7 +103,7 @@ int fes_nmpc_setup_actuation(const fes_params *p, const fes_nmpc_options *o, fes
     a->by_width = o->act.actuate == FES_ACTUATE_WIDTH;
     if (a->by_width) {
         const fes_ctl_actuation *c = &o->act;
-        a->sfix = fes_control_scale_for(p, o->i_ident_ma, c->current_ma);
+        a->sfix = fes_ctl_scale_for(p, o->i_ident_ma, c->current_ma);
         a->lo = fmax(a->lo, fes_width_fraction(&p->width, c->width_min_us));
         a->hi = fmin(a->hi, fes_width_fraction(&p->width, c->width_max_us));
         if (!(a->hi > a->lo))

@@ -213,7 +213,7 @@ int fes_loop_options(const fes_loop_spec *s, const fes_params *p, fes_option_nam
     fes_pid_options *po = &o->pid;
     po->alpha_min = s->alpha_min;
     int derived = isnan(s->alpha_max);
-    po->alpha_max = derived ? fes_control_alpha_max_for(p, s->i_ident_ma, s->i_max_ma)
+    po->alpha_max = derived ? fes_ctl_alpha_max_for(p, s->i_ident_ma, s->i_max_ma)
                             : s->alpha_max;
     if (s->actuate == FES_ACTUATE_WIDTH) {
         double current = FES_NAN;

@@ -94,7 +94,7 @@ void fes_paper_case_options(const fes_paper_case *c, const fes_paper_setup *su,
     if (c->paper_loop)
         fes_pid_options_paper(&ctl->pid); /* alpha in [0, 1e9], no anti-windup, D on e */
     else
-        ctl->pid.alpha_max = fes_control_alpha_max_for(model, ctl->i_ident_ma, ctl->i_max_ma);
+        ctl->pid.alpha_max = fes_ctl_alpha_max_for(model, ctl->i_ident_ma, ctl->i_max_ma);
     ctl->pid.integral = c->integral;
 }
 

@@ -439,7 +439,7 @@ static int fire_due(fes_plant *pl, double t_ms)
             pl->st.dropped++;
             continue;
         }
-        double scale = fes_control_scale_for(&pl->p, pl->o.i_ident_ma, m->u.pulse.current_ma);
+        double scale = fes_ctl_scale_for(&pl->p, pl->o.i_ident_ma, m->u.pulse.current_ma);
         if (fes_sim_pulse_w(&pl->sim, scale, pulse_width(pl, m)) < 0)
             return -1;
         log_pulse(pl, m, fes_sim_time(&pl->sim), scale, late,
@@ -591,7 +591,7 @@ int fes_plant_on_fired(fes_plant *pl, double t_ms, double current_ma, double wid
         pl->st.dropped++;
         return FES_OK;
     }
-    double scale = fes_control_scale_for(&pl->p, pl->o.i_ident_ma, current_ma);
+    double scale = fes_ctl_scale_for(&pl->p, pl->o.i_ident_ma, current_ma);
     /* the width the device fired it with (a width model plays it) */
     if (fes_sim_pulse_w(&pl->sim, scale, pulse_width(pl, &m)) < 0)
         return end_fmt(pl, FES_PLANT_END_MODEL, "the model became non-finite at %.9g ms", now_ms);

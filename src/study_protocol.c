@@ -41,7 +41,7 @@ void fes_study_loop_safe(const fes_params *plant, double period_ms, double pulse
     fes_control_options_init(o);
     o->period_ms = period_ms;
     o->pulse_width_us = pulse_width_us;
-    o->pid.alpha_max = fes_control_alpha_max_for(plant, o->i_ident_ma, o->i_max_ma);
+    o->pid.alpha_max = fes_ctl_alpha_max_for(plant, o->i_ident_ma, o->i_max_ma);
 }
 
 void fes_study_loop_paper(const fes_params *plant, double period_ms, double pulse_width_us,

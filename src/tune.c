@@ -508,7 +508,7 @@ static double steady_force(const fes_params *p, const fes_control_options *ctl, 
     if (act->actuate == FES_ACTUATE_WIDTH) {
         width = fmin(fmax(fes_width_inverse(&p->width, alpha), act->width_min_us),
                      act->width_max_us);
-        scale = fes_control_scale_for(p, ctl->i_ident_ma, act->current_ma);
+        scale = fes_ctl_scale_for(p, ctl->i_ident_ma, act->current_ma);
     }
     fes_sim s;
     if (fes_sim_init(&s, p, dt, NULL) < 0)

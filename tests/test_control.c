@@ -271,7 +271,7 @@ static void recruitment_maps_alpha_to_current_through_the_inverse(void **state)
     const fes_recruitment *rc = &p.recruitment;
     fes_control_options o;
     fes_control_options_init(&o);
-    o.pid.alpha_max = fes_control_alpha_max_for(&p, o.i_ident_ma, o.i_max_ma);
+    o.pid.alpha_max = fes_ctl_alpha_max_for(&p, o.i_ident_ma, o.i_max_ma);
     fes_assert_rel(o.pid.alpha_max, fes_recruit_lambda(rc, 130), 1e-15);
     fes_control *c = session("hmed2018", "150@800", &o);
     play(c, &tr_a);

@@ -275,7 +275,7 @@ static void on_time_pulses_are_the_simulator(void **state)
     fes_sim s;
     assert_int_equal(fes_sim_init(&s, &p, 0.0, NULL), FES_OK);
     double ref[N + 1];
-    const double scale = fes_control_scale_for(&p, FES_CONTROL_I_IDENT_DEFAULT_MA, 40.0);
+    const double scale = fes_ctl_scale_for(&p, FES_CONTROL_I_IDENT_DEFAULT_MA, 40.0);
     for (int j = 0; j <= N; j++) {
         assert_int_equal(fes_sim_advance(&s, (double)j), FES_OK);
         if (j % 20 == 0 && j > 0 && j < N)

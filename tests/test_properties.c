@@ -17,7 +17,7 @@
  *    of the previous command (alpha_min before the first);
  *  - the delivered alpha is the command of pulse k - d (0 for the first d);
  *  - the current is finite, >= 0, and never above I_max (alpha_max is at
- *    most fes_control_alpha_max_for(I_max)); with a recruitment curve
+ *    most fes_ctl_alpha_max_for(I_max)); with a recruitment curve
  *    within [0, I_max] whatever the curve;
  *  - from a NaN or infinite measurement on (a broken sensor), or an
  *    arithmetic overflow, stimulation is off at once: that pulse and every
@@ -184,11 +184,11 @@ static void draw_case(scenario *sc)
     o->gains.Ki = chance(0.2) ? 0.0 : gs * logu(1e-5, 0.1);
     o->gains.Kd = chance(0.2) ? 0.0 : gs * logu(1e-4, 1);
     fes_pid_options *po = &o->pid;
-    double top = fes_control_alpha_max_for(&sc->p, o->i_ident_ma, o->i_max_ma);
+    double top = fes_ctl_alpha_max_for(&sc->p, o->i_ident_ma, o->i_max_ma);
     if (!(top > 0.01)) {
         /* a curve that gives (almost) nothing at I_max: no controller range */
         sc->p.has_recruitment = 0;
-        top = fes_control_alpha_max_for(&sc->p, o->i_ident_ma, o->i_max_ma);
+        top = fes_ctl_alpha_max_for(&sc->p, o->i_ident_ma, o->i_max_ma);
     }
     po->alpha_min = chance(0.6) ? 0.0 : uni(0, 0.4) * top;
     po->alpha_max = chance(0.5) ? top : uni(po->alpha_min + 1e-3 * top, top);

@@ -832,7 +832,7 @@ static void the_step_allocates_nothing(void **state)
     /* the recruitment inverse: the current's lambda is the scale */
     assert_true(u.current_ma > 0 && u.current_ma <= 130.0);
     assert_true(u.scale == fes_recruit_lambda(&p.recruitment, u.current_ma));
-    assert_true(fes_control_scale_for(&p, 50.0, u.current_ma) == u.scale);
+    assert_true(fes_ctl_scale_for(&p, 50.0, u.current_ma) == u.scale);
 }
 
 static void current_and_scale_rules_agree(void **state)
@@ -841,14 +841,14 @@ static void current_and_scale_rules_agree(void **state)
     fes_params p;
     assert_int_equal(fes_params_preset("paper", &p), FES_OK);
     double sc;
-    assert_true(fes_control_current_for(&p, 50.0, 130.0, 1.5, &sc) == 75.0 && sc == 1.5);
-    assert_true(fes_control_scale_for(&p, 50.0, 75.0) == 1.5);
-    assert_true(fes_control_scale_for(&p, 50.0, -3.0) == 0.0);
-    assert_true(fes_control_scale_for(&p, 50.0, (double)NAN) == 0.0);
+    assert_true(fes_ctl_current_for(&p, 50.0, 130.0, 1.5, &sc) == 75.0 && sc == 1.5);
+    assert_true(fes_ctl_scale_for(&p, 50.0, 75.0) == 1.5);
+    assert_true(fes_ctl_scale_for(&p, 50.0, -3.0) == 0.0);
+    assert_true(fes_ctl_scale_for(&p, 50.0, (double)NAN) == 0.0);
     assert_int_equal(fes_params_preset("hmed2018", &p), FES_OK);
-    assert_true(fes_control_scale_for(&p, 50.0, 0.0) == 0.0);
-    assert_true(fes_control_scale_for(&p, 50.0, 1.0) == 0.0); /* below the threshold */
-    assert_true(fes_control_current_for(&p, 50.0, 130.0, 0.0, &sc) == 0.0 && sc == 0.0);
+    assert_true(fes_ctl_scale_for(&p, 50.0, 0.0) == 0.0);
+    assert_true(fes_ctl_scale_for(&p, 50.0, 1.0) == 0.0); /* below the threshold */
+    assert_true(fes_ctl_current_for(&p, 50.0, 130.0, 0.0, &sc) == 0.0 && sc == 0.0);
     assert_string_equal(fes_pid_fault_name(FES_PID_FAULT_INPUT), "input");
     assert_string_equal(fes_pid_anti_windup_name(FES_PID_AW_BACKCALC), "backcalc");
     assert_null(fes_pid_derivative_name(7)); /* unknown: NULL (fes/names.h) */

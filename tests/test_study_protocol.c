@@ -66,7 +66,7 @@ static void the_two_loops(void **state)
     fes_assert_abs(safe.period_ms, 30.0, 0);
     fes_assert_abs(safe.pulse_width_us, 250.0, 0);
     fes_assert_abs(safe.pid.alpha_max,
-                   fes_control_alpha_max_for(&p, def.i_ident_ma, def.i_max_ma), 0);
+                   fes_ctl_alpha_max_for(&p, def.i_ident_ma, def.i_max_ma), 0);
     fes_assert_abs(safe.pid.alpha_max, 2.6, 1e-12); /* 130 mA / 50 mA */
     assert_int_equal(safe.pid.anti_windup, def.pid.anti_windup);
     fes_pid_options lit;

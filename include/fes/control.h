@@ -106,7 +106,7 @@ typedef struct fes_control_options {
                                   limited to [0, i_max]; finite, > 0. Default 130.
                                   Without one, the limit is pid.alpha_max alone
                                   (set it to i_max / i_ident: see
-                                  fes_control_alpha_max_for). */
+                                  fes_ctl_alpha_max_for). */
     double noise_sd_n;         /* [N] sd of white Gaussian noise added to each
                                   measurement; finite, >= 0. Default 0. */
     uint64_t noise_seed;       /* seed of that noise (fes_noise). Default 1. */

@@ -57,33 +57,33 @@ extern "C" {
 /* ====================================================================== */
 
 /**
- * fes_control_alpha_max_for - the upper limit of alpha that stands for
+ * fes_ctl_alpha_max_for - the upper limit of alpha that stands for
  * i_max_ma on muscle p: i_max / i_ident without a recruitment curve
  * (130 / 50 = 2.6 by default); with one, lambda(i_max), the calcium scale
  * of the largest current, so that the controller's own limit (and its
  * anti-windup) coincides with the current limit. Pure arithmetic.
  */
-FES_API double fes_control_alpha_max_for(const fes_params *p, double i_ident_ma,
+FES_API double fes_ctl_alpha_max_for(const fes_params *p, double i_ident_ma,
                                          double i_max_ma);
 
 /**
- * fes_control_current_for - the current [mA] that delivers amplitude alpha
+ * fes_ctl_current_for - the current [mA] that delivers amplitude alpha
  * on muscle p, as the closed loop computes it: alpha * i_ident_ma without a
  * recruitment curve; with one, lambda^-1(alpha) limited to [0, i_max_ma]
  * (0 for alpha <= 0). The calcium scale the muscle then receives (alpha, or
  * lambda(current)) goes to *scale unless scale is NULL. Pure arithmetic.
  */
-FES_API double fes_control_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
+FES_API double fes_ctl_current_for(const fes_params *p, double i_ident_ma, double i_max_ma,
                                        double alpha, double *scale);
 
 /**
- * fes_control_scale_for - the calcium scale [-] a pulse of current_ma [mA]
+ * fes_ctl_scale_for - the calcium scale [-] a pulse of current_ma [mA]
  * gives muscle p: lambda(current) with a recruitment curve (0 for a current
  * <= 0: no pulse), current / i_ident_ma without one; never negative (a
  * lambda below the threshold is no calcium) and 0 for a NaN current. What a
  * device model (fes plant) applies for a commanded current. Pure arithmetic.
  */
-FES_API double fes_control_scale_for(const fes_params *p, double i_ident_ma, double current_ma);
+FES_API double fes_ctl_scale_for(const fes_params *p, double i_ident_ma, double current_ma);
 
 /** What the controller sets on each pulse. */
 typedef enum fes_actuate {
@@ -208,7 +208,7 @@ typedef struct fes_ctl_out {
     double alpha_cmd;  /* [-] the law's output at this pulse (0 from a fault on) */
     double alpha;      /* [-] the amplitude delivered: alpha_cmd of pulse k - d
                           (0 for k < d); 0 from a fault on */
-    double current_ma; /* [mA] fes_control_current_for(alpha) */
+    double current_ma; /* [mA] fes_ctl_current_for(alpha) */
     double scale;      /* [-] the calcium scale the muscle receives */
     double width_us;   /* [us] the pulse's width: by width, in the limits;
                           by current, the pulse width (NaN none) */
@@ -287,5 +287,11 @@ FES_API int fes_pid_gains_parse(const char *text, fes_pid_gains *g);
 #ifdef __cplusplus
 }
 #endif
+
+/* The names before this round (they said "control", the simulated loop's
+ * prefix, for the controller step's actuation). */
+#define fes_control_alpha_max_for fes_ctl_alpha_max_for
+#define fes_control_current_for fes_ctl_current_for
+#define fes_control_scale_for fes_ctl_scale_for
 
 #endif /* FES_CTL_H */

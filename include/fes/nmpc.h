@@ -110,7 +110,7 @@ typedef struct fes_nmpc_options {
                               width_max_us]); [u_min, u_max] is narrowed to the
                               fractions of those widths */
     double i_ident_ma;  /* [mA] the current of scale 1 (by width, the fixed
-                           current's scale is fes_control_scale_for of it);
+                           current's scale is fes_ctl_scale_for of it);
                            finite, > 0 (default 50) */
 } fes_nmpc_options;
 

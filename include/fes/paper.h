@@ -103,7 +103,7 @@ FES_API void fes_paper_setup_init(fes_paper_setup *su, const fes_manifest *m);
  * fes_paper_case_options - the closed-loop options of case c on the
  * identified model: the setup's currents, the case's period (the
  * subject's for the text's CFT20), the paper's PID limits or the default
- * ones with alpha_max from the current limit (fes_control_alpha_max_for).
+ * ones with alpha_max from the current limit (fes_ctl_alpha_max_for).
  */
 FES_API void fes_paper_case_options(const fes_paper_case *c, const fes_paper_setup *su,
                                     const fes_params *model, fes_control_options *ctl);

@@ -433,7 +433,7 @@ FES_API void fes_width_study_options_init(fes_width_study_options *o);
  * for options o: the safe defaults of fes_control_options_init (clamping
  * anti-windup, derivative on the measurement) with o's period and currents;
  * by current, every pulse o->pulse_width_us wide and alpha_max the current
- * limit (fes_control_alpha_max_for); by width, the fixed current and the
+ * limit (fes_ctl_alpha_max_for); by width, the fixed current and the
  * width limits, alpha_max the fraction of the largest width. Zero gains.
  * Returns FES_OK, or FES_EINVAL (err set: no width block, a bad current,
  * width or limit). Does not allocate.

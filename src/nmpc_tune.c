@@ -1,5 +1,5 @@
 /*
- * tune_nmpc.c - the NMPC's weights by PSO (fes/tune.h, fes_tune_nmpc):
+ * nmpc_tune.c - the NMPC's weights by PSO (fes/tune.h, fes_tune_nmpc):
  * the particle is (log10 w_rate, log10 w_effort), its cost the PID
  * tuning's objective on the same closed loops.
  *

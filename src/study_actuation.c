@@ -1,5 +1,5 @@
 /*
- * study_width.c - control by width against control by current under
+ * study_actuation.c - control by width against control by current under
  * fatigue (fes/study.h): the band hold test, the two loops, their tuning
  * by one rule, and the sessions measured pulse by pulse.
  *
@@ -116,7 +116,7 @@ int fes_width_study_loop(const fes_params *plant, const fes_width_study_options 
     loop->i_ident_ma = o->i_ident_ma;
     loop->i_max_ma = o->i_max_ma;
     loop->gains = (fes_pid_gains){0.0, 0.0, 0.0};
-    loop->pid.alpha_max = fes_control_alpha_max_for(plant, o->i_ident_ma, o->i_max_ma);
+    loop->pid.alpha_max = fes_ctl_alpha_max_for(plant, o->i_ident_ma, o->i_max_ma);
     if (act == FES_ACTUATE_WIDTH) {
         fes_ctl_actuation *a = &loop->actuation;
         a->actuate = FES_ACTUATE_WIDTH;
