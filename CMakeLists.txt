@@ -243,7 +243,7 @@ if(FES_BUILD_TESTS)
         # real-time loops and stimulators measure time: not beside the heavy tests
         set_tests_properties(${tname} PROPERTIES RUN_SERIAL TRUE)
       endif()
-      if(tname MATCHES "^realtime_view")
+      if(tname MATCHES "^(realtime_view|device_record_view)")
         # no browser (or curl) here: skipped, and ctest says so
         set_tests_properties(${tname} PROPERTIES SKIP_RETURN_CODE 77)
       endif()

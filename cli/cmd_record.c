@@ -35,6 +35,8 @@
 #include "fes/serial.h"
 #include "fes/session.h"
 #include "loop.h"
+#include "plot.h"
+#include "record_view.h"
 #include "rt.h"
 #include "stimlink.h"
 
@@ -44,7 +46,7 @@ enum {
     OPT_WIDTH = 'W', OPT_REST = 'r', OPT_PRE = 'b', OPT_POST = 'a', OPT_PERIOD = 'p',
     OPT_REF = 'R', OPT_PLAN = 'P', OPT_STIM = 's', OPT_CHANNEL = 'c', OPT_SENSOR = 'S',
     OPT_SCALE = 'k', OPT_OFFSET = 'z', OPT_TARE = 'T', OPT_SDELAY = 'd', OPT_WATCHDOG = 'w',
-    OPT_OUT = 'o', OPT_DESC = 'D'
+    OPT_OUT = 'o', OPT_DESC = 'D', OPT_VIEW = 'v', OPT_VIEW_FILE = 'V', OPT_PLOT = 'g'
 };
 
 static const char usage[] =
@@ -53,6 +55,7 @@ static const char usage[] =
     "                  [--i-ident MA] [--i-max MA] [--pulse-width US] [--rest MS]\n"
     "                  [--pre MS] [--post MS] [--period MS] [--ref REF ...]\n"
     "                  [--plan PLAN.json] [--channel N] [sensor options] [--watchdog MS]\n"
+    "                  [--view ADDR:PORT [--view-file FILE]] [--plot FILE.png|FILE.svg]\n"
     "\n"
     "Records identification trains on a person or a muscle: each train is played\n"
     "open loop through the stimulator, every pulse at its SPEC time on absolute\n"
@@ -143,6 +146,7 @@ typedef struct recorder {
     char reason[4800]; /* holds the sensor's path whole */
     uint64_t late; /* pulses sent more than 1 ms after their deadline */
     int made_out;  /* --out was made here: removed if the session never began */
+    record_view rv; /* --view, --plot */
 } recorder;
 
 static void on_reading(void *ctx, double t_sess_ms, double reading)
@@ -394,6 +398,7 @@ static int record_one(recorder *r, size_t k)
     r->rec_t0_ns = rt_now_ns();
     r->last_sample_ms = 0;
     r->recording = 1;
+    view_push_state(r->rv.v, VIEW_RUNNING, "recording %zu of %zu: %s", k + 1, r->n, r->spec[k]);
     int rc;
     /* the driver checks the least interval on planned times: a pulse sent
      * a little late does not make the next one look early */
@@ -422,6 +427,9 @@ static int record_one(recorder *r, size_t k)
         d->p_us[d->np] = out.width_us;
         d->p_sent[d->np] = sent_ms;
         d->np++;
+        record_view_pulse(&r->rv, (double)(r->rec_t0_ns - r->sess_t0_ns) * 1e-6 + t,
+                          d->n ? (d->reading[d->n - 1] - r->offset) * r->scale : (double)NAN,
+                          out.current_ma, out.width_us);
     }
     double len = fes_record_length_ms(tr, &r->o);
     if ((rc = serve_until(r, r->rec_t0_ns + (int64_t)llround(len * 1e6), 1, &status)) != 0)
@@ -449,6 +457,35 @@ static int record_one(recorder *r, size_t k)
     cli_msg(r->cmd, "recording %zu of %zu: %zu pulses, %zu force samples", k + 1, r->n, d->np,
             d->n);
     return 0;
+}
+
+/* The view (a NULL: none) and the figure of the session, before its first
+ * train; 0, or the exit code after a message. */
+static int open_view(recorder *r, const view_addr *a, const char *view_file, const char *plot)
+{
+    size_t pulses = 0;
+    double end_ms = r->o.rest_ms * (double)(r->n - 1), least = INFINITY;
+    for (size_t k = 0; k < r->n; k++) {
+        pulses += r->tr[k]->n;
+        end_ms += fes_record_length_ms(r->tr[k], &r->o);
+        for (size_t i = 1; i < r->tr[k]->n; i++)
+            if (r->tr[k]->t_ms[i] - r->tr[k]->t_ms[i - 1] < least)
+                least = r->tr[k]->t_ms[i] - r->tr[k]->t_ms[i - 1];
+    }
+    if (!isfinite(least) || least <= 0)
+        least = 10;
+    json_t *set = a ? json_pack("{s:s,s:I,s:I,s:f,s:f,s:f,s:s,s:s,s:s,s:f}", "command",
+                                "record", "trains", (json_int_t)r->n, "pulses_planned",
+                                (json_int_t)pulses, "end_ms", end_ms, "i_ident_ma",
+                                r->o.i_ident_ma, "i_max_ma", r->i_max_ma, "stimulator",
+                                r->stim_arg, "sensor", r->sensor_arg, "out", r->out,
+                                "watchdog_ms", r->watchdog_ms)
+                    : NULL;
+    if (a && !set) {
+        cli_msg(r->cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    return record_view_open(&r->rv, r->cmd, a, view_file, pulses, least, set, plot);
 }
 
 /* ---- options ---- */
@@ -614,6 +651,9 @@ int cmd_record(int argc, char **argv)
         {"sensor-tare", required_argument, NULL, OPT_TARE},
         {"sensor-delay", required_argument, NULL, OPT_SDELAY},
         {"watchdog", required_argument, NULL, OPT_WATCHDOG},
+        {"view", required_argument, NULL, OPT_VIEW},
+        {"view-file", required_argument, NULL, OPT_VIEW_FILE},
+        {"plot", required_argument, NULL, OPT_PLOT},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "tlR"};
@@ -627,7 +667,9 @@ int cmd_record(int argc, char **argv)
     r.i_max_ma = FES_CONTROL_I_MAX_DEFAULT_MA;
     r.watchdog_ms = FES_SESSION_WATCHDOG_DEFAULT_MS;
     fes_record_opts_default(&r.o);
-    const char *plan = NULL;
+    const char *plan = NULL, *view_arg = NULL, *view_file = NULL, *plot = NULL;
+    view_addr vaddr;
+    char why[256];
     json_t *plan_json = NULL;
     int given[3] = {0, 0, 0}, fit_given = 0, rc = FES_EXIT_USAGE, ch;
     size_t nt = 0;
@@ -705,7 +747,22 @@ int cmd_record(int argc, char **argv)
         case OPT_WATCHDOG:
             ok = cli_double_min(cmd, "--watchdog", optarg, 0, 0, "ms", &r.watchdog_ms);
             break;
-        case 'h': fputs(usage, stdout); return FES_EXIT_OK;
+        case OPT_VIEW:
+            view_arg = optarg;
+            if (view_parse_addr(optarg, &vaddr, why, sizeof why) < 0) {
+                cli_msg(cmd, "--view: %s", why);
+                goto out;
+            }
+            break;
+        case OPT_VIEW_FILE: view_file = optarg; break;
+        case OPT_PLOT:
+            if (!plot_kind(optarg)) {
+                cli_msg(cmd, "--plot %s: the name must end in .png or .svg", optarg);
+                goto out;
+            }
+            plot = optarg;
+            break;
+        case 'h': fputs(usage, stdout), fputs(record_view_help, stdout); return FES_EXIT_OK;
         default: goto out;
         }
         if (ok < 0)
@@ -728,6 +785,10 @@ int cmd_record(int argc, char **argv)
     if (!r.n || !r.out || !r.stim_arg || !r.sensor_arg) {
         cli_msg(cmd, "%s is required; see 'fes record --help'",
                 !r.n ? "--train (or --plan)" : !r.out ? "--out" : !r.stim_arg ? "--stim" : "--sensor");
+        goto out;
+    }
+    if (view_file && !view_arg) {
+        cli_msg(cmd, "--view-file needs --view");
         goto out;
     }
     if (r.n_labels && r.n_labels != r.n) {
@@ -811,14 +872,19 @@ int cmd_record(int argc, char **argv)
         cli_error(cmd, &err);
         goto out;
     }
+    if ((view_file && cli_probe_output(cmd, view_file)) || (plot && cli_probe_output(cmd, plot)))
+        goto out;
     if ((rc = check_out(&r)) != 0)
         goto out;
     rc = FES_EXIT_USAGE;
+    /* before the view: its Stop raises SIGINT, which must end the session */
     if (rt_signals_install() < 0) {
         cli_msg(cmd, "cannot install the signal handlers");
         rc = FES_EXIT_FAIL;
         goto out;
     }
+    if ((rc = open_view(&r, view_arg ? &vaddr : NULL, view_file, plot)) != 0)
+        goto out;
     r.sess_t0_ns = r.rec_t0_ns = rt_now_ns();
     {
         fes_serial_settings ss = {r.baud, 'N', 1u, 0};
@@ -837,6 +903,7 @@ int cmd_record(int argc, char **argv)
         if (k > 0) {
             const char *status;
             r.rec_t0_ns = rt_now_ns();
+            view_push_state(r.rv.v, VIEW_RESTING, "rest before recording %zu of %zu", k + 1, r.n);
             if ((rc = serve_until(&r, rt_now_ns() + (int64_t)llround(r.o.rest_ms * 1e6), 0,
                                   &status)) != 0) {
                 stim_pc_end(&r.stim, 0, status, r.reason);
@@ -852,6 +919,10 @@ int cmd_record(int argc, char **argv)
             r.n, r.out, (unsigned long long)r.late, (unsigned long long)r.sp.bad_lines);
     rc = FES_EXIT_OK;
 out:
+    rc = record_view_end(&r.rv, cmd, rc,
+                         rc == FES_EXIT_OK       ? NULL
+                         : rc > 128 && view_stop_requested(r.rv.v) ? "Stop from the view"
+                                                 : r.reason);
     if (r.made_out && r.n_done == 0 && !r.have_incomplete)
         (void)rmdir(r.out); /* nothing was recorded (the devices never answered) */
     if (r.sfd >= 0)
