@@ -28,6 +28,12 @@ reject option "--ref 'file:r.csv': not a REF the manifest can hold \(no file: re
 reject option "--ref '50@': not a REF the manifest can hold" "${P[@]}" "${T[@]}" --ref 50@1000 --ref 50@
 reject option "--sensor-scale 0: must be finite and not 0" "${P[@]}" "${T[@]}" --sensor-scale 0
 reject option "--channel" "${P[@]}" "${T[@]}" --channel 9
+# the live view: loopback only, refused before anything opens
+reject option "--view: '0.0.0.0' is not a loopback address" "${P[@]}" "${T[@]}" --view 0.0.0.0:0
+reject option "--view: '192.168.1.1' is not a loopback address" "${P[@]}" "${T[@]}" --view 192.168.1.1:8080
+reject option "--view: " "${P[@]}" "${T[@]}" --view 127.0.0.1
+reject option "--view-file needs --view" "${P[@]}" "${T[@]}" --view-file vf
+reject option "--plot x.pdf: the name must end in .png or .svg" "${P[@]}" "${T[@]}" --plot x.pdf
 reject option "--watchdog" "${P[@]}" "${T[@]}" --watchdog 0
 reject option "--rest" "${P[@]}" "${T[@]}" --rest -1
 reject option "--pre" "${P[@]}" "${T[@]}" --pre nan
