@@ -128,8 +128,10 @@ int record_view_end(record_view *rv, const char *cmd, int rc, const char *reason
     if (rv->v) {
         view_state s = rc == FES_EXIT_OK ? VIEW_DONE : rc > 128 ? VIEW_STOPPED : VIEW_FAULT;
         view_push_state(rv->v, s, "%s",
-                        reason && reason[0] ? reason : s == VIEW_DONE ? "every train recorded"
-                                                                      : "stopped");
+                        reason && reason[0]  ? reason
+                        : s == VIEW_DONE     ? "every train recorded"
+                        : s == VIEW_STOPPED ? "stopped"
+                                             : "the session did not open");
     }
     if (rv->plot && rv->cap && !rv->n)
         cli_msg(cmd, "--plot %s: no pulse was delivered: nothing drawn", rv->plot);
