@@ -14,8 +14,8 @@
  * gets the history first, a slow, stuck or closed one loses events, never
  * a pulse or a deadline of the loop.
  *
- * Any session command uses it the same way (`fes run` now; `fes record`
- * when it comes): view_open before the session (prints the URL, writes
+ * Every session command uses it the same way (`fes run`, `fes record`):
+ * view_open before the session (prints the URL, writes
  * --view-file), view_push for each pulse and each change of state
  * (waiting, running, resting, then done, stopped or fault), view_close at
  * the end (the final state reaches the browsers, ~0.5 s at most, then the
