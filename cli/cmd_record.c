@@ -36,6 +36,7 @@
 #include "fes/session.h"
 #include "loop.h"
 #include "plot.h"
+#include "record.h"
 #include "record_view.h"
 #include "rt.h"
 #include "stimlink.h"
@@ -99,56 +100,6 @@ static const char usage[] =
     "  --watchdog MS     longest time without a force sample while recording\n"
     "                    (default 50)\n";
 
-#define MAX_REFS 7
-
-/* One recording's data as it comes in. */
-typedef struct rec_data {
-    double *t_ms, *reading;
-    size_t n, cap;
-    double *p_t, *p_ma, *p_us, *p_sent; /* the pulses delivered */
-    size_t np;
-} rec_data;
-
-typedef struct recorder {
-    const char *cmd;
-    const char *out;
-    size_t n;
-    const char *spec[FES_RECORD_MAX_TRAINS];
-    const char *label[FES_RECORD_MAX_TRAINS];
-    fes_train *tr[FES_RECORD_MAX_TRAINS];
-    size_t n_labels, fit;
-    fes_record_opts o;
-    double i_max_ma, period_ms;
-    const char *refs[MAX_REFS];
-    size_t n_refs;
-    const char *description;
-    /* the devices */
-    const char *stim_arg, *sensor_arg;
-    stim_pc stim;
-    unsigned channel;
-    char sensor_path[4096];
-    unsigned baud;
-    int sfd;
-    fes_sensor_parser sp;
-    double scale, offset, tare_ms, sdelay_ms, watchdog_ms;
-    int tared;
-    double tare_sum;
-    size_t tare_n;
-    /* the session */
-    int64_t sess_t0_ns; /* the sensor's stamps count from here */
-    int64_t rec_t0_ns;  /* the running recording's t = 0 */
-    rec_data d;
-    int recording;
-    double last_sample_ms; /* [ms, recording clock] */
-    size_t done[FES_RECORD_MAX_TRAINS], n_done;
-    int have_incomplete;
-    size_t incomplete;
-    char reason[4800]; /* holds the sensor's path whole */
-    uint64_t late; /* pulses sent more than 1 ms after their deadline */
-    int made_out;  /* --out was made here: removed if the session never began */
-    record_view rv; /* --view, --plot */
-} recorder;
-
 static void on_reading(void *ctx, double t_sess_ms, double reading)
 {
     recorder *r = ctx;
@@ -205,97 +156,6 @@ static int read_sensor(recorder *r)
     }
 }
 
-/* ---- the files ---- */
-
-static int join(char *buf, size_t n, const char *dir, const char *name)
-{
-    return snprintf(buf, n, "%s/%s", dir, name) < (int)n ? 0 : -1;
-}
-
-static int put_file(recorder *r, const char *name, int pulses, fes_error *err)
-{
-    char path[4200];
-    if (join(path, sizeof path, r->out, name) < 0)
-        return fes_error_set(err, FES_EIO, name, 0, "path too long");
-    fes_ofile of;
-    int rc = fes_ofile_open(&of, path, err);
-    if (rc < 0)
-        return rc;
-    const rec_data *d = &r->d;
-    if (pulses) {
-        fputs("t_ms,current_ma,width_us,sent_ms\n", of.fp);
-        for (size_t i = 0; i < d->np; i++) {
-            cli_put_exact(of.fp, d->p_t[i], ",");
-            cli_put_exact(of.fp, d->p_ma[i], ",");
-            cli_put_exact(of.fp, d->p_us[i], ",");
-            cli_put_exact(of.fp, d->p_sent[i], "\n");
-        }
-    } else {
-        fputs("t_ms,force_n\n", of.fp);
-        for (size_t i = 0; i < d->n; i++) {
-            cli_put_exact(of.fp, d->t_ms[i], ",");
-            cli_put_exact(of.fp, (d->reading[i] - r->offset) * r->scale, "\n");
-        }
-    }
-    return fes_ofile_commit(&of, err);
-}
-
-static json_t *entry(const recorder *r, size_t k, int partial)
-{
-    char data[64], train[64];
-    snprintf(data, sizeof data, "rec%02zu_force%s.csv", k + 1, partial ? ".partial" : "");
-    snprintf(train, sizeof train, "file:rec%02zu_pulses%s.csv", k + 1, partial ? ".partial" : "");
-    return json_pack("{s:s,s:s,s:s}", "data", data, "train", train, "label",
-                     r->label[k] ? r->label[k] : r->spec[k]);
-}
-
-static int put_manifest(recorder *r, fes_error *err)
-{
-    size_t n_ident = 0;
-    fes_error e2;
-    if (fes_record_split(r->n, r->fit, &n_ident, &e2) < 0)
-        n_ident = r->n;
-    json_t *id = json_array(), *val = json_array();
-    for (size_t j = 0; j < r->n_done; j++)
-        json_array_append_new(r->done[j] < n_ident ? id : val, entry(r, r->done[j], 0));
-    json_t *sensor = json_pack("{s:s,s:f,s:f,s:f,s:I}", "sensor", r->sensor_arg, "scale_n_per_unit",
-                               r->scale, "offset_units", r->offset, "delay_ms", r->sdelay_ms,
-                               "sensor_bad_lines", (json_int_t)r->sp.bad_lines);
-    json_t *prov = cli_provenance();
-    json_object_set_new(prov, "stimulator", json_string(r->stim_arg));
-    json_object_set_new(prov, "sensor", sensor);
-    json_t *m = json_pack("{s:s,s:f,s:f,s:o,s:o,s:o}", "description",
-                          r->description ? r->description : "recorded with fes record",
-                          "i_ident_ma", r->o.i_ident_ma, "i_max_ma", r->i_max_ma,
-                          "identification", id, "validation", val, "provenance", prov);
-    if (r->period_ms > 0)
-        json_object_set_new(m, "period_ms", json_real(r->period_ms));
-    if (r->n_refs) {
-        json_t *refs = json_array();
-        for (size_t i = 0; i < r->n_refs; i++)
-            json_array_append_new(refs, json_string(r->refs[i]));
-        json_object_set_new(m, "refs", refs);
-    }
-    if (r->have_incomplete) {
-        json_t *e = entry(r, r->incomplete, 1);
-        json_object_set_new(e, "reason", json_string(r->reason));
-        json_object_set_new(m, "incomplete", json_pack("[o]", e));
-    }
-    char path[4200];
-    int rc = FES_EIO;
-    fes_ofile of;
-    if (join(path, sizeof path, r->out, "manifest.json") < 0)
-        fes_error_set(err, FES_EIO, "manifest.json", 0, "path too long");
-    else if ((rc = fes_ofile_open(&of, path, err)) == 0) {
-        rc = cli_json_put(&of, m) < 0 ? fes_error_set(err, FES_EIO, path, 0, "cannot write")
-                                      : fes_ofile_commit(&of, err);
-        if (rc < 0)
-            fes_ofile_abort(&of);
-    }
-    json_decref(m);
-    return rc;
-}
-
 /* ---- the session ---- */
 
 /* A fault or a signal: the stop, then what was recorded kept. */
@@ -309,7 +169,7 @@ static int stop_session(recorder *r, size_t k, int code, const char *status)
     snprintf(b, sizeof b, "rec%02zu_pulses.partial.csv", k + 1);
     r->have_incomplete = 1;
     r->incomplete = k;
-    if (put_file(r, a, 0, &err) < 0 || put_file(r, b, 1, &err) < 0 || put_manifest(r, &err) < 0)
+    if (record_put_file(r, a, 0, &err) < 0 || record_put_file(r, b, 1, &err) < 0 || record_put_manifest(r, &err) < 0)
         cli_error(r->cmd, &err);
     return code;
 }
@@ -444,12 +304,12 @@ static int record_one(recorder *r, size_t k)
     snprintf(a, sizeof a, "rec%02zu_force.csv", k + 1);
     snprintf(b, sizeof b, "rec%02zu_pulses.csv", k + 1);
     fes_error err;
-    if (put_file(r, a, 0, &err) < 0 || put_file(r, b, 1, &err) < 0) {
+    if (record_put_file(r, a, 0, &err) < 0 || record_put_file(r, b, 1, &err) < 0) {
         snprintf(r->reason, sizeof r->reason, "cannot write the recording: %s", err.msg);
         return stop_session(r, k, FES_EXIT_STOPPED, "write");
     }
     r->done[r->n_done++] = k;
-    if (put_manifest(r, &err) < 0) {
+    if (record_put_manifest(r, &err) < 0) {
         r->n_done--;
         snprintf(r->reason, sizeof r->reason, "cannot write the manifest: %s", err.msg);
         return stop_session(r, k, FES_EXIT_STOPPED, "write");
@@ -620,7 +480,7 @@ static int check_out(recorder *r)
     else
         r->made_out = 1;
     char probe[4200];
-    if (join(probe, sizeof probe, r->out, "manifest.json") < 0)
+    if (record_join(probe, sizeof probe, r->out, "manifest.json") < 0)
         return cli_msg(r->cmd, "--out: path too long"), FES_EXIT_USAGE;
     return cli_probe_output(r->cmd, probe);
 }

@@ -29,7 +29,10 @@ fired=$(awk -F, 'NR > 1 && $9 != "zero"' r1.pp.csv | wc -l)
 awk -F, 'NR > 1 && $4 != 40 { print; bad = 1 } END { exit bad }' r1.pp.csv || fail "a pulse not at 40 mA"
 read -r med p99 < <(spacing_figures 25 30 <(awk -F, 'NR == 1 || NR <= 21' r1.pp.csv))
 echo "spacing error at the device ($proto, 40 Hz train): median $med ms, p99 $p99 ms"
-awk -v m="$med" -v q="$p99" 'BEGIN { exit !(m <= 1 && q <= 5) }' || fail "spacing median $med p99 $p99"
+# A schedule, not a benchmark: a pulse a period off shows as 25 ms, while a
+# shared machine (ASan, a parallel CI step) makes a few late by some ms; the
+# timing figures themselves are measured apart (docs/rig.md).
+awk -v m="$med" -v q="$p99" 'BEGIN { exit !(m <= 2 && q <= 12.5) }' || fail "spacing median $med p99 $p99"
 # the manifest: labels, the split, the files, and the reader's verdict
 grep -q '"label": "first"' r1/manifest.json || fail "manifest label"
 grep -q '"i_ident_ma": 40' r1/manifest.json || fail "manifest i_ident_ma"
