@@ -17,7 +17,6 @@
 #include <dirent.h>
 #include <errno.h>
 #include <math.h>
-#include <poll.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -39,6 +38,7 @@
 #include "record.h"
 #include "record_view.h"
 #include "rt.h"
+#include "sensor_line.h"
 #include "stimlink.h"
 
 /* option values are characters: cli_getopt keeps one flag per byte */
@@ -135,25 +135,8 @@ static double rec_now_ms(const recorder *r)
 /* Read what the sensor sent; -1 when the line is lost. */
 static int read_sensor(recorder *r)
 {
-    char buf[4096];
-    for (;;) {
-        ssize_t k = read(r->sfd, buf, sizeof buf);
-        if (k > 0) {
-            fes_sensor_feed(&r->sp, buf, (size_t)k, (double)(rt_now_ns() - r->sess_t0_ns) * 1e-6,
-                            on_reading, r);
-            continue;
-        }
-        if (k < 0 && (errno == EAGAIN || errno == EINTR))
-            return 0;
-        if (k == 0) {
-            struct pollfd p = {r->sfd, POLLIN, 0};
-            if (poll(&p, 1, 0) <= 0 || !(p.revents & (POLLHUP | POLLERR)))
-                return 0;
-        }
-        snprintf(r->reason, sizeof r->reason, "force sensor lost on %s: %s", r->sensor_path,
-                 k < 0 ? strerror(errno) : "hang-up");
-        return -1;
-    }
+    return sensor_line_read(&r->sl, (double)(rt_now_ns() - r->sess_t0_ns) * 1e-6, on_reading, r,
+                            r->reason, sizeof r->reason);
 }
 
 /* ---- the session ---- */
@@ -192,7 +175,7 @@ static int serve_until(recorder *r, int64_t until_ns, int watch, const char **st
         int64_t now = rt_now_ns();
         if (watch && rec_now_ms(r) - r->last_sample_ms > r->watchdog_ms) {
             snprintf(r->reason, sizeof r->reason,
-                     "force watchdog: no sample from %s for %.0f ms", r->sensor_path,
+                     "force watchdog: no sample from %s for %.0f ms", r->sl.path,
                      rec_now_ms(r) - r->last_sample_ms);
             *status = "watchdog";
             return FES_EXIT_STOPPED;
@@ -208,7 +191,7 @@ static int serve_until(recorder *r, int64_t until_ns, int watch, const char **st
             if (w < until)
                 until = w;
         }
-        int f = rt_wait_serial(r->sfd, -1, r->stim.fd, until);
+        int f = rt_wait_serial(r->sl.fd, -1, r->stim.fd, until);
         if (f & RT_SIGNAL) {
             snprintf(r->reason, sizeof r->reason, "signal %d", rt_signal_caught());
             *status = "signal";
@@ -349,33 +332,6 @@ static int open_view(recorder *r, const view_addr *a, const char *view_file, con
 }
 
 /* ---- options ---- */
-
-static int parse_sensor(recorder *r, const char *arg)
-{
-    if (strncmp(arg, "serial:", 7) != 0 || !arg[7]) {
-        cli_msg(r->cmd, "--sensor: '%s' is not serial:PATH[@BAUD]", arg);
-        return -1;
-    }
-    snprintf(r->sensor_path, sizeof r->sensor_path, "%s", arg + 7);
-    char *at = strrchr(r->sensor_path, '@');
-    r->baud = 115200;
-    if (at) {
-        char *end;
-        errno = 0;
-        unsigned long b = strtoul(at + 1, &end, 10);
-        if (!at[1] || *end || errno || b > 100000000ul || !fes_serial_baud_ok((unsigned)b)) {
-            cli_msg(r->cmd, "--sensor: baud rate '%s' is not one this system can set", at + 1);
-            return -1;
-        }
-        r->baud = (unsigned)b;
-        *at = '\0';
-    }
-    if (!r->sensor_path[0]) {
-        cli_msg(r->cmd, "--sensor: '%s' has no path", arg);
-        return -1;
-    }
-    return 0;
-}
 
 /* The plan file's trains, labels, fit and times (the options win). */
 static int read_plan(recorder *r, const char *path, json_t **keep, int given[3])
@@ -520,7 +476,7 @@ int cmd_record(int argc, char **argv)
     static recorder r;
     memset(&r, 0, sizeof r);
     r.cmd = cmd;
-    r.sfd = -1;
+    r.sl.fd = -1;
     r.stim.fd = -1;
     r.channel = 1;
     r.scale = 1;
@@ -594,7 +550,7 @@ int cmd_record(int argc, char **argv)
             break;
         case OPT_SENSOR:
             r.sensor_arg = optarg;
-            ok = parse_sensor(&r, optarg);
+            ok = sensor_line_parse(&r.sl, cmd, optarg);
             break;
         case OPT_SCALE: ok = cli_double(cmd, "--sensor-scale", optarg, &r.scale); break;
         case OPT_OFFSET: ok = cli_double(cmd, "--sensor-offset", optarg, &r.offset); break;
@@ -723,12 +679,12 @@ int cmd_record(int argc, char **argv)
         cli_error(cmd, &err);
         goto out;
     }
-    if (fes_sensor_init(&r.sp, r.sdelay_ms, &err) < 0) {
+    if (fes_sensor_init(&r.sl.p, r.sdelay_ms, &err) < 0) {
         cli_error(cmd, &err);
         goto out;
     }
     /* the lines before the folder: a refusal leaves nothing behind */
-    if (fes_serial_check(r.stim.path, &err) < 0 || fes_serial_check(r.sensor_path, &err) < 0) {
+    if (fes_serial_check(r.stim.path, &err) < 0 || fes_serial_check(r.sl.path, &err) < 0) {
         cli_error(cmd, &err);
         goto out;
     }
@@ -746,16 +702,10 @@ int cmd_record(int argc, char **argv)
     if ((rc = open_view(&r, view_arg ? &vaddr : NULL, view_file, plot)) != 0)
         goto out;
     r.sess_t0_ns = r.rec_t0_ns = rt_now_ns();
-    {
-        fes_serial_settings ss = {r.baud, 'N', 1u, 0};
-        char warn[256];
-        if (fes_serial_open_line(r.sensor_path, &ss, &r.sfd, warn, sizeof warn, &err) < 0) {
-            cli_error(cmd, &err);
-            rc = FES_EXIT_STOPPED;
-            goto out;
-        }
-        if (warn[0])
-            cli_msg(cmd, "warning: %s: %s", r.sensor_path, warn);
+    if (sensor_line_open(&r.sl, cmd, &err) < 0) {
+        cli_error(cmd, &err);
+        rc = FES_EXIT_STOPPED;
+        goto out;
     }
     if ((rc = stim_pc_open(&r.stim, cmd, r.channel, r.i_max_ma, 3.0)) != 0)
         goto out;
@@ -776,7 +726,7 @@ int cmd_record(int argc, char **argv)
     }
     stim_pc_end(&r.stim, 1, NULL, NULL);
     cli_msg(cmd, "%zu recordings in %s; %llu pulses late by over 1 ms, %llu bad sensor lines",
-            r.n, r.out, (unsigned long long)r.late, (unsigned long long)r.sp.bad_lines);
+            r.n, r.out, (unsigned long long)r.late, (unsigned long long)r.sl.p.bad_lines);
     rc = FES_EXIT_OK;
 out:
     rc = record_view_end(&r.rv, cmd, rc,
@@ -785,8 +735,7 @@ out:
                                                  : r.reason);
     if (r.made_out && r.n_done == 0 && !r.have_incomplete)
         (void)rmdir(r.out); /* nothing was recorded (the devices never answered) */
-    if (r.sfd >= 0)
-        close(r.sfd);
+    sensor_line_close(&r.sl);
     stim_pc_close(&r.stim);
     for (size_t k = 0; k < r.n; k++)
         fes_train_free(r.tr[k]);

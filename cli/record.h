@@ -15,6 +15,7 @@
 #include "fes/sensor.h"
 #include "fes/train.h"
 #include "record_view.h"
+#include "sensor_line.h"
 #include "stimlink.h"
 
 #define MAX_REFS 7
@@ -44,10 +45,7 @@ typedef struct recorder {
     const char *stim_arg, *sensor_arg;
     stim_pc stim;
     unsigned channel;
-    char sensor_path[4096];
-    unsigned baud;
-    int sfd;
-    fes_sensor_parser sp;
+    sensor_line sl; /* --sensor */
     double scale, offset, tare_ms, sdelay_ms, watchdog_ms;
     int tared;
     double tare_sum;

@@ -68,7 +68,7 @@ int record_put_manifest(recorder *r, fes_error *err)
         json_array_append_new(r->done[j] < n_ident ? id : val, entry(r, r->done[j], 0));
     json_t *sensor = json_pack("{s:s,s:f,s:f,s:f,s:I}", "sensor", r->sensor_arg, "scale_n_per_unit",
                                r->scale, "offset_units", r->offset, "delay_ms", r->sdelay_ms,
-                               "sensor_bad_lines", (json_int_t)r->sp.bad_lines);
+                               "sensor_bad_lines", (json_int_t)r->sl.p.bad_lines);
     json_t *prov = cli_provenance();
     json_object_set_new(prov, "stimulator", json_string(r->stim_arg));
     json_object_set_new(prov, "sensor", sensor);
