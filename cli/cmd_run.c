@@ -30,16 +30,19 @@
 #include "fes/nmpc.h"
 #include "fes/plant.h"
 #include "fes/serial.h"
+#include "fes/sensor.h"
 #include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
 #include "run.h"
+#include "sensor_line.h"
 #include "stimlink.h"
 #include "plot.h"
 #include "run_view.h"
 
 /* Option codes of the stimulator (beyond the short options and the loop's). */
 enum { OPT_STIM = 0x401, OPT_CHANNEL = 0x402, OPT_PULSE_WIDTH = 0x403 };
+enum { OPT_SENSOR = 0x410, OPT_SCALE, OPT_OFFSET, OPT_TARE, OPT_SDELAY };
 enum { OPT_BUDGET = 0x480 };
 enum { OPT_VIEW = 0x4a0, OPT_VIEW_FILE = 0x4a1, OPT_PLOT = 0x4a2 };
 
@@ -49,6 +52,19 @@ static const char budget_help[] =
     "                    (wall us) is not used: its pulse carries the fallback PID's\n"
     "                    current (with --gains) or zero current, logged (default:\n"
     "                    the period minus --guard, in wall time at --speed)\n";
+
+/* (apart: a C11 string literal may be no longer than 4095 characters) */
+static const char sensor_help[] =
+    "  --sensor serial:PATH[@BAUD]  force from a load cell on the serial line PATH\n"
+    "                    (one reading a line, 8N1, default 115200 baud), not from\n"
+    "                    the link (its force lines are ignored); the watchdog is the\n"
+    "                    sensor's. With --stim, no link is needed: the two serial\n"
+    "                    lines are the whole rig. Not with --speed\n"
+    "  --sensor-scale K  newtons per sensor unit (default 1)\n"
+    "  --sensor-offset U the reading of no force (default 0)\n"
+    "  --sensor-tare MS  wait MS before the first pulse: the offset is the mean\n"
+    "                    reading over it\n"
+    "  --sensor-delay MS each sample is stamped at its receipt minus MS (default 0)\n";
 
 /* (apart: a C11 string literal may be no longer than 4095 characters) */
 static const char width_help[] =
@@ -96,6 +112,7 @@ static const char usage[] =
     "                    See docs/devices.md before a session with a person\n"
     "  --channel N       the stimulator's channel, 1-8 (default 1)\n"
     "%s"
+    "%s"
 
     "  --volts-per-ma V  analogue control voltage = current x V in each command\n"
     "                    (DS8R-style); no default: without it the field is '-'\n"
@@ -134,7 +151,7 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
-        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, width_help, rt_link_help, run_view_help);
+        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, sensor_help, width_help, rt_link_help, run_view_help);
         return;
     }
     for (const char *p = cli_loop_help; *p;) {
@@ -152,7 +169,7 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
-    printf(usage, cli_nmpc_help, budget_help, loop, width_help, rt_link_help, run_view_help);
+    printf(usage, cli_nmpc_help, budget_help, loop, sensor_help, width_help, rt_link_help, run_view_help);
 }
 
 
@@ -269,6 +286,13 @@ int cmd_run(int argc, char **argv)
                                              {"channel", required_argument, NULL, OPT_CHANNEL},
                                              {"pulse-width", required_argument, NULL,
                                               OPT_PULSE_WIDTH},
+                                             {"sensor", required_argument, NULL, OPT_SENSOR},
+                                             {"sensor-scale", required_argument, NULL, OPT_SCALE},
+                                             {"sensor-offset", required_argument, NULL,
+                                              OPT_OFFSET},
+                                             {"sensor-tare", required_argument, NULL, OPT_TARE},
+                                             {"sensor-delay", required_argument, NULL,
+                                              OPT_SDELAY},
                                              CLI_NMPC_LONGOPTS,
                                              {"decision-budget", required_argument, NULL,
                                               OPT_BUDGET},
@@ -298,6 +322,12 @@ int cmd_run(int argc, char **argv)
     stim.fd = -1;
     const char *stim_arg = NULL;
     double channel = 1;
+    run_sensor sensor;
+    memset(&sensor, 0, sizeof sensor);
+    sensor.sl.fd = -1;
+    sensor.scale = 1.0;
+    const char *sensor_arg = NULL, *sensor_opt = NULL;
+    double sdelay_ms = 0.0;
     int speed_given = 0;
     fes_ctl step, fallback;
     fes_nmpc *nmpc = NULL;
@@ -385,6 +415,31 @@ int cmd_run(int argc, char **argv)
             }
             break;
         }
+        case OPT_SENSOR:
+            sensor_arg = optarg;
+            if (sensor_line_parse(&sensor.sl, cmd, optarg) < 0)
+                goto cleanup;
+            break;
+        case OPT_SCALE:
+            sensor_opt = "--sensor-scale";
+            if (cli_double(cmd, "--sensor-scale", optarg, &sensor.scale) < 0)
+                goto cleanup;
+            break;
+        case OPT_OFFSET:
+            sensor_opt = "--sensor-offset";
+            if (cli_double(cmd, "--sensor-offset", optarg, &sensor.offset) < 0)
+                goto cleanup;
+            break;
+        case OPT_TARE:
+            sensor_opt = "--sensor-tare";
+            if (cli_double_min(cmd, "--sensor-tare", optarg, 0, 0, "ms", &sensor.tare_ms) < 0)
+                goto cleanup;
+            break;
+        case OPT_SDELAY:
+            sensor_opt = "--sensor-delay";
+            if (cli_double_min(cmd, "--sensor-delay", optarg, 0, 1, "ms", &sdelay_ms) < 0)
+                goto cleanup;
+            break;
         case OPT_VIEW_FILE: view_file = optarg; break;
         case OPT_PLOT:
             if (!plot_kind(optarg)) {
@@ -424,6 +479,32 @@ int cmd_run(int argc, char **argv)
         cli_msg(cmd, "--speed is refused with --stim: a stimulator's timings are wall time");
         goto cleanup;
     }
+    if (sensor_opt && !sensor_arg) {
+        cli_msg(cmd, "%s needs --sensor", sensor_opt);
+        goto cleanup;
+    }
+    if (sensor_arg) {
+        if (speed_given) {
+            cli_msg(cmd, "--speed is refused with --sensor: a sensor's samples come in wall time");
+            goto cleanup;
+        }
+        if (!(isfinite(sensor.scale) && sensor.scale != 0)) {
+            cli_msg(cmd, "--sensor-scale %g: must be finite and not 0", sensor.scale);
+            goto cleanup;
+        }
+        if (fes_sensor_init(&sensor.sl.p, sdelay_ms, &err) < 0) {
+            cli_error(cmd, &err);
+            goto cleanup;
+        }
+        /* before any connection, as the stimulator's */
+        if (fes_serial_check(sensor.sl.path, &err) < 0) {
+            char why[1024];
+            cli_msg(cmd, "--sensor: %s", fes_error_format(&err, why, sizeof why));
+            goto cleanup;
+        }
+    }
+    /* --stim and --sensor without a link: the two serial lines are the rig */
+    const int peer = !(stim_arg && sensor_arg && !link.listen && !link.connect && !link.stdio);
     {
         cli_files in, outs;
         cli_loop_inputs(&in, &l, gains_arg, ref_arg);
@@ -521,7 +602,7 @@ int cmd_run(int argc, char **argv)
                 FES_PROTO_T_MAX_MS);
         goto cleanup;
     }
-    if ((rc = rt_link_finish(&link, cmd)) != 0)
+    if (peer && (rc = rt_link_finish(&link, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
     if (link.kind == RT_STDIO && (strcmp(out, "-") == 0 || (json && strcmp(json, "-") == 0))) {
@@ -536,6 +617,8 @@ int cmd_run(int argc, char **argv)
     x.l = &l;
     x.link = &link;
     x.c = &c;
+    x.peer = peer;
+    x.sensor = sensor_arg ? &sensor : NULL;
     x.cap = planned + 1;
     x.rows = malloc(x.cap * sizeof(row));
     if (!x.rows) {
@@ -585,8 +668,14 @@ int cmd_run(int argc, char **argv)
         goto cleanup;
     rc = FES_EXIT_USAGE;
 
-    if ((rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0)
+    if (peer && (rc = rt_link_open(&link, cmd, FES_PROTO_CONTROLLER, &c)) != 0)
         goto cleanup;
+    if (x.sensor && sensor_line_open(&sensor.sl, cmd, &err) < 0) {
+        cli_error(cmd, &err);
+        rc = FES_EXIT_STOPPED;
+        rt_conn_error(&c, "device", "the force sensor did not open");
+        goto cleanup;
+    }
     if (stim_arg) {
         /* The handshake before the session: no pulse can be due yet. */
         if ((rc = stim_pc_open(&stim, cmd, (unsigned)channel, l.i_max_ma, 3.0)) != 0) {
@@ -595,12 +684,14 @@ int cmd_run(int argc, char **argv)
         }
         x.stim = &stim;
     }
-    if ((rc = open_session(&x, &rate, &plant_i_max)) != 0) {
+    if ((x.sensor && (rc = run_sensor_start(&x, !peer)) != 0) ||
+        (peer && (rc = open_session(&x, &rate, &plant_i_max)) != 0)) {
         view_push_state(rv.v, VIEW_FAULT, "the session did not open");
         if (x.stim)
             stim_pc_end(x.stim, 0, "no session", "the session did not open");
         goto cleanup;
     }
+    sensor.live = 1; /* started: the readings are the session's */
     rv.late_ms = (x.hold_ms - x.guard_ms) / x.speed;
     run_drive(&x, &rv);
     rc = run_exit_code(&x.s);
@@ -624,6 +715,10 @@ int cmd_run(int argc, char **argv)
             "(largest age %.3g ms); %zu connections refused",
             st.received, st.duplicates, st.out_of_order, st.stale_pulses,
             st.pulses_sent ? st.max_age_ms : 0.0, link.refused);
+    if (x.sensor)
+        cli_msg(cmd, "%llu sensor readings, %llu bad sensor lines",
+                (unsigned long long)sensor.sl.p.readings,
+                (unsigned long long)sensor.sl.p.bad_lines);
     /* The log is written whatever the end, a fault's above all. */
     if (fes_ofile_open(&of_out, out, &err) < 0 ||
         (json && fes_ofile_open(&of_json, json, &err) < 0)) {
@@ -650,6 +745,7 @@ int cmd_run(int argc, char **argv)
 cleanup:
     view_close(rv.v);
     stim_pc_close(&stim);
+    sensor_line_close(&sensor.sl);
     rt_conn_close(&c);
     rt_link_close(&link);
     fes_ofile_abort(&of_out);

@@ -157,15 +157,25 @@ int rt_wait(int fd, int lfd, int64_t until_ns)
 
 int rt_wait_serial(int fd, int lfd, int sfd, int64_t until_ns)
 {
+    return rt_wait_lines(fd, lfd, sfd, -1, until_ns);
+}
+
+int rt_wait_lines(int fd, int lfd, int sfd, int sfd2, int64_t until_ns)
+{
     for (;;) {
         if (caught)
             return RT_SIGNAL;
-        struct pollfd p[4];
+        struct pollfd p[5];
         nfds_t n = 0;
-        int ifd = -1, il = -1, is = -1;
+        int ifd = -1, il = -1, is = -1, is2 = -1;
         if (sfd >= 0) {
             is = (int)n;
             p[n].fd = sfd;
+            p[n++].events = POLLIN;
+        }
+        if (sfd2 >= 0) {
+            is2 = (int)n;
+            p[n].fd = sfd2;
             p[n++].events = POLLIN;
         }
         if (fd >= 0) {
@@ -201,7 +211,7 @@ int rt_wait_serial(int fd, int lfd, int sfd, int64_t until_ns)
             flags |= RT_INPUT; /* POLLHUP and POLLERR too: the read says which */
         if (il >= 0 && p[il].revents)
             flags |= RT_INTRUDER;
-        if (is >= 0 && p[is].revents)
+        if ((is >= 0 && p[is].revents) || (is2 >= 0 && p[is2].revents))
             flags |= RT_SERIAL; /* a hang-up too: the read says so */
         if (p[n - 1].revents) {
             char drain[16];

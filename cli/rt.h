@@ -63,6 +63,10 @@ int rt_wait(int fd, int lfd, int64_t until_ns);
  * (-1: none) as RT_SERIAL. */
 int rt_wait_serial(int fd, int lfd, int sfd, int64_t until_ns);
 
+/* rt_wait_serial with a second serial line sfd2 (-1: none; a force
+ * sensor's), also RT_SERIAL. */
+int rt_wait_lines(int fd, int lfd, int sfd, int sfd2, int64_t until_ns);
+
 /* ---- the link: options ---- */
 
 /* The long options of the link, to splice into a command's table. */

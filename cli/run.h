@@ -14,6 +14,7 @@
 #include "fes/session.h"
 #include "loop.h"
 #include "rt.h"
+#include "sensor_line.h"
 #include "stimlink.h"
 
 /* One command, as logged. */
@@ -26,6 +27,20 @@ typedef struct row {
     char status[96];     /* with --stim: the device's status */
 } row;
 
+/* --sensor: the force samples come from a load cell on a serial line. */
+typedef struct run_sensor {
+    sensor_line sl;
+    double scale, offset, tare_ms; /* [N/unit], [unit], [ms] */
+    int64_t t0_ns;   /* [clock ns] the stamps count from here */
+    double first_ms; /* [ms] the session's first stamp (NaN: none yet) */
+    uint64_t seq;
+    int taring;      /* readings go to the tare */
+    int live;        /* readings go to the session (it has started) */
+    double tare_sum;
+    size_t tare_n;
+    fes_session *s;
+} run_sensor;
+
 typedef struct run {
     const char *cmd;
     const cli_loop *l;
@@ -36,6 +51,8 @@ typedef struct run {
     double width_us;
     int line_widths; /* --actuate width over the link: each pulse's width goes out */
     stim_pc *stim;   /* NULL without --stim */
+    run_sensor *sensor; /* NULL without --sensor: the force lines of the peer */
+    int peer;        /* a line-protocol peer (not with --stim and --sensor alone) */
     int nmpc;      /* --controller nmpc: the log's decision_us and fallback */
     struct fes_nmpc *nmpc_law; /* its controller, told what a stimulator delivered */
     int has_gains; /* --gains given */
@@ -62,6 +79,11 @@ struct run_view;
  * command the session returns is sent (line peer or stimulator) and
  * logged; rv (NULL: no view) hears each logged row. */
 void run_drive(run *x, struct run_view *rv);
+
+/* With --sensor: the tare (--sensor-tare MS of readings, their mean the
+ * offset), then, if start (no peer, whose opening would), the session's
+ * start. 0, or the exit code after one message. */
+int run_sensor_start(run *x, int start);
 
 /* The exit status of a session's end: 0 complete, 128+N on signal N, 3
  * otherwise. */

@@ -19,6 +19,7 @@
 #include "rt.h"
 #include "run.h"
 #include "run_view.h"
+#include "sensor_line.h"
 #include "stimlink.h"
 
 static row *new_row(run *x)
@@ -90,6 +91,84 @@ static void zero_stop(run *x, const fes_session_cmd *z)
                                                     : "commanded, not delivered");
 }
 
+/* A reading: during the tare, summed; then a sample stamped at its
+ * receipt minus the delay, counted from the session's first. */
+static void on_reading(void *ctx, double t_ms, double reading)
+{
+    run_sensor *sn = ctx;
+    if (sn->taring) {
+        sn->tare_sum += reading;
+        sn->tare_n++;
+        return;
+    }
+    if (!sn->live)
+        return; /* before the session's start */
+    if (isnan(sn->first_ms))
+        sn->first_ms = t_ms;
+    fes_session_on_sample(sn->s, sn->t0_ns + (int64_t)llround(t_ms * 1e6), sn->seq++,
+                          t_ms - sn->first_ms, (reading - sn->offset) * sn->scale);
+}
+
+/* What the sensor sent, fed to the session; 1 if a reading came, 0 if
+ * none, -1 (the session stopped) when the line is lost. */
+static int read_sensor(run *x)
+{
+    run_sensor *sn = x->sensor;
+    char why[4200];
+    uint64_t before = sn->sl.p.readings;
+    if (sensor_line_read(&sn->sl, (double)(rt_now_ns() - sn->t0_ns) * 1e-6, on_reading, sn, why,
+                         sizeof why) < 0) {
+        fes_session_abort(&x->s, FES_SESSION_END_DEVICE, "%s", why);
+        return -1;
+    }
+    return sn->sl.p.readings != before;
+}
+
+int run_sensor_start(run *x, int start)
+{
+    run_sensor *sn = x->sensor;
+    sn->s = &x->s;
+    sn->first_ms = CLI_NAN;
+    sn->t0_ns = rt_now_ns();
+    sn->taring = 1; /* until the start: the readings before it are the tare's */
+    int64_t until = sn->t0_ns + (int64_t)llround(sn->tare_ms * 1e6);
+    char why[4200];
+    do {
+        int f = rt_wait_lines(-1, -1, x->stim ? x->stim->fd : -1, sn->sl.fd, until);
+        if (x->stim)
+            stim_pc_service(x->stim);
+        if (f & RT_SIGNAL) {
+            cli_msg(x->cmd, "signal %d during the tare", rt_signal_caught());
+            return 128 + rt_signal_caught();
+        }
+        if (sensor_line_read(&sn->sl, (double)(rt_now_ns() - sn->t0_ns) * 1e-6, on_reading, sn,
+                             why, sizeof why) < 0) {
+            cli_msg(x->cmd, "%s", why);
+            return FES_EXIT_STOPPED;
+        }
+    } while (rt_now_ns() < until);
+    sn->taring = 0;
+    if (sn->tare_ms > 0) {
+        if (!sn->tare_n) {
+            cli_msg(x->cmd, "tare: no reading from %s in %g ms", sn->sl.path, sn->tare_ms);
+            return FES_EXIT_STOPPED;
+        }
+        sn->offset = sn->tare_sum / (double)sn->tare_n;
+        cli_msg(x->cmd, "tare: offset %.6g units, the mean of %zu readings", sn->offset,
+                sn->tare_n);
+    }
+    if (!start)
+        return 0; /* the peer's opening starts the session */
+    /* No peer gives a sample period: the pulse period's sets the default hold. */
+    if (fes_session_start(&x->s, x->l->ctl.period_ms) < 0) {
+        cli_msg(x->cmd, "the period %.9g ms gives no usable sample period", x->l->ctl.period_ms);
+        return FES_EXIT_STOPPED;
+    }
+    x->hold_ms = fes_session_hold_ms(&x->s);
+    sn->live = 1;
+    return 0;
+}
+
 static void lost(run *x)
 {
     char why[128];
@@ -112,6 +191,8 @@ static void take(run *x)
         }
         switch (m.kind) {
         case FES_PROTO_FORCE:
+            if (x->sensor)
+                break; /* the force is the sensor's */
             fes_session_on_sample(s, x->c->t_read_ns, m.u.force.seq, m.u.force.t_ms,
                                   m.u.force.force_n);
             break;
@@ -223,6 +304,8 @@ void run_drive(run *x, run_view *rv)
     fes_session_cmd cmd;
     for (;;) {
         take(x);
+        if (x->sensor && !fes_session_ended(s))
+            read_sensor(x);
         if (x->stim) {
             stim_pc_service(x->stim);
             if (x->stim->drv.state == FES_STIM_FAULT && !fes_session_ended(s))
@@ -238,7 +321,8 @@ void run_drive(run *x, run_view *rv)
                 until = next < until ? next : until;
                 sfd = x->stim->fd;
             }
-            int f = rt_wait_serial(x->c->rfd, x->link->lfd, sfd, until);
+            int f = rt_wait_lines(x->c->rfd, x->link->lfd, sfd,
+                                  x->sensor ? x->sensor->sl.fd : -1, until);
             if (f & RT_SIGNAL) {
                 fes_session_on_signal(s, rt_signal_caught());
                 break;
@@ -250,10 +334,15 @@ void run_drive(run *x, run_view *rv)
             break;
         }
         case FES_SESSION_CHECK_INPUT: {
-            int p = rt_conn_pump(x->c);
+            int p = x->peer ? rt_conn_pump(x->c) : 0;
             if (p < 0)
                 lost(x);
-            else if (p == 0)
+            else if (x->sensor) {
+                /* the watchdog is the sensor's: the peer's lines feed it no sample */
+                take(x);
+                if (!fes_session_ended(s) && read_sensor(x) == 0)
+                    fes_session_no_input(s);
+            } else if (p == 0)
                 fes_session_no_input(s);
             break;
         }

@@ -30,6 +30,14 @@ reject width "--width-min 10 us: widths go to the stimulator in whole us, 20 to 
 reject width "--current 100 mA for --width-max 1000 us is 100 uC a phase: above the limit of 65 uC" "${W[@]}" --current 100 --width-max 1000
 reject width "for --width-max 20000 us is 1000 uC a phase: above the limit of 65 uC" "${W[@]}" --width-max 20000
 
+# --- the force sensor's line: its spec, and checked before any connection ---
+reject sensor "--speed is refused with --sensor" "${R[@]}" --sensor serial:/dev/null --speed 2
+reject sensor "--sensor: 'tty0' is not serial:PATH\[@BAUD\]" "${R[@]}" --sensor tty0
+reject sensor "--sensor: baud rate '12x' is not one this system can set" "${R[@]}" --sensor serial:/dev/null@12x
+reject sensor "--sensor-scale needs --sensor" "${R[@]}" --sensor-scale 2
+reject sensor "--sensor: /nonexistent: cannot use the serial line: No such file or directory" "${R[@]}" --sensor serial:/nonexistent
+reject sensor "--sensor: /nonexistent: cannot use the serial line" "${R[@]}" --stim sm2:/dev/null --sensor serial:/nonexistent
+
 # --- a Unix socket path longer than the system allows ---
 long=unix:/tmp/$(printf 'x%.0s' $(seq 1 120))
 reject link "--connect: 'unix:/tmp/x+': the socket path must have 1 to [0-9]+ characters" "${R[@]/127.0.0.1:9/$long}"
