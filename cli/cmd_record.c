@@ -642,15 +642,15 @@ int cmd_record(int argc, char **argv)
         cli_msg(cmd, "--i-ident %g mA is above --i-max %g mA", r.o.i_ident_ma, r.i_max_ma);
         goto out;
     }
-    size_t n_ident;
+    size_t n_ident = 0;
     fes_error err;
-    if (fes_record_split(r.n, r.fit, &n_ident, &err) < 0 ||
-        n_ident > FES_RECORD_MAX_TRAINS / 2 || r.n - n_ident > FES_RECORD_MAX_TRAINS / 2) {
-        if (err.msg[0] && n_ident <= r.n)
-            cli_error(cmd, &err);
-        else
-            cli_msg(cmd, "at most %d recordings in each list of the manifest",
-                    FES_RECORD_MAX_TRAINS / 2);
+    if (fes_record_split(r.n, r.fit, &n_ident, &err) < 0) {
+        cli_error(cmd, &err);
+        goto out;
+    }
+    if (n_ident > FES_RECORD_MAX_TRAINS / 2 || r.n - n_ident > FES_RECORD_MAX_TRAINS / 2) {
+        cli_msg(cmd, "at most %d recordings in each list of the manifest",
+                FES_RECORD_MAX_TRAINS / 2);
         goto out;
     }
     if (stim_pc_parse(&r.stim, cmd, r.stim_arg) < 0)

@@ -344,7 +344,7 @@ int cmd_study_population(int argc, char **argv)
     fes_table *fits = NULL;
     double *pool_v = NULL;
     if (pool && (rc = read_pool(cmd, pool, &p, &o, &fits, &pool_v)) != 0)
-        return rc;
+        goto pool_out; /* the table and the values read so far are freed there */
     rc = FES_EXIT_USAGE;
     if (spread && fes_pop_spread_parse(&o, &p, spread, &err) < 0) {
         cli_msg(cmd, "--spread: %s", err.msg);
