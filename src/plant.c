@@ -110,6 +110,7 @@ static int bad(fes_error *err, const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
+    fes_error_clear(err); /* no file: no source left from an earlier use */
     return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "%s", buf);
 }
 
