@@ -47,11 +47,6 @@ void fes_fit_options_paper(fes_fit_options *o)
     o->stall = 0;
 }
 
-int fes_ident_canceled(fes_error *err)
-{
-    return fes_error_set(err, FES_FAIL(FES_ECANCELED), NULL, 0, "the fit was canceled");
-}
-
 const char *fes_fit_stop_name(int stop) { return stop == FES_FIT_STOP_AGREE ? "agree" : "all"; }
 
 void fes_fit_result_release(fes_fit_result *res)

@@ -201,6 +201,11 @@ static int runs_agree(const fes_ident *id, const fes_fit_run *runs, size_t m, si
     return n >= agree;
 }
 
+int fes_ident_canceled(fes_error *err)
+{
+    return fes_error_set(err, FES_FAIL(FES_ECANCELED), NULL, 0, "the fit was canceled");
+}
+
 int fes_ident_fit_plain(fes_ident *id, const fes_fit_options *o, fes_fit_result *res,
                         fes_error *err)
 {
