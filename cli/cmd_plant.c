@@ -26,6 +26,7 @@
 
 #include "fes/control.h"
 #include "fes/io.h"
+#include "fes/joint_json.h"
 #include "fes/manifest.h"
 #include "fes/serial.h"
 #include "fes/plant.h"
@@ -37,6 +38,7 @@
 enum { OPT_STIM_DEVICE = 0x501, OPT_STIM_LINK = 0x502, OPT_STIM_FAULT = 0x503 };
 enum { OPT_WIDTH_MIN = 0x504, OPT_WIDTH_MAX = 0x505 };
 enum { OPT_SENSOR_LINK = 0x506, OPT_SENSOR_RATE, OPT_SENSOR_GAIN, OPT_SENSOR_ZERO };
+enum { OPT_JOINT = 0x50a };
 
 /* (apart: a C11 string literal may be no longer than 4095 characters) */
 static const char stim_help[] =
@@ -85,6 +87,10 @@ static const char usage[] =
     "  --model MODEL     preset (paper, ding2003, ding2003-fatigue, hmed2018,\n"
     "                    ding2007, ding2007-fatigue) or a JSON file; fatigue,\n"
     "                    recruitment and the width curve come with it\n"
+    "  --joint J         the muscle drives a knee: knee or a joint file (docs/knee.md);\n"
+    "                    a controller that asks for the angle (fes run --ref-angle)\n"
+    "                    gets an angle line after every force sample (docs/protocol.md\n"
+    "                    section 3b); one that does not sees the force alone\n"
     "  --dt MS           largest internal step of the model (default: fes simulate's)\n"
     "  --rate HZ         force samples per second of plant time (default 1000)\n"
     "  --i-ident MA      the current of alpha = 1 for a model without recruitment\n"
@@ -107,6 +113,7 @@ static const char usage[] =
     "  --late-max MS     how late a command may be and still fire (default: one\n"
     "                    pulse period)\n"
     "  -o FILE           trace: t_ms,force_n,measured_n,seq,sent, one row per sample\n"
+    "                    (with a joint, then theta_deg)\n"
     "  --pulses FILE     k,t_ms,applied_ms,current_ma,voltage_v,trigger,scale,late_ms,\n"
     "                    status (on_time, late, dropped, zero, cancelled, duplicate,\n"
     "                    old),width_us (the width played): every command received\n"
@@ -196,16 +203,25 @@ static void drain(plant *x, rt_conn *c, double now_ms)
     }
 }
 
-/* The acquired sample's trace row, and the samples whose delay is over
- * sent. */
+/* The acquired sample's trace row (with a joint, its angle too). */
+static void trace_row(plant *x, const fes_plant_sample *acq)
+{
+    if (!x->trace)
+        return;
+    rt_put_num(x->trace, acq->t_ms, ",");
+    rt_put_num(x->trace, acq->force_n, ",");
+    rt_put_num(x->trace, acq->measured_n, ",");
+    fprintf(x->trace, "%llu,%d%s", (unsigned long long)acq->seq, acq->sent,
+            x->p.has_joint ? "," : "\n");
+    if (x->p.has_joint)
+        rt_put_num(x->trace, acq->theta_deg, "\n");
+}
+
+/* The acquired sample's trace row, and the lines whose delay is over
+ * sent (force, and the angle where the controller asked for it). */
 static void send_samples(plant *x, rt_conn *c, const fes_plant_sample *acq)
 {
-    if (x->trace) {
-        rt_put_num(x->trace, acq->t_ms, ",");
-        rt_put_num(x->trace, acq->force_n, ",");
-        rt_put_num(x->trace, acq->measured_n, ",");
-        fprintf(x->trace, "%llu,%d\n", (unsigned long long)acq->seq, acq->sent);
-    }
+    trace_row(x, acq);
     fes_proto_msg m;
     while (fes_plant_next_force(x->pl, &m) == 1) {
         if (rt_conn_send(c, &m, 100) < 0) {
@@ -337,12 +353,7 @@ static int run_rig(plant *x, stim_dev *sd, int64_t t0)
         fes_plant_sample acq;
         if (fes_plant_end_tick(x->pl, &acq) < 0)
             return FES_EXIT_STOPPED;
-        if (x->trace) {
-            rt_put_num(x->trace, acq.t_ms, ",");
-            rt_put_num(x->trace, acq.force_n, ",");
-            rt_put_num(x->trace, acq.measured_n, ",");
-            fprintf(x->trace, "%llu,%d\n", (unsigned long long)acq.seq, acq.sent);
-        }
+        trace_row(x, &acq);
         sensor_line(x, &acq, next_ms);
         pthread_mutex_lock(&sd->mu);
         int stopped = sd->dev.stops != stops0 || sd->gone;
@@ -382,6 +393,9 @@ static void *summary_json(const plant *x, const rt_link *l, const char *model)
         json_object_set_new(s, "width_max_us", json_real(o->width_max_us));
         /* did the controller send each pulse's width? */
         json_object_set_new(s, "widths", json_boolean(fes_plant_widths(x->pl)));
+        /* did it ask for the angle (docs/protocol.md section 3b)? */
+        json_object_set_new(s, "joint", json_boolean(x->p.has_joint));
+        json_object_set_new(s, "angle", json_boolean(fes_plant_angle(x->pl)));
     }
     json_t *r = json_pack(
         "{s:s,s:s,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:I,s:o,s:o}", "end", end, "reason",
@@ -391,6 +405,8 @@ static void *summary_json(const plant *x, const rt_link *l, const char *model)
         (json_int_t)st.cancelled, "zero_commands", (json_int_t)st.zeros, "duplicates",
         (json_int_t)st.duplicates, "out_of_order", (json_int_t)st.olds, "refused",
         (json_int_t)l->refused, "settings", s, "provenance", cli_provenance());
+    if (r)
+        json_object_set_new(r, "angles_sent", json_integer((json_int_t)st.angles_sent));
     return r;
 }
 
@@ -399,6 +415,7 @@ int cmd_plant(int argc, char **argv)
     const char *cmd = "plant";
     static const struct option longopts[] = {RT_LINK_LONGOPTS,
                                              {"model", required_argument, NULL, 'm'},
+                                             {"joint", required_argument, NULL, OPT_JOINT},
                                              {"dt", required_argument, NULL, 't'},
                                              {"rate", required_argument, NULL, 'r'},
                                              {"i-ident", required_argument, NULL, 'I'},
@@ -446,7 +463,7 @@ int cmd_plant(int argc, char **argv)
     rt_link_init(&l);
     rt_conn c;
     rt_conn_init(&c, -1, -1, 0);
-    const char *model = NULL, *out = NULL, *pulses = NULL, *json = NULL;
+    const char *model = NULL, *out = NULL, *pulses = NULL, *json = NULL, *joint = NULL;
     fes_ofile of_out = {0}, of_pulses = {0}, of_json = {0};
     fes_error err;
     json_t *summary = NULL;
@@ -470,6 +487,7 @@ int cmd_plant(int argc, char **argv)
         int ok = 0;
         switch (ch) {
         case 'm': model = optarg; break;
+        case OPT_JOINT: joint = optarg; break;
         case 't': ok = cli_double_min(cmd, "--dt", optarg, 0, 0, "ms", &pl.o.dt_ms); break;
         case 'r': ok = cli_double_min(cmd, "--rate", optarg, 0, 0, "Hz", &pl.o.rate_hz); break;
         case 'I':
@@ -564,6 +582,16 @@ int cmd_plant(int argc, char **argv)
     if ((rc = cli_load_model(cmd, model, &pl.p)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
+    /* the knee, replacing a joint block the model may have */
+    if (joint) {
+        if ((rc = fes_joint_resolve(joint, &pl.p.joint, &err)) < 0) {
+            cli_error(cmd, &err);
+            rc = cli_exit_code(rc);
+            goto cleanup;
+        }
+        pl.p.has_joint = 1;
+        rc = FES_EXIT_USAGE;
+    }
     {
         /* the model's checks before the link's, as the simulator's */
         fes_sim s;
@@ -634,7 +662,9 @@ int cmd_plant(int argc, char **argv)
     if (pl.plog)
         fes_plant_set_log(pl.pl, log_pulse, pl.plog);
     if (pl.trace)
-        fputs("t_ms,force_n,measured_n,seq,sent\n", pl.trace);
+        fputs(pl.p.has_joint ? "t_ms,force_n,measured_n,seq,sent,theta_deg\n"
+                             : "t_ms,force_n,measured_n,seq,sent\n",
+              pl.trace);
     if (pl.plog)
         fputs("k,t_ms,applied_ms,current_ma,voltage_v,trigger,scale,late_ms,status,width_us\n",
               pl.plog);
@@ -711,6 +741,8 @@ int cmd_plant(int argc, char **argv)
             "cancelled, %zu duplicate, %zu out of order; %zu connections refused",
             st.sent, st.lost, st.applied, st.late, st.dropped, st.cancelled, st.duplicates,
             st.olds, l.refused);
+    if (fes_plant_angle(pl.pl))
+        cli_msg(cmd, "%zu angle lines sent", st.angles_sent);
     if (pl.stim)
         cli_msg(cmd, "simulated stimulator: %llu pulses fired, %llu frames refused, %llu watchdog "
                      "expiries",

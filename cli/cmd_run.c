@@ -32,6 +32,7 @@
 #include "fes/serial.h"
 #include "fes/sensor.h"
 #include "fes/session.h"
+#include "knee.h"
 #include "loop.h"
 #include "rt.h"
 #include "run.h"
@@ -65,6 +66,19 @@ static const char sensor_help[] =
     "  --sensor-tare MS  wait MS before the first pulse: the offset is the mean\n"
     "                    reading over it\n"
     "  --sensor-delay MS each sample is stamped at its receipt minus MS (default 0)\n";
+
+/* (apart: a C11 string literal may be no longer than 4095 characters) */
+static const char knee_help[] =
+    "  --joint J         the muscle drives a knee: knee or a joint file (docs/knee.md)\n"
+    "  --ref-angle REF   control the knee's angle (degrees, the REF grammar) in place\n"
+    "                    of --ref: the config asks the plant for its angle lines\n"
+    "                    (fes plant --joint, docs/protocol.md section 3b), the PID\n"
+    "                    runs on -theta as in fes control --ref-angle, the watchdog\n"
+    "                    covers the angle; -o's third and fourth columns are\n"
+    "                    theta_deg,error_deg, --json's metrics in degrees. PID only\n"
+    "                    (not yet --controller nmpc), not with --sensor\n"
+    "  --angle-min DEG   hard stop: a fresh angle below DEG gives the zero command,\n"
+    "                    the stop and exit 3 (default 0)\n";
 
 /* (apart: a C11 string literal may be no longer than 4095 characters) */
 static const char width_help[] =
@@ -101,6 +115,7 @@ static const char usage[] =
     "%s"
     "%s"
     "  --ref REF         reference force (V@D,... or file:PATH), as fes control\n"
+    "%s"
     "%s"
     "  --stim P:PATH     send every pulse to a stimulator on the serial line PATH:\n"
     "                    sm2 (ScienceMode 2, RehaStim 2) or sm4 (ScienceMode 4 low\n"
@@ -151,7 +166,8 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
-        printf(usage, cli_nmpc_help, budget_help, cli_loop_help, sensor_help, width_help, rt_link_help, run_view_help);
+        printf(usage, cli_nmpc_help, budget_help, knee_help, cli_loop_help, sensor_help,
+               width_help, rt_link_help, run_view_help);
         return;
     }
     for (const char *p = cli_loop_help; *p;) {
@@ -169,7 +185,8 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
-    printf(usage, cli_nmpc_help, budget_help, loop, sensor_help, width_help, rt_link_help, run_view_help);
+    printf(usage, cli_nmpc_help, budget_help, knee_help, loop, sensor_help, width_help,
+           rt_link_help, run_view_help);
 }
 
 
@@ -189,6 +206,7 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
         m.u.config.width_min_us = l->ctl.actuation.width_min_us;
         m.u.config.width_max_us = l->ctl.actuation.width_max_us;
     }
+    m.u.config.angle = x->angle; /* the angle extension: only when asked */
     const fes_proto_msg cfg = m;
     if (rt_conn_send(x->c, &m, 1000) < 0) {
         cli_msg(x->cmd, "cannot send the configuration: %s", strerror(errno));
@@ -213,6 +231,9 @@ static int open_session(run *x, double *rate_hz, double *plant_i_max)
     *plant_i_max = m.u.ready.i_max_ma;
     fes_error err;
     if (fes_plant_check_ready(&cfg, &m, "--width-min", "--width-max", &err) < 0) {
+        if (x->angle && !m.u.ready.angle)
+            snprintf(err.msg + strlen(err.msg), sizeof err.msg - strlen(err.msg),
+                     " (fes plant needs --joint)");
         rt_conn_error(x->c, "config", err.msg);
         cli_msg(x->cmd, "the plant's ready: %s", err.msg);
         return FES_EXIT_USAGE;
@@ -300,6 +321,11 @@ int cmd_run(int argc, char **argv)
                                              {"view-file", required_argument, NULL,
                                               OPT_VIEW_FILE},
                                              {"plot", required_argument, NULL, OPT_PLOT},
+                                             {"joint", required_argument, NULL, OPT_JOINT},
+                                             {"ref-angle", required_argument, NULL,
+                                              OPT_REF_ANGLE},
+                                             {"angle-min", required_argument, NULL,
+                                              OPT_ANGLE_MIN},
                                              {"help", no_argument, NULL, 'h'},
                                              {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":o:h", .longopts = longopts};
@@ -337,7 +363,9 @@ int cmd_run(int argc, char **argv)
     const char *view_arg = NULL, *view_file = NULL, *plot = NULL;
     view_addr vaddr;
     run_view rv = {NULL, 0, 0.0};
-    const char *gains_arg = NULL, *ref_arg = NULL, *out = NULL, *json = NULL;
+    const char *gains_arg = NULL, *ref_arg = NULL, *out = NULL, *json = NULL, *joint = NULL;
+    int angle = 0, angle_min_given = 0;
+    double angle_min = 0.0;
     fes_ref *ref = NULL;
     fes_control *check = NULL;
     json_t *summary = NULL;
@@ -369,7 +397,21 @@ int cmd_run(int argc, char **argv)
         }
         switch (ch) {
         case 'g': gains_arg = optarg; break;
-        case 'r': ref_arg = optarg; break;
+        case 'r':
+        case OPT_REF_ANGLE:
+            if (ref_arg) {
+                cli_msg(cmd, "--ref and --ref-angle: give one of them");
+                goto cleanup;
+            }
+            ref_arg = optarg;
+            angle = ch == OPT_REF_ANGLE;
+            break;
+        case OPT_JOINT: joint = optarg; break;
+        case OPT_ANGLE_MIN:
+            if (cli_double(cmd, "--angle-min", optarg, &angle_min) < 0)
+                goto cleanup;
+            angle_min_given = 1;
+            break;
         case 'v':
             if (cli_double_min(cmd, "--volts-per-ma", optarg, 0, 0, "V/mA", &x.volts_per_ma) < 0)
                 goto cleanup;
@@ -460,6 +502,28 @@ int cmd_run(int argc, char **argv)
         cli_msg(cmd, "--decision-budget is for --controller nmpc");
         goto cleanup;
     }
+    /* The one place that keeps the NMPC off the angle: the session below
+     * builds it through fes_control_nmpc_options with the loop's angle
+     * set, so lifting this is all it takes once the NMPC controls the
+     * angle (fes control's options accept it). */
+    if (angle && nm.nmpc) {
+        cli_msg(cmd, "--controller nmpc with --ref-angle: not yet (the NMPC does not control "
+                     "the knee's angle yet); use the PID (--gains)");
+        goto cleanup;
+    }
+    if (angle && sensor_arg) {
+        cli_msg(cmd, "--sensor with --ref-angle: a load cell measures force, and fes run has no "
+                     "angle sensor yet (the angle comes from the line peer's angle lines)");
+        goto cleanup;
+    }
+    if (angle && view_arg) {
+        cli_msg(cmd, "--view with --ref-angle: the live view draws force only (use --plot)");
+        goto cleanup;
+    }
+    if (angle_min_given && !angle) {
+        cli_msg(cmd, "--angle-min needs --ref-angle");
+        goto cleanup;
+    }
     if (view_file && !view_arg) {
         cli_msg(cmd, "--view-file needs --view");
         goto cleanup;
@@ -522,6 +586,12 @@ int cmd_run(int argc, char **argv)
     rc = FES_EXIT_USAGE;
     if ((rc = cli_nmpc_finish(&nm, cmd, &l.ctl)) != 0)
         goto cleanup;
+    /* the knee: on the model (the plant simulates its own); the angle loop on it */
+    if (joint && (rc = cli_knee_joint(cmd, joint, &l)) != 0)
+        goto cleanup;
+    l.ctl.angle = angle;
+    l.ctl.angle_min_deg = angle_min;
+    x.angle = angle;
     rc = FES_EXIT_USAGE;
     if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)
         goto cleanup;
@@ -651,6 +721,8 @@ int cmd_run(int argc, char **argv)
                                         l.i_max_ma, 0, NULL, &err)) >= 0 &&
                  (rc = fes_ctl_set_actuation(&step, &act, &err)) >= 0)
             rc = fes_session_init(&x.s, &so, ref, &step, &clock, &err);
+        if (rc >= 0 && angle)
+            rc = fes_session_set_angle(&x.s, angle_min, &err);
         if (rc < 0) {
             cli_error(cmd, &err);
             rc = cli_exit_code(rc);

@@ -50,6 +50,7 @@ typedef struct run {
     double speed, watchdog_ms, guard_ms, hold_ms, volts_per_ma;
     double width_us;
     int line_widths; /* --actuate width over the link: each pulse's width goes out */
+    int angle;       /* --ref-angle: the session on the plant's angle lines */
     stim_pc *stim;   /* NULL without --stim */
     run_sensor *sensor; /* NULL without --sensor: the force lines of the peer */
     int peer;        /* a line-protocol peer (not with --stim and --sensor alone) */

@@ -196,6 +196,11 @@ static void take(run *x)
             fes_session_on_sample(s, x->c->t_read_ns, m.u.force.seq, m.u.force.t_ms,
                                   m.u.force.force_n);
             break;
+        case FES_PROTO_ANGLE:
+            /* (a session without the angle refuses it: nothing was negotiated) */
+            fes_session_on_angle(s, x->c->t_read_ns, m.u.angle.seq, m.u.angle.t_ms,
+                                 m.u.angle.theta_deg);
+            break;
         case FES_PROTO_STOP:
             fes_session_abort(s, FES_SESSION_END_PEER_STOP, "the plant stopped the session (%s)",
                               m.u.stop.reason);

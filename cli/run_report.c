@@ -13,12 +13,15 @@
 
 #include "fes/control.h"
 #include "fes/nmpc.h"
+#include "knee.h"
 #include "run.h"
 
 void run_write_rows(const run *x, FILE *f)
 {
     int64_t t0 = fes_session_t0_ns(&x->s);
-    fputs("k,t_ms,force_n,error_n,alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,"
+    /* the angle loop: the angle in the force's place, as fes control's pulses */
+    fputs(x->angle ? "k,t_ms,theta_deg,error_deg" : "k,t_ms,force_n,error_n", f);
+    fputs(",alpha,current_ma,voltage_v,sample_seq,sample_t_ms,age_ms,"
           "deadline_ms,sent_ms,jitter_us,latency_us,unix_ms,event,width_us",
           f);
     fputs(x->stim ? ",device_status" : "", f);
@@ -29,8 +32,8 @@ void run_write_rows(const run *x, FILE *f)
         const fes_session_sample *s = &c->sample;
         fprintf(f, "%zu,", c->k);
         rt_put_num(f, c->t_ms, ",");
-        rt_put_num(f, c->force_n, ",");
-        rt_put_num(f, c->error_n, ",");
+        rt_put_num(f, x->angle ? c->theta_deg : c->force_n, ",");
+        rt_put_num(f, x->angle ? c->error_deg : c->error_n, ",");
         rt_put_num(f, c->alpha, ",");
         rt_put_num(f, c->current_ma, ",");
         rt_put_num(f, c->voltage_v, ",");
@@ -138,6 +141,25 @@ void *run_summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, doubl
         json_object_set_new(r, "decision_us",
                             v ? cli_decision_json(v, n) : json_null());
         free(v);
+    }
+    json_object_set_new(set, "ref_angle", json_boolean(x->angle));
+    json_object_set_new(set, "angle_min_deg",
+                        x->angle ? json_real(l->ctl.angle_min_deg) : json_null());
+    {
+        /* the tracking on the samples received: N, or with the angle deg */
+        fes_session_tracking tr;
+        fes_session_get_tracking(&x->s, &tr);
+        json_t *m = json_pack("{s:I,s:o,s:o,s:o}", "samples", (json_int_t)tr.n, "mse",
+                              cli_num(tr.mse), "rmse", cli_num(tr.rmse), "iae", cli_num(tr.iae));
+        if (m && x->angle) {
+            cli_knee_mse_names(m);
+            json_object_set_new(s, "angles", json_integer((json_int_t)st.angles));
+            json_object_set_new(s, "angle_duplicates",
+                                json_integer((json_int_t)st.angle_duplicates));
+            json_object_set_new(s, "angle_out_of_order",
+                                json_integer((json_int_t)st.angle_out_of_order));
+        }
+        json_object_set_new(r, "metrics", m);
     }
     json_object_set_new(r, "settings", set);
     json_object_set_new(r, "model", cli_loop_model_json(l));

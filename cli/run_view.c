@@ -120,8 +120,9 @@ int run_plot(const run *x, const char *path)
     for (size_t i = 0; i < x->nrows && !bad; i++)
         if (!x->rows[i].zero)
             bad = put(&d, &len, &cap, "%.10g %.10g", x->rows[i].c.t_ms / 1e3,
-                      x->rows[i].c.force_n) ||
-                  put(&d, &len, &cap, " %.10g\n", x->rows[i].c.ref_n, 0);
+                      x->angle ? x->rows[i].c.theta_deg : x->rows[i].c.force_n) ||
+                  put(&d, &len, &cap, " %.10g\n",
+                      x->angle ? x->rows[i].c.ref_deg : x->rows[i].c.ref_n, 0);
     bad = bad || put(&d, &len, &cap, "EOD\n$current << EOD\n", 0, 0);
     for (size_t i = 0; i < x->nrows && !bad; i++)
         bad = put(&d, &len, &cap, "%.10g %.10g\n", x->rows[i].c.t_ms / 1e3,
@@ -132,15 +133,24 @@ int run_plot(const run *x, const char *path)
         cli_msg(x->cmd, "--plot: out of memory");
         return 1;
     }
-    static const char body[] =
-        "set multiplot layout 2,1\n"
+    /* the upper panel: the force, or in the angle loop the knee's flexion at
+     * each pulse; the lower: the current */
+    static const char top_force[] =
         "set title 'fes run: force and reference'\n"
         "set xlabel 'time [s]'\nset ylabel 'force [N]'\nset key top left\nset grid\n"
-        "plot $force using 1:2 with lines lw 2 title 'force', "
+        "plot $force using 1:2 with lines lw 2 title 'force', ";
+    static const char top_angle[] =
+        "set title 'fes run: knee angle and reference'\n"
+        "set xlabel 'time [s]'\nset ylabel 'knee flexion [deg]'\nset key top right\nset grid\n"
+        "plot $force using 1:2 with lines lw 2 title 'angle', ";
+    static const char rest[] =
         "$force using 1:3 with steps dt 2 lw 1.5 title 'reference'\n"
         "set title 'current of each pulse'\nset ylabel 'current [mA]'\n"
         "plot $current using 1:2 with impulses lw 1.5 title 'current'\n"
         "unset multiplot\n";
+    char body[sizeof top_angle + sizeof rest + 32];
+    snprintf(body, sizeof body, "set multiplot layout 2,1\n%s%s", x->angle ? top_angle : top_force,
+             rest);
     char why[256];
     int rc = plot_file(path, 900, 700, d, body, why, sizeof why);
     free(d);

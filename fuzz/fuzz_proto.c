@@ -9,7 +9,8 @@
  * reason and a message of printable text; a parsed message formats (its
  * fields are all within the parser's ranges) to a line that parses to the
  * same message, numbers bit for bit (17 significant digits); the formatted
- * line is again refused by nothing. Feeding the same input one byte at a
+ * line is again refused by nothing (the angle extension's lines and words
+ * included: an angle within +-360 deg). Feeding the same input one byte at a
  * time yields the same lines. No allocation at all.
  *
  * SPDX-License-Identifier: MIT
@@ -40,18 +41,25 @@ static void check_same(const fes_proto_msg *a, const fes_proto_msg *b)
                    same_double(a->u.config.volts_per_ma, b->u.config.volts_per_ma) &&
                    same_double(a->u.config.speed, b->u.config.speed) &&
                    same_double(a->u.config.width_min_us, b->u.config.width_min_us) &&
-                   same_double(a->u.config.width_max_us, b->u.config.width_max_us));
+                   same_double(a->u.config.width_max_us, b->u.config.width_max_us) &&
+                   a->u.config.angle == b->u.config.angle);
         break;
     case FES_PROTO_READY:
         FUZZ_CHECK(same_double(a->u.ready.rate_hz, b->u.ready.rate_hz) &&
                    same_double(a->u.ready.i_max_ma, b->u.ready.i_max_ma) &&
                    same_double(a->u.ready.width_min_us, b->u.ready.width_min_us) &&
-                   same_double(a->u.ready.width_max_us, b->u.ready.width_max_us));
+                   same_double(a->u.ready.width_max_us, b->u.ready.width_max_us) &&
+                   a->u.ready.angle == b->u.ready.angle);
         break;
     case FES_PROTO_FORCE:
         FUZZ_CHECK(same_double(a->u.force.t_ms, b->u.force.t_ms) &&
                    same_double(a->u.force.force_n, b->u.force.force_n) &&
                    a->u.force.seq == b->u.force.seq);
+        break;
+    case FES_PROTO_ANGLE:
+        FUZZ_CHECK(same_double(a->u.angle.t_ms, b->u.angle.t_ms) &&
+                   same_double(a->u.angle.theta_deg, b->u.angle.theta_deg) &&
+                   a->u.angle.seq == b->u.angle.seq && fabs(a->u.angle.theta_deg) <= 360);
         break;
     case FES_PROTO_PULSE:
         FUZZ_CHECK(a->u.pulse.k == b->u.pulse.k && same_double(a->u.pulse.t_ms, b->u.pulse.t_ms) &&

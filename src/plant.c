@@ -33,6 +33,7 @@ struct fes_plant {
     double period_ms, ctl_i_max_ma, volts_per_ma;
     int widths;                        /* the config named widths: every pulse has one */
     double ctl_w_min_us, ctl_w_max_us; /* [us] the controller's width limits */
+    int angle;                         /* the config asked for the angle lines */
     double late_max_ms;                /* resolved */
     /* model time */
     size_t grid; /* next 1 ms grid point to stop at */
@@ -46,10 +47,14 @@ struct fes_plant {
     /* the tick */
     uint64_t j;
     double t;
-    /* samples waiting for the sensor delay: a ring */
-    double *q_t, *q_v;
+    /* samples waiting for the sensor delay: a ring (with the angle, a lost
+     * force sample keeps its place: its angle line still goes) */
+    double *q_t, *q_v, *q_a;
     uint64_t *q_seq;
+    unsigned char *q_lost;
     size_t q_cap, q_head, q_n;
+    int q_force_done;     /* the head's force line was given (its angle is next) */
+    fes_proto_kind given; /* the kind of the line fes_plant_next_force gave last */
     /* the log */
     fes_plant_log_fn log;
     void *log_ctx;
@@ -180,10 +185,13 @@ static void release(fes_plant *pl)
     fes_noise_free(pl->drops);
     fes_free(pl->q_t);
     fes_free(pl->q_v);
+    fes_free(pl->q_a);
     fes_free(pl->q_seq);
+    fes_free(pl->q_lost);
     pl->noise = pl->drops = NULL;
-    pl->q_t = pl->q_v = NULL;
+    pl->q_t = pl->q_v = pl->q_a = NULL;
     pl->q_seq = NULL;
+    pl->q_lost = NULL;
 }
 
 void fes_plant_free(fes_plant *pl)
@@ -215,12 +223,15 @@ int fes_plant_set(fes_plant *pl, const fes_params *p, const fes_plant_options *o
     pl->q_cap = (size_t)ceil(o->delay_ms / pl->ts_ms) + 2;
     pl->q_t = fes_calloc(pl->q_cap, sizeof(double));
     pl->q_v = fes_calloc(pl->q_cap, sizeof(double));
+    pl->q_a = fes_calloc(pl->q_cap, sizeof(double));
     pl->q_seq = fes_calloc(pl->q_cap, sizeof(uint64_t));
+    pl->q_lost = fes_calloc(pl->q_cap, 1);
     if (o->noise_sd_n > 0)
         pl->noise = fes_noise_alloc(o->seed, o->noise_sd_n);
     if (o->loss > 0)
         pl->drops = fes_noise_alloc(o->seed ^ 0x9e3779b97f4a7c15ull, 0.0);
-    if (!pl->q_t || !pl->q_v || !pl->q_seq || (o->noise_sd_n > 0 && !pl->noise) ||
+    if (!pl->q_t || !pl->q_v || !pl->q_a || !pl->q_seq || !pl->q_lost ||
+        (o->noise_sd_n > 0 && !pl->noise) ||
         (o->loss > 0 && !pl->drops)) {
         release(pl);
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
@@ -256,6 +267,8 @@ int fes_plant_configure(fes_plant *pl, const fes_proto_msg *config, fes_proto_ms
     if (whi > 0 && !pl->p.has_width)
         return bad(err, "widths for a model whose force does not depend on the width "
                         "(no width block)");
+    if (config->u.config.angle && !pl->p.has_joint)
+        return bad(err, "the angle of a model without a joint (no joint block): nothing moves");
     if (whi > 0 && (wlo < o->width_min_us || whi > o->width_max_us))
         return bad(err, "widths %.0f to %.0f us are outside this device's %.0f to %.0f us", wlo,
                    whi, o->width_min_us, o->width_max_us);
@@ -273,6 +286,7 @@ int fes_plant_configure(fes_plant *pl, const fes_proto_msg *config, fes_proto_ms
     pl->widths = whi > 0;
     pl->ctl_w_min_us = wlo;
     pl->ctl_w_max_us = whi;
+    pl->angle = config->u.config.angle != 0;
     if (isnan(pl->late_max_ms))
         pl->late_max_ms = pl->period_ms;
     memset(ready, 0, sizeof *ready);
@@ -284,6 +298,8 @@ int fes_plant_configure(fes_plant *pl, const fes_proto_msg *config, fes_proto_ms
         ready->u.ready.width_min_us = o->width_min_us;
         ready->u.ready.width_max_us = o->width_max_us;
     }
+    /* the answer that says this side streams the angle: only when asked */
+    ready->u.ready.angle = pl->angle;
     return FES_OK;
 }
 
@@ -306,6 +322,13 @@ int fes_plant_check_ready(const fes_proto_msg *config, const fes_proto_msg *read
         return bad(err, "its widths %.0f to %.0f us do not cover %s %.9g to %s %.9g us", lo, hi,
                    what_min ? what_min : "width_min", clo, what_max ? what_max : "width_max",
                    chi);
+    /* The same for the angle: a plant that does not say it streams the
+     * angle would leave the angle loop without its measurement, and one
+     * that offers it unasked does not speak this protocol. */
+    if (config->u.config.angle && !ready->u.ready.angle)
+        return bad(err, "its ready does not offer the angle: it would not stream the angle");
+    if (!config->u.config.angle && ready->u.ready.angle)
+        return bad(err, "its ready offers the angle, the configuration asked for none");
     return FES_OK;
 }
 
@@ -624,13 +647,16 @@ int fes_plant_end_tick(fes_plant *pl, fes_plant_sample *acq)
     acq->measured_n = y;
     acq->seq = j;
     acq->sent = !lost;
-    if (lost) {
-        pl->st.lost++;
-    } else {
+    acq->theta_deg = fes_sim_theta_deg(&pl->sim);
+    pl->st.lost += (size_t)lost;
+    /* A lost sample waits only for its angle line. */
+    if (!lost || pl->angle) {
         size_t at = (pl->q_head + pl->q_n) % pl->q_cap;
         pl->q_t[at] = t;
         pl->q_v[at] = y;
+        pl->q_a[at] = acq->theta_deg;
         pl->q_seq[at] = j;
+        pl->q_lost[at] = (unsigned char)lost;
         pl->q_n++;
     }
     return FES_OK;
@@ -639,23 +665,55 @@ int fes_plant_end_tick(fes_plant *pl, fes_plant_sample *acq)
 int fes_plant_next_force(fes_plant *pl, fes_proto_msg *m)
 {
     const double delay = pl->j == 0 ? 0.0 : pl->o.delay_ms;
-    if (pl->end != FES_PLANT_RUNNING || pl->q_n == 0 ||
-        !(pl->q_t[pl->q_head] + delay <= pl->t * (1 + 1e-12)))
-        return 0;
-    memset(m, 0, sizeof *m);
-    m->kind = FES_PROTO_FORCE;
-    m->u.force.t_ms = pl->q_t[pl->q_head];
-    /* A model driven wild is out of the protocol's range: clamp to it, and
-     * let the controller's limits deal with the huge error. */
-    m->u.force.force_n =
-        fmax(-FES_PROTO_FORCE_MAX_N, fmin(FES_PROTO_FORCE_MAX_N, pl->q_v[pl->q_head]));
-    m->u.force.seq = pl->q_seq[pl->q_head];
-    pl->q_head = (pl->q_head + 1) % pl->q_cap;
-    pl->q_n--;
-    return 1;
+    for (;;) {
+        const size_t h = pl->q_head;
+        if (pl->end != FES_PLANT_RUNNING || pl->q_n == 0 ||
+            !(pl->q_t[h] + delay <= pl->t * (1 + 1e-12)))
+            return 0;
+        memset(m, 0, sizeof *m);
+        if (!pl->q_force_done) {
+            pl->q_force_done = 1;
+            if (!pl->q_lost[h]) {
+                m->kind = FES_PROTO_FORCE;
+                m->u.force.t_ms = pl->q_t[h];
+                /* A model driven wild is out of the protocol's range: clamp
+                 * to it, and let the controller's limits deal with the huge
+                 * error. */
+                m->u.force.force_n =
+                    fmax(-FES_PROTO_FORCE_MAX_N, fmin(FES_PROTO_FORCE_MAX_N, pl->q_v[h]));
+                m->u.force.seq = pl->q_seq[h];
+                if (!pl->angle) { /* the head is done */
+                    pl->q_force_done = 0;
+                    pl->q_head = (h + 1) % pl->q_cap;
+                    pl->q_n--;
+                }
+                pl->given = FES_PROTO_FORCE;
+                return 1;
+            }
+        }
+        /* the head's angle (with the angle on), and the head is done */
+        pl->q_force_done = 0;
+        pl->q_head = (h + 1) % pl->q_cap;
+        pl->q_n--;
+        if (pl->angle) {
+            m->kind = FES_PROTO_ANGLE;
+            m->u.angle.t_ms = pl->q_t[h];
+            m->u.angle.theta_deg =
+                fmax(-FES_PROTO_ANGLE_MAX_DEG, fmin(FES_PROTO_ANGLE_MAX_DEG, pl->q_a[h]));
+            m->u.angle.seq = pl->q_seq[h];
+            pl->given = FES_PROTO_ANGLE;
+            return 1;
+        }
+    }
 }
 
-void fes_plant_force_sent(fes_plant *pl) { pl->st.sent++; }
+void fes_plant_force_sent(fes_plant *pl)
+{
+    if (pl->given == FES_PROTO_ANGLE)
+        pl->st.angles_sent++;
+    else
+        pl->st.sent++;
+}
 
 /* ---- accessors ---- */
 
@@ -679,5 +737,7 @@ double fes_plant_sample_ms(const fes_plant *pl) { return pl->ts_ms; }
 double fes_plant_late_max_ms(const fes_plant *pl) { return pl->late_max_ms; }
 
 int fes_plant_widths(const fes_plant *pl) { return pl->widths; }
+
+int fes_plant_angle(const fes_plant *pl) { return pl->angle; }
 
 double fes_plant_period_ms(const fes_plant *pl) { return pl->period_ms; }

@@ -19,15 +19,22 @@
 #include "fes/proto.h"
 #include "fes_internal.h"
 
-/* Most fields of any message (config and pulse with widths: the type and six). */
-#define MAX_FIELDS 7
+/* Most fields of any message (config with widths and the angle: the type
+ * and seven). */
+#define MAX_FIELDS 8
+
+/* The last kind (the angle extension's). */
+#define KIND_LAST FES_PROTO_ANGLE
+
+/* The word of the angle extension, the last field of config and ready. */
+#define ANGLE_WORD "angle"
 
 static const char *const kind_names[] = {NULL,    "hello", "config", "ready", "start",
-                                         "force", "pulse", "stop",   "error"};
+                                         "force", "pulse", "stop",   "error", "angle"};
 
 const char *fes_proto_kind_name(int kind)
 {
-    return kind >= FES_PROTO_HELLO && kind <= FES_PROTO_ERROR ? kind_names[kind] : "?";
+    return kind >= FES_PROTO_HELLO && kind <= KIND_LAST ? kind_names[kind] : "?";
 }
 
 const char *fes_proto_role_name(int role)
@@ -149,6 +156,8 @@ static const num_field F_SPEED = {"speed", 0, FES_PROTO_SPEED_MAX, 1, 0};
 static const num_field F_RATE = {"sample rate", 0, FES_PROTO_RATE_MAX_HZ, 1, 0};
 static const num_field F_TIME = {"time", 0, FES_PROTO_T_MAX_MS, 0, 0};
 static const num_field F_FORCE = {"force", -FES_PROTO_FORCE_MAX_N, FES_PROTO_FORCE_MAX_N, 0, 0};
+static const num_field F_ANGLE = {"angle", -FES_PROTO_ANGLE_MAX_DEG, FES_PROTO_ANGLE_MAX_DEG, 0,
+                                  0};
 static const num_field F_CURRENT = {"current", 0, FES_PROTO_CURRENT_MAX_MA, 0, 0};
 static const num_field F_VOLTAGE = {"voltage", 0, FES_PROTO_VOLTAGE_MAX_V, 0, 1};
 
@@ -344,8 +353,16 @@ static int split(const char *line, size_t len, field *f, size_t *nf, fes_proto_e
 
 /* The field count of each kind, the type included (error: at least 2),
  * and the count with the width extension (0: none). */
-static const size_t n_fields[] = {0, 4, 5, 3, 1, 4, 6, 2, 2};
-static const size_t n_fields_w[] = {0, 0, 7, 5, 0, 0, 7, 0, 0};
+static const size_t n_fields[] = {0, 4, 5, 3, 1, 4, 6, 2, 2, 4};
+static const size_t n_fields_w[] = {0, 0, 7, 5, 0, 0, 7, 0, 0, 0};
+
+/* config and ready may end in the angle extension's word: one field more
+ * than without it (widths add two, so the counts never collide). */
+static int angle_count(int kind, size_t nf)
+{
+    return (kind == FES_PROTO_CONFIG || kind == FES_PROTO_READY) &&
+           (nf == n_fields[kind] + 1 || nf == n_fields_w[kind] + 1);
+}
 
 int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_error *err)
 {
@@ -355,11 +372,23 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
     if (rc < 0)
         return rc;
     int kind = 0;
-    for (int k = FES_PROTO_HELLO; k <= FES_PROTO_ERROR; k++)
+    for (int k = FES_PROTO_HELLO; k <= KIND_LAST; k++)
         if (f[0].n == strlen(kind_names[k]) && memcmp(f[0].s, kind_names[k], f[0].n) == 0)
             kind = k;
     if (!kind)
         return fail(err, FES_PROTO_UNKNOWN, 1, "unknown message '%.*s'", Q(f[0]));
+    /* The angle extension's word ends config and ready, or nothing: a
+     * last field in its place that is not the word is refused. */
+    int angle = 0;
+    if (angle_count(kind, nf)) {
+        field last = f[nf - 1];
+        if (!(last.n == strlen(ANGLE_WORD) && memcmp(last.s, ANGLE_WORD, last.n) == 0))
+            return fail(err, FES_PROTO_VALUE, (unsigned)nf,
+                        "%s: last field '%.*s' is not '" ANGLE_WORD "' (the angle extension)",
+                        kind_names[kind], Q(last));
+        angle = 1;
+        nf--;
+    }
     size_t want = n_fields[kind], want_w = n_fields_w[kind];
     int widths = want_w && nf == want_w;
     if (nf < want)
@@ -368,8 +397,9 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
     if (want_w && nf != want && !widths)
         return fail(err, nf < want_w ? FES_PROTO_MISSING : FES_PROTO_EXTRA,
                     (unsigned)(nf < want_w ? nf : want_w) + 1,
-                    "%s has %zu fields, expected %zu (or %zu with widths)", kind_names[kind],
-                    nf - 1, want - 1, want_w - 1);
+                    "%s has %zu fields, expected %zu (or %zu with widths; one more with "
+                    "'" ANGLE_WORD "')",
+                    kind_names[kind], nf - 1, want - 1, want_w - 1);
     if (nf > want && kind != FES_PROTO_ERROR && !widths)
         return fail(err, FES_PROTO_EXTRA, (unsigned)want + 1, "%s has %zu fields, expected %zu",
                     kind_names[kind], nf - 1, want - 1);
@@ -405,6 +435,7 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
             (widths && (rc = get_width_limits(f + 5, 6, &m->u.config.width_min_us,
                                               &m->u.config.width_max_us, err)) < 0))
             return rc;
+        m->u.config.angle = angle;
         break;
     case FES_PROTO_READY:
         if ((rc = get_num(f[1], 2, &F_RATE, &m->u.ready.rate_hz, err)) < 0 ||
@@ -412,12 +443,20 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
             (widths && (rc = get_width_limits(f + 3, 4, &m->u.ready.width_min_us,
                                               &m->u.ready.width_max_us, err)) < 0))
             return rc;
+        m->u.ready.angle = angle;
         break;
     case FES_PROTO_START: break;
     case FES_PROTO_FORCE:
         if ((rc = get_num(f[1], 2, &F_TIME, &m->u.force.t_ms, err)) < 0 ||
             (rc = get_num(f[2], 3, &F_FORCE, &m->u.force.force_n, err)) < 0 ||
             (rc = get_uint(f[3], 4, "sequence number", FES_PROTO_SEQ_MAX, &m->u.force.seq, err)) <
+                0)
+            return rc;
+        break;
+    case FES_PROTO_ANGLE:
+        if ((rc = get_num(f[1], 2, &F_TIME, &m->u.angle.t_ms, err)) < 0 ||
+            (rc = get_num(f[2], 3, &F_ANGLE, &m->u.angle.theta_deg, err)) < 0 ||
+            (rc = get_uint(f[3], 4, "sequence number", FES_PROTO_SEQ_MAX, &m->u.angle.seq, err)) <
                 0)
             return rc;
         break;
@@ -528,6 +567,20 @@ static int put_width_limits(char *tmp, size_t cap, size_t *n, unsigned idx, doub
     return rc < 0 ? rc : put_width(tmp, cap, n, idx + 1, hi, err);
 }
 
+/* The angle extension's word at the end of config and ready: 0 none, 1
+ * the word; any other value is refused. */
+static int put_angle_word(char *tmp, size_t cap, size_t *n, int angle, fes_proto_error *err)
+{
+    if (angle != 0 && angle != 1)
+        return bad(err, 0, "angle %d is not 0 or 1", angle);
+    if (angle) {
+        int w = snprintf(tmp + *n, cap - *n, " " ANGLE_WORD);
+        if (w > 0)
+            *n += (size_t)w;
+    }
+    return FES_OK;
+}
+
 int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_error *err)
 {
     /* Built in a local buffer, so buf is untouched on error; every field is
@@ -536,7 +589,7 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
     size_t n = 0;
     const size_t tc = sizeof tmp;
     int rc;
-    if (!(m->kind >= FES_PROTO_HELLO && m->kind <= FES_PROTO_ERROR))
+    if (!(m->kind >= FES_PROTO_HELLO && m->kind <= KIND_LAST))
         return bad(err, 1, "unknown message kind %d", (int)m->kind);
     n = (size_t)snprintf(tmp, tc, "%s", kind_names[m->kind]);
     switch (m->kind) {
@@ -559,14 +612,16 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
             (rc = put_num(tmp, tc, &n, 4, &F_VPM, m->u.config.volts_per_ma, err)) < 0 ||
             (rc = put_num(tmp, tc, &n, 5, &F_SPEED, m->u.config.speed, err)) < 0 ||
             (rc = put_width_limits(tmp, tc, &n, 6, m->u.config.width_min_us,
-                                   m->u.config.width_max_us, err)) < 0)
+                                   m->u.config.width_max_us, err)) < 0 ||
+            (rc = put_angle_word(tmp, tc, &n, m->u.config.angle, err)) < 0)
             return rc;
         break;
     case FES_PROTO_READY:
         if ((rc = put_num(tmp, tc, &n, 2, &F_RATE, m->u.ready.rate_hz, err)) < 0 ||
             (rc = put_num(tmp, tc, &n, 3, &F_LIMIT, m->u.ready.i_max_ma, err)) < 0 ||
             (rc = put_width_limits(tmp, tc, &n, 4, m->u.ready.width_min_us,
-                                   m->u.ready.width_max_us, err)) < 0)
+                                   m->u.ready.width_max_us, err)) < 0 ||
+            (rc = put_angle_word(tmp, tc, &n, m->u.ready.angle, err)) < 0)
             return rc;
         break;
     case FES_PROTO_START: break;
@@ -577,6 +632,14 @@ int fes_proto_format(const fes_proto_msg *m, char *buf, size_t cap, fes_proto_er
             (rc = put_num(tmp, tc, &n, 3, &F_FORCE, m->u.force.force_n, err)) < 0)
             return rc;
         n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.force.seq);
+        break;
+    case FES_PROTO_ANGLE:
+        if (m->u.angle.seq > FES_PROTO_SEQ_MAX)
+            return bad(err, 4, "sequence number above 2^53");
+        if ((rc = put_num(tmp, tc, &n, 2, &F_TIME, m->u.angle.t_ms, err)) < 0 ||
+            (rc = put_num(tmp, tc, &n, 3, &F_ANGLE, m->u.angle.theta_deg, err)) < 0)
+            return rc;
+        n += (size_t)snprintf(tmp + n, tc - n, " %llu", (unsigned long long)m->u.angle.seq);
         break;
     case FES_PROTO_PULSE: {
         const double i = m->u.pulse.current_ma, v = m->u.pulse.voltage_v;

@@ -27,7 +27,7 @@ enum { PH_FIRST, PH_GUARD, PH_HOLD, PH_SPACING, PH_END };
 static const char *const end_names[] = {"running",    "complete",   "watchdog",
                                         "stale",      "controller", "protocol",
                                         "plant_lost", "plant_stop", "plant_error",
-                                        "signal",     "device"};
+                                        "signal",     "device",     "angle_min"};
 
 const char *fes_session_end_name(int end)
 {
@@ -166,7 +166,30 @@ int fes_session_init(fes_session *s, const fes_session_options *o, const fes_ref
     s->zero.t_ms = FES_NAN;
     s->budget_ns = INT64_MAX;
     fes_proto_order_init(&s->order);
+    fes_proto_order_init(&s->aorder);
     return FES_OK;
+}
+
+int fes_session_set_angle(fes_session *s, double angle_min_deg, fes_error *err)
+{
+    if (s->state != ST_NEW)
+        return fes_error_set(err, FES_FAIL(FES_ESTATE), NULL, 0,
+                             "the angle is set before the session starts");
+    if (!isfinite(angle_min_deg))
+        return bad(err, "minimum angle", angle_min_deg, "must be finite (deg)");
+    s->angle = 1;
+    s->angle_min_deg = angle_min_deg;
+    return FES_OK;
+}
+
+/* The samples the controller steps on: the angle's, or the force's. */
+static const fes_session_sample *meas(const fes_session *s) { return s->angle ? &s->a : &s->s; }
+
+/* [clock ns] the older of the newest fresh receipts: with the angle, both
+ * streams are under the watchdog. */
+static int64_t fresh(const fes_session *s)
+{
+    return s->angle && s->afresh_ns < s->fresh_ns ? s->afresh_ns : s->fresh_ns;
 }
 
 int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *fallback,
@@ -216,9 +239,10 @@ static void begin_pulse(fes_session *s, size_t k)
         return;
     }
     /* The first pulse waits for the first sample, which sets the clock
-     * (the watchdog bounds the wait). */
-    s->phase = s->s.have ? PH_GUARD : PH_FIRST;
-    if (!s->s.have)
+     * (the watchdog bounds the wait); with the angle, the first angle. */
+    const int have = meas(s)->have;
+    s->phase = have ? PH_GUARD : PH_FIRST;
+    if (!have)
         return;
     double t = (double)k * s->o.period_ms;
     s->t = t;
@@ -241,7 +265,7 @@ int fes_session_start(fes_session *s, double sample_period_ms)
     fes_ctl_reset(s->ctl);
     s->start_ns = now(s);
     s->t0 = INT64_MAX;
-    s->fresh_ns = s->start_ns;
+    s->fresh_ns = s->afresh_ns = s->start_ns;
     s->state = ST_RUN;
     begin_pulse(s, 0);
     return FES_OK;
@@ -263,10 +287,11 @@ static int vstop(fes_session *s, fes_session_end end, const char *fmt, va_list a
     z->k = s->st.pulses_sent;
     z->t_ms = fmin(FES_PROTO_T_MAX_MS, fmax(s->last_t_ms, plant_now_ms(s)));
     z->ref_n = z->force_n = z->error_n = FES_NAN;
+    z->ref_deg = z->theta_deg = z->error_deg = FES_NAN;
     z->alpha = z->current_ma = 0.0;
     z->voltage_v = isnan(s->o.volts_per_ma) ? FES_NAN : 0.0;
     z->trigger = 0;
-    z->sample = s->s;
+    z->sample = *meas(s);
     z->end = end;
     s->state = ST_STOPPING;
     return FES_OK;
@@ -330,6 +355,20 @@ static int clock_from(fes_session *s, int64_t recv_ns, double t_ms)
     return FES_OK;
 }
 
+/* The tracking on a fresh sample of the controlled quantity y at t_ms. */
+static void track(fes_session *s, double t_ms, double y)
+{
+    if (!(t_ms <= s->o.end_ms))
+        return;
+    double e = fes_ref_eval_at(s->ref, &s->tr_cursor, t_ms) - y;
+    s->tr_e2 += e * e;
+    if (s->tr_n > 0)
+        s->tr_iae += 0.5 * (fabs(e) + fabs(s->tr_e)) * (t_ms - s->tr_t);
+    s->tr_n++;
+    s->tr_t = t_ms;
+    s->tr_e = e;
+}
+
 int fes_session_on_sample(fes_session *s, int64_t recv_ns, uint64_t seq, double t_ms,
                           double force_n)
 {
@@ -355,6 +394,59 @@ int fes_session_on_sample(fes_session *s, int64_t recv_ns, uint64_t seq, double 
         s->st.received++;
         if (clock_from(s, recv_ns, t_ms) < 0)
             return FES_FAIL(FES_ESTATE);
+        if (!s->angle)
+            track(s, t_ms, force_n);
+    }
+    return FES_OK;
+}
+
+int fes_session_on_angle(fes_session *s, int64_t recv_ns, uint64_t seq, double t_ms,
+                         double theta_deg)
+{
+    if (s->state != ST_RUN && s->state != ST_PULSE)
+        return FES_FAIL(FES_ESTATE);
+    if (!s->angle) {
+        stop(s, FES_SESSION_END_PROTOCOL,
+             "an angle sample (%.9g ms), but the configuration asked for no angle", t_ms);
+        return FES_FAIL(FES_ESTATE);
+    }
+    /* (the parser refuses these already; a caller of the library may not
+     * have parsed) */
+    if (!(isfinite(theta_deg) && fabs(theta_deg) <= FES_PROTO_ANGLE_MAX_DEG) || !isfinite(t_ms)) {
+        stop(s, FES_SESSION_END_PROTOCOL, "angle sample %llu: %.9g deg at %.9g ms is not an angle",
+             (unsigned long long)seq, theta_deg, t_ms);
+        return FES_FAIL(FES_ESTATE);
+    }
+    fes_proto_error e;
+    int o = fes_proto_order_check(&s->aorder, seq, t_ms, 1, &e);
+    if (o < 0) {
+        stop(s, FES_SESSION_END_PROTOCOL, "angle sample %s", e.msg);
+        return FES_FAIL(FES_ESTATE);
+    }
+    if (o == FES_PROTO_DUPLICATE) {
+        s->st.angle_duplicates++;
+        return FES_OK;
+    }
+    if (o == FES_PROTO_OLD) {
+        s->st.angle_out_of_order++;
+        return FES_OK;
+    }
+    s->a.have = 1;
+    s->a.t_ms = t_ms;
+    s->a.force_n = theta_deg;
+    s->a.seq = seq;
+    s->a.recv_ns = recv_ns;
+    s->afresh_ns = recv_ns;
+    s->st.angles++;
+    if (clock_from(s, recv_ns, t_ms) < 0)
+        return FES_FAIL(FES_ESTATE);
+    track(s, t_ms, theta_deg);
+    if (theta_deg < s->angle_min_deg) {
+        /* the hard stop: no pulse on an angle the knee must not reach */
+        stop(s, FES_SESSION_END_ANGLE_MIN,
+             "the knee's angle %.9g deg at %.9g ms is below the minimum %.9g deg", theta_deg,
+             t_ms, s->angle_min_deg);
+        return FES_FAIL(FES_ESTATE);
     }
     return FES_OK;
 }
@@ -365,23 +457,27 @@ static int compute(fes_session *s)
 {
     double t = s->t;
     size_t k = s->k;
-    double age = t - s->s.t_ms;
+    const fes_session_sample *ms = meas(s);
+    double age = t - ms->t_ms;
     if (age > s->o.watchdog_ms) {
         stop(s, FES_SESSION_END_STALE,
-             "the newest force sample (%.9g ms) is %.9g ms older than pulse %zu (limit %.9g ms)",
-             s->s.t_ms, age, k, s->o.watchdog_ms);
+             "the newest %s sample (%.9g ms) is %.9g ms older than pulse %zu (limit %.9g ms)",
+             s->angle ? "angle" : "force", ms->t_ms, age, k, s->o.watchdog_ms);
         return -1;
     }
     double ref = fes_ref_eval_at(s->ref, &s->cursor, t);
+    /* the angle as fes control's angle loop: y = -theta against -theta_ref
+     * (more current extends), so the law is the force loop's */
+    const double y = s->angle ? -ms->force_n : ms->force_n, r = s->angle ? -ref : ref;
     fes_ctl_out u;
     int64_t t_a = now(s);
-    fes_ctl_step(s->ctl, t, s->s.force_n, ref, &u);
+    fes_ctl_step(s->ctl, t, y, r, &u);
     int64_t took = now(s) - t_a;
     int fallback = FES_SESSION_FALLBACK_NONE;
     if (s->budget_ns != INT64_MAX) {
         fes_ctl_out f;
         if (s->fallback)
-            fes_ctl_step(s->fallback, t, s->s.force_n, ref, &f);
+            fes_ctl_step(s->fallback, t, y, r, &f);
         if (took > s->budget_ns && !u.faulted) {
             fallback = s->fallback && !f.faulted ? FES_SESSION_FALLBACK_PID
                                                  : FES_SESSION_FALLBACK_ZERO;
@@ -429,16 +525,25 @@ static int compute(fes_session *s)
     m->action = FES_SESSION_SEND_PULSE;
     m->k = k;
     m->t_ms = t;
-    m->ref_n = ref;
-    m->force_n = s->s.force_n;
-    m->error_n = ref - s->s.force_n;
+    if (s->angle) {
+        m->ref_n = m->error_n = FES_NAN;
+        m->force_n = s->s.have ? s->s.force_n : FES_NAN;
+        m->ref_deg = ref;
+        m->theta_deg = ms->force_n;
+        m->error_deg = ref - ms->force_n;
+    } else {
+        m->ref_n = ref;
+        m->force_n = s->s.force_n;
+        m->error_n = ref - s->s.force_n;
+        m->ref_deg = m->theta_deg = m->error_deg = FES_NAN;
+    }
     m->alpha = u.alpha;
     m->current_ma = i;
     m->voltage_v = i * s->o.volts_per_ma; /* NaN without the factor */
     m->width_us = w;
     m->trigger = 1;
     m->deadline_ns = s->deadline;
-    m->sample = s->s;
+    m->sample = *ms;
     m->decision_us = took > 0 ? (double)took * 1e-3 : 0.0;
     m->fallback = fallback;
     s->age = age;
@@ -493,17 +598,18 @@ fes_session_action fes_session_poll(fes_session *s, fes_session_cmd *cmd)
         case PH_SPACING: until = s->spacing; break;
         default: until = s->end_at; break;
         }
-        int over = s->s.have && s->s.t_ms >= due;
+        const fes_session_sample *ms = meas(s);
+        int over = ms->have && ms->t_ms >= due;
         if (!over) {
             int64_t t = now(s);
-            if (t - s->fresh_ns > s->wd_ns) {
+            if (t - fresh(s) > s->wd_ns) {
                 /* Samples may wait unread (the caller was not running):
                  * they are read before the peer is blamed. */
                 s->wd_now = t;
                 return cmd->action = FES_SESSION_CHECK_INPUT;
             }
             if (t < until) {
-                int64_t next = s->fresh_ns + s->wd_ns + 1;
+                int64_t next = fresh(s) + s->wd_ns + 1;
                 cmd->until_ns = next < until ? next : until;
                 return cmd->action = FES_SESSION_WAIT;
             }
@@ -520,10 +626,13 @@ fes_session_action fes_session_poll(fes_session *s, fes_session_cmd *cmd)
 
 void fes_session_no_input(fes_session *s)
 {
-    if (s->state != ST_RUN || !(s->wd_now - s->fresh_ns > s->wd_ns))
+    const int64_t f = fresh(s);
+    if (s->state != ST_RUN || !(s->wd_now - f > s->wd_ns))
         return;
-    stop(s, FES_SESSION_END_WATCHDOG, "watchdog: no fresh force sample for %.1f ms (limit %.9g ms)",
-         (double)(s->wd_now - s->fresh_ns) * 1e-6 * s->o.speed, s->o.watchdog_ms);
+    const int of_angle = s->angle && s->afresh_ns < s->fresh_ns;
+    stop(s, FES_SESSION_END_WATCHDOG, "watchdog: no fresh %s sample for %.1f ms (limit %.9g ms)",
+         of_angle ? "angle" : "force", (double)(s->wd_now - f) * 1e-6 * s->o.speed,
+         s->o.watchdog_ms);
 }
 
 int64_t fes_session_sent(fes_session *s)
@@ -553,5 +662,15 @@ double fes_session_stop_t_ms(const fes_session *s) { return s->zero.t_ms; }
 void fes_session_get_stats(const fes_session *s, fes_session_stats *st) { *st = s->st; }
 
 int64_t fes_session_t0_ns(const fes_session *s) { return s->t0; }
+
+void fes_session_get_tracking(const fes_session *s, fes_session_tracking *tr)
+{
+    tr->n = s->tr_n;
+    tr->mse = s->tr_n ? s->tr_e2 / (double)s->tr_n : FES_NAN;
+    tr->rmse = sqrt(tr->mse);
+    tr->iae = s->tr_iae;
+}
+
+int fes_session_angle(const fes_session *s) { return s->angle; }
 
 double fes_session_hold_ms(const fes_session *s) { return s->o.hold_ms; }

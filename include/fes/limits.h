@@ -100,5 +100,7 @@
 #define FES_LIMIT_PROTO_RATE_MAX_HZ 1e6
 /** Widths on the line: whole us, 0 (no pulse) or 1 to this [us]. */
 #define FES_LIMIT_PROTO_WIDTH_MAX_US 10000u
+/** |knee angle| on the line (the angle extension) [deg]. */
+#define FES_LIMIT_PROTO_ANGLE_MAX_DEG 360.0
 
 #endif

@@ -6,8 +6,8 @@
  * drives it on a fake clock. fes/session.h is the controller's side.
  *
  * The opening: fes_plant_configure checks the controller's config against
- * the device (speed, current limit, widths, charge per phase) and fills the
- * ready answer;
+ * the device (speed, current limit, widths, charge per phase, the angle)
+ * and fills the ready answer;
  * fes_plant_check_ready is the controller's check of that answer. Both
  * sides' rules of the opening live here.
  *
@@ -25,7 +25,9 @@
  *                         sample j is acquired (noise, loss) behind the
  *                         sensor delay
  *   fes_plant_next_force  the samples whose delay is over, to send (then
- *                         fes_plant_force_sent for each one that went)
+ *                         fes_plant_force_sent for each one that went):
+ *                         force lines and, in a session that asked for
+ *                         the angle, an angle line after each
  *
  * Pulse commands: one that arrives after the plant has passed its time is
  * late: fired at once if at most late_max_ms late, else dropped; two pulses
@@ -43,7 +45,13 @@
  * period dividing the grid) the plant computes exactly what the offline
  * closed loop computes.
  *
- * Units: plant time ms, force N, current mA, voltage V, width us.
+ * The angle (docs/protocol.md section 3b): a config that asks for it
+ * needs a model with a joint; the ready then says so, and every sample j
+ * yields an angle line too (the knee's angle at t_j, its own number j,
+ * behind the same sensor delay; never lost, no noise: --noise and --loss
+ * are the force sensor's). A session that did not ask sees nothing of it.
+ *
+ * Units: plant time ms, force N, current mA, voltage V, width us, angle deg.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -184,6 +192,7 @@ typedef struct fes_plant_sample {
     double measured_n; /* [N] with the noise */
     uint64_t seq;      /* its number: j */
     int sent;          /* 0: lost (never sent) */
+    double theta_deg;  /* [deg] the knee's angle at t_ms (0 without a joint) */
 } fes_plant_sample;
 
 /** fes_plant_stats - counts of a session so far. */
@@ -193,6 +202,7 @@ typedef struct fes_plant_stats {
     size_t dropped, cancelled;
     size_t zeros;            /* zero commands */
     size_t duplicates, olds; /* pulse commands ignored */
+    size_t angles_sent;      /* angle lines sent (a session with the angle) */
 } fes_plant_stats;
 
 /** fes_plant - the device (opaque: use the functions). */
@@ -237,7 +247,8 @@ FES_API int fes_plant_configure(fes_plant *pl, const fes_proto_msg *config, fes_
  * plant's ready (a FES_PROTO_READY message) answers the config it sent. A
  * config with widths needs a ready that names widths covering them, one
  * without needs a ready that names none (a plant that answers otherwise
- * would play widths of its own). what_min, what_max name the config's width
+ * would play widths of its own); likewise a config that asks for the angle
+ * needs a ready that offers it, and one that does not a ready that does not. what_min, what_max name the config's width
  * limits in the message (NULL: "width_min", "width_max"). FES_OK, or
  * FES_EINVAL with err's message (`error config MESSAGE`).
  */
@@ -282,14 +293,18 @@ FES_API int fes_plant_on_fired(fes_plant *pl, double t_ms, double current_ma, do
 FES_API int fes_plant_end_tick(fes_plant *pl, fes_plant_sample *acq);
 
 /**
- * fes_plant_next_force - the next sample whose delay is over at the current
- * tick, as a FES_PROTO_FORCE message (the force clamped to the protocol's
- * range): 1, or 0 when none is due. Does not count it: call
- * fes_plant_force_sent once it went out (or fes_plant_abort if it could not).
+ * fes_plant_next_force - the next line whose delay is over at the current
+ * tick: a sample as a FES_PROTO_FORCE message (the force clamped to the
+ * protocol's range) and, in a session with the angle, right after it the
+ * same tick's FES_PROTO_ANGLE message (the angle clamped likewise; it comes
+ * also when the force sample was lost): 1, or 0 when none is due. Does not
+ * count it: call fes_plant_force_sent once it went out (or fes_plant_abort
+ * if it could not).
  */
 FES_API int fes_plant_next_force(fes_plant *pl, fes_proto_msg *m);
 
-/** fes_plant_force_sent - a sample of fes_plant_next_force went out. */
+/** fes_plant_force_sent - the line fes_plant_next_force gave last went out
+ *  (counted as a sample or an angle line). */
 FES_API void fes_plant_force_sent(fes_plant *pl);
 
 /**
@@ -335,6 +350,10 @@ FES_API double fes_plant_late_max_ms(const fes_plant *pl);
 /** fes_plant_widths - nonzero when the config named widths (every pulse
  *  that fires carries its own). */
 FES_API int fes_plant_widths(const fes_plant *pl);
+
+/** fes_plant_angle - nonzero when the config asked for the angle (the
+ *  session streams angle lines). */
+FES_API int fes_plant_angle(const fes_plant *pl);
 
 /** fes_plant_period_ms - [ms] the config's pulse period (0 before it). */
 FES_API double fes_plant_period_ms(const fes_plant *pl);

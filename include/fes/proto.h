@@ -10,11 +10,13 @@
  * fields separated by one space:
  *
  *     hello VERSION ROLE TOKEN                       both, first line
- *     config PERIOD_MS I_MAX_MA VOLTS_PER_MA SPEED [W_MIN_US W_MAX_US]
+ *     config PERIOD_MS I_MAX_MA VOLTS_PER_MA SPEED [W_MIN_US W_MAX_US] [angle]
  *                                                    controller -> plant
- *     ready RATE_HZ I_MAX_MA [W_MIN_US W_MAX_US]     plant -> controller
+ *     ready RATE_HZ I_MAX_MA [W_MIN_US W_MAX_US] [angle]
+ *                                                    plant -> controller
  *     start                                          controller -> plant
  *     force T_MS FORCE_N SEQ                         plant -> controller
+ *     angle T_MS THETA_DEG SEQ                       plant -> controller
  *     pulse K T_MS CURRENT_MA VOLTAGE_V TRIGGER [WIDTH_US]
  *                                                    controller -> plant
  *     stop REASON                                    both: zero current, end
@@ -24,7 +26,10 @@
  * 3a): a controller that sets each pulse's width names its width limits in
  * the config, the plant answers with its own in the ready, and every pulse
  * of that session carries its width; without them, the session is the
- * original one, byte for byte.
+ * original one, byte for byte. The trailing word `angle` is the angle
+ * extension (section 3b): a controller that controls a knee's angle asks
+ * for it in the config, the plant agrees in the ready, and only then do
+ * `angle` lines come, beside the force lines, with their own numbers.
  *
  * No I/O and no allocation anywhere in this module: a parser takes a buffer
  * and fills a caller's struct, so it can run on a bridge's microcontroller
@@ -70,6 +75,7 @@ extern "C" {
 #define FES_PROTO_RATE_MAX_HZ FES_LIMIT_PROTO_RATE_MAX_HZ            /* 0 < sample rate <= 1e6 Hz */
 #define FES_PROTO_SEQ_MAX 9007199254740992ull /* 2^53: exact in a double */
 #define FES_PROTO_WIDTH_MAX_US FES_LIMIT_PROTO_WIDTH_MAX_US        /* widths: whole us, <= 1e4 us */
+#define FES_PROTO_ANGLE_MAX_DEG FES_LIMIT_PROTO_ANGLE_MAX_DEG      /* |knee angle| <= 360 deg */
 
 /** fes_proto_kind - the message types. */
 typedef enum fes_proto_kind {
@@ -80,7 +86,8 @@ typedef enum fes_proto_kind {
     FES_PROTO_FORCE = 5,
     FES_PROTO_PULSE = 6,
     FES_PROTO_STOP = 7,
-    FES_PROTO_ERROR = 8
+    FES_PROTO_ERROR = 8,
+    FES_PROTO_ANGLE = 9 /* the angle extension (docs/protocol.md section 3b) */
 } fes_proto_kind;
 
 /** fes_proto_role - who speaks (the third field of hello). */
@@ -92,7 +99,8 @@ typedef enum fes_proto_role { FES_PROTO_CONTROLLER = 1, FES_PROTO_PLANT = 2 } fe
  * absent. The widths of the width extension are whole numbers of us >= 1,
  * carried as doubles like the session's widths, and 0 when absent (the
  * fields left out of the line), so a zero-initialised message is one
- * without widths, as before the extension. Text fields are NUL-terminated and zero-padded to their size (so
+ * without widths, as before the extension (and likewise without the angle).
+ * Text fields are NUL-terminated and zero-padded to their size (so
  * tokens compare in constant time, fes_proto_token_equal).
  */
 typedef struct fes_proto_msg {
@@ -111,18 +119,27 @@ typedef struct fes_proto_msg {
             double width_min_us; /* [us] the controller's width limits: every
                                     pulse that fires carries a width in */
             double width_max_us; /* [min, max]; both 0: pulses carry none */
+            int angle;           /* 1: the controller asks for the angle lines
+                                    (the trailing word `angle`); 0: none */
         } config;
         struct {
             double rate_hz;      /* [Hz] force samples per second of plant time */
             double i_max_ma;     /* [mA] the device's own current limit */
             double width_min_us; /* [us] the device's own width limits, in */
             double width_max_us; /* answer to a config with widths (else 0) */
+            int angle;           /* 1: the plant streams the angle (only in
+                                    answer to a config that asked); 0: none */
         } ready;
         struct {
             double t_ms;    /* [ms] plant time of acquisition */
             double force_n; /* [N] */
             uint64_t seq;   /* sample number: +1 per sample, gaps are losses */
         } force;
+        struct {
+            double t_ms;      /* [ms] plant time of acquisition */
+            double theta_deg; /* [deg] knee flexion, |theta| <= 360 */
+            uint64_t seq;     /* the angle's own sample number, as force's */
+        } angle;
         struct {
             uint64_t k;        /* pulse number, increasing */
             double t_ms;       /* [ms] plant time at which it fires */

@@ -41,7 +41,15 @@
  * whatever the caller reports (PEER_LOST, PEER_STOP, PEER_ERROR, PROTOCOL,
  * SIGNAL). The first cause wins; the zero command is returned once.
  *
- * Units: plant time ms, clock ns, force N, current mA, voltage V. Nothing
+ * The angle (fes_session_set_angle): the session controls a knee's angle
+ * instead of the force. The reference is in degrees, the measurement is
+ * the plant's angle lines (fes_session_on_angle, docs/protocol.md section
+ * 3b), the controller steps on y = -theta against -theta_ref as fes
+ * control's angle loop, the pulses wait for the angle taken at t_k, the
+ * watchdog covers both streams, and a fresh angle below the minimum stops
+ * the session (ANGLE_MIN). Without it, an angle line is a protocol error.
+ *
+ * Units: plant time ms, clock ns, force N, current mA, voltage V, angle deg. Nothing
  * here allocates, prints or blocks; a fes_session is a value in caller
  * storage, one per session, not shared between threads.
  *
@@ -169,12 +177,13 @@ typedef enum fes_session_end {
     FES_SESSION_END_PEER_STOP = 7,  /* "plant_stop": the peer stopped the session */
     FES_SESSION_END_PEER_ERROR = 8, /* "plant_error": the peer reported an error */
     FES_SESSION_END_SIGNAL = 9,     /* "signal": SIGINT, SIGTERM */
-    FES_SESSION_END_DEVICE = 10     /* "device": the stimulator failed or reported an error */
+    FES_SESSION_END_DEVICE = 10,    /* "device": the stimulator failed or reported an error */
+    FES_SESSION_END_ANGLE_MIN = 11  /* "angle_min": a fresh angle below the minimum */
 } fes_session_end;
 
 /** fes_session_end_name - "running", "complete", "watchdog", "stale",
  *  "controller", "protocol", "plant_lost", "plant_stop", "plant_error",
- *  "signal", "device"; "?" for another value. */
+ *  "signal", "device", "angle_min"; "?" for another value. */
 FES_API const char *fes_session_end_name(int end);
 
 /** What fes_session_poll asks the caller to do. */
@@ -187,11 +196,11 @@ typedef enum fes_session_action {
     FES_SESSION_SEND_END = 5     /* send the stop of a complete session */
 } fes_session_action;
 
-/** fes_session_sample - a force sample as the session holds it. */
+/** fes_session_sample - a force (or angle) sample as the session holds it. */
 typedef struct fes_session_sample {
     int have;        /* 0: none yet (the other fields are 0) */
     double t_ms;     /* [plant ms] its stamp: when it was acquired */
-    double force_n;  /* [N] */
+    double force_n;  /* [N] (an angle sample: its angle [deg]) */
     uint64_t seq;    /* its sequence number */
     int64_t recv_ns; /* [clock ns] when it was received */
 } fes_session_sample;
@@ -204,9 +213,16 @@ typedef struct fes_session_cmd {
     double t_ms;               /* [plant ms] its stated time: t_k; for the zero
                                   command, the plant time of the stop (not before
                                   the last pulse's, at most FES_PROTO_T_MAX_MS) */
-    double ref_n;              /* [N] F_ref(t_k) (NaN for the zero command) */
-    double force_n;            /* [N] the sample the pulse used (NaN likewise) */
+    double ref_n;              /* [N] F_ref(t_k) (NaN for the zero command and
+                                  in an angle session) */
+    double force_n;            /* [N] the sample the pulse used (NaN likewise;
+                                  in an angle session the newest force sample,
+                                  NaN without one) */
     double error_n;            /* [N] ref_n - force_n (NaN likewise) */
+    double ref_deg;            /* [deg] an angle session's theta_ref(t_k) (NaN
+                                  for the zero command and without the angle) */
+    double theta_deg;          /* [deg] the angle the pulse used (NaN likewise) */
+    double error_deg;          /* [deg] ref_deg - theta_deg (NaN likewise) */
     double alpha;              /* [-] the amplitude (0 for the zero command) */
     double current_ma;         /* [mA] in [0, i_max] (0 for the zero command) */
     double voltage_v;          /* [V] current x volts_per_ma; NaN without it */
@@ -217,7 +233,9 @@ typedef struct fes_session_cmd {
                                   and for the zero command) */
     int trigger;               /* 1 a pulse; 0 the zero command */
     int64_t deadline_ns;       /* SEND_PULSE: t0 + (t_k + guard) / speed */
-    fes_session_sample sample; /* the newest sample (the pulse's) */
+    fes_session_sample sample; /* the newest sample (the pulse's: with the
+                                  angle, the angle sample, its angle in
+                                  force_n) */
     fes_session_end end;       /* SEND_ZERO, SEND_END: why */
     double decision_us;        /* SEND_PULSE: [us of clock time] the controller
                                   step took (0 for the zero command) */
@@ -246,7 +264,23 @@ typedef struct fes_session_stats {
                             before the first) */
     size_t pulses_sent;  /* pulses confirmed by fes_session_sent */
     size_t fallbacks;    /* decisions over the budget (fes_session_set_fallback) */
+    size_t angles;       /* fresh angle samples (an angle session) */
+    size_t angle_duplicates, angle_out_of_order; /* angle samples ignored */
 } fes_session_stats;
+
+/**
+ * fes_session_tracking - how the controlled quantity followed the
+ * reference, on the fresh samples the session received (the plant's
+ * measurement, at their stamps, up to the reference's end): e = ref(t) - y
+ * with y the force [N], or with the angle the angle [deg].
+ */
+typedef struct fes_session_tracking {
+    size_t n;   /* samples */
+    double mse; /* [N^2 or deg^2] mean of e^2 (NaN without a sample) */
+    double rmse; /* [N or deg] sqrt(mse) */
+    double iae; /* [N ms or deg ms] integral of |e| dt, trapezoidal between the
+                   samples (0 with one) */
+} fes_session_tracking;
 
 /** fes_session - one session (fields private: use the functions). */
 typedef struct fes_session {
@@ -274,6 +308,15 @@ typedef struct fes_session {
     fes_ctl *fallback;  /* borrowed; NULL: zero current */
     void (*delivered)(void *ctx, double scale, double width_us);
     void *delivered_ctx;
+    /* fes_session_set_angle */
+    int angle;
+    double angle_min_deg;
+    fes_session_sample a;  /* the newest angle sample */
+    fes_proto_order aorder;
+    int64_t afresh_ns;
+    /* the tracking on the measured samples */
+    size_t tr_cursor, tr_n;
+    double tr_e2, tr_iae, tr_t, tr_e;
 } fes_session;
 
 /**
@@ -313,6 +356,20 @@ FES_API int fes_session_set_fallback(fes_session *s, double budget_us, fes_ctl *
                                      fes_error *err);
 
 /**
+ * fes_session_set_angle - the session controls the knee's angle (call after
+ * init, before start): the reference is theta_ref [deg], the measurement
+ * the angle samples (fes_session_on_angle), the controller (and a
+ * fallback) stepped on -theta against -theta_ref, the pulse waits for the
+ * angle taken at t_k, the stale check and the watchdog cover the angle
+ * (and the watchdog the force samples too), and a fresh angle below
+ * angle_min_deg [deg] stops the session (FES_SESSION_END_ANGLE_MIN). The
+ * force samples still place the clock and are checked for order. Returns
+ * FES_OK, FES_EINVAL (angle_min_deg not finite; err says so) or FES_ESTATE
+ * (started already). Does not allocate.
+ */
+FES_API int fes_session_set_angle(fes_session *s, double angle_min_deg, fes_error *err);
+
+/**
  * fes_session_start - the session starts now (call it right before sending
  * the start: the peer's clock cannot start sooner): sample_period_ms [ms]
  * is the peer's (1000 / its rate; finite, > 0), which sets the default hold.
@@ -330,6 +387,21 @@ FES_API int fes_session_start(fes_session *s, double sample_period_ms);
  */
 FES_API int fes_session_on_sample(fes_session *s, int64_t recv_ns, uint64_t seq, double t_ms,
                                   double force_n);
+
+/**
+ * fes_session_on_angle - an angle sample (its own number seq, stamp t_ms
+ * [plant ms], theta_deg [deg]) received at recv_ns [clock ns], by the rules
+ * of the force samples: a duplicate or older number is counted and ignored,
+ * a higher number with a time not later ends the session (PROTOCOL), a
+ * fresh one becomes the newest, feeds the watchdog and places t0. Also
+ * ends the session: an angle sample in a session without the angle
+ * (PROTOCOL: the plant sent what was not negotiated), a non-finite angle
+ * or one beyond +-FES_PROTO_ANGLE_MAX_DEG (PROTOCOL), and a fresh angle
+ * below the minimum (ANGLE_MIN). Returns FES_OK, or FES_ESTATE when the
+ * sample ended the session or it was already over.
+ */
+FES_API int fes_session_on_angle(fes_session *s, int64_t recv_ns, uint64_t seq, double t_ms,
+                                 double theta_deg);
 
 /**
  * fes_session_abort - end the session for `end` (a FES_SESSION_END_* but
@@ -382,6 +454,13 @@ FES_API double fes_session_stop_t_ms(const fes_session *s);
 
 /** fes_session_get_stats - the counts so far into *st. */
 FES_API void fes_session_get_stats(const fes_session *s, fes_session_stats *st);
+
+/** fes_session_get_tracking - the tracking so far into *tr (final once the
+ *  session is over). */
+FES_API void fes_session_get_tracking(const fes_session *s, fes_session_tracking *tr);
+
+/** fes_session_angle - nonzero for a session on the angle (set_angle). */
+FES_API int fes_session_angle(const fes_session *s);
 
 /** fes_session_t0_ns - [clock ns] plant time 0 on the clock (INT64_MAX
  *  before the first sample). */
