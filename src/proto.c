@@ -377,15 +377,11 @@ int fes_proto_parse(const char *line, size_t len, fes_proto_msg *m, fes_proto_er
             kind = k;
     if (!kind)
         return fail(err, FES_PROTO_UNKNOWN, 1, "unknown message '%.*s'", Q(f[0]));
-    /* The angle extension's word ends config and ready, or nothing: a
-     * last field in its place that is not the word is refused. */
+    /* The angle extension's word may end config and ready; a last field
+     * that is not the word leaves the count to say what is wrong. */
     int angle = 0;
-    if (angle_count(kind, nf)) {
-        field last = f[nf - 1];
-        if (!(last.n == strlen(ANGLE_WORD) && memcmp(last.s, ANGLE_WORD, last.n) == 0))
-            return fail(err, FES_PROTO_VALUE, (unsigned)nf,
-                        "%s: last field '%.*s' is not '" ANGLE_WORD "' (the angle extension)",
-                        kind_names[kind], Q(last));
+    if (angle_count(kind, nf) && f[nf - 1].n == strlen(ANGLE_WORD) &&
+        memcmp(f[nf - 1].s, ANGLE_WORD, f[nf - 1].n) == 0) {
         angle = 1;
         nf--;
     }

@@ -6,7 +6,9 @@
  * error; every pulse check ending in a protocol error with its reply;
  * duplicates and older numbers ignored; the sensor's delay and loss (sample
  * 0 never delayed or lost); a simulated stimulator's pulses; the clock's
- * end; failed allocations.
+ * end; failed allocations; the angle extension (asked, agreed, an angle
+ * line after each force line, the lost force's angle still sent, nothing
+ * of it for a controller that did not ask).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -544,6 +546,110 @@ static void the_sensor_delays_and_loses_samples(void **state)
     fes_plant_free(pl);
 }
 
+/* The angle extension: the config asks, the ready agrees, then every tick
+ * gives its force line and its angle line (the simulator's angle, number
+ * j); a session that did not ask gets the force lines of before. */
+static void the_angle_goes_only_when_asked(void **state)
+{
+    (void)state;
+    fes_params p = preset("ding2003"), knee = p;
+    assert_int_equal(fes_joint_preset("knee", &knee.joint), FES_OK);
+    knee.has_joint = 1;
+    fes_plant_options o;
+    fes_plant_options_init(&o);
+    o.loss = 0.3;
+    o.seed = 3;
+    o.delay_ms = 2.0;
+    fes_plant *pl = fes_plant_alloc(), *iso = fes_plant_alloc();
+    assert_non_null(pl);
+    assert_non_null(iso);
+    fes_error err;
+    assert_int_equal(fes_plant_set(pl, &knee, &o, &err), FES_OK);
+    assert_int_equal(fes_plant_set(iso, &p, &o, &err), FES_OK);
+    fes_proto_msg ready, c = config(25.0, 100.0, 0, 0);
+    c.u.config.angle = 1;
+    /* a muscle without a joint has no angle to give */
+    assert_int_equal(fes_plant_configure(iso, &c, &ready, &err), FES_EINVAL);
+    assert_string_equal(err.msg,
+                        "the angle of a model without a joint (no joint block): nothing moves");
+    assert_int_equal(fes_plant_configure(pl, &c, &ready, &err), FES_OK);
+    assert_true(ready.u.ready.angle == 1 && fes_plant_angle(pl));
+    assert_int_equal(fes_plant_check_ready(&c, &ready, NULL, NULL, &err), FES_OK);
+    /* the controller's side: each half of the agreement needs the other */
+    fes_proto_msg r2 = ready;
+    r2.u.ready.angle = 0;
+    assert_int_equal(fes_plant_check_ready(&c, &r2, NULL, NULL, &err), FES_EINVAL);
+    assert_string_equal(err.msg, "its ready does not offer the angle: it would not stream the angle");
+    fes_proto_msg c0 = config(25.0, 100.0, 0, 0);
+    assert_int_equal(fes_plant_check_ready(&c0, &ready, NULL, NULL, &err), FES_EINVAL);
+    assert_string_equal(err.msg, "its ready offers the angle, the configuration asked for none");
+    /* the lines: force j (unless lost), then angle j, behind the delay */
+    fes_sim ref;
+    assert_int_equal(fes_sim_init(&ref, &knee, 0, &err), FES_OK);
+    uint64_t want = 0;
+    size_t lost = 0, forces = 0;
+    double theta[300];
+    for (uint64_t j = 0; j < 300; j++) {
+        double t;
+        fes_plant_sample acq;
+        fes_proto_msg pm = pulse(j / 25, (double)(j / 25) * 25.0, 60.0, 1, 0);
+        assert_int_equal(fes_plant_begin_tick(pl, j, &t), FES_OK);
+        if (j % 25 == 0)
+            assert_int_equal(fes_plant_on_msg(pl, &pm, t), FES_OK);
+        assert_int_equal(fes_plant_end_tick(pl, &acq), FES_OK);
+        lost += !acq.sent;
+        fes_proto_msg m;
+        int force_next = 1;
+        while (fes_plant_next_force(pl, &m) == 1) {
+            if (m.kind == FES_PROTO_FORCE) {
+                assert_true(force_next && m.u.force.seq == want);
+                force_next = 0;
+                forces++;
+            } else {
+                assert_int_equal(m.kind, FES_PROTO_ANGLE);
+                assert_true(m.u.angle.seq == want && m.u.angle.t_ms == (double)want);
+                force_next = 1;
+                want++;
+            }
+            fes_plant_force_sent(pl);
+        }
+        /* sample 0 at once, then j - 2 */
+        assert_true(want == (j < 2 ? 1 : j - 1));
+        theta[j] = acq.theta_deg;
+        /* the angles are the simulator's on the same pulses (0, 25, ... ms) */
+        if (j % 25 == 0) {
+            assert_int_equal(fes_sim_advance(&ref, (double)j), FES_OK);
+            assert_int_equal(fes_sim_pulse(&ref, fes_ctl_scale_for(&knee, o.i_ident_ma, 60.0)),
+                             FES_OK);
+        }
+        assert_int_equal(fes_sim_advance(&ref, (double)j), FES_OK);
+        assert_true(fabs(fes_sim_theta_deg(&ref) - theta[j]) <= 1e-12 * fabs(theta[j]));
+    }
+    /* the knee moved: the angle lines carry something */
+    assert_true(theta[299] < theta[0] - 10);
+    fes_plant_stats st;
+    fes_plant_get_stats(pl, &st);
+    assert_true(lost > 50 && st.lost == lost && st.sent == forces && st.angles_sent == want);
+    assert_true(st.angles_sent == 298 && st.sent < want && st.sent + st.lost >= want);
+    fes_plant_free(pl);
+    /* a controller that does not ask: force lines only, as before */
+    o.loss = 0;
+    assert_int_equal(fes_plant_set(iso, &knee, &o, &err), FES_OK);
+    assert_int_equal(fes_plant_configure(iso, &c0, &ready, &err), FES_OK);
+    assert_true(ready.u.ready.angle == 0 && !fes_plant_angle(iso));
+    assert_int_equal(ticks(iso, 0, 50, NULL), 49);
+    fes_plant_get_stats(iso, &st);
+    assert_true(st.angles_sent == 0);
+    /* an angle line from the controller is out of place */
+    fes_proto_msg a;
+    memset(&a, 0, sizeof a);
+    a.kind = FES_PROTO_ANGLE;
+    assert_int_equal(tick_with(iso, 51, &a), FES_ESTATE);
+    assert_int_equal(fes_plant_get_end(iso), FES_PLANT_END_PROTOCOL);
+    assert_string_equal(fes_plant_reply(iso), "unexpected 'angle' during the session");
+    fes_plant_free(iso);
+}
+
 static void a_stimulators_pulses_fire_at_their_time(void **state)
 {
     (void)state;
@@ -623,6 +729,7 @@ int main(void)
         cmocka_unit_test(broken_pulses_are_protocol_errors),
         cmocka_unit_test(duplicates_and_old_numbers_are_ignored),
         cmocka_unit_test(the_sensor_delays_and_loses_samples),
+        cmocka_unit_test(the_angle_goes_only_when_asked),
         cmocka_unit_test(a_stimulators_pulses_fire_at_their_time),
         cmocka_unit_test(the_clock_ends_and_transport_faults),
         cmocka_unit_test(failed_allocations_leave_nothing),

@@ -432,7 +432,7 @@ static void format_refuses_invalid_fields(void **state)
     assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
     m.kind = (fes_proto_kind)0;
     assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
-    m.kind = (fes_proto_kind)9;
+    m.kind = (fes_proto_kind)10;
     assert_int_equal(fes_proto_format(&m, buf, sizeof buf, &e), FES_EINVAL);
 }
 
@@ -632,13 +632,93 @@ static void hello_check_names_version_role_and_token(void **state)
     assert_int_equal(e.field, 1);
 }
 
+/* The angle extension: config and ready's trailing word, the angle lines,
+ * their ranges, and the lines of before unchanged. */
+static void angle_lines_parse_format_and_refuse(void **state)
+{
+    (void)state;
+    fes_proto_msg m = parsed("config 25 130 - 1 angle");
+    assert_true(m.u.config.angle == 1 && m.u.config.width_max_us == 0);
+    round_trip(&m);
+    m = parsed("config 25 130 - 1 20 500 angle");
+    assert_true(m.u.config.angle == 1 && m.u.config.width_min_us == 20 &&
+                m.u.config.width_max_us == 500);
+    round_trip(&m);
+    m = parsed("config 25 130 - 1");
+    assert_true(m.u.config.angle == 0);
+    m = parsed("ready 1000 130 angle");
+    assert_true(m.u.ready.angle == 1 && m.u.ready.width_max_us == 0);
+    round_trip(&m);
+    m = parsed("ready 1000 130 20 500 angle");
+    assert_true(m.u.ready.angle == 1 && m.u.ready.width_min_us == 20);
+    round_trip(&m);
+    m = parsed("ready 1000 130");
+    assert_true(m.u.ready.angle == 0);
+    m = parsed("angle 25 77.187893245215406 25");
+    assert_true(m.kind == FES_PROTO_ANGLE && m.u.angle.t_ms == 25 &&
+                m.u.angle.theta_deg == 77.187893245215406 && m.u.angle.seq == 25);
+    round_trip(&m);
+    m = parsed("angle 0 -360 0");
+    assert_true(m.u.angle.theta_deg == -360);
+    m = parsed("angle 1e9 360 9007199254740992");
+    assert_true(m.u.angle.seq == FES_PROTO_SEQ_MAX);
+    /* what a config without the word writes: the line of before, byte for byte */
+    fes_proto_msg c;
+    memset(&c, 0, sizeof c);
+    c.kind = FES_PROTO_CONFIG;
+    c.u.config.period_ms = 25;
+    c.u.config.i_max_ma = 130;
+    c.u.config.volts_per_ma = FES_NAN;
+    c.u.config.speed = 1;
+    char buf[FES_PROTO_LINE_MAX + 1];
+    fes_proto_error e;
+    assert_true(fes_proto_format(&c, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "config 25 130 - 1\n");
+    c.u.config.angle = 1;
+    assert_true(fes_proto_format(&c, buf, sizeof buf, &e) > 0);
+    assert_string_equal(buf, "config 25 130 - 1 angle\n");
+    c.u.config.angle = 2;
+    assert_int_equal(fes_proto_format(&c, buf, sizeof buf, &e), FES_EINVAL);
+    memset(&c, 0, sizeof c);
+    c.kind = FES_PROTO_ANGLE;
+    c.u.angle.theta_deg = 361;
+    assert_int_equal(fes_proto_format(&c, buf, sizeof buf, &e), FES_EINVAL);
+    c.u.angle.theta_deg = FES_NAN;
+    assert_int_equal(fes_proto_format(&c, buf, sizeof buf, &e), FES_EINVAL);
+    c.u.angle.theta_deg = 10;
+    c.u.angle.seq = FES_PROTO_SEQ_MAX + 1;
+    assert_int_equal(fes_proto_format(&c, buf, sizeof buf, &e), FES_EINVAL);
+
+    /* hostile angle lines */
+    refused("angle 25 361 1", FES_PROTO_RANGE, 3);
+    refused("angle 25 -360.5 1", FES_PROTO_RANGE, 3);
+    refused("angle 25 nan 1", FES_PROTO_NONFINITE, 3);
+    refused("angle 25 -inf 1", FES_PROTO_NONFINITE, 3);
+    refused("angle 25 12deg 1", FES_PROTO_NUMBER, 3);
+    refused("angle 25 1e999 1", FES_PROTO_RANGE, 3);
+    refused("angle -1 10 1", FES_PROTO_RANGE, 2);
+    refused("angle 25 10 -1", FES_PROTO_NUMBER, 4);
+    refused("angle 25 10 1.5", FES_PROTO_NUMBER, 4);
+    refused("angle 25 10", FES_PROTO_MISSING, 4);
+    refused("angle 25 10 1 2", FES_PROTO_EXTRA, 5);
+    refused("ANGLE 25 10 1", FES_PROTO_UNKNOWN, 1);
+    /* the word is exact and last; anything else in its place is a count error */
+    refused("config 25 130 - 1 Angle", FES_PROTO_MISSING, 7);
+    refused("config 25 130 - 1 angle 20 500", FES_PROTO_EXTRA, 8);
+    refused("config 25 130 - 1 20 500 angle angle", FES_PROTO_EXTRA, 8);
+    refused("ready 1000 130 angles", FES_PROTO_MISSING, 5);
+    refused("pulse 3 60 50 - 1 angle", FES_PROTO_NUMBER, 7);
+    refused("force 25 10 1 angle", FES_PROTO_EXTRA, 5);
+}
+
 static void names_of_kinds_and_roles(void **state)
 {
     (void)state;
     assert_string_equal(fes_proto_kind_name(FES_PROTO_FORCE), "force");
     assert_string_equal(fes_proto_kind_name(FES_PROTO_ERROR), "error");
+    assert_string_equal(fes_proto_kind_name(FES_PROTO_ANGLE), "angle");
     assert_string_equal(fes_proto_kind_name(0), "?");
-    assert_string_equal(fes_proto_kind_name(9), "?");
+    assert_string_equal(fes_proto_kind_name(10), "?");
     assert_string_equal(fes_proto_role_name(FES_PROTO_PLANT), "plant");
     assert_string_equal(fes_proto_role_name(0), "?");
 }
@@ -877,6 +957,7 @@ int main(void)
         cmocka_unit_test(a_refused_value_is_quoted_and_bounded),
         cmocka_unit_test(format_refuses_invalid_fields),
         cmocka_unit_test(widths_parse_format_and_refuse),
+        cmocka_unit_test(angle_lines_parse_format_and_refuse),
         cmocka_unit_test(error_text_is_made_one_valid_line),
         cmocka_unit_test(framer_splits_lines_fed_in_any_pieces),
         cmocka_unit_test(framer_refuses_an_overlong_line_then_resyncs),

@@ -4,7 +4,9 @@
  * and its bit-identity with fes_control's loop on the same samples; a
  * stalled sensor, a late wake-up, a stale sample, a signal, a lost peer, a
  * controller fault and a bad clock each end in one zero-current command and
- * the stop; the schedule's instants (guard, hold, spacing).
+ * the stop; the schedule's instants (guard, hold, spacing); the angle
+ * session (its own stream and rules, the watchdog on both, the minimum's
+ * stop, an angle nobody asked for).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -530,6 +532,163 @@ static void duplicates_and_old_samples_are_counted(void **state)
     fes_ref_free(ref);
 }
 
+/* ---- the angle ---- */
+
+/* A session on setup's PID (the paper's reference, read as degrees), with
+ * the angle when `angle` (minimum angle_min), started at 0. */
+static fes_ref *angle_session(int angle, double angle_min)
+{
+    fes_session_options so;
+    fes_ref *ref = setup(1, 200.0, &so);
+    fes_error err;
+    assert_int_equal(fes_session_init(&sess, &so, ref, &ctl, &fake, &err), FES_OK);
+    if (angle) {
+        assert_int_equal(fes_session_set_angle(&sess, FES_NAN, &err), FES_EINVAL);
+        assert_int_equal(fes_session_set_angle(&sess, angle_min, &err), FES_OK);
+        assert_true(fes_session_angle(&sess));
+    }
+    fake_now = 0;
+    assert_int_equal(fes_session_start(&sess, 1.0), FES_OK);
+    assert_int_equal(fes_session_set_angle(&sess, 0.0, &err), FES_ESTATE);
+    return ref;
+}
+
+/* Poll until an action other than WAIT (moving the clock to its instant). */
+static fes_session_action poll_to(fes_session_cmd *cmd)
+{
+    for (int i = 0; i < 1000; i++) {
+        fes_session_action a = fes_session_poll(&sess, cmd);
+        if (a == FES_SESSION_CHECK_INPUT) {
+            fes_session_no_input(&sess);
+            continue;
+        }
+        if (a != FES_SESSION_WAIT)
+            return a;
+        fake_now = cmd->until_ns;
+    }
+    fail_msg("the session never acted");
+    return FES_SESSION_DONE;
+}
+
+static void the_angle_session_steps_on_the_angle(void **state)
+{
+    (void)state;
+    fes_ref *ref = angle_session(1, 0.0);
+    fes_session_cmd cmd;
+    /* the force alone does not let pulse 0 go: it waits for the angle */
+    assert_int_equal(fes_session_on_sample(&sess, 0, 0, 0.0, 5.0), FES_OK);
+    assert_int_equal(fes_session_poll(&sess, &cmd), FES_SESSION_WAIT);
+    assert_int_equal(fes_session_on_angle(&sess, 0, 0, 0.0, 77.0), FES_OK);
+    assert_int_equal(fes_session_poll(&sess, &cmd), FES_SESSION_SEND_PULSE);
+    assert_true(cmd.theta_deg == 77.0 && cmd.ref_deg == 80.0 && cmd.error_deg == 3.0);
+    assert_true(isnan(cmd.ref_n) && isnan(cmd.error_n) && cmd.force_n == 5.0);
+    assert_true(cmd.sample.seq == 0 && cmd.sample.force_n == 77.0);
+    /* the law is the force loop's on -theta against -theta_ref */
+    fes_ctl twin;
+    fes_error err;
+    assert_int_equal(fes_ctl_init_pid(&twin, &copt.gains, &copt.pid, &params, copt.i_ident_ma,
+                                      copt.i_max_ma, 0, NULL, &err),
+                     FES_OK);
+    fes_ctl_out u;
+    fes_ctl_step(&twin, 0.0, -77.0, -80.0, &u);
+    assert_true(cmd.alpha == u.alpha && cmd.current_ma == u.current_ma);
+    fes_session_sent(&sess);
+    /* an angle stream by the force's rules: duplicates and older numbers
+     * ignored and counted, a gap allowed */
+    fake_now = 10 * MS;
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 0, 0.0, 70.0), FES_OK);
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 5, 5.0, 76.0), FES_OK);
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 3, 3.0, 76.5), FES_OK);
+    fes_session_stats st;
+    fes_session_get_stats(&sess, &st);
+    assert_true(st.angles == 2 && st.angle_duplicates == 1 && st.angle_out_of_order == 1);
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 5, 5.0, 1.0), FES_OK);
+    fes_session_get_stats(&sess, &st);
+    assert_true(st.angle_duplicates == 2);
+    /* the tracking on the fresh angles: e = 3 at 0 ms, 4 at 5 ms */
+    fes_session_tracking tr;
+    fes_session_get_tracking(&sess, &tr);
+    assert_true(tr.n == 2 && tr.mse == 12.5 && tr.iae == 17.5);
+    /* a newer number that is not later: the protocol stop */
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 6, 5.0, 76.0), FES_ESTATE);
+    assert_int_equal(fes_session_poll(&sess, &cmd), FES_SESSION_SEND_ZERO);
+    assert_int_equal(cmd.end, FES_SESSION_END_PROTOCOL);
+    assert_true(strstr(fes_session_message(&sess), "angle sample number 6") != NULL);
+    fes_ref_free(ref);
+
+    /* not an angle: refused even by a library caller that did not parse */
+    ref = angle_session(1, 0.0);
+    assert_int_equal(fes_session_on_angle(&sess, 0, 0, 0.0, 400.0), FES_ESTATE);
+    assert_int_equal(fes_session_get_end(&sess), FES_SESSION_END_PROTOCOL);
+    fes_ref_free(ref);
+    ref = angle_session(1, 0.0);
+    assert_int_equal(fes_session_on_angle(&sess, 0, 0, 0.0, FES_NAN), FES_ESTATE);
+    assert_int_equal(fes_session_get_end(&sess), FES_SESSION_END_PROTOCOL);
+    fes_ref_free(ref);
+}
+
+static void an_angle_below_the_minimum_stops(void **state)
+{
+    (void)state;
+    fes_ref *ref = angle_session(1, 60.0);
+    fes_session_cmd cmd;
+    assert_int_equal(fes_session_on_sample(&sess, 0, 0, 0.0, 0.0), FES_OK);
+    assert_int_equal(fes_session_on_angle(&sess, 0, 0, 0.0, 77.0), FES_OK);
+    assert_int_equal(poll_to(&cmd), FES_SESSION_SEND_PULSE);
+    fes_session_sent(&sess);
+    /* 60 itself is allowed; below it, the zero command at once */
+    fake_now = 3 * MS;
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 1, 1.0, 60.0), FES_OK);
+    assert_int_equal(fes_session_on_angle(&sess, fake_now, 2, 2.0, 59.999), FES_ESTATE);
+    assert_int_equal(fes_session_poll(&sess, &cmd), FES_SESSION_SEND_ZERO);
+    assert_true(cmd.end == FES_SESSION_END_ANGLE_MIN && cmd.current_ma == 0 && cmd.trigger == 0);
+    assert_string_equal(fes_session_end_name(FES_SESSION_END_ANGLE_MIN), "angle_min");
+    assert_string_equal(fes_session_message(&sess),
+                        "the knee's angle 59.999 deg at 2 ms is below the minimum 60 deg");
+    assert_int_equal(fes_session_poll(&sess, &cmd), FES_SESSION_DONE);
+    fes_ref_free(ref);
+}
+
+static void the_watchdog_covers_the_angle(void **state)
+{
+    (void)state;
+    /* force samples keep coming, the angle stops after 20 ms */
+    fes_ref *ref = angle_session(1, 0.0);
+    fes_session_cmd cmd;
+    int64_t t;
+    for (t = 0; t <= 200; t++) {
+        fake_now = t * MS;
+        if (fes_session_on_sample(&sess, fake_now, (uint64_t)t, (double)t, 1.0) < 0 ||
+            (t <= 20 && fes_session_on_angle(&sess, fake_now, (uint64_t)t, (double)t, 70.0) < 0))
+            break;
+        fes_session_action a;
+        while ((a = fes_session_poll(&sess, &cmd)) != FES_SESSION_WAIT) {
+            if (a == FES_SESSION_SEND_PULSE)
+                fes_session_sent(&sess);
+            else if (a == FES_SESSION_CHECK_INPUT)
+                fes_session_no_input(&sess);
+            else
+                break;
+        }
+        if (a == FES_SESSION_SEND_ZERO)
+            break;
+    }
+    assert_int_equal(fes_session_get_end(&sess), FES_SESSION_END_WATCHDOG);
+    assert_true(strstr(fes_session_message(&sess), "no fresh angle sample for") != NULL);
+    assert_true(t > 20 + 50 && t <= 20 + 52);
+    fes_ref_free(ref);
+
+    /* an angle line in a session that did not ask for the angle */
+    ref = angle_session(0, 0.0);
+    assert_int_equal(fes_session_on_sample(&sess, 0, 0, 0.0, 0.0), FES_OK);
+    assert_int_equal(fes_session_on_angle(&sess, 0, 0, 0.0, 77.0), FES_ESTATE);
+    assert_int_equal(fes_session_poll(&sess, &cmd), FES_SESSION_SEND_ZERO);
+    assert_int_equal(cmd.end, FES_SESSION_END_PROTOCOL);
+    assert_string_equal(fes_session_message(&sess),
+                        "an angle sample (0 ms), but the configuration asked for no angle");
+    fes_ref_free(ref);
+}
+
 static void options_are_validated(void **state)
 {
     (void)state;
@@ -871,6 +1030,9 @@ int main(void)
         cmocka_unit_test(a_clock_ahead_of_real_time_is_a_protocol_stop),
         cmocka_unit_test(duplicates_and_old_samples_are_counted),
         cmocka_unit_test(options_are_validated),
+        cmocka_unit_test(the_angle_session_steps_on_the_angle),
+        cmocka_unit_test(an_angle_below_the_minimum_stops),
+        cmocka_unit_test(the_watchdog_covers_the_angle),
         cmocka_unit_test(a_second_law_plugs_into_the_step),
         cmocka_unit_test(an_overrun_decision_falls_back_to_the_pid),
         cmocka_unit_test(an_overrun_decision_without_a_pid_is_zero_current),
