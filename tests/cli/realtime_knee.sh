@@ -67,12 +67,15 @@ awk -F, 'NR == FNR { if (FNR > 1) a[$1] = $4; next }
                    d = $6 - a[$1]; if (d < 0) d = -d
                    if (d > 1e-9 * ($6 < 0 ? -$6 : $6) + 1e-12) { printf "t %s: plant %s, simulate %s\n", $1, $6, a[$1]; bad = 1; exit } }
          END { exit bad }' sim.csv tr.csv || fail "knee: the plant's angle is not fes simulate's on the pulses it applied"
-# fes control --ref-angle's pulses (angle, alpha) up to the first timing anomaly
+# fes control --ref-angle's pulses (angle, alpha, current) up to the first
+# timing anomaly, to the rounding of I / i_ident (the plant's scale of the
+# current it is sent, where fes control plays alpha itself): 1e-9 relative
 fa=$(awk -F, 'NR == FNR { if (FNR > 1 && $9 != "on_time") late[$1] = 1; next }
               FNR > 1 && $16 == "pulse" && ($10 != 0 || ($1 in late)) { print $1; f = 1; exit }
               END { if (!f) print 160 }' pp.csv run.csv)
 paste -d, <(tail -n +2 offp.csv | cut -d, -f1,3,5,6) <(tail -n +2 run.csv | cut -d, -f1,3,5,6) |
-  awk -F, -v n="$fa" '$1 < n && ($1 != $5 || $2 != $6 || $3 != $7 || $4 != $8) {print; bad = 1} END {exit bad}' ||
+  awk -F, -v n="$fa" 'function off(a, b) { d = a - b; if (d < 0) d = -d; m = a < 0 ? -a : a; return d > 1e-9 * m + 1e-12 }
+    $1 < n && ($1 != $5 || off($2, $6) || off($3, $7) || off($4, $8)) {print; bad = 1} END {exit bad}' ||
   fail "knee: differs from fes control --ref-angle before pulse $fa"
 echo "knee: equal to fes control --ref-angle for pulses 0..$((fa - 1)) of 160"
 # the angle tracks as offline (a late pulse moves it a little)
@@ -83,13 +86,16 @@ awk -v a="$r1" -v b="$r2" -v oa="$o1" -v ob="$o2" 'BEGIN { exit !(a < oa + 3 && 
 # the summary: the angle's counts and the metrics in degrees
 [[ $(json_top run.json end) == '"complete"' ]] || fail "run.json end: $(json_top run.json end)"
 [[ $(json_in run.json settings ref_angle) == true ]] || fail "run.json settings.ref_angle"
-[[ $(json_in run.json samples angles) == 801 ]] || fail "run.json samples.angles: $(json_in run.json samples angles)"
-[[ $(json_in run.json metrics samples) == 801 ]] || fail "run.json metrics.samples: $(json_in run.json metrics samples)"
+# (an angle line for each force line, up to the stop: the last one or two
+# may cross it)
+na=$(json_in run.json samples angles) nsent=$(json_top plant.json angles_sent)
+(( na >= 790 && na <= nsent && nsent <= 801 )) || fail "angles: the run took $na, the plant sent $nsent"
+[[ $nsent == $(json_top plant.json samples_sent) ]] || fail "plant.json: $nsent angle lines, $(json_top plant.json samples_sent) samples"
+[[ $(json_in run.json metrics samples) == "$na" ]] || fail "run.json metrics.samples: $(json_in run.json metrics samples), $na angles"
 mse=$(json_in run.json metrics mse_deg2); omse=$(json_top off.json mse_deg2)
 awk -v a="$mse" -v b="$omse" 'BEGIN { exit !(a > 0.7 * b && a < 1.3 * b) }' || fail "run.json metrics.mse_deg2 $mse, offline $omse"
 [[ -n $(json_in run.json metrics rmse_deg) && -n $(json_in run.json metrics iae_deg_ms) ]] || fail "run.json: rmse_deg, iae_deg_ms"
-[[ $(json_in plant.json settings angle) == true && $(json_top plant.json angles_sent) == 801 ]] ||
-  fail "plant.json: angle $(json_in plant.json settings angle), angles_sent $(json_top plant.json angles_sent)"
+[[ $(json_in plant.json settings angle) == true ]] || fail "plant.json: settings.angle $(json_in plant.json settings angle)"
 [[ -s run.svg || ! -x $(command -v gnuplot) ]] || fail "--plot: no run.svg"
 
 # --- --angle-min: the zero command, the stop, exit 3 ---
