@@ -89,7 +89,7 @@ static const char width_help[] =
     "                    20-500 with --stim; and at most 65 uC per phase (--i-max, or\n"
     "                    --current by width, times the largest width)\n";
 
-static const char usage[] =
+static const char synopsis[] =
     "usage: fes run --model MODEL --gains KP,KI,KD|GAINS.json --period MS --ref REF\n"
     "               (--connect ADDR:PORT|unix:PATH | --listen ADDR:PORT | --stdio)\n"
     "               [--token-file F | --token T] [-o RUN.csv] [--json OUT.json]\n"
@@ -97,7 +97,13 @@ static const char usage[] =
     "               [--stim sm2:PATH|sm4:PATH [--channel N]] [--pulse-width US]\n"
     "       fes run --controller nmpc [--horizon N] [--gains G] [--decision-budget US]\n"
     "               --model MODEL --period MS --ref REF (the link options as above)\n"
-    "\n"
+    "       fes run ... --stim sm2:PATH|sm4:PATH --sensor serial:PATH[@BAUD]\n"
+    "               (a stimulator and a load cell: no link)\n"
+    "       fes run ... --joint knee|FILE --ref-angle REF [--angle-min DEG]\n"
+    "               (the knee's angle from the link's angle lines)\n"
+    "\n";
+
+static const char usage[] =
     "The closed loop of 'fes control' in real time: force samples come from a\n"
     "plant (fes plant, or a device bridge speaking docs/protocol.md); at every\n"
     "pulse (k*T < the reference's end) the PID sets the pulse's current from the\n"
@@ -149,7 +155,9 @@ static const char usage[] =
     "  --json FILE       summary: timing percentiles (latency from the sample's\n"
     "                    receipt to the command, jitter of the send time against the\n"
     "                    deadline), counts, how it ended, settings, provenance,\n"
-    "                    decision_us (median, p99, max) and fallbacks\n"
+    "                    decision_us (median, p99, max) and fallbacks; with --sensor\n"
+    "                    the load cell's path, scale, offset, tare, readings and bad\n"
+    "                    lines\n"
     "%s"
     "%s"
     "\n"
@@ -166,6 +174,7 @@ static void print_usage(void)
     size_t n = 0;
     int skip = 0;
     if (strlen(cli_loop_help) >= sizeof loop) {
+        fputs(synopsis, stdout);
         printf(usage, cli_nmpc_help, budget_help, knee_help, cli_loop_help, sensor_help,
                width_help, rt_link_help, run_view_help);
         return;
@@ -185,6 +194,7 @@ static void print_usage(void)
         p += len;
     }
     loop[n] = '\0';
+    fputs(synopsis, stdout);
     printf(usage, cli_nmpc_help, budget_help, knee_help, loop, sensor_help, width_help,
            rt_link_help, run_view_help);
 }

@@ -120,6 +120,18 @@ void *run_summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, doubl
                       "frames_out", (json_int_t)d->frames_out, "pulses_out",
                       (json_int_t)d->pulses_out, "stop_acknowledged", d->stop_acked));
     }
+    if (x->sensor) {
+        /* the load cell: what it sent and how its readings became force */
+        const run_sensor *sn = x->sensor;
+        json_object_set_new(
+            r, "sensor",
+            json_pack("{s:s,s:I,s:f,s:f,s:o,s:I,s:f,s:I,s:I}", "path", sn->sl.path, "baud",
+                      (json_int_t)sn->sl.baud, "scale_n_per_unit", sn->scale, "offset_units",
+                      sn->offset, "tare_ms", cli_num(sn->tare_ms > 0 ? sn->tare_ms : CLI_NAN),
+                      "tare_readings", (json_int_t)sn->tare_n, "delay_ms",
+                      sn->sl.p.delay_ms, "readings", (json_int_t)sn->sl.p.readings,
+                      "bad_lines", (json_int_t)sn->sl.p.bad_lines));
+    }
     json_t *set = cli_loop_json(l);
     json_object_set_new(set, "ref", json_string(ref_arg));
     json_object_set_new(set, "volts_per_ma", cli_num(x->volts_per_ma));

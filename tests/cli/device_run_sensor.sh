@@ -12,7 +12,8 @@ start_bg r1_plant "$FES" plant --model paper --stim-device sm2 --stim-link "$SCR
 wait_link "$SCRATCH/r1.stim"
 wait_link "$SCRATCH/r1.load"
 "$FES" run --model paper --gains $G --period 20 --ref 40@1000 --stim "sm2:$SCRATCH/r1.stim" \
-  --sensor "serial:$SCRATCH/r1.load" --sensor-scale 0.5 --sensor-tare 150 -o r1.csv 2>r1.err
+  --sensor "serial:$SCRATCH/r1.load" --sensor-scale 0.5 --sensor-tare 150 -o r1.csv \
+  --json r1.json 2>r1.err
 [[ $? -eq 0 ]] || fail "r1: fes run exit: $(cat r1.err)"
 wait_pid "$r1_plant_pid" 10
 [[ $rc -eq 0 ]] || fail "r1: the plant's exit $rc"
@@ -25,6 +26,15 @@ n=$(awk -F, 'NR > 1 && $16 == "pulse" && $18 == "ok"' r1.csv | wc -l)
 [[ $n -eq 50 ]] || fail "r1: $n pulses logged, expected 50"
 fired=$(awk -F, 'NR > 1 && $9 != "zero"' r1.pp.csv | wc -l)
 [[ $fired -eq 50 ]] || fail "r1: the device fired $fired pulses"
+# the summary names the load cell and how its readings became force
+python3 - "$SCRATCH/r1.load" <<'PY' || fail "r1: the JSON's sensor: $(cat r1.json)"
+import json, sys
+s = json.load(open("r1.json"))["sensor"]
+assert s["path"] == sys.argv[1], s
+assert s["scale_n_per_unit"] == 0.5 and s["offset_units"] == 100 and s["tare_ms"] == 150, s
+assert s["tare_readings"] > 50 and s["readings"] > 1000 and s["bad_lines"] == 0, s
+assert s["delay_ms"] == 0 and s["baud"] > 0, s
+PY
 
 # a sensor that falls silent 1.2 s after it appears (as record's fake load cell)
 python3 - "$SCRATCH/w1.fake" <<'PY' &
