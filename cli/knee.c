@@ -49,6 +49,7 @@ void cli_knee_mse_names(json_t *r)
     rename_key(r, "rmse", "rmse_deg");
     rename_key(r, "iae", "iae_deg_ms");
     rename_key(r, "ref_n", "ref_deg");
+    rename_key(r, "max_abs_err_last500_n", "max_abs_err_last500_deg");
     const char *key;
     json_t *v;
     void *tmp;

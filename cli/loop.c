@@ -211,10 +211,11 @@ const char cli_nmpc_help[] =
     "  --controller C    pid (default) or nmpc: model predictive control, at every\n"
     "                    pulse the next N pulses' amplitudes that minimise the\n"
     "                    tracking error on the 1 ms grid (docs/nmpc.md); no --gains\n"
-    "  --horizon N       the NMPC's horizon in pulses, 1 to 200 (default 10)\n"
+    "  --horizon N       the NMPC's horizon in pulses, 1 to 200 (default 10; for\n"
+    "                    --ref-angle the pulses of 450 ms, 18 at 25 ms)\n"
     "  --w-rate W        the NMPC's rate weight, N^2 per unit step of alpha between\n"
-    "                    pulses, >= 0 (default 1)\n"
-    "  --w-effort W      its effort weight, N^2 per alpha^2, >= 0 (default 0)\n";
+    "                    pulses, >= 0 (default 1; for --ref-angle deg^2, 100)\n"
+    "  --w-effort W      its effort weight, N^2 (deg^2) per alpha^2, >= 0 (default 0)\n";
 
 void cli_nmpc_init(cli_nmpc *n)
 {
@@ -237,12 +238,15 @@ int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg)
         return 1;
     }
     case CLI_OPT_HORIZON:
+        n->horizon_given = 1;
         return cli_size(cmd, "--horizon", arg, 1, FES_NMPC_HORIZON_MAX, &n->horizon) < 0 ? -1 : 1;
     case CLI_OPT_W_RATE:
     case CLI_OPT_W_EFFORT: {
         const char *opt = c == CLI_OPT_W_RATE ? "--w-rate" : "--w-effort";
         if (!n->weight)
             n->weight = opt;
+        if (c == CLI_OPT_W_RATE)
+            n->w_rate_given = 1;
         return cli_double_min(cmd, opt, arg, 0, 1, "N^2",
                               c == CLI_OPT_W_RATE ? &n->w_rate : &n->w_effort) < 0
                    ? -1
@@ -259,8 +263,11 @@ int cli_nmpc_finish(const cli_nmpc *n, const char *cmd, fes_control_options *o)
         return FES_EXIT_USAGE;
     }
     o->controller = n->nmpc ? FES_CONTROL_LAW_NMPC : FES_CONTROL_LAW_PID;
-    o->horizon = n->horizon;
-    o->w_rate = n->w_rate;
+    size_t horizon;
+    double w_rate;
+    fes_control_nmpc_defaults(o, &horizon, &w_rate);
+    o->horizon = n->horizon_given ? n->horizon : horizon;
+    o->w_rate = n->w_rate_given ? n->w_rate : w_rate;
     o->w_effort = n->w_effort;
     return 0;
 }

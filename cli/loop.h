@@ -71,6 +71,8 @@ typedef struct cli_nmpc {
     double w_rate;       /* [N^2] */
     double w_effort;     /* [N^2] */
     const char *weight;  /* the first weight option given, or NULL */
+    int horizon_given, w_rate_given; /* else the loop's defaults
+                                        (fes_control_nmpc_defaults) */
 } cli_nmpc;
 
 /* The defaults (pid; the NMPC's horizon and weights of fes/nmpc.h). */
@@ -79,7 +81,8 @@ void cli_nmpc_init(cli_nmpc *n);
 int cli_nmpc_option(cli_nmpc *n, const char *cmd, int c, const char *arg);
 /* After the option loop: a weight without --controller nmpc is refused
  * (returns the exit code after one line), else the choice goes into o
- * (controller, horizon, weights) and 0 is returned. */
+ * (controller, horizon, weights; what was not given, the defaults of o's
+ * loop: set o->angle and o->period_ms first) and 0 is returned. */
 int cli_nmpc_finish(const cli_nmpc *n, const char *cmd, fes_control_options *o);
 /* settings.controller, horizon, w_rate, w_effort (null for the PID) into
  * the JSON object settings (json_t *). */

@@ -18,6 +18,7 @@ const char control_doc[] = PyDoc_STR(
 "gains      (Kp, Ki, Kd) [alpha per N, per pulse], a dict with Kp, Ki, Kd (a tune\n"
 "           result), 'KP,KI,KD' or a gain file; None with controller='nmpc'\n"
 "horizon    the NMPC's horizon [pulses], 1 to 200; w_rate, w_effort its weights [N^2]\n"
+"           (with ref_angle=True deg^2; unset, the angle's defaults: 450 ms, 100)\n"
 "plant      a model simulated instead of `model` (the controller keeps `model`)\n"
 "period_ms  pulse period T [ms]: a pulse at every k*T < the reference's end\n"
 "ref        REF string ('80@1000,130@1000') or a dict of arrays t_ms [ms], ref_n [N]\n"
@@ -88,6 +89,16 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         if (model_from(oplant, &o.plant, NULL) < 0 || joint_from(oj, &o.plant) < 0)
             goto done;
         o.has_plant = 1;
+    }
+    {
+        /* the NMPC's horizon and rate weight not given: the loop's (the angle's) */
+        size_t hd;
+        double wd;
+        fes_control_nmpc_defaults(&o, &hd, &wd);
+        if (!ohor || ohor == Py_None)
+            o.horizon = hd;
+        if (!owr || owr == Py_None)
+            o.w_rate = wd;
     }
     o.noise_seed = seed;
     o.volts_per_ma = volts;

@@ -112,7 +112,9 @@ int angle_names_py(PyObject *res)
     for (Py_ssize_t i = 0; steps && PyList_Check(steps) && i < PyList_Size(steps); i++) {
         PyObject *st = PyList_GetItem(steps, i);
         if (PyDict_Check(st) && (py_rename(st, "ref_n", "ref_deg") < 0 ||
-                                 py_rename(st, "mse", "mse_deg2") < 0))
+                                 py_rename(st, "mse", "mse_deg2") < 0 ||
+                                 py_rename(st, "max_abs_err_last500_n",
+                                           "max_abs_err_last500_deg") < 0))
             return -1;
     }
     PyObject *pulses = PyDict_GetItemString(res, "pulses");

@@ -61,6 +61,7 @@ typedef struct piece {
     double sum_e2;
     double exc;    /* largest dir (F - v) */
     double settle; /* candidate settling time, NaN while out of the band */
+    double tail;   /* largest |e| over the piece's last FES_CONTROL_TAIL_MS */
 } piece;
 
 struct fes_control {
@@ -138,6 +139,21 @@ void fes_control_nmpc_options(const fes_control_options *o, fes_nmpc_options *no
     no->i_ident_ma = o->i_ident_ma;
     /* the sensor noise the session adds is what its filter should expect */
     no->est.meas_sd_n = fmax(no->est.meas_sd_n, o->noise_sd_n);
+    /* the angle loop: the knee's model, the angle in degrees */
+    no->angle = o->angle;
+    if (o->angle)
+        no->preview_ms = 0.0;
+}
+
+void fes_control_nmpc_defaults(const fes_control_options *o, size_t *horizon, double *w_rate)
+{
+    if (o->angle) {
+        *horizon = fes_nmpc_angle_horizon(o->period_ms);
+        *w_rate = FES_NMPC_ANGLE_W_RATE_DEFAULT;
+    } else {
+        *horizon = FES_NMPC_HORIZON_DEFAULT;
+        *w_rate = FES_NMPC_W_RATE_DEFAULT;
+    }
 }
 
 fes_control *fes_control_alloc(void) { return fes_calloc(1, sizeof(fes_control)); }
@@ -189,9 +205,6 @@ static int check_options(const fes_params *p, const fes_control_options *o, fes_
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "angle control needs a joint (a joint block) on the %s",
                                  !p->has_joint ? "model" : "plant");
-        if (o->controller != FES_CONTROL_LAW_PID)
-            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
-                                 "angle control: the PID only (the NMPC's model has no knee yet)");
         if (!isfinite(o->angle_min_deg))
             return bad_value(err, "minimum angle", o->angle_min_deg, "deg", "must be finite");
     }
@@ -289,6 +302,10 @@ int fes_control_set(fes_control *c, const fes_params *p, const fes_ref *ref,
         if ((rc = fes_sim_init(&c->sim, &o->plant, o->dt_max_ms, &pe)) < 0)
             return fes_error_set(err, rc, NULL, 0, "plant: %s", pe.msg);
     }
+    /* a current-driven muscle (Veltink) takes alpha x i_ident, as the
+     * current the loop reports */
+    if (isfinite(o->i_ident_ma) && o->i_ident_ma > 0)
+        fes_sim_set_i_ident(&c->sim, o->i_ident_ma);
     if (o->controller != FES_CONTROL_LAW_PID && o->controller != FES_CONTROL_LAW_NMPC)
         return bad_value(err, "controller", (double)o->controller, "", "must be pid or nmpc");
     if ((rc = check_options(p, o, err)) < 0)
@@ -424,6 +441,7 @@ int fes_control_start(fes_control *c)
         pc->sum_e2 = 0.0;
         pc->exc = -FES_INF;
         pc->settle = 0.0;
+        pc->tail = FES_NAN;
     }
     return FES_OK;
 }
@@ -531,6 +549,8 @@ static void piece_sample(fes_control *c, double t, double force, double e)
         return; /* on a ramp before the piece */
     pc->n++;
     pc->sum_e2 += e * e;
+    if (t >= pc->b - FES_CONTROL_TAIL_MS - 1e-9 * pc->b)
+        pc->tail = fmax(pc->tail, fabs(e));
     double x = pc->dir * (force - pc->v);
     if (x > pc->exc)
         pc->exc = x;
@@ -658,6 +678,7 @@ int fes_control_get_step(const fes_control *c, size_t i, fes_control_step *s)
     else
         s->overshoot_pct = 100.0 * fmax(pc->exc, 0.0) / fabs(pc->step);
     s->settle_ms = pc->n ? pc->settle : FES_NAN;
+    s->max_abs_err_tail = pc->tail;
     return FES_OK;
 }
 

@@ -32,6 +32,15 @@ struct fes_nmpc {
     double t_last;   /* [ms] time of the last decision (-inf before) */
     double lambda;   /* LM damping carried between decisions */
     fes_nmpc_stats stats;
+    /* angle mode: the controller's copy of the muscle and knee, its output
+     * disturbance, the knee's window, and the last pulse as delivered
+     * (played at the next decision, so a late fes_nmpc_delivered_w can
+     * still change it) */
+    fes_sim ksim;
+    double kd;       /* [deg] */
+    fes_nmpc_knee knee;
+    int kpend;
+    double kp_scale, kp_width;
 };
 
 /* ---- options ---- */
@@ -51,6 +60,16 @@ void fes_nmpc_options_init(fes_nmpc_options *o)
     fes_estimator_options_init(&o->est);
     fes_ctl_actuation_init(&o->act);
     o->i_ident_ma = FES_CONTROL_I_IDENT_DEFAULT_MA;
+    o->angle = 0;
+    o->preview_ms = FES_INF;
+}
+
+size_t fes_nmpc_angle_horizon(double period_ms)
+{
+    if (!(period_ms > 0) || !isfinite(period_ms))
+        return FES_NMPC_HORIZON_DEFAULT;
+    double n = ceil(FES_NMPC_ANGLE_HORIZON_MS / period_ms - 1e-9);
+    return n < 1 ? 1 : n > FES_NMPC_HORIZON_MAX ? FES_NMPC_HORIZON_MAX : (size_t)n;
 }
 
 int fes_nmpc_bad(fes_error *err, const char *name, double v, const char *why)
@@ -79,6 +98,8 @@ int fes_nmpc_check_options(const fes_nmpc_options *o, int need_horizon, fes_erro
         return fes_nmpc_bad(err, "delay", (double)o->delay_pulses, "must be at most 200 pulses");
     if (!(isfinite(o->tol_u) && o->tol_u >= 0))
         return fes_nmpc_bad(err, "tolerance", o->tol_u, "must be finite and >= 0");
+    if (!(o->preview_ms >= 0))
+        return fes_nmpc_bad(err, "preview", o->preview_ms, "must be >= 0 ms");
     if (!(isfinite(o->i_ident_ma) && o->i_ident_ma > 0))
         return fes_nmpc_bad(err, "i_ident", o->i_ident_ma, "must be finite and > 0 mA");
     if (isnan(o->dt_max_ms) ||
@@ -139,6 +160,7 @@ void fes_nmpc_free(fes_nmpc *m)
     if (!m)
         return;
     fes_nmpc_work_free(&m->w);
+    fes_nmpc_knee_free(&m->knee);
     fes_free(m->plan);
     fes_free(m->pending);
     fes_free(m);
@@ -164,27 +186,43 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
     if (!ref || ref->n == 0 || !(ref->end_ms > 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "nmpc reference: must have a positive duration");
-    if ((rc = fes_estimator_init(&m->est, p, &o->est, err)) < 0)
+    if (o->angle) {
+        /* the knee's own copy of the model is the estimate */
+        if (!p->has_joint)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "nmpc on the angle: the model has no joint (give it one, "
+                                 "e.g. the knee)");
+        if ((rc = fes_sim_init(&m->ksim, p, o->dt_max_ms, err)) < 0)
+            return rc;
+        fes_sim_set_i_ident(&m->ksim, o->i_ident_ma);
+    } else if ((rc = fes_estimator_init(&m->est, p, &o->est, err)) < 0) {
         return rc;
+    }
     fes_nmpc_act act;
     if ((rc = fes_nmpc_setup_actuation(p, o, &act, err)) < 0)
         return rc;
     double dt = fes_nmpc_dt_for(p, o->dt_max_ms);
-    if (dt > 2.5 * p->tau1_ms)
+    if (!o->angle && dt > 2.5 * p->tau1_ms)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "nmpc step %.9g ms: unstable for tau1 = %.9g ms", dt, p->tau1_ms);
     fes_gsl_quiet();
     size_t cap_n = o->horizon + o->delay_pulses;
     size_t cap_m = (size_t)ceil((double)cap_n * o->period_ms / FES_CONTROL_GRID_MS) + 2;
     fes_nmpc_work_free(&m->w);
+    fes_nmpc_knee_free(&m->knee);
     fes_free(m->plan);
     fes_free(m->pending);
     m->plan = m->pending = NULL;
     if ((rc = fes_nmpc_work_alloc(&m->w, cap_n, cap_m, 0)) < 0)
         return fes_error_set(err, rc, NULL, 0, "out of memory");
+    if (o->angle && (rc = fes_nmpc_knee_alloc(&m->knee, cap_n, cap_m)) < 0) {
+        fes_nmpc_work_free(&m->w);
+        return fes_error_set(err, rc, NULL, 0, "out of memory");
+    }
     if (!(m->plan = fes_calloc(cap_n, sizeof(double))) ||
         (o->delay_pulses && !(m->pending = fes_calloc(o->delay_pulses, sizeof(double))))) {
         fes_nmpc_work_free(&m->w);
+        fes_nmpc_knee_free(&m->knee);
         fes_free(m->plan);
         m->plan = NULL;
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
@@ -192,6 +230,12 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
     fes_nmpc_work_actuation(&m->w, &act);
     m->p = *p;
     m->o = *o;
+    if (o->angle) {
+        m->w.knee = &m->knee;
+        m->knee.width_us = m->o.act.pulse_width_us;
+        m->knee.act = &m->o.act;
+        m->knee.wc = &m->p.width;
+    }
     m->o.u_min = act.lo; /* by width, the fractions of the width limits */
     m->o.u_max = act.hi;
     m->ref = ref;
@@ -204,7 +248,14 @@ int fes_nmpc_reset(fes_nmpc *m)
 {
     if (!m->ready)
         return FES_FAIL(FES_ESTATE);
-    fes_estimator_reset(&m->est);
+    if (m->o.angle)
+        fes_sim_reset(&m->ksim);
+    else
+        fes_estimator_reset(&m->est);
+    m->kd = 0.0;
+    m->kpend = 0;
+    m->kp_scale = 0.0;
+    m->kp_width = FES_NAN;
     m->plan_n = 0;
     m->plan_t = 0.0;
     m->u_last = 0.0;
@@ -230,18 +281,44 @@ static void pulse_of(const fes_nmpc *m, double u, double *scale, double *width_u
     }
 }
 
+/* Angle mode: the controller's knee plays the last pulse as delivered,
+ * advances to t_ms on the 1 ms grid (the stops of fes_control's plant, so
+ * the same model gives the same bits), and the measured angle, -measured
+ * [deg], moves the output disturbance. */
+static int knee_estimate(fes_nmpc *m, double t_ms, double measured)
+{
+    fes_sim *s = &m->ksim;
+    if (m->kpend) {
+        m->kpend = 0;
+        if (fes_sim_pulse_w(s, m->kp_scale, m->kp_width) < 0)
+            return FES_FAIL(FES_EINVAL);
+    }
+    for (double j = floor(s->t_ms / FES_CONTROL_GRID_MS + T_EPS) + 1.0;
+         j * FES_CONTROL_GRID_MS < t_ms - T_EPS; j++)
+        if (fes_sim_advance(s, j * FES_CONTROL_GRID_MS) < 0)
+            return FES_FAIL(FES_ERANGE);
+    if (fes_sim_advance(s, t_ms) < 0)
+        return FES_FAIL(FES_ERANGE);
+    if (isfinite(measured)) {
+        const double r = -measured - fes_sim_theta_deg(s);
+        m->kd += FES_NMPC_ANGLE_D_GAIN * (r - m->kd);
+    }
+    return FES_OK;
+}
+
 int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
 {
     if (!m->ready)
         return FES_FAIL(FES_ESTATE);
     const fes_nmpc_options *o = &m->o;
-    if (!isfinite(t_ms) || !(t_ms > m->t_last) || t_ms < m->est.t_ms)
+    if (!isfinite(t_ms) || !(t_ms > m->t_last) ||
+        t_ms < (o->angle ? m->ksim.t_ms : m->est.t_ms))
         return FES_FAIL(FES_EINVAL);
     *u = o->u_min;
-    int rc = fes_estimator_advance(&m->est, t_ms);
+    int rc = o->angle ? knee_estimate(m, t_ms, measured_n) : fes_estimator_advance(&m->est, t_ms);
     if (rc < 0)
         return rc;
-    if (isfinite(measured_n))
+    if (!o->angle && isfinite(measured_n))
         fes_estimator_update(&m->est, measured_n);
 
     fes_nmpc_work *w = &m->w;
@@ -260,7 +337,7 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
         if (tj > t_end + T_EPS)
             break;
         w->tg[mm] = tj;
-        w->rg[mm] = fes_ref_eval(m->ref, tj);
+        w->rg[mm] = fes_ref_eval(m->ref, fmin(tj, t_ms + o->preview_ms));
         mm++;
     }
     w->n = n;
@@ -285,6 +362,10 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
     for (size_t a = 0; a < w->n_pin; a++)
         w->u[a] = m->pending[(m->phead + a) % dl];
 
+    if (o->angle) {
+        m->knee.start = m->ksim;
+        m->knee.d = m->kd;
+    }
     fes_nmpc_start st = {.t = t_ms, .E = m->est.E, .c = m->est.cn, .F = m->est.z[FES_EST_F],
                 .A = m->est.z[FES_EST_A], .tau1 = m->est.z[FES_EST_TAU1],
                 .Km = m->est.z[FES_EST_KM], .t_prev = m->est.t_prev_ms,
@@ -320,7 +401,14 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
      * whole-us width), and the rate penalty starts from what it delivers */
     double sc, wd;
     pulse_of(m, now, &sc, &wd);
-    int prc = fes_estimator_pulse_w(&m->est, sc, wd);
+    int prc = FES_OK;
+    if (o->angle) {
+        m->kpend = 1;
+        m->kp_scale = sc;
+        m->kp_width = wd;
+    } else {
+        prc = fes_estimator_pulse_w(&m->est, sc, wd);
+    }
     m->u_last = w->by_width ? fes_width_fraction(&m->p.width, wd) : now;
     m->t_last = t_ms;
     *u = cmd;
@@ -331,6 +419,12 @@ int fes_nmpc_delivered(fes_nmpc *m, double u)
 {
     if (!m->ready)
         return FES_FAIL(FES_ESTATE);
+    if (m->o.angle) {
+        if (!(u >= 0) || !isfinite(u) || !m->kpend)
+            return FES_FAIL(FES_EINVAL);
+        return fes_nmpc_delivered_w(m, u, m->w.by_width && !(u > 0) ? m->o.act.width_min_us
+                                                                    : m->kp_width);
+    }
     if (m->w.by_width) {
         /* u is the calcium scale; no current is fes_ctl_step's fault, whose
          * width is the smallest */
@@ -350,16 +444,33 @@ int fes_nmpc_delivered_w(fes_nmpc *m, double scale, double width_us)
 {
     if (!m->ready)
         return FES_FAIL(FES_ESTATE);
-    int rc = fes_estimator_rescale_last_w(&m->est, scale, width_us);
-    if (rc < 0)
-        return rc;
+    if (m->o.angle) {
+        if (!(scale >= 0) || !isfinite(scale) || !m->kpend ||
+            (m->p.has_width && !(width_us >= 0 && isfinite(width_us))))
+            return FES_FAIL(FES_EINVAL);
+        m->kp_scale = scale;
+        m->kp_width = width_us;
+    } else {
+        int rc = fes_estimator_rescale_last_w(&m->est, scale, width_us);
+        if (rc < 0)
+            return rc;
+    }
     m->u_last = m->w.by_width ? fes_width_fraction(&m->p.width, width_us) : scale;
     return FES_OK;
 }
 
 const fes_estimator *fes_nmpc_get_estimator(const fes_nmpc *m)
 {
-    return m->ready ? &m->est : NULL;
+    return m->ready && !m->o.angle ? &m->est : NULL;
+}
+
+const fes_sim *fes_nmpc_get_knee(const fes_nmpc *m, double *d_deg)
+{
+    if (!m->ready || !m->o.angle)
+        return NULL;
+    if (d_deg)
+        *d_deg = m->kd;
+    return &m->ksim;
 }
 
 size_t fes_nmpc_get_plan(const fes_nmpc *m, double *u, size_t cap)

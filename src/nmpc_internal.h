@@ -12,6 +12,7 @@
 #include <stddef.h>
 
 #include "fes/nmpc.h"
+#include "fes/sim.h"
 
 /* Two event times closer than this are one instant [ms]. */
 #define T_EPS 1e-9
@@ -48,6 +49,9 @@ typedef struct fes_nmpc_work {
     int by_width;       /* u are width fractions (else calcium scales) */
     double qfix;        /* by current: every pulse's width fraction */
     double sfix;        /* by width: every pulse's calcium scale */
+    struct fes_nmpc_knee *knee; /* angle mode: the knee's window (nmpc_knee.c),
+                                   played by fes_nmpc_solve instead of
+                                   fes_nmpc_forward; NULL for the force */
 } fes_nmpc_work;
 
 /* How the scales become pulses (fes_nmpc_options.act on the model). */
@@ -86,6 +90,45 @@ void fes_nmpc_work_free(fes_nmpc_work *w);
 double fes_nmpc_forward(fes_nmpc_work *w, const fes_params *p, const fes_nmpc_start *st,
                         double dt_max, double w_effort, double w_rate, const double *u, double *H,
                         double *g);
+
+/* The penalties of plan u on the cost, and with H and g non-NULL on the
+ * (half) normal equations, which are then made full symmetric: what every
+ * window adds after its tracking term. Returns the cost with them. */
+double fes_nmpc_penalties(const fes_nmpc_work *w, double w_effort, double w_rate,
+                          const double *u, double cost, double *H, double *g);
+
+/* ---- nmpc_knee.c: the knee's window (angle mode) ---- */
+
+/* The knee's window: the model's fes_sim played over the window's pulses,
+ * the angle on its grid and, by forward differences restarted at each
+ * pulse, its derivatives in the scales. */
+typedef struct fes_nmpc_knee {
+    size_t cap_n, cap_m;
+    fes_sim start;  /* the state at the window's start (the estimate) */
+    double d;       /* [deg] the output disturbance added to the angle */
+    fes_sim *snap;  /* [cap_n] the base run just before each pulse */
+    double *th;     /* [cap_m] the base run's angle [deg] on the grid */
+    double *tp;     /* [cap_m] a perturbed run's angle */
+    double *S;      /* [cap_m * cap_n] d theta(t_j) / du_i [deg] */
+    double *up;     /* [cap_n] a perturbed plan */
+    double width_us; /* by current: every pulse's width (NaN without) */
+    const fes_ctl_actuation *act; /* by width: the widths of the fractions */
+    const fes_width *wc;          /* by width: the model's width curve */
+} fes_nmpc_knee;
+
+/* The knee's window for cap_n pulses and cap_m grid points; FES_OK or
+ * FES_ENOMEM (nothing left allocated). */
+int fes_nmpc_knee_alloc(fes_nmpc_knee *k, size_t cap_n, size_t cap_m);
+void fes_nmpc_knee_free(fes_nmpc_knee *k);
+/* Play the window from k->start with scales u: the cost J [deg^2] (the
+ * angle plus k->d against the grid's reference, and the penalties), NaN if
+ * the state went non-finite; with H and g non-NULL, the (half) normal
+ * equations from the derivatives. Angles into w->force and derivatives
+ * into w->dfdu when these are set (fes_nmpc_predict_opts). */
+double fes_nmpc_knee_forward(fes_nmpc_work *w, double w_effort, double w_rate, const double *u,
+                             double *H, double *g);
+/* The pulse of scale (or by width fraction) u on s at its current time. */
+int fes_nmpc_knee_pulse(const fes_nmpc_knee *k, const fes_nmpc_work *w, fes_sim *s, double u);
 
 /* ---- nmpc_solve.c: the bounded Levenberg-Marquardt ---- */
 

@@ -67,10 +67,35 @@ int fes_nmpc_predict_opts(const fes_params *p, const fes_nmpc_options *o, const 
     w.m = m;
     w.force = force;
     w.dfdu = dfdu;
-    fes_nmpc_start st = rest_state(p);
-    double cost = fes_nmpc_forward(&w, p, &st, fes_nmpc_dt_for(p, dt_max_ms), 0.0, 0.0, u,
-                                   dfdu ? w.H : NULL, dfdu ? w.g : NULL);
+    double cost;
+    if (o->angle) {
+        /* the knee from rest: the controller's window, as it plays it */
+        fes_nmpc_knee k;
+        if (!p->has_joint || (rc = fes_nmpc_knee_alloc(&k, n, m)) < 0) {
+            fes_nmpc_work_free(&w);
+            return p->has_joint ? fes_error_set(err, rc, NULL, 0, "out of memory")
+                                : fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                                "nmpc on the angle: the model has no joint");
+        }
+        if ((rc = fes_sim_init(&k.start, p, dt_max_ms, err)) < 0) {
+            fes_nmpc_knee_free(&k);
+            fes_nmpc_work_free(&w);
+            return rc;
+        }
+        fes_sim_set_i_ident(&k.start, o->i_ident_ma);
+        k.width_us = o->act.pulse_width_us;
+        k.act = &o->act;
+        k.wc = &p->width;
+        w.knee = &k;
+        cost = fes_nmpc_knee_forward(&w, 0.0, 0.0, u, NULL, NULL);
+        fes_nmpc_knee_free(&k);
+    } else {
+        fes_nmpc_start st = rest_state(p);
+        cost = fes_nmpc_forward(&w, p, &st, fes_nmpc_dt_for(p, dt_max_ms), 0.0, 0.0, u,
+                                dfdu ? w.H : NULL, dfdu ? w.g : NULL);
+    }
     w.force = NULL;
+    w.dfdu = NULL;
     fes_nmpc_work_free(&w);
     if (!isfinite(cost))
         return fes_error_set(err, FES_FAIL(FES_ERANGE), NULL, 0, "the model's state overflowed");
@@ -127,6 +152,9 @@ int fes_nmpc_open_loop(const fes_params *p, const fes_ref *ref, const fes_nmpc_o
     int rc = fes_params_validate(p, err);
     if (rc < 0)
         return rc;
+    if (o->angle)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "open loop: the force only (not the angle)");
     if ((rc = fes_nmpc_check_options(o, 0, err)) < 0)
         return rc;
     if (!ref || ref->n == 0 || !(ref->end_ms > 0))

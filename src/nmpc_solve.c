@@ -119,6 +119,17 @@ static int box_qp(fes_nmpc_work *w, double lambda, double *d)
     return 0;
 }
 
+/* One evaluation of the window: the knee's in angle mode, else the
+ * muscle's (whose bits the force loop keeps). */
+static double evaluate(fes_nmpc_work *w, const fes_params *p, const fes_nmpc_start *st,
+                       const fes_nmpc_options *o, double dt, const double *u, double *H,
+                       double *g)
+{
+    if (w->knee)
+        return fes_nmpc_knee_forward(w, o->w_effort, o->w_rate, u, H, g);
+    return fes_nmpc_forward(w, p, st, dt, o->w_effort, o->w_rate, u, H, g);
+}
+
 /*
  * Optimise w->u (warm start, inside the bounds) for at most max_eval
  * evaluations. Returns FES_OK (converged), FES_MAXITER or FES_ERANGE.
@@ -128,7 +139,7 @@ int fes_nmpc_solve(fes_nmpc_work *w, const fes_params *p, const fes_nmpc_start *
                    size_t *evals, double *cost_out)
 {
     const size_t n = w->n;
-    double cost = fes_nmpc_forward(w, p, st, dt, o->w_effort, o->w_rate, w->u, w->H, w->g);
+    double cost = evaluate(w, p, st, o, dt, w->u, w->H, w->g);
     size_t ev = 1;
     int rc = FES_MAXITER;
     if (!isfinite(cost)) {
@@ -160,7 +171,7 @@ int fes_nmpc_solve(fes_nmpc_work *w, const fes_params *p, const fes_nmpc_start *
             double v = w->u[a] + w->dl[a];
             w->ut[a] = a < w->n_pin ? w->u[a] : fes_nmpc_clampu(o, v);
         }
-        double ct = fes_nmpc_forward(w, p, st, dt, o->w_effort, o->w_rate, w->ut, w->Ht, w->gt);
+        double ct = evaluate(w, p, st, o, dt, w->ut, w->Ht, w->gt);
         ev++;
         if (isfinite(ct) && ct < cost) {
             double *s;

@@ -258,6 +258,14 @@ double fes_nmpc_forward(fes_nmpc_work *w, const fes_params *p, const fes_nmpc_st
             i++;
         }
     }
+    return fes_nmpc_penalties(w, w_effort, w_rate, u, cost, sens ? H : NULL, g);
+}
+
+double fes_nmpc_penalties(const fes_nmpc_work *w, double w_effort, double w_rate,
+                          const double *u, double cost, double *H, double *g)
+{
+    const size_t n = w->n;
+    const int sens = H != NULL;
     for (size_t a = 0; a < n; a++) {
         double du = u[a] - (a ? u[a - 1] : w->u_prev);
         cost += w_effort * u[a] * u[a] + w_rate * du * du;

@@ -294,10 +294,11 @@ json_t *fes_control_metrics_json(const fes_control *c, const fes_control_options
         fes_control_step st;
         fes_control_get_step(c, i, &st);
         append(steps,
-               json_pack("{s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "t_ms", num(st.t_ms), "end_ms",
+               json_pack("{s:o,s:o,s:o,s:o,s:o,s:o,s:o,s:o}", "t_ms", num(st.t_ms), "end_ms",
                          num(st.end_ms), "ref_n", num(st.ref_n), "step_n", num(st.step_n),
                          "overshoot_pct", num(st.overshoot_pct), "settle_ms", num(st.settle_ms),
-                         "mse", num(st.mse)),
+                         "mse", num(st.mse), "max_abs_err_last500_n",
+                         num(st.max_abs_err_tail)),
                &bad);
     }
     json_t *fault = m.fault == FES_PID_FAULT_NONE

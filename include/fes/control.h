@@ -61,6 +61,8 @@ extern "C" {
 
 /** Spacing of the grid the metrics and the sample events use [ms]. */
 #define FES_CONTROL_GRID_MS 1.0
+/** The end of a step whose largest error fes_control_step reports [ms]. */
+#define FES_CONTROL_TAIL_MS 500.0
 
 /* ====================================================================== */
 /* The closed loop                                                        */
@@ -150,7 +152,8 @@ typedef struct fes_control_options {
                                   of the step size; finite, > 0, <= 100. Default
                                   FES_CONTROL_SETTLE_BAND_DEFAULT_PCT */
     int angle;                 /* nonzero: control the knee angle (the model, and
-                                  the plant, need a joint; PID only): the
+                                  the plant, need a joint; the PID or the NMPC,
+                                  fes/nmpc.h's angle mode): the
                                   reference is in degrees, the PID runs on
                                   y = -theta against -theta_ref (more current
                                   extends), the metrics and the steps are in
@@ -180,6 +183,16 @@ FES_API void fes_control_options_init(fes_control_options *o);
 struct fes_nmpc_options;
 FES_API void fes_control_nmpc_options(const fes_control_options *o,
                                       struct fes_nmpc_options *no);
+/**
+ * fes_control_nmpc_defaults - the NMPC's default horizon [pulses] and rate
+ * weight for session options o (its angle and period): for the force
+ * FES_NMPC_HORIZON_DEFAULT and FES_NMPC_W_RATE_DEFAULT [N^2]; for the
+ * angle fes_nmpc_angle_horizon(period) and FES_NMPC_ANGLE_W_RATE_DEFAULT
+ * [deg^2]. A front end sets o->angle and o->period_ms, then fills with
+ * these what its user did not give. Pure.
+ */
+FES_API void fes_control_nmpc_defaults(const fes_control_options *o, size_t *horizon,
+                                       double *w_rate);
 
 /** fes_control - one closed-loop session (opaque). */
 typedef struct fes_control fes_control;
@@ -350,6 +363,8 @@ FES_API int fes_control_get_metrics(const fes_control *c, fes_control_metrics *m
  *    is in the band; NaN if the last sample of the piece is out of it
  *    ("never settles").
  *  - mse: the mean of e^2 over the piece's samples.
+ *  - max_abs_err_tail: how well the piece is held at its end, the largest
+ *    |e| over its samples in its last FES_CONTROL_TAIL_MS.
  */
 typedef struct fes_control_step {
     double t_ms;          /* [ms] start of the piece */
@@ -360,6 +375,10 @@ typedef struct fes_control_step {
     double settle_ms;     /* [ms] from t_ms; NaN if it never settles */
     double mse;           /* [N^2] over the piece */
     size_t n_samples;     /* grid samples of the piece */
+    double max_abs_err_tail; /* [N] the largest |e| over the piece's last
+                                FES_CONTROL_TAIL_MS (its samples t >= end_ms
+                                - 500; all of them in a shorter piece); NaN
+                                without samples */
 } fes_control_step;
 
 /** fes_control_n_steps - the number of constant pieces of the reference. */

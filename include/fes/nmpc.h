@@ -75,6 +75,15 @@ extern "C" {
 #define FES_NMPC_W_RATE_DEFAULT 1.0
 /** Default model evaluations per decision. */
 #define FES_NMPC_MAX_ITER_DEFAULT 10
+/** The angle's default horizon [ms] (fes_nmpc_angle_horizon): the knee is a
+ *  lightly damped pendulum of about 1 s period, and a plan must see its
+ *  swing back to damp it (docs/nmpc.md). */
+#define FES_NMPC_ANGLE_HORIZON_MS 450.0
+/** The angle's default rate weight [deg^2 per scale^2 per pulse]. */
+#define FES_NMPC_ANGLE_W_RATE_DEFAULT 100.0
+/** The gain [-] per decision of the angle's output-disturbance filter,
+ *  d += gain (theta_measured - theta_model - d). */
+#define FES_NMPC_ANGLE_D_GAIN 0.2
 
 /**
  * fes_nmpc_options - the controller. Fill with fes_nmpc_options_init,
@@ -112,10 +121,32 @@ typedef struct fes_nmpc_options {
     double i_ident_ma;  /* [mA] the current of scale 1 (by width, the fixed
                            current's scale is fes_ctl_scale_for of it);
                            finite, > 0 (default 50) */
+    int angle;          /* nonzero: control the knee angle (the model p must
+                           have a joint; any family the knee takes). The
+                           reference is in degrees, the measurement of
+                           fes_nmpc_decide is -theta [deg] (the angle loop's
+                           y, as the PID takes it), the cost sums squared
+                           degrees (weights in deg^2), the prediction is
+                           fes_sim's muscle and knee from the controller's
+                           own copy of them, corrected by a filtered output
+                           disturbance (FES_NMPC_ANGLE_D_GAIN); est is
+                           unused. Default 0: the force */
+    double preview_ms;  /* [ms] how far beyond the decision's time t_k the plan
+                           sees the reference: at t_j > t_k + preview_ms it
+                           takes the value at t_k + preview_ms. >= 0, not NaN
+                           (default +inf: the whole horizon; the angle loop of
+                           fes_control_nmpc_options 0, so the knee holds each
+                           step to its end instead of swinging early towards
+                           the next: docs/nmpc.md) */
 } fes_nmpc_options;
 
 /** fes_nmpc_options_init - the defaults documented above. */
 FES_API void fes_nmpc_options_init(fes_nmpc_options *o);
+
+/** fes_nmpc_angle_horizon - the angle's default horizon [pulses] at period
+ *  period_ms [ms]: FES_NMPC_ANGLE_HORIZON_MS rounded up to whole pulses,
+ *  within 1 .. FES_NMPC_HORIZON_MAX (18 at 25 ms, 23 at 20 ms). */
+FES_API size_t fes_nmpc_angle_horizon(double period_ms);
 
 /** fes_nmpc - one controller (opaque). */
 typedef struct fes_nmpc fes_nmpc;
@@ -151,7 +182,9 @@ FES_API int fes_nmpc_reset(fes_nmpc *m);
  * k + d, and the estimator plays the one decided d pulses ago). Returns FES_OK (converged), FES_MAXITER (stopped on
  * the iteration cap; *u valid), FES_EINVAL (time before the last decision),
  * FES_ERANGE (a non-finite model state; *u = u_min) or FES_ESTATE. Does
- * not allocate.
+ * not allocate. In angle mode measured_n is -theta [deg] (the angle
+ * loop's measurement), and the controller's copy of the knee plays the
+ * delivered pulses on the 1 ms grid as fes_control's plant does.
  */
 FES_API int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u);
 
@@ -176,8 +209,13 @@ FES_API int fes_nmpc_delivered(fes_nmpc *m, double u);
 FES_API int fes_nmpc_delivered_w(fes_nmpc *m, double scale, double width_us);
 
 /** fes_nmpc_get_estimator - the controller's state estimate, read-only;
- *  NULL before a successful set. */
+ *  NULL before a successful set and in angle mode (fes_nmpc_get_knee). */
 FES_API const fes_estimator *fes_nmpc_get_estimator(const fes_nmpc *m);
+
+/** fes_nmpc_get_knee - angle mode: the controller's copy of the muscle and
+ *  knee (at the last decision's time, before its pulse), read-only, and its
+ *  output disturbance [deg] into *d_deg unless NULL; NULL otherwise. */
+FES_API const struct fes_sim *fes_nmpc_get_knee(const fes_nmpc *m, double *d_deg);
 
 /** fes_nmpc_get_plan - the current plan u_k .. u_{k+n-1}: copies at most
  *  cap scales into u and returns their number. */
@@ -225,7 +263,9 @@ FES_API int fes_nmpc_predict(const fes_params *p, double period_ms, const double
  * actuation and i_ident (the bounds are not applied): by width u[] are the
  * fractions q (finite, 0 <= q < 1, played as given, not rounded to whole
  * us) and dfdu their derivatives; on a width model by current every pulse
- * has o->act.pulse_width_us. Returns as fes_nmpc_predict.
+ * has o->act.pulse_width_us. With o->angle, the knee angle [deg] (p must
+ * have a joint) in force[] and d theta(t_j)/du_i [deg] in dfdu, by the
+ * controller's restarted forward differences. Returns as fes_nmpc_predict.
  */
 FES_API int fes_nmpc_predict_opts(const fes_params *p, const fes_nmpc_options *o,
                                   const double *u, size_t n, size_t m, double *force,

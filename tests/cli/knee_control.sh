@@ -44,7 +44,6 @@ awk -v a="$mse" 'BEGIN{exit !(a < 200)}' || fail "tuned angle loop: mse $mse deg
 # refusals: exit 2, one line, no output
 for row in "--ref-angle 60@1000 --model ding2003 --gains 0.001,0,0 --period 25|needs a joint" \
            "--ref-angle 60@1000 --ref 10@1000 --model ding2003 --joint knee --gains 0.001,0,0 --period 25|give one of them" \
-           "--ref-angle 60@1000 --model ding2003 --joint knee --controller nmpc --period 25|the PID only" \
            "--ref-angle 60@1000 --model ding2003 --joint elbow --gains 0.001,0,0 --period 25|neither a joint preset" \
            "--ref-angle 60@1000 --model ding2003 --joint knee --gains 0.001,0,0 --period 25 --angle-min x|--angle-min"; do
   a=${row%|*}
