@@ -11,6 +11,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "fes/joint.h"
+
 #include "fes/sim.h"
 #include "fes_internal.h"
 #include "nmpc_internal.h"
@@ -300,8 +302,15 @@ static int knee_estimate(fes_nmpc *m, double t_ms, double measured)
     if (fes_sim_advance(s, t_ms) < 0)
         return FES_FAIL(FES_ERANGE);
     if (isfinite(measured)) {
-        const double r = -measured - fes_sim_theta_deg(s);
-        m->kd += FES_NMPC_ANGLE_D_GAIN * (r - m->kd);
+        /* the innovation moves the knee's angle and rate towards the
+         * plant's (so the plan sees, and damps, a swing the model does not
+         * make) and integrates into the disturbance (so a steady mismatch
+         * leaves no offset); 0 when the plant is the model */
+        const double r = -measured - fes_sim_theta_deg(s) - m->kd;
+        s->theta_rad += FES_NMPC_ANGLE_GAIN_THETA * r * FES_RAD_PER_DEG;
+        s->omega_rad_s += FES_NMPC_ANGLE_GAIN_OMEGA / (m->o.period_ms * 1e-3) * r *
+                          FES_RAD_PER_DEG;
+        m->kd += FES_NMPC_ANGLE_D_GAIN * r;
     }
     return FES_OK;
 }

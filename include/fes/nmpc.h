@@ -81,9 +81,12 @@ extern "C" {
 #define FES_NMPC_ANGLE_HORIZON_MS 450.0
 /** The angle's default rate weight [deg^2 per scale^2 per pulse]. */
 #define FES_NMPC_ANGLE_W_RATE_DEFAULT 100.0
-/** The gain [-] per decision of the angle's output-disturbance filter,
- *  d += gain (theta_measured - theta_model - d). */
-#define FES_NMPC_ANGLE_D_GAIN 0.2
+/** The angle's observer, per decision, on the innovation r = theta_measured
+ *  - theta_model - d [deg]: theta_model += GAIN_THETA r, omega_model +=
+ *  GAIN_OMEGA r / T, d += D_GAIN r (docs/nmpc.md). */
+#define FES_NMPC_ANGLE_GAIN_THETA 0.7
+#define FES_NMPC_ANGLE_GAIN_OMEGA 0.3
+#define FES_NMPC_ANGLE_D_GAIN 0.6
 
 /**
  * fes_nmpc_options - the controller. Fill with fes_nmpc_options_init,
@@ -128,8 +131,9 @@ typedef struct fes_nmpc_options {
                            y, as the PID takes it), the cost sums squared
                            degrees (weights in deg^2), the prediction is
                            fes_sim's muscle and knee from the controller's
-                           own copy of them, corrected by a filtered output
-                           disturbance (FES_NMPC_ANGLE_D_GAIN); est is
+                           own copy of them, corrected by the measured
+                           angle (an observer on the angle, its rate and an
+                           output disturbance: FES_NMPC_ANGLE_GAIN_*); est is
                            unused. Default 0: the force */
     double preview_ms;  /* [ms] how far beyond the decision's time t_k the plan
                            sees the reference: at t_j > t_k + preview_ms it
