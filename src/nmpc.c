@@ -43,6 +43,8 @@ struct fes_nmpc {
     fes_nmpc_knee knee;
     int kpend;
     double kp_scale, kp_width;
+    double vzero;    /* Veltink: the scale of the threshold current, the box's
+                        lower bound, delivered as no current (0: none) */
 };
 
 /* ---- options ---- */
@@ -203,6 +205,25 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
     fes_nmpc_act act;
     if ((rc = fes_nmpc_setup_actuation(p, o, &act, err)) < 0)
         return rc;
+    double vzero = 0.0;
+    if (o->angle && p->family == FES_FAMILY_VELTINK && !act.by_width) {
+        /* Veltink's input is flat below I_th and above I_sat: a plan there
+         * has no gradient. The box is the currents between them (where the
+         * input is linear), and its threshold end goes out as no current,
+         * which the model plays the same */
+        const double lo = p->veltink.I_th_ma / o->i_ident_ma,
+                     hi = p->veltink.I_sat_ma / o->i_ident_ma;
+        if (lo > act.lo) {
+            act.lo = vzero = lo;
+        }
+        act.hi = fmin(act.hi, hi);
+        if (!(act.hi > act.lo))
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "nmpc on the angle: the scales %.9g to %.9g leave nothing of "
+                                 "Veltink's recruitment (%.9g to %.9g mA at i_ident %.9g mA)",
+                                 o->u_min, o->u_max, p->veltink.I_th_ma, p->veltink.I_sat_ma,
+                                 o->i_ident_ma);
+    }
     double dt = fes_nmpc_dt_for(p, o->dt_max_ms);
     if (!o->angle && dt > 2.5 * p->tau1_ms)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
@@ -237,11 +258,13 @@ int fes_nmpc_set(fes_nmpc *m, const fes_params *p, const fes_ref *ref, const fes
         m->knee.width_us = m->o.act.pulse_width_us;
         m->knee.act = &m->o.act;
         m->knee.wc = &m->p.width;
+        m->knee.u_hi = act.hi;
     }
     m->o.u_min = act.lo; /* by width, the fractions of the width limits */
     m->o.u_max = act.hi;
     m->ref = ref;
     m->dt = dt;
+    m->vzero = vzero;
     m->ready = 1;
     return fes_nmpc_reset(m);
 }
@@ -402,6 +425,11 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
         if (!dl)
             now = cmd;
     }
+    if (m->vzero > 0 && cmd <= m->vzero) {
+        cmd = 0.0; /* Veltink's threshold: no current */
+        if (!dl)
+            now = cmd;
+    }
     if (dl) {
         m->pending[m->phead] = cmd;
         m->phead = (m->phead + 1) % dl;
@@ -418,7 +446,7 @@ int fes_nmpc_decide(fes_nmpc *m, double t_ms, double measured_n, double *u)
     } else {
         prc = fes_estimator_pulse_w(&m->est, sc, wd);
     }
-    m->u_last = w->by_width ? fes_width_fraction(&m->p.width, wd) : now;
+    m->u_last = w->by_width ? fes_width_fraction(&m->p.width, wd) : fmax(now, m->vzero);
     m->t_last = t_ms;
     *u = cmd;
     return prc < 0 ? prc : rc;
@@ -464,7 +492,7 @@ int fes_nmpc_delivered_w(fes_nmpc *m, double scale, double width_us)
         if (rc < 0)
             return rc;
     }
-    m->u_last = m->w.by_width ? fes_width_fraction(&m->p.width, width_us) : scale;
+    m->u_last = m->w.by_width ? fes_width_fraction(&m->p.width, width_us) : fmax(scale, m->vzero);
     return FES_OK;
 }
 

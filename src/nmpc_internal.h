@@ -114,6 +114,7 @@ typedef struct fes_nmpc_knee {
     double width_us; /* by current: every pulse's width (NaN without) */
     const fes_ctl_actuation *act; /* by width: the widths of the fractions */
     const fes_width *wc;          /* by width: the model's width curve */
+    double u_hi;    /* the box's top: the differences step back from it */
 } fes_nmpc_knee;
 
 /* The knee's window for cap_n pulses and cap_m grid points; FES_OK or

@@ -14,7 +14,8 @@
  * The derivatives d theta(t_j)/du_i are forward differences, restarted at
  * the pulse: a change of u_i changes nothing before pulse i, so the base
  * run keeps its state just before each pulse and the run with u_i + h
- * starts there. The runs cost about N/2 windows instead of N. An exact
+ * starts there (a step back at the box's top). The runs cost about N/2
+ * windows instead of N. An exact
  * tangent of the coupled RK4 map (through F, theta and omega and, for each
  * family, its own states) would cost about as much per window and be
  * exact to rounding; the differences are within 1e-5 of the largest
@@ -60,6 +61,7 @@ int fes_nmpc_knee_alloc(fes_nmpc_knee *k, size_t cap_n, size_t cap_m)
     k->cap_n = cap_n;
     k->cap_m = cap_m;
     k->width_us = FES_NAN;
+    k->u_hi = FES_INF;
     return FES_OK;
 }
 
@@ -136,13 +138,16 @@ double fes_nmpc_knee_forward(fes_nmpc_work *w, double w_effort, double w_rate, c
             /* the pulse of snap[i] is the plan's i-th: the snapshots hold
              * only the base run's states before it */
             s = k->snap[i];
-            k->up[i] = u[i] + FD_STEP;
+            /* into the box: at its top a step out of it may see a flat
+             * model (Veltink's saturation) */
+            const double h = u[i] + FD_STEP <= k->u_hi ? FD_STEP : -FD_STEP;
+            k->up[i] = u[i] + h;
             int rc = play(w, k, &s, k->up, i, j0, k->tp, NULL);
             k->up[i] = u[i];
             if (rc < 0)
                 return FES_NAN;
             for (size_t j = j0; j < m; j++)
-                Si[j * n] = (k->tp[j] - k->th[j]) * (1.0 / FD_STEP);
+                Si[j * n] = (k->tp[j] - k->th[j]) * (1.0 / h);
         }
         if (w->dfdu)
             memcpy(w->dfdu, k->S, m * n * sizeof(double));

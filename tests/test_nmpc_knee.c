@@ -135,6 +135,9 @@ static double run_loop(const fes_params *p, const fes_params *q, const char *spe
             int rc = fes_nmpc_decide(m, t, -fes_sim_theta_deg(&s), &u);
             assert_true(rc == FES_OK || rc == FES_MAXITER);
             assert_true(u >= 0.0 && u <= o.u_max);
+            if (p->family == FES_FAMILY_VELTINK) /* no current or a recruiting one */
+                assert_true(u == 0.0 ||
+                            (u > 0.4 && u <= p->veltink.I_sat_ma / o.i_ident_ma + 1e-12));
             const fes_sim *ks = fes_nmpc_get_knee(m, &d);
             assert_non_null(ks);
             if (check_bits)
@@ -163,6 +166,13 @@ static void the_model_plant_keeps_the_disturbance_at_zero(void **state)
     double th = run_loop(&p, &p, "55@1500", &dmax, 1);
     assert_true(dmax == 0.0);
     assert_true(fabs(th - 55.0) < 0.05);
+    /* Veltink's current-driven muscle (its box the currents between I_th
+     * and I_sat, the threshold delivered as no current) */
+    fes_params v = knee_model("veltink1992-riener");
+    th = run_loop(&v, &v, "50@1500", &dmax, 1);
+    assert_true(dmax == 0.0);
+    if (!(fabs(th - 50.0) < 0.05))
+        fail_msg("veltink ends at %.4g deg", th);
 }
 
 /* A plant whose muscle is 25 % weaker and whose passive moment is 30 %
@@ -177,7 +187,7 @@ static void the_disturbance_removes_a_plant_offset(void **state)
     double dmax;
     double th = run_loop(&p, &q, "50@2500", &dmax, 0);
     assert_true(dmax > 1.0); /* the mismatch is seen */
-    if (!(fabs(th - 50.0) < 0.3))
+    if (!(fabs(th - 50.0) < 0.05))
         fail_msg("mismatched plant ends at %.4g deg, not 50", th);
 }
 
