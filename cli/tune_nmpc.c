@@ -15,6 +15,7 @@
 
 #include "fes/tune.h"
 #include "loop.h"
+#include "knee.h"
 
 int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs,
                   const char *const *ref_args, size_t n_refs, const fes_tune_options *to,
@@ -67,6 +68,8 @@ int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs
         (json_int_t)to->pso.max_iter, "runs", (json_int_t)to->runs, "seed", (json_int_t)seed,
         "evals", (json_int_t)res.evals, "time_s", elapsed, "settings", settings, "model",
         cli_loop_model_json(l), "provenance", cli_loop_provenance(l, seed));
+    if (result && l->ctl.angle) /* the angle loop's cost, in deg^2 */
+        cli_knee_mse_names(result);
     if (!result || cli_json_put(&of, result) < 0) {
         json_decref(result);
         fes_ofile_abort(&of);
@@ -78,10 +81,11 @@ int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs
         cli_error(cmd, &err);
         return FES_EXIT_FAIL;
     }
+    const char *unit = l->ctl.angle ? "deg^2" : "N^2";
     fprintf(stderr,
-            "fes tune: NMPC w_rate %.6g N^2, w_effort %.6g N^2: mean MSE %.6g N^2 in %.3f s, "
+            "fes tune: NMPC w_rate %.6g %s, w_effort %.6g %s: mean MSE %.6g %s in %.3f s, "
             "%zu closed loops\n",
-            res.w_rate, res.w_effort, res.score.mse, elapsed, res.evals);
+            res.w_rate, unit, res.w_effort, unit, res.score.mse, unit, elapsed, res.evals);
     for (int d = 0; d < FES_TUNE_NMPC_DIM; d++)
         if (res.on_bound[d])
             cli_msg(cmd, "note: %s sits on a bound of its search range (log10 %g to %g)",
