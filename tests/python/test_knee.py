@@ -113,3 +113,23 @@ def test_angle_loop(tmp_path):
     assert json.loads(out.read_text())["mse_deg2"] == pytest.approx(r["mse_deg2"], rel=1e-12)
     with pytest.raises(fes.Error, match="needs a joint"):
         fes.control("ding2003", gains, 25, "60@3000", ref_angle=True)
+
+
+def test_angle_nmpc(tmp_path):
+    """The NMPC on the knee angle: the angle's defaults, every step held over
+    its last 500 ms, the command's numbers."""
+    ref = "60@1500,45@1500"
+    r = fes.control("ding2003", None, 25, ref, joint="knee", ref_angle=True, controller="nmpc")
+    assert r["settings"]["horizon"] == 18 and r["settings"]["w_rate"] == 100
+    assert all(s["max_abs_err_last500_deg"] < 3 for s in r["steps"])
+    assert r["current_max_ma"] <= 130 + 1e-9
+    out = tmp_path / "m.json"
+    subprocess.run([FES, "control", "--model", "ding2003", "--joint", "knee", "--controller",
+                    "nmpc", "--period", "25", "--ref-angle", ref, "--json", str(out), "-o",
+                    str(tmp_path / "t.csv")], check=True, capture_output=True)
+    assert json.loads(out.read_text())["mse_deg2"] == pytest.approx(r["mse_deg2"], rel=1e-12)
+    h = fes.control("ding2003", None, 25, "60@500", joint="knee", ref_angle=True,
+                    controller="nmpc", horizon=8, w_rate=3)
+    assert h["settings"]["horizon"] == 8 and h["settings"]["w_rate"] == 3
+    with pytest.raises(fes.Error, match="needs a joint"):
+        fes.control("ding2003", None, 25, "60@500", ref_angle=True, controller="nmpc")
