@@ -104,7 +104,7 @@ static void sensitivities_match_central_differences(void **state)
             }
         }
         assert_true(smax > 1.0); /* degrees per unit scale: the knee moves */
-        if (!(emax <= 1e-4 * smax))
+        if (!(emax <= 1e-5 * smax))
             fail_msg("%s: derivative error %.3g of %.3g", models[mi], emax, smax);
     }
 }

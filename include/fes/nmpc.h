@@ -39,6 +39,12 @@
  * and its Gauss-Newton Hessian exact, where the width itself enters
  * through an exponential with a kink at pd0.
  *
+ * On the knee angle (fes_nmpc_options.angle, a model with a joint), the
+ * cost is in deg^2 on the angle, the model is fes_sim's muscle and knee
+ * played from the controller's own copy of them (corrected by the measured
+ * angle), and the derivatives d theta(t_j)/du_i are forward differences
+ * restarted at each pulse (docs/nmpc.md, "On the knee angle").
+ *
  * Life cycle: fes_nmpc_alloc -> fes_nmpc_set (validates, sizes every
  * workspace: the only call that allocates) -> per pulse fes_nmpc_decide ->
  * fes_nmpc_free. fes_nmpc_reset starts again at rest.
