@@ -55,13 +55,13 @@ def tune(model: Model, period_ms: float, refs: Ref | Sequence[Ref], *, runs: int
          width_min: float = 20, width_max: float = 500, joint: Joint = None) -> dict[str, Any]: ...
 def control(model: Model, gains: Gains | None, period_ms: float, ref: Ref, *, seed: int = 1,
             volts_per_ma: float | None = None, pulse_width: float | None = None,
-            controller: str = "pid", horizon: int = 10, plant: Model | None = None,
+            controller: str = "pid", horizon: int | None = None, plant: Model | None = None,
             alpha_max: float | None = None, alpha_min: float = 0,
             anti_windup: str = "clamp", kb: float = 1, derivative: str = "measurement",
             integral: str = "sum", i_ident: float = 50, i_max: float = 130,
             rate_max: float = 0, soft_start: int = 0, delay: int = 0, noise: float = 0,
             dt: float = 0, actuate: str = "current", current: float | None = None,
-            width_min: float = 20, width_max: float = 500, w_rate: float = 1,
+            width_min: float = 20, width_max: float = 500, w_rate: float | None = None,
             w_effort: float = 0, joint: Joint = None, ref_angle: bool = False,
             angle_min: float = 0) -> dict[str, Any]: ...
 
