@@ -9,8 +9,9 @@ const char control_doc[] = PyDoc_STR(
 "control(model, gains, period_ms, ref, *, alpha_max=None, alpha_min=0,\n"
 "        anti_windup='clamp', kb=1, derivative='measurement', integral='sum',\n"
 "        i_ident=50, i_max=130, rate_max=0, soft_start=0, delay=0, noise=0, dt=0,\n"
-"        seed=1, volts_per_ma=None, pulse_width=500, controller='pid', horizon=10,\n"
-"        plant=None, w_rate=1, w_effort=0) -> dict\n"
+"        seed=1, volts_per_ma=None, pulse_width=500, controller='pid', horizon=None,\n"
+"        plant=None, w_rate=None, w_effort=0, joint=None, ref_angle=False,\n"
+"        angle_min=0) -> dict\n"
 "\n"
 "A closed-loop session on a muscle model, as `fes control`: the PID, or with\n"
 "controller='nmpc' the predictive controller (docs/nmpc.md).\n"
@@ -18,6 +19,8 @@ const char control_doc[] = PyDoc_STR(
 "gains      (Kp, Ki, Kd) [alpha per N, per pulse], a dict with Kp, Ki, Kd (a tune\n"
 "           result), 'KP,KI,KD' or a gain file; None with controller='nmpc'\n"
 "horizon    the NMPC's horizon [pulses], 1 to 200; w_rate, w_effort its weights [N^2]\n"
+"           (with ref_angle=True deg^2); unset, the loop's defaults: 10 pulses and\n"
+"           1 N^2, with ref_angle=True the pulses of 450 ms and 100 deg^2\n"
 "plant      a model simulated instead of `model` (the controller keeps `model`)\n"
 "period_ms  pulse period T [ms]: a pulse at every k*T < the reference's end\n"
 "ref        REF string ('80@1000,130@1000') or a dict of arrays t_ms [ms], ref_n [N]\n"
@@ -88,6 +91,16 @@ PyObject *py_control(PyObject *self, PyObject *args, PyObject *kwin)
         if (model_from(oplant, &o.plant, NULL) < 0 || joint_from(oj, &o.plant) < 0)
             goto done;
         o.has_plant = 1;
+    }
+    {
+        /* the NMPC's horizon and rate weight not given: the loop's (the angle's) */
+        size_t hd;
+        double wd;
+        fes_control_nmpc_defaults(&o, &hd, &wd);
+        if (!ohor || ohor == Py_None)
+            o.horizon = hd;
+        if (!owr || owr == Py_None)
+            o.w_rate = wd;
     }
     o.noise_seed = seed;
     o.volts_per_ma = volts;
