@@ -18,6 +18,8 @@
 #include "fes/identify.h"
 #include "fes/options.h"
 #include "fes/io.h"
+#include "fes/joint_json.h"
+#include "fes/motion.h"
 #include "fes/names.h"
 #include "records.h"
 #include "trace.h"
@@ -28,9 +30,11 @@ static const char usage[] =
     "                    [--pso constriction|paper|ldiw] [--runs N] [--swarm N] [--iters N]\n"
     "                    [--seed N] [--refine none|lm] [--cv loo|K] [--json OUT.json]\n"
     "                    [--plot FILE.png|FILE.svg] [--trace FILE.csv]\n"
+    "                    [--joint knee|FILE [--angle-col NAME]]\n"
     "\n"
     "Identify the muscle model of a subject from recorded force: minimise the mean\n"
-    "squared error G (Eq. 6) over every sample of every recording (fitted jointly).\n"
+    "squared error G (Eq. 6) over every sample of every recording (fitted jointly);\n"
+    "with --joint, from the knee's angle.\n"
     "Default method: up to 10 independent PSO runs (constriction coefficients, 10\n"
     "particles x 100 iterations, log-scaled search), each polished by Levenberg-\n"
     "Marquardt, stopping once two runs agree on the best point; the best is reported\n"
@@ -69,6 +73,15 @@ static const char usage[] =
 
 /* The rest of the help (one string would pass C11's 4095-character limit). */
 static const char usage_flags[] =
+    "  --joint J       identification from motion: the muscle drives a seated knee\n"
+    "                  (knee or a JSON file with a joint block; a model with a joint\n"
+    "                  block too), each --data holds t_ms,theta_deg, and the fit\n"
+    "                  minimises the angle's MSE [deg^2], the knee released at rest at\n"
+    "                  each recording's first sample: the muscle's parameters from a\n"
+    "                  stimulated swing (the joint's held), or with --free\n"
+    "                  damping,passive_scale and a train without pulses (rest:D) the\n"
+    "                  joint's from a pendulum (leg-drop) test (docs/knee.md)\n"
+    "  --angle-col NAME   the angle column (default theta_deg)\n"
     "  --cv loo|K      cross-validate: K folds (loo: one per recording), recording\n"
     "                  i in fold i mod K; each fold is fitted on the others with the\n"
     "                  same method and scored on its own: per-fold parameters, their\n"
@@ -84,6 +97,9 @@ static const char usage_flags[] =
     "Flags: at_bound (the data pushed the value to a bound: widen it or fix the\n"
     "parameter), large_se (standard error above half the value), correlated (|r| >\n"
     "0.99 with another parameter), undetermined (the data do not constrain it).\n";
+
+/* The options of identification from motion, beyond any character. */
+enum { OPT_ID_JOINT = 0x4901, OPT_ID_ANGLE_COL };
 
 /* The recordings fold f holds out, by their short labels. */
 static void print_held(const fes_cv_result *cv, size_t f, const cli_records *rec, int width)
@@ -128,6 +144,25 @@ static void print_cv(const fes_cv_result *cv, const cli_records *rec, const fes_
     printf("held-out MSE over every sample: %.5g N^2\n", cv->mse_pooled);
 }
 
+/* Without a joint a train must stimulate: name the pendulum test's way. */
+static int refuse_rest_only(const cli_records *rec, const char *cmd)
+{
+    for (size_t i = 0; i < rec->nspec; i++) {
+        fes_train *tr = fes_train_alloc();
+        fes_error err;
+        int rest = tr && fes_train_from_spec(tr, rec->spec[i], "--train", &err) == FES_OK &&
+                   tr->n == 0;
+        fes_train_free(tr);
+        if (rest) {
+            cli_msg(cmd, "--train '%s' has no pulse: a train without pulses (rest:D) is a "
+                    "pendulum test of a joint, fitted with --joint and --free "
+                    "damping,passive_scale", rec->spec[i]);
+            return FES_EXIT_USAGE;
+        }
+    }
+    return 0;
+}
+
 int cmd_identify(int argc, char **argv)
 {
     const char *cmd = "identify";
@@ -151,6 +186,8 @@ int cmd_identify(int argc, char **argv)
         {"cv", required_argument, NULL, 'K'},
         {"plot", required_argument, NULL, 'P'},
         {"trace", required_argument, NULL, 'W'},
+        {"joint", required_argument, NULL, OPT_ID_JOINT},
+        {"angle-col", required_argument, NULL, OPT_ID_ANGLE_COL},
         {"quiet", no_argument, NULL, 'q'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
@@ -159,7 +196,7 @@ int cmd_identify(int argc, char **argv)
     cli_records_init(&rec);
     const char *model = NULL, *free_arg = "4", *fix_arg = NULL, *bounds_arg = NULL;
     const char *json_path = NULL, *pso_name = NULL, *space_name = NULL, *cv_arg = NULL;
-    const char *plot_path = NULL, *trace_path = NULL;
+    const char *plot_path = NULL, *trace_path = NULL, *joint = NULL, *angle_col = NULL;
     fes_ofile of_trace = {0};
     double *pred[CLI_MAX_RECORDS] = {NULL};
     fes_ident_ws *ws = NULL;
@@ -235,6 +272,8 @@ int cmd_identify(int argc, char **argv)
         case 'K': cv_arg = optarg; break;
         case 'P': plot_path = optarg; break;
         case 'W': trace_path = optarg; break;
+        case OPT_ID_JOINT: joint = optarg; break;
+        case OPT_ID_ANGLE_COL: angle_col = optarg; break;
         case 'q': quiet = 1; break;
         case 'h':
             fputs(usage, stdout);
@@ -246,6 +285,16 @@ int cmd_identify(int argc, char **argv)
     }
     if (trace_check(cmd, &rec, model, json_path, plot_path, trace_path) != 0)
         goto cleanup;
+    fes_joint jpreset;
+    if (joint && fes_joint_preset(joint, &jpreset) != FES_OK) {
+        cli_files in, outs;
+        cli_files_init(&in);
+        cli_files_init(&outs);
+        cli_files_add(&in, "--joint", joint);
+        cli_files_add(&outs, "--json", json_path);
+        if (cli_check_outputs(cmd, &outs, &in) != 0)
+            goto cleanup;
+    }
     if (cv_arg) {
         if (rec.ndata < 2) {
             cli_msg(cmd, "--cv needs at least 2 recordings (--data), got %zu", rec.ndata);
@@ -284,6 +333,33 @@ int cmd_identify(int argc, char **argv)
         fes_params_preset("paper", &base);
     }
     rc = FES_EXIT_USAGE;
+    if (joint) {
+        if (fes_joint_resolve(joint, &base.joint, &err) < 0) {
+            cli_error(cmd, &err);
+            goto cleanup;
+        }
+        base.has_joint = 1;
+    }
+    /* a model with a joint moves the knee: the recordings hold its angle */
+    const int motion = base.has_joint;
+    if (motion) {
+        const char *bad_opt = plot_path ? "--plot" : trace_path ? "--trace" : cv_arg ? "--cv"
+                              : rec.baseline != FES_BASELINE_NONE ? "--baseline"
+                              : rec.opt.force_col != NULL && strcmp(rec.opt.force_col, "force_n")
+                                  ? "--force-col"
+                                  : NULL;
+        if (bad_opt) {
+            cli_msg(cmd, "%s is for force recordings; with a joint the recordings hold the "
+                    "knee's angle (--angle-col names its column)", bad_opt);
+            goto cleanup;
+        }
+        rec.opt.force_col = angle_col ? angle_col : FES_ANGLE_COL_DEFAULT;
+        rec.opt.force_col_hint = "--angle-col";
+    } else if (angle_col) {
+        cli_msg(cmd, "--angle-col: the recordings hold force unless the model has a joint "
+                "(--joint knee|FILE)");
+        goto cleanup;
+    }
     fes_fit_spec spec;
     fes_fit_spec_init(&spec, &base, fes_option_cli_name);
     if ((fix_arg && fes_fit_spec_parse_fix(&spec, fix_arg, &err) < 0) ||
@@ -296,7 +372,9 @@ int cmd_identify(int argc, char **argv)
         goto cleanup;
     }
     rec.keep_currents = base.has_recruitment;
-    if ((rc = cli_records_load(&rec, cmd)) != 0)
+    rec.angle = motion;
+    if ((!motion && (rc = refuse_rest_only(&rec, cmd)) != 0) ||
+        (rc = cli_records_load(&rec, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
     if (!(id = fes_ident_alloc())) {
@@ -305,7 +383,8 @@ int cmd_identify(int argc, char **argv)
         goto cleanup;
     }
     fes_error_clear(&err);
-    if ((bounds_arg && fes_fit_spec_parse_bounds(&spec, bounds_arg, &err) < 0) ||
+    if ((motion && fes_ident_set_observable(id, FES_IDENT_ANGLE, &err) < 0) ||
+        (bounds_arg && fes_fit_spec_parse_bounds(&spec, bounds_arg, &err) < 0) ||
         fes_fit_spec_apply(&spec, rec.baseline == FES_BASELINE_FIT, id, &err) < 0 ||
         fes_ident_set_dt(id, dt, &err) < 0) {
         cli_msg(cmd, "%s", err.msg);
@@ -375,7 +454,9 @@ int cmd_identify(int argc, char **argv)
                rec.n, rec.n > 1 ? "s" : "", res.n_samples, res.nfree,
                fes_pso_variant_name(fo.variant), fo.runs, fo.runs > 1 ? "s" : "", fo.swarm,
                fo.iters, fo.refine_lm ? ", then Levenberg-Marquardt" : "");
-        printf("%-10s %14s %12s %14s %12s  %-6s %s\n", "parameter", "value", "std error",
+        /* passive_scale is the longest name */
+        const int nw = motion ? 13 : 10;
+        printf("%-*s %14s %12s %14s %12s  %-6s %s\n", nw, "parameter", "value", "std error",
                "mean of runs", "sd of runs", "unit", "flags");
         for (size_t k = 0; k < res.nfree; k++) {
             int i = res.which[k];
@@ -383,7 +464,7 @@ int cmd_identify(int argc, char **argv)
             fes_fit_flags_format(res.flags[k], ",", flags, sizeof flags);
             char se[32];
             snprintf(se, sizeof se, fes_fit_se_note(&res, k) ? "n/a" : "%.3g", res.se[k]);
-            printf("%-10s %14.7g %12s %14.7g %12.3g  %-6s %s\n", fes_iparam_name(&base, i), res.x[k],
+            printf("%-*s %14.7g %12s %14.7g %12.3g  %-6s %s\n", nw, fes_iparam_name(&base, i), res.x[k],
                    se, res.mean[k], res.sd[k], fes_iparam_units[i], flags);
         }
         for (int i = 0; i < FES_P_COUNT; i++) {
@@ -393,7 +474,7 @@ int cmd_identify(int argc, char **argv)
             if (free_i)
                 continue;
             const char *why = i == FES_IP_R0 && !spec.fixed[FES_IP_R0] ? "(= Km + 1.04)" : "(held)";
-            printf("%-10s %14.7g %12s %14s %12s  %-6s %s\n", fes_iparam_name(&base, i),
+            printf("%-*s %14.7g %12s %14s %12s  %-6s %s\n", nw, fes_iparam_name(&base, i),
                    fes_params_get(&res.params, i), "", "", "", fes_param_units[i], why);
         }
         for (size_t k = 0; k < res.nfree; k++) {
@@ -414,9 +495,18 @@ int cmd_identify(int argc, char **argv)
             printf("staged fatigue fit: the force parameters first on the first %.9g ms of "
                    "each recording, then every parameter on every sample\n",
                    fo.fresh_ms);
-        printf("G = %.7g N^2 (RMSE %.4g N); runs: G mean %.4g, sd %.3g; %zu evaluations in "
-               "%.3f s\n",
-               res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);
+        if (motion) {
+            for (size_t i = 0; i < rec.n; i++)
+                printf("%s: the knee released at rest at %.6g deg (its first sample)\n",
+                       trace_label(rec.data_path[i]), fes_ident_theta0_deg(id, i));
+            printf("angle MSE = %.7g deg^2 (RMSE %.4g deg); runs: MSE mean %.4g, sd %.3g; %zu "
+                   "evaluations in %.3f s\n",
+                   res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);
+        } else {
+            printf("G = %.7g N^2 (RMSE %.4g N); runs: G mean %.4g, sd %.3g; %zu evaluations "
+                   "in %.3f s\n",
+                   res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);
+        }
         if (isfinite(res.cond))
             printf("condition number of the Jacobian: %.3g\n", res.cond);
         if (cv_k)
@@ -431,11 +521,14 @@ int cmd_identify(int argc, char **argv)
         for (size_t i = 0; i < rec.n; i++)
             json_array_append_new(data, json_pack("{s:s,s:s,s:I,s:o}", "file", rec.data_path[i],
                                                   "train", rec.spec[i], "n",
-                                                  (json_int_t)rec.data[i]->n, "baseline_n",
-                                                  cli_num(rec.baseline_n[i])));
+                                                  (json_int_t)rec.data[i]->n,
+                                                  motion ? "angle_col" : "baseline_n",
+                                                  motion ? json_string(rec.opt.force_col)
+                                                         : cli_num(rec.baseline_n[i])));
         json_object_set_new(root, "data", data);
-        if (fes_fit_result_json(id, &fo, &res, seconds, root) < 0 ||
-            (fo.refine_lm && fes_identifiability_json(id, &res, root) < 0)) {
+        if (motion ? fes_fit_motion_json(id, &fo, &res, seconds, root) < 0
+                   : (fes_fit_result_json(id, &fo, &res, seconds, root) < 0 ||
+                      (fo.refine_lm && fes_identifiability_json(id, &res, root) < 0))) {
             cli_msg(cmd, "out of memory");
             rc = FES_EXIT_FAIL;
             goto cleanup;

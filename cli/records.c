@@ -10,6 +10,7 @@
 
 #include "cli.h"
 #include "fes/control.h"
+#include "fes/motion.h"
 #include "fes/names.h"
 #include "fes/options.h"
 #include "fes/record.h"
@@ -81,7 +82,8 @@ int cli_records_load(cli_records *r, const char *cmd)
     }
     r->n = r->ndata;
     for (size_t i = 0; i < r->n; i++) {
-        int rc = fes_series_read(r->data_path[i], &r->opt, &r->data[i], &err);
+        int rc = r->angle ? fes_angle_series_read(r->data_path[i], &r->opt, &r->data[i], &err)
+                          : fes_series_read(r->data_path[i], &r->opt, &r->data[i], &err);
         if (rc < 0) {
             cli_error(cmd, &err);
             return cli_exit_code(rc);
@@ -98,6 +100,13 @@ int cli_records_load(cli_records *r, const char *cmd)
             fes_record_alpha_of_currents(r->train[i], r->i_ident_ma);
         fes_series *s = r->data[i];
         const fes_train *tr = r->train[i];
+        if (r->angle) {
+            if (fes_angle_record_check(r->data_path[i], tr, s->t_ms, s->force_n, s->n, &err) < 0) {
+                cli_error(cmd, &err);
+                return FES_EXIT_USAGE;
+            }
+            continue;
+        }
         if (tr->n == 0) {
             cli_msg(cmd, "--train '%s' (for %s) has no pulse", r->spec[i], r->data_path[i]);
             return FES_EXIT_USAGE;

@@ -28,6 +28,8 @@ typedef struct cli_records {
     const char *time_unit;
     double i_ident_ma; /* [mA] a pulse file's current_ma is alpha x this (--i-ident) */
     int keep_currents; /* the model has a recruitment curve: currents stay currents */
+    int angle;         /* identify --joint: each --data holds the knee's angle (opt.force_col
+                          its column), a train may have no pulse, no baseline */
 } cli_records;
 
 void cli_records_init(cli_records *r);

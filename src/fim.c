@@ -586,6 +586,8 @@ double fes_iparam_value(const fes_params *p, int i)
     case FES_IP_TAU_FAT: return p->fatigue.tau_fat_ms;
     case FES_IP_PD0: return p->width.pd0_us;
     case FES_IP_PDT: return p->width.pdt_us;
+    case FES_IP_DAMPING: return p->joint.damping_nms_per_rad;
+    case FES_IP_PASSIVE_SCALE: return p->joint.passive_scale;
     default: return FES_NAN;
     }
 }
@@ -666,10 +668,19 @@ int fes_fim_add(const fes_fim_setup *s, const fes_train *tr, const double *t_ms,
     if (rc < 0)
         return rc;
     double peak = 0.0;
-    for (size_t i = 0; i < n; i++) {
-        const double *r = S + i * p;
+    for (size_t i = 0; i < n; i++)
         if (force[i] > peak)
             peak = force[i];
+    fes_fim_add_rows(p, S, n, M);
+    if (peak_n)
+        *peak_n = peak;
+    return FES_OK;
+}
+
+void fes_fim_add_rows(size_t p, const double *J, size_t n, double *M)
+{
+    for (size_t i = 0; i < n; i++) {
+        const double *r = J + i * p;
         for (size_t a = 0; a < p; a++)
             for (size_t b = a; b < p; b++)
                 M[a * p + b] += r[a] * r[b];
@@ -677,8 +688,36 @@ int fes_fim_add(const fes_fim_setup *s, const fes_train *tr, const double *t_ms,
     for (size_t a = 0; a < p; a++)
         for (size_t b = 0; b < a; b++)
             M[a * p + b] = M[b * p + a];
-    if (peak_n)
-        *peak_n = peak;
+}
+
+/* The relative step of fes_fim_add_fd's central differences: their
+ * truncation error (h^2 ~ 1e-10 relative) and the rounding of the
+ * model's values (1e-16 / h) both stay far below a figure's digits. */
+#define FD_STEP 1e-5
+
+int fes_fim_add_fd(const fes_fim_setup *s, fes_fim_model_fn model, void *ctx, size_t n,
+                   double *work, double *M, fes_error *err)
+{
+    const size_t p = s->nfree;
+    double *J = work, *up = work + n * p, *dn = up + n;
+    double x[FES_IP_COUNT];
+    memcpy(x, s->value, p * sizeof *x);
+    for (size_t j = 0; j < p; j++) {
+        /* d y / d log theta_j = (y(theta e^h) - y(theta e^-h)) / 2h */
+        x[j] = s->value[j] * exp(FD_STEP);
+        int rc = model(ctx, x, up);
+        x[j] = s->value[j] * exp(-FD_STEP);
+        if (rc >= 0)
+            rc = model(ctx, x, dn);
+        x[j] = s->value[j];
+        if (rc < 0)
+            return fes_error_set(err, rc, NULL, 0,
+                                 "%s: the model cannot be evaluated about its value %.9g",
+                                 fes_fim_name(s, j), s->value[j]);
+        for (size_t i = 0; i < n; i++)
+            J[i * p + j] = (up[i] - dn[i]) / (2.0 * FD_STEP);
+    }
+    fes_fim_add_rows(p, J, n, M);
     return FES_OK;
 }
 

@@ -34,6 +34,7 @@ static int training_set(const fes_ident *id, const size_t *fold_of, size_t f, fe
     t->model = id->model;
     t->r0_tie = id->r0_tie;
     t->dt_ms = id->dt_ms;
+    t->observe = id->observe;
     t->nfree = id->nfree;
     memcpy(t->which, id->which, sizeof t->which);
     memcpy(t->lb, id->lb, sizeof t->lb);

@@ -82,6 +82,7 @@ static int fresh_problem(const fes_ident *id, double fresh_ms, fes_ident **out,
     f->model = id->model;
     f->r0_tie = id->r0_tie;
     f->dt_ms = id->dt_ms;
+    f->observe = id->observe;
     f->nfree = 0;
     for (size_t k = 0; k < id->nfree; k++)
         if (!is_fatigue(id->which[k])) {
@@ -254,6 +255,9 @@ int fes_fit(fes_ident *id, const fes_fit_options *o, fes_fit_result *res, fes_er
     fes_gsl_quiet();
     if (id->nrec == 0)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0, "no recording to fit");
+    int mrc = fes_ident_check_motion(id, err);
+    if (mrc < 0)
+        return mrc;
     if (o->swarm < 1 || o->iters < 1 || o->runs < 1)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "swarm, iterations and runs must be >= 1");

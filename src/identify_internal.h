@@ -19,8 +19,9 @@ typedef struct record {
     char *name;
     fes_train *tr;
     double *t_ms;
-    double *force_n;
+    double *force_n; /* [N], or [deg] with the angle observable */
     size_t n;
+    double theta0_deg; /* [deg] the angle observable's release angle (NaN for force) */
 } record;
 
 struct fes_ident {
@@ -33,6 +34,7 @@ struct fes_ident {
     size_t nfree;
     int which[FES_IP_COUNT];
     double lb[FES_IP_COUNT], ub[FES_IP_COUNT];
+    fes_ident_observable observe;
 };
 
 struct fes_ident_ws {
@@ -91,6 +93,22 @@ static inline void x_to_s(const space *sp, const double *x, double *s)
  * limit at that best changes nothing in the run and skips the rest of
  * most simulations. */
 int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, double *f_out);
+
+/* The knee's angle [deg] of recording rec at its samples under p (from
+ * rest at the record's release angle): into out[], or, with out NULL,
+ * the squared residuals against the record's data added to *sse, stopping
+ * once it exceeds limit. No allocation; FES_OK or a simulation error
+ * (identify_motion.c). */
+int fes_ident_angle_eval(const fes_ident *id, const fes_params *p, const record *rec, double *out,
+                         double limit, double *sse);
+
+/* dst (empty) = src with every time minus t0_ms: a recording's train on
+ * its release's clock (identify_motion.c). */
+int fes_ident_release_train(fes_train *dst, const fes_train *src, double t0_ms, fes_error *err);
+
+/* The checks of a problem with the angle observable or the joint's
+ * quantities free, before a fit (identify_motion.c). */
+int fes_ident_check_motion(const fes_ident *id, fes_error *err);
 
 /* Variable projection: the free values that enter the force linearly. */
 typedef struct fes_ident_vp {

@@ -7,7 +7,7 @@
  * curve; the offset's column is 1): one simulation with its sensitivities
  * per recording instead of two per free value. Otherwise (a recruitment
  * curve's quantity is free) it is central differences, with A's and the
- * offset's columns analytic.
+ * offset's columns analytic; for the knee's angle, central differences.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -229,14 +229,17 @@ size_t fes_ident_lm_polish(fes_ident_ws *ws, const space *sp, size_t max_iter,
     c.cancel = cancel;
     c.scale = 1.0 / sqrt((double)n);
     c.ka = c.kc = p;
-    for (size_t k = 0; k < p; k++) {
+    /* the angle is linear in nothing and has no propagated sensitivity:
+     * GSL's central differences */
+    const int force = id->observe == FES_IDENT_FORCE;
+    for (size_t k = 0; k < p && force; k++) {
         if (id->which[k] == FES_IP_A && !id->model.has_fatigue)
             c.ka = k;
         if (id->which[k] == FES_IP_OFFSET)
             c.kc = k;
     }
     const int analytic = c.ka < p || c.kc < p;
-    c.exact = exact_dirs(&c, id);
+    c.exact = force && exact_dirs(&c, id);
     gsl_multifit_nlinear_fdf fdf;
     memset(&fdf, 0, sizeof fdf);
     fdf.f = analytic && !c.exact ? lm_f : lm_resid;

@@ -16,17 +16,18 @@
 
 const char *const fes_iparam_names[FES_IP_COUNT] = {
     "A",       "tau1",      "tau2",    "Km", "R0", "tau_c", "alpha_A", "alpha_tau1",
-    "alpha_Km", "tau_fat", "ar",       "bs", "Is", "cr",    "offset", "pd0", "pdt"};
+    "alpha_Km", "tau_fat", "ar",       "bs", "Is", "cr",    "offset", "pd0", "pdt",
+    "damping", "passive_scale"};
 const char *const fes_iparam_units[FES_IP_COUNT] = {
     "N/ms", "ms", "ms", "", "", "ms", "ms^-2", "N^-1", "ms^-1 N^-1", "ms", "", "mA^-1", "mA", "",
-    "N", "us", "us"};
+    "N", "us", "us", "N m s/rad", ""};
 
 static const double default_lb[FES_IP_COUNT] = {0.05, 1.0,   0.0,   0.005, 1.0,   1.0,  -1e-5, -1e-4,
                                                 -1e-6, 1e3, 0.01, 1e-4,  0.0,  -1.0, -100.0,
-                                                0.0,   5.0};
+                                                0.0,   5.0,   1e-3, 0.01};
 static const double default_ub[FES_IP_COUNT] = {20.0, 500.0, 1000.0, 5.0, 5.0,  200.0, 1e-6, 1e-3,
                                                 1e-6, 1e7,   5.0,    1.0, 200.0, 3.0,  100.0,
-                                                400.0, 2000.0};
+                                                400.0, 2000.0, 20.0, 10.0};
 
 const int fes_iparam_free_order[6] = {FES_IP_A,  FES_IP_TAU1, FES_IP_TAU2,
                                       FES_IP_KM, FES_IP_R0,   FES_IP_TAU_C};
@@ -41,7 +42,8 @@ int fes_iparam_index(const char *name)
         int index;
     } aliases[] = {{"tau_fat_ms", FES_IP_TAU_FAT}, {"Is_ma", FES_IP_IS}, {"bs_per_ma", FES_IP_BS},
                    {"offset_n", FES_IP_OFFSET}, {"a_scale", FES_IP_A},
-                   {"pd0_us", FES_IP_PD0}, {"pdt_us", FES_IP_PDT}};
+                   {"pd0_us", FES_IP_PD0}, {"pdt_us", FES_IP_PDT},
+                   {"damping_nms_per_rad", FES_IP_DAMPING}};
     if (!name)
         return -1;
     for (int k = FES_P_COUNT; k < FES_IP_COUNT; k++)
@@ -101,18 +103,38 @@ static void record_release(record *r)
     fes_free(r->force_n);
 }
 
+/* The angle observable's checks of a recording: every angle within the
+ * joint's range, no pulse before the release (the first sample). */
+static int check_angles(const char *nm, const fes_train *tr, const double *t_ms,
+                        const double *theta_deg, size_t n, fes_error *err)
+{
+    for (size_t k = 0; k < n; k++)
+        if (fabs(theta_deg[k]) > FES_IDENT_ANGLE_MAX_DEG)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
+                                 "sample %zu (t = %.9g ms): angle %.9g deg is beyond +-%.9g deg",
+                                 k + 1, t_ms[k], theta_deg[k], FES_IDENT_ANGLE_MAX_DEG);
+    if (tr->n && tr->t_ms[0] < t_ms[0])
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
+                             "its train's first pulse (%.9g ms) comes before its first sample "
+                             "(%.9g ms): the knee is taken at rest at the first sample",
+                             tr->t_ms[0], t_ms[0]);
+    return FES_OK;
+}
+
 int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
                          const double *t_ms, const double *force_n, size_t n, fes_error *err)
 {
     const char *nm = name ? name : "recording";
+    const int angle = id->observe == FES_IDENT_ANGLE;
     if (n < 2)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                              "a recording needs at least 2 samples, got %zu", n);
     for (size_t k = 0; k < n; k++) {
         if (!isfinite(t_ms[k]) || !isfinite(force_n[k]))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
-                                 "sample %zu (t = %.9g ms, F = %.9g N) is not finite", k + 1,
-                                 t_ms[k], force_n[k]);
+                                 angle ? "sample %zu (t = %.9g ms, angle %.9g deg) is not finite"
+                                       : "sample %zu (t = %.9g ms, F = %.9g N) is not finite",
+                                 k + 1, t_ms[k], force_n[k]);
         if (fabs(t_ms[k]) > FES_LIMIT_RECORD_TIME_MAX_MS)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                                  "sample %zu: time %.9g ms is beyond +-%.9g ms", k + 1, t_ms[k],
@@ -127,6 +149,9 @@ int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
         return fes_error_set(err, FES_FAIL(FES_EINVAL), nm, 0,
                              "the recording spans %.9g ms (%.9g to %.9g ms): the limit is %.9g ms",
                              t_ms[n - 1] - t_ms[0], t_ms[0], t_ms[n - 1], FES_LIMIT_TIME_MAX_MS);
+    int rc;
+    if (angle && (rc = check_angles(nm, tr, t_ms, force_n, n, err)) < 0)
+        return rc;
     if (id->nrec == id->cap) {
         size_t cap = id->cap ? 2 * id->cap : 4;
         record *nr = fes_realloc_array(id->rec, cap, sizeof *nr);
@@ -137,18 +162,23 @@ int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
     }
     record r = {0};
     r.n = n;
+    r.theta0_deg = angle ? force_n[0] : FES_NAN;
     if (!(r.name = fes_strdup(nm)) || !(r.tr = fes_train_alloc()) ||
         !(r.t_ms = fes_malloc(n * sizeof *r.t_ms)) ||
         !(r.force_n = fes_malloc(n * sizeof *r.force_n))) {
         record_release(&r);
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), nm, 0, "out of memory");
     }
-    int rc = fes_train_append(r.tr, tr, err);
+    /* an angle recording on the release's clock: the knee at rest at its
+     * first sample, whatever the recording's time origin */
+    const double t0 = angle ? t_ms[0] : 0.0;
+    rc = t0 != 0.0 ? fes_ident_release_train(r.tr, tr, t0, err) : fes_train_append(r.tr, tr, err);
     if (rc < 0) {
         record_release(&r);
         return rc;
     }
-    memcpy(r.t_ms, t_ms, n * sizeof *t_ms);
+    for (size_t k = 0; k < n; k++)
+        r.t_ms[k] = t_ms[k] - t0;
     memcpy(r.force_n, force_n, n * sizeof *force_n);
     id->rec[id->nrec++] = r;
     id->n_samples += n;
@@ -177,6 +207,11 @@ static int check_structure(const fes_ident *id, const int *which, size_t n, fes_
         if (is_recruitment(which[k]) && !id->model.has_recruitment)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "'%s' is free but the model has no recruitment block",
+                                 fes_iparam_names[which[k]]);
+        if (fes_iparam_is_joint(which[k]) && !id->model.has_joint)
+            return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                                 "'%s' is free but the model has no joint block (a joint "
+                                 "is fitted from the knee's angle)",
                                  fes_iparam_names[which[k]]);
     }
     return FES_OK;
@@ -245,6 +280,9 @@ int fes_ident_set_bounds(fes_ident *id, int i, double lb, double ub, fes_error *
     if (i == FES_IP_PD0 && !(lb >= 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds pd0 = %.9g:%.9g us: pd0 must stay >= 0", lb, ub);
+    if (fes_iparam_is_joint(i) && !(lb >= 0))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "bounds %s = %.9g:%.9g: %s must stay >= 0", nm, lb, ub, nm);
     if (i == FES_IP_R0 && !(lb >= 1))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds R0 = %.9g:%.9g: R0 must stay >= 1", lb, ub);
@@ -290,6 +328,8 @@ void fes_iparam_set(fes_params *p, int i, double v, double *offset)
     case FES_IP_OFFSET: *offset = v; break;
     case FES_IP_PD0: p->width.pd0_us = v; break;
     case FES_IP_PDT: p->width.pdt_us = v; break;
+    case FES_IP_DAMPING: p->joint.damping_nms_per_rad = v; break;
+    case FES_IP_PASSIVE_SCALE: p->joint.passive_scale = v; break;
     default: break;
     }
 }
@@ -345,6 +385,8 @@ int fes_ident_predict(fes_ident_ws *ws, const double *x, size_t r, double *out)
     double off;
     fes_ident_params(id, x, &p, &off);
     const record *rec = &id->rec[r];
+    if (id->observe == FES_IDENT_ANGLE)
+        return fes_ident_angle_eval(id, &p, rec, out, 0.0, NULL);
     int rc = fes_sim_eval_sorted(&p, rec->tr, id->dt_ms, rec->t_ms, rec->n, out, NULL, NULL);
     if (rc < 0)
         return rc;
@@ -389,6 +431,13 @@ int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, do
     ws->evals++;
     for (size_t r = 0; r < id->nrec && !(sse > limit); r++) {
         const record *rec = &id->rec[r];
+        if (id->observe == FES_IDENT_ANGLE) {
+            if (fes_ident_angle_eval(id, &p, rec, NULL, limit, &sse) < 0) {
+                *f_out = FES_NAN;
+                return 0;
+            }
+            continue;
+        }
         if (fes_sim_sse_sorted(&p, rec->tr, id->dt_ms, rec->t_ms, rec->n, rec->force_n, off, limit,
                                &sse) < 0) {
             *f_out = FES_NAN;
@@ -403,8 +452,9 @@ int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, do
 
 int fes_ident_projectable(const fes_ident *id, fes_ident_vp *vp)
 {
-    /* With fatigue A changes with F itself (Ding 2003's dA/dt): not linear. */
-    if (id->model.has_fatigue)
+    /* With fatigue A changes with F itself (Ding 2003's dA/dt): not linear;
+     * nor is the angle in anything. */
+    if (id->model.has_fatigue || id->observe == FES_IDENT_ANGLE)
         return 0;
     vp->ka = vp->kc = id->nfree;
     for (size_t k = 0; k < id->nfree; k++) {

@@ -63,7 +63,8 @@ static int bad(const fes_fit_spec *s, const char *key, const char *before, const
                          before, name, after);
 }
 
-/* The block quantity i needs: "fatigue", "recruitment", "width", or NULL. */
+/* The block quantity i needs: "fatigue", "recruitment", "width", "joint",
+ * or NULL. */
 static const char *block_of(int i)
 {
     if (i >= FES_IP_ALPHA_A && i <= FES_IP_TAU_FAT)
@@ -72,13 +73,16 @@ static const char *block_of(int i)
         return "recruitment";
     if (i == FES_IP_PD0 || i == FES_IP_PDT)
         return "width";
+    if (fes_iparam_is_joint(i))
+        return "joint";
     return NULL;
 }
 
 static int has_block(const fes_params *p, const char *block)
 {
-    return !block || (strcmp(block, "fatigue") == 0 ? p->has_fatigue
+    return !block || (strcmp(block, "fatigue") == 0     ? p->has_fatigue
                       : strcmp(block, "recruitment") == 0 ? p->has_recruitment
+                      : strcmp(block, "joint") == 0       ? p->has_joint
                                                           : p->has_width);
 }
 

@@ -49,8 +49,9 @@ extern "C" {
 FES_API int fes_sens_supported(const fes_params *p, int i);
 
 /** fes_iparam_value - the value of quantity i (FES_IP_*) at p: a base
- *  parameter, a fatigue rate, pd0 or pdt; NaN for the others (the
- *  recruitment curve's and the offset, which p does not hold). */
+ *  parameter, a fatigue rate, pd0, pdt or the joint's damping and passive
+ *  scale; NaN for the others (the recruitment curve's and the offset,
+ *  which p does not hold). */
 FES_API double fes_iparam_value(const fes_params *p, int i);
 
 /**
@@ -106,6 +107,32 @@ FES_API const char *fes_fim_name(const fes_fim_setup *s, size_t k);
  */
 FES_API int fes_fim_add(const fes_fim_setup *s, const fes_train *tr, const double *t_ms,
                         size_t n, double *work, double *M, double *peak_n, fes_error *err);
+
+/** fes_fim_add_rows - add J^T J of n rows of a Jacobian J (n x p,
+ *  row-major: row i the derivative of value i along each log coordinate)
+ *  to M (p x p, row-major). What fes_fim_add does with the force's
+ *  propagated sensitivities, for any other model's. Does not allocate. */
+FES_API void fes_fim_add_rows(size_t p, const double *J, size_t n, double *M);
+
+/**
+ * fes_fim_model_fn - a model's n values (every sample of every
+ * recording, in order: e.g. the knee's angle [deg]) at the free values
+ * x[] (s->nfree of them, parameter units, in s's order) into out[].
+ * FES_OK or an error status.
+ */
+typedef int (*fes_fim_model_fn)(void *ctx, const double *x, double *out);
+
+/**
+ * fes_fim_add_fd - fes_fim_add for a model with no propagated
+ * sensitivity: J^T J, J the model's n values' derivatives along the log
+ * coordinates of s's free values about s->value (central differences of
+ * relative step 1e-5), added to M. s need not come from
+ * fes_fim_setup_init (its nfree, which, model and positive values are
+ * used). work holds n (p + 2) doubles. Returns FES_OK or the model's
+ * error (err names the parameter).
+ */
+FES_API int fes_fim_add_fd(const fes_fim_setup *s, fes_fim_model_fn model, void *ctx, size_t n,
+                           double *work, double *M, fes_error *err);
 
 /** The samples of a recording of tr on the 1 ms grid: 0, 1, ..., up to
  *  and including its end (tr->end_ms, or its last pulse). */

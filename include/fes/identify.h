@@ -68,8 +68,17 @@ enum {
     FES_IP_OFFSET,
     FES_IP_PD0, /* Ding 2007's width curve [us] (a_scale is FES_IP_A) */
     FES_IP_PDT,
+    FES_IP_DAMPING,       /* the knee's viscous damping [N m s/rad] (joint block) */
+    FES_IP_PASSIVE_SCALE, /* the factor on its passive moment [-] (joint block) */
     FES_IP_COUNT
 };
+
+/** fes_iparam_is_joint - 1 for the joint's quantities (damping,
+ *  passive_scale), which a fit takes from the knee's angle. */
+static inline int fes_iparam_is_joint(int i)
+{
+    return i == FES_IP_DAMPING || i == FES_IP_PASSIVE_SCALE;
+}
 
 /** Names ("A", "tau1", ..., "alpha_A", ..., "offset") and units. */
 FES_API extern const char *const fes_iparam_names[FES_IP_COUNT];
@@ -84,7 +93,8 @@ FES_API extern const int fes_iparam_free_order[6];
 
 /** fes_iparam_index - index of a quantity by name (aliases as in
  *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma", "pd0_us",
- *  "pdt_us", and "a_scale" for FES_IP_A), or -1. */
+ *  "pdt_us", "a_scale" for FES_IP_A and "damping_nms_per_rad", the joint
+ *  block's key, for "damping"), or -1. */
 FES_API int fes_iparam_index(const char *name);
 
 /** fes_iparam_name - the name of quantity i for model p: "a_scale" for
@@ -98,7 +108,8 @@ FES_API const char *fes_iparam_name(const fes_params *p, int i);
  * [-1e-5, 1e-6] ms^-2, alpha_tau1 [-1e-4, 1e-3] N^-1, alpha_Km [-1e-6, 1e-6]
  * ms^-1 N^-1, tau_fat [1e3, 1e7] ms, ar [0.01, 5], bs [1e-4, 1] mA^-1,
  * Is [0, 200] mA, cr [-1, 3], offset [-100, 100] N, pd0 [0, 400] us,
- * pdt [5, 2000] us (a_scale has A's bounds).
+ * pdt [5, 2000] us (a_scale has A's bounds), damping [0.001, 20] N m s/rad,
+ * passive_scale [0.01, 10].
  */
 FES_API void fes_iparam_default_bounds(int i, double *lb, double *ub);
 
@@ -125,10 +136,48 @@ FES_API fes_ident *fes_ident_alloc(void);
 FES_API void fes_ident_free(fes_ident *id);
 
 /**
+ * What a problem's recordings hold, and what its objective compares:
+ * the force [N] (Eq. 6, the default), or the knee's angle [deg] for a
+ * model with a joint (identification from motion, docs/knee.md): G is
+ * then the angle's mean squared error [deg^2].
+ */
+/** The largest knee angle a recording may hold [deg], either way: the
+ *  range of the joint's own starting angle (fes_joint_validate). */
+#define FES_IDENT_ANGLE_MAX_DEG 180.0
+
+typedef enum fes_ident_observable {
+    FES_IDENT_FORCE = 0,
+    FES_IDENT_ANGLE = 1
+} fes_ident_observable;
+
+/**
+ * fes_ident_set_observable - what the recordings hold; set it before the
+ * first recording is added (FES_EINVAL after, or for an unknown value).
+ * With FES_IDENT_ANGLE each recording is simulated from the knee at rest
+ * (omega 0) at its first sample's angle, released at its first sample's
+ * time (the model's theta0_deg and omega0_deg_s are not used), and
+ * fes_fit refuses a model without a joint.
+ */
+FES_API int fes_ident_set_observable(fes_ident *id, fes_ident_observable obs, fes_error *err);
+
+/** fes_ident_observable_of - what id's recordings hold. */
+FES_API fes_ident_observable fes_ident_observable_of(const fes_ident *id);
+
+/**
+ * fes_ident_theta0_deg - [deg] the angle recording r starts from (its
+ * first sample's); NaN for a force problem or no such recording.
+ */
+FES_API double fes_ident_theta0_deg(const fes_ident *id, size_t r);
+
+/**
  * fes_ident_add_record - add a recording: n samples at times t_ms[]
  * (strictly increasing, finite) of force_n[] (finite), produced by train tr
  * (pulse times on the same clock). The arrays and the train are copied;
- * `name` (may be NULL) is used in messages. n >= 2. Returns FES_OK,
+ * `name` (may be NULL) is used in messages. n >= 2. With the angle
+ * observable force_n[] holds the knee's angle [deg], each within
+ * +-FES_IDENT_ANGLE_MAX_DEG, and no pulse of tr may come before the first
+ * sample (the knee is released there); the copies are then on the
+ * release's clock (times minus the first sample's). Returns FES_OK,
  * FES_EINVAL (err names the sample), or FES_ENOMEM.
  */
 FES_API int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
