@@ -154,9 +154,10 @@ static int refuse_rest_only(const cli_records *rec, const char *cmd)
                    tr->n == 0;
         fes_train_free(tr);
         if (rest) {
-            cli_msg(cmd, "--train '%s' has no pulse: a train without pulses (rest:D) is a "
-                    "pendulum test of a joint, fitted with --joint and --free "
-                    "damping,passive_scale", rec->spec[i]);
+            cli_msg(cmd, "--train '%s' (for %s) has no pulse: a train without pulses "
+                    "(rest:D) is a pendulum test of a joint, fitted with --joint and --free "
+                    "damping,passive_scale",
+                    rec->spec[i], i < rec->ndata ? rec->data_path[i] : "no --data");
             return FES_EXIT_USAGE;
         }
     }
