@@ -176,6 +176,10 @@ int baseline_from(PyObject *o, int allow_fit, fes_baseline *kind, double *value)
  * recording file (for validate: identify's library calls check them). */
 int records_from(PyObject *data, fes_baseline base_kind, double base_value, int check_times,
                  records *r);
+/* check_times may also carry RECORDS_ANGLE: the second array is the knee's
+ * angle [deg] (identify with a joint): a train may have no pulse, no
+ * baseline is taken, fes_angle_record_check's rules. */
+#define RECORDS_ANGLE 2
 
 /* ---- py_loop.c: the closed loop's options (control, tune) ---- */
 

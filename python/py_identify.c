@@ -4,6 +4,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include "fes_py.h"
+#include "fes/motion.h"
 
 /* Raise the library's message about a fit option as it stands (it names
  * the option through py_option_name). Returns -1. */
@@ -113,7 +114,7 @@ static int bounds_from(PyObject *o, fes_fit_spec *s)
 const char identify_doc[] = PyDoc_STR(
 "identify(data, *, model=None, free=4, fix=None, bounds=None, pso='constriction',\n"
 "         runs=10, swarm=10, iters=100, seed=1, refine='lm', space=None, threads=0,\n"
-"         fresh_ms=2000, dt=0, baseline=None) -> dict\n"
+"         fresh_ms=2000, dt=0, baseline=None, joint=None) -> dict\n"
 "\n"
 "Fit the model's parameters to recorded force (Eq. 6), as `fes identify`.\n"
 "\n"
@@ -131,10 +132,18 @@ const char identify_doc[] = PyDoc_STR(
 "fresh_ms  [ms] first window of a staged fatigue fit (0: one stage)\n"
 "dt        [ms] largest simulation step (0: default)\n"
 "baseline  None/'none', 'pre' (mean before the first pulse), 'fit' or N newtons\n"
+"joint     'knee', a joint JSON file or a dict: identification from motion, as\n"
+"          `fes identify --joint` (also for a model with a joint block): each\n"
+"          recording is (t_ms, theta_deg [deg], train[, name]), the fit minimises\n"
+"          the angle's MSE [deg^2] with the knee released at rest at its first\n"
+"          sample: the muscle's parameters from a stimulated swing, or with\n"
+"          free='damping,passive_scale' and a train without pulses ('rest:D')\n"
+"          the joint's from a pendulum test; no baseline\n"
 "\n"
 "Returns the dict of `fes identify --json`: params, G [N^2], rmse [N], se, flags,\n"
-"runs, mean, sd, ... (it reads back as a model). Releases the GIL; Ctrl-C\n"
-"stops it within one iteration (KeyboardInterrupt).\n");
+"runs, mean, sd, ... (it reads back as a model); with a joint mse_deg2 [deg^2]\n"
+"and rmse_deg [deg] instead of G and rmse. Releases the GIL; Ctrl-C stops it\n"
+"within one iteration (KeyboardInterrupt).\n");
 
 /* fes_fit on run_cancelable's worker thread */
 typedef struct fit_call {
@@ -209,8 +218,13 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         return NULL;
     if (spec.n_free == 0 && base_kind != FES_BASELINE_FIT)
         return raise_msg("no free parameter left (every one is held by fix)");
+    /* a model with a joint moves the knee: the recordings hold its angle */
+    const int motion = base.has_joint;
+    if (motion && base_kind != FES_BASELINE_NONE)
+        return raise_msg("baseline is for force recordings; with a joint the recordings hold "
+                         "the knee's angle");
     records rec;
-    if (records_from(odata, base_kind, base_value, 0, &rec) < 0)
+    if (records_from(odata, base_kind, base_value, motion ? RECORDS_ANGLE : 0, &rec) < 0)
         return NULL;
 
     PyObject *root = NULL;
@@ -225,7 +239,8 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     }
     if (bounds_from(obounds, &spec) < 0)
         goto done;
-    if (fes_fit_spec_apply(&spec, base_kind == FES_BASELINE_FIT, id, &err) < 0 ||
+    if ((motion && fes_ident_set_observable(id, FES_IDENT_ANGLE, &err) < 0) ||
+        fes_fit_spec_apply(&spec, base_kind == FES_BASELINE_FIT, id, &err) < 0 ||
         fes_ident_set_dt(id, dt, &err) < 0) {
         spec_error(&err);
         goto done;
@@ -256,7 +271,9 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     for (size_t i = 0; data && i < rec.n; i++) {
         PyObject *e = Py_BuildValue("{s:O,s:O,s:n,s:N}", "file", rec.name[i], "train",
                                     rec.label[i], "n", (Py_ssize_t)PyArray_DIM(rec.t[i], 0),
-                                    "baseline_n", num(rec.baseline_n[i]));
+                                    motion ? "theta0_deg" : "baseline_n",
+                                    num(motion ? fes_ident_theta0_deg(id, i)
+                                               : rec.baseline_n[i]));
         if (!e || PyList_Append(data, e) < 0)
             Py_CLEAR(data);
         Py_XDECREF(e);
@@ -265,8 +282,9 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
         goto fail;
     /* the rest is fes identify --json's, from the one place that writes it */
     json_t *jres = json_object();
-    int jrc = fes_fit_result_json(id, &fo, &res, seconds, jres);
-    if (jrc == FES_OK && fo.refine_lm)
+    int jrc = motion ? fes_fit_motion_json(id, &fo, &res, seconds, jres)
+                     : fes_fit_result_json(id, &fo, &res, seconds, jres);
+    if (!motion && jrc == FES_OK && fo.refine_lm)
         jrc = fes_identifiability_json(id, &res, jres);
     PyObject *pres = jrc == FES_OK ? json_to_py(jres) : NULL;
     json_decref(jres);

@@ -5,6 +5,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include "fes_py.h"
+#include "fes/motion.h"
 
 #include <stdint.h>
 
@@ -86,6 +87,9 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, int 
         raise_msg("data: give 1 to %d recordings (t_ms, force_n, train), not %zd", MAX_RECORDS, n);
         return -1;
     }
+    const int angle = (check_times & RECORDS_ANGLE) != 0;
+    const char *yname = angle ? "theta_deg" : "force_n";
+    check_times &= ~RECORDS_ANGLE;
     for (Py_ssize_t i = 0; i < n; i++) {
         PyObject *it = PySequence_Fast_GET_ITEM(seq, i);
         if (!PyTuple_Check(it) && !PyList_Check(it)) {
@@ -101,7 +105,7 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, int 
                  *otr = PySequence_GetItem(it, 2), *onm = m == 4 ? PySequence_GetItem(it, 3) : NULL;
         r->n = (size_t)i + 1;
         int ok = ot && of && otr && (m == 3 || onm) && record_name(r, i, onm) == 0 &&
-                 (r->t[i] = as_vec(ot, "t_ms")) && (r->f[i] = as_vec(of, "force_n")) &&
+                 (r->t[i] = as_vec(ot, "t_ms")) && (r->f[i] = as_vec(of, yname)) &&
                  (r->train[i] = train_from(otr, "train"));
         r->label[i] = otr ? train_label(otr) : NULL;
         Py_XDECREF(ot);
@@ -113,7 +117,7 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, int 
         const char *name = r->name_s[i];
         npy_intp len = PyArray_DIM(r->t[i], 0);
         if (PyArray_DIM(r->f[i], 0) != len) {
-            raise_msg("%s: t_ms has %zd samples but force_n %zd", name, (Py_ssize_t)len,
+            raise_msg("%s: t_ms has %zd samples but %s %zd", name, (Py_ssize_t)len, yname,
                       (Py_ssize_t)PyArray_DIM(r->f[i], 0));
             goto fail;
         }
@@ -140,8 +144,10 @@ int records_from(PyObject *data, fes_baseline base_kind, double base_value, int 
         fes_series s = {(size_t)len, (double *)(uintptr_t)t, r->force[i], (char *)(uintptr_t)name};
         fes_error err;
         fes_error_clear(&err);
-        int rc = fes_record_prepare(&s, r->train[i], base_kind, base_value, py_option_name,
-                                    &r->baseline_n[i], &err);
+        int rc = angle ? fes_angle_record_check(name, r->train[i], t, r->force[i],
+                                                (size_t)len, &err)
+                       : fes_record_prepare(&s, r->train[i], base_kind, base_value,
+                                            py_option_name, &r->baseline_n[i], &err);
         if (rc < 0) {
             raise_whole(rc, &err, name);
             goto fail;
