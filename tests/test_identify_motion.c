@@ -18,12 +18,16 @@
 #include "fes_internal.h"
 #include "test_util.h"
 
-static fes_train *parse_ok(const char *spec)
+/* A train of a CFT of period_ms for cft_ms (none for 0), then a rest. */
+static fes_train *train_of(double period_ms, double cft_ms, double rest_ms)
 {
     fes_train *tr = fes_train_alloc();
     fes_error err;
-    if (fes_train_parse(tr, spec, NULL, NULL, &err) != FES_OK)
-        fail_msg("%s: %s", spec, err.msg);
+    assert_non_null(tr);
+    if (cft_ms > 0)
+        assert_int_equal(fes_train_add_cft(tr, period_ms, cft_ms, &err), FES_OK);
+    if (rest_ms > 0)
+        assert_int_equal(fes_train_add_rest(tr, rest_ms, &err), FES_OK);
     return tr;
 }
 
@@ -58,7 +62,7 @@ static void fd_information_matches_the_propagated_one(void **state)
     fes_fim_setup s;
     fes_error err;
     assert_int_equal(fes_fim_setup_init(&s, &p, which, 4, 1, 0.0, &err), FES_OK);
-    fes_train *tr = parse_ok("cft40:600,rest:300,cft20:400");
+    fes_train *tr = train_of(40.0, 600.0, 300.0);
     const size_t n = fes_fim_grid_count(tr);
     double *t = fes_malloc(n * sizeof *t), *work = fes_malloc(n * 6 * sizeof *work);
     assert_non_null(t);
@@ -93,7 +97,7 @@ static void a_leg_drop_is_fitted_back(void **state)
     truth.joint.damping_nms_per_rad = 0.45;
     truth.joint.passive_scale = 1.6;
     truth.joint.theta0_deg = 20.0;
-    fes_train *tr = parse_ok("rest:1500");
+    fes_train *tr = train_of(0.0, 0.0, 1500.0);
     fes_run run;
     fes_error err;
     assert_int_equal(fes_run_init(&run, &truth, tr, 0.0, 2.0, FES_NAN, &err), FES_OK);
@@ -142,7 +146,7 @@ static void the_angle_observable_s_rules(void **state)
     fes_error err;
     fes_params p;
     fes_params_preset("ding2003", &p); /* no joint */
-    fes_train *rest = parse_ok("rest:10"), *cft = parse_ok("cft25:10");
+    fes_train *rest = train_of(0.0, 0.0, 10.0), *cft = train_of(25.0, 10.0, 0.0);
     const double t[3] = {0, 1, 2}, ok[3] = {77, 77, 77}, far[3] = {77, 77, 181};
     const double late_t[3] = {5, 6, 7};
     fes_ident *id = fes_ident_alloc();
