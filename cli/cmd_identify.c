@@ -497,9 +497,13 @@ int cmd_identify(int argc, char **argv)
                    "each recording, then every parameter on every sample\n",
                    fo.fresh_ms);
         if (motion) {
-            for (size_t i = 0; i < rec.n; i++)
-                printf("%s: the knee released at rest at %.6g deg (its first sample)\n",
-                       trace_label(rec.data_path[i]), fes_ident_theta0_deg(id, i));
+            for (size_t i = 0; i < rec.n; i++) {
+                const fes_train *tr = rec.train[i];
+                int pre = tr->n > 0 && tr->t_ms[0] > rec.data[i]->t_ms[0];
+                printf("%s: the knee released at rest at %.6g deg (%s)\n",
+                       trace_label(rec.data_path[i]), fes_ident_theta0_deg(id, i),
+                       pre ? "the mean angle before the first pulse" : "its first sample");
+            }
             printf("angle MSE = %.7g deg^2 (RMSE %.4g deg); runs: MSE mean %.4g, sd %.3g; %zu "
                    "evaluations in %.3f s\n",
                    res.G, sqrt(res.G), res.G_mean, res.G_sd, res.evals, seconds);

@@ -102,6 +102,14 @@ int fes_ident_cost_bounded(const double *x, fes_ident_ws *ws, double limit_g, do
 int fes_ident_angle_eval(const fes_ident *id, const fes_params *p, const record *rec, double *out,
                          double limit, double *sse);
 
+/* The angle [deg] a recording's knee is released at rest from: the mean
+ * of the samples before the train's first pulse (the knee at rest before
+ * the stimulation: the mean is the least noisy estimate), or the first
+ * sample's angle when none lies before it (a pendulum test, or a swing
+ * stimulated from its first sample) (identify_motion.c). */
+double fes_ident_release_angle(const fes_train *tr, const double *t_ms, const double *theta_deg,
+                               size_t n);
+
 /* dst (empty) = src with every time minus t0_ms: a recording's train on
  * its release's clock (identify_motion.c). */
 int fes_ident_release_train(fes_train *dst, const fes_train *src, double t0_ms, fes_error *err);

@@ -35,6 +35,16 @@ double fes_ident_theta0_deg(const fes_ident *id, size_t r)
     return r < id->nrec ? id->rec[r].theta0_deg : FES_NAN;
 }
 
+double fes_ident_release_angle(const fes_train *tr, const double *t_ms, const double *theta_deg,
+                               size_t n)
+{
+    double sum = 0.0;
+    size_t m = 0;
+    while (tr->n > 0 && m < n && t_ms[m] < tr->t_ms[0])
+        sum += theta_deg[m++];
+    return m > 0 ? sum / (double)m : theta_deg[0];
+}
+
 int fes_ident_release_train(fes_train *dst, const fes_train *src, double t0_ms, fes_error *err)
 {
     for (size_t i = 0; i < src->n; i++) {
@@ -54,8 +64,9 @@ int fes_ident_angle_eval(const fes_ident *id, const fes_params *p, const record 
                          double limit, double *sse)
 {
     /* released at rest at the first sample: a leg-drop test lets go of a
-     * still shank, and a swing starts from the knee at rest; a velocity
-     * from the first samples' difference would only add their noise */
+     * still shank, and a swing starts from the knee at rest (at the mean
+     * angle before its first pulse); a velocity from the first samples'
+     * difference would only add their noise */
     fes_params q = *p;
     q.joint.theta0_deg = rec->theta0_deg;
     q.joint.omega0_deg_s = 0.0;

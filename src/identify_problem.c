@@ -162,7 +162,7 @@ int fes_ident_add_record(fes_ident *id, const char *name, const fes_train *tr,
     }
     record r = {0};
     r.n = n;
-    r.theta0_deg = angle ? force_n[0] : FES_NAN;
+    r.theta0_deg = angle ? fes_ident_release_angle(tr, t_ms, force_n, n) : FES_NAN;
     if (!(r.name = fes_strdup(nm)) || !(r.tr = fes_train_alloc()) ||
         !(r.t_ms = fes_malloc(n * sizeof *r.t_ms)) ||
         !(r.force_n = fes_malloc(n * sizeof *r.force_n))) {

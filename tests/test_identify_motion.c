@@ -156,6 +156,14 @@ static void the_angle_observable_s_rules(void **state)
     assert_non_null(strstr(err.msg, "sample 3 (t = 2 ms): angle 181 deg is beyond +-180 deg"));
     assert_int_equal(fes_ident_add_record(id, "r", cft, late_t, ok, 3, &err), FES_EINVAL);
     assert_non_null(strstr(err.msg, "comes before its first sample"));
+    /* a swing's knee starts at the mean angle before its first pulse */
+    fes_train *later = fes_train_alloc();
+    assert_int_equal(fes_train_add_rest(later, 1.5, &err), FES_OK);
+    assert_int_equal(fes_train_add_cft(later, 25.0, 10.0, &err), FES_OK);
+    const double pre[3] = {76.0, 78.5, 60.0};
+    assert_int_equal(fes_ident_add_record(id, "pre", later, t, pre, 3, &err), FES_OK);
+    assert_true(fes_ident_theta0_deg(id, 0) == 77.25);
+    fes_train_free(later);
     /* the joint's quantities need a joint block */
     const int damping = FES_IP_DAMPING;
     assert_int_equal(fes_ident_set_free(id, &damping, 1, &err), FES_EINVAL);

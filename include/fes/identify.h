@@ -154,9 +154,11 @@ typedef enum fes_ident_observable {
  * fes_ident_set_observable - what the recordings hold; set it before the
  * first recording is added (FES_EINVAL after, or for an unknown value).
  * With FES_IDENT_ANGLE each recording is simulated from the knee at rest
- * (omega 0) at its first sample's angle, released at its first sample's
- * time (the model's theta0_deg and omega0_deg_s are not used), and
- * fes_fit refuses a model without a joint.
+ * (omega 0) from its first sample's time, at the mean angle of its samples
+ * before the train's first pulse (the knee at rest before stimulation),
+ * or at its first sample's angle when none lies before it (a pendulum
+ * test: the release); the model's theta0_deg and omega0_deg_s are not
+ * used, and fes_fit refuses a model without a joint.
  */
 FES_API int fes_ident_set_observable(fes_ident *id, fes_ident_observable obs, fes_error *err);
 
@@ -164,8 +166,8 @@ FES_API int fes_ident_set_observable(fes_ident *id, fes_ident_observable obs, fe
 FES_API fes_ident_observable fes_ident_observable_of(const fes_ident *id);
 
 /**
- * fes_ident_theta0_deg - [deg] the angle recording r starts from (its
- * first sample's); NaN for a force problem or no such recording.
+ * fes_ident_theta0_deg - [deg] the angle recording r starts from (see
+ * fes_ident_set_observable); NaN for a force problem or no such recording.
  */
 FES_API double fes_ident_theta0_deg(const fes_ident *id, size_t r);
 
