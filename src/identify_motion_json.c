@@ -163,6 +163,12 @@ int fes_fit_motion_json(const fes_ident *id, const fes_fit_options *o, const fes
         if (json_array_append_new(th, num(id->rec[r].theta0_deg)) < 0)
             bad = 1;
     set(root, "theta0_deg", th, &bad);
+    /* the model starts where the first recording did, so that it replays it */
+    json_t *jb = json_object_get(root, "joint");
+    if (jb && id->nrec > 0) {
+        set(jb, "theta0_deg", num(id->rec[0].theta0_deg), &bad);
+        set(jb, "omega0_deg_s", json_real(0.0), &bad);
+    }
     json_t *runs = json_object_get(root, "runs");
     for (size_t r = 0; r < json_array_size(runs) && r < res->nruns; r++) {
         json_t *jr = json_array_get(runs, r);

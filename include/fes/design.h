@@ -162,7 +162,9 @@ typedef struct fes_fim_stats {
 
 /**
  * fes_fim_stats_compute - the figures of the information M (J^T J, p x p)
- * under white noise of sd_n [N] (> 0): M / sd_n^2 inverted by Cholesky.
+ * under white noise of sd_n [N] (> 0; in the model values' unit for
+ * fes_fim_add_fd's M, deg for the knee's angle): M / sd_n^2 inverted by
+ * Cholesky.
  * Allocates GSL workspaces. Returns FES_OK (also for a singular M: see
  * st->singular), FES_EINVAL (sd_n) or FES_ENOMEM.
  */

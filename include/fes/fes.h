@@ -25,6 +25,7 @@
 #include "fes/limits.h"
 #include "fes/model.h"
 #include "fes/model_json.h"
+#include "fes/motion.h"
 #include "fes/names.h"
 #include "fes/nmpc.h"
 #include "fes/noise.h"

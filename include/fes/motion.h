@@ -46,8 +46,10 @@ struct json_t;
  * into root: the fit's mean squared error as "mse_deg2" (and "rmse_deg",
  * "mse_deg2_mean", "mse_deg2_sd", each run's "mse_deg2" and
  * "mse_deg2_pso") instead of the force's G, "observable": "theta_deg",
- * "theta0_deg" (each recording's release angle), the joint's free values
- * in each run and in "mean", and, with LM, "identifiability": the
+ * "theta0_deg" (each recording's release angle; the joint block's
+ * theta0_deg is the first's and its omega0_deg_s 0, so that the model
+ * replays that recording), the joint's free values in each run and in
+ * "mean", and, with LM, "identifiability": the
  * information of the angle residuals' Jacobian in log coordinates
  * (central differences) under noise of the fit's RMSE (1 deg when it is
  * 0): noise_sd_deg, parameters, d_criterion, predicted_se, correlation,

@@ -59,6 +59,11 @@ rel j.json joint damping_nms_per_rad 0.6
 rel j.json joint passive_scale 0.7
 small j.json mse_deg2 1e-12
 grep -q '"damping":' j.json || fail "no se of damping"
+# the fitted model starts at the drop's release angle: it replays the drop
+rel j.json joint theta0_deg 20
+expect_ok "$FES" simulate --model j.json --train rest:3000 -o again.csv
+e=$(max_abs_diff drop.csv again.csv 4 4)
+awk -v e="$e" 'BEGIN{exit !(e < 1e-6)}' || fail "the fitted model replays the drop within $e deg"
 # released at the first sample whatever the clock: the same drop 500 ms later
 awk -F, 'NR == 1 {print; next} {$1 = $1 + 500; print}' OFS=, drop.csv >late.csv
 expect_ok "$FES" identify --model ding2003 --joint knee --data late.csv --train rest:3600 \
