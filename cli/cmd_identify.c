@@ -81,7 +81,8 @@ static const char usage_flags[] =
     "                  pulse): the muscle's parameters from a stimulated swing (the\n"
     "                  joint's held), or with --free\n"
     "                  damping,passive_scale and a train without pulses (rest:D) the\n"
-    "                  joint's from a pendulum (leg-drop) test (docs/knee.md)\n"
+    "                  joint's from a pendulum (leg-drop) test; theta0 frees the\n"
+    "                  release angle too (docs/knee.md)\n"
     "  --angle-col NAME   the angle column (default theta_deg)\n"
     "  --cv loo|K      cross-validate: K folds (loo: one per recording), recording\n"
     "                  i in fold i mod K; each fold is fitted on the others with the\n"
@@ -498,12 +499,18 @@ int cmd_identify(int argc, char **argv)
                    "each recording, then every parameter on every sample\n",
                    fo.fresh_ms);
         if (motion) {
+            int th_free = 0;
+            for (size_t k = 0; k < res.nfree; k++)
+                th_free |= res.which[k] == FES_IP_THETA0;
             for (size_t i = 0; i < rec.n; i++) {
                 const fes_train *tr = rec.train[i];
                 int pre = tr->n > 0 && tr->t_ms[0] > rec.data[i]->t_ms[0];
                 printf("%s: the knee released at rest at %.6g deg (%s)\n",
-                       trace_label(rec.data_path[i]), fes_ident_theta0_deg(id, i),
-                       pre ? "the mean angle before the first pulse" : "its first sample");
+                       trace_label(rec.data_path[i]),
+                       th_free ? res.params.joint.theta0_deg : fes_ident_theta0_deg(id, i),
+                       th_free ? "theta0, fitted"
+                       : pre   ? "the mean angle before the first pulse"
+                               : "its first sample");
             }
             printf("angle MSE = %.7g deg^2 (RMSE %.4g deg); runs: MSE mean %.4g, sd %.3g; %zu "
                    "evaluations in %.3f s\n",

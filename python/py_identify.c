@@ -267,13 +267,17 @@ PyObject *py_identify(PyObject *self, PyObject *args, PyObject *kw)
     }
     if (!(root = PyDict_New()))
         goto done;
+    int th_free = 0; /* a fitted release angle is every recording's */
+    for (size_t k = 0; k < res.nfree; k++)
+        th_free |= res.which[k] == FES_IP_THETA0;
     PyObject *data = PyList_New(0);
     for (size_t i = 0; data && i < rec.n; i++) {
         PyObject *e = Py_BuildValue("{s:O,s:O,s:n,s:N}", "file", rec.name[i], "train",
                                     rec.label[i], "n", (Py_ssize_t)PyArray_DIM(rec.t[i], 0),
                                     motion ? "theta0_deg" : "baseline_n",
-                                    num(motion ? fes_ident_theta0_deg(id, i)
-                                               : rec.baseline_n[i]));
+                                    num(!motion ? rec.baseline_n[i]
+                                        : th_free ? res.params.joint.theta0_deg
+                                                  : fes_ident_theta0_deg(id, i)));
         if (!e || PyList_Append(data, e) < 0)
             Py_CLEAR(data);
         Py_XDECREF(e);

@@ -588,6 +588,7 @@ double fes_iparam_value(const fes_params *p, int i)
     case FES_IP_PDT: return p->width.pdt_us;
     case FES_IP_DAMPING: return p->joint.damping_nms_per_rad;
     case FES_IP_PASSIVE_SCALE: return p->joint.passive_scale;
+    case FES_IP_THETA0: return p->joint.theta0_deg;
     default: return FES_NAN;
     }
 }

@@ -114,6 +114,9 @@ double fes_ident_release_angle(const fes_train *tr, const double *t_ms, const do
  * its release's clock (identify_motion.c). */
 int fes_ident_release_train(fes_train *dst, const fes_train *src, double t0_ms, fes_error *err);
 
+/* 1 when the release angle theta0 is among the free quantities. */
+int fes_ident_theta0_free(const fes_ident *id);
+
 /* The checks of a problem with the angle observable or the joint's
  * quantities free, before a fit (identify_motion.c). */
 int fes_ident_check_motion(const fes_ident *id, fes_error *err);

@@ -68,7 +68,8 @@ int fes_ident_angle_eval(const fes_ident *id, const fes_params *p, const record 
      * angle before its first pulse); a velocity from the first samples'
      * difference would only add their noise */
     fes_params q = *p;
-    q.joint.theta0_deg = rec->theta0_deg;
+    if (!fes_ident_theta0_free(id))
+        q.joint.theta0_deg = rec->theta0_deg; /* else the fitted one, in p */
     q.joint.omega0_deg_s = 0.0;
     fes_sim s;
     int rc = fes_sim_init(&s, &q, id->dt_ms, NULL);
@@ -95,12 +96,20 @@ int fes_ident_angle_eval(const fes_ident *id, const fes_params *p, const record 
     return FES_OK;
 }
 
+int fes_ident_theta0_free(const fes_ident *id)
+{
+    for (size_t k = 0; k < id->nfree; k++)
+        if (id->which[k] == FES_IP_THETA0)
+            return 1;
+    return 0;
+}
+
 /* The first free quantity of the joint's (joint = 1) or of the muscle's
- * (0), or -1. */
+ * (0), or -1; the release angle is neither (it goes with both). */
 static int first_of(const fes_ident *id, int joint)
 {
     for (size_t k = 0; k < id->nfree; k++)
-        if (fes_iparam_is_joint(id->which[k]) == joint)
+        if (id->which[k] != FES_IP_THETA0 && fes_iparam_is_joint(id->which[k]) == joint)
             return id->which[k];
     return -1;
 }
@@ -109,11 +118,12 @@ int fes_ident_check_motion(const fes_ident *id, fes_error *err)
 {
     const int jq = first_of(id, 1), mq = first_of(id, 0);
     if (id->observe != FES_IDENT_ANGLE) {
-        if (jq >= 0)
+        const int any = jq >= 0 ? jq : fes_ident_theta0_free(id) ? FES_IP_THETA0 : -1;
+        if (any >= 0)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "'%s' is free but the recordings hold force: the joint's "
                                  "parameters are fitted from recordings of the knee's angle",
-                                 fes_iparam_names[jq]);
+                                 fes_iparam_names[any]);
         return FES_OK;
     }
     if (!id->model.has_joint)

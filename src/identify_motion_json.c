@@ -42,8 +42,11 @@ static void rename_key(json_t *o, const char *from, const char *to, int *bad)
 static void joint_values(const fes_ident *id, const double *x, json_t *o, int *bad)
 {
     for (size_t k = 0; k < id->nfree; k++)
-        if (fes_iparam_is_joint(id->which[k]))
-            set(o, id->which[k] == FES_IP_DAMPING ? "damping_nms_per_rad" : "passive_scale",
+        if (fes_iparam_in_joint_block(id->which[k]))
+            set(o,
+                id->which[k] == FES_IP_DAMPING   ? "damping_nms_per_rad"
+                : id->which[k] == FES_IP_THETA0 ? "theta0_deg"
+                                                : "passive_scale",
                 num(x[k]), bad);
 }
 
@@ -158,15 +161,19 @@ int fes_fit_motion_json(const fes_ident *id, const fes_fit_options *o, const fes
     rename_key(root, "G_mean", "mse_deg2_mean", &bad);
     rename_key(root, "G_sd", "mse_deg2_sd", &bad);
     set(root, "observable", json_string("theta_deg"), &bad);
+    const int th_free = fes_ident_theta0_free(id);
     json_t *th = json_array();
     for (size_t r = 0; th && r < id->nrec; r++)
-        if (json_array_append_new(th, num(id->rec[r].theta0_deg)) < 0)
+        if (json_array_append_new(th, num(th_free ? res->params.joint.theta0_deg
+                                                  : id->rec[r].theta0_deg)) < 0)
             bad = 1;
     set(root, "theta0_deg", th, &bad);
-    /* the model starts where the first recording did, so that it replays it */
+    /* the model starts where the first recording did, so that it replays it
+     * (a free theta0 is the block's already) */
     json_t *jb = json_object_get(root, "joint");
     if (jb && id->nrec > 0) {
-        set(jb, "theta0_deg", num(id->rec[0].theta0_deg), &bad);
+        if (!th_free)
+            set(jb, "theta0_deg", num(id->rec[0].theta0_deg), &bad);
         set(jb, "omega0_deg_s", json_real(0.0), &bad);
     }
     json_t *runs = json_object_get(root, "runs");

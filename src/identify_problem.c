@@ -17,17 +17,17 @@
 const char *const fes_iparam_names[FES_IP_COUNT] = {
     "A",       "tau1",      "tau2",    "Km", "R0", "tau_c", "alpha_A", "alpha_tau1",
     "alpha_Km", "tau_fat", "ar",       "bs", "Is", "cr",    "offset", "pd0", "pdt",
-    "damping", "passive_scale"};
+    "damping", "passive_scale", "theta0"};
 const char *const fes_iparam_units[FES_IP_COUNT] = {
     "N/ms", "ms", "ms", "", "", "ms", "ms^-2", "N^-1", "ms^-1 N^-1", "ms", "", "mA^-1", "mA", "",
-    "N", "us", "us", "N m s/rad", ""};
+    "N", "us", "us", "N m s/rad", "", "deg"};
 
 static const double default_lb[FES_IP_COUNT] = {0.05, 1.0,   0.0,   0.005, 1.0,   1.0,  -1e-5, -1e-4,
                                                 -1e-6, 1e3, 0.01, 1e-4,  0.0,  -1.0, -100.0,
-                                                0.0,   5.0,   1e-3, 0.01};
+                                                0.0,   5.0,   1e-3, 0.01, -180.0};
 static const double default_ub[FES_IP_COUNT] = {20.0, 500.0, 1000.0, 5.0, 5.0,  200.0, 1e-6, 1e-3,
                                                 1e-6, 1e7,   5.0,    1.0, 200.0, 3.0,  100.0,
-                                                400.0, 2000.0, 20.0, 10.0};
+                                                400.0, 2000.0, 20.0, 10.0, 180.0};
 
 const int fes_iparam_free_order[6] = {FES_IP_A,  FES_IP_TAU1, FES_IP_TAU2,
                                       FES_IP_KM, FES_IP_R0,   FES_IP_TAU_C};
@@ -43,7 +43,7 @@ int fes_iparam_index(const char *name)
     } aliases[] = {{"tau_fat_ms", FES_IP_TAU_FAT}, {"Is_ma", FES_IP_IS}, {"bs_per_ma", FES_IP_BS},
                    {"offset_n", FES_IP_OFFSET}, {"a_scale", FES_IP_A},
                    {"pd0_us", FES_IP_PD0}, {"pdt_us", FES_IP_PDT},
-                   {"damping_nms_per_rad", FES_IP_DAMPING}};
+                   {"damping_nms_per_rad", FES_IP_DAMPING}, {"theta0_deg", FES_IP_THETA0}};
     if (!name)
         return -1;
     for (int k = FES_P_COUNT; k < FES_IP_COUNT; k++)
@@ -208,7 +208,7 @@ static int check_structure(const fes_ident *id, const int *which, size_t n, fes_
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "'%s' is free but the model has no recruitment block",
                                  fes_iparam_names[which[k]]);
-        if (fes_iparam_is_joint(which[k]) && !id->model.has_joint)
+        if (fes_iparam_in_joint_block(which[k]) && !id->model.has_joint)
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "'%s' is free but the model has no joint block (a joint "
                                  "is fitted from the knee's angle)",
@@ -283,6 +283,10 @@ int fes_ident_set_bounds(fes_ident *id, int i, double lb, double ub, fes_error *
     if (fes_iparam_is_joint(i) && !(lb >= 0))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds %s = %.9g:%.9g: %s must stay >= 0", nm, lb, ub, nm);
+    if (i == FES_IP_THETA0 && !(lb >= -FES_IDENT_ANGLE_MAX_DEG && ub <= FES_IDENT_ANGLE_MAX_DEG))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "bounds theta0 = %.9g:%.9g deg: theta0 must stay within +-%.9g deg",
+                             lb, ub, FES_IDENT_ANGLE_MAX_DEG);
     if (i == FES_IP_R0 && !(lb >= 1))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "bounds R0 = %.9g:%.9g: R0 must stay >= 1", lb, ub);
@@ -330,6 +334,7 @@ void fes_iparam_set(fes_params *p, int i, double v, double *offset)
     case FES_IP_PDT: p->width.pdt_us = v; break;
     case FES_IP_DAMPING: p->joint.damping_nms_per_rad = v; break;
     case FES_IP_PASSIVE_SCALE: p->joint.passive_scale = v; break;
+    case FES_IP_THETA0: p->joint.theta0_deg = v; break;
     default: break;
     }
 }

@@ -73,7 +73,7 @@ static const char *block_of(int i)
         return "recruitment";
     if (i == FES_IP_PD0 || i == FES_IP_PDT)
         return "width";
-    if (fes_iparam_is_joint(i))
+    if (fes_iparam_in_joint_block(i))
         return "joint";
     return NULL;
 }

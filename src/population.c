@@ -100,7 +100,7 @@ int fes_pop_options_spread(fes_pop_options *o, const fes_params *model, const ch
                            double cv, fes_error *err)
 {
     int i = fes_iparam_index(name);
-    if (i < 0 || i == FES_IP_OFFSET || fes_iparam_is_joint(i))
+    if (i < 0 || i == FES_IP_OFFSET || fes_iparam_in_joint_block(i))
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "'%s' is not a parameter a subject can differ in", name);
     for (size_t k = 0; k < o->n_spread; k++)
@@ -267,7 +267,7 @@ int fes_pop_options_pool(fes_pop_options *o, const fes_params *model,
     int which[FES_IP_COUNT];
     for (size_t c = 0; c < ncols; c++) {
         int i = fes_iparam_index(names[c]);
-        if (i < 0 || i == FES_IP_OFFSET || fes_iparam_is_joint(i))
+        if (i < 0 || i == FES_IP_OFFSET || fes_iparam_in_joint_block(i))
             return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                                  "'%s' is not a parameter a subject can differ in", names[c]);
         for (size_t k = 0; k < c; k++)

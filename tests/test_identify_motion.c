@@ -187,6 +187,11 @@ static void the_angle_observable_s_rules(void **state)
     assert_int_equal(fes_fit(f, &o, &res, &err), FES_EINVAL);
     assert_non_null(strstr(err.msg, "the recordings hold force"));
     fes_fit_result_release(&res);
+    const int theta0 = FES_IP_THETA0;
+    assert_int_equal(fes_ident_set_free(f, &theta0, 1, &err), FES_OK);
+    assert_int_equal(fes_fit(f, &o, &res, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "'theta0' is free but the recordings hold force"));
+    fes_fit_result_release(&res);
     assert_int_equal(fes_iparam_index("damping_nms_per_rad"), FES_IP_DAMPING);
     assert_string_equal(fes_iparam_names[FES_IP_PASSIVE_SCALE], "passive_scale");
     fes_ident_free(f);

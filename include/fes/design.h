@@ -49,8 +49,8 @@ extern "C" {
 FES_API int fes_sens_supported(const fes_params *p, int i);
 
 /** fes_iparam_value - the value of quantity i (FES_IP_*) at p: a base
- *  parameter, a fatigue rate, pd0, pdt or the joint's damping and passive
- *  scale; NaN for the others (the recruitment curve's and the offset,
+ *  parameter, a fatigue rate, pd0, pdt or the joint's damping, passive
+ *  scale and theta0; NaN for the others (the recruitment curve's and the offset,
  *  which p does not hold). */
 FES_API double fes_iparam_value(const fes_params *p, int i);
 

@@ -70,14 +70,23 @@ enum {
     FES_IP_PDT,
     FES_IP_DAMPING,       /* the knee's viscous damping [N m s/rad] (joint block) */
     FES_IP_PASSIVE_SCALE, /* the factor on its passive moment [-] (joint block) */
+    FES_IP_THETA0,        /* the knee's release angle [deg] (joint block's theta0_deg) */
     FES_IP_COUNT
 };
 
-/** fes_iparam_is_joint - 1 for the joint's quantities (damping,
- *  passive_scale), which a fit takes from the knee's angle. */
+/** fes_iparam_is_joint - 1 for the joint's own quantities (damping,
+ *  passive_scale), which a fit takes from a pendulum test. */
 static inline int fes_iparam_is_joint(int i)
 {
     return i == FES_IP_DAMPING || i == FES_IP_PASSIVE_SCALE;
+}
+
+/** fes_iparam_in_joint_block - 1 for every quantity of the joint block a
+ *  fit of the knee's angle may free: the joint's own and the release
+ *  angle theta0 (a nuisance of any angle fit, beside either kind). */
+static inline int fes_iparam_in_joint_block(int i)
+{
+    return fes_iparam_is_joint(i) || i == FES_IP_THETA0;
 }
 
 /** Names ("A", "tau1", ..., "alpha_A", ..., "offset") and units. */
@@ -93,8 +102,9 @@ FES_API extern const int fes_iparam_free_order[6];
 
 /** fes_iparam_index - index of a quantity by name (aliases as in
  *  fes_param_index, plus "tau_fat_ms", "Is_ma", "bs_per_ma", "pd0_us",
- *  "pdt_us", "a_scale" for FES_IP_A and "damping_nms_per_rad", the joint
- *  block's key, for "damping"), or -1. */
+ *  "pdt_us", "a_scale" for FES_IP_A, and the joint block's keys
+ *  "damping_nms_per_rad" for "damping" and "theta0_deg" for "theta0"),
+ *  or -1. */
 FES_API int fes_iparam_index(const char *name);
 
 /** fes_iparam_name - the name of quantity i for model p: "a_scale" for
@@ -109,7 +119,7 @@ FES_API const char *fes_iparam_name(const fes_params *p, int i);
  * ms^-1 N^-1, tau_fat [1e3, 1e7] ms, ar [0.01, 5], bs [1e-4, 1] mA^-1,
  * Is [0, 200] mA, cr [-1, 3], offset [-100, 100] N, pd0 [0, 400] us,
  * pdt [5, 2000] us (a_scale has A's bounds), damping [0.001, 20] N m s/rad,
- * passive_scale [0.01, 10].
+ * passive_scale [0.01, 10], theta0 [-180, 180] deg.
  */
 FES_API void fes_iparam_default_bounds(int i, double *lb, double *ub);
 
@@ -158,7 +168,9 @@ typedef enum fes_ident_observable {
  * before the train's first pulse (the knee at rest before stimulation),
  * or at its first sample's angle when none lies before it (a pendulum
  * test: the release); the model's theta0_deg and omega0_deg_s are not
- * used, and fes_fit refuses a model without a joint.
+ * used, unless theta0 is free: every recording is then released at the
+ * one fitted angle (a nuisance that frees the fit from the noise of a
+ * pendulum test's first sample). fes_fit refuses a model without a joint.
  */
 FES_API int fes_ident_set_observable(fes_ident *id, fes_ident_observable obs, fes_error *err);
 

@@ -63,6 +63,8 @@ reject free "--free: unknown parameter 'damp'" "${dr[@]}" --free damp
 reject free "--free: 'damping' is also held by --fix" "${dr[@]}" --free damping --fix damping=0.3
 reject bounds "--bounds: bounds damping = -1:2: damping must stay >= 0" "${dr[@]}" --free damping --bounds damping=-1:2
 reject bounds "--bounds: bounds passive_scale = 2:1" "${dr[@]}" --free passive_scale --bounds passive_scale=2:1
+reject bounds "--bounds: bounds theta0 = -200:20 deg: theta0 must stay within \+-180 deg" "${dr[@]}" --free damping,theta0 --bounds theta0=-200:20
+reject free "'theta0' is free but the model has no joint block" --data rest.csv --train cft25:3 --free A,theta0 "${quick[@]}"
 reject free "'offset' is a force offset: a fit of the knee's angle has none" "${sw[@]}" --free A,offset
 
 # --- force-only options ---

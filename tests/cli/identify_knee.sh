@@ -71,4 +71,24 @@ expect_ok "$FES" identify --model ding2003 --joint knee --data late.csv --train 
 rel k.json joint damping_nms_per_rad 0.6
 rel k.json joint passive_scale 0.7
 
+# a first sample 0.5 deg off moves the whole drop (the damping by about
+# 1 %); with theta0 free the release angle is fitted and the rest with it
+# (measured: damping 5e-5, passive_scale 3e-6 relative, theta0 +0.0025 deg)
+awk -F, 'NR == 2 {$4 = 20.5} {print}' OFS=, drop.csv >bad.csv
+expect_ok "$FES" identify --model ding2003 --joint knee --data bad.csv --train rest:3000 \
+  --free damping,passive_scale "${fit[@]}" --json b.json
+d=$(json_in b.json joint damping_nms_per_rad)
+awk -v v="$d" 'BEGIN{exit !(v < 0.597)}' || fail "a bad first sample left the damping at $d"
+expect_ok "$FES" identify --model ding2003 --joint knee --data bad.csv --train rest:3000 \
+  --free damping,passive_scale,theta0 "${fit[@]}" --json b.json
+close() {
+  local v; v=$(json_in "$1" "$2" "$3")
+  awk -v v="$v" -v w="$4" -v t="$5" 'BEGIN{d = v - w; if (d < 0) d = -d; exit !(v != "" && d < t)}' ||
+    fail "$1: $2.$3 = '$v', want $4 +- $5"
+}
+close b.json joint damping_nms_per_rad 0.6 3e-4
+close b.json joint passive_scale 0.7 2e-5
+close b.json joint theta0_deg 20 0.01
+grep -q '"theta0":' b.json || fail "no se of theta0"
+
 finish

@@ -35,6 +35,19 @@ def test_the_joint_from_a_leg_drop():
     assert r["mean"]["damping_nms_per_rad"] == pytest.approx(0.6, rel=1e-6)
 
 
+def test_a_fitted_release_angle_frees_the_drop_from_its_first_sample():
+    joint = {"type": "knee", "damping_nms_per_rad": 0.6, "passive_scale": 0.7,
+             "theta0_deg": 20, "omega0_deg_s": 0}
+    sim = fes.simulate("ding2003", "rest:3000", joint=joint)
+    th = sim["theta_deg"].copy()
+    th[0] += 0.5
+    r = fes.identify([(sim["t_ms"], th, "rest:3000")], model="ding2003", joint="knee",
+                     free="damping,passive_scale,theta0", **FIT)
+    assert r["joint"]["damping_nms_per_rad"] == pytest.approx(0.6, abs=3e-4)
+    assert r["joint"]["theta0_deg"] == pytest.approx(20, abs=0.01)
+    assert r["data"][0]["theta0_deg"] == r["joint"]["theta0_deg"]
+
+
 @pytest.mark.parametrize("kw, msg", [
     (dict(joint=None, free="damping"), "no pulse"),
     (dict(joint="knee", free="A,damping"), "cannot be fitted together"),
