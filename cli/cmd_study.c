@@ -114,6 +114,8 @@ int cmd_study(int argc, char **argv)
         return cmd_study_width(argc - 1, argv + 1);
     if (argc > 1 && strcmp(argv[1], "population") == 0)
         return cmd_study_population(argc - 1, argv + 1);
+    if (argc > 1 && strcmp(argv[1], "knee") == 0)
+        return cmd_study_knee(argc - 1, argv + 1);
     static const struct option longopts[] = {
         {"out", required_argument, NULL, 'o'},      {"seed", required_argument, NULL, 's'},
         {"model", required_argument, NULL, 'm'},    {"target", required_argument, NULL, 'T'},
@@ -289,6 +291,9 @@ int cmd_study(int argc, char **argv)
         goto cleanup;
     if ((rc = study_nmpc(&s, &ts)) != 0)
         goto cleanup;
+    fprintf(stderr, "fes study: knee...\n");
+    if ((rc = study_knee(&s)) != 0)
+        goto cleanup;
     double total_s = cli_now_s() - t_start;
     json_object_set_new(s.root, "total_s", json_real(total_s));
 
@@ -306,22 +311,8 @@ int cmd_study(int argc, char **argv)
         json_array_append_new(jr, json_string(s.readme[i]));
     json_object_set_new(s.root, "readme", jr);
 
-    if (s.md_oom) {
-        cli_msg(cmd, "out of memory");
+    if (study_write(&s) != 0)
         goto cleanup;
-    }
-    fes_ofile om = {0};
-    FILE *fm = study_open(&s, &om, "study.md");
-    if (!fm)
-        goto cleanup;
-    fwrite(s.md, 1, s.md_len, fm);
-    if (study_close(&s, &om) < 0)
-        goto cleanup;
-    fes_error jerr;
-    if (fes_json_write_file(s.root, study_path(&s, "study.json"), &jerr) < 0) {
-        cli_error(cmd, &jerr);
-        goto cleanup;
-    }
     fprintf(stderr, "fes study: wrote %s/study.md, study.json, CSVs and figures in %.1f s\n",
             o->out, total_s);
     for (int i = 0; i < 4; i++)

@@ -11,6 +11,8 @@
  * study_robust.c     3. the tuned loop on plants that are not its model
  * study_ident.c      4. the fatigue model identified from a recording
  * study_nmpc.c       5. the NMPC against the tuned PID, and under fatigue
+ * study_knee.c       6. the PID and the NMPC holding the knee's angle under
+ *                    fatigue (also `fes study knee` alone)
  * study_width.c      `fes study width`: control by width against control by
  *                    current under fatigue (a command of its own)
  * study_out.c        the report, the JSON values, the output files, figures
@@ -42,6 +44,7 @@ typedef struct study_opts {
     double scale;
 } study_opts;
 
+
 typedef struct study {
     const char *cmd;
     study_opts o;
@@ -54,6 +57,9 @@ typedef struct study {
     int plots;        /* gnuplot found */
     int plot_failed;
     char readme[4][1024]; /* one sentence per table */
+    /* part 6 (`fes study knee` sets them; 0: the part's defaults) */
+    double knee_period_ms, knee_step_ms, knee_reach;
+    size_t knee_cycles;
 } study;
 
 /* ---- study_out.c ---- */
@@ -67,6 +73,9 @@ const char *study_path(const study *s, const char *name);
 FILE *study_open(study *s, fes_ofile *of, const char *name);
 /* Commit it; 0, or -1 after printing why. */
 int study_close(study *s, fes_ofile *of);
+/* Write DIR/study.md and DIR/study.json; 0, or FES_EXIT_FAIL after
+ * printing why. */
+int study_write(study *s);
 /* DIR/name.gp, and .svg/.png when gnuplot is there (a warning if it fails). */
 void study_figure(study *s, const char *name, int w, int h, const char *body);
 /* The loops of the study: the safe one and the paper's, T and pulse width
@@ -89,9 +98,12 @@ int study_endurance(study *s, const fes_study_tuned *tp, const fes_study_tuned *
 int study_robust(study *s, const fes_study_tuned *ts);
 int study_identify(study *s);
 int study_nmpc(study *s, const fes_study_tuned *ts);
+int study_knee(study *s);
 
 /* `fes study width` (study_width.c): argv[0] is "width". */
 int cmd_study_width(int argc, char **argv);
+/* `fes study knee` (study_knee.c): argv[0] is "knee". */
+int cmd_study_knee(int argc, char **argv);
 /* `fes study population` (study_population.c): argv[0] is "population". */
 int cmd_study_population(int argc, char **argv);
 

@@ -13,6 +13,7 @@
 #include "cli.h"
 #include "loop.h"
 #include "plot.h"
+#include "fes/io.h"
 #include "study.h"
 
 void study_md(study *s, const char *fmt, ...)
@@ -115,3 +116,24 @@ json_t *study_loop_json(const fes_control_options *o)
                      "i_max_ma", o->i_max_ma, "pulse_width_us", o->pulse_width_us);
 }
 
+
+int study_write(study *s)
+{
+    if (s->md_oom) {
+        cli_msg(s->cmd, "out of memory");
+        return FES_EXIT_FAIL;
+    }
+    fes_ofile om = {0};
+    FILE *fm = study_open(s, &om, "study.md");
+    if (!fm)
+        return FES_EXIT_FAIL;
+    fwrite(s->md, 1, s->md_len, fm);
+    if (study_close(s, &om) < 0)
+        return FES_EXIT_FAIL;
+    fes_error err;
+    if (fes_json_write_file(s->root, study_path(s, "study.json"), &err) < 0) {
+        cli_error(s->cmd, &err);
+        return FES_EXIT_FAIL;
+    }
+    return 0;
+}
