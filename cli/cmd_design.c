@@ -339,7 +339,7 @@ static int write_plan(const char *cmd, const dargs *a, const fes_design_result *
 
 static int draw(const char *cmd, const dargs *a, const fes_design_result *r)
 {
-    char data[8192], body[1024], why[512];
+    char data[8192], body[1024];
     size_t at = (size_t)snprintf(data, sizeof data, "$info << EOD\n");
     for (size_t i = 0; i < r->ntrains && at < sizeof data; i++)
         at += (size_t)snprintf(data + at, sizeof data - at, "%zu \"%s\" %.9g\n", i + 1,
@@ -352,10 +352,7 @@ static int draw(const char *cmd, const dargs *a, const fes_design_result *r)
              "set style fill solid 0.6\nset boxwidth 0.6\nset xtics rotate by -30\n"
              "set yrange [0:*]\nunset key\n"
              "plot $info using 1:3:xtic(2) with boxes lc rgb '#3366aa'\n");
-    int rc = plot_file(a->plot, 900, 500, data, body, why, sizeof why);
-    if (rc != 0)
-        cli_msg(cmd, "--plot: %s", why);
-    return rc < 0 ? FES_EXIT_FAIL : 0;
+    return plot_file_report(cmd, "--plot", a->plot, 900, 500, data, body);
 }
 
 int cmd_design(int argc, char **argv)

@@ -8,6 +8,7 @@
  */
 #define _GNU_SOURCE /* SOCK_CLOEXEC */
 #include "plot.h"
+#include "cli.h"
 
 #include "fes/io.h"
 #include "fes/text.h"
@@ -272,6 +273,20 @@ int plot_file(const char *path, int width, int height, const char *data, const c
     int rc = plot_file_as(path, script, width, height, data, body, why, n);
     free(script);
     return rc;
+}
+
+int plot_file_report(const char *cmd, const char *opt, const char *path, int width, int height,
+                     const char *data, const char *body)
+{
+    char why[4400];
+    int rc = plot_file(path, width, height, data, body, why, sizeof why);
+    if (rc < 0) {
+        cli_msg(cmd, "%s %s: %s", opt, path, why);
+        return FES_EXIT_FAIL;
+    }
+    if (rc > 0)
+        cli_msg(cmd, "warning: %s", why);
+    return 0;
 }
 
 /* ---- a pool of gnuplot processes ---- */

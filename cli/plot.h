@@ -110,4 +110,12 @@ void plot_script_path(const char *path, char *buf, size_t n);
 int plot_file(const char *path, int width, int height, const char *data, const char *body,
               char *why, size_t n);
 
+/*
+ * plot_file for option `opt` of command cmd (e.g. "--plot"), saying what
+ * happened: no gnuplot is a warning (the script is written), a failure an
+ * error. Returns 0 (drawn, or the warning), or FES_EXIT_FAIL.
+ */
+int plot_file_report(const char *cmd, const char *opt, const char *path, int width, int height,
+                     const char *data, const char *body);
+
 #endif

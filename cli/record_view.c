@@ -113,14 +113,9 @@ static int draw(const record_view *rv, const char *cmd)
         "set title 'current of each pulse'\nset ylabel 'current [mA]'\n"
         "plot $p using 1:3 with impulses lw 1.5 title 'current'\n"
         "unset multiplot\n";
-    char why[256];
-    int rc = plot_file(rv->plot, 900, 700, d, body, why, sizeof why);
+    int rc = plot_file_report(cmd, "--plot", rv->plot, 900, 700, d, body);
     free(d);
-    if (rc != 0) {
-        cli_msg(cmd, "--plot %s: %s", rv->plot, why);
-        return 1;
-    }
-    return 0;
+    return rc;
 }
 
 int record_view_end(record_view *rv, const char *cmd, int rc, const char *reason)

@@ -187,17 +187,10 @@ static int draw(const char *cmd, const char *path, const fes_population *pop,
     fclose(d);
     fclose(b);
     free(v);
-    char why[4400];
-    int prc = plot_file(path, 900, 600, data, body, why, sizeof why);
+    int prc = plot_file_report(cmd, "--plot", path, 900, 600, data, body);
     free(data);
     free(body);
-    if (prc < 0) {
-        cli_msg(cmd, "--plot: %s", why);
-        return FES_EXIT_FAIL;
-    }
-    if (prc > 0)
-        cli_msg(cmd, "warning: %s", why);
-    return 0;
+    return prc;
 }
 
 /* --resample FILE: the fitted subjects' table into o (its values in *values,

@@ -185,16 +185,9 @@ int trace_plot(const char *cmd, const char *path, const char *title, const cli_r
     fputs("unset multiplot\n", b);
     fclose(d);
     fclose(b);
-    char why[4400];
     int w = (int)(cols * 560), h = (int)(rows * 520 + 40);
-    int prc = plot_file(path, w, h, data, body, why, sizeof why);
+    int prc = plot_file_report(cmd, "--plot", path, w, h, data, body);
     free(data);
     free(body);
-    if (prc < 0) {
-        cli_msg(cmd, "--plot: %s", why);
-        return FES_EXIT_FAIL;
-    }
-    if (prc > 0)
-        cli_msg(cmd, "warning: %s", why);
-    return 0;
+    return prc;
 }
