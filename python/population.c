@@ -22,6 +22,7 @@
 
 #include "fes/fes.h"
 #include "fes/population.h"
+#include "fes_py.h"
 #include "population.h"
 
 /* Raise fes.Error (the module's ValueError, with `code` the library's
@@ -244,6 +245,7 @@ typedef struct pop_args {
     unsigned long long seed;
     int tune, nmpc, fatigue;
     double period_ms;
+    fes_cancel *cancel; /* NULL on a worker: its chunk is the unit of work */
 } pop_args;
 
 /* pop (allocated) from the arguments; *ref_text borrows the REF's text.
@@ -258,6 +260,7 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
         return -1;
     fes_pop_options o;
     fes_pop_options_init(&o);
+    o.cancel = a->cancel;
     if (a->subjects < 1) {
         snprintf(err.msg, sizeof err.msg, "subjects: %zd must be at least 1", a->subjects);
         pop_raise(FES_EINVAL, &err);
@@ -335,19 +338,39 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
     return 0;
 }
 
-/* Subjects [i0, i1) on n_threads, the GIL released. 0, or -1 with an
- * exception. */
-static int pop_run(const fes_population *pop, size_t i0, size_t i1, size_t n_threads,
-                   fes_pop_subject *out)
-{
+/* fes_population_run on run_cancelable's worker thread */
+typedef struct pop_call {
+    const fes_population *pop;
+    size_t i0, i1, n_threads;
+    fes_pop_subject *out;
     fes_error err;
-    fes_error_clear(&err);
     int rc;
-    Py_BEGIN_ALLOW_THREADS
-    rc = fes_population_run(pop, i0, i1, n_threads, out, &err);
-    Py_END_ALLOW_THREADS
-    if (rc < 0) {
-        pop_raise(rc, &err);
+} pop_call;
+
+static void pop_in_worker(void *arg)
+{
+    pop_call *c = arg;
+    c->rc = fes_population_run(c->pop, c->i0, c->i1, c->n_threads, c->out, &c->err);
+}
+
+/* Subjects [i0, i1) on n_threads, the GIL released; with cancel, on a
+ * worker thread that Ctrl-C stops (the subjects started finish). 0, or -1
+ * with an exception. */
+static int pop_run(const fes_population *pop, size_t i0, size_t i1, size_t n_threads,
+                   fes_pop_subject *out, fes_cancel *cancel)
+{
+    pop_call c = {pop, i0, i1, n_threads, out, {0}, 0};
+    fes_error_clear(&c.err);
+    if (cancel) {
+        if (run_cancelable(pop_in_worker, &c, cancel) < 0)
+            return -1; /* the KeyboardInterrupt is set */
+    } else {
+        Py_BEGIN_ALLOW_THREADS
+        pop_in_worker(&c);
+        Py_END_ALLOW_THREADS
+    }
+    if (c.rc < 0) {
+        pop_raise(c.rc, &c.err);
         return -1;
     }
     return 0;
@@ -409,7 +432,7 @@ PyObject *fes_py_population_chunk(PyObject *self, PyObject *args)
      * on every worker), so the merge is bit for bit */
     res = PyBytes_FromStringAndSize(NULL, (i1 - i0) * (Py_ssize_t)sizeof(fes_pop_subject));
     if (res && pop_run(pop, (size_t)i0, (size_t)i1, 1,
-                       (fes_pop_subject *)(void *)PyBytes_AS_STRING(res)) < 0)
+                       (fes_pop_subject *)(void *)PyBytes_AS_STRING(res), NULL) < 0)
         Py_CLEAR(res);
 out:
     fes_population_free(pop);
@@ -523,6 +546,8 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     a.seed = 1;
     a.period_ms = FES_POP_PERIOD_MS_DEFAULT;
     a.fatigue = 1;
+    fes_cancel cancel = 0;
+    a.cancel = &cancel; /* Ctrl-C stops a local run (run_cancelable) */
     PyObject *client = Py_None, *ref = NULL, *seed = NULL;
     Py_ssize_t chunk = 0, threads = 0;
     if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnnOO", kwlist, &a.model, &a.spread,
@@ -561,7 +586,7 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
         goto out;
     }
     if (client == Py_None) {
-        if (pop_run(pop, 0, n, (size_t)threads, s) < 0)
+        if (pop_run(pop, 0, n, (size_t)threads, s, &cancel) < 0)
             goto out;
     } else {
         /* chunks: a few per worker and at most 1000 subjects each, so the

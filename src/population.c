@@ -643,9 +643,15 @@ int fes_population_run(const fes_population *pop, size_t i0, size_t i1, size_t n
 #else
     (void)n_threads;
 #endif
-    for (long k = 0; k < n; k++)
+    for (long k = 0; k < n; k++) {
+        /* an OpenMP loop cannot break: the subjects left are skipped */
+        if (pop->o.cancel && atomic_load(pop->o.cancel))
+            continue;
         if (run_subject(pop, i0 + (size_t)k, &out[k]) < 0)
             oom |= 1;
+    }
+    if (pop->o.cancel && atomic_load(pop->o.cancel))
+        return fes_error_set(err, FES_FAIL(FES_ECANCELED), NULL, 0, "canceled");
     if (oom)
         return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
     return FES_OK;

@@ -141,6 +141,43 @@ static void subject_same_for_any_n_and_chunking(void **state)
     fes_population_free(big);
 }
 
+/* A cancel flag set: no subject starts, FES_ECANCELED, out untouched; the
+ * same population without it runs (fes_pop_options.cancel is borrowed). */
+static void canceled_run_starts_no_subject(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("paper", &p);
+    fes_pop_options o;
+    fes_pop_options_init(&o);
+    o.n_subjects = 8;
+    o.run[FES_POP_PID] = 1;
+    fes_cancel cancel = 0;
+    o.cancel = &cancel;
+    fes_error err;
+    assert_int_equal(fes_pop_spread_parse(&o, &p, "A=0.2", &err), FES_OK);
+    fes_ref *ref = fes_ref_alloc();
+    assert_non_null(ref);
+    assert_int_equal(fes_ref_parse(ref, "80@200", NULL, NULL, &err), FES_OK);
+    fes_population *pop = fes_population_alloc();
+    assert_non_null(pop);
+    assert_int_equal(fes_population_set(pop, &p, ref, &o, &err), FES_OK);
+    fes_pop_subject out[8], before[8];
+    memset(out, 0xab, sizeof out);
+    memcpy(before, out, sizeof out);
+    atomic_store(&cancel, 1);
+    assert_int_equal(fes_population_run(pop, 0, 8, 2, out, &err), FES_ECANCELED);
+    assert_memory_equal(out, before, sizeof out);
+    atomic_store(&cancel, 0);
+    assert_int_equal(fes_population_run(pop, 0, 8, 2, out, &err), FES_OK);
+    for (size_t i = 0; i < 8; i++) {
+        assert_int_equal(out[i].index, i);
+        assert_int_equal(out[i].status[FES_POP_PID], FES_POP_OK);
+    }
+    fes_population_free(pop);
+    fes_ref_free(ref);
+}
+
 static void tuned_subject_same_however_split(void **state)
 {
     (void)state;
@@ -437,6 +474,7 @@ int main(void)
         cmocka_unit_test(resampled_from_fitted_subjects),
         cmocka_unit_test(subject_same_for_any_n_and_chunking),
         cmocka_unit_test(tuned_subject_same_however_split),
+        cmocka_unit_test(canceled_run_starts_no_subject),
         cmocka_unit_test(percentiles_against_direct),
         cmocka_unit_test(failed_subject_counted_listed_left_out),
         cmocka_unit_test(bad_spreads_refused),

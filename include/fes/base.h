@@ -47,7 +47,7 @@ typedef enum fes_status {
 
 /**
  * fes_cancel - a flag the caller of a long call (fes_fit, fes_fit_cv,
- * fes_tune_run, fes_pso_run) may set from another thread or a signal
+ * fes_tune_run, fes_pso_run, fes_population_run) may set from another thread or a signal
  * handler to stop it: the call looks at it between PSO iterations, runs,
  * LM and Nelder-Mead iterations, and then returns FES_ECANCELED with
  * everything it allocated freed. Set with atomic_store; 0 = go on.

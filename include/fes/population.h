@@ -119,6 +119,9 @@ typedef struct fes_pop_options {
                                     model's fatigue block; 0: they drop it */
     double period_ms;            /* [ms] pulse period; finite, > 0. Default 20 */
     double pulse_width_us;       /* [us] for the charge; default 500 */
+    fes_cancel *cancel;          /* borrowed; NULL (default) for none. Once set,
+                                    fes_population_run starts no more subjects
+                                    and returns FES_ECANCELED */
 } fes_pop_options;
 
 /** fes_pop_options_init - the defaults above, no spread, no scenario.
@@ -243,7 +246,9 @@ FES_API int fes_population_draw(const fes_population *pop, size_t i, fes_params 
  * OpenMP). The numbers do not depend on n_threads nor on the split into
  * calls. A subject that fails a scenario is recorded in its status, not
  * returned as an error. Returns FES_OK, FES_ESTATE, FES_EINVAL (a bad
- * range; err set) or FES_ENOMEM. Allocates per subject and frees.
+ * range; err set), FES_ENOMEM or FES_ECANCELED (o.cancel was set: the
+ * subjects not started are left as they were). Allocates per subject and
+ * frees.
  */
 FES_API int fes_population_run(const fes_population *pop, size_t i0, size_t i1,
                                size_t n_threads, fes_pop_subject *out, fes_error *err);

@@ -296,3 +296,11 @@ def test_ctrl_c_interrupts_a_long_identify():
 def test_ctrl_c_interrupts_a_long_tune():
     """1000 runs of 1000 closed-loop evaluations: minutes without the signal."""
     assert seconds_to_interrupt("fes.tune('paper', 25, '80@1000', runs=1000, refine='none')") < 1.0
+
+
+def test_ctrl_c_interrupts_a_long_population():
+    """2000 subjects each tuned: minutes without the signal. The subjects
+    already started finish (one tuning each, a fraction of a second), the
+    rest are skipped."""
+    assert seconds_to_interrupt(
+        "fes.population('paper', {'A': 0.2}, 2000, tune=True, threads=1)") < 3.0
