@@ -173,6 +173,19 @@ int cli_double_min(const char *cmd, const char *opt, const char *s, double lo, i
     return 0;
 }
 
+int cli_fraction(const char *cmd, const char *opt, const char *s, double *out)
+{
+    double v;
+    if (cli_double_min(cmd, opt, s, 0, 0, "", &v) < 0)
+        return -1;
+    if (v > 1) {
+        cli_msg(cmd, "%s: %s must be in (0, 1]", opt, s);
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
 int cli_u64(const char *cmd, const char *opt, const char *s, unsigned long long *out)
 {
     const char *p = s;

@@ -57,6 +57,8 @@ int cli_double(const char *cmd, const char *opt, const char *s, double *out);
 /* A finite number > lo (strict) or >= lo (inclusive), with unit for the message. */
 int cli_double_min(const char *cmd, const char *opt, const char *s, double lo, int inclusive,
                    const char *unit, double *out);
+/* A number in (0, 1] (a scale, a fraction). */
+int cli_fraction(const char *cmd, const char *opt, const char *s, double *out);
 int cli_size(const char *cmd, const char *opt, const char *s, size_t lo, size_t hi,
              size_t *out);
 int cli_u64(const char *cmd, const char *opt, const char *s, unsigned long long *out);

@@ -185,13 +185,7 @@ int cmd_study(int argc, char **argv)
             break;
         case 'n': bad = parse_noise(cmd, optarg, o); break;
         case 'd': bad = cli_size(cmd, "--delay", optarg, 0, 50, &o->delay); break;
-        case 'x':
-            bad = cli_double_min(cmd, "--scale", optarg, 0, 0, "", &o->scale);
-            if (!bad && o->scale > 1) {
-                cli_msg(cmd, "--scale: %s must be in (0, 1]", optarg);
-                bad = -1;
-            }
-            break;
+        case 'x': bad = cli_fraction(cmd, "--scale", optarg, &o->scale); break;
         case 'j': bad = cli_size(cmd, "--threads", optarg, 0, 1024, &o->threads); break;
         case 'h': fputs(usage, stdout); return FES_EXIT_OK;
         default: return FES_EXIT_USAGE;

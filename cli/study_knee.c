@@ -335,17 +335,8 @@ int cmd_study_knee(int argc, char **argv)
         case 'c':
             bad = cli_size(cmd, "--cycles", optarg, 1, FES_KNEE_STUDY_MAX_CYCLES, &s.knee_cycles);
             break;
-        case 'r':
-        case 'x': {
-            double v;
-            bad = cli_double_min(cmd, c == 'r' ? "--reach" : "--scale", optarg, 0, 0, "", &v);
-            if (!bad && v > 1) {
-                cli_msg(cmd, "%s: %s must be in (0, 1]", c == 'r' ? "--reach" : "--scale", optarg);
-                bad = -1;
-            }
-            *(c == 'r' ? &s.knee_reach : &o->scale) = v;
-            break;
-        }
+        case 'r': bad = cli_fraction(cmd, "--reach", optarg, &s.knee_reach); break;
+        case 'x': bad = cli_fraction(cmd, "--scale", optarg, &o->scale); break;
         case 'j': bad = cli_size(cmd, "--threads", optarg, 0, 1024, &o->threads); break;
         case 'h': fputs(knee_usage, stdout); return FES_EXIT_OK;
         default: return FES_EXIT_USAGE;

@@ -153,13 +153,7 @@ int cmd_study_width(int argc, char **argv)
         case 'u': bad = cli_double_min(cmd, "--width-max", optarg, 0, 0, "us", &o.width_max_us); break;
         case 'i': bad = cli_double_min(cmd, "--i-ident", optarg, 0, 0, "mA", &o.i_ident_ma); break;
         case 'I': bad = cli_double_min(cmd, "--i-max", optarg, 0, 0, "mA", &o.i_max_ma); break;
-        case 'x':
-            bad = cli_double_min(cmd, "--scale", optarg, 0, 0, "", &o.scale);
-            if (!bad && o.scale > 1) {
-                cli_msg(cmd, "--scale: %s must be in (0, 1]", optarg);
-                bad = -1;
-            }
-            break;
+        case 'x': bad = cli_fraction(cmd, "--scale", optarg, &o.scale); break;
         case 'j': bad = cli_size(cmd, "--threads", optarg, 0, 1024, &o.n_threads); break;
         case 'h': fputs(usage, stdout); return FES_EXIT_OK;
         default: return FES_EXIT_USAGE;
