@@ -50,7 +50,7 @@ static int rhs(double t, const double y[], double dy[], void *vctx)
     return GSL_SUCCESS;
 }
 
-static int integrate(gsl_odeiv2_system *sys, double *t, double t1, double y[], double tol)
+int ref_integrate(gsl_odeiv2_system *sys, double *t, double t1, double y[], double tol)
 {
     if (!(t1 > *t))
         return 0;
@@ -59,6 +59,16 @@ static int integrate(gsl_odeiv2_system *sys, double *t, double t1, double y[], d
     int s = gsl_odeiv2_driver_apply(d, t, t1, y);
     gsl_odeiv2_driver_free(d);
     return s == GSL_SUCCESS ? 0 : -1;
+}
+
+double ref_ding_r(const fes_params *p, double km_now, const double *t_ms, size_t i)
+{
+    if (i == 0)
+        return 1.0;
+    double R0 = p->R0;
+    if (p->has_fatigue && p->fatigue.r0_follows_km)
+        R0 = p->R0 + (km_now - p->Km);
+    return 1.0 + (R0 - 1.0) * exp(-(t_ms[i] - t_ms[i - 1]) / p->tau_c_ms);
 }
 
 int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, size_t n,
@@ -76,7 +86,7 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
     for (size_t k = 0; k < n && !bad; k++) {
         while (c.np < tr->n && tr->t_ms[c.np] <= t[k]) {
             size_t i = c.np;
-            if (integrate(&sys, &now, tr->t_ms[i], y, tol) < 0)
+            if (ref_integrate(&sys, &now, tr->t_ms[i], y, tol) < 0)
                 bad = 1;
             double scale = tr->alpha[i];
             if (p->has_recruitment && tr->current_ma && !isnan(tr->current_ma[i])) {
@@ -85,14 +95,7 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
                 if (scale < 0)
                     scale = 0;
             }
-            double R = 1.0;
-            if (i > 0) {
-                double R0 = p->R0;
-                if (p->has_fatigue && p->fatigue.r0_follows_km)
-                    R0 = p->R0 + (y[4] - p->Km);
-                R = 1.0 + (R0 - 1.0) * exp(-(tr->t_ms[i] - tr->t_ms[i - 1]) / p->tau_c_ms);
-            }
-            w[i] = scale * R;
+            w[i] = scale * ref_ding_r(p, y[4], tr->t_ms, i);
             if (p->has_width) {
                 /* Ding et al. 2007, Eq. for A(pd), written out here */
                 double pd = tr->width_us ? tr->width_us[i] : (double)NAN;
@@ -104,7 +107,7 @@ int ref_ding_eval(const fes_params *p, const fes_train *tr, const double *t, siz
             }
             c.np++;
         }
-        if (integrate(&sys, &now, t[k], y, tol) < 0)
+        if (ref_integrate(&sys, &now, t[k], y, tol) < 0)
             bad = 1;
         force[k] = y[1];
         if (cn)
@@ -156,7 +159,7 @@ int ref_ding_closed_loop(const fes_params *p, const double gains[3], double alph
         while (c.np < np && (double)c.np * period_ms <= t) {
             size_t i = c.np;
             tp[i] = (double)i * period_ms;
-            if (integrate(&sys, &now, tp[i], y, tol) < 0)
+            if (ref_integrate(&sys, &now, tp[i], y, tol) < 0)
                 bad = 1;
             /* Eq. 8 as printed, e(-1) = 0, then the output limits. */
             double e = stair(levels, dur_ms, n_levels, tp[i]) - y[1];
@@ -169,7 +172,7 @@ int ref_ding_closed_loop(const fes_params *p, const double gains[3], double alph
             w[i] = a * R;
             c.np++;
         }
-        if (integrate(&sys, &now, t, y, tol) < 0)
+        if (ref_integrate(&sys, &now, t, y, tol) < 0)
             bad = 1;
         force[k] = y[1];
     }

@@ -13,8 +13,19 @@
 
 #include <stddef.h>
 
+#include <gsl/gsl_odeiv2.h>
+
 #include "fes/model.h"
 #include "fes/train.h"
+
+/* Integrate sys from *t to t1 (nothing if t1 <= *t) by rk8pd at absolute
+ * and relative tolerance tol, restarted here: a pulse is a kink of the
+ * right-hand side. 0, or -1 if GSL failed. */
+int ref_integrate(gsl_odeiv2_system *sys, double *t, double t1, double y[], double tol);
+
+/* R_i of Eq. 1 for pulse i of the pulse times t_ms (1 for the first): with
+ * fatigue and R0 following Km, R0 moves with the current Km km_now. */
+double ref_ding_r(const fes_params *p, double km_now, const double *t_ms, size_t i);
 
 /* Force [N] (and C_N) at times t[0..n-1] (non-decreasing, >= 0) for train tr
  * (pulse scales: alpha, or lambda(current) with recruitment). tol is the

@@ -4,6 +4,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include "ref_knee.h"
+#include "ref_ding.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -79,16 +80,6 @@ static int rhs(double t, const double y[], double dy[], void *vctx)
     return GSL_SUCCESS;
 }
 
-static int integrate(gsl_odeiv2_system *sys, double *t, double t1, double y[], double tol)
-{
-    if (!(t1 > *t))
-        return 0;
-    gsl_odeiv2_driver *d =
-        gsl_odeiv2_driver_alloc_y_new(sys, gsl_odeiv2_step_rk8pd, 1e-3, tol, tol);
-    int s = gsl_odeiv2_driver_apply(d, t, t1, y);
-    gsl_odeiv2_driver_free(d);
-    return s == GSL_SUCCESS ? 0 : -1;
-}
 
 int ref_knee_eval(const fes_params *p, const fes_train *tr, double hold_deg, const double *t,
                   size_t n, double *force, double *theta_deg, double tol)
@@ -110,19 +101,12 @@ int ref_knee_eval(const fes_params *p, const fes_train *tr, double hold_deg, con
     for (size_t k = 0; k < n && !bad; k++) {
         while (c.np < tr->n && tr->t_ms[c.np] <= t[k]) {
             size_t i = c.np;
-            if (integrate(&sys, &now, tr->t_ms[i], y, tol) < 0)
+            if (ref_integrate(&sys, &now, tr->t_ms[i], y, tol) < 0)
                 bad = 1;
-            double R = 1.0;
-            if (i > 0) {
-                double R0 = p->R0;
-                if (p->has_fatigue && p->fatigue.r0_follows_km)
-                    R0 = p->R0 + (y[4] - p->Km);
-                R = 1.0 + (R0 - 1.0) * exp(-(tr->t_ms[i] - tr->t_ms[i - 1]) / p->tau_c_ms);
-            }
-            w[i] = tr->alpha[i] * R;
+            w[i] = tr->alpha[i] * ref_ding_r(p, y[4], tr->t_ms, i);
             c.np++;
         }
-        if (integrate(&sys, &now, t[k], y, tol) < 0)
+        if (ref_integrate(&sys, &now, t[k], y, tol) < 0)
             bad = 1;
         force[k] = y[1];
         if (theta_deg)
@@ -194,11 +178,11 @@ int ref_knee_veltink(const fes_params *p, size_t nseg, const double *t0, const d
             }
             if (!(next <= t[k]))
                 break;
-            if (integrate(&sys, &now, next, y, tol) < 0)
+            if (ref_integrate(&sys, &now, next, y, tol) < 0)
                 return -1;
             now = next;
         }
-        if (integrate(&sys, &now, t[k], y, tol) < 0)
+        if (ref_integrate(&sys, &now, t[k], y, tol) < 0)
             return -1;
         force[k] = p->veltink.Fmax_n * y[0] * y[1];
         if (theta_deg)
