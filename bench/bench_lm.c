@@ -9,6 +9,7 @@
  * SPDX-License-Identifier: MIT
  */
 #include "bench_util.h"
+#include "bench_subject.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -49,18 +50,8 @@ static void run(const char *label, fes_ident *id, const fes_fit_options *o)
 int main(void)
 {
     fes_params truth;
-    fes_params_preset("paper", &truth);
-    fes_train *tr = fes_train_alloc();
-    fes_train_parse(tr, "cft80:1000,rest:500,cft30:1000,rest:500", NULL, NULL, NULL);
-    for (size_t k = 0; k < N; k++)
-        t[k] = (double)k;
-    fes_sim_eval(&truth, tr, 0, t, N, f, NULL, NULL);
-    fes_noise *nz = fes_noise_alloc(1, 2.0);
-    for (size_t k = 0; k < N; k++)
-        f[k] += fes_noise_draw(nz);
-    fes_noise_free(nz);
-    fes_ident *id = fes_ident_alloc();
-    fes_ident_add_record(id, "virtual subject", tr, t, f, N, NULL);
+    fes_train *tr;
+    fes_ident *id = bench_virtual_subject(&truth, &tr, t, f, N);
     fes_fit_options o;
     fes_fit_options_init(&o);
     o.iters = 1;
