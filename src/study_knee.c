@@ -17,7 +17,7 @@
 #include "fes/tune.h"
 #include "fes_internal.h"
 
-const double fes_knee_study_depth[FES_KNEE_STUDY_NSTEP] = {0.45, 0.90, 0.65};
+const double fes_knee_study_depth[FES_KNEE_STUDY_NSTEP] = {0.30, 0.70, 0.50};
 
 /* The angle loop's gains are far smaller than the force loop's (docs/knee.md):
  * one degree is worth far less current than one newton. */
@@ -36,7 +36,7 @@ void fes_knee_study_options_init(fes_knee_study_options *o)
     o->period_ms = 25.0;
     o->pulse_width_us = 500.0;
     o->step_ms = 3000.0;
-    o->cycles = 5;
+    o->cycles = 4;
     o->reach = 0.5;
     o->tail_ms = 500.0;
     o->tol_deg = 3.0;

@@ -6,7 +6,7 @@
  * posture theta_rest (no stimulation) and the steady angle theta_reach
  * that a constant amplitude of `reach` x alpha_max (the current limit)
  * holds on the fresh muscle, a staircase of three steps at theta_rest -
- * {0.45, 0.90, 0.65} (theta_rest - theta_reach), each step_ms long,
+ * {0.30, 0.70, 0.50} (theta_rest - theta_reach), each step_ms long,
  * repeated `cycles` times: the later cycles meet a tired muscle. The PID
  * is tuned (PSO + Nelder-Mead, fes/tune.h) on one cycle of the fresh
  * muscle; the NMPC (fes/nmpc.h, angle mode) runs with the fresh muscle as
@@ -58,7 +58,7 @@ typedef struct fes_knee_study_options {
     double pulse_width_us; /* [us] every pulse's width (the charge); default 500 */
     double step_ms;        /* [ms] each step's length; >= 2 tail_ms. Default 3000 */
     size_t cycles;         /* staircases in a row, 1 .. FES_KNEE_STUDY_MAX_CYCLES
-                              (default 5: 45 s) */
+                              (default 4: 36 s) */
     double reach;          /* (0, 1]: the fraction of alpha_max whose steady
                               angle bounds the references (default 0.5: the
                               rest is headroom for fatigue) */
