@@ -34,7 +34,9 @@ for h in "## 1. A long session" "## 2. Holding 100 N under fatigue" \
   grep -qF "$h" d1/study.md || fail "study.md lacks '$h'"
 done
 grep -q "scaled down" d1/study.md || fail "study.md does not say it is scaled down"
-for k in provenance settings plant session tuning endurance robustness identification readme; do
+grep -qF "## 6. The knee" d1/study.md || fail "study.md lacks part 6 (the knee)"
+for f in knee.csv knee_trace.csv; do [[ -s d1/$f ]] || fail "missing $f"; done
+for k in provenance settings plant session tuning endurance robustness identification knee readme; do
   grep -q "^  \"$k\": " d1/study.json || fail "study.json lacks $k"
 done
 [[ $(head -1 d1/session.csv) == "t_s,force_n,a_n_per_ms,tau1_ms,km" ]] || fail "session header"
