@@ -73,10 +73,11 @@ static const char knee_help[] =
     "  --ref-angle REF   control the knee's angle (degrees, the REF grammar) in place\n"
     "                    of --ref: the config asks the plant for its angle lines\n"
     "                    (fes plant --joint, docs/protocol.md section 3b), the PID\n"
-    "                    runs on -theta as in fes control --ref-angle, the watchdog\n"
+    "                    runs on -theta as in fes control --ref-angle (or the NMPC,\n"
+    "                    with its angle defaults: docs/nmpc.md), the watchdog\n"
     "                    covers the angle; -o's third and fourth columns are\n"
-    "                    theta_deg,error_deg, --json's metrics in degrees. PID only\n"
-    "                    (not yet --controller nmpc), not with --sensor\n"
+    "                    theta_deg,error_deg, --json's metrics in degrees. Not with\n"
+    "                    --sensor\n"
     "  --angle-min DEG   hard stop: a fresh angle below DEG gives the zero command,\n"
     "                    the stop and exit 3 (default 0)\n";
 
@@ -512,15 +513,6 @@ int cmd_run(int argc, char **argv)
         cli_msg(cmd, "--decision-budget is for --controller nmpc");
         goto cleanup;
     }
-    /* The one place that keeps the NMPC off the angle: the session below
-     * builds it through fes_control_nmpc_options with the loop's angle
-     * set, so lifting this is all it takes once the NMPC controls the
-     * angle (fes control's options accept it). */
-    if (angle && nm.nmpc) {
-        cli_msg(cmd, "--controller nmpc with --ref-angle: not yet (the NMPC does not control "
-                     "the knee's angle yet); use the PID (--gains)");
-        goto cleanup;
-    }
     if (angle && sensor_arg) {
         cli_msg(cmd, "--sensor with --ref-angle: a load cell measures force, and fes run has no "
                      "angle sensor yet (the angle comes from the line peer's angle lines)");
@@ -594,13 +586,14 @@ int cmd_run(int argc, char **argv)
     if ((rc = cli_loop_finish(&l, cmd)) != 0)
         goto cleanup;
     rc = FES_EXIT_USAGE;
-    if ((rc = cli_nmpc_finish(&nm, cmd, &l.ctl)) != 0)
-        goto cleanup;
-    /* the knee: on the model (the plant simulates its own); the angle loop on it */
+    /* the knee: on the model (the plant simulates its own); the angle loop
+     * on it, before the NMPC's defaults, which are the angle's there */
     if (joint && (rc = cli_knee_joint(cmd, joint, &l)) != 0)
         goto cleanup;
     l.ctl.angle = angle;
     l.ctl.angle_min_deg = angle_min;
+    if ((rc = cli_nmpc_finish(&nm, cmd, &l.ctl)) != 0)
+        goto cleanup;
     x.angle = angle;
     rc = FES_EXIT_USAGE;
     if (gains_arg && cli_parse_gains(cmd, gains_arg, &l.ctl.gains) < 0)

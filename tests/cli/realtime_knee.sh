@@ -98,6 +98,28 @@ awk -v a="$mse" -v b="$omse" 'BEGIN { exit !(a > 0.7 * b && a < 1.3 * b) }' || f
 [[ $(json_in plant.json settings angle) == true ]] || fail "plant.json: settings.angle $(json_in plant.json settings angle)"
 [[ -s run.svg || ! -x $(command -v gnuplot) ]] || fail "--plot: no run.svg"
 
+# --- the NMPC on the angle lines (its angle defaults: 450 ms, 130 mA), in real time ---
+rm -f c2p p2c && mkfifo c2p p2c
+"$FES" plant --model $M --joint knee --stdio --rate 200 -o ntr.csv --pulses npp.csv <c2p >p2c 2>nplant.err &
+pp=$!; pids+=("$pp")
+"$FES" run --controller nmpc --model $M --joint knee --period 25 --gains $GK --ref-angle $REF --stdio \
+  "${wd[@]}" -o nrun.csv --json nrun.json >c2p <p2c 2>nrun.err
+r=$?
+wait_pid "$pp" 10
+[[ $r -eq 0 && $rc -eq 0 ]] || fail "nmpc: run exit $r, plant exit $rc: $(cat nrun.err nplant.err)"
+[[ $(json_in nrun.json settings controller) == '"nmpc"' && $(json_in nrun.json settings horizon) == 18 ]] ||
+  fail "nmpc: settings $(json_in nrun.json settings controller) horizon $(json_in nrun.json settings horizon)"
+awk -F, 'NR > 1 && ($6 + 0 > 130 || $6 + 0 < 0) { print "pulse " $1 ": " $6 " mA"; bad = 1 } END { exit bad }' nrun.csv ||
+  fail "nmpc: a current outside [0, 130] mA"
+read -r n1 n2 < <(step_err ntr.csv 1 6)
+fb=$(json_top nrun.json fallbacks)
+echo "nmpc: last 500 ms of the steps within $n1 and $n2 deg, $fb fallbacks"
+# a decision over its budget falls back to the PID: the hold is the NMPC's
+# only when every decision was in time (a loaded machine may miss some)
+if [[ $fb == 0 ]]; then
+  awk -v a="$n1" -v b="$n2" 'BEGIN { exit !(a < 3 && b < 3) }' || fail "nmpc: the steps are held within $n1, $n2 deg"
+fi
+
 # --- --angle-min: the zero command, the stop, exit 3 ---
 start_plant plant --model $M --joint knee --token-file tok --speed 4 --rate 200 --pulses amin.pp.csv
 "$FES" run "${KNEE[@]}" --ref-angle $REF --angle-min 50 --connect "$ADDR" --token-file tok --speed 4 "${wd[@]}" \
@@ -192,7 +214,6 @@ hostile silent 3 "watchdog: no fresh angle sample for|the newest angle sample \(
   'sleep 0.1' 'force 400 0 4' 'sleep 0.1' 'force 500 0 5'
 
 # --- refused before any connection ---
-expect_fail 2 "--controller nmpc with --ref-angle: not yet" -- "$FES" run --controller nmpc --model $M --joint knee --period 25 --ref-angle 60@200 --stdio
 expect_fail 2 "--sensor with --ref-angle: a load cell measures force" -- "$FES" run "${KNEE[@]}" --ref-angle 60@200 --sensor serial:/dev/null --stdio
 expect_fail 2 "--ref and --ref-angle: give one of them" -- "$FES" run "${KNEE[@]}" --ref 60@200 --ref-angle 60@200 --stdio
 expect_fail 2 "--angle-min needs --ref-angle" -- "$FES" run "${KNEE[@]}" --ref 60@200 --angle-min 5 --stdio
