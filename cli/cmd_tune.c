@@ -47,7 +47,8 @@ static const char usage[] =
     "  --noise-seed S    another seed for the noise alone (default: --seed's); the\n"
     "                    same noise for every candidate\n"
     "  --bounds B        search bounds, e.g. Kp=0:0.5,Ki=0:0.05,Kd=0:0.5 (those are\n"
-    "                    the defaults; name any subset)\n"
+    "                    the defaults; with --ref-angle Kp=0:0.02,Ki=0:0.01,Kd=0:0.3,\n"
+    "                    per degree; name any subset)\n"
     "  --effort W        add W x mean(alpha^2) to each reference's MSE (W in N^2;\n"
     "                    default 0): prices the delivered amplitude\n"
     "  --pso NAME        ldiw (default: the most reliable at this budget, where the\n"
@@ -131,6 +132,7 @@ int cmd_tune(int argc, char **argv)
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "r"};
     const char *joint = NULL;
     int angle = 0, plain_ref = 0;
+    const char *bounds_arg = NULL;
     double angle_min = 0.0;
     cli_loop l;
     cli_loop_init(&l);
@@ -195,10 +197,7 @@ int cmd_tune(int argc, char **argv)
                 goto cleanup;
             break;
         case 'p': variant = optarg; break;
-        case 'b':
-            if (parse_bounds(cmd, optarg, to.lb, to.ub) < 0)
-                goto cleanup;
-            break;
+        case 'b': bounds_arg = optarg; break;
         case 'e':
             if (cli_double_min(cmd, "--effort", optarg, 0, 1, "N^2", &to.effort_weight) < 0)
                 goto cleanup;
@@ -263,6 +262,11 @@ int cmd_tune(int argc, char **argv)
     l.ctl.angle_min_deg = angle_min;
     l.ctl.pulse_width_us = pulse_width;
     rc = FES_EXIT_USAGE;
+    /* the angle loop's own box, then what --bounds names of it */
+    if (angle)
+        fes_tune_options_angle(&to);
+    if (bounds_arg && parse_bounds(cmd, bounds_arg, to.lb, to.ub) < 0)
+        goto cleanup;
     if (nm.weight) {
         cli_msg(cmd, "%s: fes tune --controller nmpc tunes the weights", nm.weight);
         goto cleanup;

@@ -19,10 +19,6 @@
 
 const double fes_knee_study_depth[FES_KNEE_STUDY_NSTEP] = {0.30, 0.70, 0.50};
 
-/* The angle loop's gains are far smaller than the force loop's (docs/knee.md):
- * one degree is worth far less current than one newton. */
-static const double box_lb[FES_TUNE_DIM] = {0.0, 0.0, 0.0};
-static const double box_ub[FES_TUNE_DIM] = {0.02, 0.01, 0.3};
 
 const char *fes_knee_study_ctl_name(int i)
 {
@@ -218,8 +214,7 @@ static int tune_pid(const fes_params *fresh, const fes_ref *cycle, const fes_con
     to.pso.max_iter = fes_study_scaled(to.pso.max_iter, o->scale, 5);
     to.refine_evals = fes_study_scaled(to.refine_evals, o->scale, 20);
     to.pso.n_threads = o->n_threads;
-    memcpy(to.lb, box_lb, sizeof to.lb);
-    memcpy(to.ub, box_ub, sizeof to.ub);
+    fes_tune_options_angle(&to);
     const fes_ref *const refs[1] = {cycle};
     int rc = fes_tune_set(t, fresh, refs, 1, loop, &to, err);
     fes_tune_result r;

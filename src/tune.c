@@ -626,6 +626,14 @@ static const char *const gain_names[FES_TUNE_DIM] = {"Kp", "Ki", "Kd"};
 
 const char *fes_tune_gain_name(int d) { return d >= 0 && d < FES_TUNE_DIM ? gain_names[d] : "?"; }
 
+void fes_tune_options_angle(fes_tune_options *o)
+{
+    o->lb[0] = o->lb[1] = o->lb[2] = 0.0;
+    o->ub[0] = FES_TUNE_ANGLE_KP_MAX_DEFAULT;
+    o->ub[1] = FES_TUNE_ANGLE_KI_MAX_DEFAULT;
+    o->ub[2] = FES_TUNE_ANGLE_KD_MAX_DEFAULT;
+}
+
 int fes_tune_bounds_parse(const char *text, double *lb, double *ub, fes_error *err)
 {
     const char *s = text;

@@ -133,6 +133,21 @@ FES_API const char *fes_tune_from_name(int from);
  */
 FES_API void fes_tune_options_init(fes_tune_options *o);
 
+/** The angle loop's default upper bounds [alpha per deg, per pulse]. */
+#define FES_TUNE_ANGLE_KP_MAX_DEFAULT 0.02
+#define FES_TUNE_ANGLE_KI_MAX_DEFAULT 0.01
+#define FES_TUNE_ANGLE_KD_MAX_DEFAULT 0.3
+
+/**
+ * fes_tune_options_angle - the search box of the knee's angle loop
+ * (fes_control_options.angle): 0 to FES_TUNE_ANGLE_*_MAX_DEFAULT. One
+ * degree is worth far less current than one newton, and the lightly damped
+ * leg wants a large derivative gain: the force loop's box (0.5, 0.05, 0.5)
+ * puts the useful gains in a corner the swarm does not sample
+ * (docs/knee.md). Does not allocate.
+ */
+FES_API void fes_tune_options_angle(fes_tune_options *o);
+
 /** fes_tune_gain_name - "Kp", "Ki", "Kd" for d = 0, 1, 2 (the order of
  *  lb, ub); "?" otherwise. */
 FES_API const char *fes_tune_gain_name(int d);

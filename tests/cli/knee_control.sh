@@ -55,4 +55,14 @@ for row in "--ref-angle 60@1000 --model ding2003 --gains 0.001,0,0 --period 25|n
   [[ $(wc -l <e.txt) -eq 1 ]] && grep -q -- "$re" e.txt || fail "$a: stderr $(cat e.txt)"
   no_file out.csv
 done
+# fes tune on the angle searches the angle loop's own box (per degree), and
+# --bounds names part of it
+expect_ok "$FES" tune --model ding2003 --joint knee --period 25 --ref-angle 60@300 --iters 2 \
+  --refine none --bounds Kd=0:0.1 --json tb.json
+python3 -c 'import json, sys; b = json.load(open("tb.json"))["bounds"]
+sys.exit(b != {"Kp": [0.0, 0.02], "Ki": [0.0, 0.01], "Kd": [0.0, 0.1]})' ||
+  fail "the angle loop's box: $(python3 -c 'import json; print(json.load(open("tb.json"))["bounds"])')"
+expect_ok "$FES" tune --model ding2003 --period 25 --ref 60@300 --iters 2 --refine none --json tf.json
+python3 -c 'import json, sys; b = json.load(open("tf.json"))["bounds"]
+sys.exit(b != {"Kp": [0.0, 0.5], "Ki": [0.0, 0.05], "Kd": [0.0, 0.5]})' || fail "the force loop's box changed"
 finish
