@@ -117,6 +117,7 @@ int study_knee(study *s)
 {
     const char *cmd = s->cmd;
     fes_error err;
+    fes_error_clear(&err); /* a message without a source leaves it unset */
     fes_knee_study_options ko;
     part_options(s, &ko);
     fes_params plant = s->plant;
@@ -353,6 +354,7 @@ int cmd_study_knee(int argc, char **argv)
         return rc;
     if (joint || !s.plant.has_joint) {
         fes_error err;
+        fes_error_clear(&err);
         if ((rc = fes_joint_resolve(joint ? joint : "knee", &s.plant.joint, &err)) < 0) {
             cli_error(cmd, &err);
             return cli_exit_code(rc);
