@@ -18,6 +18,7 @@
 
 #include "cli.h"
 #include "fes/io.h"
+#include "fes/joint_json.h"
 #include "fes/json.h"
 #include "fes/population.h"
 #include "loop.h"
@@ -31,6 +32,7 @@ static const char usage[] =
     "                            [--gains G] [--tune] [--nmpc] [--no-fatigue]\n"
     "                            [--subjects-csv FILE] [--json FILE] [--plot FILE]\n"
     "                            [--corr A:B=R,...] [--threads N]\n"
+    "                            [--joint J --ref-angle REF [--angle-min DEG]]\n"
     "\n"
     "A controller judged on N virtual subjects: each parameter named in --spread\n"
     "is log-normal with its median at MODEL's value and the coefficient of\n"
@@ -65,13 +67,31 @@ static const char usage[] =
     "                      SCENARIO_mse, SCENARIO_rmse, SCENARIO_iae\n"
     "  --json FILE         the distribution (and the settings) as JSON\n"
     "  --plot FILE         the distributions of the MSE (FILE.png or FILE.svg)\n"
+    "  --joint J           every subject drives a seated knee (knee or a joint\n"
+    "                      JSON file; its parameters are not spread)\n"
+    "  --ref-angle REF     control the knee's angle on REF (degrees) instead of the\n"
+    "                      force: --gains per degree, --tune on REF itself in the\n"
+    "                      angle loop's box, the NMPC's angle defaults; the metrics\n"
+    "                      mse_deg2, rmse_deg, iae_deg_ms\n"
+    "  --angle-min DEG     the angle loop's hard stop (default 0)\n"
     "  --threads N         threads (default 0: one per core; the numbers do not\n"
     "                      depend on it)\n"
     "\n"
     "example: fes study population --model paper --spread A=0.3,tau1=0.2,Km=0.3 \\\n"
     "             --subjects 1000 --gains 0.0935,0.0012,0.1511 --nmpc --json pop.json\n";
 
-enum { OPT_TUNE = 256, OPT_NMPC, OPT_NOFAT, OPT_CSV, OPT_PLOT, OPT_CORR, OPT_POOL };
+enum {
+    OPT_TUNE = 256,
+    OPT_NMPC,
+    OPT_NOFAT,
+    OPT_CSV,
+    OPT_PLOT,
+    OPT_CORR,
+    OPT_POOL,
+    OPT_JOINT,
+    OPT_REF_ANGLE,
+    OPT_ANGLE_MIN
+};
 
 /* The scenarios run, in order. */
 static size_t runs(const fes_pop_options *o, int *sc)
@@ -118,7 +138,9 @@ static int print_table(const char *cmd, const fes_population *pop, const fes_pop
 {
     int sc[FES_POP_NSCEN];
     size_t nrun = runs(fes_population_options(pop), sc);
-    printf("%-10s %-5s %12s %12s %12s %12s %8s %7s\n", "scenario", "metric", "median", "p5",
+    /* the metric's column as wide as its names (iae_deg_ms for the knee) */
+    const int mw = fes_population_options(pop)->angle ? 10 : 5;
+    printf("%-10s %-*s %12s %12s %12s %12s %8s %7s\n", "scenario", mw, "metric", "median", "p5",
            "p95", "worst", "subject", "failed");
     for (size_t r = 0; r < nrun; r++)
         for (int m = 0; m < FES_POP_NMETRIC; m++) {
@@ -131,8 +153,9 @@ static int print_table(const char *cmd, const fes_population *pop, const fes_pop
             char subj[24] = "-";
             if (st.n)
                 snprintf(subj, sizeof subj, "%zu", st.worst_subject);
-            printf("%-10s %-5s %12.6g %12.6g %12.6g %12.6g %8s %7zu\n",
-                   fes_pop_scenario_name(sc[r]), fes_pop_metric_name(m), st.median, st.p5,
+            printf("%-10s %-*s %12.6g %12.6g %12.6g %12.6g %8s %7zu\n",
+                   fes_pop_scenario_name(sc[r]), mw, fes_population_metric_name(pop, m),
+                   st.median, st.p5,
                    st.p95, st.worst, subj, nf);
         }
     return 0;
@@ -166,10 +189,11 @@ static int draw(const char *cmd, const char *path, const fes_population *pop,
         cli_msg(cmd, "out of memory");
         return FES_EXIT_FAIL;
     }
-    fputs("set title 'fes study population: the distribution of the MSE over the subjects'\n"
-          "set xlabel 'MSE (N^2)'\nset ylabel 'fraction of the subjects'\nset logscale x\n"
-          "set key bottom right\nset yrange [0:1]\nplot ",
-          b);
+    fprintf(b,
+            "set title 'fes study population: the distribution of the MSE over the subjects'\n"
+            "set xlabel 'MSE (%s)'\nset ylabel 'fraction of the subjects'\nset logscale x\n"
+            "set key bottom right\nset yrange [0:1]\nplot ",
+            fes_population_options(pop)->angle ? "deg^2" : "N^2");
     for (size_t r = 0; r < nrun; r++) {
         size_t k = 0;
         for (size_t i = 0; i < n; i++)
@@ -243,6 +267,9 @@ int cmd_study_population(int argc, char **argv)
         {"json", required_argument, NULL, 'j'},    {"plot", required_argument, NULL, OPT_PLOT},
         {"threads", required_argument, NULL, 't'}, {"corr", required_argument, NULL, OPT_CORR},
         {"resample", required_argument, NULL, OPT_POOL},
+        {"joint", required_argument, NULL, OPT_JOINT},
+        {"ref-angle", required_argument, NULL, OPT_REF_ANGLE},
+        {"angle-min", required_argument, NULL, OPT_ANGLE_MIN},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts};
@@ -251,7 +278,9 @@ int cmd_study_population(int argc, char **argv)
     size_t n_subjects = 0, threads = 0;
     unsigned long long seed = 1;
     double period = FES_POP_PERIOD_MS_DEFAULT;
-    int tune = 0, nmpc = 0, nofat = 0, c;
+    int tune = 0, nmpc = 0, nofat = 0, c, plain_ref = 0, angle = 0;
+    const char *joint = NULL;
+    double angle_min = 0.0;
     optind = 1;
     while ((c = cli_getopt(&opts, argc, argv)) != -1) {
         int bad = 0;
@@ -262,7 +291,17 @@ int cmd_study_population(int argc, char **argv)
             bad = cli_size(cmd, "--subjects", optarg, 1, FES_POP_MAX_SUBJECTS, &n_subjects);
             break;
         case 's': bad = cli_u64(cmd, "--seed", optarg, &seed); break;
-        case 'r': ref_arg = optarg; break;
+        case 'r':
+        case OPT_REF_ANGLE:
+            ref_arg = optarg;
+            *(c == 'r' ? &plain_ref : &angle) = 1;
+            if (angle && plain_ref) {
+                cli_msg(cmd, "--ref and --ref-angle: give one kind of reference");
+                bad = 1;
+            }
+            break;
+        case OPT_JOINT: joint = optarg; break;
+        case OPT_ANGLE_MIN: bad = cli_double(cmd, "--angle-min", optarg, &angle_min) < 0; break;
         case 'P': bad = cli_double_min(cmd, "--period", optarg, 0, 0, "ms", &period); break;
         case 'g': gains = optarg; break;
         case OPT_TUNE: tune = 1; break;
@@ -299,7 +338,9 @@ int cmd_study_population(int argc, char **argv)
         cli_files in, outs;
         cli_files_init(&in);
         cli_files_add_model(&in, "--model", model);
-        cli_files_add_ref(&in, "--ref", ref_arg);
+        cli_files_add_ref(&in, angle ? "--ref-angle" : "--ref", ref_arg);
+        if (joint && strcmp(joint, "knee") != 0)
+            cli_files_add(&in, "--joint", joint);
         cli_files_add(&in, "--resample", pool);
         if (gains && strchr(gains, ',') == NULL)
             cli_files_add(&in, "--gains", gains);
@@ -331,9 +372,18 @@ int cmd_study_population(int argc, char **argv)
     o.run[FES_POP_PID] = gains != NULL;
     o.run[FES_POP_PID_TUNED] = tune;
     o.run[FES_POP_NMPC] = nmpc;
+    o.angle = angle;
+    o.angle_min_deg = angle_min;
+    fes_error err;
+    if (joint) {
+        if (fes_joint_resolve(joint, &o.joint, &err) < 0) {
+            cli_error(cmd, &err);
+            return cli_exit_code(err.code);
+        }
+        o.has_joint = 1;
+    }
     if (gains && cli_parse_gains(cmd, gains, &o.gains) < 0)
         return FES_EXIT_USAGE;
-    fes_error err;
     fes_table *fits = NULL;
     double *pool_v = NULL;
     if (pool && (rc = read_pool(cmd, pool, &p, &o, &fits, &pool_v)) != 0)
@@ -356,7 +406,7 @@ int cmd_study_population(int argc, char **argv)
         cli_msg(cmd, "out of memory");
         goto out;
     }
-    if (fes_ref_from_spec(ref, ref_arg, "--ref", &err) < 0) {
+    if (fes_ref_from_spec(ref, ref_arg, angle ? "--ref-angle" : "--ref", &err) < 0) {
         cli_error(cmd, &err);
         rc = FES_EXIT_USAGE;
         goto out;

@@ -146,6 +146,10 @@ int angle_loop_from(PyObject *oangle, PyObject *oamin, fes_control_options *o);
 /* A control result's names in degrees (mse_deg2, rmse_deg, iae_deg_ms,
  * ref_deg; the pulses' theta_deg and error_deg). */
 int angle_names_py(PyObject *res);
+/* Every mse, rmse, iae, ref_n and max_abs_err_last500_n at any depth of
+ * res (dicts and lists, not "settings" nor "model") in degrees, as `fes
+ * tune --ref-angle`'s JSON names them (mse_deg2, ...). */
+int angle_names_deep(PyObject *res);
 /* A SPEC string or a dict of arrays t_ms[, alpha | current_ma, width_us,
  * end_ms]. */
 fes_train *train_from(PyObject *o, const char *what);

@@ -123,3 +123,30 @@ int angle_names_py(PyObject *res)
         return -1;
     return 0;
 }
+
+int angle_names_deep(PyObject *o)
+{
+    static const char *const from[] = {"mse", "rmse", "iae", "ref_n", "max_abs_err_last500_n"};
+    static const char *const to[] = {"mse_deg2", "rmse_deg", "iae_deg_ms", "ref_deg",
+                                     "max_abs_err_last500_deg"};
+    if (PyList_Check(o)) {
+        for (Py_ssize_t i = 0; i < PyList_GET_SIZE(o); i++)
+            if (angle_names_deep(PyList_GET_ITEM(o, i)) < 0)
+                return -1;
+        return 0;
+    }
+    if (!PyDict_Check(o))
+        return 0;
+    for (size_t i = 0; i < sizeof from / sizeof *from; i++)
+        if (py_rename(o, from[i], to[i]) < 0)
+            return -1;
+    /* the values, not the settings and the model (their names are the inputs') */
+    PyObject *k, *v;
+    Py_ssize_t pos = 0;
+    while (PyDict_Next(o, &pos, &k, &v))
+        if (!(PyUnicode_Check(k) && (PyUnicode_CompareWithASCIIString(k, "settings") == 0 ||
+                                     PyUnicode_CompareWithASCIIString(k, "model") == 0)) &&
+            angle_names_deep(v) < 0)
+            return -1;
+    return 0;
+}

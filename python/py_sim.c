@@ -19,14 +19,18 @@ typedef struct {
 #define SIM_CHUNK_MS 1e4
 
 static const char sim_doc[] = PyDoc_STR(
-"Sim(model, dt=0)\n"
+"Sim(model, dt=0, *, joint=None)\n"
 "\n"
 "One simulated muscle for custom loops: advance(t_ms) integrates to an absolute\n"
 "time [ms], pulse(scale) delivers a pulse of calcium scale alpha (or\n"
 "pulse(current_ma=I) through the model's recruitment curve; with a width block,\n"
 "as ding2007, pulse(scale, width_us=W) of phase width W [us]), and force [N], cn,\n"
 "t_ms [ms] and stim [1/ms] read the state. dt is the largest internal step\n"
-"[ms] (0: the default). reset() goes back to rest at 0 ms.\n");
+"[ms] (0: the default). reset() goes back to rest at 0 ms.\n"
+"With joint='knee' (or a model with a joint block) the muscle drives the knee:\n"
+"theta_deg [deg], omega_deg_s [deg/s] and torque_nm [N m] read it. activation\n"
+"and fitness read Veltink's family's states; hold_angle(theta_deg) holds a\n"
+"model with an angle factor (marion2009) at an angle.\n");
 
 /* 0, or -1 with fes.Error for a Sim whose __init__ never ran or that a
  * long advance in another thread is using. */
@@ -184,6 +188,55 @@ static PyObject *Sim_pulses(SimObject *self, void *c)
     return ready(self) < 0 ? NULL : PyLong_FromSize_t(self->sim.n_pulses);
 }
 
+/* The knee's state (fes_sim_theta_deg and its kin): with a joint its
+ * state; without one the held angle (or 0), 0 deg/s and 0 N m. */
+static PyObject *Sim_theta(SimObject *self, void *c)
+{
+    (void)c;
+    return ready(self) < 0 ? NULL : PyFloat_FromDouble(fes_sim_theta_deg(&self->sim));
+}
+
+static PyObject *Sim_omega(SimObject *self, void *c)
+{
+    (void)c;
+    return ready(self) < 0 ? NULL : PyFloat_FromDouble(fes_sim_omega_deg_s(&self->sim));
+}
+
+static PyObject *Sim_torque(SimObject *self, void *c)
+{
+    (void)c;
+    return ready(self) < 0 ? NULL : PyFloat_FromDouble(fes_sim_torque_nm(&self->sim));
+}
+
+static PyObject *Sim_activation(SimObject *self, void *c)
+{
+    (void)c;
+    return ready(self) < 0 ? NULL : PyFloat_FromDouble(fes_sim_activation(&self->sim));
+}
+
+static PyObject *Sim_fitness(SimObject *self, void *c)
+{
+    (void)c;
+    return ready(self) < 0 ? NULL : PyFloat_FromDouble(fes_sim_fitness(&self->sim));
+}
+
+static PyObject *Sim_hold_angle(SimObject *self, PyObject *arg)
+{
+    double th;
+    if (ready(self) < 0 || number_of(arg, "hold_angle", "theta_deg", &th) < 0)
+        return NULL;
+    if (self->sim.p.has_joint)
+        return raise_msg("hold_angle: the model drives a knee, whose angle is a state (make "
+                         "the Sim without joint= to hold it)");
+    if (!self->sim.p.has_angle)
+        return raise_msg("hold_angle: the model has no angle factor (an angle block, as "
+                         "marion2009's): its force does not depend on the angle");
+    if (fes_sim_hold_angle(&self->sim, th) < 0)
+        return raise_msg("hold_angle: theta_deg = %.9g must be within +-180 deg (NaN: the "
+                         "factor's theta_ref)", th);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef Sim_methods[] = {
     {"advance", (PyCFunction)Sim_advance, METH_O,
      "advance(t_ms) -> float: integrate to the absolute time t_ms [ms]; returns the force [N]"},
@@ -192,6 +245,9 @@ static PyMethodDef Sim_methods[] = {
      "[-] (or of current_ma [mA] through the recruitment curve) and phase width width_us "
      "[us] (needed by a model with a width block, ignored by the others)"},
     {"reset", (PyCFunction)Sim_reset, METH_NOARGS, "reset(): back to rest at 0 ms"},
+    {"hold_angle", (PyCFunction)Sim_hold_angle, METH_O,
+     "hold_angle(theta_deg): hold the knee at theta_deg [deg] from now on, for a model with "
+     "an angle factor and no joint (isometric at that angle); NaN: the factor's theta_ref"},
     {NULL, NULL, 0, NULL}};
 
 static PyGetSetDef Sim_getset[] = {
@@ -200,6 +256,16 @@ static PyGetSetDef Sim_getset[] = {
     {"t_ms", (getter)Sim_t, NULL, "current time [ms]", NULL},
     {"stim", (getter)Sim_stim, NULL, "stimulus u*(t) of Eq. 11 [1/ms]", NULL},
     {"n_pulses", (getter)Sim_pulses, NULL, "pulses delivered so far", NULL},
+    {"theta_deg", (getter)Sim_theta, NULL,
+     "knee flexion [deg]: the joint's state; without a joint the held angle (0 without an "
+     "angle factor)", NULL},
+    {"omega_deg_s", (getter)Sim_omega, NULL, "knee angular velocity [deg/s] (0 without a joint)",
+     NULL},
+    {"torque_nm", (getter)Sim_torque, NULL,
+     "the quadriceps' extending torque r(theta) F [N m] (0 without a joint)", NULL},
+    {"activation", (getter)Sim_activation, NULL,
+     "Veltink's activation a [-] (0 for Ding's family)", NULL},
+    {"fitness", (getter)Sim_fitness, NULL, "Riener's fitness mu [-] (1 without)", NULL},
     {NULL, NULL, NULL, NULL, NULL}};
 
 PyTypeObject SimType = {

@@ -8,7 +8,7 @@
 const char tune_doc[] = PyDoc_STR(
 "tune(model, period_ms, refs, *, runs=1, swarm=10, iters=100, seed=1, pso='ldiw',\n"
 "     bounds=None, effort=0, threads=1, noise_seed=seed, refine=None, refine_evals=300,\n"
-"     <the loop options of control>)\n"
+"     joint=None, ref_angle=False, angle_min=0, <the loop options of control>)\n"
 "     -> dict\n"
 "\n"
 "Tune the PID gains with PSO on closed-loop scenarios, as `fes tune`.\n"
@@ -18,6 +18,11 @@ const char tune_doc[] = PyDoc_STR(
 "bounds    {'Kp': (lo, hi), ...} or 'Kp=LO:HI,...' [alpha per N, per pulse]\n"
 "effort    W [N^2]: adds W * mean(alpha^2) to each reference's MSE\n"
 "threads   threads evaluating the swarm (0: all cores; same result)\n"
+"ref_angle True: tune the knee's angle loop (needs joint='knee' or a model with a\n"
+"          joint): refs in degrees, bounds by default the angle loop's box (Kp\n"
+"          0-0.02, Ki 0-0.01, Kd 0-0.3 per deg), the result's mse_deg2 [deg^2]\n"
+"          (every mse, rmse, iae as fes tune --ref-angle names them)\n"
+"angle_min [deg] the angle loop's hard stop (fes control's angle_min)\n"
 "refine    'nm' (Nelder-Mead polish of the best of the PSO, SIMC and ZN gains;\n"
 "          the default) or 'none' (the PSO alone; the default with pso='paper')\n"
 "\n"
@@ -137,6 +142,7 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     if (!kw)
         return NULL;
     PyObject *oj = joint_take(kw);
+    PyObject *oangle = kw_take(kw, "ref_angle"), *oamin = kw_take(kw, "angle_min");
     PyObject *om, *orefs, *oruns = NULL, *oswarm = NULL, *oiters = NULL, *oseed = NULL,
                           *opso = NULL, *obounds = NULL, *oeffort = NULL, *othreads = NULL,
                           *onseed = NULL, *orefine = NULL, *orevals = NULL, *reflist = NULL,
@@ -175,6 +181,14 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
     to.pso.seed = (unsigned long)seed;
     to.pso.n_threads = threads;
     fes_tune_options_set_variant(&to, v); /* the variant's defaults, refine's among them */
+    /* the angle loop's keywords, then its own search box under what bounds
+     * names, as fes tune --ref-angle */
+    fes_control_options angle;
+    memset(&angle, 0, sizeof angle);
+    if (angle_loop_from(oangle, oamin, &angle) < 0)
+        goto done;
+    if (angle.angle)
+        fes_tune_options_angle(&to);
     if (opt_choice(orefine, "refine", fes_tune_refine_name, &to.refine) < 0 ||
         bounds_from(obounds, to.lb, to.ub) < 0)
         goto done;
@@ -186,6 +200,8 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         loop_from(loopkw, &p, &spec, &ctl) < 0)
         goto done;
     ctl.noise_seed = nseed;
+    ctl.angle = angle.angle;
+    ctl.angle_min_deg = angle.angle_min_deg;
     if (PyUnicode_Check(orefs) || PyDict_Check(orefs))
         reflist = Py_BuildValue("[O]", orefs);
     else if (PyList_Check(orefs) || PyTuple_Check(orefs))
@@ -234,9 +250,13 @@ PyObject *py_tune(PyObject *self, PyObject *args, PyObject *kwin)
         raise_fes(call.rc, NULL);
     else
         res = call.json ? json_to_py(call.json) : PyErr_NoMemory();
+    if (res && ctl.angle && angle_names_deep(res) < 0)
+        Py_CLEAR(res);
     json_decref(call.json);
 done:
     Py_XDECREF(oj);
+    Py_XDECREF(oangle);
+    Py_XDECREF(oamin);
     Py_XDECREF(reflist);
     fes_tune_free(tune);
     for (size_t r = 0; r < MAX_REFS; r++)

@@ -23,6 +23,7 @@
 #include "fes/population.h"
 #include "fes/study_protocol.h"
 #include "fes/subject.h"
+#include "fes/tune.h"
 #include "fes_internal.h"
 
 struct fes_population {
@@ -51,6 +52,14 @@ const char *fes_pop_scenario_name(int s)
 const char *fes_pop_metric_name(int m)
 {
     return m >= 0 && m < FES_POP_NMETRIC ? metric_names[m] : NULL;
+}
+
+const char *fes_population_metric_name(const fes_population *pop, int m)
+{
+    static const char *const deg[FES_POP_NMETRIC] = {"mse_deg2", "rmse_deg", "iae_deg_ms"};
+    if (m < 0 || m >= FES_POP_NMETRIC)
+        return NULL;
+    return pop && pop->ready && pop->o.angle ? deg[m] : metric_names[m];
 }
 
 const char *fes_pop_status_name(int st)
@@ -398,9 +407,25 @@ int fes_population_set(fes_population *pop, const fes_params *model, const fes_r
                        const fes_pop_options *o, fes_error *err)
 {
     pop->ready = 0;
-    int rc = fes_params_validate(model, err);
-    if (rc < 0)
+    /* the subjects' muscle: the model, with the options' joint if given */
+    fes_params withj = *model;
+    int rc;
+    if (o->has_joint) {
+        if ((rc = fes_joint_validate(&o->joint, err)) < 0)
+            return rc;
+        withj.joint = o->joint;
+        withj.has_joint = 1;
+    }
+    model = &withj;
+    if ((rc = fes_params_validate(model, err)) < 0)
         return rc;
+    if (o->angle && !model->has_joint)
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "the angle loop needs a knee: give a joint (knee) or a model "
+                             "with a joint block");
+    if (o->angle && !isfinite(o->angle_min_deg))
+        return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
+                             "angle_min %.9g deg: must be finite", o->angle_min_deg);
     if (o->n_subjects < 1 || o->n_subjects > FES_POP_MAX_SUBJECTS)
         return fes_error_set(err, FES_FAIL(FES_EINVAL), NULL, 0,
                              "%zu subjects: must be 1 to %u", o->n_subjects,
@@ -573,6 +598,32 @@ static int play(const fes_population *pop, const fes_params *p, const fes_contro
     return st;
 }
 
+/* The knee's pid_tuned: loop's gains tuned on fresh (without fatigue) over
+ * the population's own reference in degrees, in the angle loop's box, with
+ * fes_tune's defaults, seed seed, on one thread; into *g. */
+static int tune_angle(const fes_population *pop, const fes_params *fresh,
+                      const fes_control_options *loop, unsigned long seed, fes_pid_gains *g,
+                      fes_error *err)
+{
+    fes_tune *t = fes_tune_alloc();
+    if (!t)
+        return fes_error_set(err, FES_FAIL(FES_ENOMEM), NULL, 0, "out of memory");
+    fes_tune_options to;
+    fes_tune_options_init(&to);
+    to.pso.seed = seed;
+    to.pso.n_threads = 1;
+    fes_tune_options_angle(&to);
+    const fes_ref *const refs[1] = {pop->ref};
+    int rc = fes_tune_set(t, fresh, refs, 1, loop, &to, err);
+    fes_tune_result r;
+    if (rc >= 0 && (rc = fes_tune_run(t, &r)) < 0)
+        fes_error_set(err, rc, NULL, 0, "tuning failed");
+    if (rc >= 0)
+        *g = r.best;
+    fes_tune_free(t);
+    return rc < 0 ? rc : FES_OK;
+}
+
 /* Subject i into *s; 0, or -1 when out of memory. */
 static int run_subject(const fes_population *pop, size_t i, fes_pop_subject *s)
 {
@@ -592,6 +643,11 @@ static int run_subject(const fes_population *pop, size_t i, fes_pop_subject *s)
     int valid = fes_params_validate(&p, &err) >= 0;
     fes_control_options loop;
     fes_study_loop_safe(&p, pop->o.period_ms, pop->o.pulse_width_us, &loop);
+    if (pop->o.angle) { /* the knee's angle loop, the NMPC's defaults the angle's */
+        loop.angle = 1;
+        loop.angle_min_deg = pop->o.angle_min_deg;
+        fes_control_nmpc_defaults(&loop, &loop.horizon, &loop.w_rate);
+    }
     for (int sc = 0; sc < FES_POP_NSCEN; sc++) {
         if (!pop->o.run[sc])
             continue;
@@ -607,8 +663,10 @@ static int run_subject(const fes_population *pop, size_t i, fes_pop_subject *s)
             fes_params fresh = p;
             fresh.has_fatigue = 0;
             fes_study_tuned tu;
-            if (fes_study_tune(&fresh, &loop, (unsigned long)subject_seed(pop->o.seed, i, 1),
-                               1.0, 1, &tu, &err) < 0) {
+            unsigned long ts = (unsigned long)subject_seed(pop->o.seed, i, 1);
+            int trc = pop->o.angle ? tune_angle(pop, &fresh, &loop, ts, &tu.gains, &err)
+                                   : fes_study_tune(&fresh, &loop, ts, 1.0, 1, &tu, &err);
+            if (trc < 0) {
                 if (err.code == FES_ENOMEM)
                     return -1;
                 s->status[sc] = FES_POP_ERROR;
@@ -733,7 +791,7 @@ size_t fes_population_column_name(const fes_population *pop, size_t k, char *buf
     else {
         size_t j = k - lead - pop->n_drawn;
         snprintf(buf, cap, "%s_%s", scen_names[runs[j / FES_POP_NMETRIC]],
-                 metric_names[j % FES_POP_NMETRIC]);
+                 fes_population_metric_name(pop, (int)(j % FES_POP_NMETRIC)));
     }
     return ncol;
 }

@@ -74,7 +74,7 @@ static json_t *scenario_json(const fes_population *pop, const fes_pop_subject *s
             bad);
         put(jm, "worst", jw, bad);
         put(jm, "n", json_integer((json_int_t)st.n), bad);
-        put(j, fes_pop_metric_name(m), jm, bad);
+        put(j, fes_population_metric_name(pop, m), jm, bad);
     }
     json_t *jf = json_array();
     if (!jf)
@@ -139,6 +139,10 @@ json_t *fes_population_json(const fes_population *pop, const fes_pop_subject *su
     put(root, "ref", json_string(ref_text ? ref_text : ""), &bad);
     put(root, "period_ms", json_real(o->period_ms), &bad);
     put(root, "fatigue", json_boolean(fes_population_model(pop)->has_fatigue), &bad);
+    if (o->angle) { /* the knee's angle loop: the reference and the metrics in degrees */
+        put(root, "ref_angle", json_true(), &bad);
+        put(root, "angle_min_deg", json_real(o->angle_min_deg), &bad);
+    }
     if (o->run[FES_POP_PID])
         put(root, "gains", fes_gains_json(&o->gains), &bad);
     for (int sc = 0; sc < FES_POP_NSCEN; sc++)

@@ -5,7 +5,9 @@
  * correlated logarithms correlate as asked (and non-positive-definite
  * correlations are refused); resampling from fitted subjects;
  * the percentiles against a direct computation (and numpy's values); a
- * failed subject counted, listed and left out; bad spreads refused.
+ * failed subject counted, listed and left out; bad spreads refused; the
+ * knee: each subject's angle loop the same as fes_control's on the drawn
+ * muscle with the joint, the names in degrees, a knee needed.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -15,8 +17,12 @@
 
 #include <jansson.h>
 
+#include "fes/control.h"
 #include "fes/io.h"
+#include "fes/joint.h"
 #include "fes/model.h"
+#include "fes/study_protocol.h"
+#include "fes/tune.h"
 #include "fes/population.h"
 #include "test_util.h"
 
@@ -196,6 +202,79 @@ static void tuned_subject_same_however_split(void **state)
     /* each subject its own tuning */
     assert_true(a[0].tuned.Kp != a[1].tuned.Kp || a[0].tuned.Ki != a[1].tuned.Ki);
     fes_population_free(pop);
+}
+
+/* The knee: subjects drive the preset knee and the pid scenario controls
+ * its angle; subject 1's metrics are fes_control's angle loop on its drawn
+ * muscle (the same doubles), the tuned gains lie in the angle loop's box,
+ * the names are in degrees; without a joint the angle is refused. */
+static void knee_subjects_control_the_angle(void **state)
+{
+    (void)state;
+    fes_params p;
+    fes_params_preset("ding2003", &p);
+    fes_pop_options o;
+    fes_pop_options_init(&o);
+    o.n_subjects = 2;
+    o.seed = 5;
+    o.run[FES_POP_PID] = 1;
+    o.run[FES_POP_PID_TUNED] = 1;
+    o.gains = (fes_pid_gains){0.0126, 0.0011, 0.24};
+    o.angle = 1;
+    fes_error err;
+    assert_int_equal(fes_pop_spread_parse(&o, &p, "A=0.2,tau1=0.2", &err), FES_OK);
+    fes_ref *ref = fes_ref_alloc();
+    assert_int_equal(fes_ref_parse(ref, "60@400,45@400", NULL, NULL, &err), FES_OK);
+    fes_population *pop = fes_population_alloc();
+    /* no joint: refused, naming the knee */
+    assert_int_equal(fes_population_set(pop, &p, ref, &o, &err), FES_EINVAL);
+    assert_non_null(strstr(err.msg, "knee"));
+    assert_int_equal(fes_joint_preset("knee", &o.joint), FES_OK);
+    o.has_joint = 1;
+    assert_int_equal(fes_population_set(pop, &p, ref, &o, &err), FES_OK);
+    assert_true(fes_population_model(pop)->has_joint);
+    fes_pop_subject s[2];
+    assert_int_equal(fes_population_run(pop, 0, 2, 1, s, &err), FES_OK);
+    fes_params sub;
+    assert_int_equal(fes_population_draw(pop, 1, &sub, NULL, NULL), FES_OK);
+    assert_true(sub.has_joint);
+    fes_control_options co;
+    fes_study_loop_safe(&sub, o.period_ms, o.pulse_width_us, &co);
+    co.angle = 1;
+    co.gains = o.gains;
+    fes_control *c = fes_control_alloc();
+    assert_int_equal(fes_control_set(c, &sub, ref, &co, &err), FES_OK);
+    assert_int_equal(fes_control_run(c), FES_OK);
+    fes_control_metrics cm;
+    fes_control_get_metrics(c, &cm);
+    fes_control_free(c);
+    assert_int_equal(s[1].status[FES_POP_PID], FES_POP_OK);
+    fes_assert_abs(s[1].m[FES_POP_PID][FES_POP_MSE], cm.mse, 0);
+    fes_assert_abs(s[1].m[FES_POP_PID][FES_POP_IAE], cm.iae, 0);
+    assert_true(cm.mse > 1 && cm.mse < 1e4); /* deg^2: a knee swung, not newtons */
+    fes_tune_options box;
+    fes_tune_options_init(&box);
+    fes_tune_options_angle(&box);
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(s[i].status[FES_POP_PID_TUNED], FES_POP_OK);
+        assert_true(s[i].tuned.Kp >= 0 && s[i].tuned.Kp <= box.ub[0]);
+        assert_true(s[i].tuned.Kd >= 0 && s[i].tuned.Kd <= box.ub[2]);
+        /* the tuned gains beat the given ones on their own subject */
+        assert_true(s[i].m[FES_POP_PID_TUNED][FES_POP_MSE] < s[i].m[FES_POP_PID][FES_POP_MSE]);
+    }
+    assert_string_equal(fes_population_metric_name(pop, FES_POP_MSE), "mse_deg2");
+    assert_string_equal(fes_population_metric_name(pop, FES_POP_IAE), "iae_deg_ms");
+    char name[96];
+    fes_population_column_name(pop, 3, name, sizeof name);
+    assert_string_equal(name, "pid_mse_deg2");
+    json_t *j = fes_population_json(pop, s, 2, "60@400,45@400");
+    assert_non_null(json_object_get(json_object_get(json_object_get(j, "scenarios"), "pid"),
+                                    "rmse_deg"));
+    assert_true(json_is_true(json_object_get(j, "ref_angle")));
+    assert_non_null(json_object_get(json_object_get(j, "model"), "joint"));
+    json_decref(j);
+    fes_population_free(pop);
+    fes_ref_free(ref);
 }
 
 /* numpy.percentile's default written out the slow way */
@@ -478,6 +557,7 @@ int main(void)
         cmocka_unit_test(percentiles_against_direct),
         cmocka_unit_test(failed_subject_counted_listed_left_out),
         cmocka_unit_test(bad_spreads_refused),
+        cmocka_unit_test(knee_subjects_control_the_angle),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

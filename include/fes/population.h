@@ -30,7 +30,18 @@
  * statistics (median, 5th and 95th percentiles by linear interpolation
  * between order statistics as numpy's default, the worst subject).
  *
- * Units: time ms, force N; mse N^2, rmse N, iae N ms.
+ * With a knee (options.angle; the joint of options.joint, or the model's
+ * own joint block) every subject's muscle drives the knee (the joint's own
+ * parameters are not spread) and the scenarios control its angle on the
+ * reference in degrees (fes_control_options.angle, the hard stop
+ * options.angle_min_deg): pid the given gains per degree; pid_tuned tuned
+ * on the population's reference itself in the angle loop's search box
+ * (fes_tune_options_angle); nmpc with the angle's default horizon and rate
+ * weight (fes_control_nmpc_defaults). The metrics are then in degrees:
+ * mse_deg2, rmse_deg, iae_deg_ms (fes_population_metric_name).
+ *
+ * Units: time ms, force N; mse N^2, rmse N, iae N ms (the knee: deg^2, deg,
+ * deg ms).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -42,6 +53,7 @@
 
 #include "fes/base.h"
 #include "fes/identify.h"
+#include "fes/joint.h"
 #include "fes/model.h"
 #include "fes/pid.h"
 #include "fes/ref.h"
@@ -119,6 +131,15 @@ typedef struct fes_pop_options {
                                     model's fatigue block; 0: they drop it */
     double period_ms;            /* [ms] pulse period; finite, > 0. Default 20 */
     double pulse_width_us;       /* [us] for the charge; default 500 */
+    int has_joint;               /* nonzero: the subjects drive `joint` (it replaces
+                                    the model's joint block); 0 (default): the
+                                    model's own joint, if any */
+    fes_joint joint;             /* with has_joint (validated by fes_population_set) */
+    int angle;                   /* nonzero: the scenarios control the knee's angle
+                                    (the subjects need a joint); the reference and
+                                    the metrics in degrees. Default 0: the force */
+    double angle_min_deg;        /* [deg] with angle: the hard stop (a fresh angle
+                                    below it latches the fault); finite, default 0 */
     fes_cancel *cancel;          /* borrowed; NULL (default) for none. Once set,
                                     fes_population_run starts no more subjects
                                     and returns FES_ECANCELED */
@@ -201,6 +222,13 @@ typedef struct fes_pop_subject {
 /** fes_population - a population ready to run (opaque). */
 typedef struct fes_population fes_population;
 
+/**
+ * fes_population_metric_name - metric m's name in the results of pop: "mse",
+ * "rmse", "iae" for the force; "mse_deg2", "rmse_deg", "iae_deg_ms" for
+ * the knee's angle (options.angle). NULL for m out of range.
+ */
+FES_API const char *fes_population_metric_name(const fes_population *pop, int m);
+
 /** fes_population_alloc - an empty population; NULL if out of memory. Free
  *  with fes_population_free. */
 FES_API fes_population *fes_population_alloc(void);
@@ -282,9 +310,11 @@ FES_API int fes_population_stats(const fes_pop_subject *subjects, size_t n, int 
 /**
  * fes_population_json - the result as a JSON object (a json_t, owned by the
  * caller: json_decref): "subjects", "seed", "spread" (name to CV), "model",
- * "correlation" ("A:B" to r), "pool" (with one: "subjects", "columns"), "ref", "period_ms", "fatigue", "gains" (with
+ * "correlation" ("A:B" to r), "pool" (with one: "subjects", "columns"), "ref", "period_ms", "fatigue",
+ * with the knee's angle "ref_angle" (true) and "angle_min_deg", "gains" (with
  * pid), and "scenarios": for
- * each scenario run, per metric "median", "p5", "p95", "worst" {"subject",
+ * each scenario run, per metric (fes_population_metric_name's) "median",
+ * "p5", "p95", "worst" {"subject",
  * "value", "params" (the worst subject's drawn values by name)} and "n",
  * then "failed" (the failed subjects' indices, ascending) and "n_failed".
  * subjects[0 .. n-1] must be subjects 0 .. n-1 in order. ref_text is the
@@ -298,7 +328,8 @@ FES_API struct json_t *fes_population_json(const fes_population *pop,
  * fes_population_column_name - the per-subject table's columns, in order:
  * "subject", "pool_row" (with a pool), each drawn quantity by its name (the
  * pool's, then the spread's not in the pool), then SCENARIO_mse,
- * SCENARIO_rmse, SCENARIO_iae for each scenario run. Column k's name into
+ * SCENARIO_rmse, SCENARIO_iae for each scenario run (the knee's:
+ * SCENARIO_mse_deg2, ...). Column k's name into
  * buf (cap bytes); returns the number of columns, or 0 with buf empty for k
  * out of range (k = SIZE_MAX asks for the count alone).
  */
