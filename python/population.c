@@ -241,9 +241,12 @@ static int pop_pool(PyObject *d, const fes_params *p, fes_pop_options *o, double
 /* The arguments of population() and of a chunk, checked into a population. */
 typedef struct pop_args {
     PyObject *model, *spread, *gains, *ref, *corr, *resample;
+    PyObject *joint; /* None, "knee", a joint file or dict (joint_from) */
     Py_ssize_t subjects;
     unsigned long long seed;
     int tune, nmpc, fatigue;
+    int angle;        /* ref_angle: the knee's angle loop */
+    double angle_min; /* [deg] its hard stop */
     double period_ms;
     fes_cancel *cancel; /* NULL on a worker: its chunk is the unit of work */
 } pop_args;
@@ -272,6 +275,15 @@ static int pop_build(const pop_args *a, fes_population **pop, const char **ref_t
     o.fatigue = a->fatigue;
     o.run[FES_POP_PID_TUNED] = a->tune;
     o.run[FES_POP_NMPC] = a->nmpc;
+    o.angle = a->angle;
+    o.angle_min_deg = a->angle_min;
+    if (a->joint && a->joint != Py_None) {
+        fes_params pj = p; /* the joint read as every function's joint= */
+        if (joint_from(a->joint, &pj) < 0)
+            return -1;
+        o.has_joint = 1;
+        o.joint = pj.joint;
+    }
     if (pop_gains(a->gains, &o.gains, &o.run[FES_POP_PID]) < 0)
         return -1;
     if (!PyDict_Check(a->spread)) {
@@ -377,7 +389,9 @@ static int pop_run(const fes_population *pop, size_t i0, size_t i1, size_t n_thr
 }
 
 /* The chunk's configuration: what a worker needs to rebuild the population
- * (the model as its JSON, so a worker needs no model file). */
+ * (the model as its JSON, so a worker needs no model file nor joint file:
+ * the population's model carries the subjects' joint block), and the knee's
+ * angle loop (ref_angle, angle_min). */
 static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
 {
     json_t *jm = fes_model_json(fes_population_model(pop));
@@ -391,10 +405,11 @@ static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
     Py_XDECREF(model);
     if (!dict)
         return NULL;
-    PyObject *cfg = Py_BuildValue("(OOnKOiiOdiOO)", dict, a->spread, a->subjects, a->seed,
+    PyObject *cfg = Py_BuildValue("(OOnKOiiOdiOOid)", dict, a->spread, a->subjects, a->seed,
                                   a->gains ? a->gains : Py_None, a->tune, a->nmpc, a->ref,
                                   a->period_ms, a->fatigue, a->corr ? a->corr : Py_None,
-                                  a->resample ? a->resample : Py_None);
+                                  a->resample ? a->resample : Py_None, a->angle,
+                                  a->angle_min);
     Py_DECREF(dict);
     return cfg;
 }
@@ -402,9 +417,9 @@ static PyObject *chunk_config(const pop_args *a, const fes_population *pop)
 static int config_args(PyObject *cfg, pop_args *a)
 {
     memset(a, 0, sizeof *a);
-    return PyArg_ParseTuple(cfg, "OOnKOppOdpOO", &a->model, &a->spread, &a->subjects,
+    return PyArg_ParseTuple(cfg, "OOnKOppOdpOOpd", &a->model, &a->spread, &a->subjects,
                             &a->seed, &a->gains, &a->tune, &a->nmpc, &a->ref, &a->period_ms,
-                            &a->fatigue, &a->corr, &a->resample)
+                            &a->fatigue, &a->corr, &a->resample, &a->angle, &a->angle_min)
                ? 0
                : -1;
 }
@@ -540,7 +555,8 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     (void)self;
     static char *kwlist[] = {"model", "spread", "subjects", "seed", "gains", "tune",
                              "nmpc",  "ref",    "period_ms", "client", "fatigue", "chunk",
-                             "threads", "corr", "resample", NULL};
+                             "threads", "corr", "resample", "joint", "ref_angle", "angle_min",
+                             NULL};
     pop_args a;
     memset(&a, 0, sizeof a);
     a.seed = 1;
@@ -550,11 +566,16 @@ PyObject *fes_py_population(PyObject *self, PyObject *args, PyObject *kw)
     a.cancel = &cancel; /* Ctrl-C stops a local run (run_cancelable) */
     PyObject *client = Py_None, *ref = NULL, *seed = NULL;
     Py_ssize_t chunk = 0, threads = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnnOO", kwlist, &a.model, &a.spread,
-                                     &a.subjects, &seed, &a.gains, &a.tune, &a.nmpc, &ref,
-                                     &a.period_ms, &client, &a.fatigue, &chunk, &threads,
-                                     &a.corr, &a.resample))
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OOn|OOppOdOpnnOOOpd", kwlist, &a.model,
+                                     &a.spread, &a.subjects, &seed, &a.gains, &a.tune, &a.nmpc,
+                                     &ref, &a.period_ms, &client, &a.fatigue, &chunk, &threads,
+                                     &a.corr, &a.resample, &a.joint, &a.angle, &a.angle_min))
         return NULL;
+    if (a.angle && !ref) {
+        PyErr_SetString(PyExc_TypeError, "ref_angle: give the knee's reference in degrees "
+                                         "(ref='60@1000,40@1000')");
+        return NULL;
+    }
     if (seed) {
         /* a seed is a non-negative integer below 2^64, as --seed's */
         a.seed = PyLong_Check(seed) ? PyLong_AsUnsignedLongLong(seed) : 0;

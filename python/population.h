@@ -15,7 +15,8 @@ PyObject *fes_py_population_chunk(PyObject *self, PyObject *args);
 #define FES_PY_POPULATION_DOC                                                                \
     "population(model, spread, subjects, seed=1, gains=None, tune=False, nmpc=False,\n"      \
     "           ref='80@1000,130@1000,180@1000', period_ms=20, client=None, fatigue=True,\n" \
-    "           chunk=0, threads=0, corr=None, resample=None) -> dict\n"                     \
+    "           chunk=0, threads=0, corr=None, resample=None, joint=None,\n"               \
+    "           ref_angle=False, angle_min=0) -> dict\n"                                    \
     "\n"                                                                                     \
     "`fes study population`: N virtual subjects, each parameter of `spread` (a dict of\n"    \
     "name to coefficient of variation) log-normal around the model's value, subject i\n"     \
@@ -25,7 +26,13 @@ PyObject *fes_py_population_chunk(PyObject *self, PyObject *args);
     "scenarios: per metric median, p5, p95, worst; failed) with `per_subject`, a dict\n"     \
     "of numpy arrays named as the command's CSV columns. With a dask.distributed\n"          \
     "`client` the subjects run as tasks on its workers in chunks of `chunk` (0:\n"           \
-    "automatic), merged in subject order: the same bits as without one.\n"
+    "automatic), merged in subject order: the same bits as without one.\n"                  \
+    "With joint='knee' (or a joint file or dict) every subject drives the knee (the\n"      \
+    "joint's own parameters not spread); ref_angle=True controls its angle on `ref`\n"     \
+    "in degrees (needed then), as `fes study population --joint J --ref-angle REF`:\n"     \
+    "gains per degree, tune on `ref` itself in the angle loop's box, the NMPC's angle\n"   \
+    "defaults, angle_min [deg] the hard stop; the metrics mse_deg2, rmse_deg,\n"           \
+    "iae_deg_ms.\n"
 #define FES_PY_POPULATION_CHUNK_DOC                                                          \
     "_population_chunk(config, i0, i1) -> bytes: subjects i0..i1-1 of a population\n"       \
     "(the task fes.population gives a dask worker; not for direct use)\n"

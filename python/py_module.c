@@ -9,13 +9,12 @@
 
 PyObject *fes_exc;
 
-static PyObject *py_presets(PyObject *self, PyObject *unused)
+/* A NULL-terminated list of names as a Python list. */
+static PyObject *names_py(const char *const *names)
 {
-    (void)self;
-    (void)unused;
     PyObject *l = PyList_New(0);
-    for (size_t i = 0; l && fes_preset_names[i]; i++) {
-        PyObject *s = PyUnicode_FromString(fes_preset_names[i]);
+    for (size_t i = 0; l && names[i]; i++) {
+        PyObject *s = PyUnicode_FromString(names[i]);
         if (!s || PyList_Append(l, s) < 0)
             Py_CLEAR(l);
         Py_XDECREF(s);
@@ -23,17 +22,37 @@ static PyObject *py_presets(PyObject *self, PyObject *unused)
     return l;
 }
 
-const char model_doc[] = PyDoc_STR(
-"model(model) -> dict\n"
-"\n"
-"A model (preset name, JSON file or dict) as the validated dict {'params':\n"
-"{A [N/ms], tau1 [ms], tau2 [ms], Km, R0, tau_c [ms]}, [fatigue], [recruitment]}.\n");
-
-static PyObject *py_model(PyObject *self, PyObject *arg)
+static PyObject *py_presets(PyObject *self, PyObject *unused)
 {
     (void)self;
+    (void)unused;
+    return names_py(fes_preset_names);
+}
+
+static PyObject *py_joint_presets(PyObject *self, PyObject *unused)
+{
+    (void)self;
+    (void)unused;
+    return names_py(fes_joint_preset_names);
+}
+
+const char model_doc[] = PyDoc_STR(
+"model(model, *, joint=None) -> dict\n"
+"\n"
+"A model (preset name, JSON file or dict) as the validated dict {'params':\n"
+"{A [N/ms], tau1 [ms], tau2 [ms], Km, R0, tau_c [ms]}, [fatigue], [recruitment],\n"
+"[angle], [joint], ...}. joint ('knee', a joint file or dict) replaces the\n"
+"model's joint block, as every function's joint= does (joint_presets()).\n");
+
+static PyObject *py_model(PyObject *self, PyObject *args, PyObject *kw)
+{
+    (void)self;
+    static char *kwlist[] = {"model", "joint", NULL};
+    PyObject *om, *oj = Py_None;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "O|$O", kwlist, &om, &oj))
+        return NULL;
     fes_params p;
-    if (model_from(arg, &p, NULL) < 0)
+    if (model_from(om, &p, NULL) < 0 || joint_from(oj, &p) < 0)
         return NULL;
     return model_py(&p);
 }
@@ -44,14 +63,17 @@ static PyMethodDef methods[] = {
     {"validate", (PyCFunction)(void (*)(void))py_validate, METH_VARARGS | METH_KEYWORDS, validate_doc},
     {"tune", (PyCFunction)(void (*)(void))py_tune, METH_VARARGS | METH_KEYWORDS, tune_doc},
     {"control", (PyCFunction)(void (*)(void))py_control, METH_VARARGS | METH_KEYWORDS, control_doc},
-    {"model", (PyCFunction)py_model, METH_O, model_doc},
+    {"model", (PyCFunction)(void (*)(void))py_model, METH_VARARGS | METH_KEYWORDS, model_doc},
     {"presets", (PyCFunction)py_presets, METH_NOARGS, "presets() -> list: the preset model names"},
+    {"joint_presets", (PyCFunction)py_joint_presets, METH_NOARGS,
+     "joint_presets() -> list: the preset joint names (joint='knee')"},
     FES_PY_POPULATION_METHODS
     {NULL, NULL, 0, NULL}};
 
 const char module_doc[] = PyDoc_STR(
 "fes: functional electrical stimulation from Python (Ding's muscle model, PSO\n"
-"identification, PID control), over the C library libfes.\n"
+"identification, PID and NMPC control, the knee: joint='knee'), over the C\n"
+"library libfes.\n"
 "\n"
 "Units: time ms, force N, current mA, width us. Functions take numpy arrays and\n"
 "return numpy arrays and plain dicts shaped like the fes command's JSON;\n"

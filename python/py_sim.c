@@ -23,7 +23,8 @@ static const char sim_doc[] = PyDoc_STR(
 "\n"
 "One simulated muscle for custom loops: advance(t_ms) integrates to an absolute\n"
 "time [ms], pulse(scale) delivers a pulse of calcium scale alpha (or\n"
-"pulse(current_ma=I) through the model's recruitment curve; with a width block,\n"
+"pulse(current_ma=I) through the model's recruitment curve, or Veltink's input;\n"
+"with a width block,\n"
 "as ding2007, pulse(scale, width_us=W) of phase width W [us]), and force [N], cn,\n"
 "t_ms [ms] and stim [1/ms] read the state. dt is the largest internal step\n"
 "[ms] (0: the default). reset() goes back to rest at 0 ms.\n"
@@ -133,6 +134,13 @@ static PyObject *Sim_pulse(SimObject *self, PyObject *args, PyObject *kw)
             return raise_msg("pulse: give scale or current_ma, not both");
         if (number_of(oc, "pulse", "current_ma", &c) < 0)
             return NULL;
+        if (p->family == FES_FAMILY_VELTINK && isfinite(c) && c >= 0) {
+            /* Veltink's activation is driven by the current itself */
+            if (fes_sim_pulse_current(&self->sim, c) < 0)
+                return raise_msg("pulse: refused at %.9g ms (a second pulse at the same "
+                                 "time?)", fes_sim_time(&self->sim));
+            Py_RETURN_NONE;
+        }
         if (!p->has_recruitment)
             return raise_msg("pulse: current_ma needs a model with a recruitment curve");
         if (!isfinite(c) || c < 0)

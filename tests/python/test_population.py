@@ -113,7 +113,17 @@ def test_dask_local_cluster_same_bits():
         dist = fes.population("paper", SPREAD, 12, tune=True, ref="100@200", client=client,
                               **extra,
                               chunk=5, **{k: v for k, v in KW.items() if k != "ref"})
+        # the knee's angle loop: the workers rebuild the joint and the angle
+        # from the chunk's configuration (a joint dict, angle_min not 0)
+        knee = dict(gains=(0.0126, 0.0011, 0.24), nmpc=True, ref="60@300,45@300",
+                    joint={"joint": {"theta0_deg": 70}}, ref_angle=True, angle_min=-5,
+                    seed=3)
+        kdist = fes.population("ding2003", {"A": 0.2}, 3, client=client, chunk=2, **knee)
         # the tasks ran on the workers, not here
         assert len(client.scheduler_info()["workers"]) == 2
     same_bits(local.pop("per_subject"), dist.pop("per_subject"))
     assert local == dist
+    klocal = fes.population("ding2003", {"A": 0.2}, 3, **knee)
+    same_bits(klocal.pop("per_subject"), kdist.pop("per_subject"))
+    assert klocal == kdist and klocal["angle_min_deg"] == -5
+    assert klocal["model"]["joint"]["theta0_deg"] == 70
