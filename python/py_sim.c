@@ -134,7 +134,9 @@ static PyObject *Sim_pulse(SimObject *self, PyObject *args, PyObject *kw)
             return raise_msg("pulse: give scale or current_ma, not both");
         if (number_of(oc, "pulse", "current_ma", &c) < 0)
             return NULL;
-        if (p->family == FES_FAMILY_VELTINK && isfinite(c) && c >= 0) {
+        if (!isfinite(c) || c < 0)
+            return raise_msg("pulse: current_ma = %.9g must be finite and >= 0 mA", c);
+        if (p->family == FES_FAMILY_VELTINK) {
             /* Veltink's activation is driven by the current itself */
             if (fes_sim_pulse_current(&self->sim, c) < 0)
                 return raise_msg("pulse: refused at %.9g ms (a second pulse at the same "
@@ -142,9 +144,8 @@ static PyObject *Sim_pulse(SimObject *self, PyObject *args, PyObject *kw)
             Py_RETURN_NONE;
         }
         if (!p->has_recruitment)
-            return raise_msg("pulse: current_ma needs a model with a recruitment curve");
-        if (!isfinite(c) || c < 0)
-            return raise_msg("pulse: current_ma = %.9g must be finite and >= 0 mA", c);
+            return raise_msg("pulse: current_ma needs a model with a recruitment curve (or "
+                             "Veltink's family)");
         scale = fes_recruit_lambda(&p->recruitment, c);
     } else if (os != Py_None && number_of(os, "pulse", "scale", &scale) < 0) {
         return NULL;

@@ -52,6 +52,12 @@ def test_sim_without_a_joint_veltink_and_hold_angle():
         v.pulse(current_ma=40)
     v.advance(1000)
     assert 0 < v.activation < 1 and 0.2 <= v.fitness < 1
+    ref = fes.simulate("veltink1992-riener", {"t_ms": [25.0 * k for k in range(40)],
+                                              "current_ma": [40.0] * 40, "end_ms": 1000})
+    assert v.activation == pytest.approx(ref["a"][-1], rel=1e-8)
+    assert v.fitness == pytest.approx(ref["mu"][-1], rel=1e-8)
+    with pytest.raises(fes.Error, match=">= 0 mA"):
+        v.pulse(current_ma=-1)
     # marion2009 held at 40 deg: the force of simulate(angle=40)
     m = fes.Sim("marion2009")
     m.hold_angle(40)
