@@ -323,8 +323,18 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
             return '?';
         }
     }
-    unsigned char uc = (unsigned char)c;
-    if (o->seen[uc] && !(o->repeatable && strchr(o->repeatable, c))) {
+    int rep = c > 0 && c < 256 && o->repeatable && strchr(o->repeatable, c);
+    for (const int *v = o->repeatable_vals; v && *v && !rep; v++)
+        rep = *v == c;
+    size_t slot = (size_t)(unsigned char)c;
+    if (c >= 256) {
+        slot = 256;
+        for (const struct option *lo = o->longopts; lo && lo->name && lo->val != c; lo++)
+            slot++;
+        if (slot >= sizeof o->seen)
+            slot = sizeof o->seen - 1;
+    }
+    if (o->seen[slot] && !rep) {
         const char *name = NULL;
         for (const struct option *lo = o->longopts; lo && lo->name; lo++)
             if (lo->val == c)
@@ -335,7 +345,7 @@ int cli_getopt(cli_opts *o, int argc, char **argv)
             cli_msg(o->cmd, "option '-%c' given twice", c);
         return '?';
     }
-    o->seen[uc] = 1;
+    o->seen[slot] = 1;
     return c;
 }
 

@@ -77,15 +77,19 @@ int cli_split(const char *cmd, const char *opt, const char *arg, char *buf, size
  * turns unknown options, missing values and stray positional arguments into
  * one clear message: it returns the option's val, -1 at the end, or '?'
  * after printing the error (the caller then exits 2). `seen` (one byte per
- * option index, zeroed by the caller) rejects an option given twice unless
- * its index is in `repeatable` (a string of option val characters).
+ * option, zeroed by the caller) rejects an option given twice unless its
+ * val is in `repeatable` (a string of option val characters) or in
+ * `repeatable_vals` (for vals beyond a character, 0-terminated).
  */
 typedef struct cli_opts {
     const char *cmd;
     const char *shortopts;
     const struct option *longopts;
     const char *repeatable;
-    unsigned char seen[256];
+    const int *repeatable_vals;
+    /* a val below 256 at its own byte (a short option and its long form
+     * are one option), a larger one at 256 + its index in longopts */
+    unsigned char seen[512];
     int checked; /* the table was checked for duplicate values */
 } cli_opts;
 

@@ -501,7 +501,7 @@ int cmd_control(int argc, char **argv)
     if (json) {
         result = result_json(&l, ctl, ref_arg, l.noise_seed, volts);
         if (result && angle)
-            cli_knee_mse_names(result);
+            fes_angle_result_json(result);
         if (result) {
             json_object_set_new(result, "decision_us", cli_decision_json(dec_us, n_dec));
             if (plant)

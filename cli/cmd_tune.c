@@ -129,7 +129,12 @@ int cmd_tune(int argc, char **argv)
         {"angle-min", required_argument, NULL, OPT_ANGLE_MIN},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
-    cli_opts opts = {.cmd = cmd, .shortopts = ":h", .longopts = longopts, .repeatable = "r"};
+    static const int more[] = {OPT_REF_ANGLE, 0};
+    cli_opts opts = {.cmd = cmd,
+                     .shortopts = ":h",
+                     .longopts = longopts,
+                     .repeatable = "r",
+                     .repeatable_vals = more};
     const char *joint = NULL;
     int angle = 0, plain_ref = 0;
     const char *bounds_arg = NULL;
@@ -165,7 +170,8 @@ int cmd_tune(int argc, char **argv)
         case 'r':
         case OPT_REF_ANGLE:
             if (n_refs == MAX_REFS) {
-                cli_msg(cmd, "--ref: at most %d references", MAX_REFS);
+                cli_msg(cmd, "%s: at most %d references", c == 'r' ? "--ref" : "--ref-angle",
+                        MAX_REFS);
                 goto cleanup;
             }
             *(c == 'r' ? &plain_ref : &angle) = 1;
@@ -322,7 +328,7 @@ int cmd_tune(int argc, char **argv)
         json_t *prov = cli_loop_provenance(&l, seed);
         json_object_set_new(result, "provenance", prov ? prov : json_null());
         if (angle)
-            cli_knee_mse_names(result);
+            fes_angle_result_json(result);
     }
     if (!result || cli_json_put(&of, result) < 0) {
         cli_msg(cmd, "out of memory");

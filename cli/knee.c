@@ -9,6 +9,7 @@
 
 #include "cli.h"
 #include "fes/joint_json.h"
+#include "fes/result_json.h"
 
 int cli_knee_joint(const char *cmd, const char *joint, cli_loop *l)
 {
@@ -24,38 +25,3 @@ int cli_knee_joint(const char *cmd, const char *joint, cli_loop *l)
     return 0;
 }
 
-/* Rename key `from` of object o to `to`, if there. */
-static void rename_key(json_t *o, const char *from, const char *to)
-{
-    json_t *v = json_object_get(o, from);
-    if (v) {
-        json_object_set(o, to, v);
-        json_object_del(o, from);
-    }
-}
-
-void cli_knee_mse_names(json_t *r)
-{
-    if (json_is_array(r)) {
-        size_t i;
-        json_t *v;
-        json_array_foreach(r, i, v)
-            cli_knee_mse_names(v);
-        return;
-    }
-    if (!json_is_object(r))
-        return;
-    rename_key(r, "mse", "mse_deg2");
-    rename_key(r, "rmse", "rmse_deg");
-    rename_key(r, "iae", "iae_deg_ms");
-    rename_key(r, "ref_n", "ref_deg");
-    rename_key(r, "max_abs_err_last500_n", "max_abs_err_last500_deg");
-    const char *key;
-    json_t *v;
-    void *tmp;
-    json_object_foreach_safe(r, tmp, key, v)
-    {
-        if (strcmp(key, "settings") != 0 && strcmp(key, "model") != 0)
-            cli_knee_mse_names(v);
-    }
-}

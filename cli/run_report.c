@@ -164,7 +164,7 @@ void *run_summary_json(const run *x, const rt_pct *lat, const rt_pct *jit, doubl
         json_t *m = json_pack("{s:I,s:o,s:o,s:o}", "samples", (json_int_t)tr.n, "mse",
                               cli_num(tr.mse), "rmse", cli_num(tr.rmse), "iae", cli_num(tr.iae));
         if (m && x->angle) {
-            cli_knee_mse_names(m);
+            fes_angle_result_json(m);
             json_object_set_new(s, "angles", json_integer((json_int_t)st.angles));
             json_object_set_new(s, "angle_duplicates",
                                 json_integer((json_int_t)st.angle_duplicates));

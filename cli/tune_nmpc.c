@@ -69,7 +69,7 @@ int cli_tune_nmpc(const char *cmd, const cli_loop *l, const fes_ref *const *refs
         "evals", (json_int_t)res.evals, "time_s", elapsed, "settings", settings, "model",
         cli_loop_model_json(l), "provenance", cli_loop_provenance(l, seed));
     if (result && l->ctl.angle) /* the angle loop's cost, in deg^2 */
-        cli_knee_mse_names(result);
+        fes_angle_result_json(result);
     if (!result || cli_json_put(&of, result) < 0) {
         json_decref(result);
         fes_ofile_abort(&of);

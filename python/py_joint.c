@@ -101,22 +101,26 @@ static int py_rename(PyObject *d, const char *from, const char *to)
     return rc < 0 ? -1 : PyDict_DelItemString(d, from);
 }
 
+/* Every key of d that fes_angle_result_keys names, renamed. */
+static int rename_keys(PyObject *d)
+{
+    for (size_t k = 0; fes_angle_result_keys[k][0]; k++)
+        if (py_rename(d, fes_angle_result_keys[k][0], fes_angle_result_keys[k][1]) < 0)
+            return -1;
+    return 0;
+}
+
 int angle_names_py(PyObject *res)
 {
-    static const char *const from[] = {"mse", "rmse", "iae", "ref_n"};
-    static const char *const to[] = {"mse_deg2", "rmse_deg", "iae_deg_ms", "ref_deg"};
-    for (int i = 0; i < 4; i++)
-        if (py_rename(res, from[i], to[i]) < 0)
-            return -1;
+    if (rename_keys(res) < 0)
+        return -1;
     PyObject *steps = PyDict_GetItemString(res, "steps");
     for (Py_ssize_t i = 0; steps && PyList_Check(steps) && i < PyList_Size(steps); i++) {
         PyObject *st = PyList_GetItem(steps, i);
-        if (PyDict_Check(st) && (py_rename(st, "ref_n", "ref_deg") < 0 ||
-                                 py_rename(st, "mse", "mse_deg2") < 0 ||
-                                 py_rename(st, "max_abs_err_last500_n",
-                                           "max_abs_err_last500_deg") < 0))
+        if (PyDict_Check(st) && rename_keys(st) < 0)
             return -1;
     }
+    /* the pulses' arrays: the columns of fes control's --pulses in the angle loop */
     PyObject *pulses = PyDict_GetItemString(res, "pulses");
     if (pulses && PyDict_Check(pulses) &&
         (py_rename(pulses, "force_n", "theta_deg") < 0 || py_rename(pulses, "error_n", "error_deg") < 0))
@@ -126,9 +130,6 @@ int angle_names_py(PyObject *res)
 
 int angle_names_deep(PyObject *o)
 {
-    static const char *const from[] = {"mse", "rmse", "iae", "ref_n", "max_abs_err_last500_n"};
-    static const char *const to[] = {"mse_deg2", "rmse_deg", "iae_deg_ms", "ref_deg",
-                                     "max_abs_err_last500_deg"};
     if (PyList_Check(o)) {
         for (Py_ssize_t i = 0; i < PyList_GET_SIZE(o); i++)
             if (angle_names_deep(PyList_GET_ITEM(o, i)) < 0)
@@ -137,9 +138,8 @@ int angle_names_deep(PyObject *o)
     }
     if (!PyDict_Check(o))
         return 0;
-    for (size_t i = 0; i < sizeof from / sizeof *from; i++)
-        if (py_rename(o, from[i], to[i]) < 0)
-            return -1;
+    if (rename_keys(o) < 0)
+        return -1;
     /* the values, not the settings and the model (their names are the inputs') */
     PyObject *k, *v;
     Py_ssize_t pos = 0;

@@ -7,6 +7,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include <jansson.h>
 
@@ -282,6 +283,43 @@ json_t *fes_tune_result_json(fes_tune *t, const fes_tune_result *res, const fes_
         return NULL;
     }
     return root;
+}
+
+const char *const fes_angle_result_keys[][2] = {
+    {"mse", "mse_deg2"},
+    {"rmse", "rmse_deg"},
+    {"iae", "iae_deg_ms"},
+    {"ref_n", "ref_deg"},
+    {"max_abs_err_last500_n", "max_abs_err_last500_deg"},
+    {"mse_per_ref", "mse_deg2_per_ref"},
+    {NULL, NULL}};
+
+void fes_angle_result_json(json_t *r)
+{
+    if (json_is_array(r)) {
+        size_t i;
+        json_t *v;
+        json_array_foreach(r, i, v)
+            fes_angle_result_json(v);
+        return;
+    }
+    if (!json_is_object(r))
+        return;
+    for (size_t k = 0; fes_angle_result_keys[k][0]; k++) {
+        json_t *v = json_object_get(r, fes_angle_result_keys[k][0]);
+        if (v) {
+            json_object_set(r, fes_angle_result_keys[k][1], v);
+            json_object_del(r, fes_angle_result_keys[k][0]);
+        }
+    }
+    const char *key;
+    json_t *v;
+    void *tmp;
+    json_object_foreach_safe(r, tmp, key, v)
+    {
+        if (strcmp(key, "settings") != 0 && strcmp(key, "model") != 0)
+            fes_angle_result_json(v);
+    }
 }
 
 json_t *fes_control_metrics_json(const fes_control *c, const fes_control_options *o)

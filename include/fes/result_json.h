@@ -94,6 +94,21 @@ FES_API struct json_t *fes_tune_result_json(fes_tune *t, const fes_tune_result *
 FES_API struct json_t *fes_cv_result_json(const fes_cv_result *cv, const char *const *names,
                                           const fes_params *base);
 
+/**
+ * fes_angle_result_keys - how a result's keys read in the knee's angle loop
+ * (fes_control_options.angle): pairs {force loop's name, angle loop's
+ * name}, e.g. {"mse", "mse_deg2"}, ended by {NULL, NULL}. The one table of
+ * the command's JSON and of Python's dicts.
+ */
+FES_API extern const char *const fes_angle_result_keys[][2];
+
+/**
+ * fes_angle_result_json - rename, in place and at any depth, every key of r
+ * that fes_angle_result_keys names, except inside "settings" and "model"
+ * (their names are the inputs'). NULL is a no-op.
+ */
+FES_API void fes_angle_result_json(struct json_t *r);
+
 #ifdef __cplusplus
 }
 #endif

@@ -65,4 +65,11 @@ sys.exit(b != {"Kp": [0.0, 0.02], "Ki": [0.0, 0.01], "Kd": [0.0, 0.1]})' ||
 expect_ok "$FES" tune --model ding2003 --period 25 --ref 60@300 --iters 2 --refine none --json tf.json
 python3 -c 'import json, sys; b = json.load(open("tf.json"))["bounds"]
 sys.exit(b != {"Kp": [0.0, 0.5], "Ki": [0.0, 0.05], "Kd": [0.0, 0.5]})' || fail "the force loop's box changed"
+# several angle references, as --ref: each one's MSE in deg^2
+expect_ok "$FES" tune --model ding2003 --joint knee --period 25 --ref-angle 60@300 --ref-angle 45@300 \
+  --iters 2 --refine none --json tr2.json
+python3 -c 'import json, sys; d = json.load(open("tr2.json"))
+sys.exit(not (d["refs"] == ["60@300", "45@300"] and len(d["mse_deg2_per_ref"]) == 2
+              and "mse_per_ref" not in d and "mse" not in d))' || fail "two --ref-angle: $(cat tr2.json | head -30)"
+expect_fail 2 "option '--joint' given twice" -- "$FES" tune --model ding2003 --joint knee --joint knee --period 25 --ref-angle 60@300
 finish

@@ -83,9 +83,9 @@ def test_tune_the_angle_as_the_command(tmp_path):
     cli = json.loads(out.read_text())
     r = fes.tune("ding2003", 25, "60@600,45@600", joint="knee", ref_angle=True, iters=4,
                  swarm=4, seed=3)
-    for k in ("Kp", "Ki", "Kd", "mse_deg2", "mse_per_ref", "bounds", "table1", "baseline"):
+    for k in ("Kp", "Ki", "Kd", "mse_deg2", "mse_deg2_per_ref", "bounds", "table1", "baseline"):
         assert r[k] == cli[k], k
-    assert "mse" not in r and r["bounds"]["Kp"] == [0, 0.02]  # the angle loop's box
+    assert "mse" not in r and "mse_per_ref" not in r and r["bounds"]["Kp"] == [0, 0.02]  # the angle box
     # bounds names part of the box, the rest stays the angle's
     b = fes.tune("ding2003", 25, "60@600", joint="knee", ref_angle=True, iters=2, swarm=3,
                  bounds={"Kd": (0, 0.1)})
