@@ -17,4 +17,13 @@ expect_ok "$FES" control --model subject.json --gains gains.json --period 20 \
 awk -F, 'NR > 1 && ($6 < 0 || $6 > 130 || ($7 - 0.1 * $6 > 1e-9 || 0.1 * $6 - $7 > 1e-9)) {exit 1}' program.csv ||
   fail "program.csv current/voltage out of bounds"
 grep -q '"mse"' metrics.json || fail "metrics.json lacks mse"
+# the knee of the tour: the angle held on the staircase by the NMPC, each
+# step's last 500 ms within 3 deg, never above 130 mA
+expect_ok "$FES" simulate --model ding2003 --joint knee --train cft25:2000,rest:1000 -o knee.csv
+[[ $(head -1 knee.csv) == t_ms,cn,force_n,theta_deg,omega_deg_s,torque_nm ]] || fail "knee.csv header"
+expect_ok "$FES" control --model ding2003 --joint knee --period 25 --controller nmpc \
+  --ref-angle 60@3000,40@3000,50@3000 -o knee_trace.csv --json knee.json
+python3 -c 'import json, sys; d = json.load(open("knee.json"))
+sys.exit(not (all(s["max_abs_err_last500_deg"] < 3 for s in d["steps"]) and d["current_max_ma"] <= 130))' ||
+  fail "the knee's staircase: $(head -c 600 knee.json)"
 finish
