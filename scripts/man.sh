@@ -28,13 +28,22 @@ synopsis() {
   done
 }
 
+# Commands with commands of their own (their usage lines are the parent's).
+subs_of() { [[ $1 == study ]] && echo "width knee population"; return 0; }
+
 commands() {
-  local c
+  local c s
   for c in "${cmds[@]}"; do
     echo ".SS fes $c"
     echo ".nf"
     "$fes" "$c" --help | roff
     echo ".fi"
+    for s in $(subs_of "$c"); do
+      echo ".SS fes $c $s"
+      echo ".nf"
+      "$fes" "$c" "$s" --help | roff
+      echo ".fi"
+    done
   done
 }
 
