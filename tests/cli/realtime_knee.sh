@@ -81,8 +81,12 @@ echo "knee: equal to fes control --ref-angle for pulses 0..$((fa - 1)) of 160"
 # the angle tracks as offline (a late pulse moves it a little)
 read -r r1 r2 < <(step_err tr.csv 1 6)
 echo "knee: last 500 ms of the steps within $r1 and $r2 deg (offline $o1 and $o2)"
-awk -v a="$r1" -v b="$r2" -v oa="$o1" -v ob="$o2" 'BEGIN { exit !(a < oa + 3 && b < ob + 3) }' ||
-  fail "knee: the run holds the steps within $r1, $r2 deg, offline $o1, $o2"
+# (under valgrind the pulses leave late, or not in time at all: the tracking
+# is then the timing's, not the loop's)
+if timing_checked; then
+  awk -v a="$r1" -v b="$r2" -v oa="$o1" -v ob="$o2" 'BEGIN { exit !(a < oa + 3 && b < ob + 3) }' ||
+    fail "knee: the run holds the steps within $r1, $r2 deg, offline $o1, $o2"
+fi
 # the summary: the angle's counts and the metrics in degrees
 [[ $(json_top run.json end) == '"complete"' ]] || fail "run.json end: $(json_top run.json end)"
 [[ $(json_in run.json settings ref_angle) == true ]] || fail "run.json settings.ref_angle"
@@ -93,7 +97,9 @@ na=$(json_in run.json samples angles) nsent=$(json_top plant.json angles_sent)
 [[ $nsent == $(json_top plant.json samples_sent) ]] || fail "plant.json: $nsent angle lines, $(json_top plant.json samples_sent) samples"
 [[ $(json_in run.json metrics samples) == "$na" ]] || fail "run.json metrics.samples: $(json_in run.json metrics samples), $na angles"
 mse=$(json_in run.json metrics mse_deg2); omse=$(json_top off.json mse_deg2)
-awk -v a="$mse" -v b="$omse" 'BEGIN { exit !(a > 0.7 * b && a < 1.3 * b) }' || fail "run.json metrics.mse_deg2 $mse, offline $omse"
+if timing_checked; then
+  awk -v a="$mse" -v b="$omse" 'BEGIN { exit !(a > 0.7 * b && a < 1.3 * b) }' || fail "run.json metrics.mse_deg2 $mse, offline $omse"
+fi
 [[ -n $(json_in run.json metrics rmse_deg) && -n $(json_in run.json metrics iae_deg_ms) ]] || fail "run.json: rmse_deg, iae_deg_ms"
 [[ $(json_in plant.json settings angle) == true ]] || fail "plant.json: settings.angle $(json_in plant.json settings angle)"
 [[ -s run.svg || ! -x $(command -v gnuplot) ]] || fail "--plot: no run.svg"
