@@ -637,13 +637,19 @@ static int listen_on(const char *cmd, view_addr *a)
     return fd;
 }
 
-/* FILE holds the URL, mode 600, whole or not at all. */
-static int write_view_file(const char *cmd, const char *path, const char *url)
+/* FILE holds the URL, mode 600, whole or not at all: written under a
+ * temporary name here (its path returned, to free), renamed into place by
+ * commit_view_file once the server runs and its line is out, so a reader
+ * that waits for FILE finds the stderr line already written. NULL after a
+ * message. */
+static char *stage_view_file(const char *cmd, const char *path, const char *url)
 {
     size_t n = strlen(path);
     char *tmp = malloc(n + 16);
-    if (!tmp)
-        return -1;
+    if (!tmp) {
+        cli_msg(cmd, "--view-file %s: out of memory", path);
+        return NULL;
+    }
     snprintf(tmp, n + 16, "%s.tmpXXXXXX", path);
     int fd = mkstemp(tmp); /* 0600 */
     int ok = fd >= 0;
@@ -651,12 +657,25 @@ static int write_view_file(const char *cmd, const char *path, const char *url)
         FILE *f = fdopen(fd, "w");
         ok = f && fprintf(f, "%s\n", url) > 0;
         ok = (f ? fclose(f) == 0 : (close(fd), 0)) && ok;
-        ok = ok && rename(tmp, path) == 0;
         if (!ok)
             unlink(tmp);
     }
-    if (!ok)
+    if (!ok) {
         cli_msg(cmd, "--view-file %s: cannot write: %s", path, strerror(errno));
+        free(tmp);
+        return NULL;
+    }
+    return tmp;
+}
+
+/* The staged file into place (tmp freed); 0, or -1 after a message. */
+static int commit_view_file(const char *cmd, char *tmp, const char *path)
+{
+    int ok = rename(tmp, path) == 0;
+    if (!ok) {
+        cli_msg(cmd, "--view-file %s: cannot write: %s", path, strerror(errno));
+        unlink(tmp);
+    }
     free(tmp);
     return ok ? 0 : -1;
 }
@@ -727,7 +746,8 @@ view *view_open(const char *cmd, const view_addr *a, const char *view_file, size
     v->keys.port = v->addr.port;
     snprintf(v->url, sizeof v->url, "http://%s:%u/?token=%s", v->addr.host, v->addr.port,
              v->keys.token);
-    if (view_file && write_view_file(cmd, view_file, v->url) < 0) {
+    char *vtmp = NULL;
+    if (view_file && !(vtmp = stage_view_file(cmd, view_file, v->url))) {
         *rc = FES_EXIT_USAGE;
         free_view(v);
         return NULL;
@@ -754,12 +774,20 @@ view *view_open(const char *cmd, const view_addr *a, const char *view_file, size
     pthread_sigmask(SIG_SETMASK, &old, NULL);
     if (!v->d || !v->pump_started) {
         cli_msg(cmd, "--view: cannot start the server on %s:%u", v->addr.host, v->addr.port);
+        if (vtmp)
+            unlink(vtmp);
+        free(vtmp);
         free_view(v);
         return NULL;
     }
     view_push_state(v, VIEW_WAITING, "waiting for the session to start");
     fprintf(stderr, "view: %s\n", v->url);
     fflush(stderr);
+    if (vtmp && commit_view_file(cmd, vtmp, view_file) < 0) {
+        *rc = FES_EXIT_USAGE;
+        free_view(v);
+        return NULL;
+    }
     *rc = 0;
     return v;
 }
