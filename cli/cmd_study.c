@@ -231,14 +231,7 @@ int cmd_study(int argc, char **argv)
         return FES_EXIT_USAGE;
 
     rc = FES_EXIT_FAIL;
-    s.plots = plot_available();
-    if (!s.plots)
-        cli_msg(cmd, "warning: gnuplot (svg, pngcairo) not found: writing the .gp scripts only");
-    s.root = json_object();
-    json_t *prov = cli_provenance();
-    if (prov)
-        json_object_set_new(prov, "seed", json_integer((json_int_t)o->seed));
-    json_object_set_new(s.root, "provenance", prov ? prov : json_null());
+    study_begin(&s);
     json_t *jn = json_array();
     for (size_t i = 0; i < o->n_noise; i++)
         json_array_append_new(jn, json_real(o->noise[i]));

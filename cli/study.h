@@ -73,6 +73,9 @@ const char *study_path(const study *s, const char *name);
 FILE *study_open(study *s, fes_ofile *of, const char *name);
 /* Commit it; 0, or -1 after printing why. */
 int study_close(study *s, fes_ofile *of);
+/* Whether gnuplot is there (a warning if not), and study.json begun with
+ * its provenance and seed. */
+void study_begin(study *s);
 /* Write DIR/study.md and DIR/study.json; 0, or FES_EXIT_FAIL after
  * printing why. */
 int study_write(study *s);

@@ -365,14 +365,7 @@ int cmd_study_knee(int argc, char **argv)
     s.fresh.has_fatigue = 0;
     if (cli_make_dirs(cmd, o->out, 1) < 0 || cli_probe_output(cmd, study_path(&s, "study.json")))
         return FES_EXIT_USAGE;
-    s.plots = plot_available();
-    if (!s.plots)
-        cli_msg(cmd, "warning: gnuplot (svg, pngcairo) not found: writing the .gp scripts only");
-    s.root = json_object();
-    json_t *prov = cli_provenance();
-    if (prov)
-        json_object_set_new(prov, "seed", json_integer((json_int_t)o->seed));
-    json_object_set_new(s.root, "provenance", prov ? prov : json_null());
+    study_begin(&s);
     double t_start = cli_now_s();
     study_md(&s, "# fes study knee: holding the knee's angle under fatigue\n\n");
     study_md(&s, "Made by `%s` (fes %s, seed %llu%s); the plant is `%s`. Every number below is "

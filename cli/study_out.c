@@ -137,3 +137,15 @@ int study_write(study *s)
     }
     return 0;
 }
+
+void study_begin(study *s)
+{
+    s->plots = plot_available();
+    if (!s->plots)
+        cli_msg(s->cmd, "warning: gnuplot (svg, pngcairo) not found: writing the .gp scripts only");
+    s->root = json_object();
+    json_t *prov = cli_provenance();
+    if (prov)
+        json_object_set_new(prov, "seed", json_integer((json_int_t)s->o.seed));
+    json_object_set_new(s->root, "provenance", prov ? prov : json_null());
+}
