@@ -301,22 +301,14 @@ int cmd_control(int argc, char **argv)
                 goto cleanup;
             continue;
         }
+        if ((taken = cli_knee_ref_option(cmd, c, optarg, &ref_arg, &angle, &joint, &angle_min,
+                                         NULL)) != 0) {
+            if (taken < 0)
+                goto cleanup;
+            continue;
+        }
         switch (c) {
         case 'g': gains_arg = optarg; break;
-        case 'r':
-        case OPT_REF_ANGLE:
-            if (ref_arg) {
-                cli_msg(cmd, "--ref and --ref-angle: give one of them");
-                goto cleanup;
-            }
-            ref_arg = optarg;
-            angle = c == OPT_REF_ANGLE;
-            break;
-        case OPT_JOINT: joint = optarg; break;
-        case OPT_ANGLE_MIN:
-            if (cli_double(cmd, "--angle-min", optarg, &angle_min) < 0)
-                goto cleanup;
-            break;
         case 's':
         case 'Z':
             if (cli_u64(cmd, c == 's' ? "--seed" : "--noise-seed", optarg, &l.noise_seed) < 0)

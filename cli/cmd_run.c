@@ -406,23 +406,14 @@ int cmd_run(int argc, char **argv)
                 goto cleanup;
             continue;
         }
+        if ((taken = cli_knee_ref_option(cmd, ch, optarg, &ref_arg, &angle, &joint, &angle_min,
+                                         &angle_min_given)) != 0) {
+            if (taken < 0)
+                goto cleanup;
+            continue;
+        }
         switch (ch) {
         case 'g': gains_arg = optarg; break;
-        case 'r':
-        case OPT_REF_ANGLE:
-            if (ref_arg) {
-                cli_msg(cmd, "--ref and --ref-angle: give one of them");
-                goto cleanup;
-            }
-            ref_arg = optarg;
-            angle = ch == OPT_REF_ANGLE;
-            break;
-        case OPT_JOINT: joint = optarg; break;
-        case OPT_ANGLE_MIN:
-            if (cli_double(cmd, "--angle-min", optarg, &angle_min) < 0)
-                goto cleanup;
-            angle_min_given = 1;
-            break;
         case 'v':
             if (cli_double_min(cmd, "--volts-per-ma", optarg, 0, 0, "V/mA", &x.volts_per_ma) < 0)
                 goto cleanup;

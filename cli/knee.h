@@ -18,4 +18,11 @@ enum { OPT_JOINT = 0x4b01, OPT_REF_ANGLE, OPT_ANGLE_MIN };
  * plant. 0, or the exit code with the message printed. */
 int cli_knee_joint(const char *cmd, const char *joint, cli_loop *l);
 
+/* The loop's reference and knee options of `fes control` and `fes run`:
+ * --ref (c 'r') or --ref-angle (one of them, into *ref and *angle),
+ * --joint, --angle-min (and whether it was given, unless angle_min_given
+ * is NULL). 1 when c was one of them, 0 when not, -1 after a message. */
+int cli_knee_ref_option(const char *cmd, int c, const char *arg, const char **ref, int *angle,
+                        const char **joint, double *angle_min, int *angle_min_given);
+
 #endif
